@@ -1,0 +1,43 @@
+# Two commands do all the set-up on a fresh machine: `make demo` and `make test`.
+# Each step is stamped, so a second run with nothing changed reinstalls nothing.
+PYTHON ?= python3.11
+VENV := .venv
+VENV_ABS := $(abspath $(VENV))
+VENV_STAMP := $(VENV)/.installed
+BUILD_STAMP := ros2_ws/install/.built
+SOURCES := $(shell find src -type f -not -path '*/__pycache__/*' -not -name '*.pyc')
+IN_WS := bash -c 'source ros2_ws/setup.bash && exec "$$0" "$$@"'
+PYTEST_ARGS ?=
+
+.PHONY: all venv build test demo clean
+
+all: build
+
+venv: $(VENV_STAMP)
+$(VENV_STAMP): requirements.txt constraints.txt tools/ros2
+	test -x $(VENV)/bin/python || $(PYTHON) -m venv $(VENV)
+	$(VENV)/bin/pip install --quiet -r requirements.txt -c constraints.txt
+	@# Our `ros2 run` stand-in, unless a real ros2cli is already on PATH.
+	@if PATH="$$(echo "$$PATH" | tr ':' '\n' | grep -vx '$(VENV_ABS)/bin' | paste -sd:)" \
+	    command -v ros2 >/dev/null; then \
+	  echo "using the ros2 found on PATH"; rm -f $(VENV)/bin/ros2; \
+	else \
+	  sed '1s|.*|#!$(VENV_ABS)/bin/python|' tools/ros2 > $(VENV)/bin/ros2 && chmod +x $(VENV)/bin/ros2; \
+	fi
+	touch $@
+
+build: $(BUILD_STAMP)
+$(BUILD_STAMP): $(VENV_STAMP) $(SOURCES)
+	cd ros2_ws && AMENT_PREFIX_PATH=$(VENV_ABS) $(VENV_ABS)/bin/colcon \
+	  --log-base log build --base-paths ../src --build-base build --install-base install \
+	  --event-handlers console_cohesion- summary+
+	touch $@
+
+test: build
+	$(IN_WS) python -m pytest $(PYTEST_ARGS) src tests
+
+demo: build
+	$(IN_WS) ros2 run c130_bringup open_loop --fault 1
+
+clean:
+	rm -rf ros2_ws/build ros2_ws/install ros2_ws/log

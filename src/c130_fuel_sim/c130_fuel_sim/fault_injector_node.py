@@ -1,0 +1,82 @@
+"""The fault-injection node: decides each trial's leak and tells the plant and, as a
+diagnoser would, the controllers.
+
+The paper assumes a correct and timely diagnosis, so by default the diagnosis names the
+true fault from its onset. Both announcements are latched (TRANSIENT_LOCAL) and carry
+the trial step they apply from, so the plant and controllers act on them at the same
+step whatever the DDS delivery delay: lockstep runs stay deterministic.
+"""
+from __future__ import annotations
+
+import numpy as np
+from rclpy.node import Node
+from std_srvs.srv import Trigger
+from diagnostic_msgs.msg import DiagnosticArray
+
+from . import contract, model
+from .node_support import Param, declare_params, run_node
+
+PARAMETERS = (
+    Param("draw", "fixed", "fixed: always 'fault'; random: drawn from 'faults' with 'seed' "
+          "at start-up and on every ~/next_scenario", choices=("fixed", "random")),
+    Param("fault", 0, "the leaking tank when draw is fixed: 0 none, 1-6 = T1 T2 TLA TRA T3 T4",
+          bounds=(0, model.N_TANKS)),
+    Param("faults", list(range(model.N_TANKS + 1)), "the faults a random draw picks from",
+          bounds=(0, model.N_TANKS)),
+    Param("seed", 0, "seed of the random fault draws", bounds=(0, 2**31 - 1)),
+    Param("leak_constant", model.DEFAULT_LEAK_CONSTANT, "leak constant F: the leaking tank "
+          "loses 1/F of its fuel per second", bounds=(0.1, 1e6)),
+    Param("onset_step", 0, "trial step from which the tank leaks", bounds=(0, 1_000_000)),
+    Param("detection_delay", 0, "steps between the onset and the diagnosis reaching the "
+          "controllers", bounds=(0, 1_000_000)),
+)
+
+
+class FaultInjectorNode(Node):
+    def __init__(self, **kwargs):
+        super().__init__("fault_injector", **kwargs)
+        declare_params(self, PARAMETERS)
+        self.leak_pub = self.create_publisher(DiagnosticArray, contract.LEAK,
+                                              contract.LATCHED_QOS)
+        self.diagnosis_pub = self.create_publisher(DiagnosticArray, contract.DIAGNOSIS,
+                                                   contract.LATCHED_QOS)
+        self.create_service(Trigger, "~/next_scenario", self._on_next_scenario)
+        self.scenario_id = -1
+        self.rng = np.random.default_rng(self.get_parameter("seed").value)
+        self.add_post_set_parameters_callback(self._on_parameters_set)
+        self.announce()
+
+    def _param(self, name):
+        return self.get_parameter(name).value
+
+    def _choose_fault(self) -> int:
+        if self._param("draw") == "random":
+            return int(self.rng.choice(self._param("faults")))
+        return self._param("fault")
+
+    def announce(self) -> str:
+        """Publish a new scenario (a new scenario_id) to the plant and the controllers."""
+        self.scenario_id += 1
+        leak = model.Leak(fault=self._choose_fault(), leak_constant=self._param("leak_constant"),
+                          onset_step=self._param("onset_step"))
+        stamp = self.get_clock().now().to_msg()
+        self.leak_pub.publish(contract.leak_msg(stamp, leak, self.scenario_id))
+        effective = leak.onset_step + self._param("detection_delay")
+        self.diagnosis_pub.publish(contract.diagnosis_msg(stamp, leak, effective, self.scenario_id))
+        summary = f"scenario {self.scenario_id}: fault {leak.fault} ({leak.tank})"
+        self.get_logger().info(summary)
+        return summary
+
+    def _on_parameters_set(self, parameters) -> None:
+        if any(p.name == "seed" for p in parameters):
+            self.rng = np.random.default_rng(self._param("seed"))
+        self.announce()
+
+    def _on_next_scenario(self, request, response):
+        response.message = self.announce()
+        response.success = True
+        return response
+
+
+def main(args=None):
+    run_node(FaultInjectorNode, "fault_injector", args)

@@ -1,0 +1,141 @@
+"""What every node of the project shares: parameters declared from one table, and a
+``main`` that turns a bad parameter into one line on stderr and exit code 2.
+
+rclpy already refuses a wrong type or an out-of-range number when a parameter is
+declared or set; this module adds choices for strings and element ranges for arrays,
+applies the same checks to run-time ``set_parameters`` calls, and words every refusal
+as a sentence that names the parameter and what it may be.
+"""
+from __future__ import annotations
+
+import sys
+from dataclasses import dataclass
+from typing import Any, Callable
+
+import rclpy
+from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
+                                SetParametersResult)
+from rclpy.exceptions import (InvalidParameterTypeException, InvalidParameterValueException,
+                              ParameterException)
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+
+
+class ParameterError(ValueError):
+    """A parameter value the node refuses to run with."""
+
+
+@dataclass(frozen=True)
+class Param:
+    """One row of a node's parameter table.
+
+    ``bounds`` is an inclusive (low, high) for numbers and for each element of a number
+    array; ``choices`` the allowed strings.
+    """
+
+    name: str
+    default: Any
+    description: str
+    bounds: tuple[float, float] | None = None
+    choices: tuple[str, ...] | None = None
+
+    def allowed(self) -> str:
+        if self.choices:
+            return "one of " + ", ".join(repr(c) for c in self.choices)
+        if self.bounds:
+            kind = "integers" if self._integral else "numbers"
+            each = " each" if isinstance(self.default, (list, tuple)) else ""
+            return f"{kind}{each} in [{self.bounds[0]}, {self.bounds[1]}]"
+        return f"a {type(self.default).__name__}"
+
+    @property
+    def _integral(self) -> bool:
+        sample = self.default[0] if isinstance(self.default, (list, tuple)) and self.default \
+            else self.default
+        return isinstance(sample, int) and not isinstance(sample, bool)
+
+    def descriptor(self) -> ParameterDescriptor:
+        descriptor = ParameterDescriptor(description=self.description,
+                                         additional_constraints=f"{self.allowed()}")
+        if self.bounds and not isinstance(self.default, (list, tuple)):
+            low, high = self.bounds
+            if self._integral:
+                descriptor.integer_range = [IntegerRange(from_value=int(low), to_value=int(high),
+                                                         step=1)]
+            else:
+                descriptor.floating_point_range = [FloatingPointRange(
+                    from_value=float(low), to_value=float(high), step=0.0)]
+        return descriptor
+
+    def check(self, value) -> None:
+        """ParameterError unless ``value`` is allowed (rclpy has checked its type)."""
+        values = value if isinstance(value, (list, tuple)) else [value]
+        if isinstance(self.default, (list, tuple)) and not values:
+            raise ParameterError(f"parameter '{self.name}' must not be empty; {self.allowed()}")
+        for item in values:
+            ok = True
+            if self.choices is not None:
+                ok = item in self.choices
+            elif self.bounds is not None:
+                ok = self.bounds[0] <= item <= self.bounds[1]
+            if not ok:
+                raise ParameterError(
+                    f"parameter '{self.name}' is {value!r}; it must be {self.allowed()}")
+
+
+_ROS_OWNED_PARAMETERS = {"use_sim_time", "start_type_description_service"}
+
+
+def declare_params(node: Node, table: tuple[Param, ...]) -> dict[str, Any]:
+    """Declare the table on ``node``, validate every value, and keep validating run-time
+    changes. Returns the start-up values by name; raises ParameterError."""
+    by_name = {p.name: p for p in table}
+    # rclpy silently ignores overrides nobody declares; a misspelt key in a params file
+    # would leave the node running on a default, so refuse it. (No public API lists them.)
+    unknown = sorted(set(node._parameter_overrides) - set(by_name) - _ROS_OWNED_PARAMETERS)
+    if unknown:
+        raise ParameterError(f"unknown parameter '{unknown[0]}'; this node takes "
+                             + ", ".join(sorted(by_name)))
+    for param in table:
+        try:
+            node.declare_parameter(param.name, param.default, param.descriptor())
+        except InvalidParameterTypeException as err:
+            raise ParameterError(f"parameter '{param.name}' has the wrong type ({err}); "
+                                 f"it must be {param.allowed()}") from None
+        except (InvalidParameterValueException, ParameterException) as err:
+            raise ParameterError(f"parameter '{param.name}' is invalid ({err}); "
+                                 f"it must be {param.allowed()}") from None
+    values = {p.name: node.get_parameter(p.name).value for p in table}
+    for param in table:
+        param.check(values[param.name])
+
+    def on_set(parameters) -> SetParametersResult:
+        for parameter in parameters:
+            if parameter.name in by_name:
+                try:
+                    by_name[parameter.name].check(parameter.value)
+                except ParameterError as err:
+                    return SetParametersResult(successful=False, reason=str(err))
+        return SetParametersResult(successful=True)
+
+    node.add_on_set_parameters_callback(on_set)
+    return values
+
+
+def run_node(make_node: Callable[[], Node], name: str, args=None) -> None:
+    """The body of every executable's ``main``: build, spin, shut down without a
+    traceback on Ctrl-C or SIGTERM; a ParameterError exits 2 with its sentence."""
+    rclpy.init(args=args)
+    try:
+        node = make_node()
+    except ParameterError as err:
+        print(f"[{name}] {err}", file=sys.stderr)
+        rclpy.try_shutdown()
+        sys.exit(2)
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()

@@ -1,0 +1,104 @@
+"""The simulated aircraft: true state, leak schedule and noise, with no ROS in it.
+
+``FuelPlant`` is what the plant node owns and what tests and in-process campaigns step
+directly, so a trial through DDS and a trial in-process draw the same random numbers in
+the same order and produce the same trajectory.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import model
+
+NOISE_MODES = ("sensor", "process")
+
+
+@dataclass(frozen=True)
+class NoiseSpec:
+    """Multiplicative Gaussian noise ``L * g`` with ``g ~ Normal(1, sigma)`` per tank.
+
+    ``sensor`` (the paper's text) perturbs only what is published; ``process`` (the
+    authors' implementation) perturbs the true state after every step.
+    """
+
+    sigma: float = 0.0
+    mode: str = "sensor"
+
+    def __post_init__(self):
+        if not self.sigma >= 0:
+            raise ValueError(f"noise sigma must be >= 0, not {self.sigma}")
+        if self.mode not in NOISE_MODES:
+            raise ValueError(f"noise mode must be one of {NOISE_MODES}, not {self.mode!r}")
+
+
+@dataclass
+class FuelPlant:
+    """One trial at a time of the six-tank system.
+
+    ``step_index`` counts steps within the trial; ``levels`` are the true levels and
+    ``valves`` the configuration applied in the step that produced them.
+    """
+
+    noise: NoiseSpec = field(default_factory=NoiseSpec)
+    dt: float = 1.0
+    leak: model.Leak = model.NO_LEAK
+    seed: int = 0
+
+    def __post_init__(self):
+        self.reset(self.seed, self.leak)
+
+    def reset(self, seed: int, leak: model.Leak | None = None) -> None:
+        """Tanks full, valves closed, noise generator reseeded: a new trial."""
+        self.seed = int(seed)
+        if leak is not None:
+            self.leak = leak
+        self.rng = np.random.default_rng(self.seed)
+        self.levels = model.initial_levels()
+        self.valves = np.zeros(model.N_TANKS)
+        self.step_index = 0
+
+    @property
+    def done(self) -> bool:
+        return bool(model.is_terminal(self.levels))
+
+    def _gain(self) -> np.ndarray:
+        return self.rng.normal(1.0, self.noise.sigma, model.N_TANKS)
+
+    def measure(self) -> np.ndarray:
+        """What the level sensors read now; draws from the generator in sensor mode only."""
+        if self.noise.mode == "sensor" and self.noise.sigma > 0:
+            return self.levels * self._gain()
+        return self.levels.copy()
+
+    def step(self, valves) -> np.ndarray:
+        """Apply ``valves`` for one step of ``dt``; returns the new true levels."""
+        if self.done:
+            raise RuntimeError("the trial has ended; reset the plant first")
+        self.valves = np.asarray(valves, dtype=float).copy()
+        nxt = model.step(self.levels, self.valves, self.leak.drain(self.step_index), self.dt)
+        if self.noise.mode == "process" and self.noise.sigma > 0:
+            nxt = np.maximum(nxt * self._gain(), 0.0)
+        self.levels = nxt
+        self.step_index += 1
+        return self.levels.copy()
+
+
+def run_trial(plant: FuelPlant, policy, max_steps: int = 10_000) -> dict[str, np.ndarray]:
+    """Close the loop in-process: ``policy(measured_levels, step_index) -> valves``.
+
+    Returns the true-level, measured-level and valve series, the same shape of record a
+    trial through the ROS graph leaves in its bag.
+    """
+    true_levels, measured, valves = [plant.levels.copy()], [], []
+    while not plant.done and plant.step_index < max_steps:
+        measured.append(plant.measure())
+        action = np.asarray(policy(measured[-1], plant.step_index), dtype=float)
+        valves.append(action)
+        true_levels.append(plant.step(action))
+    return {
+        "true_levels": np.array(true_levels),
+        "measured_levels": np.array(measured).reshape(-1, model.N_TANKS),
+        "valves": np.array(valves).reshape(-1, model.N_TANKS),
+    }

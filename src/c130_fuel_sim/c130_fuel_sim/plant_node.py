@@ -1,0 +1,237 @@
+"""The plant node: owns the true state of a ``FuelPlant`` and steps it over DDS.
+
+In ``lockstep`` it publishes step k, waits for the command that answers step k (or
+holds the valves when ``command_timeout`` passes: a missed deadline), then steps. In
+``realtime`` a wall-clock timer steps at ``rate`` with the latest accepted command.
+Parameters are read at every reset, so a change takes effect from the next trial.
+"""
+from __future__ import annotations
+
+from collections import Counter
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
+
+from . import contract, model
+from .node_support import Param, declare_params, run_node
+from .plant import NOISE_MODES, FuelPlant, NoiseSpec
+
+PARAMETERS = (
+    Param("mode", "lockstep", "lockstep: step on each answered command; realtime: step on a "
+          "wall-clock timer", choices=("lockstep", "realtime")),
+    Param("dt", 1.0, "simulated seconds per step (the model's dt)", bounds=(1e-3, 60.0)),
+    Param("command_timeout", 2.0, "lockstep: wall seconds to wait for a command before the "
+          "valves are held and a missed deadline is counted", bounds=(1e-3, 3600.0)),
+    Param("rate", 10.0, "realtime: steps per wall-clock second", bounds=(0.01, 1000.0)),
+    Param("noise_sigma", 0.0, "standard deviation of the multiplicative noise gain",
+          bounds=(0.0, 1.0)),
+    Param("noise_mode", "sensor", "sensor: noisy measurements; process: noisy state",
+          choices=NOISE_MODES),
+    Param("seed", 0, "noise seed of the next trial; later trials take the next ones in "
+          "sequence", bounds=(0, 2**31 - 1)),
+    Param("autostart", True, "start the first trial once a leak scenario has arrived; "
+          "otherwise wait for ~/reset"),
+)
+
+
+class PlantNode(Node):
+    def __init__(self, **kwargs):
+        super().__init__("plant", **kwargs)
+        declare_params(self, PARAMETERS)
+        self._next_seed = self.get_parameter("seed").value
+        self.add_post_set_parameters_callback(self._on_parameters_set)
+
+        self._pub = {topic: self.create_publisher(msg_type, topic, qos)
+                     for topic, (msg_type, qos) in contract.TOPICS.items()
+                     if topic not in (contract.VALVE_CMD, contract.LEAK, contract.DIAGNOSIS)}
+        self.create_subscription(JointState, contract.VALVE_CMD, self._on_command,
+                                 contract.STREAM_QOS)
+        self.create_subscription(DiagnosticArray, contract.LEAK, self._on_leak,
+                                 contract.LATCHED_QOS)
+        self.create_service(Trigger, "~/reset", self._on_reset)
+
+        self.plant: FuelPlant | None = None
+        self.mode, self.dt = self._param("mode"), self._param("dt")
+        self.trial = -1
+        self.global_step = 0            # steps since start-up: sim time is global_step * dt
+        self.trial_start_step = 0
+        self.leak, self.scenario_id = model.NO_LEAK, -1
+        self.held_valves = np.zeros(model.N_TANKS)
+        self.last_command_ns = -1
+        self.rejected: Counter[str] = Counter()
+        self.missed_deadlines = 0       # in the current trial
+        self.trial_rejected = 0         # in the current trial
+        self.ignored_after_end = 0
+        self.deadline = None
+        self.ticker = None
+
+    # --- trials ------------------------------------------------------------------------
+    def _on_parameters_set(self, parameters) -> None:
+        for parameter in parameters:
+            if parameter.name == "seed":
+                self._next_seed = parameter.value
+
+    def _param(self, name):
+        return self.get_parameter(name).value
+
+    def start_trial(self) -> str:
+        if self.plant is not None and not self.plant.done:
+            self._publish_event(contract.TRIAL_ENDED, outcome="aborted")
+        self._stop_timers()
+        self.mode = self._param("mode")
+        self.dt = self._param("dt")
+        noise = NoiseSpec(self._param("noise_sigma"), self._param("noise_mode"))
+        seed, self._next_seed = self._next_seed, self._next_seed + 1
+        self.plant = FuelPlant(noise=noise, dt=self.dt, leak=self.leak, seed=seed)
+        self.trial += 1
+        self.global_step += 1 if self.trial else 0  # a new trial never reuses a stamp
+        self.trial_start_step = self.global_step
+        self.held_valves = np.zeros(model.N_TANKS)
+        self.last_command_ns = -1
+        self.missed_deadlines = self.trial_rejected = 0
+        self._publish_event(contract.TRIAL_STARTED)
+        self._publish_state()
+        if self.mode == "lockstep":
+            self.deadline = self.create_timer(self._param("command_timeout"), self._on_deadline)
+        else:
+            self.ticker = self.create_timer(1.0 / self._param("rate"), self._on_tick)
+        return (f"trial {self.trial} started: seed {seed}, fault {self.leak.fault} "
+                f"({self.leak.tank}), scenario {self.scenario_id}")
+
+    def _stop_timers(self) -> None:
+        for timer in (self.deadline, self.ticker):
+            if timer is not None:
+                self.destroy_timer(timer)
+        self.deadline = self.ticker = None
+
+    def _advance(self, valves) -> None:
+        self.held_valves = valves
+        self.plant.step(valves)
+        self.global_step += 1
+        self._publish_state()
+        if self.plant.done:
+            self._stop_timers()
+            self._publish_event(contract.TRIAL_ENDED, outcome="completed")
+        elif self.deadline is not None:
+            self.deadline.reset()
+
+    @property
+    def _running(self) -> bool:
+        return self.plant is not None and not self.plant.done
+
+    @property
+    def _stamp(self):
+        return contract.sim_time(self.global_step, self.dt)
+
+    # --- callbacks ---------------------------------------------------------------------
+    def _on_reset(self, request, response):
+        response.message = self.start_trial()
+        response.success = True
+        return response
+
+    def _on_leak(self, msg: DiagnosticArray) -> None:
+        """A new scenario takes effect at the next trial, never in the middle of one."""
+        values = contract.find_status(msg, contract.LEAK_STATUS)
+        try:
+            if values is None:
+                raise ValueError("no 'leak' status in the message")
+            self.leak, self.scenario_id = contract.parse_leak(values)
+        except ValueError as err:
+            self._reject("leak_message", str(err))
+            return
+        self._publish_diagnostics()
+        if self.plant is None and self._param("autostart"):
+            self.start_trial()
+
+    def _on_command(self, msg: JointState) -> None:
+        try:
+            valves = contract.parse_valve_command(msg)
+            self._check_stamp(contract.stamp_ns(msg.header.stamp))
+        except contract.CommandRejected as err:
+            if err.reason == "after_end":
+                self.ignored_after_end += 1
+            else:
+                self._reject(err.reason, str(err))
+            return
+        self.last_command_ns = contract.stamp_ns(msg.header.stamp)
+        if self.mode == "lockstep":
+            self._advance(valves)
+        else:
+            self.held_valves = valves
+
+    def _check_stamp(self, answered_ns: int) -> None:
+        if self.plant is None:
+            raise contract.CommandRejected("no_trial", "no trial has started")
+        now_ns = contract.stamp_ns(self._stamp)
+        if not self._running:
+            if answered_ns == now_ns:
+                raise contract.CommandRejected("after_end", "answers the final state")
+            raise contract.CommandRejected("no_trial", "the trial has ended")
+        if answered_ns > now_ns:
+            raise contract.CommandRejected("future_stamp", f"{answered_ns} ns > now {now_ns} ns")
+        start_ns = contract.stamp_ns(contract.sim_time(self.trial_start_step, self.dt))
+        oldest_ns = now_ns if self.mode == "lockstep" else max(start_ns, self.last_command_ns)
+        if answered_ns < oldest_ns:
+            raise contract.CommandRejected("stale_stamp", f"{answered_ns} ns < {oldest_ns} ns")
+
+    def _on_deadline(self) -> None:
+        self.missed_deadlines += 1
+        self.get_logger().warn(f"missed deadline at step {self.plant.step_index}: "
+                               "valves held", throttle_duration_sec=5.0)
+        self._publish_diagnostics(level=DiagnosticStatus.WARN)
+        self._advance(self.held_valves)
+
+    def _on_tick(self) -> None:
+        self._advance(self.held_valves)
+
+    # --- publishing --------------------------------------------------------------------
+    def _reject(self, reason: str, detail: str) -> None:
+        self.rejected[reason] += 1
+        self.trial_rejected += 1
+        self.get_logger().warn(f"rejected {detail}", throttle_duration_sec=5.0)
+        self._publish_diagnostics(level=DiagnosticStatus.WARN)
+
+    def _publish_state(self) -> None:
+        stamp, levels = self._stamp, self.plant.levels
+        self._pub[contract.CLOCK].publish(Clock(clock=stamp))
+        self._pub[contract.TRUE_LEVELS].publish(contract.levels_msg(stamp, levels))
+        self._pub[contract.VALVES].publish(contract.valves_msg(stamp, self.plant.valves))
+        self._pub[contract.IMBALANCE].publish(contract.channels_msg(
+            stamp, contract.IMBALANCE_CHANNELS, [model.imbalance(levels)]))
+        self._pub[contract.LEVELS].publish(contract.levels_msg(stamp, self.plant.measure()))
+
+    def _trial_fields(self) -> dict:
+        plant = self.plant
+        return {"trial": self.trial, "seed": plant.seed, "fault": plant.leak.fault,
+                "tank": plant.leak.tank, "leak_constant": plant.leak.leak_constant,
+                "onset_step": plant.leak.onset_step, "scenario_id": self.scenario_id,
+                "noise_sigma": plant.noise.sigma, "noise_mode": plant.noise.mode,
+                "mode": self.mode, "dt": plant.dt, "steps": plant.step_index,
+                "missed_deadlines": self.missed_deadlines,
+                "rejected_commands": self.trial_rejected}
+
+    def _publish_event(self, event: str, **extra) -> None:
+        self._pub[contract.TRIAL_EVENTS].publish(contract.status_array(
+            self._stamp, contract.TRIAL_STATUS, event, {**self._trial_fields(), **extra}))
+        self._publish_diagnostics()
+
+    def _publish_diagnostics(self, level=DiagnosticStatus.OK) -> None:
+        values = {"trial": self.trial, "armed_fault": self.leak.fault,
+                  "armed_scenario_id": self.scenario_id,
+                  "missed_deadlines": self.missed_deadlines,
+                  "ignored_after_end": self.ignored_after_end,
+                  "rejected_total": sum(self.rejected.values()),
+                  **{f"rejected_{reason}": self.rejected[reason]
+                     for reason in contract.REJECTION_REASONS}}
+        stamp = self._stamp if self.plant is not None else contract.sim_time(0, 1.0)
+        self._pub[contract.DIAGNOSTICS].publish(contract.status_array(
+            stamp, "plant", "commands rejected" if level != DiagnosticStatus.OK else "ok",
+            values, level=level))
+
+
+def main(args=None):
+    run_node(PlantNode, "plant", args)

@@ -1,0 +1,28 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>c130_fuel_sim</name>
+  <version>0.1.0</version>
+  <description>
+    The six-tank fuel-transfer system of a C-130 (Ahmed, Khorasgani and Biswas, 2018):
+    a numpy model core, a plant node that publishes noisy tank levels and accepts valve
+    commands in lockstep or real time, and a fault-injection node that triggers leaks.
+  </description>
+  <maintainer email="maintainers@c130-ftc.org">C-130 FTC maintainers</maintainer>
+  <license>Apache-2.0</license>
+
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>builtin_interfaces</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
+  <exec_depend>rosgraph_msgs</exec_depend>
+  <exec_depend>sensor_msgs</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>
+  <exec_depend>std_srvs</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>
