@@ -19,6 +19,7 @@ from rclpy.exceptions import (InvalidParameterTypeException, InvalidParameterVal
                               ParameterException)
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 
 
 class ParameterError(ValueError):
@@ -97,13 +98,15 @@ def declare_params(node: Node, table: tuple[Param, ...]) -> dict[str, Any]:
         raise ParameterError(f"unknown parameter '{unknown[0]}'; this node takes "
                              + ", ".join(sorted(by_name)))
     for param in table:
+        _widen_integer_override(node, param)
         try:
             node.declare_parameter(param.name, param.default, param.descriptor())
         except InvalidParameterTypeException as err:
             raise ParameterError(f"parameter '{param.name}' has the wrong type ({err}); "
                                  f"it must be {param.allowed()}") from None
-        except (InvalidParameterValueException, ParameterException) as err:
-            raise ParameterError(f"parameter '{param.name}' is invalid ({err}); "
+        except (InvalidParameterValueException, ParameterException):
+            value = node._parameter_overrides[param.name].value
+            raise ParameterError(f"parameter '{param.name}' is {value!r}; "
                                  f"it must be {param.allowed()}") from None
     values = {p.name: node.get_parameter(p.name).value for p in table}
     for param in table:
@@ -120,6 +123,16 @@ def declare_params(node: Node, table: tuple[Param, ...]) -> dict[str, Any]:
 
     node.add_on_set_parameters_callback(on_set)
     return values
+
+
+def _widen_integer_override(node: Node, param: Param) -> None:
+    """Let ``-p noise_sigma:=0`` mean 0.0: YAML and the command line write a whole number
+    without a point, and rclpy would refuse it as an INTEGER for a DOUBLE parameter."""
+    override = node._parameter_overrides.get(param.name)
+    if (isinstance(param.default, float) and override is not None
+            and override.type_ == Parameter.Type.INTEGER):
+        node._parameter_overrides[param.name] = Parameter(param.name, Parameter.Type.DOUBLE,
+                                                          float(override.value))
 
 
 def run_node(make_node: Callable[[], Node], name: str, args=None) -> None:

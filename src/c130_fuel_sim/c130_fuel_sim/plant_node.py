@@ -129,8 +129,12 @@ class PlantNode(Node):
 
     # --- callbacks ---------------------------------------------------------------------
     def _on_reset(self, request, response):
-        response.message = self.start_trial()
-        response.success = True
+        if self.scenario_id < 0:
+            response.success = False
+            response.message = f"no leak scenario has arrived on {contract.LEAK} yet"
+        else:
+            response.success = True
+            response.message = self.start_trial()
         return response
 
     def _on_leak(self, msg: DiagnosticArray) -> None:

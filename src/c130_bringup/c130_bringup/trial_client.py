@@ -1,0 +1,157 @@
+"""Running trials of a live graph from outside it, over DDS: what the demo, the
+topic-level tests and the campaigns use to start a trial and collect what it published.
+"""
+from __future__ import annotations
+
+import threading
+from contextlib import contextmanager
+
+import numpy as np
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
+
+from c130_fuel_sim import contract, model
+
+from .processes import wait_for
+
+
+class TrialError(RuntimeError):
+    """The graph did not do what a trial needs in time."""
+
+
+@contextmanager
+def ros_session(domain_id: int, *node_classes, **node_kwargs):
+    """A private rclpy context on ``domain_id`` with the given nodes spun in a daemon
+    thread; torn down in order (executor, context, thread, nodes) whatever happens."""
+    context = Context()
+    rclpy.init(args=[], context=context, domain_id=domain_id)
+    nodes = [cls(context=context, **node_kwargs) for cls in node_classes]
+    executor = SingleThreadedExecutor(context=context)
+    for node in nodes:
+        executor.add_node(node)
+    thread = threading.Thread(target=executor.spin, daemon=True)
+    thread.start()
+    try:
+        yield nodes[0] if len(nodes) == 1 else nodes
+    finally:
+        executor.shutdown()
+        context.try_shutdown()
+        thread.join(timeout=5)
+        for node in nodes:
+            node.destroy_node()
+
+
+def _call(client, timeout: float):
+    if not client.wait_for_service(timeout_sec=timeout):
+        raise TrialError(f"service {client.srv_name} is not available")
+    future = client.call_async(Trigger.Request())
+    if not wait_for(future.done, timeout):
+        raise TrialError(f"service {client.srv_name} did not answer in {timeout} s")
+    return future.result()
+
+
+class TrialClient(Node):
+    """Watches the plant's streams and starts trials through the reset services."""
+
+    def __init__(self, plant: str = "/plant", injector: str = "/fault_injector", **kwargs):
+        super().__init__("trial_client", **kwargs)
+        self._lock = threading.Lock()
+        self.true_levels: dict[int, np.ndarray] = {}
+        self.events: list[dict[str, str]] = []
+        self.diagnostics: dict[str, str] = {}
+        self.announced_scenario = -1
+        self.armed_scenario = -1
+        self._subs = [
+            self.create_subscription(JointState, contract.TRUE_LEVELS, self._on_levels,
+                                     contract.STREAM_QOS),
+            self.create_subscription(DiagnosticArray, contract.TRIAL_EVENTS, self._on_event,
+                                     contract.STREAM_QOS),
+            self.create_subscription(DiagnosticArray, contract.DIAGNOSTICS,
+                                     self._on_diagnostics, contract.STREAM_QOS),
+            self.create_subscription(DiagnosticArray, contract.LEAK, self._on_leak,
+                                     contract.LATCHED_QOS),
+        ]
+        self.reset_client = self.create_client(Trigger, f"{plant}/reset")
+        self.scenario_client = self.create_client(Trigger, f"{injector}/next_scenario")
+
+    def _on_levels(self, msg):
+        with self._lock:
+            self.true_levels[contract.stamp_ns(msg.header.stamp)] = \
+                contract.read_channels(msg, model.TANKS)
+
+    def _on_event(self, msg):
+        values = contract.find_status(msg, contract.TRIAL_STATUS)
+        if values is not None:
+            values["stamp_ns"] = str(contract.stamp_ns(msg.header.stamp))
+            with self._lock:
+                self.events.append(values)
+
+    def _on_diagnostics(self, msg):
+        values = contract.find_status(msg, "plant")
+        if values is not None:
+            with self._lock:
+                self.diagnostics = values
+                self.armed_scenario = int(values["armed_scenario_id"])
+
+    def _on_leak(self, msg):
+        values = contract.find_status(msg, contract.LEAK_STATUS)
+        if values is not None:
+            self.announced_scenario = int(values["scenario_id"])
+
+    def wait_ready(self, timeout: float = 20.0) -> None:
+        """Until every stream is matched and both services answer."""
+        if not wait_for(lambda: all(sub.get_publisher_count() > 0 for sub in self._subs),
+                        timeout):
+            raise TrialError("the plant's and fault injector's topics did not appear")
+        for client in (self.reset_client, self.scenario_client):
+            if not client.wait_for_service(timeout_sec=timeout):
+                raise TrialError(f"service {client.srv_name} did not appear")
+
+    def event(self, kind: str, trial: int) -> dict[str, str] | None:
+        with self._lock:
+            for values in self.events:
+                if values[""] == kind and int(values["trial"]) == trial:
+                    return values
+        return None
+
+    def start_trial(self, timeout: float = 10.0) -> dict[str, str]:
+        """Announce a fresh scenario, wait until the plant has armed it, reset; returns the
+        trial-started event. The wait makes the fault of every trial the one announced."""
+        previous = self.announced_scenario
+        _call(self.scenario_client, timeout)
+        if not wait_for(lambda: self.announced_scenario > previous
+                        and self.armed_scenario == self.announced_scenario, timeout):
+            raise TrialError(f"the plant did not arm scenario {self.announced_scenario}")
+        response = _call(self.reset_client, timeout)
+        if not response.success:
+            raise TrialError(f"reset refused: {response.message}")
+        trial = int(response.message.split()[1])
+        if not wait_for(lambda: self.event(contract.TRIAL_STARTED, trial) is not None, timeout):
+            raise TrialError(f"no start event for trial {trial}")
+        return self.event(contract.TRIAL_STARTED, trial)
+
+    def wait_trial_end(self, trial: int, timeout: float) -> dict[str, str]:
+        """The trial's end event, once every true-level message of the trial has arrived."""
+        def complete():
+            ended = self.event(contract.TRIAL_ENDED, trial)
+            return ended is not None and len(self.trial_levels(trial)) == int(ended["steps"]) + 1
+        if not wait_for(complete, timeout):
+            raise TrialError(f"trial {trial} did not end within {timeout} s")
+        return self.event(contract.TRIAL_ENDED, trial)
+
+    def trial_levels(self, trial: int) -> np.ndarray:
+        """True levels of ``trial`` from its initial state on, in step order."""
+        started = self.event(contract.TRIAL_STARTED, trial)
+        ended = self.event(contract.TRIAL_ENDED, trial)
+        if started is None:
+            return np.empty((0, model.N_TANKS))
+        first = int(started["stamp_ns"])
+        last = int(ended["stamp_ns"]) if ended else float("inf")
+        with self._lock:
+            stamps = sorted(s for s in self.true_levels if first <= s <= last)
+            return np.array([self.true_levels[s] for s in stamps]).reshape(-1, model.N_TANKS)
