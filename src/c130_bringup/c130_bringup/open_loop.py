@@ -38,7 +38,8 @@ def main(argv=None):
     for node in nodes:
         node.start()
     try:
-        with ros_session(domain_id, TrialClient) as client:
+        with ros_session(domain_id) as session:
+            client = session.add(TrialClient)
             client.wait_ready()
             started = client.start_trial()
             trial = int(started["trial"])

@@ -24,26 +24,40 @@ class TrialError(RuntimeError):
     """The graph did not do what a trial needs in time."""
 
 
-@contextmanager
-def ros_session(domain_id: int, *node_classes, **node_kwargs):
-    """A private rclpy context on ``domain_id`` with the given nodes spun in a daemon
-    thread; torn down in order (executor, context, thread, nodes) whatever happens."""
-    context = Context()
-    rclpy.init(args=[], context=context, domain_id=domain_id)
-    nodes = [cls(context=context, **node_kwargs) for cls in node_classes]
-    executor = SingleThreadedExecutor(context=context)
-    for node in nodes:
-        executor.add_node(node)
-    thread = threading.Thread(target=executor.spin, daemon=True)
-    thread.start()
-    try:
-        yield nodes[0] if len(nodes) == 1 else nodes
-    finally:
-        executor.shutdown()
-        context.try_shutdown()
-        thread.join(timeout=5)
-        for node in nodes:
+class RosSession:
+    """A private rclpy context with an executor spinning in a daemon thread."""
+
+    def __init__(self, domain_id: int):
+        self.context = Context()
+        rclpy.init(args=[], context=self.context, domain_id=domain_id)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.nodes: list[Node] = []
+        self.thread = threading.Thread(target=self.executor.spin, daemon=True)
+        self.thread.start()
+
+    def add(self, node_class, **kwargs):
+        """Create ``node_class(context=..., **kwargs)`` and spin it; returns the node."""
+        node = node_class(context=self.context, **kwargs)
+        self.nodes.append(node)
+        self.executor.add_node(node)
+        return node
+
+    def close(self) -> None:
+        """In order: executor, context, thread, nodes."""
+        self.executor.shutdown()
+        self.context.try_shutdown()
+        self.thread.join(timeout=5)
+        for node in self.nodes:
             node.destroy_node()
+
+
+@contextmanager
+def ros_session(domain_id: int):
+    session = RosSession(domain_id)
+    try:
+        yield session
+    finally:
+        session.close()
 
 
 def _call(client, timeout: float):

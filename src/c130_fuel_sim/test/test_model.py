@@ -1,0 +1,205 @@
+"""The model against values computed by hand from model.md's equations."""
+import numpy as np
+import pytest
+
+from c130_fuel_sim import metrics, model
+from c130_fuel_sim.plant import FuelPlant, NoiseSpec, run_trial
+
+FULL = [100.0] * 6
+CLOSED = [0] * 6
+T1_LEAK = model.Leak(fault=1).drain()
+
+
+def valves(*open_names):
+    return [1 if name in open_names else 0 for name in model.VALVES]
+
+
+@pytest.mark.parametrize("levels, expected", [
+    # both sides have the demand: each side's outer tank gives 10
+    (FULL, [90, 100, 100, 100, 100, 90]),
+    # the left drains outer, then inner, then auxiliary: 5 + 3 + 2
+    ([5, 3, 50, 50, 50, 50], [0, 0, 48, 50, 50, 40]),
+    # only the left has 10: the right gives its 6, the left covers the deficit (14)
+    ([20, 0, 0, 4, 2, 0], [6, 0, 0, 0, 0, 0]),
+    # only the right has 10: the mirror image
+    ([0, 2, 4, 0, 0, 20], [0, 0, 0, 0, 0, 6]),
+    # the left has 10 but not all of the right's deficit: it gives all its 12
+    ([12, 0, 0, 0, 0, 3], [0, 0, 0, 0, 0, 0]),
+    # neither side has 10: each gives everything
+    ([3, 2, 1, 4, 0, 1], [0, 0, 0, 0, 0, 0]),
+])
+def test_pump_allocation_branches(levels, expected):
+    np.testing.assert_allclose(model.step(levels, CLOSED), expected)
+
+
+def test_transfer_with_two_open_valves():
+    # after pumping T1 = 90, T2 = 100; conduit mean 95; each closes 1/4 of its gap
+    np.testing.assert_allclose(model.step(FULL, valves("V1", "V2")),
+                               [91.25, 98.75, 100, 100, 100, 90])
+
+
+def test_transfer_with_three_open_valves():
+    # post-pump 90, 100, 90 open: mean 280/3
+    mean = 280 / 3
+    expected = [90 + (mean - 90) / 4, 100 + (mean - 100) / 4, 100, 100, 100,
+                90 + (mean - 90) / 4]
+    np.testing.assert_allclose(model.step(FULL, valves("V1", "V2", "V4")), expected)
+
+
+def test_no_open_valve_moves_no_fuel_between_tanks():
+    np.testing.assert_allclose(model.step([50, 10, 90, 20, 70, 30], CLOSED),
+                               [40, 10, 90, 20, 70, 20])
+
+
+def test_leak_drains_one_eighth_of_the_post_pump_level():
+    np.testing.assert_allclose(model.step(FULL, CLOSED, T1_LEAK),
+                               [90 - 90 / 8, 100, 100, 100, 100, 90])
+
+
+def test_leak_and_transfer_act_together_on_post_pump_levels():
+    # T1: 90 + (95 - 90)/4 - 90/8 = 80; T2: 100 + (95 - 100)/4 = 98.75
+    np.testing.assert_allclose(model.step(FULL, valves("V1", "V2"), T1_LEAK),
+                               [80, 98.75, 100, 100, 100, 90])
+
+
+def test_leak_respects_its_onset_step():
+    leak = model.Leak(fault=3, leak_constant=4.0, onset_step=2)
+    np.testing.assert_array_equal(leak.drain(1), np.zeros(6))
+    np.testing.assert_array_equal(leak.drain(2), [0, 0, 0.25, 0, 0, 0])
+
+
+def test_levels_never_go_below_zero():
+    assert model.step([1, 0, 0, 0, 0, 1], CLOSED, model.Leak(1, leak_constant=0.5).drain()).min() == 0
+
+
+def test_batch_step_equals_one_at_a_time():
+    levels = np.array([70, 35, 90, 20, 64, 50.0])
+    batch = model.step(levels, model.ACTIONS, T1_LEAK)
+    assert batch.shape == (64, 6)
+    for action, expected in zip(model.ACTIONS, batch):
+        np.testing.assert_array_equal(model.step(levels, action, T1_LEAK), expected)
+    states = np.stack([levels, np.full(6, 50.0)])
+    many = model.step(states[:, None, :], model.ACTIONS[None], T1_LEAK)
+    assert many.shape == (2, 64, 6)
+    np.testing.assert_array_equal(many[0], batch)
+
+
+def test_action_numbering():
+    assert model.ACTIONS.shape == (64, 6)
+    np.testing.assert_array_equal(model.ACTIONS[0], CLOSED)
+    np.testing.assert_array_equal(model.ACTIONS[63], [1] * 6)
+    np.testing.assert_array_equal(model.ACTIONS[32], valves("V1"))
+    np.testing.assert_array_equal(model.action_index(model.ACTIONS), np.arange(64))
+
+
+def test_imbalance_reward_hierarchy_by_hand():
+    levels = np.array([100, 90, 80, 70, 60, 50.0])
+    # 3(100-50) + 2(90-60) + (80-70) = 150 + 60 + 10
+    assert model.imbalance(levels) == 220
+    assert model.imbalance(levels[::-1]) == 220
+    assert model.reward(FULL) == pytest.approx(2.0)
+    assert model.reward(levels) == pytest.approx(450 / 600 + 1 / 221)
+    # H = 1 + floor(log10(1 + D))
+    for d, h in ((0, 1), (8.9, 1), (9, 2), (98, 2), (99, 3), (220, 3)):
+        assert model.hierarchy([d / 3, 0, 0, 0, 0, 0]) == h, d
+
+
+def test_terminal_test_is_total_at_most_five():
+    assert model.is_terminal([1, 1, 1, 1, 1, 0])
+    assert not model.is_terminal([1, 1, 1, 1, 1, 0.01])
+
+
+def test_fuel_accounting_engine_demand_plus_leak():
+    """What leaves the tanks in a step is the engines' 20 plus the leak's P_T1 / 8,
+    where P_T1 = T1 - 10 while the outer tank alone feeds the left engine."""
+    run = run_trial(FuelPlant(leak=model.Leak(fault=1)), lambda measured, k: CLOSED)
+    levels = run["true_levels"]
+    for before, after in zip(levels[:-1], levels[1:]):
+        if before[0] < 10:
+            break
+        leaked = (before[0] - 10) / 8
+        assert before.sum() - after.sum() == pytest.approx(20 + leaked)
+    # Transfers move fuel but never make or lose it.
+    rng = np.random.default_rng(1)
+    state = np.array([80, 30, 65, 90, 10, 55.0])
+    for action in model.ACTIONS[rng.integers(0, 64, 20)]:
+        assert model.step(state, action).sum() == pytest.approx(model.step(state, CLOSED).sum())
+
+
+@pytest.mark.parametrize("left, right", [(1, 6), (2, 5), (3, 4)])
+def test_mirror_leaks_give_the_same_imbalance_series(left, right):
+    rng = np.random.default_rng(left)
+    actions = model.ACTIONS[rng.integers(0, 64, 40)]
+    runs = [run_trial(FuelPlant(leak=model.Leak(fault=fault)), policy)
+            for fault, policy in ((left, lambda m, k: actions[k]),
+                                  (right, lambda m, k: actions[k][::-1]))]
+    a, b = (metrics.imbalance_series(run["true_levels"]) for run in runs)
+    np.testing.assert_allclose(a, b, atol=1e-9)
+    np.testing.assert_allclose(runs[0]["true_levels"], runs[1]["true_levels"][:, ::-1])
+
+
+@pytest.mark.parametrize("fault", range(7))
+def test_open_loop_trial_per_fault(fault):
+    run = run_trial(FuelPlant(leak=model.Leak(fault=fault)), lambda measured, k: CLOSED)
+    levels = run["true_levels"]
+    np.testing.assert_array_equal(levels[0], FULL)
+    assert 24 <= len(levels) - 1 <= 31
+    assert model.is_terminal(levels[-1]) and not model.is_terminal(levels[-2])
+    series = metrics.imbalance_series(levels)
+    if fault == 0:
+        assert series.max() == 0
+    else:
+        assert series.max() > 50
+        # the leaking tank is never fuller than its mirror image
+        mirror = model.N_TANKS - fault
+        assert (levels[:, fault - 1] <= levels[:, mirror] + 1e-9).all()
+
+
+def test_sensor_noise_perturbs_only_measurements():
+    sigma, seed = 0.05, 7
+    plant = FuelPlant(noise=NoiseSpec(sigma, "sensor"), seed=seed)
+    expected_gain = np.random.default_rng(seed).normal(1.0, sigma, 6)
+    np.testing.assert_allclose(plant.measure(), 100 * expected_gain)
+    plant.step(CLOSED)
+    np.testing.assert_allclose(plant.levels, [90, 100, 100, 100, 100, 90])
+
+
+def test_process_noise_perturbs_the_state_after_each_step():
+    sigma, seed = 0.05, 7
+    plant = FuelPlant(noise=NoiseSpec(sigma, "process"), seed=seed)
+    np.testing.assert_array_equal(plant.measure(), FULL)
+    gain = np.random.default_rng(seed).normal(1.0, sigma, 6)
+    plant.step(CLOSED)
+    np.testing.assert_allclose(plant.levels, np.array([90, 100, 100, 100, 100, 90]) * gain)
+    np.testing.assert_array_equal(plant.measure(), plant.levels)
+
+
+def test_same_seed_same_noisy_trial_and_reset_restores():
+    def run(seed):
+        plant = FuelPlant(noise=NoiseSpec(0.1, "sensor"), leak=model.Leak(2), seed=seed)
+        return run_trial(plant, lambda measured, k: measured > measured.mean())
+    a, b, c = run(3), run(3), run(4)
+    for key in a:
+        np.testing.assert_array_equal(a[key], b[key])
+    assert not np.array_equal(a["measured_levels"], c["measured_levels"])
+
+
+def test_invalid_scenarios_and_noise_are_refused():
+    with pytest.raises(ValueError, match="fault"):
+        model.Leak(fault=7)
+    with pytest.raises(ValueError, match="leak_constant"):
+        model.Leak(fault=1, leak_constant=0)
+    with pytest.raises(ValueError, match="sigma"):
+        NoiseSpec(-0.1)
+    with pytest.raises(ValueError, match="mode"):
+        NoiseSpec(0.1, "thermal")
+
+
+def test_metrics_on_a_hand_computed_series():
+    series = [0.0, 2.0, 4.0, 2.0]
+    assert metrics.max_imbalance(series) == 4.0
+    assert metrics.total_imbalance(series) == 1 + 3 + 3
+    levels = np.zeros((3, 6))
+    levels[:, 0] = [0, 1, 2]        # D = 3 * T1 = 0, 3, 6
+    assert metrics.trial_metrics(levels) == {"steps": 2, "max_imbalance": 6.0,
+                                             "total_imbalance": 1.5 + 4.5}

@@ -1,0 +1,69 @@
+"""Fixtures for tests that start real nodes: a ROS_DOMAIN_ID of the test's own, nodes
+started through ``ros2 run`` and always reaped, and an in-test rclpy session."""
+from __future__ import annotations
+
+import fcntl
+import os
+import random
+import shutil
+
+import pytest
+
+from c130_bringup.processes import NodeProcess, ros_args
+from c130_bringup.trial_client import ros_session
+
+# Fast DDS derives its ports from the domain id; ids above 232 do not fit in 16 bits.
+DOMAIN_IDS = range(120, 233)
+LOCK_DIR = "/tmp/c130_ftc_domain_locks"
+
+
+@pytest.fixture(scope="session", autouse=True)
+def _graph_prerequisites():
+    assert shutil.which("ros2"), "no ros2 on PATH: source ros2_ws/setup.bash"
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+
+
+@pytest.fixture
+def domain_id():
+    """A domain no other test, here or in a parallel run, is using: held by a file lock."""
+    os.makedirs(LOCK_DIR, exist_ok=True)
+    candidates = list(DOMAIN_IDS)
+    random.shuffle(candidates)
+    for candidate in candidates:
+        handle = open(os.path.join(LOCK_DIR, str(candidate)), "w")
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            handle.close()
+            continue
+        try:
+            yield candidate
+        finally:
+            handle.close()
+        return
+    pytest.fail("every test ROS_DOMAIN_ID is in use")
+
+
+@pytest.fixture
+def launch(domain_id, tmp_path):
+    """``launch(package, executable, params=..., params_file=...)`` starts a node on the
+    test's domain; every node is stopped when the test ends, pass or fail."""
+    started: list[NodeProcess] = []
+
+    def start(package, executable, params=None, params_file=None, extra_args=()):
+        node = NodeProcess(package, executable, [*extra_args, *ros_args(params, params_file)],
+                           env={"ROS_DOMAIN_ID": str(domain_id),
+                                "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"},
+                           log_path=str(tmp_path / f"{executable}-{len(started)}.log"))
+        started.append(node.start())
+        return node
+
+    yield start
+    for node in started:
+        node.stop()
+
+
+@pytest.fixture
+def session(domain_id):
+    with ros_session(domain_id) as ros:
+        yield ros

@@ -1,0 +1,47 @@
+"""Test-side nodes that talk to the plant over its topics."""
+from __future__ import annotations
+
+import threading
+
+import numpy as np
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+
+from c130_fuel_sim import contract, model
+
+
+class Commander(Node):
+    """Answers every measurement with ``policy(measured_levels, k)`` in lockstep, where k
+    counts the measurements it has answered; ``skip`` lists k it leaves unanswered."""
+
+    def __init__(self, policy, skip=(), **kwargs):
+        super().__init__("test_commander", **kwargs)
+        self.policy, self.skip = policy, set(skip)
+        self.answered = 0
+        self.seen: list[tuple[int, np.ndarray]] = []
+        self.lock = threading.Lock()
+        self.pub = self.create_publisher(JointState, contract.VALVE_CMD, contract.STREAM_QOS)
+        self.sub = self.create_subscription(JointState, contract.LEVELS, self._on_levels,
+                                            contract.STREAM_QOS)
+
+    def _on_levels(self, msg):
+        measured = contract.read_channels(msg, model.TANKS)
+        with self.lock:
+            k = len(self.seen)
+            self.seen.append((contract.stamp_ns(msg.header.stamp), measured))
+        if k in self.skip:
+            return
+        valves = self.policy(measured, k)
+        self.pub.publish(contract.valves_msg(msg.header.stamp, valves, "test_commander"))
+        self.answered += 1
+
+
+class Publisher(Node):
+    """A bare valve-command publisher for sending whatever a test likes."""
+
+    def __init__(self, **kwargs):
+        super().__init__("test_publisher", **kwargs)
+        self.pub = self.create_publisher(JointState, contract.VALVE_CMD, contract.STREAM_QOS)
+        self.levels: list[JointState] = []
+        self.sub = self.create_subscription(JointState, contract.LEVELS, self.levels.append,
+                                            contract.STREAM_QOS)

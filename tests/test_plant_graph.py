@@ -1,0 +1,154 @@
+"""The plant and the fault injector as real processes, driven over DDS from the test."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from c130_bringup.processes import wait_for
+from c130_bringup.trial_client import TrialClient
+from c130_fuel_sim import contract, model
+from c130_fuel_sim.plant import FuelPlant, NoiseSpec, run_trial
+from graph_helpers import Commander, Publisher
+
+OPEN = np.ones(6)
+CLOSED = np.zeros(6)
+
+
+def varied_policy(measured, k):
+    """Valve choices that change every step and depend on the measured (noisy) levels."""
+    return model.ACTIONS[(37 * k + int(measured.sum())) % 64]
+
+
+def start_graph(launch, session, plant_params, fault, **commander):
+    launch("c130_fuel_sim", "plant", {"autostart": False, **plant_params})
+    launch("c130_fuel_sim", "fault_injector", {"fault": fault})
+    node = session.add(Commander, **commander) if commander else session.add(Publisher)
+    client = session.add(TrialClient)
+    client.wait_ready()
+    assert wait_for(lambda: node.sub.get_publisher_count() and node.pub.get_subscription_count(),
+                    10.0)
+    return client, node
+
+
+@pytest.mark.parametrize("noise_mode", ["sensor", "process"])
+def test_lockstep_true_levels_equal_the_models_prediction(launch, session, noise_mode):
+    sigma, seed, fault = 0.05, 11, 2
+    client, _ = start_graph(launch, session, {"seed": seed, "noise_sigma": sigma,
+                                              "noise_mode": noise_mode, "command_timeout": 10.0},
+                            fault, policy=varied_policy)
+    trial = int(client.start_trial()["trial"])
+    ended = client.wait_trial_end(trial, timeout=60.0)
+
+    expected = run_trial(FuelPlant(noise=NoiseSpec(sigma, noise_mode), leak=model.Leak(fault),
+                                   seed=seed), varied_policy)["true_levels"]
+    np.testing.assert_array_equal(client.trial_levels(trial), expected)
+    assert (ended["outcome"], ended["missed_deadlines"], ended["rejected_commands"]) == \
+        ("completed", "0", "0")
+    assert (ended["fault"], ended["seed"], ended["noise_mode"]) == (str(fault), str(seed),
+                                                                   noise_mode)
+    assert int(ended["steps"]) == len(expected) - 1
+
+
+def rejected(client, reason):
+    return int(client.diagnostics.get(f"rejected_{reason}", 0))
+
+
+def test_malformed_commands_are_rejected_counted_and_never_applied(launch, session):
+    client, publisher = start_graph(launch, session, {"command_timeout": 60.0}, fault=1)
+    client.start_trial()
+    assert wait_for(lambda: len(publisher.levels) == 1, 10.0)
+    stamp0 = publisher.levels[0].header.stamp
+
+    def send(names=model.VALVES, positions=OPEN, stamp=stamp0):
+        publisher.pub.publish(contract.channels_msg(stamp, names, positions))
+
+    send(names=("V1", "V2", "VLA", "VRA", "V3", "V9"))
+    send(names=model.VALVES[:4], positions=OPEN[:4])
+    send(positions=[1, 0, float("nan"), 0, 0, 1])
+    send(positions=[1, 0, float("inf"), 0, 0, 1])
+    send(positions=[1, 0, 0.5, 0, 0, 1])
+    send(stamp=contract.sim_time(5, 1.0))
+    assert wait_for(lambda: int(client.diagnostics.get("rejected_total", 0)) == 6, 10.0)
+    assert {reason: rejected(client, reason) for reason in
+            ("names", "non_finite", "not_binary", "future_stamp")} == \
+        {"names": 2, "non_finite": 2, "not_binary": 1, "future_stamp": 1}
+    assert len(client.true_levels) == 1, "a rejected command moved the plant"
+
+    send()  # the valid answer to step 0
+    assert wait_for(lambda: len(client.true_levels) == 2, 10.0)
+    send()  # answers step 0 again: stale now
+    assert wait_for(lambda: rejected(client, "stale_stamp") == 1, 10.0)
+    levels = client.trial_levels(0)
+    np.testing.assert_array_equal(levels[1], model.step(levels[0], OPEN, model.Leak(1).drain()))
+    assert len(client.true_levels) == 2
+
+
+def test_a_missed_deadline_holds_the_valves(launch, session):
+    alternate = lambda measured, k: OPEN if k % 2 == 0 else CLOSED  # noqa: E731
+    client, commander = start_graph(launch, session, {"command_timeout": 0.3}, fault=3,
+                                    policy=alternate, skip=(1,))
+    trial = int(client.start_trial()["trial"])
+    ended = client.wait_trial_end(trial, timeout=60.0)
+
+    held = lambda measured, k: OPEN if k in (0, 1) else alternate(measured, k)  # noqa: E731
+    expected = run_trial(FuelPlant(leak=model.Leak(3)), held)["true_levels"]
+    np.testing.assert_array_equal(client.trial_levels(trial), expected)
+    assert ended["missed_deadlines"] == "1"
+    assert int(client.diagnostics["missed_deadlines"]) == 1
+
+
+def test_reset_starts_a_new_trial_with_the_next_seed_and_scenario(launch, session):
+    faults, seed = [1, 2, 3, 4, 5, 6], 5
+    launch("c130_fuel_sim", "plant", {"autostart": False, "seed": 40, "command_timeout": 60.0})
+    launch("c130_fuel_sim", "fault_injector", {"draw": "random", "faults": faults, "seed": seed})
+    client = session.add(TrialClient)
+    client.wait_ready()
+    rng = np.random.default_rng(seed)
+    draws = [int(rng.choice(faults)) for _ in range(3)]  # the first is drawn at start-up
+
+    first = client.start_trial()
+    assert wait_for(lambda: len(client.trial_levels(0)) == 1, 10.0)
+    second = client.start_trial()
+    aborted = client.event(contract.TRIAL_ENDED, 0)
+    assert (first["trial"], first["seed"], first["fault"]) == ("0", "40", str(draws[1]))
+    assert (second["trial"], second["seed"], second["fault"]) == ("1", "41", str(draws[2]))
+    assert aborted["outcome"] == "aborted" and aborted["steps"] == "0"
+    assert int(second["stamp_ns"]) > int(aborted["stamp_ns"]), "sim time must never go back"
+    assert wait_for(lambda: len(client.trial_levels(1)) == 1, 10.0)
+    np.testing.assert_array_equal(client.trial_levels(1)[0], model.initial_levels())
+
+
+def test_realtime_mode_steps_on_its_own_with_the_latest_command(launch, session):
+    client, _ = start_graph(launch, session, {"mode": "realtime", "rate": 40.0}, fault=6)
+    trial = int(client.start_trial()["trial"])
+    ended = client.wait_trial_end(trial, timeout=30.0)
+    expected = run_trial(FuelPlant(leak=model.Leak(6)), lambda m, k: CLOSED)["true_levels"]
+    np.testing.assert_array_equal(client.trial_levels(trial), expected)
+    assert ended["mode"] == "realtime"
+
+
+@pytest.mark.parametrize("executable, args, names", [
+    ("plant", ["-p", "noise_sigma:=-0.1"], "noise_sigma"),
+    ("plant", ["-p", "mode:=fast"], "mode"),
+    ("plant", ["-p", "command_timeout:=0.0"], "command_timeout"),
+    ("plant", ["-p", "seed:=1.5"], "seed"),
+    ("plant", ["-p", "noise_mod:=sensor"], "noise_mod"),
+    ("fault_injector", ["-p", "fault:=7"], "fault"),
+    ("fault_injector", ["-p", "faults:=[1,9]"], "faults"),
+    ("fault_injector", ["-p", "leak_constant:=0.0"], "leak_constant"),
+])
+def test_an_invalid_parameter_stops_the_node_with_its_name(launch, executable, args, names):
+    node = launch("c130_fuel_sim", executable, extra_args=["--ros-args", *args])
+    assert wait_for(lambda: node.poll() is not None, 20.0), "the node kept running"
+    output = node.output()
+    assert node.poll() == 2
+    assert f"parameter '{names}'" in output and "Traceback" not in output
+    assert len(output.strip().splitlines()) == 1, output
+
+
+def test_an_invalid_value_in_a_params_file_stops_the_node(launch, tmp_path):
+    params = tmp_path / "plant.yaml"
+    params.write_text("plant:\n  ros__parameters:\n    noise_mode: thermal\n")
+    node = launch("c130_fuel_sim", "plant", params_file=params)
+    assert wait_for(lambda: node.poll() is not None, 20.0)
+    assert node.poll() == 2 and "parameter 'noise_mode' is 'thermal'" in node.output()
