@@ -145,6 +145,13 @@ def run_node(make_node: Callable[[], Node], name: str, args=None) -> None:
         print(f"[{name}] {err}", file=sys.stderr)
         rclpy.try_shutdown()
         sys.exit(2)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        rclpy.try_shutdown()
+        return
+    except Exception:
+        if not rclpy.ok():  # a signal shut the context down while the node was being built
+            return
+        raise
     try:
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):

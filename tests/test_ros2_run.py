@@ -1,0 +1,42 @@
+"""Our ``ros2 run`` resolves executables through the ament index like ros2run, and a node
+it starts stops cleanly on SIGINT and SIGTERM."""
+import signal
+import subprocess
+
+import pytest
+
+from c130_bringup.processes import wait_for
+from graph_helpers import Publisher
+
+
+def ros2(*args):
+    return subprocess.run(["ros2", *args], capture_output=True, text=True, timeout=60)
+
+
+def test_unknown_package_and_executable_are_named():
+    result = ros2("run", "no_such_package", "plant")
+    assert result.returncode == 1 and "Package 'no_such_package' not found" in result.stderr
+    result = ros2("run", "c130_fuel_sim", "no_such_node")
+    assert result.returncode == 1
+    assert "'no_such_node' is not an executable of package 'c130_fuel_sim'" in result.stderr
+    assert "fault_injector, plant" in result.stderr
+
+
+def test_other_verbs_are_refused_clearly():
+    result = ros2("topic", "list")
+    assert result.returncode == 2 and "verb 'topic' is not provided" in result.stderr
+
+
+def test_ros_args_pass_through_and_the_exit_status_comes_back():
+    result = ros2("run", "c130_fuel_sim", "plant", "--ros-args", "-p", "rate:=-3.0")
+    assert result.returncode == 2 and "parameter 'rate'" in result.stderr
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_a_node_stops_cleanly_on_a_signal(launch, session, sig):
+    node = launch("c130_fuel_sim", "plant")
+    probe = session.add(Publisher)
+    assert wait_for(lambda: probe.sub.get_publisher_count() > 0, 20.0), "the plant never came up"
+    node.proc.send_signal(sig)
+    assert wait_for(lambda: node.poll() is not None, 10.0), "the node ignored the signal"
+    assert node.poll() == 0 and node.output() == "", node.output()
