@@ -84,9 +84,9 @@ class TrialClient(Node):
             self.create_subscription(JointState, contract.TRUE_LEVELS, self._on_levels,
                                      contract.STREAM_QOS),
             self.create_subscription(DiagnosticArray, contract.TRIAL_EVENTS, self._on_event,
-                                     contract.STREAM_QOS),
+                                     contract.EVENT_QOS),
             self.create_subscription(DiagnosticArray, contract.DIAGNOSTICS,
-                                     self._on_diagnostics, contract.STREAM_QOS),
+                                     self._on_diagnostics, contract.EVENT_QOS),
             self.create_subscription(DiagnosticArray, contract.LEAK, self._on_leak,
                                      contract.LATCHED_QOS),
         ]

@@ -12,9 +12,13 @@ topic                  type                        publisher   subscribers
 /fuel/imbalance        sensor_msgs/JointState      plant       recorder
 /fuel/valve_cmd        sensor_msgs/JointState      controller  plant, recorder
 /clock                 rosgraph_msgs/Clock         plant       anyone with use_sim_time
-/trial/events          diagnostic_msgs/DiagnosticArray  plant  campaign, controllers, recorder
-/diagnostics           diagnostic_msgs/DiagnosticArray  plant  recorder
 =====================  ==========================  ==========  ===========================
+
+Events (RELIABLE, TRANSIENT_LOCAL, KEEP_LAST 10: a node that joins late, or a reader the
+plant's writer matches only after it has published, still gets the recent ones):
+/trial/events (plant -> campaign, controllers, recorder: trial started / ended) and
+/diagnostics (plant -> anyone: armed scenario, rejected commands, missed deadlines),
+both diagnostic_msgs/DiagnosticArray.
 
 Announcements (TRANSIENT_LOCAL, depth 1, so late joiners see the current one):
 /fuel/leak (fault injector -> plant) and /fuel/diagnosis (fault injector -> controllers),
@@ -53,6 +57,9 @@ DIAGNOSIS = "/fuel/diagnosis"
 STREAM_QOS = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST,
                         reliability=ReliabilityPolicy.RELIABLE,
                         durability=DurabilityPolicy.VOLATILE)
+EVENT_QOS = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST,
+                       reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.TRANSIENT_LOCAL)
 LATCHED_QOS = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,
                          reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -65,8 +72,8 @@ TOPICS = {
     IMBALANCE: (JointState, STREAM_QOS),
     VALVE_CMD: (JointState, STREAM_QOS),
     CLOCK: (Clock, STREAM_QOS),
-    TRIAL_EVENTS: (DiagnosticArray, STREAM_QOS),
-    DIAGNOSTICS: (DiagnosticArray, STREAM_QOS),
+    TRIAL_EVENTS: (DiagnosticArray, EVENT_QOS),
+    DIAGNOSTICS: (DiagnosticArray, EVENT_QOS),
     LEAK: (DiagnosticArray, LATCHED_QOS),
     DIAGNOSIS: (DiagnosticArray, LATCHED_QOS),
 }
