@@ -11,6 +11,7 @@ topic                  type                        publisher   subscribers
 /fuel/valves           sensor_msgs/JointState      plant       recorder
 /fuel/imbalance        sensor_msgs/JointState      plant       recorder
 /fuel/valve_cmd        sensor_msgs/JointState      controller  plant, recorder
+/controller/decisions  sensor_msgs/JointState      controller  recorder, evaluation
 /clock                 rosgraph_msgs/Clock         plant       anyone with use_sim_time
 =====================  ==========================  ==========  ===========================
 
@@ -48,6 +49,7 @@ TRUE_LEVELS = "/fuel/true_levels"
 VALVES = "/fuel/valves"
 IMBALANCE = "/fuel/imbalance"
 VALVE_CMD = "/fuel/valve_cmd"
+DECISIONS = "/controller/decisions"
 CLOCK = "/clock"
 TRIAL_EVENTS = "/trial/events"
 DIAGNOSTICS = "/diagnostics"
@@ -71,6 +73,7 @@ TOPICS = {
     VALVES: (JointState, STREAM_QOS),
     IMBALANCE: (JointState, STREAM_QOS),
     VALVE_CMD: (JointState, STREAM_QOS),
+    DECISIONS: (JointState, STREAM_QOS),
     CLOCK: (Clock, STREAM_QOS),
     TRIAL_EVENTS: (DiagnosticArray, EVENT_QOS),
     DIAGNOSTICS: (DiagnosticArray, EVENT_QOS),
@@ -79,6 +82,13 @@ TOPICS = {
 }
 
 IMBALANCE_CHANNELS = ("imbalance",)
+#: What a controller spent on each command, stamped like the command it goes with.
+DECISION_CHANNELS = ("action", "decision_time_ms", "model_evaluations")
+#: A controller reads only the newest measurement: in realtime mode it answers that one
+#: and the ones it had no time for are dropped (in lockstep there is only ever one).
+NEWEST_QOS = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,
+                        reliability=ReliabilityPolicy.RELIABLE,
+                        durability=DurabilityPolicy.VOLATILE)
 
 # Status names inside the DiagnosticArray messages.
 TRIAL_STATUS = "trial"

@@ -30,6 +30,8 @@ EMPTY_TOTAL = 5.0
 #: Tanks each side pumps from, in the order the pumps empty them (outer, inner, auxiliary).
 LEFT_PUMP_ORDER = (0, 1, 2)
 RIGHT_PUMP_ORDER = (5, 4, 3)
+_PUMP_ORDER = np.array(LEFT_PUMP_ORDER + RIGHT_PUMP_ORDER)
+_PUMP_ORDER_INVERSE = np.argsort(_PUMP_ORDER)
 
 #: All 64 valve configurations. Action ``a`` opens valve ``i`` when bit ``5 - i`` of ``a``
 #: is set, so V1 is the most significant bit: action 0 closes every valve, 63 opens all.
@@ -105,23 +107,15 @@ def hierarchy(levels) -> np.ndarray:
 def _pump(levels: np.ndarray, dt: float) -> np.ndarray:
     """Levels after the engines have drawn their demand (steps 1 and 2 of model.md)."""
     demand = ENGINE_DEMAND_RATE * dt
-    left = levels[..., list(LEFT_PUMP_ORDER)].sum(axis=-1)
-    right = levels[..., list(RIGHT_PUMP_ORDER)].sum(axis=-1)
-    left_ok, right_ok = left >= demand, right >= demand
-    # A side short of fuel gives all it has; the other covers its deficit if it can.
-    left_supply = np.where(right_ok, np.minimum(left, demand), left)
-    right_supply = np.where(left_ok, np.minimum(right, demand), right)
-    left_supply = np.where(left_ok & ~right_ok, np.minimum(left, 2 * demand - right), left_supply)
-    right_supply = np.where(right_ok & ~left_ok, np.minimum(right, 2 * demand - left), right_supply)
-
-    pumped = levels.copy()
-    for order, supply in ((LEFT_PUMP_ORDER, left_supply), (RIGHT_PUMP_ORDER, right_supply)):
-        remaining = supply
-        for tank in order:
-            taken = np.minimum(pumped[..., tank], remaining)
-            pumped[..., tank] -= taken
-            remaining = remaining - taken
-    return pumped
+    sides = levels[..., _PUMP_ORDER].reshape(*levels.shape[:-1], 2, 3)
+    totals = sides.sum(axis=-1)
+    # Each side supplies its demand, or all it has; a side that has its demand also covers
+    # the other's deficit as far as it can. The four cases of model.md in one expression:
+    supply = np.minimum(totals, np.maximum(demand, 2 * demand - totals[..., ::-1]))
+    # In pump order each tank gives what is still owed after the tanks before it.
+    owed = supply[..., None] - (np.cumsum(sides, axis=-1) - sides)
+    pumped = sides - np.clip(owed, 0.0, sides)
+    return pumped.reshape(levels.shape)[..., _PUMP_ORDER_INVERSE]
 
 
 def step(levels, valves, drain=None, dt: float = 1.0) -> np.ndarray:
@@ -130,17 +124,18 @@ def step(levels, valves, drain=None, dt: float = 1.0) -> np.ndarray:
     ``drain`` is the per-tank leak rate (``Leak.drain``); ``None`` means no leak. Conduit
     transfer and leak both act on the post-pump levels, applied together (model.md 3-4).
     """
-    levels = np.asarray(levels, dtype=float)
     valves = np.asarray(valves, dtype=float)
-    levels, valves = np.broadcast_arrays(levels, valves)
+    levels = np.asarray(levels, dtype=float)
+    if levels.shape != valves.shape:
+        levels = np.broadcast_to(levels, np.broadcast_shapes(levels.shape, valves.shape))
     pumped = _pump(levels, dt)
     n_open = valves.sum(axis=-1, keepdims=True)
-    conduit = np.divide((valves * pumped).sum(axis=-1, keepdims=True), n_open,
-                        out=np.zeros_like(n_open), where=n_open > 0)
-    nxt = pumped + valves * (conduit - pumped) * dt / CONDUIT_RESISTANCE
+    # With no valve open the numerator is 0, and so is the conduit mean (model.md: p = 0).
+    conduit = (valves * pumped).sum(axis=-1, keepdims=True) / np.maximum(n_open, 1.0)
+    nxt = pumped + valves * (conduit - pumped) * (dt / CONDUIT_RESISTANCE)
     if drain is not None:
-        nxt = nxt - np.asarray(drain) * pumped * dt
-    return np.maximum(nxt, 0.0)
+        nxt -= np.asarray(drain) * pumped * dt
+    return np.maximum(nxt, 0.0, out=nxt)
 
 
 def initial_levels() -> np.ndarray:

@@ -47,7 +47,8 @@ class PlantNode(Node):
 
         self._pub = {topic: self.create_publisher(msg_type, topic, qos)
                      for topic, (msg_type, qos) in contract.TOPICS.items()
-                     if topic not in (contract.VALVE_CMD, contract.LEAK, contract.DIAGNOSIS)}
+                     if topic not in (contract.VALVE_CMD, contract.DECISIONS, contract.LEAK,
+                                      contract.DIAGNOSIS)}
         self.create_subscription(JointState, contract.VALVE_CMD, self._on_command,
                                  contract.STREAM_QOS)
         self.create_subscription(DiagnosticArray, contract.LEAK, self._on_leak,

@@ -1,0 +1,109 @@
+"""What every controller shares: seeding, the diagnosis it predicts with, and the
+account of what each decision cost. The baselines live here too: they are nothing else.
+
+A controller sees only measured levels and the diagnosis. ``diagnose(leak)`` hands it a
+fault known from trial step ``leak.onset_step`` on; until then it predicts with the
+nominal model. Whenever the model it predicts with changes (the first decision of a
+trial, and each new diagnosis) it calls ``on_new_model``: where the RL controllers learn.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from c130_fuel_sim import model
+from c130_fuel_sim.plant import NoiseSpec
+
+from .prediction import PredictionModel
+
+
+@dataclass(frozen=True)
+class Decision:
+    action: int
+    """Action number (``model.ACTIONS[action]`` are the valves)."""
+    model_evaluations: int
+    """Single-state model steps this decision spent, learning included."""
+
+    @property
+    def valves(self) -> np.ndarray:
+        return model.ACTIONS[self.action]
+
+
+class Controller:
+    """Base class: subclasses implement ``choose`` and, if they learn, ``on_new_model``."""
+
+    name = "controller"
+
+    def __init__(self, dt: float = 1.0, noise: NoiseSpec | None = None, seed: int = 0):
+        self.dt = dt
+        self.noise = noise or NoiseSpec()
+        self.reset(seed)
+
+    def reset(self, seed) -> None:
+        """The initial state, with a generator seeded from ``seed`` (an int or a sequence
+        of ints, e.g. (controller seed, trial seed))."""
+        self.rng = np.random.default_rng(seed)
+        self.diagnosis: model.Leak | None = None
+        self.predict: PredictionModel | None = None
+
+    def diagnose(self, leak: model.Leak) -> None:
+        self.diagnosis = leak
+
+    def known_fault(self, step_index: int) -> model.Leak:
+        """The fault as the controller knows it at ``step_index`` (present from now on)."""
+        if self.diagnosis is None or step_index < self.diagnosis.onset_step:
+            return model.NO_LEAK
+        return model.Leak(self.diagnosis.fault, self.diagnosis.leak_constant)
+
+    def act(self, measured, step_index: int) -> Decision:
+        known = self.known_fault(step_index)
+        if self.predict is None or self.predict.leak != known:
+            self.predict = PredictionModel(known, self.dt, self.noise, self.rng)
+            self.on_new_model()
+            spent_before = 0  # the learning counts towards this decision
+        else:
+            spent_before = self.predict.evaluations
+        action = self.choose(np.asarray(measured, dtype=float))
+        return Decision(int(action), self.predict.evaluations - spent_before)
+
+    def on_new_model(self) -> None:
+        """Called when the prediction model changes; learners learn here."""
+
+    def choose(self, measured: np.ndarray) -> int:
+        raise NotImplementedError
+
+
+class NoControl(Controller):
+    """Every valve closed: the open-loop trial every other controller must beat."""
+
+    name = "none"
+
+    def choose(self, measured):
+        return 0
+
+
+class AllOpen(Controller):
+    """Every valve open. Greedy action selection on the paper's linear Q opens valve i
+    exactly when w_i > 0, whatever the state: with all weights positive the RL controllers
+    are this fixed configuration, so they must be compared with it."""
+
+    name = "all_open"
+
+    def choose(self, measured):
+        return len(model.ACTIONS) - 1
+
+
+class RandomValves(Controller):
+    """A valve configuration drawn uniformly at every step."""
+
+    name = "random"
+
+    def choose(self, measured):
+        return int(self.rng.integers(len(model.ACTIONS)))
+
+
+def trial_seed(controller_seed: int, plant_seed: int) -> list[int]:
+    """The seed a controller resets with for a trial: new every trial, the same for the
+    same trial whether it runs through DDS or in-process."""
+    return [int(controller_seed), int(plant_seed)]

@@ -1,0 +1,180 @@
+"""One node for every controller: ``ros2 run c130_ftc_controllers <name>``.
+
+It follows the plant's trials from /trial/events (transient local, so a controller started
+late or restarted mid-run still learns the current trial), predicts with the diagnosis
+of the trial's scenario, and answers each measurement on /fuel/valve_cmd with the stamp
+it answers, reporting on /controller/decisions what the decision cost. A measurement it
+cannot place yet (its trial's start event, or its scenario's diagnosis, has not arrived)
+waits until it can; a measurement no newer than the last one answered is dropped.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+from diagnostic_msgs.msg import DiagnosticArray
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
+
+from c130_fuel_sim import contract, model
+from c130_fuel_sim.node_support import ParameterError, declare_params, run_node
+
+from . import registry
+from .controller import trial_seed
+
+
+@dataclass
+class Trial:
+    number: int
+    start_ns: int
+    dt: float
+    plant_seed: int
+    scenario_id: int
+    end_ns: int | None = None
+
+    def contains(self, stamp_ns: int) -> bool:
+        return self.start_ns <= stamp_ns and (self.end_ns is None or stamp_ns <= self.end_ns)
+
+    def step_index(self, stamp_ns: int) -> int:
+        return round((stamp_ns - self.start_ns) / (self.dt * 1e9))
+
+
+class ControllerNode(Node):
+    def __init__(self, kind: str, **kwargs):
+        super().__init__(kind, **kwargs)
+        self.kind = kind
+        self.table = registry.parameters(kind)
+        declare_params(self, self.table)
+        self.controller = self._build(self._values())
+        self.add_on_set_parameters_callback(self._check_combination)
+        self.trial: Trial | None = None
+        self.diagnoses: dict[int, model.Leak] = {}
+        self.waiting: JointState | None = None
+        self.last_answered_ns = -1
+        self.resets = 0
+
+        self.command_pub = self.create_publisher(JointState, contract.VALVE_CMD,
+                                                 contract.STREAM_QOS)
+        self.decision_pub = self.create_publisher(JointState, contract.DECISIONS,
+                                                  contract.STREAM_QOS)
+        self.create_subscription(JointState, contract.LEVELS, self._on_levels,
+                                 contract.NEWEST_QOS)
+        self.create_subscription(DiagnosticArray, contract.DIAGNOSIS, self._on_diagnosis,
+                                 contract.LATCHED_QOS)
+        self.create_subscription(DiagnosticArray, contract.TRIAL_EVENTS, self._on_event,
+                                 contract.EVENT_QOS)
+        self.create_service(Trigger, "~/reset", self._on_reset)
+
+    # --- parameters --------------------------------------------------------------------
+    def _values(self, changes=()) -> dict:
+        values = {p.name: self.get_parameter(p.name).value for p in self.table}
+        values.update({p.name: p.value for p in changes})
+        return values
+
+    def _build(self, values):
+        try:
+            return registry.CONTROLLERS[self.kind].build(values)
+        except ValueError as err:  # a combination no single range can refuse
+            raise ParameterError(f"parameters {err}") from None
+
+    def _check_combination(self, parameters) -> SetParametersResult:
+        try:
+            self._build(self._values(parameters))
+        except ParameterError as err:
+            return SetParametersResult(successful=False, reason=str(err))
+        return SetParametersResult(successful=True)
+
+    # --- trials ------------------------------------------------------------------------
+    def _start(self, trial: Trial) -> None:
+        """A new trial: the current parameters, the initial state, a seed of its own."""
+        self.trial = trial
+        self._reset_controller(trial_seed(self.get_parameter("seed").value, trial.plant_seed))
+
+    def _reset_controller(self, seed) -> None:
+        self.controller = self._build(self._values())
+        self.controller.reset(seed)
+        if self.trial is not None and self.trial.scenario_id in self.diagnoses:
+            self.controller.diagnose(self.diagnoses[self.trial.scenario_id])
+
+    def _on_event(self, msg: DiagnosticArray) -> None:
+        values = contract.find_status(msg, contract.TRIAL_STATUS)
+        if values is None:
+            return
+        stamp_ns = contract.stamp_ns(msg.header.stamp)
+        if values[""] == contract.TRIAL_STARTED:
+            self._start(Trial(int(values["trial"]), stamp_ns, float(values["dt"]),
+                              int(values["seed"]), int(values["scenario_id"])))
+        elif self.trial is not None and int(values["trial"]) == self.trial.number:
+            self.trial.end_ns = stamp_ns
+        self._retry_waiting()
+
+    def _on_diagnosis(self, msg: DiagnosticArray) -> None:
+        values = contract.find_status(msg, contract.DIAGNOSIS_STATUS)
+        try:
+            if values is None:
+                raise ValueError("no 'diagnosis' status")
+            leak, scenario_id = contract.parse_leak(values, step_key="effective_step")
+        except ValueError as err:
+            self.get_logger().warn(f"ignored a malformed diagnosis: {err}")
+            return
+        self.diagnoses = {scenario_id: leak}  # only the newest scenario can still start
+        if self.trial is not None and self.trial.scenario_id == scenario_id:
+            self.controller.diagnose(leak)
+        self._retry_waiting()
+
+    def _on_reset(self, request, response):
+        """The initial state again, seeded apart from any trial's seed."""
+        self.resets += 1
+        plant_seed = self.trial.plant_seed if self.trial is not None else 0
+        self._reset_controller(trial_seed(self.get_parameter("seed").value, plant_seed)
+                               + [self.resets])
+        response.success, response.message = True, f"{self.kind} reset ({self.resets})"
+        return response
+
+    # --- measurements ------------------------------------------------------------------
+    def _retry_waiting(self) -> None:
+        if self.waiting is not None:
+            msg, self.waiting = self.waiting, None
+            self._on_levels(msg)
+
+    def _on_levels(self, msg: JointState) -> None:
+        stamp_ns = contract.stamp_ns(msg.header.stamp)
+        if stamp_ns <= self.last_answered_ns:
+            return
+        trial = self.trial
+        if trial is None or not trial.contains(stamp_ns) or trial.scenario_id not in self.diagnoses:
+            if trial is None or stamp_ns >= trial.start_ns:
+                self.waiting = msg  # its trial (or that trial's diagnosis) is still to come
+            return
+        if stamp_ns == trial.end_ns:
+            return  # the final state: nothing left to decide
+        try:
+            measured = contract.read_channels(msg, model.TANKS)
+        except ValueError as err:
+            self.get_logger().warn(f"ignored a malformed measurement: {err}")
+            return
+        started = time.perf_counter()
+        decision = self.controller.act(measured, trial.step_index(stamp_ns))
+        elapsed_ms = (time.perf_counter() - started) * 1e3
+        self.last_answered_ns = stamp_ns
+        self.command_pub.publish(contract.valves_msg(msg.header.stamp, decision.valves,
+                                                     self.kind))
+        self.decision_pub.publish(contract.channels_msg(
+            msg.header.stamp, contract.DECISION_CHANNELS,
+            [decision.action, elapsed_ms, decision.model_evaluations], self.kind))
+
+
+def _main(kind: str):
+    def main(args=None):
+        run_node(lambda: ControllerNode(kind), kind, args)
+    return main
+
+
+main_mpc = _main("mpc")
+main_offline_rl = _main("offline_rl")
+main_online_rl = _main("online_rl")
+main_none = _main("none")
+main_all_open = _main("all_open")
+main_random = _main("random")

@@ -1,0 +1,91 @@
+"""Model predictive control, the paper's Algorithm 1: a breadth-first search over valve
+configurations to horizon N with cost D, applying the first action on the path to the
+lowest-imbalance state found.
+
+Horizon N counts look-ahead steps: N = 1 advances the 64 actions from the current state
+once (64 model evaluations), which is what makes the paper's "MP and online RL sampled
+the same number of states" hold at Table 1's parameters. With density rho, each expanded
+state advances ceil(64 rho) actions drawn at random without replacement (kept in action
+order, so ties go to the lower action number as they do at rho = 1). A state already
+visited is not expanded again; states found at the goal (trial end) are not expanded.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from c130_fuel_sim import model
+
+from .controller import Controller
+
+
+@dataclass(frozen=True)
+class MpcConfig:
+    horizon: int = 1
+    """N: how many steps ahead the search looks."""
+    density: float = 1.0
+    """rho: the fraction of the 64 actions advanced at each expansion (rounded up)."""
+
+    def __post_init__(self):
+        if self.horizon < 1:
+            raise ValueError(f"horizon must be >= 1, not {self.horizon}")
+        if not 0 < self.density <= 1:
+            raise ValueError(f"density must be in (0, 1], not {self.density}")
+
+    @property
+    def actions_per_expansion(self) -> int:
+        return math.ceil(len(model.ACTIONS) * self.density - 1e-9)
+
+
+def sampled_actions(n_states: int, config: MpcConfig, rng: np.random.Generator) -> np.ndarray:
+    """(n_states, k) action numbers, a random subset of k = ceil(64 rho) per state."""
+    k = config.actions_per_expansion
+    if k == len(model.ACTIONS):
+        return np.broadcast_to(np.arange(k), (n_states, k))
+    subsets = np.argsort(rng.random((n_states, len(model.ACTIONS))), axis=1)[:, :k]
+    return np.sort(subsets, axis=1)
+
+
+def plan(levels, predict, config: MpcConfig, rng: np.random.Generator) -> int:
+    """The action number to apply now from ``levels``, by Algorithm 1."""
+    frontier = np.asarray(levels, dtype=float)[None, :]
+    first_actions = np.zeros(1, dtype=int)
+    visited: set[bytes] = set()
+    best_distance, best_first = math.inf, 0
+    for depth in range(1, config.horizon + 1):
+        actions = sampled_actions(len(frontier), config, rng)
+        children = predict(frontier[:, None, :], model.ACTIONS[actions]).reshape(-1, model.N_TANKS)
+        firsts = actions.reshape(-1) if depth == 1 else np.repeat(first_actions, actions.shape[1])
+        if config.horizon > 1:  # with one level there is nothing to meet again
+            keys = np.concatenate([children, model.ACTIONS[actions.reshape(-1)]], axis=1)
+            new = np.zeros(len(keys), dtype=bool)
+            for row, key in enumerate(keys):
+                key = key.tobytes()
+                if key not in visited:
+                    visited.add(key)
+                    new[row] = True
+            children, firsts = children[new], firsts[new]
+        if len(children) == 0:
+            break
+        distances = model.imbalance(children)
+        i = int(np.argmin(distances))  # the first of the lowest, in breadth-first order
+        if distances[i] < best_distance:
+            best_distance, best_first = distances[i], int(firsts[i])
+        expand = ~model.is_terminal(children)
+        frontier, first_actions = children[expand], firsts[expand]
+        if len(frontier) == 0:
+            break
+    return best_first
+
+
+class MpcController(Controller):
+    name = "mpc"
+
+    def __init__(self, config: MpcConfig = MpcConfig(), **kwargs):
+        self.config = config
+        super().__init__(**kwargs)
+
+    def choose(self, measured):
+        return plan(measured, self.predict, self.config, self.rng)

@@ -1,0 +1,115 @@
+"""The paper's two RL controllers on top of the tree backup (Algorithms 3 and 4).
+
+Both learn at start-up on every new prediction model (a new diagnosis, and the first
+decision of a trial) from episodes started at states sampled from the grid of the
+authors' implementation, then act greedily on Q. Online RL also explores as it goes.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from c130_fuel_sim import model
+
+from .controller import Controller
+from .tree_backup import TreeBackupConfig, greedy_action, initial_weights, run_episodes
+
+#: The start-up grid: levels in {20, 40, 60, 80, 100} per tank times all 64 valve
+#: settings, 5^6 * 64 = 10^6 states.
+GRID_LEVELS = np.array([20.0, 40.0, 60.0, 80.0, 100.0])
+GRID_SIZE = len(GRID_LEVELS) ** model.N_TANKS * len(model.ACTIONS)
+
+
+def grid_start_states(coverage: float, rng: np.random.Generator) -> np.ndarray:
+    """Levels of round(coverage * 10^6) distinct grid states drawn without replacement.
+
+    The valve part of a grid state is drawn but has no effect: phi and the dynamics both
+    depend on the action's valves, never on the state's, so only the levels are returned.
+    """
+    count = max(1, round(coverage * GRID_SIZE))
+    picks = rng.choice(GRID_SIZE, size=count, replace=False) // len(model.ACTIONS)
+    digits = (picks[:, None] // len(GRID_LEVELS) ** np.arange(model.N_TANKS)) % len(GRID_LEVELS)
+    return GRID_LEVELS[digits]
+
+
+@dataclass(frozen=True)
+class StartupConfig:
+    coverage: float = 1e-4
+    """Fraction of the 10^6 grid states an episode starts from (1e-4: 100 episodes)."""
+
+    def __post_init__(self):
+        if not 0 < self.coverage <= 1:
+            raise ValueError(f"coverage must be in (0, 1], not {self.coverage}")
+
+
+class OfflineRL(Controller):
+    """Algorithm 3: learn once per prediction model, deep and dense; then act greedily."""
+
+    name = "offline_rl"
+
+    def __init__(self, learning: TreeBackupConfig = TreeBackupConfig(depth=30, lookahead=10),
+                 startup: StartupConfig = StartupConfig(), **kwargs):
+        self.learning, self.startup = learning, startup
+        super().__init__(**kwargs)
+
+    def reset(self, seed) -> None:
+        super().reset(seed)
+        self.weights = initial_weights()
+
+    def on_new_model(self) -> None:
+        """Relearn from scratch, as the paper does on every new fault."""
+        self.weights = initial_weights()
+        self.learn(grid_start_states(self.startup.coverage, self.rng))
+
+    def learn(self, starts) -> None:
+        run_episodes(self.weights, starts, self.predict, self.learning, self.rng)
+
+    def choose(self, measured):
+        return greedy_action(self.weights, measured)
+
+
+@dataclass(frozen=True)
+class ExplorationConfig:
+    epsilon: float = 0.4
+    """Probability that a step explores before it acts."""
+    density: float = 0.5
+    """rho: probability that each of the 64 neighbouring states starts an episode."""
+    on_new_fault: str = "restart"
+    """restart: a new diagnosis resets the weights before start-up learning (the paper:
+    a new value function is estimated every time a fault occurs); continue: start-up
+    learning goes on from the weights learned so far."""
+
+    def __post_init__(self):
+        if not 0 <= self.epsilon <= 1:
+            raise ValueError(f"epsilon must be in [0, 1], not {self.epsilon}")
+        if not 0 <= self.density <= 1:
+            raise ValueError(f"density must be in [0, 1], not {self.density}")
+        if self.on_new_fault not in ("restart", "continue"):
+            raise ValueError(f"on_new_fault must be restart or continue, not {self.on_new_fault!r}")
+
+
+class OnlineRL(OfflineRL):
+    """Algorithm 4: the same start-up learning, then at every step, with probability
+    epsilon, an episode from each neighbouring state kept with probability rho."""
+
+    name = "online_rl"
+
+    def __init__(self, learning: TreeBackupConfig = TreeBackupConfig(depth=5, lookahead=5),
+                 startup: StartupConfig = StartupConfig(),
+                 exploration: ExplorationConfig = ExplorationConfig(), **kwargs):
+        self.exploration = exploration
+        super().__init__(learning, startup, **kwargs)
+
+    def on_new_model(self) -> None:
+        if self.exploration.on_new_fault == "restart":
+            self.weights = initial_weights()
+        self.learn(grid_start_states(self.startup.coverage, self.rng))
+
+    def choose(self, measured):
+        if self.rng.random() < self.exploration.epsilon:
+            neighbours = self.predict(measured, model.ACTIONS)
+            kept = self.rng.random(len(neighbours)) < self.exploration.density
+            if kept.any():
+                self.learn(neighbours[kept])
+        return greedy_action(self.weights, measured)

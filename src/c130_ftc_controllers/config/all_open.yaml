@@ -1,0 +1,8 @@
+# Parameters of `ros2 run c130_ftc_controllers all_open --ros-args --params-file <this file>`.
+# Defaults: the paper's Table 1. Read again at every trial start.
+all_open:
+  ros__parameters:
+    seed: 0                   # controller seed; each trial reseeds with (seed, the plant's trial seed)
+    dt: 1.0                   # the model's step in seconds (as the plant's dt)
+    noise_sigma: 0.0          # process noise the look-ahead applies (noise_mode process only; the authors' implementation)
+    noise_mode: sensor        # sensor: noise-free look-ahead; process: noisy look-ahead

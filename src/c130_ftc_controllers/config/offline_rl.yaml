@@ -1,0 +1,13 @@
+# Parameters of `ros2 run c130_ftc_controllers offline_rl --ros-args --params-file <this file>`.
+# Defaults: the paper's Table 1. Read again at every trial start.
+offline_rl:
+  ros__parameters:
+    seed: 0                   # controller seed; each trial reseeds with (seed, the plant's trial seed)
+    dt: 1.0                   # the model's step in seconds (as the plant's dt)
+    noise_sigma: 0.0          # process noise the look-ahead applies (noise_mode process only; the authors' implementation)
+    noise_mode: sensor        # sensor: noise-free look-ahead; process: noisy look-ahead
+    alpha: 0.1                # learning rate
+    gamma: 0.75               # discount
+    depth: 30                 # d: most actions per episode
+    lookahead: 10             # n: steps each return looks ahead (<= depth)
+    coverage: 0.0001          # fraction of the 10^6 grid states start-up learning starts episodes from (1e-4: 100 episodes)

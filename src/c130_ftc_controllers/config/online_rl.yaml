@@ -1,0 +1,16 @@
+# Parameters of `ros2 run c130_ftc_controllers online_rl --ros-args --params-file <this file>`.
+# Defaults: the paper's Table 1. Read again at every trial start.
+online_rl:
+  ros__parameters:
+    seed: 0                   # controller seed; each trial reseeds with (seed, the plant's trial seed)
+    dt: 1.0                   # the model's step in seconds (as the plant's dt)
+    noise_sigma: 0.0          # process noise the look-ahead applies (noise_mode process only; the authors' implementation)
+    noise_mode: sensor        # sensor: noise-free look-ahead; process: noisy look-ahead
+    alpha: 0.1                # learning rate
+    gamma: 0.75               # discount
+    depth: 5                  # d: most actions per episode
+    lookahead: 5              # n: steps each return looks ahead (<= depth)
+    coverage: 0.0001          # fraction of the 10^6 grid states start-up learning starts episodes from (1e-4: 100 episodes)
+    epsilon: 0.4              # probability that a step explores
+    density: 0.5              # rho: probability that a neighbouring state starts an episode
+    on_new_fault: restart     # restart: a new diagnosis resets the weights; continue: learning goes on from them
