@@ -44,4 +44,15 @@ class Publisher(Node):
         self.pub = self.create_publisher(JointState, contract.VALVE_CMD, contract.STREAM_QOS)
         self.levels: list[JointState] = []
         self.sub = self.create_subscription(JointState, contract.LEVELS, self.levels.append,
-                                            contract.STREAM_QOS)
+                                            contract.COMPLETE_QOS)
+
+
+class Collector(Node):
+    """Keeps every message of the JointState topics it is given, in arrival order."""
+
+    def __init__(self, topics=(contract.DECISIONS, contract.VALVE_CMD, contract.VALVES),
+                 **kwargs):
+        super().__init__("test_collector", **kwargs)
+        self.messages: dict[str, list[JointState]] = {topic: [] for topic in topics}
+        self.subs = [self.create_subscription(JointState, topic, self.messages[topic].append,
+                                              contract.COMPLETE_QOS) for topic in topics]

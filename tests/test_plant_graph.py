@@ -104,14 +104,14 @@ def test_reset_starts_a_new_trial_with_the_next_seed_and_scenario(launch, sessio
     client = session.add(TrialClient)
     client.wait_ready()
     rng = np.random.default_rng(seed)
-    draws = [int(rng.choice(faults)) for _ in range(3)]  # the first is drawn at start-up
+    draws = [int(rng.choice(faults)) for _ in range(2)]  # the first is drawn at start-up
 
     first = client.start_trial()
     assert wait_for(lambda: len(client.trial_levels(0)) == 1, 10.0)
     second = client.start_trial()
     aborted = client.event(contract.TRIAL_ENDED, 0)
-    assert (first["trial"], first["seed"], first["fault"]) == ("0", "40", str(draws[1]))
-    assert (second["trial"], second["seed"], second["fault"]) == ("1", "41", str(draws[2]))
+    assert (first["trial"], first["seed"], first["fault"]) == ("0", "40", str(draws[0]))
+    assert (second["trial"], second["seed"], second["fault"]) == ("1", "41", str(draws[1]))
     assert aborted["outcome"] == "aborted" and aborted["steps"] == "0"
     assert int(second["stamp_ns"]) > int(aborted["stamp_ns"]), "sim time must never go back"
     assert wait_for(lambda: len(client.trial_levels(1)) == 1, 10.0)

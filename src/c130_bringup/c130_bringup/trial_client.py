@@ -82,11 +82,11 @@ class TrialClient(Node):
         self.armed_scenario = -1
         self._subs = [
             self.create_subscription(JointState, contract.TRUE_LEVELS, self._on_levels,
-                                     contract.STREAM_QOS),
+                                     contract.COMPLETE_QOS),
             self.create_subscription(DiagnosticArray, contract.TRIAL_EVENTS, self._on_event,
-                                     contract.EVENT_QOS),
+                                     contract.COMPLETE_QOS),
             self.create_subscription(DiagnosticArray, contract.DIAGNOSTICS,
-                                     self._on_diagnostics, contract.EVENT_QOS),
+                                     self._on_diagnostics, contract.COMPLETE_QOS),
             self.create_subscription(DiagnosticArray, contract.LEAK, self._on_leak,
                                      contract.LATCHED_QOS),
         ]
@@ -125,6 +125,8 @@ class TrialClient(Node):
         for client in (self.reset_client, self.scenario_client):
             if not client.wait_for_service(timeout_sec=timeout):
                 raise TrialError(f"service {client.srv_name} did not appear")
+        if not wait_for(lambda: self.announced_scenario >= 0, timeout):
+            raise TrialError(f"no scenario on {contract.LEAK}")
 
     def event(self, kind: str, trial: int) -> dict[str, str] | None:
         with self._lock:
@@ -134,12 +136,17 @@ class TrialClient(Node):
         return None
 
     def start_trial(self, timeout: float = 10.0) -> dict[str, str]:
-        """Announce a fresh scenario, wait until the plant has armed it, reset; returns the
-        trial-started event. The wait makes the fault of every trial the one announced."""
-        previous = self.announced_scenario
-        _call(self.scenario_client, timeout)
-        if not wait_for(lambda: self.announced_scenario > previous
-                        and self.armed_scenario == self.announced_scenario, timeout):
+        """Start a trial on a scenario no trial has used yet, once the plant has armed it;
+        returns the trial-started event. Each scenario the injector announces (its first
+        at start-up, then one per ~/next_scenario) serves exactly one trial."""
+        with self._lock:
+            used = {int(e["scenario_id"]) for e in self.events if e[""] == contract.TRIAL_STARTED}
+        if self.announced_scenario < 0 or self.announced_scenario in used:
+            previous = self.announced_scenario
+            _call(self.scenario_client, timeout)
+            if not wait_for(lambda: self.announced_scenario > previous, timeout):
+                raise TrialError("the fault injector announced no new scenario")
+        if not wait_for(lambda: self.armed_scenario == self.announced_scenario, timeout):
             raise TrialError(f"the plant did not arm scenario {self.announced_scenario}")
         response = _call(self.reset_client, timeout)
         if not response.success:
@@ -155,7 +162,10 @@ class TrialClient(Node):
             ended = self.event(contract.TRIAL_ENDED, trial)
             return ended is not None and len(self.trial_levels(trial)) == int(ended["steps"]) + 1
         if not wait_for(complete, timeout):
-            raise TrialError(f"trial {trial} did not end within {timeout} s")
+            ended = self.event(contract.TRIAL_ENDED, trial)
+            state = (f"ended after {ended['steps']} steps" if ended else "no end event") + \
+                f", {len(self.trial_levels(trial))} true-level messages"
+            raise TrialError(f"trial {trial} did not end within {timeout} s ({state})")
         return self.event(contract.TRIAL_ENDED, trial)
 
     def trial_levels(self, trial: int) -> np.ndarray:

@@ -1,7 +1,12 @@
 """The topic contract of the C-130 graph: names, message types, QoS, and the codecs
 between messages and arrays. Every node, test and tool imports it from here.
 
-Streams (recorded; RELIABLE, KEEP_LAST 10), all stamped with sim time ``k * dt``:
+Streams (recorded; RELIABLE, TRANSIENT_LOCAL, KEEP_LAST 1000), all stamped with sim time
+``k * dt``. Transient local because in lockstep a sample is never sent twice: a reader
+that the writer matches only after publishing (DDS discovery is not symmetric) still
+gets the measurement it must answer, and the writer the command it waits for. The deep
+history lets a reader that must see everything (recorder, evaluation: ``COMPLETE_QOS``,
+KEEP_ALL) fall a thousand samples behind before anything is lost:
 
 =====================  ==========================  ==========  ===========================
 topic                  type                        publisher   subscribers
@@ -56,9 +61,18 @@ DIAGNOSTICS = "/diagnostics"
 LEAK = "/fuel/leak"
 DIAGNOSIS = "/fuel/diagnosis"
 
-STREAM_QOS = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST,
+STREAM_QOS = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST,
                         reliability=ReliabilityPolicy.RELIABLE,
-                        durability=DurabilityPolicy.VOLATILE)
+                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
+#: For readers that must not drop a sample however far behind they fall.
+COMPLETE_QOS = QoSProfile(depth=1, history=HistoryPolicy.KEEP_ALL,
+                          reliability=ReliabilityPolicy.RELIABLE,
+                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
+#: A controller reads only the newest measurement: in realtime mode it answers that one
+#: and the ones it had no time for are dropped (in lockstep there is only ever one).
+NEWEST_QOS = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,
+                        reliability=ReliabilityPolicy.RELIABLE,
+                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
 EVENT_QOS = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST,
                        reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -84,11 +98,6 @@ TOPICS = {
 IMBALANCE_CHANNELS = ("imbalance",)
 #: What a controller spent on each command, stamped like the command it goes with.
 DECISION_CHANNELS = ("action", "decision_time_ms", "model_evaluations")
-#: A controller reads only the newest measurement: in realtime mode it answers that one
-#: and the ones it had no time for are dropped (in lockstep there is only ever one).
-NEWEST_QOS = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,
-                        reliability=ReliabilityPolicy.RELIABLE,
-                        durability=DurabilityPolicy.VOLATILE)
 
 # Status names inside the DiagnosticArray messages.
 TRIAL_STATUS = "trial"

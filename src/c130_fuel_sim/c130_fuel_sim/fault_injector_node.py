@@ -17,12 +17,13 @@ from . import contract, model
 from .node_support import Param, declare_params, run_node
 
 PARAMETERS = (
-    Param("draw", "fixed", "fixed: always 'fault'; random: drawn from 'faults' with 'seed' "
-          "at start-up and on every ~/next_scenario", choices=("fixed", "random")),
+    Param("draw", "fixed", "fixed: always 'fault'; random: drawn from 'faults' with 'seed'; "
+          "sequential: 'faults' in order, cycling (a draw at start-up and on every "
+          "~/next_scenario)", choices=("fixed", "random", "sequential")),
     Param("fault", 0, "the leaking tank when draw is fixed: 0 none, 1-6 = T1 T2 TLA TRA T3 T4",
           bounds=(0, model.N_TANKS)),
-    Param("faults", list(range(model.N_TANKS + 1)), "the faults a random draw picks from",
-          bounds=(0, model.N_TANKS)),
+    Param("faults", list(range(model.N_TANKS + 1)), "the faults random and sequential draws "
+          "take", bounds=(0, model.N_TANKS)),
     Param("seed", 0, "seed of the random fault draws", bounds=(0, 2**31 - 1)),
     Param("leak_constant", model.DEFAULT_LEAK_CONSTANT, "leak constant F: the leaking tank "
           "loses 1/F of its fuel per second", bounds=(0.1, 1e6)),
@@ -42,6 +43,7 @@ class FaultInjectorNode(Node):
                                                    contract.LATCHED_QOS)
         self.create_service(Trigger, "~/next_scenario", self._on_next_scenario)
         self.scenario_id = -1
+        self.draws = 0
         self.rng = np.random.default_rng(self.get_parameter("seed").value)
         self.add_post_set_parameters_callback(self._on_parameters_set)
         self.announce()
@@ -50,8 +52,12 @@ class FaultInjectorNode(Node):
         return self.get_parameter(name).value
 
     def _choose_fault(self) -> int:
-        if self._param("draw") == "random":
-            return int(self.rng.choice(self._param("faults")))
+        draw, faults = self._param("draw"), self._param("faults")
+        self.draws += 1
+        if draw == "random":
+            return int(self.rng.choice(faults))
+        if draw == "sequential":
+            return int(faults[(self.draws - 1) % len(faults)])
         return self._param("fault")
 
     def announce(self) -> str:
@@ -68,8 +74,9 @@ class FaultInjectorNode(Node):
         return summary
 
     def _on_parameters_set(self, parameters) -> None:
-        if any(p.name == "seed" for p in parameters):
-            self.rng = np.random.default_rng(self._param("seed"))
+        if any(p.name in ("seed", "draw", "faults") for p in parameters):
+            self.rng = np.random.default_rng(self._param("seed"))  # the draws start afresh
+            self.draws = 0
         self.announce()
 
     def _on_next_scenario(self, request, response):

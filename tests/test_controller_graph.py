@@ -1,0 +1,125 @@
+"""Every controller node closing the loop with the plant node over DDS."""
+from __future__ import annotations
+
+import signal
+
+import numpy as np
+import pytest
+
+from c130_bringup.processes import wait_for
+from c130_bringup.trial_client import TrialClient
+from c130_fuel_sim import contract, model
+from c130_fuel_sim.plant import FuelPlant, run_trial
+from c130_ftc_controllers import registry
+from c130_ftc_controllers.controller import trial_seed
+from graph_helpers import Collector
+
+ALL_FAULTS = list(range(7))
+
+
+def start_plant(launch, session, **plant):
+    launch("c130_fuel_sim", "plant", {"autostart": False, "command_timeout": 10.0, **plant})
+    launch("c130_fuel_sim", "fault_injector", {"draw": "sequential", "faults": ALL_FAULTS})
+    client = session.add(TrialClient)
+    client.wait_ready()
+    return client
+
+
+def in_process(kind, fault, plant_seed):
+    controller = registry.build(kind)
+    controller.reset(trial_seed(0, plant_seed))
+    controller.diagnose(model.Leak(fault))
+    return run_trial(FuelPlant(leak=model.Leak(fault), seed=plant_seed),
+                     lambda measured, k: controller.act(measured, k).valves)["true_levels"]
+
+
+def launch_controller(launch, collector, kind, params=None):
+    """Start a controller node and wait until its command publisher is in the graph."""
+    node = launch("c130_ftc_controllers", kind, params)
+    before = collector.subs[1].get_publisher_count()
+    assert wait_for(lambda: collector.subs[1].get_publisher_count() > before, 20.0), kind
+    return node
+
+
+def decisions_of(collector, kind):
+    return [m for m in collector.messages[contract.DECISIONS] if m.header.frame_id == kind]
+
+
+@pytest.mark.parametrize("kind", sorted(registry.CONTROLLERS))
+def test_each_controller_closes_the_loop_for_every_fault(launch, session, kind):
+    client = start_plant(launch, session)
+    collector = session.add(Collector)
+    launch_controller(launch, collector, kind)
+    for fault in ALL_FAULTS:
+        trial = int(client.start_trial()["trial"])
+        ended = client.wait_trial_end(trial, timeout=60.0)
+        assert (ended["outcome"], ended["fault"], ended["missed_deadlines"]) == \
+            ("completed", str(fault), "0"), ended
+        # the same controller, seeds and fault in-process: the same trajectory, exactly
+        np.testing.assert_array_equal(client.trial_levels(trial),
+                                      in_process(kind, fault, int(ended["seed"])))
+    assert wait_for(lambda: len(decisions_of(collector, kind))
+                    == len(collector.messages[contract.VALVE_CMD]), 10.0)
+    spent = decisions_of(collector, kind)
+    assert all(list(m.name) == list(contract.DECISION_CHANNELS) for m in spent)
+    if kind == "mpc":
+        assert {m.position[2] for m in spent} == {64.0}
+    assert all(m.position[1] >= 0 for m in spent)
+
+
+def test_a_slow_controller_never_blocks_the_plant_in_lockstep(launch, session):
+    client = start_plant(launch, session, command_timeout=0.02)
+    launch_controller(launch, session.add(Collector), "mpc", {"horizon": 3})
+    trial = int(client.start_trial()["trial"])
+    ended = client.wait_trial_end(trial, timeout=120.0)
+    assert ended["outcome"] == "completed" and int(ended["missed_deadlines"]) > 0
+
+
+def test_in_realtime_a_slow_controller_answers_the_newest_measurement(launch, session):
+    client = start_plant(launch, session, mode="realtime", rate=20.0)
+    collector = session.add(Collector)
+    launch_controller(launch, collector, "mpc", {"horizon": 3})
+    trial = int(client.start_trial()["trial"])
+    ended = client.wait_trial_end(trial, timeout=120.0)
+    answered = [contract.stamp_ns(m.header.stamp) for m in decisions_of(collector, "mpc")]
+    assert ended["outcome"] == "completed" and answered
+    assert answered == sorted(set(answered)), "a measurement was answered twice or out of order"
+    assert len(answered) < int(ended["steps"]), "nothing was dropped: the controller is not slow"
+    assert int(ended["rejected_commands"]) == 0
+
+
+def test_a_controller_started_before_the_plant_picks_up(launch, session):
+    launch("c130_ftc_controllers", "online_rl")
+    client = start_plant(launch, session)
+    trial = int(client.start_trial()["trial"])
+    ended = client.wait_trial_end(trial, timeout=60.0)
+    assert (ended["outcome"], ended["missed_deadlines"]) == ("completed", "0")
+
+
+def test_a_controller_restarted_mid_trial_picks_up_where_the_plant_is(launch, session):
+    client = start_plant(launch, session, command_timeout=5.0)
+    collector = session.add(Collector)
+    slow = launch_controller(launch, collector, "mpc", {"horizon": 3})
+    trial = int(client.start_trial()["trial"])
+    assert wait_for(lambda: len(collector.messages[contract.VALVE_CMD]) >= 1, 60.0)
+    slow.proc.send_signal(signal.SIGKILL)  # mid-decision on step 1
+    slow.proc.wait()
+    launch_controller(launch, collector, "all_open")
+    ended = client.wait_trial_end(trial, timeout=60.0)
+    assert ended["outcome"] == "completed" and int(ended["missed_deadlines"]) <= 1
+    replacement = [m for m in collector.messages[contract.VALVE_CMD]
+                   if m.header.frame_id == "all_open"]
+    assert len(replacement) >= int(ended["steps"]) - 3, "the restarted controller fell behind"
+    valves = collector.messages[contract.VALVES]
+    assert wait_for(lambda: len(valves) == int(ended["steps"]) + 1, 10.0)
+    assert all(list(m.position) == [1.0] * 6 for m in valves[3:])
+
+
+def test_an_invalid_controller_parameter_stops_the_node_with_its_name(launch):
+    for kind, args, name in (("mpc", ["-p", "density:=0.0"], "density"),
+                             ("online_rl", ["-p", "depth:=3"], "lookahead"),
+                             ("online_rl", ["-p", "on_new_fault:=forget"], "on_new_fault"),
+                             ("random", ["-p", "horizon:=2"], "horizon")):
+        node = launch("c130_ftc_controllers", kind, extra_args=["--ros-args", *args])
+        assert wait_for(lambda: node.poll() is not None, 20.0), kind
+        assert node.poll() == 2 and name in node.output() and "Traceback" not in node.output()
