@@ -1,0 +1,146 @@
+"""Decision time of every controller at the paper's Table 1 parameters, in-process and as
+a node over DDS, with model evaluations per step and whole trials per second.
+
+    source ros2_ws/setup.bash && python bench/controllers.py [--trials 14] [--node-trials 7]
+
+Run it on an idle machine: every figure is measured in this one run, side by side, and
+the last line of output is one JSON object with all of them.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+
+import numpy as np
+
+from c130_fuel_sim import contract, model
+from c130_fuel_sim.plant import FuelPlant, run_trial
+from c130_ftc_controllers import registry
+from c130_ftc_controllers.controller import trial_seed
+
+TARGETS_MS = {"mpc_p50": 0.3, "online_rl_exploring_p50": 5.0, "offline_startup_max": 500.0}
+TARGET_TRIALS_PER_S = 20.0
+
+
+def in_process(kind: str, trials: int, **params) -> dict:
+    """Time every decision of ``trials`` trials (faults 0-6 in turn)."""
+    times, evaluations, startup = [], [], []
+    started = time.perf_counter()
+    for trial in range(trials):
+        fault = trial % 7
+        controller = registry.build(kind, **params)
+        controller.reset(trial_seed(0, trial))
+        controller.diagnose(model.Leak(fault))
+
+        def policy(measured, k):
+            t0 = time.perf_counter()
+            decision = controller.act(measured, k)
+            elapsed = (time.perf_counter() - t0) * 1e3
+            (startup if k == 0 else times).append(elapsed)
+            evaluations.append(decision.model_evaluations)
+            return decision.valves
+
+        run_trial(FuelPlant(leak=model.Leak(fault), seed=trial), policy)
+    wall = time.perf_counter() - started
+    return {"p50_ms": float(np.percentile(times, 50)), "p99_ms": float(np.percentile(times, 99)),
+            "first_step_max_ms": float(max(startup)),
+            "evaluations_per_step": float(np.mean(evaluations)),
+            "trials_per_s": trials / wall}
+
+
+def as_node(kind: str, trials: int, domain_id: int) -> dict:
+    """Decision times the node itself reports on /controller/decisions, over DDS."""
+    from c130_bringup.processes import NodeProcess, ros_args, wait_for
+    from c130_bringup.trial_client import TrialClient, ros_session
+    from rclpy.node import Node
+    from sensor_msgs.msg import JointState
+
+    class Decisions(Node):
+        def __init__(self, **kwargs):
+            super().__init__("bench_decisions", **kwargs)
+            self.rows = []
+            self.create_subscription(JointState, contract.DECISIONS,
+                                     lambda m: self.rows.append(list(m.position)),
+                                     contract.COMPLETE_QOS)
+
+    env = {"ROS_DOMAIN_ID": str(domain_id)}
+    nodes = [NodeProcess("c130_fuel_sim", "plant", ros_args({"autostart": False,
+                                                             "command_timeout": 30.0}), env),
+             NodeProcess("c130_fuel_sim", "fault_injector",
+                         ros_args({"draw": "sequential"}), env),
+             NodeProcess("c130_ftc_controllers", kind, [], env)]
+    for node in nodes:
+        node.start()
+    try:
+        with ros_session(domain_id) as session:
+            decisions = session.add(Decisions)
+            client = session.add(TrialClient)
+            client.wait_ready()
+            started = time.perf_counter()
+            steps = 0
+            for _ in range(trials):
+                trial = int(client.start_trial()["trial"])
+                steps += int(client.wait_trial_end(trial, 120.0)["steps"])
+            wall = time.perf_counter() - started
+            wait_for(lambda: len(decisions.rows) >= steps, 10.0)
+            rows = np.array(decisions.rows)
+    finally:
+        for node in nodes:
+            node.stop()
+    return {"p50_ms": float(np.percentile(rows[:, 1], 50)),
+            "p99_ms": float(np.percentile(rows[:, 1], 99)),
+            "evaluations_per_step": float(rows[:, 2].mean()),
+            "closed_loop_steps_per_s": steps / wall}
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--trials", type=int, default=28, help="in-process trials each")
+    parser.add_argument("--node-trials", type=int, default=7, help="trials each over DDS")
+    args = parser.parse_args(argv)
+    domain_id = int(os.environ.get("ROS_DOMAIN_ID", "97"))
+
+    figures = {}
+    for kind in sorted(registry.CONTROLLERS):
+        figures[kind] = {"in_process": in_process(kind, args.trials)}
+        if args.node_trials:
+            figures[kind]["node"] = as_node(kind, args.node_trials, domain_id)
+        row = figures[kind]
+        line = (f"{kind:11s} in-process p50 {row['in_process']['p50_ms']:7.3f} ms "
+                f"p99 {row['in_process']['p99_ms']:7.3f} ms, "
+                f"{row['in_process']['evaluations_per_step']:7.1f} evals/step, "
+                f"{row['in_process']['trials_per_s']:7.1f} trials/s")
+        if "node" in row:
+            line += (f" | node p50 {row['node']['p50_ms']:7.3f} ms p99 "
+                     f"{row['node']['p99_ms']:7.3f} ms, "
+                     f"{row['node']['closed_loop_steps_per_s']:6.1f} steps/s over DDS")
+        print(line, flush=True)
+
+    exploring = in_process("online_rl", args.trials, epsilon=1.0)
+    figures["online_rl_exploring"] = exploring
+    checks = {
+        "mpc_p50": figures["mpc"]["in_process"]["p50_ms"],
+        "online_rl_exploring_p50": exploring["p50_ms"],
+        "offline_startup_max": figures["offline_rl"]["in_process"]["first_step_max_ms"],
+    }
+    print(f"online_rl with every step exploring (epsilon = 1): p50 {exploring['p50_ms']:.3f} ms,"
+          f" p99 {exploring['p99_ms']:.3f} ms, {exploring['evaluations_per_step']:.0f} evals/step")
+    print(f"offline_rl start-up learning, slowest of {min(args.trials, 7)} faults: "
+          f"{checks['offline_startup_max']:.1f} ms")
+    ratios = {name: value / TARGETS_MS[name] for name, value in checks.items()}
+    ratios["slowest_trials_per_s"] = min(figures[k]["in_process"]["trials_per_s"]
+                                         for k in registry.CONTROLLERS) / TARGET_TRIALS_PER_S
+    for name, ratio in ratios.items():
+        verdict = "meets" if (ratio >= 1 if name == "slowest_trials_per_s" else ratio < 1) \
+            else "MISSES"
+        print(f"{name}: {ratio:.3f} of target ({verdict} it)")
+    figures["ratio_to_target"] = ratios
+    print(json.dumps(figures, sort_keys=True))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
