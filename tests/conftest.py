@@ -2,19 +2,14 @@
 started through ``ros2 run`` and always reaped, and an in-test rclpy session."""
 from __future__ import annotations
 
-import fcntl
 import os
-import random
 import shutil
 
 import pytest
 
+from c130_bringup.domains import claimed_domain_id
 from c130_bringup.processes import NodeProcess, ros_args
 from c130_bringup.trial_client import ros_session
-
-# Fast DDS derives its ports from the domain id; ids above 232 do not fit in 16 bits.
-DOMAIN_IDS = range(120, 233)
-LOCK_DIR = "/tmp/c130_ftc_domain_locks"
 
 
 @pytest.fixture(scope="session", autouse=True)
@@ -25,23 +20,9 @@ def _graph_prerequisites():
 
 @pytest.fixture
 def domain_id():
-    """A domain no other test, here or in a parallel run, is using: held by a file lock."""
-    os.makedirs(LOCK_DIR, exist_ok=True)
-    candidates = list(DOMAIN_IDS)
-    random.shuffle(candidates)
-    for candidate in candidates:
-        handle = open(os.path.join(LOCK_DIR, str(candidate)), "w")
-        try:
-            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            handle.close()
-            continue
-        try:
-            yield candidate
-        finally:
-            handle.close()
-        return
-    pytest.fail("every test ROS_DOMAIN_ID is in use")
+    """A domain no other test or campaign, here or in a parallel run, is using."""
+    with claimed_domain_id() as claimed:
+        yield claimed
 
 
 @pytest.fixture

@@ -12,10 +12,16 @@
 
   <exec_depend>rclpy</exec_depend>
   <exec_depend>c130_fuel_sim</exec_depend>
+  <exec_depend>c130_ftc_controllers</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>
+  <exec_depend>rosgraph_msgs</exec_depend>
+  <exec_depend>ament_index_python</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
+  <!-- The MCAP writer and reader; from PyPI (requirements.txt) where rosdep has no key. -->
+  <exec_depend>python3-mcap</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

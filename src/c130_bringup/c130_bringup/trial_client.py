@@ -80,6 +80,7 @@ class TrialClient(Node):
         self.diagnostics: dict[str, str] = {}
         self.announced_scenario = -1
         self.armed_scenario = -1
+        self.used_scenarios: set[int] = set()
         self._subs = [
             self.create_subscription(JointState, contract.TRUE_LEVELS, self._on_levels,
                                      contract.COMPLETE_QOS),
@@ -104,6 +105,8 @@ class TrialClient(Node):
             values["stamp_ns"] = str(contract.stamp_ns(msg.header.stamp))
             with self._lock:
                 self.events.append(values)
+                if values[""] == contract.TRIAL_STARTED:
+                    self.used_scenarios.add(int(values["scenario_id"]))
 
     def _on_diagnostics(self, msg):
         values = contract.find_status(msg, "plant")
@@ -139,9 +142,7 @@ class TrialClient(Node):
         """Start a trial on a scenario no trial has used yet, once the plant has armed it;
         returns the trial-started event. Each scenario the injector announces (its first
         at start-up, then one per ~/next_scenario) serves exactly one trial."""
-        with self._lock:
-            used = {int(e["scenario_id"]) for e in self.events if e[""] == contract.TRIAL_STARTED}
-        if self.announced_scenario < 0 or self.announced_scenario in used:
+        if self.announced_scenario < 0 or self.announced_scenario in self.used_scenarios:
             previous = self.announced_scenario
             _call(self.scenario_client, timeout)
             if not wait_for(lambda: self.announced_scenario > previous, timeout):
@@ -167,6 +168,16 @@ class TrialClient(Node):
                 f", {len(self.trial_levels(trial))} true-level messages"
             raise TrialError(f"trial {trial} did not end within {timeout} s ({state})")
         return self.event(contract.TRIAL_ENDED, trial)
+
+    def forget_before(self, trial: int) -> None:
+        """Drop what was collected of earlier trials: a long campaign's client stays flat."""
+        started = self.event(contract.TRIAL_STARTED, trial)
+        if started is None:
+            return
+        first = int(started["stamp_ns"])
+        with self._lock:
+            self.events = [e for e in self.events if int(e["trial"]) >= trial]
+            self.true_levels = {s: v for s, v in self.true_levels.items() if s >= first}
 
     def trial_levels(self, trial: int) -> np.ndarray:
         """True levels of ``trial`` from its initial state on, in step order."""

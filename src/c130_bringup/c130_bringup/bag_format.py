@@ -1,0 +1,120 @@
+"""What makes our MCAP files rosbag2 bags: the ros2 profile's schema text, the QoS
+metadata and ``metadata.yaml`` (rosbag2 format version 9, as ROS 2 Jazzy writes).
+
+No ROS runtime here; the ``.msg`` files come from the packages' share directories
+(the ROS 2 wheels install them under ``<venv>/share/<pkg>/msg/``).
+"""
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import yaml
+from ament_index_python.packages import get_package_share_directory
+
+ROSBAG2_VERSION = 9
+SEPARATOR = "=" * 80 + "\n"
+PRIMITIVE_TYPES = {"bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16",
+                   "uint16", "int32", "uint32", "int64", "uint64", "string", "wstring"}
+# The first word of a field line: "std_msgs/Header header", "float64[] position".
+_FIELD_TYPE = re.compile(r"(?:^|\n)\s*([a-zA-Z0-9_/]+)(?:\[[^\]]*\])?\s+")
+#: rmw's "infinite" duration, as rosbag2 writes it for a QoS policy left at its default.
+INFINITE = {"sec": 9223372036, "nsec": 854775807}
+
+
+def _split(type_name: str) -> tuple[str, str]:
+    """('sensor_msgs', 'JointState') from 'sensor_msgs/msg/JointState' or 'sensor_msgs/JointState'."""
+    parts = type_name.split("/")
+    if len(parts) not in (2, 3) or (len(parts) == 3 and parts[1] != "msg"):
+        raise ValueError(f"not a message type name: {type_name!r}")
+    return parts[0], parts[-1]
+
+
+def _msg_text(package: str, name: str) -> str:
+    return (Path(get_package_share_directory(package)) / "msg" / f"{name}.msg").read_text()
+
+
+def _dependencies(text: str, package: str) -> list[str]:
+    """The message types a .msg text uses, sorted, each as 'pkg/Type'."""
+    found = set()
+    for field_type in _FIELD_TYPE.findall(text):
+        if field_type not in PRIMITIVE_TYPES:
+            found.add(field_type if "/" in field_type else f"{package}/{field_type}")
+    return sorted(found)
+
+
+def message_definition(type_name: str) -> str:
+    """The full definition rosbag2 stores as a ros2msg schema: the type's .msg text, then
+    each type it depends on (depth first, each once, in sorted order) after a line of 80
+    '=' and 'MSG: pkg/Type'."""
+    seen: set[str] = set()
+
+    def expand(package: str, name: str) -> str:
+        text = _msg_text(package, name)
+        result = text
+        for dependency in _dependencies(text, package):
+            if dependency not in seen:
+                seen.add(dependency)
+                result += "\n" + SEPARATOR + f"MSG: {dependency}\n" + expand(*_split(dependency))
+        return result
+
+    return expand(*_split(type_name))
+
+
+def _duration(duration) -> dict:
+    """A QoS duration (rclpy Duration) as rosbag2 writes it; 0 (the default) is infinite."""
+    ns = duration.nanoseconds
+    return dict(INFINITE) if ns == 0 else {"sec": ns // 1_000_000_000,
+                                          "nsec": ns % 1_000_000_000}
+
+
+def qos_dicts(profiles) -> list[dict]:
+    """rclpy QoSProfiles as the list rosbag2 (format 9) records for a topic."""
+    return [{
+        "history": profile.history.name.lower(),
+        "depth": int(profile.depth),
+        "reliability": profile.reliability.name.lower(),
+        "durability": profile.durability.name.lower(),
+        "deadline": _duration(profile.deadline),
+        "lifespan": _duration(profile.lifespan),
+        "liveliness": profile.liveliness.name.lower(),
+        "liveliness_lease_duration": _duration(profile.liveliness_lease_duration),
+        "avoid_ros_namespace_conventions": bool(profile.avoid_ros_namespace_conventions),
+    } for profile in profiles]
+
+
+def qos_yaml(profiles) -> str:
+    """The ``offered_qos_profiles`` channel metadata of the ros2 MCAP profile."""
+    return yaml.safe_dump(qos_dicts(profiles), default_flow_style=False, sort_keys=False)
+
+
+def bag_metadata(file_name: str, topics: list[dict], start_ns: int, end_ns: int,
+                 custom_data: dict[str, str] | None = None) -> dict:
+    """``metadata.yaml`` for a one-file bag. ``topics``: dicts with name, type,
+    offered_qos_profiles (list of dicts), type_description_hash and message_count."""
+    count = sum(t["message_count"] for t in topics)
+    duration = max(0, end_ns - start_ns)
+    return {"rosbag2_bagfile_information": {
+        "version": ROSBAG2_VERSION,
+        "storage_identifier": "mcap",
+        "duration": {"nanoseconds": duration},
+        "starting_time": {"nanoseconds_since_epoch": start_ns},
+        "message_count": count,
+        "topics_with_message_count": [{
+            "topic_metadata": {
+                "name": t["name"], "type": t["type"], "serialization_format": "cdr",
+                "offered_qos_profiles": t["offered_qos_profiles"],
+                "type_description_hash": t["type_description_hash"]},
+            "message_count": t["message_count"]} for t in topics],
+        "compression_format": "",
+        "compression_mode": "",
+        "relative_file_paths": [file_name],
+        "files": [{"path": file_name, "starting_time": {"nanoseconds_since_epoch": start_ns},
+                   "duration": {"nanoseconds": duration}, "message_count": count}],
+        "custom_data": dict(custom_data) if custom_data else None,
+        "ros_distro": "jazzy",
+    }}
+
+
+def dump_metadata(metadata: dict) -> str:
+    return yaml.safe_dump(metadata, default_flow_style=False, sort_keys=False)

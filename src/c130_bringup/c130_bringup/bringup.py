@@ -1,0 +1,80 @@
+"""One trial of one controller through the whole graph: plant, fault injector,
+controller and recorder as separate processes, each started through ``ros2 run ...
+--ros-args --params-file ...``.
+
+    ros2 run c130_bringup bringup --controller mpc --fault 2 --noise 0.05 --bag runs/one
+
+It prints the trial's metrics and exits non-zero if any node failed. Ctrl-C at any
+moment stops every process (SIGINT, then SIGTERM, then SIGKILL) and leaves a readable bag.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from pathlib import Path
+
+from c130_fuel_sim import model
+from c130_ftc_controllers import registry
+
+from .experiment import Condition
+from .graph import Graph, GraphFailed
+
+
+def parse_args(argv):
+    parser = argparse.ArgumentParser(prog="bringup", description=__doc__.splitlines()[0])
+    parser.add_argument("--controller", required=True, choices=sorted(registry.CONTROLLERS))
+    parser.add_argument("--fault", default="random", choices=[str(f) for f in range(7)]
+                        + ["random"], help="0 no leak, 1-6 T1 T2 TLA TRA T3 T4, or random")
+    parser.add_argument("--noise", type=float, default=0.0, help="noise sigma")
+    parser.add_argument("--noise-mode", choices=("sensor", "process"), default="sensor")
+    parser.add_argument("--density", type=float, default=None,
+                        help="sampling density rho (the controller's default if not given)")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--params", help="a params file applied to every node after ours")
+    parser.add_argument("--bag", help="bag directory (default runs/bringup-<time>/bag)")
+    args = parser.parse_args(argv)
+    defaults = registry.defaults(args.controller)
+    density = args.density if args.density is not None else defaults.get("density", 1.0)
+    if not 0 < density <= 1 or (density != 1.0 and "density" not in defaults):
+        parser.error(f"--density {density}: {args.controller} takes "
+                     + ("a density in (0, 1]" if "density" in defaults else "no density"))
+    if not 0 <= args.noise <= 1:
+        parser.error("--noise must be in [0, 1]")
+    args.density = density
+    return args
+
+
+def main(argv=None):
+    args = parse_args(sys.argv[1:] if argv is None else argv)
+    run_dir = Path(args.bag).parent if args.bag else \
+        Path("runs") / time.strftime(f"bringup-%Y%m%d-%H%M%S-{args.controller}")
+    condition = Condition(0, args.controller, args.noise, args.noise_mode, args.density, 1)
+    faults = list(range(7)) if args.fault == "random" else [int(args.fault)]
+    domain_id = int(os.environ.get("ROS_DOMAIN_ID", "0"))
+    graph = Graph(condition, run_dir, domain_id, args.seed, faults,
+                  "random" if args.fault == "random" else "sequential",
+                  params_file=args.params, bag=args.bag)
+    result, error = None, ""
+    try:
+        with graph:
+            result = graph.run_trial()
+    except GraphFailed as err:
+        error = str(err)
+    except KeyboardInterrupt:
+        print(f"\nbringup: interrupted; every node stopped, bag in {graph.bag}", file=sys.stderr)
+        sys.exit(130)
+    for role, code in graph.died.items():
+        print(f"bringup: {role} died (exit code {code}); see {graph.logs}", file=sys.stderr)
+    if result is None:
+        print(f"bringup: {error}", file=sys.stderr)
+        sys.exit(1)
+    tank = model.Leak(result.fault).tank
+    print(f"trial {result.trial}: {args.controller}, fault {result.fault} ({tank}), seed "
+          f"{result.seed}, noise {args.noise} ({args.noise_mode}), density {args.density}: "
+          f"{result.steps} steps, max imbalance {result.max_imbalance:.2f}, total imbalance "
+          f"{result.total_imbalance:.2f}, missed deadlines {result.missed_deadlines}, "
+          f"{result.outcome}{' (' + result.reason + ')' if result.reason else ''}")
+    print(f"bag: {graph.bag}")
+    sys.exit(0 if result.outcome == "completed" and not graph.died else 1)

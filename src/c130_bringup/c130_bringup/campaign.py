@@ -1,0 +1,118 @@
+"""Run an experiment through the DDS graph: one persistent graph per condition, trials
+restarted through the reset services, conditions in parallel on distinct domains.
+
+    ros2 run c130_bringup campaign --config paper.yaml --out runs/paper [--jobs 2]
+
+Every trial is recorded (``DIR/<condition>/bag``). A re-run with the same ``--out``
+resumes: conditions that finished are kept, the others run again from scratch. A
+condition whose graph fails is reported and the campaign goes on; the exit code is 1 if
+any condition failed. ``DIR/campaign.json`` lists what each condition did.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+import sys
+import threading
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import asdict
+from pathlib import Path
+
+from .domains import claimed_domain_id
+from .experiment import Campaign, Condition, ConfigError, load_campaign
+from .graph import Graph, GraphFailed
+from .progress import Progress
+
+MARKER = "condition.json"
+
+
+def run_condition(campaign: Campaign, condition: Condition, out: Path, progress: Progress,
+                  stop: threading.Event) -> dict:
+    directory = out / condition.name
+    marker = directory / MARKER
+    if marker.exists():
+        kept = json.loads(marker.read_text())
+        if kept["status"] == "complete":
+            progress.advance(condition.trials, skipped=True)
+            return kept
+    if directory.exists():
+        shutil.rmtree(directory)  # an unfinished attempt: its bag must not be mixed with ours
+    directory.mkdir(parents=True)
+    trials, status, error, graph = [], "complete", "", None
+    with claimed_domain_id() as domain_id:
+        try:
+            with Graph(condition, directory, domain_id, campaign.seed, campaign.faults,
+                       campaign.fault_draw) as graph:
+                for _ in range(condition.trials):
+                    if stop.is_set():
+                        raise GraphFailed("interrupted")
+                    trials.append(asdict(graph.run_trial()))
+                    progress.advance()
+        except GraphFailed as err:
+            status, error = "failed", str(err)
+    record = {"condition": condition.describe(), "status": status, "error": error,
+              "domain_id": domain_id, "controller_restarts": graph.restarts if graph else 0,
+              "died": graph.died if graph else {}, "trials": trials}
+    marker.write_text(json.dumps(record, indent=1))
+    return record
+
+
+def summary_line(record: dict) -> str:
+    trials = record["trials"]
+    failed = sum(t["outcome"] != "completed" for t in trials)
+    if trials:
+        mean_max = sum(t["max_imbalance"] for t in trials) / len(trials)
+        figures = f"{len(trials)} trials ({failed} failed), mean max imbalance {mean_max:.2f}"
+    else:
+        figures = "no trials"
+    state = record["status"] + (f": {record['error']}" if record["error"] else "")
+    return f"{record['condition']['condition']:48s} {figures}; {state}"
+
+
+def run_campaign(campaign: Campaign, out: Path, jobs: int) -> list[dict]:
+    out.mkdir(parents=True, exist_ok=True)
+    progress = Progress(sum(c.trials for c in campaign.conditions))
+    stop = threading.Event()
+    with ThreadPoolExecutor(max_workers=jobs) as pool:
+        futures = [pool.submit(run_condition, campaign, condition, out, progress, stop)
+                   for condition in campaign.conditions]
+        try:
+            records = [future.result() for future in futures]
+        except KeyboardInterrupt:
+            stop.set()
+            raise
+    progress.close()
+    (out / "campaign.json").write_text(json.dumps({
+        "config": campaign.source, "seed": campaign.seed, "faults": list(campaign.faults),
+        "fault_draw": campaign.fault_draw,
+        "conditions": [{k: r[k] for k in ("condition", "status", "error")} | {
+            "trials": len(r["trials"])} for r in records]}, indent=1))
+    return records
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(prog="campaign", description=__doc__.splitlines()[0])
+    parser.add_argument("--config", required=True, help="the experiment's YAML file")
+    parser.add_argument("--out", required=True, help="campaign directory (resumed if present)")
+    parser.add_argument("--jobs", type=int, default=1, help="conditions run at once")
+    args = parser.parse_args(sys.argv[1:] if argv is None else argv)
+    if args.jobs < 1:
+        parser.error("--jobs must be at least 1")
+    try:
+        campaign = load_campaign(args.config)
+    except ConfigError as err:
+        print(f"campaign: {err}", file=sys.stderr)
+        sys.exit(2)
+    try:
+        records = run_campaign(campaign, Path(args.out), args.jobs)
+    except KeyboardInterrupt:
+        print("\ncampaign: interrupted; finished conditions are kept, a re-run resumes",
+              file=sys.stderr)
+        sys.exit(130)
+    for record in records:
+        print(summary_line(record))
+    failed = [r for r in records if r["status"] != "complete"]
+    print(f"campaign: {len(records) - len(failed)} of {len(records)} conditions complete; "
+          f"results in {args.out}")
+    sys.exit(1 if failed else 0)

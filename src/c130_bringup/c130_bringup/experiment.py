@@ -1,0 +1,191 @@
+"""An experiment as a config file: conditions to compare, trials per condition, seeds
+and the fault set. Every mistake in the file is one ConfigError naming its place
+(``paper.yaml:14: conditions[3].controller: ...``).
+
+    trials: 30              # per condition (a condition may override it)
+    seed: 0                 # master seed
+    faults: [0, 1, 2, 3, 4, 5, 6]
+    fault_draw: random      # random (per trial) or sequential (in order, cycling)
+    conditions:
+      - {controller: mpc, noise: 0.05, noise_mode: sensor, density: 0.5}
+      - {controller: online_rl, noise: 0.0, density: 0.2, epsilon: 0.2, trials: 10}
+
+Every condition of a campaign sees the same seeds, so the same fault sequence and the same
+plant noise draws (common random numbers): differences between conditions are the
+controllers', not the luck of the draw.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import yaml
+
+from c130_fuel_sim.plant import NOISE_MODES
+from c130_ftc_controllers import registry
+
+FAULT_DRAWS = ("random", "sequential")
+CONDITION_FIELDS = ("controller", "noise", "noise_mode", "density", "trials")
+TOP_FIELDS = ("trials", "seed", "faults", "fault_draw", "conditions")
+
+
+class ConfigError(ValueError):
+    """A campaign file that cannot be run; the message names the place."""
+
+
+@dataclass(frozen=True)
+class Condition:
+    index: int
+    controller: str
+    noise: float = 0.0
+    noise_mode: str = "sensor"
+    density: float = 1.0
+    trials: int = 30
+    params: tuple[tuple[str, object], ...] = ()
+    """Further controller parameters by their ROS names, sorted."""
+
+    @property
+    def name(self) -> str:
+        extra = "".join(f"_{key}{value:g}" if isinstance(value, float) else f"_{key}{value}"
+                        for key, value in self.params)
+        return (f"{self.index:02d}_{self.controller}_sigma{self.noise:g}_{self.noise_mode}"
+                f"_rho{self.density:g}{extra}")
+
+    def controller_params(self) -> dict:
+        """What the controller node is started with (the noise: for a process-noise
+        look-ahead; the density: for the controllers that have one)."""
+        values = {"noise_sigma": self.noise, "noise_mode": self.noise_mode, **dict(self.params)}
+        if "density" in registry.defaults(self.controller):
+            values["density"] = self.density
+        return values
+
+    def describe(self) -> dict:
+        """The condition's fields, as trials.csv and the bags' custom_data carry them."""
+        values = registry.defaults(self.controller) | self.controller_params()
+        return {"condition": self.name, "controller": self.controller, "noise": self.noise,
+                "noise_mode": self.noise_mode, "density": self.density,
+                "epsilon": values.get("epsilon", ""), "horizon": values.get("horizon", ""),
+                **{key: value for key, value in self.params}}
+
+
+@dataclass(frozen=True)
+class Campaign:
+    conditions: tuple[Condition, ...]
+    seed: int = 0
+    faults: tuple[int, ...] = tuple(range(7))
+    fault_draw: str = "random"
+    source: str = ""
+    extra: dict = field(default_factory=dict)
+
+
+def _lines(node, path=()):
+    """{key path: line} for every key and item of a composed YAML document."""
+    found = {path: node.start_mark.line + 1}
+    if isinstance(node, yaml.MappingNode):
+        for key, value in node.value:
+            found.update(_lines(value, path + (key.value,)))
+            found[path + (key.value,)] = key.start_mark.line + 1
+    elif isinstance(node, yaml.SequenceNode):
+        for i, item in enumerate(node.value):
+            found.update(_lines(item, path + (i,)))
+    return found
+
+
+def load_campaign(path) -> Campaign:
+    path = Path(path)
+    try:
+        text = path.read_text()
+        document = yaml.safe_load(text)
+        lines = _lines(yaml.compose(text)) if document is not None else {}
+    except OSError as err:
+        raise ConfigError(f"{path}: cannot read it ({err.strerror})") from None
+    except yaml.YAMLError as err:
+        mark = getattr(err, "problem_mark", None)
+        where = f":{mark.line + 1}" if mark else ""
+        raise ConfigError(f"{path}{where}: not valid YAML ({getattr(err, 'problem', err)})") \
+            from None
+
+    def fail(where: tuple, message: str):
+        label = "".join(f"[{p}]" if isinstance(p, int) else (f".{p}" if i else p)
+                        for i, p in enumerate(where)) or "(top level)"
+        line = next((lines[where[:n]] for n in range(len(where), -1, -1) if where[:n] in lines),
+                    1)
+        raise ConfigError(f"{path}:{line}: {label}: {message}")
+
+    def number(value, where, low, high, integral=False):
+        kinds = (int,) if integral else (int, float)
+        if isinstance(value, bool) or not isinstance(value, kinds):
+            fail(where, f"{value!r} is not {'a whole number' if integral else 'a number'}")
+        if not low <= value <= high:
+            fail(where, f"{value!r} is outside [{low}, {high}]")
+        return value
+
+    if not isinstance(document, dict):
+        fail((), "the file must be a mapping with the keys " + ", ".join(TOP_FIELDS))
+    for key in document:
+        if key not in TOP_FIELDS:
+            fail((key,), f"unknown key (the keys are {', '.join(TOP_FIELDS)})")
+    if "conditions" not in document:
+        fail((), "missing 'conditions'")
+    trials = number(document.get("trials", 30), ("trials",), 1, 100_000, integral=True)
+    seed = number(document.get("seed", 0), ("seed",), 0, 2**31 - 1, integral=True)
+    faults = document.get("faults", list(range(7)))
+    if not isinstance(faults, list) or not faults:
+        fail(("faults",), "must be a non-empty list of faults 0-6")
+    for i, fault in enumerate(faults):
+        number(fault, ("faults", i), 0, 6, integral=True)
+    fault_draw = document.get("fault_draw", "random")
+    if fault_draw not in FAULT_DRAWS:
+        fail(("fault_draw",), f"{fault_draw!r} is not one of {', '.join(FAULT_DRAWS)}")
+    entries = document["conditions"]
+    if not isinstance(entries, list) or not entries:
+        fail(("conditions",), "must be a non-empty list of conditions")
+
+    conditions = []
+    for index, entry in enumerate(entries):
+        at = ("conditions", index)
+        if not isinstance(entry, dict):
+            fail(at, "a condition must be a mapping with at least 'controller'")
+        if "controller" not in entry:
+            fail(at, "missing 'controller'")
+        kind = entry["controller"]
+        if kind not in registry.CONTROLLERS:
+            fail(at + ("controller",), f"unknown controller {kind!r} (choose from "
+                 f"{', '.join(sorted(registry.CONTROLLERS))})")
+        noise = number(entry.get("noise", 0.0), at + ("noise",), 0.0, 1.0)
+        noise_mode = entry.get("noise_mode", "sensor")
+        if noise_mode not in NOISE_MODES:
+            fail(at + ("noise_mode",), f"{noise_mode!r} is not one of {', '.join(NOISE_MODES)}")
+        defaults = registry.defaults(kind)
+        density = number(entry.get("density", defaults.get("density", 1.0)), at + ("density",),
+                         0.01, 1.0)
+        if density != 1.0 and "density" not in defaults:
+            fail(at + ("density",), f"{kind} samples no fraction of its actions: density "
+                 "must be 1")
+        params = {}
+        for key, value in entry.items():
+            if key in CONDITION_FIELDS:
+                continue
+            if key not in defaults or key in ("noise_sigma", "noise_mode"):
+                fail(at + (key,), f"{kind} has no parameter {key!r} (it has "
+                     f"{', '.join(sorted(set(defaults) - {'noise_sigma', 'noise_mode'}))})")
+            expected = type(defaults[key])
+            if expected is float and isinstance(value, int) and not isinstance(value, bool):
+                value = float(value)
+            if type(value) is not expected:
+                fail(at + (key,), f"{value!r} is not a {expected.__name__}")
+            spec = next(p for p in registry.parameters(kind) if p.name == key)
+            try:
+                spec.check(value)
+            except ValueError as err:
+                fail(at + (key,), str(err).replace("parameter ", "", 1))
+            params[key] = value
+        condition = Condition(index, kind, float(noise), noise_mode, float(density),
+                              number(entry.get("trials", trials), at + ("trials",), 1, 100_000,
+                                     integral=True), tuple(sorted(params.items())))
+        try:
+            registry.build(kind, **condition.controller_params())
+        except ValueError as err:
+            fail(at, f"the parameters do not fit together: {err}")
+        conditions.append(condition)
+    return Campaign(tuple(conditions), seed, tuple(faults), fault_draw, str(path))

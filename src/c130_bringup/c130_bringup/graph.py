@@ -1,0 +1,196 @@
+"""One persistent graph for one condition: plant, fault injector, controller and
+recorder, each a process started through ``ros2 run ... --ros-args --params-file``, on a
+domain of its own. Trials are restarted through the reset services, never by starting
+processes; a controller that dies is restarted before the next trial, and the trial it
+died in is marked failed.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import yaml
+
+from c130_fuel_sim import contract, metrics
+
+from .experiment import Condition
+from .processes import NodeProcess, wait_for
+from .trial_client import RosSession, TrialClient, TrialError
+
+
+class GraphFailed(RuntimeError):
+    """A node the graph cannot go on without has died."""
+
+
+@dataclass
+class TrialResult:
+    trial: int
+    fault: int
+    seed: int
+    steps: int
+    outcome: str            # completed | failed
+    reason: str
+    missed_deadlines: int
+    max_imbalance: float
+    total_imbalance: float
+
+
+def _write_params(path: Path, node_name: str, values: dict) -> Path:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(yaml.safe_dump({node_name: {"ros__parameters": values}}, sort_keys=True))
+    return path
+
+
+class Graph:
+    """Use as a context manager: the processes are stopped however the block ends."""
+
+    def __init__(self, condition: Condition, directory, domain_id: int, seed: int,
+                 faults, fault_draw: str, command_timeout: float = 10.0,
+                 params_file: str | None = None, record: bool = True, bag=None):
+        self.condition, self.directory = condition, Path(directory)
+        self.domain_id, self.record = domain_id, record
+        self.env = {"ROS_DOMAIN_ID": str(domain_id), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
+        params_dir, self.logs = self.directory / "params", self.directory / "logs"
+        self.logs.mkdir(parents=True, exist_ok=True)
+        self.params = {
+            "plant": _write_params(params_dir / "plant.yaml", "plant", {
+                "mode": "lockstep", "autostart": False, "seed": seed,
+                "command_timeout": command_timeout, "noise_sigma": condition.noise,
+                "noise_mode": condition.noise_mode}),
+            "fault_injector": _write_params(params_dir / "fault_injector.yaml", "fault_injector", {
+                "draw": fault_draw, "faults": list(faults), "seed": seed}),
+            "controller": _write_params(params_dir / f"{condition.controller}.yaml",
+                                        condition.controller, {
+                                            "seed": seed, **condition.controller_params()}),
+        }
+        self.user_params = params_file  # a user's file, applied after ours (it wins)
+        self.bag = Path(bag) if bag else self.directory / "bag"
+        self.nodes: dict[str, NodeProcess] = {}
+        self.restarts = 0
+        self.died: dict[str, int] = {}  # nodes found dead when the graph was closed
+        self.session: RosSession | None = None
+
+    # --- processes ---------------------------------------------------------------------
+    def _node(self, role: str, package: str, executable: str, params_file=None,
+              extra=()) -> NodeProcess:
+        args = ["--ros-args"]
+        for path in (params_file, self.user_params):
+            if path:
+                args += ["--params-file", str(path)]
+        args += list(extra)
+        log = self.logs / f"{role}{'-' + str(self.restarts) if role == 'controller' else ''}.log"
+        node = NodeProcess(package, executable, args, self.env, str(log)).start()
+        self.nodes[role] = node
+        return node
+
+    def _start_controller(self) -> None:
+        self._node("controller", "c130_ftc_controllers", self.condition.controller,
+                   self.params["controller"])
+
+    def __enter__(self) -> "Graph":
+        try:
+            self._bring_up()
+        except BaseException:  # __exit__ is not called when __enter__ raises
+            self.close()
+            raise
+        return self
+
+    def _bring_up(self) -> None:
+        if self.record:
+            custom = [f"{k}={v}" for k, v in self.condition.describe().items()]
+            self._node("recorder", "c130_bringup", "recorder", extra=[
+                "-p", f"bag:={self.bag}", "-p", "custom_data:=[" + ",".join(
+                    f'"{item}"' for item in custom) + "]"])
+        self._node("plant", "c130_fuel_sim", "plant", self.params["plant"])
+        self._node("fault_injector", "c130_fuel_sim", "fault_injector",
+                   self.params["fault_injector"])
+        self._start_controller()
+        self.session = RosSession(self.domain_id)
+        self.client = self.session.add(TrialClient)
+        try:
+            self.client.wait_ready(timeout=30.0)
+            self._wait_controller()
+            if self.record:
+                self._wait_recorder()
+            self._check_alive()
+        except TrialError as err:
+            self._check_alive()
+            raise GraphFailed(str(err)) from None
+
+    def _wait_controller(self) -> None:
+        """Until the controller's command publisher is in the graph."""
+        if not wait_for(lambda: self.client.count_publishers(contract.VALVE_CMD) > 0
+                        or self.nodes["controller"].poll() is not None, 30.0):
+            raise TrialError("the controller did not come up")
+
+    def _wait_recorder(self) -> None:
+        """Until the recorder subscribes to every topic of the contract."""
+        def subscribed():
+            return all(any(info.node_name == "recorder"
+                           for info in self.client.get_subscriptions_info_by_topic(topic))
+                       for topic in contract.TOPICS)
+        if not wait_for(lambda: subscribed() or self.nodes["recorder"].poll() is not None, 30.0):
+            raise TrialError("the recorder did not come up")
+
+    def dead(self) -> dict[str, int]:
+        return {role: node.poll() for role, node in self.nodes.items() if node.poll() is not None}
+
+    def _check_alive(self, roles=("plant", "fault_injector", "recorder", "controller")) -> None:
+        dead = {role: code for role, code in self.dead().items() if role in roles}
+        if dead:
+            role, code = next(iter(dead.items()))
+            tail = self.nodes[role].output().strip().splitlines()[-1:] or [""]
+            raise GraphFailed(f"{role} exited with {code}: {tail[0]}")
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def close(self) -> None:
+        """Stop everything, the recorder last so it keeps the final events; ``died`` keeps
+        the exit codes of the nodes that had died before they were asked to stop."""
+        self.died = self.dead()
+        if self.session is not None:
+            self.session.close()
+            self.session = None
+        for role in ("controller", "fault_injector", "plant", "recorder"):
+            if role in self.nodes:
+                self.nodes[role].stop()
+
+    # --- trials ------------------------------------------------------------------------
+    def run_trial(self, timeout: float = 300.0) -> TrialResult:
+        if self.nodes["controller"].poll() is not None:
+            self.restarts += 1
+            self._start_controller()
+            try:
+                self._wait_controller()
+            except TrialError as err:
+                raise GraphFailed(str(err)) from None
+        self._check_alive(("plant", "fault_injector"))
+        try:
+            started = self.client.start_trial()
+        except TrialError as err:
+            self._check_alive(("plant", "fault_injector"))
+            raise GraphFailed(str(err)) from None
+        trial = int(started["trial"])
+        deadline = time.monotonic() + timeout
+        while True:
+            try:
+                ended = self.client.wait_trial_end(trial, timeout=0.5)
+                break
+            except TrialError:
+                self._check_alive(("plant",))
+                if time.monotonic() > deadline:
+                    raise GraphFailed(f"trial {trial} did not end within {timeout} s") from None
+        result = metrics.trial_metrics(self.client.trial_levels(trial))
+        controller_died = self.nodes["controller"].poll() is not None
+        recorder_died = self.record and self.nodes["recorder"].poll() is not None
+        reason = ("controller died" if controller_died else
+                  "recorder died" if recorder_died else
+                  "" if ended["outcome"] == "completed" else ended["outcome"])
+        self.client.forget_before(trial)
+        return TrialResult(trial, int(ended["fault"]), int(ended["seed"]), int(ended["steps"]),
+                           "failed" if reason else "completed", reason,
+                           int(ended["missed_deadlines"]), result["max_imbalance"],
+                           result["total_imbalance"])
+

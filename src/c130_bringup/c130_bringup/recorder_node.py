@@ -1,0 +1,173 @@
+"""The recorder node: every topic of the contract, as serialized (raw) CDR, into a
+rosbag2-compatible bag directory (``metadata.yaml`` + one chunked, compressed ``.mcap``).
+
+    ros2 run c130_bringup recorder --ros-args -p bag:=runs/my_bag
+
+It reads with keep-all, transient-local subscriptions, so it loses nothing however far
+behind it falls and still gets what was published just before it matched. The chunk in
+progress is finished at every trial end: after a SIGKILL the file is readable up to the
+last finished trial. SIGINT or SIGTERM finish the file (summary, index and the rosbag2
+metadata record) and write the final ``metadata.yaml``.
+"""
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+from mcap.well_known import MessageEncoding, Profile, SchemaEncoding
+from mcap.writer import CompressionType, Writer
+from rclpy.node import Node
+from rclpy.serialization import deserialize_message
+
+from c130_fuel_sim import contract
+from c130_fuel_sim.node_support import Param, ParameterError, declare_params, run_node
+
+from . import bag_format
+
+PARAMETERS = (
+    Param("bag", "", "the bag directory to create (it must not hold a bag already)"),
+    Param("compression", "zstd", "chunk compression", choices=("zstd", "lz4", "none")),
+    Param("chunk_size", 256 * 1024, "bytes of messages per chunk before it is written",
+          bounds=(1024, 64 * 1024 * 1024)),
+    Param("custom_data", [""], "key=value strings kept in metadata.yaml's custom_data and "
+          "the file's 'c130_condition' metadata record (what the run was)"),
+)
+COMPRESSION = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4,
+               "none": CompressionType.NONE}
+
+
+class WriteThrough:
+    """The file as mcap's Writer sees it: each write goes straight to the OS, so what the
+    writer has written is in the file even if we are killed. (Handed a raw file, Writer
+    wraps it in a BufferedWriter that it never flushes; this is not a RawIOBase.)"""
+
+    def __init__(self, path: Path):
+        self._file = open(path, "wb", buffering=0)
+
+    def write(self, data) -> int:
+        view, written = memoryview(data), 0
+        while written < len(view):
+            written += self._file.write(view[written:])
+        return written
+
+    def tell(self) -> int:
+        return self._file.tell()
+
+    def flush(self) -> None:
+        """Nothing is held back."""
+
+    def close(self) -> None:
+        self._file.close()
+
+
+def type_name(msg_type) -> str:
+    """'sensor_msgs/msg/JointState' for the JointState class."""
+    return f"{msg_type.__module__.split('.')[0]}/msg/{msg_type.__name__}"
+
+
+class RecorderNode(Node):
+    def __init__(self, **kwargs):
+        super().__init__("recorder", **kwargs)
+        values = declare_params(self, PARAMETERS)
+        if not values["bag"]:
+            raise ParameterError("parameter 'bag' is ''; it must name the bag directory")
+        self.directory = Path(values["bag"])
+        if (self.directory / "metadata.yaml").exists() or any(self.directory.glob("*.mcap")):
+            raise ParameterError(f"parameter 'bag' is {values['bag']!r}; a bag is already there")
+        self.custom_data = {}
+        for item in values["custom_data"]:
+            key, sep, value = item.partition("=")
+            if item and not (sep and key):
+                raise ParameterError(f"parameter 'custom_data' has {item!r}; each item must "
+                                     "be key=value")
+            if item:
+                self.custom_data[key] = value
+        self.directory.mkdir(parents=True, exist_ok=True)
+        self.file_name = f"{self.directory.name}_0.mcap"
+        self.stream = WriteThrough(self.directory / self.file_name)
+        self.writer = Writer(self.stream, chunk_size=values["chunk_size"],
+                             compression=COMPRESSION[values["compression"]])
+        self.writer.start(profile=Profile.ROS2, library="c130_bringup recorder")
+        if self.custom_data:
+            self.writer.add_metadata("c130_condition", self.custom_data)
+        self.topics: dict[str, dict] = {}
+        self.schemas: dict[str, int] = {}
+        self.start_ns = self.end_ns = None
+        self.finished = False
+        for topic, (msg_type, _) in contract.TOPICS.items():
+            self.create_subscription(msg_type, topic, self._writer_for(topic, msg_type),
+                                     contract.COMPLETE_QOS, raw=True)
+        self._write_metadata()
+
+    def _channel(self, topic: str, msg_type) -> dict:
+        """Register the topic's schema and channel on its first message, with the QoS its
+        publishers offer (as rosbag2 records them)."""
+        name = type_name(msg_type)
+        if name not in self.schemas:
+            self.schemas[name] = self.writer.register_schema(
+                name=name, encoding=SchemaEncoding.ROS2,
+                data=bag_format.message_definition(name).encode())
+        publishers = self.get_publishers_info_by_topic(topic)
+        profiles = [p.qos_profile for p in publishers] or [contract.TOPICS[topic][1]]
+        type_hash = str(publishers[0].topic_type_hash) if publishers else ""
+        channel_id = self.writer.register_channel(
+            topic=topic, message_encoding=MessageEncoding.CDR, schema_id=self.schemas[name],
+            metadata={"offered_qos_profiles": bag_format.qos_yaml(profiles)})
+        return {"name": topic, "type": name, "channel_id": channel_id,
+                "offered_qos_profiles": bag_format.qos_dicts(profiles),
+                "type_description_hash": type_hash, "message_count": 0}
+
+    def _writer_for(self, topic: str, msg_type):
+        def write(data: bytes) -> None:
+            if self.finished:
+                return
+            if topic not in self.topics:
+                self.topics[topic] = self._channel(topic, msg_type)
+            record = self.topics[topic]
+            now = time.time_ns()
+            self.writer.add_message(record["channel_id"], log_time=now, data=data,
+                                    publish_time=now, sequence=record["message_count"])
+            record["message_count"] += 1
+            self.start_ns = now if self.start_ns is None else self.start_ns
+            self.end_ns = now
+            if topic == contract.TRIAL_EVENTS and self._is_trial_end(data, msg_type):
+                self.writer.flush()  # every finished trial is in a finished chunk
+                self._write_metadata()
+        return write
+
+    @staticmethod
+    def _is_trial_end(data: bytes, msg_type) -> bool:
+        values = contract.find_status(deserialize_message(data, msg_type), contract.TRIAL_STATUS)
+        return values is not None and values[""] == contract.TRIAL_ENDED
+
+    def _metadata(self) -> dict:
+        topics = [{k: v for k, v in t.items() if k != "channel_id"} for t in self.topics.values()]
+        now = time.time_ns()
+        return bag_format.bag_metadata(self.file_name, topics, self.start_ns or now,
+                                       self.end_ns or now, self.custom_data)
+
+    def _write_metadata(self) -> None:
+        """Atomically, so a reader (or a kill) never meets half a file."""
+        target = self.directory / "metadata.yaml"
+        partial = target.with_suffix(".yaml.partial")
+        partial.write_text(bag_format.dump_metadata(self._metadata()))
+        partial.replace(target)
+
+    def finish(self) -> None:
+        if self.finished:
+            return
+        self.finished = True
+        metadata = self._metadata()
+        self.writer.add_metadata("rosbag2", {"serialized_metadata": bag_format.dump_metadata(
+            metadata["rosbag2_bagfile_information"])})
+        self.writer.finish()
+        self.stream.close()
+        self._write_metadata()
+
+    def destroy_node(self):
+        self.finish()
+        return super().destroy_node()
+
+
+def main(args=None):
+    run_node(RecorderNode, "recorder", args)
