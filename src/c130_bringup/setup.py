@@ -26,6 +26,7 @@ setup(
             "recorder = c130_bringup.recorder_node:main",
             "bringup = c130_bringup.bringup:main",
             "campaign = c130_bringup.campaign:main",
+            "replay = c130_bringup.replay:main",
         ],
     },
 )

@@ -30,6 +30,14 @@ class BagMessage:
     message: object
 
 
+@dataclass
+class RawMessage:
+    topic: str
+    type_name: str
+    log_time_ns: int
+    data: bytes
+
+
 class Bag:
     def __init__(self, directory):
         self.directory = Path(directory)
@@ -40,25 +48,33 @@ class Bag:
         self.complete = False
         self.metadata: dict[str, dict[str, str]] = {}
 
-    def messages(self, topics=None) -> Iterator[BagMessage]:
+    def raw_messages(self, topics=None) -> Iterator[RawMessage]:
+        """Every message as recorded (CDR bytes), in file order."""
         schemas: dict[int, Schema] = {}
-        channels: dict[int, tuple[str, object]] = {}
+        channels: dict[int, tuple[str, str]] = {}
         with open(self.path, "rb") as stream:
             try:
                 for record in StreamReader(stream, skip_magic=False).records:
                     if isinstance(record, Schema):
                         schemas[record.id] = record
                     elif isinstance(record, Channel):
-                        channels[record.id] = (record.topic,
-                                               message_class(schemas[record.schema_id].name))
+                        channels[record.id] = (record.topic, schemas[record.schema_id].name)
                     elif isinstance(record, Message):
-                        topic, msg_type = channels[record.channel_id]
+                        topic, type_name = channels[record.channel_id]
                         if topics is None or topic in topics:
-                            yield BagMessage(topic, record.log_time,
-                                             deserialize_message(record.data, msg_type))
+                            yield RawMessage(topic, type_name, record.log_time, record.data)
                     elif isinstance(record, Metadata):
                         self.metadata[record.name] = dict(record.metadata)
                     elif isinstance(record, Footer):
                         self.complete = True
             except (McapError, EOFError, ValueError):
                 return  # a torn end: everything before it has been read
+
+    def messages(self, topics=None) -> Iterator[BagMessage]:
+        """Every message decoded into its ROS type."""
+        classes: dict[str, type] = {}
+        for raw in self.raw_messages(topics):
+            if raw.type_name not in classes:
+                classes[raw.type_name] = message_class(raw.type_name)
+            yield BagMessage(raw.topic, raw.log_time_ns,
+                             deserialize_message(raw.data, classes[raw.type_name]))

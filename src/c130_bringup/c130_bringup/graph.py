@@ -107,7 +107,7 @@ class Graph:
                    self.params["fault_injector"])
         self._start_controller()
         self.session = RosSession(self.domain_id)
-        self.client = self.session.add(TrialClient)
+        self.client = self.session.add(TrialClient, node_name=f"trial_client_{self.domain_id}")
         try:
             self.client.wait_ready(timeout=30.0)
             self._wait_controller()

@@ -11,6 +11,7 @@ metadata record) and write the final ``metadata.yaml``.
 """
 from __future__ import annotations
 
+import struct
 import time
 from pathlib import Path
 
@@ -32,6 +33,9 @@ PARAMETERS = (
     Param("custom_data", [""], "key=value strings kept in metadata.yaml's custom_data and "
           "the file's 'c130_condition' metadata record (what the run was)"),
 )
+#: What the plant publishes at every step, stamped with that step's sim time.
+PLANT_STATE_TOPICS = (contract.CLOCK, contract.TRUE_LEVELS, contract.VALVES,
+                      contract.IMBALANCE, contract.LEVELS)
 COMPRESSION = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4,
                "none": CompressionType.NONE}
 
@@ -58,6 +62,15 @@ class WriteThrough:
 
     def close(self) -> None:
         self._file.close()
+
+
+def header_stamp_ns(data: bytes) -> int:
+    """The stamp of a serialized JointState or Clock without decoding it: both begin with
+    a builtin_interfaces/Time (int32 sec, uint32 nanosec) right after the 4-byte CDR
+    encapsulation header."""
+    byte_order = "<" if data[1] == 1 else ">"
+    sec, nanosec = struct.unpack_from(byte_order + "iI", data, 4)
+    return sec * 1_000_000_000 + nanosec
 
 
 def type_name(msg_type) -> str:
@@ -93,6 +106,8 @@ class RecorderNode(Node):
         self.topics: dict[str, dict] = {}
         self.schemas: dict[str, int] = {}
         self.start_ns = self.end_ns = None
+        self.latest_state: dict[str, int] = {}
+        self.flush_at_ns: int | None = None
         self.finished = False
         for topic, (msg_type, _) in contract.TOPICS.items():
             self.create_subscription(msg_type, topic, self._writer_for(topic, msg_type),
@@ -130,15 +145,26 @@ class RecorderNode(Node):
             record["message_count"] += 1
             self.start_ns = now if self.start_ns is None else self.start_ns
             self.end_ns = now
-            if topic == contract.TRIAL_EVENTS and self._is_trial_end(data, msg_type):
-                self.writer.flush()  # every finished trial is in a finished chunk
-                self._write_metadata()
+            if topic in PLANT_STATE_TOPICS:
+                self.latest_state[topic] = header_stamp_ns(data)
+            elif topic == contract.TRIAL_EVENTS:
+                message = deserialize_message(data, msg_type)
+                values = contract.find_status(message, contract.TRIAL_STATUS)
+                if values is not None and values[""] == contract.TRIAL_ENDED:
+                    self.flush_at_ns = contract.stamp_ns(message.header.stamp)
+            self._flush_finished_trial()
         return write
 
-    @staticmethod
-    def _is_trial_end(data: bytes, msg_type) -> bool:
-        values = contract.find_status(deserialize_message(data, msg_type), contract.TRIAL_STATUS)
-        return values is not None and values[""] == contract.TRIAL_ENDED
+    def _flush_finished_trial(self) -> None:
+        """Once a trial's end event and its final state on every plant stream are in
+        (topics arrive in no fixed order), finish the chunk: after a SIGKILL every finished
+        trial is readable whole."""
+        if self.flush_at_ns is None or any(self.latest_state.get(topic, -1) < self.flush_at_ns
+                                           for topic in PLANT_STATE_TOPICS):
+            return
+        self.flush_at_ns = None
+        self.writer.flush()
+        self._write_metadata()
 
     def _metadata(self) -> dict:
         topics = [{k: v for k, v in t.items() if k != "channel_id"} for t in self.topics.values()]

@@ -72,8 +72,9 @@ def _call(client, timeout: float):
 class TrialClient(Node):
     """Watches the plant's streams and starts trials through the reset services."""
 
-    def __init__(self, plant: str = "/plant", injector: str = "/fault_injector", **kwargs):
-        super().__init__("trial_client", **kwargs)
+    def __init__(self, plant: str = "/plant", injector: str = "/fault_injector",
+                 node_name: str = "trial_client", **kwargs):
+        super().__init__(node_name, **kwargs)
         self._lock = threading.Lock()
         self.true_levels: dict[int, np.ndarray] = {}
         self.events: list[dict[str, str]] = []

@@ -1,0 +1,40 @@
+"""The ros2 MCAP profile's schema text and metadata, against golden text and rosbags."""
+from pathlib import Path
+
+import pytest
+from ament_index_python.packages import get_package_share_directory
+from rosbags.typesys import Stores, get_typestore
+
+from c130_bringup import bag_format
+from c130_fuel_sim import contract
+
+
+def msg_file(package, name):
+    return (Path(get_package_share_directory(package)) / "msg" / f"{name}.msg").read_text()
+
+
+def test_joint_state_definition_is_the_concatenated_msg_text():
+    separator = "=" * 80 + "\n"
+    golden = (msg_file("sensor_msgs", "JointState")
+              + "\n" + separator + "MSG: std_msgs/Header\n" + msg_file("std_msgs", "Header")
+              + "\n" + separator + "MSG: builtin_interfaces/Time\n"
+              + msg_file("builtin_interfaces", "Time"))
+    assert bag_format.message_definition("sensor_msgs/msg/JointState") == golden
+
+
+@pytest.mark.parametrize("topic", sorted(contract.TOPICS))
+def test_every_contract_type_has_the_dependencies_rosbags_finds(topic):
+    from c130_bringup.recorder_node import type_name
+    name = type_name(contract.TOPICS[topic][0])
+    ours = bag_format.message_definition(name)
+    theirs, _ = get_typestore(Stores.ROS2_JAZZY).generate_msgdef(name, ros_version=2)
+    headers = [line for line in ours.splitlines() if line.startswith("MSG: ")]
+    assert sorted(headers) == sorted(line for line in theirs.splitlines()
+                                     if line.startswith("MSG: "))
+
+
+def test_qos_is_recorded_as_rosbag2_writes_it():
+    (qos,) = bag_format.qos_dicts([contract.STREAM_QOS])
+    assert (qos["history"], qos["depth"], qos["reliability"], qos["durability"]) == \
+        ("keep_last", 1000, "reliable", "transient_local")
+    assert qos["deadline"] == bag_format.INFINITE

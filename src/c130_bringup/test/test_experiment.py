@@ -1,0 +1,70 @@
+"""Campaign config files: what is accepted, and mistakes named by their place."""
+import pytest
+
+from c130_bringup.experiment import ConfigError, load_campaign
+
+
+def load(tmp_path, text):
+    path = tmp_path / "experiment.yaml"
+    path.write_text(text)
+    return load_campaign(path)
+
+
+def test_a_valid_campaign_with_defaults_from_table_1(tmp_path):
+    campaign = load(tmp_path, """
+trials: 4
+seed: 9
+faults: [1, 2]
+fault_draw: sequential
+conditions:
+  - {controller: mpc, noise: 0.05, density: 0.5}
+  - {controller: online_rl, epsilon: 0.2, trials: 2}
+  - {controller: offline_rl, noise: 0.1, noise_mode: process}
+""")
+    mpc, online, offline = campaign.conditions
+    assert (campaign.seed, campaign.faults, campaign.fault_draw) == (9, (1, 2), "sequential")
+    assert (mpc.trials, mpc.density, mpc.noise) == (4, 0.5, 0.05)
+    assert (online.trials, online.density, dict(online.params)) == (2, 0.5, {"epsilon": 0.2})
+    assert online.controller_params()["density"] == 0.5
+    assert "density" not in offline.controller_params()
+    assert offline.controller_params()["noise_mode"] == "process"
+    assert len({c.name for c in campaign.conditions}) == 3
+
+
+@pytest.mark.parametrize("text, message", [
+    ("conditions:\n  - {controller: mcp}\n",
+     ":2: conditions[0].controller: unknown controller 'mcp'"),
+    ("conditions:\n  - {noise: 0.1}\n", ":2: conditions[0]: missing 'controller'"),
+    ("trials: 3\n", ":1: (top level): missing 'conditions'"),
+    ("trials: three\nconditions:\n  - {controller: mpc}\n", ":1: trials: 'three' is not a whole"),
+    ("conditions:\n  - controller: mpc\n    noise: high\n",
+     ":3: conditions[0].noise: 'high' is not a number"),
+    ("conditions:\n  - controller: mpc\n    horizon: 2.5\n",
+     ":3: conditions[0].horizon: 2.5 is not a int"),
+    ("conditions:\n  - controller: mpc\n    epsilon: 0.2\n",
+     ":3: conditions[0].epsilon: mpc has no parameter 'epsilon'"),
+    ("conditions:\n  - {controller: offline_rl, density: 0.5}\n",
+     ":2: conditions[0].density: offline_rl samples no fraction"),
+    ("faults: [1, 9]\nconditions:\n  - {controller: mpc}\n", ":1: faults[1]: 9 is outside"),
+    ("fault_draw: shuffled\nconditions:\n  - {controller: mpc}\n", ":1: fault_draw: 'shuffled'"),
+    ("condition:\n  - {controller: mpc}\n", ":1: condition: unknown key"),
+    ("conditions:\n  - {controller: online_rl, depth: 3}\n",
+     ":2: conditions[0]: the parameters do not fit together: lookahead"),
+    ("conditions: [\n", ": not valid YAML"),
+])
+def test_mistakes_are_named_by_their_place(tmp_path, text, message):
+    with pytest.raises(ConfigError) as err:
+        load(tmp_path, text)
+    assert message in str(err.value), str(err.value)
+    assert str(err.value).startswith(str(tmp_path / "experiment.yaml"))
+    assert len(str(err.value).splitlines()) == 1
+
+
+def test_the_shipped_configs_load():
+    from pathlib import Path
+    config = Path(__file__).resolve().parents[1] / "config"
+    paper = load_campaign(config / "paper.yaml")
+    assert sum(c.trials for c in paper.conditions) == 30 * len(paper.conditions)
+    assert {c.controller for c in paper.conditions} == {"none", "all_open", "mpc", "offline_rl",
+                                                         "online_rl"}
+    load_campaign(config / "smoke.yaml")

@@ -1,0 +1,208 @@
+"""End to end: campaigns through the DDS graph, read back from their bags."""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import threading
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from rosbags.rosbag2 import Reader
+from rosbags.typesys import Stores, get_typestore
+
+from c130_bringup import bag_format
+from c130_bringup.bag_reader import Bag
+from c130_bringup.domains import claimed_domain_id
+from c130_bringup.experiment import Condition, load_campaign
+from c130_bringup.graph import Graph
+from c130_bringup.in_process import simulate_trial
+from c130_bringup.processes import wait_for
+from c130_fuel_sim import contract, model
+
+SMOKE = Path(__file__).resolve().parents[1] / "src" / "c130_bringup" / "config" / "smoke.yaml"
+TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
+
+
+def campaign(config, out, jobs=2, timeout=600):
+    return subprocess.run(["ros2", "run", "c130_bringup", "campaign", "--config", str(config),
+                           "--out", str(out), "--jobs", str(jobs)],
+                          capture_output=True, text=True, timeout=timeout)
+
+
+@pytest.fixture(scope="module")
+def smoke(tmp_path_factory):
+    out = tmp_path_factory.mktemp("smoke")
+    result = campaign(SMOKE, out)
+    assert result.returncode == 0, result.stdout + result.stderr
+    return out, result
+
+
+def trial_series(bag_dir):
+    """Per trial (from the bag alone): its end event's fields and its true levels."""
+    events, levels = [], {}
+    for item in Bag(bag_dir).messages([contract.TRIAL_EVENTS, contract.TRUE_LEVELS]):
+        stamp = contract.stamp_ns(item.message.header.stamp)
+        if item.topic == contract.TRIAL_EVENTS:
+            events.append((stamp, contract.find_status(item.message, contract.TRIAL_STATUS)))
+        else:
+            levels[stamp] = contract.read_channels(item.message, model.TANKS)
+    trials = []
+    starts = {int(v["trial"]): s for s, v in events if v[""] == contract.TRIAL_STARTED}
+    for end, values in events:
+        if values[""] == contract.TRIAL_ENDED:
+            start = starts[int(values["trial"])]
+            trials.append((values, np.array([levels[s] for s in sorted(levels)
+                                             if start <= s <= end])))
+    return trials
+
+
+def test_every_condition_completes_with_every_trial_in_its_bag(smoke):
+    out, result = smoke
+    config = load_campaign(SMOKE)
+    summary = json.loads((out / "campaign.json").read_text())
+    assert [c["status"] for c in summary["conditions"]] == ["complete"] * len(config.conditions)
+    assert "6 of 6 conditions complete" in result.stdout
+    assert "trials/s" in result.stderr and "ETA" in result.stderr
+    for condition in config.conditions:
+        trials = trial_series(out / condition.name / "bag")
+        assert [int(v["trial"]) for v, _ in trials] == list(range(condition.trials))
+        assert all(v["outcome"] == "completed" for v, _ in trials)
+
+
+def test_bags_open_with_rosbags_and_decode_to_what_was_published(smoke):
+    out, _ = smoke
+    condition = load_campaign(SMOKE).conditions[3]  # mpc, sensor noise
+    bag_dir = out / condition.name / "bag"
+    ours = [(m.topic, m.log_time_ns, m.message) for m in Bag(bag_dir).messages()]
+    with Reader(bag_dir) as reader:
+        connections = {c.topic: c for c in reader.connections}
+        theirs = [(c.topic, t, TYPESTORE.deserialize_cdr(raw, c.msgtype))
+                  for c, t, raw in reader.messages()]
+        assert reader.message_count == len(ours)
+    assert set(connections) == set(contract.TOPICS)
+    for (topic, stamp, mine), (their_topic, their_stamp, other) in zip(ours, theirs):
+        assert (topic, stamp) == (their_topic, their_stamp)
+        if topic in (contract.LEVELS, contract.TRUE_LEVELS, contract.VALVE_CMD):
+            assert list(other.name) == list(mine.name)
+            np.testing.assert_array_equal(other.position, mine.position)
+            assert (other.header.stamp.sec, other.header.stamp.nanosec) == \
+                (mine.header.stamp.sec, mine.header.stamp.nanosec)
+    # the channel metadata rosbag2 needs, read back, not only the messages
+    for topic, connection in connections.items():
+        (qos, *_) = connection.ext.offered_qos_profiles
+        assert qos.reliability.name.lower() == "reliable", topic
+        assert qos.durability.name.lower() == "transient_local", topic
+        assert connection.ext.serialization_format == "cdr"
+        assert connection.digest.startswith("RIHS01_"), topic
+    metadata = yaml.safe_load((bag_dir / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert (metadata["version"], metadata["storage_identifier"]) == (9, "mcap")
+    assert metadata["custom_data"]["controller"] == "mpc"
+    assert metadata["custom_data"]["density"] == "0.5"
+    bag = Bag(bag_dir)
+    list(bag.raw_messages([contract.CLOCK]))
+    assert bag.complete and bag.metadata["c130_condition"]["condition"] == condition.name
+    assert "serialized_metadata" in bag.metadata["rosbag2"]
+
+
+def test_the_mcap_profile_schema_and_compression(smoke):
+    from mcap.reader import make_reader
+    out, _ = smoke
+    path = next((out / load_campaign(SMOKE).conditions[0].name / "bag").glob("*.mcap"))
+    with open(path, "rb") as stream:
+        reader = make_reader(stream)
+        summary = reader.get_summary()
+        assert reader.get_header().profile == "ros2"
+        schemas = {s.name: s for s in summary.schemas.values()}
+        assert schemas["sensor_msgs/msg/JointState"].encoding == "ros2msg"
+        assert schemas["sensor_msgs/msg/JointState"].data.decode() == \
+            bag_format.message_definition("sensor_msgs/msg/JointState")
+        assert {c.message_encoding for c in summary.channels.values()} == {"cdr"}
+        assert all("offered_qos_profiles" in c.metadata for c in summary.channels.values())
+        assert summary.chunk_indexes and {c.compression for c in summary.chunk_indexes} == {"zstd"}
+
+
+def test_dds_trials_equal_the_in_process_trials_value_for_value(smoke):
+    out, _ = smoke
+    config = load_campaign(SMOKE)
+    for condition in config.conditions:
+        for values, levels in trial_series(out / condition.name / "bag"):
+            expected = simulate_trial(condition, int(values["fault"]), int(values["seed"]),
+                                      config.seed)["true_levels"]
+            np.testing.assert_array_equal(levels, expected, err_msg=condition.name)
+
+
+def test_a_rerun_resumes_and_keeps_finished_conditions(smoke):
+    out, _ = smoke
+    bags = sorted(out.glob("*/bag/*.mcap"))
+    before = {path: path.stat().st_mtime_ns for path in bags}
+    result = campaign(SMOKE, out)
+    assert result.returncode == 0, result.stderr
+    assert "12 kept from before" in result.stderr
+    assert {path: path.stat().st_mtime_ns for path in bags} == before
+
+
+def test_two_campaigns_at_once_never_see_each_other(tmp_path):
+    def config(name, seed, fault):
+        path = tmp_path / f"{name}.yaml"
+        path.write_text(yaml.safe_dump({"trials": 3, "seed": seed, "faults": [fault],
+                                        "fault_draw": "sequential",
+                                        "conditions": [{"controller": "mpc"}]}))
+        return path
+
+    runs = {name: subprocess.Popen(["ros2", "run", "c130_bringup", "campaign", "--config",
+                                    str(config(name, seed, fault)), "--out",
+                                    str(tmp_path / name)], stdout=subprocess.PIPE,
+                                   stderr=subprocess.PIPE, text=True)
+            for name, seed, fault in (("a", 100, 2), ("b", 200, 5))}
+    for name, proc in runs.items():
+        assert proc.wait(timeout=300) == 0, proc.stderr.read()
+    for name, seed, fault in (("a", 100, 2), ("b", 200, 5)):
+        (bag,) = (tmp_path / name).glob("*/bag")
+        trials = trial_series(bag)
+        assert [(v["seed"], v["fault"]) for v, _ in trials] == \
+            [(str(seed + i), str(fault)) for i in range(3)]
+
+
+def test_a_controller_killed_mid_trial_fails_that_trial_and_the_next_runs(tmp_path):
+    condition = Condition(0, "mpc", params=(("horizon", 3),), trials=2)
+    with claimed_domain_id() as domain_id, \
+            Graph(condition, tmp_path, domain_id, seed=0, faults=[1], fault_draw="sequential",
+                  command_timeout=0.5) as graph:
+        killer = threading.Thread(target=lambda: (
+            wait_for(lambda: len(graph.client.trial_levels(0)) >= 2, 60.0),
+            graph.nodes["controller"].proc.send_signal(signal.SIGKILL)))
+        killer.start()
+        first = graph.run_trial()
+        killer.join()
+        second = graph.run_trial()
+    assert (first.outcome, first.reason) == ("failed", "controller died")
+    assert first.missed_deadlines >= 1
+    assert (second.outcome, graph.restarts) == ("completed", 1)
+    assert graph.died == {}
+
+
+def test_config_mistakes_stop_the_campaign_with_one_line(tmp_path):
+    path = tmp_path / "bad.yaml"
+    path.write_text("conditions:\n  - {controller: mpc}\n  - {controller: pid}\n")
+    result = campaign(path, tmp_path / "out")
+    assert result.returncode == 2
+    assert result.stderr.strip() == (f"campaign: {path}:3: conditions[1].controller: unknown "
+                                     "controller 'pid' (choose from all_open, mpc, none, "
+                                     "offline_rl, online_rl, random)")
+
+
+def test_bringup_runs_one_trial_and_records_it(tmp_path, domain_id):
+    bag = tmp_path / "one" / "bag"
+    result = subprocess.run(["ros2", "run", "c130_bringup", "bringup", "--controller",
+                             "offline_rl", "--fault", "4", "--noise", "0.02", "--bag", str(bag)],
+                            capture_output=True, text=True, timeout=120,
+                            env={**os.environ, "ROS_DOMAIN_ID": str(domain_id)})
+    assert result.returncode == 0, result.stderr
+    assert "fault 4 (TRA)" in result.stdout and "completed" in result.stdout
+    ((values, levels),) = trial_series(bag)
+    expected = simulate_trial(Condition(0, "offline_rl", noise=0.02), 4, 0, 0)["true_levels"]
+    np.testing.assert_array_equal(levels, expected)

@@ -1,0 +1,95 @@
+"""The recorder under signals, and replay of what it wrote."""
+from __future__ import annotations
+
+import signal
+
+import numpy as np
+import pytest
+from rosbags.rosbag2 import Reader
+
+from c130_bringup.bag_reader import Bag
+from c130_bringup.processes import wait_for
+from c130_bringup.trial_client import TrialClient
+from c130_fuel_sim import contract, model
+from graph_helpers import Collector
+
+
+def record_trials(launch, session, bag, trials):
+    recorder = launch("c130_bringup", "recorder", {"bag": str(bag), "chunk_size": 4096})
+    others = [launch("c130_fuel_sim", "plant", {"autostart": False}),
+              launch("c130_fuel_sim", "fault_injector", {"draw": "sequential",
+                                                         "faults": [1, 2, 3]}),
+              launch("c130_ftc_controllers", "mpc")]
+    client = session.add(TrialClient)
+    client.wait_ready()
+    assert wait_for(lambda: client.count_publishers(contract.VALVE_CMD) > 0, 20.0)
+    assert wait_for(lambda: all(any(i.node_name == "recorder" for i in
+                                    client.get_subscriptions_info_by_topic(t))
+                                for t in contract.TOPICS), 20.0)
+    for _ in range(trials):
+        client.wait_trial_end(int(client.start_trial()["trial"]), 60.0)
+    return recorder, client, others
+
+
+def ended_trials(bag):
+    return [int(values["trial"]) for values in
+            (contract.find_status(m.message, contract.TRIAL_STATUS)
+             for m in Bag(bag).messages([contract.TRIAL_EVENTS])) if values[""] == "ended"]
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_sigint_and_sigterm_finish_the_bag(launch, session, tmp_path, sig):
+    bag = tmp_path / "bag"
+    recorder, client, _ = record_trials(launch, session, bag, 2)
+    assert wait_for(lambda: len(ended_trials(bag)) == 2, 10.0)
+    recorder.proc.send_signal(sig)
+    assert recorder.proc.wait(timeout=20) == 0
+    with Reader(bag) as reader:
+        counts = {c.topic: c.msgcount for c in reader.connections}
+    steps = sum(len(client.trial_levels(t)) for t in (0, 1))
+    read = Bag(bag)
+    in_file = len(list(read.messages([contract.TRUE_LEVELS])))
+    assert (counts[contract.TRUE_LEVELS], in_file, read.complete) == (steps, steps, True), \
+        recorder.output()
+
+
+def test_after_sigkill_the_bag_reads_up_to_the_last_finished_trial(launch, session, tmp_path):
+    bag = tmp_path / "bag"
+    recorder, client, _ = record_trials(launch, session, bag, 3)
+    assert wait_for(lambda: len(ended_trials(bag)) == 3, 10.0)
+    recorder.proc.send_signal(signal.SIGKILL)
+    recorder.proc.wait()
+    read = Bag(bag)
+    levels = list(read.messages([contract.TRUE_LEVELS]))
+    assert not read.complete
+    assert ended_trials(bag) == [0, 1, 2]
+    assert len(levels) == sum(len(client.trial_levels(t)) for t in range(3))
+
+
+def test_a_new_recorder_refuses_a_directory_holding_a_bag(launch, tmp_path):
+    (tmp_path / "bag").mkdir()
+    (tmp_path / "bag" / "metadata.yaml").write_text("{}")
+    node = launch("c130_bringup", "recorder", {"bag": str(tmp_path / "bag")})
+    assert wait_for(lambda: node.poll() is not None, 20.0)
+    assert node.poll() == 2 and "a bag is already there" in node.output()
+
+
+def test_replay_republishes_the_recorded_values(launch, session, tmp_path, domain_id):
+    bag = tmp_path / "bag"
+    recorder, client, others = record_trials(launch, session, bag, 1)
+    for node in [recorder, *others]:
+        node.stop()  # nothing but the replay publishes now
+    recorded = [m.message for m in Bag(bag).messages([contract.TRUE_LEVELS])]
+    listener = session.add(Collector, topics=(contract.TRUE_LEVELS,))
+    heard = listener.messages[contract.TRUE_LEVELS]
+    before = len(heard)
+    replay = launch("c130_bringup", "replay", extra_args=[str(bag), "--rate", "0",
+                                                         "--topics", contract.TRUE_LEVELS])
+    assert wait_for(lambda: replay.poll() is not None, 30.0) and replay.poll() == 0
+    assert wait_for(lambda: len(heard) >= before + len(recorded), 10.0)
+    replayed = heard[-len(recorded):]
+    np.testing.assert_array_equal([m.position for m in replayed],
+                                  [m.position for m in recorded])
+    assert [contract.stamp_ns(m.header.stamp) for m in replayed] == \
+        [contract.stamp_ns(m.header.stamp) for m in recorded]
+    assert list(replayed[0].name) == list(model.TANKS)
