@@ -36,8 +36,13 @@ $(BUILD_STAMP): $(VENV_STAMP) $(SOURCES)
 test: build
 	$(IN_WS) python -m pytest $(PYTEST_ARGS) src tests
 
+# The paper's comparison through the ROS graph (resumed if results/paper holds a part
+# of it), then its evaluation from the bags.
 demo: build
-	$(IN_WS) ros2 run c130_bringup open_loop --fault 1
+	$(IN_WS) ros2 run c130_bringup campaign --config src/c130_bringup/config/paper.yaml \
+	  --out results/paper --jobs 2 || echo "demo: some conditions failed (see above)"
+	$(IN_WS) ros2 run c130_bringup evaluate results/paper
+	@echo "demo: the report is results/paper/report.md"
 
 clean:
 	rm -rf ros2_ws/build ros2_ws/install ros2_ws/log

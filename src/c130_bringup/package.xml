@@ -20,6 +20,7 @@
   <exec_depend>ament_index_python</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
   <!-- The MCAP writer and reader; from PyPI (requirements.txt) where rosdep has no key. -->
   <exec_depend>python3-mcap</exec_depend>
 

@@ -27,6 +27,7 @@ setup(
             "bringup = c130_bringup.bringup:main",
             "campaign = c130_bringup.campaign:main",
             "replay = c130_bringup.replay:main",
+            "evaluate = c130_bringup.evaluate:main",
         ],
     },
 )

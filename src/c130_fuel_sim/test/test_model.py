@@ -203,3 +203,12 @@ def test_metrics_on_a_hand_computed_series():
     levels[:, 0] = [0, 1, 2]        # D = 3 * T1 = 0, 3, 6
     assert metrics.trial_metrics(levels) == {"steps": 2, "max_imbalance": 6.0,
                                              "total_imbalance": 1.5 + 4.5}
+
+
+def test_confidence_interval_by_hand():
+    # mean 5, sample sd sqrt(10/4) for [3, 4, 5, 6, 7]; t(4) = 2.776
+    mean, low, high = metrics.mean_ci95([3, 4, 5, 6, 7])
+    half = 2.776 * np.sqrt(2.5) / np.sqrt(5)
+    assert (mean, low, high) == pytest.approx((5, 5 - half, 5 + half))
+    assert metrics.t_975(35) == 2.042 and metrics.t_975(500) == 1.96
+    assert np.isnan(metrics.mean_ci95([1.0])[1])
