@@ -206,3 +206,46 @@ def test_bringup_runs_one_trial_and_records_it(tmp_path, domain_id):
     ((values, levels),) = trial_series(bag)
     expected = simulate_trial(Condition(0, "offline_rl", noise=0.02), 4, 0, 0)["true_levels"]
     np.testing.assert_array_equal(levels, expected)
+
+
+def test_evaluate_equals_what_rosbags_reads_from_the_bags(smoke):
+    import csv
+    out, _ = smoke
+    result = subprocess.run(["ros2", "run", "c130_bringup", "evaluate", str(out)],
+                            capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stderr
+    assert "report:" in result.stdout
+    for name in ("trials.csv", "summary.csv", "report.md", "fig_trials.png",
+                 "fig_policies.png"):
+        assert (out / name).stat().st_size > 0, name
+    rows = list(csv.DictReader(open(out / "trials.csv")))
+    config = load_campaign(SMOKE)
+    assert len(rows) == sum(c.trials for c in config.conditions)
+    arms = np.array([3, 2, 1, -1, -2, -3])
+    for condition in config.conditions:
+        with Reader(out / condition.name / "bag") as reader:
+            events, levels = [], {}
+            for connection, _, raw in reader.messages():
+                if connection.topic not in (contract.TRIAL_EVENTS, contract.TRUE_LEVELS):
+                    continue
+                msg = TYPESTORE.deserialize_cdr(raw, connection.msgtype)
+                stamp = msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
+                if connection.topic == contract.TRUE_LEVELS:
+                    levels[stamp] = np.array(msg.position)
+                else:
+                    values = {kv.key: kv.value for kv in msg.status[0].values}
+                    events.append((stamp, msg.status[0].message, values))
+        starts = {v["trial"]: s for s, kind, v in events if kind == "started"}
+        mine = [r for r in rows if r["condition"] == condition.name]
+        for end, kind, values in [e for e in events if e[1] == "ended"]:
+            series = [abs(arms @ levels[s]) for s in sorted(levels)
+                      if starts[values["trial"]] <= s <= end]
+            row = next(r for r in mine if r["trial"] == values["trial"])
+            assert float(row["max_imbalance"]) == pytest.approx(max(series), rel=1e-5)
+            assert float(row["total_imbalance"]) == pytest.approx(
+                sum((a + b) / 2 for a, b in zip(series, series[1:])), rel=1e-5)
+            assert (row["fault"], row["seed"], row["steps"]) == \
+                (values["fault"], values["seed"], values["steps"])
+            assert row["controller"] == condition.controller
+    summary = list(csv.DictReader(open(out / "summary.csv")))
+    assert [s["condition"] for s in summary] == [c.name for c in config.conditions]

@@ -22,7 +22,6 @@ setup(
     tests_require=["pytest"],
     entry_points={
         "console_scripts": [
-            "open_loop = c130_bringup.open_loop:main",
             "recorder = c130_bringup.recorder_node:main",
             "bringup = c130_bringup.bringup:main",
             "campaign = c130_bringup.campaign:main",

@@ -87,7 +87,7 @@ class NodeProcess:
             return log.read()
 
 
-def wait_for(condition, timeout: float, interval: float = 0.01) -> bool:
+def wait_for(condition, timeout: float, interval: float = 0.002) -> bool:
     """Poll ``condition`` until it is true or ``timeout`` seconds (monotonic) pass."""
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:

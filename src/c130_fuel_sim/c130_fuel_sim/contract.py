@@ -20,8 +20,9 @@ topic                  type                        publisher   subscribers
 /clock                 rosgraph_msgs/Clock         plant       anyone with use_sim_time
 =====================  ==========================  ==========  ===========================
 
-Events (RELIABLE, TRANSIENT_LOCAL, KEEP_LAST 10: a node that joins late, or a reader the
-plant's writer matches only after it has published, still gets the recent ones):
+Events (RELIABLE, TRANSIENT_LOCAL, KEEP_LAST 1000: a node that joins late, or a reader
+the plant's writer matches only after it has published, still gets them; under load a
+match can come seconds, several trials, late):
 /trial/events (plant -> campaign, controllers, recorder: trial started / ended) and
 /diagnostics (plant -> anyone: armed scenario, rejected commands, missed deadlines),
 both diagnostic_msgs/DiagnosticArray.
@@ -73,7 +74,7 @@ COMPLETE_QOS = QoSProfile(depth=1, history=HistoryPolicy.KEEP_ALL,
 NEWEST_QOS = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,
                         reliability=ReliabilityPolicy.RELIABLE,
                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
-EVENT_QOS = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST,
+EVENT_QOS = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST,
                        reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
 LATCHED_QOS = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,

@@ -156,6 +156,11 @@ def run_node(make_node: Callable[[], Node], name: str, args=None) -> None:
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except Exception:
+        if rclpy.ok():
+            raise
+        # A signal shut the context down while the executor was building its wait set
+        # (rclpy raises RCLError then, not ExternalShutdownException): a normal stop.
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
