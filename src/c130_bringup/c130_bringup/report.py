@@ -1,6 +1,7 @@
 """The figures and ``report.md`` of an evaluated campaign."""
 from __future__ import annotations
 
+from collections import Counter
 from pathlib import Path
 
 import matplotlib
@@ -162,14 +163,14 @@ def write(directory: Path, conditions: list[Condition], summaries: list[dict]) -
         lines += ["## Sampling density (the paper's Figure 2)", "",
                   "![density](fig_density.png)", ""]
         lines += _sweep_table(density, "rho")
-    combined = [(c, r) for c, r in pairs if c.noise == 0.05 and c.density == 0.5]
-    all_open = [(c, r) for c, r in pairs if c.controller == "all_open" and c.noise == 0.05]
+    combined = list(_first_by([(c, r) for c, r in pairs if c.noise == 0.05 and (
+        c.density == 0.5 or c.controller == "all_open")],
+        lambda c: (c.controller, c.noise_mode)).values())
     if combined:
         lines += ["## The combined case (the paper's Table 3: sigma = 0.05, rho = 0.5)", "",
                   "| controller | noise semantics | max imbalance | total imbalance | "
                   "paper: max | paper: total |", "|---|---|---|---|---|---|"]
-        for condition, row in sorted(combined + all_open,
-                                     key=lambda p: (p[0].noise_mode, p[0].controller)):
+        for condition, row in sorted(combined, key=lambda p: (p[0].noise_mode, p[0].controller)):
             paper = PAPER_TABLE_3.get(condition.controller, ("", ""))
             lines.append(f"| {LABELS[condition.controller]} | {condition.noise_mode} | "
                          f"{_fmt(row, 'max_imbalance')} | {_fmt(row, 'total_imbalance')} | "
@@ -184,10 +185,9 @@ def write(directory: Path, conditions: list[Condition], summaries: list[dict]) -
         lines += ["## A representative trial per controller (sigma = 0)", "",
                   "The leak trial nearest its condition's median maximum imbalance; under it, "
                   "the valves the controller chose.", "", "![trials](fig_trials.png)", ""]
-    counts = {}
+    counts: dict[str, Counter] = {}
     for condition, _ in pairs:
-        counts.setdefault(condition.controller, __import__("collections").Counter())
-        counts[condition.controller].update(action_counts(condition))
+        counts.setdefault(condition.controller, Counter()).update(action_counts(condition))
     if counts:
         _policy_figure(directory / "fig_policies.png", counts)
         lines += ["## What policy each controller really ran", "",
