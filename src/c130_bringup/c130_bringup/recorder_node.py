@@ -80,7 +80,9 @@ def type_name(msg_type) -> str:
 
 class RecorderNode(Node):
     def __init__(self, **kwargs):
-        super().__init__("recorder", **kwargs)
+        # No parameter services: fewer entities in every wait set of a node that wakes for
+        # every message of the graph (its parameters are fixed at start-up anyway).
+        super().__init__("recorder", start_parameter_services=False, **kwargs)
         values = declare_params(self, PARAMETERS)
         if not values["bag"]:
             raise ParameterError("parameter 'bag' is ''; it must name the bag directory")
