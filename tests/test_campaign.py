@@ -249,3 +249,29 @@ def test_evaluate_equals_what_rosbags_reads_from_the_bags(smoke):
             assert row["controller"] == condition.controller
     summary = list(csv.DictReader(open(out / "summary.csv")))
     assert [s["condition"] for s in summary] == [c.name for c in config.conditions]
+
+
+def test_ctrl_c_during_bringup_leaves_no_process_and_a_readable_bag(tmp_path, domain_id):
+    bag = tmp_path / "run" / "bag"
+    proc = subprocess.Popen(["ros2", "run", "c130_bringup", "bringup", "--controller", "mpc",
+                             "--fault", "1", "--bag", str(bag), "--params",
+                             str(_slow_mpc(tmp_path))],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env={**os.environ, "ROS_DOMAIN_ID": str(domain_id)})
+    # wait until the trial is under way: the recorder has written a step's measurement
+    assert wait_for(lambda: any(True for _ in Bag(bag).raw_messages([contract.LEVELS]))
+                    if list(bag.glob("*.mcap")) else False, 60.0)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130 and "interrupted" in err, err
+    leftover = subprocess.run(["pgrep", "-f", str(tmp_path)], capture_output=True, text=True)
+    assert leftover.stdout == "", "processes were left behind"
+    with Reader(bag) as reader:
+        assert reader.message_count > 0
+
+
+def _slow_mpc(tmp_path):
+    """A params file that makes MPC take long over each step (horizon 3)."""
+    path = tmp_path / "slow.yaml"
+    path.write_text("mpc:\n  ros__parameters:\n    horizon: 3\n")
+    return path

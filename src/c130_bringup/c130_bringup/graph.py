@@ -6,7 +6,10 @@ died in is marked failed.
 """
 from __future__ import annotations
 
+import signal
+import threading
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -17,6 +20,25 @@ from c130_fuel_sim import contract, metrics
 from .experiment import Condition
 from .processes import NodeProcess, wait_for
 from .trial_client import RosSession, TrialClient, TrialError
+
+
+@contextmanager
+def _interrupts_held():
+    """Hold Ctrl-C while the graph is being stopped, and raise it once it is: an interrupt
+    in the middle of stopping would leave processes behind. (rclpy's own SIGINT handler
+    shuts the context down and then lets Python raise KeyboardInterrupt wherever the main
+    thread happens to be, cleanup included.)"""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    caught = []
+    signal.signal(signal.SIGINT, lambda *_: caught.append(True))
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+        if caught:
+            raise KeyboardInterrupt
 
 
 class GraphFailed(RuntimeError):
@@ -149,13 +171,16 @@ class Graph:
     def close(self) -> None:
         """Stop everything, the recorder last so it keeps the final events; ``died`` keeps
         the exit codes of the nodes that had died before they were asked to stop."""
-        self.died = self.dead()
-        if self.session is not None:
-            self.session.close()
-            self.session = None
-        for role in ("controller", "fault_injector", "plant", "recorder"):
-            if role in self.nodes:
-                self.nodes[role].stop()
+        with _interrupts_held():
+            self.died = self.dead()
+            try:
+                if self.session is not None:
+                    self.session.close()
+            finally:
+                self.session = None
+                for role in ("controller", "fault_injector", "plant", "recorder"):
+                    if role in self.nodes:
+                        self.nodes[role].stop()
 
     # --- trials ------------------------------------------------------------------------
     def run_trial(self, timeout: float = 300.0) -> TrialResult:
