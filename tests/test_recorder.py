@@ -5,6 +5,7 @@ import signal
 
 import numpy as np
 import pytest
+import yaml
 from rosbags.rosbag2 import Reader
 
 from c130_bringup.bag_reader import Bag
@@ -29,6 +30,12 @@ def record_trials(launch, session, bag, trials):
     for _ in range(trials):
         client.wait_trial_end(int(client.start_trial()["trial"]), 60.0)
     return recorder, client, others
+
+
+def recorded_count(bag, topic):
+    metadata = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    return next((t["message_count"] for t in metadata["topics_with_message_count"]
+                 if t["topic_metadata"]["name"] == topic), 0)
 
 
 def ended_trials(bag):
@@ -56,14 +63,16 @@ def test_sigint_and_sigterm_finish_the_bag(launch, session, tmp_path, sig):
 def test_after_sigkill_the_bag_reads_up_to_the_last_finished_trial(launch, session, tmp_path):
     bag = tmp_path / "bag"
     recorder, client, _ = record_trials(launch, session, bag, 3)
-    assert wait_for(lambda: len(ended_trials(bag)) == 3, 10.0)
+    steps = sum(len(client.trial_levels(t)) for t in range(3))
+    # the recorder rewrites metadata.yaml each time a finished trial is flushed
+    assert wait_for(lambda: recorded_count(bag, contract.TRUE_LEVELS) == steps, 20.0)
     recorder.proc.send_signal(signal.SIGKILL)
     recorder.proc.wait()
     read = Bag(bag)
     levels = list(read.messages([contract.TRUE_LEVELS]))
     assert not read.complete
     assert ended_trials(bag) == [0, 1, 2]
-    assert len(levels) == sum(len(client.trial_levels(t)) for t in range(3))
+    assert len(levels) == steps
 
 
 def test_a_new_recorder_refuses_a_directory_holding_a_bag(launch, tmp_path):
@@ -84,6 +93,7 @@ def test_replay_republishes_the_recorded_values(launch, session, tmp_path, domai
     heard = listener.messages[contract.TRUE_LEVELS]
     before = len(heard)
     replay = launch("c130_bringup", "replay", extra_args=[str(bag), "--rate", "0",
+                                                         "--wait-for-subscribers", "20",
                                                          "--topics", contract.TRUE_LEVELS])
     assert wait_for(lambda: replay.poll() is not None, 30.0) and replay.poll() == 0
     assert wait_for(lambda: len(heard) >= before + len(recorded), 10.0)

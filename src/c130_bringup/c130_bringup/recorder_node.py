@@ -6,22 +6,29 @@ rosbag2-compatible bag directory (``metadata.yaml`` + one chunked, compressed ``
 It reads with keep-all, transient-local subscriptions, so it loses nothing however far
 behind it falls and still gets what was published just before it matched. The chunk in
 progress is finished at every trial end: after a SIGKILL the file is readable up to the
-last finished trial. SIGINT or SIGTERM finish the file (summary, index and the rosbag2
-metadata record) and write the final ``metadata.yaml``.
+last finished trial. SIGINT or SIGTERM first take what DDS has already delivered, then
+finish the file (summary, index and the rosbag2 metadata record) and write the final
+``metadata.yaml``.
 """
 from __future__ import annotations
 
+import signal
 import struct
+import sys
 import time
 from pathlib import Path
 
+import rclpy
+
 from mcap.well_known import MessageEncoding, Profile, SchemaEncoding
 from mcap.writer import CompressionType, Writer
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
 from rclpy.serialization import deserialize_message
 
 from c130_fuel_sim import contract
-from c130_fuel_sim.node_support import Param, ParameterError, declare_params, run_node
+from c130_fuel_sim.node_support import Param, ParameterError, declare_params
 
 from . import bag_format
 
@@ -110,6 +117,7 @@ class RecorderNode(Node):
         self.start_ns = self.end_ns = None
         self.latest_state: dict[str, int] = {}
         self.flush_at_ns: int | None = None
+        self.written = 0
         self.finished = False
         for topic, (msg_type, _) in contract.TOPICS.items():
             self.create_subscription(msg_type, topic, self._writer_for(topic, msg_type),
@@ -145,6 +153,7 @@ class RecorderNode(Node):
             self.writer.add_message(record["channel_id"], log_time=now, data=data,
                                     publish_time=now, sequence=record["message_count"])
             record["message_count"] += 1
+            self.written += 1
             self.start_ns = now if self.start_ns is None else self.start_ns
             self.end_ns = now
             if topic in PLANT_STATE_TOPICS:
@@ -192,10 +201,40 @@ class RecorderNode(Node):
         self.stream.close()
         self._write_metadata()
 
+    def drain(self, executor, quiet: float = 0.3, longest: float = 10.0) -> None:
+        """Spin until nothing has arrived for ``quiet`` seconds (at most ``longest``)."""
+        deadline = time.monotonic() + longest
+        last_count, last_change = self.written, time.monotonic()
+        while time.monotonic() < deadline and time.monotonic() - last_change < quiet:
+            executor.spin_once(timeout_sec=0.02)
+            if self.written != last_count:
+                last_count, last_change = self.written, time.monotonic()
+
     def destroy_node(self):
         self.finish()
         return super().destroy_node()
 
 
 def main(args=None):
-    run_node(RecorderNode, "recorder", args)
+    """Like every node's main, except that a stop signal does not end the recording at
+    once: what DDS has already delivered to our readers is taken and written first (a
+    recorder that lags behind the plant would otherwise drop its queue on the floor)."""
+    stop = []
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.append(True))
+    try:
+        node = RecorderNode()
+    except ParameterError as err:
+        print(f"[recorder] {err}", file=sys.stderr)
+        rclpy.try_shutdown()
+        sys.exit(2)
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    try:
+        while not stop:
+            executor.spin_once(timeout_sec=0.1)
+        node.drain(executor)
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
