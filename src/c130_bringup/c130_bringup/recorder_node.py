@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import signal
 import struct
-import sys
 import time
 from pathlib import Path
 
@@ -28,7 +27,7 @@ from rclpy.signals import SignalHandlerOptions
 from rclpy.serialization import deserialize_message
 
 from c130_fuel_sim import contract
-from c130_fuel_sim.node_support import Param, ParameterError, declare_params
+from c130_fuel_sim.node_support import Param, ParameterError, build_node, declare_params
 
 from . import bag_format
 
@@ -223,12 +222,7 @@ def main(args=None):
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.append(True))
-    try:
-        node = RecorderNode()
-    except ParameterError as err:
-        print(f"[recorder] {err}", file=sys.stderr)
-        rclpy.try_shutdown()
-        sys.exit(2)
+    node = build_node(RecorderNode, "recorder")
     executor = SingleThreadedExecutor()
     executor.add_node(node)
     try:

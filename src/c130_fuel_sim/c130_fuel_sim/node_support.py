@@ -135,16 +135,22 @@ def _widen_integer_override(node: Node, param: Param) -> None:
                                                           float(override.value))
 
 
+def build_node(make_node: Callable[[], Node], name: str) -> Node:
+    """``make_node()``, or, on a ParameterError, its sentence on stderr and exit code 2."""
+    try:
+        return make_node()
+    except ParameterError as err:
+        print(f"[{name}] {err}", file=sys.stderr)
+        rclpy.try_shutdown()
+        sys.exit(2)
+
+
 def run_node(make_node: Callable[[], Node], name: str, args=None) -> None:
     """The body of every executable's ``main``: build, spin, shut down without a
     traceback on Ctrl-C or SIGTERM; a ParameterError exits 2 with its sentence."""
     rclpy.init(args=args)
     try:
-        node = make_node()
-    except ParameterError as err:
-        print(f"[{name}] {err}", file=sys.stderr)
-        rclpy.try_shutdown()
-        sys.exit(2)
+        node = build_node(make_node, name)
     except (KeyboardInterrupt, ExternalShutdownException):
         rclpy.try_shutdown()
         return
