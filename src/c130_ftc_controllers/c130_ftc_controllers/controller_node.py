@@ -34,9 +34,6 @@ class Trial:
     scenario_id: int
     end_ns: int | None = None
 
-    def contains(self, stamp_ns: int) -> bool:
-        return self.start_ns <= stamp_ns and (self.end_ns is None or stamp_ns <= self.end_ns)
-
     def step_index(self, stamp_ns: int) -> int:
         return round((stamp_ns - self.start_ns) / (self.dt * 1e9))
 
@@ -143,13 +140,15 @@ class ControllerNode(Node):
         stamp_ns = contract.stamp_ns(msg.header.stamp)
         if stamp_ns <= self.last_answered_ns:
             return
-        trial = self.trial
-        if trial is None or not trial.contains(stamp_ns) or trial.scenario_id not in self.diagnoses:
-            if trial is None or stamp_ns >= trial.start_ns:
-                self.waiting = msg  # its trial (or that trial's diagnosis) is still to come
+        trial, number = self.trial, contract.trial_of(msg)
+        if number is None:
+            self.get_logger().warn("ignored a measurement that names no trial")
             return
-        if stamp_ns == trial.end_ns:
-            return  # the final state: nothing left to decide
+        if trial is None or number > trial.number or trial.scenario_id not in self.diagnoses:
+            self.waiting = msg  # its trial (or that trial's diagnosis) is still to come
+            return
+        if number < trial.number or stamp_ns == trial.end_ns:
+            return  # an earlier trial's, or this trial's final state: nothing to decide
         try:
             measured = contract.read_channels(msg, model.TANKS)
         except ValueError as err:

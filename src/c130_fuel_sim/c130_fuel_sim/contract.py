@@ -114,6 +114,19 @@ def sim_time(step: int, dt: float) -> Time:
     return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
 
 
+def trial_frame(trial: int) -> str:
+    """``header.frame_id`` of the plant's state messages: the trial they belong to. Topics
+    arrive in no fixed order, so a controller cannot tell from /trial/events alone whether
+    a measurement is the next step of the trial it knows or the first of the next one."""
+    return f"trial {trial}"
+
+
+def trial_of(msg) -> int | None:
+    """The trial a plant state message belongs to (None if it does not say)."""
+    kind, _, number = msg.header.frame_id.partition(" ")
+    return int(number) if kind == "trial" and number.isdigit() else None
+
+
 def stamp_ns(stamp: Time) -> int:
     return stamp.sec * 1_000_000_000 + stamp.nanosec
 
@@ -127,8 +140,8 @@ def channels_msg(stamp: Time, names, values, frame_id: str = "") -> JointState:
     return msg
 
 
-def levels_msg(stamp: Time, levels) -> JointState:
-    return channels_msg(stamp, model.TANKS, levels)
+def levels_msg(stamp: Time, levels, frame_id: str = "") -> JointState:
+    return channels_msg(stamp, model.TANKS, levels, frame_id)
 
 
 def valves_msg(stamp: Time, valves, frame_id: str = "") -> JointState:

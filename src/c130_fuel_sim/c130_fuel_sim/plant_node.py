@@ -202,13 +202,14 @@ class PlantNode(Node):
 
     def _publish_state(self) -> None:
         """The measurement first: the controller can decide while the rest goes out."""
-        stamp, levels = self._stamp, self.plant.levels
-        self._pub[contract.LEVELS].publish(contract.levels_msg(stamp, self.plant.measure()))
+        stamp, levels, frame = self._stamp, self.plant.levels, contract.trial_frame(self.trial)
+        self._pub[contract.LEVELS].publish(contract.levels_msg(stamp, self.plant.measure(),
+                                                               frame))
         self._pub[contract.CLOCK].publish(Clock(clock=stamp))
-        self._pub[contract.TRUE_LEVELS].publish(contract.levels_msg(stamp, levels))
-        self._pub[contract.VALVES].publish(contract.valves_msg(stamp, self.plant.valves))
+        self._pub[contract.TRUE_LEVELS].publish(contract.levels_msg(stamp, levels, frame))
+        self._pub[contract.VALVES].publish(contract.valves_msg(stamp, self.plant.valves, frame))
         self._pub[contract.IMBALANCE].publish(contract.channels_msg(
-            stamp, contract.IMBALANCE_CHANNELS, [model.imbalance(levels)]))
+            stamp, contract.IMBALANCE_CHANNELS, [model.imbalance(levels)], frame))
 
     def _trial_fields(self) -> dict:
         plant = self.plant

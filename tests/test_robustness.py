@@ -1,0 +1,200 @@
+"""A graph that survives bad input and dying nodes (issue: bad input, dying nodes, long
+runs). The soak runs from bench/soak.py; the results are tabulated in docs/robustness.md."""
+from __future__ import annotations
+
+import math
+import os
+import signal
+import subprocess
+
+import numpy as np
+import pytest
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rosbags.rosbag2 import Reader
+from sensor_msgs.msg import JointState
+
+from c130_bringup import recorder_node
+from c130_bringup.processes import wait_for
+from c130_bringup.trial_client import TrialClient
+from c130_fuel_sim import contract, fault_injector_node, model, plant_node
+from c130_fuel_sim.node_support import ParameterError
+from c130_fuel_sim.plant import FuelPlant, run_trial
+from c130_ftc_controllers import registry
+from c130_ftc_controllers.controller_node import ControllerNode
+
+
+def policy(measured, k):
+    return model.ACTIONS[(11 * k + 5) % 64]
+
+
+class Fuzzer(Node):
+    """Answers every measurement with a burst of bad commands, then the valid one."""
+
+    def __init__(self, burst: int, seed: int, **kwargs):
+        super().__init__("fuzzer", **kwargs)
+        self.rng, self.burst = np.random.default_rng(seed), burst
+        self.bad = 0
+        self.steps = 0
+        self.pub = self.create_publisher(JointState, contract.VALVE_CMD, contract.STREAM_QOS)
+        self.sub = self.create_subscription(JointState, contract.LEVELS, self.on_levels,
+                                            contract.COMPLETE_QOS)
+
+    def bad_command(self, stamp_ns: int, dt_ns: int) -> JointState:
+        rng, kind = self.rng, self.rng.integers(6)
+        names, values, stamp = list(model.VALVES), list(map(float, rng.integers(0, 2, 6))), stamp_ns
+        if kind == 0:      # random names and lengths
+            length = int(rng.integers(0, 12))
+            names = [f"V{int(n)}" for n in rng.integers(0, 9, length)]
+            values = list(map(float, rng.integers(0, 2, int(rng.integers(0, 12)))))
+        elif kind == 1:    # NaN and infinities
+            values[int(rng.integers(6))] = float(rng.choice([math.nan, math.inf, -math.inf]))
+        elif kind == 2:    # not 0 or 1
+            values[int(rng.integers(6))] = float(rng.uniform(-5, 5)) or 0.5
+        elif kind == 3:    # stale: a step already taken (or before the trial)
+            stamp = stamp_ns - dt_ns * int(rng.integers(1, 40))
+        elif kind == 4:    # future: a step not yet published
+            stamp = stamp_ns + dt_ns * int(rng.integers(1, 40))
+        else:              # right values, wrong length
+            values = values + [0.0]
+        msg = contract.channels_msg(contract.sim_time(0, 1.0), names, values)
+        stamp = max(stamp, 0)
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp, 1_000_000_000)
+        return msg
+
+    def on_levels(self, msg):
+        if model.is_terminal(contract.read_channels(msg, model.TANKS)):
+            return  # noise-free: the trial's final state, nothing to answer
+        stamp_ns = contract.stamp_ns(msg.header.stamp)
+        for _ in range(self.burst):
+            bad = self.bad_command(stamp_ns, 1_000_000_000)
+            if list(bad.name) == list(model.VALVES) and len(bad.position) == 6 and \
+                    all(v in (0.0, 1.0) for v in bad.position) and \
+                    contract.stamp_ns(bad.header.stamp) == stamp_ns:
+                continue  # a well-formed answer by chance (a stale stamp clipped to now)
+            self.pub.publish(bad)
+            self.bad += 1
+        self.pub.publish(contract.valves_msg(msg.header.stamp, policy(None, self.steps)))
+        self.steps += 1
+
+
+def test_command_fuzzing_never_moves_the_plant_off_the_valid_trajectory(launch, session):
+    launch("c130_fuel_sim", "plant", {"autostart": False, "command_timeout": 30.0, "seed": 4})
+    launch("c130_fuel_sim", "fault_injector", {"draw": "sequential", "faults": [1, 3, 5]})
+    fuzzer = session.add(Fuzzer, burst=40, seed=1)
+    client = session.add(TrialClient)
+    client.wait_ready()
+    assert wait_for(lambda: fuzzer.pub.get_subscription_count() > 0, 20.0)
+    for trial, fault in enumerate((1, 3, 5)):
+        fuzzer.steps = 0
+        started = client.start_trial()
+        ended = client.wait_trial_end(int(started["trial"]), timeout=120.0)
+        assert (ended["trial"], ended["fault"]) == (str(trial), str(fault)), ended
+        expected = run_trial(FuelPlant(leak=model.Leak(fault), seed=4 + trial),
+                             policy)["true_levels"]
+        np.testing.assert_array_equal(client.trial_levels(trial), expected)
+        assert (ended["outcome"], ended["missed_deadlines"]) == ("completed", "0")
+    assert fuzzer.bad > 3000
+    assert wait_for(lambda: int(client.diagnostics.get("rejected_total", 0)) == fuzzer.bad,
+                    30.0), (client.diagnostics.get("rejected_total"), fuzzer.bad)
+
+
+# --- every parameter of every node, out of range and of the wrong type ------------------
+NODES = {"plant": (plant_node.PlantNode, plant_node.PARAMETERS),
+         "fault_injector": (fault_injector_node.FaultInjectorNode,
+                            fault_injector_node.PARAMETERS),
+         "recorder": (recorder_node.RecorderNode, recorder_node.PARAMETERS),
+         **{kind: (lambda kind=kind, **kw: ControllerNode(kind, **kw),
+                   registry.parameters(kind)) for kind in registry.CONTROLLERS}}
+
+
+def bad_values(param):
+    """(label, value) pairs the parameter must refuse."""
+    default = param.default
+    wrong_type = "text" if not isinstance(default, str) else 3
+    cases = [("wrong type", wrong_type)]
+    if isinstance(default, list):
+        cases = [("wrong type", ["a", "b"])]
+        if param.bounds:
+            cases.append(("element out of range", [param.bounds[1] + 1]))
+    elif param.choices:
+        cases.append(("not a choice", "no_such_choice"))
+    elif param.bounds:
+        low, high = param.bounds
+        step = 1 if isinstance(default, int) else 1e-3 * max(1.0, abs(high))
+        cases += [("below range", low - step), ("above range", high + step)]
+    return cases
+
+
+CASES = [(node, param.name, label, value) for node, (_, table) in NODES.items()
+         for param in table for label, value in bad_values(param)]
+
+
+@pytest.mark.parametrize("node, name, label, value", CASES,
+                         ids=[f"{n}-{p}-{lab}" for n, p, lab, _ in CASES])
+def test_every_bad_parameter_value_is_refused_naming_it(session, tmp_path, node, name,
+                                                         label, value):
+    factory, _ = NODES[node]
+    overrides = [Parameter(name, value=value)]
+    if node == "recorder" and name != "bag":
+        overrides.append(Parameter("bag", value=str(tmp_path / "bag")))
+    with pytest.raises(ParameterError, match=f"'{name}'"):
+        factory(context=session.context, parameter_overrides=overrides)
+
+
+@pytest.mark.parametrize("executable, package, args", [
+    ("plant", "c130_fuel_sim", ["-p", "rate:=fast"]),
+    ("fault_injector", "c130_fuel_sim", ["-p", "detection_delay:=-1"]),
+    ("recorder", "c130_bringup", ["-p", "compression:=gzip"]),
+    ("online_rl", "c130_ftc_controllers", ["-p", "epsilon:=1.5"]),
+    ("mpc", "c130_ftc_controllers", ["-p", "horizon:=[1,2]"]),
+])
+def test_a_bad_parameter_stops_the_process_cleanly(launch, executable, package, args):
+    node = launch(package, executable, extra_args=["--ros-args", *args])
+    assert wait_for(lambda: node.poll() is not None, 20.0)
+    output = node.output()
+    assert node.poll() == 2 and "Traceback" not in output and len(output.splitlines()) == 1
+
+
+# --- dying nodes ------------------------------------------------------------------------
+def _bringup(tmp_path, domain_id, params=None):
+    bag = tmp_path / "run" / "bag"
+    args = ["ros2", "run", "c130_bringup", "bringup", "--controller", "mpc", "--fault", "2",
+            "--bag", str(bag)]
+    if params:
+        path = tmp_path / "params.yaml"
+        path.write_text(params)
+        args += ["--params", str(path)]
+    proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env={**os.environ, "ROS_DOMAIN_ID": str(domain_id)})
+    return proc, bag
+
+
+def _pid_of(tmp_path, executable):
+    def find():
+        found = subprocess.run(["pgrep", "-f", f"lib/.*/{executable} .*{tmp_path}"],
+                               capture_output=True, text=True).stdout.split()
+        return int(found[0]) if found else None
+    assert wait_for(lambda: find() is not None, 60.0), executable
+    return find()
+
+
+def test_killing_the_plant_fails_bringup_and_leaves_a_readable_bag(tmp_path, domain_id):
+    # a slow controller, and small chunks so the recording shows the trial under way
+    proc, bag = _bringup(tmp_path, domain_id, "mpc:\n  ros__parameters:\n    horizon: 3\n"
+                         "recorder:\n  ros__parameters:\n    chunk_size: 1024\n")
+    plant = _pid_of(tmp_path, "plant")
+    assert wait_for(lambda: (bag / "metadata.yaml").exists(), 60.0)
+    assert wait_for(lambda: _measurements(bag) > 0, 60.0)
+    os.kill(plant, signal.SIGKILL)
+    out, err = proc.communicate(timeout=120)
+    assert proc.returncode == 1, out + err
+    assert "plant" in err and "exited with" in err
+    with Reader(bag) as reader:
+        assert reader.message_count > 0
+    assert subprocess.run(["pgrep", "-f", str(tmp_path)], capture_output=True).stdout == b""
+
+
+def _measurements(bag):
+    from c130_bringup.bag_reader import Bag
+    return sum(1 for _ in Bag(bag).raw_messages([contract.LEVELS]))
