@@ -198,3 +198,29 @@ def test_killing_the_plant_fails_bringup_and_leaves_a_readable_bag(tmp_path, dom
 def _measurements(bag):
     from c130_bringup.bag_reader import Bag
     return sum(1 for _ in Bag(bag).raw_messages([contract.LEVELS]))
+
+
+# --- isolation --------------------------------------------------------------------------
+def test_a_campaign_never_crosses_a_users_nodes_on_the_default_domain(launch, session,
+                                                                       tmp_path):
+    """The user's graph (here: the test's domain stands for theirs) keeps its own trials
+    while a campaign runs beside it."""
+    launch("c130_fuel_sim", "plant", {"autostart": False})
+    launch("c130_fuel_sim", "fault_injector", {"fault": 4})
+    users = session.add(TrialClient)
+    users.wait_ready()
+    config = tmp_path / "beside.yaml"
+    config.write_text("trials: 2\nfaults: [1]\nfault_draw: sequential\n"
+                      "conditions:\n  - {controller: all_open}\n")
+    campaign = subprocess.run(["ros2", "run", "c130_bringup", "campaign", "--config",
+                               str(config), "--out", str(tmp_path / "out")],
+                              capture_output=True, text=True, timeout=300)
+    assert campaign.returncode == 0, campaign.stderr
+    assert users.events == [] and users.true_levels == {}, "the campaign's graph leaked in"
+    ended = users.wait_trial_end(int(users.start_trial()["trial"]), 60.0)
+    assert (ended["trial"], ended["fault"]) == ("0", "4")
+    from c130_bringup.bag_reader import Bag
+    (bag,) = (tmp_path / "out").glob("*/bag")
+    faults = {contract.find_status(m.message, contract.TRIAL_STATUS)["fault"]
+              for m in Bag(bag).messages([contract.TRIAL_EVENTS])}
+    assert faults == {"1"}
