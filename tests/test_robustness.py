@@ -224,3 +224,30 @@ def test_a_campaign_never_crosses_a_users_nodes_on_the_default_domain(launch, se
     faults = {contract.find_status(m.message, contract.TRIAL_STATUS)["fault"]
               for m in Bag(bag).messages([contract.TRIAL_EVENTS])}
     assert faults == {"1"}
+
+
+def test_killing_the_recorder_keeps_its_bag_and_marks_what_is_missing(tmp_path):
+    from c130_bringup.bag_reader import Bag
+    from c130_bringup.domains import claimed_domain_id
+    from c130_bringup.experiment import Condition
+    from c130_bringup.graph import Graph
+    with claimed_domain_id() as domain_id, \
+            Graph(Condition(0, "all_open", trials=3), tmp_path, domain_id, seed=0,
+                  faults=[1], fault_draw="sequential") as graph:
+        recorded = [graph.run_trial() for _ in range(2)]
+        # the recorder rewrites metadata.yaml once a finished trial is flushed
+        assert wait_for(lambda: "message_count: 0" not in (graph.bag / "metadata.yaml")
+                        .read_text() and _ended(graph.bag) == 2, 20.0)
+        graph.nodes["recorder"].proc.send_signal(signal.SIGKILL)
+        graph.nodes["recorder"].proc.wait()
+        unrecorded = graph.run_trial()
+    assert [r.outcome for r in recorded] == ["completed", "completed"]
+    assert (unrecorded.outcome, unrecorded.reason) == ("failed", "recorder died")
+    assert graph.died == {"recorder": -signal.SIGKILL}
+    assert _ended(graph.bag) == 2 and not Bag(graph.bag).complete
+
+
+def _ended(bag):
+    from c130_bringup.bag_reader import Bag
+    return sum(contract.find_status(m.message, contract.TRIAL_STATUS)[""] == "ended"
+               for m in Bag(bag).messages([contract.TRIAL_EVENTS]))
