@@ -158,7 +158,7 @@ def test_two_campaigns_at_once_never_see_each_other(tmp_path):
                                     str(tmp_path / name)], stdout=subprocess.PIPE,
                                    stderr=subprocess.PIPE, text=True)
             for name, seed, fault in (("a", 100, 2), ("b", 200, 5))}
-    for name, proc in runs.items():
+    for proc in runs.values():
         assert proc.wait(timeout=300) == 0, proc.stderr.read()
     for name, seed, fault in (("a", 100, 2), ("b", 200, 5)):
         (bag,) = (tmp_path / name).glob("*/bag")
@@ -237,7 +237,7 @@ def test_evaluate_equals_what_rosbags_reads_from_the_bags(smoke):
                     events.append((stamp, msg.status[0].message, values))
         starts = {v["trial"]: s for s, kind, v in events if kind == "started"}
         mine = [r for r in rows if r["condition"] == condition.name]
-        for end, kind, values in [e for e in events if e[1] == "ended"]:
+        for end, _, values in [e for e in events if e[1] == "ended"]:
             series = [abs(arms @ levels[s]) for s in sorted(levels)
                       if starts[values["trial"]] <= s <= end]
             row = next(r for r in mine if r["trial"] == values["trial"])

@@ -162,7 +162,7 @@ def evaluate(directory: Path) -> dict:
     if not bags:
         raise FileNotFoundError(f"no condition bags under {directory}")
     conditions = [read_condition(bag) for bag in bags]
-    trials = [asdict(t) | {"outcome": t.outcome} for c in conditions for t in c.trials]
+    trials = [asdict(t) for c in conditions for t in c.trials]
     _write_csv(directory / "trials.csv", TRIAL_COLUMNS, trials)
     summaries = [summarize(c) for c in conditions]
     _write_csv(directory / "summary.csv", SUMMARY_COLUMNS, summaries)
