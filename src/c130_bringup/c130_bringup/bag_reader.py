@@ -1,4 +1,6 @@
-"""Reading our bags back: every message with its topic, receive time and decoded value.
+"""Reading our bags back, with no ROS installation: every message decoded from the
+definitions the bag itself stores (``mcap_ros2``), and the one way the project cuts a
+bag into its trials.
 
 It reads the ``.mcap`` front to back, so a file whose recorder was killed (no summary,
 perhaps a torn last record) reads up to its last complete chunk; ``complete`` says
@@ -6,21 +8,18 @@ whether the file was finished.
 """
 from __future__ import annotations
 
-import importlib
-from dataclasses import dataclass
+from collections import Counter
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Iterator
 
+import numpy as np
 from mcap.exceptions import McapError
-from mcap.stream_reader import StreamReader
 from mcap.records import Channel, Footer, Message, Metadata, Schema
-from rclpy.serialization import deserialize_message
+from mcap.stream_reader import StreamReader
+from mcap_ros2.decoder import DecoderFactory
 
-
-def message_class(type_name: str):
-    """The Python class of 'sensor_msgs/msg/JointState'."""
-    package, _, name = type_name.split("/")
-    return getattr(importlib.import_module(f"{package}.msg"), name)
+from c130_fuel_sim import model, protocol
 
 
 @dataclass
@@ -47,22 +46,23 @@ class Bag:
         self.path = files[0]
         self.complete = False
         self.metadata: dict[str, dict[str, str]] = {}
+        self._schemas: dict[int, Schema] = {}
 
     def raw_messages(self, topics=None) -> Iterator[RawMessage]:
         """Every message as recorded (CDR bytes), in file order."""
-        schemas: dict[int, Schema] = {}
         channels: dict[int, tuple[str, str]] = {}
         with open(self.path, "rb") as stream:
             try:
                 for record in StreamReader(stream, skip_magic=False).records:
                     if isinstance(record, Schema):
-                        schemas[record.id] = record
+                        self._schemas[record.id] = record
                     elif isinstance(record, Channel):
-                        channels[record.id] = (record.topic, schemas[record.schema_id].name)
+                        channels[record.id] = (record.topic, record.schema_id)
                     elif isinstance(record, Message):
-                        topic, type_name = channels[record.channel_id]
+                        topic, schema_id = channels[record.channel_id]
                         if topics is None or topic in topics:
-                            yield RawMessage(topic, type_name, record.log_time, record.data)
+                            yield RawMessage(topic, self._schemas[schema_id].name,
+                                             record.log_time, record.data)
                     elif isinstance(record, Metadata):
                         self.metadata[record.name] = dict(record.metadata)
                     elif isinstance(record, Footer):
@@ -71,10 +71,77 @@ class Bag:
                 return  # a torn end: everything before it has been read
 
     def messages(self, topics=None) -> Iterator[BagMessage]:
-        """Every message decoded into its ROS type."""
-        classes: dict[str, type] = {}
+        """Every message decoded with the definition stored in the bag."""
+        factory, decoders = DecoderFactory(), {}
         for raw in self.raw_messages(topics):
-            if raw.type_name not in classes:
-                classes[raw.type_name] = message_class(raw.type_name)
-            yield BagMessage(raw.topic, raw.log_time_ns,
-                             deserialize_message(raw.data, classes[raw.type_name]))
+            if raw.type_name not in decoders:
+                schema = next(s for s in self._schemas.values() if s.name == raw.type_name)
+                decoders[raw.type_name] = factory.decoder_for("cdr", schema)
+            yield BagMessage(raw.topic, raw.log_time_ns, decoders[raw.type_name](raw.data))
+
+
+@dataclass
+class RecordedTrial:
+    """One trial as its bag holds it. The plant's state messages name their trial in
+    ``header.frame_id``; a decision belongs to the step whose stamp it carries."""
+
+    number: int
+    started: dict[str, str]
+    ended: dict[str, str] | None = None
+    """The end event's fields (None: the bag holds no end for this trial)."""
+    ended_count: int = 0
+    """How many end events the bag holds for it (one, unless something went wrong)."""
+    stamps: np.ndarray = field(default_factory=lambda: np.empty(0, dtype=np.int64))
+    true_levels: np.ndarray = field(default_factory=lambda: np.empty((0, model.N_TANKS)))
+    decisions: np.ndarray = field(default_factory=lambda: np.empty((0, 3)))
+    """One row per step but the last (action, decision ms, model evaluations); NaN where
+    the bag holds no decision for that step."""
+    controller_errors: list[str] = field(default_factory=list)
+    """Why the controller refused this trial, if it did (its /diagnostics statuses)."""
+
+
+TRIAL_TOPICS = (protocol.TRIAL_EVENTS, protocol.TRUE_LEVELS, protocol.DECISIONS,
+                protocol.DIAGNOSTICS)
+
+
+def recorded_trials(bag: Bag) -> list[RecordedTrial]:
+    """Every trial the bag saw start, in order, with what the bag holds of it."""
+    trials: dict[int, RecordedTrial] = {}
+    levels: dict[int, dict[int, np.ndarray]] = {}
+    decisions: dict[int, np.ndarray] = {}
+    errors: dict[int, list[str]] = {}
+    ended: Counter[int] = Counter()
+    for item in bag.messages(TRIAL_TOPICS):
+        msg = item.message
+        if item.topic == protocol.TRUE_LEVELS:
+            number = protocol.trial_of(msg)
+            if number is not None:
+                levels.setdefault(number, {})[protocol.stamp_ns(msg.header.stamp)] = \
+                    protocol.read_channels(msg, model.TANKS)
+        elif item.topic == protocol.DECISIONS:
+            decisions[protocol.stamp_ns(msg.header.stamp)] = \
+                protocol.read_channels(msg, protocol.DECISION_CHANNELS)
+        elif item.topic == protocol.DIAGNOSTICS:
+            values = protocol.find_status(msg, protocol.CONTROLLER_STATUS)
+            if values is not None and "trial" in values:
+                errors.setdefault(int(values["trial"]), []).append(values[""])
+        else:
+            values = protocol.find_status(msg, protocol.TRIAL_STATUS)
+            if values is None:
+                continue
+            number = int(values["trial"])
+            if values[""] == protocol.TRIAL_STARTED:
+                trials.setdefault(number, RecordedTrial(number, values))
+            elif values[""] == protocol.TRIAL_ENDED:
+                ended[number] += 1
+                if number in trials and trials[number].ended is None:
+                    trials[number].ended = values
+    for number, trial in trials.items():
+        series = levels.get(number, {})
+        trial.stamps = np.array(sorted(series), dtype=np.int64)
+        trial.true_levels = np.array([series[s] for s in trial.stamps]).reshape(-1, model.N_TANKS)
+        trial.decisions = np.array([decisions.get(int(s), np.full(3, np.nan))
+                                    for s in trial.stamps[:-1]]).reshape(-1, 3)
+        trial.ended_count = ended[number]
+        trial.controller_errors = errors.get(number, [])
+    return [trials[n] for n in sorted(trials)]

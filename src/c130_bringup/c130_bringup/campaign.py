@@ -4,15 +4,19 @@ restarted through the reset services, conditions in parallel on distinct domains
     ros2 run c130_bringup campaign --config paper.yaml --out runs/paper [--jobs 2]
 
 Every trial is recorded (``DIR/<condition>/bag``). A re-run with the same ``--out``
-resumes: conditions that finished are kept, the others run again from scratch. A
-condition whose graph fails is reported and the campaign goes on; the exit code is 1 if
-any condition failed. ``DIR/campaign.json`` lists what each condition did.
+resumes: a condition is kept only when it finished and its identity (every resolved
+parameter of every node, the seeds, trials, faults and fault draw, the project's version)
+is unchanged; any other is run again from scratch, and a line says why. A condition whose
+graph fails is reported and the campaign goes on; the exit code is 1 if any condition
+failed. ``DIR/campaign.json`` lists the planned conditions (written first) and what each
+did (written last); SIGINT and SIGTERM stop every node before the campaign exits.
 """
 from __future__ import annotations
 
 import argparse
 import json
 import shutil
+import signal
 import sys
 import threading
 from concurrent.futures import ThreadPoolExecutor
@@ -20,26 +24,48 @@ from dataclasses import asdict
 from pathlib import Path
 
 from .domains import claimed_domain_id
-from .experiment import Campaign, Condition, ConfigError, load_campaign
+from .experiment import (Campaign, Condition, ConfigError, identity_changes,
+                         identity_digest, load_campaign)
 from .graph import Graph, GraphFailed
 from .progress import Progress
 
 MARKER = "condition.json"
 
 
+def kept_result(directory: Path, identity: dict) -> tuple[dict | None, str]:
+    """The finished result in ``directory`` if its identity is ``identity``; else None and
+    why it must run again."""
+    marker = directory / MARKER
+    if not marker.exists():
+        return None, "not run yet" if not directory.exists() else "unfinished"
+    kept = json.loads(marker.read_text())
+    if kept["status"] != "complete":
+        return None, f"the last run {kept['status']}" + (f" ({kept['error']})"
+                                                        if kept.get("error") else "")
+    changes = identity_changes(kept.get("identity"), identity)
+    if changes:
+        shown = "; ".join(changes[:3]) + (f"; and {len(changes) - 3} more"
+                                          if len(changes) > 3 else "")
+        return None, f"changed since it ran: {shown}"
+    return kept, ""
+
+
 def run_condition(campaign: Campaign, condition: Condition, out: Path, progress: Progress,
                   stop: threading.Event) -> dict:
     directory = out / condition.name
-    marker = directory / MARKER
-    if marker.exists():
-        kept = json.loads(marker.read_text())
-        if kept["status"] == "complete":
-            progress.advance(condition.trials, skipped=True)
-            return kept
+    identity = campaign.identity(condition)
+    kept, why = kept_result(directory, identity)
+    if kept is not None:
+        progress.note(f"{condition.name}: kept (identity unchanged)")
+        progress.advance(condition.trials, skipped=True)
+        return kept
+    if why != "not run yet":
+        progress.note(f"{condition.name}: running again: {why}")
     if directory.exists():
-        shutil.rmtree(directory)  # an unfinished attempt: its bag must not be mixed with ours
+        shutil.rmtree(directory)  # what is there must not be mixed with this run
     directory.mkdir(parents=True)
     trials, status, error, graph = [], "complete", "", None
+    marker = directory / MARKER
     with claimed_domain_id() as domain_id:
         try:
             with Graph(condition, directory, domain_id, campaign.seed, campaign.faults,
@@ -52,6 +78,7 @@ def run_condition(campaign: Campaign, condition: Condition, out: Path, progress:
         except GraphFailed as err:
             status, error = "failed", str(err)
     record = {"condition": condition.describe(), "status": status, "error": error,
+              "identity": identity, "identity_digest": identity_digest(identity),
               "domain_id": domain_id, "controller_restarts": graph.restarts if graph else 0,
               "died": graph.died if graph else {}, "trials": trials}
     marker.write_text(json.dumps(record, indent=1))
@@ -70,8 +97,22 @@ def summary_line(record: dict) -> str:
     return f"{record['condition']['condition']:48s} {figures}; {state}"
 
 
+def _write_plan(out: Path, campaign: Campaign, records: dict[str, dict]) -> None:
+    """``campaign.json``: every planned condition, and its outcome once it has one."""
+    (out / "campaign.json").write_text(json.dumps({
+        "config": campaign.source, "seed": campaign.seed, "faults": list(campaign.faults),
+        "fault_draw": campaign.fault_draw,
+        "conditions": [{
+            **c.describe(), "planned_trials": c.trials,
+            "identity_digest": identity_digest(campaign.identity(c)),
+            **({"status": records[c.name]["status"], "error": records[c.name]["error"],
+                "trials": len(records[c.name]["trials"])} if c.name in records
+               else {"status": "pending"})} for c in campaign.conditions]}, indent=1))
+
+
 def run_campaign(campaign: Campaign, out: Path, jobs: int) -> list[dict]:
     out.mkdir(parents=True, exist_ok=True)
+    _write_plan(out, campaign, {})
     progress = Progress(sum(c.trials for c in campaign.conditions))
     stop = threading.Event()
     with ThreadPoolExecutor(max_workers=jobs) as pool:
@@ -81,14 +122,17 @@ def run_campaign(campaign: Campaign, out: Path, jobs: int) -> list[dict]:
             records = [future.result() for future in futures]
         except KeyboardInterrupt:
             stop.set()
+            for future in futures:  # those not started yet never start
+                future.cancel()
             raise
     progress.close()
-    (out / "campaign.json").write_text(json.dumps({
-        "config": campaign.source, "seed": campaign.seed, "faults": list(campaign.faults),
-        "fault_draw": campaign.fault_draw,
-        "conditions": [{k: r[k] for k in ("condition", "status", "error")} | {
-            "trials": len(r["trials"])} for r in records]}, indent=1))
+    _write_plan(out, campaign, {r["condition"]["condition"]: r for r in records})
     return records
+
+
+def _interrupt(signum, frame):
+    """SIGTERM as Ctrl-C: the graphs stop their nodes before the campaign exits."""
+    raise KeyboardInterrupt
 
 
 def main(argv=None):
@@ -104,6 +148,7 @@ def main(argv=None):
     except ConfigError as err:
         print(f"campaign: {err}", file=sys.stderr)
         sys.exit(2)
+    signal.signal(signal.SIGTERM, _interrupt)
     try:
         records = run_campaign(campaign, Path(args.out), args.jobs)
     except KeyboardInterrupt:

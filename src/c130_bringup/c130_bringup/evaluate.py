@@ -1,83 +1,52 @@
-"""Evaluate a campaign from its bags alone: ``trials.csv``, ``summary.csv``, the paper's
+"""Evaluate a campaign from its bags: ``trials.csv``, ``summary.csv``, the paper's
 figures and ``report.md``, written into the campaign directory.
 
     ros2 run c130_bringup evaluate runs/paper [more campaign directories ...]
 
-Nothing from the run is needed but ``<DIR>/<condition>/bag``: the condition is read from
-the bag's own metadata, the trials from /trial/events, the metrics from the true levels
-(/fuel/true_levels), the cost of each decision from /controller/decisions.
+The numbers come from ``<DIR>/<condition>/bag`` alone: the condition from the bag's own
+metadata, the trials from /trial/events, the metrics from the true levels
+(/fuel/true_levels), the cost of each decision from /controller/decisions. What the
+campaign planned (``campaign.json``) and how its graph saw each trial (``condition.json``)
+say what is missing and why a trial is left out. Nothing is dropped silently: every
+trial is a row of ``trials.csv``, and one the summary does not count says why.
+
+It refuses to put together what was not run together: bags of one condition with
+different identities, or conditions run with different seeds, faults or code versions.
+Exit code 1 when a directory could not be evaluated or its report lists missing or
+incomplete conditions (the report is written all the same).
 """
 from __future__ import annotations
 
 import argparse
 import csv
+import json
 import sys
-from collections import Counter
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
 
-from c130_fuel_sim import contract, metrics, model
-from c130_ftc_controllers import registry
+from c130_fuel_sim import metrics
 
-from .bag_reader import Bag
+from .bag_reader import Bag, RecordedTrial, recorded_trials
+from .experiment import identity_changes
+from .results import Condition, Trial
 
 TRIAL_COLUMNS = ("condition", "controller", "noise", "noise_mode", "density", "epsilon",
                  "trial", "seed", "fault", "steps", "max_imbalance", "total_imbalance",
-                 "missed_deadlines", "mean_decision_ms", "evaluations_per_step", "outcome")
+                 "missed_deadlines", "mean_decision_ms", "evaluations_per_step", "outcome",
+                 "excluded")
 SUMMARY_COLUMNS = ("condition", "controller", "noise", "noise_mode", "density", "epsilon",
-                   "trials", "excluded", "max_imbalance_mean", "max_imbalance_ci_low",
-                   "max_imbalance_ci_high", "total_imbalance_mean", "total_imbalance_ci_low",
-                   "total_imbalance_ci_high", "mean_decision_ms", "evaluations_per_step")
-#: Published Table 3 (sigma = 0.05, rho = 0.5).
-PAPER_TABLE_3 = {"mpc": (147.66, 1972.89), "online_rl": (75.17, 721.57)}
+                   "planned", "trials", "excluded", "excluded_reasons", "max_imbalance_mean",
+                   "max_imbalance_ci_low", "max_imbalance_ci_high", "total_imbalance_mean",
+                   "total_imbalance_ci_low", "total_imbalance_ci_high", "mean_decision_ms",
+                   "evaluations_per_step")
+#: The identity fields every condition of one report must share.
+CAMPAIGN_FIELDS = ("seed", "faults", "fault_draw", "version")
 
 
-@dataclass
-class Trial:
-    condition: str
-    controller: str
-    noise: float
-    noise_mode: str
-    density: float
-    epsilon: float | str
-    trial: int
-    seed: int
-    fault: int
-    steps: int
-    max_imbalance: float
-    total_imbalance: float
-    missed_deadlines: int
-    mean_decision_ms: float
-    evaluations_per_step: float
-    outcome: str
-    imbalance: np.ndarray = field(repr=False, default=None)
-    actions: np.ndarray = field(repr=False, default=None)
-
-    @property
-    def counted(self) -> bool:
-        """Trials the summary counts: completed, every step answered by the controller."""
-        return self.outcome == "completed" and self.missed_deadlines == 0
-
-
-@dataclass
-class Condition:
-    name: str
-    controller: str
-    noise: float
-    noise_mode: str
-    density: float
-    epsilon: float | str
-    trials: list[Trial]
-
-    def family(self) -> str:
-        """'table1' when every parameter but the noise is the paper's Table 1 value."""
-        defaults = registry.defaults(self.controller)
-        density = defaults.get("density", 1.0)
-        epsilon = defaults.get("epsilon", "")
-        same = self.density == density and (self.epsilon == "" or self.epsilon == epsilon)
-        return "table1" if same else "other"
+class EvaluationError(ValueError):
+    """Bags that cannot be evaluated together, or at all; the message says which."""
 
 
 def _number(text: str):
@@ -87,90 +56,182 @@ def _number(text: str):
         return text
 
 
-def read_condition(bag_dir: Path) -> Condition:
-    """A condition and its trials, from its bag."""
-    bag = Bag(bag_dir)
-    starts, ends, levels, decisions = {}, [], {}, {}
-    for item in bag.messages([contract.TRIAL_EVENTS, contract.TRUE_LEVELS, contract.DECISIONS]):
-        stamp = contract.stamp_ns(item.message.header.stamp)
-        if item.topic == contract.TRUE_LEVELS:
-            levels[stamp] = contract.read_channels(item.message, model.TANKS)
-        elif item.topic == contract.DECISIONS:
-            decisions[stamp] = contract.read_channels(item.message, contract.DECISION_CHANNELS)
-        else:
-            values = contract.find_status(item.message, contract.TRIAL_STATUS)
-            if values[""] == contract.TRIAL_STARTED:
-                starts[int(values["trial"])] = stamp
-            elif values[""] == contract.TRIAL_ENDED:
-                ends.append((stamp, values))
-    info = {k: _number(v) for k, v in bag.metadata.get("c130_condition", {}).items()}
+def _graph_failures(condition_dir: Path) -> dict[int, str]:
+    """Trials the campaign's graph failed (a controller that died, say), by number."""
+    marker = condition_dir / "condition.json"
+    if not marker.exists():
+        return {}
+    return {t["trial"]: t["reason"] for t in json.loads(marker.read_text())["trials"]
+            if t["outcome"] != "completed"}
+
+
+def exclusion(recorded: RecordedTrial, graph_reason: str = "") -> tuple[str, str]:
+    """(outcome, why the summary leaves the trial out, or '')."""
+    if recorded.ended is None:
+        outcome = "no_end_event"
+    else:
+        outcome = recorded.ended["outcome"]
+    reasons = []
+    if recorded.controller_errors:
+        reasons.append(f"controller refused: {recorded.controller_errors[0]}")
+    if graph_reason:
+        reasons.append(graph_reason)
+    if outcome == "no_end_event":
+        reasons.append("no end event in the bag")
+    elif outcome != "completed":
+        reasons.append(outcome)
+    else:
+        if recorded.ended_count > 1:
+            reasons.append(f"ended {recorded.ended_count} times")
+        if len(recorded.true_levels) != int(recorded.ended["steps"]) + 1:
+            reasons.append("incomplete record")
+        if int(recorded.ended["missed_deadlines"]):
+            reasons.append("missed deadlines")
+    return outcome, "; ".join(dict.fromkeys(reasons))
+
+
+def _info(bag: Bag, bag_dir: Path) -> dict:
+    list(bag.raw_messages([]))  # the metadata records are read with the file
+    info = bag.metadata.get("c130_condition", {})
     if not info:
-        raise ValueError(f"{bag_dir}: the bag does not say which condition it recorded")
+        raise EvaluationError(f"{bag_dir}: the bag does not say which condition it recorded")
+    if "identity" not in info:
+        raise EvaluationError(f"{bag_dir}: the bag records no identity (it was made by an "
+                              "older version); run its campaign again")
+    return info
+
+
+def read_condition(condition_dir: Path) -> tuple[Condition, dict]:
+    """A condition and its trials from its bags, with its identity. Several bags of one
+    condition are read as one only if their identities agree."""
+    bags = sorted(p for p in condition_dir.glob("bag*") if any(p.glob("*.mcap")))
+    opened = [(path, Bag(path)) for path in bags]
+    infos = [_info(bag, path) for path, bag in opened]
+    digests = {info["identity_digest"] for info in infos}
+    if len(digests) > 1:
+        changes = identity_changes(json.loads(infos[0]["identity"]),
+                                   json.loads(infos[-1]["identity"]))
+        raise EvaluationError(f"{condition_dir}: its bags were recorded by different runs "
+                              f"({'; '.join(changes[:3])}); they cannot make one row")
+    info = {k: _number(v) for k, v in infos[0].items()}
     condition = Condition(info["condition"], info["controller"], float(info["noise"]),
                           info["noise_mode"], float(info["density"]), info.get("epsilon", ""),
-                          [])
-    stamps = np.array(sorted(levels))
-    for end, values in ends:
-        number = int(values["trial"])
-        if values["outcome"] == "aborted" or number not in starts:
-            continue
-        inside = stamps[(stamps >= starts[number]) & (stamps <= end)]
-        series = metrics.imbalance_series([levels[s] for s in inside])
-        spent = np.array([decisions[s] for s in inside[:-1] if s in decisions]).reshape(-1, 3)
-        condition.trials.append(Trial(
-            condition.name, condition.controller, condition.noise, condition.noise_mode,
-            condition.density, condition.epsilon, number, int(values["seed"]),
-            int(values["fault"]), int(values["steps"]), metrics.max_imbalance(series),
-            metrics.total_imbalance(series), int(values["missed_deadlines"]),
-            float(spent[:, 1].mean()) if len(spent) else float("nan"),
-            float(spent[:, 2].mean()) if len(spent) else float("nan"),
-            "completed" if len(inside) == int(values["steps"]) + 1 else "incomplete_record",
-            series, spent[:, 0].astype(int)))
-    return condition
+                          infos[0]["identity_digest"], [])
+    failures = _graph_failures(condition_dir)
+    for _, bag in opened:
+        for recorded in recorded_trials(bag):
+            condition.trials.append(_trial(condition, recorded,
+                                           failures.get(recorded.number, "")))
+    return condition, json.loads(infos[0]["identity"])
+
+
+def _trial(condition: Condition, recorded: RecordedTrial, graph_reason: str) -> Trial:
+    outcome, excluded = exclusion(recorded, graph_reason)
+    fields = recorded.ended or recorded.started
+    series = metrics.imbalance_series(recorded.true_levels)
+    spent = recorded.decisions[~np.isnan(recorded.decisions).any(axis=1)]
+    return Trial(
+        condition.name, condition.controller, condition.noise, condition.noise_mode,
+        condition.density, condition.epsilon, recorded.number, int(fields["seed"]),
+        int(fields["fault"]), int(fields["steps"]),
+        metrics.max_imbalance(series) if len(series) else float("nan"),
+        metrics.total_imbalance(series) if len(series) else float("nan"),
+        int(fields["missed_deadlines"]),
+        float(spent[:, 1].mean()) if len(spent) else float("nan"),
+        float(spent[:, 2].mean()) if len(spent) else float("nan"),
+        outcome, excluded, series, spent[:, 0].astype(int))
 
 
 def summarize(condition: Condition) -> dict:
-    counted = [t for t in condition.trials if t.counted]
+    counted = condition.counted()
     row = {"condition": condition.name, "controller": condition.controller,
            "noise": condition.noise, "noise_mode": condition.noise_mode,
            "density": condition.density, "epsilon": condition.epsilon,
-           "trials": len(counted), "excluded": len(condition.trials) - len(counted)}
+           "planned": condition.planned if condition.planned is not None else "",
+           "trials": len(counted), "excluded": len(condition.trials) - len(counted),
+           "excluded_reasons": "; ".join(f"{reason}: {n}" for reason, n in
+                                         sorted(condition.exclusions().items()))}
     for metric in ("max_imbalance", "total_imbalance"):
         mean, low, high = metrics.mean_ci95([getattr(t, metric) for t in counted])
         row |= {f"{metric}_mean": mean, f"{metric}_ci_low": low, f"{metric}_ci_high": high}
-    row["mean_decision_ms"] = float(np.nanmean([t.mean_decision_ms for t in counted])) \
-        if counted else float("nan")
-    row["evaluations_per_step"] = float(np.nanmean([t.evaluations_per_step for t in counted])) \
-        if counted else float("nan")
+    for cost in ("mean_decision_ms", "evaluations_per_step"):
+        values = [getattr(t, cost) for t in counted]
+        row[cost] = float(np.nanmean(values)) if values and not np.isnan(values).all() \
+            else float("nan")
     return row
 
 
 def _write_csv(path: Path, columns, rows) -> None:
+    """Floats as Python writes them: the shortest text that reads back to the same double."""
     with open(path, "w", newline="") as out:
         writer = csv.DictWriter(out, columns, extrasaction="ignore")
         writer.writeheader()
         for row in rows:
-            writer.writerow({k: (f"{v:.6g}" if isinstance(v, float) else v)
+            writer.writerow({k: (repr(float(v)) if isinstance(v, (float, np.floating)) else v)
                              for k, v in row.items()})
 
 
+def _check_one_campaign(identities: dict[str, dict]) -> None:
+    """Conditions of one report must come from one campaign: same seeds, faults, code."""
+    names = list(identities)
+    first = {k: identities[names[0]].get(k) for k in CAMPAIGN_FIELDS}
+    for name in names[1:]:
+        changes = identity_changes(first, {k: identities[name].get(k) for k in CAMPAIGN_FIELDS})
+        if changes:
+            raise EvaluationError(f"{names[0]} and {name} were not run together "
+                                  f"({'; '.join(changes[:3])}); evaluate them apart or run "
+                                  "the campaign again")
+
+
+def _planned(directory: Path) -> dict[str, dict]:
+    path = directory / "campaign.json"
+    if not path.exists():
+        return {}
+    return {c["condition"]: c for c in json.loads(path.read_text())["conditions"]}
+
+
+def read_campaign(directory: Path) -> list[Condition]:
+    """Every condition of the campaign in ``directory``: those it recorded, and those it
+    planned but has no bag of (status 'missing')."""
+    plan = _planned(directory)
+    found = sorted({p.parent for p in directory.glob("*/bag*") if any(p.glob("*.mcap"))})
+    if not found and not plan:
+        raise FileNotFoundError(f"no condition bags under {directory}")
+    conditions, identities = {}, {}
+    for condition_dir in found:
+        condition, identity = read_condition(condition_dir)
+        planned = plan.get(condition.name)
+        if planned is not None:
+            if planned["identity_digest"] != condition.identity_digest:
+                raise EvaluationError(f"{condition_dir}: its bag was recorded by another run "
+                                      "than campaign.json plans; run the campaign again")
+            condition.planned = planned["planned_trials"]
+            status = planned.get("status", "pending")
+            condition.status = {"pending": "the campaign did not finish it",
+                                "failed": f"failed: {planned.get('error')}"}.get(status, status)
+        conditions[condition.name], identities[condition.name] = condition, identity
+    if identities:
+        _check_one_campaign(identities)
+    for name, planned in plan.items():
+        if name not in conditions:
+            conditions[name] = Condition(name, planned["controller"], planned["noise"],
+                                         planned["noise_mode"], planned["density"],
+                                         planned["epsilon"], planned["identity_digest"], [],
+                                         planned["planned_trials"], "missing: no bag")
+    order = list(plan) + sorted(set(conditions) - set(plan))
+    return [conditions[name] for name in order]
+
+
 def evaluate(directory: Path) -> dict:
-    """Read every condition's bag in ``directory``; write the CSVs, figures and report."""
+    """Read every condition of ``directory``; write the CSVs, figures and report."""
     from . import report  # matplotlib is only needed here
 
-    bags = sorted(p for p in directory.glob("*/bag") if any(p.glob("*.mcap")))
-    if not bags:
-        raise FileNotFoundError(f"no condition bags under {directory}")
-    conditions = [read_condition(bag) for bag in bags]
-    trials = [asdict(t) for c in conditions for t in c.trials]
-    _write_csv(directory / "trials.csv", TRIAL_COLUMNS, trials)
+    conditions = read_campaign(directory)
+    _write_csv(directory / "trials.csv", TRIAL_COLUMNS,
+               [asdict(t) for c in conditions for t in c.trials])
     summaries = [summarize(c) for c in conditions]
     _write_csv(directory / "summary.csv", SUMMARY_COLUMNS, summaries)
     return report.write(directory, conditions, summaries)
-
-
-def action_counts(condition: Condition) -> Counter:
-    return Counter(int(a) for t in condition.trials if t.counted for a in t.actions)
 
 
 def main(argv=None):
@@ -181,10 +242,14 @@ def main(argv=None):
     for directory in map(Path, args.directories):
         try:
             written = evaluate(directory)
-        except (FileNotFoundError, ValueError) as err:
+        except (FileNotFoundError, EvaluationError) as err:
             print(f"evaluate: {err}", file=sys.stderr)
             status = 1
             continue
         print(f"evaluate: {directory}: {written['conditions']} conditions, {written['trials']} "
               f"trials; report: {written['report']}")
+        if written["shortfalls"]:
+            print(f"evaluate: {directory}: {len(written['shortfalls'])} conditions missing or "
+                  "incomplete (listed at the top of the report)", file=sys.stderr)
+            status = 1
     sys.exit(status)

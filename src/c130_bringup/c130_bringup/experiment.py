@@ -9,6 +9,7 @@ and the fault set. Every mistake in the file is one ConfigError naming its place
     conditions:
       - {controller: mpc, noise: 0.05, noise_mode: sensor, density: 0.5}
       - {controller: online_rl, noise: 0.0, density: 0.2, epsilon: 0.2, trials: 10}
+      - {controller: mpc, dt: 0.5}   # dt: the plant's and the controller's, always both
 
 Every condition of a campaign sees the same seeds, so the same fault sequence and the same
 plant noise draws (common random numbers): differences between conditions are the
@@ -16,16 +17,25 @@ controllers', not the luck of the draw.
 """
 from __future__ import annotations
 
+import hashlib
+import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import yaml
 
+from c130_fuel_sim import parameters
 from c130_fuel_sim.plant import NOISE_MODES
 from c130_ftc_controllers import registry
 
+from .version import project_version
+
 FAULT_DRAWS = ("random", "sequential")
-CONDITION_FIELDS = ("controller", "noise", "noise_mode", "density", "trials")
+#: Controller parameters a condition sets through its own fields, for every node at once.
+CONDITION_SET = {"noise_sigma", "noise_mode", "dt"}
+CONDITION_FIELDS = ("controller", "noise", "noise_mode", "density", "dt", "trials")
+#: Wall seconds the plant waits for a command in a campaign before it holds the valves.
+COMMAND_TIMEOUT = 10.0
 TOP_FIELDS = ("trials", "seed", "faults", "fault_draw", "conditions")
 
 
@@ -43,29 +53,44 @@ class Condition:
     trials: int = 30
     params: tuple[tuple[str, object], ...] = ()
     """Further controller parameters by their ROS names, sorted."""
+    dt: float = 1.0
+    """Simulated seconds per step, for the plant and the controller's model alike."""
 
     @property
     def name(self) -> str:
         extra = "".join(f"_{key}{value:g}" if isinstance(value, float) else f"_{key}{value}"
                         for key, value in self.params)
+        step = f"_dt{self.dt:g}" if self.dt != 1.0 else ""
         return (f"{self.index:02d}_{self.controller}_sigma{self.noise:g}_{self.noise_mode}"
-                f"_rho{self.density:g}{extra}")
+                f"_rho{self.density:g}{step}{extra}")
 
     def controller_params(self) -> dict:
         """What the controller node is started with (the noise: for a process-noise
-        look-ahead; the density: for the controllers that have one)."""
-        values = {"noise_sigma": self.noise, "noise_mode": self.noise_mode, **dict(self.params)}
+        look-ahead; the density: for the controllers that have one; the plant's dt)."""
+        values = {"noise_sigma": self.noise, "noise_mode": self.noise_mode, "dt": self.dt,
+                  **dict(self.params)}
         if "density" in registry.defaults(self.controller):
             values["density"] = self.density
         return values
+
+    def node_parameters(self, seed: int, faults, fault_draw: str,
+                        command_timeout: float = COMMAND_TIMEOUT) -> dict[str, dict]:
+        """What each node of the condition's graph is started with, by node name."""
+        return {
+            "plant": {"mode": "lockstep", "autostart": False, "seed": seed, "dt": self.dt,
+                      "command_timeout": command_timeout, "noise_sigma": self.noise,
+                      "noise_mode": self.noise_mode},
+            "fault_injector": {"draw": fault_draw, "faults": list(faults), "seed": seed},
+            self.controller: {"seed": seed, **self.controller_params()},
+        }
 
     def describe(self) -> dict:
         """The condition's fields, as trials.csv and the bags' custom_data carry them."""
         values = registry.defaults(self.controller) | self.controller_params()
         return {"condition": self.name, "controller": self.controller, "noise": self.noise,
                 "noise_mode": self.noise_mode, "density": self.density,
-                "epsilon": values.get("epsilon", ""), "horizon": values.get("horizon", ""),
-                **{key: value for key, value in self.params}}
+                "dt": self.dt, "epsilon": values.get("epsilon", ""),
+                "horizon": values.get("horizon", ""), **{key: value for key, value in self.params}}
 
 
 @dataclass(frozen=True)
@@ -75,7 +100,47 @@ class Campaign:
     faults: tuple[int, ...] = tuple(range(7))
     fault_draw: str = "random"
     source: str = ""
-    extra: dict = field(default_factory=dict)
+
+    def identity(self, condition: Condition) -> dict:
+        return condition_identity(condition, self.seed, self.faults, self.fault_draw)
+
+
+def condition_identity(condition: Condition, seed: int, faults, fault_draw: str,
+                       command_timeout: float = COMMAND_TIMEOUT) -> dict:
+    """Everything a condition's results depend on: every resolved parameter of every node
+    (defaults included, so a changed default changes it), the campaign's seed, trials,
+    faults and fault draw, and the project's version. A kept result is one whose identity
+    is unchanged."""
+    tables = {"plant": parameters.PLANT, "fault_injector": parameters.FAULT_INJECTOR,
+              condition.controller: registry.parameters(condition.controller)}
+    nodes = condition.node_parameters(seed, faults, fault_draw, command_timeout)
+    return {"condition": condition.name, "controller": condition.controller,
+            "trials": condition.trials, "seed": seed, "faults": list(faults),
+            "fault_draw": fault_draw,
+            "nodes": {node: parameters.resolve(tables[node], values)
+                      for node, values in nodes.items()},
+            "version": project_version()}
+
+
+def identity_digest(identity: dict) -> str:
+    return hashlib.sha256(json.dumps(identity, sort_keys=True).encode()).hexdigest()
+
+
+def identity_changes(old: dict | None, new: dict) -> list[str]:
+    """What differs between two identities, one phrase per changed field
+    ('seed 0 -> 1', 'nodes.mpc.horizon 1 -> 2')."""
+    if not old:
+        return ["no identity recorded"]
+
+    def flat(value, prefix=""):
+        if isinstance(value, dict):
+            return {k: v for key, item in value.items()
+                    for k, v in flat(item, f"{prefix}{key}.").items()}
+        return {prefix[:-1]: value}
+
+    before, after = flat(old), flat(new)
+    return [f"{key} {before.get(key, '(none)')} -> {after.get(key, '(none)')}"
+            for key in sorted(set(before) | set(after)) if before.get(key) != after.get(key)]
 
 
 def _lines(node, path=()):
@@ -166,23 +231,24 @@ def load_campaign(path) -> Campaign:
         for key, value in entry.items():
             if key in CONDITION_FIELDS:
                 continue
-            if key not in defaults or key in ("noise_sigma", "noise_mode"):
+            if key not in defaults or key in CONDITION_SET:
                 fail(at + (key,), f"{kind} has no parameter {key!r} (it has "
-                     f"{', '.join(sorted(set(defaults) - {'noise_sigma', 'noise_mode'}))})")
+                     f"{', '.join(sorted(set(defaults) - CONDITION_SET))})")
             expected = type(defaults[key])
             if expected is float and isinstance(value, int) and not isinstance(value, bool):
                 value = float(value)
             if type(value) is not expected:
                 fail(at + (key,), f"{value!r} is not a {expected.__name__}")
-            spec = next(p for p in registry.parameters(kind) if p.name == key)
+            spec = registry.param(kind, key)
             try:
                 spec.check(value)
             except ValueError as err:
                 fail(at + (key,), str(err).replace("parameter ", "", 1))
             params[key] = value
+        dt = number(entry.get("dt", 1.0), at + ("dt",), *registry.param(kind, "dt").bounds)
         condition = Condition(index, kind, float(noise), noise_mode, float(density),
                               number(entry.get("trials", trials), at + ("trials",), 1, 100_000,
-                                     integral=True), tuple(sorted(params.items())))
+                                     integral=True), tuple(sorted(params.items())), float(dt))
         try:
             registry.build(kind, **condition.controller_params())
         except ValueError as err:

@@ -6,6 +6,8 @@ died in is marked failed.
 """
 from __future__ import annotations
 
+import hashlib
+import json
 import signal
 import threading
 import time
@@ -17,7 +19,7 @@ import yaml
 
 from c130_fuel_sim import contract, metrics
 
-from .experiment import Condition
+from .experiment import COMMAND_TIMEOUT, Condition, condition_identity, identity_digest
 from .processes import NodeProcess, wait_for
 from .trial_client import RosSession, TrialClient, TrialError
 
@@ -68,39 +70,42 @@ class Graph:
     """Use as a context manager: the processes are stopped however the block ends."""
 
     def __init__(self, condition: Condition, directory, domain_id: int, seed: int,
-                 faults, fault_draw: str, command_timeout: float = 10.0,
+                 faults, fault_draw: str, command_timeout: float = COMMAND_TIMEOUT,
                  params_file: str | None = None, record: bool = True, bag=None):
         self.condition, self.directory = condition, Path(directory)
         self.domain_id, self.record = domain_id, record
         self.env = {"ROS_DOMAIN_ID": str(domain_id), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
         params_dir, self.logs = self.directory / "params", self.directory / "logs"
         self.logs.mkdir(parents=True, exist_ok=True)
-        self.params = {
-            "plant": _write_params(params_dir / "plant.yaml", "plant", {
-                "mode": "lockstep", "autostart": False, "seed": seed,
-                "command_timeout": command_timeout, "noise_sigma": condition.noise,
-                "noise_mode": condition.noise_mode}),
-            "fault_injector": _write_params(params_dir / "fault_injector.yaml", "fault_injector", {
-                "draw": fault_draw, "faults": list(faults), "seed": seed}),
-            "controller": _write_params(params_dir / f"{condition.controller}.yaml",
-                                        condition.controller, {
-                                            "seed": seed, **condition.controller_params()}),
-        }
-        self.user_params = params_file  # a user's file, applied after ours (it wins)
+        self.identity = condition_identity(condition, seed, faults, fault_draw, command_timeout)
+        if params_file:  # a user's file, applied after ours (it wins): part of what ran
+            self.identity["params_file_sha256"] = hashlib.sha256(
+                Path(params_file).read_bytes()).hexdigest()
         self.bag = Path(bag) if bag else self.directory / "bag"
+        nodes = condition.node_parameters(seed, faults, fault_draw, command_timeout)
+        self.params = {
+            "plant": _write_params(params_dir / "plant.yaml", "plant", nodes["plant"]),
+            "fault_injector": _write_params(params_dir / "fault_injector.yaml",
+                                            "fault_injector", nodes["fault_injector"]),
+            "controller": _write_params(params_dir / f"{condition.controller}.yaml",
+                                        condition.controller, nodes[condition.controller]),
+            "recorder": _write_params(params_dir / "recorder.yaml", "recorder", {
+                "bag": str(self.bag), "custom_data": [f"{k}={v}" for k, v in {
+                    **condition.describe(), "identity_digest": identity_digest(self.identity),
+                    "identity": json.dumps(self.identity, sort_keys=True)}.items()]}),
+        }
+        self.user_params = params_file
         self.nodes: dict[str, NodeProcess] = {}
         self.restarts = 0
         self.died: dict[str, int] = {}  # nodes found dead when the graph was closed
         self.session: RosSession | None = None
 
     # --- processes ---------------------------------------------------------------------
-    def _node(self, role: str, package: str, executable: str, params_file=None,
-              extra=()) -> NodeProcess:
+    def _node(self, role: str, package: str, executable: str, params_file) -> NodeProcess:
         args = ["--ros-args"]
         for path in (params_file, self.user_params):
             if path:
                 args += ["--params-file", str(path)]
-        args += list(extra)
         log = self.logs / f"{role}{'-' + str(self.restarts) if role == 'controller' else ''}.log"
         node = NodeProcess(package, executable, args, self.env, str(log)).start()
         self.nodes[role] = node
@@ -120,10 +125,7 @@ class Graph:
 
     def _bring_up(self) -> None:
         if self.record:
-            custom = [f"{k}={v}" for k, v in self.condition.describe().items()]
-            self._node("recorder", "c130_bringup", "recorder", extra=[
-                "-p", f"bag:={self.bag}", "-p", "custom_data:=[" + ",".join(
-                    f'"{item}"' for item in custom) + "]"])
+            self._node("recorder", "c130_bringup", "recorder", self.params["recorder"])
         self._node("plant", "c130_fuel_sim", "plant", self.params["plant"])
         self._node("fault_injector", "c130_fuel_sim", "fault_injector",
                    self.params["fault_injector"])
@@ -200,6 +202,12 @@ class Graph:
         trial = int(started["trial"])
         deadline = time.monotonic() + timeout
         while True:
+            refusal = self.client.controller_error(trial)
+            if refusal is not None:  # it will answer none of this trial's steps
+                self.client.forget_before(trial)
+                return TrialResult(trial, int(started["fault"]), int(started["seed"]), 0,
+                                   "failed", f"controller refused: {refusal}", 0,
+                                   float("nan"), float("nan"))
             try:
                 ended = self.client.wait_trial_end(trial, timeout=0.5)
                 break

@@ -33,6 +33,12 @@ class Progress:
                                   + ("" if self.tty else "\n"))
                 self.stream.flush()
 
+    def note(self, text: str) -> None:
+        """A line of its own above the bar (on a terminal, the bar is redrawn under it)."""
+        with self.lock:
+            self.stream.write(("\r\033[K" if self.tty else "") + text + "\n")
+            self.stream.flush()
+
     def line(self) -> str:
         ran = self.done - self.skipped
         elapsed = time.monotonic() - self.started

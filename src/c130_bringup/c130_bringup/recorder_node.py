@@ -27,7 +27,8 @@ from rclpy.signals import SignalHandlerOptions
 from rclpy.serialization import deserialize_message
 
 from c130_fuel_sim import contract
-from c130_fuel_sim.node_support import Param, ParameterError, build_node, declare_params
+from c130_fuel_sim.node_support import build_node, declare_params
+from c130_fuel_sim.parameters import Param, ParameterError
 
 from . import bag_format
 

@@ -10,6 +10,7 @@ fast as possible). ``--topics`` limits it to some topics. Before it exits it wai
 from __future__ import annotations
 
 import argparse
+import importlib
 import sys
 import time
 
@@ -19,8 +20,14 @@ from rclpy.executors import ExternalShutdownException
 
 from c130_fuel_sim import contract
 
-from .bag_reader import Bag, message_class
+from .bag_reader import Bag
 from .processes import wait_for
+
+
+def message_class(type_name: str):
+    """The Python class of 'sensor_msgs/msg/JointState', to publish the recorded bytes as."""
+    package, _, name = type_name.split("/")
+    return getattr(importlib.import_module(f"{package}.msg"), name)
 
 
 def main(argv=None):

@@ -12,7 +12,7 @@ import numpy as np  # noqa: E402
 
 from c130_fuel_sim import model  # noqa: E402
 
-from .evaluate import PAPER_TABLE_3, Condition, action_counts  # noqa: E402
+from .results import PAPER_TABLE_3, Condition, action_counts  # noqa: E402
 
 COLOURS = {"none": "0.55", "all_open": "tab:green", "random": "tab:brown", "mpc": "tab:red",
            "offline_rl": "tab:purple", "online_rl": "tab:blue"}
@@ -75,7 +75,7 @@ def _sweep_figure(path: Path, sweep: dict, axis: str, title: str) -> None:
 
 def _representative(condition: Condition):
     """The counted trial whose maximum imbalance is nearest the condition's median."""
-    counted = [t for t in condition.trials if t.counted and t.fault]
+    counted = [t for t in condition.counted() if t.fault]
     if not counted:
         return None
     median = np.median([t.max_imbalance for t in counted])
@@ -147,10 +147,22 @@ def _sweep_table(sweep: dict, axis: str) -> list[str]:
 
 def write(directory: Path, conditions: list[Condition], summaries: list[dict]) -> dict:
     pairs = list(zip(conditions, summaries))
-    lines = ["# Evaluation of the campaign in `" + str(directory) + "`", "",
-             "Every number below was computed from the bags alone (true levels; 95% "
-             "confidence intervals by Student's t). `trials.csv` has one row per trial, "
-             "`summary.csv` one per condition.", ""]
+    shortfalls = [(c.name, c.shortfall()) for c in conditions if c.shortfall()]
+    lines = ["# Evaluation of the campaign in `" + str(directory) + "`", ""]
+    if shortfalls:
+        lines += [f"**Missing or incomplete: {len(shortfalls)} of {len(conditions)} "
+                  "conditions.** The tables below hold only what was recorded.", ""]
+        lines += [f"- `{name}`: {why}" for name, why in shortfalls] + [""]
+    else:
+        lines += [f"Every planned condition ({len(conditions)}) is here with all its trials.",
+                  ""]
+    excluded = sum(row["excluded"] for row in summaries)
+    lines += ["Every number below was computed from the bags alone (true levels; 95% "
+              "confidence intervals by Student's t). `trials.csv` has one row per trial, "
+              "`summary.csv` one per condition. "
+              + (f"{excluded} trials are left out of the means, each for the reason given "
+                 "in the last table and in `trials.csv`'s `excluded` column." if excluded
+                 else "No trial is left out of the means."), ""]
     noise, density = noise_sweep(pairs), density_sweep(pairs)
     if noise:
         _sweep_figure(directory / "fig_noise.png", noise, "sensor noise sigma",
@@ -200,13 +212,15 @@ def write(directory: Path, conditions: list[Condition], summaries: list[dict]) -
             top = ", ".join(f"{_bits(a)} ({n / total:.0%})" for a, n in counter.most_common(3))
             lines.append(f"| {LABELS[kind]} | {total} | {len(counter)} | {top} |")
         lines.append("")
-    lines += ["## Every condition", "", "| condition | trials (excluded) | max imbalance | "
-              "total imbalance | decision ms | model evaluations / step |", "|---|---|---|---|---|---|"]
+    lines += ["## Every condition", "", "| condition | trials counted | left out (why) | "
+              "max imbalance | total imbalance | decision ms | model evaluations / step |",
+              "|---|---|---|---|---|---|---|"]
     for condition, row in pairs:
-        lines.append(f"| {condition.name} | {row['trials']} ({row['excluded']}) | "
+        lines.append(f"| {condition.name} | {row['trials']} | {row['excluded']}"
+                     f"{' (' + row['excluded_reasons'] + ')' if row['excluded'] else ''} | "
                      f"{_fmt(row, 'max_imbalance')} | {_fmt(row, 'total_imbalance')} | "
                      f"{row['mean_decision_ms']:.3f} | {row['evaluations_per_step']:.1f} |")
     report = directory / "report.md"
     report.write_text("\n".join(lines) + "\n")
-    return {"conditions": len(conditions), "report": report,
+    return {"conditions": len(conditions), "report": report, "shortfalls": shortfalls,
             "trials": sum(len(c.trials) for c in conditions)}

@@ -79,6 +79,7 @@ class TrialClient(Node):
         self.true_levels: dict[int, np.ndarray] = {}
         self.events: list[dict[str, str]] = []
         self.diagnostics: dict[str, str] = {}
+        self.controller_errors: dict[int, str] = {}
         self.announced_scenario = -1
         self.armed_scenario = -1
         self.used_scenarios: set[int] = set()
@@ -115,6 +116,15 @@ class TrialClient(Node):
             with self._lock:
                 self.diagnostics = values
                 self.armed_scenario = int(values["armed_scenario_id"])
+        refusal = contract.find_status(msg, contract.CONTROLLER_STATUS)
+        if refusal is not None and "trial" in refusal:
+            with self._lock:
+                self.controller_errors[int(refusal["trial"])] = refusal[""]
+
+    def controller_error(self, trial: int) -> str | None:
+        """Why the controller refused ``trial``, if it did."""
+        with self._lock:
+            return self.controller_errors.get(trial)
 
     def _on_leak(self, msg):
         values = contract.find_status(msg, contract.LEAK_STATUS)
@@ -133,11 +143,11 @@ class TrialClient(Node):
             raise TrialError(f"no scenario on {contract.LEAK}")
 
     def event(self, kind: str, trial: int) -> dict[str, str] | None:
+        return self._find_event(lambda values: values[""] == kind and int(values["trial"]) == trial)
+
+    def _find_event(self, matches) -> dict[str, str] | None:
         with self._lock:
-            for values in self.events:
-                if values[""] == kind and int(values["trial"]) == trial:
-                    return values
-        return None
+            return next((values for values in self.events if matches(values)), None)
 
     def start_trial(self, timeout: float = 10.0) -> dict[str, str]:
         """Start a trial on a scenario no trial has used yet, once the plant has armed it;
@@ -150,13 +160,17 @@ class TrialClient(Node):
                 raise TrialError("the fault injector announced no new scenario")
         if not wait_for(lambda: self.armed_scenario == self.announced_scenario, timeout):
             raise TrialError(f"the plant did not arm scenario {self.announced_scenario}")
+        scenario = self.announced_scenario
         response = _call(self.reset_client, timeout)
         if not response.success:
             raise TrialError(f"reset refused: {response.message}")
-        trial = int(response.message.split()[1])
-        if not wait_for(lambda: self.event(contract.TRIAL_STARTED, trial) is not None, timeout):
-            raise TrialError(f"no start event for trial {trial}")
-        return self.event(contract.TRIAL_STARTED, trial)
+
+        def started():  # the trial of our scenario: its number comes from the event's fields
+            return self._find_event(lambda values: values[""] == contract.TRIAL_STARTED
+                                    and int(values["scenario_id"]) == scenario)
+        if not wait_for(lambda: started() is not None, timeout):
+            raise TrialError(f"no start event for scenario {scenario}")
+        return started()
 
     def wait_trial_end(self, trial: int, timeout: float) -> dict[str, str]:
         """The trial's end event, once every true-level message of the trial has arrived."""
@@ -179,6 +193,8 @@ class TrialClient(Node):
         with self._lock:
             self.events = [e for e in self.events if int(e["trial"]) >= trial]
             self.true_levels = {s: v for s, v in self.true_levels.items() if s >= first}
+            self.controller_errors = {t: e for t, e in self.controller_errors.items()
+                                      if t >= trial}
 
     def trial_levels(self, trial: int) -> np.ndarray:
         """True levels of ``trial`` from its initial state on, in step order."""

@@ -12,14 +12,15 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass
 
-from diagnostic_msgs.msg import DiagnosticArray
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
 from c130_fuel_sim import contract, model
-from c130_fuel_sim.node_support import ParameterError, declare_params, run_node
+from c130_fuel_sim.node_support import declare_params, run_node
+from c130_fuel_sim.parameters import ParameterError
 
 from . import registry
 from .controller import trial_seed
@@ -33,6 +34,8 @@ class Trial:
     plant_seed: int
     scenario_id: int
     end_ns: int | None = None
+    refused: str = ""
+    """Why this controller will not act in the trial ('' if it will)."""
 
     def step_index(self, stamp_ns: int) -> int:
         return round((stamp_ns - self.start_ns) / (self.dt * 1e9))
@@ -56,6 +59,8 @@ class ControllerNode(Node):
                                                  contract.STREAM_QOS)
         self.decision_pub = self.create_publisher(JointState, contract.DECISIONS,
                                                   contract.STREAM_QOS)
+        self.refusal_pub = self.create_publisher(DiagnosticArray, contract.DIAGNOSTICS,
+                                                 contract.EVENT_QOS)
         self.create_subscription(JointState, contract.LEVELS, self._on_levels,
                                  contract.NEWEST_QOS)
         self.create_subscription(DiagnosticArray, contract.DIAGNOSIS, self._on_diagnosis,
@@ -88,6 +93,14 @@ class ControllerNode(Node):
         """A new trial: the current parameters, the initial state, a seed of its own."""
         self.trial = trial
         self._reset_controller(trial_seed(self.get_parameter("seed").value, trial.plant_seed))
+        dt = self.get_parameter("dt").value
+        if dt != trial.dt:  # its model would predict another plant: no answer is right
+            trial.refused = (f"the controller's dt {dt} differs from the plant's dt "
+                             f"{trial.dt}; set dt for both")
+            self.get_logger().error(f"refusing trial {trial.number}: {trial.refused}")
+            self.refusal_pub.publish(contract.status_array(
+                contract.sim_time(0, 1.0), contract.CONTROLLER_STATUS, trial.refused,
+                {"trial": trial.number, "node": self.get_name()}, level=DiagnosticStatus.ERROR))
 
     def _reset_controller(self, seed) -> None:
         self.controller = self._build(self._values())
@@ -114,7 +127,7 @@ class ControllerNode(Node):
                 raise ValueError("no 'diagnosis' status")
             leak, scenario_id = contract.parse_leak(values, step_key="effective_step")
         except ValueError as err:
-            self.get_logger().warn(f"ignored a malformed diagnosis: {err}")
+            self.get_logger().warning(f"ignored a malformed diagnosis: {err}")
             return
         self.diagnoses = {scenario_id: leak}  # only the newest scenario can still start
         if self.trial is not None and self.trial.scenario_id == scenario_id:
@@ -142,17 +155,17 @@ class ControllerNode(Node):
             return
         trial, number = self.trial, contract.trial_of(msg)
         if number is None:
-            self.get_logger().warn("ignored a measurement that names no trial")
+            self.get_logger().warning("ignored a measurement that names no trial")
             return
         if trial is None or number > trial.number or trial.scenario_id not in self.diagnoses:
             self.waiting = msg  # its trial (or that trial's diagnosis) is still to come
             return
-        if number < trial.number or stamp_ns == trial.end_ns:
-            return  # an earlier trial's, or this trial's final state: nothing to decide
+        if number < trial.number or stamp_ns == trial.end_ns or trial.refused:
+            return  # an earlier trial's, this trial's final state, or a refused trial
         try:
             measured = contract.read_channels(msg, model.TANKS)
         except ValueError as err:
-            self.get_logger().warn(f"ignored a malformed measurement: {err}")
+            self.get_logger().warning(f"ignored a malformed measurement: {err}")
             return
         started = time.perf_counter()
         decision = self.controller.act(measured, trial.step_index(stamp_ns))

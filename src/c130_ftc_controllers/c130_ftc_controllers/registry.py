@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Callable
 
-from c130_fuel_sim.node_support import Param
+from c130_fuel_sim.parameters import Param
 from c130_fuel_sim.plant import NOISE_MODES, NoiseSpec
 
 from .controller import AllOpen, Controller, NoControl, RandomValves
@@ -80,6 +80,10 @@ CONTROLLERS: dict[str, ControllerSpec] = {
 
 def parameters(kind: str) -> tuple[Param, ...]:
     return COMMON + CONTROLLERS[kind].params
+
+
+def param(kind: str, name: str) -> Param:
+    return next(p for p in parameters(kind) if p.name == name)
 
 
 def defaults(kind: str) -> dict:

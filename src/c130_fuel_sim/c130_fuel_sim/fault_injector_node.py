@@ -13,24 +13,10 @@ from rclpy.node import Node
 from std_srvs.srv import Trigger
 from diagnostic_msgs.msg import DiagnosticArray
 
-from . import contract, model
-from .node_support import Param, declare_params, run_node
+from . import contract, model, parameters
+from .node_support import declare_params, run_node
 
-PARAMETERS = (
-    Param("draw", "fixed", "fixed: always 'fault'; random: drawn from 'faults' with 'seed'; "
-          "sequential: 'faults' in order, cycling (a draw at start-up and on every "
-          "~/next_scenario)", choices=("fixed", "random", "sequential")),
-    Param("fault", 0, "the leaking tank when draw is fixed: 0 none, 1-6 = T1 T2 TLA TRA T3 T4",
-          bounds=(0, model.N_TANKS)),
-    Param("faults", list(range(model.N_TANKS + 1)), "the faults random and sequential draws "
-          "take", bounds=(0, model.N_TANKS)),
-    Param("seed", 0, "seed of the random fault draws", bounds=(0, 2**31 - 1)),
-    Param("leak_constant", model.DEFAULT_LEAK_CONSTANT, "leak constant F: the leaking tank "
-          "loses 1/F of its fuel per second", bounds=(0.1, 1e6)),
-    Param("onset_step", 0, "trial step from which the tank leaks", bounds=(0, 1_000_000)),
-    Param("detection_delay", 0, "steps between the onset and the diagnosis reaching the "
-          "controllers", bounds=(0, 1_000_000)),
-)
+PARAMETERS = parameters.FAULT_INJECTOR
 
 
 class FaultInjectorNode(Node):

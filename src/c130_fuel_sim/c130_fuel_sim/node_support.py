@@ -9,7 +9,6 @@ as a sentence that names the parameter and what it may be.
 from __future__ import annotations
 
 import sys
-from dataclasses import dataclass
 from typing import Any, Callable
 
 import rclpy
@@ -21,67 +20,22 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-
-class ParameterError(ValueError):
-    """A parameter value the node refuses to run with."""
+from .parameters import Param, ParameterError
 
 
-@dataclass(frozen=True)
-class Param:
-    """One row of a node's parameter table.
-
-    ``bounds`` is an inclusive (low, high) for numbers and for each element of a number
-    array; ``choices`` the allowed strings.
-    """
-
-    name: str
-    default: Any
-    description: str
-    bounds: tuple[float, float] | None = None
-    choices: tuple[str, ...] | None = None
-
-    def allowed(self) -> str:
-        if self.choices:
-            return "one of " + ", ".join(repr(c) for c in self.choices)
-        if self.bounds:
-            kind = "integers" if self._integral else "numbers"
-            each = " each" if isinstance(self.default, (list, tuple)) else ""
-            return f"{kind}{each} in [{self.bounds[0]}, {self.bounds[1]}]"
-        return f"a {type(self.default).__name__}"
-
-    @property
-    def _integral(self) -> bool:
-        sample = self.default[0] if isinstance(self.default, (list, tuple)) and self.default \
-            else self.default
-        return isinstance(sample, int) and not isinstance(sample, bool)
-
-    def descriptor(self) -> ParameterDescriptor:
-        descriptor = ParameterDescriptor(description=self.description,
-                                         additional_constraints=f"{self.allowed()}")
-        if self.bounds and not isinstance(self.default, (list, tuple)):
-            low, high = self.bounds
-            if self._integral:
-                descriptor.integer_range = [IntegerRange(from_value=int(low), to_value=int(high),
-                                                         step=1)]
-            else:
-                descriptor.floating_point_range = [FloatingPointRange(
-                    from_value=float(low), to_value=float(high), step=0.0)]
-        return descriptor
-
-    def check(self, value) -> None:
-        """ParameterError unless ``value`` is allowed (rclpy has checked its type)."""
-        values = value if isinstance(value, (list, tuple)) else [value]
-        if isinstance(self.default, (list, tuple)) and not values:
-            raise ParameterError(f"parameter '{self.name}' must not be empty; {self.allowed()}")
-        for item in values:
-            ok = True
-            if self.choices is not None:
-                ok = item in self.choices
-            elif self.bounds is not None:
-                ok = self.bounds[0] <= item <= self.bounds[1]
-            if not ok:
-                raise ParameterError(
-                    f"parameter '{self.name}' is {value!r}; it must be {self.allowed()}")
+def descriptor(param: Param) -> ParameterDescriptor:
+    """The descriptor ``ros2 param describe`` shows: meaning, constraints and ranges."""
+    described = ParameterDescriptor(description=param.description,
+                                    additional_constraints=param.allowed())
+    if param.bounds and not isinstance(param.default, (list, tuple)):
+        low, high = param.bounds
+        if param.integral:
+            described.integer_range = [IntegerRange(from_value=int(low), to_value=int(high),
+                                                    step=1)]
+        else:
+            described.floating_point_range = [FloatingPointRange(
+                from_value=float(low), to_value=float(high), step=0.0)]
+    return described
 
 
 _ROS_OWNED_PARAMETERS = {"use_sim_time", "start_type_description_service"}
@@ -100,7 +54,7 @@ def declare_params(node: Node, table: tuple[Param, ...]) -> dict[str, Any]:
     for param in table:
         _widen_integer_override(node, param)
         try:
-            node.declare_parameter(param.name, param.default, param.descriptor())
+            node.declare_parameter(param.name, param.default, descriptor(param))
         except InvalidParameterTypeException as err:
             raise ParameterError(f"parameter '{param.name}' has the wrong type ({err}); "
                                  f"it must be {param.allowed()}") from None

@@ -16,26 +16,11 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
-from . import contract, model
-from .node_support import Param, declare_params, run_node
-from .plant import NOISE_MODES, FuelPlant, NoiseSpec
+from . import contract, model, parameters
+from .node_support import declare_params, run_node
+from .plant import FuelPlant, NoiseSpec
 
-PARAMETERS = (
-    Param("mode", "lockstep", "lockstep: step on each answered command; realtime: step on a "
-          "wall-clock timer", choices=("lockstep", "realtime")),
-    Param("dt", 1.0, "simulated seconds per step (the model's dt)", bounds=(1e-3, 60.0)),
-    Param("command_timeout", 2.0, "lockstep: wall seconds to wait for a command before the "
-          "valves are held and a missed deadline is counted", bounds=(1e-3, 3600.0)),
-    Param("rate", 10.0, "realtime: steps per wall-clock second", bounds=(0.01, 1000.0)),
-    Param("noise_sigma", 0.0, "standard deviation of the multiplicative noise gain",
-          bounds=(0.0, 1.0)),
-    Param("noise_mode", "sensor", "sensor: noisy measurements; process: noisy state",
-          choices=NOISE_MODES),
-    Param("seed", 0, "noise seed of the next trial; later trials take the next ones in "
-          "sequence", bounds=(0, 2**31 - 1)),
-    Param("autostart", True, "start the first trial once a leak scenario has arrived; "
-          "otherwise wait for ~/reset"),
-)
+PARAMETERS = parameters.PLANT
 
 
 class PlantNode(Node):
@@ -185,7 +170,7 @@ class PlantNode(Node):
 
     def _on_deadline(self) -> None:
         self.missed_deadlines += 1
-        self.get_logger().warn(f"missed deadline at step {self.plant.step_index}: "
+        self.get_logger().warning(f"missed deadline at step {self.plant.step_index}: "
                                "valves held", throttle_duration_sec=5.0)
         self._publish_diagnostics(level=DiagnosticStatus.WARN)
         self._advance(self.held_valves)
@@ -197,7 +182,7 @@ class PlantNode(Node):
     def _reject(self, reason: str, detail: str) -> None:
         self.rejected[reason] += 1
         self.trial_rejected += 1
-        self.get_logger().warn(f"rejected {detail}", throttle_duration_sec=5.0)
+        self.get_logger().warning(f"rejected {detail}", throttle_duration_sec=5.0)
         self._publish_diagnostics(level=DiagnosticStatus.WARN)
 
     def _publish_state(self) -> None:

@@ -1,0 +1,126 @@
+"""The topic contract without ROS: topic, channel and status names, and the codecs that
+read messages. Readers here take any object with the message's fields (an rclpy message,
+or one decoded from a bag by ``mcap_ros2``), so the evaluation of recorded runs needs no
+ROS installation. ``contract`` adds the QoS profiles and the message builders the nodes use.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from . import model
+
+LEVELS = "/fuel/levels"
+TRUE_LEVELS = "/fuel/true_levels"
+VALVES = "/fuel/valves"
+IMBALANCE = "/fuel/imbalance"
+VALVE_CMD = "/fuel/valve_cmd"
+DECISIONS = "/controller/decisions"
+CLOCK = "/clock"
+TRIAL_EVENTS = "/trial/events"
+DIAGNOSTICS = "/diagnostics"
+LEAK = "/fuel/leak"
+DIAGNOSIS = "/fuel/diagnosis"
+
+IMBALANCE_CHANNELS = ("imbalance",)
+#: What a controller spent on each command, stamped like the command it goes with.
+DECISION_CHANNELS = ("action", "decision_time_ms", "model_evaluations")
+
+# Status names inside the DiagnosticArray messages.
+TRIAL_STATUS = "trial"
+LEAK_STATUS = "leak"
+DIAGNOSIS_STATUS = "diagnosis"
+#: A controller's refusal of a trial (on /diagnostics, level ERROR, key ``trial``).
+CONTROLLER_STATUS = "controller"
+TRIAL_STARTED = "started"
+TRIAL_ENDED = "ended"
+
+
+def sim_time_ns(step: int, dt: float) -> int:
+    """Sim time of global step ``step`` in integral nanoseconds, so stamps compare exactly."""
+    return round(step * dt * 1e9)
+
+
+def stamp_ns(stamp) -> int:
+    return stamp.sec * 1_000_000_000 + stamp.nanosec
+
+
+def trial_frame(trial: int) -> str:
+    """``header.frame_id`` of the plant's state messages: the trial they belong to. Topics
+    arrive in no fixed order, so a controller cannot tell from /trial/events alone whether
+    a measurement is the next step of the trial it knows or the first of the next one."""
+    return f"trial {trial}"
+
+
+def trial_of(msg) -> int | None:
+    """The trial a plant state message belongs to (None if it does not say)."""
+    kind, _, number = msg.header.frame_id.partition(" ")
+    return int(number) if kind == "trial" and number.isdigit() else None
+
+
+def read_channels(msg, names) -> np.ndarray:
+    """Values of ``msg`` in the order of ``names``; ValueError unless they match exactly."""
+    if list(msg.name) != list(names):
+        raise ValueError(f"expected channels {list(names)}, got {list(msg.name)}")
+    if len(msg.position) != len(names):
+        raise ValueError(f"expected {len(names)} positions, got {len(msg.position)}")
+    return np.asarray(msg.position, dtype=float)
+
+
+class CommandRejected(ValueError):
+    """A valve command that must not be applied; ``reason`` is the counter it goes to."""
+
+    def __init__(self, reason: str, detail: str):
+        super().__init__(f"{reason}: {detail}")
+        self.reason = reason
+
+
+#: Counters of rejected input. ``stale_stamp`` answers a step already taken (or, in
+#: realtime, is older than the last accepted command); ``future_stamp`` answers a step
+#: not yet published. An answer to a trial's final state is not bad input: it is
+#: counted apart, as ``ignored_after_end``.
+REJECTION_REASONS = ("names", "length", "non_finite", "not_binary", "stale_stamp",
+                     "future_stamp", "no_trial", "leak_message")
+
+
+def parse_valve_command(msg) -> np.ndarray:
+    """The valve configuration a command asks for, or CommandRejected saying why not."""
+    if list(msg.name) != list(model.VALVES):
+        raise CommandRejected("names", f"expected {list(model.VALVES)}, got {list(msg.name)[:8]}")
+    if len(msg.position) != len(model.VALVES):
+        raise CommandRejected("length", f"expected 6 positions, got {len(msg.position)}")
+    values = np.asarray(msg.position, dtype=float)
+    if not np.all(np.isfinite(values)):
+        raise CommandRejected("non_finite", f"positions {values.tolist()}")
+    if not np.all((values == 0.0) | (values == 1.0)):
+        raise CommandRejected("not_binary", f"positions must be 0 or 1, got {values.tolist()}")
+    return values
+
+
+def key_values(status) -> dict[str, str]:
+    return {kv.key: kv.value for kv in status.values}
+
+
+def find_status(msg, name: str) -> dict[str, str] | None:
+    """Key-values of the status called ``name`` in ``msg``, with its message under ''."""
+    for status in msg.status:
+        if status.name == name:
+            return {"": status.message, **key_values(status)}
+    return None
+
+
+def parse_leak(values: dict[str, str], step_key: str = "onset_step") -> tuple[model.Leak, int]:
+    """(Leak, scenario_id) from the key-values of a leak or diagnosis status; ValueError
+    when a field is missing or out of range. For a diagnosis, ``step_key`` is
+    ``effective_step`` and becomes the Leak's onset as the controller sees it."""
+    try:
+        leak = model.Leak(fault=int(values["fault"]),
+                          leak_constant=float(values["leak_constant"]),
+                          onset_step=int(values[step_key]))
+        scenario_id = int(values["scenario_id"])
+    except KeyError as missing:
+        raise ValueError(f"missing field {missing}") from None
+    if not math.isfinite(leak.leak_constant):
+        raise ValueError("leak_constant must be finite")
+    return leak, scenario_id
