@@ -13,13 +13,15 @@ import json
 import os
 import sys
 import time
+import tracemalloc
 
 import numpy as np
 
 from c130_fuel_sim import contract, model
-from c130_fuel_sim.plant import FuelPlant, run_trial
 from c130_ftc_controllers import registry
-from c130_ftc_controllers.controller import trial_seed
+from c130_ftc_controllers.closed_loop import simulate
+from c130_ftc_controllers.mpc import MpcConfig, plan
+from c130_ftc_controllers.prediction import PredictionModel
 
 TARGETS_MS = {"mpc_p50": 0.3, "online_rl_exploring_p50": 5.0, "offline_startup_max": 500.0}
 TARGET_TRIALS_PER_S = 20.0
@@ -30,25 +32,40 @@ def in_process(kind: str, trials: int, **params) -> dict:
     times, evaluations, startup = [], [], []
     started = time.perf_counter()
     for trial in range(trials):
-        fault = trial % 7
-        controller = registry.build(kind, **params)
-        controller.reset(trial_seed(0, trial))
-        controller.diagnose(model.Leak(fault))
-
-        def policy(measured, k):
-            t0 = time.perf_counter()
-            decision = controller.act(measured, k)
-            elapsed = (time.perf_counter() - t0) * 1e3
-            (startup if k == 0 else times).append(elapsed)
-            evaluations.append(decision.model_evaluations)
-            return decision.valves
-
-        run_trial(FuelPlant(leak=model.Leak(fault), seed=trial), policy)
+        run = simulate(registry.build(kind, **params), model.Leak(trial % 7), plant_seed=trial)
+        startup.append(run.decision_ms[0])
+        times.extend(run.decision_ms[1:])
+        evaluations.extend(d.model_evaluations for d in run.decisions)
     wall = time.perf_counter() - started
     return {"p50_ms": float(np.percentile(times, 50)), "p99_ms": float(np.percentile(times, 99)),
             "first_step_max_ms": float(max(startup)),
             "evaluations_per_step": float(np.mean(evaluations)),
             "trials_per_s": trials / wall}
+
+
+def mpc_horizons(decisions_per_horizon=(20, 10, 5, 1)) -> dict:
+    """One MPC decision at horizon N = 1..4 from states of a leak trial: its time, model
+    evaluations and peak memory (tracemalloc: numpy's buffers included)."""
+    states = simulate(registry.build("mpc"), model.Leak(2)).true_levels
+    figures = {}
+    for horizon, count in enumerate(decisions_per_horizon, start=1):
+        config, times, spent = MpcConfig(horizon=horizon), [], []
+        tracemalloc.start()
+        for levels in states[:count]:
+            predict = PredictionModel(model.Leak(2))
+            started = time.perf_counter()
+            plan(levels, predict, config, np.random.default_rng(0))
+            times.append((time.perf_counter() - started) * 1e3)
+            spent.append(predict.evaluations)
+        peak = tracemalloc.get_traced_memory()[1]
+        tracemalloc.stop()
+        figures[horizon] = {"decisions": count, "p50_ms": float(np.median(times)),
+                            "max_ms": float(max(times)), "evaluations": float(np.mean(spent)),
+                            "peak_mib": peak / 2**20}
+        print(f"mpc horizon {horizon}: {figures[horizon]['p50_ms']:9.1f} ms a decision "
+              f"(max {figures[horizon]['max_ms']:.1f}), {figures[horizon]['evaluations']:11.0f} "
+              f"evaluations, peak {figures[horizon]['peak_mib']:7.1f} MiB", flush=True)
+    return figures
 
 
 def as_node(kind: str, trials: int, domain_id: int) -> dict:
@@ -119,6 +136,7 @@ def main(argv=None):
                      f"{row['node']['closed_loop_steps_per_s']:6.1f} steps/s over DDS")
         print(line, flush=True)
 
+    figures["mpc_horizons"] = mpc_horizons()
     exploring = in_process("online_rl", args.trials, epsilon=1.0)
     figures["online_rl_exploring"] = exploring
     checks = {

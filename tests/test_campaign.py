@@ -131,7 +131,7 @@ def test_dds_trials_equal_the_in_process_trials_value_for_value(smoke):
     for condition in config.conditions:
         for values, levels in trial_series(out / condition.name / "bag"):
             expected = simulate_trial(condition, int(values["fault"]), int(values["seed"]),
-                                      config.seed)["true_levels"]
+                                      config.seed).true_levels
             np.testing.assert_array_equal(levels, expected, err_msg=condition.name)
 
 
@@ -204,7 +204,7 @@ def test_bringup_runs_one_trial_and_records_it(tmp_path, domain_id):
     assert result.returncode == 0, result.stderr
     assert "fault 4 (TRA)" in result.stdout and "completed" in result.stdout
     ((values, levels),) = trial_series(bag)
-    expected = simulate_trial(Condition(0, "offline_rl", noise=0.02), 4, 0, 0)["true_levels"]
+    expected = simulate_trial(Condition(0, "offline_rl", noise=0.02), 4, 0, 0).true_levels
     np.testing.assert_array_equal(levels, expected)
 
 

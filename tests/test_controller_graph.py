@@ -9,9 +9,8 @@ import pytest
 from c130_bringup.processes import wait_for
 from c130_bringup.trial_client import TrialClient
 from c130_fuel_sim import contract, model
-from c130_fuel_sim.plant import FuelPlant, run_trial
 from c130_ftc_controllers import registry
-from c130_ftc_controllers.controller import trial_seed
+from c130_ftc_controllers.closed_loop import simulate
 from graph_helpers import Collector
 
 ALL_FAULTS = list(range(7))
@@ -26,11 +25,7 @@ def start_plant(launch, session, **plant):
 
 
 def in_process(kind, fault, plant_seed):
-    controller = registry.build(kind)
-    controller.reset(trial_seed(0, plant_seed))
-    controller.diagnose(model.Leak(fault))
-    return run_trial(FuelPlant(leak=model.Leak(fault), seed=plant_seed),
-                     lambda measured, k: controller.act(measured, k).valves)["true_levels"]
+    return simulate(registry.build(kind), model.Leak(fault), plant_seed=plant_seed).true_levels
 
 
 def launch_controller(launch, collector, kind, params=None):

@@ -6,8 +6,19 @@ Horizon N counts look-ahead steps: N = 1 advances the 64 actions from the curren
 once (64 model evaluations), which is what makes the paper's "MP and online RL sampled
 the same number of states" hold at Table 1's parameters. With density rho, each expanded
 state advances ceil(64 rho) actions drawn at random without replacement (kept in action
-order, so ties go to the lower action number as they do at rho = 1). A state already
-visited is not expanded again; states found at the goal (trial end) are not expanded.
+order, so ties go to the lower action number as they do at rho = 1). States found at
+the goal (trial end) are not expanded.
+
+Repeated states are dropped level by level, vectorised, as Algorithm 1's Visited set does,
+with one refinement that changes no decision: a state is identified by its levels alone.
+The dynamics depend on the levels and the action applied, never on the valves the state
+was reached with, so two nodes with equal levels have the same subtree; the later one
+(in breadth-first order) has an equal D, so it can never be the strict new minimum, and
+each of its children repeats one of the earlier node's. Dropping it saves those model
+evaluations (many: every configuration whose open tanks are level moves no fuel).
+The search still grows about 50-fold per level: N = 3 takes up to 0.2 s a decision here,
+N = 4 twelve seconds and 3 GB (bench/controllers.py measures N = 1 to 4), so the node's
+``horizon`` parameter stops at ``MAX_HORIZON``.
 """
 from __future__ import annotations
 
@@ -19,6 +30,9 @@ import numpy as np
 from c130_fuel_sim import model
 
 from .controller import Controller
+
+#: The deepest search a node may run: N = 4 needs seconds and gigabytes per decision.
+MAX_HORIZON = 3
 
 
 @dataclass(frozen=True)
@@ -48,27 +62,32 @@ def sampled_actions(n_states: int, config: MpcConfig, rng: np.random.Generator) 
     return np.sort(subsets, axis=1)
 
 
+def _first_occurrences(keys: np.ndarray, seen: np.ndarray) -> np.ndarray:
+    """Mask of the rows of ``keys`` (n, 6) that are in neither ``seen`` nor earlier rows."""
+    rows = np.ascontiguousarray(keys).view(np.dtype((np.void, keys.itemsize * keys.shape[1])))
+    rows = rows.ravel()
+    _, first = np.unique(rows, return_index=True)
+    new = np.zeros(len(rows), dtype=bool)
+    new[first] = True
+    if len(seen):
+        new &= ~np.isin(rows, seen)
+    return new
+
+
 def plan(levels, predict, config: MpcConfig, rng: np.random.Generator) -> int:
     """The action number to apply now from ``levels``, by Algorithm 1."""
     frontier = np.asarray(levels, dtype=float)[None, :]
     first_actions = np.zeros(1, dtype=int)
-    visited: set[bytes] = set()
+    visited = frontier.view(np.dtype((np.void, frontier.itemsize * model.N_TANKS))).ravel()
     best_distance, best_first = math.inf, 0
     for depth in range(1, config.horizon + 1):
         actions = sampled_actions(len(frontier), config, rng)
         children = predict(frontier[:, None, :], model.ACTIONS[actions]).reshape(-1, model.N_TANKS)
         firsts = actions.reshape(-1) if depth == 1 else np.repeat(first_actions, actions.shape[1])
-        if config.horizon > 1:  # with one level there is nothing to meet again
-            keys = np.concatenate([children, model.ACTIONS[actions.reshape(-1)]], axis=1)
-            new = np.zeros(len(keys), dtype=bool)
-            for row, key in enumerate(keys):
-                key = key.tobytes()
-                if key not in visited:
-                    visited.add(key)
-                    new[row] = True
+        if depth < config.horizon:  # the last level is never expanded: nothing to drop
+            new = _first_occurrences(children, visited)
             children, firsts = children[new], firsts[new]
-        if len(children) == 0:
-            break
+            visited = np.concatenate([visited, children.view(visited.dtype).ravel()])
         distances = model.imbalance(children)
         i = int(np.argmin(distances))  # the first of the lowest, in breadth-first order
         if distances[i] < best_distance:

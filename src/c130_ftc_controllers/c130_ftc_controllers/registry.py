@@ -9,9 +9,9 @@ from c130_fuel_sim.parameters import Param
 from c130_fuel_sim.plant import NOISE_MODES, NoiseSpec
 
 from .controller import AllOpen, Controller, NoControl, RandomValves
-from .mpc import MpcConfig, MpcController
+from .mpc import MAX_HORIZON, MpcConfig, MpcController
 from .rl import ExplorationConfig, OfflineRL, OnlineRL, StartupConfig
-from .tree_backup import TreeBackupConfig
+from .tree_backup import EPISODE_ORDERS, TreeBackupConfig
 
 COMMON = (
     Param("seed", 0, "controller seed; each trial reseeds with (seed, the plant's trial seed)",
@@ -33,6 +33,9 @@ def _learning(depth: int, lookahead: int) -> tuple[Param, ...]:
               bounds=(1, 1000)),
         Param("coverage", 1e-4, "fraction of the 10^6 grid states start-up learning starts "
               "episodes from (1e-4: 100 episodes)", bounds=(1e-6, 1.0)),
+        Param("episode_order", "sequential", "sequential: each episode learns from the "
+              "weights the one before left (Algorithm 3); batched: episodes side by side",
+              choices=EPISODE_ORDERS),
     )
 
 
@@ -49,7 +52,7 @@ def _common(values) -> dict:
 
 def _tree_backup(values) -> dict:
     return {"learning": TreeBackupConfig(values["alpha"], values["gamma"], values["depth"],
-                                         values["lookahead"]),
+                                         values["lookahead"], values["episode_order"]),
             "startup": StartupConfig(values["coverage"])}
 
 
@@ -58,7 +61,8 @@ CONTROLLERS: dict[str, ControllerSpec] = {
     "all_open": ControllerSpec((), lambda v: AllOpen(**_common(v))),
     "random": ControllerSpec((), lambda v: RandomValves(**_common(v))),
     "mpc": ControllerSpec(
-        (Param("horizon", 1, "N: look-ahead steps of the breadth-first search", bounds=(1, 6)),
+        (Param("horizon", 1, "N: look-ahead steps of the breadth-first search (N = 4 takes "
+               "seconds and gigabytes a decision)", bounds=(1, MAX_HORIZON)),
          Param("density", 1.0, "rho: fraction of the 64 actions advanced per expansion",
                bounds=(0.01, 1.0))),
         lambda v: MpcController(MpcConfig(v["horizon"], v["density"]), **_common(v))),

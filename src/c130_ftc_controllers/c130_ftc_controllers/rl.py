@@ -21,15 +21,21 @@ GRID_LEVELS = np.array([20.0, 40.0, 60.0, 80.0, 100.0])
 GRID_SIZE = len(GRID_LEVELS) ** model.N_TANKS * len(model.ACTIONS)
 
 
+def grid_start_indices(coverage: float, rng: np.random.Generator) -> np.ndarray:
+    """round(coverage * 10^6) distinct grid states (numbers 0 .. 10^6 - 1), drawn without
+    replacement: state g has levels number g // 64 and valves g % 64."""
+    return rng.choice(GRID_SIZE, size=max(1, round(coverage * GRID_SIZE)), replace=False)
+
+
 def grid_start_states(coverage: float, rng: np.random.Generator) -> np.ndarray:
-    """Levels of round(coverage * 10^6) distinct grid states drawn without replacement.
+    """Levels of the grid states ``grid_start_indices`` draws.
 
     The valve part of a grid state is drawn but has no effect: phi and the dynamics both
-    depend on the action's valves, never on the state's, so only the levels are returned.
+    depend on the action's valves, never on the state's, so only the levels are returned
+    (two distinct grid states may share them).
     """
-    count = max(1, round(coverage * GRID_SIZE))
-    picks = rng.choice(GRID_SIZE, size=count, replace=False) // len(model.ACTIONS)
-    digits = (picks[:, None] // len(GRID_LEVELS) ** np.arange(model.N_TANKS)) % len(GRID_LEVELS)
+    levels = grid_start_indices(coverage, rng) // len(model.ACTIONS)
+    digits = (levels[:, None] // len(GRID_LEVELS) ** np.arange(model.N_TANKS)) % len(GRID_LEVELS)
     return GRID_LEVELS[digits]
 
 

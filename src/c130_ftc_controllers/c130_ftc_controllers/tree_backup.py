@@ -1,11 +1,13 @@
 """Variable n-step tree backup, the paper's Algorithm 2, on the paper's linear value
 function ``Q(s, a) = w . phi(s, a)``, ``phi = [T1 (1 + V1) / 200, ..., T4 (1 + V4) / 200, 1]``.
 
-Episodes run side by side as a batch (time-major): at each step t every live episode
-advances, then the updates of the episodes whose tau = t - n + 1 has come are applied to
-the shared weights one after another, in episode order, as single-sample gradient steps.
-That is the paper's episode loop with the episodes interleaved step by step rather than
-run one after the other; it lets one model call advance all of them.
+Episodes run one after another by default, as Algorithm 3 calls them: each starts from
+the weights the one before it left. ``episode_order = "batched"`` runs them side by side
+instead (time-major): at each step t every live episode advances, then the updates of the
+episodes whose tau = t - n + 1 has come are applied to the shared weights one after
+another, in episode order. One model call then advances all of them, but an episode no
+longer learns from the ones before it, so it learns something else (README: what that
+does to the paper's numbers).
 
 Two readings of the pseudo-code, made explicit:
 - the return starts from the stored Q(s_tau, a_tau) (the paper's "G <- Q_t" is that value
@@ -23,6 +25,7 @@ from c130_fuel_sim import model
 
 N_FEATURES = model.N_TANKS + 1
 N_ACTIONS = len(model.ACTIONS)
+EPISODE_ORDERS = ("sequential", "batched")
 
 
 @dataclass(frozen=True)
@@ -35,6 +38,9 @@ class TreeBackupConfig:
     """d: the most actions an episode takes."""
     lookahead: int = 5
     """n: how many steps ahead each return looks before it backs up Q."""
+    episode_order: str = "sequential"
+    """sequential: each episode from the weights the previous one left (Algorithm 3);
+    batched: all episodes side by side, time-major."""
 
     def __post_init__(self):
         if not 0 <= self.alpha <= 1:
@@ -46,6 +52,9 @@ class TreeBackupConfig:
         if not 1 <= self.lookahead <= self.depth:
             raise ValueError(f"lookahead must be in [1, depth = {self.depth}] (an episode "
                              f"cut at depth d before n steps never updates), not {self.lookahead}")
+        if self.episode_order not in EPISODE_ORDERS:
+            raise ValueError(f"episode_order must be one of {EPISODE_ORDERS}, "
+                             f"not {self.episode_order!r}")
 
 
 def initial_weights() -> np.ndarray:
@@ -107,12 +116,22 @@ def _take_action(levels, valves, predict) -> np.ndarray:
 
 def run_episodes(weights, starts, predict, config: TreeBackupConfig,
                  rng: np.random.Generator, policy: Policy = exploration_policy) -> np.ndarray:
-    """Run one episode from each row of ``starts`` (levels), updating ``weights`` in place.
-
-    Returns the weights. ``predict(levels, valves)`` is the model; ``policy`` maps Q values
-    (..., 64) to action probabilities (pi_exp unless a test says otherwise).
+    """Run one episode from each row of ``starts`` (levels), updating ``weights`` in place,
+    in ``config.episode_order``. Returns the weights. ``predict(levels, valves)`` is the
+    model; ``policy`` maps Q values (..., 64) to action probabilities (pi_exp unless a
+    test says otherwise).
     """
     states = np.array(starts, dtype=float).reshape(-1, model.N_TANKS)
+    if config.episode_order == "batched":
+        return _run_batch(weights, states, predict, config, rng, policy)
+    for start in states:
+        _run_batch(weights, start[None], predict, config, rng, policy)
+    return weights
+
+
+def _run_batch(weights, states, predict, config: TreeBackupConfig,
+               rng: np.random.Generator, policy: Policy) -> np.ndarray:
+    """Episodes from the rows of ``states`` side by side (one row: Algorithm 2 as written)."""
     n_episodes, d, n, gamma = len(states), config.depth, config.lookahead, config.gamma
     rows = np.arange(n_episodes)
     # Per-episode records, indexed by step t: s_t, a_t, Q_t, delta_t and pi_t.

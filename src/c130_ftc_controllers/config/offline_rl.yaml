@@ -11,3 +11,4 @@ offline_rl:
     depth: 30                 # d: most actions per episode
     lookahead: 10             # n: steps each return looks ahead (<= depth)
     coverage: 0.0001          # fraction of the 10^6 grid states start-up learning starts episodes from (1e-4: 100 episodes)
+    episode_order: sequential # sequential: each episode learns from the weights the one before left (Algorithm 3); batched: episodes side by side

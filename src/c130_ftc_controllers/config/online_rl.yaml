@@ -11,6 +11,7 @@ online_rl:
     depth: 5                  # d: most actions per episode
     lookahead: 5              # n: steps each return looks ahead (<= depth)
     coverage: 0.0001          # fraction of the 10^6 grid states start-up learning starts episodes from (1e-4: 100 episodes)
+    episode_order: sequential # sequential: each episode learns from the weights the one before left (Algorithm 3); batched: episodes side by side
     epsilon: 0.4              # probability that a step explores
     density: 0.5              # rho: probability that a neighbouring state starts an episode
     on_new_fault: restart     # restart: a new diagnosis resets the weights; continue: learning goes on from them

@@ -6,31 +6,21 @@ import pytest
 import yaml
 
 from c130_fuel_sim import metrics, model
-from c130_fuel_sim.plant import FuelPlant, run_trial
 from c130_ftc_controllers import registry
-from c130_ftc_controllers.controller import trial_seed
-from c130_ftc_controllers.rl import GRID_LEVELS, grid_start_states
+from c130_ftc_controllers.closed_loop import simulate
+from c130_ftc_controllers.rl import GRID_LEVELS, GRID_SIZE, grid_start_indices, grid_start_states
 
 CONFIG = Path(__file__).resolve().parents[1] / "config"
 FAULT_TOLERANT = ("mpc", "offline_rl", "online_rl")
 
 
 def closed_loop(kind, fault, seed=0, **params):
-    controller = registry.build(kind, **params)
-    controller.reset(trial_seed(params.get("seed", 0), seed))
-    controller.diagnose(model.Leak(fault))
-    decisions = []
-
-    def policy(measured, k):
-        decisions.append(controller.act(measured, k))
-        return decisions[-1].valves
-
-    run = run_trial(FuelPlant(leak=model.Leak(fault), seed=seed), policy)
-    return run, decisions
+    return simulate(registry.build(kind, **params), model.Leak(fault), plant_seed=seed,
+                    controller_seed=params.get("seed", 0))
 
 
 def mean_max_imbalance(kind):
-    return np.mean([metrics.trial_metrics(closed_loop(kind, fault)[0]["true_levels"])
+    return np.mean([metrics.trial_metrics(closed_loop(kind, fault).true_levels)
                     ["max_imbalance"] for fault in range(1, 7)])
 
 
@@ -43,35 +33,42 @@ def test_mean_max_imbalance_over_leaks_is_below_no_control(kind):
 def test_same_seed_same_trial(kind):
     params = {"density": 0.5} if kind == "mpc" else {}
     first, again = (closed_loop(kind, 2, seed=5, **params) for _ in range(2))
-    np.testing.assert_array_equal(first[0]["valves"], again[0]["valves"])
-    assert [d.model_evaluations for d in first[1]] == [d.model_evaluations for d in again[1]]
+    np.testing.assert_array_equal(first.valves, again.valves)
+    assert [d.model_evaluations for d in first.decisions] == \
+        [d.model_evaluations for d in again.decisions]
 
 
 def test_every_trial_ends():
     for kind in registry.CONTROLLERS:
         for fault in range(7):
-            run, _ = closed_loop(kind, fault)
-            assert model.is_terminal(run["true_levels"][-1]), (kind, fault)
+            run = closed_loop(kind, fault)
+            assert model.is_terminal(run.true_levels[-1]), (kind, fault)
 
 
-def test_greedy_rl_on_the_papers_features_is_a_fixed_configuration():
-    """model.md: greedy selection opens valve i exactly when w_i > 0, whatever the state."""
-    for kind in ("offline_rl", "online_rl"):
-        run, decisions = closed_loop(kind, 1)
-        assert len({d.action for d in decisions}) <= 2, kind
+def test_offline_rl_runs_one_configuration_per_trial_the_valves_of_positive_weights():
+    """model.md: greedy selection opens valve i exactly when w_i > 0, whatever the state.
+    Offline RL learns once per diagnosis and never after, so every decision of a trial is
+    the same configuration: the README's "a fixed valve setting", checked as stated."""
+    for fault in range(7):
+        for seed in range(4):
+            controller = registry.build("offline_rl")
+            actions = {d.action for d in simulate(controller, model.Leak(fault),
+                                                  plant_seed=seed).decisions}
+            expected = model.action_index(controller.weights[:6] > 0)
+            assert actions == {expected}, (fault, seed, actions)
 
 
 def test_model_evaluations_are_counted_per_decision():
-    _, mpc = closed_loop("mpc", 3)
+    mpc = closed_loop("mpc", 3).decisions
     assert {d.model_evaluations for d in mpc} == {64}
-    _, offline = closed_loop("offline_rl", 3)
+    offline = closed_loop("offline_rl", 3).decisions
     assert offline[0].model_evaluations > 100 and {d.model_evaluations for d in offline[1:]} == {0}
-    _, exploring = closed_loop("online_rl", 3, epsilon=1.0, density=1.0)
+    exploring = closed_loop("online_rl", 3, epsilon=1.0, density=1.0).decisions
     # 64 neighbours, then an episode of up to d = 5 actions from each (none once they are
     # all at the goal, at the very end)
     assert all(d.model_evaluations >= 64 for d in exploring[1:])
     assert all(d.model_evaluations > 64 * 5 for d in exploring[1:10])
-    _, idle = closed_loop("online_rl", 3, epsilon=0.0)
+    idle = closed_loop("online_rl", 3, epsilon=0.0).decisions
     assert {d.model_evaluations for d in idle[1:]} == {0}
 
 
@@ -99,10 +96,25 @@ def test_reset_restores_the_initial_state():
     np.testing.assert_array_equal(controller.weights, learnt)
 
 
-def test_grid_start_states_cover_the_grid_without_repeats():
-    starts = grid_start_states(1e-4, np.random.default_rng(0))
-    assert starts.shape == (100, 6)
-    assert np.isin(starts, GRID_LEVELS).all()
+def test_grid_start_states_are_distinct_grid_states_spread_over_the_grid():
+    indices = grid_start_indices(1e-2, np.random.default_rng(0))
+    assert len(indices) == 10_000 == len(np.unique(indices))      # drawn without repeats
+    assert indices.min() >= 0 and indices.max() < GRID_SIZE
+    starts = grid_start_states(1e-2, np.random.default_rng(0))
+    assert starts.shape == (10_000, 6) and np.isin(starts, GRID_LEVELS).all()
+    # spread: every tank takes each of the five levels about a fifth of the time
+    shares = (starts[:, :, None] == GRID_LEVELS).mean(axis=0)
+    np.testing.assert_allclose(shares, 0.2, atol=0.02)
+
+
+def test_a_quarter_of_start_up_draws_repeat_a_level_vector():
+    """The grid's states are levels x valves; the valves are dropped (they change neither
+    phi nor the dynamics), so two distinct grid states can share their levels. With 100
+    draws from 5^6 = 15,625 level vectors, P(some repeat) = 1 - exp(-100 * 99 / 2 / 15,625)
+    = 0.27: about a quarter of the seeds start two episodes from the same levels."""
+    repeats = np.mean([len(np.unique(grid_start_states(1e-4, np.random.default_rng(seed)),
+                                     axis=0)) < 100 for seed in range(400)])
+    assert 0.20 < repeats < 0.34, repeats
 
 
 def test_config_files_hold_table_1_and_every_parameter():
@@ -121,3 +133,28 @@ def test_unknown_and_inconsistent_parameters_are_refused():
         registry.build("online_rl", horizon=2)
     with pytest.raises(ValueError, match="lookahead"):
         registry.build("online_rl", depth=3, lookahead=4)
+
+
+def test_online_rl_explores_from_the_neighbours_its_draws_keep():
+    """Algorithm 4: with probability epsilon a step explores; each of the 64 neighbours
+    T(s, a) then starts an episode when its own draw is below rho. Replayed by hand from
+    a copy of the controller's generator."""
+    controller = registry.build("online_rl", epsilon=0.6, density=0.3)
+    controller.reset(0)
+    controller.diagnose(model.Leak(2))
+    controller.act(model.initial_levels(), 0)          # start-up learning happens here
+    started = []
+    controller.learn = started.append
+    levels = np.array([70.0, 85, 90, 60, 75, 80])
+    explored = 0
+    for _ in range(40):
+        replay = np.random.default_rng()
+        replay.bit_generator.state = controller.rng.bit_generator.state
+        controller.choose(levels)
+        if replay.random() < 0.6:
+            kept = replay.random(64) < 0.3
+            expected = model.step(levels, model.ACTIONS, model.Leak(2).drain())[kept]
+            np.testing.assert_array_equal(started.pop(), expected)
+            explored += 1
+        assert started == []
+    assert 14 <= explored <= 34                          # about 0.6 of 40

@@ -37,11 +37,15 @@ def test_density_advances_exactly_ceil_64_rho_actions_per_expansion(density, per
     predict = PredictionModel()
     plan(np.full(6, 100.0), predict, config, np.random.default_rng(1))
     assert predict.evaluations == per_expansion
-    # Two levels from full tanks: every child is new and none is at the goal.
+    # Two levels from full tanks (none at the goal): each depth-1 child with levels not
+    # seen before is expanded by k actions; the repeats (configurations that move no fuel
+    # give the same levels) are not.
     predict = PredictionModel()
     plan(np.full(6, 100.0), predict, MpcConfig(horizon=2, density=density),
          np.random.default_rng(1))
-    assert predict.evaluations == per_expansion + per_expansion ** 2
+    first = sampled_actions(1, config, np.random.default_rng(1))[0]
+    distinct = len(np.unique(model.step(np.full(6, 100.0), model.ACTIONS[first]), axis=0))
+    assert predict.evaluations == per_expansion + per_expansion * distinct
 
 
 def test_low_density_chooses_among_the_sampled_actions_only():
@@ -92,3 +96,35 @@ def test_invalid_configurations_are_refused():
         MpcConfig(horizon=0)
     with pytest.raises(ValueError, match="density"):
         MpcConfig(density=0.0)
+
+
+def brute_force(levels, leak, horizon):
+    """Every action sequence, no state dropped: the first action on the path to the
+    first lowest-D state in breadth-first order (a repeated state never wins: its D equals
+    an earlier one's)."""
+    drain, frontier, distances = leak.drain(), np.asarray(levels)[None], []
+    for _ in range(horizon):
+        frontier = model.step(frontier[:, None, :], model.ACTIONS[None], drain).reshape(-1, 6)
+        distances.append(model.imbalance(frontier))
+    best = int(np.argmin(np.concatenate(distances)))
+    for depth, level in enumerate(distances):
+        if best < len(level):
+            return best // 64 ** depth
+        best -= len(level)
+
+
+@pytest.mark.parametrize("horizon", [2, 3])
+def test_dropping_repeated_levels_changes_no_decision(horizon):
+    rng = np.random.default_rng(horizon)
+    for trial in range(6 if horizon == 2 else 2):
+        levels, leak = rng.uniform(30, 100, 6), model.Leak(int(rng.integers(7)))
+        assert plan(levels, PredictionModel(leak), MpcConfig(horizon=horizon),
+                    np.random.default_rng(0)) == brute_force(levels, leak, horizon), trial
+
+
+def test_horizon_is_bounded_where_the_search_still_runs():
+    from c130_ftc_controllers import registry
+    from c130_ftc_controllers.mpc import MAX_HORIZON
+    assert registry.param("mpc", "horizon").bounds == (1, MAX_HORIZON) == (1, 3)
+    with pytest.raises(ValueError, match="horizon"):
+        registry.param("mpc", "horizon").check(4)

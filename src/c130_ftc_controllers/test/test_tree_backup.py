@@ -93,3 +93,111 @@ def test_batched_episodes_are_deterministic_and_learn_finite_weights():
 def test_lookahead_longer_than_depth_is_refused():
     with pytest.raises(ValueError, match="lookahead"):
         TreeBackupConfig(depth=5, lookahead=6)
+
+
+# --- n >= 2 by hand: a three-step episode -----------------------------------------------
+# From 8 in every tank with every valve open, the tanks stay balanced (D = 0, so H = 1 and
+# each action lasts one model step) and the goal is reached after three actions:
+#   s0 = 8 each (48)  ->  s1 = [7/6, 17/3, 43/6, 43/6, 17/3, 7/6] (28)
+#   ->  s2 = [1/3, 1/3, 10/3, 10/3, 1/3, 1/3] (8)  ->  s3 = 0 (the goal, T = 3).
+# The policy puts 3/4 on "all open" (63) and 1/4 on "all but V4" (62), so the tree
+# backup's expectations and its pi_{k+1} factors are not trivial. With seed 5 every draw
+# picks 63 (checked below), so the episode is the one written above.
+S = [np.full(6, 8.0), np.array([7 / 6, 17 / 3, 43 / 6, 43 / 6, 17 / 3, 7 / 6]),
+     np.array([1, 1, 10, 10, 1, 1]) / 3, np.zeros(6)]
+REWARDS = [28 / 600 + 1, 8 / 600 + 1, 0 / 600 + 1]      # R(s_{t+1}) = total / 600 + 1 / (1 + 0)
+ALL, ALL_BUT_V4, PI = 63, 62, 0.75
+ALPHA, GAMMA, SEED = 0.1, 0.75, 5
+
+
+def three_quarters_all_open(q):
+    probabilities = np.zeros_like(q)
+    probabilities[..., ALL], probabilities[..., ALL_BUT_V4] = PI, 1 - PI
+    return probabilities
+
+
+def q(w, s, a):
+    return features(s, model.ACTIONS[a]) @ w
+
+
+def expected_q(w, s):
+    return PI * q(w, s, ALL) + (1 - PI) * q(w, s, ALL_BUT_V4)
+
+
+def hand_deltas(w):
+    """delta_t = R_t + gamma sum_a pi(a|s_{t+1}) Q(s_{t+1}, a) - Q_t; at the goal R_t - Q_t."""
+    return [REWARDS[0] + GAMMA * expected_q(w, S[1]) - q(w, S[0], ALL),
+            REWARDS[1] + GAMMA * expected_q(w, S[2]) - q(w, S[1], ALL),
+            REWARDS[2] - q(w, S[2], ALL)]
+
+
+def gradient_step(w, s, target):
+    phi = features(s, model.ACTIONS[ALL])
+    return w - ALPHA * (phi @ w - target) * phi
+
+
+def learn_three_steps(n, depth):
+    predict = PredictionModel()
+    weights = run_episodes(initial_weights(), [S[0]], predict,
+                           TreeBackupConfig(ALPHA, GAMMA, depth, n), np.random.default_rng(SEED),
+                           policy=three_quarters_all_open)
+    return weights, predict
+
+
+def test_the_toy_episode_is_the_one_written_down():
+    assert (np.random.default_rng(SEED).random(4) >= 1 - PI).all()  # every draw picks 63
+    for before, after in zip(S, S[1:]):
+        np.testing.assert_allclose(model.step(before, model.ACTIONS[ALL]), after, atol=1e-12)
+    _, predict = learn_three_steps(n=2, depth=4)
+    assert predict.evaluations == 3
+
+
+def test_two_step_tree_backup_return_by_hand():
+    # Every Q_t and delta_t is taken before the first update (at t = 1), so all use w0.
+    w0 = initial_weights()
+    d0, d1, d2 = hand_deltas(w0)
+    q0, q1, q2 = q(w0, S[0], ALL), q(w0, S[1], ALL), q(w0, S[2], ALL)
+    w1 = gradient_step(w0, S[0], q0 + d0 + GAMMA * PI * d1)      # tau = 0, at t = 1
+    w2 = gradient_step(w1, S[1], q1 + d1 + GAMMA * PI * d2)      # tau = 1, at t = 2
+    w3 = gradient_step(w2, S[2], q2 + d2)                        # tau = 2 = T - 1, at t = 3
+    weights, _ = learn_three_steps(n=2, depth=4)
+    np.testing.assert_allclose(weights, w3, rtol=1e-12)
+
+
+def test_three_step_tree_backup_return_by_hand():
+    w0 = initial_weights()
+    d0, d1, d2 = hand_deltas(w0)
+    q0, q1, q2 = q(w0, S[0], ALL), q(w0, S[1], ALL), q(w0, S[2], ALL)
+    w1 = gradient_step(w0, S[0], q0 + d0 + GAMMA * PI * d1 + (GAMMA * PI) ** 2 * d2)
+    w2 = gradient_step(w1, S[1], q1 + d1 + GAMMA * PI * d2)      # cut at T - 1 = 2
+    w3 = gradient_step(w2, S[2], q2 + d2)
+    weights, _ = learn_three_steps(n=3, depth=5)
+    np.testing.assert_allclose(weights, w3, rtol=1e-12)
+
+
+def test_an_episode_stops_updating_at_depth_d():
+    # n = 3 with d = 4: the loop ends at t = 4 before tau = 2 is updated (while t < d).
+    w0 = initial_weights()
+    d0, d1, d2 = hand_deltas(w0)
+    q0, q1 = q(w0, S[0], ALL), q(w0, S[1], ALL)
+    w1 = gradient_step(w0, S[0], q0 + d0 + GAMMA * PI * d1 + (GAMMA * PI) ** 2 * d2)
+    w2 = gradient_step(w1, S[1], q1 + d1 + GAMMA * PI * d2)
+    weights, _ = learn_three_steps(n=3, depth=4)
+    np.testing.assert_allclose(weights, w2, rtol=1e-12)
+
+
+# --- episodes one after another (Algorithm 3) -------------------------------------------
+def test_sequential_episodes_each_start_from_the_weights_the_last_one_left():
+    starts = np.random.default_rng(0).choice([20.0, 40, 60, 80, 100], size=(6, 6))
+    config = TreeBackupConfig(depth=30, lookahead=10)
+    together = run_episodes(initial_weights(), starts, PredictionModel(model.Leak(3)), config,
+                            np.random.default_rng(4))
+    one_by_one, rng = initial_weights(), np.random.default_rng(4)
+    for start in starts:
+        one_by_one = run_episodes(one_by_one, [start], PredictionModel(model.Leak(3)), config,
+                                  rng)
+    np.testing.assert_array_equal(together, one_by_one)
+    batched = run_episodes(initial_weights(), starts, PredictionModel(model.Leak(3)),
+                           TreeBackupConfig(depth=30, lookahead=10, episode_order="batched"),
+                           np.random.default_rng(4))
+    assert not np.allclose(batched, together)

@@ -1,0 +1,51 @@
+"""A controller closing the loop on the plant in this process: the one in-process harness
+that the campaign's in-process twin, the tests and the benchmarks all run.
+
+It seeds, resets and informs the controller exactly as the controller node does over DDS
+(reset with ``trial_seed(controller seed, plant seed)``, the diagnosis effective from the
+leak's onset plus the detection delay), so a lockstep trial through the graph produces
+this trajectory value for value.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from c130_fuel_sim import model
+from c130_fuel_sim.plant import FuelPlant, NoiseSpec, run_trial
+
+from .controller import Controller, Decision, trial_seed
+
+
+@dataclass
+class ClosedLoopRun:
+    true_levels: np.ndarray
+    """(K + 1, 6): the initial state and every state after it."""
+    measured_levels: np.ndarray
+    """(K, 6): what the controller was shown at each step."""
+    valves: np.ndarray
+    """(K, 6): the configuration applied at each step."""
+    decisions: list[Decision]
+    decision_ms: np.ndarray
+    """Wall time of each ``act`` call, as the node measures it."""
+
+
+def simulate(controller: Controller, leak: model.Leak, noise: NoiseSpec = NoiseSpec(),
+             plant_seed: int = 0, controller_seed: int = 0, dt: float = 1.0,
+             detection_delay: int = 0) -> ClosedLoopRun:
+    controller.reset(trial_seed(controller_seed, plant_seed))
+    controller.diagnose(model.Leak(leak.fault, leak.leak_constant,
+                                   leak.onset_step + detection_delay))
+    decisions, times = [], []
+
+    def policy(measured, step_index):
+        started = time.perf_counter()
+        decisions.append(controller.act(measured, step_index))
+        times.append((time.perf_counter() - started) * 1e3)
+        return decisions[-1].valves
+
+    run = run_trial(FuelPlant(noise=noise, dt=dt, leak=leak, seed=plant_seed), policy)
+    return ClosedLoopRun(run["true_levels"], run["measured_levels"], run["valves"], decisions,
+                         np.array(times))
