@@ -15,11 +15,10 @@ import tempfile
 import time
 from collections import Counter
 
-from c130_bringup.bag_reader import Bag
+from c130_bringup.bag_reader import Bag, recorded_trials
 from c130_bringup.domains import claimed_domain_id
 from c130_bringup.experiment import Condition
 from c130_bringup.graph import Graph
-from c130_fuel_sim import contract
 
 
 def rss_kib(pid: int) -> int:
@@ -48,11 +47,8 @@ def main(argv=None):
                         f"{role} {kib / 1024:.1f} MiB" for role, kib in samples[-1].items()
                         if role != "trials"), flush=True)
         wall = time.perf_counter() - started
-        ended = Counter()
-        for item in Bag(f"{directory}/bag").messages([contract.TRIAL_EVENTS]):
-            values = contract.find_status(item.message, contract.TRIAL_STATUS)
-            if values[""] == contract.TRIAL_ENDED:
-                ended[int(values["trial"])] += 1
+        ended = Counter({trial.number: trial.ended_count
+                         for trial in recorded_trials(Bag(f"{directory}/bag")) if trial.ended_count})
     first, last = samples[0], samples[-1]
     span = (last["trials"] - first["trials"]) / 1000 or 1
     growth = {role: (last[role] - first[role]) / span for role in first if role != "trials"}

@@ -4,10 +4,12 @@ from __future__ import annotations
 
 import os
 import shutil
+import subprocess
 
 import pytest
 
 from c130_bringup.domains import claimed_domain_id
+from c130_bringup import processes
 from c130_bringup.processes import NodeProcess, ros_args
 from c130_bringup.trial_client import ros_session
 
@@ -48,3 +50,20 @@ def launch(domain_id, tmp_path):
 def session(domain_id):
     with ros_session(domain_id) as ros:
         yield ros
+
+
+@pytest.fixture
+def commands():
+    """``commands(argv, env=...)`` starts a command (a bringup, a campaign) in a session
+    of its own, with stdout and stderr piped; each is stopped, its group with it, when
+    the test ends, pass or fail."""
+    started = []
+
+    def start(argv, env=None):
+        started.append(processes.start(argv, env, stdout=subprocess.PIPE,
+                                       stderr=subprocess.PIPE, text=True))
+        return started[-1]
+
+    yield start
+    for proc in started:
+        processes.stop(proc)

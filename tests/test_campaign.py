@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import json
-import os
 import signal
 import subprocess
 import threading
@@ -14,8 +13,8 @@ import yaml
 from rosbags.rosbag2 import Reader
 from rosbags.typesys import Stores, get_typestore
 
-from c130_bringup import bag_format
-from c130_bringup.bag_reader import Bag
+from c130_bringup import bag_format, processes
+from c130_bringup.bag_reader import Bag, recorded_trials
 from c130_bringup.domains import claimed_domain_id
 from c130_bringup.experiment import Condition, load_campaign
 from c130_bringup.graph import Graph
@@ -28,9 +27,8 @@ TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 
 
 def campaign(config, out, jobs=2, timeout=600):
-    return subprocess.run(["ros2", "run", "c130_bringup", "campaign", "--config", str(config),
-                           "--out", str(out), "--jobs", str(jobs)],
-                          capture_output=True, text=True, timeout=timeout)
+    return processes.run(["ros2", "run", "c130_bringup", "campaign", "--config", str(config),
+                          "--out", str(out), "--jobs", str(jobs)], timeout)
 
 
 @pytest.fixture(scope="module")
@@ -42,22 +40,9 @@ def smoke(tmp_path_factory):
 
 
 def trial_series(bag_dir):
-    """Per trial (from the bag alone): its end event's fields and its true levels."""
-    events, levels = [], {}
-    for item in Bag(bag_dir).messages([contract.TRIAL_EVENTS, contract.TRUE_LEVELS]):
-        stamp = contract.stamp_ns(item.message.header.stamp)
-        if item.topic == contract.TRIAL_EVENTS:
-            events.append((stamp, contract.find_status(item.message, contract.TRIAL_STATUS)))
-        else:
-            levels[stamp] = contract.read_channels(item.message, model.TANKS)
-    trials = []
-    starts = {int(v["trial"]): s for s, v in events if v[""] == contract.TRIAL_STARTED}
-    for end, values in events:
-        if values[""] == contract.TRIAL_ENDED:
-            start = starts[int(values["trial"])]
-            trials.append((values, np.array([levels[s] for s in sorted(levels)
-                                             if start <= s <= end])))
-    return trials
+    """Per ended trial (from the bag alone): its end event's fields and its true levels."""
+    return [(trial.ended, trial.true_levels) for trial in recorded_trials(Bag(bag_dir))
+            if trial.ended]
 
 
 def test_every_condition_completes_with_every_trial_in_its_bag(smoke):
@@ -145,7 +130,7 @@ def test_a_rerun_resumes_and_keeps_finished_conditions(smoke):
     assert {path: path.stat().st_mtime_ns for path in bags} == before
 
 
-def test_two_campaigns_at_once_never_see_each_other(tmp_path):
+def test_two_campaigns_at_once_never_see_each_other(tmp_path, commands):
     def config(name, seed, fault):
         path = tmp_path / f"{name}.yaml"
         path.write_text(yaml.safe_dump({"trials": 3, "seed": seed, "faults": [fault],
@@ -153,10 +138,8 @@ def test_two_campaigns_at_once_never_see_each_other(tmp_path):
                                         "conditions": [{"controller": "mpc"}]}))
         return path
 
-    runs = {name: subprocess.Popen(["ros2", "run", "c130_bringup", "campaign", "--config",
-                                    str(config(name, seed, fault)), "--out",
-                                    str(tmp_path / name)], stdout=subprocess.PIPE,
-                                   stderr=subprocess.PIPE, text=True)
+    runs = {name: commands(["ros2", "run", "c130_bringup", "campaign", "--config",
+                            str(config(name, seed, fault)), "--out", str(tmp_path / name)])
             for name, seed, fault in (("a", 100, 2), ("b", 200, 5))}
     for proc in runs.values():
         assert proc.wait(timeout=300) == 0, proc.stderr.read()
@@ -197,10 +180,9 @@ def test_config_mistakes_stop_the_campaign_with_one_line(tmp_path):
 
 def test_bringup_runs_one_trial_and_records_it(tmp_path, domain_id):
     bag = tmp_path / "one" / "bag"
-    result = subprocess.run(["ros2", "run", "c130_bringup", "bringup", "--controller",
-                             "offline_rl", "--fault", "4", "--noise", "0.02", "--bag", str(bag)],
-                            capture_output=True, text=True, timeout=120,
-                            env={**os.environ, "ROS_DOMAIN_ID": str(domain_id)})
+    result = processes.run(["ros2", "run", "c130_bringup", "bringup", "--controller",
+                            "offline_rl", "--fault", "4", "--noise", "0.02", "--bag", str(bag)],
+                           120, env={"ROS_DOMAIN_ID": str(domain_id)})
     assert result.returncode == 0, result.stderr
     assert "fault 4 (TRA)" in result.stdout and "completed" in result.stdout
     ((values, levels),) = trial_series(bag)
@@ -211,8 +193,7 @@ def test_bringup_runs_one_trial_and_records_it(tmp_path, domain_id):
 def test_evaluate_equals_what_rosbags_reads_from_the_bags(smoke):
     import csv
     out, _ = smoke
-    result = subprocess.run(["ros2", "run", "c130_bringup", "evaluate", str(out)],
-                            capture_output=True, text=True, timeout=300)
+    result = processes.run(["ros2", "run", "c130_bringup", "evaluate", str(out)], 300)
     assert result.returncode == 0, result.stderr
     assert "report:" in result.stdout
     for name in ("trials.csv", "summary.csv", "report.md", "fig_trials.png",
@@ -251,13 +232,12 @@ def test_evaluate_equals_what_rosbags_reads_from_the_bags(smoke):
     assert [s["condition"] for s in summary] == [c.name for c in config.conditions]
 
 
-def test_ctrl_c_during_bringup_leaves_no_process_and_a_readable_bag(tmp_path, domain_id):
+def test_ctrl_c_during_bringup_leaves_no_process_and_a_readable_bag(tmp_path, domain_id,
+                                                                   commands):
     bag = tmp_path / "run" / "bag"
-    proc = subprocess.Popen(["ros2", "run", "c130_bringup", "bringup", "--controller", "mpc",
-                             "--fault", "1", "--bag", str(bag), "--params",
-                             str(_slow_mpc(tmp_path))],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            env={**os.environ, "ROS_DOMAIN_ID": str(domain_id)})
+    proc = commands(["ros2", "run", "c130_bringup", "bringup", "--controller", "mpc",
+                     "--fault", "1", "--bag", str(bag), "--params", str(_slow_mpc(tmp_path))],
+                    env={"ROS_DOMAIN_ID": str(domain_id)})
     # wait until the trial is under way: the recorder has written a step's measurement
     assert wait_for(lambda: any(True for _ in Bag(bag).raw_messages([contract.LEVELS]))
                     if list(bag.glob("*.mcap")) else False, 60.0)

@@ -8,7 +8,7 @@ import pytest
 import yaml
 from rosbags.rosbag2 import Reader
 
-from c130_bringup.bag_reader import Bag
+from c130_bringup.bag_reader import Bag, recorded_trials
 from c130_bringup.processes import wait_for
 from c130_bringup.trial_client import TrialClient
 from c130_fuel_sim import contract, model
@@ -39,9 +39,7 @@ def recorded_count(bag, topic):
 
 
 def ended_trials(bag):
-    return [int(values["trial"]) for values in
-            (contract.find_status(m.message, contract.TRIAL_STATUS)
-             for m in Bag(bag).messages([contract.TRIAL_EVENTS])) if values[""] == "ended"]
+    return [trial.number for trial in recorded_trials(Bag(bag)) if trial.ended]
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])

@@ -14,11 +14,11 @@ from rclpy.parameter import Parameter
 from rosbags.rosbag2 import Reader
 from sensor_msgs.msg import JointState
 
-from c130_bringup import recorder_node
+from c130_bringup import processes, recorder_node
 from c130_bringup.processes import wait_for
 from c130_bringup.trial_client import TrialClient
 from c130_fuel_sim import contract, fault_injector_node, model, plant_node
-from c130_fuel_sim.node_support import ParameterError
+from c130_fuel_sim.parameters import ParameterError
 from c130_fuel_sim.plant import FuelPlant, run_trial
 from c130_ftc_controllers import registry
 from c130_ftc_controllers.controller_node import ControllerNode
@@ -157,7 +157,7 @@ def test_a_bad_parameter_stops_the_process_cleanly(launch, executable, package, 
 
 
 # --- dying nodes ------------------------------------------------------------------------
-def _bringup(tmp_path, domain_id, params=None):
+def _bringup(commands, tmp_path, domain_id, params=None):
     bag = tmp_path / "run" / "bag"
     args = ["ros2", "run", "c130_bringup", "bringup", "--controller", "mpc", "--fault", "2",
             "--bag", str(bag)]
@@ -165,9 +165,7 @@ def _bringup(tmp_path, domain_id, params=None):
         path = tmp_path / "params.yaml"
         path.write_text(params)
         args += ["--params", str(path)]
-    proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            env={**os.environ, "ROS_DOMAIN_ID": str(domain_id)})
-    return proc, bag
+    return commands(args, env={"ROS_DOMAIN_ID": str(domain_id)}), bag
 
 
 def _pid_of(tmp_path, executable):
@@ -179,9 +177,10 @@ def _pid_of(tmp_path, executable):
     return find()
 
 
-def test_killing_the_plant_fails_bringup_and_leaves_a_readable_bag(tmp_path, domain_id):
+def test_killing_the_plant_fails_bringup_and_leaves_a_readable_bag(tmp_path, domain_id,
+                                                                    commands):
     # a slow controller, and small chunks so the recording shows the trial under way
-    proc, bag = _bringup(tmp_path, domain_id, "mpc:\n  ros__parameters:\n    horizon: 3\n"
+    proc, bag = _bringup(commands, tmp_path, domain_id, "mpc:\n  ros__parameters:\n    horizon: 3\n"
                          "recorder:\n  ros__parameters:\n    chunk_size: 1024\n")
     plant = _pid_of(tmp_path, "plant")
     assert wait_for(lambda: (bag / "metadata.yaml").exists(), 60.0)
@@ -212,9 +211,8 @@ def test_a_campaign_never_crosses_a_users_nodes_on_the_default_domain(launch, se
     config = tmp_path / "beside.yaml"
     config.write_text("trials: 2\nfaults: [1]\nfault_draw: sequential\n"
                       "conditions:\n  - {controller: all_open}\n")
-    campaign = subprocess.run(["ros2", "run", "c130_bringup", "campaign", "--config",
-                               str(config), "--out", str(tmp_path / "out")],
-                              capture_output=True, text=True, timeout=300)
+    campaign = processes.run(["ros2", "run", "c130_bringup", "campaign", "--config",
+                              str(config), "--out", str(tmp_path / "out")], 300)
     assert campaign.returncode == 0, campaign.stderr
     assert users.events == [] and users.true_levels == {}, "the campaign's graph leaked in"
     ended = users.wait_trial_end(int(users.start_trial()["trial"]), 60.0)
@@ -248,6 +246,5 @@ def test_killing_the_recorder_keeps_its_bag_and_marks_what_is_missing(tmp_path):
 
 
 def _ended(bag):
-    from c130_bringup.bag_reader import Bag
-    return sum(contract.find_status(m.message, contract.TRIAL_STATUS)[""] == "ended"
-               for m in Bag(bag).messages([contract.TRIAL_EVENTS]))
+    from c130_bringup.bag_reader import Bag, recorded_trials
+    return sum(trial.ended is not None for trial in recorded_trials(Bag(bag)))

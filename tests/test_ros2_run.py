@@ -1,16 +1,16 @@
 """Our ``ros2 run`` resolves executables through the ament index like ros2run, and a node
 it starts stops cleanly on SIGINT and SIGTERM."""
 import signal
-import subprocess
 
 import pytest
 
+from c130_bringup import processes
 from c130_bringup.processes import wait_for
 from graph_helpers import Publisher
 
 
 def ros2(*args):
-    return subprocess.run(["ros2", *args], capture_output=True, text=True, timeout=60)
+    return processes.run(["ros2", *args], 60)
 
 
 def test_unknown_package_and_executable_are_named():

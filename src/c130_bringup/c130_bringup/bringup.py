@@ -19,7 +19,7 @@ from c130_fuel_sim import model
 from c130_ftc_controllers import registry
 
 from .experiment import Condition
-from .graph import Graph, GraphFailed
+from .graph import Graph, GraphFailed, sigterm_as_interrupt
 
 
 def parse_args(argv):
@@ -31,6 +31,8 @@ def parse_args(argv):
     parser.add_argument("--noise-mode", choices=("sensor", "process"), default="sensor")
     parser.add_argument("--density", type=float, default=None,
                         help="sampling density rho (the controller's default if not given)")
+    parser.add_argument("--dt", type=float, default=1.0,
+                        help="simulated seconds per step, for the plant and the controller")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--params", help="a params file applied to every node after ours")
     parser.add_argument("--bag", help="bag directory (default runs/bringup-<time>/bag)")
@@ -42,6 +44,9 @@ def parse_args(argv):
                      + ("a density in (0, 1]" if "density" in defaults else "no density"))
     if not 0 <= args.noise <= 1:
         parser.error("--noise must be in [0, 1]")
+    low, high = registry.param(args.controller, "dt").bounds
+    if not low <= args.dt <= high:
+        parser.error(f"--dt must be in [{low}, {high}]")
     args.density = density
     return args
 
@@ -50,13 +55,15 @@ def main(argv=None):
     args = parse_args(sys.argv[1:] if argv is None else argv)
     run_dir = Path(args.bag).parent if args.bag else \
         Path("runs") / time.strftime(f"bringup-%Y%m%d-%H%M%S-{args.controller}")
-    condition = Condition(0, args.controller, args.noise, args.noise_mode, args.density, 1)
+    condition = Condition(0, args.controller, args.noise, args.noise_mode, args.density, 1,
+                          dt=args.dt)
     faults = list(range(7)) if args.fault == "random" else [int(args.fault)]
     domain_id = int(os.environ.get("ROS_DOMAIN_ID", "0"))
     graph = Graph(condition, run_dir, domain_id, args.seed, faults,
                   "random" if args.fault == "random" else "sequential",
                   params_file=args.params, bag=args.bag)
     result, error = None, ""
+    sigterm_as_interrupt()
     try:
         with graph:
             result = graph.run_trial()

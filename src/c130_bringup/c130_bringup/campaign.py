@@ -16,7 +16,6 @@ from __future__ import annotations
 import argparse
 import json
 import shutil
-import signal
 import sys
 import threading
 from concurrent.futures import ThreadPoolExecutor
@@ -26,7 +25,7 @@ from pathlib import Path
 from .domains import claimed_domain_id
 from .experiment import (Campaign, Condition, ConfigError, identity_changes,
                          identity_digest, load_campaign)
-from .graph import Graph, GraphFailed
+from .graph import Graph, GraphFailed, sigterm_as_interrupt
 from .progress import Progress
 
 MARKER = "condition.json"
@@ -130,11 +129,6 @@ def run_campaign(campaign: Campaign, out: Path, jobs: int) -> list[dict]:
     return records
 
 
-def _interrupt(signum, frame):
-    """SIGTERM as Ctrl-C: the graphs stop their nodes before the campaign exits."""
-    raise KeyboardInterrupt
-
-
 def main(argv=None):
     parser = argparse.ArgumentParser(prog="campaign", description=__doc__.splitlines()[0])
     parser.add_argument("--config", required=True, help="the experiment's YAML file")
@@ -148,7 +142,7 @@ def main(argv=None):
     except ConfigError as err:
         print(f"campaign: {err}", file=sys.stderr)
         sys.exit(2)
-    signal.signal(signal.SIGTERM, _interrupt)
+    sigterm_as_interrupt()
     try:
         records = run_campaign(campaign, Path(args.out), args.jobs)
     except KeyboardInterrupt:

@@ -24,21 +24,31 @@ from .processes import NodeProcess, wait_for
 from .trial_client import RosSession, TrialClient, TrialError
 
 
+def _raise_interrupt(signum, frame):
+    raise KeyboardInterrupt
+
+
+def sigterm_as_interrupt() -> None:
+    """SIGTERM (a test runner's timeout, a cluster's scheduler) stops the graphs as Ctrl-C
+    does, instead of ending the process with its nodes still running."""
+    signal.signal(signal.SIGTERM, _raise_interrupt)
+
+
 @contextmanager
 def _interrupts_held():
-    """Hold Ctrl-C while the graph is being stopped, and raise it once it is: an interrupt
-    in the middle of stopping would leave processes behind. (rclpy's own SIGINT handler
-    shuts the context down and then lets Python raise KeyboardInterrupt wherever the main
-    thread happens to be, cleanup included.)"""
+    """Hold Ctrl-C and SIGTERM while the graph is being stopped, and raise once it is: an
+    interrupt in the middle of stopping would leave processes behind."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
     caught = []
-    signal.signal(signal.SIGINT, lambda *_: caught.append(True))
+    previous = {sig: signal.signal(sig, lambda *_: caught.append(True))
+                for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
         yield
     finally:
-        signal.signal(signal.SIGINT, signal.default_int_handler)
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
         if caught:
             raise KeyboardInterrupt
 

@@ -1,16 +1,30 @@
-"""Nodes as child processes started through ``ros2 run``, always reaped.
+"""Child processes (nodes started through ``ros2 run``, and commands such as a campaign),
+always reaped.
 
 Each child gets its own session (process group), so stopping it reaches everything it
 started; stopping escalates SIGINT -> SIGTERM -> SIGKILL so nothing is ever left behind.
+On Linux a child is also told to take SIGTERM when the thread that started it dies, so
+even a parent killed outright (SIGKILL, a test runner's hard timeout) leaves no node.
 """
 from __future__ import annotations
 
+import ctypes
 import os
 import signal
 import subprocess
+import sys
 import tempfile
 import time
 from dataclasses import dataclass, field
+
+_PR_SET_PDEATHSIG = 1
+
+
+def _die_with_parent() -> None:
+    """In the child, before exec: SIGTERM when the parent goes (the signal survives the
+    exec of ``ros2 run``, and of the node it replaces itself with)."""
+    if sys.platform.startswith("linux"):
+        ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGTERM)
 
 
 def ros_args(params: dict | None = None, params_file: str | None = None) -> list[str]:
@@ -32,6 +46,49 @@ def _param_text(value) -> str:
     return str(value)
 
 
+def start(argv, env: dict[str, str] | None = None, **popen) -> subprocess.Popen:
+    """``argv`` in a session of its own that dies with us."""
+    return subprocess.Popen(argv, env={**os.environ, **(env or {})}, stdin=subprocess.DEVNULL,
+                            start_new_session=True, preexec_fn=_die_with_parent, **popen)
+
+
+def stop(proc: subprocess.Popen, grace: float = 5.0) -> int:
+    """SIGINT, then SIGTERM, then SIGKILL to the whole group; returns the exit code."""
+    for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
+        if proc.poll() is not None:
+            break
+        try:
+            os.killpg(proc.pid, sig)
+        except ProcessLookupError:
+            break
+        try:
+            proc.wait(timeout=grace)
+        except subprocess.TimeoutExpired:
+            continue
+    code = proc.wait()
+    try:  # children the process itself started, should it have left any
+        os.killpg(proc.pid, signal.SIGKILL)
+    except ProcessLookupError:
+        pass
+    return code
+
+
+def run(argv, timeout: float, env: dict[str, str] | None = None,
+        grace: float = 30.0) -> subprocess.CompletedProcess:
+    """Run a command to its end, capturing its output, like ``subprocess.run``; on a
+    timeout it is stopped as above (SIGINT first, so a campaign stops its graphs) before
+    ``TimeoutExpired`` is raised, where ``subprocess.run`` would kill the child alone and
+    leave the nodes it started running."""
+    proc = start(argv, env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        out, err = proc.communicate(timeout=timeout)
+    except BaseException:  # a timeout, or Ctrl-C on the caller
+        stop(proc, grace)
+        proc.communicate()
+        raise
+    return subprocess.CompletedProcess(argv, proc.returncode, out, err)
+
+
 @dataclass
 class NodeProcess:
     """``ros2 run package executable [args]`` as a child process."""
@@ -43,15 +100,12 @@ class NodeProcess:
     log_path: str | None = None
 
     def start(self) -> "NodeProcess":
-        env = {**os.environ, **(self.env or {})}
         if self.log_path is None:  # a file, not a pipe: a chatty node can never block on it
             fd, self.log_path = tempfile.mkstemp(prefix=f"{self.executable}-", suffix=".log")
             os.close(fd)
         with open(self.log_path, "w") as log:
-            self.proc = subprocess.Popen(
-                ["ros2", "run", self.package, self.executable, *self.args], env=env,
-                stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT,
-                start_new_session=True)
+            self.proc = start(["ros2", "run", self.package, self.executable, *self.args],
+                              self.env, stdout=log, stderr=subprocess.STDOUT)
         return self
 
     @property
@@ -62,24 +116,7 @@ class NodeProcess:
         return self.proc.poll()
 
     def stop(self, grace: float = 5.0) -> int:
-        """SIGINT, then SIGTERM, then SIGKILL to the whole group; returns the exit code."""
-        for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
-            if self.proc.poll() is not None:
-                break
-            try:
-                os.killpg(self.proc.pid, sig)
-            except ProcessLookupError:
-                break
-            try:
-                self.proc.wait(timeout=grace)
-            except subprocess.TimeoutExpired:
-                continue
-        code = self.proc.wait()
-        try:  # children the node itself started, should it have left any
-            os.killpg(self.proc.pid, signal.SIGKILL)
-        except ProcessLookupError:
-            pass
-        return code
+        return stop(self.proc, grace)
 
     def output(self) -> str:
         """Everything the process has written to stdout and stderr so far."""

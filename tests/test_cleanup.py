@@ -1,0 +1,102 @@
+"""An interrupted test leaves no node behind: however a test that starts nodes and a
+campaign ends (its command's timeout, Ctrl-C, or the runner killed outright), no c130_
+process survives it. The test under test runs in a pytest of its own, with a marker in
+its environment that every process it starts inherits."""
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import uuid
+from pathlib import Path
+
+import pytest
+
+from c130_bringup import processes
+from c130_bringup.processes import wait_for
+
+TESTS = Path(__file__).resolve().parent
+SMOKE = TESTS.parent / "src" / "c130_bringup" / "config" / "smoke.yaml"
+
+INNER_CONFTEST = f'''
+import importlib.util
+spec = importlib.util.spec_from_file_location("project_fixtures", {str(TESTS / "conftest.py")!r})
+fixtures = importlib.util.module_from_spec(spec)
+spec.loader.exec_module(fixtures)
+globals().update({{name: value for name, value in vars(fixtures).items()
+                  if not name.startswith("__")}})
+'''
+INNER_TEST = f'''
+import os
+from c130_bringup import processes
+
+
+def test_a_plant_and_a_campaign(launch, tmp_path):
+    launch("c130_fuel_sim", "plant", {{"autostart": False}})
+    processes.run(["ros2", "run", "c130_bringup", "campaign", "--config", {str(SMOKE)!r},
+                   "--out", str(tmp_path / "out")], float(os.environ["INNER_TIMEOUT"]))
+'''
+
+
+def marked(marker: str) -> list[str]:
+    """Command lines of the live processes whose environment holds ``marker``."""
+    found = []
+    for proc in Path("/proc").iterdir():
+        try:
+            if marker.encode() in (proc / "environ").read_bytes():
+                found.append((proc / "cmdline").read_bytes().replace(b"\0", b" ").decode())
+        except (OSError, ValueError):
+            continue
+    return found
+
+
+def nodes_of(marker: str) -> list[str]:
+    return [line for line in marked(marker) if "c130_" in line and "-m pytest" not in line]
+
+
+@pytest.fixture
+def inner(tmp_path):
+    """Start the inner pytest; returns (process, marker, where its campaign writes)."""
+    (tmp_path / "inner").mkdir()
+    (tmp_path / "inner" / "conftest.py").write_text(INNER_CONFTEST)
+    (tmp_path / "inner" / "test_inner.py").write_text(textwrap.dedent(INNER_TEST))
+    marker = f"C130_CLEANUP_{uuid.uuid4().hex}"
+    started = []
+
+    def start(timeout: float):
+        env = {**os.environ, marker: "1", "INNER_TIMEOUT": str(timeout),
+               "PYTHONPATH": f"{TESTS}:{os.environ.get('PYTHONPATH', '')}"}
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider",
+             "--rootdir", str(tmp_path / "inner"), "-c", os.devnull,
+             "--basetemp", str(tmp_path / "base"), str(tmp_path / "inner")],
+            env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        started.append(proc)
+        return proc, marker, tmp_path / "base"
+
+    yield start
+    for proc in started:
+        processes.stop(proc)
+
+
+def campaign_running(base: Path) -> bool:
+    return any(base.glob("*/out/*/bag/*.mcap"))
+
+
+def test_a_command_timeout_stops_the_campaigns_nodes(inner):
+    proc, marker, base = inner(timeout=8.0)
+    out, _ = proc.communicate(timeout=180)
+    assert proc.returncode == 1 and "TimeoutExpired" in out, out
+    assert wait_for(lambda: not nodes_of(marker), 30.0), nodes_of(marker)
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGKILL])
+def test_an_interrupted_or_killed_test_leaves_no_node(inner, sig):
+    proc, marker, base = inner(timeout=600.0)
+    assert wait_for(lambda: campaign_running(base), 120.0), "the campaign never started"
+    assert nodes_of(marker), "nothing to leave behind: the test proves nothing"
+    proc.send_signal(sig)  # Ctrl-C reaches pytest alone: its children have sessions of their own
+    proc.communicate(timeout=120)
+    assert wait_for(lambda: not nodes_of(marker), 60.0), nodes_of(marker)
