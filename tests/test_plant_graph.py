@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from rclpy.qos import ReliabilityPolicy
 
 from c130_bringup.processes import wait_for
 from c130_bringup.trial_client import TrialClient
@@ -152,3 +153,20 @@ def test_an_invalid_value_in_a_params_file_stops_the_node(launch, tmp_path):
     node = launch("c130_fuel_sim", "plant", params_file=params)
     assert wait_for(lambda: node.poll() is not None, 20.0)
     assert node.poll() == 2 and "parameter 'noise_mode' is 'thermal'" in node.output()
+
+
+def test_standard_qos_overrides_are_accepted_and_applied(launch, session):
+    launch("c130_fuel_sim", "plant", extra_args=[
+        "--ros-args", "-p", "qos_overrides./fuel/levels.publisher.reliability:=best_effort"])
+    probe = session.add(Publisher)
+    assert wait_for(lambda: probe.get_publishers_info_by_topic(contract.LEVELS), 20.0)
+    (offered,) = probe.get_publishers_info_by_topic(contract.LEVELS)
+    assert offered.qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT
+
+
+def test_a_qos_override_for_a_topic_the_node_lacks_stops_it_with_its_name(launch):
+    node = launch("c130_fuel_sim", "plant", extra_args=[
+        "--ros-args", "-p", "qos_overrides./fuel/levls.publisher.depth:=5"])
+    assert wait_for(lambda: node.poll() is not None, 20.0), "the node kept running"
+    assert node.poll() == 2
+    assert "unknown parameter 'qos_overrides./fuel/levls.publisher.depth'" in node.output()

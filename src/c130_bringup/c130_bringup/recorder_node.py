@@ -22,12 +22,11 @@ import rclpy
 from mcap.well_known import MessageEncoding, Profile, SchemaEncoding
 from mcap.writer import CompressionType, Writer
 from rclpy.executors import SingleThreadedExecutor
-from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from rclpy.serialization import deserialize_message
 
 from c130_fuel_sim import contract
-from c130_fuel_sim.node_support import build_node, declare_params
+from c130_fuel_sim.node_support import ContractNode, build_node, declare_params
 from c130_fuel_sim.parameters import Param, ParameterError
 
 from . import bag_format
@@ -85,7 +84,7 @@ def type_name(msg_type) -> str:
     return f"{msg_type.__module__.split('.')[0]}/msg/{msg_type.__name__}"
 
 
-class RecorderNode(Node):
+class RecorderNode(ContractNode):
     def __init__(self, **kwargs):
         # No parameter services: fewer entities in every wait set of a node that wakes for
         # every message of the graph (its parameters are fixed at start-up anyway).

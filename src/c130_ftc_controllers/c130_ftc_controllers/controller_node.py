@@ -14,12 +14,11 @@ from dataclasses import dataclass
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rcl_interfaces.msg import SetParametersResult
-from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
 from c130_fuel_sim import contract, model
-from c130_fuel_sim.node_support import declare_params, run_node
+from c130_fuel_sim.node_support import ContractNode, declare_params, run_node
 from c130_fuel_sim.parameters import ParameterError
 
 from . import registry
@@ -41,7 +40,7 @@ class Trial:
         return round((stamp_ns - self.start_ns) / (self.dt * 1e9))
 
 
-class ControllerNode(Node):
+class ControllerNode(ContractNode):
     def __init__(self, kind: str, **kwargs):
         super().__init__(kind, **kwargs)
         self.kind = kind

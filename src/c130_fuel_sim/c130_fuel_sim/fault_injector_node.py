@@ -9,17 +9,16 @@ step whatever the DDS delivery delay: lockstep runs stay deterministic.
 from __future__ import annotations
 
 import numpy as np
-from rclpy.node import Node
 from std_srvs.srv import Trigger
 from diagnostic_msgs.msg import DiagnosticArray
 
 from . import contract, model, parameters
-from .node_support import declare_params, run_node
+from .node_support import ContractNode, declare_params, run_node
 
 PARAMETERS = parameters.FAULT_INJECTOR
 
 
-class FaultInjectorNode(Node):
+class FaultInjectorNode(ContractNode):
     def __init__(self, **kwargs):
         super().__init__("fault_injector", **kwargs)
         declare_params(self, PARAMETERS)

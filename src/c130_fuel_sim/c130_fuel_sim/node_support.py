@@ -19,7 +19,9 @@ from rclpy.exceptions import (InvalidParameterTypeException, InvalidParameterVal
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.qos_overriding_options import QoSOverridingOptions
 
+from . import protocol
 from .parameters import Param, ParameterError
 
 
@@ -39,6 +41,38 @@ def descriptor(param: Param) -> ParameterDescriptor:
 
 
 _ROS_OWNED_PARAMETERS = {"use_sim_time", "start_type_description_service"}
+#: The standard ``qos_overrides./topic.publisher|subscription.<policy>`` parameters, which
+#: rclpy declares itself for every entity created with overriding options.
+QOS_OVERRIDE_PREFIX = "qos_overrides."
+
+
+class ContractNode(Node):
+    """A node whose publishers and subscriptions on the contract's topics accept the
+    standard QoS overrides (history, depth, reliability), as users of any node expect."""
+
+    def create_publisher(self, msg_type, topic, *args, **kwargs):
+        return super().create_publisher(msg_type, topic, *args, **_overridable(topic, kwargs))
+
+    def create_subscription(self, msg_type, topic, *args, **kwargs):
+        return super().create_subscription(msg_type, topic, *args,
+                                           **_overridable(topic, kwargs))
+
+
+def _overridable(topic: str, kwargs: dict) -> dict:
+    if topic in protocol.CONTRACT_TOPICS:  # not rclpy's own (/rosout, /parameter_events)
+        kwargs.setdefault("qos_overriding_options", QoSOverridingOptions.with_default_policies())
+    return kwargs
+
+
+def check_qos_overrides(node: Node) -> None:
+    """ParameterError for a QoS override that names no publisher or subscription of the
+    node (rclpy would ignore it without a word)."""
+    unused = sorted(name for name in node._parameter_overrides
+                    if name.startswith(QOS_OVERRIDE_PREFIX) and not node.has_parameter(name))
+    if unused:
+        known = sorted(name for name in node._parameters if name.startswith(QOS_OVERRIDE_PREFIX))
+        raise ParameterError(f"unknown parameter '{unused[0]}'; this node's QoS overrides are "
+                             + ", ".join(known))
 
 
 def declare_params(node: Node, table: tuple[Param, ...]) -> dict[str, Any]:
@@ -47,7 +81,8 @@ def declare_params(node: Node, table: tuple[Param, ...]) -> dict[str, Any]:
     by_name = {p.name: p for p in table}
     # rclpy silently ignores overrides nobody declares; a misspelt key in a params file
     # would leave the node running on a default, so refuse it. (No public API lists them.)
-    unknown = sorted(set(node._parameter_overrides) - set(by_name) - _ROS_OWNED_PARAMETERS)
+    unknown = sorted(name for name in set(node._parameter_overrides) - set(by_name)
+                     - _ROS_OWNED_PARAMETERS if not name.startswith(QOS_OVERRIDE_PREFIX))
     if unknown:
         raise ParameterError(f"unknown parameter '{unknown[0]}'; this node takes "
                              + ", ".join(sorted(by_name)))
@@ -92,7 +127,9 @@ def _widen_integer_override(node: Node, param: Param) -> None:
 def build_node(make_node: Callable[[], Node], name: str) -> Node:
     """``make_node()``, or, on a ParameterError, its sentence on stderr and exit code 2."""
     try:
-        return make_node()
+        node = make_node()
+        check_qos_overrides(node)
+        return node
     except ParameterError as err:
         print(f"[{name}] {err}", file=sys.stderr)
         rclpy.try_shutdown()

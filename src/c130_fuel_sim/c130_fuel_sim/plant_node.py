@@ -11,19 +11,18 @@ from collections import Counter
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
 from . import contract, model, parameters
-from .node_support import declare_params, run_node
+from .node_support import ContractNode, declare_params, run_node
 from .plant import FuelPlant, NoiseSpec
 
 PARAMETERS = parameters.PLANT
 
 
-class PlantNode(Node):
+class PlantNode(ContractNode):
     def __init__(self, **kwargs):
         super().__init__("plant", **kwargs)
         declare_params(self, PARAMETERS)

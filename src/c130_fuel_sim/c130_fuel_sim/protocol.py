@@ -22,6 +22,8 @@ TRIAL_EVENTS = "/trial/events"
 DIAGNOSTICS = "/diagnostics"
 LEAK = "/fuel/leak"
 DIAGNOSIS = "/fuel/diagnosis"
+CONTRACT_TOPICS = (LEVELS, TRUE_LEVELS, VALVES, IMBALANCE, VALVE_CMD, DECISIONS, CLOCK,
+                   TRIAL_EVENTS, DIAGNOSTICS, LEAK, DIAGNOSIS)
 
 IMBALANCE_CHANNELS = ("imbalance",)
 #: What a controller spent on each command, stamped like the command it goes with.

@@ -69,7 +69,12 @@ def test_leak_respects_its_onset_step():
 
 
 def test_levels_never_go_below_zero():
-    assert model.step([1, 0, 0, 0, 0, 1], CLOSED, model.Leak(1, leak_constant=0.5).drain()).min() == 0
+    # Post-pump T1 = 40; a leak with F = 0.5 drains 2 * 40 = 80 of it in a step: the
+    # unclipped level would be -40, and the model clips it to 0 (the other tanks as usual).
+    drain = model.Leak(1, leak_constant=0.5).drain()
+    assert 40 - drain[0] * 40 == -40
+    np.testing.assert_array_equal(model.step([50.0] * 6, CLOSED, drain),
+                                  [0, 50, 50, 50, 50, 40])
 
 
 def test_batch_step_equals_one_at_a_time():
