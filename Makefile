@@ -36,13 +36,20 @@ $(BUILD_STAMP): $(VENV_STAMP) $(SOURCES)
 test: build
 	$(IN_WS) python -m pytest $(PYTEST_ARGS) src tests
 
-# The paper's comparison through the ROS graph (resumed if results/paper holds a part
-# of it), then its evaluation from the bags.
+DEMO_CONFIG ?= src/c130_bringup/config/paper.yaml
+DEMO_OUT ?= results/paper
+
+# The paper's comparison through the ROS graph (resumed if $(DEMO_OUT) holds a part of
+# it whose identity is unchanged), then its evaluation from the bags. The report is
+# written even when a condition failed; the exit status is then non-zero all the same.
 demo: build
-	$(IN_WS) ros2 run c130_bringup campaign --config src/c130_bringup/config/paper.yaml \
-	  --out results/paper --jobs 2 || echo "demo: some conditions failed (see above)"
-	$(IN_WS) ros2 run c130_bringup evaluate results/paper
-	@echo "demo: the report is results/paper/report.md"
+	@status=0; \
+	$(IN_WS) ros2 run c130_bringup campaign --config $(DEMO_CONFIG) --out $(DEMO_OUT) \
+	  --jobs 2 || status=$$?; \
+	$(IN_WS) ros2 run c130_bringup evaluate $(DEMO_OUT) || [ $$status -ne 0 ] || status=1; \
+	if [ $$status -eq 0 ]; then echo "demo: the report is $(DEMO_OUT)/report.md"; \
+	else echo "demo: FAILED (exit $$status); what completed is in $(DEMO_OUT)/report.md" >&2; fi; \
+	exit $$status
 
 clean:
 	rm -rf ros2_ws/build ros2_ws/install ros2_ws/log

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import threading
+from pathlib import Path
 
 import numpy as np
 from rclpy.node import Node
@@ -56,3 +57,17 @@ class Collector(Node):
         self.messages: dict[str, list[JointState]] = {topic: [] for topic in topics}
         self.subs = [self.create_subscription(JointState, topic, self.messages[topic].append,
                                               contract.COMPLETE_QOS) for topic in topics]
+
+
+def processes_mentioning(text: str) -> list[str]:
+    """Command lines of live processes that mention ``text`` (a test's tmp_path), this
+    test process excepted: what a test would have left behind."""
+    found = []
+    for proc in Path("/proc").iterdir():
+        try:
+            line = (proc / "cmdline").read_bytes().replace(b"\0", b" ").decode()
+        except (OSError, ValueError):
+            continue
+        if text in line and "-m pytest" not in line and "pytest " not in line:
+            found.append(f"{proc.name}: {line}")
+    return found

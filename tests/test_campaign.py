@@ -1,9 +1,9 @@
 """End to end: campaigns through the DDS graph, read back from their bags."""
 from __future__ import annotations
 
+import csv
 import json
 import signal
-import subprocess
 import threading
 from pathlib import Path
 
@@ -21,6 +21,7 @@ from c130_bringup.graph import Graph
 from c130_bringup.in_process import simulate_trial
 from c130_bringup.processes import wait_for
 from c130_fuel_sim import contract, model
+from graph_helpers import processes_mentioning
 
 SMOKE = Path(__file__).resolve().parents[1] / "src" / "c130_bringup" / "config" / "smoke.yaml"
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
@@ -50,7 +51,8 @@ def test_every_condition_completes_with_every_trial_in_its_bag(smoke):
     config = load_campaign(SMOKE)
     summary = json.loads((out / "campaign.json").read_text())
     assert [c["status"] for c in summary["conditions"]] == ["complete"] * len(config.conditions)
-    assert "6 of 6 conditions complete" in result.stdout
+    n = len(config.conditions)
+    assert f"{n} of {n} conditions complete" in result.stdout
     assert "trials/s" in result.stderr and "ETA" in result.stderr
     for condition in config.conditions:
         trials = trial_series(out / condition.name / "bag")
@@ -126,8 +128,60 @@ def test_a_rerun_resumes_and_keeps_finished_conditions(smoke):
     before = {path: path.stat().st_mtime_ns for path in bags}
     result = campaign(SMOKE, out)
     assert result.returncode == 0, result.stderr
-    assert "12 kept from before" in result.stderr
+    config = load_campaign(SMOKE)
+    assert f"{sum(c.trials for c in config.conditions)} kept from before" in result.stderr
+    for condition in config.conditions:
+        assert f"{condition.name}: kept (identity unchanged)" in result.stderr
     assert {path: path.stat().st_mtime_ns for path in bags} == before
+
+
+def tiny(path, **top):
+    """A one-condition campaign file (all_open, one trial, fault 2 unless told)."""
+    path.write_text(yaml.safe_dump({"trials": 1, "seed": 0, "faults": [2],
+                                    "fault_draw": "sequential",
+                                    "conditions": [{"controller": "all_open"}], **top}))
+    return path
+
+
+def test_a_changed_seed_or_trials_runs_the_condition_again_and_says_why(tmp_path):
+    config, out = tmp_path / "tiny.yaml", tmp_path / "out"
+    assert campaign(tiny(config), out, jobs=1).returncode == 0
+    (name,) = [p.name for p in out.iterdir() if p.is_dir()]
+    first = json.loads((out / name / "condition.json").read_text())
+    assert first["identity"]["nodes"]["all_open"]["seed"] == 0
+    assert first["identity"]["version"]["source_sha256"]
+
+    again = campaign(tiny(config, seed=7), out, jobs=1)
+    assert again.returncode == 0, again.stderr
+    assert f"{name}: running again: changed since it ran: " in again.stderr
+    assert "seed 0 -> 7" in again.stderr
+    ((ended, _),) = trial_series(out / name / "bag")
+    assert ended["seed"] == "7", "the old bag was kept"
+
+    more = campaign(tiny(config, seed=7, trials=2), out, jobs=1)
+    assert "trials 1 -> 2" in more.stderr
+    assert [v["trial"] for v, _ in trial_series(out / name / "bag")] == ["0", "1"]
+    kept = campaign(tiny(config, seed=7, trials=2), out, jobs=1)
+    assert f"{name}: kept (identity unchanged)" in kept.stderr
+
+
+def test_the_identity_is_recorded_in_the_bag_and_evaluate_refuses_mixed_runs(tmp_path):
+    config, out = tmp_path / "tiny.yaml", tmp_path / "out"
+    assert campaign(tiny(config), out, jobs=1).returncode == 0
+    other = tmp_path / "other"
+    assert campaign(tiny(config, seed=5), other, jobs=1).returncode == 0
+    (name,) = [p.name for p in out.iterdir() if p.is_dir()]
+    record = json.loads((out / name / "condition.json").read_text())
+    bag = Bag(out / name / "bag")
+    list(bag.raw_messages([]))
+    assert bag.metadata["c130_condition"]["identity_digest"] == record["identity_digest"]
+    assert json.loads(bag.metadata["c130_condition"]["identity"]) == record["identity"]
+    # a bag of another run beside this one's: the same condition, another identity
+    import shutil
+    shutil.copytree(other / name / "bag", out / name / "bag_1")
+    result = processes.run(["ros2", "run", "c130_bringup", "evaluate", str(out)], 120)
+    assert result.returncode == 1
+    assert "were recorded by different runs (seed 0 -> 5" in result.stderr
 
 
 def test_two_campaigns_at_once_never_see_each_other(tmp_path, commands):
@@ -168,6 +222,52 @@ def test_a_controller_killed_mid_trial_fails_that_trial_and_the_next_runs(tmp_pa
     assert graph.died == {}
 
 
+def test_a_controller_whose_dt_is_not_the_plants_refuses_the_trial_and_it_fails(tmp_path):
+    params = tmp_path / "controller_dt.yaml"
+    params.write_text("mpc:\n  ros__parameters:\n    dt: 0.5\n")  # the plant keeps dt = 1
+    with claimed_domain_id() as domain_id, \
+            Graph(Condition(0, "mpc", trials=1), tmp_path, domain_id, seed=0, faults=[1],
+                  fault_draw="sequential", command_timeout=0.2, params_file=params) as graph:
+        result = graph.run_trial(timeout=60)
+    assert result.outcome == "failed"
+    assert result.reason == ("controller refused: the controller's dt 0.5 differs from the "
+                             "plant's dt 1.0; set dt for both")
+    assert "refusing trial 0" in (tmp_path / "logs" / "controller-0.log").read_text()
+    (recorded,) = recorded_trials(Bag(graph.bag))
+    assert recorded.controller_errors == [result.reason.removeprefix("controller refused: ")]
+
+
+def test_an_interrupted_campaign_is_reported_as_incomplete_not_hidden(tmp_path, commands):
+    out = tmp_path / "out"
+    proc = commands(["ros2", "run", "c130_bringup", "campaign", "--config", str(SMOKE),
+                     "--out", str(out), "--jobs", "1"])
+    first = load_campaign(SMOKE).conditions[0]
+    assert wait_for(lambda: (out / first.name / "condition.json").exists(), 120.0)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130 and "interrupted" in err, err
+    result = processes.run(["ros2", "run", "c130_bringup", "evaluate", str(out)], 120)
+    assert result.returncode == 1 and "missing or incomplete" in result.stderr
+    report = (out / "report.md").read_text()
+    missing = [c.name for c in load_campaign(SMOKE).conditions[1:]]
+    assert f"Missing or incomplete: {len(missing)} of {len(missing) + 1} conditions" in report
+    for name in missing:
+        assert f"- `{name}`: " in report
+    rows = list(csv.DictReader(open(out / "summary.csv")))
+    assert rows[0]["condition"] == first.name and rows[0]["trials"] == str(first.trials)
+
+
+def test_make_demo_fails_when_its_campaign_fails_and_still_evaluates(tmp_path):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("conditions:\n  - {controller: pid}\n")
+    result = processes.run(["make", "-C", str(SMOKE.parents[3]), "demo", f"DEMO_CONFIG={bad}",
+                            f"DEMO_OUT={tmp_path / 'out'}"], 300)
+    assert result.returncode != 0
+    assert "unknown controller 'pid'" in result.stderr
+    assert "evaluate: no condition bags" in result.stderr      # the evaluation still ran
+    assert "demo: FAILED" in result.stderr
+
+
 def test_config_mistakes_stop_the_campaign_with_one_line(tmp_path):
     path = tmp_path / "bad.yaml"
     path.write_text("conditions:\n  - {controller: mpc}\n  - {controller: pid}\n")
@@ -191,7 +291,6 @@ def test_bringup_runs_one_trial_and_records_it(tmp_path, domain_id):
 
 
 def test_evaluate_equals_what_rosbags_reads_from_the_bags(smoke):
-    import csv
     out, _ = smoke
     result = processes.run(["ros2", "run", "c130_bringup", "evaluate", str(out)], 300)
     assert result.returncode == 0, result.stderr
@@ -244,8 +343,8 @@ def test_ctrl_c_during_bringup_leaves_no_process_and_a_readable_bag(tmp_path, do
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130 and "interrupted" in err, err
-    leftover = subprocess.run(["pgrep", "-f", str(tmp_path)], capture_output=True, text=True)
-    assert leftover.stdout == "", "processes were left behind"
+    assert wait_for(lambda: not processes_mentioning(str(tmp_path)), 10.0), \
+        processes_mentioning(str(tmp_path))
     with Reader(bag) as reader:
         assert reader.message_count > 0
 

@@ -20,6 +20,7 @@ from c130_bringup.trial_client import TrialClient
 from c130_fuel_sim import contract, fault_injector_node, model, plant_node
 from c130_fuel_sim.parameters import ParameterError
 from c130_fuel_sim.plant import FuelPlant, run_trial
+from graph_helpers import processes_mentioning
 from c130_ftc_controllers import registry
 from c130_ftc_controllers.controller_node import ControllerNode
 
@@ -191,7 +192,8 @@ def test_killing_the_plant_fails_bringup_and_leaves_a_readable_bag(tmp_path, dom
     assert "plant" in err and "exited with" in err
     with Reader(bag) as reader:
         assert reader.message_count > 0
-    assert subprocess.run(["pgrep", "-f", str(tmp_path)], capture_output=True).stdout == b""
+    assert wait_for(lambda: not processes_mentioning(str(tmp_path)), 10.0), \
+        processes_mentioning(str(tmp_path))
 
 
 def _measurements(bag):

@@ -111,12 +111,20 @@ def _write_plan(out: Path, campaign: Campaign, records: dict[str, dict]) -> None
 
 def run_campaign(campaign: Campaign, out: Path, jobs: int) -> list[dict]:
     out.mkdir(parents=True, exist_ok=True)
-    _write_plan(out, campaign, {})
+    done, lock = {}, threading.Lock()
+    _write_plan(out, campaign, done)
     progress = Progress(sum(c.trials for c in campaign.conditions))
     stop = threading.Event()
+
+    def run(condition: Condition) -> dict:
+        record = run_condition(campaign, condition, out, progress, stop)
+        with lock:  # campaign.json says what is finished, even if the campaign is stopped
+            done[condition.name] = record
+            _write_plan(out, campaign, done)
+        return record
+
     with ThreadPoolExecutor(max_workers=jobs) as pool:
-        futures = [pool.submit(run_condition, campaign, condition, out, progress, stop)
-                   for condition in campaign.conditions]
+        futures = [pool.submit(run, condition) for condition in campaign.conditions]
         try:
             records = [future.result() for future in futures]
         except KeyboardInterrupt:
@@ -125,7 +133,6 @@ def run_campaign(campaign: Campaign, out: Path, jobs: int) -> list[dict]:
                 future.cancel()
             raise
     progress.close()
-    _write_plan(out, campaign, {r["condition"]["condition"]: r for r in records})
     return records
 
 

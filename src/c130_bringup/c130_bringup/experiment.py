@@ -139,8 +139,9 @@ def identity_changes(old: dict | None, new: dict) -> list[str]:
         return {prefix[:-1]: value}
 
     before, after = flat(old), flat(new)
+    keys = sorted(set(before) | set(after), key=lambda k: (k.count("."), k))  # top level first
     return [f"{key} {before.get(key, '(none)')} -> {after.get(key, '(none)')}"
-            for key in sorted(set(before) | set(after)) if before.get(key) != after.get(key)]
+            for key in keys if before.get(key) != after.get(key)]
 
 
 def _lines(node, path=()):

@@ -127,6 +127,8 @@ def _policy_figure(path: Path, counts: dict) -> None:
 
 
 def _fmt(row, metric):
+    if row[f"{metric}_mean"] != row[f"{metric}_mean"]:
+        return "no trial counted"
     return (f"{row[f'{metric}_mean']:.1f} [{row[f'{metric}_ci_low']:.1f}, "
             f"{row[f'{metric}_ci_high']:.1f}]")
 

@@ -1,7 +1,7 @@
 """Campaign config files: what is accepted, and mistakes named by their place."""
 import pytest
 
-from c130_bringup.experiment import ConfigError, load_campaign
+from c130_bringup.experiment import ConfigError, identity_changes, load_campaign
 
 
 def load(tmp_path, text):
@@ -68,3 +68,28 @@ def test_the_shipped_configs_load():
     assert {c.controller for c in paper.conditions} == {"none", "all_open", "mpc", "offline_rl",
                                                          "online_rl"}
     load_campaign(config / "smoke.yaml")
+
+
+def test_dt_is_set_for_the_plant_and_the_controller_alike(tmp_path):
+    (condition,) = load(tmp_path, "conditions:\n  - {controller: mpc, dt: 0.5}\n").conditions
+    nodes = condition.node_parameters(seed=0, faults=[1], fault_draw="sequential")
+    assert nodes["plant"]["dt"] == nodes["mpc"]["dt"] == 0.5
+    assert condition.name.endswith("_dt0.5") and condition.describe()["dt"] == 0.5
+    with pytest.raises(ConfigError, match=r":2: conditions\[0\].dt: 0 is outside"):
+        load(tmp_path, "conditions:\n  - {controller: mpc, dt: 0}\n")
+
+
+def test_the_identity_resolves_every_parameter_of_every_node(tmp_path):
+    campaign = load(tmp_path, "seed: 4\nfaults: [1]\nconditions:\n  - {controller: mpc}\n")
+    identity = campaign.identity(campaign.conditions[0])
+    assert identity["nodes"]["mpc"]["horizon"] == 1            # a default, resolved
+    assert identity["nodes"]["plant"]["rate"] == 10.0          # even one lockstep ignores
+    assert identity["nodes"]["fault_injector"]["faults"] == [1]
+    assert (identity["seed"], identity["trials"]) == (4, 30)
+    assert set(identity["version"]) == {"packages", "numpy", "python", "git", "source_sha256"}
+    changed = load(tmp_path, "seed: 4\nfaults: [1]\nconditions:\n  - {controller: mpc, "
+                             "horizon: 2}\n")
+    assert identity_changes(identity, changed.identity(changed.conditions[0])) == [
+        "condition 00_mpc_sigma0_sensor_rho1 -> 00_mpc_sigma0_sensor_rho1_horizon2",
+        "nodes.mpc.horizon 1 -> 2"]
+    assert identity_changes(None, identity) == ["no identity recorded"]

@@ -1,0 +1,91 @@
+"""Evaluation without a graph: why a trial is left out, what a summary counts, and that
+the CSVs read back to the very doubles that were computed."""
+import csv
+
+import numpy as np
+import pytest
+
+from c130_bringup import report
+from c130_bringup.bag_reader import RecordedTrial
+from c130_bringup.evaluate import _write_csv, exclusion, summarize
+from c130_bringup.results import Condition, Trial
+
+
+def recorded(steps=3, outcome="completed", missed=0, levels=None, ended_count=1, errors=()):
+    fields = {"trial": "0", "seed": "1", "fault": "2", "steps": str(steps),
+              "missed_deadlines": str(missed), "outcome": outcome}
+    levels = np.zeros((steps + 1, 6)) if levels is None else levels
+    return RecordedTrial(0, fields, fields if outcome else None, ended_count,
+                         np.arange(len(levels)), levels, np.zeros((max(len(levels) - 1, 0), 3)),
+                         list(errors))
+
+
+@pytest.mark.parametrize("trial, graph_reason, expected", [
+    (recorded(), "", ("completed", "")),
+    (recorded(outcome=None), "", ("no_end_event", "no end event in the bag")),
+    (recorded(outcome="aborted"), "", ("aborted", "aborted")),
+    (recorded(missed=2), "", ("completed", "missed deadlines")),
+    (recorded(levels=np.zeros((2, 6))), "", ("completed", "incomplete record")),
+    (recorded(ended_count=2), "", ("completed", "ended 2 times")),
+    (recorded(missed=1), "controller died", ("completed", "controller died; missed deadlines")),
+    (recorded(outcome=None, errors=["dt 0.5 differs"]), "",
+     ("no_end_event", "controller refused: dt 0.5 differs; no end event in the bag")),
+])
+def test_every_reason_a_trial_is_left_out(trial, graph_reason, expected):
+    assert exclusion(trial, graph_reason) == expected
+
+
+def trial(number, max_imbalance, excluded=""):
+    return Trial("c", "mpc", 0.0, "sensor", 1.0, "", number, number, 1, 25, max_imbalance,
+                 10 * max_imbalance, 0, 0.1, 64.0, "completed", excluded,
+                 np.zeros(3), np.zeros(2, dtype=int))
+
+
+def test_a_summary_counts_and_names_what_it_leaves_out():
+    condition = Condition("c", "mpc", 0.0, "sensor", 1.0, "", "digest", [
+        trial(0, 10.0), trial(1, 20.0), trial(2, 99.0, "missed deadlines"),
+        trial(3, 98.0, "aborted"), trial(4, 97.0, "missed deadlines")], planned=6)
+    row = summarize(condition)
+    assert (row["planned"], row["trials"], row["excluded"]) == (6, 2, 3)
+    assert row["excluded_reasons"] == "aborted: 1; missed deadlines: 2"
+    assert row["max_imbalance_mean"] == 15.0
+    assert condition.shortfall() == "5 of 6 planned trials recorded"
+
+
+def test_csv_floats_read_back_to_the_same_double(tmp_path):
+    values = [0.1 + 0.2, 1 / 3, 2.0 ** -40, 123456.78901234567, float(np.float64(np.pi))]
+    _write_csv(tmp_path / "x.csv", ["v"], [{"v": v} for v in values])
+    read = [float(row["v"]) for row in csv.DictReader(open(tmp_path / "x.csv"))]
+    assert read == values
+
+
+def test_the_report_lists_missing_conditions_first_and_the_reasons_of_exclusions(tmp_path):
+    complete = Condition("00_mpc", "mpc", 0.0, "sensor", 1.0, "", "d", [
+        trial(0, 10.0), trial(1, 12.0, "missed deadlines")], planned=2)
+    missing = Condition("01_all_open", "all_open", 0.0, "sensor", 1.0, "", "d", [],
+                        planned=2, status="missing: no bag")
+    conditions = [complete, missing]
+    written = report.write(tmp_path, conditions, [summarize(c) for c in conditions])
+    text = (tmp_path / "report.md").read_text()
+    assert written["shortfalls"] == [("01_all_open", "missing: no bag; 0 of 2 planned "
+                                      "trials recorded")]
+    assert text.index("Missing or incomplete: 1 of 2") < text.index("## Every condition")
+    assert "| 00_mpc | 1 | 1 (missed deadlines: 1) |" in text
+
+
+def test_the_report_draws_a_noise_and_a_density_sweep(tmp_path):
+    def condition(index, kind, noise, density, epsilon=""):
+        trials = [trial(k, 10.0 + k + noise * 100) for k in range(3)]
+        for t in trials:
+            t.controller, t.fault = kind, 1
+        return Condition(f"{index:02d}_{kind}", kind, noise, "sensor", density, epsilon, "d",
+                         trials, planned=3)
+    conditions = [condition(0, "all_open", 0.0, 1.0), condition(1, "all_open", 0.05, 1.0),
+                  condition(2, "mpc", 0.0, 1.0), condition(3, "mpc", 0.0, 0.5)]
+    report.write(tmp_path, conditions, [summarize(c) for c in conditions])
+    text = (tmp_path / "report.md").read_text()
+    assert (tmp_path / "fig_noise.png").stat().st_size > 0
+    assert (tmp_path / "fig_density.png").stat().st_size > 0
+    assert "## Sensor noise (the paper's Figure 1)" in text
+    assert "| all_open | 11.0 [8.5, 13.5] | 16.0 [13.5, 18.5] |" in text
+    assert "## Sampling density (the paper's Figure 2)" in text and "rho = 0.5" in text
