@@ -296,7 +296,7 @@ def test_evaluate_equals_what_rosbags_reads_from_the_bags(smoke):
     assert result.returncode == 0, result.stderr
     assert "report:" in result.stdout
     for name in ("trials.csv", "summary.csv", "report.md", "fig_trials.png",
-                 "fig_policies.png"):
+                 "fig_policies.png", "fig_noise.png", "fig_density.png"):
         assert (out / name).stat().st_size > 0, name
     rows = list(csv.DictReader(open(out / "trials.csv")))
     config = load_campaign(SMOKE)

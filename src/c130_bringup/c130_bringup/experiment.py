@@ -26,6 +26,7 @@ import yaml
 
 from c130_fuel_sim import parameters
 from c130_fuel_sim.plant import NOISE_MODES
+from c130_fuel_sim.scenarios import FaultDraw
 from c130_ftc_controllers import registry
 
 from .version import project_version
@@ -103,6 +104,11 @@ class Campaign:
 
     def identity(self, condition: Condition) -> dict:
         return condition_identity(condition, self.seed, self.faults, self.fault_draw)
+
+    def trial_faults(self, trials: int) -> list[int]:
+        """The fault of each trial of a condition, as its graph's fault injector draws them."""
+        draw = FaultDraw(self.fault_draw, 0, self.faults, self.seed)
+        return [draw.next() for _ in range(trials)]
 
 
 def condition_identity(condition: Condition, seed: int, faults, fault_draw: str,

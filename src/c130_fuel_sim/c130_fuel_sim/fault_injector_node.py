@@ -8,12 +8,12 @@ step whatever the DDS delivery delay: lockstep runs stay deterministic.
 """
 from __future__ import annotations
 
-import numpy as np
 from std_srvs.srv import Trigger
 from diagnostic_msgs.msg import DiagnosticArray
 
 from . import contract, model, parameters
 from .node_support import ContractNode, declare_params, run_node
+from .scenarios import FaultDraw
 
 PARAMETERS = parameters.FAULT_INJECTOR
 
@@ -28,27 +28,21 @@ class FaultInjectorNode(ContractNode):
                                                    contract.LATCHED_QOS)
         self.create_service(Trigger, "~/next_scenario", self._on_next_scenario)
         self.scenario_id = -1
-        self.draws = 0
-        self.rng = np.random.default_rng(self.get_parameter("seed").value)
+        self.fault_draw = self._new_draw()
         self.add_post_set_parameters_callback(self._on_parameters_set)
         self.announce()
 
     def _param(self, name):
         return self.get_parameter(name).value
 
-    def _choose_fault(self) -> int:
-        draw, faults = self._param("draw"), self._param("faults")
-        self.draws += 1
-        if draw == "random":
-            return int(self.rng.choice(faults))
-        if draw == "sequential":
-            return int(faults[(self.draws - 1) % len(faults)])
-        return self._param("fault")
+    def _new_draw(self) -> FaultDraw:
+        return FaultDraw(self._param("draw"), self._param("fault"), self._param("faults"),
+                         self._param("seed"))
 
     def announce(self) -> str:
         """Publish a new scenario (a new scenario_id) to the plant and the controllers."""
         self.scenario_id += 1
-        leak = model.Leak(fault=self._choose_fault(), leak_constant=self._param("leak_constant"),
+        leak = model.Leak(fault=self.fault_draw.next(), leak_constant=self._param("leak_constant"),
                           onset_step=self._param("onset_step"))
         stamp = self.get_clock().now().to_msg()
         self.leak_pub.publish(contract.leak_msg(stamp, leak, self.scenario_id))
@@ -59,9 +53,8 @@ class FaultInjectorNode(ContractNode):
         return summary
 
     def _on_parameters_set(self, parameters) -> None:
-        if any(p.name in ("seed", "draw", "faults") for p in parameters):
-            self.rng = np.random.default_rng(self._param("seed"))  # the draws start afresh
-            self.draws = 0
+        if any(p.name in ("seed", "draw", "faults", "fault") for p in parameters):
+            self.fault_draw = self._new_draw()  # the draws start afresh
         self.announce()
 
     def _on_next_scenario(self, request, response):

@@ -9,6 +9,7 @@ from typing import Any
 
 from . import model
 from .plant import NOISE_MODES
+from .scenarios import DRAWS
 
 
 class ParameterError(ValueError):
@@ -95,7 +96,7 @@ PLANT = (
 FAULT_INJECTOR = (
     Param("draw", "fixed", "fixed: always 'fault'; random: drawn from 'faults' with 'seed'; "
           "sequential: 'faults' in order, cycling (a draw at start-up and on every "
-          "~/next_scenario)", choices=("fixed", "random", "sequential")),
+          "~/next_scenario)", choices=DRAWS),
     Param("fault", 0, "the leaking tank when draw is fixed: 0 none, 1-6 = T1 T2 TLA TRA T3 T4",
           bounds=(0, model.N_TANKS)),
     Param("faults", list(range(model.N_TANKS + 1)), "the faults random and sequential draws "
