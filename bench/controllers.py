@@ -121,7 +121,7 @@ def main(argv=None):
     domain_id = int(os.environ.get("ROS_DOMAIN_ID", "97"))
 
     figures = {}
-    for kind in sorted(registry.CONTROLLERS):
+    for kind in sorted(registry.BUILT_IN):
         figures[kind] = {"in_process": in_process(kind, args.trials)}
         if args.node_trials:
             figures[kind]["node"] = as_node(kind, args.node_trials, domain_id)
@@ -150,7 +150,7 @@ def main(argv=None):
           f"{checks['offline_startup_max']:.1f} ms")
     ratios = {name: value / TARGETS_MS[name] for name, value in checks.items()}
     ratios["slowest_trials_per_s"] = min(figures[k]["in_process"]["trials_per_s"]
-                                         for k in registry.CONTROLLERS) / TARGET_TRIALS_PER_S
+                                         for k in registry.BUILT_IN) / TARGET_TRIALS_PER_S
     for name, ratio in ratios.items():
         verdict = "meets" if (ratio >= 1 if name == "slowest_trials_per_s" else ratio < 1) \
             else "MISSES"

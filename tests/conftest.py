@@ -10,7 +10,7 @@ import pytest
 
 from c130_bringup.domains import claimed_domain_id
 from c130_bringup import processes
-from c130_bringup.processes import NodeProcess, ros_args
+from c130_bringup.processes import CommandProcess, NodeProcess, ros_args
 from c130_bringup.trial_client import ros_session
 
 
@@ -33,14 +33,22 @@ def launch(domain_id, tmp_path):
     test's domain; every node is stopped when the test ends, pass or fail."""
     started: list[NodeProcess] = []
 
+    env = {"ROS_DOMAIN_ID": str(domain_id), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
+
     def start(package, executable, params=None, params_file=None, extra_args=()):
         node = NodeProcess(package, executable, [*extra_args, *ros_args(params, params_file)],
-                           env={"ROS_DOMAIN_ID": str(domain_id),
-                                "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"},
-                           log_path=str(tmp_path / f"{executable}-{len(started)}.log"))
+                           env=env, log_path=str(tmp_path / f"{executable}-{len(started)}.log"))
         started.append(node.start())
         return node
 
+    def command(argv, extra_env=None):
+        """Any command line as a node of the test's graph (a user's node)."""
+        node = CommandProcess(list(argv), {**env, **(extra_env or {})},
+                              str(tmp_path / f"command-{len(started)}.log"))
+        started.append(node.start())
+        return node
+
+    start.command = command
     yield start
     for node in started:
         node.stop()

@@ -56,7 +56,8 @@ class Collector(Node):
         super().__init__("test_collector", **kwargs)
         self.messages: dict[str, list[JointState]] = {topic: [] for topic in topics}
         self.subs = [self.create_subscription(JointState, topic, self.messages[topic].append,
-                                              contract.COMPLETE_QOS) for topic in topics]
+                                              contract.complete_reader_qos(topic))
+                     for topic in topics]
 
 
 def processes_mentioning(text: str) -> list[str]:

@@ -40,7 +40,7 @@ def decisions_of(collector, kind):
     return [m for m in collector.messages[contract.DECISIONS] if m.header.frame_id == kind]
 
 
-@pytest.mark.parametrize("kind", sorted(registry.CONTROLLERS))
+@pytest.mark.parametrize("kind", sorted(registry.BUILT_IN))
 def test_each_controller_closes_the_loop_for_every_fault(launch, session, kind):
     client = start_plant(launch, session)
     collector = session.add(Collector)

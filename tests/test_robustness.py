@@ -106,7 +106,7 @@ NODES = {"plant": (plant_node.PlantNode, plant_node.PARAMETERS),
                             fault_injector_node.PARAMETERS),
          "recorder": (recorder_node.RecorderNode, recorder_node.PARAMETERS),
          **{kind: (lambda kind=kind, **kw: ControllerNode(kind, **kw),
-                   registry.parameters(kind)) for kind in registry.CONTROLLERS}}
+                   registry.parameters(kind)) for kind in registry.BUILT_IN}}
 
 
 def bad_values(param):

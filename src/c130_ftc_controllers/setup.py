@@ -22,6 +22,7 @@ setup(
     tests_require=["pytest"],
     entry_points={
         "console_scripts": [
+            "controller = c130_ftc_controllers.controller_node:main",
             "mpc = c130_ftc_controllers.controller_node:main_mpc",
             "offline_rl = c130_ftc_controllers.controller_node:main_offline_rl",
             "online_rl = c130_ftc_controllers.controller_node:main_online_rl",

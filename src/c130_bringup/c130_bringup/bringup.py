@@ -24,7 +24,13 @@ from .graph import Graph, GraphFailed, sigterm_as_interrupt
 
 def parse_args(argv):
     parser = argparse.ArgumentParser(prog="bringup", description=__doc__.splitlines()[0])
-    parser.add_argument("--controller", required=True, choices=sorted(registry.CONTROLLERS))
+    which = parser.add_mutually_exclusive_group(required=True)
+    which.add_argument("--controller", help="a controller by name: "
+                       + ", ".join(sorted(registry.controllers())))
+    which.add_argument("--command", help="the command that starts a controller node of your "
+                       "own (any node that speaks the topic contract)")
+    parser.add_argument("--label", default="external", help="the name --command's node "
+                        "goes by in the results")
     parser.add_argument("--fault", default="random", choices=[str(f) for f in range(7)]
                         + ["random"], help="0 no leak, 1-6 T1 T2 TLA TRA T3 T4, or random")
     parser.add_argument("--noise", type=float, default=0.0, help="noise sigma")
@@ -37,14 +43,21 @@ def parse_args(argv):
     parser.add_argument("--params", help="a params file applied to every node after ours")
     parser.add_argument("--bag", help="bag directory (default runs/bringup-<time>/bag)")
     args = parser.parse_args(argv)
-    defaults = registry.defaults(args.controller)
+    if args.command:
+        args.controller = args.label
+        defaults = {}
+    else:
+        try:
+            defaults = registry.defaults(args.controller)
+        except registry.UnknownController as err:
+            parser.error(f"--controller: {err}")
     density = args.density if args.density is not None else defaults.get("density", 1.0)
     if not 0 < density <= 1 or (density != 1.0 and "density" not in defaults):
         parser.error(f"--density {density}: {args.controller} takes "
                      + ("a density in (0, 1]" if "density" in defaults else "no density"))
     if not 0 <= args.noise <= 1:
         parser.error("--noise must be in [0, 1]")
-    low, high = registry.param(args.controller, "dt").bounds
+    low, high = registry.COMMON_DT.bounds
     if not low <= args.dt <= high:
         parser.error(f"--dt must be in [{low}, {high}]")
     args.density = density
@@ -56,7 +69,7 @@ def main(argv=None):
     run_dir = Path(args.bag).parent if args.bag else \
         Path("runs") / time.strftime(f"bringup-%Y%m%d-%H%M%S-{args.controller}")
     condition = Condition(0, args.controller, args.noise, args.noise_mode, args.density, 1,
-                          dt=args.dt)
+                          dt=args.dt, command=args.command or "")
     faults = list(range(7)) if args.fault == "random" else [int(args.fault)]
     domain_id = int(os.environ.get("ROS_DOMAIN_ID", "0"))
     graph = Graph(condition, run_dir, domain_id, args.seed, faults,

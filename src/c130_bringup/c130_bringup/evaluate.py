@@ -34,13 +34,13 @@ from .results import Condition, Trial
 
 TRIAL_COLUMNS = ("condition", "controller", "noise", "noise_mode", "density", "epsilon",
                  "trial", "seed", "fault", "steps", "max_imbalance", "total_imbalance",
-                 "missed_deadlines", "mean_decision_ms", "evaluations_per_step", "outcome",
-                 "excluded")
+                 "missed_deadlines", "mean_decision_ms", "evaluations_per_step",
+                 "mean_response_ms", "max_response_ms", "outcome", "excluded")
 SUMMARY_COLUMNS = ("condition", "controller", "noise", "noise_mode", "density", "epsilon",
                    "planned", "trials", "excluded", "excluded_reasons", "max_imbalance_mean",
                    "max_imbalance_ci_low", "max_imbalance_ci_high", "total_imbalance_mean",
                    "total_imbalance_ci_low", "total_imbalance_ci_high", "mean_decision_ms",
-                   "evaluations_per_step")
+                   "evaluations_per_step", "mean_response_ms", "max_response_ms")
 #: The identity fields every condition of one report must share.
 CAMPAIGN_FIELDS = ("seed", "faults", "fault_draw", "version")
 
@@ -130,6 +130,7 @@ def _trial(condition: Condition, recorded: RecordedTrial, graph_reason: str) -> 
     fields = recorded.ended or recorded.started
     series = metrics.imbalance_series(recorded.true_levels)
     spent = recorded.decisions[~np.isnan(recorded.decisions).any(axis=1)]
+    responses = np.array([float(ms) for ms in fields.get("response_ms", "").split()])
     return Trial(
         condition.name, condition.controller, condition.noise, condition.noise_mode,
         condition.density, condition.epsilon, recorded.number, int(fields["seed"]),
@@ -139,6 +140,8 @@ def _trial(condition: Condition, recorded: RecordedTrial, graph_reason: str) -> 
         int(fields["missed_deadlines"]),
         float(spent[:, 1].mean()) if len(spent) else float("nan"),
         float(spent[:, 2].mean()) if len(spent) else float("nan"),
+        float(responses.mean()) if len(responses) else float("nan"),
+        float(responses.max()) if len(responses) else float("nan"),
         outcome, excluded, series, spent[:, 0].astype(int))
 
 
@@ -154,10 +157,12 @@ def summarize(condition: Condition) -> dict:
     for metric in ("max_imbalance", "total_imbalance"):
         mean, low, high = metrics.mean_ci95([getattr(t, metric) for t in counted])
         row |= {f"{metric}_mean": mean, f"{metric}_ci_low": low, f"{metric}_ci_high": high}
-    for cost in ("mean_decision_ms", "evaluations_per_step"):
+    for cost in ("mean_decision_ms", "evaluations_per_step", "mean_response_ms"):
         values = [getattr(t, cost) for t in counted]
         row[cost] = float(np.nanmean(values)) if values and not np.isnan(values).all() \
             else float("nan")
+    worst = [t.max_response_ms for t in counted if t.max_response_ms == t.max_response_ms]
+    row["max_response_ms"] = max(worst) if worst else float("nan")
     return row
 
 

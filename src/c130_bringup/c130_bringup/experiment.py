@@ -19,6 +19,8 @@ from __future__ import annotations
 
 import hashlib
 import json
+import re
+import shlex
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -35,6 +37,8 @@ FAULT_DRAWS = ("random", "sequential")
 #: Controller parameters a condition sets through its own fields, for every node at once.
 CONDITION_SET = {"noise_sigma", "noise_mode", "dt"}
 CONDITION_FIELDS = ("controller", "noise", "noise_mode", "density", "dt", "trials")
+#: What a condition with ``command`` may hold: its node takes none of our parameters.
+COMMAND_FIELDS = ("command", "label", "noise", "noise_mode", "dt", "trials")
 #: Wall seconds the plant waits for a command in a campaign before it holds the valves.
 COMMAND_TIMEOUT = 10.0
 TOP_FIELDS = ("trials", "seed", "faults", "fault_draw", "conditions")
@@ -42,6 +46,14 @@ TOP_FIELDS = ("trials", "seed", "faults", "fault_draw", "conditions")
 
 class ConfigError(ValueError):
     """A campaign file that cannot be run; the message names the place."""
+
+
+def _name_part(value) -> str:
+    """A parameter value as a directory name can hold it (a file: its name alone)."""
+    if isinstance(value, float):
+        return f"{value:g}"
+    text = Path(value).name if isinstance(value, str) and "/" in value else str(value)
+    return re.sub(r"[^A-Za-z0-9.+-]+", "-", text)
 
 
 @dataclass(frozen=True)
@@ -56,18 +68,27 @@ class Condition:
     """Further controller parameters by their ROS names, sorted."""
     dt: float = 1.0
     """Simulated seconds per step, for the plant and the controller's model alike."""
+    command: str = ""
+    """The shell-style command that starts the controller: any node that speaks the topic
+    contract (``controller`` is then its label). Empty: the named controller."""
+
+    @property
+    def external(self) -> bool:
+        return bool(self.command)
 
     @property
     def name(self) -> str:
-        extra = "".join(f"_{key}{value:g}" if isinstance(value, float) else f"_{key}{value}"
-                        for key, value in self.params)
+        extra = "".join(f"_{key}{_name_part(value)}" for key, value in self.params)
         step = f"_dt{self.dt:g}" if self.dt != 1.0 else ""
         return (f"{self.index:02d}_{self.controller}_sigma{self.noise:g}_{self.noise_mode}"
                 f"_rho{self.density:g}{step}{extra}")
 
     def controller_params(self) -> dict:
         """What the controller node is started with (the noise: for a process-noise
-        look-ahead; the density: for the controllers that have one; the plant's dt)."""
+        look-ahead; the density: for the controllers that have one; the plant's dt). An
+        external node takes its own parameters, none of ours."""
+        if self.external:
+            return {}
         values = {"noise_sigma": self.noise, "noise_mode": self.noise_mode, "dt": self.dt,
                   **dict(self.params)}
         if "density" in registry.defaults(self.controller):
@@ -77,21 +98,25 @@ class Condition:
     def node_parameters(self, seed: int, faults, fault_draw: str,
                         command_timeout: float = COMMAND_TIMEOUT) -> dict[str, dict]:
         """What each node of the condition's graph is started with, by node name."""
-        return {
+        nodes = {
             "plant": {"mode": "lockstep", "autostart": False, "seed": seed, "dt": self.dt,
                       "command_timeout": command_timeout, "noise_sigma": self.noise,
                       "noise_mode": self.noise_mode},
             "fault_injector": {"draw": fault_draw, "faults": list(faults), "seed": seed},
-            self.controller: {"seed": seed, **self.controller_params()},
         }
+        if not self.external:
+            nodes[self.controller] = {"seed": seed, **self.controller_params()}
+        return nodes
 
     def describe(self) -> dict:
         """The condition's fields, as trials.csv and the bags' custom_data carry them."""
-        values = registry.defaults(self.controller) | self.controller_params()
+        values = ({} if self.external else registry.defaults(self.controller)) \
+            | self.controller_params()
         return {"condition": self.name, "controller": self.controller, "noise": self.noise,
                 "noise_mode": self.noise_mode, "density": self.density,
                 "dt": self.dt, "epsilon": values.get("epsilon", ""),
-                "horizon": values.get("horizon", ""), **{key: value for key, value in self.params}}
+                "horizon": values.get("horizon", ""), "command": self.command,
+                **{key: value for key, value in self.params}}
 
 
 @dataclass(frozen=True)
@@ -117,15 +142,27 @@ def condition_identity(condition: Condition, seed: int, faults, fault_draw: str,
     (defaults included, so a changed default changes it), the campaign's seed, trials,
     faults and fault draw, and the project's version. A kept result is one whose identity
     is unchanged."""
-    tables = {"plant": parameters.PLANT, "fault_injector": parameters.FAULT_INJECTOR,
-              condition.controller: registry.parameters(condition.controller)}
     nodes = condition.node_parameters(seed, faults, fault_draw, command_timeout)
-    return {"condition": condition.name, "controller": condition.controller,
-            "trials": condition.trials, "seed": seed, "faults": list(faults),
-            "fault_draw": fault_draw,
-            "nodes": {node: parameters.resolve(tables[node], values)
-                      for node, values in nodes.items()},
-            "version": project_version()}
+    tables = {"plant": parameters.PLANT, "fault_injector": parameters.FAULT_INJECTOR}
+    if not condition.external:
+        tables[condition.controller] = registry.parameters(condition.controller)
+    identity = {"condition": condition.name, "controller": condition.controller,
+                "trials": condition.trials, "seed": seed, "faults": list(faults),
+                "fault_draw": fault_draw,
+                "nodes": {node: parameters.resolve(tables[node], values)
+                          for node, values in nodes.items()},
+                "version": project_version()}
+    if condition.external:
+        identity["command"] = condition.command
+    # Every argument after the program (python3 my_node.py) and every string parameter
+    # (a policy file) that names a file: a changed file is a changed condition.
+    words = shlex.split(condition.command)[1:] + [
+        value for value in dict(condition.params).values() if isinstance(value, str)]
+    files = {word: hashlib.sha256(Path(word).read_bytes()).hexdigest()
+             for word in words if word and Path(word).is_file()}
+    if files:
+        identity["files"] = files
+    return identity
 
 
 def identity_digest(identity: dict) -> str:
@@ -161,6 +198,31 @@ def _lines(node, path=()):
         for i, item in enumerate(node.value):
             found.update(_lines(item, path + (i,)))
     return found
+
+
+LABEL = re.compile(r"[A-Za-z][A-Za-z0-9_]*")
+
+
+def _command_condition(index, entry, at, fail, noise, noise_mode, dt, trials) -> Condition:
+    """A condition whose controller is a node of the user's, started by ``command``."""
+    for key in entry:
+        if key not in COMMAND_FIELDS:
+            fail(at + (key,), f"a condition with 'command' takes only "
+                 f"{', '.join(COMMAND_FIELDS)} (its node has parameters of its own)")
+    command = entry["command"]
+    if not isinstance(command, str) or not command.strip():
+        fail(at + ("command",), "must be the command line that starts the node")
+    try:
+        shlex.split(command)
+    except ValueError as err:
+        fail(at + ("command",), f"cannot be split into words ({err})")
+    label = entry.get("label", "external")
+    if not isinstance(label, str) or not LABEL.fullmatch(label):
+        fail(at + ("label",), f"{label!r} is not a name (letters, digits, _)")
+    if label in registry.controllers():
+        fail(at + ("label",), f"{label!r} is the name of a controller: choose another label "
+             "so the reports keep them apart")
+    return Condition(index, label, noise, noise_mode, 1.0, trials, (), dt, command)
 
 
 def load_campaign(path) -> Campaign:
@@ -217,17 +279,24 @@ def load_campaign(path) -> Campaign:
     for index, entry in enumerate(entries):
         at = ("conditions", index)
         if not isinstance(entry, dict):
-            fail(at, "a condition must be a mapping with at least 'controller'")
-        if "controller" not in entry:
-            fail(at, "missing 'controller'")
-        kind = entry["controller"]
-        if kind not in registry.CONTROLLERS:
-            fail(at + ("controller",), f"unknown controller {kind!r} (choose from "
-                 f"{', '.join(sorted(registry.CONTROLLERS))})")
+            fail(at, "a condition must be a mapping with 'controller' or 'command'")
         noise = number(entry.get("noise", 0.0), at + ("noise",), 0.0, 1.0)
         noise_mode = entry.get("noise_mode", "sensor")
         if noise_mode not in NOISE_MODES:
             fail(at + ("noise_mode",), f"{noise_mode!r} is not one of {', '.join(NOISE_MODES)}")
+        dt = float(number(entry.get("dt", 1.0), at + ("dt",), *registry.COMMON_DT.bounds))
+        count = number(entry.get("trials", trials), at + ("trials",), 1, 100_000, integral=True)
+        if "command" in entry:
+            conditions.append(_command_condition(index, entry, at, fail, float(noise),
+                                                 noise_mode, dt, count))
+            continue
+        if "controller" not in entry:
+            fail(at, "missing 'controller' (or 'command', for a node of your own)")
+        kind = entry["controller"]
+        try:
+            registry.spec(kind)
+        except registry.UnknownController as err:
+            fail(at + ("controller",), str(err))
         defaults = registry.defaults(kind)
         density = number(entry.get("density", defaults.get("density", 1.0)), at + ("density",),
                          0.01, 1.0)
@@ -246,16 +315,13 @@ def load_campaign(path) -> Campaign:
                 value = float(value)
             if type(value) is not expected:
                 fail(at + (key,), f"{value!r} is not a {expected.__name__}")
-            spec = registry.param(kind, key)
             try:
-                spec.check(value)
+                registry.param(kind, key).check(value)
             except ValueError as err:
                 fail(at + (key,), str(err).replace("parameter ", "", 1))
             params[key] = value
-        dt = number(entry.get("dt", 1.0), at + ("dt",), *registry.param(kind, "dt").bounds)
-        condition = Condition(index, kind, float(noise), noise_mode, float(density),
-                              number(entry.get("trials", trials), at + ("trials",), 1, 100_000,
-                                     integral=True), tuple(sorted(params.items())), float(dt))
+        condition = Condition(index, kind, float(noise), noise_mode, float(density), count,
+                              tuple(sorted(params.items())), dt)
         try:
             registry.build(kind, **condition.controller_params())
         except ValueError as err:

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import shlex
 import signal
 import threading
 import time
@@ -18,9 +19,10 @@ from pathlib import Path
 import yaml
 
 from c130_fuel_sim import contract, metrics
+from c130_ftc_controllers import registry
 
 from .experiment import COMMAND_TIMEOUT, Condition, condition_identity, identity_digest
-from .processes import NodeProcess, wait_for
+from .processes import CommandProcess, NodeProcess, wait_for
 from .trial_client import RosSession, TrialClient, TrialError
 
 
@@ -97,8 +99,9 @@ class Graph:
             "plant": _write_params(params_dir / "plant.yaml", "plant", nodes["plant"]),
             "fault_injector": _write_params(params_dir / "fault_injector.yaml",
                                             "fault_injector", nodes["fault_injector"]),
-            "controller": _write_params(params_dir / f"{condition.controller}.yaml",
-                                        condition.controller, nodes[condition.controller]),
+            "controller": None if condition.external else _write_params(
+                params_dir / f"{condition.controller}.yaml", condition.controller,
+                nodes[condition.controller]),
             "recorder": _write_params(params_dir / "recorder.yaml", "recorder", {
                 "bag": str(self.bag), "custom_data": [f"{k}={v}" for k, v in {
                     **condition.describe(), "identity_digest": identity_digest(self.identity),
@@ -111,19 +114,34 @@ class Graph:
         self.session: RosSession | None = None
 
     # --- processes ---------------------------------------------------------------------
-    def _node(self, role: str, package: str, executable: str, params_file) -> NodeProcess:
-        args = ["--ros-args"]
+    def _log(self, role: str) -> str:
+        return str(self.logs / f"{role}{'-' + str(self.restarts) if role == 'controller' else ''}"
+                   ".log")
+
+    def _node(self, role: str, package: str, executable: str, params_file,
+              leading=()) -> NodeProcess:
+        args = [*leading, "--ros-args"]
         for path in (params_file, self.user_params):
             if path:
                 args += ["--params-file", str(path)]
-        log = self.logs / f"{role}{'-' + str(self.restarts) if role == 'controller' else ''}.log"
-        node = NodeProcess(package, executable, args, self.env, str(log)).start()
+        node = NodeProcess(package, executable, args, self.env, self._log(role)).start()
         self.nodes[role] = node
         return node
 
     def _start_controller(self) -> None:
-        self._node("controller", "c130_ftc_controllers", self.condition.controller,
-                   self.params["controller"])
+        """The condition's controller: a built-in by its own executable, a plugin through
+        the generic one, a node of the user's by its command (in its own process group and
+        the condition's domain, like ours; our parameters are not its business)."""
+        condition = self.condition
+        if condition.external:
+            self.nodes["controller"] = CommandProcess(
+                shlex.split(condition.command), self.env, self._log("controller")).start()
+        elif condition.controller in registry.BUILT_IN:
+            self._node("controller", "c130_ftc_controllers", condition.controller,
+                       self.params["controller"])
+        else:
+            self._node("controller", "c130_ftc_controllers", "controller",
+                       self.params["controller"], leading=[condition.controller])
 
     def __enter__(self) -> "Graph":
         try:
@@ -144,7 +162,7 @@ class Graph:
         self.client = self.session.add(TrialClient, node_name=f"trial_client_{self.domain_id}")
         try:
             self.client.wait_ready(timeout=30.0)
-            self._wait_controller()
+            self._wait_controller(before=(0,) * len(self._connections()))
             if self.record:
                 self._wait_recorder()
             self._check_alive()
@@ -152,11 +170,25 @@ class Graph:
             self._check_alive()
             raise GraphFailed(str(err)) from None
 
-    def _wait_controller(self) -> None:
-        """Until the controller's command publisher is in the graph."""
-        if not wait_for(lambda: self.client.count_publishers(contract.VALVE_CMD) > 0
-                        or self.nodes["controller"].poll() is not None, 30.0):
-            raise TrialError("the controller did not come up")
+    def _connections(self) -> tuple[int, ...]:
+        """Matches of the controller's publishers: the plant's command reader, and the
+        recorder's command and decision readers (volatile readers keep nothing for a late
+        match, so a trial must not start before them)."""
+        recorded = (contract.VALVE_CMD,) + (() if self.condition.external
+                                             else (contract.DECISIONS,))
+        return (self.client.command_publishers(),
+                *(self.client.recorder_publishers(t) for t in recorded if self.record))
+
+    def _wait_controller(self, before: tuple[int, ...]) -> None:
+        """Until each of those has one more match than before the controller started (a
+        killed one may still count until DDS drops it)."""
+        def connected():
+            now = self._connections()
+            return len(now) == len(before) and all(a > b for a, b in zip(now, before))
+        if not wait_for(lambda: connected() or self.nodes["controller"].poll() is not None,
+                        30.0):
+            raise TrialError(f"the controller did not connect within 30 s (matches of its "
+                             f"publishers: {self._connections()}, before it started: {before})")
 
     def _wait_recorder(self) -> None:
         """Until the recorder subscribes to every topic of the contract."""
@@ -198,9 +230,10 @@ class Graph:
     def run_trial(self, timeout: float = 300.0) -> TrialResult:
         if self.nodes["controller"].poll() is not None:
             self.restarts += 1
+            connected = self._connections()
             self._start_controller()
             try:
-                self._wait_controller()
+                self._wait_controller(connected)
             except TrialError as err:
                 raise GraphFailed(str(err)) from None
         self._check_alive(("plant", "fault_injector"))

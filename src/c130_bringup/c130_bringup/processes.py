@@ -89,28 +89,22 @@ def run(argv, timeout: float, env: dict[str, str] | None = None,
     return subprocess.CompletedProcess(argv, proc.returncode, out, err)
 
 
-@dataclass
-class NodeProcess:
-    """``ros2 run package executable [args]`` as a child process."""
+class ChildProcess:
+    """A command as a child process with its output in a log file (a file, not a pipe: a
+    chatty node can never block on it), always stopped with its whole group."""
 
-    package: str
-    executable: str
-    args: list[str] = field(default_factory=list)
-    env: dict[str, str] | None = None
-    log_path: str | None = None
+    argv: list[str]
+    env: dict[str, str] | None
+    log_path: str | None
 
-    def start(self) -> "NodeProcess":
-        if self.log_path is None:  # a file, not a pipe: a chatty node can never block on it
-            fd, self.log_path = tempfile.mkstemp(prefix=f"{self.executable}-", suffix=".log")
+    def start(self) -> "ChildProcess":
+        if self.log_path is None:
+            fd, self.log_path = tempfile.mkstemp(prefix=f"{os.path.basename(self.argv[0])}-",
+                                                 suffix=".log")
             os.close(fd)
         with open(self.log_path, "w") as log:
-            self.proc = start(["ros2", "run", self.package, self.executable, *self.args],
-                              self.env, stdout=log, stderr=subprocess.STDOUT)
+            self.proc = start(self.argv, self.env, stdout=log, stderr=subprocess.STDOUT)
         return self
-
-    @property
-    def name(self) -> str:
-        return f"{self.package}/{self.executable}"
 
     def poll(self) -> int | None:
         return self.proc.poll()
@@ -122,6 +116,30 @@ class NodeProcess:
         """Everything the process has written to stdout and stderr so far."""
         with open(self.log_path) as log:
             return log.read()
+
+
+@dataclass
+class NodeProcess(ChildProcess):
+    """``ros2 run package executable [args]`` as a child process."""
+
+    package: str
+    executable: str
+    args: list[str] = field(default_factory=list)
+    env: dict[str, str] | None = None
+    log_path: str | None = None
+
+    @property
+    def argv(self) -> list[str]:
+        return ["ros2", "run", self.package, self.executable, *self.args]
+
+
+@dataclass
+class CommandProcess(ChildProcess):
+    """Any command line (a user's node: ``python3 my_node.py``) as a child process."""
+
+    argv: list[str]
+    env: dict[str, str] | None = None
+    log_path: str | None = None
 
 
 def wait_for(condition, timeout: float, interval: float = 0.002) -> bool:

@@ -21,6 +21,8 @@ import rclpy
 
 from mcap.well_known import MessageEncoding, Profile, SchemaEncoding
 from mcap.writer import CompressionType, Writer
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
 from rclpy.serialization import deserialize_message
@@ -118,10 +120,27 @@ class RecorderNode(ContractNode):
         self.flush_at_ns: int | None = None
         self.written = 0
         self.finished = False
+        # Readers of the open topics are volatile (any publisher matches), so they keep no
+        # history for a late match: the recorder says what it has matched, and a graph
+        # waits for its controller to be matched here before a trial starts.
+        self.matched = {topic: 0 for topic in contract.OPEN_TOPICS}
+        self.status_pub = self.create_publisher(DiagnosticArray, contract.DIAGNOSTICS,
+                                                contract.EVENT_QOS)
         for topic, (msg_type, _) in contract.TOPICS.items():
+            events = SubscriptionEventCallbacks(matched=self._on_matched(topic)) \
+                if topic in contract.OPEN_TOPICS else None
             self.create_subscription(msg_type, topic, self._writer_for(topic, msg_type),
-                                     contract.COMPLETE_QOS, raw=True)
+                                     contract.complete_reader_qos(topic), raw=True,
+                                     event_callbacks=events)
         self._write_metadata()
+
+    def _on_matched(self, topic: str):
+        def matched(info) -> None:
+            self.matched[topic] = info.current_count
+            self.status_pub.publish(contract.status_array(
+                contract.sim_time(0, 1.0), contract.RECORDER_STATUS, "matched publishers",
+                self.matched))
+        return matched
 
     def _channel(self, topic: str, msg_type) -> dict:
         """Register the topic's schema and channel on its first message, with the QoS its

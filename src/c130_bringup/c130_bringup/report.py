@@ -19,6 +19,16 @@ COLOURS = {"none": "0.55", "all_open": "tab:green", "random": "tab:brown", "mpc"
 LABELS = {"none": "none (all closed)", "all_open": "all_open", "random": "random",
           "mpc": "MPC", "offline_rl": "offline RL", "online_rl": "online RL"}
 METRICS = (("max_imbalance", "maximum imbalance"), ("total_imbalance", "total imbalance"))
+#: Colours for controllers not above (plugins, users' nodes), handed out by name.
+OTHER_COLOURS = ("tab:orange", "tab:pink", "tab:olive", "tab:cyan", "tab:gray")
+
+
+def controller_colour(kind: str) -> str:
+    return COLOURS.get(kind) or OTHER_COLOURS[sum(map(ord, kind)) % len(OTHER_COLOURS)]
+
+
+def controller_label(kind: str) -> str:
+    return LABELS.get(kind, kind)
 
 
 def _first_by(conditions, key):
@@ -59,9 +69,11 @@ def _sweep_figure(path: Path, sweep: dict, axis: str, title: str) -> None:
             xs = sorted(points)
             rows = [points[x][1] for x in xs]
             mean = [r[f"{metric}_mean"] for r in rows]
-            ax.plot(xs, mean, "o-", color=COLOURS[kind], label=LABELS[kind])
+            ax.plot(xs, mean, "o-", color=controller_colour(kind),
+                    label=controller_label(kind))
             ax.fill_between(xs, [r[f"{metric}_ci_low"] for r in rows],
-                            [r[f"{metric}_ci_high"] for r in rows], color=COLOURS[kind],
+                            [r[f"{metric}_ci_high"] for r in rows],
+                            color=controller_colour(kind),
                             alpha=0.15)
         ax.set_xlabel(axis)
         ax.set_ylabel(f"mean {label}")
@@ -89,8 +101,9 @@ def _trials_figure(path: Path, chosen: dict) -> None:
     for column, kind in enumerate(kinds):
         trial = chosen[kind]
         top, bottom = axes[0][column], axes[1][column]
-        top.plot(trial.imbalance, color=COLOURS[kind])
-        top.set_title(f"{LABELS[kind]}\nfault {trial.fault} ({model.Leak(trial.fault).tank}), "
+        top.plot(trial.imbalance, color=controller_colour(kind))
+        top.set_title(f"{controller_label(kind)}\nfault {trial.fault} "
+                      f"({model.Leak(trial.fault).tank}), "
                       f"trial {trial.trial}", fontsize=9)
         top.set_xlabel("step")
         top.set_ylabel("imbalance D" if column == 0 else "")
@@ -116,8 +129,8 @@ def _policy_figure(path: Path, counts: dict) -> None:
     for ax, kind in zip(axes[:, 0], kinds):
         total = sum(counts[kind].values()) or 1
         shares = [counts[kind].get(a, 0) / total for a in range(64)]
-        ax.bar(range(64), shares, color=COLOURS[kind])
-        ax.set_ylabel(LABELS[kind], fontsize=8, rotation=0, ha="right")
+        ax.bar(range(64), shares, color=controller_colour(kind))
+        ax.set_ylabel(controller_label(kind), fontsize=8, rotation=0, ha="right")
         ax.set_ylim(0, 1)
     axes[-1, 0].set_xlabel("valve configuration (action number; V1 is the high bit)")
     fig.suptitle("How often each valve configuration was chosen (all counted trials)")
@@ -142,7 +155,7 @@ def _sweep_table(sweep: dict, axis: str) -> list[str]:
                   "|---|" + "---|" * len(values)]
         for kind, points in sorted(sweep.items()):
             cells = [_fmt(points[v][1], metric) if v in points else "" for v in values]
-            lines.append(f"| {LABELS[kind]} | " + " | ".join(cells) + " |")
+            lines.append(f"| {controller_label(kind)} | " + " | ".join(cells) + " |")
         lines.append("")
     return lines
 
@@ -186,7 +199,7 @@ def write(directory: Path, conditions: list[Condition], summaries: list[dict]) -
                   "paper: max | paper: total |", "|---|---|---|---|---|---|"]
         for condition, row in sorted(combined, key=lambda p: (p[0].noise_mode, p[0].controller)):
             paper = PAPER_TABLE_3.get(condition.controller, ("", ""))
-            lines.append(f"| {LABELS[condition.controller]} | {condition.noise_mode} | "
+            lines.append(f"| {controller_label(condition.controller)} | {condition.noise_mode} | "
                          f"{_fmt(row, 'max_imbalance')} | {_fmt(row, 'total_imbalance')} | "
                          f"{paper[0]} | {paper[1]} |")
         lines.append("")
@@ -212,16 +225,17 @@ def write(directory: Path, conditions: list[Condition], summaries: list[dict]) -
         for kind, counter in sorted(counts.items()):
             total = sum(counter.values())
             top = ", ".join(f"{_bits(a)} ({n / total:.0%})" for a, n in counter.most_common(3))
-            lines.append(f"| {LABELS[kind]} | {total} | {len(counter)} | {top} |")
+            lines.append(f"| {controller_label(kind)} | {total} | {len(counter)} | {top} |")
         lines.append("")
     lines += ["## Every condition", "", "| condition | trials counted | left out (why) | "
-              "max imbalance | total imbalance | decision ms | model evaluations / step |",
-              "|---|---|---|---|---|---|---|"]
+              "max imbalance | total imbalance | decision ms | model evaluations / step | "
+              "response ms (mean, max) |", "|---|---|---|---|---|---|---|---|"]
     for condition, row in pairs:
         lines.append(f"| {condition.name} | {row['trials']} | {row['excluded']}"
                      f"{' (' + row['excluded_reasons'] + ')' if row['excluded'] else ''} | "
                      f"{_fmt(row, 'max_imbalance')} | {_fmt(row, 'total_imbalance')} | "
-                     f"{row['mean_decision_ms']:.3f} | {row['evaluations_per_step']:.1f} |")
+                     f"{row['mean_decision_ms']:.3f} | {row['evaluations_per_step']:.1f} | "
+                     f"{row['mean_response_ms']:.2f}, {row['max_response_ms']:.2f} |")
     report = directory / "report.md"
     report.write_text("\n".join(lines) + "\n")
     return {"conditions": len(conditions), "report": report, "shortfalls": shortfalls,

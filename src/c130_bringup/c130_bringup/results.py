@@ -30,7 +30,11 @@ class Trial:
     total_imbalance: float
     missed_deadlines: int
     mean_decision_ms: float
+    """The controller's own account (/controller/decisions), NaN if it gives none."""
     evaluations_per_step: float
+    mean_response_ms: float
+    """The plant's account, for every controller: measurement out to command in."""
+    max_response_ms: float
     outcome: str
     """completed, aborted or no_end_event: how the trial ended in the bag."""
     excluded: str
@@ -60,7 +64,10 @@ class Condition:
 
     def family(self) -> str:
         """'table1' when every parameter but the noise is the paper's Table 1 value."""
-        defaults = registry.defaults(self.controller)
+        try:
+            defaults = registry.defaults(self.controller)
+        except registry.UnknownController:  # a node of the user's, or a plugin not here
+            return "other"
         density = defaults.get("density", 1.0)
         epsilon = defaults.get("epsilon", "")
         same = self.density == density and (self.epsilon == "" or self.epsilon == epsilon)

@@ -10,6 +10,7 @@ import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.context import Context
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
@@ -80,6 +81,7 @@ class TrialClient(Node):
         self.events: list[dict[str, str]] = []
         self.diagnostics: dict[str, str] = {}
         self.controller_errors: dict[int, str] = {}
+        self.recorder: dict[str, str] = {}
         self.announced_scenario = -1
         self.armed_scenario = -1
         self.used_scenarios: set[int] = set()
@@ -88,8 +90,12 @@ class TrialClient(Node):
                                      contract.COMPLETE_QOS),
             self.create_subscription(DiagnosticArray, contract.TRIAL_EVENTS, self._on_event,
                                      contract.COMPLETE_QOS),
+            # Transient local: the plant's and recorder's statuses are state, sent once. Any
+            # other node's volatile /diagnostics publisher is refused, silently: not ours.
             self.create_subscription(DiagnosticArray, contract.DIAGNOSTICS,
-                                     self._on_diagnostics, contract.COMPLETE_QOS),
+                                     self._on_diagnostics, contract.COMPLETE_QOS,
+                                     event_callbacks=SubscriptionEventCallbacks(
+                                         incompatible_qos=lambda _: None)),
             self.create_subscription(DiagnosticArray, contract.LEAK, self._on_leak,
                                      contract.LATCHED_QOS),
         ]
@@ -116,10 +122,24 @@ class TrialClient(Node):
             with self._lock:
                 self.diagnostics = values
                 self.armed_scenario = int(values["armed_scenario_id"])
+        recorder = contract.find_status(msg, contract.RECORDER_STATUS)
+        if recorder is not None:
+            with self._lock:
+                self.recorder = recorder
         refusal = contract.find_status(msg, contract.CONTROLLER_STATUS)
         if refusal is not None and "trial" in refusal:
             with self._lock:
                 self.controller_errors[int(refusal["trial"])] = refusal[""]
+
+    def command_publishers(self) -> int:
+        """Command publishers matched by the plant's reader, as its diagnostics last said."""
+        with self._lock:
+            return int(self.diagnostics.get("command_publishers", 0))
+
+    def recorder_publishers(self, topic: str) -> int:
+        """Publishers the recorder's reader of ``topic`` has matched, as it last said."""
+        with self._lock:
+            return int(self.recorder.get(topic, 0))
 
     def controller_error(self, trial: int) -> str | None:
         """Why the controller refused ``trial``, if it did."""

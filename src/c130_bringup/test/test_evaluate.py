@@ -37,7 +37,7 @@ def test_every_reason_a_trial_is_left_out(trial, graph_reason, expected):
 
 def trial(number, max_imbalance, excluded=""):
     return Trial("c", "mpc", 0.0, "sensor", 1.0, "", number, number, 1, 25, max_imbalance,
-                 10 * max_imbalance, 0, 0.1, 64.0, "completed", excluded,
+                 10 * max_imbalance, 0, 0.1, 64.0, 0.5, 0.9, "completed", excluded,
                  np.zeros(3), np.zeros(2, dtype=int))
 
 
@@ -71,6 +71,7 @@ def test_the_report_lists_missing_conditions_first_and_the_reasons_of_exclusions
                                       "trials recorded")]
     assert text.index("Missing or incomplete: 1 of 2") < text.index("## Every condition")
     assert "| 00_mpc | 1 | 1 (missed deadlines: 1) |" in text
+    assert "| 0.100 | 64.0 | 0.50, 0.90 |" in text
 
 
 def test_the_report_draws_a_noise_and_a_density_sweep(tmp_path):

@@ -76,7 +76,7 @@ class ControllerNode(ContractNode):
 
     def _build(self, values):
         try:
-            return registry.CONTROLLERS[self.kind].build(values)
+            return registry.spec(self.kind).build(values)
         except ValueError as err:  # a combination no single range can refuse
             raise ParameterError(f"parameters {err}") from None
 
@@ -181,6 +181,24 @@ def _main(kind: str):
     def main(args=None):
         run_node(lambda: ControllerNode(kind), kind, args)
     return main
+
+
+def main(args=None):
+    """``ros2 run c130_ftc_controllers controller NAME [--ros-args ...]``: any controller by
+    name, a plugin's included; the node is called NAME, so its params file is keyed NAME."""
+    import sys
+    from rclpy.utilities import remove_ros_args
+    names = remove_ros_args(sys.argv if args is None else args)[1:]
+    if len(names) != 1:
+        print("usage: ros2 run c130_ftc_controllers controller NAME [--ros-args ...]; NAME "
+              f"is one of {', '.join(sorted(registry.controllers()))}", file=sys.stderr)
+        sys.exit(2)
+    try:
+        registry.spec(names[0])
+    except registry.UnknownController as err:
+        print(f"[controller] {err}", file=sys.stderr)
+        sys.exit(2)
+    run_node(lambda: ControllerNode(names[0]), names[0], args)
 
 
 main_mpc = _main("mpc")

@@ -1,7 +1,15 @@
 """The controllers by name, each with its parameter table and how to build it from the
-parameters' values: one place that the node, the campaign and the tests all read."""
+parameters' values: one place that the node, the campaign and the tests all read.
+
+Besides the built-in ones, any installed package can add controllers under the entry
+point group ``c130_ftc_controllers.controllers``: each entry point names a
+``ControllerSpec`` (README, "Bring your own controller"). A plugin is then usable by its
+entry point's name everywhere a built-in is.
+"""
 from __future__ import annotations
 
+import functools
+import importlib.metadata
 from dataclasses import dataclass
 from typing import Callable
 
@@ -24,6 +32,9 @@ COMMON = (
 )
 
 
+COMMON_DT = next(p for p in COMMON if p.name == "dt")
+
+
 def _learning(depth: int, lookahead: int) -> tuple[Param, ...]:
     return (
         Param("alpha", 0.1, "learning rate", bounds=(0.0, 1.0)),
@@ -39,13 +50,26 @@ def _learning(depth: int, lookahead: int) -> tuple[Param, ...]:
     )
 
 
+ENTRY_POINT_GROUP = "c130_ftc_controllers.controllers"
+
+
 @dataclass(frozen=True)
 class ControllerSpec:
+    """What makes a controller usable by name: its own parameters (the common ones, seed,
+    dt, noise_sigma and noise_mode, are added for every controller) and how to build it
+    from the values of all of them."""
+
     params: tuple[Param, ...]
     build: Callable[[dict], Controller]
 
 
-def _common(values) -> dict:
+class UnknownController(ValueError):
+    """A name no built-in controller and no installed plugin has."""
+
+
+def common_arguments(values) -> dict:
+    """The ``Controller`` keywords every controller is built with (dt, seed, noise), from
+    the values of the common parameters: a plugin's ``build`` passes them on."""
     return {"dt": values["dt"], "seed": values["seed"],
             "noise": NoiseSpec(values["noise_sigma"], values["noise_mode"])}
 
@@ -56,19 +80,19 @@ def _tree_backup(values) -> dict:
             "startup": StartupConfig(values["coverage"])}
 
 
-CONTROLLERS: dict[str, ControllerSpec] = {
-    "none": ControllerSpec((), lambda v: NoControl(**_common(v))),
-    "all_open": ControllerSpec((), lambda v: AllOpen(**_common(v))),
-    "random": ControllerSpec((), lambda v: RandomValves(**_common(v))),
+BUILT_IN: dict[str, ControllerSpec] = {
+    "none": ControllerSpec((), lambda v: NoControl(**common_arguments(v))),
+    "all_open": ControllerSpec((), lambda v: AllOpen(**common_arguments(v))),
+    "random": ControllerSpec((), lambda v: RandomValves(**common_arguments(v))),
     "mpc": ControllerSpec(
         (Param("horizon", 1, "N: look-ahead steps of the breadth-first search (N = 4 takes "
                "seconds and gigabytes a decision)", bounds=(1, MAX_HORIZON)),
          Param("density", 1.0, "rho: fraction of the 64 actions advanced per expansion",
                bounds=(0.01, 1.0))),
-        lambda v: MpcController(MpcConfig(v["horizon"], v["density"]), **_common(v))),
+        lambda v: MpcController(MpcConfig(v["horizon"], v["density"]), **common_arguments(v))),
     "offline_rl": ControllerSpec(
         _learning(depth=30, lookahead=10),
-        lambda v: OfflineRL(**_tree_backup(v), **_common(v))),
+        lambda v: OfflineRL(**_tree_backup(v), **common_arguments(v))),
     "online_rl": ControllerSpec(
         _learning(depth=5, lookahead=5) + (
             Param("epsilon", 0.4, "probability that a step explores", bounds=(0.0, 1.0)),
@@ -78,12 +102,39 @@ CONTROLLERS: dict[str, ControllerSpec] = {
                   "continue: learning goes on from them", choices=("restart", "continue"))),
         lambda v: OnlineRL(exploration=ExplorationConfig(v["epsilon"], v["density"],
                                                          v["on_new_fault"]),
-                           **_tree_backup(v), **_common(v))),
+                           **_tree_backup(v), **common_arguments(v))),
 }
 
 
+@functools.cache
+def controllers() -> dict[str, ControllerSpec]:
+    """Every controller by name: the built-in ones, then the installed plugins."""
+    found = dict(BUILT_IN)
+    for entry in importlib.metadata.entry_points(group=ENTRY_POINT_GROUP):
+        if entry.name in found:
+            raise ValueError(f"plugin {entry.value} ({entry.dist.name if entry.dist else '?'})"
+                             f" takes the name {entry.name!r}, which is already a controller")
+        spec = entry.load()
+        if not isinstance(spec, ControllerSpec):
+            raise TypeError(f"entry point {entry.name} = {entry.value} is not a ControllerSpec")
+        clash = {p.name for p in spec.params} & {p.name for p in COMMON}
+        if clash:
+            raise ValueError(f"plugin {entry.name} declares {sorted(clash)[0]!r}, which every "
+                             "controller already has")
+        found[entry.name] = spec
+    return found
+
+
+def spec(kind: str) -> ControllerSpec:
+    known = controllers()
+    if kind not in known:
+        raise UnknownController(f"unknown controller {kind!r} (choose from "
+                                f"{', '.join(sorted(known))})")
+    return known[kind]
+
+
 def parameters(kind: str) -> tuple[Param, ...]:
-    return COMMON + CONTROLLERS[kind].params
+    return COMMON + spec(kind).params
 
 
 def param(kind: str, name: str) -> Param:
@@ -99,4 +150,4 @@ def build(kind: str, **overrides) -> Controller:
     unknown = set(overrides) - set(defaults(kind))
     if unknown:
         raise ValueError(f"{kind} has no parameter {sorted(unknown)[0]!r}")
-    return CONTROLLERS[kind].build({**defaults(kind), **overrides})
+    return spec(kind).build({**defaults(kind), **overrides})

@@ -29,7 +29,7 @@ def test_mean_max_imbalance_over_leaks_is_below_no_control(kind):
     assert mean_max_imbalance(kind) < mean_max_imbalance("none")
 
 
-@pytest.mark.parametrize("kind", sorted(registry.CONTROLLERS))
+@pytest.mark.parametrize("kind", sorted(registry.BUILT_IN))
 def test_same_seed_same_trial(kind):
     params = {"density": 0.5} if kind == "mpc" else {}
     first, again = (closed_loop(kind, 2, seed=5, **params) for _ in range(2))
@@ -39,7 +39,7 @@ def test_same_seed_same_trial(kind):
 
 
 def test_every_trial_ends():
-    for kind in registry.CONTROLLERS:
+    for kind in registry.BUILT_IN:
         for fault in range(7):
             run = closed_loop(kind, fault)
             assert model.is_terminal(run.true_levels[-1]), (kind, fault)
@@ -122,7 +122,7 @@ def test_config_files_hold_table_1_and_every_parameter():
                "offline_rl": {"alpha": 0.1, "gamma": 0.75, "depth": 30, "lookahead": 10},
                "online_rl": {"alpha": 0.1, "gamma": 0.75, "depth": 5, "lookahead": 5,
                              "epsilon": 0.4, "density": 0.5}}
-    for kind in registry.CONTROLLERS:
+    for kind in registry.BUILT_IN:
         values = yaml.safe_load((CONFIG / f"{kind}.yaml").read_text())[kind]["ros__parameters"]
         assert values == registry.defaults(kind), kind
         assert table_1.get(kind, {}).items() <= values.items(), kind

@@ -49,8 +49,8 @@ from sensor_msgs.msg import JointState
 from . import model
 from .protocol import *  # noqa: F401,F403  (the names and readers, one import for the nodes)
 from .protocol import (CLOCK, DECISIONS, DIAGNOSIS, DIAGNOSIS_STATUS, DIAGNOSTICS, IMBALANCE,
-                       LEAK, LEAK_STATUS, LEVELS, TRIAL_EVENTS, TRUE_LEVELS, VALVE_CMD, VALVES,
-                       sim_time_ns)
+                       LEAK, LEAK_STATUS, LEVELS, OPEN_TOPICS, TRIAL_EVENTS, TRUE_LEVELS,
+                       VALVE_CMD, VALVES, sim_time_ns)
 
 STREAM_QOS = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST,
                         reliability=ReliabilityPolicy.RELIABLE,
@@ -70,6 +70,17 @@ EVENT_QOS = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST,
 LATCHED_QOS = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,
                          reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
+#: Readers of the topics any node may publish (a user's controller writes /fuel/valve_cmd
+#: and /controller/decisions; anything may write the standard /diagnostics) request no more
+#: than ``create_publisher(Msg, topic, 10)`` offers: reliable, volatile. A transient-local
+#: reader would refuse such a publisher outright (DDS only logs a warning).
+OPEN_QOS = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST,
+                      reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE)
+#: The same for a reader that must see everything (the recorder, the trial client).
+OPEN_COMPLETE_QOS = QoSProfile(depth=1, history=HistoryPolicy.KEEP_ALL,
+                               reliability=ReliabilityPolicy.RELIABLE,
+                               durability=DurabilityPolicy.VOLATILE)
 
 #: Every topic of the contract with its type and QoS: what the recorder subscribes to.
 TOPICS = {
@@ -85,6 +96,13 @@ TOPICS = {
     LEAK: (DiagnosticArray, LATCHED_QOS),
     DIAGNOSIS: (DiagnosticArray, LATCHED_QOS),
 }
+
+
+def complete_reader_qos(topic: str) -> QoSProfile:
+    """What a reader that must not lose a sample of ``topic`` requests: transient local for
+    the streams only our nodes write (a late match still gets what was sent), volatile for
+    the open topics (so any publisher matches)."""
+    return OPEN_COMPLETE_QOS if topic in OPEN_TOPICS else COMPLETE_QOS
 
 
 def sim_time(step: int, dt: float) -> Time:

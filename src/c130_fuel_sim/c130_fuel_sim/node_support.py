@@ -19,6 +19,8 @@ from rclpy.exceptions import (InvalidParameterTypeException, InvalidParameterVal
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.event_handler import SubscriptionEventCallbacks
+from rclpy.qos import DurabilityPolicy, QoSProfile
 from rclpy.qos_overriding_options import QoSOverridingOptions
 
 from . import protocol
@@ -53,9 +55,30 @@ class ContractNode(Node):
     def create_publisher(self, msg_type, topic, *args, **kwargs):
         return super().create_publisher(msg_type, topic, *args, **_overridable(topic, kwargs))
 
-    def create_subscription(self, msg_type, topic, *args, **kwargs):
-        return super().create_subscription(msg_type, topic, *args,
+    def create_subscription(self, msg_type, topic, callback, qos_profile, **kwargs):
+        if (topic in protocol.CONTRACT_TOPICS and isinstance(qos_profile, QoSProfile)
+                and qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL):
+            kwargs.setdefault("event_callbacks", SubscriptionEventCallbacks(
+                incompatible_qos=lambda _: self._refused_publishers(topic)))
+        return super().create_subscription(msg_type, topic, callback, qos_profile,
                                            **_overridable(topic, kwargs))
+
+    def _refused_publishers(self, topic: str, tries: int = 10) -> None:
+        """One clear line naming who is refused: this reader needs what was published
+        before it joined (transient local), which a volatile publisher does not keep. The
+        publisher's node name may reach the graph a moment after the refusal: look again."""
+        offenders = sorted({f"{p.node_namespace.rstrip('/')}/{p.node_name}"
+                            for p in self.get_publishers_info_by_topic(topic)
+                            if p.qos_profile.durability == DurabilityPolicy.VOLATILE
+                            and not p.node_name.startswith("_NODE_NAME_UNKNOWN")})
+        if not offenders and tries > 0:
+            timer = self.create_timer(0.3, lambda: (self.destroy_timer(timer),
+                                                    self._refused_publishers(topic, tries - 1)))
+            return
+        self.get_logger().error(
+            f"{topic}: refused the volatile publisher of {', '.join(offenders) or 'a node'}; "
+            "this node reads the topic transient local, to get what was published before it "
+            "joined: publish it with durability transient_local (contract.py)")
 
 
 def _overridable(topic: str, kwargs: dict) -> dict:

@@ -7,10 +7,12 @@ Parameters are read at every reset, so a change takes effect from the next trial
 """
 from __future__ import annotations
 
+import time
 from collections import Counter
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
@@ -33,8 +35,9 @@ class PlantNode(ContractNode):
                      for topic, (msg_type, qos) in contract.TOPICS.items()
                      if topic not in (contract.VALVE_CMD, contract.DECISIONS, contract.LEAK,
                                       contract.DIAGNOSIS)}
-        self.create_subscription(JointState, contract.VALVE_CMD, self._on_command,
-                                 contract.STREAM_QOS)
+        self.command_sub = self.create_subscription(
+            JointState, contract.VALVE_CMD, self._on_command, contract.OPEN_QOS,
+            event_callbacks=SubscriptionEventCallbacks(matched=self._on_command_matched))
         self.create_subscription(DiagnosticArray, contract.LEAK, self._on_leak,
                                  contract.LATCHED_QOS)
         self.create_service(Trigger, "~/reset", self._on_reset)
@@ -53,6 +56,9 @@ class PlantNode(ContractNode):
         self.ignored_after_end = 0
         self.deadline = None
         self.ticker = None
+        self.command_publishers = 0     # matched by our command reader, as DDS last said
+        self.measured_at = 0.0          # wall time the current step's measurement went out
+        self.response_ms: list[float] = []  # of each answered step of the current trial
 
     # --- trials ------------------------------------------------------------------------
     def _on_parameters_set(self, parameters) -> None:
@@ -78,6 +84,7 @@ class PlantNode(ContractNode):
         self.held_valves = np.zeros(model.N_TANKS)
         self.last_command_ns = -1
         self.missed_deadlines = self.trial_rejected = 0
+        self.response_ms = []
         self._publish_event(contract.TRIAL_STARTED)
         self._publish_state()
         if self.mode == "lockstep":
@@ -147,10 +154,17 @@ class PlantNode(ContractNode):
                 self._reject(err.reason, str(err))
             return
         self.last_command_ns = contract.stamp_ns(msg.header.stamp)
+        self.response_ms.append((time.perf_counter() - self.measured_at) * 1e3)
         if self.mode == "lockstep":
             self._advance(valves)
         else:
             self.held_valves = valves
+
+    def _on_command_matched(self, info) -> None:
+        """A command publisher came or went: say so, so a client can wait for its controller
+        to be connected before a trial (a command sent before the match would be lost)."""
+        self.command_publishers = info.current_count
+        self._publish_diagnostics()
 
     def _check_stamp(self, answered_ns: int) -> None:
         if self.plant is None:
@@ -189,6 +203,7 @@ class PlantNode(ContractNode):
         stamp, levels, frame = self._stamp, self.plant.levels, contract.trial_frame(self.trial)
         self._pub[contract.LEVELS].publish(contract.levels_msg(stamp, self.plant.measure(),
                                                                frame))
+        self.measured_at = time.perf_counter()
         self._pub[contract.CLOCK].publish(Clock(clock=stamp))
         self._pub[contract.TRUE_LEVELS].publish(contract.levels_msg(stamp, levels, frame))
         self._pub[contract.VALVES].publish(contract.valves_msg(stamp, self.plant.valves, frame))
@@ -203,7 +218,9 @@ class PlantNode(ContractNode):
                 "noise_sigma": plant.noise.sigma, "noise_mode": plant.noise.mode,
                 "mode": self.mode, "dt": plant.dt, "steps": plant.step_index,
                 "missed_deadlines": self.missed_deadlines,
-                "rejected_commands": self.trial_rejected}
+                "rejected_commands": self.trial_rejected,
+                # wall ms from each step's measurement going out to its command coming in
+                "response_ms": " ".join(f"{ms:.4f}" for ms in self.response_ms)}
 
     def _publish_event(self, event: str, **extra) -> None:
         self._pub[contract.TRIAL_EVENTS].publish(contract.status_array(
@@ -213,6 +230,7 @@ class PlantNode(ContractNode):
     def _publish_diagnostics(self, level=DiagnosticStatus.OK) -> None:
         values = {"trial": self.trial, "armed_fault": self.leak.fault,
                   "armed_scenario_id": self.scenario_id,
+                  "command_publishers": self.command_publishers,
                   "missed_deadlines": self.missed_deadlines,
                   "ignored_after_end": self.ignored_after_end,
                   "rejected_total": sum(self.rejected.values()),

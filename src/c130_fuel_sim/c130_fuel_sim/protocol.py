@@ -24,6 +24,9 @@ LEAK = "/fuel/leak"
 DIAGNOSIS = "/fuel/diagnosis"
 CONTRACT_TOPICS = (LEVELS, TRUE_LEVELS, VALVES, IMBALANCE, VALVE_CMD, DECISIONS, CLOCK,
                    TRIAL_EVENTS, DIAGNOSTICS, LEAK, DIAGNOSIS)
+#: Topics any node may publish: a controller of the user's writes the first two, and
+#: /diagnostics is the standard topic every diagnostic_updater writes.
+OPEN_TOPICS = (VALVE_CMD, DECISIONS, DIAGNOSTICS)
 
 IMBALANCE_CHANNELS = ("imbalance",)
 #: What a controller spent on each command, stamped like the command it goes with.
@@ -35,6 +38,8 @@ LEAK_STATUS = "leak"
 DIAGNOSIS_STATUS = "diagnosis"
 #: A controller's refusal of a trial (on /diagnostics, level ERROR, key ``trial``).
 CONTROLLER_STATUS = "controller"
+#: The recorder's matched publishers per open topic (on /diagnostics).
+RECORDER_STATUS = "recorder"
 TRIAL_STARTED = "started"
 TRIAL_ENDED = "ended"
 

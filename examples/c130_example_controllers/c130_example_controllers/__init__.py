@@ -1,0 +1,1 @@
+"""Example controller plugins: see README, "Bring your own controller"."""

@@ -1,0 +1,78 @@
+"""The Gymnasium environment over the model core."""
+import gymnasium
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+from c130_fuel_sim import model
+from c130_fuel_sim.gym_env import ENV_ID, C130FuelEnv
+from c130_fuel_sim.plant import FuelPlant, NoiseSpec, run_trial
+
+
+# The observation's bounds are infinite on purpose (multiplicative sensor noise is
+# unbounded); the checker warns of that and of nothing else.
+@pytest.mark.filterwarnings("ignore:.*Box observation space (minimum|maximum) value")
+def test_the_environment_passes_gymnasiums_checker():
+    check_env(gymnasium.make(ENV_ID, fault=3, noise_sigma=0.05).unwrapped)
+    check_env(gymnasium.make(ENV_ID, noise_sigma=0.02, noise_mode="process",
+                             detection_delay=2).unwrapped)
+
+
+def test_spaces_observation_reward_and_termination_by_hand():
+    env = gymnasium.make(ENV_ID, fault=1)
+    assert env.action_space == gymnasium.spaces.Discrete(64)
+    obs, info = env.reset(seed=0)
+    np.testing.assert_array_equal(obs, [100] * 6 + [0, 1, 0, 0, 0, 0, 0])  # told: fault 1
+    obs, reward, terminated, truncated, info = env.step(0)   # all closed: see test_model
+    np.testing.assert_allclose(info["true_levels"], [90 - 90 / 8, 100, 100, 100, 100, 90])
+    assert reward == pytest.approx(info["true_levels"].sum() / 600
+                                   + 1 / (1 + model.imbalance(info["true_levels"])))
+    assert info["imbalance"] == pytest.approx(abs(3 * (90 - 90 / 8) - 3 * 90))
+    steps = 1
+    while not terminated:
+        obs, reward, terminated, truncated, info = env.step(63)
+        steps += 1
+    assert model.is_terminal(info["true_levels"]) and not truncated and 24 <= steps <= 31
+
+
+def test_an_episode_equals_the_plants_trial_with_the_same_seed_and_actions():
+    actions = np.random.default_rng(4).integers(0, 64, 40)
+    for mode in ("sensor", "process"):
+        env = C130FuelEnv(fault=5, noise_sigma=0.05, noise_mode=mode)
+        obs, info = env.reset(seed=21)
+        measured, true = [obs[:6]], [info["true_levels"]]
+        for action in actions:
+            obs, _, terminated, _, info = env.step(action)
+            measured.append(obs[:6])
+            true.append(info["true_levels"])
+            if terminated:
+                break
+        plant = FuelPlant(noise=NoiseSpec(0.05, mode), leak=model.Leak(5), seed=21)
+        run = run_trial(plant, lambda m, k: model.ACTIONS[actions[k]])
+        np.testing.assert_array_equal(np.array(true), run["true_levels"])
+        np.testing.assert_array_equal(np.array(measured)[:-1], run["measured_levels"])
+
+
+def test_a_delayed_diagnosis_is_told_from_its_step_and_faults_are_drawn_from_the_set():
+    env = C130FuelEnv(fault=2, onset_step=1, detection_delay=2)
+    obs, _ = env.reset(seed=0)
+    told = [int(np.argmax(obs[6:]))]
+    for _ in range(4):
+        obs, *_ = env.step(0)
+        told.append(int(np.argmax(obs[6:])))
+    assert told == [0, 0, 0, 2, 2]
+    drawn = {C130FuelEnv(faults=(4, 6)).reset(seed=s)[1]["fault"] for s in range(20)}
+    assert drawn == {4, 6}
+    _, info = env.reset(seed=1, options={"fault": 6, "leak_constant": 4.0})
+    assert info["fault"] == 6 and env.leak.leak_constant == 4.0
+
+
+def test_bad_options_are_refused():
+    with pytest.raises(ValueError, match="unknown option 'nosie_sigma'"):
+        C130FuelEnv().reset(options={"nosie_sigma": 0.1})
+    with pytest.raises(ValueError, match="fault"):
+        C130FuelEnv(fault=9)
+    with pytest.raises(ValueError, match="not one of the 64"):
+        env = C130FuelEnv()
+        env.reset(seed=0)
+        env.step(64)
