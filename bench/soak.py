@@ -47,8 +47,8 @@ def main(argv=None):
                         f"{role} {kib / 1024:.1f} MiB" for role, kib in samples[-1].items()
                         if role != "trials"), flush=True)
         wall = time.perf_counter() - started
-        ended = Counter({trial.number: trial.ended_count
-                         for trial in recorded_trials(Bag(f"{directory}/bag")) if trial.ended_count})
+        ended = Counter({trial.number: trial.ended_count for trial in
+                         recorded_trials(Bag(f"{directory}/bag")) if trial.ended_count})
     first, last = samples[0], samples[-1]
     span = (last["trials"] - first["trials"]) / 1000 or 1
     growth = {role: (last[role] - first[role]) / span for role in first if role != "trials"}

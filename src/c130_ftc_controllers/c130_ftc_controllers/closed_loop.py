@@ -49,3 +49,26 @@ def simulate(controller: Controller, leak: model.Leak, noise: NoiseSpec = NoiseS
     run = run_trial(FuelPlant(noise=noise, dt=dt, leak=leak, seed=plant_seed), policy)
     return ClosedLoopRun(run["true_levels"], run["measured_levels"], run["valves"], decisions,
                          np.array(times))
+
+
+def run_in_env(controller: Controller, env, seed: int, controller_seed: int = 0,
+               options: dict | None = None) -> dict:
+    """A controller by name (``registry.build``) as a policy in the Gymnasium environment
+    (``c130_fuel_sim.gym_env``), told the fault as the environment's observation tells it:
+    the comparison of a trained agent with any controller, on the environment's terms.
+    Returns the episode's true levels, actions and summed reward."""
+    obs, info = env.reset(seed=seed, options=options)
+    unwrapped = env.unwrapped
+    controller.reset(trial_seed(controller_seed, seed))
+    leak = unwrapped.leak
+    controller.diagnose(model.Leak(leak.fault, leak.leak_constant, leak.onset_step
+                                   + int(unwrapped.options["detection_delay"])))
+    true_levels, actions, total, done = [info["true_levels"]], [], 0.0, False
+    while not done:
+        actions.append(controller.act(obs[:model.N_TANKS], unwrapped.plant.step_index).action)
+        obs, reward, terminated, truncated, info = env.step(actions[-1])
+        true_levels.append(info["true_levels"])
+        total += reward
+        done = terminated or truncated
+    return {"true_levels": np.array(true_levels), "actions": np.array(actions),
+            "return": total}

@@ -1,13 +1,16 @@
 """Every controller closing the loop in-process on the model, and the parameter tables."""
 from pathlib import Path
 
+import gymnasium
 import numpy as np
 import pytest
 import yaml
 
 from c130_fuel_sim import metrics, model
+from c130_fuel_sim.gym_env import ENV_ID
+from c130_fuel_sim.plant import NoiseSpec
 from c130_ftc_controllers import registry
-from c130_ftc_controllers.closed_loop import simulate
+from c130_ftc_controllers.closed_loop import run_in_env, simulate
 from c130_ftc_controllers.rl import GRID_LEVELS, GRID_SIZE, grid_start_indices, grid_start_states
 
 CONFIG = Path(__file__).resolve().parents[1] / "config"
@@ -158,3 +161,12 @@ def test_online_rl_explores_from_the_neighbours_its_draws_keep():
             explored += 1
         assert started == []
     assert 14 <= explored <= 34                          # about 0.6 of 40
+
+
+@pytest.mark.parametrize("kind", ["mpc", "online_rl"])
+def test_any_controller_runs_in_the_environment_as_it_runs_on_the_plant(kind):
+    env = gymnasium.make(ENV_ID, fault=4, noise_sigma=0.02)
+    episode = run_in_env(registry.build(kind), env, seed=9)
+    trial = simulate(registry.build(kind), model.Leak(4), NoiseSpec(0.02), plant_seed=9)
+    np.testing.assert_array_equal(episode["true_levels"], trial.true_levels)
+    assert list(episode["actions"]) == [d.action for d in trial.decisions]
