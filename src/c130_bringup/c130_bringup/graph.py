@@ -171,17 +171,18 @@ class Graph:
             raise GraphFailed(str(err)) from None
 
     def _connections(self) -> tuple[int, ...]:
-        """Matches of the controller's publishers: the plant's command reader, and the
-        recorder's command and decision readers (volatile readers keep nothing for a late
-        match, so a trial must not start before them)."""
+        """Matches ever made with the controller's publishers: by the plant's command
+        reader, and by the recorder's command and decision readers (volatile readers keep
+        nothing for a late match, so a trial must not start before them). Counts of
+        matches ever, not of live ones: a killed controller may be dropped by DDS in the
+        very moment its replacement is matched."""
         recorded = (contract.VALVE_CMD,) + (() if self.condition.external
                                              else (contract.DECISIONS,))
-        return (self.client.command_publishers(),
-                *(self.client.recorder_publishers(t) for t in recorded if self.record))
+        return (self.client.command_matches(),
+                *(self.client.recorder_matches(t) for t in recorded if self.record))
 
     def _wait_controller(self, before: tuple[int, ...]) -> None:
-        """Until each of those has one more match than before the controller started (a
-        killed one may still count until DDS drops it)."""
+        """Until each of those has made a match since the controller started."""
         def connected():
             now = self._connections()
             return len(now) == len(before) and all(a > b for a, b in zip(now, before))

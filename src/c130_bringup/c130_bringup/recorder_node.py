@@ -121,8 +121,8 @@ class RecorderNode(ContractNode):
         self.written = 0
         self.finished = False
         # Readers of the open topics are volatile (any publisher matches), so they keep no
-        # history for a late match: the recorder says what it has matched, and a graph
-        # waits for its controller to be matched here before a trial starts.
+        # history for a late match: the recorder says how many matches each has made, and
+        # a graph waits for its controller to be matched here before a trial starts.
         self.matched = {topic: 0 for topic in contract.OPEN_TOPICS}
         self.status_pub = self.create_publisher(DiagnosticArray, contract.DIAGNOSTICS,
                                                 contract.EVENT_QOS)
@@ -136,7 +136,7 @@ class RecorderNode(ContractNode):
 
     def _on_matched(self, topic: str):
         def matched(info) -> None:
-            self.matched[topic] = info.current_count
+            self.matched[topic] = info.total_count  # ever: a new publisher always adds one
             self.status_pub.publish(contract.status_array(
                 contract.sim_time(0, 1.0), contract.RECORDER_STATUS, "matched publishers",
                 self.matched))

@@ -132,12 +132,18 @@ class TrialClient(Node):
                 self.controller_errors[int(refusal["trial"])] = refusal[""]
 
     def command_publishers(self) -> int:
-        """Command publishers matched by the plant's reader, as its diagnostics last said."""
+        """Command publishers matched by the plant's reader now, as it last said."""
         with self._lock:
             return int(self.diagnostics.get("command_publishers", 0))
 
-    def recorder_publishers(self, topic: str) -> int:
-        """Publishers the recorder's reader of ``topic`` has matched, as it last said."""
+    def command_matches(self) -> int:
+        """Matches the plant's command reader has ever made: one more for every new
+        publisher, even if an old one was dropped meanwhile."""
+        with self._lock:
+            return int(self.diagnostics.get("command_matches", 0))
+
+    def recorder_matches(self, topic: str) -> int:
+        """Matches the recorder's reader of ``topic`` has ever made, as it last said."""
         with self._lock:
             return int(self.recorder.get(topic, 0))
 

@@ -57,6 +57,7 @@ class PlantNode(ContractNode):
         self.deadline = None
         self.ticker = None
         self.command_publishers = 0     # matched by our command reader, as DDS last said
+        self.command_matches = 0        # matches ever made: grows with every new publisher
         self.measured_at = 0.0          # wall time the current step's measurement went out
         self.response_ms: list[float] = []  # of each answered step of the current trial
 
@@ -163,7 +164,7 @@ class PlantNode(ContractNode):
     def _on_command_matched(self, info) -> None:
         """A command publisher came or went: say so, so a client can wait for its controller
         to be connected before a trial (a command sent before the match would be lost)."""
-        self.command_publishers = info.current_count
+        self.command_publishers, self.command_matches = info.current_count, info.total_count
         self._publish_diagnostics()
 
     def _check_stamp(self, answered_ns: int) -> None:
@@ -231,6 +232,7 @@ class PlantNode(ContractNode):
         values = {"trial": self.trial, "armed_fault": self.leak.fault,
                   "armed_scenario_id": self.scenario_id,
                   "command_publishers": self.command_publishers,
+                  "command_matches": self.command_matches,
                   "missed_deadlines": self.missed_deadlines,
                   "ignored_after_end": self.ignored_after_end,
                   "rejected_total": sum(self.rejected.values()),
