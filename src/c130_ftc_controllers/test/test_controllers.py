@@ -48,6 +48,16 @@ def test_every_trial_ends():
             assert model.is_terminal(run.true_levels[-1]), (kind, fault)
 
 
+def test_online_rl_opens_every_valve_at_every_step_of_leak_trials_without_noise():
+    """The README's claim for online RL (every one of its decisions in paper.yaml was
+    111111), checked on leak trials of its own here."""
+    for fault in range(1, 7):
+        for seed in range(3):
+            actions = {d.action for d in simulate(registry.build("online_rl"), model.Leak(fault),
+                                                  plant_seed=seed).decisions}
+            assert actions == {63}, (fault, seed, actions)
+
+
 def test_offline_rl_runs_one_configuration_per_trial_the_valves_of_positive_weights():
     """model.md: greedy selection opens valve i exactly when w_i > 0, whatever the state.
     Offline RL learns once per diagnosis and never after, so every decision of a trial is
