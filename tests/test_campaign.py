@@ -20,7 +20,7 @@ from c130_bringup.experiment import Condition, load_campaign
 from c130_bringup.graph import Graph
 from c130_bringup.in_process import simulate_trial
 from c130_bringup.processes import wait_for
-from c130_fuel_sim import contract, model
+from c130_fuel_sim import contract
 from graph_helpers import processes_mentioning
 
 SMOKE = Path(__file__).resolve().parents[1] / "src" / "c130_bringup" / "config" / "smoke.yaml"

@@ -21,7 +21,7 @@ import hashlib
 import json
 import re
 import shlex
-from dataclasses import dataclass, field
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import yaml
@@ -36,9 +36,12 @@ from .version import project_version
 FAULT_DRAWS = ("random", "sequential")
 #: Controller parameters a condition sets through its own fields, for every node at once.
 CONDITION_SET = {"noise_sigma", "noise_mode", "dt"}
-CONDITION_FIELDS = ("controller", "noise", "noise_mode", "density", "dt", "trials")
+#: What the diagnoser does in a condition (for every kind of controller).
+DIAGNOSIS_FIELDS = ("detection_delay", "diagnosed_fault")
+CONDITION_FIELDS = ("controller", "noise", "noise_mode", "density", "dt", "trials",
+                    *DIAGNOSIS_FIELDS)
 #: What a condition with ``command`` may hold: its node takes none of our parameters.
-COMMAND_FIELDS = ("command", "label", "noise", "noise_mode", "dt", "trials")
+COMMAND_FIELDS = ("command", "label", "noise", "noise_mode", "dt", "trials", *DIAGNOSIS_FIELDS)
 #: Wall seconds the plant waits for a command in a campaign before it holds the valves.
 COMMAND_TIMEOUT = 10.0
 TOP_FIELDS = ("trials", "seed", "faults", "fault_draw", "conditions")
@@ -71,6 +74,10 @@ class Condition:
     command: str = ""
     """The shell-style command that starts the controller: any node that speaks the topic
     contract (``controller`` is then its label). Empty: the named controller."""
+    detection_delay: int = 0
+    """Steps from the leak's onset to the diagnosis reaching the controller."""
+    diagnosed_fault: int = -1
+    """The fault the diagnosis names: -1 the true one, 0-6 this one (a wrong diagnosis)."""
 
     @property
     def external(self) -> bool:
@@ -80,6 +87,8 @@ class Condition:
     def name(self) -> str:
         extra = "".join(f"_{key}{_name_part(value)}" for key, value in self.params)
         step = f"_dt{self.dt:g}" if self.dt != 1.0 else ""
+        step += f"_delay{self.detection_delay}" if self.detection_delay else ""
+        step += f"_diagnosed{self.diagnosed_fault}" if self.diagnosed_fault >= 0 else ""
         return (f"{self.index:02d}_{self.controller}_sigma{self.noise:g}_{self.noise_mode}"
                 f"_rho{self.density:g}{step}{extra}")
 
@@ -102,7 +111,9 @@ class Condition:
             "plant": {"mode": "lockstep", "autostart": False, "seed": seed, "dt": self.dt,
                       "command_timeout": command_timeout, "noise_sigma": self.noise,
                       "noise_mode": self.noise_mode},
-            "fault_injector": {"draw": fault_draw, "faults": list(faults), "seed": seed},
+            "fault_injector": {"draw": fault_draw, "faults": list(faults), "seed": seed,
+                               "detection_delay": self.detection_delay,
+                               "diagnosed_fault": self.diagnosed_fault},
         }
         if not self.external:
             nodes[self.controller] = {"seed": seed, **self.controller_params()}
@@ -116,6 +127,7 @@ class Condition:
                 "noise_mode": self.noise_mode, "density": self.density,
                 "dt": self.dt, "epsilon": values.get("epsilon", ""),
                 "horizon": values.get("horizon", ""), "command": self.command,
+                "detection_delay": self.detection_delay, "diagnosed_fault": self.diagnosed_fault,
                 **{key: value for key, value in self.params}}
 
 
@@ -286,9 +298,13 @@ def load_campaign(path) -> Campaign:
             fail(at + ("noise_mode",), f"{noise_mode!r} is not one of {', '.join(NOISE_MODES)}")
         dt = float(number(entry.get("dt", 1.0), at + ("dt",), *registry.COMMON_DT.bounds))
         count = number(entry.get("trials", trials), at + ("trials",), 1, 100_000, integral=True)
+        diagnosis = {"detection_delay": number(entry.get("detection_delay", 0),
+                                               at + ("detection_delay",), 0, 100_000, True),
+                     "diagnosed_fault": number(entry.get("diagnosed_fault", -1),
+                                               at + ("diagnosed_fault",), -1, 6, True)}
         if "command" in entry:
-            conditions.append(_command_condition(index, entry, at, fail, float(noise),
-                                                 noise_mode, dt, count))
+            conditions.append(replace(_command_condition(
+                index, entry, at, fail, float(noise), noise_mode, dt, count), **diagnosis))
             continue
         if "controller" not in entry:
             fail(at, "missing 'controller' (or 'command', for a node of your own)")
@@ -321,7 +337,7 @@ def load_campaign(path) -> Campaign:
                 fail(at + (key,), str(err).replace("parameter ", "", 1))
             params[key] = value
         condition = Condition(index, kind, float(noise), noise_mode, float(density), count,
-                              tuple(sorted(params.items())), dt)
+                              tuple(sorted(params.items())), dt, **diagnosis)
         try:
             registry.build(kind, **condition.controller_params())
         except ValueError as err:

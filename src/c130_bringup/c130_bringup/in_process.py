@@ -19,4 +19,5 @@ def simulate_trial(condition: Condition, fault: int, plant_seed: int, controller
                                 **condition.controller_params())
     return simulate(controller, model.Leak(fault, leak_constant),
                     NoiseSpec(condition.noise, condition.noise_mode), plant_seed,
-                    controller_seed, condition.dt)
+                    controller_seed, condition.dt, condition.detection_delay,
+                    condition.diagnosed_fault)

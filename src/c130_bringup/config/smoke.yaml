@@ -1,6 +1,7 @@
 # A campaign small enough for the tests: every controller, a noisy condition in each noise
 # semantics, a two-point noise sweep (all_open) and density sweep (MPC), a half-second
-# step (dt for the plant and the controller alike), two trials each, faults in order.
+# step (dt for the plant and the controller alike), a late and wrong diagnosis, two trials
+# each, faults in order.
 trials: 2
 seed: 3
 faults: [1, 2, 3, 4, 5, 6]
@@ -16,3 +17,4 @@ conditions:
   - {controller: mpc}
   - {controller: mpc, density: 0.5}
   - {controller: mpc, noise: 0.02, dt: 0.5}
+  - {controller: mpc, detection_delay: 3, diagnosed_fault: 2}

@@ -93,3 +93,15 @@ def test_the_identity_resolves_every_parameter_of_every_node(tmp_path):
         "condition 00_mpc_sigma0_sensor_rho1 -> 00_mpc_sigma0_sensor_rho1_horizon2",
         "nodes.mpc.horizon 1 -> 2"]
     assert identity_changes(None, identity) == ["no identity recorded"]
+
+
+def test_a_late_or_wrong_diagnosis_is_the_fault_injectors_for_every_controller(tmp_path):
+    campaign = load(tmp_path, "conditions:\n  - {controller: mpc, detection_delay: 5, "
+                              "diagnosed_fault: 3}\n  - {command: 'python3 n.py', "
+                              "detection_delay: 2}\n")
+    mpc, external = campaign.conditions
+    injector = mpc.node_parameters(0, [1], "random")["fault_injector"]
+    assert (injector["detection_delay"], injector["diagnosed_fault"]) == (5, 3)
+    assert mpc.name.endswith("_delay5_diagnosed3") and external.detection_delay == 2
+    with pytest.raises(ConfigError, match=r"diagnosed_fault: 7 is outside \[-1, 6\]"):
+        load(tmp_path, "conditions:\n  - {controller: mpc, diagnosed_fault: 7}\n")

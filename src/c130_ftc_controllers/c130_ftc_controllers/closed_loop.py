@@ -15,6 +15,7 @@ import numpy as np
 
 from c130_fuel_sim import model
 from c130_fuel_sim.plant import FuelPlant, NoiseSpec, run_trial
+from c130_fuel_sim.scenarios import diagnosed
 
 from .controller import Controller, Decision, trial_seed
 
@@ -34,10 +35,13 @@ class ClosedLoopRun:
 
 def simulate(controller: Controller, leak: model.Leak, noise: NoiseSpec = NoiseSpec(),
              plant_seed: int = 0, controller_seed: int = 0, dt: float = 1.0,
-             detection_delay: int = 0) -> ClosedLoopRun:
+             detection_delay: int = 0, diagnosed_fault: int = -1) -> ClosedLoopRun:
+    """``diagnosed_fault``: -1 tells the controller the true fault; 0-6 tells it this one
+    (the fault injector's parameters of the same names)."""
     controller.reset(trial_seed(controller_seed, plant_seed))
-    controller.diagnose(model.Leak(leak.fault, leak.leak_constant,
-                                   leak.onset_step + detection_delay))
+    told = diagnosed(leak, diagnosed_fault)
+    controller.diagnose(model.Leak(told.fault, told.leak_constant,
+                                   told.onset_step + detection_delay))
     decisions, times = [], []
 
     def policy(measured, step_index):

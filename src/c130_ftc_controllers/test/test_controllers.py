@@ -180,3 +180,14 @@ def test_any_controller_runs_in_the_environment_as_it_runs_on_the_plant(kind):
     trial = simulate(registry.build(kind), model.Leak(4), NoiseSpec(0.02), plant_seed=9)
     np.testing.assert_array_equal(episode["true_levels"], trial.true_levels)
     assert list(episode["actions"]) == [d.action for d in trial.decisions]
+
+
+def test_a_wrong_diagnosis_makes_the_controller_predict_another_leak():
+    right = simulate(registry.build("mpc"), model.Leak(1), plant_seed=2)
+    controller = registry.build("mpc")
+    wrong = simulate(controller, model.Leak(1), plant_seed=2, diagnosed_fault=6)
+    assert controller.predict.leak == model.Leak(6)
+    assert not np.array_equal(right.valves, wrong.valves)
+    late = registry.build("mpc")
+    simulate(late, model.Leak(1), plant_seed=2, detection_delay=4)
+    assert late.diagnosis.onset_step == 4 and late.predict.leak == model.Leak(1)

@@ -13,7 +13,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 
 from . import contract, model, parameters
 from .node_support import ContractNode, declare_params, run_node
-from .scenarios import FaultDraw
+from .scenarios import FaultDraw, diagnosed
 
 PARAMETERS = parameters.FAULT_INJECTOR
 
@@ -47,8 +47,10 @@ class FaultInjectorNode(ContractNode):
         stamp = self.get_clock().now().to_msg()
         self.leak_pub.publish(contract.leak_msg(stamp, leak, self.scenario_id))
         effective = leak.onset_step + self._param("detection_delay")
-        self.diagnosis_pub.publish(contract.diagnosis_msg(stamp, leak, effective, self.scenario_id))
-        summary = f"scenario {self.scenario_id}: fault {leak.fault} ({leak.tank})"
+        told = diagnosed(leak, self._param("diagnosed_fault"))
+        self.diagnosis_pub.publish(contract.diagnosis_msg(stamp, told, effective, self.scenario_id))
+        summary = f"scenario {self.scenario_id}: fault {leak.fault} ({leak.tank})" + (
+            f", diagnosed as {told.fault} ({told.tank})" if told != leak else "")
         self.get_logger().info(summary)
         return summary
 

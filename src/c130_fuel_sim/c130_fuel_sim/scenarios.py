@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import model
+
 DRAWS = ("fixed", "random", "sequential")
 
 
@@ -26,3 +28,11 @@ class FaultDraw:
         if self.draw == "sequential":
             return self.faults[(self.draws - 1) % len(self.faults)]
         return self.fault
+
+
+def diagnosed(leak: model.Leak, diagnosed_fault: int = -1) -> model.Leak:
+    """What the diagnoser tells the controllers: the true leak (``diagnosed_fault`` -1), or
+    another tank with the same leak constant, as a diagnoser that confuses tanks would."""
+    if diagnosed_fault < 0:
+        return leak
+    return model.Leak(diagnosed_fault, leak.leak_constant, leak.onset_step)
