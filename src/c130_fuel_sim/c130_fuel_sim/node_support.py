@@ -147,6 +147,16 @@ def _widen_integer_override(node: Node, param: Param) -> None:
                                                           float(override.value))
 
 
+def shutdown() -> None:
+    """``rclpy.try_shutdown()``, which can still raise when a signal's handler shuts the
+    context down between its check and its shutdown: that is the stop we wanted."""
+    try:
+        rclpy.try_shutdown()
+    except Exception:
+        if rclpy.ok():
+            raise
+
+
 def build_node(make_node: Callable[[], Node], name: str) -> Node:
     """``make_node()``, or, on a ParameterError, its sentence on stderr and exit code 2."""
     try:
@@ -155,7 +165,7 @@ def build_node(make_node: Callable[[], Node], name: str) -> Node:
         return node
     except ParameterError as err:
         print(f"[{name}] {err}", file=sys.stderr)
-        rclpy.try_shutdown()
+        shutdown()
         sys.exit(2)
 
 
@@ -166,7 +176,7 @@ def run_node(make_node: Callable[[], Node], name: str, args=None) -> None:
     try:
         node = build_node(make_node, name)
     except (KeyboardInterrupt, ExternalShutdownException):
-        rclpy.try_shutdown()
+        shutdown()
         return
     except Exception:
         if not rclpy.ok():  # a signal shut the context down while the node was being built
@@ -183,4 +193,4 @@ def run_node(make_node: Callable[[], Node], name: str, args=None) -> None:
         # (rclpy raises RCLError then, not ExternalShutdownException): a normal stop.
     finally:
         node.destroy_node()
-        rclpy.try_shutdown()
+        shutdown()
