@@ -193,9 +193,13 @@ def identity_changes(old: dict | None, new: dict) -> list[str]:
                     for k, v in flat(item, f"{prefix}{key}.").items()}
         return {prefix[:-1]: value}
 
+    def shown(value) -> str:  # a digest or revision by its first 12 digits, as git does
+        text = str(value)
+        return text[:12] if re.fullmatch(r"[0-9a-f]{20,}(-dirty)?", text) else text
+
     before, after = flat(old), flat(new)
     keys = sorted(set(before) | set(after), key=lambda k: (k.count("."), k))  # top level first
-    return [f"{key} {before.get(key, '(none)')} -> {after.get(key, '(none)')}"
+    return [f"{key} {shown(before.get(key, '(none)'))} -> {shown(after.get(key, '(none)'))}"
             for key in keys if before.get(key) != after.get(key)]
 
 

@@ -105,3 +105,10 @@ def test_a_late_or_wrong_diagnosis_is_the_fault_injectors_for_every_controller(t
     assert mpc.name.endswith("_delay5_diagnosed3") and external.detection_delay == 2
     with pytest.raises(ConfigError, match=r"diagnosed_fault: 7 is outside \[-1, 6\]"):
         load(tmp_path, "conditions:\n  - {controller: mpc, diagnosed_fault: 7}\n")
+
+
+def test_revisions_and_digests_are_shown_by_their_first_twelve_digits():
+    old, new = {"version": {"git": "b" * 40}}, {"version": {"git": "a" * 40 + "-dirty"}}
+    assert identity_changes(old, new) == ["version.git bbbbbbbbbbbb -> aaaaaaaaaaaa"]
+    assert identity_changes({"command": "python3 a.py"}, {"command": "python3 b.py"}) == [
+        "command python3 a.py -> python3 b.py"]
