@@ -5,6 +5,7 @@ import threading
 from pathlib import Path
 
 import numpy as np
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
@@ -49,15 +50,25 @@ class Publisher(Node):
 
 
 class Collector(Node):
-    """Keeps every message of the JointState topics it is given, in arrival order."""
+    """Keeps every message of the JointState topics it is given, in arrival order, and
+    counts the publishers each reader has matched (ever): on the open, volatile topics a
+    message published before its reader matched is never delivered, so a test waits for
+    the match itself, not for the graph to list the publisher."""
 
     def __init__(self, topics=(contract.DECISIONS, contract.VALVE_CMD, contract.VALVES),
                  **kwargs):
         super().__init__("test_collector", **kwargs)
         self.messages: dict[str, list[JointState]] = {topic: [] for topic in topics}
-        self.subs = [self.create_subscription(JointState, topic, self.messages[topic].append,
-                                              contract.complete_reader_qos(topic))
-                     for topic in topics]
+        self.matched: dict[str, int] = {topic: 0 for topic in topics}
+        self.subs = [self.create_subscription(
+            JointState, topic, self.messages[topic].append, contract.complete_reader_qos(topic),
+            event_callbacks=SubscriptionEventCallbacks(matched=self._on_matched(topic)))
+            for topic in topics]
+
+    def _on_matched(self, topic):
+        def matched(info):
+            self.matched[topic] = info.total_count
+        return matched
 
 
 def processes_mentioning(text: str) -> list[str]:

@@ -29,10 +29,13 @@ def in_process(kind, fault, plant_seed):
 
 
 def launch_controller(launch, collector, kind, params=None):
-    """Start a controller node and wait until its command publisher is in the graph."""
+    """Start a controller node and wait until the collector has matched its command and
+    decision publishers."""
+    before = dict(collector.matched)
     node = launch("c130_ftc_controllers", kind, params)
-    before = collector.subs[1].get_publisher_count()
-    assert wait_for(lambda: collector.subs[1].get_publisher_count() > before, 20.0), kind
+    assert wait_for(lambda: all(collector.matched[topic] > before[topic]
+                                for topic in (contract.VALVE_CMD, contract.DECISIONS)),
+                    20.0), kind
     return node
 
 
