@@ -27,6 +27,7 @@ setup(
             "campaign = c130_bringup.campaign:main",
             "replay = c130_bringup.replay:main",
             "evaluate = c130_bringup.evaluate:main",
+            "best_achievable = c130_bringup.best_achievable:main",
         ],
     },
 )

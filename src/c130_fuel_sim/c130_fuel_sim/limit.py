@@ -1,0 +1,124 @@
+"""The limit no controller can beat: the lowest maximum imbalance any valve sequence
+reaches on the noiseless model, with the lowest total imbalance as the second criterion.
+
+A trial is 25-31 steps of 64 actions, far too many sequences to enumerate, so the search
+is a beam search over whole trials: at every step each kept state is advanced by all 64
+actions at once (``model.step`` broadcasts), children that reach the same levels are
+merged (the dynamics depend on the levels alone, so only the best history of a state
+matters), and the ``beam`` children best by (running maximum, running total) are kept.
+Every answer is a real valve sequence, replayed through ``model.step`` to check it, so it
+is achievable: an upper bound on the limit. ``max_lower_bound`` enumerates every sequence
+of the first steps, which no trial can do better than; on this plant it meets the beam's
+maximum for every fault (the worst imbalance comes in the first two steps, before any
+valve setting can have moved fuel across), so the maximum is exact and only the total,
+the second criterion, is a beam result. On a horizon short enough to enumerate
+(``horizon``), ``exhaustive`` is the exact answer to hold the beam against.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import model
+
+#: Levels equal to this many decimals are one state when the beam merges children.
+MERGE_DECIMALS = 9
+DEFAULT_BEAM = 1024
+
+
+@dataclass(frozen=True)
+class Limit:
+    fault: int
+    max_imbalance: float
+    total_imbalance: float
+    actions: tuple[int, ...]
+    """The valve sequence (action numbers) that reaches it."""
+
+
+def _rank(running_max, running_total, beam):
+    """Indices of the ``beam`` best (max first, total second), best first."""
+    order = np.lexsort((running_total, running_max))
+    return order[:beam]
+
+
+def search(leak: model.Leak, beam: int = DEFAULT_BEAM, dt: float = 1.0,
+           horizon: int | None = None) -> Limit:
+    """The best valve sequence the beam finds for a trial with ``leak``: until the trial's
+    end test, or over the first ``horizon`` steps when given (a shorter problem)."""
+    if beam < 1:
+        raise ValueError(f"beam must be >= 1, not {beam}")
+    levels = model.initial_levels()[None, :]
+    running_max = model.imbalance(levels)
+    running_total = np.zeros(1)
+    paths = np.zeros((1, 0), dtype=int)
+    best: tuple[float, float, tuple[int, ...]] | None = None
+    n_actions = len(model.ACTIONS)
+    step = 0
+    while len(levels) and (horizon is None or step < horizon):
+        children = model.step(levels[:, None, :], model.ACTIONS[None, :, :],
+                              leak.drain(step), dt).reshape(-1, model.N_TANKS)
+        parent = np.repeat(np.arange(len(levels)), n_actions)
+        d_before = model.imbalance(levels)[parent]
+        d_after = model.imbalance(children)
+        child_max = np.maximum(running_max[parent], d_after)
+        child_total = running_total[parent] + (d_before + d_after) / 2.0
+        child_paths = np.hstack([paths[parent], np.tile(np.arange(n_actions),
+                                                        len(levels))[:, None]])
+        step += 1
+        ended = model.is_terminal(children)
+        if horizon is not None and step == horizon:
+            ended = np.ones_like(ended)
+        if ended.any():
+            i = _rank(child_max[ended], child_total[ended], 1)[0]
+            found = (float(child_max[ended][i]), float(child_total[ended][i]),
+                     tuple(int(a) for a in child_paths[ended][i]))
+            if best is None or found[:2] < best[:2]:
+                best = found
+        going = ~ended
+        if best is not None:  # a state already worse than a finished trial cannot win
+            going &= (child_max < best[0]) | ((child_max == best[0])
+                                              & (child_total < best[1]))
+        children, child_max = children[going], child_max[going]
+        child_total, child_paths = child_total[going], child_paths[going]
+        order = np.lexsort((child_total, child_max))  # best first, so unique keeps it
+        _, first = np.unique(np.round(children[order], MERGE_DECIMALS), axis=0,
+                             return_index=True)
+        keep = order[np.sort(first)][:beam]
+        levels, running_max = children[keep], child_max[keep]
+        running_total, paths = child_total[keep], child_paths[keep]
+    if best is None:
+        raise RuntimeError("the search ended no trial")
+    return Limit(leak.fault, best[0], best[1], best[2])
+
+
+def replay(leak: model.Leak, actions, dt: float = 1.0) -> np.ndarray:
+    """The true levels of the noiseless trial that applies ``actions`` in turn."""
+    levels = [model.initial_levels()]
+    for step, action in enumerate(actions):
+        levels.append(model.step(levels[-1], model.ACTIONS[action], leak.drain(step), dt))
+    return np.array(levels)
+
+
+def exhaustive(leak: model.Leak, horizon: int, dt: float = 1.0) -> tuple[float, float]:
+    """(max, total) imbalance of the best of all 64**horizon sequences over the first
+    ``horizon`` steps: the exact answer, for horizons short enough to enumerate."""
+    levels = model.initial_levels()[None, :]
+    series = [model.imbalance(levels)]
+    for step in range(horizon):
+        levels = model.step(levels[:, None, :], model.ACTIONS[None, :, :],
+                            leak.drain(step), dt).reshape(-1, model.N_TANKS)
+        series = [np.repeat(s, len(model.ACTIONS)) for s in series]
+        series.append(model.imbalance(levels))
+    series = np.array(series)
+    worst = series.max(axis=0)
+    total = ((series[1:] + series[:-1]) / 2.0).sum(axis=0)
+    i = np.lexsort((total, worst))[0]
+    return float(worst[i]), float(total[i])
+
+
+def max_lower_bound(leak: model.Leak, horizon: int = 2, dt: float = 1.0) -> float:
+    """No valve sequence keeps the maximum imbalance of a whole trial below this: its first
+    ``horizon`` steps are one of the sequences ``exhaustive`` enumerates. Where it equals
+    the search's maximum, that maximum is exact, not just achievable."""
+    return exhaustive(leak, horizon, dt)[0]
