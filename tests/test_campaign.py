@@ -70,7 +70,8 @@ def test_bags_open_with_rosbags_and_decode_to_what_was_published(smoke):
         theirs = [(c.topic, t, TYPESTORE.deserialize_cdr(raw, c.msgtype))
                   for c, t, raw in reader.messages()]
         assert reader.message_count == len(ours)
-    assert set(connections) == set(contract.TOPICS)
+    # a channel per topic that carried a message: this condition has no estimator
+    assert set(connections) == set(contract.TOPICS) - {contract.ESTIMATED_LEVELS}
     for (topic, stamp, mine), (their_topic, their_stamp, other) in zip(ours, theirs):
         assert (topic, stamp) == (their_topic, their_stamp)
         if topic in (contract.LEVELS, contract.TRUE_LEVELS, contract.VALVE_CMD):

@@ -22,6 +22,7 @@ setup(
     tests_require=["pytest"],
     entry_points={
         "console_scripts": [
+            "estimator = c130_ftc_controllers.estimator_node:main",
             "controller = c130_ftc_controllers.controller_node:main",
             "mpc = c130_ftc_controllers.controller_node:main_mpc",
             "offline_rl = c130_ftc_controllers.controller_node:main_offline_rl",

@@ -10,6 +10,7 @@ and the fault set. Every mistake in the file is one ConfigError naming its place
       - {controller: mpc, noise: 0.05, noise_mode: sensor, density: 0.5}
       - {controller: online_rl, noise: 0.0, density: 0.2, epsilon: 0.2, trials: 10}
       - {controller: mpc, dt: 0.5}   # dt: the plant's and the controller's, always both
+      - {controller: mpc, noise: 0.1, estimator: kalman}   # MPC acts on the filter's estimate
 
 Every condition of a campaign sees the same seeds, so the same fault sequence and the same
 plant noise draws (common random numbers): differences between conditions are the
@@ -26,22 +27,28 @@ from pathlib import Path
 
 import yaml
 
-from c130_fuel_sim import parameters
+from c130_fuel_sim import parameters, protocol
 from c130_fuel_sim.plant import NOISE_MODES
 from c130_fuel_sim.scenarios import FaultDraw
 from c130_ftc_controllers import registry
+from c130_ftc_controllers.estimator import ESTIMATOR
 
 from .version import project_version
 
 FAULT_DRAWS = ("random", "sequential")
 #: Controller parameters a condition sets through its own fields, for every node at once.
-CONDITION_SET = {"noise_sigma", "noise_mode", "dt"}
+CONDITION_SET = {"noise_sigma", "noise_mode", "dt", "measurement_topic"}
+#: What may stand between the sensors and the controller: ``kalman`` starts the estimator
+#: node (tuned to the condition's noise) and points the controller at its estimates.
+ESTIMATORS = ("none", "kalman")
 #: What the diagnoser does in a condition (for every kind of controller).
 DIAGNOSIS_FIELDS = ("detection_delay", "diagnosed_fault")
-CONDITION_FIELDS = ("controller", "noise", "noise_mode", "density", "dt", "trials",
+CONDITION_FIELDS = ("controller", "noise", "noise_mode", "density", "dt", "trials", "estimator",
                     *DIAGNOSIS_FIELDS)
-#: What a condition with ``command`` may hold: its node takes none of our parameters.
-COMMAND_FIELDS = ("command", "label", "noise", "noise_mode", "dt", "trials", *DIAGNOSIS_FIELDS)
+#: What a condition with ``command`` may hold: its node takes none of our parameters (with
+#: an estimator, /fuel/estimated_levels is there for it to read).
+COMMAND_FIELDS = ("command", "label", "noise", "noise_mode", "dt", "trials", "estimator",
+                  *DIAGNOSIS_FIELDS)
 #: Wall seconds the plant waits for a command in a campaign before it holds the valves.
 COMMAND_TIMEOUT = 10.0
 TOP_FIELDS = ("trials", "seed", "faults", "fault_draw", "conditions")
@@ -78,6 +85,8 @@ class Condition:
     """Steps from the leak's onset to the diagnosis reaching the controller."""
     diagnosed_fault: int = -1
     """The fault the diagnosis names: -1 the true one, 0-6 this one (a wrong diagnosis)."""
+    estimator: str = "none"
+    """``ESTIMATORS``: what the controller's measurements go through first."""
 
     @property
     def external(self) -> bool:
@@ -89,6 +98,7 @@ class Condition:
         step = f"_dt{self.dt:g}" if self.dt != 1.0 else ""
         step += f"_delay{self.detection_delay}" if self.detection_delay else ""
         step += f"_diagnosed{self.diagnosed_fault}" if self.diagnosed_fault >= 0 else ""
+        step += f"_{self.estimator}" if self.estimator != "none" else ""
         return (f"{self.index:02d}_{self.controller}_sigma{self.noise:g}_{self.noise_mode}"
                 f"_rho{self.density:g}{step}{extra}")
 
@@ -100,6 +110,8 @@ class Condition:
             return {}
         values = {"noise_sigma": self.noise, "noise_mode": self.noise_mode, "dt": self.dt,
                   **dict(self.params)}
+        if self.estimator != "none":
+            values["measurement_topic"] = protocol.ESTIMATED_LEVELS
         if "density" in registry.defaults(self.controller):
             values["density"] = self.density
         return values
@@ -115,9 +127,17 @@ class Condition:
                                "detection_delay": self.detection_delay,
                                "diagnosed_fault": self.diagnosed_fault},
         }
+        if self.estimator != "none":
+            nodes["estimator"] = self.estimator_params()
         if not self.external:
             nodes[self.controller] = {"seed": seed, **self.controller_params()}
         return nodes
+
+    def estimator_params(self) -> dict:
+        """The filter tuned to the condition's noise, as its designer would tune it to the
+        sensors' and the airframe's specification."""
+        sensor = self.noise if self.noise_mode == "sensor" else 0.0
+        return {"sensor_noise_sigma": sensor, "process_noise_sigma": self.noise - sensor}
 
     def describe(self) -> dict:
         """The condition's fields, as trials.csv and the bags' custom_data carry them."""
@@ -128,7 +148,7 @@ class Condition:
                 "dt": self.dt, "epsilon": values.get("epsilon", ""),
                 "horizon": values.get("horizon", ""), "command": self.command,
                 "detection_delay": self.detection_delay, "diagnosed_fault": self.diagnosed_fault,
-                **{key: value for key, value in self.params}}
+                "estimator": self.estimator, **{key: value for key, value in self.params}}
 
 
 @dataclass(frozen=True)
@@ -155,7 +175,8 @@ def condition_identity(condition: Condition, seed: int, faults, fault_draw: str,
     faults and fault draw, and the project's version. A kept result is one whose identity
     is unchanged."""
     nodes = condition.node_parameters(seed, faults, fault_draw, command_timeout)
-    tables = {"plant": parameters.PLANT, "fault_injector": parameters.FAULT_INJECTOR}
+    tables = {"plant": parameters.PLANT, "fault_injector": parameters.FAULT_INJECTOR,
+              "estimator": ESTIMATOR}
     if not condition.external:
         tables[condition.controller] = registry.parameters(condition.controller)
     identity = {"condition": condition.name, "controller": condition.controller,
@@ -302,13 +323,18 @@ def load_campaign(path) -> Campaign:
             fail(at + ("noise_mode",), f"{noise_mode!r} is not one of {', '.join(NOISE_MODES)}")
         dt = float(number(entry.get("dt", 1.0), at + ("dt",), *registry.COMMON_DT.bounds))
         count = number(entry.get("trials", trials), at + ("trials",), 1, 100_000, integral=True)
-        diagnosis = {"detection_delay": number(entry.get("detection_delay", 0),
+        # what surrounds the controller: the diagnoser and the estimator
+        context = {"detection_delay": number(entry.get("detection_delay", 0),
                                                at + ("detection_delay",), 0, 100_000, True),
                      "diagnosed_fault": number(entry.get("diagnosed_fault", -1),
-                                               at + ("diagnosed_fault",), -1, 6, True)}
+                                               at + ("diagnosed_fault",), -1, 6, True),
+                     "estimator": entry.get("estimator", "none")}
+        if context["estimator"] not in ESTIMATORS:
+            fail(at + ("estimator",), f"{context['estimator']!r} is not one of "
+                 f"{', '.join(ESTIMATORS)}")
         if "command" in entry:
             conditions.append(replace(_command_condition(
-                index, entry, at, fail, float(noise), noise_mode, dt, count), **diagnosis))
+                index, entry, at, fail, float(noise), noise_mode, dt, count), **context))
             continue
         if "controller" not in entry:
             fail(at, "missing 'controller' (or 'command', for a node of your own)")
@@ -341,7 +367,7 @@ def load_campaign(path) -> Campaign:
                 fail(at + (key,), str(err).replace("parameter ", "", 1))
             params[key] = value
         condition = Condition(index, kind, float(noise), noise_mode, float(density), count,
-                              tuple(sorted(params.items())), dt, **diagnosis)
+                              tuple(sorted(params.items())), dt, **context)
         try:
             registry.build(kind, **condition.controller_params())
         except ValueError as err:

@@ -99,6 +99,8 @@ class Graph:
             "plant": _write_params(params_dir / "plant.yaml", "plant", nodes["plant"]),
             "fault_injector": _write_params(params_dir / "fault_injector.yaml",
                                             "fault_injector", nodes["fault_injector"]),
+            "estimator": None if condition.estimator == "none" else _write_params(
+                params_dir / "estimator.yaml", "estimator", nodes["estimator"]),
             "controller": None if condition.external else _write_params(
                 params_dir / f"{condition.controller}.yaml", condition.controller,
                 nodes[condition.controller]),
@@ -157,6 +159,9 @@ class Graph:
         self._node("plant", "c130_fuel_sim", "plant", self.params["plant"])
         self._node("fault_injector", "c130_fuel_sim", "fault_injector",
                    self.params["fault_injector"])
+        if self.params["estimator"]:
+            self._node("estimator", "c130_ftc_controllers", "estimator",
+                       self.params["estimator"])
         self._start_controller()
         self.session = RosSession(self.domain_id)
         self.client = self.session.add(TrialClient, node_name=f"trial_client_{self.domain_id}")
@@ -203,7 +208,8 @@ class Graph:
     def dead(self) -> dict[str, int]:
         return {role: node.poll() for role, node in self.nodes.items() if node.poll() is not None}
 
-    def _check_alive(self, roles=("plant", "fault_injector", "recorder", "controller")) -> None:
+    def _check_alive(self, roles=("plant", "fault_injector", "estimator", "recorder",
+                                  "controller")) -> None:
         dead = {role: code for role, code in self.dead().items() if role in roles}
         if dead:
             role, code = next(iter(dead.items()))
@@ -223,7 +229,7 @@ class Graph:
                     self.session.close()
             finally:
                 self.session = None
-                for role in ("controller", "fault_injector", "plant", "recorder"):
+                for role in ("controller", "estimator", "fault_injector", "plant", "recorder"):
                     if role in self.nodes:
                         self.nodes[role].stop()
 
@@ -237,11 +243,11 @@ class Graph:
                 self._wait_controller(connected)
             except TrialError as err:
                 raise GraphFailed(str(err)) from None
-        self._check_alive(("plant", "fault_injector"))
+        self._check_alive(("plant", "fault_injector", "estimator"))
         try:
             started = self.client.start_trial()
         except TrialError as err:
-            self._check_alive(("plant", "fault_injector"))
+            self._check_alive(("plant", "fault_injector", "estimator"))
             raise GraphFailed(str(err)) from None
         trial = int(started["trial"])
         deadline = time.monotonic() + timeout
@@ -256,7 +262,7 @@ class Graph:
                 ended = self.client.wait_trial_end(trial, timeout=0.5)
                 break
             except TrialError:
-                self._check_alive(("plant",))
+                self._check_alive(("plant", "estimator"))
                 if time.monotonic() > deadline:
                     raise GraphFailed(f"trial {trial} did not end within {timeout} s") from None
         result = metrics.trial_metrics(self.client.trial_levels(trial))

@@ -3,10 +3,11 @@ this process by the one in-process harness. A lockstep trial through DDS gives e
 this trajectory."""
 from __future__ import annotations
 
-from c130_fuel_sim import model
+from c130_fuel_sim import model, parameters
 from c130_fuel_sim.plant import NoiseSpec
 from c130_ftc_controllers import registry
 from c130_ftc_controllers.closed_loop import ClosedLoopRun, simulate
+from c130_ftc_controllers.estimator import ESTIMATOR, EstimatorConfig, LevelEstimator
 
 from .experiment import Condition
 
@@ -17,7 +18,11 @@ def simulate_trial(condition: Condition, fault: int, plant_seed: int, controller
     trial number) and the controller seeded as its node seeds itself."""
     controller = registry.build(condition.controller, seed=controller_seed,
                                 **condition.controller_params())
+    estimator = None
+    if condition.estimator != "none":
+        values = parameters.resolve(ESTIMATOR, condition.estimator_params())
+        estimator = LevelEstimator(EstimatorConfig.from_values(values, condition.dt))
     return simulate(controller, model.Leak(fault, leak_constant),
                     NoiseSpec(condition.noise, condition.noise_mode), plant_seed,
                     controller_seed, condition.dt, condition.detection_delay,
-                    condition.diagnosed_fault)
+                    condition.diagnosed_fault, estimator)

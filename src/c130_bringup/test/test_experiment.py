@@ -112,3 +112,21 @@ def test_revisions_and_digests_are_shown_by_their_first_twelve_digits():
     assert identity_changes(old, new) == ["version.git bbbbbbbbbbbb -> aaaaaaaaaaaa"]
     assert identity_changes({"command": "python3 a.py"}, {"command": "python3 b.py"}) == [
         "command python3 a.py -> python3 b.py"]
+
+
+def test_an_estimator_starts_tuned_to_the_noise_and_feeds_the_controller(tmp_path):
+    campaign = load(tmp_path, "conditions:\n  - {controller: mpc, noise: 0.1, estimator: "
+                              "kalman}\n  - {controller: mpc, noise: 0.05, noise_mode: "
+                              "process, estimator: kalman}\n  - {controller: mpc}\n")
+    sensor, process, plain = campaign.conditions
+    nodes = sensor.node_parameters(0, [1], "random")
+    assert nodes["estimator"] == {"sensor_noise_sigma": 0.1, "process_noise_sigma": 0.0}
+    assert nodes["mpc"]["measurement_topic"] == "/fuel/estimated_levels"
+    assert process.estimator_params() == {"sensor_noise_sigma": 0.0, "process_noise_sigma": 0.05}
+    assert "estimator" not in plain.node_parameters(0, [1], "random")
+    assert sensor.name.endswith("_kalman") and sensor.describe()["estimator"] == "kalman"
+    assert campaign.identity(sensor)["nodes"]["estimator"]["model_error_std"] == 0.05
+    with pytest.raises(ConfigError, match=r"conditions\[0\].estimator: 'ukf' is not one of"):
+        load(tmp_path, "conditions:\n  - {controller: mpc, estimator: ukf}\n")
+    with pytest.raises(ConfigError, match=r"mpc has no parameter 'measurement_topic'"):
+        load(tmp_path, "conditions:\n  - {controller: mpc, measurement_topic: /x}\n")

@@ -18,6 +18,7 @@ from c130_fuel_sim.plant import FuelPlant, NoiseSpec, run_trial
 from c130_fuel_sim.scenarios import diagnosed
 
 from .controller import Controller, Decision, trial_seed
+from .estimator import LevelEstimator
 
 
 @dataclass
@@ -25,7 +26,9 @@ class ClosedLoopRun:
     true_levels: np.ndarray
     """(K + 1, 6): the initial state and every state after it."""
     measured_levels: np.ndarray
-    """(K, 6): what the controller was shown at each step."""
+    """(K, 6): what the sensors read at each step."""
+    shown_levels: np.ndarray
+    """(K, 6): what the controller was shown: the measurement, or the estimate of it."""
     valves: np.ndarray
     """(K, 6): the configuration applied at each step."""
     decisions: list[Decision]
@@ -35,23 +38,32 @@ class ClosedLoopRun:
 
 def simulate(controller: Controller, leak: model.Leak, noise: NoiseSpec = NoiseSpec(),
              plant_seed: int = 0, controller_seed: int = 0, dt: float = 1.0,
-             detection_delay: int = 0, diagnosed_fault: int = -1) -> ClosedLoopRun:
+             detection_delay: int = 0, diagnosed_fault: int = -1,
+             estimator: LevelEstimator | None = None) -> ClosedLoopRun:
     """``diagnosed_fault``: -1 tells the controller the true fault; 0-6 tells it this one
-    (the fault injector's parameters of the same names)."""
+    (the fault injector's parameters of the same names). With an ``estimator`` the
+    controller is shown its estimate of each measurement, as the estimator node does."""
     controller.reset(trial_seed(controller_seed, plant_seed))
     told = diagnosed(leak, diagnosed_fault)
-    controller.diagnose(model.Leak(told.fault, told.leak_constant,
-                                   told.onset_step + detection_delay))
-    decisions, times = [], []
+    known = model.Leak(told.fault, told.leak_constant, told.onset_step + detection_delay)
+    controller.diagnose(known)
+    if estimator is not None:
+        estimator.reset()
+        estimator.diagnose(known)
+    plant = FuelPlant(noise=noise, dt=dt, leak=leak, seed=plant_seed)
+    decisions, times, shown = [], [], []
 
     def policy(measured, step_index):
+        shown.append(measured if estimator is None
+                     else estimator.estimate(measured, plant.valves, step_index))
         started = time.perf_counter()
-        decisions.append(controller.act(measured, step_index))
+        decisions.append(controller.act(shown[-1], step_index))
         times.append((time.perf_counter() - started) * 1e3)
         return decisions[-1].valves
 
-    run = run_trial(FuelPlant(noise=noise, dt=dt, leak=leak, seed=plant_seed), policy)
-    return ClosedLoopRun(run["true_levels"], run["measured_levels"], run["valves"], decisions,
+    run = run_trial(plant, policy)
+    return ClosedLoopRun(run["true_levels"], run["measured_levels"],
+                         np.array(shown).reshape(-1, model.N_TANKS), run["valves"], decisions,
                          np.array(times))
 
 

@@ -60,8 +60,8 @@ class ControllerNode(ContractNode):
                                                   contract.STREAM_QOS)
         self.refusal_pub = self.create_publisher(DiagnosticArray, contract.DIAGNOSTICS,
                                                  contract.EVENT_QOS)
-        self.create_subscription(JointState, contract.LEVELS, self._on_levels,
-                                 contract.NEWEST_QOS)
+        self.create_subscription(JointState, self.get_parameter("measurement_topic").value,
+                                 self._on_levels, contract.NEWEST_QOS)
         self.create_subscription(DiagnosticArray, contract.DIAGNOSIS, self._on_diagnosis,
                                  contract.LATCHED_QOS)
         self.create_subscription(DiagnosticArray, contract.TRIAL_EVENTS, self._on_event,

@@ -13,6 +13,7 @@ import importlib.metadata
 from dataclasses import dataclass
 from typing import Callable
 
+from c130_fuel_sim import protocol
 from c130_fuel_sim.parameters import Param
 from c130_fuel_sim.plant import NOISE_MODES, NoiseSpec
 
@@ -29,6 +30,9 @@ COMMON = (
           "the authors' implementation)", bounds=(0.0, 1.0)),
     Param("noise_mode", "sensor", "sensor: noise-free look-ahead; process: noisy look-ahead",
           choices=NOISE_MODES),
+    Param("measurement_topic", protocol.LEVELS, "the levels the controller acts on: the "
+          f"sensors' {protocol.LEVELS}, or the estimator node's {protocol.ESTIMATED_LEVELS}",
+          choices=(protocol.LEVELS, protocol.ESTIMATED_LEVELS)),
 )
 
 

@@ -48,9 +48,9 @@ from sensor_msgs.msg import JointState
 
 from . import model
 from .protocol import *  # noqa: F401,F403  (the names and readers, one import for the nodes)
-from .protocol import (CLOCK, DECISIONS, DIAGNOSIS, DIAGNOSIS_STATUS, DIAGNOSTICS, IMBALANCE,
-                       LEAK, LEAK_STATUS, LEVELS, OPEN_TOPICS, TRIAL_EVENTS, TRUE_LEVELS,
-                       VALVE_CMD, VALVES, sim_time_ns)
+from .protocol import (CLOCK, DECISIONS, DIAGNOSIS, DIAGNOSIS_STATUS, DIAGNOSTICS,
+                       ESTIMATED_LEVELS, IMBALANCE, LEAK, LEAK_STATUS, LEVELS, OPEN_TOPICS,
+                       TRIAL_EVENTS, TRUE_LEVELS, VALVE_CMD, VALVES, sim_time_ns)
 
 STREAM_QOS = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST,
                         reliability=ReliabilityPolicy.RELIABLE,
@@ -95,6 +95,7 @@ TOPICS = {
     DIAGNOSTICS: (DiagnosticArray, EVENT_QOS),
     LEAK: (DiagnosticArray, LATCHED_QOS),
     DIAGNOSIS: (DiagnosticArray, LATCHED_QOS),
+    ESTIMATED_LEVELS: (JointState, STREAM_QOS),
 }
 
 

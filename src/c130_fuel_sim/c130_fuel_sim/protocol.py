@@ -22,8 +22,10 @@ TRIAL_EVENTS = "/trial/events"
 DIAGNOSTICS = "/diagnostics"
 LEAK = "/fuel/leak"
 DIAGNOSIS = "/fuel/diagnosis"
+#: The estimator node's estimate of each measurement (same stamp, trial frame and channels).
+ESTIMATED_LEVELS = "/fuel/estimated_levels"
 CONTRACT_TOPICS = (LEVELS, TRUE_LEVELS, VALVES, IMBALANCE, VALVE_CMD, DECISIONS, CLOCK,
-                   TRIAL_EVENTS, DIAGNOSTICS, LEAK, DIAGNOSIS)
+                   TRIAL_EVENTS, DIAGNOSTICS, LEAK, DIAGNOSIS, ESTIMATED_LEVELS)
 #: Topics any node may publish: a controller of the user's writes the first two, and
 #: /diagnostics is the standard topic every diagnostic_updater writes.
 OPEN_TOPICS = (VALVE_CMD, DECISIONS, DIAGNOSTICS)

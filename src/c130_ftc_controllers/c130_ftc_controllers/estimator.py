@@ -1,0 +1,124 @@
+"""A state estimator for the tank levels: an extended Kalman filter on the plant's own model.
+
+What a control engineer would put between the sensors and a controller. It knows:
+
+- the model (``model.step``), the valves the plant actually applied, the diagnosis the
+  controllers get (a leak from its effective step on), and the step ``dt``;
+- the initial fuel load: a trial starts with every tank full, as an aircraft knows what
+  it was fuelled with, so the prior is exact (``initial_std`` 0) unless told otherwise;
+- the sensor noise model of the plant, multiplicative: ``z_i = L_i g_i`` with
+  ``g_i ~ N(1, sigma)``, so ``z_i - L_i`` has zero mean and variance ``sigma^2 L_i^2``,
+  which the filter takes as ``sigma^2 (x_i^2 + P_ii)`` at its estimate ``x`` (the
+  expectation of ``L_i^2`` under its belief);
+- the process noise of the authors' implementation, multiplicative after each step
+  (variance ``(process_noise_sigma * f(x)_i)^2``), and ``model_error_std``: an absolute
+  per-step standard deviation for what the model cannot know, an undiagnosed leak above
+  all (a leak drains 1/8 of a tank a step before its diagnosis arrives).
+
+The model is piecewise affine in the levels (the pump order, the conduit and the leak are
+linear between the points where a tank runs dry), so the Jacobian is exact almost
+everywhere; it is taken by finite differences of ``model.step`` itself, so the filter can
+never drift from the plant's equations. With a correct, timely diagnosis and sensor noise
+only, the model is exact and the filter could ignore the sensors entirely; the default
+``model_error_std`` keeps it listening to them at a small price in noise (README).
+
+Why not filterpy or pykalman: the filter is fifteen lines of numpy on top of the model;
+filterpy (unreleased since 2018) would add scipy and matplotlib to the default install
+and pykalman is linear-Gaussian only; neither knows a state-dependent measurement noise
+or the plant's model, which is all the work here.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from c130_fuel_sim import model
+from c130_fuel_sim.parameters import Param
+
+#: The estimator node's parameters (ROS-free, as every table). It has no ``dt``: it takes
+#: the plant's from each trial's start event, so it cannot predict another plant.
+ESTIMATOR = (
+    Param("sensor_noise_sigma", 0.0, "sigma of the multiplicative sensor gain N(1, sigma) "
+          "the filter assumes (a campaign sets the condition's)", bounds=(0.0, 1.0)),
+    Param("process_noise_sigma", 0.0, "sigma of the multiplicative process noise after each "
+          "step (the authors' implementation; a campaign sets the condition's)",
+          bounds=(0.0, 1.0)),
+    Param("model_error_std", 0.05, "absolute standard deviation per step of what the model "
+          "does not know (an undiagnosed leak), in level units", bounds=(0.0, 100.0)),
+    Param("initial_std", 0.0, "standard deviation of the initial load about full tanks "
+          "(0: the fuel load is known)", bounds=(0.0, 100.0)),
+)
+
+#: Step of the finite differences that give the model's Jacobian.
+_JACOBIAN_STEP = 1e-6
+
+
+@dataclass(frozen=True)
+class EstimatorConfig:
+    dt: float = 1.0
+    sensor_noise_sigma: float = 0.0
+    process_noise_sigma: float = 0.0
+    model_error_std: float = 0.05
+    initial_std: float = 0.0
+
+    @classmethod
+    def from_values(cls, values: dict, dt: float) -> EstimatorConfig:
+        return cls(dt=dt, **{p.name: values[p.name] for p in ESTIMATOR})
+
+
+class LevelEstimator:
+    """One trial's estimate: ``reset`` at its start, ``diagnose`` as the controllers are
+    told, then ``estimate`` for each measurement in step order."""
+
+    def __init__(self, config: EstimatorConfig = EstimatorConfig()):
+        self.config = config
+        self.reset()
+
+    def reset(self) -> None:
+        self.mean = model.initial_levels()
+        self.cov = np.eye(model.N_TANKS) * self.config.initial_std ** 2
+        self.step_index: int | None = None
+        self.diagnosis: model.Leak | None = None
+
+    def diagnose(self, leak: model.Leak) -> None:
+        """The fault as the controllers know it, from ``leak.onset_step`` on."""
+        self.diagnosis = leak
+
+    def estimate(self, measured, applied_valves, step_index: int) -> np.ndarray:
+        """The levels at ``step_index`` given its measurement and the valves applied in
+        the step(s) since the last estimate (the same valves for each if steps were
+        missed). The first call of a trial corrects the prior of full tanks."""
+        if self.step_index is not None:
+            if step_index <= self.step_index:
+                raise ValueError(f"step {step_index} is not after step {self.step_index}")
+            for step in range(self.step_index, step_index):
+                self._predict(np.asarray(applied_valves, dtype=float), step)
+        self._correct(np.asarray(measured, dtype=float))
+        self.step_index = step_index
+        return self.mean.copy()
+
+    def _predict(self, valves: np.ndarray, step: int) -> None:
+        drain = self.diagnosis.drain(step) if self.diagnosis is not None else None
+        points = self.mean + np.vstack([np.zeros(model.N_TANKS),
+                                        np.eye(model.N_TANKS) * _JACOBIAN_STEP])
+        after = model.step(points, valves, drain, self.config.dt)
+        jacobian = (after[1:] - after[0]).T / _JACOBIAN_STEP
+        self.mean = after[0]
+        noise = self.config.model_error_std ** 2 \
+            + (self.config.process_noise_sigma * self.mean) ** 2
+        if self.diagnosis is not None and self.diagnosis.fault \
+                and step + 1 == self.diagnosis.onset_step:
+            # a late diagnosis: the tank has leaked since some unknown earlier step, so
+            # the model's belief of its level is worth nothing; the sensors say how much
+            noise[self.diagnosis.fault - 1] += self.mean[self.diagnosis.fault - 1] ** 2
+        self.cov = jacobian @ self.cov @ jacobian.T + np.diag(noise)
+
+    def _correct(self, measured: np.ndarray) -> None:
+        sensor = np.diag(self.config.sensor_noise_sigma ** 2
+                         * (self.mean ** 2 + np.diag(self.cov)))
+        gain = self.cov @ np.linalg.pinv(self.cov + sensor)
+        keep = np.eye(model.N_TANKS) - gain
+        self.mean = np.maximum(self.mean + gain @ (measured - self.mean), 0.0)
+        # Joseph form: stays symmetric and positive semi-definite whatever the gain
+        self.cov = keep @ self.cov @ keep.T + gain @ sensor @ gain.T
