@@ -37,6 +37,7 @@ TRIAL_COLUMNS = ("condition", "controller", "noise", "noise_mode", "density", "e
                  "missed_deadlines", "mean_decision_ms", "evaluations_per_step",
                  "mean_response_ms", "max_response_ms", "outcome", "excluded")
 SUMMARY_COLUMNS = ("condition", "controller", "noise", "noise_mode", "density", "epsilon",
+                   "estimator", "detection_delay", "diagnosed_fault",
                    "planned", "trials", "excluded", "excluded_reasons", "max_imbalance_mean",
                    "max_imbalance_ci_low", "max_imbalance_ci_high", "total_imbalance_mean",
                    "total_imbalance_ci_low", "total_imbalance_ci_high", "mean_decision_ms",
@@ -116,7 +117,10 @@ def read_condition(condition_dir: Path) -> tuple[Condition, dict]:
     info = {k: _number(v) for k, v in infos[0].items()}
     condition = Condition(info["condition"], info["controller"], float(info["noise"]),
                           info["noise_mode"], float(info["density"]), info.get("epsilon", ""),
-                          infos[0]["identity_digest"], [])
+                          infos[0]["identity_digest"], [],
+                          estimator=info.get("estimator", "none"),
+                          detection_delay=int(info.get("detection_delay", 0)),
+                          diagnosed_fault=int(info.get("diagnosed_fault", -1)))
     failures = _graph_failures(condition_dir)
     for _, bag in opened:
         for recorded in recorded_trials(bag):
@@ -150,6 +154,8 @@ def summarize(condition: Condition) -> dict:
     row = {"condition": condition.name, "controller": condition.controller,
            "noise": condition.noise, "noise_mode": condition.noise_mode,
            "density": condition.density, "epsilon": condition.epsilon,
+           "estimator": condition.estimator, "detection_delay": condition.detection_delay,
+           "diagnosed_fault": condition.diagnosed_fault,
            "planned": condition.planned if condition.planned is not None else "",
            "trials": len(counted), "excluded": len(condition.trials) - len(counted),
            "excluded_reasons": "; ".join(f"{reason}: {n}" for reason, n in

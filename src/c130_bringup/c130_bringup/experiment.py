@@ -84,7 +84,7 @@ class Condition:
     detection_delay: int = 0
     """Steps from the leak's onset to the diagnosis reaching the controller."""
     diagnosed_fault: int = -1
-    """The fault the diagnosis names: -1 the true one, 0-6 this one (a wrong diagnosis)."""
+    """The fault the diagnosis names: -1 the true one, -2 its neighbour's, 0-6 this one."""
     estimator: str = "none"
     """``ESTIMATORS``: what the controller's measurements go through first."""
 
@@ -97,7 +97,8 @@ class Condition:
         extra = "".join(f"_{key}{_name_part(value)}" for key, value in self.params)
         step = f"_dt{self.dt:g}" if self.dt != 1.0 else ""
         step += f"_delay{self.detection_delay}" if self.detection_delay else ""
-        step += f"_diagnosed{self.diagnosed_fault}" if self.diagnosed_fault >= 0 else ""
+        step += {-1: "", -2: "_diagnosedneighbour"}.get(self.diagnosed_fault,
+                                                        f"_diagnosed{self.diagnosed_fault}")
         step += f"_{self.estimator}" if self.estimator != "none" else ""
         return (f"{self.index:02d}_{self.controller}_sigma{self.noise:g}_{self.noise_mode}"
                 f"_rho{self.density:g}{step}{extra}")
@@ -327,7 +328,7 @@ def load_campaign(path) -> Campaign:
         context = {"detection_delay": number(entry.get("detection_delay", 0),
                                                at + ("detection_delay",), 0, 100_000, True),
                      "diagnosed_fault": number(entry.get("diagnosed_fault", -1),
-                                               at + ("diagnosed_fault",), -1, 6, True),
+                                               at + ("diagnosed_fault",), -2, 6, True),
                      "estimator": entry.get("estimator", "none")}
         if context["estimator"] not in ESTIMATORS:
             fail(at + ("estimator",), f"{context['estimator']!r} is not one of "

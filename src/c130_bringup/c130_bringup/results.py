@@ -61,9 +61,21 @@ class Condition:
     """Trials the campaign planned for it (None when no campaign.json says)."""
     status: str = "complete"
     """The campaign's word on it: complete, failed (with why), or missing."""
+    estimator: str = "none"
+    detection_delay: int = 0
+    diagnosed_fault: int = -1
+
+    @property
+    def paper_setting(self) -> bool:
+        """The paper's assumptions: raw measurements and a correct, timely diagnosis."""
+        return self.estimator == "none" and not self.detection_delay \
+            and self.diagnosed_fault == -1
 
     def family(self) -> str:
-        """'table1' when every parameter but the noise is the paper's Table 1 value."""
+        """'table1' when every parameter but the noise is the paper's Table 1 value, in
+        the paper's setting."""
+        if not self.paper_setting:
+            return "other"
         try:
             defaults = registry.defaults(self.controller)
         except registry.UnknownController:  # a node of the user's, or a plugin not here

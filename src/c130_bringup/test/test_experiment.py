@@ -103,7 +103,9 @@ def test_a_late_or_wrong_diagnosis_is_the_fault_injectors_for_every_controller(t
     injector = mpc.node_parameters(0, [1], "random")["fault_injector"]
     assert (injector["detection_delay"], injector["diagnosed_fault"]) == (5, 3)
     assert mpc.name.endswith("_delay5_diagnosed3") and external.detection_delay == 2
-    with pytest.raises(ConfigError, match=r"diagnosed_fault: 7 is outside \[-1, 6\]"):
+    neighbour = load(tmp_path, "conditions:\n  - {controller: mpc, diagnosed_fault: -2}\n")
+    assert neighbour.conditions[0].name.endswith("_diagnosedneighbour")
+    with pytest.raises(ConfigError, match=r"diagnosed_fault: 7 is outside \[-2, 6\]"):
         load(tmp_path, "conditions:\n  - {controller: mpc, diagnosed_fault: 7}\n")
 
 

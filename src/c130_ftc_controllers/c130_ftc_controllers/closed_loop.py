@@ -40,8 +40,8 @@ def simulate(controller: Controller, leak: model.Leak, noise: NoiseSpec = NoiseS
              plant_seed: int = 0, controller_seed: int = 0, dt: float = 1.0,
              detection_delay: int = 0, diagnosed_fault: int = -1,
              estimator: LevelEstimator | None = None) -> ClosedLoopRun:
-    """``diagnosed_fault``: -1 tells the controller the true fault; 0-6 tells it this one
-    (the fault injector's parameters of the same names). With an ``estimator`` the
+    """``diagnosed_fault``: -1 tells the controller the true fault, -2 its neighbour's, 0-6
+    this one (the fault injector's parameters of the same names). With an ``estimator`` the
     controller is shown its estimate of each measurement, as the estimator node does."""
     controller.reset(trial_seed(controller_seed, plant_seed))
     told = diagnosed(leak, diagnosed_fault)

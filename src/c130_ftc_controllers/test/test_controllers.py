@@ -188,6 +188,10 @@ def test_a_wrong_diagnosis_makes_the_controller_predict_another_leak():
     wrong = simulate(controller, model.Leak(1), plant_seed=2, diagnosed_fault=6)
     assert controller.predict.leak == model.Leak(6)
     assert not np.array_equal(right.valves, wrong.valves)
+    for true, told in ((3, 4), (4, 3), (5, 6), (0, 0)):  # -2: the neighbour is blamed
+        neighbour = registry.build("mpc")
+        simulate(neighbour, model.Leak(true), plant_seed=2, diagnosed_fault=-2)
+        assert neighbour.predict.leak == model.Leak(told)
     late = registry.build("mpc")
     simulate(late, model.Leak(1), plant_seed=2, detection_delay=4)
     assert late.diagnosis.onset_step == 4 and late.predict.leak == model.Leak(1)

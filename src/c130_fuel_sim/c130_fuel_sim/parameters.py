@@ -107,6 +107,7 @@ FAULT_INJECTOR = (
     Param("onset_step", 0, "trial step from which the tank leaks", bounds=(0, 1_000_000)),
     Param("detection_delay", 0, "steps between the onset and the diagnosis reaching the "
           "controllers", bounds=(0, 1_000_000)),
-    Param("diagnosed_fault", -1, "the fault the diagnosis names: -1 the true one; 0-6 this "
-          "one whatever leaks (a wrong diagnosis)", bounds=(-1, model.N_TANKS)),
+    Param("diagnosed_fault", -1, "the fault the diagnosis names: -1 the true one; -2 the "
+          "true one's neighbour (T1-T2, TLA-TRA, T3-T4 confused); 0-6 this one whatever "
+          "leaks (a wrong diagnosis)", bounds=(-2, model.N_TANKS)),
 )

@@ -30,9 +30,18 @@ class FaultDraw:
         return self.fault
 
 
-def diagnosed(leak: model.Leak, diagnosed_fault: int = -1) -> model.Leak:
-    """What the diagnoser tells the controllers: the true leak (``diagnosed_fault`` -1), or
-    another tank with the same leak constant, as a diagnoser that confuses tanks would."""
-    if diagnosed_fault < 0:
+TRUE_DIAGNOSIS = -1
+#: ``diagnosed_fault`` for a diagnoser that confuses each tank with its neighbour in the
+#: tank order (T1 and T2, TLA and TRA, T3 and T4: the pairs whose sensors and plumbing
+#: sit side by side); no leak is still diagnosed as none.
+NEIGHBOUR_DIAGNOSIS = -2
+NEIGHBOUR = {0: 0, 1: 2, 2: 1, 3: 4, 4: 3, 5: 6, 6: 5}
+
+
+def diagnosed(leak: model.Leak, diagnosed_fault: int = TRUE_DIAGNOSIS) -> model.Leak:
+    """What the diagnoser tells the controllers: the true leak (``diagnosed_fault`` -1), its
+    neighbour's (-2), or the fixed tank 0-6, with the true leak constant and onset."""
+    if diagnosed_fault == TRUE_DIAGNOSIS:
         return leak
-    return model.Leak(diagnosed_fault, leak.leak_constant, leak.onset_step)
+    told = NEIGHBOUR[leak.fault] if diagnosed_fault == NEIGHBOUR_DIAGNOSIS else diagnosed_fault
+    return model.Leak(told, leak.leak_constant, leak.onset_step)
