@@ -6,3 +6,4 @@ random:
     dt: 1.0                   # the model's step in seconds (as the plant's dt)
     noise_sigma: 0.0          # process noise the look-ahead applies (noise_mode process only; the authors' implementation)
     noise_mode: sensor        # sensor: noise-free look-ahead; process: noisy look-ahead
+    measurement_topic: /fuel/levels  # or /fuel/estimated_levels (the estimator node); read at start-up
