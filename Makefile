@@ -36,19 +36,23 @@ $(BUILD_STAMP): $(VENV_STAMP) $(SOURCES)
 test: build
 	$(IN_WS) python -m pytest $(PYTEST_ARGS) src tests
 
-DEMO_CONFIG ?= src/c130_bringup/config/paper.yaml
-DEMO_OUT ?= results/paper
+DEMO_CONFIGS ?= src/c130_bringup/config/paper.yaml src/c130_bringup/config/beyond.yaml
+DEMO_RESULTS ?= results
 
-# The paper's comparison through the ROS graph (resumed if $(DEMO_OUT) holds a part of
-# it whose identity is unchanged), then its evaluation from the bags. The report is
-# written even when a condition failed; the exit status is then non-zero all the same.
+# The paper's comparison, then the beyond-the-paper campaign, each through the ROS graph
+# into $(DEMO_RESULTS)/<config name> (resumed where a part of it has an unchanged
+# identity), each evaluated from its bags. Every report is written even when a condition
+# failed; the exit status is then non-zero all the same.
 demo: build
-	@status=0; \
-	$(IN_WS) ros2 run c130_bringup campaign --config $(DEMO_CONFIG) --out $(DEMO_OUT) \
-	  --jobs 2 || status=$$?; \
-	$(IN_WS) ros2 run c130_bringup evaluate $(DEMO_OUT) || [ $$status -ne 0 ] || status=1; \
-	if [ $$status -eq 0 ]; then echo "demo: the report is $(DEMO_OUT)/report.md"; \
-	else echo "demo: FAILED (exit $$status); what completed is in $(DEMO_OUT)/report.md" >&2; fi; \
+	@status=0; reports=; \
+	for config in $(DEMO_CONFIGS); do \
+	  out=$(DEMO_RESULTS)/$$(basename $$config .yaml); reports="$$reports $$out/report.md"; \
+	  $(IN_WS) ros2 run c130_bringup campaign --config $$config --out $$out \
+	    --jobs 2 || status=$$?; \
+	  $(IN_WS) ros2 run c130_bringup evaluate $$out || [ $$status -ne 0 ] || status=1; \
+	done; \
+	if [ $$status -eq 0 ]; then echo "demo: the reports are$$reports"; \
+	else echo "demo: FAILED (exit $$status); what completed is in$$reports" >&2; fi; \
 	exit $$status
 
 clean:

@@ -261,8 +261,8 @@ def test_an_interrupted_campaign_is_reported_as_incomplete_not_hidden(tmp_path, 
 def test_make_demo_fails_when_its_campaign_fails_and_still_evaluates(tmp_path):
     bad = tmp_path / "bad.yaml"
     bad.write_text("conditions:\n  - {controller: pid}\n")
-    result = processes.run(["make", "-C", str(SMOKE.parents[3]), "demo", f"DEMO_CONFIG={bad}",
-                            f"DEMO_OUT={tmp_path / 'out'}"], 300)
+    result = processes.run(["make", "-C", str(SMOKE.parents[3]), "demo", f"DEMO_CONFIGS={bad}",
+                            f"DEMO_RESULTS={tmp_path / 'out'}"], 300)
     assert result.returncode != 0
     assert "unknown controller 'pid'" in result.stderr
     assert "evaluate: no condition bags" in result.stderr      # the evaluation still ran
@@ -275,8 +275,8 @@ def test_config_mistakes_stop_the_campaign_with_one_line(tmp_path):
     result = campaign(path, tmp_path / "out")
     assert result.returncode == 2
     assert result.stderr.strip() == (f"campaign: {path}:3: conditions[1].controller: unknown "
-                                     "controller 'pid' (choose from all_open, mpc, none, "
-                                     "offline_rl, online_rl, random)")
+                                     "controller 'pid' (choose from all_open, mpc, neural_rl, "
+                                     "none, offline_rl, online_rl, random)")
 
 
 def test_bringup_runs_one_trial_and_records_it(tmp_path, domain_id):

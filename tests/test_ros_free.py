@@ -9,8 +9,10 @@ import textwrap
 import pytest
 
 ROS_FREE = ["c130_fuel_sim.model", "c130_fuel_sim.plant", "c130_fuel_sim.metrics",
-            "c130_fuel_sim.protocol", "c130_fuel_sim.parameters",
+            "c130_fuel_sim.protocol", "c130_fuel_sim.parameters", "c130_fuel_sim.limit",
             "c130_ftc_controllers.mpc", "c130_ftc_controllers.rl",
+            "c130_ftc_controllers.estimator", "c130_ftc_controllers.neural_rl",
+            "c130_ftc_controllers.train_neural_rl", "c130_bringup.best_achievable",
             "c130_ftc_controllers.tree_backup", "c130_ftc_controllers.registry",
             "c130_ftc_controllers.controller", "c130_ftc_controllers.closed_loop",
             "c130_bringup.experiment", "c130_bringup.in_process", "c130_bringup.bag_reader",

@@ -8,6 +8,7 @@ setup(
     name=package_name,
     version="0.1.0",
     packages=find_packages(exclude=["test"]),
+    package_data={package_name: ["data/*.npz"]},  # neural_rl's trained weights
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{package_name}"]),
         (f"share/{package_name}", ["package.xml"]),
@@ -23,6 +24,8 @@ setup(
     entry_points={
         "console_scripts": [
             "estimator = c130_ftc_controllers.estimator_node:main",
+            "train_neural_rl = c130_ftc_controllers.train_neural_rl:main",
+            "neural_rl = c130_ftc_controllers.controller_node:main_neural_rl",
             "controller = c130_ftc_controllers.controller_node:main",
             "mpc = c130_ftc_controllers.controller_node:main_mpc",
             "offline_rl = c130_ftc_controllers.controller_node:main_offline_rl",

@@ -18,7 +18,7 @@ from pathlib import Path
 from c130_fuel_sim import model
 from c130_ftc_controllers import registry
 
-from .experiment import Condition
+from .experiment import ESTIMATORS, Condition
 from .graph import Graph, GraphFailed, sigterm_as_interrupt
 
 
@@ -39,6 +39,8 @@ def parse_args(argv):
                         help="sampling density rho (the controller's default if not given)")
     parser.add_argument("--dt", type=float, default=1.0,
                         help="simulated seconds per step, for the plant and the controller")
+    parser.add_argument("--estimator", choices=ESTIMATORS, default="none",
+                        help="kalman: the controller acts on the estimator node's estimates")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--params", help="a params file applied to every node after ours")
     parser.add_argument("--bag", help="bag directory (default runs/bringup-<time>/bag)")
@@ -69,7 +71,7 @@ def main(argv=None):
     run_dir = Path(args.bag).parent if args.bag else \
         Path("runs") / time.strftime(f"bringup-%Y%m%d-%H%M%S-{args.controller}")
     condition = Condition(0, args.controller, args.noise, args.noise_mode, args.density, 1,
-                          dt=args.dt, command=args.command or "")
+                          dt=args.dt, command=args.command or "", estimator=args.estimator)
     faults = list(range(7)) if args.fault == "random" else [int(args.fault)]
     domain_id = int(os.environ.get("ROS_DOMAIN_ID", "0"))
     graph = Graph(condition, run_dir, domain_id, args.seed, faults,

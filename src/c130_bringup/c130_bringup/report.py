@@ -10,14 +10,43 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from c130_fuel_sim import model  # noqa: E402
+from c130_fuel_sim import limit, model  # noqa: E402
 
 from .results import PAPER_TABLE_3, Condition, action_counts  # noqa: E402
 
+
+def arm(condition: Condition) -> str:
+    """What acted on the measurements: the controller, and the estimator if one."""
+    return condition.controller + (" + estimator" if condition.estimator != "none" else "")
+
+
+class Floor:
+    """The limit no controller can beat, per condition: the mean over its counted trials
+    of the best achievable maximum and total imbalance for each trial's fault."""
+
+    def __init__(self):
+        self._by_fault: dict[int, limit.Limit] = {}
+
+    def __call__(self, condition: Condition) -> dict[str, float]:
+        counted = condition.counted()
+        for fault in {t.fault for t in counted} - set(self._by_fault):
+            self._by_fault[fault] = limit.search(model.Leak(fault), FLOOR_BEAM)
+        if not counted:
+            return {"max_imbalance": float("nan"), "total_imbalance": float("nan")}
+        return {"max_imbalance": float(np.mean([self._by_fault[t.fault].max_imbalance
+                                                for t in counted])),
+                "total_imbalance": float(np.mean([self._by_fault[t.fault].total_imbalance
+                                                  for t in counted]))}
+
 COLOURS = {"none": "0.55", "all_open": "tab:green", "random": "tab:brown", "mpc": "tab:red",
-           "offline_rl": "tab:purple", "online_rl": "tab:blue"}
+           "offline_rl": "tab:purple", "online_rl": "tab:blue", "neural_rl": "tab:orange",
+           "mpc + estimator": "darkred"}
 LABELS = {"none": "none (all closed)", "all_open": "all_open", "random": "random",
-          "mpc": "MPC", "offline_rl": "offline RL", "online_rl": "online RL"}
+          "mpc": "MPC", "offline_rl": "offline RL", "online_rl": "online RL",
+          "neural_rl": "neural RL", "mpc + estimator": "MPC + estimator"}
+#: The limit's search beam in reports: its maximum is exact at any beam (the lower bound
+#: meets it), its total within 0.1% of a beam of 4096 here.
+FLOOR_BEAM = 256
 METRICS = (("max_imbalance", "maximum imbalance"), ("total_imbalance", "total imbalance"))
 #: Colours for controllers not above (plugins, users' nodes), handed out by name.
 OTHER_COLOURS = ("tab:orange", "tab:pink", "tab:olive", "tab:cyan", "tab:gray")
@@ -54,7 +83,7 @@ def density_sweep(pairs):
     """MPC and online RL with epsilon = 0.2, noise-free, by rho."""
     table = {}
     for (kind, density), pair in _first_by(
-            [p for p in pairs if p[0].noise == 0 and (
+            [p for p in pairs if p[0].noise == 0 and p[0].paper_setting and (
                 p[0].controller == "mpc" or (p[0].controller == "online_rl"
                                              and p[0].epsilon == 0.2))],
             lambda c: (c.controller, c.density)).items():
@@ -62,9 +91,14 @@ def density_sweep(pairs):
     return {k: v for k, v in table.items() if len(v) > 1}
 
 
-def _sweep_figure(path: Path, sweep: dict, axis: str, title: str) -> None:
+def _sweep_figure(path: Path, sweep: dict, axis: str, title: str, floor=None) -> None:
+    """``floor``: {x: {metric: value}}, drawn as the limit no controller can beat."""
     fig, axes = plt.subplots(1, 2, figsize=(10, 4))
     for ax, (metric, label) in zip(axes, METRICS):
+        if floor:
+            xs = sorted(floor)
+            ax.plot(xs, [floor[x][metric] for x in xs], "k--", lw=1.2,
+                    label="best achievable (noiseless model)")
         for kind, points in sorted(sweep.items()):
             xs = sorted(points)
             rows = [points[x][1] for x in xs]
@@ -146,6 +180,38 @@ def _fmt(row, metric):
             f"{row[f'{metric}_ci_high']:.1f}]")
 
 
+def _sweep_floor(sweep: dict, floor: Floor) -> dict:
+    """The floor at each point of a sweep: the mean over its conditions (which share their
+    trials' faults when the campaign's seeds are common, so they agree)."""
+    points = {}
+    for series in sweep.values():
+        for x, (condition, _) in series.items():
+            points.setdefault(x, []).append(floor(condition))
+    return {x: {metric: float(np.mean([f[metric] for f in found])) for metric, _ in METRICS}
+            for x, found in points.items()}
+
+
+def _closeness(sweep: dict, floor: Floor, axis: str) -> list[str]:
+    """How far above the limit each controller's mean maximum imbalance is."""
+    values = sorted({x for points in sweep.values() for x in points})
+    lines = ["**How close to the limit** (mean maximum imbalance / the best achievable for "
+             "the same faults; 1.00 is the limit)", "",
+             "| controller | " + " | ".join(f"{axis} = {v:g}" for v in values) + " |",
+             "|---|" + "---|" * len(values)]
+    for kind, points in sorted(sweep.items()):
+        cells = []
+        for v in values:
+            if v not in points:
+                cells.append("")
+                continue
+            condition, row = points[v]
+            limit_max = floor(condition)["max_imbalance"]
+            cells.append(f"{row['max_imbalance_mean'] / limit_max:.2f}" if limit_max > 0
+                         else "n/a (no leak)")
+        lines.append(f"| {controller_label(kind)} | " + " | ".join(cells) + " |")
+    return lines + [""]
+
+
 def _sweep_table(sweep: dict, axis: str) -> list[str]:
     values = sorted({x for points in sweep.values() for x in points})
     lines = []
@@ -157,6 +223,130 @@ def _sweep_table(sweep: dict, axis: str) -> list[str]:
             cells = [_fmt(points[v][1], metric) if v in points else "" for v in values]
             lines.append(f"| {controller_label(kind)} | " + " | ".join(cells) + " |")
         lines.append("")
+    return lines
+
+
+def _by_arm(pairs, mode: str) -> dict:
+    """{arm: {sigma: pair}} of the conditions with a timely, correct diagnosis and default
+    parameters, in one noise semantics."""
+    sweep = {}
+    for (kind, noise), pair in _first_by(
+            [p for p in pairs if p[0].noise_mode == mode and p[0].default_parameters
+             and not p[0].detection_delay and p[0].diagnosed_fault == -1],
+            lambda c: (arm(c), c.noise)).items():
+        sweep.setdefault(kind, {})[noise] = pair
+    return sweep
+
+
+def _diagnosis_table(pairs) -> list[str]:
+    """MPC and the others with a late or wrong diagnosis, by row, at their own noise."""
+    late = [p for p in pairs if p[0].detection_delay or p[0].diagnosed_fault != -1]
+    if not late:
+        return []
+    kinds = sorted({arm(c) for c, _ in late})
+    columns = sorted({(c.detection_delay, c.diagnosed_fault) for c, _ in late})
+    timely = {arm(c): (c, r) for c, r in _first_by(
+        [p for p in pairs if p[0].noise == 0 and p[0].default_parameters
+         and not p[0].detection_delay and p[0].diagnosed_fault == -1],
+        lambda c: arm(c)).values()}
+
+    def heading(delay, told):
+        what = {-1: "", -2: "neighbour blamed"}.get(told, f"told fault {told}")
+        return ", ".join(filter(None, [f"delay {delay}" if delay else "", what]))
+
+    lines = ["**A late or wrong diagnosis** (sigma = 0; mean maximum imbalance [95% CI]; "
+             "delay in steps after the leak's onset)", "",
+             "| controller | timely, correct | " + " | ".join(heading(*k) for k in columns)
+             + " |", "|---|---|" + "---|" * len(columns)]
+    found = {(arm(c), c.detection_delay, c.diagnosed_fault): r for c, r in late}
+    for kind in kinds:
+        cells = [_fmt(found[(kind, *k)], "max_imbalance") if (kind, *k) in found else ""
+                 for k in columns]
+        base = _fmt(timely[kind][1], "max_imbalance") if kind in timely else ""
+        lines.append(f"| {controller_label(kind)} | {base} | " + " | ".join(cells) + " |")
+    return lines + [""]
+
+
+def _answer(sweep: dict, floor: Floor) -> list[str]:
+    """The paper's question answered from this campaign's numbers."""
+    sigmas = sorted({x for points in sweep.values() for x in points})
+    if len(sigmas) < 2:
+        return []
+    low, high = sigmas[0], sigmas[-1]
+    both = {k: (v[low][1]["max_imbalance_mean"], v[high][1]["max_imbalance_mean"])
+            for k, v in sweep.items() if low in v and high in v}
+    if not both:
+        return []
+    limit_max = np.mean([floor(c)["max_imbalance"] for v in sweep.values()
+                         for x, (c, _) in v.items() if x == high])
+    best_high = min(both, key=lambda k: both[k][1])
+    lines = ["**The paper's question, answered here.** Which is more robust to noise, "
+             "model-based or learning-based fault-tolerant control? Mean maximum imbalance "
+             f"at sigma = {low:g} and {high:g} (sensor noise), and the growth between them:", ""]
+    for kind, (a, b) in sorted(both.items(), key=lambda item: item[1][1]):
+        lines.append(f"- {controller_label(kind)}: {a:.1f} -> {b:.1f} (x{b / a:.2f}; "
+                     f"{b / limit_max:.2f} times the limit at sigma = {high:g})")
+    lines.append("")
+    raw = {k: both[k] for k in ("mpc", "neural_rl", "online_rl") if k in both}
+    verdict = [f"At sigma = {high:g} the best here is {controller_label(best_high)} "
+               f"({both[best_high][1]:.1f}, the limit being {limit_max:.1f})."]
+    if "mpc" in raw and "neural_rl" in raw:
+        learner_wins = raw["neural_rl"][1] < raw["mpc"][1]
+        verdict.append(
+            f"On raw measurements the learning controller (neural RL, {raw['neural_rl'][1]:.1f})"
+            f" is {'more' if learner_wins else 'less'} robust than MPC ({raw['mpc'][1]:.1f}): "
+            + ("it was trained on noisy measurements and learned not to chase them, while "
+               "MPC takes each one at its word." if learner_wins else
+               "its network acts on the same noisy measurements MPC does."))
+    if "mpc + estimator" in both and "mpc" in both:
+        a, b = both["mpc + estimator"]
+        verdict.append(
+            f"Given a state estimator, MPC goes from {a:.1f} to {b:.1f} (x{b / a:.2f}): "
+            "the noise sensitivity was never model-based control's, it was acting on raw "
+            "measurements; a model-based controller with the filter a control engineer would "
+            "add is " + ("the most robust of all here." if best_high == "mpc + estimator"
+                         else f"behind {controller_label(best_high)} here."))
+    return lines + [" ".join(verdict), ""]
+
+
+def _beyond(directory: Path, pairs, floor: Floor) -> list[str]:
+    if not any(not c.paper_setting or c.controller == "neural_rl" for c, _ in pairs):
+        return []
+    lines = ["## Beyond the paper", "",
+             "What a control engineer would give each side: MPC with the state estimator "
+             "(`estimator: kalman`), and a learning controller whose value depends on the "
+             "state (`neural_rl`, a Q-network trained ahead), beside MPC and the RL of the "
+             "paper on raw measurements; then a late and a wrong diagnosis. The dashed line "
+             "is the limit no controller can beat (`best_achievable`).", ""]
+    sensor = {k: v for k, v in _by_arm(pairs, "sensor").items() if len(v) > 1}
+    if sensor:
+        _sweep_figure(directory / "fig_beyond_noise.png", sensor, "sensor noise sigma",
+                      "Beyond the paper: imbalance against sensor noise",
+                      _sweep_floor(sensor, floor))
+        lines += ["![beyond noise](fig_beyond_noise.png)", ""]
+        lines += _sweep_table(sensor, "sigma") + _closeness(sensor, floor, "sigma")
+    process = _by_arm(pairs, "process")
+    if process:
+        lines += ["**Process noise** (the authors' semantics: the state itself is perturbed "
+                  "after every step)", "", "| controller | sigma | max imbalance | "
+                  "total imbalance | model evaluations / step |", "|---|---|---|---|---|"]
+        for kind, points in sorted(process.items()):
+            for sigma, (_, row) in sorted(points.items()):
+                lines.append(f"| {controller_label(kind)} | {sigma:g} | "
+                             f"{_fmt(row, 'max_imbalance')} | {_fmt(row, 'total_imbalance')} "
+                             f"| {row['evaluations_per_step']:.1f} |")
+        lines.append("")
+    lines += _diagnosis_table(pairs)
+    if sensor:
+        lines += ["**What each decision cost** (sigma = 0; the same counting for all: "
+                  "single-state model steps, learning at start-up included; neural RL's "
+                  "training is offline, see the README)", "",
+                  "| controller | model evaluations / step | decision ms |", "|---|---|---|"]
+        for kind, points in sorted(sensor.items()):
+            row = points[min(points)][1]
+            lines.append(f"| {controller_label(kind)} | {row['evaluations_per_step']:.1f} | "
+                         f"{row['mean_decision_ms']:.3f} |")
+        lines += [""] + _answer(sensor, floor)
     return lines
 
 
@@ -179,11 +369,16 @@ def write(directory: Path, conditions: list[Condition], summaries: list[dict]) -
                  "in the last table and in `trials.csv`'s `excluded` column." if excluded
                  else "No trial is left out of the means."), ""]
     noise, density = noise_sweep(pairs), density_sweep(pairs)
+    floor = Floor()
     if noise:
         _sweep_figure(directory / "fig_noise.png", noise, "sensor noise sigma",
-                      "Imbalance against sensor noise (Table 1 parameters)")
-        lines += ["## Sensor noise (the paper's Figure 1)", "", "![noise](fig_noise.png)", ""]
-        lines += _sweep_table(noise, "sigma")
+                      "Imbalance against sensor noise (Table 1 parameters)",
+                      _sweep_floor(noise, floor))
+        lines += ["## Sensor noise (the paper's Figure 1)", "", "![noise](fig_noise.png)", "",
+                  "The dashed line is the limit: the lowest imbalance any valve sequence "
+                  "reaches on the noiseless model for the same trials' faults (`ros2 run "
+                  "c130_bringup best_achievable`)."]
+        lines += [""] + _sweep_table(noise, "sigma") + _closeness(noise, floor, "sigma")
     if density:
         _sweep_figure(directory / "fig_density.png", density, "sampling density rho",
                       "Imbalance against sampling density (sigma = 0, online RL epsilon = 0.2)")
@@ -227,6 +422,7 @@ def write(directory: Path, conditions: list[Condition], summaries: list[dict]) -
             top = ", ".join(f"{_bits(a)} ({n / total:.0%})" for a, n in counter.most_common(3))
             lines.append(f"| {controller_label(kind)} | {total} | {len(counter)} | {top} |")
         lines.append("")
+    lines += _beyond(directory, pairs, floor)
     lines += ["## Every condition", "", "| condition | trials counted | left out (why) | "
               "max imbalance | total imbalance | decision ms | model evaluations / step | "
               "response ms (mean, max) |", "|---|---|---|---|---|---|---|---|"]

@@ -71,19 +71,21 @@ class Condition:
         return self.estimator == "none" and not self.detection_delay \
             and self.diagnosed_fault == -1
 
-    def family(self) -> str:
-        """'table1' when every parameter but the noise is the paper's Table 1 value, in
-        the paper's setting."""
-        if not self.paper_setting:
-            return "other"
+    @property
+    def default_parameters(self) -> bool:
+        """Every parameter but the noise at its default (the paper's Table 1 value)."""
         try:
             defaults = registry.defaults(self.controller)
         except registry.UnknownController:  # a node of the user's, or a plugin not here
-            return "other"
+            return False
         density = defaults.get("density", 1.0)
         epsilon = defaults.get("epsilon", "")
-        same = self.density == density and (self.epsilon == "" or self.epsilon == epsilon)
-        return "table1" if same else "other"
+        return self.density == density and (self.epsilon == "" or self.epsilon == epsilon)
+
+    def family(self) -> str:
+        """'table1' when every parameter but the noise is the paper's Table 1 value, in
+        the paper's setting."""
+        return "table1" if self.paper_setting and self.default_parameters else "other"
 
     def counted(self) -> list[Trial]:
         return [t for t in self.trials if t.counted]

@@ -24,7 +24,8 @@ def _source_digest() -> str:
     digest = hashlib.sha256()
     for package in PACKAGES:
         root = Path(importlib.import_module(package).__file__).parent
-        for path in sorted(root.rglob("*.py")):
+        # the code and the data it ships (a trained controller's weights)
+        for path in sorted(p for p in root.rglob("*") if p.suffix in (".py", ".npz")):
             digest.update(f"{package}/{path.relative_to(root)}\0".encode())
             digest.update(path.read_bytes())
     return digest.hexdigest()

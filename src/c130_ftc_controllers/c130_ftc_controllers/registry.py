@@ -19,6 +19,7 @@ from c130_fuel_sim.plant import NOISE_MODES, NoiseSpec
 
 from .controller import AllOpen, Controller, NoControl, RandomValves
 from .mpc import MAX_HORIZON, MpcConfig, MpcController
+from .neural_rl import NeuralRL, load_controller_network
 from .rl import ExplorationConfig, OfflineRL, OnlineRL, StartupConfig
 from .tree_backup import EPISODE_ORDERS, TreeBackupConfig
 
@@ -107,6 +108,10 @@ BUILT_IN: dict[str, ControllerSpec] = {
         lambda v: OnlineRL(exploration=ExplorationConfig(v["epsilon"], v["density"],
                                                          v["on_new_fault"]),
                            **_tree_backup(v), **common_arguments(v))),
+    "neural_rl": ControllerSpec(
+        (Param("weights", "", "the trained Q-network (.npz written by train_neural_rl); "
+               "'' for the packaged one (train_neural_rl --seed 0)"),),
+        lambda v: NeuralRL(load_controller_network(v["weights"]), **common_arguments(v))),
 }
 
 

@@ -1,0 +1,11 @@
+# Parameters of `ros2 run c130_ftc_controllers neural_rl --ros-args --params-file <this file>`.
+# The network is trained ahead (`ros2 run c130_ftc_controllers train_neural_rl`, defaults:
+# Table 1's discount gamma = 0.75, README "neural_rl"). Read again at every trial start.
+neural_rl:
+  ros__parameters:
+    seed: 0                   # controller seed; each trial reseeds with (seed, the plant's trial seed)
+    dt: 1.0                   # the model's step in seconds (as the plant's dt)
+    noise_sigma: 0.0          # the sensor noise it is told (a feature of its network); process noise of the look-ahead in process mode
+    noise_mode: sensor        # sensor: noise-free look-ahead; process: noisy look-ahead
+    measurement_topic: /fuel/levels  # or /fuel/estimated_levels (the estimator node); read at start-up
+    weights: ''               # the trained Q-network (.npz from train_neural_rl); '' for the packaged one

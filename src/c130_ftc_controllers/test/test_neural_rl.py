@@ -1,0 +1,61 @@
+"""The neural Q-network controller: its training, its weights file and its decisions."""
+import json
+
+import numpy as np
+import pytest
+
+from c130_fuel_sim import model
+from c130_ftc_controllers import neural_rl, registry
+from c130_ftc_controllers.closed_loop import simulate
+
+SMALL = neural_rl.TrainingConfig(iterations=2, seed_episodes=15, episodes_per_iteration=5,
+                                 validation_trials=2, epochs=2)
+
+
+def test_a_small_training_run_is_seeded_and_deterministic():
+    first, stats = neural_rl.train(SMALL, seed=5)
+    again, same = neural_rl.train(SMALL, seed=5)
+    other, _ = neural_rl.train(SMALL, seed=6)
+    assert all(np.array_equal(a, b) for a, b in zip(first.params, again.params))
+    assert stats == same
+    assert not np.array_equal(first.params[0], other.params[0])
+    assert [row["iteration"] for row in stats["history"]] == [0, 1]
+    assert stats["validation_max_imbalance"] == min(r["validation"] for r in stats["history"])
+    assert stats["model_evaluations"] > 64 * stats["transitions"]
+
+
+def test_weights_survive_the_file_and_a_wrong_file_is_refused(tmp_path):
+    network, stats = neural_rl.train(SMALL, seed=1)
+    network.save(tmp_path / "w.npz", stats)
+    loaded, meta = neural_rl.QNetwork.load(tmp_path / "w.npz")
+    assert all(np.array_equal(a, b) for a, b in zip(network.params, loaded.params))
+    assert meta == json.loads(json.dumps(stats))  # the statistics, as JSON keeps them
+    narrow = neural_rl.QNetwork(params=[p[:3] if i == 0 else p
+                                        for i, p in enumerate(network.params)])
+    narrow.save(tmp_path / "old.npz", {})
+    with pytest.raises(ValueError, match="takes 3 features.*train it again"):
+        neural_rl.QNetwork.load(tmp_path / "old.npz")
+
+
+def test_the_packaged_network_is_small_and_says_how_it_was_made():
+    assert neural_rl.PACKAGED_WEIGHTS.stat().st_size < 100_000
+    _, meta = neural_rl.QNetwork.load(neural_rl.PACKAGED_WEIGHTS)
+    assert meta["command"].startswith("train_neural_rl --seed 0")
+    assert meta["config"]["gamma"] == 0.75 and meta["seed"] == 0
+
+
+def test_its_value_depends_on_the_state():
+    """Two states of one trial, the same fault: different actions (the paper's linear Q
+    would choose the same configuration for both)."""
+    controller = registry.build("neural_rl")
+    controller.reset([0, 0])
+    controller.diagnose(model.Leak(1))
+    full = controller.act(model.initial_levels(), 0).action
+    lopsided = controller.act(np.array([20.0, 30.0, 60.0, 90.0, 90.0, 90.0]), 8).action
+    assert full != lopsided
+
+
+def test_each_decision_costs_the_64_look_aheads_it_evaluates():
+    run = simulate(registry.build("neural_rl"), model.Leak(2), plant_seed=4)
+    assert {d.model_evaluations for d in run.decisions} == {64}
+    assert len({d.action for d in run.decisions}) > 1
