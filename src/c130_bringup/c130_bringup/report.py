@@ -97,7 +97,7 @@ def _sweep_figure(path: Path, sweep: dict, axis: str, title: str, floor=None) ->
     for ax, (metric, label) in zip(axes, METRICS):
         if floor:
             xs = sorted(floor)
-            ax.plot(xs, [floor[x][metric] for x in xs], "k--", lw=1.2,
+            ax.plot(xs, [floor[x][metric] for x in xs], "k--", lw=1.4, zorder=5,
                     label="best achievable (noiseless model)")
         for kind, points in sorted(sweep.items()):
             xs = sorted(points)
@@ -192,24 +192,27 @@ def _sweep_floor(sweep: dict, floor: Floor) -> dict:
 
 
 def _closeness(sweep: dict, floor: Floor, axis: str) -> list[str]:
-    """How far above the limit each controller's mean maximum imbalance is."""
+    """How far above the limit each controller's means are, metric by metric."""
     values = sorted({x for points in sweep.values() for x in points})
-    lines = ["**How close to the limit** (mean maximum imbalance / the best achievable for "
-             "the same faults; 1.00 is the limit)", "",
-             "| controller | " + " | ".join(f"{axis} = {v:g}" for v in values) + " |",
-             "|---|" + "---|" * len(values)]
-    for kind, points in sorted(sweep.items()):
-        cells = []
-        for v in values:
-            if v not in points:
-                cells.append("")
-                continue
-            condition, row = points[v]
-            limit_max = floor(condition)["max_imbalance"]
-            cells.append(f"{row['max_imbalance_mean'] / limit_max:.2f}" if limit_max > 0
-                         else "n/a (no leak)")
-        lines.append(f"| {controller_label(kind)} | " + " | ".join(cells) + " |")
-    return lines + [""]
+    lines = []
+    for metric, label in METRICS:
+        lines += [f"**How close to the limit: {label}** (the mean / the best achievable for "
+                  "the same trials' faults; 1.00 is the limit)", "",
+                  "| controller | " + " | ".join(f"{axis} = {v:g}" for v in values) + " |",
+                  "|---|" + "---|" * len(values)]
+        for kind, points in sorted(sweep.items()):
+            cells = []
+            for v in values:
+                if v not in points:
+                    cells.append("")
+                    continue
+                condition, row = points[v]
+                best = floor(condition)[metric]
+                cells.append(f"{row[f'{metric}_mean'] / best:.2f}" if best > 0
+                             else "n/a (no leak)")
+            lines.append(f"| {controller_label(kind)} | " + " | ".join(cells) + " |")
+        lines.append("")
+    return lines
 
 
 def _sweep_table(sweep: dict, axis: str) -> list[str]:
@@ -368,8 +371,12 @@ def write(directory: Path, conditions: list[Condition], summaries: list[dict]) -
               + (f"{excluded} trials are left out of the means, each for the reason given "
                  "in the last table and in `trials.csv`'s `excluded` column." if excluded
                  else "No trial is left out of the means."), ""]
-    noise, density = noise_sweep(pairs), density_sweep(pairs)
     floor = Floor()
+    beyond = _beyond(directory, pairs, floor)
+    # A campaign beyond the paper has its own noise sweep (a superset of the paper's): the
+    # paper's figures are drawn for the paper's campaigns only.
+    noise, density = ({}, {}) if beyond else (noise_sweep(pairs), density_sweep(pairs))
+    lines += beyond
     if noise:
         _sweep_figure(directory / "fig_noise.png", noise, "sensor noise sigma",
                       "Imbalance against sensor noise (Table 1 parameters)",
@@ -385,8 +392,9 @@ def write(directory: Path, conditions: list[Condition], summaries: list[dict]) -
         lines += ["## Sampling density (the paper's Figure 2)", "",
                   "![density](fig_density.png)", ""]
         lines += _sweep_table(density, "rho")
-    combined = list(_first_by([(c, r) for c, r in pairs if c.noise == 0.05 and (
-        c.density == 0.5 or c.controller == "all_open")],
+    combined = [] if beyond else list(_first_by(
+        [(c, r) for c, r in pairs if c.noise == 0.05 and (
+            c.density == 0.5 or c.controller == "all_open")],
         lambda c: (c.controller, c.noise_mode)).values())
     if combined:
         lines += ["## The combined case (the paper's Table 3: sigma = 0.05, rho = 0.5)", "",
@@ -422,7 +430,6 @@ def write(directory: Path, conditions: list[Condition], summaries: list[dict]) -
             top = ", ".join(f"{_bits(a)} ({n / total:.0%})" for a, n in counter.most_common(3))
             lines.append(f"| {controller_label(kind)} | {total} | {len(counter)} | {top} |")
         lines.append("")
-    lines += _beyond(directory, pairs, floor)
     lines += ["## Every condition", "", "| condition | trials counted | left out (why) | "
               "max imbalance | total imbalance | decision ms | model evaluations / step | "
               "response ms (mean, max) |", "|---|---|---|---|---|---|---|---|"]

@@ -90,3 +90,40 @@ def test_the_report_draws_a_noise_and_a_density_sweep(tmp_path):
     assert "## Sensor noise (the paper's Figure 1)" in text
     assert "| all_open | 11.0 [8.5, 13.5] | 16.0 [13.5, 18.5] |" in text
     assert "## Sampling density (the paper's Figure 2)" in text and "rho = 0.5" in text
+
+
+def test_the_noise_sweep_shows_the_limit_and_how_close_each_controller_comes(tmp_path):
+    def condition(index, kind, noise, max_imbalance):
+        trials = [trial(k, max_imbalance) for k in range(2)]
+        for t in trials:
+            t.controller, t.fault = kind, 3    # a TLA leak: the limit is 5.0 (test_limit)
+        return Condition(f"{index:02d}_{kind}", kind, noise, "sensor", 1.0, "", "d", trials,
+                         planned=2)
+    conditions = [condition(0, "mpc", 0.0, 5.0), condition(1, "mpc", 0.1, 10.0)]
+    report.write(tmp_path, conditions, [summarize(c) for c in conditions])
+    text = (tmp_path / "report.md").read_text()
+    assert "**How close to the limit: maximum imbalance**" in text
+    assert "| MPC | 1.00 | 2.00 |" in text
+
+
+def test_a_campaign_beyond_the_paper_gets_its_section_and_a_plain_answer(tmp_path):
+    def condition(index, kind, noise, max_imbalance, estimator="none", delay=0):
+        trials = [trial(k, max_imbalance) for k in range(2)]
+        for t in trials:
+            t.controller, t.fault = kind, 3
+        return Condition(f"{index:02d}_{kind}", kind, noise, "sensor", 1.0, "", "d", trials,
+                         planned=2, estimator=estimator, detection_delay=delay)
+    conditions = [condition(0, "mpc", 0.0, 5.0), condition(1, "mpc", 0.1, 20.0),
+                  condition(2, "mpc", 0.0, 5.0, "kalman"),
+                  condition(3, "mpc", 0.1, 6.0, "kalman"),
+                  condition(4, "neural_rl", 0.0, 6.0), condition(5, "neural_rl", 0.1, 12.0),
+                  condition(6, "mpc", 0.0, 9.0, delay=5)]
+    report.write(tmp_path, conditions, [summarize(c) for c in conditions])
+    text = (tmp_path / "report.md").read_text()
+    assert text.index("## Beyond the paper") < text.index("## Every condition")
+    assert "## Sensor noise (the paper's Figure 1)" not in text  # the section has its own
+    assert "| MPC + estimator | 5.0 [5.0, 5.0] | 6.0 [6.0, 6.0] |" in text
+    assert "| MPC | 5.0 [5.0, 5.0] | 9.0 [9.0, 9.0] |" in text   # timely, then delay 5
+    assert "At sigma = 0.1 the best here is MPC + estimator (6.0, the limit being 5.0)." in text
+    assert "the learning controller (neural RL, 12.0) is more robust than MPC (20.0)" in text
+    assert (tmp_path / "fig_beyond_noise.png").stat().st_size > 0
