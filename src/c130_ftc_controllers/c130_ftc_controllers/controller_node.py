@@ -120,11 +120,8 @@ class ControllerNode(ContractNode):
         self._retry_waiting()
 
     def _on_diagnosis(self, msg: DiagnosticArray) -> None:
-        values = contract.find_status(msg, contract.DIAGNOSIS_STATUS)
         try:
-            if values is None:
-                raise ValueError("no 'diagnosis' status")
-            leak, scenario_id = contract.parse_leak(values, step_key="effective_step")
+            leak, scenario_id = contract.parse_diagnosis(msg)
         except ValueError as err:
             self.get_logger().warning(f"ignored a malformed diagnosis: {err}")
             return

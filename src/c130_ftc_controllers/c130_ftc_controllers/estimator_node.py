@@ -59,11 +59,8 @@ class EstimatorNode(ContractNode):
         self._advance()
 
     def _on_diagnosis(self, msg: DiagnosticArray) -> None:
-        values = contract.find_status(msg, contract.DIAGNOSIS_STATUS)
         try:
-            if values is None:
-                raise ValueError("no 'diagnosis' status")
-            leak, scenario_id = contract.parse_leak(values, step_key="effective_step")
+            leak, scenario_id = contract.parse_diagnosis(msg)
         except ValueError as err:
             self._reject("diagnosis", err)
             return

@@ -133,3 +133,12 @@ def parse_leak(values: dict[str, str], step_key: str = "onset_step") -> tuple[mo
     if not math.isfinite(leak.leak_constant):
         raise ValueError("leak_constant must be finite")
     return leak, scenario_id
+
+
+def parse_diagnosis(msg) -> tuple[model.Leak, int]:
+    """(the fault as the controllers know it, from its effective step; scenario_id) of a
+    /fuel/diagnosis message, or ValueError saying why not."""
+    values = find_status(msg, DIAGNOSIS_STATUS)
+    if values is None:
+        raise ValueError("no 'diagnosis' status")
+    return parse_leak(values, step_key="effective_step")
