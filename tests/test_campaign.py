@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import csv
 import json
+from collections import Counter
 import signal
 import threading
 from pathlib import Path
@@ -27,9 +28,10 @@ SMOKE = Path(__file__).resolve().parents[1] / "src" / "c130_bringup" / "config" 
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 
 
-def campaign(config, out, jobs=2, timeout=600):
+def campaign(config, out, jobs=2, timeout=600, transport="dds"):
     return processes.run(["ros2", "run", "c130_bringup", "campaign", "--config", str(config),
-                          "--out", str(out), "--jobs", str(jobs)], timeout)
+                          "--out", str(out), "--jobs", str(jobs), "--transport", transport],
+                         timeout)
 
 
 @pytest.fixture(scope="module")
@@ -121,6 +123,45 @@ def test_dds_trials_equal_the_in_process_trials_value_for_value(smoke):
             expected = simulate_trial(condition, int(values["fault"]), int(values["seed"]),
                                       config.seed).true_levels
             np.testing.assert_array_equal(levels, expected, err_msg=condition.name)
+
+
+#: What trials.csv says of a trial that does not depend on the transport that ran it.
+TRANSPORT_FREE = ("condition", "trial", "seed", "fault", "steps", "max_imbalance",
+                  "total_imbalance", "missed_deadlines", "evaluations_per_step", "outcome",
+                  "excluded")
+
+
+def test_in_process_the_same_campaign_writes_the_same_bags_and_trials(smoke, tmp_path):
+    out, _ = smoke
+    inside = tmp_path / "in-process"
+    result = campaign(SMOKE, inside, transport="in-process")
+    assert result.returncode == 0, result.stderr
+    for directory in (out, inside):
+        evaluated = processes.run(["ros2", "run", "c130_bringup", "evaluate", str(directory)],
+                                  120)
+        assert evaluated.returncode == 0, evaluated.stderr
+
+    def rows(directory):
+        return [{k: row[k] for k in TRANSPORT_FREE}
+                for row in csv.DictReader(open(directory / "trials.csv"))]
+    assert rows(inside) == rows(out)  # metric for metric, as repr floats: to the last bit
+    for condition in load_campaign(SMOKE).conditions:
+        theirs, ours = Bag(out / condition.name / "bag"), Bag(inside / condition.name / "bag")
+
+        def counts(bag):
+            return Counter(m.topic for m in bag.raw_messages())
+        mine, graph = counts(ours), counts(theirs)
+        # a graph's controller may answer a trial's final state before it sees the end
+        # event (the plant ignores that answer); the graph adds its status reports
+        answers = (contract.VALVE_CMD, contract.DECISIONS)
+        for topic in answers:
+            assert 0 <= graph.pop(topic) - mine.pop(topic) <= condition.trials, condition.name
+        graph.pop(contract.DIAGNOSTICS)
+        assert mine == graph, condition.name
+        assert ours.complete and ours.metadata["c130_condition"]["identity_digest"] != \
+            theirs.metadata["c130_condition"]["identity_digest"]  # the transport differs
+    plan = json.loads((inside / "campaign.json").read_text())
+    assert plan["transport"] == "in-process"
 
 
 def test_a_rerun_resumes_and_keeps_finished_conditions(smoke):

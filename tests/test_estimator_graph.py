@@ -31,11 +31,11 @@ def test_a_controller_on_the_estimates_closes_the_loop_exactly_as_in_process(lau
         frame = contract.trial_frame(trial)
         steps = int(ended["steps"])
         estimates = collector.messages[contract.ESTIMATED_LEVELS]
-        assert wait_for(lambda: sum(m.header.frame_id == frame for m in estimates) > steps - 1,
+        assert wait_for(lambda: sum(m.header.frame_id == frame for m in estimates) > steps,
                         10.0)
         published = np.array([m.position for m in estimates if m.header.frame_id == frame])
-        # every answered step, in order, plus the final state's (no controller acts on it)
-        np.testing.assert_array_equal(published[:steps], twin.shown_levels)
+        # every state's, in order, the final one's too (no controller acts on it)
+        np.testing.assert_array_equal(published, twin.shown_levels)
     assert all(list(m.name) == list(model.TANKS) for m in estimates)
 
 

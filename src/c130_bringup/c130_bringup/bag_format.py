@@ -12,6 +12,8 @@ from pathlib import Path
 import yaml
 from ament_index_python.packages import get_package_share_directory
 
+from c130_fuel_sim import protocol
+
 ROSBAG2_VERSION = 9
 SEPARATOR = "=" * 80 + "\n"
 PRIMITIVE_TYPES = {"bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16",
@@ -83,9 +85,19 @@ def qos_dicts(profiles) -> list[dict]:
     } for profile in profiles]
 
 
-def qos_yaml(profiles) -> str:
+def writer_qos(topic: str) -> list[dict]:
+    """What our writers offer on ``topic`` (``protocol.WRITER_DEPTH``), as ``qos_dicts``
+    gives it for a DDS publisher: the offered QoS of a bag written without DDS."""
+    return [{"history": "keep_last", "depth": protocol.WRITER_DEPTH[topic],
+             "reliability": "reliable", "durability": "transient_local",
+             "deadline": dict(INFINITE), "lifespan": dict(INFINITE), "liveliness": "automatic",
+             "liveliness_lease_duration": dict(INFINITE),
+             "avoid_ros_namespace_conventions": False}]
+
+
+def dump_qos(dicts: list[dict]) -> str:
     """The ``offered_qos_profiles`` channel metadata of the ros2 MCAP profile."""
-    return yaml.safe_dump(qos_dicts(profiles), default_flow_style=False, sort_keys=False)
+    return yaml.safe_dump(dicts, default_flow_style=False, sort_keys=False)
 
 
 def bag_metadata(file_name: str, topics: list[dict], start_ns: int, end_ns: int,

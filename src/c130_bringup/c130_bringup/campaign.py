@@ -2,6 +2,11 @@
 restarted through the reset services, conditions in parallel on distinct domains.
 
     ros2 run c130_bringup campaign --config paper.yaml --out runs/paper [--jobs 2]
+        [--transport dds|in-process]
+
+``--transport in-process`` runs the same trials without the middleware, one process per
+job, and writes the same bags (``in_process_campaign``): for sweeps whose questions do not
+need DDS (timing, deadlines, dying nodes, nodes of your own do).
 
 Every trial is recorded (``DIR/<condition>/bag``). A re-run with the same ``--out``
 resumes: a condition is kept only when it finished and its identity (every resolved
@@ -18,12 +23,13 @@ import json
 import shutil
 import sys
 import threading
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import Executor, ProcessPoolExecutor, ThreadPoolExecutor
 from dataclasses import asdict
 from pathlib import Path
 
+from . import in_process_campaign
 from .domains import claimed_domain_id
-from .experiment import (Campaign, Condition, ConfigError, identity_changes,
+from .experiment import (TRANSPORTS, Campaign, Condition, ConfigError, identity_changes,
                          identity_digest, load_campaign)
 from .graph import Graph, GraphFailed, sigterm_as_interrupt
 from .progress import Progress
@@ -50,9 +56,11 @@ def kept_result(directory: Path, identity: dict) -> tuple[dict | None, str]:
 
 
 def run_condition(campaign: Campaign, condition: Condition, out: Path, progress: Progress,
-                  stop: threading.Event) -> dict:
+                  stop: threading.Event, workers: Executor | None = None) -> dict:
+    """The condition through its own DDS graph, or, given ``workers`` (a process pool),
+    in-process in one of them."""
     directory = out / condition.name
-    identity = campaign.identity(condition)
+    identity = campaign.identity(condition, "in-process" if workers else "dds")
     kept, why = kept_result(directory, identity)
     if kept is not None:
         progress.note(f"{condition.name}: kept (identity unchanged)")
@@ -63,21 +71,30 @@ def run_condition(campaign: Campaign, condition: Condition, out: Path, progress:
     if directory.exists():
         shutil.rmtree(directory)  # what is there must not be mixed with this run
     directory.mkdir(parents=True)
-    trials, status, error, graph = [], "complete", "", None
+    trials, status, error, graph, domain_id = [], "complete", "", None, None
     marker = directory / MARKER
-    with claimed_domain_id() as domain_id:
+    if workers is not None:
         try:
-            with Graph(condition, directory, domain_id, campaign.seed, campaign.faults,
-                       campaign.fault_draw) as graph:
-                for _ in range(condition.trials):
-                    if stop.is_set():
-                        raise GraphFailed("interrupted")
-                    trials.append(asdict(graph.run_trial()))
-                    progress.advance()
-        except GraphFailed as err:
+            trials = workers.submit(in_process_campaign.run_condition, campaign, condition,
+                                    directory, identity).result()
+        except ValueError as err:
             status, error = "failed", str(err)
+        progress.advance(len(trials))
+    else:
+        with claimed_domain_id() as domain_id:
+            try:
+                with Graph(condition, directory, domain_id, campaign.seed, campaign.faults,
+                           campaign.fault_draw) as graph:
+                    for _ in range(condition.trials):
+                        if stop.is_set():
+                            raise GraphFailed("interrupted")
+                        trials.append(asdict(graph.run_trial()))
+                        progress.advance()
+            except GraphFailed as err:
+                status, error = "failed", str(err)
     record = {"condition": condition.describe(), "status": status, "error": error,
               "identity": identity, "identity_digest": identity_digest(identity),
+              "transport": "in-process" if workers else "dds",
               "domain_id": domain_id, "controller_restarts": graph.restarts if graph else 0,
               "died": graph.died if graph else {}, "trials": trials}
     marker.write_text(json.dumps(record, indent=1))
@@ -96,33 +113,45 @@ def summary_line(record: dict) -> str:
     return f"{record['condition']['condition']:48s} {figures}; {state}"
 
 
-def _write_plan(out: Path, campaign: Campaign, records: dict[str, dict]) -> None:
+def _write_plan(out: Path, campaign: Campaign, records: dict[str, dict],
+                transport: str) -> None:
     """``campaign.json``: every planned condition, and its outcome once it has one."""
     (out / "campaign.json").write_text(json.dumps({
         "config": campaign.source, "seed": campaign.seed, "faults": list(campaign.faults),
-        "fault_draw": campaign.fault_draw,
+        "fault_draw": campaign.fault_draw, "transport": transport,
         "conditions": [{
             **c.describe(), "planned_trials": c.trials,
-            "identity_digest": identity_digest(campaign.identity(c)),
+            "identity_digest": identity_digest(campaign.identity(c, transport)),
             **({"status": records[c.name]["status"], "error": records[c.name]["error"],
                 "trials": len(records[c.name]["trials"])} if c.name in records
                else {"status": "pending"})} for c in campaign.conditions]}, indent=1))
 
 
-def run_campaign(campaign: Campaign, out: Path, jobs: int) -> list[dict]:
+def run_campaign(campaign: Campaign, out: Path, jobs: int, transport: str = "dds") -> list[dict]:
     out.mkdir(parents=True, exist_ok=True)
     done, lock = {}, threading.Lock()
-    _write_plan(out, campaign, done)
+    _write_plan(out, campaign, done, transport)
     progress = Progress(sum(c.trials for c in campaign.conditions))
     stop = threading.Event()
+    # in-process, a job is a process of its own (the trials are Python, the GIL one)
+    workers = ProcessPoolExecutor(max_workers=jobs) if transport == "in-process" else None
 
     def run(condition: Condition) -> dict:
-        record = run_condition(campaign, condition, out, progress, stop)
+        record = run_condition(campaign, condition, out, progress, stop, workers)
         with lock:  # campaign.json says what is finished, even if the campaign is stopped
             done[condition.name] = record
-            _write_plan(out, campaign, done)
+            _write_plan(out, campaign, done, transport)
         return record
 
+    try:
+        return _run_all(campaign, run, jobs, stop, progress)
+    finally:
+        if workers is not None:
+            workers.shutdown(cancel_futures=True)
+
+
+def _run_all(campaign: Campaign, run, jobs: int, stop: threading.Event,
+             progress: Progress) -> list[dict]:
     with ThreadPoolExecutor(max_workers=jobs) as pool:
         futures = [pool.submit(run, condition) for condition in campaign.conditions]
         try:
@@ -141,6 +170,9 @@ def main(argv=None):
     parser.add_argument("--config", required=True, help="the experiment's YAML file")
     parser.add_argument("--out", required=True, help="campaign directory (resumed if present)")
     parser.add_argument("--jobs", type=int, default=1, help="conditions run at once")
+    parser.add_argument("--transport", choices=TRANSPORTS, default="dds",
+                        help="dds: each condition through its own ROS graph (default); "
+                        "in-process: the same trials and bags without the middleware")
     args = parser.parse_args(sys.argv[1:] if argv is None else argv)
     if args.jobs < 1:
         parser.error("--jobs must be at least 1")
@@ -151,7 +183,7 @@ def main(argv=None):
         sys.exit(2)
     sigterm_as_interrupt()
     try:
-        records = run_campaign(campaign, Path(args.out), args.jobs)
+        records = run_campaign(campaign, Path(args.out), args.jobs, args.transport)
     except KeyboardInterrupt:
         print("\ncampaign: interrupted; finished conditions are kept, a re-run resumes",
               file=sys.stderr)

@@ -43,7 +43,7 @@ SUMMARY_COLUMNS = ("condition", "controller", "noise", "noise_mode", "density", 
                    "total_imbalance_ci_low", "total_imbalance_ci_high", "mean_decision_ms",
                    "evaluations_per_step", "mean_response_ms", "max_response_ms")
 #: The identity fields every condition of one report must share.
-CAMPAIGN_FIELDS = ("seed", "faults", "fault_draw", "version")
+CAMPAIGN_FIELDS = ("seed", "faults", "fault_draw", "transport", "version")
 
 
 class EvaluationError(ValueError):

@@ -160,8 +160,9 @@ class Campaign:
     fault_draw: str = "random"
     source: str = ""
 
-    def identity(self, condition: Condition) -> dict:
-        return condition_identity(condition, self.seed, self.faults, self.fault_draw)
+    def identity(self, condition: Condition, transport: str = "dds") -> dict:
+        return condition_identity(condition, self.seed, self.faults, self.fault_draw,
+                                  transport=transport)
 
     def trial_faults(self, trials: int) -> list[int]:
         """The fault of each trial of a condition, as its graph's fault injector draws them."""
@@ -169,12 +170,15 @@ class Campaign:
         return [draw.next() for _ in range(trials)]
 
 
+TRANSPORTS = ("dds", "in-process")
+
+
 def condition_identity(condition: Condition, seed: int, faults, fault_draw: str,
-                       command_timeout: float = COMMAND_TIMEOUT) -> dict:
+                       command_timeout: float = COMMAND_TIMEOUT, transport: str = "dds") -> dict:
     """Everything a condition's results depend on: every resolved parameter of every node
     (defaults included, so a changed default changes it), the campaign's seed, trials,
-    faults and fault draw, and the project's version. A kept result is one whose identity
-    is unchanged."""
+    faults and fault draw, the transport that ran it and the project's version. A kept
+    result is one whose identity is unchanged."""
     nodes = condition.node_parameters(seed, faults, fault_draw, command_timeout)
     tables = {"plant": parameters.PLANT, "fault_injector": parameters.FAULT_INJECTOR,
               "estimator": ESTIMATOR}
@@ -182,7 +186,7 @@ def condition_identity(condition: Condition, seed: int, faults, fault_draw: str,
         tables[condition.controller] = registry.parameters(condition.controller)
     identity = {"condition": condition.name, "controller": condition.controller,
                 "trials": condition.trials, "seed": seed, "faults": list(faults),
-                "fault_draw": fault_draw,
+                "fault_draw": fault_draw, "transport": transport,
                 "nodes": {node: parameters.resolve(tables[node], values)
                           for node, values in nodes.items()},
                 "version": project_version()}

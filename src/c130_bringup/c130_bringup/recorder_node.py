@@ -15,12 +15,9 @@ from __future__ import annotations
 import signal
 import struct
 import time
-from pathlib import Path
 
 import rclpy
 
-from mcap.well_known import MessageEncoding, Profile, SchemaEncoding
-from mcap.writer import CompressionType, Writer
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.executors import SingleThreadedExecutor
@@ -32,6 +29,7 @@ from c130_fuel_sim.node_support import ContractNode, build_node, declare_params
 from c130_fuel_sim.parameters import Param, ParameterError
 
 from . import bag_format
+from .bag_writer import BagExists, BagWriter
 
 PARAMETERS = (
     Param("bag", "", "the bag directory to create (it must not hold a bag already)"),
@@ -44,34 +42,6 @@ PARAMETERS = (
 #: What the plant publishes at every step, stamped with that step's sim time.
 PLANT_STATE_TOPICS = (contract.CLOCK, contract.TRUE_LEVELS, contract.VALVES,
                       contract.IMBALANCE, contract.LEVELS)
-COMPRESSION = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4,
-               "none": CompressionType.NONE}
-
-
-class WriteThrough:
-    """The file as mcap's Writer sees it: each write goes straight to the OS, so what the
-    writer has written is in the file even if we are killed. (Handed a raw file, Writer
-    wraps it in a BufferedWriter that it never flushes; this is not a RawIOBase.)"""
-
-    def __init__(self, path: Path):
-        self._file = open(path, "wb", buffering=0)
-
-    def write(self, data) -> int:
-        view, written = memoryview(data), 0
-        while written < len(view):
-            written += self._file.write(view[written:])
-        return written
-
-    def tell(self) -> int:
-        return self._file.tell()
-
-    def flush(self) -> None:
-        """Nothing is held back."""
-
-    def close(self) -> None:
-        self._file.close()
-
-
 def header_stamp_ns(data: bytes) -> int:
     """The stamp of a serialized JointState or Clock without decoding it: both begin with
     a builtin_interfaces/Time (int32 sec, uint32 nanosec) right after the 4-byte CDR
@@ -94,32 +64,22 @@ class RecorderNode(ContractNode):
         values = declare_params(self, PARAMETERS)
         if not values["bag"]:
             raise ParameterError("parameter 'bag' is ''; it must name the bag directory")
-        self.directory = Path(values["bag"])
-        if (self.directory / "metadata.yaml").exists() or any(self.directory.glob("*.mcap")):
-            raise ParameterError(f"parameter 'bag' is {values['bag']!r}; a bag is already there")
-        self.custom_data = {}
+        custom_data = {}
         for item in values["custom_data"]:
             key, sep, value = item.partition("=")
             if item and not (sep and key):
                 raise ParameterError(f"parameter 'custom_data' has {item!r}; each item must "
                                      "be key=value")
             if item:
-                self.custom_data[key] = value
-        self.directory.mkdir(parents=True, exist_ok=True)
-        self.file_name = f"{self.directory.name}_0.mcap"
-        self.stream = WriteThrough(self.directory / self.file_name)
-        self.writer = Writer(self.stream, chunk_size=values["chunk_size"],
-                             compression=COMPRESSION[values["compression"]])
-        self.writer.start(profile=Profile.ROS2, library="c130_bringup recorder")
-        if self.custom_data:
-            self.writer.add_metadata("c130_condition", self.custom_data)
-        self.topics: dict[str, dict] = {}
-        self.schemas: dict[str, int] = {}
-        self.start_ns = self.end_ns = None
+                custom_data[key] = value
+        try:
+            self.bag = BagWriter(values["bag"], custom_data, values["compression"],
+                                 values["chunk_size"], library="c130_bringup recorder")
+        except BagExists:
+            raise ParameterError(f"parameter 'bag' is {values['bag']!r}; a bag is already "
+                                 "there") from None
         self.latest_state: dict[str, int] = {}
         self.flush_at_ns: int | None = None
-        self.written = 0
-        self.finished = False
         # Readers of the open topics are volatile (any publisher matches), so they keep no
         # history for a late match: the recorder says how many matches each has made, and
         # a graph waits for its controller to be matched here before a trial starts.
@@ -132,7 +92,6 @@ class RecorderNode(ContractNode):
             self.create_subscription(msg_type, topic, self._writer_for(topic, msg_type),
                                      contract.complete_reader_qos(topic), raw=True,
                                      event_callbacks=events)
-        self._write_metadata()
 
     def _on_matched(self, topic: str):
         def matched(info) -> None:
@@ -142,38 +101,20 @@ class RecorderNode(ContractNode):
                 self.matched))
         return matched
 
-    def _channel(self, topic: str, msg_type) -> dict:
-        """Register the topic's schema and channel on its first message, with the QoS its
-        publishers offer (as rosbag2 records them)."""
-        name = type_name(msg_type)
-        if name not in self.schemas:
-            self.schemas[name] = self.writer.register_schema(
-                name=name, encoding=SchemaEncoding.ROS2,
-                data=bag_format.message_definition(name).encode())
+    def _add_channel(self, topic: str, msg_type) -> None:
+        """The topic's channel, on its first message, with the QoS its publishers offer."""
         publishers = self.get_publishers_info_by_topic(topic)
         profiles = [p.qos_profile for p in publishers] or [contract.TOPICS[topic][1]]
-        type_hash = str(publishers[0].topic_type_hash) if publishers else ""
-        channel_id = self.writer.register_channel(
-            topic=topic, message_encoding=MessageEncoding.CDR, schema_id=self.schemas[name],
-            metadata={"offered_qos_profiles": bag_format.qos_yaml(profiles)})
-        return {"name": topic, "type": name, "channel_id": channel_id,
-                "offered_qos_profiles": bag_format.qos_dicts(profiles),
-                "type_description_hash": type_hash, "message_count": 0}
+        self.bag.add_channel(topic, type_name(msg_type), bag_format.qos_dicts(profiles),
+                             str(publishers[0].topic_type_hash) if publishers else "")
 
     def _writer_for(self, topic: str, msg_type):
         def write(data: bytes) -> None:
-            if self.finished:
+            if self.bag.finished:
                 return
-            if topic not in self.topics:
-                self.topics[topic] = self._channel(topic, msg_type)
-            record = self.topics[topic]
-            now = time.time_ns()
-            self.writer.add_message(record["channel_id"], log_time=now, data=data,
-                                    publish_time=now, sequence=record["message_count"])
-            record["message_count"] += 1
-            self.written += 1
-            self.start_ns = now if self.start_ns is None else self.start_ns
-            self.end_ns = now
+            if not self.bag.has_channel(topic):
+                self._add_channel(topic, msg_type)
+            self.bag.write(topic, data)
             if topic in PLANT_STATE_TOPICS:
                 self.latest_state[topic] = header_stamp_ns(data)
             elif topic == contract.TRIAL_EVENTS:
@@ -192,41 +133,19 @@ class RecorderNode(ContractNode):
                                            for topic in PLANT_STATE_TOPICS):
             return
         self.flush_at_ns = None
-        self.writer.flush()
-        self._write_metadata()
-
-    def _metadata(self) -> dict:
-        topics = [{k: v for k, v in t.items() if k != "channel_id"} for t in self.topics.values()]
-        now = time.time_ns()
-        return bag_format.bag_metadata(self.file_name, topics, self.start_ns or now,
-                                       self.end_ns or now, self.custom_data)
-
-    def _write_metadata(self) -> None:
-        """Atomically, so a reader (or a kill) never meets half a file."""
-        target = self.directory / "metadata.yaml"
-        partial = target.with_suffix(".yaml.partial")
-        partial.write_text(bag_format.dump_metadata(self._metadata()))
-        partial.replace(target)
+        self.bag.flush()
 
     def finish(self) -> None:
-        if self.finished:
-            return
-        self.finished = True
-        metadata = self._metadata()
-        self.writer.add_metadata("rosbag2", {"serialized_metadata": bag_format.dump_metadata(
-            metadata["rosbag2_bagfile_information"])})
-        self.writer.finish()
-        self.stream.close()
-        self._write_metadata()
+        self.bag.finish()
 
     def drain(self, executor, quiet: float = 0.3, longest: float = 10.0) -> None:
         """Spin until nothing has arrived for ``quiet`` seconds (at most ``longest``)."""
         deadline = time.monotonic() + longest
-        last_count, last_change = self.written, time.monotonic()
+        last_count, last_change = self.bag.written, time.monotonic()
         while time.monotonic() < deadline and time.monotonic() - last_change < quiet:
             executor.spin_once(timeout_sec=0.02)
-            if self.written != last_count:
-                last_count, last_change = self.written, time.monotonic()
+            if self.bag.written != last_count:
+                last_count, last_change = self.bag.written, time.monotonic()
 
     def destroy_node(self):
         self.finish()

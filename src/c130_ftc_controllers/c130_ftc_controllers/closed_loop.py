@@ -26,9 +26,11 @@ class ClosedLoopRun:
     true_levels: np.ndarray
     """(K + 1, 6): the initial state and every state after it."""
     measured_levels: np.ndarray
-    """(K, 6): what the sensors read at each step."""
+    """(K + 1, 6): what the sensors read at each state, the final one included (the plant
+    node publishes it too; no controller acts on it)."""
     shown_levels: np.ndarray
-    """(K, 6): what the controller was shown: the measurement, or the estimate of it."""
+    """(K + 1, 6): what the controller was shown: the measurement, or the estimate of it
+    (the estimator node estimates the final state too)."""
     valves: np.ndarray
     """(K, 6): the configuration applied at each step."""
     decisions: list[Decision]
@@ -62,9 +64,11 @@ def simulate(controller: Controller, leak: model.Leak, noise: NoiseSpec = NoiseS
         return decisions[-1].valves
 
     run = run_trial(plant, policy)
-    return ClosedLoopRun(run["true_levels"], run["measured_levels"],
-                         np.array(shown).reshape(-1, model.N_TANKS), run["valves"], decisions,
-                         np.array(times))
+    final = plant.measure()  # the same draw the plant node makes for its final state
+    shown.append(final if estimator is None
+                 else estimator.estimate(final, plant.valves, plant.step_index))
+    return ClosedLoopRun(run["true_levels"], np.vstack([run["measured_levels"], final]),
+                         np.array(shown), run["valves"], decisions, np.array(times))
 
 
 def run_in_env(controller: Controller, env, seed: int, controller_seed: int = 0,

@@ -17,14 +17,14 @@ def run(fault, noise, config, seed=0, delay=0, kind="mpc"):
 @pytest.mark.parametrize("fault", range(7))
 def test_on_a_noiseless_plant_the_estimate_is_the_true_level(fault):
     result = run(fault, NoiseSpec(), EstimatorConfig())
-    np.testing.assert_allclose(result.shown_levels, result.true_levels[:-1], atol=1e-9)
+    np.testing.assert_allclose(result.shown_levels, result.true_levels, atol=1e-9)
 
 
 def test_with_sensor_noise_its_error_is_a_tenth_of_the_measurements():
     raw, estimated = [], []
     for seed in range(10):
         result = run(seed % 7, NoiseSpec(0.1), EstimatorConfig(sensor_noise_sigma=0.1), seed)
-        truth = result.true_levels[:-1]
+        truth = result.true_levels
         raw.append(np.abs(result.measured_levels - truth).mean())
         estimated.append(np.abs(result.shown_levels - truth).mean())
     # measured here: raw about 3.9, estimated about 0.01 (a correct, timely diagnosis)
@@ -36,7 +36,7 @@ def test_a_late_diagnosis_resets_the_belief_in_the_leaking_tank():
     filter stops trusting its T1 and takes it from the sensors."""
     config = EstimatorConfig(sensor_noise_sigma=0.02)
     result = run(1, NoiseSpec(0.02), config, delay=5, kind="all_open")
-    error = np.abs(result.shown_levels - result.true_levels[:-1])[:, 0]
+    error = np.abs(result.shown_levels - result.true_levels)[:, 0]
     assert error[4] > 5.0            # before the diagnosis: the model knows no leak
     assert error[6:].max() < 1.5     # after it: within the sensors' noise (2% of 100)
 

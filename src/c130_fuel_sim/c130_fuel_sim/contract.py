@@ -48,9 +48,8 @@ from sensor_msgs.msg import JointState
 
 from . import model
 from .protocol import *  # noqa: F401,F403  (the names and readers, one import for the nodes)
-from .protocol import (CLOCK, DECISIONS, DIAGNOSIS, DIAGNOSIS_STATUS, DIAGNOSTICS,
-                       ESTIMATED_LEVELS, IMBALANCE, LEAK, LEAK_STATUS, LEVELS, OPEN_TOPICS,
-                       TRIAL_EVENTS, TRUE_LEVELS, VALVE_CMD, VALVES, sim_time_ns)
+from .protocol import (DIAGNOSIS_STATUS, JOINT_STATE, LEAK_STATUS, OPEN_TOPICS, TOPIC_TYPES,
+                       WRITER_DEPTH, sim_time_ns)
 
 STREAM_QOS = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST,
                         reliability=ReliabilityPolicy.RELIABLE,
@@ -82,21 +81,14 @@ OPEN_COMPLETE_QOS = QoSProfile(depth=1, history=HistoryPolicy.KEEP_ALL,
                                reliability=ReliabilityPolicy.RELIABLE,
                                durability=DurabilityPolicy.VOLATILE)
 
-#: Every topic of the contract with its type and QoS: what the recorder subscribes to.
-TOPICS = {
-    LEVELS: (JointState, STREAM_QOS),
-    TRUE_LEVELS: (JointState, STREAM_QOS),
-    VALVES: (JointState, STREAM_QOS),
-    IMBALANCE: (JointState, STREAM_QOS),
-    VALVE_CMD: (JointState, STREAM_QOS),
-    DECISIONS: (JointState, STREAM_QOS),
-    CLOCK: (Clock, STREAM_QOS),
-    TRIAL_EVENTS: (DiagnosticArray, EVENT_QOS),
-    DIAGNOSTICS: (DiagnosticArray, EVENT_QOS),
-    LEAK: (DiagnosticArray, LATCHED_QOS),
-    DIAGNOSIS: (DiagnosticArray, LATCHED_QOS),
-    ESTIMATED_LEVELS: (JointState, STREAM_QOS),
-}
+_MESSAGE_TYPES = {JOINT_STATE: JointState, "rosgraph_msgs/msg/Clock": Clock,
+                  "diagnostic_msgs/msg/DiagnosticArray": DiagnosticArray}
+#: Every topic of the contract with its type and QoS (protocol's types and writer depths):
+#: what the recorder subscribes to.
+TOPICS = {topic: (_MESSAGE_TYPES[type_name],
+                  LATCHED_QOS if WRITER_DEPTH[topic] == 1 else
+                  EVENT_QOS if type_name.startswith("diagnostic_msgs/") else STREAM_QOS)
+          for topic, type_name in TOPIC_TYPES.items()}
 
 
 def complete_reader_qos(topic: str) -> QoSProfile:

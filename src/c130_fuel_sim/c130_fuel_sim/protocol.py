@@ -26,6 +26,19 @@ DIAGNOSIS = "/fuel/diagnosis"
 ESTIMATED_LEVELS = "/fuel/estimated_levels"
 CONTRACT_TOPICS = (LEVELS, TRUE_LEVELS, VALVES, IMBALANCE, VALVE_CMD, DECISIONS, CLOCK,
                    TRIAL_EVENTS, DIAGNOSTICS, LEAK, DIAGNOSIS, ESTIMATED_LEVELS)
+JOINT_STATE = "sensor_msgs/msg/JointState"
+#: Every topic's message type, as ROS names it.
+TOPIC_TYPES = {LEVELS: JOINT_STATE, TRUE_LEVELS: JOINT_STATE, VALVES: JOINT_STATE,
+               IMBALANCE: JOINT_STATE, VALVE_CMD: JOINT_STATE, DECISIONS: JOINT_STATE,
+               CLOCK: "rosgraph_msgs/msg/Clock",
+               TRIAL_EVENTS: "diagnostic_msgs/msg/DiagnosticArray",
+               DIAGNOSTICS: "diagnostic_msgs/msg/DiagnosticArray",
+               LEAK: "diagnostic_msgs/msg/DiagnosticArray",
+               DIAGNOSIS: "diagnostic_msgs/msg/DiagnosticArray", ESTIMATED_LEVELS: JOINT_STATE}
+#: What our writers offer: reliable, transient local, keep last ``WRITER_DEPTH[topic]``
+#: (the announcements keep their newest only). ``contract`` makes the QoS profiles of it;
+#: a bag written without DDS records it as the offered QoS.
+WRITER_DEPTH = {topic: 1 if topic in (LEAK, DIAGNOSIS) else 1000 for topic in TOPIC_TYPES}
 #: Topics any node may publish: a controller of the user's writes the first two, and
 #: /diagnostics is the standard topic every diagnostic_updater writes.
 OPEN_TOPICS = (VALVE_CMD, DECISIONS, DIAGNOSTICS)

@@ -1,0 +1,154 @@
+"""A campaign's condition without the middleware (``campaign --transport in-process``): the
+same trials, seeds and cores as its DDS graph, stepped by the one in-process harness, and
+the same bag: every topic the graph's recorder would hold for a lockstep run (the plant's
+streams, the controller's commands and decisions, the estimator's estimates, the trial
+events and the announcements, with the graph's stamps and trial frames), CDR-encoded
+from the definitions the bag stores, through the recorder's own ``BagWriter``.
+``evaluate`` cannot tell the transports apart, and the trials are the DDS campaign's,
+metric for metric (``tests/test_campaign.py``).
+
+What a run through DDS has and this has not: wall-clock deadlines (none can be missed
+here), the middleware's cost, dying and restarted nodes, and nodes of the user's own
+(a condition with ``command`` needs the graph). The plant's response time is here the
+controller's own decision time.
+"""
+from __future__ import annotations
+
+import json
+
+from mcap_ros2._dynamic import serialize_dynamic
+
+from c130_fuel_sim import metrics, model, protocol
+from c130_fuel_sim.scenarios import FaultDraw, diagnosed
+
+from . import bag_format
+from .bag_writer import BagWriter
+from .experiment import Campaign, Condition, identity_digest
+from .in_process import simulate_trial
+
+#: Values of DiagnosticStatus.level.
+OK = 0
+
+
+def _time(ns: int) -> dict:
+    return {"sec": ns // 1_000_000_000, "nanosec": ns % 1_000_000_000}
+
+
+def _header(ns: int, frame: str = "") -> dict:
+    return {"stamp": _time(ns), "frame_id": frame}
+
+
+def joint_state(ns: int, names, values, frame: str = "") -> dict:
+    """``contract.channels_msg`` as a plain dict (the tests hold the two equal)."""
+    return {"header": _header(ns, frame), "name": list(names),
+            "position": [float(v) for v in values], "velocity": [], "effort": []}
+
+
+def status_array(ns: int, name: str, message: str, values: dict, level: int = OK) -> dict:
+    """``contract.status_array`` as a plain dict."""
+    return {"header": _header(ns), "status": [{
+        "level": level, "name": name, "message": message, "hardware_id": "c130_fuel",
+        "values": [{"key": k, "value": str(v)} for k, v in values.items()]}]}
+
+
+class _Bag:
+    """The bag of one condition, written as its recorder would have written it."""
+
+    def __init__(self, directory, custom_data: dict):
+        self.writer = BagWriter(directory, custom_data, library="c130_bringup in-process")
+        self.encoders: dict[str, object] = {}
+
+    def put(self, topic: str, message: dict) -> None:
+        type_name = protocol.TOPIC_TYPES[topic]
+        if type_name not in self.encoders:
+            self.encoders[type_name] = serialize_dynamic(
+                type_name, bag_format.message_definition(type_name))[type_name]
+        if not self.writer.has_channel(topic):
+            self.writer.add_channel(topic, type_name, bag_format.writer_qos(topic))
+        self.writer.write(topic, self.encoders[type_name](message))
+
+
+def _trial_fields(condition: Condition, trial: int, seed: int, leak: model.Leak,
+                  scenario_id: int, steps: int, response_ms) -> dict:
+    """The plant node's trial-event fields (``PlantNode._trial_fields``)."""
+    return {"trial": trial, "seed": seed, "fault": leak.fault, "tank": leak.tank,
+            "leak_constant": leak.leak_constant, "onset_step": leak.onset_step,
+            "scenario_id": scenario_id, "noise_sigma": condition.noise,
+            "noise_mode": condition.noise_mode, "mode": "lockstep", "dt": condition.dt,
+            "steps": steps, "missed_deadlines": 0, "rejected_commands": 0,
+            "response_ms": " ".join(f"{ms:.4f}" for ms in response_ms)}
+
+
+def run_condition(campaign: Campaign, condition: Condition, directory, identity: dict,
+                  on_trial=None) -> list[dict]:
+    """Every trial of ``condition`` into ``directory / "bag"``; returns the trial records
+    the DDS graph's ``run_trial`` returns. ``on_trial()`` after each trial."""
+    if condition.external:
+        raise ValueError(f"{condition.name}: a node of your own (command) runs only through "
+                         "the DDS graph")
+    bag = _Bag(directory / "bag", {k: str(v) for k, v in {
+        **condition.describe(), "identity_digest": identity_digest(identity),
+        "identity": json.dumps(identity, sort_keys=True)}.items()})
+    draw = FaultDraw(campaign.fault_draw, 0, campaign.faults, campaign.seed)
+    dt, step, records = condition.dt, 0, []
+    for trial in range(condition.trials):
+        leak, seed = model.Leak(draw.next()), campaign.seed + trial
+        step += 1 if trial else 0  # the plant never reuses a stamp
+        start = step
+        told = diagnosed(leak, condition.diagnosed_fault)
+        bag.put(protocol.LEAK, status_array(0, protocol.LEAK_STATUS, f"leak in {leak.tank}"
+                                            if leak.fault else "no leak", {
+            "fault": leak.fault, "tank": leak.tank,
+            "leak_constant": repr(float(leak.leak_constant)), "onset_step": leak.onset_step,
+            "scenario_id": trial}))
+        bag.put(protocol.DIAGNOSIS, status_array(0, protocol.DIAGNOSIS_STATUS,
+                                                 f"diagnosed {told.tank}", {
+            "fault": told.fault, "tank": told.tank,
+            "leak_constant": repr(float(told.leak_constant)),
+            "effective_step": leak.onset_step + condition.detection_delay,
+            "scenario_id": trial}))
+        run = simulate_trial(condition, leak.fault, seed, campaign.seed)
+        steps = len(run.valves)
+        stamp = protocol.sim_time_ns(start, dt)
+        bag.put(protocol.TRIAL_EVENTS, status_array(stamp, protocol.TRIAL_STATUS,
+                                                    protocol.TRIAL_STARTED, _trial_fields(
+                                                        condition, trial, seed, leak, trial,
+                                                        0, [])))
+        frame = protocol.trial_frame(trial)
+        for k in range(steps + 1):
+            ns = protocol.sim_time_ns(start + k, dt)
+            bag.put(protocol.LEVELS, joint_state(ns, model.TANKS, run.measured_levels[k], frame))
+            bag.put(protocol.CLOCK, {"clock": _time(ns)})
+            bag.put(protocol.TRUE_LEVELS, joint_state(ns, model.TANKS, run.true_levels[k],
+                                                      frame))
+            bag.put(protocol.VALVES, joint_state(
+                ns, model.VALVES, run.valves[k - 1] if k else [0.0] * model.N_TANKS, frame))
+            bag.put(protocol.IMBALANCE, joint_state(ns, protocol.IMBALANCE_CHANNELS,
+                                                    [model.imbalance(run.true_levels[k])],
+                                                    frame))
+            if condition.estimator != "none":
+                bag.put(protocol.ESTIMATED_LEVELS,
+                        joint_state(ns, model.TANKS, run.shown_levels[k], frame))
+            if k < steps:  # the graph's controller may answer the final state: ignored
+                decision = run.decisions[k]
+                bag.put(protocol.VALVE_CMD, joint_state(ns, model.VALVES, decision.valves,
+                                                        condition.controller))
+                bag.put(protocol.DECISIONS, joint_state(
+                    ns, protocol.DECISION_CHANNELS,
+                    [decision.action, run.decision_ms[k], decision.model_evaluations],
+                    condition.controller))
+        step = start + steps
+        bag.put(protocol.TRIAL_EVENTS, status_array(
+            protocol.sim_time_ns(step, dt), protocol.TRIAL_STATUS, protocol.TRIAL_ENDED,
+            {**_trial_fields(condition, trial, seed, leak, trial, steps, run.decision_ms),
+             "outcome": "completed"}))
+        bag.writer.flush()
+        result = metrics.trial_metrics(run.true_levels)
+        records.append({"trial": trial, "fault": leak.fault, "seed": seed, "steps": steps,
+                        "outcome": "completed", "reason": "", "missed_deadlines": 0,
+                        "max_imbalance": result["max_imbalance"],
+                        "total_imbalance": result["total_imbalance"]})
+        if on_trial:
+            on_trial()
+    bag.writer.finish()
+    return records
