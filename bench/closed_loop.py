@@ -1,6 +1,9 @@
 """Closed-loop steps per second through the DDS graph (plant + MPC + recorder, lockstep)
-against a bare rclpy ping-pong between two processes, measured side by side in one run;
-and, with --paper, the wall time of the whole paper.yaml campaign with --jobs 2.
+against a bare rclpy ping-pong between two processes, measured side by side in one run,
+with what a condition costs besides its steps (graph start-up, trial restart p50/p99,
+shutdown); with --paper, the whole paper.yaml campaign with --jobs 2 through DDS (its
+wall time and campaign_efficiency: its lockstep steps per second over one graph's) and
+in-process (its wall time against its cores' compute time divided by 2).
 
     source ros2_ws/setup.bash && python bench/closed_loop.py [--trials 40] [--paper]
 
@@ -16,6 +19,7 @@ import tempfile
 import time
 from pathlib import Path
 
+import numpy as np
 from sensor_msgs.msg import JointState
 
 from c130_bringup.domains import claimed_domain_id
@@ -78,24 +82,39 @@ def ping_pong(domain_id: int, rounds: int) -> float:
         echo.wait()
 
 
-def closed_loop(domain_id: int, trials: int) -> float:
-    """Lockstep steps per second of plant + MPC + recorder, trials started by reset."""
-    with tempfile.TemporaryDirectory() as directory, \
-            Graph(Condition(0, "mpc", trials=trials), directory, domain_id, seed=0,
-                  faults=list(range(7)), fault_draw="sequential") as graph:
-        steps, started = 0, time.perf_counter()
-        for _ in range(trials):
-            steps += graph.run_trial().steps
-        return steps / (time.perf_counter() - started)
+def closed_loop(domain_id: int, trials: int) -> dict:
+    """Lockstep steps per second of plant + MPC + recorder, trials started by reset, and
+    what the graph costs around them."""
+    with tempfile.TemporaryDirectory() as directory:
+        graph = Graph(Condition(0, "mpc", trials=trials), directory, domain_id, seed=0,
+                      faults=list(range(7)), fault_draw="sequential")
+        started = time.perf_counter()
+        with graph:
+            up = time.perf_counter()
+            results = [graph.run_trial() for _ in range(trials)]
+            ran = time.perf_counter()
+        down = time.perf_counter()
+    restarts = np.array([r.restart_ms for r in results])
+    return {"closed_loop_steps_per_s": sum(r.steps for r in results) / (ran - up),
+            "graph_startup_s": up - started, "graph_shutdown_s": down - ran,
+            "trial_restart_ms_p50": float(np.percentile(restarts, 50)),
+            "trial_restart_ms_p99": float(np.percentile(restarts, 99))}
 
 
-def paper_campaign() -> float:
+def paper_campaign(transport: str) -> dict:
+    """Wall time of paper.yaml with --jobs 2, its lockstep steps and (in-process) the CPU
+    seconds its cores took, from the campaign's own records."""
     with tempfile.TemporaryDirectory() as out:
         started = time.perf_counter()
         subprocess.run(["ros2", "run", "c130_bringup", "campaign", "--config",
                         str(ROOT / "src/c130_bringup/config/paper.yaml"), "--out", out,
-                        "--jobs", "2"], check=True, stdout=subprocess.DEVNULL)
-        return time.perf_counter() - started
+                        "--jobs", "2", "--transport", transport], check=True,
+                       stdout=subprocess.DEVNULL)
+        wall = time.perf_counter() - started
+        trials = [t for marker in Path(out).glob("*/condition.json")
+                  for t in json.loads(marker.read_text())["trials"]]
+    return {"wall_s": wall, "steps": sum(t["steps"] for t in trials),
+            "compute_s": sum(t.get("compute_s", 0.0) for t in trials)}
 
 
 def main(argv=None):
@@ -108,18 +127,35 @@ def main(argv=None):
     if args.pong is not None:
         return pong(args.pong)
     with claimed_domain_id() as domain_id:
-        loop = closed_loop(domain_id, args.trials)
+        figures = closed_loop(domain_id, args.trials)
         bare = ping_pong(domain_id, args.rounds)
-    figures = {"closed_loop_steps_per_s": loop, "ping_pong_round_trips_per_s": bare,
-               "ratio": loop / bare, "ratio_target": 0.5}
+    loop = figures["closed_loop_steps_per_s"]
+    figures |= {"ping_pong_round_trips_per_s": bare, "ratio": loop / bare, "ratio_target": 0.5}
     print(f"closed loop (plant + MPC + recorder, lockstep): {loop:.0f} steps/s")
     print(f"bare rclpy ping-pong between two processes:    {bare:.0f} round trips/s")
     print(f"ratio {loop / bare:.2f} (target >= 0.5: {'met' if loop / bare >= 0.5 else 'MISSED'})")
+    print(f"graph start-up {figures['graph_startup_s']:.2f} s, shutdown "
+          f"{figures['graph_shutdown_s']:.2f} s; trial restart p50 "
+          f"{figures['trial_restart_ms_p50']:.1f} ms, p99 {figures['trial_restart_ms_p99']:.1f} ms "
+          f"(target p50 < 10 ms: {'met' if figures['trial_restart_ms_p50'] < 10 else 'MISSED'})")
     if args.paper:
-        wall = paper_campaign()
-        figures |= {"paper_campaign_jobs2_s": wall, "paper_campaign_target_s": 300}
-        print(f"paper.yaml, --jobs 2: {wall:.0f} s (target < 300 s: "
-              f"{'met' if wall < 300 else 'MISSED'})")
+        dds, inside = paper_campaign("dds"), paper_campaign("in-process")
+        efficiency = dds["steps"] / dds["wall_s"] / loop
+        bound = inside["wall_s"] / (inside["compute_s"] / 2)
+        figures |= {"paper_campaign_jobs2_s": dds["wall_s"], "paper_campaign_steps": dds["steps"],
+                    "campaign_efficiency": efficiency, "campaign_efficiency_target": 1.0,
+                    "paper_campaign_target_s": 60,
+                    "in_process_paper_campaign_jobs2_s": inside["wall_s"],
+                    "in_process_compute_s": inside["compute_s"],
+                    "in_process_wall_over_compute_per_job": bound,
+                    "in_process_wall_over_compute_per_job_target": 1.25}
+        print(f"paper.yaml through DDS, --jobs 2: {dds['wall_s']:.0f} s for {dds['steps']} "
+              f"steps (target < 60 s: {'met' if dds['wall_s'] < 60 else 'MISSED'}); "
+              f"campaign_efficiency {efficiency:.2f} (target >= 1.0: "
+              f"{'met' if efficiency >= 1.0 else 'MISSED'})")
+        print(f"paper.yaml in-process, --jobs 2: {inside['wall_s']:.1f} s, bags included; its "
+              f"cores computed {inside['compute_s']:.1f} s: wall / (compute / 2) = {bound:.2f} "
+              f"(target <= 1.25: {'met' if bound <= 1.25 else 'MISSED'})")
     print(json.dumps(figures, sort_keys=True))
     return 0
 

@@ -70,6 +70,9 @@ class TrialResult:
     missed_deadlines: int
     max_imbalance: float
     total_imbalance: float
+    restart_ms: float = float("nan")
+    """Wall ms from asking for the trial to its start event (the first measurement follows
+    it at once): what moving to a new trial costs."""
 
 
 def _write_params(path: Path, node_name: str, values: dict) -> Path:
@@ -244,12 +247,14 @@ class Graph:
             except TrialError as err:
                 raise GraphFailed(str(err)) from None
         self._check_alive(("plant", "fault_injector", "estimator"))
+        asked = time.perf_counter()
         try:
             started = self.client.start_trial()
         except TrialError as err:
             self._check_alive(("plant", "fault_injector", "estimator"))
             raise GraphFailed(str(err)) from None
         trial = int(started["trial"])
+        restart_ms = (time.perf_counter() - asked) * 1e3
         deadline = time.monotonic() + timeout
         while True:
             refusal = self.client.controller_error(trial)
@@ -257,7 +262,7 @@ class Graph:
                 self.client.forget_before(trial)
                 return TrialResult(trial, int(started["fault"]), int(started["seed"]), 0,
                                    "failed", f"controller refused: {refusal}", 0,
-                                   float("nan"), float("nan"))
+                                   float("nan"), float("nan"), restart_ms)
             try:
                 ended = self.client.wait_trial_end(trial, timeout=0.5)
                 break
@@ -275,5 +280,5 @@ class Graph:
         return TrialResult(trial, int(ended["fault"]), int(ended["seed"]), int(ended["steps"]),
                            "failed" if reason else "completed", reason,
                            int(ended["missed_deadlines"]), result["max_imbalance"],
-                           result["total_imbalance"])
+                           result["total_imbalance"], restart_ms)
 

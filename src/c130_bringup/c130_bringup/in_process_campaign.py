@@ -15,6 +15,7 @@ controller's own decision time.
 from __future__ import annotations
 
 import json
+import time
 
 from mcap_ros2._dynamic import serialize_dynamic
 
@@ -79,10 +80,11 @@ def _trial_fields(condition: Condition, trial: int, seed: int, leak: model.Leak,
             "response_ms": " ".join(f"{ms:.4f}" for ms in response_ms)}
 
 
-def run_condition(campaign: Campaign, condition: Condition, directory, identity: dict,
-                  on_trial=None) -> list[dict]:
+def run_condition(campaign: Campaign, condition: Condition, directory,
+                  identity: dict) -> list[dict]:
     """Every trial of ``condition`` into ``directory / "bag"``; returns the trial records
-    the DDS graph's ``run_trial`` returns. ``on_trial()`` after each trial."""
+    the DDS graph's ``run_trial`` returns, with the CPU seconds of each trial's cores
+    (``compute_s``: the harness alone, the bag not included)."""
     if condition.external:
         raise ValueError(f"{condition.name}: a node of your own (command) runs only through "
                          "the DDS graph")
@@ -107,7 +109,9 @@ def run_condition(campaign: Campaign, condition: Condition, directory, identity:
             "leak_constant": repr(float(told.leak_constant)),
             "effective_step": leak.onset_step + condition.detection_delay,
             "scenario_id": trial}))
+        computing = time.process_time()
         run = simulate_trial(condition, leak.fault, seed, campaign.seed)
+        compute_s = time.process_time() - computing
         steps = len(run.valves)
         stamp = protocol.sim_time_ns(start, dt)
         bag.put(protocol.TRIAL_EVENTS, status_array(stamp, protocol.TRIAL_STATUS,
@@ -147,8 +151,7 @@ def run_condition(campaign: Campaign, condition: Condition, directory, identity:
         records.append({"trial": trial, "fault": leak.fault, "seed": seed, "steps": steps,
                         "outcome": "completed", "reason": "", "missed_deadlines": 0,
                         "max_imbalance": result["max_imbalance"],
-                        "total_imbalance": result["total_imbalance"]})
-        if on_trial:
-            on_trial()
+                        "total_imbalance": result["total_imbalance"],
+                        "compute_s": compute_s})
     bag.writer.finish()
     return records
