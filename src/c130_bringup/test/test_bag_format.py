@@ -38,3 +38,39 @@ def test_qos_is_recorded_as_rosbag2_writes_it():
     assert (qos["history"], qos["depth"], qos["reliability"], qos["durability"]) == \
         ("keep_last", 1000, "reliable", "transient_local")
     assert qos["deadline"] == bag_format.INFINITE
+
+
+def test_the_in_process_messages_are_the_nodes_messages():
+    """The in-process transport builds plain dicts; encoded, they decode to what the
+    nodes' builders (``contract``) publish, field for field."""
+    from mcap.records import Schema
+    from mcap_ros2._dynamic import serialize_dynamic
+    from mcap_ros2.decoder import DecoderFactory
+    from rclpy.serialization import serialize_message
+
+    from c130_bringup import in_process_campaign as ours
+
+    def decoded(type_name, data):
+        schema = Schema(id=1, name=type_name, encoding="ros2msg",
+                        data=bag_format.message_definition(type_name).encode())
+        return DecoderFactory().decoder_for("cdr", schema)(data)
+
+    def same(type_name, node_message, plain):
+        encode = serialize_dynamic(type_name, bag_format.message_definition(type_name))
+        # field for field (each decoder makes classes of its own, so compare their text)
+        assert repr(decoded(type_name, encode[type_name](plain))) == \
+            repr(decoded(type_name, serialize_message(node_message)))
+
+    stamp_ns = 3_500_000_000
+    same(contract.JOINT_STATE,
+         contract.levels_msg(contract.sim_time(7, 0.5), [1, 2, 3, 4, 5, 6.5], "trial 2"),
+         ours.joint_state(stamp_ns, contract.model.TANKS, [1, 2, 3, 4, 5, 6.5], "trial 2"))
+    same("diagnostic_msgs/msg/DiagnosticArray",
+         contract.status_array(contract.sim_time(7, 0.5), "trial", "started",
+                               {"trial": 3, "dt": 0.5}),
+         ours.status_array(stamp_ns, "trial", "started", {"trial": 3, "dt": 0.5}))
+    # the offered QoS is the contract's profile as DDS reports it for our publishers (with
+    # liveliness resolved from the system default to automatic)
+    for topic, (_, profile) in contract.TOPICS.items():
+        (offered,) = bag_format.qos_dicts([profile])
+        assert bag_format.writer_qos(topic) == [{**offered, "liveliness": "automatic"}]
