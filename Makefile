@@ -26,6 +26,12 @@ $(VENV_STAMP): requirements.txt constraints.txt tools/ros2
 	fi
 	touch $@
 
+# The Ray extra (campaign --executor ray): the tests need it, make demo does not.
+RAY_STAMP := $(VENV)/.ray-installed
+$(RAY_STAMP): $(VENV_STAMP) requirements-ray.txt
+	$(VENV)/bin/pip install --quiet -r requirements-ray.txt -c constraints.txt
+	touch $@
+
 build: $(BUILD_STAMP)
 $(BUILD_STAMP): $(VENV_STAMP) $(SOURCES)
 	cd ros2_ws && AMENT_PREFIX_PATH=$(VENV_ABS) $(VENV_ABS)/bin/colcon \
@@ -33,7 +39,7 @@ $(BUILD_STAMP): $(VENV_STAMP) $(SOURCES)
 	  --event-handlers console_cohesion- summary+
 	touch $@
 
-test: build
+test: build $(RAY_STAMP)
 	$(IN_WS) python -m pytest $(PYTEST_ARGS) src tests
 
 DEMO_CONFIGS ?= src/c130_bringup/config/paper.yaml src/c130_bringup/config/beyond.yaml

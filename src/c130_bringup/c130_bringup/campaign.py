@@ -35,6 +35,7 @@ from .graph import Graph, GraphFailed, sigterm_as_interrupt
 from .progress import Progress
 
 MARKER = "condition.json"
+EXECUTORS = ("local", "ray")
 
 
 def kept_result(directory: Path, identity: dict) -> tuple[dict | None, str]:
@@ -55,13 +56,12 @@ def kept_result(directory: Path, identity: dict) -> tuple[dict | None, str]:
     return kept, ""
 
 
-def run_condition(campaign: Campaign, condition: Condition, out: Path, progress: Progress,
-                  stop: threading.Event, workers: Executor | None = None) -> dict:
-    """The condition through its own DDS graph, or, given ``workers`` (a process pool),
-    in-process in one of them."""
+def resumed(campaign: Campaign, condition: Condition, out: Path, progress: Progress,
+            transport: str) -> dict | None:
+    """The condition's kept result, or None after clearing its directory for a new run
+    (saying why when there was one)."""
     directory = out / condition.name
-    identity = campaign.identity(condition, "in-process" if workers else "dds")
-    kept, why = kept_result(directory, identity)
+    kept, why = kept_result(directory, campaign.identity(condition, transport))
     if kept is not None:
         progress.note(f"{condition.name}: kept (identity unchanged)")
         progress.advance(condition.trials, skipped=True)
@@ -70,13 +70,27 @@ def run_condition(campaign: Campaign, condition: Condition, out: Path, progress:
         progress.note(f"{condition.name}: running again: {why}")
     if directory.exists():
         shutil.rmtree(directory)  # what is there must not be mixed with this run
+    return None
+
+
+def run_condition(campaign: Campaign, condition: Condition, out: Path, progress: Progress,
+                  stop: threading.Event, transport: str = "dds",
+                  workers: Executor | None = None) -> dict:
+    """The condition through its own DDS graph, or in-process (in one of ``workers``, a
+    process pool, when given), unless its result is kept."""
+    kept = resumed(campaign, condition, out, progress, transport)
+    if kept is not None:
+        return kept
+    directory = out / condition.name
+    identity = campaign.identity(condition, transport)
     directory.mkdir(parents=True)
     trials, status, error, graph, domain_id = [], "complete", "", None, None
     marker = directory / MARKER
-    if workers is not None:
+    if transport == "in-process":
         try:
             trials = workers.submit(in_process_campaign.run_condition, campaign, condition,
-                                    directory, identity).result()
+                                    directory, identity).result() if workers else \
+                in_process_campaign.run_condition(campaign, condition, directory, identity)
         except ValueError as err:
             status, error = "failed", str(err)
         progress.advance(len(trials))
@@ -94,7 +108,7 @@ def run_condition(campaign: Campaign, condition: Condition, out: Path, progress:
                 status, error = "failed", str(err)
     record = {"condition": condition.describe(), "status": status, "error": error,
               "identity": identity, "identity_digest": identity_digest(identity),
-              "transport": "in-process" if workers else "dds",
+              "transport": transport,
               "domain_id": domain_id, "controller_restarts": graph.restarts if graph else 0,
               "died": graph.died if graph else {}, "trials": trials}
     marker.write_text(json.dumps(record, indent=1))
@@ -127,17 +141,27 @@ def _write_plan(out: Path, campaign: Campaign, records: dict[str, dict],
                else {"status": "pending"})} for c in campaign.conditions]}, indent=1))
 
 
-def run_campaign(campaign: Campaign, out: Path, jobs: int, transport: str = "dds") -> list[dict]:
+def run_campaign(campaign: Campaign, out: Path, jobs: int, transport: str = "dds",
+                 executor: str = "local", address: str | None = None) -> list[dict]:
+    """Every condition, ``jobs`` at a time: here (a DDS graph each, or in-process in a
+    process pool), or as Ray tasks (``ray_executor``), each on a worker of the cluster."""
     out.mkdir(parents=True, exist_ok=True)
     done, lock = {}, threading.Lock()
     _write_plan(out, campaign, done, transport)
     progress = Progress(sum(c.trials for c in campaign.conditions))
     stop = threading.Event()
-    # in-process, a job is a process of its own (the trials are Python, the GIL one)
-    workers = ProcessPoolExecutor(max_workers=jobs) if transport == "in-process" else None
+    workers, cluster = None, None
+    if executor == "ray":
+        from .ray_executor import RayCluster  # ray is an extra: imported only when asked for
+        cluster = RayCluster(address)
+    elif transport == "in-process":  # a job is a process of its own (the trials are Python)
+        workers = ProcessPoolExecutor(max_workers=jobs)
 
     def run(condition: Condition) -> dict:
-        record = run_condition(campaign, condition, out, progress, stop, workers)
+        if cluster is not None:
+            record = cluster.run_condition(campaign, condition, out, progress, transport)
+        else:
+            record = run_condition(campaign, condition, out, progress, stop, transport, workers)
         with lock:  # campaign.json says what is finished, even if the campaign is stopped
             done[condition.name] = record
             _write_plan(out, campaign, done, transport)
@@ -148,6 +172,8 @@ def run_campaign(campaign: Campaign, out: Path, jobs: int, transport: str = "dds
     finally:
         if workers is not None:
             workers.shutdown(cancel_futures=True)
+        if cluster is not None:
+            cluster.close()
 
 
 def _run_all(campaign: Campaign, run, jobs: int, stop: threading.Event,
@@ -173,9 +199,16 @@ def main(argv=None):
     parser.add_argument("--transport", choices=TRANSPORTS, default="dds",
                         help="dds: each condition through its own ROS graph (default); "
                         "in-process: the same trials and bags without the middleware")
+    parser.add_argument("--executor", choices=EXECUTORS, default="local",
+                        help="local: the conditions on this machine (default); ray: as Ray "
+                        "tasks (pip install -r requirements-ray.txt), --jobs at a time")
+    parser.add_argument("--address", help="with --executor ray: the cluster to join "
+                        "(e.g. ray://head:10001, or auto); default: a local Ray instance")
     args = parser.parse_args(sys.argv[1:] if argv is None else argv)
     if args.jobs < 1:
         parser.error("--jobs must be at least 1")
+    if args.address and args.executor != "ray":
+        parser.error("--address needs --executor ray")
     try:
         campaign = load_campaign(args.config)
     except ConfigError as err:
@@ -183,7 +216,8 @@ def main(argv=None):
         sys.exit(2)
     sigterm_as_interrupt()
     try:
-        records = run_campaign(campaign, Path(args.out), args.jobs, args.transport)
+        records = run_campaign(campaign, Path(args.out), args.jobs, args.transport,
+                               args.executor, args.address)
     except KeyboardInterrupt:
         print("\ncampaign: interrupted; finished conditions are kept, a re-run resumes",
               file=sys.stderr)

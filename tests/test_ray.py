@@ -1,0 +1,58 @@
+"""``campaign --executor ray``: the conditions as Ray tasks on a local Ray instance, their
+directories back under --out, resumable as ever."""
+import csv
+import json
+
+from c130_bringup import processes
+from c130_bringup.bag_reader import Bag, recorded_trials
+from c130_bringup.experiment import load_campaign
+from c130_bringup.in_process import simulate_trial
+from test_campaign import SMOKE, TRANSPORT_FREE, campaign
+
+
+def ray_campaign(config, out, transport):
+    return processes.run(["ros2", "run", "c130_bringup", "campaign", "--config", str(config),
+                          "--out", str(out), "--jobs", "2", "--transport", transport,
+                          "--executor", "ray"], 600)
+
+
+def trials_csv(directory):
+    result = processes.run(["ros2", "run", "c130_bringup", "evaluate", str(directory)], 120)
+    assert result.returncode == 0, result.stderr
+    return [{k: row[k] for k in TRANSPORT_FREE}
+            for row in csv.DictReader(open(directory / "trials.csv"))]
+
+
+def test_in_process_conditions_as_ray_tasks_equal_a_local_run_and_resume(tmp_path):
+    result = ray_campaign(SMOKE, tmp_path / "ray", "in-process")
+    assert result.returncode == 0, result.stderr
+    local = campaign(SMOKE, tmp_path / "local", transport="in-process")
+    assert local.returncode == 0, local.stderr
+    assert trials_csv(tmp_path / "ray") == trials_csv(tmp_path / "local")
+    again = ray_campaign(SMOKE, tmp_path / "ray", "in-process")
+    assert again.returncode == 0, again.stderr
+    for condition in load_campaign(SMOKE).conditions:
+        assert f"{condition.name}: kept (identity unchanged)" in again.stderr
+
+
+def test_a_dds_graph_runs_on_a_ray_worker(tmp_path):
+    config = tmp_path / "two.yaml"
+    config.write_text("trials: 2\nseed: 3\nfaults: [1, 2]\nfault_draw: sequential\n"
+                      "conditions:\n  - {controller: mpc}\n  - {controller: all_open, "
+                      "noise: 0.05}\n")
+    result = ray_campaign(config, tmp_path / "out", "dds")
+    assert result.returncode == 0, result.stderr
+    loaded = load_campaign(config)
+    for condition in loaded.conditions:
+        record = json.loads((tmp_path / "out" / condition.name / "condition.json").read_text())
+        assert (record["status"], record["transport"]) == ("complete", "dds")
+        for trial in recorded_trials(Bag(tmp_path / "out" / condition.name / "bag")):
+            expected = simulate_trial(condition, int(trial.ended["fault"]),
+                                      int(trial.ended["seed"]), loaded.seed)
+            assert (trial.true_levels == expected.true_levels).all()
+
+
+def test_an_address_without_ray_is_refused(tmp_path):
+    result = processes.run(["ros2", "run", "c130_bringup", "campaign", "--config", str(SMOKE),
+                            "--out", str(tmp_path), "--address", "auto"], 60)
+    assert result.returncode == 2 and "--address needs --executor ray" in result.stderr
