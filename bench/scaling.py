@@ -1,5 +1,7 @@
-"""How a campaign's cost grows: trials per second against --jobs (1, 2) and the transport
-(dds, in-process), all on one campaign in one run, with the bag size per trial.
+"""How a campaign's cost grows: trials per second against --jobs (1, 2), the transport
+(dds, in-process) and the executor (local, ray: Ray workers on this machine), all on one
+campaign in one run, with the bag size per trial. (Ray's rows include starting and
+stopping the local Ray instance, a few seconds.)
 
     source ros2_ws/setup.bash && python bench/scaling.py [--conditions 8] [--trials 20]
 
@@ -28,11 +30,16 @@ def config(conditions: int, trials: int) -> dict:
                            for noise, density in itertools.islice(grid, conditions)]}
 
 
-def run(path: Path, jobs: int, transport: str) -> dict:
+RUNS = [("local", transport, jobs) for transport in ("dds", "in-process") for jobs in (1, 2)] \
+    + [("ray", "in-process", 1), ("ray", "in-process", 2), ("ray", "dds", 2)]
+
+
+def run(path: Path, executor: str, transport: str, jobs: int) -> dict:
     with tempfile.TemporaryDirectory() as out:
         started = time.perf_counter()
         subprocess.run(["ros2", "run", "c130_bringup", "campaign", "--config", str(path),
-                        "--out", out, "--jobs", str(jobs), "--transport", transport],
+                        "--out", out, "--jobs", str(jobs), "--transport", transport,
+                        "--executor", executor],
                        check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         wall = time.perf_counter() - started
         trials = sum(len(json.loads(m.read_text())["trials"])
@@ -51,17 +58,18 @@ def main(argv=None):
     with tempfile.TemporaryDirectory() as directory:
         path = Path(directory) / "scaling.yaml"
         path.write_text(yaml.safe_dump(config(args.conditions, args.trials)))
-        for transport, jobs in itertools.product(("dds", "in-process"), (1, 2)):
-            found = run(path, jobs, transport)
-            figures[f"{transport}_jobs{jobs}"] = found
-            print(f"{transport:10s} --jobs {jobs}: {found['trials']} trials in "
+        for executor, transport, jobs in RUNS:
+            found = run(path, executor, transport, jobs)
+            figures[f"{executor}_{transport}_jobs{jobs}"] = found
+            print(f"{executor:5s} {transport:10s} --jobs {jobs}: {found['trials']} trials in "
                   f"{found['wall_s']:.1f} s, {found['trials_per_s']:.1f} trials/s, "
                   f"bag {found['bag_kib_per_trial']:.1f} KiB/trial", flush=True)
-    for transport in ("dds", "in-process"):
-        gain = figures[f"{transport}_jobs2"]["trials_per_s"] / \
-            figures[f"{transport}_jobs1"]["trials_per_s"]
-        figures[f"{transport}_jobs2_over_jobs1"] = gain
-        print(f"{transport}: --jobs 2 gives x{gain:.2f} the trials/s of --jobs 1")
+    for executor, transport in (("local", "dds"), ("local", "in-process"),
+                                ("ray", "in-process")):
+        key = f"{executor}_{transport}"
+        gain = figures[f"{key}_jobs2"]["trials_per_s"] / figures[f"{key}_jobs1"]["trials_per_s"]
+        figures[f"{key}_jobs2_over_jobs1"] = gain
+        print(f"{executor} {transport}: --jobs 2 gives x{gain:.2f} the trials/s of --jobs 1")
     print(json.dumps(figures, sort_keys=True))
     return 0
 

@@ -40,3 +40,18 @@ def test_a_node_stops_cleanly_on_a_signal(launch, session, sig):
     node.proc.send_signal(sig)
     assert wait_for(lambda: node.poll() is not None, 10.0), "the node ignored the signal"
     assert node.poll() == 0 and node.output() == "", node.output()
+
+
+def test_a_node_started_where_sigint_is_blocked_still_stops_on_sigint(launch, session):
+    """A Ray worker's threads block SIGINT, and a blocked signal is inherited across exec:
+    a node started from one sat out every SIGINT (each stop waited out its grace)."""
+    before = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    try:
+        node = launch("c130_fuel_sim", "plant")
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, before)
+    probe = session.add(Publisher)
+    assert wait_for(lambda: probe.sub.get_publisher_count() > 0, 20.0), "the plant never came up"
+    node.proc.send_signal(signal.SIGINT)
+    assert wait_for(lambda: node.poll() is not None, 4.0), "the node sat out SIGINT"
+    assert node.poll() == 0

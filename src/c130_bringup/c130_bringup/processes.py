@@ -22,7 +22,15 @@ _PR_SET_PDEATHSIG = 1
 
 def _die_with_parent() -> None:
     """In the child, before exec: SIGTERM when the parent goes (the signal survives the
-    exec of ``ros2 run``, and of the node it replaces itself with)."""
+    exec of ``ros2 run``, and of the node it replaces itself with); and the stop signals
+    back to their defaults, unblocked. An ignored or blocked signal stays so across exec
+    (and Python installs no SIGINT handler when SIGINT is ignored at start-up): under a
+    parent that ignores or blocks them (a Ray worker's threads block SIGINT) a node would
+    sit out every SIGINT it is stopped with, each stop waiting out its grace period."""
+    stops = (signal.SIGINT, signal.SIGTERM)
+    for sig in stops:
+        signal.signal(sig, signal.SIG_DFL)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, stops)  # a blocked signal is inherited too
     if sys.platform.startswith("linux"):
         ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGTERM)
 
