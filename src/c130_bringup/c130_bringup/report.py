@@ -372,11 +372,10 @@ def write(directory: Path, conditions: list[Condition], summaries: list[dict]) -
                  "in the last table and in `trials.csv`'s `excluded` column." if excluded
                  else "No trial is left out of the means."), ""]
     floor = Floor()
-    beyond = _beyond(directory, pairs, floor)
-    # A campaign beyond the paper has its own noise sweep (a superset of the paper's): the
-    # paper's figures are drawn for the paper's campaigns only.
-    noise, density = ({}, {}) if beyond else (noise_sweep(pairs), density_sweep(pairs))
-    lines += beyond
+    # A campaign with conditions beyond the paper's setting opens with them; the paper's
+    # sections follow, drawn from the conditions in the paper's setting.
+    lines += _beyond(directory, pairs, floor)
+    noise, density = noise_sweep(pairs), density_sweep(pairs)
     if noise:
         _sweep_figure(directory / "fig_noise.png", noise, "sensor noise sigma",
                       "Imbalance against sensor noise (Table 1 parameters)",
@@ -392,8 +391,8 @@ def write(directory: Path, conditions: list[Condition], summaries: list[dict]) -
         lines += ["## Sampling density (the paper's Figure 2)", "",
                   "![density](fig_density.png)", ""]
         lines += _sweep_table(density, "rho")
-    combined = [] if beyond else list(_first_by(
-        [(c, r) for c, r in pairs if c.noise == 0.05 and (
+    combined = list(_first_by(
+        [(c, r) for c, r in pairs if c.noise == 0.05 and c.paper_setting and (
             c.density == 0.5 or c.controller == "all_open")],
         lambda c: (c.controller, c.noise_mode)).values())
     if combined:

@@ -120,8 +120,7 @@ def test_a_campaign_beyond_the_paper_gets_its_section_and_a_plain_answer(tmp_pat
                   condition(6, "mpc", 0.0, 9.0, delay=5)]
     report.write(tmp_path, conditions, [summarize(c) for c in conditions])
     text = (tmp_path / "report.md").read_text()
-    assert text.index("## Beyond the paper") < text.index("## Every condition")
-    assert "## Sensor noise (the paper's Figure 1)" not in text  # the section has its own
+    assert text.index("## Beyond the paper") < text.index("## Sensor noise (the paper's Figure 1)")
     assert "| MPC + estimator | 5.0 [5.0, 5.0] | 6.0 [6.0, 6.0] |" in text
     assert "| MPC | 5.0 [5.0, 5.0] | 9.0 [9.0, 9.0] |" in text   # timely, then delay 5
     assert "At sigma = 0.1 the best here is MPC + estimator (6.0, the limit being 5.0)." in text
