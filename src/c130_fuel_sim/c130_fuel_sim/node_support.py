@@ -8,7 +8,9 @@ as a sentence that names the parameter and what it may be.
 """
 from __future__ import annotations
 
+import signal
 import sys
+import time
 from typing import Any, Callable
 
 import rclpy
@@ -16,12 +18,14 @@ from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescr
                                 SetParametersResult)
 from rclpy.exceptions import (InvalidParameterTypeException, InvalidParameterValueException,
                               ParameterException)
-from rclpy.executors import ExternalShutdownException
+from rclpy.duration import Duration
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.qos import DurabilityPolicy, QoSProfile
 from rclpy.qos_overriding_options import QoSOverridingOptions
+from rclpy.signals import SignalHandlerOptions
 
 from . import protocol
 from .parameters import Param, ParameterError
@@ -48,9 +52,30 @@ _ROS_OWNED_PARAMETERS = {"use_sim_time", "start_type_description_service"}
 QOS_OVERRIDE_PREFIX = "qos_overrides."
 
 
+#: How long in all a stopping node waits for its reliable readers to acknowledge what it
+#: sent (a reader that died unseen would otherwise hold it up to each publisher's wait).
+DELIVERY_GRACE_S = 1.0
+
+
 class ContractNode(Node):
     """A node whose publishers and subscriptions on the contract's topics accept the
-    standard QoS overrides (history, depth, reliability), as users of any node expect."""
+    standard QoS overrides (history, depth, reliability), as users of any node expect, and
+    that delivers what it has published before it goes."""
+
+    def destroy_node(self):
+        """Wait (briefly) until every matched reliable reader has acknowledged our samples:
+        a controller stopped right after a trial's last step otherwise took its last
+        decision with it, before the recorder had it (seen in CI)."""
+        deadline = time.monotonic() + DELIVERY_GRACE_S
+        for publisher in list(self.publishers):
+            left = deadline - time.monotonic()
+            if left <= 0:
+                break
+            try:
+                publisher.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9)))
+            except Exception:  # a context already torn down: nothing more can be sent
+                break
+        return super().destroy_node()
 
     def create_publisher(self, msg_type, topic, *args, **kwargs):
         return super().create_publisher(msg_type, topic, *args, **_overridable(topic, kwargs))
@@ -147,16 +172,6 @@ def _widen_integer_override(node: Node, param: Param) -> None:
                                                           float(override.value))
 
 
-def shutdown() -> None:
-    """``rclpy.try_shutdown()``, which can still raise when a signal's handler shuts the
-    context down between its check and its shutdown: that is the stop we wanted."""
-    try:
-        rclpy.try_shutdown()
-    except Exception:
-        if rclpy.ok():
-            raise
-
-
 def build_node(make_node: Callable[[], Node], name: str) -> Node:
     """``make_node()``, or, on a ParameterError, its sentence on stderr and exit code 2."""
     try:
@@ -165,32 +180,29 @@ def build_node(make_node: Callable[[], Node], name: str) -> Node:
         return node
     except ParameterError as err:
         print(f"[{name}] {err}", file=sys.stderr)
-        shutdown()
+        rclpy.try_shutdown()
         sys.exit(2)
 
 
 def run_node(make_node: Callable[[], Node], name: str, args=None) -> None:
-    """The body of every executable's ``main``: build, spin, shut down without a
-    traceback on Ctrl-C or SIGTERM; a ParameterError exits 2 with its sentence."""
-    rclpy.init(args=args)
+    """The body of every executable's ``main``: build, spin, and on Ctrl-C or SIGTERM stop
+    without a traceback, after delivering what was published; a ParameterError exits 2
+    with its sentence.
+
+    The stop signals only set a flag: rclpy's own handlers would shut the context down at
+    once, and a publisher of a dead context can no longer wait for its readers'
+    acknowledgements (``ContractNode.destroy_node``)."""
+    stop = []
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.append(True))
+    node = build_node(make_node, name)
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
     try:
-        node = build_node(make_node, name)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        shutdown()
-        return
-    except Exception:
-        if not rclpy.ok():  # a signal shut the context down while the node was being built
-            return
-        raise
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except Exception:
-        if rclpy.ok():
-            raise
-        # A signal shut the context down while the executor was building its wait set
-        # (rclpy raises RCLError then, not ExternalShutdownException): a normal stop.
+        while not stop:
+            executor.spin_once(timeout_sec=0.1)
     finally:
+        executor.shutdown()
         node.destroy_node()
-        shutdown()
+        rclpy.try_shutdown()
