@@ -156,6 +156,10 @@ def test_in_process_the_same_campaign_writes_the_same_bags_and_trials(smoke, tmp
         answers = (contract.VALVE_CMD, contract.DECISIONS)
         for topic in answers:
             assert 0 <= graph.pop(topic) - mine.pop(topic) <= condition.trials, condition.name
+        # the announcements are latched with depth 1: a recorder the fault injector's
+        # writer matches late gets the newest only (in-process: one per trial, all)
+        for topic in (contract.LEAK, contract.DIAGNOSIS):
+            assert 1 <= graph.pop(topic) <= mine.pop(topic) == condition.trials, condition.name
         graph.pop(contract.DIAGNOSTICS)
         assert mine == graph, condition.name
         assert ours.complete and ours.metadata["c130_condition"]["identity_digest"] != \
