@@ -278,7 +278,7 @@ def test_a_controller_whose_dt_is_not_the_plants_refuses_the_trial_and_it_fails(
     assert result.outcome == "failed"
     assert result.reason == ("controller refused: the controller's dt 0.5 differs from the "
                              "plant's dt 1.0; set dt for both")
-    assert "refusing trial 0" in (tmp_path / "logs" / "controller-0.log").read_text()
+    assert "refusing trial 0" in (tmp_path / "logs" / "controller.log").read_text()
     (recorded,) = recorded_trials(Bag(graph.bag))
     assert recorded.controller_errors == [result.reason.removeprefix("controller refused: ")]
 

@@ -109,14 +109,14 @@ def recorded_trials(bag: Bag) -> list[RecordedTrial]:
     trials: dict[int, RecordedTrial] = {}
     levels: dict[int, dict[int, np.ndarray]] = {}
     decisions: dict[int, np.ndarray] = {}
-    errors: dict[int, list[str]] = {}
+    errors: dict[tuple[str, int], list[str]] = {}
     ended: Counter[int] = Counter()
     for item in bag.messages(TRIAL_TOPICS):
         msg = item.message
         if item.topic == protocol.TRUE_LEVELS:
-            number = protocol.trial_of(msg)
-            if number is not None:
-                levels.setdefault(number, {})[protocol.stamp_ns(msg.header.stamp)] = \
+            named = protocol.trial_of(msg)
+            if named is not None:
+                levels.setdefault(named[1], {})[protocol.stamp_ns(msg.header.stamp)] = \
                     protocol.read_channels(msg, model.TANKS)
         elif item.topic == protocol.DECISIONS:
             decisions[protocol.stamp_ns(msg.header.stamp)] = \
@@ -124,7 +124,9 @@ def recorded_trials(bag: Bag) -> list[RecordedTrial]:
         elif item.topic == protocol.DIAGNOSTICS:
             values = protocol.find_status(msg, protocol.CONTROLLER_STATUS)
             if values is not None and "trial" in values:
-                errors.setdefault(int(values["trial"]), []).append(values[""])
+                # by run too: a restarted controller may refuse an earlier run's trial
+                errors.setdefault((values.get("run", ""), int(values["trial"])), []).append(
+                    values[""])
         else:
             values = protocol.find_status(msg, protocol.TRIAL_STATUS)
             if values is None:
@@ -143,5 +145,5 @@ def recorded_trials(bag: Bag) -> list[RecordedTrial]:
         trial.decisions = np.array([decisions.get(int(s), np.full(3, np.nan))
                                     for s in trial.stamps[:-1]]).reshape(-1, 3)
         trial.ended_count = ended[number]
-        trial.controller_errors = errors.get(number, [])
+        trial.controller_errors = errors.get((trial.started.get("run", ""), number), [])
     return [trials[n] for n in sorted(trials)]

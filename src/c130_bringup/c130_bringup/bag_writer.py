@@ -56,7 +56,7 @@ class BagWriter:
                  compression: str = "zstd", chunk_size: int = 256 * 1024,
                  library: str = "c130_bringup"):
         self.directory = Path(directory)
-        if (self.directory / "metadata.yaml").exists() or any(self.directory.glob("*.mcap")):
+        if self.holds_bag(self.directory):
             raise BagExists(f"{self.directory} holds a bag already")
         self.directory.mkdir(parents=True, exist_ok=True)
         self.custom_data = dict(custom_data or {})
@@ -73,6 +73,11 @@ class BagWriter:
         self.written = 0
         self.finished = False
         self._write_metadata()
+
+    @staticmethod
+    def holds_bag(directory) -> bool:
+        directory = Path(directory)
+        return (directory / "metadata.yaml").exists() or any(directory.glob("*.mcap"))
 
     def has_channel(self, topic: str) -> bool:
         return topic in self.topics

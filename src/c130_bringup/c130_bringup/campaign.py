@@ -73,18 +73,59 @@ def resumed(campaign: Campaign, condition: Condition, out: Path, progress: Progr
     return None
 
 
+class Job:
+    """One of ``--jobs``: a domain of its own and the graph it keeps from one condition to
+    the next (``Graph.switch``), until a condition's graph fails or the campaign ends. Its
+    nodes' logs go to ``logs`` (a graph started after a failed one: ``logs/graphN``)."""
+
+    def __init__(self, campaign: Campaign, logs: Path):
+        self.campaign, self.logs = campaign, logs
+        self.graph: Graph | None = None
+        self.graphs = 0
+        self._domain = None
+        self.domain_id: int | None = None
+
+    def graph_for(self, condition: Condition, directory: Path) -> Graph:
+        if self.graph is not None:
+            self.graph.switch(condition, directory)
+            return self.graph
+        if self._domain is None:
+            self._domain = claimed_domain_id()
+            self.domain_id = self._domain.__enter__()
+        campaign, self.graphs = self.campaign, self.graphs + 1
+        logs = self.logs if self.graphs == 1 else self.logs / f"graph{self.graphs}"
+        self.graph = Graph(condition, directory, self.domain_id, campaign.seed,
+                           campaign.faults, campaign.fault_draw, logs=logs).__enter__()
+        return self.graph  # (__enter__ stops what it started if it fails)
+
+    def close(self) -> dict[str, int]:
+        """Stop the graph and give the domain back; the exit codes of the nodes found dead."""
+        died = {}
+        try:
+            if self.graph is not None:
+                self.graph.close()
+                died = self.graph.died
+        finally:
+            self.graph = None
+            if self._domain is not None:
+                self._domain.__exit__(None, None, None)
+                self._domain = None
+        return died
+
+
 def run_condition(campaign: Campaign, condition: Condition, out: Path, progress: Progress,
                   stop: threading.Event, transport: str = "dds",
-                  workers: Executor | None = None) -> dict:
-    """The condition through its own DDS graph, or in-process (in one of ``workers``, a
-    process pool, when given), unless its result is kept."""
+                  workers: Executor | None = None, job: Job | None = None) -> dict:
+    """The condition through the DDS graph of ``job`` (a graph of its own without one), or
+    in-process (in one of ``workers``, a process pool, when given), unless its result is
+    kept."""
     kept = resumed(campaign, condition, out, progress, transport)
     if kept is not None:
         return kept
     directory = out / condition.name
     identity = campaign.identity(condition, transport)
     directory.mkdir(parents=True)
-    trials, status, error, graph, domain_id = [], "complete", "", None, None
+    trials, status, error, graph, died, domain_id = [], "complete", "", None, {}, None
     marker = directory / MARKER
     if transport == "in-process":
         try:
@@ -95,22 +136,30 @@ def run_condition(campaign: Campaign, condition: Condition, out: Path, progress:
             status, error = "failed", str(err)
         progress.advance(len(trials))
     else:
-        with claimed_domain_id() as domain_id:
-            try:
-                with Graph(condition, directory, domain_id, campaign.seed, campaign.faults,
-                           campaign.fault_draw) as graph:
-                    for _ in range(condition.trials):
-                        if stop.is_set():
-                            raise GraphFailed("interrupted")
-                        trials.append(asdict(graph.run_trial()))
-                        progress.advance()
-            except GraphFailed as err:
-                status, error = "failed", str(err)
+        own = job is None
+        job = job or Job(campaign, directory / "logs")
+        try:
+            graph = job.graph_for(condition, directory)
+            domain_id = job.domain_id
+            for _ in range(condition.trials):
+                if stop.is_set():
+                    raise GraphFailed("interrupted")
+                trials.append(asdict(graph.run_trial()))
+                progress.advance()
+            died = graph.dead()
+        except GraphFailed as err:
+            status, error = "failed", str(err)
+            died = job.close()  # the next condition starts a graph of its own
+        finally:
+            if own:
+                died = job.close() or died
     record = {"condition": condition.describe(), "status": status, "error": error,
               "identity": identity, "identity_digest": identity_digest(identity),
               "transport": transport,
-              "domain_id": domain_id, "controller_restarts": graph.restarts if graph else 0,
-              "died": graph.died if graph else {}, "trials": trials}
+              "domain_id": domain_id,
+              "logs": str(graph.logs) if graph else "",
+              "controller_restarts": graph.restarts if graph else 0,
+              "died": died, "trials": trials}
     marker.write_text(json.dumps(record, indent=1))
     return record
 
@@ -157,18 +206,23 @@ def run_campaign(campaign: Campaign, out: Path, jobs: int, transport: str = "dds
     elif transport == "in-process":  # a job is a process of its own (the trials are Python)
         workers = ProcessPoolExecutor(max_workers=jobs)
 
-    def run(condition: Condition) -> dict:
+    def run(condition: Condition, job: Job | None) -> dict:
         if cluster is not None:
             record = cluster.run_condition(campaign, condition, out, progress, transport)
         else:
-            record = run_condition(campaign, condition, out, progress, stop, transport, workers)
+            record = run_condition(campaign, condition, out, progress, stop, transport,
+                                   workers, job)
         with lock:  # campaign.json says what is finished, even if the campaign is stopped
             done[condition.name] = record
             _write_plan(out, campaign, done, transport)
         return record
 
+    def new_job(index: int) -> Job | None:  # a graph kept from condition to condition
+        return Job(campaign, out / "logs" / f"job{index}") \
+            if transport == "dds" and cluster is None else None
+
     try:
-        return _run_all(campaign, run, jobs, stop, progress)
+        return _run_all(campaign, run, new_job, jobs, stop, progress)
     finally:
         if workers is not None:
             workers.shutdown(cancel_futures=True)
@@ -176,19 +230,51 @@ def run_campaign(campaign: Campaign, out: Path, jobs: int, transport: str = "dds
             cluster.close()
 
 
-def _run_all(campaign: Campaign, run, jobs: int, stop: threading.Event,
+class _Pending:
+    """The conditions not started yet. A job takes one its graph serves without new
+    processes when there is one (``Graph.same_processes``), else the next in the config's
+    order: the order of a config's conditions costs a graph as few restarts as it can."""
+
+    def __init__(self, conditions):
+        self.conditions, self.lock = list(conditions), threading.Lock()
+
+    def take(self, serving: Condition | None) -> Condition | None:
+        with self.lock:
+            if not self.conditions:
+                return None
+            chosen = next((c for c in self.conditions if serving is not None
+                           and Graph.same_processes(serving, c)), self.conditions[0])
+            self.conditions.remove(chosen)
+            return chosen
+
+
+def _run_all(campaign: Campaign, run, new_job, jobs: int, stop: threading.Event,
              progress: Progress) -> list[dict]:
-    with ThreadPoolExecutor(max_workers=jobs) as pool:
-        futures = [pool.submit(run, condition) for condition in campaign.conditions]
+    """``jobs`` threads, each running conditions one after another until none is left."""
+    pending, records = _Pending(campaign.conditions), {}
+
+    def work(index: int) -> None:
+        job = new_job(index)
         try:
-            records = [future.result() for future in futures]
+            while not stop.is_set():
+                condition = pending.take(job.graph.condition if job and job.graph else None)
+                if condition is None:
+                    return
+                records[condition.name] = run(condition, job)
+        finally:
+            if job is not None:
+                job.close()
+
+    with ThreadPoolExecutor(max_workers=jobs) as pool:
+        futures = [pool.submit(work, index) for index in range(jobs)]
+        try:
+            for future in futures:
+                future.result()
         except KeyboardInterrupt:
-            stop.set()
-            for future in futures:  # those not started yet never start
-                future.cancel()
+            stop.set()  # each job ends its trial, records its condition and stops its graph
             raise
     progress.close()
-    return records
+    return [records[c.name] for c in campaign.conditions]
 
 
 def main(argv=None):

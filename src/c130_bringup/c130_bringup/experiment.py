@@ -123,7 +123,7 @@ class Condition:
         nodes = {
             "plant": {"mode": "lockstep", "autostart": False, "seed": seed, "dt": self.dt,
                       "command_timeout": command_timeout, "noise_sigma": self.noise,
-                      "noise_mode": self.noise_mode},
+                      "noise_mode": self.noise_mode, "run": self.name},
             "fault_injector": {"draw": fault_draw, "faults": list(faults), "seed": seed,
                                "detection_delay": self.detection_delay,
                                "diagnosed_fault": self.diagnosed_fault},

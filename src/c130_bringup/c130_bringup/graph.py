@@ -1,8 +1,16 @@
-"""One persistent graph for one condition: plant, fault injector, controller and
-recorder, each a process started through ``ros2 run ... --ros-args --params-file``, on a
-domain of its own. Trials are restarted through the reset services, never by starting
-processes; a controller that dies is restarted before the next trial, and the trial it
-died in is marked failed.
+"""One persistent graph: plant, fault injector, controller and recorder (and the
+estimator where a condition has one), each a process started through ``ros2 run ...
+--ros-args --params-file``, on a domain of its own. Trials are restarted through the reset
+services, never by starting processes; a controller that dies is restarted before the
+next trial, and the trial it died in is marked failed.
+
+A graph serves one condition after another (``switch``): every node reads its parameters
+again at each trial, so a new condition is new parameters set through the nodes'
+parameter services, a new run of the plant (trials numbered from 0 again) and the
+recorder's next bag. New processes only where a parameter cannot change in a running
+node: a controller of another kind (another executable, another parameter table), another
+measurement topic (a subscription), a node of the user's own, and the estimator where one
+condition has it and the next has not.
 """
 from __future__ import annotations
 
@@ -18,11 +26,13 @@ from pathlib import Path
 
 import yaml
 
-from c130_fuel_sim import contract, metrics
+from c130_fuel_sim import contract, metrics, parameters
 from c130_ftc_controllers import registry
+from c130_ftc_controllers.estimator import ESTIMATOR
 
 from .experiment import COMMAND_TIMEOUT, Condition, condition_identity, identity_digest
 from .processes import CommandProcess, NodeProcess, wait_for
+from .recorder_node import PARAMETERS as RECORDER_PARAMETERS
 from .trial_client import RosSession, TrialClient, TrialError
 
 
@@ -86,42 +96,56 @@ class Graph:
 
     def __init__(self, condition: Condition, directory, domain_id: int, seed: int,
                  faults, fault_draw: str, command_timeout: float = COMMAND_TIMEOUT,
-                 params_file: str | None = None, record: bool = True, bag=None):
-        self.condition, self.directory = condition, Path(directory)
+                 params_file: str | None = None, record: bool = True, bag=None, logs=None):
         self.domain_id, self.record = domain_id, record
+        self.seed, self.faults, self.fault_draw = seed, list(faults), fault_draw
+        self.command_timeout = command_timeout
         self.env = {"ROS_DOMAIN_ID": str(domain_id), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
-        params_dir, self.logs = self.directory / "params", self.directory / "logs"
+        self.logs = Path(logs) if logs else Path(directory) / "logs"
         self.logs.mkdir(parents=True, exist_ok=True)
-        self.identity = condition_identity(condition, seed, faults, fault_draw, command_timeout)
-        if params_file:  # a user's file, applied after ours (it wins): part of what ran
-            self.identity["params_file_sha256"] = hashlib.sha256(
-                Path(params_file).read_bytes()).hexdigest()
-        self.bag = Path(bag) if bag else self.directory / "bag"
-        nodes = condition.node_parameters(seed, faults, fault_draw, command_timeout)
-        self.params = {
-            "plant": _write_params(params_dir / "plant.yaml", "plant", nodes["plant"]),
-            "fault_injector": _write_params(params_dir / "fault_injector.yaml",
-                                            "fault_injector", nodes["fault_injector"]),
-            "estimator": None if condition.estimator == "none" else _write_params(
-                params_dir / "estimator.yaml", "estimator", nodes["estimator"]),
-            "controller": None if condition.external else _write_params(
-                params_dir / f"{condition.controller}.yaml", condition.controller,
-                nodes[condition.controller]),
-            "recorder": _write_params(params_dir / "recorder.yaml", "recorder", {
-                "bag": str(self.bag), "custom_data": [f"{k}={v}" for k, v in {
-                    **condition.describe(), "identity_digest": identity_digest(self.identity),
-                    "identity": json.dumps(self.identity, sort_keys=True)}.items()]}),
-        }
         self.user_params = params_file
         self.nodes: dict[str, NodeProcess] = {}
-        self.restarts = 0
+        self.starts: dict[str, int] = {}  # processes started per role, for their log names
         self.died: dict[str, int] = {}  # nodes found dead when the graph was closed
         self.session: RosSession | None = None
+        self.last_end_ns = -1  # the stamp of the last trial's end event
+        self._configure(condition, directory, bag)
+
+    def _configure(self, condition: Condition, directory, bag=None) -> None:
+        """The condition's identity, its nodes' parameters (written to its directory, the
+        record of what ran) and its bag."""
+        self.condition, self.directory = condition, Path(directory)
+        self.restarts = 0
+        self.identity = condition_identity(condition, self.seed, self.faults, self.fault_draw,
+                                           self.command_timeout)
+        if self.user_params:  # a user's file, applied after ours (it wins): part of what ran
+            self.identity["params_file_sha256"] = hashlib.sha256(
+                Path(self.user_params).read_bytes()).hexdigest()
+        self.bag = Path(bag) if bag else self.directory / "bag"
+        self.values = condition.node_parameters(self.seed, self.faults, self.fault_draw,
+                                                self.command_timeout)
+        self.values["recorder"] = {"bag": str(self.bag), "custom_data": [
+            f"{k}={v}" for k, v in {**condition.describe(),
+                                    "identity_digest": identity_digest(self.identity),
+                                    "identity": json.dumps(self.identity, sort_keys=True)}.items()]}
+        params_dir = self.directory / "params"
+        self.params = {role: _write_params(params_dir / f"{name}.yaml", name, self.values[name])
+                       if name in self.values else None
+                       for role, name in self._node_names(condition).items()}
+
+    @staticmethod
+    def _node_names(condition: Condition) -> dict[str, str]:
+        """Each role's node name (which keys its parameters)."""
+        return {"plant": "plant", "fault_injector": "fault_injector", "estimator": "estimator",
+                "controller": "" if condition.external else condition.controller,
+                "recorder": "recorder"}
 
     # --- processes ---------------------------------------------------------------------
     def _log(self, role: str) -> str:
-        return str(self.logs / f"{role}{'-' + str(self.restarts) if role == 'controller' else ''}"
-                   ".log")
+        """``role.log`` for its first process, ``role-N.log`` for the N-th after it."""
+        count = self.starts.get(role, 0)
+        self.starts[role] = count + 1
+        return str(self.logs / f"{role}{'-' + str(count) if count else ''}.log")
 
     def _node(self, role: str, package: str, executable: str, params_file,
               leading=()) -> NodeProcess:
@@ -236,6 +260,79 @@ class Graph:
                     if role in self.nodes:
                         self.nodes[role].stop()
 
+    # --- the next condition ------------------------------------------------------------
+    def switch(self, condition: Condition, directory) -> None:
+        """Serve ``condition`` next, into ``directory``: parameters set where the nodes can
+        take them, processes started only where they cannot (the module says which). The
+        recorder first gets everything of the last trial, then opens the next bag, so no
+        message lands in another condition's bag; GraphFailed if a node refuses."""
+        if self.user_params:
+            raise ValueError("a graph started with a user's params file serves one condition")
+        previous, client = self.condition, self.client
+        try:
+            if self.record and not wait_for(
+                    lambda: client.recorder_flushed_ns() >= self.last_end_ns, 10.0):
+                raise TrialError("the recorder did not finish the last trial's record")
+            self._configure(condition, directory)
+            tables = self._tables(condition)
+            if self.record:
+                client.set_parameters("recorder", self.values["recorder"], RECORDER_PARAMETERS)
+            client.set_parameters("plant", self.values["plant"], tables["plant"])
+            self._switch_estimator(previous)
+            self._switch_controller(previous)
+            client.new_run()
+            announced = client.announced_scenario
+            client.set_parameters("fault_injector", self.values["fault_injector"],
+                                  tables["fault_injector"])  # it announces the first scenario
+            if not wait_for(lambda: client.announced_scenario > announced, 10.0):
+                raise TrialError("the fault injector announced no scenario for the new run")
+            self._check_alive()
+        except TrialError as err:
+            self._check_alive()
+            raise GraphFailed(str(err)) from None
+
+    def _tables(self, condition: Condition) -> dict:
+        """Every node's parameter table, the values resolved over it (so a parameter the
+        previous condition set and this one leaves at its default is set back to it)."""
+        tables = {"plant": parameters.PLANT, "fault_injector": parameters.FAULT_INJECTOR,
+                  "estimator": ESTIMATOR}
+        if not condition.external:
+            tables[condition.controller] = registry.parameters(condition.controller)
+        for name, table in tables.items():
+            if name in self.values:
+                self.values[name] = parameters.resolve(table, self.values[name])
+        return tables
+
+    @staticmethod
+    def same_processes(a: Condition, b: Condition) -> bool:
+        """Whether a graph serving ``a`` serves ``b`` with the processes it has."""
+        topic = "measurement_topic"
+        return (not a.external and not b.external and a.controller == b.controller
+                and a.controller_params().get(topic) == b.controller_params().get(topic)
+                and (a.estimator == "none") == (b.estimator == "none"))
+
+    def _switch_estimator(self, previous: Condition) -> None:
+        if previous.estimator != "none" and self.condition.estimator != "none":
+            self.client.set_parameters("estimator", self.values["estimator"], ESTIMATOR)
+            return
+        if "estimator" in self.nodes:
+            self.nodes.pop("estimator").stop()
+        if self.params["estimator"]:
+            self._node("estimator", "c130_ftc_controllers", "estimator",
+                       self.params["estimator"])
+
+    def _switch_controller(self, previous: Condition) -> None:
+        condition = self.condition
+        if self.same_processes(previous, condition) and self.nodes["controller"].poll() is None:
+            # its kind, executable and subscriptions: only its parameters differ
+            self.client.set_parameters(condition.controller, self.values[condition.controller],
+                                       registry.parameters(condition.controller))
+            return
+        connected = self._connections()  # matches ever, of the topics this condition has
+        self.nodes.pop("controller").stop()
+        self._start_controller()
+        self._wait_controller(connected)
+
     # --- trials ------------------------------------------------------------------------
     def run_trial(self, timeout: float = 300.0) -> TrialResult:
         if self.nodes["controller"].poll() is not None:
@@ -257,7 +354,7 @@ class Graph:
         restart_ms = (time.perf_counter() - asked) * 1e3
         deadline = time.monotonic() + timeout
         while True:
-            refusal = self.client.controller_error(trial)
+            refusal = self.client.controller_error(started.get("run", ""), trial)
             if refusal is not None:  # it will answer none of this trial's steps
                 self.client.forget_before(trial)
                 return TrialResult(trial, int(started["fault"]), int(started["seed"]), 0,
@@ -277,6 +374,7 @@ class Graph:
                   "recorder died" if recorder_died else
                   "" if ended["outcome"] == "completed" else ended["outcome"])
         self.client.forget_before(trial)
+        self.last_end_ns = int(ended["stamp_ns"])
         return TrialResult(trial, int(ended["fault"]), int(ended["seed"]), int(ended["steps"]),
                            "failed" if reason else "completed", reason,
                            int(ended["missed_deadlines"]), result["max_imbalance"],

@@ -72,12 +72,12 @@ class _Bag:
 def _trial_fields(condition: Condition, trial: int, seed: int, leak: model.Leak,
                   scenario_id: int, steps: int, response_ms) -> dict:
     """The plant node's trial-event fields (``PlantNode._trial_fields``)."""
-    return {"trial": trial, "seed": seed, "fault": leak.fault, "tank": leak.tank,
-            "leak_constant": leak.leak_constant, "onset_step": leak.onset_step,
-            "scenario_id": scenario_id, "noise_sigma": condition.noise,
-            "noise_mode": condition.noise_mode, "mode": "lockstep", "dt": condition.dt,
-            "steps": steps, "missed_deadlines": 0, "rejected_commands": 0,
-            "response_ms": " ".join(f"{ms:.4f}" for ms in response_ms)}
+    return {"run": condition.name, "trial": trial, "seed": seed, "fault": leak.fault,
+            "tank": leak.tank, "leak_constant": leak.leak_constant,
+            "onset_step": leak.onset_step, "scenario_id": scenario_id,
+            "noise_sigma": condition.noise, "noise_mode": condition.noise_mode,
+            "mode": "lockstep", "dt": condition.dt, "steps": steps, "missed_deadlines": 0,
+            "rejected_commands": 0, "response_ms": " ".join(f"{ms:.4f}" for ms in response_ms)}
 
 
 def run_condition(campaign: Campaign, condition: Condition, directory,
@@ -118,7 +118,7 @@ def run_condition(campaign: Campaign, condition: Condition, directory,
                                                     protocol.TRIAL_STARTED, _trial_fields(
                                                         condition, trial, seed, leak, trial,
                                                         0, [])))
-        frame = protocol.trial_frame(trial)
+        frame = protocol.trial_frame(trial, condition.name)
         for k in range(steps + 1):
             ns = protocol.sim_time_ns(start + k, dt)
             bag.put(protocol.LEVELS, joint_state(ns, model.TANKS, run.measured_levels[k], frame))

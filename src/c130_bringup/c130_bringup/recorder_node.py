@@ -9,16 +9,24 @@ progress is finished at every trial end: after a SIGKILL the file is readable up
 last finished trial. SIGINT or SIGTERM first take what DDS has already delivered, then
 finish the file (summary, index and the rosbag2 metadata record) and write the final
 ``metadata.yaml``.
+
+Setting ``bag`` (with ``custom_data``, atomically) while it runs starts the next bag, as a
+graph that serves one condition after another needs: what is stamped up to the last trial
+end the recorder has seen still goes to the old bag (topics arrive in no fixed order, so a
+late decision of that trial may still be on its way), which is finished once the new bag
+has its first trial whole; everything else goes to the new bag.
 """
 from __future__ import annotations
 
 import signal
 import struct
 import time
+from pathlib import Path
 
 import rclpy
 
 from diagnostic_msgs.msg import DiagnosticArray
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
@@ -32,12 +40,14 @@ from . import bag_format
 from .bag_writer import BagExists, BagWriter
 
 PARAMETERS = (
-    Param("bag", "", "the bag directory to create (it must not hold a bag already)"),
+    Param("bag", "", "the bag directory to create (it must not hold a bag already); set "
+          "while recording, the directory of the next bag"),
     Param("compression", "zstd", "chunk compression", choices=("zstd", "lz4", "none")),
     Param("chunk_size", 256 * 1024, "bytes of messages per chunk before it is written",
           bounds=(1024, 64 * 1024 * 1024)),
     Param("custom_data", [""], "key=value strings kept in metadata.yaml's custom_data and "
-          "the file's 'c130_condition' metadata record (what the run was)"),
+          "the file's 'c130_condition' metadata record (what the run was); set with the "
+          "next bag"),
 )
 #: What the plant publishes at every step, stamped with that step's sim time.
 PLANT_STATE_TOPICS = (contract.CLOCK, contract.TRUE_LEVELS, contract.VALVES,
@@ -56,30 +66,36 @@ def type_name(msg_type) -> str:
     return f"{msg_type.__module__.split('.')[0]}/msg/{msg_type.__name__}"
 
 
+#: Topics whose header stamp is a plant step's sim time (the rest carry a wall-clock or no
+#: meaningful stamp): on these the stamp says which bag a message belongs to.
+STEP_STAMPED_TOPICS = PLANT_STATE_TOPICS + (contract.TRIAL_EVENTS, contract.VALVE_CMD,
+                                            contract.DECISIONS, contract.ESTIMATED_LEVELS)
+
+
+def _custom_data(items) -> dict[str, str]:
+    custom_data = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if item and not (sep and key):
+            raise ParameterError(f"parameter 'custom_data' has {item!r}; each item must "
+                                 "be key=value")
+        if item:
+            custom_data[key] = value
+    return custom_data
+
+
 class RecorderNode(ContractNode):
     def __init__(self, **kwargs):
-        # No parameter services: fewer entities in every wait set of a node that wakes for
-        # every message of the graph (its parameters are fixed at start-up anyway).
-        super().__init__("recorder", start_parameter_services=False, **kwargs)
+        super().__init__("recorder", **kwargs)
         values = declare_params(self, PARAMETERS)
-        if not values["bag"]:
-            raise ParameterError("parameter 'bag' is ''; it must name the bag directory")
-        custom_data = {}
-        for item in values["custom_data"]:
-            key, sep, value = item.partition("=")
-            if item and not (sep and key):
-                raise ParameterError(f"parameter 'custom_data' has {item!r}; each item must "
-                                     "be key=value")
-            if item:
-                custom_data[key] = value
-        try:
-            self.bag = BagWriter(values["bag"], custom_data, values["compression"],
-                                 values["chunk_size"], library="c130_bringup recorder")
-        except BagExists:
-            raise ParameterError(f"parameter 'bag' is {values['bag']!r}; a bag is already "
-                                 "there") from None
+        self.bag = self._open(values["bag"], values["custom_data"])
+        self.closing: tuple[BagWriter, int] | None = None
+        """The previous bag, with the last trial end stamp that still belongs to it."""
         self.latest_state: dict[str, int] = {}
         self.flush_at_ns: int | None = None
+        self.flushed_ns = -1  # the stamp of the last trial end written whole
+        self.add_on_set_parameters_callback(self._check_next_bag)
+        self.add_post_set_parameters_callback(self._on_parameters_set)
         # Readers of the open topics are volatile (any publisher matches), so they keep no
         # history for a late match: the recorder says how many matches each has made, and
         # a graph waits for its controller to be matched here before a trial starts.
@@ -93,28 +109,81 @@ class RecorderNode(ContractNode):
                                      contract.complete_reader_qos(topic), raw=True,
                                      event_callbacks=events)
 
+    def _open(self, bag: str, custom_data) -> BagWriter:
+        if not bag:
+            raise ParameterError("parameter 'bag' is ''; it must name the bag directory")
+        try:
+            return BagWriter(bag, _custom_data(custom_data), self.get_parameter(
+                "compression").value, self.get_parameter("chunk_size").value,
+                library="c130_bringup recorder")
+        except BagExists:
+            raise ParameterError(f"parameter 'bag' is {bag!r}; a bag is already there") \
+                from None
+
+    # --- the next bag ------------------------------------------------------------------
+    def _check_next_bag(self, parameters) -> SetParametersResult:
+        """Refuse, before anything changes, a next bag that could not be opened."""
+        changed = {p.name: p.value for p in parameters}
+        try:
+            if "custom_data" in changed:
+                _custom_data(changed["custom_data"])
+            if "bag" in changed:
+                if not changed["bag"]:
+                    raise ParameterError("parameter 'bag' is ''; it must name the bag "
+                                         "directory")
+                if Path(changed["bag"]).resolve() == self.bag.directory.resolve() or \
+                        BagWriter.holds_bag(changed["bag"]):
+                    raise ParameterError(f"parameter 'bag' is {changed['bag']!r}; a bag is "
+                                         "already there")
+        except ParameterError as err:
+            return SetParametersResult(successful=False, reason=str(err))
+        return SetParametersResult(successful=True)
+
+    def _on_parameters_set(self, parameters) -> None:
+        if not any(p.name == "bag" for p in parameters):
+            return
+        if self.closing is not None:
+            self.closing[0].finish()
+        self.closing = (self.bag, self.flushed_ns)
+        self.bag = self._open(self.get_parameter("bag").value,
+                              self.get_parameter("custom_data").value)
+        self.latest_state, self.flush_at_ns = {}, None
+        self._publish_status()
+
     def _on_matched(self, topic: str):
         def matched(info) -> None:
             self.matched[topic] = info.total_count  # ever: a new publisher always adds one
-            self.status_pub.publish(contract.status_array(
-                contract.sim_time(0, 1.0), contract.RECORDER_STATUS, "matched publishers",
-                self.matched))
+            self._publish_status()
         return matched
 
-    def _add_channel(self, topic: str, msg_type) -> None:
-        """The topic's channel, on its first message, with the QoS its publishers offer."""
-        publishers = self.get_publishers_info_by_topic(topic)
-        profiles = [p.qos_profile for p in publishers] or [contract.TOPICS[topic][1]]
-        self.bag.add_channel(topic, type_name(msg_type), bag_format.qos_dicts(profiles),
-                             str(publishers[0].topic_type_hash) if publishers else "")
+    def _publish_status(self) -> None:
+        """The matches each open topic's reader has made, the bag being written and the
+        last trial end written whole to it."""
+        self.status_pub.publish(contract.status_array(
+            contract.sim_time(0, 1.0), contract.RECORDER_STATUS, "recording",
+            {**self.matched, "bag": str(self.bag.directory), "flushed_ns": self.flushed_ns}))
+
+    def _put(self, bag: BagWriter, topic: str, msg_type, data: bytes) -> None:
+        """Into ``bag``, the topic's channel added on its first message, with the QoS its
+        publishers offer."""
+        if not bag.has_channel(topic):
+            publishers = self.get_publishers_info_by_topic(topic)
+            profiles = [p.qos_profile for p in publishers] or [contract.TOPICS[topic][1]]
+            bag.add_channel(topic, type_name(msg_type), bag_format.qos_dicts(profiles),
+                            str(publishers[0].topic_type_hash) if publishers else "")
+        bag.write(topic, data)
 
     def _writer_for(self, topic: str, msg_type):
+        step_stamped = topic in STEP_STAMPED_TOPICS
+
         def write(data: bytes) -> None:
+            if (self.closing is not None and step_stamped
+                    and header_stamp_ns(data) <= self.closing[1]):
+                self._put(self.closing[0], topic, msg_type, data)  # a late one of its run
+                return
             if self.bag.finished:
                 return
-            if not self.bag.has_channel(topic):
-                self._add_channel(topic, msg_type)
-            self.bag.write(topic, data)
+            self._put(self.bag, topic, msg_type, data)
             if topic in PLANT_STATE_TOPICS:
                 self.latest_state[topic] = header_stamp_ns(data)
             elif topic == contract.TRIAL_EVENTS:
@@ -132,10 +201,16 @@ class RecorderNode(ContractNode):
         if self.flush_at_ns is None or any(self.latest_state.get(topic, -1) < self.flush_at_ns
                                            for topic in PLANT_STATE_TOPICS):
             return
-        self.flush_at_ns = None
+        self.flushed_ns, self.flush_at_ns = self.flush_at_ns, None
         self.bag.flush()
+        if self.closing is not None:  # the new bag has a trial whole: nothing late is left
+            self.closing[0].finish()
+            self.closing = None
+        self._publish_status()
 
     def finish(self) -> None:
+        if self.closing is not None:
+            self.closing[0].finish()
         self.bag.finish()
 
     def drain(self, executor, quiet: float = 0.3, longest: float = 10.0) -> None:

@@ -13,6 +13,8 @@ from rclpy.context import Context
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rcl_interfaces.srv import SetParametersAtomically
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
@@ -61,6 +63,18 @@ def ros_session(domain_id: int):
         session.close()
 
 
+def _typed(name: str, value, default) -> Parameter:
+    """A parameter of the type its table's default has: YAML and Python write 0 for 0.0,
+    and a node refuses a change of type."""
+    if isinstance(default, float):
+        value = float(value)
+    elif isinstance(default, (list, tuple)) and default and isinstance(default[0], float):
+        value = [float(v) for v in value]
+    elif isinstance(default, (list, tuple)):
+        value = list(value)
+    return Parameter(name, value=value)
+
+
 def _call(client, timeout: float):
     if not client.wait_for_service(timeout_sec=timeout):
         raise TrialError(f"service {client.srv_name} is not available")
@@ -80,7 +94,9 @@ class TrialClient(Node):
         self.true_levels: dict[int, np.ndarray] = {}
         self.events: list[dict[str, str]] = []
         self.diagnostics: dict[str, str] = {}
-        self.controller_errors: dict[int, str] = {}
+        self.controller_errors: dict[tuple[str, int], str] = {}
+        """Why the controller refused a trial, by (run, trial): a restarted controller may
+        refuse a trial of an earlier run it learns of from the events' history."""
         self.recorder: dict[str, str] = {}
         self.announced_scenario = -1
         self.armed_scenario = -1
@@ -99,6 +115,7 @@ class TrialClient(Node):
             self.create_subscription(DiagnosticArray, contract.LEAK, self._on_leak,
                                      contract.LATCHED_QOS),
         ]
+        self._parameter_clients = {}
         self.reset_client = self.create_client(Trigger, f"{plant}/reset")
         self.scenario_client = self.create_client(Trigger, f"{injector}/next_scenario")
 
@@ -129,7 +146,8 @@ class TrialClient(Node):
         refusal = contract.find_status(msg, contract.CONTROLLER_STATUS)
         if refusal is not None and "trial" in refusal:
             with self._lock:
-                self.controller_errors[int(refusal["trial"])] = refusal[""]
+                self.controller_errors[(refusal.get("run", ""), int(refusal["trial"]))] = \
+                    refusal[""]
 
     def command_publishers(self) -> int:
         """Command publishers matched by the plant's reader now, as it last said."""
@@ -147,10 +165,44 @@ class TrialClient(Node):
         with self._lock:
             return int(self.recorder.get(topic, 0))
 
-    def controller_error(self, trial: int) -> str | None:
+    def recorder_flushed_ns(self) -> int:
+        """The stamp of the last trial end the recorder has written whole, as it last said."""
+        with self._lock:
+            return int(self.recorder.get("flushed_ns", -1))
+
+    def recorder_bag(self) -> str:
+        with self._lock:
+            return self.recorder.get("bag", "")
+
+    def set_parameters(self, node: str, values: dict, table, timeout: float = 10.0) -> None:
+        """Set ``values`` on ``node`` at once (all or none), typed as its parameter table
+        declares them; TrialError saying why when the node refuses."""
+        client = self._parameter_clients.get(node)
+        if client is None:
+            client = self._parameter_clients[node] = self.create_client(
+                SetParametersAtomically, f"/{node}/set_parameters_atomically")
+        if not client.wait_for_service(timeout_sec=timeout):
+            raise TrialError(f"{node} offers no parameter service")
+        defaults = {p.name: p.default for p in table}
+        request = SetParametersAtomically.Request(parameters=[
+            _typed(name, value, defaults[name]).to_parameter_msg()
+            for name, value in values.items()])
+        future = client.call_async(request)
+        if not wait_for(future.done, timeout):
+            raise TrialError(f"{node} did not answer set_parameters in {timeout} s")
+        result = future.result().result
+        if not result.successful:
+            raise TrialError(f"{node} refused its parameters: {result.reason}")
+
+    def new_run(self) -> None:
+        """Forget every trial collected: the plant numbers the next run's from 0 again."""
+        with self._lock:
+            self.events, self.true_levels, self.controller_errors = [], {}, {}
+
+    def controller_error(self, run: str, trial: int) -> str | None:
         """Why the controller refused ``trial``, if it did."""
         with self._lock:
-            return self.controller_errors.get(trial)
+            return self.controller_errors.get((run, trial))
 
     def _on_leak(self, msg):
         values = contract.find_status(msg, contract.LEAK_STATUS)
@@ -219,8 +271,8 @@ class TrialClient(Node):
         with self._lock:
             self.events = [e for e in self.events if int(e["trial"]) >= trial]
             self.true_levels = {s: v for s, v in self.true_levels.items() if s >= first}
-            self.controller_errors = {t: e for t, e in self.controller_errors.items()
-                                      if t >= trial}
+            self.controller_errors = {(run, t): e for (run, t), e
+                                      in self.controller_errors.items() if t >= trial}
 
     def trial_levels(self, trial: int) -> np.ndarray:
         """True levels of ``trial`` from its initial state on, in step order."""

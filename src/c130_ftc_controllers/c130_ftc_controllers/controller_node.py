@@ -5,7 +5,10 @@ late or restarted mid-run still learns the current trial), predicts with the dia
 of the trial's scenario, and answers each measurement on /fuel/valve_cmd with the stamp
 it answers, reporting on /controller/decisions what the decision cost. A measurement it
 cannot place yet (its trial's start event, or its scenario's diagnosis, has not arrived)
-waits until it can; a measurement no newer than the last one answered is dropped.
+waits until it can; a measurement no newer than the last one answered, or older than the
+current trial's start, is dropped. Trials are ordered by their stamps, which only grow in
+a plant's life; a measurement's frame names its run and trial (numbers start at 0 again
+with each of the plant's runs).
 """
 from __future__ import annotations
 
@@ -27,6 +30,7 @@ from .controller import trial_seed
 
 @dataclass
 class Trial:
+    run: str
     number: int
     start_ns: int
     dt: float
@@ -49,6 +53,7 @@ class ControllerNode(ContractNode):
         self.controller = self._build(self._values())
         self.add_on_set_parameters_callback(self._check_combination)
         self.trial: Trial | None = None
+        self.built = False  # the controller for the current trial
         self.diagnoses: dict[int, model.Leak] = {}
         self.waiting: JointState | None = None
         self.last_answered_ns = -1
@@ -89,9 +94,10 @@ class ControllerNode(ContractNode):
 
     # --- trials ------------------------------------------------------------------------
     def _start(self, trial: Trial) -> None:
-        """A new trial: the current parameters, the initial state, a seed of its own."""
-        self.trial = trial
-        self._reset_controller(trial_seed(self.get_parameter("seed").value, trial.plant_seed))
+        """A new trial. Its controller (the current parameters, the initial state, a seed
+        of its own) is built for its first measurement: a restarted controller learns of
+        every trial still in the events' history, and learning for each would be wasted."""
+        self.trial, self.built = trial, False
         dt = self.get_parameter("dt").value
         if dt != trial.dt:  # its model would predict another plant: no answer is right
             trial.refused = (f"the controller's dt {dt} differs from the plant's dt "
@@ -99,7 +105,8 @@ class ControllerNode(ContractNode):
             self.get_logger().error(f"refusing trial {trial.number}: {trial.refused}")
             self.refusal_pub.publish(contract.status_array(
                 contract.sim_time(0, 1.0), contract.CONTROLLER_STATUS, trial.refused,
-                {"trial": trial.number, "node": self.get_name()}, level=DiagnosticStatus.ERROR))
+                {"trial": trial.number, "run": trial.run, "node": self.get_name()},
+                level=DiagnosticStatus.ERROR))
 
     def _reset_controller(self, seed) -> None:
         self.controller = self._build(self._values())
@@ -112,9 +119,12 @@ class ControllerNode(ContractNode):
         if values is None:
             return
         stamp_ns = contract.stamp_ns(msg.header.stamp)
+        if self.trial is not None and stamp_ns < self.trial.start_ns:
+            return  # an earlier trial's (a restarted controller gets the history too)
         if values[""] == contract.TRIAL_STARTED:
-            self._start(Trial(int(values["trial"]), stamp_ns, float(values["dt"]),
-                              int(values["seed"]), int(values["scenario_id"])))
+            self._start(Trial(values.get("run", ""), int(values["trial"]), stamp_ns,
+                              float(values["dt"]), int(values["seed"]),
+                              int(values["scenario_id"])))
         elif self.trial is not None and int(values["trial"]) == self.trial.number:
             self.trial.end_ns = stamp_ns
         self._retry_waiting()
@@ -126,7 +136,7 @@ class ControllerNode(ContractNode):
             self.get_logger().warning(f"ignored a malformed diagnosis: {err}")
             return
         self.diagnoses = {scenario_id: leak}  # only the newest scenario can still start
-        if self.trial is not None and self.trial.scenario_id == scenario_id:
+        if self.built and self.trial.scenario_id == scenario_id:
             self.controller.diagnose(leak)
         self._retry_waiting()
 
@@ -149,20 +159,27 @@ class ControllerNode(ContractNode):
         stamp_ns = contract.stamp_ns(msg.header.stamp)
         if stamp_ns <= self.last_answered_ns:
             return
-        trial, number = self.trial, contract.trial_of(msg)
-        if number is None:
+        trial, named = self.trial, contract.trial_of(msg)
+        if named is None:
             self.get_logger().warning("ignored a measurement that names no trial")
             return
-        if trial is None or number > trial.number or trial.scenario_id not in self.diagnoses:
+        if trial is not None and stamp_ns < trial.start_ns:
+            return  # an earlier trial's (stamps only grow, over the plant's runs too)
+        if (trial is None or named != (trial.run, trial.number)
+                or trial.scenario_id not in self.diagnoses):
             self.waiting = msg  # its trial (or that trial's diagnosis) is still to come
             return
-        if number < trial.number or stamp_ns == trial.end_ns or trial.refused:
-            return  # an earlier trial's, this trial's final state, or a refused trial
+        if stamp_ns == trial.end_ns or trial.refused:
+            return  # this trial's final state, or a refused trial
         try:
             measured = contract.read_channels(msg, model.TANKS)
         except ValueError as err:
             self.get_logger().warning(f"ignored a malformed measurement: {err}")
             return
+        if not self.built:
+            self._reset_controller(trial_seed(self.get_parameter("seed").value,
+                                              trial.plant_seed))
+            self.built = True
         started = time.perf_counter()
         decision = self.controller.act(measured, trial.step_index(stamp_ns))
         elapsed_ms = (time.perf_counter() - started) * 1e3

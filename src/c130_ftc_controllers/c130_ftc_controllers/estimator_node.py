@@ -25,7 +25,7 @@ class EstimatorNode(ContractNode):
         declare_params(self, ESTIMATOR)
         self.filter: LevelEstimator | None = None
         self.trial: tuple[int, int, float, int] | None = None
-        """(number, start stamp ns, dt, scenario_id) of the newest trial started."""
+        """((run, number), start stamp ns, dt, scenario_id) of the newest trial started."""
         self.diagnoses: dict[int, model.Leak] = {}
         self.measurements: dict[int, JointState] = {}  # by stamp, waiting for their turn
         self.valves: dict[int, list[float]] = {}
@@ -50,11 +50,11 @@ class EstimatorNode(ContractNode):
         values = contract.find_status(msg, contract.TRIAL_STATUS)
         if values is None or values[""] != contract.TRIAL_STARTED:
             return
-        number = int(values["trial"])
-        if self.trial is not None and number <= self.trial[0]:
-            return
-        self.trial = (number, contract.stamp_ns(msg.header.stamp), float(values["dt"]),
-                      int(values["scenario_id"]))
+        named, start_ns = (values.get("run", ""), int(values["trial"])), \
+            contract.stamp_ns(msg.header.stamp)
+        if self.trial is not None and start_ns <= self.trial[1]:
+            return  # trials are ordered by stamp: numbers start again with each run
+        self.trial = (named, start_ns, float(values["dt"]), int(values["scenario_id"]))
         self.filter = None  # built when the trial's diagnosis is known
         self._advance()
 
@@ -88,7 +88,7 @@ class EstimatorNode(ContractNode):
         in stamp order."""
         if self.trial is None:
             return
-        number, start_ns, dt, scenario_id = self.trial
+        named, start_ns, dt, scenario_id = self.trial
         if self.filter is None:
             if scenario_id not in self.diagnoses:
                 return
@@ -97,12 +97,11 @@ class EstimatorNode(ContractNode):
             self.filter.diagnose(self.diagnoses[scenario_id])
         for stamp in sorted(self.measurements):
             msg = self.measurements[stamp]
-            trial = contract.trial_of(msg)
-            if trial > number:
-                break  # the next trial's: it waits for its start event
-            if trial < number or stamp <= self.last_ns:
-                del self.measurements[stamp]
+            if stamp < start_ns or stamp <= self.last_ns:
+                del self.measurements[stamp]  # an earlier trial's
                 continue
+            if contract.trial_of(msg) != named:
+                break  # the next trial's: it waits for its start event
             if stamp not in self.valves:
                 break
             del self.measurements[stamp]

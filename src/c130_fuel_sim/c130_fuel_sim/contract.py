@@ -98,10 +98,14 @@ def complete_reader_qos(topic: str) -> QoSProfile:
     return OPEN_COMPLETE_QOS if topic in OPEN_TOPICS else COMPLETE_QOS
 
 
-def sim_time(step: int, dt: float) -> Time:
-    """The stamp of global step ``step``; integral nanoseconds so stamps compare exactly."""
-    ns = sim_time_ns(step, dt)
+def time_of(ns: int) -> Time:
+    """A stamp of integral nanoseconds, so stamps compare exactly."""
     return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+def sim_time(step: int, dt: float) -> Time:
+    """The stamp of global step ``step``."""
+    return time_of(sim_time_ns(step, dt))
 
 
 def channels_msg(stamp: Time, names, values, frame_id: str = "") -> JointState:

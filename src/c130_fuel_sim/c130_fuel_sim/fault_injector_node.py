@@ -8,6 +8,8 @@ step whatever the DDS delivery delay: lockstep runs stay deterministic.
 """
 from __future__ import annotations
 
+import array
+
 from std_srvs.srv import Trigger
 from diagnostic_msgs.msg import DiagnosticArray
 
@@ -33,7 +35,8 @@ class FaultInjectorNode(ContractNode):
         self.announce()
 
     def _param(self, name):
-        return self.get_parameter(name).value
+        value = self.get_parameter(name).value
+        return list(value) if isinstance(value, array.array) else value  # a set array
 
     def _new_draw(self) -> FaultDraw:
         return FaultDraw(self._param("draw"), self._param("fault"), self._param("faults"),

@@ -4,6 +4,7 @@ in-process harness read the same tables to resolve every value a node will run w
 """
 from __future__ import annotations
 
+import array
 from dataclasses import dataclass
 from typing import Any
 
@@ -48,7 +49,8 @@ class Param:
     def check(self, value) -> None:
         """ParameterError unless ``value`` is allowed (its type is checked by the caller:
         rclpy for a node, the config loader for a campaign)."""
-        values = value if isinstance(value, (list, tuple)) else [value]
+        # rclpy hands a set integer or double array over as an array.array
+        values = list(value) if isinstance(value, (list, tuple, array.array)) else [value]
         if isinstance(self.default, (list, tuple)) and not values:
             raise ParameterError(f"parameter '{self.name}' must not be empty; {self.allowed()}")
         for item in values:
@@ -91,6 +93,9 @@ PLANT = (
           "sequence", bounds=(0, 2**31 - 1)),
     Param("autostart", True, "start the first trial once a leak scenario has arrived; "
           "otherwise wait for ~/reset"),
+    Param("run", "", "name of the run the trials belong to: a new name numbers the next "
+          "trial 0 again (sim time goes on), so one graph can serve condition after "
+          "condition of a campaign"),
 )
 
 FAULT_INJECTOR = (

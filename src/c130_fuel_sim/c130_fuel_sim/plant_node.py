@@ -45,8 +45,12 @@ class PlantNode(ContractNode):
         self.plant: FuelPlant | None = None
         self.mode, self.dt = self._param("mode"), self._param("dt")
         self.trial = -1
-        self.global_step = 0            # steps since start-up: sim time is global_step * dt
-        self.trial_start_step = 0
+        self.run = self._param("run")
+        # Sim time (the stamps) only grows, over runs and changes of dt too: it never jumps
+        # back, and readers order trials by their stamps.
+        self.now_ns = 0                 # the stamp of the current state
+        self.started_once = False
+        self.trial_start_ns = 0
         self.leak, self.scenario_id = model.NO_LEAK, -1
         self.held_valves = np.zeros(model.N_TANKS)
         self.last_command_ns = -1
@@ -79,9 +83,13 @@ class PlantNode(ContractNode):
         noise = NoiseSpec(self._param("noise_sigma"), self._param("noise_mode"))
         seed, self._next_seed = self._next_seed, self._next_seed + 1
         self.plant = FuelPlant(noise=noise, dt=self.dt, leak=self.leak, seed=seed)
+        if self._param("run") != self.run:
+            self.run, self.trial = self._param("run"), -1
         self.trial += 1
-        self.global_step += 1 if self.trial else 0  # a new trial never reuses a stamp
-        self.trial_start_step = self.global_step
+        if self.started_once:  # a trial never reuses a stamp
+            self.now_ns += round(self.dt * 1e9)
+        self.started_once = True
+        self.trial_start_ns = self.now_ns
         self.held_valves = np.zeros(model.N_TANKS)
         self.last_command_ns = -1
         self.missed_deadlines = self.trial_rejected = 0
@@ -104,7 +112,7 @@ class PlantNode(ContractNode):
     def _advance(self, valves) -> None:
         self.held_valves = valves
         self.plant.step(valves)
-        self.global_step += 1
+        self.now_ns = self.trial_start_ns + round(self.plant.step_index * self.dt * 1e9)
         self._publish_state()
         if self.plant.done:
             self._stop_timers()
@@ -118,7 +126,7 @@ class PlantNode(ContractNode):
 
     @property
     def _stamp(self):
-        return contract.sim_time(self.global_step, self.dt)
+        return contract.time_of(self.now_ns)
 
     # --- callbacks ---------------------------------------------------------------------
     def _on_reset(self, request, response):
@@ -170,14 +178,14 @@ class PlantNode(ContractNode):
     def _check_stamp(self, answered_ns: int) -> None:
         if self.plant is None:
             raise contract.CommandRejected("no_trial", "no trial has started")
-        now_ns = contract.stamp_ns(self._stamp)
+        now_ns = self.now_ns
         if not self._running:
             if answered_ns == now_ns:
                 raise contract.CommandRejected("after_end", "answers the final state")
             raise contract.CommandRejected("no_trial", "the trial has ended")
         if answered_ns > now_ns:
             raise contract.CommandRejected("future_stamp", f"{answered_ns} ns > now {now_ns} ns")
-        start_ns = contract.stamp_ns(contract.sim_time(self.trial_start_step, self.dt))
+        start_ns = self.trial_start_ns
         oldest_ns = now_ns if self.mode == "lockstep" else max(start_ns, self.last_command_ns)
         if answered_ns < oldest_ns:
             raise contract.CommandRejected("stale_stamp", f"{answered_ns} ns < {oldest_ns} ns")
@@ -201,7 +209,8 @@ class PlantNode(ContractNode):
 
     def _publish_state(self) -> None:
         """The measurement first: the controller can decide while the rest goes out."""
-        stamp, levels, frame = self._stamp, self.plant.levels, contract.trial_frame(self.trial)
+        stamp, levels = self._stamp, self.plant.levels
+        frame = contract.trial_frame(self.trial, self.run)
         self._pub[contract.LEVELS].publish(contract.levels_msg(stamp, self.plant.measure(),
                                                                frame))
         self.measured_at = time.perf_counter()
@@ -213,7 +222,7 @@ class PlantNode(ContractNode):
 
     def _trial_fields(self) -> dict:
         plant = self.plant
-        return {"trial": self.trial, "seed": plant.seed, "fault": plant.leak.fault,
+        return {"run": self.run, "trial": self.trial, "seed": plant.seed, "fault": plant.leak.fault,
                 "tank": plant.leak.tank, "leak_constant": plant.leak.leak_constant,
                 "onset_step": plant.leak.onset_step, "scenario_id": self.scenario_id,
                 "noise_sigma": plant.noise.sigma, "noise_mode": plant.noise.mode,

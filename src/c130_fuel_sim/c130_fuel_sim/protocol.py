@@ -68,17 +68,20 @@ def stamp_ns(stamp) -> int:
     return stamp.sec * 1_000_000_000 + stamp.nanosec
 
 
-def trial_frame(trial: int) -> str:
-    """``header.frame_id`` of the plant's state messages: the trial they belong to. Topics
-    arrive in no fixed order, so a controller cannot tell from /trial/events alone whether
-    a measurement is the next step of the trial it knows or the first of the next one."""
-    return f"trial {trial}"
+def trial_frame(trial: int, run: str = "") -> str:
+    """``header.frame_id`` of the plant's state messages: the trial they belong to, and the
+    plant's run when it has a name (``trial 3 of smoke_mpc``). Topics arrive in no fixed
+    order, so a controller cannot tell from /trial/events alone whether a measurement is
+    the next step of the trial it knows or the first of the next one; and trial numbers
+    start at 0 again with each run."""
+    return f"trial {trial}" + (f" of {run}" if run else "")
 
 
-def trial_of(msg) -> int | None:
-    """The trial a plant state message belongs to (None if it does not say)."""
-    kind, _, number = msg.header.frame_id.partition(" ")
-    return int(number) if kind == "trial" and number.isdigit() else None
+def trial_of(msg) -> tuple[str, int] | None:
+    """(run, trial number) of a plant state message (None if it names no trial)."""
+    kind, _, rest = msg.header.frame_id.partition(" ")
+    number, _, run = rest.partition(" of ")
+    return (run, int(number)) if kind == "trial" and number.isdigit() else None
 
 
 def read_channels(msg, names) -> np.ndarray:
