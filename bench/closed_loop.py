@@ -1,7 +1,7 @@
 """Closed-loop steps per second through the DDS graph (plant + MPC + recorder, lockstep)
 against a bare rclpy ping-pong between two processes, measured side by side in one run,
 with what a condition costs besides its steps (graph start-up, trial restart p50/p99,
-shutdown); with --paper, the whole paper.yaml campaign with --jobs 2 through DDS (its
+shutdown, a condition change in a running graph); with --paper, the whole paper.yaml campaign with --jobs 2 through DDS (its
 wall time and campaign_efficiency: its lockstep steps per second over one graph's) and
 in-process (its wall time against its cores' compute time divided by 2).
 
@@ -101,6 +101,31 @@ def closed_loop(domain_id: int, trials: int) -> dict:
             "trial_restart_ms_p99": float(np.percentile(restarts, 99))}
 
 
+def condition_changes(domain_id: int, changes: int) -> dict:
+    """Wall seconds from one condition's last trial end to the next condition's first trial
+    start in one graph (``Graph.switch`` and the first restart): to another noise level of
+    the same controller (parameters only), and to another controller (a new process)."""
+    def condition(index: int, controller: str) -> Condition:
+        return Condition(index, controller, noise=0.01 * index, trials=1)
+
+    same, other = [], []
+    with tempfile.TemporaryDirectory() as directory:
+        with Graph(condition(0, "mpc"), Path(directory) / "c0", domain_id, seed=0,
+                   faults=[1], fault_draw="sequential") as graph:
+            graph.run_trial()
+            for index in range(1, 2 * changes + 1):
+                controller = "mpc" if index % 2 or index > changes else "all_open"
+                kind_changes = controller != graph.condition.controller
+                started = time.perf_counter()
+                graph.switch(condition(index, controller), Path(directory) / f"c{index}")
+                switched = time.perf_counter() - started
+                result = graph.run_trial()
+                (other if kind_changes else same).append(switched + result.restart_ms / 1e3)
+    return {"condition_change_s_p50": float(np.median(same)),
+            "condition_change_s_max": float(np.max(same)),
+            "controller_change_s_p50": float(np.median(other))}
+
+
 def paper_campaign(transport: str) -> dict:
     """Wall time of paper.yaml with --jobs 2, its lockstep steps and (in-process) the CPU
     seconds its cores took, from the campaign's own records."""
@@ -121,6 +146,7 @@ def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--trials", type=int, default=40)
     parser.add_argument("--rounds", type=int, default=2000)
+    parser.add_argument("--changes", type=int, default=10, help="condition changes timed")
     parser.add_argument("--paper", action="store_true", help="also time paper.yaml, --jobs 2")
     parser.add_argument("--pong", type=int, help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
@@ -128,6 +154,7 @@ def main(argv=None):
         return pong(args.pong)
     with claimed_domain_id() as domain_id:
         figures = closed_loop(domain_id, args.trials)
+        figures |= condition_changes(domain_id, args.changes)
         bare = ping_pong(domain_id, args.rounds)
     loop = figures["closed_loop_steps_per_s"]
     figures |= {"ping_pong_round_trips_per_s": bare, "ratio": loop / bare, "ratio_target": 0.5}
@@ -138,6 +165,11 @@ def main(argv=None):
           f"{figures['graph_shutdown_s']:.2f} s; trial restart p50 "
           f"{figures['trial_restart_ms_p50']:.1f} ms, p99 {figures['trial_restart_ms_p99']:.1f} ms "
           f"(target p50 < 10 ms: {'met' if figures['trial_restart_ms_p50'] < 10 else 'MISSED'})")
+    change = figures["condition_change_s_p50"]
+    print(f"condition change in a running graph (parameters, run, next bag): p50 {change:.3f} s, "
+          f"max {figures['condition_change_s_max']:.3f} s (target < 0.5 s: "
+          f"{'met' if change < 0.5 else 'MISSED'}); to another controller (a new process): "
+          f"p50 {figures['controller_change_s_p50']:.2f} s")
     if args.paper:
         dds, inside = paper_campaign("dds"), paper_campaign("in-process")
         efficiency = dds["steps"] / dds["wall_s"] / loop

@@ -192,7 +192,7 @@ def tiny(path, **top):
 def test_a_changed_seed_or_trials_runs_the_condition_again_and_says_why(tmp_path):
     config, out = tmp_path / "tiny.yaml", tmp_path / "out"
     assert campaign(tiny(config), out, jobs=1).returncode == 0
-    (name,) = [p.name for p in out.iterdir() if p.is_dir()]
+    (name,) = [p.name for p in out.iterdir() if (p / "condition.json").exists()]
     first = json.loads((out / name / "condition.json").read_text())
     assert first["identity"]["nodes"]["all_open"]["seed"] == 0
     assert first["identity"]["version"]["source_sha256"]
@@ -216,7 +216,7 @@ def test_the_identity_is_recorded_in_the_bag_and_evaluate_refuses_mixed_runs(tmp
     assert campaign(tiny(config), out, jobs=1).returncode == 0
     other = tmp_path / "other"
     assert campaign(tiny(config, seed=5), other, jobs=1).returncode == 0
-    (name,) = [p.name for p in out.iterdir() if p.is_dir()]
+    (name,) = [p.name for p in out.iterdir() if (p / "condition.json").exists()]
     record = json.loads((out / name / "condition.json").read_text())
     bag = Bag(out / name / "bag")
     list(bag.raw_messages([]))
@@ -400,3 +400,40 @@ def _slow_mpc(tmp_path):
     path = tmp_path / "slow.yaml"
     path.write_text("mpc:\n  ros__parameters:\n    horizon: 3\n")
     return path
+
+
+def test_a_graph_serves_the_next_condition_with_new_processes_only_where_needed(tmp_path):
+    """One graph, four conditions: parameters only (another noise and dt), another
+    controller with the estimator (new processes), and back without it. Each bag holds its
+    own condition's trials, numbered from 0, equal to the in-process twin's."""
+    conditions = [Condition(0, "mpc", trials=2),
+                  Condition(1, "mpc", noise=0.05, dt=0.5, trials=2),
+                  Condition(2, "all_open", noise=0.1, estimator="kalman", trials=2),
+                  Condition(3, "mpc", density=0.5, trials=2)]
+    pids, trials = [], []
+    with claimed_domain_id() as domain_id, \
+            Graph(conditions[0], tmp_path / "c0", domain_id, seed=5, faults=[1, 2, 3],
+                  fault_draw="sequential", logs=tmp_path / "logs") as graph:
+        for index, condition in enumerate(conditions):
+            if index:
+                graph.switch(condition, tmp_path / f"c{index}")
+            pids.append({role: node.proc.pid for role, node in graph.nodes.items()})
+            trials.append([graph.run_trial() for _ in range(condition.trials)])
+    assert pids[1] == pids[0]  # the same processes, new parameters
+    assert "estimator" in pids[2] and pids[2]["controller"] != pids[1]["controller"]
+    assert {r: p for r, p in pids[2].items() if r not in ("controller", "estimator")} == \
+        {r: p for r, p in pids[1].items() if r != "controller"}
+    assert "estimator" not in pids[3] and pids[3]["controller"] != pids[2]["controller"]
+    for index, condition in enumerate(conditions):
+        assert [(t.trial, t.outcome, t.fault) for t in trials[index]] == \
+            [(0, "completed", 1), (1, "completed", 2)], condition.name
+        read = Bag(tmp_path / f"c{index}" / "bag")
+        recorded = recorded_trials(read)
+        assert read.complete and [t.number for t in recorded] == [0, 1], condition.name
+        assert read.metadata["c130_condition"]["condition"] == condition.name
+        for trial in recorded:
+            assert trial.started["run"] == condition.name
+            np.testing.assert_array_equal(trial.true_levels, simulate_trial(
+                condition, int(trial.started["fault"]), int(trial.started["seed"]),
+                5).true_levels, err_msg=condition.name)
+            assert not np.isnan(trial.decisions).any(), condition.name  # every step's

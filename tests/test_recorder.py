@@ -8,11 +8,14 @@ import pytest
 import yaml
 from rosbags.rosbag2 import Reader
 
+from sensor_msgs.msg import JointState
+
 from c130_bringup.bag_reader import Bag, recorded_trials
 from c130_bringup.processes import wait_for
-from c130_bringup.trial_client import TrialClient
+from c130_bringup.recorder_node import PARAMETERS as RECORDER_PARAMETERS
+from c130_bringup.trial_client import TrialClient, TrialError
 from c130_fuel_sim import contract, model
-from graph_helpers import Collector
+from graph_helpers import Collector, Publisher
 
 
 def record_trials(launch, session, bag, trials):
@@ -101,3 +104,44 @@ def test_replay_republishes_the_recorded_values(launch, session, tmp_path, domai
     assert [contract.stamp_ns(m.header.stamp) for m in replayed] == \
         [contract.stamp_ns(m.header.stamp) for m in recorded]
     assert list(replayed[0].name) == list(model.TANKS)
+
+
+def test_a_next_bag_set_while_recording_takes_what_follows_and_late_ones_go_back(
+        launch, session, tmp_path):
+    first, second = tmp_path / "first", tmp_path / "second"
+    recorder, client, _ = record_trials(launch, session, first, 1)
+    ended = client.event(contract.TRIAL_ENDED, 0)
+    last_ns = int(ended["stamp_ns"])
+    assert wait_for(lambda: client.recorder_flushed_ns() == last_ns, 10.0)
+    with pytest.raises(TrialError, match="a bag is already there"):
+        client.set_parameters("recorder", {"bag": str(first)}, RECORDER_PARAMETERS)
+    client.set_parameters("recorder", {"bag": str(second), "custom_data": ["run=second"]},
+                          RECORDER_PARAMETERS)
+    assert wait_for(lambda: client.recorder_bag() == str(second), 5.0)
+    late = session.add(Publisher)
+    late_pub = late.create_publisher(JointState, contract.DECISIONS, contract.STREAM_QOS)
+    matched = client.recorder_matches(contract.DECISIONS)
+    assert wait_for(lambda: client.recorder_matches(contract.DECISIONS) > matched, 20.0)
+    step_ns = last_ns - round(float(ended["dt"]) * 1e9)
+    # a decision of the first bag's last step, arriving after the switch
+    late_pub.publish(contract.channels_msg(contract.time_of(step_ns), contract.DECISION_CHANNELS,
+                                           [63.0, 0.0, 0.0], "late"))
+    client.wait_trial_end(int(client.start_trial()["trial"]), 60.0)
+    # the first bag is finished once the second has a trial whole
+    assert wait_for(lambda: _finished(first), 20.0)
+    recorder.stop()
+    assert _finished(first) and _finished(second)
+    old, new = Bag(first), Bag(second)
+    assert ended_trials(first) == [0] and ended_trials(second) == [1]
+    late_ones = [m for m in old.messages([contract.DECISIONS])
+                 if m.message.header.frame_id == "late"]
+    assert [contract.stamp_ns(m.message.header.stamp) for m in late_ones] == [step_ns]
+    assert not [m for m in new.messages([contract.DECISIONS])
+                if m.message.header.frame_id == "late"]
+    assert new.metadata["c130_condition"] == {"run": "second"}
+
+
+def _finished(bag) -> bool:
+    read = Bag(bag)
+    list(read.raw_messages())
+    return read.complete

@@ -75,22 +75,15 @@ def _typed(name: str, value, default) -> Parameter:
     return Parameter(name, value=value)
 
 
-def _call(client, timeout: float):
-    if not client.wait_for_service(timeout_sec=timeout):
-        raise TrialError(f"service {client.srv_name} is not available")
-    future = client.call_async(Trigger.Request())
-    if not wait_for(future.done, timeout):
-        raise TrialError(f"service {client.srv_name} did not answer in {timeout} s")
-    return future.result()
-
-
 class TrialClient(Node):
     """Watches the plant's streams and starts trials through the reset services."""
 
     def __init__(self, plant: str = "/plant", injector: str = "/fault_injector",
                  node_name: str = "trial_client", **kwargs):
         super().__init__(node_name, **kwargs)
-        self._lock = threading.Lock()
+        # Callbacks notify what they change, so a wait ends the moment it may (no polling:
+        # a trial restart is a few such waits).
+        self._lock = threading.Condition(threading.RLock())
         self.true_levels: dict[int, np.ndarray] = {}
         self.events: list[dict[str, str]] = []
         self.diagnostics: dict[str, str] = {}
@@ -120,7 +113,7 @@ class TrialClient(Node):
         self.scenario_client = self.create_client(Trigger, f"{injector}/next_scenario")
 
     def _on_levels(self, msg):
-        with self._lock:
+        with self._changing():
             self.true_levels[contract.stamp_ns(msg.header.stamp)] = \
                 contract.read_channels(msg, model.TANKS)
 
@@ -128,7 +121,7 @@ class TrialClient(Node):
         values = contract.find_status(msg, contract.TRIAL_STATUS)
         if values is not None:
             values["stamp_ns"] = str(contract.stamp_ns(msg.header.stamp))
-            with self._lock:
+            with self._changing():
                 self.events.append(values)
                 if values[""] == contract.TRIAL_STARTED:
                     self.used_scenarios.add(int(values["scenario_id"]))
@@ -136,16 +129,16 @@ class TrialClient(Node):
     def _on_diagnostics(self, msg):
         values = contract.find_status(msg, "plant")
         if values is not None:
-            with self._lock:
+            with self._changing():
                 self.diagnostics = values
                 self.armed_scenario = int(values["armed_scenario_id"])
         recorder = contract.find_status(msg, contract.RECORDER_STATUS)
         if recorder is not None:
-            with self._lock:
+            with self._changing():
                 self.recorder = recorder
         refusal = contract.find_status(msg, contract.CONTROLLER_STATUS)
         if refusal is not None and "trial" in refusal:
-            with self._lock:
+            with self._changing():
                 self.controller_errors[(refusal.get("run", ""), int(refusal["trial"]))] = \
                     refusal[""]
 
@@ -181,16 +174,11 @@ class TrialClient(Node):
         if client is None:
             client = self._parameter_clients[node] = self.create_client(
                 SetParametersAtomically, f"/{node}/set_parameters_atomically")
-        if not client.wait_for_service(timeout_sec=timeout):
-            raise TrialError(f"{node} offers no parameter service")
         defaults = {p.name: p.default for p in table}
         request = SetParametersAtomically.Request(parameters=[
             _typed(name, value, defaults[name]).to_parameter_msg()
             for name, value in values.items()])
-        future = client.call_async(request)
-        if not wait_for(future.done, timeout):
-            raise TrialError(f"{node} did not answer set_parameters in {timeout} s")
-        result = future.result().result
+        result = self._call(client, request, timeout).result
         if not result.successful:
             raise TrialError(f"{node} refused its parameters: {result.reason}")
 
@@ -207,7 +195,31 @@ class TrialClient(Node):
     def _on_leak(self, msg):
         values = contract.find_status(msg, contract.LEAK_STATUS)
         if values is not None:
-            self.announced_scenario = int(values["scenario_id"])
+            with self._changing():
+                self.announced_scenario = int(values["scenario_id"])
+
+    @contextmanager
+    def _changing(self):
+        with self._lock:
+            yield
+            self._lock.notify_all()
+
+    def _notify(self, *_) -> None:
+        with self._changing():
+            pass
+
+    def _wait(self, predicate, timeout: float) -> bool:
+        with self._lock:
+            return self._lock.wait_for(predicate, timeout)
+
+    def _call(self, client, request, timeout: float):
+        if not client.wait_for_service(timeout_sec=timeout):
+            raise TrialError(f"service {client.srv_name} is not available")
+        future = client.call_async(request)
+        future.add_done_callback(self._notify)
+        if not self._wait(future.done, timeout):
+            raise TrialError(f"service {client.srv_name} did not answer in {timeout} s")
+        return future.result()
 
     def wait_ready(self, timeout: float = 20.0) -> None:
         """Until every stream is matched and both services answer."""
@@ -217,7 +229,7 @@ class TrialClient(Node):
         for client in (self.reset_client, self.scenario_client):
             if not client.wait_for_service(timeout_sec=timeout):
                 raise TrialError(f"service {client.srv_name} did not appear")
-        if not wait_for(lambda: self.announced_scenario >= 0, timeout):
+        if not self._wait(lambda: self.announced_scenario >= 0, timeout):
             raise TrialError(f"no scenario on {contract.LEAK}")
 
     def event(self, kind: str, trial: int) -> dict[str, str] | None:
@@ -233,20 +245,20 @@ class TrialClient(Node):
         at start-up, then one per ~/next_scenario) serves exactly one trial."""
         if self.announced_scenario < 0 or self.announced_scenario in self.used_scenarios:
             previous = self.announced_scenario
-            _call(self.scenario_client, timeout)
-            if not wait_for(lambda: self.announced_scenario > previous, timeout):
+            self._call(self.scenario_client, Trigger.Request(), timeout)
+            if not self._wait(lambda: self.announced_scenario > previous, timeout):
                 raise TrialError("the fault injector announced no new scenario")
-        if not wait_for(lambda: self.armed_scenario == self.announced_scenario, timeout):
+        if not self._wait(lambda: self.armed_scenario == self.announced_scenario, timeout):
             raise TrialError(f"the plant did not arm scenario {self.announced_scenario}")
         scenario = self.announced_scenario
-        response = _call(self.reset_client, timeout)
+        response = self._call(self.reset_client, Trigger.Request(), timeout)
         if not response.success:
             raise TrialError(f"reset refused: {response.message}")
 
         def started():  # the trial of our scenario: its number comes from the event's fields
             return self._find_event(lambda values: values[""] == contract.TRIAL_STARTED
                                     and int(values["scenario_id"]) == scenario)
-        if not wait_for(lambda: started() is not None, timeout):
+        if not self._wait(lambda: started() is not None, timeout):
             raise TrialError(f"no start event for scenario {scenario}")
         return started()
 
@@ -255,7 +267,7 @@ class TrialClient(Node):
         def complete():
             ended = self.event(contract.TRIAL_ENDED, trial)
             return ended is not None and len(self.trial_levels(trial)) == int(ended["steps"]) + 1
-        if not wait_for(complete, timeout):
+        if not self._wait(complete, timeout):
             ended = self.event(contract.TRIAL_ENDED, trial)
             state = (f"ended after {ended['steps']} steps" if ended else "no end event") + \
                 f", {len(self.trial_levels(trial))} true-level messages"

@@ -91,7 +91,9 @@ def test_the_identity_resolves_every_parameter_of_every_node(tmp_path):
                              "horizon: 2}\n")
     assert identity_changes(identity, changed.identity(changed.conditions[0])) == [
         "condition 00_mpc_sigma0_sensor_rho1 -> 00_mpc_sigma0_sensor_rho1_horizon2",
-        "nodes.mpc.horizon 1 -> 2"]
+        "nodes.mpc.horizon 1 -> 2",
+        # the plant's run is named after the condition
+        "nodes.plant.run 00_mpc_sigma0_sensor_rho1 -> 00_mpc_sigma0_sensor_rho1_horizon2"]
     assert identity_changes(None, identity) == ["no identity recorded"]
 
 
