@@ -22,7 +22,7 @@ from c130_bringup.graph import Graph
 from c130_bringup.in_process import simulate_trial
 from c130_bringup.processes import wait_for
 from c130_fuel_sim import contract
-from graph_helpers import processes_mentioning
+from graph_helpers import Collector, processes_mentioning
 
 SMOKE = Path(__file__).resolve().parents[1] / "src" / "c130_bringup" / "config" / "smoke.yaml"
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
@@ -255,8 +255,10 @@ def test_a_controller_killed_mid_trial_fails_that_trial_and_the_next_runs(tmp_pa
     with claimed_domain_id() as domain_id, \
             Graph(condition, tmp_path, domain_id, seed=0, faults=[1], fault_draw="sequential",
                   command_timeout=0.5) as graph:
+        levels = graph.session.add(Collector, topics=(contract.TRUE_LEVELS,))
+        assert wait_for(lambda: levels.matched[contract.TRUE_LEVELS] > 0, 20.0)
         killer = threading.Thread(target=lambda: (
-            wait_for(lambda: len(graph.client.trial_levels(0)) >= 2, 60.0),
+            wait_for(lambda: len(levels.messages[contract.TRUE_LEVELS]) >= 2, 60.0),
             graph.nodes["controller"].proc.send_signal(signal.SIGKILL)))
         killer.start()
         first = graph.run_trial()

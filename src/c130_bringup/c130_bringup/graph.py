@@ -26,7 +26,7 @@ from pathlib import Path
 
 import yaml
 
-from c130_fuel_sim import contract, metrics, parameters
+from c130_fuel_sim import contract, parameters
 from c130_ftc_controllers import registry
 from c130_ftc_controllers.estimator import ESTIMATOR
 
@@ -191,7 +191,8 @@ class Graph:
                        self.params["estimator"])
         self._start_controller()
         self.session = RosSession(self.domain_id)
-        self.client = self.session.add(TrialClient, node_name=f"trial_client_{self.domain_id}")
+        self.client = self.session.add(TrialClient, node_name=f"trial_client_{self.domain_id}",
+                                       collect_levels=False)  # the end events' metrics
         try:
             self.client.wait_ready(timeout=30.0)
             self._wait_controller(before=(0,) * len(self._connections()))
@@ -367,7 +368,6 @@ class Graph:
                 self._check_alive(("plant", "estimator"))
                 if time.monotonic() > deadline:
                     raise GraphFailed(f"trial {trial} did not end within {timeout} s") from None
-        result = metrics.trial_metrics(self.client.trial_levels(trial))
         controller_died = self.nodes["controller"].poll() is not None
         recorder_died = self.record and self.nodes["recorder"].poll() is not None
         reason = ("controller died" if controller_died else
@@ -377,6 +377,6 @@ class Graph:
         self.last_end_ns = int(ended["stamp_ns"])
         return TrialResult(trial, int(ended["fault"]), int(ended["seed"]), int(ended["steps"]),
                            "failed" if reason else "completed", reason,
-                           int(ended["missed_deadlines"]), result["max_imbalance"],
-                           result["total_imbalance"], restart_ms)
+                           int(ended["missed_deadlines"]), float(ended["max_imbalance"]),
+                           float(ended["total_imbalance"]), restart_ms)
 

@@ -142,12 +142,13 @@ def run_condition(campaign: Campaign, condition: Condition, directory,
                     [decision.action, run.decision_ms[k], decision.model_evaluations],
                     condition.controller))
         step = start + steps
+        result = metrics.trial_metrics(run.true_levels)
         bag.put(protocol.TRIAL_EVENTS, status_array(
             protocol.sim_time_ns(step, dt), protocol.TRIAL_STATUS, protocol.TRIAL_ENDED,
             {**_trial_fields(condition, trial, seed, leak, trial, steps, run.decision_ms),
-             "outcome": "completed"}))
+             "outcome": "completed", "max_imbalance": repr(result["max_imbalance"]),
+             "total_imbalance": repr(result["total_imbalance"])}))
         bag.writer.flush()
-        result = metrics.trial_metrics(run.true_levels)
         records.append({"trial": trial, "fault": leak.fault, "seed": seed, "steps": steps,
                         "outcome": "completed", "reason": "", "missed_deadlines": 0,
                         "max_imbalance": result["max_imbalance"],

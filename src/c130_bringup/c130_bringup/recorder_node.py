@@ -29,6 +29,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.executors import SingleThreadedExecutor
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.signals import SignalHandlerOptions
 from rclpy.serialization import deserialize_message
 
@@ -102,12 +103,13 @@ class RecorderNode(ContractNode):
         self.matched = {topic: 0 for topic in contract.OPEN_TOPICS}
         self.status_pub = self.create_publisher(DiagnosticArray, contract.DIAGNOSTICS,
                                                 contract.EVENT_QOS)
+        self.readers = []
         for topic, (msg_type, _) in contract.TOPICS.items():
             events = SubscriptionEventCallbacks(matched=self._on_matched(topic)) \
                 if topic in contract.OPEN_TOPICS else None
-            self.create_subscription(msg_type, topic, self._writer_for(topic, msg_type),
-                                     contract.complete_reader_qos(topic), raw=True,
-                                     event_callbacks=events)
+            self.readers.append(self.create_subscription(
+                msg_type, topic, self._writer_for(topic, msg_type),
+                contract.complete_reader_qos(topic), raw=True, event_callbacks=events))
 
     def _open(self, bag: str, custom_data) -> BagWriter:
         if not bag:
@@ -213,18 +215,51 @@ class RecorderNode(ContractNode):
             self.closing[0].finish()
         self.bag.finish()
 
-    def drain(self, executor, quiet: float = 0.3, longest: float = 10.0) -> None:
+    def drain(self, spin, quiet: float = 0.3, longest: float = 10.0) -> None:
         """Spin until nothing has arrived for ``quiet`` seconds (at most ``longest``)."""
         deadline = time.monotonic() + longest
         last_count, last_change = self.bag.written, time.monotonic()
         while time.monotonic() < deadline and time.monotonic() - last_change < quiet:
-            executor.spin_once(timeout_sec=0.02)
+            spin(0.02)
             if self.bag.written != last_count:
                 last_count, last_change = self.bag.written, time.monotonic()
 
     def destroy_node(self):
         self.finish()
         return super().destroy_node()
+
+
+class BatchedSpin:
+    """The recorder's loop: one wait on its readers alone, then every message queued on
+    each taken at once, and the rest of the node (parameter services, match events)
+    through an executor at most every ``others_every`` seconds. rclpy's executor builds a
+    wait set of every entity and takes one message per reader per wait: for a node that
+    wakes for every message of the graph, that was most of its CPU (bench/closed_loop.py).
+    """
+
+    def __init__(self, node: RecorderNode, others_every: float = 0.02):
+        self.node, self.others_every = node, others_every
+        self.executor = SingleThreadedExecutor(context=node.context)
+        self.executor.add_node(node)
+        self.wait_set = _rclpy.WaitSet(len(node.readers), 0, 0, 0, 0, 0,
+                                       node.context.handle)
+        self.others_at = 0.0
+
+    def __call__(self, timeout: float) -> None:
+        wait_set, readers = self.wait_set, self.node.readers
+        wait_set.clear_entities()
+        for reader in readers:
+            wait_set.add_subscription(reader.handle)
+        wait_set.wait(int(min(timeout, self.others_every) * 1e9))
+        ready = set(wait_set.get_ready_entities("subscription"))
+        for reader in readers:
+            if reader.handle.pointer in ready:
+                while (taken := reader.handle.take_message(reader.msg_type, True)) is not None:
+                    reader.callback(taken[0])
+        now = time.monotonic()
+        if now - self.others_at >= self.others_every:
+            self.others_at = now
+            self.executor.spin_once(timeout_sec=0)
 
 
 def main(args=None):
@@ -236,12 +271,11 @@ def main(args=None):
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.append(True))
     node = build_node(RecorderNode, "recorder")
-    executor = SingleThreadedExecutor()
-    executor.add_node(node)
+    spin = BatchedSpin(node)
     try:
         while not stop:
-            executor.spin_once(timeout_sec=0.1)
-        node.drain(executor)
+            spin(0.1)
+        node.drain(spin)
     finally:
         node.destroy_node()
         rclpy.try_shutdown()

@@ -79,8 +79,11 @@ class TrialClient(Node):
     """Watches the plant's streams and starts trials through the reset services."""
 
     def __init__(self, plant: str = "/plant", injector: str = "/fault_injector",
-                 node_name: str = "trial_client", **kwargs):
+                 node_name: str = "trial_client", collect_levels: bool = True, **kwargs):
+        """``collect_levels=False``: no true levels (``trial_levels`` is then empty), the
+        end events' metrics only; a campaign's client, so that it costs no CPU per step."""
         super().__init__(node_name, **kwargs)
+        self.collect_levels = collect_levels
         # Callbacks notify what they change, so a wait ends the moment it may (no polling:
         # a trial restart is a few such waits).
         self._lock = threading.Condition(threading.RLock())
@@ -95,8 +98,8 @@ class TrialClient(Node):
         self.armed_scenario = -1
         self.used_scenarios: set[int] = set()
         self._subs = [
-            self.create_subscription(JointState, contract.TRUE_LEVELS, self._on_levels,
-                                     contract.COMPLETE_QOS),
+            *([self.create_subscription(JointState, contract.TRUE_LEVELS, self._on_levels,
+                                        contract.COMPLETE_QOS)] if collect_levels else []),
             self.create_subscription(DiagnosticArray, contract.TRIAL_EVENTS, self._on_event,
                                      contract.COMPLETE_QOS),
             # Transient local: the plant's and recorder's statuses are state, sent once. Any
@@ -263,10 +266,12 @@ class TrialClient(Node):
         return started()
 
     def wait_trial_end(self, trial: int, timeout: float) -> dict[str, str]:
-        """The trial's end event, once every true-level message of the trial has arrived."""
+        """The trial's end event, once every true-level message of the trial has arrived
+        (when the client collects them)."""
         def complete():
             ended = self.event(contract.TRIAL_ENDED, trial)
-            return ended is not None and len(self.trial_levels(trial)) == int(ended["steps"]) + 1
+            return ended is not None and (not self.collect_levels or len(
+                self.trial_levels(trial)) == int(ended["steps"]) + 1)
         if not self._wait(complete, timeout):
             ended = self.event(contract.TRIAL_ENDED, trial)
             state = (f"ended after {ended['steps']} steps" if ended else "no end event") + \

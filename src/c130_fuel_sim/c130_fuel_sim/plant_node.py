@@ -17,7 +17,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
-from . import contract, model, parameters
+from . import contract, metrics, model, parameters
 from .node_support import ContractNode, declare_params, run_node
 from .plant import FuelPlant, NoiseSpec
 
@@ -64,6 +64,7 @@ class PlantNode(ContractNode):
         self.command_matches = 0        # matches ever made: grows with every new publisher
         self.measured_at = 0.0          # wall time the current step's measurement went out
         self.response_ms: list[float] = []  # of each answered step of the current trial
+        self.trial_levels: list[np.ndarray] = []  # the true states of the current trial
 
     # --- trials ------------------------------------------------------------------------
     def _on_parameters_set(self, parameters) -> None:
@@ -94,6 +95,7 @@ class PlantNode(ContractNode):
         self.last_command_ns = -1
         self.missed_deadlines = self.trial_rejected = 0
         self.response_ms = []
+        self.trial_levels = []
         self._publish_event(contract.TRIAL_STARTED)
         self._publish_state()
         if self.mode == "lockstep":
@@ -116,7 +118,8 @@ class PlantNode(ContractNode):
         self._publish_state()
         if self.plant.done:
             self._stop_timers()
-            self._publish_event(contract.TRIAL_ENDED, outcome="completed")
+            self._publish_event(contract.TRIAL_ENDED, outcome="completed",
+                                **self._metrics())
         elif self.deadline is not None:
             self.deadline.reset()
 
@@ -210,6 +213,7 @@ class PlantNode(ContractNode):
     def _publish_state(self) -> None:
         """The measurement first: the controller can decide while the rest goes out."""
         stamp, levels = self._stamp, self.plant.levels
+        self.trial_levels.append(levels)
         frame = contract.trial_frame(self.trial, self.run)
         self._pub[contract.LEVELS].publish(contract.levels_msg(stamp, self.plant.measure(),
                                                                frame))
@@ -219,6 +223,12 @@ class PlantNode(ContractNode):
         self._pub[contract.VALVES].publish(contract.valves_msg(stamp, self.plant.valves, frame))
         self._pub[contract.IMBALANCE].publish(contract.channels_msg(
             stamp, contract.IMBALANCE_CHANNELS, [model.imbalance(levels)], frame))
+
+    def _metrics(self) -> dict[str, str]:
+        """The trial's imbalances (``metrics``, on its true levels), to the last bit: what
+        a campaign reads without collecting every state."""
+        found = metrics.trial_metrics(np.array(self.trial_levels))
+        return {name: repr(found[name]) for name in ("max_imbalance", "total_imbalance")}
 
     def _trial_fields(self) -> dict:
         plant = self.plant
