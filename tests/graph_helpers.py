@@ -56,12 +56,17 @@ class Collector(Node):
     the match itself, not for the graph to list the publisher."""
 
     def __init__(self, topics=(contract.DECISIONS, contract.VALVE_CMD, contract.VALVES),
-                 **kwargs):
+                 durable: bool = False, **kwargs):
+        """``durable``: read every topic transient local, which only our nodes' writers
+        match, but then loses nothing whichever side of a match comes first (a reader's
+        match does not mean the writer has matched it: what it sends before is not
+        delivered to a volatile reader)."""
         super().__init__("test_collector", **kwargs)
         self.messages: dict[str, list[JointState]] = {topic: [] for topic in topics}
         self.matched: dict[str, int] = {topic: 0 for topic in topics}
         self.subs = [self.create_subscription(
-            JointState, topic, self.messages[topic].append, contract.complete_reader_qos(topic),
+            JointState, topic, self.messages[topic].append,
+            contract.COMPLETE_QOS if durable else contract.complete_reader_qos(topic),
             event_callbacks=SubscriptionEventCallbacks(matched=self._on_matched(topic)))
             for topic in topics]
 

@@ -152,10 +152,13 @@ def test_in_process_the_same_campaign_writes_the_same_bags_and_trials(smoke, tmp
             return Counter(m.topic for m in bag.raw_messages())
         mine, graph = counts(ours), counts(theirs)
         # a graph's controller may answer a trial's final state before it sees the end
-        # event (the plant ignores that answer); the graph adds its status reports
+        # event (the plant ignores that answer), and so may the next condition's new
+        # controller, from the plant's history, this condition's last; the graph adds its
+        # status reports
         answers = (contract.VALVE_CMD, contract.DECISIONS)
         for topic in answers:
-            assert 0 <= graph.pop(topic) - mine.pop(topic) <= condition.trials, condition.name
+            assert 0 <= graph.pop(topic) - mine.pop(topic) <= condition.trials + 1, \
+                condition.name
         # the announcements are latched with depth 1: a recorder the fault injector's
         # writer matches late gets the newest only (in-process: one per trial, all)
         for topic in (contract.LEAK, contract.DIAGNOSIS):

@@ -46,7 +46,7 @@ def decisions_of(collector, kind):
 @pytest.mark.parametrize("kind", sorted(registry.BUILT_IN))
 def test_each_controller_closes_the_loop_for_every_fault(launch, session, kind):
     client = start_plant(launch, session)
-    collector = session.add(Collector)
+    collector = session.add(Collector, durable=True)
     launch_controller(launch, collector, kind)
     for fault in ALL_FAULTS:
         trial = int(client.start_trial()["trial"])
@@ -57,7 +57,8 @@ def test_each_controller_closes_the_loop_for_every_fault(launch, session, kind):
         np.testing.assert_array_equal(client.trial_levels(trial),
                                       in_process(kind, fault, int(ended["seed"])))
     assert wait_for(lambda: len(decisions_of(collector, kind))
-                    == len(collector.messages[contract.VALVE_CMD]), 10.0)
+                    == len(collector.messages[contract.VALVE_CMD]), 10.0), \
+        (len(decisions_of(collector, kind)), len(collector.messages[contract.VALVE_CMD]))
     spent = decisions_of(collector, kind)
     assert all(list(m.name) == list(contract.DECISION_CHANNELS) for m in spent)
     if kind == "mpc":
@@ -74,13 +75,15 @@ def test_a_slow_controller_never_blocks_the_plant_in_lockstep(launch, session):
 
 
 def test_in_realtime_a_slow_controller_answers_the_newest_measurement(launch, session):
-    client = start_plant(launch, session, mode="realtime", rate=20.0)
-    collector = session.add(Collector)
+    # 50 steps a second: a step every 20 ms, a third of what an N = 3 decision takes
+    client = start_plant(launch, session, mode="realtime", rate=50.0)
+    collector = session.add(Collector, durable=True)
     launch_controller(launch, collector, "mpc", {"horizon": 3})
     trial = int(client.start_trial()["trial"])
     ended = client.wait_trial_end(trial, timeout=120.0)
+    assert ended["outcome"] == "completed"
+    assert wait_for(lambda: len(decisions_of(collector, "mpc")) >= 1, 10.0)
     answered = [contract.stamp_ns(m.header.stamp) for m in decisions_of(collector, "mpc")]
-    assert ended["outcome"] == "completed" and answered
     assert answered == sorted(set(answered)), "a measurement was answered twice or out of order"
     assert len(answered) < int(ended["steps"]), "nothing was dropped: the controller is not slow"
     assert int(ended["rejected_commands"]) == 0
@@ -96,7 +99,7 @@ def test_a_controller_started_before_the_plant_picks_up(launch, session):
 
 def test_a_controller_restarted_mid_trial_picks_up_where_the_plant_is(launch, session):
     client = start_plant(launch, session, command_timeout=5.0)
-    collector = session.add(Collector)
+    collector = session.add(Collector, durable=True)
     slow = launch_controller(launch, collector, "mpc", {"horizon": 3})
     trial = int(client.start_trial()["trial"])
     assert wait_for(lambda: len(collector.messages[contract.VALVE_CMD]) >= 1, 60.0)

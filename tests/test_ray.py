@@ -1,5 +1,5 @@
-"""``campaign --executor ray``: the conditions as Ray tasks on a local Ray instance, their
-directories back under --out, resumable as ever."""
+"""``campaign --executor ray``: the jobs as Ray actors on a local Ray instance, their
+conditions' directories back under --out, resumable as ever."""
 import csv
 import json
 
@@ -10,9 +10,9 @@ from c130_bringup.in_process import simulate_trial
 from test_campaign import SMOKE, TRANSPORT_FREE, campaign
 
 
-def ray_campaign(config, out, transport):
+def ray_campaign(config, out, transport, jobs=2):
     return processes.run(["ros2", "run", "c130_bringup", "campaign", "--config", str(config),
-                          "--out", str(out), "--jobs", "2", "--transport", transport,
+                          "--out", str(out), "--jobs", str(jobs), "--transport", transport,
                           "--executor", "ray"], 600)
 
 
@@ -23,7 +23,7 @@ def trials_csv(directory):
             for row in csv.DictReader(open(directory / "trials.csv"))]
 
 
-def test_in_process_conditions_as_ray_tasks_equal_a_local_run_and_resume(tmp_path):
+def test_in_process_conditions_on_ray_jobs_equal_a_local_run_and_resume(tmp_path):
     result = ray_campaign(SMOKE, tmp_path / "ray", "in-process")
     assert result.returncode == 0, result.stderr
     local = campaign(SMOKE, tmp_path / "local", transport="in-process")
@@ -35,21 +35,28 @@ def test_in_process_conditions_as_ray_tasks_equal_a_local_run_and_resume(tmp_pat
         assert f"{condition.name}: kept (identity unchanged)" in again.stderr
 
 
-def test_a_dds_graph_runs_on_a_ray_worker(tmp_path):
-    config = tmp_path / "two.yaml"
+def test_a_ray_jobs_dds_graph_serves_its_conditions_and_sends_back_their_logs(tmp_path):
+    config = tmp_path / "three.yaml"
     config.write_text("trials: 2\nseed: 3\nfaults: [1, 2]\nfault_draw: sequential\n"
                       "conditions:\n  - {controller: mpc}\n  - {controller: all_open, "
-                      "noise: 0.05}\n")
-    result = ray_campaign(config, tmp_path / "out", "dds")
+                      "noise: 0.05}\n  - {controller: mpc, noise: 0.05}\n")
+    result = ray_campaign(config, tmp_path / "out", "dds", jobs=1)
     assert result.returncode == 0, result.stderr
     loaded = load_campaign(config)
+    domains = set()
     for condition in loaded.conditions:
-        record = json.loads((tmp_path / "out" / condition.name / "condition.json").read_text())
+        directory = tmp_path / "out" / condition.name
+        record = json.loads((directory / "condition.json").read_text())
         assert (record["status"], record["transport"]) == ("complete", "dds")
+        domains.add(record["domain_id"])
+        # one graph for the job: one plant for the three conditions
+        assert (directory / "logs" / "plant.log").exists()
+        assert not (directory / "logs" / "plant-1.log").exists()
         for trial in recorded_trials(Bag(tmp_path / "out" / condition.name / "bag")):
             expected = simulate_trial(condition, int(trial.ended["fault"]),
                                       int(trial.ended["seed"]), loaded.seed)
             assert (trial.true_levels == expected.true_levels).all()
+    assert len(domains) == 1
 
 
 def test_an_address_without_ray_is_refused(tmp_path):

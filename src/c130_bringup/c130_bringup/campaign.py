@@ -86,6 +86,10 @@ class Job:
         self._domain = None
         self.domain_id: int | None = None
 
+    @property
+    def serving(self) -> Condition | None:
+        return self.graph.condition if self.graph is not None else None
+
     def graph_for(self, condition: Condition, directory: Path) -> Graph:
         if self.graph is not None:
             self.graph.switch(condition, directory)
@@ -193,8 +197,9 @@ def _write_plan(out: Path, campaign: Campaign, records: dict[str, dict],
 
 def run_campaign(campaign: Campaign, out: Path, jobs: int, transport: str = "dds",
                  executor: str = "local", address: str | None = None) -> list[dict]:
-    """Every condition, ``jobs`` at a time: here (a DDS graph each, or in-process in a
-    process pool), or as Ray tasks (``ray_executor``), each on a worker of the cluster."""
+    """Every condition, ``jobs`` at a time: here (a DDS graph per job, or in-process in a
+    process pool), or as Ray actors (``ray_executor``), a job each, on the cluster's
+    workers."""
     out.mkdir(parents=True, exist_ok=True)
     done, lock = {}, threading.Lock()
     _write_plan(out, campaign, done, transport)
@@ -207,9 +212,9 @@ def run_campaign(campaign: Campaign, out: Path, jobs: int, transport: str = "dds
     elif transport == "in-process":  # a job is a process of its own (the trials are Python)
         workers = ProcessPoolExecutor(max_workers=jobs)
 
-    def run(condition: Condition, job: Job | None) -> dict:
+    def run(condition: Condition, job) -> dict:
         if cluster is not None:
-            record = cluster.run_condition(campaign, condition, out, progress, transport)
+            record = cluster.run_condition(campaign, condition, out, progress, transport, job)
         else:
             record = run_condition(campaign, condition, out, progress, stop, transport,
                                    workers, job)
@@ -218,9 +223,10 @@ def run_campaign(campaign: Campaign, out: Path, jobs: int, transport: str = "dds
             _write_plan(out, campaign, done, transport)
         return record
 
-    def new_job(index: int) -> Job | None:  # a graph kept from condition to condition
-        return Job(campaign, out / "logs" / f"job{index}") \
-            if transport == "dds" and cluster is None else None
+    def new_job(index: int):  # a graph kept from condition to condition
+        if cluster is not None:
+            return cluster.job(campaign, out)
+        return Job(campaign, out / "logs" / f"job{index}") if transport == "dds" else None
 
     try:
         return _run_all(campaign, run, new_job, jobs, stop, progress)
@@ -258,7 +264,7 @@ def _run_all(campaign: Campaign, run, new_job, jobs: int, stop: threading.Event,
         job = new_job(index)
         try:
             while not stop.is_set():
-                condition = pending.take(job.graph.condition if job and job.graph else None)
+                condition = pending.take(job.serving if job is not None else None)
                 if condition is None:
                     return
                 records[condition.name] = run(condition, job)

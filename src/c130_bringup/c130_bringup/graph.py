@@ -279,14 +279,16 @@ class Graph:
             if self.record:
                 client.set_parameters("recorder", self.values["recorder"], RECORDER_PARAMETERS)
             client.set_parameters("plant", self.values["plant"], tables["plant"])
-            self._switch_estimator(previous)
-            self._switch_controller(previous)
             client.new_run()
             announced = client.announced_scenario
             client.set_parameters("fault_injector", self.values["fault_injector"],
                                   tables["fault_injector"])  # it announces the first scenario
             if not wait_for(lambda: client.announced_scenario > announced, 10.0):
                 raise TrialError("the fault injector announced no scenario for the new run")
+            # New processes only now: the newest diagnosis they find is the new run's, so
+            # they act on none of the earlier trials the plant's history still holds.
+            self._switch_estimator(previous)
+            self._switch_controller(previous)
             self._check_alive()
         except TrialError as err:
             self._check_alive()
@@ -321,6 +323,7 @@ class Graph:
         if self.params["estimator"]:
             self._node("estimator", "c130_ftc_controllers", "estimator",
                        self.params["estimator"])
+            self.client.parameter_service("estimator")  # it is up
 
     def _switch_controller(self, previous: Condition) -> None:
         condition = self.condition
@@ -333,6 +336,8 @@ class Graph:
         self.nodes.pop("controller").stop()
         self._start_controller()
         self._wait_controller(connected)
+        if not condition.external:  # discovered now, so the next condition's switch is quick
+            self.client.parameter_service(condition.controller)
 
     # --- trials ------------------------------------------------------------------------
     def run_trial(self, timeout: float = 300.0) -> TrialResult:

@@ -1,24 +1,28 @@
-"""A campaign's conditions as Ray tasks (``campaign --executor ray [--address ADDRESS]``).
+"""A campaign's jobs as Ray actors (``campaign --executor ray [--address ADDRESS]``).
 
-Each condition is one task: on its worker it runs exactly as ``campaign`` runs it here (its
-own DDS graph on that worker's localhost, on a domain claimed there, or in-process) into a
-scratch directory, and returns that directory packed; the driver unpacks it under
-``--out``. Resume is the driver's: a condition whose ``condition.json`` there has an
-unchanged identity is kept and never sent. With no address a local Ray instance is
-started (and stopped at the end); an address joins an existing cluster, whose workers
-need this project installed as here (the venv and the built workspace, with
-``ros2_ws/setup.bash`` sourced in the environment the workers start from).
+Each of ``--jobs`` is one actor, on a worker of the cluster: it runs its conditions one
+after another exactly as a local job does (through a DDS graph on that worker's
+localhost, on a domain claimed there, kept from one condition to the next; or
+in-process), each into a scratch directory it returns packed, with the job's node logs so
+far, once its bag is finished; the driver unpacks it under ``--out``. Resume is the driver's: a condition whose
+``condition.json`` there has an unchanged identity is kept and never sent. With no
+address a local Ray instance is started (and stopped at the end); an address joins an
+existing cluster, whose workers need this project installed as here (the venv and the
+built workspace, with ``ros2_ws/setup.bash`` sourced in the environment the workers start
+from).
 """
 from __future__ import annotations
 
 import io
-import json
+import shutil
 import tarfile
 import tempfile
 import threading
 from pathlib import Path
 
 import ray
+
+from mcap.writer import MCAP0_MAGIC as MCAP_MAGIC
 
 from .experiment import Campaign, Condition
 from .progress import Progress
@@ -32,14 +36,86 @@ def _pack(directory: Path) -> bytes:
 
 
 @ray.remote(num_cpus=1)
-def _condition_task(campaign: Campaign, condition: Condition, transport: str) -> bytes:
-    """The condition run on this worker, its directory packed."""
-    from . import campaign as runner  # the worker's own copy of the project
-    with tempfile.TemporaryDirectory() as scratch, open("/dev/null", "w") as quiet:
-        runner.run_condition(campaign, condition, Path(scratch), Progress(condition.trials,
-                                                                          stream=quiet),
-                             threading.Event(), transport)
-        return _pack(Path(scratch) / condition.name)
+class _JobActor:
+    """One job on a worker: its graph kept from condition to condition. A condition's
+    directory goes back once its bag is finished: the recorder finishes a bag when the
+    next one has its first trial whole (a late message of the last trial may still come),
+    or when the graph stops."""
+
+    def __init__(self, campaign: Campaign):
+        from . import campaign as runner  # the worker's own copy of the project
+        self.runner, self.campaign = runner, campaign
+        self.scratch = Path(tempfile.mkdtemp(prefix="c130_job_"))
+        self.job = runner.Job(campaign, self.scratch / "logs")
+        self.pending: list[str] = []  # conditions run whose bags may still be written
+
+    def run(self, condition: Condition, transport: str) -> tuple[dict, list[bytes]]:
+        """The condition run here: its record, and the directories packed of the
+        conditions (this one or earlier ones) whose bags are finished now."""
+        with open("/dev/null", "w") as quiet:
+            record = self.runner.run_condition(
+                self.campaign, condition, self.scratch, Progress(condition.trials, stream=quiet),
+                threading.Event(), transport, job=self.job if transport == "dds" else None)
+        self.pending.append(condition.name)
+        return record, self._finished(all_of_them=self.job.graph is None)
+
+    def close(self) -> list[bytes]:
+        """Stop the graph (the recorder finishes every bag): what is left, packed."""
+        try:
+            self.job.close()
+            return self._finished(all_of_them=True)
+        finally:
+            shutil.rmtree(self.scratch, ignore_errors=True)
+
+    def _finished(self, all_of_them: bool) -> list[bytes]:
+        packed = []
+        for name in list(self.pending):
+            directory = self.scratch / name
+            if all_of_them or _bag_finished(directory / "bag"):
+                if self.job.logs.exists():
+                    shutil.copytree(self.job.logs, directory / "logs", dirs_exist_ok=True)
+                packed.append(_pack(directory))
+                shutil.rmtree(directory)
+                self.pending.remove(name)
+        return packed
+
+
+def _bag_finished(bag: Path) -> bool:
+    """Whether the bag's file ends with MCAP's closing magic (the recorder finished it)."""
+    files = sorted(bag.glob("*.mcap"))
+    if not files:
+        return True  # no bag: nothing more will be written
+    with open(files[0], "rb") as stream:
+        stream.seek(0, 2)
+        if stream.tell() < len(MCAP_MAGIC):
+            return False
+        stream.seek(-len(MCAP_MAGIC), 2)
+        return stream.read() == MCAP_MAGIC
+
+
+class RayJob:
+    """A job of the campaign, as an actor; ``serving`` is the condition it ran last."""
+
+    def __init__(self, campaign: Campaign, out: Path):
+        self.actor, self.out = _JobActor.remote(campaign), out
+        self.serving: Condition | None = None
+
+    def run(self, condition: Condition, transport: str) -> dict:
+        self.serving = condition
+        record, packed = ray.get(self.actor.run.remote(condition, transport))
+        self._unpack(packed)
+        return record
+
+    def _unpack(self, packed: list[bytes]) -> None:
+        for data in packed:
+            with tarfile.open(fileobj=io.BytesIO(data), mode="r:gz") as archive:
+                archive.extractall(self.out, filter="data")
+
+    def close(self) -> None:
+        try:
+            self._unpack(ray.get(self.actor.close.remote()))
+        finally:
+            ray.kill(self.actor)
 
 
 class RayCluster:
@@ -49,17 +125,18 @@ class RayCluster:
             ray.init(address=address, include_dashboard=False, log_to_driver=False,
                      configure_logging=False)
 
+    def job(self, campaign: Campaign, out: Path) -> RayJob:
+        return RayJob(campaign, out)
+
     def run_condition(self, campaign: Campaign, condition: Condition, out: Path,
-                      progress: Progress, transport: str) -> dict:
-        """The condition's result: kept, or run on a worker and unpacked under ``out``."""
-        from .campaign import MARKER, resumed
+                      progress: Progress, transport: str, job: RayJob) -> dict:
+        """The condition's result: kept, or run by ``job`` (its directory comes back under
+        ``out`` when its bag is finished, at the latest when the job is closed)."""
+        from .campaign import resumed
         kept = resumed(campaign, condition, out, progress, transport)
         if kept is not None:
             return kept
-        packed = ray.get(_condition_task.remote(campaign, condition, transport))
-        with tarfile.open(fileobj=io.BytesIO(packed), mode="r:gz") as archive:
-            archive.extractall(out, filter="data")
-        record = json.loads((out / condition.name / MARKER).read_text())
+        record = job.run(condition, transport)
         progress.advance(len(record["trials"]))
         return record
 

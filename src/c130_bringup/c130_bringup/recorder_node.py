@@ -18,23 +18,17 @@ has its first trial whole; everything else goes to the new bag.
 """
 from __future__ import annotations
 
-import signal
 import struct
 import time
 from pathlib import Path
 
-import rclpy
-
 from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.event_handler import SubscriptionEventCallbacks
-from rclpy.executors import SingleThreadedExecutor
-from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
-from rclpy.signals import SignalHandlerOptions
 from rclpy.serialization import deserialize_message
 
 from c130_fuel_sim import contract
-from c130_fuel_sim.node_support import ContractNode, build_node, declare_params
+from c130_fuel_sim.node_support import ContractNode, declare_params, run_node
 from c130_fuel_sim.parameters import Param, ParameterError
 
 from . import bag_format
@@ -103,13 +97,12 @@ class RecorderNode(ContractNode):
         self.matched = {topic: 0 for topic in contract.OPEN_TOPICS}
         self.status_pub = self.create_publisher(DiagnosticArray, contract.DIAGNOSTICS,
                                                 contract.EVENT_QOS)
-        self.readers = []
         for topic, (msg_type, _) in contract.TOPICS.items():
             events = SubscriptionEventCallbacks(matched=self._on_matched(topic)) \
                 if topic in contract.OPEN_TOPICS else None
-            self.readers.append(self.create_subscription(
-                msg_type, topic, self._writer_for(topic, msg_type),
-                contract.complete_reader_qos(topic), raw=True, event_callbacks=events))
+            self.create_subscription(msg_type, topic, self._writer_for(topic, msg_type),
+                                     contract.complete_reader_qos(topic), raw=True,
+                                     event_callbacks=events)
 
     def _open(self, bag: str, custom_data) -> BagWriter:
         if not bag:
@@ -229,53 +222,8 @@ class RecorderNode(ContractNode):
         return super().destroy_node()
 
 
-class BatchedSpin:
-    """The recorder's loop: one wait on its readers alone, then every message queued on
-    each taken at once, and the rest of the node (parameter services, match events)
-    through an executor at most every ``others_every`` seconds. rclpy's executor builds a
-    wait set of every entity and takes one message per reader per wait: for a node that
-    wakes for every message of the graph, that was most of its CPU (bench/closed_loop.py).
-    """
-
-    def __init__(self, node: RecorderNode, others_every: float = 0.02):
-        self.node, self.others_every = node, others_every
-        self.executor = SingleThreadedExecutor(context=node.context)
-        self.executor.add_node(node)
-        self.wait_set = _rclpy.WaitSet(len(node.readers), 0, 0, 0, 0, 0,
-                                       node.context.handle)
-        self.others_at = 0.0
-
-    def __call__(self, timeout: float) -> None:
-        wait_set, readers = self.wait_set, self.node.readers
-        wait_set.clear_entities()
-        for reader in readers:
-            wait_set.add_subscription(reader.handle)
-        wait_set.wait(int(min(timeout, self.others_every) * 1e9))
-        ready = set(wait_set.get_ready_entities("subscription"))
-        for reader in readers:
-            if reader.handle.pointer in ready:
-                while (taken := reader.handle.take_message(reader.msg_type, True)) is not None:
-                    reader.callback(taken[0])
-        now = time.monotonic()
-        if now - self.others_at >= self.others_every:
-            self.others_at = now
-            self.executor.spin_once(timeout_sec=0)
-
-
 def main(args=None):
     """Like every node's main, except that a stop signal does not end the recording at
     once: what DDS has already delivered to our readers is taken and written first (a
     recorder that lags behind the plant would otherwise drop its queue on the floor)."""
-    stop = []
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: stop.append(True))
-    node = build_node(RecorderNode, "recorder")
-    spin = BatchedSpin(node)
-    try:
-        while not stop:
-            spin(0.1)
-        node.drain(spin)
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+    run_node(RecorderNode, "recorder", args, before_stop=lambda node, spin: node.drain(spin))

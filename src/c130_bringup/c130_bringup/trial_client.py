@@ -173,10 +173,7 @@ class TrialClient(Node):
     def set_parameters(self, node: str, values: dict, table, timeout: float = 10.0) -> None:
         """Set ``values`` on ``node`` at once (all or none), typed as its parameter table
         declares them; TrialError saying why when the node refuses."""
-        client = self._parameter_clients.get(node)
-        if client is None:
-            client = self._parameter_clients[node] = self.create_client(
-                SetParametersAtomically, f"/{node}/set_parameters_atomically")
+        client = self.parameter_service(node, timeout)
         defaults = {p.name: p.default for p in table}
         request = SetParametersAtomically.Request(parameters=[
             _typed(name, value, defaults[name]).to_parameter_msg()
@@ -184,6 +181,17 @@ class TrialClient(Node):
         result = self._call(client, request, timeout).result
         if not result.successful:
             raise TrialError(f"{node} refused its parameters: {result.reason}")
+
+    def parameter_service(self, node: str, timeout: float = 10.0):
+        """A client of ``node``'s set_parameters_atomically, once the service is there (a
+        new process's services take a while to be discovered); TrialError if it is not."""
+        client = self._parameter_clients.get(node)
+        if client is None:
+            client = self._parameter_clients[node] = self.create_client(
+                SetParametersAtomically, f"/{node}/set_parameters_atomically")
+        if not client.wait_for_service(timeout_sec=timeout):
+            raise TrialError(f"service {client.srv_name} is not available")
+        return client
 
     def new_run(self) -> None:
         """Forget every trial collected: the plant numbers the next run's from 0 again."""

@@ -20,12 +20,14 @@ from rclpy.exceptions import (InvalidParameterTypeException, InvalidParameterVal
                               ParameterException)
 from rclpy.duration import Duration
 from rclpy.executors import SingleThreadedExecutor
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.qos import DurabilityPolicy, QoSProfile
 from rclpy.qos_overriding_options import QoSOverridingOptions
 from rclpy.signals import SignalHandlerOptions
+from rclpy.subscription import Subscription
 
 from . import protocol
 from .parameters import Param, ParameterError
@@ -184,10 +186,57 @@ def build_node(make_node: Callable[[], Node], name: str) -> Node:
         sys.exit(2)
 
 
-def run_node(make_node: Callable[[], Node], name: str, args=None) -> None:
+class BatchedSpin:
+    """How every node of ours spins: one wait on its readers, services and timers; every
+    message queued on a reader taken at once and handed to its callback; a ready service
+    or timer, and every ``others_every`` seconds the rest (match events), through rclpy's
+    executor. The executor builds a wait set of every entity and takes one message per
+    reader per wait, through tasks and generators: for nodes that wake for every message
+    of a lockstep graph, that was most of their CPU (bench/closed_loop.py has the figures).
+    ``spin(timeout)`` waits at most ``timeout`` seconds (and ``others_every``)."""
+
+    def __init__(self, node: Node, others_every: float = 0.1):
+        self.node, self.others_every = node, others_every
+        self.executor = SingleThreadedExecutor(context=node.context)
+        self.executor.add_node(node)
+        self.others_at = 0.0
+
+    def __call__(self, timeout: float) -> None:
+        node = self.node
+        readers, services, timers = (list(node.subscriptions), list(node.services),
+                                     list(node.timers))
+        wait_set = _rclpy.WaitSet(len(readers), 0, len(timers), 0, len(services), 0,
+                                  node.context.handle)
+        for reader in readers:
+            wait_set.add_subscription(reader.handle)
+        for timer in timers:
+            wait_set.add_timer(timer.handle)
+        for service in services:
+            wait_set.add_service(service.handle)
+        wait_set.wait(int(min(timeout, self.others_every) * 1e9))
+        ready = set(wait_set.get_ready_entities("subscription"))
+        for reader in readers:
+            if reader.handle.pointer in ready:
+                only_message = reader._callback_type is Subscription.CallbackType.MessageOnly
+                while (taken := reader.handle.take_message(reader.msg_type,
+                                                            reader.raw)) is not None:
+                    reader.callback(*taken[:1] if only_message else taken)
+        now = time.monotonic()
+        if (wait_set.get_ready_entities("service") or wait_set.get_ready_entities("timer")
+                or now - self.others_at >= self.others_every):
+            self.others_at = now
+            self.executor.spin_once(timeout_sec=0)
+
+    def shutdown(self) -> None:
+        self.executor.shutdown()
+
+
+def run_node(make_node: Callable[[], Node], name: str, args=None,
+             before_stop: Callable[[Node, BatchedSpin], None] | None = None) -> None:
     """The body of every executable's ``main``: build, spin, and on Ctrl-C or SIGTERM stop
-    without a traceback, after delivering what was published; a ParameterError exits 2
-    with its sentence.
+    without a traceback, after ``before_stop(node, spin)`` (the recorder takes what DDS
+    has delivered) and after delivering what was published; a ParameterError exits 2 with
+    its sentence.
 
     The stop signals only set a flag: rclpy's own handlers would shut the context down at
     once, and a publisher of a dead context can no longer wait for its readers'
@@ -197,12 +246,13 @@ def run_node(make_node: Callable[[], Node], name: str, args=None) -> None:
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.append(True))
     node = build_node(make_node, name)
-    executor = SingleThreadedExecutor()
-    executor.add_node(node)
+    spin = BatchedSpin(node)
     try:
         while not stop:
-            executor.spin_once(timeout_sec=0.1)
+            spin(0.1)
+        if before_stop is not None:
+            before_stop(node, spin)
     finally:
-        executor.shutdown()
+        spin.shutdown()
         node.destroy_node()
         rclpy.try_shutdown()
