@@ -152,9 +152,11 @@ def main(argv=None):
     args = parser.parse_args(argv)
     if args.pong is not None:
         return pong(args.pong)
-    with claimed_domain_id() as domain_id:
+    # a domain each: a graph's parameter clients could otherwise meet the services of the
+    # graph stopped just before on the same domain, still in DDS's discovery for a moment
+    with claimed_domain_id() as domain_id, claimed_domain_id() as other_domain:
         figures = closed_loop(domain_id, args.trials)
-        figures |= condition_changes(domain_id, args.changes)
+        figures |= condition_changes(other_domain, args.changes)
         bare = ping_pong(domain_id, args.rounds)
     loop = figures["closed_loop_steps_per_s"]
     figures |= {"ping_pong_round_trips_per_s": bare, "ratio": loop / bare, "ratio_target": 0.5}
