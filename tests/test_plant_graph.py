@@ -7,7 +7,7 @@ from rclpy.qos import ReliabilityPolicy
 
 from c130_bringup.processes import wait_for
 from c130_bringup.trial_client import TrialClient
-from c130_fuel_sim import contract, model
+from c130_fuel_sim import contract, metrics, model
 from c130_fuel_sim.plant import FuelPlant, NoiseSpec, run_trial
 from graph_helpers import Commander, Publisher
 
@@ -48,6 +48,9 @@ def test_lockstep_true_levels_equal_the_models_prediction(launch, session, noise
     assert (ended["fault"], ended["seed"], ended["noise_mode"]) == (str(fault), str(seed),
                                                                    noise_mode)
     assert int(ended["steps"]) == len(expected) - 1
+    found = metrics.trial_metrics(expected)  # what a campaign reads from the end event
+    assert (float(ended["max_imbalance"]), float(ended["total_imbalance"])) == \
+        (found["max_imbalance"], found["total_imbalance"])
 
 
 def rejected(client, reason):
