@@ -47,7 +47,8 @@ def test_a_ray_jobs_dds_graph_serves_its_conditions_and_sends_back_their_logs(tm
     for condition in loaded.conditions:
         directory = tmp_path / "out" / condition.name
         record = json.loads((directory / "condition.json").read_text())
-        assert (record["status"], record["transport"]) == ("complete", "dds")
+        assert (record["status"], record["transport"], record["logs"]) == \
+            ("complete", "dds", "logs")  # relative to the condition's directory
         domains.add(record["domain_id"])
         # one graph for the job: one plant for the three conditions
         assert (directory / "logs" / "plant.log").exists()

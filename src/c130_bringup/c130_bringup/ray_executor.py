@@ -14,6 +14,7 @@ from).
 from __future__ import annotations
 
 import io
+import json
 import shutil
 import tarfile
 import tempfile
@@ -72,8 +73,11 @@ class _JobActor:
         for name in list(self.pending):
             directory = self.scratch / name
             if all_of_them or _bag_finished(directory / "bag"):
-                if self.job.logs.exists():
+                if self.job.logs.exists():  # the job's logs so far, where the driver finds them
                     shutil.copytree(self.job.logs, directory / "logs", dirs_exist_ok=True)
+                    marker = directory / self.runner.MARKER
+                    record = json.loads(marker.read_text())
+                    marker.write_text(json.dumps({**record, "logs": "logs"}, indent=1))
                 packed.append(_pack(directory))
                 shutil.rmtree(directory)
                 self.pending.remove(name)
