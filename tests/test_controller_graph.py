@@ -79,6 +79,12 @@ def test_in_realtime_a_slow_controller_answers_the_newest_measurement(launch, se
     client = start_plant(launch, session, mode="realtime", rate=50.0)
     collector = session.add(Collector, durable=True)
     launch_controller(launch, collector, "mpc", {"horizon": 3})
+    # A realtime plant waits for nobody: the controller's readers must be in the graph
+    # first (a diagnosis it got only after this 0.6 s trial would leave it nothing to answer)
+    assert wait_for(lambda: all(any(info.node_name == "mpc" for info in
+                                    client.get_subscriptions_info_by_topic(topic))
+                                for topic in (contract.LEVELS, contract.DIAGNOSIS,
+                                              contract.TRIAL_EVENTS)), 20.0)
     trial = int(client.start_trial()["trial"])
     ended = client.wait_trial_end(trial, timeout=120.0)
     assert ended["outcome"] == "completed"
