@@ -37,6 +37,8 @@ $(BUILD_STAMP): $(VENV_STAMP) $(SOURCES)
 	cd ros2_ws && AMENT_PREFIX_PATH=$(VENV_ABS) $(VENV_ABS)/bin/colcon \
 	  --log-base log build --base-paths ../src --build-base build --install-base install \
 	  --event-handlers console_cohesion- summary+
+	@# numba compiles the kernels once here, into the install's cache.
+	$(IN_WS) python -c 'from c130_ftc_controllers.closed_loop import compile_kernels; compile_kernels()'
 	touch $@
 
 test: build $(RAY_STAMP)

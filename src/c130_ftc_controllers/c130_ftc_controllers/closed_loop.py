@@ -92,3 +92,14 @@ def run_in_env(controller: Controller, env, seed: int, controller_seed: int = 0,
         done = terminated or truncated
     return {"true_levels": np.array(true_levels), "actions": np.array(actions),
             "return": total}
+
+
+def compile_kernels() -> None:
+    """One short trial of each controller that runs compiled code (MPC, online RL with
+    process noise), so that numba compiles the model's and the tree backup's kernels into
+    its cache now. ``make build`` calls this: otherwise the first processes of a campaign
+    or a test run would each compile them, seconds apiece, at once."""
+    from .mpc import MpcController
+    from .rl import OnlineRL
+    for controller in (MpcController(), OnlineRL(noise=NoiseSpec(0.05, "process"))):
+        simulate(controller, model.Leak(1), NoiseSpec(0.05, "process"))

@@ -20,14 +20,15 @@ class PredictionModel:
     evaluations: int = 0
 
     def __post_init__(self):
-        # A diagnosed leak is present now: the look-ahead drains it at every step.
-        self._drain = model.Leak(self.leak.fault, self.leak.leak_constant).drain()
-        self._noisy = self.noise.mode == "process" and self.noise.sigma > 0
+        # A diagnosed leak is present now: the look-ahead drains it at every step. Both
+        # attributes are read by the tree backup's compiled episodes too.
+        self.drain = model.Leak(self.leak.fault, self.leak.leak_constant).drain()
+        self.noisy = self.noise.mode == "process" and self.noise.sigma > 0
 
     def __call__(self, levels, valves) -> np.ndarray:
         """Next levels for a batch of states and valve configurations (broadcast)."""
-        nxt = model.step(levels, valves, self._drain, self.dt)
+        nxt = model.step(levels, valves, self.drain, self.dt)
         self.evaluations += nxt.size // model.N_TANKS
-        if self._noisy:
+        if self.noisy:
             nxt = np.maximum(nxt * self.rng.normal(1.0, self.noise.sigma, nxt.shape), 0.0)
         return nxt

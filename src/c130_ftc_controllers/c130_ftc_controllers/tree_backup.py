@@ -17,15 +17,17 @@ Two readings of the pseudo-code, made explicit:
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Callable
-
 import numpy as np
+from numba import guvectorize, njit
 
 from c130_fuel_sim import model
+
+from .prediction import PredictionModel
 
 N_FEATURES = model.N_TANKS + 1
 N_ACTIONS = len(model.ACTIONS)
 EPISODE_ORDERS = ("sequential", "batched")
+_NEVER = np.iinfo(np.int64).max
 
 
 @dataclass(frozen=True)
@@ -61,17 +63,85 @@ def initial_weights() -> np.ndarray:
     return np.ones(N_FEATURES)
 
 
+# Like the model's, the per-state pieces are compiled kernels (numba) with broadcasting
+# faces, and the episodes run whole in compiled code: the tree backup makes thousands of
+# tiny steps per decision, and numpy's per-call overhead on 6-vectors was most of online
+# RL's time. Sums run in a fixed order (action by action, tank by tank).
+
+@njit(cache=True)
+def state_features(levels, valves, out) -> None:
+    for i in range(model.N_TANKS):
+        out[i] = levels[i] * (1.0 + valves[i]) / 200.0
+    out[model.N_TANKS] = 1.0
+
+
+@njit(cache=True)
+def state_q_values(weights, levels, actions, out) -> None:
+    scaled = np.empty(model.N_TANKS)
+    base = 0.0
+    for i in range(model.N_TANKS):
+        scaled[i] = levels[i] * weights[i] / 200.0
+        base += scaled[i]
+    for a in range(actions.shape[0]):
+        opened = 0.0
+        for i in range(model.N_TANKS):
+            opened += scaled[i] * actions[a, i]
+        out[a] = base + opened + weights[model.N_TANKS]
+
+
+@njit(cache=True)
+def state_exploration_policy(q, out) -> None:
+    lowest = q.min()
+    total = 0.0
+    for a in range(len(q)):
+        out[a] = q[a] - lowest
+        total += out[a]
+    for a in range(len(q)):
+        out[a] = out[a] / total if total > 0 else 1.0 / len(q)
+
+
+@njit(cache=True)
+def state_greedy_policy(q, out) -> None:
+    out[:] = 0.0
+    out[np.argmax(q)] = 1.0
+
+
+@njit(cache=True)
+def _features_of_rows(levels, valves, out):
+    for row in range(levels.shape[0]):
+        state_features(levels[row], valves[row], out[row])
+
+
+@guvectorize(["void(float64[:], float64[:], float64[:, :], float64[:])"], "(w),(n),(m,n)->(m)",
+             cache=True)
+def _q_values(weights, levels, actions, out):
+    state_q_values(weights, levels, actions, out)
+
+
+@guvectorize(["void(float64[:], float64[:])"], "(m)->(m)", cache=True)
+def exploration_policy(q, out):
+    """pi_exp(a | s) proportional to Q(s, a) - min_a' Q(s, a'), uniform when all are equal."""
+    state_exploration_policy(q, out)
+
+
+@guvectorize(["void(float64[:], float64[:])"], "(m)->(m)", cache=True)
+def greedy_policy(q, out):
+    """All probability on argmax_a Q: with n = 1 the tree backup becomes TD(0)."""
+    state_greedy_policy(q, out)
+
+
 def features(levels, valves) -> np.ndarray:
     """phi(s, a) for states ``levels`` and actions ``valves`` (broadcast), shape (..., 7)."""
     levels, valves = np.broadcast_arrays(np.asarray(levels, float), np.asarray(valves, float))
-    return np.concatenate([levels * (1.0 + valves) / 200.0, np.ones(levels.shape[:-1] + (1,))],
-                          axis=-1)
+    rows = (-1, model.N_TANKS)
+    out = np.empty((levels.size // model.N_TANKS, N_FEATURES))
+    _features_of_rows(levels.reshape(rows), valves.reshape(rows), out)
+    return out.reshape(levels.shape[:-1] + (N_FEATURES,))
 
 
 def q_values(weights, levels) -> np.ndarray:
     """Q(s, a) for all 64 actions: ``sum_i w_i T_i (1 + a_i) / 200 + w_7``, shape (..., 64)."""
-    scaled = np.asarray(levels, float) * weights[:model.N_TANKS] / 200.0
-    return scaled.sum(axis=-1, keepdims=True) + scaled @ model.ACTIONS.T + weights[-1]
+    return _q_values(np.asarray(weights, float), np.asarray(levels, float), model.ACTIONS)
 
 
 def greedy_action(weights, levels) -> int:
@@ -79,105 +149,147 @@ def greedy_action(weights, levels) -> int:
     return int(np.argmax(q_values(weights, levels)))
 
 
-def exploration_policy(q) -> np.ndarray:
-    """pi_exp(a | s) proportional to Q(s, a) - min_a' Q(s, a'), uniform when all are equal."""
-    advantage = q - q.min(axis=-1, keepdims=True)
-    total = advantage.sum(axis=-1, keepdims=True)
-    return np.where(total > 0, advantage / np.where(total > 0, total, 1.0), 1.0 / N_ACTIONS)
+#: The Q-dependent policies ``run_episodes`` can follow, by the code its compiled episodes take.
+_POLICY_CODES = {exploration_policy: 0, greedy_policy: 1}
+_FIXED_POLICY = 2
 
 
-def greedy_policy(q) -> np.ndarray:
-    """All probability on argmax_a Q: with n = 1 the tree backup becomes TD(0)."""
-    probabilities = np.zeros_like(q)
-    np.put_along_axis(probabilities, np.argmax(q, axis=-1)[..., None], 1.0, axis=-1)
-    return probabilities
-
-
-Policy = Callable[[np.ndarray], np.ndarray]
-
-
-def _sample(probabilities: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-    cumulative = np.cumsum(probabilities, axis=-1)
-    draws = rng.random(len(probabilities))[:, None] * cumulative[:, -1:]
-    return np.minimum((cumulative <= draws).sum(axis=-1), N_ACTIONS - 1)
-
-
-def _take_action(levels, valves, predict) -> np.ndarray:
-    """Hold each episode's action for H(s) model steps, or until the goal test holds."""
-    duration = model.hierarchy(levels)
-    for held in range(int(duration.max())):
-        moving = (held < duration) & ~model.is_terminal(levels)
-        if not moving.any():
-            break
-        levels = levels.copy()
-        levels[moving] = predict(levels[moving], valves[moving])
-    return levels
-
-
-def run_episodes(weights, starts, predict, config: TreeBackupConfig,
-                 rng: np.random.Generator, policy: Policy = exploration_policy) -> np.ndarray:
-    """Run one episode from each row of ``starts`` (levels), updating ``weights`` in place,
-    in ``config.episode_order``. Returns the weights. ``predict(levels, valves)`` is the
-    model; ``policy`` maps Q values (..., 64) to action probabilities (pi_exp unless a
-    test says otherwise).
+def run_episodes(weights, starts, predict: PredictionModel, config: TreeBackupConfig,
+                 rng: np.random.Generator, policy=exploration_policy) -> np.ndarray:
+    """Run one episode from each row of ``starts`` (levels), updating ``weights`` (a float
+    array) in place, in ``config.episode_order``. Returns the weights. ``predict`` is the
+    model (its fault, dt and process noise, drawn from its generator; its evaluations are
+    counted). ``policy``, for both acting and the backup's expectations: pi_exp
+    (``exploration_policy``), ``greedy_policy``, or 64 action probabilities that do not
+    depend on the state (a fixed behaviour policy).
     """
+    if weights.dtype != np.float64 or not weights.flags.c_contiguous:
+        raise ValueError("weights must be a contiguous float64 array (it is updated in place)")
+    if callable(policy):
+        if policy not in _POLICY_CODES:
+            raise ValueError("policy must be exploration_policy, greedy_policy or 64 action "
+                             f"probabilities, not {policy!r}")
+        code, fixed = _POLICY_CODES[policy], np.zeros(N_ACTIONS)
+    else:
+        code, fixed = _FIXED_POLICY, np.asarray(policy, dtype=float)
+        if fixed.shape != (N_ACTIONS,) or (fixed < 0).any() or not np.isclose(fixed.sum(), 1):
+            raise ValueError("a fixed policy is 64 non-negative action probabilities summing to 1")
     states = np.array(starts, dtype=float).reshape(-1, model.N_TANKS)
-    if config.episode_order == "batched":
-        return _run_batch(weights, states, predict, config, rng, policy)
-    for start in states:
-        _run_batch(weights, start[None], predict, config, rng, policy)
+    predict.evaluations += _run_episodes(
+        weights, states, config.episode_order == "batched", predict.drain, predict.dt,
+        predict.noisy, predict.noise.sigma, predict.rng, rng, config.alpha, config.gamma,
+        config.depth, config.lookahead, code, fixed, model.ACTIONS)
     return weights
 
 
-def _run_batch(weights, states, predict, config: TreeBackupConfig,
-               rng: np.random.Generator, policy: Policy) -> np.ndarray:
-    """Episodes from the rows of ``states`` side by side (one row: Algorithm 2 as written)."""
-    n_episodes, d, n, gamma = len(states), config.depth, config.lookahead, config.gamma
-    rows = np.arange(n_episodes)
+@njit(cache=True)
+def _run_episodes(weights, states, batched, *episode) -> int:
+    if batched:
+        return _run_batch(weights, states, *episode)
+    evaluations = 0
+    for e in range(states.shape[0]):
+        evaluations += _run_batch(weights, states[e:e + 1], *episode)
+    return evaluations
+
+
+@njit(cache=True)
+def _sample(probabilities, rng) -> int:
+    """An action drawn from ``probabilities`` with one uniform draw."""
+    cumulative = np.cumsum(probabilities)
+    draw = rng.random() * cumulative[-1]
+    return min(int((cumulative <= draw).sum()), len(probabilities) - 1)
+
+
+@njit(cache=True)
+def _run_batch(weights, states, drain, dt, noisy, sigma, noise_rng, rng, alpha, gamma, d, n,
+               policy, fixed, actions) -> int:
+    """Episodes from the rows of ``states`` side by side (one row: Algorithm 2 as written);
+    returns the model evaluations. Random draws come in the order a batched numpy
+    implementation makes them: at each step, the process noise of every moving episode
+    (sub-step by sub-step, episode by episode), then one action draw per live episode."""
+    n_episodes, n_tanks, n_actions = states.shape[0], model.N_TANKS, actions.shape[0]
     # Per-episode records, indexed by step t: s_t, a_t, Q_t, delta_t and pi_t.
-    s_hist = np.zeros((d + 1, n_episodes, model.N_TANKS))
-    a_hist = np.zeros((d + 1, n_episodes), dtype=int)
+    s_hist = np.zeros((d + 1, n_episodes, n_tanks))
+    a_hist = np.zeros((d + 1, n_episodes), dtype=np.int64)
     q_hist = np.zeros((d + 1, n_episodes))
     pi_hist = np.zeros((d + 1, n_episodes))
     delta = np.zeros((d, n_episodes))
-    end = np.full(n_episodes, np.iinfo(np.int64).max)  # T, the step the goal was reached
+    end = np.full(n_episodes, _NEVER)  # T, the step the goal was reached
+    q, p = np.empty(n_actions), np.empty(n_actions)
+    levels, duration = np.empty((n_episodes, n_tanks)), np.empty(n_episodes, dtype=np.int64)
+    nxt, phi = np.empty(n_tanks), np.empty(n_tanks + 1)
+    evaluations = 0
 
-    q = q_values(weights, states)
-    a_hist[0] = _sample(policy(q), rng)
-    q_hist[0] = q[rows, a_hist[0]]
-    s_hist[0] = states
+    def policy_of(q, out):
+        if policy == 0:
+            state_exploration_policy(q, out)
+        elif policy == 1:
+            state_greedy_policy(q, out)
+        else:
+            out[:] = fixed
+
+    for e in range(n_episodes):
+        state_q_values(weights, states[e], actions, q)
+        policy_of(q, p)
+        a_hist[0, e] = _sample(p, rng)
+        q_hist[0, e] = q[a_hist[0, e]]
+        s_hist[0, e] = states[e]
     for t in range(d):
-        live = t < end  # episodes still taking actions
-        if live.any():
-            s_t, a_t = s_hist[t, live], a_hist[t, live]
-            s_next = _take_action(s_t, model.ACTIONS[a_t], predict)
-            r = model.reward(s_next)
-            goal = model.is_terminal(s_next)
-            q_next = q_values(weights, s_next)
-            p_next = policy(q_next)
-            expected = np.where(goal, 0.0, (p_next * q_next).sum(axis=-1))
-            delta[t, live] = r + gamma * expected - q_hist[t, live]
-            a_next = _sample(p_next, rng)
-            idx = np.flatnonzero(live)
-            s_hist[t + 1, idx] = s_next
-            a_hist[t + 1, idx] = a_next
-            q_hist[t + 1, idx] = q_next[np.arange(len(idx)), a_next]
-            pi_hist[t + 1, idx] = p_next[np.arange(len(idx)), a_next]
-            end[idx[goal]] = t + 1
+        # Each live episode holds its action for H(s_t) model steps, or until the goal.
+        longest = 0
+        for e in range(n_episodes):
+            if t < end[e]:
+                levels[e] = s_hist[t, e]
+                duration[e] = model.state_hierarchy(levels[e])
+                longest = max(longest, duration[e])
+        for held in range(longest):
+            for e in range(n_episodes):
+                if t < end[e] and held < duration[e] and not model.state_is_terminal(levels[e]):
+                    model.state_step(levels[e], actions[a_hist[t, e]], drain, dt, nxt)
+                    evaluations += 1
+                    for i in range(n_tanks):
+                        levels[e, i] = (max(nxt[i] * noise_rng.normal(1.0, sigma), 0.0)
+                                        if noisy else nxt[i])
+        for e in range(n_episodes):
+            if t >= end[e]:
+                continue
+            goal = model.state_is_terminal(levels[e])
+            state_q_values(weights, levels[e], actions, q)
+            policy_of(q, p)
+            expected = 0.0
+            if not goal:
+                for a in range(n_actions):
+                    expected += p[a] * q[a]
+            delta[t, e] = model.state_reward(levels[e]) + gamma * expected - q_hist[t, e]
+            a_next = _sample(p, rng)
+            s_hist[t + 1, e] = levels[e]
+            a_hist[t + 1, e] = a_next
+            q_hist[t + 1, e] = q[a_next]
+            pi_hist[t + 1, e] = p[a_next]
+            if goal:
+                end[e] = t + 1
         tau = t - n + 1
         if tau < 0:
             continue
-        updating = np.flatnonzero(tau <= end - 1)  # the paper's loop runs while tau < T - 1
-        if len(updating) == 0:
+        updated = False
+        for e in range(n_episodes):
+            if tau > end[e] - 1:  # the paper's loop runs while tau < T - 1
+                continue
+            updated = True
+            # G = Q_tau + sum_{k=tau}^{min(tau+n-1, T-1)} delta_k prod_{i=tau+1}^{k} gamma pi_i
+            discount, backed_up = 1.0, 0.0
+            for k in range(tau, tau + n):
+                if k > tau:
+                    discount *= gamma * pi_hist[k, e]
+                if k <= end[e] - 1:
+                    backed_up += discount * delta[k, e]
+            state_features(s_hist[tau, e], actions[a_hist[tau, e]], phi)
+            estimate = 0.0
+            for i in range(n_tanks + 1):
+                estimate += phi[i] * weights[i]
+            error = estimate - (q_hist[tau, e] + backed_up)
+            for i in range(n_tanks + 1):
+                weights[i] -= alpha * error * phi[i]
+        if not updated:
             break
-        # G = Q_tau + sum_{k=tau}^{min(tau+n-1, T-1)} delta_k prod_{i=tau+1}^{k} gamma pi_i
-        ks = np.arange(tau, tau + n)
-        discount = np.cumprod(np.vstack([np.ones(n_episodes),
-                                         gamma * pi_hist[tau + 1:tau + n]]), axis=0)
-        counted = ks[:, None] <= end[None, :] - 1
-        returns = q_hist[tau] + (np.where(counted, discount * delta[ks], 0.0)).sum(axis=0)
-        phi = features(s_hist[tau], model.ACTIONS[a_hist[tau]])
-        for j in updating:
-            error = phi[j] @ weights - returns[j]
-            weights -= config.alpha * error * phi[j]
-    return weights
+    return evaluations

@@ -110,10 +110,8 @@ ALL, ALL_BUT_V4, PI = 63, 62, 0.75
 ALPHA, GAMMA, SEED = 0.1, 0.75, 5
 
 
-def three_quarters_all_open(q):
-    probabilities = np.zeros_like(q)
-    probabilities[..., ALL], probabilities[..., ALL_BUT_V4] = PI, 1 - PI
-    return probabilities
+THREE_QUARTERS_ALL_OPEN = np.zeros(64)
+THREE_QUARTERS_ALL_OPEN[ALL], THREE_QUARTERS_ALL_OPEN[ALL_BUT_V4] = PI, 1 - PI
 
 
 def q(w, s, a):
@@ -140,7 +138,7 @@ def learn_three_steps(n, depth):
     predict = PredictionModel()
     weights = run_episodes(initial_weights(), [S[0]], predict,
                            TreeBackupConfig(ALPHA, GAMMA, depth, n), np.random.default_rng(SEED),
-                           policy=three_quarters_all_open)
+                           policy=THREE_QUARTERS_ALL_OPEN)
     return weights, predict
 
 

@@ -7,9 +7,11 @@ look-ahead call this same ``step``: the model the controllers predict with is th
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import guvectorize, njit
 
 TANKS = ("T1", "T2", "TLA", "TRA", "T3", "T4")
 VALVES = ("V1", "V2", "VLA", "VRA", "V3", "V4")
@@ -31,7 +33,6 @@ EMPTY_TOTAL = 5.0
 LEFT_PUMP_ORDER = (0, 1, 2)
 RIGHT_PUMP_ORDER = (5, 4, 3)
 _PUMP_ORDER = np.array(LEFT_PUMP_ORDER + RIGHT_PUMP_ORDER)
-_PUMP_ORDER_INVERSE = np.argsort(_PUMP_ORDER)
 
 #: All 64 valve configurations. Action ``a`` opens valve ``i`` when bit ``5 - i`` of ``a``
 #: is set, so V1 is the most significant bit: action 0 closes every valve, 63 opens all.
@@ -76,23 +77,124 @@ class Leak:
 NO_LEAK = Leak()
 
 
+# The per-state equations are compiled (numba), one state per call, and the functions
+# below are their broadcasting faces (gufuncs). The plant, the MPC's batched search and the
+# tree backup's compiled episodes all run these same kernels. Every sum runs tank by tank
+# in a fixed order, so a state's numbers do not depend on the batch it came in nor on the
+# BLAS kernel a CPU picks (numpy's ``levels @ MOMENT_ARMS`` did: a state's imbalance
+# differed in the last bit between a single state and a batch, and between machines).
+
+@njit(cache=True)
+def state_total(levels) -> float:
+    total = 0.0
+    for i in range(N_TANKS):
+        total += levels[i]
+    return total
+
+
+@njit(cache=True)
+def state_imbalance(levels) -> float:
+    moment = 0.0
+    for i in range(N_TANKS):
+        moment += levels[i] * MOMENT_ARMS[i]
+    return abs(moment)
+
+
+@njit(cache=True)
+def state_is_terminal(levels) -> bool:
+    return state_total(levels) <= EMPTY_TOTAL
+
+
+@njit(cache=True)
+def state_reward(next_levels) -> float:
+    return (state_total(next_levels) / (N_TANKS * FULL_LEVEL)
+            + 1.0 / (1.0 + state_imbalance(next_levels)))
+
+
+@njit(cache=True)
+def state_hierarchy(levels) -> int:
+    return 1 + int(math.floor(math.log10(1.0 + state_imbalance(levels))))
+
+
+@njit(cache=True)
+def state_step(levels, valves, drain, dt, out) -> None:
+    """One state's next levels into ``out`` (model.md's steps 1-4, in their order)."""
+    demand = ENGINE_DEMAND_RATE * dt
+    totals = np.empty(2)
+    for side in range(2):
+        order = _PUMP_ORDER[3 * side:3 * side + 3]
+        totals[side] = (levels[order[0]] + levels[order[1]]) + levels[order[2]]
+    n_open, weighted = 0.0, 0.0
+    for side in range(2):
+        # Each side supplies its demand, or all it has; a side that has its demand also
+        # covers the other's deficit as far as it can (the four cases of model.md).
+        supply = min(totals[side], max(demand, 2 * demand - totals[1 - side]))
+        # In pump order each tank gives what is still owed after the tanks before it.
+        held = 0.0  # the side's running total, this tank included
+        for k in range(3):
+            tank = _PUMP_ORDER[3 * side + k]
+            held += levels[tank]
+            owed = supply - (held - levels[tank])
+            out[tank] = levels[tank] - min(max(owed, 0.0), levels[tank])
+    for i in range(N_TANKS):
+        n_open += valves[i]
+        weighted += valves[i] * out[i]
+    # With no valve open the numerator is 0, and so is the conduit mean (model.md: p = 0).
+    conduit = weighted / max(n_open, 1.0)
+    for i in range(N_TANKS):
+        pumped = out[i]
+        nxt = pumped + valves[i] * (conduit - pumped) * (dt / CONDUIT_RESISTANCE)
+        out[i] = max(nxt - drain[i] * pumped * dt, 0.0)
+
+
+@guvectorize(["void(float64[:], float64[:])"], "(n)->()", cache=True)
+def _imbalance(levels, out):
+    out[0] = state_imbalance(levels)
+
+
+@guvectorize(["void(float64[:], float64[:])"], "(n)->()", cache=True)
+def _total_fuel(levels, out):
+    out[0] = state_total(levels)
+
+
+@guvectorize(["void(float64[:], boolean[:])"], "(n)->()", cache=True)
+def _is_terminal(levels, out):
+    out[0] = state_is_terminal(levels)
+
+
+@guvectorize(["void(float64[:], float64[:])"], "(n)->()", cache=True)
+def _reward(next_levels, out):
+    out[0] = state_reward(next_levels)
+
+
+@guvectorize(["void(float64[:], int64[:])"], "(n)->()", cache=True)
+def _hierarchy(levels, out):
+    out[0] = state_hierarchy(levels)
+
+
+@guvectorize(["void(float64[:], float64[:], float64[:], float64, float64[:])"],
+             "(n),(n),(n),()->(n)", cache=True)
+def _step(levels, valves, drain, dt, out):
+    state_step(levels, valves, drain, dt, out)
+
+
 def imbalance(levels) -> np.ndarray:
     """The paper's distance map D: the magnitude of the moment about the centre line."""
-    return np.abs(np.asarray(levels) @ MOMENT_ARMS)
+    return _imbalance(np.asarray(levels, dtype=float))
 
 
 def total_fuel(levels) -> np.ndarray:
-    return np.asarray(levels).sum(axis=-1)
+    return _total_fuel(np.asarray(levels, dtype=float))
 
 
 def is_terminal(levels) -> np.ndarray:
     """The trial-end (goal) test of the authors' implementation."""
-    return total_fuel(levels) <= EMPTY_TOTAL
+    return _is_terminal(np.asarray(levels, dtype=float))
 
 
 def reward(next_levels) -> np.ndarray:
     """R(s, s'): more fuel left and a smaller imbalance are both rewarded."""
-    return total_fuel(next_levels) / (N_TANKS * FULL_LEVEL) + 1.0 / (1.0 + imbalance(next_levels))
+    return _reward(np.asarray(next_levels, dtype=float))
 
 
 def hierarchy(levels) -> np.ndarray:
@@ -101,21 +203,10 @@ def hierarchy(levels) -> np.ndarray:
     The paper writes ``1 + log10(1 + D)``; the authors' implementation rounded the log
     term down, which makes H a whole number of steps of the discrete model. We do the same.
     """
-    return 1 + np.floor(np.log10(1.0 + imbalance(levels))).astype(int)
+    return _hierarchy(np.asarray(levels, dtype=float))
 
 
-def _pump(levels: np.ndarray, dt: float) -> np.ndarray:
-    """Levels after the engines have drawn their demand (steps 1 and 2 of model.md)."""
-    demand = ENGINE_DEMAND_RATE * dt
-    sides = levels[..., _PUMP_ORDER].reshape(*levels.shape[:-1], 2, 3)
-    totals = sides.sum(axis=-1)
-    # Each side supplies its demand, or all it has; a side that has its demand also covers
-    # the other's deficit as far as it can. The four cases of model.md in one expression:
-    supply = np.minimum(totals, np.maximum(demand, 2 * demand - totals[..., ::-1]))
-    # In pump order each tank gives what is still owed after the tanks before it.
-    owed = supply[..., None] - (np.cumsum(sides, axis=-1) - sides)
-    pumped = sides - np.clip(owed, 0.0, sides)
-    return pumped.reshape(levels.shape)[..., _PUMP_ORDER_INVERSE]
+_NO_DRAIN = np.zeros(N_TANKS)
 
 
 def step(levels, valves, drain=None, dt: float = 1.0) -> np.ndarray:
@@ -124,18 +215,8 @@ def step(levels, valves, drain=None, dt: float = 1.0) -> np.ndarray:
     ``drain`` is the per-tank leak rate (``Leak.drain``); ``None`` means no leak. Conduit
     transfer and leak both act on the post-pump levels, applied together (model.md 3-4).
     """
-    valves = np.asarray(valves, dtype=float)
-    levels = np.asarray(levels, dtype=float)
-    if levels.shape != valves.shape:
-        levels = np.broadcast_to(levels, np.broadcast_shapes(levels.shape, valves.shape))
-    pumped = _pump(levels, dt)
-    n_open = valves.sum(axis=-1, keepdims=True)
-    # With no valve open the numerator is 0, and so is the conduit mean (model.md: p = 0).
-    conduit = (valves * pumped).sum(axis=-1, keepdims=True) / np.maximum(n_open, 1.0)
-    nxt = pumped + valves * (conduit - pumped) * (dt / CONDUIT_RESISTANCE)
-    if drain is not None:
-        nxt -= np.asarray(drain) * pumped * dt
-    return np.maximum(nxt, 0.0, out=nxt)
+    return _step(np.asarray(levels, dtype=float), np.asarray(valves, dtype=float),
+                 _NO_DRAIN if drain is None else np.asarray(drain, dtype=float), float(dt))
 
 
 def initial_levels() -> np.ndarray:
