@@ -1,4 +1,6 @@
 """Variable n-step tree backup (Algorithm 2) against updates computed by hand."""
+import functools
+
 import numpy as np
 import pytest
 
@@ -199,3 +201,15 @@ def test_sequential_episodes_each_start_from_the_weights_the_last_one_left():
                            TreeBackupConfig(depth=30, lookahead=10, episode_order="batched"),
                            np.random.default_rng(4))
     assert not np.allclose(batched, together)
+
+
+def test_a_policy_is_pi_exp_greedy_or_64_fixed_probabilities():
+    run = functools.partial(run_episodes, initial_weights(), [np.full(6, 100.0)],
+                            PredictionModel(), TreeBackupConfig(), np.random.default_rng(0))
+    with pytest.raises(ValueError, match="policy must be"):
+        run(policy=lambda q: q)
+    for bad in (np.full(63, 1 / 63), np.full(64, 1.0), -THREE_QUARTERS_ALL_OPEN):
+        with pytest.raises(ValueError, match="64 non-negative action probabilities"):
+            run(policy=bad)
+    uniform = run(policy=np.full(64, 1 / 64))
+    assert np.isfinite(uniform).all() and not np.array_equal(uniform, initial_weights())

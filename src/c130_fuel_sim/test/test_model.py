@@ -89,6 +89,24 @@ def test_batch_step_equals_one_at_a_time():
     np.testing.assert_array_equal(many[0], batch)
 
 
+def test_a_state_has_the_same_numbers_alone_and_in_any_batch():
+    # Sums run tank by tank in a fixed order, so no batch shape (nor BLAS kernel) changes
+    # the last bit: MPC's ties, decided by these bits, are decided the same everywhere.
+    states = np.random.default_rng(3).random((500, 6)) * 100
+    in_batch = {name: getattr(model, name)(states)
+                for name in ("imbalance", "total_fuel", "reward", "hierarchy", "is_terminal")}
+    stepped = model.step(states, model.ACTIONS[states.shape[0] % 64], T1_LEAK)
+    for i in range(0, len(states), 37):
+        for name, values in in_batch.items():
+            assert getattr(model, name)(states[i]) == values[i], name
+        np.testing.assert_array_equal(model.step(states[i], model.ACTIONS[500 % 64], T1_LEAK),
+                                      stepped[i])
+    moments = states @ model.MOMENT_ARMS
+    ordered = sum(states[:, i] * model.MOMENT_ARMS[i] for i in range(6))  # tank by tank
+    np.testing.assert_array_equal(in_batch["imbalance"], np.abs(ordered))
+    np.testing.assert_allclose(in_batch["imbalance"], np.abs(moments), rtol=1e-9, atol=1e-9)
+
+
 def test_action_numbering():
     assert model.ACTIONS.shape == (64, 6)
     np.testing.assert_array_equal(model.ACTIONS[0], CLOSED)
