@@ -2,7 +2,8 @@
 #   source ros2_ws/setup.bash
 # It puts the project's .venv first on PATH, adds the venv (where the ROS 2 Jazzy wheels
 # install their ament index) and the colcon install space to AMENT_PREFIX_PATH, keeps DDS
-# on this machine, and picks a default ROS_DOMAIN_ID unless one is already set.
+# on this machine (with the discovery of ros2_ws/fastdds.xml), and picks a default
+# ROS_DOMAIN_ID unless one is already set.
 _c130_ws="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 _c130_root="$(dirname "$_c130_ws")"
 _c130_venv="${C130_VENV:-$_c130_root/.venv}"
@@ -24,4 +25,6 @@ COLCON_CURRENT_PREFIX="$_c130_ws/install" . "$_c130_ws/install/setup.bash"
 export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
 export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-42}"
 export RMW_IMPLEMENTATION="${RMW_IMPLEMENTATION:-rmw_fastrtps_cpp}"
+# Discovery that spans a graph's start-up (the file says why), unless a profile is set.
+export FASTRTPS_DEFAULT_PROFILES_FILE="${FASTRTPS_DEFAULT_PROFILES_FILE:-$_c130_ws/fastdds.xml}"
 unset _c130_ws _c130_root _c130_venv

@@ -1,0 +1,23 @@
+<?xml version="1.0" encoding="UTF-8" ?>
+<!-- Fast DDS defaults for this project's shells (ros2_ws/setup.bash points
+     FASTRTPS_DEFAULT_PROFILES_FILE here unless it is already set).
+
+     A participant announces itself 5 times, 100 ms apart, then every 3 s. Nodes of a
+     graph start together and take 0.5-2 s each to import on two cores, so the first
+     ones to come up had finished announcing before the last ones listened, and a match
+     waited for the next 3 s announcement: graph start-up took 1 s or 4 s by chance.
+     20 announcements 200 ms apart span the start-up (bench/closed_loop.py: 1.7-2.0 s). -->
+<profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
+  <participant profile_name="c130_participant" is_default_profile="true">
+    <rtps>
+      <builtin>
+        <discovery_config>
+          <initialAnnouncements>
+            <count>20</count>
+            <period><nanosec>200000000</nanosec></period>
+          </initialAnnouncements>
+        </discovery_config>
+      </builtin>
+    </rtps>
+  </participant>
+</profiles>
