@@ -95,9 +95,18 @@ def writer_qos(topic: str) -> list[dict]:
              "avoid_ros_namespace_conventions": False}]
 
 
+#: libyaml's emitter where PyYAML has it (its wheels do): the same text, 3 times faster, and
+#: a bag's metadata.yaml is rewritten at every trial's end.
+_DUMPER = getattr(yaml, "CSafeDumper", yaml.SafeDumper)
+
+
+def _dump(data) -> str:
+    return yaml.dump(data, Dumper=_DUMPER, default_flow_style=False, sort_keys=False)
+
+
 def dump_qos(dicts: list[dict]) -> str:
     """The ``offered_qos_profiles`` channel metadata of the ros2 MCAP profile."""
-    return yaml.safe_dump(dicts, default_flow_style=False, sort_keys=False)
+    return _dump(dicts)
 
 
 def bag_metadata(file_name: str, topics: list[dict], start_ns: int, end_ns: int,
@@ -129,4 +138,4 @@ def bag_metadata(file_name: str, topics: list[dict], start_ns: int, end_ns: int,
 
 
 def dump_metadata(metadata: dict) -> str:
-    return yaml.safe_dump(metadata, default_flow_style=False, sort_keys=False)
+    return _dump(metadata)

@@ -15,6 +15,7 @@ controller's own decision time.
 from __future__ import annotations
 
 import json
+import struct
 import time
 
 from mcap_ros2._dynamic import serialize_dynamic
@@ -39,10 +40,27 @@ def _header(ns: int, frame: str = "") -> dict:
     return {"stamp": _time(ns), "frame_id": frame}
 
 
-def joint_state(ns: int, names, values, frame: str = "") -> dict:
-    """``contract.channels_msg`` as a plain dict (the tests hold the two equal)."""
-    return {"header": _header(ns, frame), "name": list(names),
-            "position": [float(v) for v in values], "velocity": [], "effort": []}
+def _cdr_string(text: str, out: bytearray) -> None:
+    """A CDR string at the end of ``out`` (aligned to 4, length with its NUL)."""
+    out += bytes(-(len(out) - 4) % 4)
+    data = text.encode()
+    out += struct.pack("<I", len(data) + 1) + data + b"\0"
+
+
+def joint_state(ns: int, names, values, frame: str = "") -> bytes:
+    """``contract.channels_msg``, CDR-encoded here: mcap_ros2's generic encoder took 40% of
+    an in-process campaign's CPU for this one type (the tests hold the bytes equal to its)."""
+    out = bytearray(b"\0\1\0\0")  # little-endian CDR; alignment counts from after this
+    out += struct.pack("<iI", ns // 1_000_000_000, ns % 1_000_000_000)
+    _cdr_string(frame, out)
+    out += bytes(-(len(out) - 4) % 4) + struct.pack("<I", len(names))
+    for name in names:
+        _cdr_string(name, out)
+    out += bytes(-(len(out) - 4) % 4) + struct.pack("<I", len(values))
+    if len(values):
+        out += bytes(-(len(out) - 4) % 8) + struct.pack(f"<{len(values)}d", *values)
+    out += bytes(-(len(out) - 4) % 4) + struct.pack("<II", 0, 0)  # velocity, effort: empty
+    return bytes(out)
 
 
 def status_array(ns: int, name: str, message: str, values: dict, level: int = OK) -> dict:
@@ -59,14 +77,17 @@ class _Bag:
         self.writer = BagWriter(directory, custom_data, library="c130_bringup in-process")
         self.encoders: dict[str, object] = {}
 
-    def put(self, topic: str, message: dict) -> None:
+    def put(self, topic: str, message: dict | bytes) -> None:
+        """A message as a plain dict, or already encoded (``joint_state``)."""
         type_name = protocol.TOPIC_TYPES[topic]
-        if type_name not in self.encoders:
-            self.encoders[type_name] = serialize_dynamic(
-                type_name, bag_format.message_definition(type_name))[type_name]
+        if not isinstance(message, bytes):
+            if type_name not in self.encoders:
+                self.encoders[type_name] = serialize_dynamic(
+                    type_name, bag_format.message_definition(type_name))[type_name]
+            message = self.encoders[type_name](message)
         if not self.writer.has_channel(topic):
             self.writer.add_channel(topic, type_name, bag_format.writer_qos(topic))
-        self.writer.write(topic, self.encoders[type_name](message))
+        self.writer.write(topic, message)
 
 
 def _trial_fields(condition: Condition, trial: int, seed: int, leak: model.Leak,

@@ -58,5 +58,6 @@ def _version(package: str) -> str:
 @functools.cache
 def project_version() -> dict:
     return {"packages": {name: _version(name) for name in PACKAGES},
-            "numpy": np.__version__, "python": platform.python_version(),
+            "numpy": np.__version__, "numba": _version("numba"),  # compiles the kernels
+            "python": platform.python_version(),
             "git": _git_revision(), "source_sha256": _source_digest()}

@@ -57,14 +57,25 @@ def test_the_in_process_messages_are_the_nodes_messages():
 
     def same(type_name, node_message, plain):
         encode = serialize_dynamic(type_name, bag_format.message_definition(type_name))
+        ours_encoded = plain if isinstance(plain, bytes) else encode[type_name](plain)
         # field for field (each decoder makes classes of its own, so compare their text)
-        assert repr(decoded(type_name, encode[type_name](plain))) == \
+        assert repr(decoded(type_name, ours_encoded)) == \
             repr(decoded(type_name, serialize_message(node_message)))
 
     stamp_ns = 3_500_000_000
     same(contract.JOINT_STATE,
          contract.levels_msg(contract.sim_time(7, 0.5), [1, 2, 3, 4, 5, 6.5], "trial 2"),
          ours.joint_state(stamp_ns, contract.model.TANKS, [1, 2, 3, 4, 5, 6.5], "trial 2"))
+    # JointState is encoded by hand: byte for byte the generic encoder's, whatever the
+    # lengths that move its alignment padding
+    encode = serialize_dynamic(contract.JOINT_STATE,
+                               bag_format.message_definition(contract.JOINT_STATE))
+    for frame, names, values in (("", [], []), ("t", ["a"], [1.5]), ("trial 12 of run_7", [
+            "V1", "V2x", "VLA3"], [0.0, -1e300, 3.25]), ("ab", ["imbalance"], [2.0])):
+        ns = 1_234_567_891_011
+        assert ours.joint_state(ns, names, values, frame) == encode[contract.JOINT_STATE]({
+            "header": {"stamp": {"sec": 1234, "nanosec": 567_891_011}, "frame_id": frame},
+            "name": names, "position": values, "velocity": [], "effort": []})
     same("diagnostic_msgs/msg/DiagnosticArray",
          contract.status_array(contract.sim_time(7, 0.5), "trial", "started",
                                {"trial": 3, "dt": 0.5}),

@@ -86,7 +86,7 @@ def test_the_identity_resolves_every_parameter_of_every_node(tmp_path):
     assert identity["nodes"]["plant"]["rate"] == 10.0          # even one lockstep ignores
     assert identity["nodes"]["fault_injector"]["faults"] == [1]
     assert (identity["seed"], identity["trials"]) == (4, 30)
-    assert set(identity["version"]) == {"packages", "numpy", "python", "git", "source_sha256"}
+    assert set(identity["version"]) == {"packages", "numpy", "numba", "python", "git", "source_sha256"}
     changed = load(tmp_path, "seed: 4\nfaults: [1]\nconditions:\n  - {controller: mpc, "
                              "horizon: 2}\n")
     assert identity_changes(identity, changed.identity(changed.conditions[0])) == [
