@@ -176,7 +176,7 @@ def main(argv=None):
         dds, inside = paper_campaign("dds"), paper_campaign("in-process")
         efficiency = dds["steps"] / dds["wall_s"] / loop
         bound = inside["wall_s"] / (inside["compute_s"] / 2)
-        floor = inside["compute_s"] / 2  # the controllers' own CPU, on two cores
+        floor = inside["compute_s"] / 2  # the plant's and controllers' own CPU, on two cores
         figures |= {"paper_campaign_jobs2_s": dds["wall_s"], "paper_campaign_steps": dds["steps"],
                     "controllers_compute_floor_s": floor,
                     "dds_wall_over_compute_floor": dds["wall_s"] / floor,
@@ -190,8 +190,8 @@ def main(argv=None):
               f"steps (target < 60 s: {'met' if dds['wall_s'] < 60 else 'MISSED'}); "
               f"campaign_efficiency {efficiency:.2f} (target >= 1.0: "
               f"{'met' if efficiency >= 1.0 else 'MISSED'})")
-        print(f"the controllers alone need {floor:.0f} s of the two cores (online RL's learning "
-              f"most of it): DDS wall / that = {dds['wall_s'] / floor:.2f}")
+        print(f"the plant and controllers alone need {floor:.1f} s of the two cores: DDS wall / "
+              f"that = {dds['wall_s'] / floor:.1f}")
         print(f"paper.yaml in-process, --jobs 2: {inside['wall_s']:.1f} s, bags included; its "
               f"cores computed {inside['compute_s']:.1f} s: wall / (compute / 2) = {bound:.2f} "
               f"(target <= 1.25: {'met' if bound <= 1.25 else 'MISSED'})")

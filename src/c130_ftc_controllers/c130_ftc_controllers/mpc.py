@@ -16,8 +16,8 @@ was reached with, so two nodes with equal levels have the same subtree; the late
 (in breadth-first order) has an equal D, so it can never be the strict new minimum, and
 each of its children repeats one of the earlier node's. Dropping it saves those model
 evaluations (many: every configuration whose open tanks are level moves no fuel).
-The search still grows about 50-fold per level: N = 3 takes up to 0.2 s a decision here,
-N = 4 twelve seconds and 3 GB (bench/controllers.py measures N = 1 to 4), so the node's
+The search still grows about 50-fold per level: N = 3 takes up to 0.13 s a decision here,
+N = 4 eight seconds and 1 GB (bench/controllers.py measures N = 1 to 4), so the node's
 ``horizon`` parameter stops at ``MAX_HORIZON``.
 """
 from __future__ import annotations
