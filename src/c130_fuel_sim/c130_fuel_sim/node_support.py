@@ -28,6 +28,7 @@ from rclpy.qos import DurabilityPolicy, QoSProfile
 from rclpy.qos_overriding_options import QoSOverridingOptions
 from rclpy.signals import SignalHandlerOptions
 from rclpy.subscription import Subscription
+from rclpy.waitable import NumberOfEntities
 
 from . import protocol
 from .parameters import Param, ParameterError
@@ -187,12 +188,18 @@ def build_node(make_node: Callable[[], Node], name: str) -> Node:
 
 
 class BatchedSpin:
-    """How every node of ours spins: one wait on its readers, services and timers; every
-    message queued on a reader taken at once and handed to its callback; a ready service
-    or timer, and every ``others_every`` seconds the rest (match events), through rclpy's
-    executor. The executor builds a wait set of every entity and takes one message per
-    reader per wait, through tasks and generators: for nodes that wake for every message
-    of a lockstep graph, that was most of their CPU (bench/closed_loop.py has the figures).
+    """How every node of ours spins: one wait on its readers, services, timers and events;
+    every message queued on a reader taken at once and handed to its callback; a ready
+    service, timer or event (a match, an incompatible QoS), and every ``others_every``
+    seconds anything else (clients, guard conditions), through rclpy's executor. The
+    executor builds a wait set of every entity and takes one message per reader per
+    wait, through tasks and generators: for nodes that wake for every message of a
+    lockstep graph, that was most of their CPU (bench/closed_loop.py has the figures).
+
+    The events must be in the wait: a reader's pending match keeps DDS's wait returning at
+    once until the event is taken, so a wait without them spun a core for as long as a
+    match went unhandled (the recorder, with a dozen readers matched one after another,
+    spun through a graph's whole start-up and shutdown).
     ``spin(timeout)`` waits at most ``timeout`` seconds (and ``others_every``)."""
 
     def __init__(self, node: Node, others_every: float = 0.1):
@@ -205,7 +212,12 @@ class BatchedSpin:
         node = self.node
         readers, services, timers = (list(node.subscriptions), list(node.services),
                                      list(node.timers))
-        wait_set = _rclpy.WaitSet(len(readers), 0, len(timers), 0, len(services), 0,
+        waitables = list(node.waitables)  # the readers' and writers' event handlers
+        entities = sum((w.get_num_entities() for w in waitables), NumberOfEntities())
+        wait_set = _rclpy.WaitSet(len(readers) + entities.num_subscriptions,
+                                  entities.num_guard_conditions,
+                                  len(timers) + entities.num_timers, entities.num_clients,
+                                  len(services) + entities.num_services, entities.num_events,
                                   node.context.handle)
         for reader in readers:
             wait_set.add_subscription(reader.handle)
@@ -213,6 +225,8 @@ class BatchedSpin:
             wait_set.add_timer(timer.handle)
         for service in services:
             wait_set.add_service(service.handle)
+        for waitable in waitables:
+            waitable.add_to_wait_set(wait_set)
         wait_set.wait(int(min(timeout, self.others_every) * 1e9))
         ready = set(wait_set.get_ready_entities("subscription"))
         for reader in readers:
@@ -223,6 +237,7 @@ class BatchedSpin:
                     reader.callback(*taken[:1] if only_message else taken)
         now = time.monotonic()
         if (wait_set.get_ready_entities("service") or wait_set.get_ready_entities("timer")
+                or any(w.is_ready(wait_set) for w in waitables)
                 or now - self.others_at >= self.others_every):
             self.others_at = now
             self.executor.spin_once(timeout_sec=0)
