@@ -44,9 +44,15 @@ PARAMETERS = (
           "the file's 'c130_condition' metadata record (what the run was); set with the "
           "next bag"),
 )
+#: Seconds the recorder sleeps after taking what was queued: it wakes once for a few
+#: lockstep steps instead of for each message, and the CPU it saves is the two cores'
+#: the plant and controller step on. Nothing waits on it within 5 ms.
+BATCH_EVERY = 0.005
 #: What the plant publishes at every step, stamped with that step's sim time.
 PLANT_STATE_TOPICS = (contract.CLOCK, contract.TRUE_LEVELS, contract.VALVES,
                       contract.IMBALANCE, contract.LEVELS)
+
+
 def header_stamp_ns(data: bytes) -> int:
     """The stamp of a serialized JointState or Clock without decoding it: both begin with
     a builtin_interfaces/Time (int32 sec, uint32 nanosec) right after the 4-byte CDR
@@ -225,5 +231,7 @@ class RecorderNode(ContractNode):
 def main(args=None):
     """Like every node's main, except that a stop signal does not end the recording at
     once: what DDS has already delivered to our readers is taken and written first (a
-    recorder that lags behind the plant would otherwise drop its queue on the floor)."""
-    run_node(RecorderNode, "recorder", args, before_stop=lambda node, spin: node.drain(spin))
+    recorder that lags behind the plant would otherwise drop its queue on the floor).
+    It takes in batches (``BATCH_EVERY``): nobody waits on it within a step."""
+    run_node(RecorderNode, "recorder", args, before_stop=lambda node, spin: node.drain(spin),
+             batch_every=BATCH_EVERY)

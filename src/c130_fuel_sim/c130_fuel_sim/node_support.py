@@ -200,10 +200,14 @@ class BatchedSpin:
     once until the event is taken, so a wait without them spun a core for as long as a
     match went unhandled (the recorder, with a dozen readers matched one after another,
     spun through a graph's whole start-up and shutdown).
+
+    ``batch_every`` (seconds) is for a node off the loop's path that only listens (the
+    recorder): after taking what was queued it sleeps that long, so its next wake takes
+    several steps' messages at once instead of waking for each of the seven a step sends.
     ``spin(timeout)`` waits at most ``timeout`` seconds (and ``others_every``)."""
 
-    def __init__(self, node: Node, others_every: float = 0.1):
-        self.node, self.others_every = node, others_every
+    def __init__(self, node: Node, others_every: float = 0.1, batch_every: float = 0.0):
+        self.node, self.others_every, self.batch_every = node, others_every, batch_every
         self.executor = SingleThreadedExecutor(context=node.context)
         self.executor.add_node(node)
         self.others_at = 0.0
@@ -241,13 +245,16 @@ class BatchedSpin:
                 or now - self.others_at >= self.others_every):
             self.others_at = now
             self.executor.spin_once(timeout_sec=0)
+        if ready and self.batch_every:
+            time.sleep(self.batch_every)
 
     def shutdown(self) -> None:
         self.executor.shutdown()
 
 
 def run_node(make_node: Callable[[], Node], name: str, args=None,
-             before_stop: Callable[[Node, BatchedSpin], None] | None = None) -> None:
+             before_stop: Callable[[Node, BatchedSpin], None] | None = None,
+             batch_every: float = 0.0) -> None:
     """The body of every executable's ``main``: build, spin, and on Ctrl-C or SIGTERM stop
     without a traceback, after ``before_stop(node, spin)`` (the recorder takes what DDS
     has delivered) and after delivering what was published; a ParameterError exits 2 with
@@ -261,7 +268,7 @@ def run_node(make_node: Callable[[], Node], name: str, args=None,
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.append(True))
     node = build_node(make_node, name)
-    spin = BatchedSpin(node)
+    spin = BatchedSpin(node, batch_every=batch_every)
     try:
         while not stop:
             spin(0.1)
