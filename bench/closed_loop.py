@@ -25,8 +25,6 @@ from sensor_msgs.msg import JointState
 from c130_bringup.domains import claimed_domain_id
 from c130_bringup.experiment import Condition
 from c130_bringup.graph import Graph
-from c130_bringup.processes import wait_for
-from c130_bringup.trial_client import ros_session
 from c130_fuel_sim import contract
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -48,36 +46,48 @@ def pong(domain_id: int) -> None:
 
 
 def ping_pong(domain_id: int, rounds: int) -> float:
-    """Round trips per second of one JointState each way, like a lockstep step."""
+    """Round trips per second of one JointState each way, like a lockstep step, both
+    sides spun by rclpy's own executor (ours spin batched: this is the bare middleware)."""
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+
     echo = subprocess.Popen([sys.executable, __file__, "--pong", str(domain_id)])
+    context = Context()
+    rclpy.init(args=[], context=context, domain_id=domain_id)
+    node = rclpy.create_node("bench_ping", context=context)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
     try:
-        with ros_session(domain_id) as session:
-            from rclpy.node import Node
+        count = 0
+        publisher = node.create_publisher(JointState, PING, contract.STREAM_QOS)
 
-            class Pinger(Node):
-                def __init__(self, **kwargs):
-                    super().__init__("bench_ping", **kwargs)
-                    self.count = 0
-                    self.pub = self.create_publisher(JointState, PING, contract.STREAM_QOS)
-                    self.sub = self.create_subscription(JointState, PONG, self.on_pong,
-                                                        contract.NEWEST_QOS)
+        def send(k):
+            publisher.publish(contract.levels_msg(contract.sim_time(k, 1.0), [50.0] * 6))
 
-                def on_pong(self, msg):
-                    self.count += 1
-                    if self.count < rounds:
-                        self.send(self.count)
+        def on_pong(msg):
+            nonlocal count
+            count += 1
+            if count < rounds:
+                send(count)
 
-                def send(self, k):
-                    self.pub.publish(contract.levels_msg(contract.sim_time(k, 1.0), [50.0] * 6))
-
-            pinger = session.add(Pinger)
-            assert wait_for(lambda: pinger.sub.get_publisher_count() > 0
-                            and pinger.pub.get_subscription_count() > 0, 20.0)
-            started = time.perf_counter()
-            pinger.send(0)
-            assert wait_for(lambda: pinger.count >= rounds, 120.0, interval=0.001)
-            return rounds / (time.perf_counter() - started)
+        subscription = node.create_subscription(JointState, PONG, on_pong, contract.NEWEST_QOS)
+        deadline = time.monotonic() + 20.0
+        while not (subscription.get_publisher_count() > 0
+                   and publisher.get_subscription_count() > 0):
+            assert time.monotonic() < deadline, "the pong process did not match"
+            executor.spin_once(timeout_sec=0.01)
+        started = time.perf_counter()
+        send(0)
+        deadline = time.monotonic() + 120.0
+        while count < rounds:
+            assert time.monotonic() < deadline, "the ping-pong stalled"
+            executor.spin_once(timeout_sec=0.1)
+        return rounds / (time.perf_counter() - started)
     finally:
+        executor.shutdown()
+        node.destroy_node()
+        context.try_shutdown()
         echo.terminate()
         echo.wait()
 

@@ -6,7 +6,14 @@
      graph start together and take 0.5-2 s each to import on two cores, so the first
      ones to come up had finished announcing before the last ones listened, and a match
      waited for the next 3 s announcement: graph start-up took 1 s or 4 s by chance.
-     20 announcements 200 ms apart span the start-up (bench/closed_loop.py: 1.7-2.0 s). -->
+     20 announcements 200 ms apart span the start-up (bench/closed_loop.py: 1.7-2.0 s).
+
+     A reliable writer learns that its readers have a sample only when they answer its
+     heartbeat, by default every 3 s. A node that stops waits (up to 1 s) for its last
+     samples to be acknowledged, so every stop took the full second and a graph's shutdown
+     or a change of controller 1-1.4 s per node; with a heartbeat every 50 ms a stop waits
+     ~60 ms. The same heartbeat is what repairs a lost sample, which in lockstep stalls the
+     loop until it comes. -->
 <profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
   <participant profile_name="c130_participant" is_default_profile="true">
     <rtps>
@@ -20,4 +27,9 @@
       </builtin>
     </rtps>
   </participant>
+  <data_writer profile_name="c130_writer" is_default_profile="true">
+    <times>
+      <heartbeatPeriod><sec>0</sec><nanosec>50000000</nanosec></heartbeatPeriod>
+    </times>
+  </data_writer>
 </profiles>

@@ -11,7 +11,6 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.context import Context
 from rclpy.event_handler import SubscriptionEventCallbacks
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rcl_interfaces.srv import SetParametersAtomically
@@ -19,6 +18,7 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
 from c130_fuel_sim import contract, model
+from c130_fuel_sim.node_support import BatchedSpin
 
 from .processes import wait_for
 
@@ -28,28 +28,35 @@ class TrialError(RuntimeError):
 
 
 class RosSession:
-    """A private rclpy context with an executor spinning in a daemon thread."""
+    """A private rclpy context whose nodes spin in a daemon thread, batched as our nodes
+    spin (``BatchedSpin``: a service call answers in about a millisecond, where the
+    executor's extra passes made it 3-4 ms of every trial restart)."""
 
     def __init__(self, domain_id: int):
         self.context = Context()
         rclpy.init(args=[], context=self.context, domain_id=domain_id)
-        self.executor = SingleThreadedExecutor(context=self.context)
         self.nodes: list[Node] = []
-        self.thread = threading.Thread(target=self.executor.spin, daemon=True)
+        self.spin = BatchedSpin(self.nodes, context=self.context)
+        self.stopping = threading.Event()
+        self.thread = threading.Thread(target=self._spin, daemon=True)
         self.thread.start()
+
+    def _spin(self) -> None:
+        while not self.stopping.is_set() and self.context.ok():
+            self.spin(0.05)
 
     def add(self, node_class, **kwargs):
         """Create ``node_class(context=..., **kwargs)`` and spin it; returns the node."""
         node = node_class(context=self.context, **kwargs)
         self.nodes.append(node)
-        self.executor.add_node(node)
         return node
 
     def close(self) -> None:
-        """In order: executor, context, thread, nodes."""
-        self.executor.shutdown()
-        self.context.try_shutdown()
+        """In order: the spinning thread, the context, the nodes."""
+        self.stopping.set()
         self.thread.join(timeout=5)
+        self.spin.shutdown()
+        self.context.try_shutdown()
         for node in self.nodes:
             node.destroy_node()
 
@@ -223,11 +230,16 @@ class TrialClient(Node):
         with self._lock:
             return self._lock.wait_for(predicate, timeout)
 
-    def _call(self, client, request, timeout: float):
+    def _send(self, client, request, timeout: float):
+        """The request's future, which wakes our waits when it completes."""
         if not client.wait_for_service(timeout_sec=timeout):
             raise TrialError(f"service {client.srv_name} is not available")
         future = client.call_async(request)
         future.add_done_callback(self._notify)
+        return future
+
+    def _call(self, client, request, timeout: float):
+        future = self._send(client, request, timeout)
         if not self._wait(future.done, timeout):
             raise TrialError(f"service {client.srv_name} did not answer in {timeout} s")
         return future.result()
@@ -253,24 +265,32 @@ class TrialClient(Node):
     def start_trial(self, timeout: float = 10.0) -> dict[str, str]:
         """Start a trial on a scenario no trial has used yet, once the plant has armed it;
         returns the trial-started event. Each scenario the injector announces (its first
-        at start-up, then one per ~/next_scenario) serves exactly one trial."""
+        at start-up, then one per ~/next_scenario) serves exactly one trial.
+
+        What it waits for are the effects, never the services' answers: the announcement
+        (the injector answers after it), the plant's arming, and the start event (the plant
+        publishes it first, then the trial's first state, then answers), or a refusal.
+        Each answer waited for added a handler's tail and a hop to every restart."""
         if self.announced_scenario < 0 or self.announced_scenario in self.used_scenarios:
             previous = self.announced_scenario
-            self._call(self.scenario_client, Trigger.Request(), timeout)
+            self._send(self.scenario_client, Trigger.Request(), timeout)
             if not self._wait(lambda: self.announced_scenario > previous, timeout):
                 raise TrialError("the fault injector announced no new scenario")
         if not self._wait(lambda: self.armed_scenario == self.announced_scenario, timeout):
             raise TrialError(f"the plant did not arm scenario {self.announced_scenario}")
         scenario = self.announced_scenario
-        response = self._call(self.reset_client, Trigger.Request(), timeout)
-        if not response.success:
-            raise TrialError(f"reset refused: {response.message}")
+        reset = self._send(self.reset_client, Trigger.Request(), timeout)
 
         def started():  # the trial of our scenario: its number comes from the event's fields
             return self._find_event(lambda values: values[""] == contract.TRIAL_STARTED
                                     and int(values["scenario_id"]) == scenario)
-        if not self._wait(lambda: started() is not None, timeout):
+
+        def refused() -> bool:
+            return reset.done() and not reset.result().success
+        if not self._wait(lambda: started() is not None or refused(), timeout):
             raise TrialError(f"no start event for scenario {scenario}")
+        if started() is None:
+            raise TrialError(f"reset refused: {reset.result().message}")
         return started()
 
     def wait_trial_end(self, trial: int, timeout: float) -> dict[str, str]:

@@ -11,6 +11,7 @@ from __future__ import annotations
 import signal
 import sys
 import time
+from contextlib import ExitStack
 from typing import Any, Callable
 
 import rclpy
@@ -27,8 +28,9 @@ from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.qos import DurabilityPolicy, QoSProfile
 from rclpy.qos_overriding_options import QoSOverridingOptions
 from rclpy.signals import SignalHandlerOptions
+from rclpy.client import Client
+from rclpy.service import Service
 from rclpy.subscription import Subscription
-from rclpy.waitable import NumberOfEntities
 
 from . import protocol
 from .parameters import Param, ParameterError
@@ -188,68 +190,117 @@ def build_node(make_node: Callable[[], Node], name: str) -> Node:
 
 
 class BatchedSpin:
-    """How every node of ours spins: one wait on its readers, services, timers and events;
-    every message queued on a reader taken at once and handed to its callback; a ready
-    service, timer or event (a match, an incompatible QoS), and every ``others_every``
-    seconds anything else (clients, guard conditions), through rclpy's executor. The
-    executor builds a wait set of every entity and takes one message per reader per
-    wait, through tasks and generators: for nodes that wake for every message of a
-    lockstep graph, that was most of their CPU (bench/closed_loop.py has the figures).
+    """How every node of ours spins (and a ``RosSession``'s nodes): one wait on their
+    readers (with the readers' events), services, clients and timers; every message queued
+    on a reader, every request and every response taken at once and handed to its
+    callback or future; a ready timer or reader event (a match, an incompatible QoS), and
+    every ``others_every`` seconds anything else (the writers' events, guard conditions),
+    through rclpy's executor. The executor builds a wait set of every entity and takes one
+    message per reader per wait, through tasks and generators (a response's future
+    completes one pass after it is taken): for nodes that wake for every message of a
+    lockstep graph that was most of their CPU, and a service call took 3-4 ms
+    (bench/closed_loop.py has the figures).
 
-    The events must be in the wait: a reader's pending match keeps DDS's wait returning at
-    once until the event is taken, so a wait without them spun a core for as long as a
-    match went unhandled (the recorder, with a dozen readers matched one after another,
-    spun through a graph's whole start-up and shutdown).
+    A reader's events must be in the wait: DDS signals a reader's data and its status
+    changes through one condition, so a pending match kept the wait on the reader
+    returning at once until the executor's next pass took the event; the recorder, its
+    dozen readers matched one after another, spun a core through a graph's whole start-up
+    and shutdown. A writer's events do not wake the wait and can wait for that pass.
 
-    ``batch_every`` (seconds) is for a node off the loop's path that only listens (the
-    recorder): after taking what was queued it sleeps that long, so its next wake takes
-    several steps' messages at once instead of waking for each of the seven a step sends.
+    ``nodes`` is one node or a list the owner may add to. ``batch_every`` (seconds) is for
+    a node off the loop's path that only listens (the recorder): after taking what was
+    queued it sleeps that long, so its next wake takes several steps' messages at once
+    instead of waking for each of the seven a step sends.
     ``spin(timeout)`` waits at most ``timeout`` seconds (and ``others_every``)."""
 
-    def __init__(self, node: Node, others_every: float = 0.1, batch_every: float = 0.0):
-        self.node, self.others_every, self.batch_every = node, others_every, batch_every
-        self.executor = SingleThreadedExecutor(context=node.context)
-        self.executor.add_node(node)
+    def __init__(self, nodes: Node | list[Node], context=None, others_every: float = 0.1,
+                 batch_every: float = 0.0):
+        self.nodes = [nodes] if isinstance(nodes, Node) else nodes
+        self.context = context if context is not None else self.nodes[0].context
+        self.others_every, self.batch_every = others_every, batch_every
+        self.executor = SingleThreadedExecutor(context=self.context)
         self.others_at = 0.0
 
     def __call__(self, timeout: float) -> None:
-        node = self.node
-        readers, services, timers = (list(node.subscriptions), list(node.services),
-                                     list(node.timers))
-        waitables = list(node.waitables)  # the readers' and writers' event handlers
-        entities = sum((w.get_num_entities() for w in waitables), NumberOfEntities())
-        wait_set = _rclpy.WaitSet(len(readers) + entities.num_subscriptions,
-                                  entities.num_guard_conditions,
-                                  len(timers) + entities.num_timers, entities.num_clients,
-                                  len(services) + entities.num_services, entities.num_events,
-                                  node.context.handle)
-        for reader in readers:
-            wait_set.add_subscription(reader.handle)
-        for timer in timers:
-            wait_set.add_timer(timer.handle)
-        for service in services:
-            wait_set.add_service(service.handle)
-        for waitable in waitables:
-            waitable.add_to_wait_set(wait_set)
-        wait_set.wait(int(min(timeout, self.others_every) * 1e9))
-        ready = set(wait_set.get_ready_entities("subscription"))
-        for reader in readers:
-            if reader.handle.pointer in ready:
-                only_message = reader._callback_type is Subscription.CallbackType.MessageOnly
-                while (taken := reader.handle.take_message(reader.msg_type,
-                                                            reader.raw)) is not None:
-                    reader.callback(*taken[:1] if only_message else taken)
-        now = time.monotonic()
-        if (wait_set.get_ready_entities("service") or wait_set.get_ready_entities("timer")
-                or any(w.is_ready(wait_set) for w in waitables)
-                or now - self.others_at >= self.others_every):
-            self.others_at = now
-            self.executor.spin_once(timeout_sec=0)
+        nodes = list(self.nodes)
+        if not nodes:  # an empty wait set is an error to rcl
+            time.sleep(min(timeout, self.others_every))
+            return
+        for node in nodes:
+            self.executor.add_node(node)  # once: it keeps a set
+        readers = [reader for node in nodes for reader in node.subscriptions]
+        services = [service for node in nodes for service in node.services]
+        clients = [client for node in nodes for client in node.clients]
+        timers = [timer for node in nodes for timer in node.timers]
+        events = [event for reader in readers for event in reader.event_handlers]
+        wait_set = _rclpy.WaitSet(len(readers), 0, len(timers), len(clients), len(services),
+                                  len(events), self.context.handle)
+        with ExitStack() as in_use:  # no entity is destroyed while it is waited on
+            for entity in (*readers, *services, *clients, *timers):
+                in_use.enter_context(entity.handle)
+            for reader in readers:
+                wait_set.add_subscription(reader.handle)
+            for service in services:
+                wait_set.add_service(service.handle)
+            for client in clients:
+                wait_set.add_client(client.handle)
+            for timer in timers:
+                wait_set.add_timer(timer.handle)
+            for event in events:
+                event.add_to_wait_set(wait_set)
+            wait_set.wait(int(min(timeout, self.others_every) * 1e9))
+            ready = set(wait_set.get_ready_entities("subscription"))
+            for reader in readers:
+                if reader.handle.pointer in ready:
+                    _take_messages(reader)
+            ready_services = set(wait_set.get_ready_entities("service"))
+            for service in services:
+                if service.handle.pointer in ready_services:
+                    _answer_requests(service)
+            ready_clients = set(wait_set.get_ready_entities("client"))
+            for client in clients:
+                if client.handle.pointer in ready_clients:
+                    _complete_requests(client)
+            now = time.monotonic()
+            if (wait_set.get_ready_entities("timer")
+                    or any(event.is_ready(wait_set) for event in events)
+                    or now - self.others_at >= self.others_every):
+                self.others_at = now
+                self.executor.spin_once(timeout_sec=0)
         if ready and self.batch_every:
             time.sleep(self.batch_every)
 
     def shutdown(self) -> None:
         self.executor.shutdown()
+
+
+def _take_messages(reader: Subscription) -> None:
+    only_message = reader._callback_type is Subscription.CallbackType.MessageOnly
+    while (taken := reader.handle.take_message(reader.msg_type, reader.raw)) is not None:
+        reader.callback(*taken[:1] if only_message else taken)
+
+
+def _answer_requests(service: Service) -> None:
+    """As rclpy's executor does, for the synchronous callbacks every service here has."""
+    while True:
+        request, header = service.handle.service_take_request(service.srv_type.Request)
+        if header is None:
+            return
+        service.send_response(service.callback(request, service.srv_type.Response()), header)
+
+
+def _complete_requests(client: Client) -> None:
+    """Each response to its future, whose done callbacks then run at once (rclpy's
+    executor would schedule them as a task for its next pass)."""
+    while True:
+        header, response = client.handle.take_response(client.srv_type.Response)
+        if header is None:
+            return
+        try:
+            future = client.get_pending_request(header.request_id.sequence_number)
+        except KeyError:  # cancelled
+            continue
+        future.set_result(response)
 
 
 def run_node(make_node: Callable[[], Node], name: str, args=None,
