@@ -45,67 +45,83 @@ def pong(domain_id: int) -> None:
         pass
 
 
-def ping_pong(domain_id: int, rounds: int) -> float:
-    """Round trips per second of one JointState each way, like a lockstep step, both
-    sides spun by rclpy's own executor (ours spin batched: this is the bare middleware)."""
-    import rclpy
-    from rclpy.context import Context
-    from rclpy.executors import SingleThreadedExecutor
+class PingPong:
+    """One JointState each way between this process and a pong process, like a lockstep
+    step, both sides spun by rclpy's own executor (ours spin batched: this is the bare
+    middleware). Kept up between measurements, so they can alternate with the loop's."""
 
-    echo = subprocess.Popen([sys.executable, __file__, "--pong", str(domain_id)])
-    context = Context()
-    rclpy.init(args=[], context=context, domain_id=domain_id)
-    node = rclpy.create_node("bench_ping", context=context)
-    executor = SingleThreadedExecutor(context=context)
-    executor.add_node(node)
-    try:
-        count = 0
-        publisher = node.create_publisher(JointState, PING, contract.STREAM_QOS)
+    def __init__(self, domain_id: int):
+        import rclpy
+        from rclpy.context import Context
+        from rclpy.executors import SingleThreadedExecutor
 
-        def send(k):
-            publisher.publish(contract.levels_msg(contract.sim_time(k, 1.0), [50.0] * 6))
-
-        def on_pong(msg):
-            nonlocal count
-            count += 1
-            if count < rounds:
-                send(count)
-
-        subscription = node.create_subscription(JointState, PONG, on_pong, contract.NEWEST_QOS)
+        self.echo = subprocess.Popen([sys.executable, __file__, "--pong", str(domain_id)])
+        self.context = Context()
+        rclpy.init(args=[], context=self.context, domain_id=domain_id)
+        self.node = rclpy.create_node("bench_ping", context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.count = self.rounds = 0
+        self.publisher = self.node.create_publisher(JointState, PING, contract.STREAM_QOS)
+        self.subscription = self.node.create_subscription(JointState, PONG, self._on_pong,
+                                                          contract.NEWEST_QOS)
         deadline = time.monotonic() + 20.0
-        while not (subscription.get_publisher_count() > 0
-                   and publisher.get_subscription_count() > 0):
+        while not (self.subscription.get_publisher_count() > 0
+                   and self.publisher.get_subscription_count() > 0):
             assert time.monotonic() < deadline, "the pong process did not match"
-            executor.spin_once(timeout_sec=0.01)
+            self.executor.spin_once(timeout_sec=0.01)
+
+    def _send(self, k: int) -> None:
+        self.publisher.publish(contract.levels_msg(contract.sim_time(k, 1.0), [50.0] * 6))
+
+    def _on_pong(self, msg) -> None:
+        self.count += 1
+        if self.count < self.rounds:
+            self._send(self.count)
+
+    def round_trips(self, rounds: int) -> tuple[int, float]:
+        """``rounds`` round trips and the wall seconds they took."""
+        self.count, self.rounds = 0, rounds
         started = time.perf_counter()
-        send(0)
+        self._send(0)
         deadline = time.monotonic() + 120.0
-        while count < rounds:
+        while self.count < rounds:
             assert time.monotonic() < deadline, "the ping-pong stalled"
-            executor.spin_once(timeout_sec=0.1)
-        return rounds / (time.perf_counter() - started)
-    finally:
-        executor.shutdown()
-        node.destroy_node()
-        context.try_shutdown()
-        echo.terminate()
-        echo.wait()
+            self.executor.spin_once(timeout_sec=0.1)
+        return rounds, time.perf_counter() - started
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        self.node.destroy_node()
+        self.context.try_shutdown()
+        self.echo.terminate()
+        self.echo.wait()
 
 
-def closed_loop(domain_id: int, trials: int) -> dict:
+def closed_loop(domain_id: int, trials: int, ping: PingPong, rounds: int,
+                segments: int = 4) -> dict:
     """Lockstep steps per second of plant + MPC + recorder, trials started by reset, and
-    what the graph costs around them."""
+    what the graph costs around them; the ping-pong's round trips in turns with the
+    loop's trials (``segments`` of each), so both see the same moments of a shared,
+    noisy machine (measured one after the other, their ratio varied 0.33-0.50)."""
     with tempfile.TemporaryDirectory() as directory:
         graph = Graph(Condition(0, "mpc", trials=trials), directory, domain_id, seed=0,
                       faults=list(range(7)), fault_draw="sequential")
         started = time.perf_counter()
+        results, loop_s, pings, ping_s = [], 0.0, 0, 0.0
         with graph:
             up = time.perf_counter()
-            results = [graph.run_trial() for _ in range(trials)]
+            for segment in range(segments):
+                done, took = ping.round_trips(rounds // segments)
+                pings, ping_s = pings + done, ping_s + took
+                began = time.perf_counter()
+                results += [graph.run_trial() for _ in range(trials // segments)]
+                loop_s += time.perf_counter() - began
             ran = time.perf_counter()
         down = time.perf_counter()
     restarts = np.array([r.restart_ms for r in results])
-    return {"closed_loop_steps_per_s": sum(r.steps for r in results) / (ran - up),
+    return {"closed_loop_steps_per_s": sum(r.steps for r in results) / loop_s,
+            "ping_pong_round_trips_per_s": pings / ping_s,
             "graph_startup_s": up - started, "graph_shutdown_s": down - ran,
             "trial_restart_ms_p50": float(np.percentile(restarts, 50)),
             "trial_restart_ms_p99": float(np.percentile(restarts, 99))}
@@ -164,12 +180,16 @@ def main(argv=None):
         return pong(args.pong)
     # a domain each: a graph's parameter clients could otherwise meet the services of the
     # graph stopped just before on the same domain, still in DDS's discovery for a moment
-    with claimed_domain_id() as domain_id, claimed_domain_id() as other_domain:
-        figures = closed_loop(domain_id, args.trials)
+    with claimed_domain_id() as domain_id, claimed_domain_id() as other_domain, \
+            claimed_domain_id() as ping_domain:
+        ping = PingPong(ping_domain)
+        try:
+            figures = closed_loop(domain_id, args.trials, ping, args.rounds)
+        finally:
+            ping.close()
         figures |= condition_changes(other_domain, args.changes)
-        bare = ping_pong(domain_id, args.rounds)
-    loop = figures["closed_loop_steps_per_s"]
-    figures |= {"ping_pong_round_trips_per_s": bare, "ratio": loop / bare, "ratio_target": 0.5}
+    loop, bare = figures["closed_loop_steps_per_s"], figures["ping_pong_round_trips_per_s"]
+    figures |= {"ratio": loop / bare, "ratio_target": 0.5}
     print(f"closed loop (plant + MPC + recorder, lockstep): {loop:.0f} steps/s")
     print(f"bare rclpy ping-pong between two processes:    {bare:.0f} round trips/s")
     print(f"ratio {loop / bare:.2f} (target >= 0.5: {'met' if loop / bare >= 0.5 else 'MISSED'})")

@@ -62,6 +62,18 @@ def test_every_condition_completes_with_every_trial_in_its_bag(smoke):
         assert all(v["outcome"] == "completed" for v, _ in trials)
 
 
+def test_nodes_whose_qos_all_match_log_no_incompatibility(smoke):
+    """Every reader and writer of the campaign's graphs agrees on QoS and types, so a
+    warning of an incompatibility is a spurious event taken by a spin (seen once: events
+    taken that had not happened, and a recorder that missed the controller's topics)."""
+    out, _ = smoke
+    logs = sorted((out / "logs").glob("job*/*.log"))
+    assert logs
+    warned = [f"{log.parent.name}/{log.name}: {line}" for log in logs
+              for line in log.read_text().splitlines() if "ncompatible" in line]
+    assert warned == []
+
+
 def test_bags_open_with_rosbags_and_decode_to_what_was_published(smoke):
     out, _ = smoke
     condition = load_campaign(SMOKE).conditions[3]  # mpc, sensor noise

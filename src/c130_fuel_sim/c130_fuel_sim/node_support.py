@@ -203,9 +203,15 @@ class BatchedSpin:
 
     A reader's events must be in the wait: DDS signals a reader's data and its status
     changes through one condition, so a pending match kept the wait on the reader
-    returning at once until the executor's next pass took the event; the recorder, its
-    dozen readers matched one after another, spun a core through a graph's whole start-up
-    and shutdown. A writer's events do not wake the wait and can wait for that pass.
+    returning at once until the executor's next pass took the event (and a pass takes one
+    thing, which on a busy reader was a message); the recorder, its dozen readers matched
+    one after another, spun a core through a graph's whole start-up and shutdown, and
+    woke empty five times a step after. A ready event gets executor passes until it is
+    taken. A writer's events do not wake the wait and can wait for the periodic pass.
+    The events go into our wait set by their handles, not by the handlers'
+    ``add_to_wait_set``: that keeps the index on the handler, which the executor's wait
+    (resumed from one pass to the next) reads back, so sharing it made the executor take
+    events that had not happened (logged as incompatible QoS, policy INVALID).
 
     ``nodes`` is one node or a list the owner may add to. ``batch_every`` (seconds) is for
     a node off the loop's path that only listens (the recorder): after taking what was
@@ -232,12 +238,14 @@ class BatchedSpin:
         services = [service for node in nodes for service in node.services]
         clients = [client for node in nodes for client in node.clients]
         timers = [timer for node in nodes for timer in node.timers]
-        events = [event for reader in readers for event in reader.event_handlers]
+        events = [handler._EventHandler__event  # the handle: see the class's docstring
+                  for reader in readers for handler in reader.event_handlers]
         wait_set = _rclpy.WaitSet(len(readers), 0, len(timers), len(clients), len(services),
                                   len(events), self.context.handle)
         with ExitStack() as in_use:  # no entity is destroyed while it is waited on
-            for entity in (*readers, *services, *clients, *timers):
-                in_use.enter_context(entity.handle)
+            for handle in (*(e.handle for e in (*readers, *services, *clients, *timers)),
+                           *events):
+                in_use.enter_context(handle)
             for reader in readers:
                 wait_set.add_subscription(reader.handle)
             for service in services:
@@ -246,8 +254,7 @@ class BatchedSpin:
                 wait_set.add_client(client.handle)
             for timer in timers:
                 wait_set.add_timer(timer.handle)
-            for event in events:
-                event.add_to_wait_set(wait_set)
+            event_indices = [wait_set.add_event(event) for event in events]
             wait_set.wait(int(min(timeout, self.others_every) * 1e9))
             ready = set(wait_set.get_ready_entities("subscription"))
             for reader in readers:
@@ -263,7 +270,7 @@ class BatchedSpin:
                     _complete_requests(client)
             now = time.monotonic()
             if (wait_set.get_ready_entities("timer")
-                    or any(event.is_ready(wait_set) for event in events)
+                    or any(wait_set.is_ready("event", i) for i in event_indices)
                     or now - self.others_at >= self.others_every):
                 self.others_at = now
                 self.executor.spin_once(timeout_sec=0)
