@@ -215,14 +215,30 @@ class Graph:
                 *(self.client.recorder_matches(t) for t in recorded if self.record))
 
     def _wait_controller(self, before: tuple[int, ...]) -> None:
-        """Until each of those has made a match since the controller started."""
+        """Until each of those has made a match since the controller started, and (ours,
+        which say so) its writers have matched the plant's and the recorder's readers: the
+        readers are volatile, and a reader's match can come before the writer's, whose
+        first command would then be lost (the plant waited out its timeout at step 0)."""
+        expected = (1 + self.record, int(self.record))  # command, decision readers
+
+        def writers_matched() -> bool:
+            if self.condition.external:  # a user's node does not say
+                return True
+            found = self.client.controller_readers(self.nodes["controller"].proc.pid)
+            return all(n >= want for n, want in zip(found, expected))
+
         def connected():
             now = self._connections()
-            return len(now) == len(before) and all(a > b for a, b in zip(now, before))
+            return (len(now) == len(before) and all(a > b for a, b in zip(now, before))
+                    and writers_matched())
         if not wait_for(lambda: connected() or self.nodes["controller"].poll() is not None,
                         30.0):
+            readers = ("" if self.condition.external else ", readers its writers matched: "
+                       f"{self.client.controller_readers(self.nodes['controller'].proc.pid)}"
+                       f" of {expected}")
             raise TrialError(f"the controller did not connect within 30 s (matches of its "
-                             f"publishers: {self._connections()}, before it started: {before})")
+                             f"publishers: {self._connections()}, before it started: {before}"
+                             f"{readers})")
 
     def _wait_recorder(self) -> None:
         """Until the recorder subscribes to every topic of the contract."""

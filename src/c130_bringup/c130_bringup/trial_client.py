@@ -100,6 +100,8 @@ class TrialClient(Node):
         self.controller_errors: dict[tuple[str, int], str] = {}
         """Why the controller refused a trial, by (run, trial): a restarted controller may
         refuse a trial of an earlier run it learns of from the events' history."""
+        self.controller_links: dict[int, dict[str, str]] = {}
+        """What our controller processes (by pid) last said of their writers' readers."""
         self.recorder: dict[str, str] = {}
         self.announced_scenario = -1
         self.armed_scenario = -1
@@ -146,11 +148,14 @@ class TrialClient(Node):
         if recorder is not None:
             with self._changing():
                 self.recorder = recorder
-        refusal = contract.find_status(msg, contract.CONTROLLER_STATUS)
-        if refusal is not None and "trial" in refusal:
+        controller = contract.find_status(msg, contract.CONTROLLER_STATUS)
+        if controller is not None and "trial" in controller:  # a refusal
             with self._changing():
-                self.controller_errors[(refusal.get("run", ""), int(refusal["trial"]))] = \
-                    refusal[""]
+                self.controller_errors[(controller.get("run", ""), int(controller["trial"]))] = \
+                    controller[""]
+        elif controller is not None and "pid" in controller:  # its writers' links
+            with self._changing():
+                self.controller_links[int(controller["pid"])] = controller
 
     def command_publishers(self) -> int:
         """Command publishers matched by the plant's reader now, as it last said."""
@@ -162,6 +167,13 @@ class TrialClient(Node):
         publisher, even if an old one was dropped meanwhile."""
         with self._lock:
             return int(self.diagnostics.get("command_matches", 0))
+
+    def controller_readers(self, pid: int) -> tuple[int, int]:
+        """The readers the command and decision writers of our controller process ``pid``
+        have matched, as it last said ((0, 0) before it has said anything)."""
+        with self._lock:
+            links = self.controller_links.get(pid, {})
+            return int(links.get("command_readers", 0)), int(links.get("decision_readers", 0))
 
     def recorder_matches(self, topic: str) -> int:
         """Matches the recorder's reader of ``topic`` has ever made, as it last said."""

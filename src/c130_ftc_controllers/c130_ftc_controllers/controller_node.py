@@ -12,11 +12,13 @@ with each of the plant's runs).
 """
 from __future__ import annotations
 
+import os
 import time
 from dataclasses import dataclass
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rcl_interfaces.msg import SetParametersResult
+from rclpy.event_handler import PublisherEventCallbacks
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
@@ -60,11 +62,14 @@ class ControllerNode(ContractNode):
         self.resets = 0
 
         self.command_pub = self.create_publisher(JointState, contract.VALVE_CMD,
-                                                 contract.STREAM_QOS)
+                                                 contract.STREAM_QOS,
+                                                 event_callbacks=self._links_callbacks())
         self.decision_pub = self.create_publisher(JointState, contract.DECISIONS,
-                                                  contract.STREAM_QOS)
-        self.refusal_pub = self.create_publisher(DiagnosticArray, contract.DIAGNOSTICS,
-                                                 contract.EVENT_QOS)
+                                                  contract.STREAM_QOS,
+                                                  event_callbacks=self._links_callbacks())
+        self.status_pub = self.create_publisher(DiagnosticArray, contract.DIAGNOSTICS,
+                                                contract.EVENT_QOS,
+                                                event_callbacks=self._links_callbacks())
         self.create_subscription(JointState, self.get_parameter("measurement_topic").value,
                                  self._on_levels, contract.NEWEST_QOS)
         self.create_subscription(DiagnosticArray, contract.DIAGNOSIS, self._on_diagnosis,
@@ -72,6 +77,21 @@ class ControllerNode(ContractNode):
         self.create_subscription(DiagnosticArray, contract.TRIAL_EVENTS, self._on_event,
                                  contract.EVENT_QOS)
         self.create_service(Trigger, "~/reset", self._on_reset)
+
+    # --- links -------------------------------------------------------------------------
+    def _links_callbacks(self) -> PublisherEventCallbacks:
+        return PublisherEventCallbacks(matched=lambda _: self._report_links())
+
+    def _report_links(self) -> None:
+        """The readers our writers have matched, on /diagnostics whenever one changes. The
+        plant's and the recorder's command and decision readers are volatile: a command
+        sent before our writer has matched them is lost, and a reader's match (which a
+        graph sees) can come before the writer's. A graph waits for this before a trial."""
+        self.status_pub.publish(contract.status_array(
+            contract.sim_time(0, 1.0), contract.CONTROLLER_STATUS, "links",
+            {"node": self.get_name(), "pid": os.getpid(),
+             "command_readers": self.command_pub.get_subscription_count(),
+             "decision_readers": self.decision_pub.get_subscription_count()}))
 
     # --- parameters --------------------------------------------------------------------
     def _values(self, changes=()) -> dict:
@@ -103,7 +123,7 @@ class ControllerNode(ContractNode):
             trial.refused = (f"the controller's dt {dt} differs from the plant's dt "
                              f"{trial.dt}; set dt for both")
             self.get_logger().error(f"refusing trial {trial.number}: {trial.refused}")
-            self.refusal_pub.publish(contract.status_array(
+            self.status_pub.publish(contract.status_array(
                 contract.sim_time(0, 1.0), contract.CONTROLLER_STATUS, trial.refused,
                 {"trial": trial.number, "run": trial.run, "node": self.get_name()},
                 level=DiagnosticStatus.ERROR))
