@@ -5,6 +5,8 @@ import signal
 
 import numpy as np
 import pytest
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
 
 from c130_bringup.processes import wait_for
 from c130_bringup.trial_client import TrialClient
@@ -75,12 +77,12 @@ def test_a_slow_controller_never_blocks_the_plant_in_lockstep(launch, session):
 
 
 def test_in_realtime_a_slow_controller_answers_the_newest_measurement(launch, session):
-    # 50 steps a second: a step every 20 ms, a third of what an N = 3 decision takes
-    client = start_plant(launch, session, mode="realtime", rate=50.0)
+    # 100 steps a second: a step every 10 ms, well under the ~17 ms of an N = 3 decision
+    client = start_plant(launch, session, mode="realtime", rate=100.0)
     collector = session.add(Collector, durable=True)
     launch_controller(launch, collector, "mpc", {"horizon": 3})
     # A realtime plant waits for nobody: the controller's readers must be in the graph
-    # first (a diagnosis it got only after this 0.6 s trial would leave it nothing to answer)
+    # first (a diagnosis it got only after this 0.3 s trial would leave it nothing to answer)
     assert wait_for(lambda: all(any(info.node_name == "mpc" for info in
                                     client.get_subscriptions_info_by_topic(topic))
                                 for topic in (contract.LEVELS, contract.DIAGNOSIS,
@@ -107,9 +109,16 @@ def test_a_controller_restarted_mid_trial_picks_up_where_the_plant_is(launch, se
     client = start_plant(launch, session, command_timeout=5.0)
     collector = session.add(Collector, durable=True)
     slow = launch_controller(launch, collector, "mpc", {"horizon": 3})
+    killed = []
+
+    def kill_at_first_command(msg):  # mid-decision on step 1 (~17 ms), whatever the load
+        if not killed:
+            killed.append(slow.proc.send_signal(signal.SIGKILL))
+    killer = session.add(Node, node_name="killer").create_subscription(
+        JointState, contract.VALVE_CMD, kill_at_first_command, contract.COMPLETE_QOS)
+    assert wait_for(lambda: killer.get_publisher_count() > 0, 20.0)
     trial = int(client.start_trial()["trial"])
-    assert wait_for(lambda: len(collector.messages[contract.VALVE_CMD]) >= 1, 60.0)
-    slow.proc.send_signal(signal.SIGKILL)  # mid-decision on step 1
+    assert wait_for(lambda: bool(killed), 60.0)
     slow.proc.wait()
     launch_controller(launch, collector, "all_open")
     ended = client.wait_trial_end(trial, timeout=60.0)
