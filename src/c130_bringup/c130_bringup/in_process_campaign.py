@@ -169,7 +169,9 @@ def run_condition(campaign: Campaign, condition: Condition, directory,
             {**_trial_fields(condition, trial, seed, leak, trial, steps, run.decision_ms),
              "outcome": "completed", "max_imbalance": repr(result["max_imbalance"]),
              "total_imbalance": repr(result["total_imbalance"])}))
-        bag.writer.flush()
+        # No flush per trial, as the recorder does for a bag read while it grows: a
+        # condition cut short is run again from scratch, and rewriting metadata.yaml at
+        # each trial was a third of the bag's cost.
         records.append({"trial": trial, "fault": leak.fault, "seed": seed, "steps": steps,
                         "outcome": "completed", "reason": "", "missed_deadlines": 0,
                         "max_imbalance": result["max_imbalance"],
