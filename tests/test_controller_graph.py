@@ -77,7 +77,7 @@ def test_a_slow_controller_never_blocks_the_plant_in_lockstep(launch, session):
 
 
 def test_in_realtime_a_slow_controller_answers_the_newest_measurement(launch, session):
-    # 100 steps a second: a step every 10 ms, well under the ~17 ms of an N = 3 decision
+    # 100 steps a second: a step every 10 ms, under the 17-106 ms of an N = 3 decision
     client = start_plant(launch, session, mode="realtime", rate=100.0)
     collector = session.add(Collector, durable=True)
     launch_controller(launch, collector, "mpc", {"horizon": 3})
@@ -111,7 +111,7 @@ def test_a_controller_restarted_mid_trial_picks_up_where_the_plant_is(launch, se
     slow = launch_controller(launch, collector, "mpc", {"horizon": 3})
     killed = []
 
-    def kill_at_first_command(msg):  # mid-decision on step 1 (~17 ms), whatever the load
+    def kill_at_first_command(msg):  # mid-decision on step 1, whatever the load
         if not killed:
             killed.append(slow.proc.send_signal(signal.SIGKILL))
     killer = session.add(Node, node_name="killer").create_subscription(
