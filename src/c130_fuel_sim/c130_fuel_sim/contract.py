@@ -25,8 +25,9 @@ Events (RELIABLE, TRANSIENT_LOCAL, KEEP_LAST 1000: a node that joins late, or a 
 the plant's writer matches only after it has published, still gets them; under load a
 match can come seconds, several trials, late):
 /trial/events (plant -> campaign, controllers, recorder: trial started / ended) and
-/diagnostics (plant -> anyone: armed scenario, rejected commands, missed deadlines),
-both diagnostic_msgs/DiagnosticArray.
+/diagnostics (plant -> anyone: armed scenario, rejected commands, missed deadlines; the
+recorder's and our controllers' links and a controller's refusals), both
+diagnostic_msgs/DiagnosticArray.
 
 Announcements (TRANSIENT_LOCAL, depth 1, so late joiners see the current one):
 /fuel/leak (fault injector -> plant) and /fuel/diagnosis (fault injector -> controllers),
