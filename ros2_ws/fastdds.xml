@@ -7,6 +7,11 @@
      ones to come up had finished announcing before the last ones listened, and a match
      waited for the next 3 s announcement: graph start-up took 1 s or 4 s by chance.
      20 announcements 200 ms apart span the start-up (bench/closed_loop.py: 1.7-2.0 s).
+     After them a participant announced itself every 3 s, and a controller started in a
+     running graph (another controller kind for the next condition) still waited for that
+     now and then: a change took 1.1-4.4 s, median 2.6 s, over 24 changes; with an
+     announcement every 0.5 s it took 1.1-2.1 s, median 1.5 s, and the loop's steps per
+     second did not move (A/B runs).
 
      A reliable writer learns that its readers have a sample only when they answer its
      heartbeat, by default every 3 s. A node that stops waits (up to 1 s) for its last
@@ -23,6 +28,7 @@
             <count>20</count>
             <period><nanosec>200000000</nanosec></period>
           </initialAnnouncements>
+          <leaseAnnouncement><sec>0</sec><nanosec>500000000</nanosec></leaseAnnouncement>
         </discovery_config>
       </builtin>
     </rtps>
