@@ -454,3 +454,20 @@ def test_a_graph_serves_the_next_condition_with_new_processes_only_where_needed(
                 condition, int(trial.started["fault"]), int(trial.started["seed"]),
                 5).true_levels, err_msg=condition.name)
             assert not np.isnan(trial.decisions).any(), condition.name  # every step's
+
+
+def test_jobs_split_the_controllers_between_them_and_keep_their_processes():
+    """Two jobs taking conditions in turn: each keeps to its controller while one of its
+    conditions is left, and otherwise moves to a controller the other job does not serve
+    (each move starts a process), so the second job does not start on the first's."""
+    from c130_bringup.campaign import _Pending
+    kinds = ["mpc", "mpc", "all_open", "all_open", "online_rl", "online_rl"]
+    pending = _Pending([Condition(i, kind, noise=0.01 * i, trials=1)
+                        for i, kind in enumerate(kinds)])
+    taken, serving = {0: [], 1: []}, {0: None, 1: None}
+    for job in [0, 1] * len(kinds):
+        condition = pending.take(job, serving[job])
+        if condition is not None:
+            taken[job].append(condition.controller)
+            serving[job] = condition
+    assert taken == {0: ["mpc", "mpc", "online_rl"], 1: ["all_open", "all_open", "online_rl"]}

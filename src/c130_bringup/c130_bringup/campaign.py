@@ -239,19 +239,27 @@ def run_campaign(campaign: Campaign, out: Path, jobs: int, transport: str = "dds
 
 class _Pending:
     """The conditions not started yet. A job takes one its graph serves without new
-    processes when there is one (``Graph.same_processes``), else the next in the config's
-    order: the order of a config's conditions costs a graph as few restarts as it can."""
+    processes when there is one (``Graph.same_processes``); else one that no other job's
+    graph serves, so the jobs split the controllers between them instead of all moving to
+    the next one (each move starts a process: ~1.5 s); else the next in the config's
+    order."""
 
     def __init__(self, conditions):
         self.conditions, self.lock = list(conditions), threading.Lock()
+        self.taken: dict[int, Condition] = {}  # by job: what it took last
 
-    def take(self, serving: Condition | None) -> Condition | None:
+    def take(self, job: int, serving: Condition | None) -> Condition | None:
         with self.lock:
             if not self.conditions:
                 return None
-            chosen = next((c for c in self.conditions if serving is not None
-                           and Graph.same_processes(serving, c)), self.conditions[0])
+            others = [c for index, c in self.taken.items() if index != job]
+            chosen = (next((c for c in self.conditions if serving is not None
+                            and Graph.same_processes(serving, c)), None)
+                      or next((c for c in self.conditions
+                               if not any(Graph.same_processes(o, c) for o in others)), None)
+                      or self.conditions[0])
             self.conditions.remove(chosen)
+            self.taken[job] = chosen
             return chosen
 
 
@@ -264,7 +272,7 @@ def _run_all(campaign: Campaign, run, new_job, jobs: int, stop: threading.Event,
         job = new_job(index)
         try:
             while not stop.is_set():
-                condition = pending.take(job.serving if job is not None else None)
+                condition = pending.take(index, job.serving if job is not None else None)
                 if condition is None:
                     return
                 records[condition.name] = run(condition, job)
