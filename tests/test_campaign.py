@@ -433,7 +433,10 @@ def test_a_graph_serves_the_next_condition_with_new_processes_only_where_needed(
                   fault_draw="sequential", logs=tmp_path / "logs") as graph:
         for index, condition in enumerate(conditions):
             if index:
+                previous = graph.nodes["controller"]
                 graph.switch(condition, tmp_path / f"c{index}")
+                if graph.nodes["controller"] is not previous:  # gone before the next trial
+                    assert previous.poll() == 0, condition.name
             pids.append({role: node.proc.pid for role, node in graph.nodes.items()})
             trials.append([graph.run_trial() for _ in range(condition.trials)])
     assert pids[1] == pids[0]  # the same processes, new parameters

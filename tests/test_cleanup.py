@@ -100,3 +100,46 @@ def test_an_interrupted_or_killed_test_leaves_no_node(inner, sig):
     proc.send_signal(sig)  # Ctrl-C reaches pytest alone: its children have sessions of their own
     proc.communicate(timeout=120)
     assert wait_for(lambda: not nodes_of(marker), 60.0), nodes_of(marker)
+
+
+#: A child that, like a node, takes a moment to stop after SIGINT; it notes each SIGINT
+#: as it comes (``.got``), and at its exit how many it got, when the first came and when
+#: it exits.
+SLOW_STOPPER = """
+import pathlib, signal, sys, time
+out = pathlib.Path(sys.argv[1])
+got = []
+def on_sigint(*_):
+    got.append(time.time())
+    out.with_suffix(".got").write_text(str(len(got)))
+signal.signal(signal.SIGINT, on_sigint)
+out.with_suffix(".ready").write_text("")
+while not got:
+    time.sleep(0.01)
+time.sleep(0.5)
+out.write_text(f"{len(got)} {got[0]} {time.time()}")
+"""
+
+
+def slow_stoppers(tmp_path, count: int):
+    paths = [tmp_path / f"child{i}" for i in range(count)]
+    children = [processes.CommandProcess([sys.executable, "-c", SLOW_STOPPER, str(path)]
+                                         ).start() for path in paths]
+    assert wait_for(lambda: all(p.with_suffix(".ready").exists() for p in paths), 30.0)
+    return children, paths
+
+
+def test_children_stopped_together_are_all_signalled_before_any_exits(tmp_path):
+    children, paths = slow_stoppers(tmp_path, 3)
+    assert processes.stop_together(children) == [0, 0, 0]
+    reports = [[float(x) for x in path.read_text().split()] for path in paths]
+    assert max(signalled for _, signalled, _ in reports) < min(ended for _, _, ended in reports)
+
+
+def test_a_child_interrupted_before_it_is_stopped_gets_one_sigint(tmp_path):
+    """A second SIGINT could break a node's shutdown in the middle."""
+    (child,), (path,) = slow_stoppers(tmp_path, 1)
+    child.interrupt()
+    assert wait_for(lambda: path.with_suffix(".got").exists(), 30.0)
+    assert child.stop() == 0
+    assert path.read_text().split()[0] == "1"

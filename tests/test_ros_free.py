@@ -1,5 +1,6 @@
 """The cores and the evaluation run without ROS: imported in a fresh interpreter where
-rclpy and every ROS message package are made unimportable."""
+rclpy and every ROS message package are made unimportable. And the nodes that compute
+nothing start without numba (its import cost each of them ~0.3 s of CPU)."""
 from __future__ import annotations
 
 import subprocess
@@ -8,7 +9,7 @@ import textwrap
 
 import pytest
 
-ROS_FREE = ["c130_fuel_sim.model", "c130_fuel_sim.plant", "c130_fuel_sim.metrics",
+ROS_FREE = ["c130_fuel_sim.model", "c130_fuel_sim.fuel_system", "c130_fuel_sim.plant", "c130_fuel_sim.metrics",
             "c130_fuel_sim.protocol", "c130_fuel_sim.parameters", "c130_fuel_sim.limit",
             "c130_ftc_controllers.mpc", "c130_ftc_controllers.rl",
             "c130_ftc_controllers.estimator", "c130_ftc_controllers.neural_rl",
@@ -21,27 +22,48 @@ BLOCKED = ("rclpy", "rcl_interfaces", "builtin_interfaces", "sensor_msgs", "diag
            "rosgraph_msgs", "std_srvs", "std_msgs", "rosidl_runtime_py", "ament_index_python")
 
 
-def import_without_ros(code: str) -> subprocess.CompletedProcess:
+#: What the recorder, the fault injector and the contract they import must not need.
+NUMBA_FREE = ["c130_fuel_sim.fuel_system", "c130_fuel_sim.protocol", "c130_fuel_sim.contract",
+              "c130_fuel_sim.parameters", "c130_fuel_sim.node_support",
+              "c130_fuel_sim.fault_injector_node", "c130_bringup.recorder_node"]
+
+
+def import_blocking(blocked, code: str) -> subprocess.CompletedProcess:
     guard = textwrap.dedent(f"""
         import importlib.abc, sys
-        class NoRos(importlib.abc.MetaPathFinder):
+        class Blocked(importlib.abc.MetaPathFinder):
             def find_spec(self, name, path=None, target=None):
-                if name.split(".")[0] in {BLOCKED!r}:
-                    raise ImportError(f"ROS is not here: {{name}}")
-        sys.meta_path.insert(0, NoRos())
+                if name.split(".")[0] in {tuple(blocked)!r}:
+                    raise ImportError(f"not here: {{name}}")
+        sys.meta_path.insert(0, Blocked())
     """)
     return subprocess.run([sys.executable, "-c", guard + textwrap.dedent(code)],
                           capture_output=True, text=True, timeout=120)
 
 
+def import_without_ros(code: str) -> subprocess.CompletedProcess:
+    return import_blocking(BLOCKED, code)
+
+
 def test_the_guard_really_blocks_rclpy():
     result = import_without_ros("import c130_fuel_sim.contract")
-    assert result.returncode != 0 and "ROS is not here: " in result.stderr
+    assert result.returncode != 0 and "not here: " in result.stderr
 
 
 @pytest.mark.parametrize("module", ROS_FREE)
 def test_imports_without_ros(module):
     result = import_without_ros(f"import {module}")
+    assert result.returncode == 0, result.stderr
+
+
+def test_the_guard_really_blocks_numba():
+    result = import_blocking(["numba"], "import c130_fuel_sim.model")
+    assert result.returncode != 0 and "not here: numba" in result.stderr
+
+
+@pytest.mark.parametrize("module", NUMBA_FREE)
+def test_the_nodes_that_compute_nothing_import_without_numba(module):
+    result = import_blocking(["numba"], f"import {module}")
     assert result.returncode == 0, result.stderr
 
 

@@ -31,7 +31,7 @@ from c130_ftc_controllers import registry
 from c130_ftc_controllers.estimator import ESTIMATOR
 
 from .experiment import COMMAND_TIMEOUT, Condition, condition_identity, identity_digest
-from .processes import CommandProcess, NodeProcess, wait_for
+from .processes import CommandProcess, NodeProcess, stop_together, wait_for
 from .recorder_node import PARAMETERS as RECORDER_PARAMETERS
 from .trial_client import RosSession, TrialClient, TrialError
 
@@ -273,9 +273,11 @@ class Graph:
                     self.session.close()
             finally:
                 self.session = None
-                for role in ("controller", "estimator", "fault_injector", "plant", "recorder"):
-                    if role in self.nodes:
-                        self.nodes[role].stop()
+                stop_together([self.nodes[role] for role in
+                               ("controller", "estimator", "fault_injector", "plant")
+                               if role in self.nodes])
+                if "recorder" in self.nodes:
+                    self.nodes["recorder"].stop()
 
     # --- the next condition ------------------------------------------------------------
     def switch(self, condition: Condition, directory) -> None:
@@ -349,9 +351,13 @@ class Graph:
                                        registry.parameters(condition.controller))
             return
         connected = self._connections()  # matches ever, of the topics this condition has
-        self.nodes.pop("controller").stop()
+        previous_controller = self.nodes.pop("controller")
+        previous_controller.interrupt()  # it stops while the next one starts
         self._start_controller()
-        self._wait_controller(connected)
+        try:
+            self._wait_controller(connected)
+        finally:  # gone before any trial: no two controllers answer one
+            previous_controller.stop()
         if not condition.external:  # discovered now, so the next condition's switch is quick
             self.client.parameter_service(condition.controller)
 

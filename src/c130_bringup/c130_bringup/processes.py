@@ -60,13 +60,16 @@ def start(argv, env: dict[str, str] | None = None, **popen) -> subprocess.Popen:
                             start_new_session=True, preexec_fn=_die_with_parent, **popen)
 
 
-def stop(proc: subprocess.Popen, grace: float = 5.0) -> int:
-    """SIGINT, then SIGTERM, then SIGKILL to the whole group; returns the exit code."""
+def stop(proc: subprocess.Popen, grace: float = 5.0, sent=()) -> int:
+    """SIGINT, then SIGTERM, then SIGKILL to the whole group; returns the exit code. A
+    signal in ``sent`` was sent already: only its grace is waited (a second SIGINT could
+    break a node's own shutdown in the middle)."""
     for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
         if proc.poll() is not None:
             break
         try:
-            os.killpg(proc.pid, sig)
+            if sig not in sent:
+                os.killpg(proc.pid, sig)
         except ProcessLookupError:
             break
         try:
@@ -112,13 +115,24 @@ class ChildProcess:
             os.close(fd)
         with open(self.log_path, "w") as log:
             self.proc = start(self.argv, self.env, stdout=log, stderr=subprocess.STDOUT)
+        self.interrupted = False
         return self
 
     def poll(self) -> int | None:
         return self.proc.poll()
 
+    def interrupt(self) -> None:
+        """SIGINT to its group without waiting: it stops while we go on; ``stop`` then
+        waits for it (and escalates)."""
+        if not self.interrupted and self.proc.poll() is None:
+            self.interrupted = True
+            try:
+                os.killpg(self.proc.pid, signal.SIGINT)
+            except ProcessLookupError:
+                pass
+
     def stop(self, grace: float = 5.0) -> int:
-        return stop(self.proc, grace)
+        return stop(self.proc, grace, sent=(signal.SIGINT,) if self.interrupted else ())
 
     def output(self) -> str:
         """Everything the process has written to stdout and stderr so far."""
@@ -148,6 +162,14 @@ class CommandProcess(ChildProcess):
     argv: list[str]
     env: dict[str, str] | None = None
     log_path: str | None = None
+
+
+def stop_together(children, grace: float = 5.0) -> list[int]:
+    """Stop ``children`` side by side: each is interrupted at once, then each reaped
+    (every node's stop takes ~0.1 s, most of it waiting to be acknowledged)."""
+    for child in children:
+        child.interrupt()
+    return [child.stop(grace) for child in children]
 
 
 def wait_for(condition, timeout: float, interval: float = 0.002) -> bool:

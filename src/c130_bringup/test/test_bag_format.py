@@ -65,7 +65,7 @@ def test_the_in_process_messages_are_the_nodes_messages():
     stamp_ns = 3_500_000_000
     same(contract.JOINT_STATE,
          contract.levels_msg(contract.sim_time(7, 0.5), [1, 2, 3, 4, 5, 6.5], "trial 2"),
-         ours.joint_state(stamp_ns, contract.model.TANKS, [1, 2, 3, 4, 5, 6.5], "trial 2"))
+         ours.joint_state(stamp_ns, contract.fuel_system.TANKS, [1, 2, 3, 4, 5, 6.5], "trial 2"))
     # JointState is encoded by hand: byte for byte the generic encoder's, whatever the
     # lengths that move its alignment padding
     encode = serialize_dynamic(contract.JOINT_STATE,

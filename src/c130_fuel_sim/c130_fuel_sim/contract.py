@@ -47,7 +47,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
-from . import model
+from . import fuel_system
 from .protocol import *  # noqa: F401,F403  (the names and readers, one import for the nodes)
 from .protocol import (DIAGNOSIS_STATUS, JOINT_STATE, LEAK_STATUS, OPEN_TOPICS, TOPIC_TYPES,
                        WRITER_DEPTH, sim_time_ns)
@@ -119,11 +119,11 @@ def channels_msg(stamp: Time, names, values, frame_id: str = "") -> JointState:
 
 
 def levels_msg(stamp: Time, levels, frame_id: str = "") -> JointState:
-    return channels_msg(stamp, model.TANKS, levels, frame_id)
+    return channels_msg(stamp, fuel_system.TANKS, levels, frame_id)
 
 
 def valves_msg(stamp: Time, valves, frame_id: str = "") -> JointState:
-    return channels_msg(stamp, model.VALVES, valves, frame_id)
+    return channels_msg(stamp, fuel_system.VALVES, valves, frame_id)
 
 
 def status_array(stamp: Time, name: str, message: str, values: dict,
@@ -136,13 +136,13 @@ def status_array(stamp: Time, name: str, message: str, values: dict,
     return msg
 
 
-def leak_msg(stamp: Time, leak: model.Leak, scenario_id: int) -> DiagnosticArray:
+def leak_msg(stamp: Time, leak: fuel_system.Leak, scenario_id: int) -> DiagnosticArray:
     return status_array(stamp, LEAK_STATUS, f"leak in {leak.tank}" if leak.fault else "no leak", {
         "fault": leak.fault, "tank": leak.tank, "leak_constant": repr(float(leak.leak_constant)),
         "onset_step": leak.onset_step, "scenario_id": scenario_id})
 
 
-def diagnosis_msg(stamp: Time, leak: model.Leak, effective_step: int,
+def diagnosis_msg(stamp: Time, leak: fuel_system.Leak, effective_step: int,
                   scenario_id: int) -> DiagnosticArray:
     """What the diagnoser tells controllers: the fault and the trial step it is known from."""
     return status_array(stamp, DIAGNOSIS_STATUS, f"diagnosed {leak.tank}", {

@@ -13,7 +13,7 @@ import array
 from std_srvs.srv import Trigger
 from diagnostic_msgs.msg import DiagnosticArray
 
-from . import contract, model, parameters
+from . import contract, fuel_system, parameters
 from .node_support import ContractNode, declare_params, run_node
 from .scenarios import FaultDraw, diagnosed
 
@@ -45,8 +45,9 @@ class FaultInjectorNode(ContractNode):
     def announce(self) -> str:
         """Publish a new scenario (a new scenario_id) to the plant and the controllers."""
         self.scenario_id += 1
-        leak = model.Leak(fault=self.fault_draw.next(), leak_constant=self._param("leak_constant"),
-                          onset_step=self._param("onset_step"))
+        leak = fuel_system.Leak(fault=self.fault_draw.next(),
+                                leak_constant=self._param("leak_constant"),
+                                onset_step=self._param("onset_step"))
         stamp = self.get_clock().now().to_msg()
         self.leak_pub.publish(contract.leak_msg(stamp, leak, self.scenario_id))
         effective = leak.onset_step + self._param("detection_delay")

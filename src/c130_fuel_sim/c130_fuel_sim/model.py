@@ -8,73 +8,16 @@ look-ahead call this same ``step``: the model the controllers predict with is th
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 from numba import guvectorize, njit
 
-TANKS = ("T1", "T2", "TLA", "TRA", "T3", "T4")
-VALVES = ("V1", "V2", "VLA", "VRA", "V3", "V4")
-N_TANKS = len(TANKS)
+from .fuel_system import (  # noqa: F401  (re-exported: the model's names live here)
+    TANKS, VALVES, N_TANKS, MOMENT_ARMS, FULL_LEVEL, ENGINE_DEMAND_RATE,
+    CONDUIT_RESISTANCE, DEFAULT_LEAK_CONSTANT, EMPTY_TOTAL, LEFT_PUMP_ORDER,
+    RIGHT_PUMP_ORDER, ACTIONS, action_index, Leak, NO_LEAK)
 
-#: Signed moment arm of each tank about the aircraft's centre line.
-MOMENT_ARMS = np.array([3.0, 2.0, 1.0, -1.0, -2.0, -3.0])
-FULL_LEVEL = 100.0
-#: Engine demand per side and per second of simulated time.
-ENGINE_DEMAND_RATE = 10.0
-#: Conduit resistance R: an open tank closes 1/R of its gap to the conduit mean per second.
-CONDUIT_RESISTANCE = 4.0
-#: Leak constant F of the paper's implementation: a leak drains 1/F of the tank per second.
-DEFAULT_LEAK_CONSTANT = 8.0
-#: The implementation's goal test: a trial ends once the total fuel is at or below this.
-EMPTY_TOTAL = 5.0
-
-#: Tanks each side pumps from, in the order the pumps empty them (outer, inner, auxiliary).
-LEFT_PUMP_ORDER = (0, 1, 2)
-RIGHT_PUMP_ORDER = (5, 4, 3)
 _PUMP_ORDER = np.array(LEFT_PUMP_ORDER + RIGHT_PUMP_ORDER)
-
-#: All 64 valve configurations. Action ``a`` opens valve ``i`` when bit ``5 - i`` of ``a``
-#: is set, so V1 is the most significant bit: action 0 closes every valve, 63 opens all.
-ACTIONS = ((np.arange(64)[:, None] >> np.arange(5, -1, -1)) & 1).astype(float)
-
-
-def action_index(valves) -> np.ndarray:
-    """The action number of each valve configuration (inverse of ``ACTIONS``)."""
-    bits = np.asarray(valves).astype(int)
-    return bits @ (1 << np.arange(5, -1, -1))
-
-
-@dataclass(frozen=True)
-class Leak:
-    """A single-fault scenario: which tank leaks (0 = none, 1-6 = ``TANKS[fault - 1]``),
-    from which step of the trial, and how fast (leak constant F)."""
-
-    fault: int = 0
-    leak_constant: float = DEFAULT_LEAK_CONSTANT
-    onset_step: int = 0
-
-    def __post_init__(self):
-        if not 0 <= self.fault <= N_TANKS:
-            raise ValueError(f"fault must be 0 (none) or 1-6, not {self.fault}")
-        if not self.leak_constant > 0:
-            raise ValueError(f"leak_constant must be positive, not {self.leak_constant}")
-        if self.onset_step < 0:
-            raise ValueError(f"onset_step must be >= 0, not {self.onset_step}")
-
-    @property
-    def tank(self) -> str:
-        return TANKS[self.fault - 1] if self.fault else "none"
-
-    def drain(self, step_index: int = 0) -> np.ndarray:
-        """Per-tank drain rate (1/F on the leaking tank, 0 elsewhere) at a trial step."""
-        rates = np.zeros(N_TANKS)
-        if self.fault and step_index >= self.onset_step:
-            rates[self.fault - 1] = 1.0 / self.leak_constant
-        return rates
-
-
-NO_LEAK = Leak()
 
 
 # The per-state equations are compiled (numba), one state per call, and the functions

@@ -8,11 +8,13 @@ as a sentence that names the parameter and what it may be.
 """
 from __future__ import annotations
 
+import atexit
+import os
 import signal
 import sys
 import time
 from contextlib import ExitStack
-from typing import Any, Callable
+from typing import Any, Callable, NoReturn
 
 import rclpy
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
@@ -320,7 +322,10 @@ def run_node(make_node: Callable[[], Node], name: str, args=None,
 
     The stop signals only set a flag: rclpy's own handlers would shut the context down at
     once, and a publisher of a dead context can no longer wait for its readers'
-    acknowledgements (``ContractNode.destroy_node``)."""
+    acknowledgements (``ContractNode.destroy_node``).
+
+    Once the node is gone and the context shut down the process ends at once
+    (``_end_process``)."""
     stop = []
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     for sig in (signal.SIGINT, signal.SIGTERM):
@@ -336,3 +341,16 @@ def run_node(make_node: Callable[[], Node], name: str, args=None,
         spin.shutdown()
         node.destroy_node()
         rclpy.try_shutdown()
+    _end_process()
+
+
+def _end_process() -> NoReturn:
+    """Exit 0 without the interpreter's teardown. Python's freeing of every module and
+    the middleware libraries' static destructors (one sleeps 100 ms) took 0.2-0.3 s
+    after a node had stopped, which every stop waited for: a graph's shutdown, a change
+    of controller. What a teardown would do that matters is done: the node destroyed,
+    the context (and its log files) shut down; exit handlers run and stdio is flushed."""
+    atexit._run_exitfuncs()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(0)

@@ -8,8 +8,7 @@ import array
 from dataclasses import dataclass
 from typing import Any
 
-from . import model
-from .plant import NOISE_MODES
+from . import fuel_system
 from .scenarios import DRAWS
 
 
@@ -88,7 +87,7 @@ PLANT = (
     Param("noise_sigma", 0.0, "standard deviation of the multiplicative noise gain",
           bounds=(0.0, 1.0)),
     Param("noise_mode", "sensor", "sensor: noisy measurements; process: noisy state",
-          choices=NOISE_MODES),
+          choices=fuel_system.NOISE_MODES),
     Param("seed", 0, "noise seed of the next trial; later trials take the next ones in "
           "sequence", bounds=(0, 2**31 - 1)),
     Param("autostart", True, "start the first trial once a leak scenario has arrived; "
@@ -103,16 +102,16 @@ FAULT_INJECTOR = (
           "sequential: 'faults' in order, cycling (a draw at start-up and on every "
           "~/next_scenario)", choices=DRAWS),
     Param("fault", 0, "the leaking tank when draw is fixed: 0 none, 1-6 = T1 T2 TLA TRA T3 T4",
-          bounds=(0, model.N_TANKS)),
-    Param("faults", list(range(model.N_TANKS + 1)), "the faults random and sequential draws "
-          "take", bounds=(0, model.N_TANKS)),
+          bounds=(0, fuel_system.N_TANKS)),
+    Param("faults", list(range(fuel_system.N_TANKS + 1)), "the faults random and sequential draws "
+          "take", bounds=(0, fuel_system.N_TANKS)),
     Param("seed", 0, "seed of the random fault draws", bounds=(0, 2**31 - 1)),
-    Param("leak_constant", model.DEFAULT_LEAK_CONSTANT, "leak constant F: the leaking tank "
+    Param("leak_constant", fuel_system.DEFAULT_LEAK_CONSTANT, "leak constant F: the leaking tank "
           "loses 1/F of its fuel per second", bounds=(0.1, 1e6)),
     Param("onset_step", 0, "trial step from which the tank leaks", bounds=(0, 1_000_000)),
     Param("detection_delay", 0, "steps between the onset and the diagnosis reaching the "
           "controllers", bounds=(0, 1_000_000)),
     Param("diagnosed_fault", -1, "the fault the diagnosis names: -1 the true one; -2 the "
           "true one's neighbour (T1-T2, TLA-TRA, T3-T4 confused); 0-6 this one whatever "
-          "leaks (a wrong diagnosis)", bounds=(-2, model.N_TANKS)),
+          "leaks (a wrong diagnosis)", bounds=(-2, fuel_system.N_TANKS)),
 )

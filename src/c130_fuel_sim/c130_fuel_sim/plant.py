@@ -11,26 +11,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import model
-
-NOISE_MODES = ("sensor", "process")
-
-
-@dataclass(frozen=True)
-class NoiseSpec:
-    """Multiplicative Gaussian noise ``L * g`` with ``g ~ Normal(1, sigma)`` per tank.
-
-    ``sensor`` (the paper's text) perturbs only what is published; ``process`` (the
-    authors' implementation) perturbs the true state after every step.
-    """
-
-    sigma: float = 0.0
-    mode: str = "sensor"
-
-    def __post_init__(self):
-        if not self.sigma >= 0:
-            raise ValueError(f"noise sigma must be >= 0, not {self.sigma}")
-        if self.mode not in NOISE_MODES:
-            raise ValueError(f"noise mode must be one of {NOISE_MODES}, not {self.mode!r}")
+from .fuel_system import NOISE_MODES, NoiseSpec  # noqa: F401  (re-exported)
 
 
 @dataclass

@@ -9,7 +9,7 @@ import math
 
 import numpy as np
 
-from . import model
+from . import fuel_system
 
 LEVELS = "/fuel/levels"
 TRUE_LEVELS = "/fuel/true_levels"
@@ -111,9 +111,10 @@ REJECTION_REASONS = ("names", "length", "non_finite", "not_binary", "stale_stamp
 
 def parse_valve_command(msg) -> np.ndarray:
     """The valve configuration a command asks for, or CommandRejected saying why not."""
-    if list(msg.name) != list(model.VALVES):
-        raise CommandRejected("names", f"expected {list(model.VALVES)}, got {list(msg.name)[:8]}")
-    if len(msg.position) != len(model.VALVES):
+    if list(msg.name) != list(fuel_system.VALVES):
+        raise CommandRejected("names", f"expected {list(fuel_system.VALVES)}, "
+                              f"got {list(msg.name)[:8]}")
+    if len(msg.position) != len(fuel_system.VALVES):
         raise CommandRejected("length", f"expected 6 positions, got {len(msg.position)}")
     values = np.asarray(msg.position, dtype=float)
     if not np.all(np.isfinite(values)):
@@ -135,14 +136,15 @@ def find_status(msg, name: str) -> dict[str, str] | None:
     return None
 
 
-def parse_leak(values: dict[str, str], step_key: str = "onset_step") -> tuple[model.Leak, int]:
+def parse_leak(values: dict[str, str],
+               step_key: str = "onset_step") -> tuple[fuel_system.Leak, int]:
     """(Leak, scenario_id) from the key-values of a leak or diagnosis status; ValueError
     when a field is missing or out of range. For a diagnosis, ``step_key`` is
     ``effective_step`` and becomes the Leak's onset as the controller sees it."""
     try:
-        leak = model.Leak(fault=int(values["fault"]),
-                          leak_constant=float(values["leak_constant"]),
-                          onset_step=int(values[step_key]))
+        leak = fuel_system.Leak(fault=int(values["fault"]),
+                                leak_constant=float(values["leak_constant"]),
+                                onset_step=int(values[step_key]))
         scenario_id = int(values["scenario_id"])
     except KeyError as missing:
         raise ValueError(f"missing field {missing}") from None
@@ -151,7 +153,7 @@ def parse_leak(values: dict[str, str], step_key: str = "onset_step") -> tuple[mo
     return leak, scenario_id
 
 
-def parse_diagnosis(msg) -> tuple[model.Leak, int]:
+def parse_diagnosis(msg) -> tuple[fuel_system.Leak, int]:
     """(the fault as the controllers know it, from its effective step; scenario_id) of a
     /fuel/diagnosis message, or ValueError saying why not."""
     values = find_status(msg, DIAGNOSIS_STATUS)

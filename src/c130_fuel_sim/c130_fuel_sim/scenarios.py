@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import model
+from . import fuel_system
 
 DRAWS = ("fixed", "random", "sequential")
 
@@ -38,10 +38,10 @@ NEIGHBOUR_DIAGNOSIS = -2
 NEIGHBOUR = {0: 0, 1: 2, 2: 1, 3: 4, 4: 3, 5: 6, 6: 5}
 
 
-def diagnosed(leak: model.Leak, diagnosed_fault: int = TRUE_DIAGNOSIS) -> model.Leak:
+def diagnosed(leak: fuel_system.Leak, diagnosed_fault: int = TRUE_DIAGNOSIS) -> fuel_system.Leak:
     """What the diagnoser tells the controllers: the true leak (``diagnosed_fault`` -1), its
     neighbour's (-2), or the fixed tank 0-6, with the true leak constant and onset."""
     if diagnosed_fault == TRUE_DIAGNOSIS:
         return leak
     told = NEIGHBOUR[leak.fault] if diagnosed_fault == NEIGHBOUR_DIAGNOSIS else diagnosed_fault
-    return model.Leak(told, leak.leak_constant, leak.onset_step)
+    return fuel_system.Leak(told, leak.leak_constant, leak.onset_step)

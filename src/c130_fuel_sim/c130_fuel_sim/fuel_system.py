@@ -1,0 +1,95 @@
+"""The fuel system as a description, without its equations: tanks and valves, the
+constants of ``shared/docs/model.md``, the 64 valve actions, and what a scenario varies
+(the leak, the sensor noise). numpy only: the topic contract, the parameter tables and the
+nodes that compute nothing (the recorder, the fault injector) read these, and importing
+the compiled equations (``model``, numba) cost each such process ~0.3 s of CPU at start-up.
+``model`` and ``plant`` re-export every name, which is where users find them.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+TANKS = ("T1", "T2", "TLA", "TRA", "T3", "T4")
+VALVES = ("V1", "V2", "VLA", "VRA", "V3", "V4")
+N_TANKS = len(TANKS)
+
+#: Signed moment arm of each tank about the aircraft's centre line.
+MOMENT_ARMS = np.array([3.0, 2.0, 1.0, -1.0, -2.0, -3.0])
+FULL_LEVEL = 100.0
+#: Engine demand per side and per second of simulated time.
+ENGINE_DEMAND_RATE = 10.0
+#: Conduit resistance R: an open tank closes 1/R of its gap to the conduit mean per second.
+CONDUIT_RESISTANCE = 4.0
+#: Leak constant F of the paper's implementation: a leak drains 1/F of the tank per second.
+DEFAULT_LEAK_CONSTANT = 8.0
+#: The implementation's goal test: a trial ends once the total fuel is at or below this.
+EMPTY_TOTAL = 5.0
+
+#: Tanks each side pumps from, in the order the pumps empty them (outer, inner, auxiliary).
+LEFT_PUMP_ORDER = (0, 1, 2)
+RIGHT_PUMP_ORDER = (5, 4, 3)
+
+#: All 64 valve configurations. Action ``a`` opens valve ``i`` when bit ``5 - i`` of ``a``
+#: is set, so V1 is the most significant bit: action 0 closes every valve, 63 opens all.
+ACTIONS = ((np.arange(64)[:, None] >> np.arange(5, -1, -1)) & 1).astype(float)
+
+
+def action_index(valves) -> np.ndarray:
+    """The action number of each valve configuration (inverse of ``ACTIONS``)."""
+    bits = np.asarray(valves).astype(int)
+    return bits @ (1 << np.arange(5, -1, -1))
+
+
+@dataclass(frozen=True)
+class Leak:
+    """A single-fault scenario: which tank leaks (0 = none, 1-6 = ``TANKS[fault - 1]``),
+    from which step of the trial, and how fast (leak constant F)."""
+
+    fault: int = 0
+    leak_constant: float = DEFAULT_LEAK_CONSTANT
+    onset_step: int = 0
+
+    def __post_init__(self):
+        if not 0 <= self.fault <= N_TANKS:
+            raise ValueError(f"fault must be 0 (none) or 1-6, not {self.fault}")
+        if not self.leak_constant > 0:
+            raise ValueError(f"leak_constant must be positive, not {self.leak_constant}")
+        if self.onset_step < 0:
+            raise ValueError(f"onset_step must be >= 0, not {self.onset_step}")
+
+    @property
+    def tank(self) -> str:
+        return TANKS[self.fault - 1] if self.fault else "none"
+
+    def drain(self, step_index: int = 0) -> np.ndarray:
+        """Per-tank drain rate (1/F on the leaking tank, 0 elsewhere) at a trial step."""
+        rates = np.zeros(N_TANKS)
+        if self.fault and step_index >= self.onset_step:
+            rates[self.fault - 1] = 1.0 / self.leak_constant
+        return rates
+
+
+NO_LEAK = Leak()
+
+
+NOISE_MODES = ("sensor", "process")
+
+
+@dataclass(frozen=True)
+class NoiseSpec:
+    """Multiplicative Gaussian noise ``L * g`` with ``g ~ Normal(1, sigma)`` per tank.
+
+    ``sensor`` (the paper's text) perturbs only what is published; ``process`` (the
+    authors' implementation) perturbs the true state after every step.
+    """
+
+    sigma: float = 0.0
+    mode: str = "sensor"
+
+    def __post_init__(self):
+        if not self.sigma >= 0:
+            raise ValueError(f"noise sigma must be >= 0, not {self.sigma}")
+        if self.mode not in NOISE_MODES:
+            raise ValueError(f"noise mode must be one of {NOISE_MODES}, not {self.mode!r}")
