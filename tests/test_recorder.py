@@ -2,17 +2,19 @@
 from __future__ import annotations
 
 import signal
+import time
 
 import numpy as np
 import pytest
 import yaml
 from rosbags.rosbag2 import Reader
 
+from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 
 from c130_bringup.bag_reader import Bag, recorded_trials
 from c130_bringup.processes import wait_for
-from c130_bringup.recorder_node import PARAMETERS as RECORDER_PARAMETERS
+from c130_bringup.recorder_node import PARAMETERS as RECORDER_PARAMETERS, RecorderNode
 from c130_bringup.trial_client import TrialClient, TrialError
 from c130_fuel_sim import contract, model
 from graph_helpers import Collector, Publisher
@@ -145,3 +147,22 @@ def _finished(bag) -> bool:
     read = Bag(bag)
     list(read.raw_messages())
     return read.complete
+
+
+def test_draining_waits_out_its_quiet_period_only_while_another_node_still_writes(
+        session, tmp_path):
+    """A graph stops the recorder last, each node having had what it sent acknowledged:
+    with no writer left nothing more can come, and the recorder stops at once."""
+    recorder = session.add(RecorderNode, parameter_overrides=[
+        Parameter("bag", value=str(tmp_path / "bag"))])
+    try:
+        started = time.monotonic()
+        recorder.drain(time.sleep, quiet=30.0)  # (the session spins it)
+        assert time.monotonic() - started < 15.0
+        session.add(Publisher)
+        assert wait_for(recorder.writers_left, 20.0)
+        started = time.monotonic()
+        recorder.drain(time.sleep, quiet=1.0)
+        assert time.monotonic() - started >= 1.0
+    finally:
+        recorder.finish()

@@ -215,13 +215,26 @@ class RecorderNode(ContractNode):
         self.bag.finish()
 
     def drain(self, spin, quiet: float = 0.3, longest: float = 10.0) -> None:
-        """Spin until nothing has arrived for ``quiet`` seconds (at most ``longest``)."""
+        """Spin until nothing has arrived for ``quiet`` seconds (at most ``longest``), or
+        until no other node writes a recorded topic any more and what was queued is
+        taken. A node that stops first waits for its readers to acknowledge what it sent
+        (a graph stops the recorder last): once its writers are gone, all it sent is in."""
         deadline = time.monotonic() + longest
         last_count, last_change = self.bag.written, time.monotonic()
         while time.monotonic() < deadline and time.monotonic() - last_change < quiet:
+            writers = self.writers_left()  # before the spin, which then takes what they left
             spin(0.02)
             if self.bag.written != last_count:
                 last_count, last_change = self.bag.written, time.monotonic()
+            elif not writers:
+                return
+
+    def writers_left(self) -> bool:
+        """Whether another node still publishes a recorded topic."""
+        me = (self.get_name(), self.get_namespace())
+        return any((info.node_name, info.node_namespace) != me
+                       for topic in contract.TOPICS
+                       for info in self.get_publishers_info_by_topic(topic))
 
     def destroy_node(self):
         self.finish()
