@@ -122,13 +122,19 @@ def test_a_controller_restarted_mid_trial_picks_up_where_the_plant_is(launch, se
     slow.proc.wait()
     launch_controller(launch, collector, "all_open")
     ended = client.wait_trial_end(trial, timeout=60.0)
+    steps = int(ended["steps"])
     assert ended["outcome"] == "completed" and int(ended["missed_deadlines"]) <= 1
+    valves = collector.messages[contract.VALVES]
+    assert wait_for(lambda: len(valves) == steps + 1, 10.0)
+    # The killed controller answered a step or more (how many depends on when the kill
+    # landed), the plant held the valves once, and from then on every step is the
+    # replacement's: it answered the plant's current step, not the trial from step 0.
+    took_over = next(k for k, m in enumerate(valves) if list(m.position) == [1.0] * 6)
+    assert took_over < steps // 2
+    assert all(list(m.position) == [1.0] * 6 for m in valves[took_over:])
     replacement = [m for m in collector.messages[contract.VALVE_CMD]
                    if m.header.frame_id == "all_open"]
-    assert len(replacement) >= int(ended["steps"]) - 3, "the restarted controller fell behind"
-    valves = collector.messages[contract.VALVES]
-    assert wait_for(lambda: len(valves) == int(ended["steps"]) + 1, 10.0)
-    assert all(list(m.position) == [1.0] * 6 for m in valves[3:])
+    assert len(replacement) >= steps - took_over, "the restarted controller fell behind"
 
 
 def test_an_invalid_controller_parameter_stops_the_node_with_its_name(launch):

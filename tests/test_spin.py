@@ -1,6 +1,7 @@
 """How our nodes spin (``node_support.BatchedSpin``), against a real remote node."""
 from __future__ import annotations
 
+import threading
 import time
 
 import rclpy
@@ -36,6 +37,28 @@ def test_a_readers_match_is_taken_and_does_not_keep_the_spin_awake(launch, domai
         idle = (time.monotonic() - started) / 0.1  # the wakes of waits that run out
         assert wakes < 2 * idle + 20, \
             f"{wakes} wakes from the plant's start to a second after its match"
+    finally:
+        spin.shutdown()
+        node.destroy_node()
+        context.try_shutdown()
+
+
+def test_a_triggered_guard_condition_wakes_the_spin_at_once(domain_id):
+    """How a stop signal reaches a node's wait (``node_support._wake_on_stop_signals``):
+    a thread triggers a guard condition while the wait runs, and the wait returns."""
+    context = Context()
+    rclpy.init(args=[], context=context, domain_id=domain_id)
+    node = rclpy.create_node("spun", context=context)
+    called = []
+    guard = node.create_guard_condition(lambda: called.append(True))
+    spin = BatchedSpin(node, others_every=60.0)
+    try:
+        spin(0.0)  # the executor's first pass, which any wait may take
+        timer = threading.Timer(0.2, guard.trigger)
+        timer.start()
+        started = time.monotonic()
+        spin(30.0)
+        assert time.monotonic() - started < 15.0 and called
     finally:
         spin.shutdown()
         node.destroy_node()

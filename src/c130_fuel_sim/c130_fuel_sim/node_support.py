@@ -12,6 +12,7 @@ import atexit
 import os
 import signal
 import sys
+import threading
 import time
 from contextlib import ExitStack
 from typing import Any, Callable, NoReturn
@@ -19,8 +20,8 @@ from typing import Any, Callable, NoReturn
 import rclpy
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 SetParametersResult)
-from rclpy.exceptions import (InvalidParameterTypeException, InvalidParameterValueException,
-                              ParameterException)
+from rclpy.exceptions import (InvalidHandle, InvalidParameterTypeException,
+                              InvalidParameterValueException, ParameterException)
 from rclpy.duration import Duration
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
@@ -196,8 +197,8 @@ class BatchedSpin:
     readers (with the readers' events), services, clients and timers; every message queued
     on a reader, every request and every response taken at once and handed to its
     callback or future; a ready timer or reader event (a match, an incompatible QoS), and
-    every ``others_every`` seconds anything else (the writers' events, guard conditions),
-    through rclpy's executor. The executor builds a wait set of every entity and takes one
+    every ``others_every`` seconds anything else (the writers' events), through rclpy's
+    executor; a triggered guard condition wakes the wait, and its callback runs at once. The executor builds a wait set of every entity and takes one
     message per reader per wait, through tasks and generators (a response's future
     completes one pass after it is taken): for nodes that wake for every message of a
     lockstep graph that was most of their CPU, and a service call took 3-4 ms
@@ -240,16 +241,19 @@ class BatchedSpin:
         services = [service for node in nodes for service in node.services]
         clients = [client for node in nodes for client in node.clients]
         timers = [timer for node in nodes for timer in node.timers]
+        guards = [guard for node in nodes for guard in node.guards]
         events = [handler._EventHandler__event  # the handle: see the class's docstring
                   for reader in readers for handler in reader.event_handlers]
-        wait_set = _rclpy.WaitSet(len(readers), 0, len(timers), len(clients), len(services),
-                                  len(events), self.context.handle)
+        wait_set = _rclpy.WaitSet(len(readers), len(guards), len(timers), len(clients),
+                                  len(services), len(events), self.context.handle)
         with ExitStack() as in_use:  # no entity is destroyed while it is waited on
-            for handle in (*(e.handle for e in (*readers, *services, *clients, *timers)),
-                           *events):
+            for handle in (*(e.handle for e in (*readers, *services, *clients, *timers,
+                                                *guards)), *events):
                 in_use.enter_context(handle)
             for reader in readers:
                 wait_set.add_subscription(reader.handle)
+            for guard in guards:
+                wait_set.add_guard_condition(guard.handle)
             for service in services:
                 wait_set.add_service(service.handle)
             for client in clients:
@@ -271,6 +275,10 @@ class BatchedSpin:
                 if client.handle.pointer in ready_clients:
                     _complete_requests(client)
             now = time.monotonic()
+            ready_guards = set(wait_set.get_ready_entities("guard_condition"))
+            for guard in guards:  # (the wait took the trigger: the executor will not see it)
+                if guard.handle.pointer in ready_guards and guard.callback is not None:
+                    guard.callback()
             if (wait_set.get_ready_entities("timer")
                     or any(wait_set.is_ready("event", i) for i in event_indices)
                     or now - self.others_at >= self.others_every):
@@ -331,6 +339,7 @@ def run_node(make_node: Callable[[], Node], name: str, args=None,
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.append(True))
     node = build_node(make_node, name)
+    _wake_on_stop_signals(node)
     spin = BatchedSpin(node, batch_every=batch_every)
     try:
         while not stop:
@@ -342,6 +351,25 @@ def run_node(make_node: Callable[[], Node], name: str, args=None,
         node.destroy_node()
         rclpy.try_shutdown()
     _end_process()
+
+
+def _wake_on_stop_signals(node: Node) -> None:
+    """A stop signal wakes the node's wait at once. Its Python handler runs only when the
+    wait returns, up to its timeout (0.1 s) later, and every stop (a graph's shutdown, a
+    change of controller) waited for that: the signal's byte on the wakeup fd is relayed
+    by a thread to a guard condition in the wait."""
+    woken, wake = os.pipe()
+    os.set_blocking(wake, False)
+    signal.set_wakeup_fd(wake)
+    guard = node.create_guard_condition(lambda: None)
+
+    def relay() -> None:
+        while os.read(woken, 1):
+            try:
+                guard.trigger()
+            except InvalidHandle:  # the node is gone: nothing left to wake
+                return
+    threading.Thread(target=relay, name="stop_signals", daemon=True).start()
 
 
 def _end_process() -> NoReturn:
