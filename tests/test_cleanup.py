@@ -1,9 +1,11 @@
 """An interrupted test leaves no node behind: however a test that starts nodes and a
 campaign ends (its command's timeout, Ctrl-C, or the runner killed outright), no c130_
 process survives it. The test under test runs in a pytest of its own, with a marker in
-its environment that every process it starts inherits."""
+its environment that every process it starts inherits. Children stop side by side, and a
+killed one leaves no shared memory behind."""
 from __future__ import annotations
 
+import fcntl
 import os
 import signal
 import subprocess
@@ -143,3 +145,31 @@ def test_a_child_interrupted_before_it_is_stopped_gets_one_sigint(tmp_path):
     assert wait_for(lambda: path.with_suffix(".got").exists(), 30.0)
     assert child.stop() == 0
     assert path.read_text().split()[0] == "1"
+
+
+def held_segments() -> set[Path]:
+    """Fast DDS's shared-memory segment locks in /dev/shm that a live process holds."""
+    held = set()
+    for lock in Path("/dev/shm").glob("fastrtps_*_el"):
+        try:
+            with open(lock, "ab") as stream:
+                fcntl.flock(stream, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            held.add(lock)
+        except OSError:  # gone meanwhile
+            pass
+    return held
+
+
+def test_a_node_killed_by_a_signal_leaves_no_shared_memory_behind(launch):
+    """A participant removes its segment when it is destroyed; a killed one cannot, and its
+    0.5 MB of RAM would stay in /dev/shm for good (each run of these tests left ~60)."""
+    before = held_segments()
+    node = launch("c130_fuel_sim", "plant")
+    assert wait_for(lambda: held_segments() - before, 30.0), "the node holds no segment"
+    its_own = held_segments() - before
+    os.killpg(node.proc.pid, signal.SIGKILL)
+    assert node.stop() == -signal.SIGKILL
+    left = [path for lock in its_own for path in (lock, lock.with_name(lock.name[:-3]))
+            if path.exists()]
+    assert not left

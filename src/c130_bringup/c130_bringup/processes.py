@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import ctypes
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -81,7 +82,23 @@ def stop(proc: subprocess.Popen, grace: float = 5.0, sent=()) -> int:
         os.killpg(proc.pid, signal.SIGKILL)
     except ProcessLookupError:
         pass
+    if code < 0:  # died of a signal: what its middleware had in /dev/shm stays there
+        remove_zombie_shared_memory()
     return code
+
+
+def remove_zombie_shared_memory() -> None:
+    """Remove Fast DDS's shared-memory files that no live process holds. A participant
+    keeps ~0.5 MB of RAM in /dev/shm and removes it when it is destroyed; one killed (by
+    SIGKILL, or any signal it does not handle) leaves it there for good: a run of our
+    tests, which kill nodes on purpose, left ~30 such segments, and a machine's
+    /dev/shm fills up over runs (a container's default is 64 MB). ``fastdds shm clean``
+    (in the Fast DDS wheel) removes exactly the files whose locks nobody holds, which is
+    harmless to running nodes."""
+    fastdds = shutil.which("fastdds")
+    if fastdds is not None:
+        subprocess.run([fastdds, "shm", "clean"], stdout=subprocess.DEVNULL,
+                       stderr=subprocess.DEVNULL, timeout=60, check=False)
 
 
 def run(argv, timeout: float, env: dict[str, str] | None = None,
