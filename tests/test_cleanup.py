@@ -163,7 +163,7 @@ def held_segments() -> set[Path]:
 
 def test_a_node_killed_by_a_signal_leaves_no_shared_memory_behind(launch):
     """A participant removes its segment when it is destroyed; a killed one cannot, and its
-    0.5 MB of RAM would stay in /dev/shm for good (each run of these tests left 8)."""
+    0.5 MB of RAM would stay in /dev/shm for good (each run of these tests left 5)."""
     before = held_segments()
     node = launch("c130_fuel_sim", "plant")
     assert wait_for(lambda: held_segments() - before, 30.0), "the node holds no segment"

@@ -91,7 +91,7 @@ def remove_zombie_shared_memory() -> None:
     """Remove Fast DDS's shared-memory files that no live process holds. A participant
     keeps ~0.5 MB of RAM in /dev/shm and removes it when it is destroyed; one killed (by
     SIGKILL, or any signal it does not handle) leaves it there for good: a run of our
-    tests, which kill nodes on purpose, left 8 such segments, and a machine's /dev/shm
+    tests, which kill nodes on purpose, left 5 such segments, and a machine's /dev/shm
     fills up over runs (a container's default is 64 MB). ``fastdds shm clean``
     (in the Fast DDS wheel) removes exactly the files whose locks nobody holds, which is
     harmless to running nodes."""
