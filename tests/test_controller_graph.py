@@ -30,14 +30,20 @@ def in_process(kind, fault, plant_seed):
     return simulate(registry.build(kind), model.Leak(fault), plant_seed=plant_seed).true_levels
 
 
-def launch_controller(launch, collector, kind, params=None):
+def launch_controller(launch, client, collector, kind, params=None):
     """Start a controller node and wait until the collector has matched its command and
-    decision publishers."""
+    decision publishers, and its writers have matched every reader of those topics (it
+    says so on /diagnostics): the plant's command reader is volatile, so a command sent
+    before the writer's side of the match is lost, and the plant waits out its timeout
+    (seen in CI: a missed deadline at a trial's first step)."""
     before = dict(collector.matched)
     node = launch("c130_ftc_controllers", kind, params)
-    assert wait_for(lambda: all(collector.matched[topic] > before[topic]
-                                for topic in (contract.VALVE_CMD, contract.DECISIONS)),
-                    20.0), kind
+    topics = (contract.VALVE_CMD, contract.DECISIONS)
+    assert wait_for(lambda: all(collector.matched[t] > before[t] for t in topics), 20.0), kind
+    readers = [len(client.get_subscriptions_info_by_topic(t)) for t in topics]
+    assert wait_for(lambda: all(n >= want for n, want in
+                                zip(client.controller_readers(node.proc.pid), readers)),
+                    20.0), (kind, client.controller_readers(node.proc.pid), readers)
     return node
 
 
@@ -49,7 +55,7 @@ def decisions_of(collector, kind):
 def test_each_controller_closes_the_loop_for_every_fault(launch, session, kind):
     client = start_plant(launch, session)
     collector = session.add(Collector, durable=True)
-    launch_controller(launch, collector, kind)
+    launch_controller(launch, client, collector, kind)
     for fault in ALL_FAULTS:
         trial = int(client.start_trial()["trial"])
         ended = client.wait_trial_end(trial, timeout=60.0)
@@ -70,7 +76,7 @@ def test_each_controller_closes_the_loop_for_every_fault(launch, session, kind):
 
 def test_a_slow_controller_never_blocks_the_plant_in_lockstep(launch, session):
     client = start_plant(launch, session, command_timeout=0.02)
-    launch_controller(launch, session.add(Collector), "mpc", {"horizon": 3})
+    launch_controller(launch, client, session.add(Collector), "mpc", {"horizon": 3})
     trial = int(client.start_trial()["trial"])
     ended = client.wait_trial_end(trial, timeout=120.0)
     assert ended["outcome"] == "completed" and int(ended["missed_deadlines"]) > 0
@@ -80,7 +86,7 @@ def test_in_realtime_a_slow_controller_answers_the_newest_measurement(launch, se
     # 100 steps a second: a step every 10 ms, under the 17-106 ms of an N = 3 decision
     client = start_plant(launch, session, mode="realtime", rate=100.0)
     collector = session.add(Collector, durable=True)
-    launch_controller(launch, collector, "mpc", {"horizon": 3})
+    launch_controller(launch, client, collector, "mpc", {"horizon": 3})
     # A realtime plant waits for nobody: the controller's readers must be in the graph
     # first (a diagnosis it got only after this 0.3 s trial would leave it nothing to answer)
     assert wait_for(lambda: all(any(info.node_name == "mpc" for info in
@@ -108,7 +114,7 @@ def test_a_controller_started_before_the_plant_picks_up(launch, session):
 def test_a_controller_restarted_mid_trial_picks_up_where_the_plant_is(launch, session):
     client = start_plant(launch, session, command_timeout=5.0)
     collector = session.add(Collector, durable=True)
-    slow = launch_controller(launch, collector, "mpc", {"horizon": 3})
+    slow = launch_controller(launch, client, collector, "mpc", {"horizon": 3})
     killed = []
 
     def kill_at_first_command(msg):  # mid-decision on step 1, whatever the load
@@ -120,7 +126,7 @@ def test_a_controller_restarted_mid_trial_picks_up_where_the_plant_is(launch, se
     trial = int(client.start_trial()["trial"])
     assert wait_for(lambda: bool(killed), 60.0)
     slow.proc.wait()
-    launch_controller(launch, collector, "all_open")
+    launch_controller(launch, client, collector, "all_open")
     ended = client.wait_trial_end(trial, timeout=60.0)
     steps = int(ended["steps"])
     assert ended["outcome"] == "completed" and int(ended["missed_deadlines"]) <= 1

@@ -17,7 +17,7 @@ def test_a_controller_on_the_estimates_closes_the_loop_exactly_as_in_process(lau
     collector = session.add(Collector, topics=(contract.DECISIONS, contract.VALVE_CMD,
                                                contract.ESTIMATED_LEVELS))
     launch("c130_ftc_controllers", "estimator", {"sensor_noise_sigma": noise.sigma})
-    launch_controller(launch, collector, "mpc",
+    launch_controller(launch, client, collector, "mpc",
                       {"measurement_topic": contract.ESTIMATED_LEVELS})
     for fault in (0, 1, 2):
         trial = int(client.start_trial()["trial"])
