@@ -32,7 +32,7 @@ def in_process(kind: str, trials: int, **params) -> dict:
     times, evaluations, startup = [], [], []
     started = time.perf_counter()
     for trial in range(trials):
-        run = simulate(registry.build(kind, **params), model.Leak(trial % 7), plant_seed=trial)
+        run = simulate(registry.build(kind, **params), model.paper_scenario(trial % 7), plant_seed=trial)
         startup.append(run.decision_ms[0])
         times.extend(run.decision_ms[1:])
         evaluations.extend(d.model_evaluations for d in run.decisions)
@@ -46,13 +46,13 @@ def in_process(kind: str, trials: int, **params) -> dict:
 def mpc_horizons(decisions_per_horizon=(20, 10, 5, 1)) -> dict:
     """One MPC decision at horizon N = 1..4 from states of a leak trial: its time, model
     evaluations and peak memory (tracemalloc: numpy's buffers included)."""
-    states = simulate(registry.build("mpc"), model.Leak(2)).true_levels
+    states = simulate(registry.build("mpc"), "leak T2").true_levels
     figures = {}
     for horizon, count in enumerate(decisions_per_horizon, start=1):
         config, times, spent = MpcConfig(horizon=horizon), [], []
         tracemalloc.start()
         for levels in states[:count]:
-            predict = PredictionModel(model.Leak(2))
+            predict = PredictionModel(model.parse("leak T2"))
             started = time.perf_counter()
             plan(levels, predict, config, np.random.default_rng(0))
             times.append((time.perf_counter() - started) * 1e3)

@@ -47,8 +47,14 @@ class LearnedPolicy(Controller):
         self.weights = weights
         super().__init__(**common)
 
+    def refusal(self, scenario):
+        if scenario.paper_dynamics:
+            return ""
+        return (f"learned_policy observes the paper's faults (C130Fuel-v0) and cannot be "
+                f"told {str(scenario)!r}")
+
     def choose(self, measured):
-        return act(self.weights, observation(measured, self.predict.leak.fault))
+        return act(self.weights, observation(measured, self.predict.scenario))
 
 
 SPEC = ControllerSpec(

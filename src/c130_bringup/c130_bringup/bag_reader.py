@@ -98,10 +98,26 @@ class RecordedTrial:
     the bag holds no decision for that step."""
     controller_errors: list[str] = field(default_factory=list)
     """Why the controller refused this trial, if it did (its /diagnostics statuses)."""
+    diagnoses: list[dict[str, str]] = field(default_factory=list)
+    """The /fuel/diagnosis statuses of its scenario, in the order they were recorded (one
+    from an oracle; a diagnoser may revise)."""
+
+    @property
+    def scenario(self) -> str:
+        """The trial's true scenario, canonical (a bag of an earlier version names the
+        paper's fault number: its leak)."""
+        return str(protocol.scenario_of(self.ended or self.started))
+
+    @property
+    def diagnosed(self) -> str:
+        """The last diagnosis of its scenario, canonical ('' if the bag holds none)."""
+        if not self.diagnoses:
+            return ""
+        return str(protocol.scenario_of(self.diagnoses[-1], "effective_step"))
 
 
 TRIAL_TOPICS = (protocol.TRIAL_EVENTS, protocol.TRUE_LEVELS, protocol.DECISIONS,
-                protocol.DIAGNOSTICS)
+                protocol.DIAGNOSTICS, protocol.DIAGNOSIS)
 
 
 def recorded_trials(bag: Bag) -> list[RecordedTrial]:
@@ -110,7 +126,8 @@ def recorded_trials(bag: Bag) -> list[RecordedTrial]:
     levels: dict[int, dict[int, np.ndarray]] = {}
     decisions: dict[int, np.ndarray] = {}
     errors: dict[tuple[str, int], list[str]] = {}
-    ended: Counter[int] = Counter()
+    diagnoses: dict[int, list[dict[str, str]]] = {}
+    ended: Counter[tuple[str, int]] = Counter()
     for item in bag.messages(TRIAL_TOPICS):
         msg = item.message
         if item.topic == protocol.TRUE_LEVELS:
@@ -121,6 +138,10 @@ def recorded_trials(bag: Bag) -> list[RecordedTrial]:
         elif item.topic == protocol.DECISIONS:
             decisions[protocol.stamp_ns(msg.header.stamp)] = \
                 protocol.read_channels(msg, protocol.DECISION_CHANNELS)
+        elif item.topic == protocol.DIAGNOSIS:
+            values = protocol.find_status(msg, protocol.DIAGNOSIS_STATUS)
+            if values is not None and "scenario_id" in values:
+                diagnoses.setdefault(int(values["scenario_id"]), []).append(values)
         elif item.topic == protocol.DIAGNOSTICS:
             values = protocol.find_status(msg, protocol.CONTROLLER_STATUS)
             if values is not None and "trial" in values:
@@ -131,12 +152,15 @@ def recorded_trials(bag: Bag) -> list[RecordedTrial]:
             values = protocol.find_status(msg, protocol.TRIAL_STATUS)
             if values is None:
                 continue
-            number = int(values["trial"])
+            number, run = int(values["trial"]), values.get("run", "")
             if values[""] == protocol.TRIAL_STARTED:
                 trials.setdefault(number, RecordedTrial(number, values))
             elif values[""] == protocol.TRIAL_ENDED:
-                ended[number] += 1
-                if number in trials and trials[number].ended is None:
+                # by run too: a trial the plant ends only when the next run's first trial
+                # starts (one its controller refused) has its end in the next run's bag
+                ended[(run, number)] += 1
+                if (number in trials and trials[number].ended is None
+                        and trials[number].started.get("run", "") == run):
                     trials[number].ended = values
     for number, trial in trials.items():
         series = levels.get(number, {})
@@ -144,6 +168,7 @@ def recorded_trials(bag: Bag) -> list[RecordedTrial]:
         trial.true_levels = np.array([series[s] for s in trial.stamps]).reshape(-1, model.N_TANKS)
         trial.decisions = np.array([decisions.get(int(s), np.full(3, np.nan))
                                     for s in trial.stamps[:-1]]).reshape(-1, 3)
-        trial.ended_count = ended[number]
+        trial.ended_count = ended[(trial.started.get("run", ""), number)]
         trial.controller_errors = errors.get((trial.started.get("run", ""), number), [])
+        trial.diagnoses = diagnoses.get(int(trial.started.get("scenario_id", -1)), [])
     return [trials[n] for n in sorted(trials)]

@@ -3,6 +3,7 @@ controller and recorder as separate processes, each started through ``ros2 run .
 --ros-args --params-file ...``.
 
     ros2 run c130_bringup bringup --controller mpc --fault 2 --noise 0.05 --bag runs/one
+    ros2 run c130_bringup bringup --controller mpc --fault "pump_failure T1 + leak T4"
 
 It prints the trial's metrics and exits non-zero if any node failed. Ctrl-C at any
 moment stops every process (SIGINT, then SIGTERM, then SIGKILL) and leaves a readable bag.
@@ -15,10 +16,11 @@ import sys
 import time
 from pathlib import Path
 
-from c130_fuel_sim import model
+from c130_fuel_sim import faults
+from c130_fuel_sim.scenarios import diagnosis_rule
 from c130_ftc_controllers import registry
 
-from .experiment import ESTIMATORS, Condition
+from .experiment import ESTIMATORS, PAPER_FAULTS, Condition
 from .graph import Graph, GraphFailed, sigterm_as_interrupt
 
 
@@ -31,8 +33,12 @@ def parse_args(argv):
                        "own (any node that speaks the topic contract)")
     parser.add_argument("--label", default="external", help="the name --command's node "
                         "goes by in the results")
-    parser.add_argument("--fault", default="random", choices=[str(f) for f in range(7)]
-                        + ["random"], help="0 no leak, 1-6 T1 T2 TLA TRA T3 T4, or random")
+    parser.add_argument("--fault", default="random", help="the scenario: a paper fault "
+                        "number (0 none, 1-6 a leak in T1 T2 TLA TRA T3 T4), a scenario "
+                        "string such as 'pump_failure T1 + leak T4 onset=5', or random (one "
+                        "of the paper's seven)")
+    parser.add_argument("--diagnosed-fault", default="truth", help="what the controller is "
+                        "told: truth, neighbour, nominal, or a scenario")
     parser.add_argument("--noise", type=float, default=0.0, help="noise sigma")
     parser.add_argument("--noise-mode", choices=("sensor", "process"), default="sensor")
     parser.add_argument("--density", type=float, default=None,
@@ -63,6 +69,12 @@ def parse_args(argv):
     if not low <= args.dt <= high:
         parser.error(f"--dt must be in [{low}, {high}]")
     args.density = density
+    try:
+        args.faults = list(PAPER_FAULTS) if args.fault == "random" else [
+            faults.canonical(args.fault)]
+        args.diagnosed_fault = diagnosis_rule(args.diagnosed_fault)
+    except faults.FaultError as err:
+        parser.error(str(err))
     return args
 
 
@@ -71,10 +83,10 @@ def main(argv=None):
     run_dir = Path(args.bag).parent if args.bag else \
         Path("runs") / time.strftime(f"bringup-%Y%m%d-%H%M%S-{args.controller}")
     condition = Condition(0, args.controller, args.noise, args.noise_mode, args.density, 1,
-                          dt=args.dt, command=args.command or "", estimator=args.estimator)
-    faults = list(range(7)) if args.fault == "random" else [int(args.fault)]
+                          dt=args.dt, command=args.command or "", estimator=args.estimator,
+                          diagnosed_fault=args.diagnosed_fault)
     domain_id = int(os.environ.get("ROS_DOMAIN_ID", "0"))
-    graph = Graph(condition, run_dir, domain_id, args.seed, faults,
+    graph = Graph(condition, run_dir, domain_id, args.seed, args.faults,
                   "random" if args.fault == "random" else "sequential",
                   params_file=args.params, bag=args.bag)
     result, error = None, ""
@@ -92,11 +104,11 @@ def main(argv=None):
     if result is None:
         print(f"bringup: {error}", file=sys.stderr)
         sys.exit(1)
-    tank = model.Leak(result.fault).tank
-    print(f"trial {result.trial}: {args.controller}, fault {result.fault} ({tank}), seed "
+    print(f"trial {result.trial}: {args.controller}, {result.fault}, seed "
           f"{result.seed}, noise {args.noise} ({args.noise_mode}), density {args.density}: "
           f"{result.steps} steps, max imbalance {result.max_imbalance:.2f}, total imbalance "
-          f"{result.total_imbalance:.2f}, missed deadlines {result.missed_deadlines}, "
+          f"{result.total_imbalance:.2f}, stranded fuel {result.stranded_fuel:.2f}, "
+          f"missed deadlines {result.missed_deadlines}, "
           f"{result.outcome}{' (' + result.reason + ')' if result.reason else ''}")
     print(f"bag: {graph.bag}")
     sys.exit(0 if result.outcome == "completed" and not graph.died else 1)

@@ -27,20 +27,23 @@ from pathlib import Path
 import numpy as np
 
 from c130_fuel_sim import metrics
+from c130_fuel_sim.scenarios import diagnosis_rule
 
 from .bag_reader import Bag, RecordedTrial, recorded_trials
 from .experiment import identity_changes
 from .results import Condition, Trial
 
 TRIAL_COLUMNS = ("condition", "controller", "noise", "noise_mode", "density", "epsilon",
-                 "trial", "seed", "fault", "steps", "max_imbalance", "total_imbalance",
+                 "trial", "seed", "fault", "diagnosed", "steps", "max_imbalance",
+                 "total_imbalance", "stranded_fuel",
                  "missed_deadlines", "mean_decision_ms", "evaluations_per_step",
                  "mean_response_ms", "max_response_ms", "outcome", "excluded")
 SUMMARY_COLUMNS = ("condition", "controller", "noise", "noise_mode", "density", "epsilon",
                    "estimator", "detection_delay", "diagnosed_fault",
                    "planned", "trials", "excluded", "excluded_reasons", "max_imbalance_mean",
                    "max_imbalance_ci_low", "max_imbalance_ci_high", "total_imbalance_mean",
-                   "total_imbalance_ci_low", "total_imbalance_ci_high", "mean_decision_ms",
+                   "total_imbalance_ci_low", "total_imbalance_ci_high", "stranded_fuel_mean",
+                   "stranded_fuel_ci_low", "stranded_fuel_ci_high", "mean_decision_ms",
                    "evaluations_per_step", "mean_response_ms", "max_response_ms")
 #: The identity fields every condition of one report must share.
 CAMPAIGN_FIELDS = ("seed", "faults", "fault_draw", "transport", "version")
@@ -120,7 +123,7 @@ def read_condition(condition_dir: Path) -> tuple[Condition, dict]:
                           infos[0]["identity_digest"], [],
                           estimator=info.get("estimator", "none"),
                           detection_delay=int(info.get("detection_delay", 0)),
-                          diagnosed_fault=int(info.get("diagnosed_fault", -1)))
+                          diagnosed_fault=diagnosis_rule(infos[0].get("diagnosed_fault", "-1")))
     failures = _graph_failures(condition_dir)
     for _, bag in opened:
         for recorded in recorded_trials(bag):
@@ -133,14 +136,15 @@ def _trial(condition: Condition, recorded: RecordedTrial, graph_reason: str) -> 
     outcome, excluded = exclusion(recorded, graph_reason)
     fields = recorded.ended or recorded.started
     series = metrics.imbalance_series(recorded.true_levels)
+    stranded = metrics.stranded_fuel(recorded.true_levels)
     spent = recorded.decisions[~np.isnan(recorded.decisions).any(axis=1)]
     responses = np.array([float(ms) for ms in fields.get("response_ms", "").split()])
     return Trial(
         condition.name, condition.controller, condition.noise, condition.noise_mode,
         condition.density, condition.epsilon, recorded.number, int(fields["seed"]),
-        int(fields["fault"]), int(fields["steps"]),
+        recorded.scenario, recorded.diagnosed, int(fields["steps"]),
         metrics.max_imbalance(series) if len(series) else float("nan"),
-        metrics.total_imbalance(series) if len(series) else float("nan"),
+        metrics.total_imbalance(series) if len(series) else float("nan"), stranded,
         int(fields["missed_deadlines"]),
         float(spent[:, 1].mean()) if len(spent) else float("nan"),
         float(spent[:, 2].mean()) if len(spent) else float("nan"),
@@ -160,7 +164,7 @@ def summarize(condition: Condition) -> dict:
            "trials": len(counted), "excluded": len(condition.trials) - len(counted),
            "excluded_reasons": "; ".join(f"{reason}: {n}" for reason, n in
                                          sorted(condition.exclusions().items()))}
-    for metric in ("max_imbalance", "total_imbalance"):
+    for metric in ("max_imbalance", "total_imbalance", "stranded_fuel"):
         mean, low, high = metrics.mean_ci95([getattr(t, metric) for t in counted])
         row |= {f"{metric}_mean": mean, f"{metric}_ci_low": low, f"{metric}_ci_high": high}
     for cost in ("mean_decision_ms", "evaluations_per_step", "mean_response_ms"):

@@ -4,13 +4,14 @@ and the fault set. Every mistake in the file is one ConfigError naming its place
 
     trials: 30              # per condition (a condition may override it)
     seed: 0                 # master seed
-    faults: [0, 1, 2, 3, 4, 5, 6]
+    faults: [0, 1, 2, "pump_failure T1", "leak T2 F=16 onset=5"]   # paper numbers, scenarios
     fault_draw: random      # random (per trial) or sequential (in order, cycling)
     conditions:
       - {controller: mpc, noise: 0.05, noise_mode: sensor, density: 0.5}
       - {controller: online_rl, noise: 0.0, density: 0.2, epsilon: 0.2, trials: 10}
       - {controller: mpc, dt: 0.5}   # dt: the plant's and the controller's, always both
       - {controller: mpc, noise: 0.1, estimator: kalman}   # MPC acts on the filter's estimate
+      - {controller: mpc, diagnosed_fault: nominal}   # told the faults, not their magnitudes
 
 Every condition of a campaign sees the same seeds, so the same fault sequence and the same
 plant noise draws (common random numbers): differences between conditions are the
@@ -27,9 +28,11 @@ from pathlib import Path
 
 import yaml
 
+from c130_fuel_sim import faults as fault_strings
 from c130_fuel_sim import parameters, protocol
 from c130_fuel_sim.plant import NOISE_MODES
-from c130_fuel_sim.scenarios import FaultDraw
+from c130_fuel_sim.scenarios import (NEIGHBOUR_DIAGNOSIS, NOMINAL_DIAGNOSIS, TRUE_DIAGNOSIS,
+                                     FaultDraw, diagnosis_rule)
 from c130_ftc_controllers import registry
 from c130_ftc_controllers.estimator import ESTIMATOR
 
@@ -82,9 +85,11 @@ class Condition:
     """The shell-style command that starts the controller: any node that speaks the topic
     contract (``controller`` is then its label). Empty: the named controller."""
     detection_delay: int = 0
-    """Steps from the leak's onset to the diagnosis reaching the controller."""
-    diagnosed_fault: int = -1
-    """The fault the diagnosis names: -1 the true one, -2 its neighbour's, 0-6 this one."""
+    """Steps from each fault's onset to the diagnosis reaching the controller."""
+    diagnosed_fault: int | str = TRUE_DIAGNOSIS
+    """What the diagnosis names (``scenarios.diagnosis_rule``): -1 the truth, -2 its
+    neighbour's, ``nominal`` its default magnitudes, a paper number 0-6 or a canonical
+    scenario string: this one."""
     estimator: str = "none"
     """``ESTIMATORS``: what the controller's measurements go through first."""
 
@@ -97,8 +102,8 @@ class Condition:
         extra = "".join(f"_{key}{_name_part(value)}" for key, value in self.params)
         step = f"_dt{self.dt:g}" if self.dt != 1.0 else ""
         step += f"_delay{self.detection_delay}" if self.detection_delay else ""
-        step += {-1: "", -2: "_diagnosedneighbour"}.get(self.diagnosed_fault,
-                                                        f"_diagnosed{self.diagnosed_fault}")
+        step += {TRUE_DIAGNOSIS: "", NEIGHBOUR_DIAGNOSIS: "_diagnosedneighbour"}.get(
+            self.diagnosed_fault, f"_diagnosed{_name_part(self.diagnosed_fault)}")
         step += f"_{self.estimator}" if self.estimator != "none" else ""
         return (f"{self.index:02d}_{self.controller}_sigma{self.noise:g}_{self.noise_mode}"
                 f"_rho{self.density:g}{step}{extra}")
@@ -126,7 +131,7 @@ class Condition:
                       "noise_mode": self.noise_mode, "run": self.name},
             "fault_injector": {"draw": fault_draw, "faults": list(faults), "seed": seed,
                                "detection_delay": self.detection_delay,
-                               "diagnosed_fault": self.diagnosed_fault},
+                               "diagnosed_fault": diagnosis_parameter(self.diagnosed_fault)},
         }
         if self.estimator != "none":
             nodes["estimator"] = self.estimator_params()
@@ -152,11 +157,21 @@ class Condition:
                 "estimator": self.estimator, **{key: value for key, value in self.params}}
 
 
+def diagnosis_parameter(rule) -> str:
+    """The fault injector's ``diagnosed_fault`` value for a condition's."""
+    return {TRUE_DIAGNOSIS: "truth", NEIGHBOUR_DIAGNOSIS: "neighbour"}.get(rule, str(rule))
+
+
+#: A campaign's faults when it names none: the paper's seven.
+PAPER_FAULTS = tuple(fault_strings.canonical(n) for n in range(7))
+
+
 @dataclass(frozen=True)
 class Campaign:
     conditions: tuple[Condition, ...]
     seed: int = 0
-    faults: tuple[int, ...] = tuple(range(7))
+    faults: tuple[str, ...] = PAPER_FAULTS
+    """The scenarios the trials draw from, canonical."""
     fault_draw: str = "random"
     source: str = ""
 
@@ -164,8 +179,9 @@ class Campaign:
         return condition_identity(condition, self.seed, self.faults, self.fault_draw,
                                   transport=transport)
 
-    def trial_faults(self, trials: int) -> list[int]:
-        """The fault of each trial of a condition, as its graph's fault injector draws them."""
+    def trial_faults(self, trials: int) -> list[str]:
+        """The scenario of each trial of a condition, as its graph's fault injector draws
+        them."""
         draw = FaultDraw(self.fault_draw, 0, self.faults, self.seed)
         return [draw.next() for _ in range(trials)]
 
@@ -305,11 +321,15 @@ def load_campaign(path) -> Campaign:
         fail((), "missing 'conditions'")
     trials = number(document.get("trials", 30), ("trials",), 1, 100_000, integral=True)
     seed = number(document.get("seed", 0), ("seed",), 0, 2**31 - 1, integral=True)
-    faults = document.get("faults", list(range(7)))
+    faults = document.get("faults", list(PAPER_FAULTS))
     if not isinstance(faults, list) or not faults:
-        fail(("faults",), "must be a non-empty list of faults 0-6")
+        fail(("faults",), "must be a non-empty list of faults: paper numbers 0-6 or "
+             "scenario strings such as 'pump_failure T1'")
     for i, fault in enumerate(faults):
-        number(fault, ("faults", i), 0, 6, integral=True)
+        try:
+            faults[i] = fault_strings.canonical(fault)
+        except fault_strings.FaultError as err:
+            fail(("faults", i), str(err))
     fault_draw = document.get("fault_draw", "random")
     if fault_draw not in FAULT_DRAWS:
         fail(("fault_draw",), f"{fault_draw!r} is not one of {', '.join(FAULT_DRAWS)}")
@@ -329,10 +349,14 @@ def load_campaign(path) -> Campaign:
         dt = float(number(entry.get("dt", 1.0), at + ("dt",), *registry.COMMON_DT.bounds))
         count = number(entry.get("trials", trials), at + ("trials",), 1, 100_000, integral=True)
         # what surrounds the controller: the diagnoser and the estimator
+        try:
+            diagnosis = diagnosis_rule(entry.get("diagnosed_fault", TRUE_DIAGNOSIS))
+        except ValueError as err:
+            fail(at + ("diagnosed_fault",), f"{err}; or -1 (the truth), -2 (the "
+                 f"neighbouring components), {NOMINAL_DIAGNOSIS} (the default magnitudes)")
         context = {"detection_delay": number(entry.get("detection_delay", 0),
                                                at + ("detection_delay",), 0, 100_000, True),
-                     "diagnosed_fault": number(entry.get("diagnosed_fault", -1),
-                                               at + ("diagnosed_fault",), -2, 6, True),
+                     "diagnosed_fault": diagnosis,
                      "estimator": entry.get("estimator", "none")}
         if context["estimator"] not in ESTIMATORS:
             fail(at + ("estimator",), f"{context['estimator']!r} is not one of "

@@ -72,7 +72,8 @@ class GraphFailed(RuntimeError):
 @dataclass
 class TrialResult:
     trial: int
-    fault: int
+    fault: str
+    """The scenario, canonical."""
     seed: int
     steps: int
     outcome: str            # completed | failed
@@ -80,6 +81,7 @@ class TrialResult:
     missed_deadlines: int
     max_imbalance: float
     total_imbalance: float
+    stranded_fuel: float
     restart_ms: float = float("nan")
     """Wall ms from asking for the trial to its start event (the first measurement follows
     it at once): what moving to a new trial costs."""
@@ -385,8 +387,9 @@ class Graph:
             refusal = self.client.controller_error(started.get("run", ""), trial)
             if refusal is not None:  # it will answer none of this trial's steps
                 self.client.forget_before(trial)
-                return TrialResult(trial, int(started["fault"]), int(started["seed"]), 0,
-                                   "failed", f"controller refused: {refusal}", 0,
+                return TrialResult(trial, str(contract.scenario_of(started)),
+                                   int(started["seed"]), 0, "failed",
+                                   f"controller refused: {refusal}", 0, float("nan"),
                                    float("nan"), float("nan"), restart_ms)
             try:
                 ended = self.client.wait_trial_end(trial, timeout=0.5)
@@ -402,8 +405,9 @@ class Graph:
                   "" if ended["outcome"] == "completed" else ended["outcome"])
         self.client.forget_before(trial)
         self.last_end_ns = int(ended["stamp_ns"])
-        return TrialResult(trial, int(ended["fault"]), int(ended["seed"]), int(ended["steps"]),
-                           "failed" if reason else "completed", reason,
-                           int(ended["missed_deadlines"]), float(ended["max_imbalance"]),
-                           float(ended["total_imbalance"]), restart_ms)
+        return TrialResult(trial, str(contract.scenario_of(ended)), int(ended["seed"]),
+                           int(ended["steps"]), "failed" if reason else "completed", reason,
+                           int(ended["missed_deadlines"]),
+                           *(float(ended.get(name, "nan")) for name in contract.END_METRICS),
+                           restart_ms)
 

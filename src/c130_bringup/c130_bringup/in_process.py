@@ -3,7 +3,7 @@ this process by the one in-process harness. A lockstep trial through DDS gives e
 this trajectory."""
 from __future__ import annotations
 
-from c130_fuel_sim import model, parameters
+from c130_fuel_sim import parameters
 from c130_fuel_sim.plant import NoiseSpec
 from c130_ftc_controllers import registry
 from c130_ftc_controllers.closed_loop import ClosedLoopRun, simulate
@@ -12,17 +12,17 @@ from c130_ftc_controllers.estimator import ESTIMATOR, EstimatorConfig, LevelEsti
 from .experiment import Condition
 
 
-def simulate_trial(condition: Condition, fault: int, plant_seed: int, controller_seed: int,
-                   leak_constant: float = model.DEFAULT_LEAK_CONSTANT) -> ClosedLoopRun:
-    """The graph's trial with the plant seeded ``plant_seed`` (the campaign seed plus the
-    trial number) and the controller seeded as its node seeds itself."""
+def simulate_trial(condition: Condition, scenario, plant_seed: int,
+                   controller_seed: int) -> ClosedLoopRun:
+    """The graph's trial of ``scenario`` with the plant seeded ``plant_seed`` (the campaign
+    seed plus the trial number) and the controller seeded as its node seeds itself;
+    ``closed_loop.TrialRefused`` when the controller refuses it."""
     controller = registry.build(condition.controller, seed=controller_seed,
                                 **condition.controller_params())
     estimator = None
     if condition.estimator != "none":
         values = parameters.resolve(ESTIMATOR, condition.estimator_params())
         estimator = LevelEstimator(EstimatorConfig.from_values(values, condition.dt))
-    return simulate(controller, model.Leak(fault, leak_constant),
-                    NoiseSpec(condition.noise, condition.noise_mode), plant_seed,
-                    controller_seed, condition.dt, condition.detection_delay,
+    return simulate(controller, scenario, NoiseSpec(condition.noise, condition.noise_mode),
+                    plant_seed, controller_seed, condition.dt, condition.detection_delay,
                     condition.diagnosed_fault, estimator)

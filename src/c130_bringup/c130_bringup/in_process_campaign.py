@@ -20,7 +20,7 @@ import time
 
 from mcap_ros2._dynamic import serialize_dynamic
 
-from c130_fuel_sim import metrics, model, protocol
+from c130_fuel_sim import faults, metrics, model, protocol
 from c130_fuel_sim.scenarios import FaultDraw, diagnosed
 
 from . import bag_format
@@ -29,7 +29,7 @@ from .experiment import Campaign, Condition, identity_digest
 from .in_process import simulate_trial
 
 #: Values of DiagnosticStatus.level.
-OK = 0
+OK, ERROR = 0, 2
 
 
 def _time(ns: int) -> dict:
@@ -90,12 +90,11 @@ class _Bag:
         self.writer.write(topic, message)
 
 
-def _trial_fields(condition: Condition, trial: int, seed: int, leak: model.Leak,
-                  scenario_id: int, steps: int, response_ms) -> dict:
+def _trial_fields(condition: Condition, trial: int, seed: int, scenario, scenario_id: int,
+                  steps: int, response_ms) -> dict:
     """The plant node's trial-event fields (``PlantNode._trial_fields``)."""
-    return {"run": condition.name, "trial": trial, "seed": seed, "fault": leak.fault,
-            "tank": leak.tank, "leak_constant": leak.leak_constant,
-            "onset_step": leak.onset_step, "scenario_id": scenario_id,
+    return {"run": condition.name, "trial": trial, "seed": seed,
+            **protocol.scenario_fields(scenario), "scenario_id": scenario_id,
             "noise_sigma": condition.noise, "noise_mode": condition.noise_mode,
             "mode": "lockstep", "dt": condition.dt, "steps": steps, "missed_deadlines": 0,
             "rejected_commands": 0, "response_ms": " ".join(f"{ms:.4f}" for ms in response_ms)}
@@ -115,30 +114,25 @@ def run_condition(campaign: Campaign, condition: Condition, directory,
     draw = FaultDraw(campaign.fault_draw, 0, campaign.faults, campaign.seed)
     dt, step, records = condition.dt, 0, []
     for trial in range(condition.trials):
-        leak, seed = model.Leak(draw.next()), campaign.seed + trial
+        scenario, seed = faults.parse(draw.next()), campaign.seed + trial
         step += 1 if trial else 0  # the plant never reuses a stamp
         start = step
-        told = diagnosed(leak, condition.diagnosed_fault)
-        bag.put(protocol.LEAK, status_array(0, protocol.LEAK_STATUS, f"leak in {leak.tank}"
-                                            if leak.fault else "no leak", {
-            "fault": leak.fault, "tank": leak.tank,
-            "leak_constant": repr(float(leak.leak_constant)), "onset_step": leak.onset_step,
-            "scenario_id": trial}))
+        told = diagnosed(scenario, condition.diagnosed_fault)
+        bag.put(protocol.LEAK, status_array(0, protocol.LEAK_STATUS,
+                                            *protocol.leak_status(scenario, trial)))
         bag.put(protocol.DIAGNOSIS, status_array(0, protocol.DIAGNOSIS_STATUS,
-                                                 f"diagnosed {told.tank}", {
-            "fault": told.fault, "tank": told.tank,
-            "leak_constant": repr(float(told.leak_constant)),
-            "effective_step": leak.onset_step + condition.detection_delay,
-            "scenario_id": trial}))
+                                                 *protocol.diagnosis_status(
+            told.delayed(condition.detection_delay),
+            scenario.onset_step + condition.detection_delay, trial)))
         computing = time.process_time()
-        run = simulate_trial(condition, leak.fault, seed, campaign.seed)
+        run = simulate_trial(condition, scenario, seed, campaign.seed)
         compute_s = time.process_time() - computing
         steps = len(run.valves)
         stamp = protocol.sim_time_ns(start, dt)
         bag.put(protocol.TRIAL_EVENTS, status_array(stamp, protocol.TRIAL_STATUS,
                                                     protocol.TRIAL_STARTED, _trial_fields(
-                                                        condition, trial, seed, leak, trial,
-                                                        0, [])))
+                                                        condition, trial, seed, scenario,
+                                                        trial, 0, [])))
         frame = protocol.trial_frame(trial, condition.name)
         for k in range(steps + 1):
             ns = protocol.sim_time_ns(start + k, dt)
@@ -163,19 +157,39 @@ def run_condition(campaign: Campaign, condition: Condition, directory,
                     [decision.action, run.decision_ms[k], decision.model_evaluations],
                     condition.controller))
         step = start + steps
+        fields = _trial_fields(condition, trial, seed, scenario, trial, steps, run.decision_ms)
+        if run.refused:
+            records.append(_refused(bag, condition, trial, scenario, seed, run.refused,
+                                    fields, stamp, last=trial == condition.trials - 1))
+            continue
         result = metrics.trial_metrics(run.true_levels)
         bag.put(protocol.TRIAL_EVENTS, status_array(
             protocol.sim_time_ns(step, dt), protocol.TRIAL_STATUS, protocol.TRIAL_ENDED,
-            {**_trial_fields(condition, trial, seed, leak, trial, steps, run.decision_ms),
-             "outcome": "completed", "max_imbalance": repr(result["max_imbalance"]),
-             "total_imbalance": repr(result["total_imbalance"])}))
+            {**fields, "outcome": "completed",
+             **{name: repr(result[name]) for name in protocol.END_METRICS}}))
         # No flush per trial, as the recorder does for a bag read while it grows: a
         # condition cut short is run again from scratch, and rewriting metadata.yaml at
         # each trial was a third of the bag's cost.
-        records.append({"trial": trial, "fault": leak.fault, "seed": seed, "steps": steps,
+        records.append({"trial": trial, "fault": str(scenario), "seed": seed, "steps": steps,
                         "outcome": "completed", "reason": "", "missed_deadlines": 0,
-                        "max_imbalance": result["max_imbalance"],
-                        "total_imbalance": result["total_imbalance"],
+                        **{name: result[name] for name in protocol.END_METRICS},
                         "compute_s": compute_s})
     bag.writer.finish()
     return records
+
+
+def _refused(bag: _Bag, condition: Condition, trial: int, scenario, seed: int, reason: str,
+             fields: dict, stamp: int, last: bool) -> dict:
+    """A trial the controller refused, as the graph records it: the controller's refusal
+    on /diagnostics, and the plant's end of the trial as ``aborted`` when the next trial
+    starts (none after a condition's last trial); the graph's record of it."""
+    bag.put(protocol.DIAGNOSTICS, status_array(
+        0, protocol.CONTROLLER_STATUS, reason,
+        {"trial": trial, "run": condition.name, "node": condition.controller}, level=ERROR))
+    if not last:
+        bag.put(protocol.TRIAL_EVENTS, status_array(
+            stamp, protocol.TRIAL_STATUS, protocol.TRIAL_ENDED, {**fields, "outcome": "aborted"}))
+    return {"trial": trial, "fault": str(scenario), "seed": seed, "steps": 0,
+            "outcome": "failed", "reason": f"controller refused: {reason}",
+            "missed_deadlines": 0, **{name: float("nan") for name in protocol.END_METRICS},
+            "compute_s": 0.0}

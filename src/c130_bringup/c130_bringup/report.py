@@ -22,21 +22,23 @@ def arm(condition: Condition) -> str:
 
 class Floor:
     """The limit no controller can beat, per condition: the mean over its counted trials
-    of the best achievable maximum and total imbalance for each trial's fault."""
+    (or over ``trials``) of the best achievable maximum and total imbalance for each
+    trial's scenario."""
 
     def __init__(self):
-        self._by_fault: dict[int, limit.Limit] = {}
+        self._by_scenario: dict[str, limit.Limit] = {}
 
-    def __call__(self, condition: Condition) -> dict[str, float]:
-        counted = condition.counted()
-        for fault in {t.fault for t in counted} - set(self._by_fault):
-            self._by_fault[fault] = limit.search(model.Leak(fault), FLOOR_BEAM)
+    def of(self, scenario: str) -> limit.Limit:
+        if scenario not in self._by_scenario:
+            self._by_scenario[scenario] = limit.search(scenario, FLOOR_BEAM)
+        return self._by_scenario[scenario]
+
+    def __call__(self, condition: Condition, trials=None) -> dict[str, float]:
+        counted = condition.counted() if trials is None else trials
         if not counted:
             return {"max_imbalance": float("nan"), "total_imbalance": float("nan")}
-        return {"max_imbalance": float(np.mean([self._by_fault[t.fault].max_imbalance
-                                                for t in counted])),
-                "total_imbalance": float(np.mean([self._by_fault[t.fault].total_imbalance
-                                                  for t in counted]))}
+        return {metric: float(np.mean([getattr(self.of(t.fault), metric) for t in counted]))
+                for metric in ("max_imbalance", "total_imbalance")}
 
 COLOURS = {"none": "0.55", "all_open": "tab:green", "random": "tab:brown", "mpc": "tab:red",
            "offline_rl": "tab:purple", "online_rl": "tab:blue", "neural_rl": "tab:orange",
@@ -121,7 +123,7 @@ def _sweep_figure(path: Path, sweep: dict, axis: str, title: str, floor=None) ->
 
 def _representative(condition: Condition):
     """The counted trial whose maximum imbalance is nearest the condition's median."""
-    counted = [t for t in condition.counted() if t.fault]
+    counted = [t for t in condition.counted() if t.fault != "none"]
     if not counted:
         return None
     median = np.median([t.max_imbalance for t in counted])
@@ -136,9 +138,8 @@ def _trials_figure(path: Path, chosen: dict) -> None:
         trial = chosen[kind]
         top, bottom = axes[0][column], axes[1][column]
         top.plot(trial.imbalance, color=controller_colour(kind))
-        top.set_title(f"{controller_label(kind)}\nfault {trial.fault} "
-                      f"({model.Leak(trial.fault).tank}), "
-                      f"trial {trial.trial}", fontsize=9)
+        top.set_title(f"{controller_label(kind)}\n{trial.fault}, trial {trial.trial}",
+                      fontsize=9)
         top.set_xlabel("step")
         top.set_ylabel("imbalance D" if column == 0 else "")
         top.grid(alpha=0.3)
@@ -247,14 +248,15 @@ def _diagnosis_table(pairs) -> list[str]:
     if not late:
         return []
     kinds = sorted({arm(c) for c, _ in late})
-    columns = sorted({(c.detection_delay, c.diagnosed_fault) for c, _ in late})
+    columns = sorted({(c.detection_delay, c.diagnosed_fault) for c, _ in late}, key=str)
     timely = {arm(c): (c, r) for c, r in _first_by(
         [p for p in pairs if p[0].noise == 0 and p[0].default_parameters
          and not p[0].detection_delay and p[0].diagnosed_fault == -1],
         lambda c: arm(c)).values()}
 
     def heading(delay, told):
-        what = {-1: "", -2: "neighbour blamed"}.get(told, f"told fault {told}")
+        what = {-1: "", -2: "neighbour blamed", "nominal": "default magnitudes"}.get(
+            told, f"told {told}")
         return ", ".join(filter(None, [f"delay {delay}" if delay else "", what]))
 
     lines = ["**A late or wrong diagnosis** (sigma = 0; mean maximum imbalance [95% CI]; "

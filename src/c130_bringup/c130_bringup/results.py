@@ -24,10 +24,14 @@ class Trial:
     epsilon: float | str
     trial: int
     seed: int
-    fault: int
+    fault: str
+    """The true scenario, canonical."""
+    diagnosed: str
+    """What the controller was last told of it, canonical ('' if the bag holds nothing)."""
     steps: int
     max_imbalance: float
     total_imbalance: float
+    stranded_fuel: float
     missed_deadlines: int
     mean_decision_ms: float
     """The controller's own account (/controller/decisions), NaN if it gives none."""
@@ -63,7 +67,9 @@ class Condition:
     """The campaign's word on it: complete, failed (with why), or missing."""
     estimator: str = "none"
     detection_delay: int = 0
-    diagnosed_fault: int = -1
+    diagnosed_fault: int | str = -1
+    """``scenarios.diagnosis_rule``: -1 the truth, -2 the neighbour's, ``nominal``, or a
+    scenario."""
 
     @property
     def paper_setting(self) -> bool:

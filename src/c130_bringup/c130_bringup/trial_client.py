@@ -70,18 +70,6 @@ def ros_session(domain_id: int):
         session.close()
 
 
-def _typed(name: str, value, default) -> Parameter:
-    """A parameter of the type its table's default has: YAML and Python write 0 for 0.0,
-    and a node refuses a change of type."""
-    if isinstance(default, float):
-        value = float(value)
-    elif isinstance(default, (list, tuple)) and default and isinstance(default[0], float):
-        value = [float(v) for v in value]
-    elif isinstance(default, (list, tuple)):
-        value = list(value)
-    return Parameter(name, value=value)
-
-
 class TrialClient(Node):
     """Watches the plant's streams and starts trials through the reset services."""
 
@@ -193,9 +181,9 @@ class TrialClient(Node):
         """Set ``values`` on ``node`` at once (all or none), typed as its parameter table
         declares them; TrialError saying why when the node refuses."""
         client = self.parameter_service(node, timeout)
-        defaults = {p.name: p.default for p in table}
+        by_name = {p.name: p for p in table}
         request = SetParametersAtomically.Request(parameters=[
-            _typed(name, value, defaults[name]).to_parameter_msg()
+            Parameter(name, value=by_name[name].coerce(value)).to_parameter_msg()
             for name, value in values.items()])
         result = self._call(client, request, timeout).result
         if not result.successful:

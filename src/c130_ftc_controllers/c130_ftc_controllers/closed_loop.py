@@ -2,9 +2,9 @@
 that the campaign's in-process twin, the tests and the benchmarks all run.
 
 It seeds, resets and informs the controller exactly as the controller node does over DDS
-(reset with ``trial_seed(controller seed, plant seed)``, the diagnosis effective from the
-leak's onset plus the detection delay), so a lockstep trial through the graph produces
-this trajectory value for value.
+(reset with ``trial_seed(controller seed, plant seed)``, each fault of the diagnosis
+effective from its onset plus the detection delay), so a lockstep trial through the graph
+produces this trajectory value for value.
 """
 from __future__ import annotations
 
@@ -36,23 +36,31 @@ class ClosedLoopRun:
     decisions: list[Decision]
     decision_ms: np.ndarray
     """Wall time of each ``act`` call, as the node measures it."""
+    refused: str = ""
+    """Why the controller refused the trial's diagnosed scenario (``Controller.refusal``;
+    '' if it acted): then the run holds the initial state alone, as the graph's plant
+    publishes it before the controller's refusal ends the trial."""
 
 
-def simulate(controller: Controller, leak: model.Leak, noise: NoiseSpec = NoiseSpec(),
+def simulate(controller: Controller, scenario, noise: NoiseSpec = NoiseSpec(),
              plant_seed: int = 0, controller_seed: int = 0, dt: float = 1.0,
-             detection_delay: int = 0, diagnosed_fault: int = -1,
+             detection_delay: int = 0, diagnosed_fault=-1,
              estimator: LevelEstimator | None = None) -> ClosedLoopRun:
-    """``diagnosed_fault``: -1 tells the controller the true fault, -2 its neighbour's, 0-6
-    this one (the fault injector's parameters of the same names). With an ``estimator`` the
-    controller is shown its estimate of each measurement, as the estimator node does."""
+    """One trial of ``scenario`` (a Scenario, a scenario string or a paper number).
+    ``diagnosed_fault``: -1 tells the controller the true scenario, -2 its neighbour's,
+    ``nominal`` its default magnitudes, or a scenario (the fault injector's parameters of
+    the same names). With an ``estimator`` the controller is shown its estimate of each
+    measurement, as the estimator node does. A controller that refuses the scenario takes
+    no step (``refused`` says why)."""
+    scenario = model.parse(scenario)
     controller.reset(trial_seed(controller_seed, plant_seed))
-    told = diagnosed(leak, diagnosed_fault)
-    known = model.Leak(told.fault, told.leak_constant, told.onset_step + detection_delay)
+    known = diagnosed(scenario, diagnosed_fault).delayed(detection_delay)
+    refused = controller.refusal(known)
     controller.diagnose(known)
     if estimator is not None:
         estimator.reset()
         estimator.diagnose(known)
-    plant = FuelPlant(noise=noise, dt=dt, leak=leak, seed=plant_seed)
+    plant = FuelPlant(noise=noise, dt=dt, scenario=scenario, seed=plant_seed)
     decisions, times, shown = [], [], []
 
     def policy(measured, step_index):
@@ -63,12 +71,12 @@ def simulate(controller: Controller, leak: model.Leak, noise: NoiseSpec = NoiseS
         times.append((time.perf_counter() - started) * 1e3)
         return decisions[-1].valves
 
-    run = run_trial(plant, policy)
+    run = run_trial(plant, policy, max_steps=0 if refused else 10_000)
     final = plant.measure()  # the same draw the plant node makes for its final state
     shown.append(final if estimator is None
                  else estimator.estimate(final, plant.valves, plant.step_index))
     return ClosedLoopRun(run["true_levels"], np.vstack([run["measured_levels"], final]),
-                         np.array(shown), run["valves"], decisions, np.array(times))
+                         np.array(shown), run["valves"], decisions, np.array(times), refused)
 
 
 def run_in_env(controller: Controller, env, seed: int, controller_seed: int = 0,
@@ -80,9 +88,7 @@ def run_in_env(controller: Controller, env, seed: int, controller_seed: int = 0,
     obs, info = env.reset(seed=seed, options=options)
     unwrapped = env.unwrapped
     controller.reset(trial_seed(controller_seed, seed))
-    leak = unwrapped.leak
-    controller.diagnose(model.Leak(leak.fault, leak.leak_constant, leak.onset_step
-                                   + int(unwrapped.options["detection_delay"])))
+    controller.diagnose(unwrapped.told)
     true_levels, actions, total, done = [info["true_levels"]], [], 0.0, False
     while not done:
         actions.append(controller.act(obs[:model.N_TANKS], unwrapped.plant.step_index).action)
@@ -102,4 +108,4 @@ def compile_kernels() -> None:
     from .mpc import MpcController
     from .rl import OnlineRL
     for controller in (MpcController(), OnlineRL(noise=NoiseSpec(0.05, "process"))):
-        simulate(controller, model.Leak(1), NoiseSpec(0.05, "process"))
+        simulate(controller, "leak T1", NoiseSpec(0.05, "process"))

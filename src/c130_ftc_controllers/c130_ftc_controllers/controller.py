@@ -1,10 +1,12 @@
 """What every controller shares: seeding, the diagnosis it predicts with, and the
 account of what each decision cost. The baselines live here too: they are nothing else.
 
-A controller sees only measured levels and the diagnosis. ``diagnose(leak)`` hands it a
-fault known from trial step ``leak.onset_step`` on; until then it predicts with the
-nominal model. Whenever the model it predicts with changes (the first decision of a
-trial, and each new diagnosis) it calls ``on_new_model``: where the RL controllers learn.
+A controller sees only measured levels and the diagnosis. ``diagnose(scenario)`` hands it
+a scenario whose faults are known from their onsets on (the diagnosis's steps); until a
+fault is known it predicts without it. Whenever the model it predicts with changes (the
+first decision of a trial, and each fault that becomes known) it calls ``on_new_model``:
+where the RL controllers learn. A controller that cannot act on a scenario says why in
+``refusal``, and the node (or the in-process harness) refuses the trial with that line.
 """
 from __future__ import annotations
 
@@ -44,21 +46,24 @@ class Controller:
         """The initial state, with a generator seeded from ``seed`` (an int or a sequence
         of ints, e.g. (controller seed, trial seed))."""
         self.rng = np.random.default_rng(seed)
-        self.diagnosis: model.Leak | None = None
+        self.diagnosis: model.Scenario = model.NO_FAULT
         self.predict: PredictionModel | None = None
 
-    def diagnose(self, leak: model.Leak) -> None:
-        self.diagnosis = leak
+    def diagnose(self, scenario: model.Scenario) -> None:
+        self.diagnosis = scenario
 
-    def known_fault(self, step_index: int) -> model.Leak:
-        """The fault as the controller knows it at ``step_index`` (present from now on)."""
-        if self.diagnosis is None or step_index < self.diagnosis.onset_step:
-            return model.NO_LEAK
-        return model.Leak(self.diagnosis.fault, self.diagnosis.leak_constant)
+    def refusal(self, scenario: model.Scenario) -> str:
+        """Why this controller cannot act on ``scenario`` ('' if it can)."""
+        return ""
+
+    def known_fault(self, step_index: int) -> model.Scenario:
+        """The tank and valve faults as the controller knows them at ``step_index``
+        (present from now on): what it predicts with."""
+        return self.diagnosis.actuation().known_at(step_index)
 
     def act(self, measured, step_index: int) -> Decision:
         known = self.known_fault(step_index)
-        if self.predict is None or self.predict.leak != known:
+        if self.predict is None or self.predict.scenario != known:
             self.predict = PredictionModel(known, self.dt, self.noise, self.rng)
             self.on_new_model()
             spent_before = 0  # the learning counts towards this decision

@@ -56,7 +56,7 @@ class ControllerNode(ContractNode):
         self.add_on_set_parameters_callback(self._check_combination)
         self.trial: Trial | None = None
         self.built = False  # the controller for the current trial
-        self.diagnoses: dict[int, model.Leak] = {}
+        self.diagnoses: dict[int, model.Scenario] = {}
         self.waiting: JointState | None = None
         self.last_answered_ns = -1
         self.resets = 0
@@ -122,11 +122,15 @@ class ControllerNode(ContractNode):
         if dt != trial.dt:  # its model would predict another plant: no answer is right
             trial.refused = (f"the controller's dt {dt} differs from the plant's dt "
                              f"{trial.dt}; set dt for both")
-            self.get_logger().error(f"refusing trial {trial.number}: {trial.refused}")
-            self.status_pub.publish(contract.status_array(
-                contract.sim_time(0, 1.0), contract.CONTROLLER_STATUS, trial.refused,
-                {"trial": trial.number, "run": trial.run, "node": self.get_name()},
-                level=DiagnosticStatus.ERROR))
+            self._refuse(trial)
+
+    def _refuse(self, trial: Trial) -> None:
+        """Say once, on /diagnostics, why no step of ``trial`` will be answered."""
+        self.get_logger().error(f"refusing trial {trial.number}: {trial.refused}")
+        self.status_pub.publish(contract.status_array(
+            contract.sim_time(0, 1.0), contract.CONTROLLER_STATUS, trial.refused,
+            {"trial": trial.number, "run": trial.run, "node": self.get_name()},
+            level=DiagnosticStatus.ERROR))
 
     def _reset_controller(self, seed) -> None:
         self.controller = self._build(self._values())
@@ -151,13 +155,13 @@ class ControllerNode(ContractNode):
 
     def _on_diagnosis(self, msg: DiagnosticArray) -> None:
         try:
-            leak, scenario_id = contract.parse_diagnosis(msg)
+            told, scenario_id = contract.parse_diagnosis(msg)
         except ValueError as err:
             self.get_logger().warning(f"ignored a malformed diagnosis: {err}")
             return
-        self.diagnoses = {scenario_id: leak}  # only the newest scenario can still start
+        self.diagnoses = {scenario_id: told}  # only the newest scenario can still start
         if self.built and self.trial.scenario_id == scenario_id:
-            self.controller.diagnose(leak)
+            self.controller.diagnose(told)
         self._retry_waiting()
 
     def _on_reset(self, request, response):
@@ -200,6 +204,10 @@ class ControllerNode(ContractNode):
             self._reset_controller(trial_seed(self.get_parameter("seed").value,
                                               trial.plant_seed))
             self.built = True
+            trial.refused = self.controller.refusal(self.diagnoses[trial.scenario_id])
+            if trial.refused:
+                self._refuse(trial)
+                return
         started = time.perf_counter()
         decision = self.controller.act(measured, trial.step_index(stamp_ns))
         elapsed_ms = (time.perf_counter() - started) * 1e3

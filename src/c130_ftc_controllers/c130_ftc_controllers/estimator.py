@@ -2,8 +2,11 @@
 
 What a control engineer would put between the sensors and a controller. It knows:
 
-- the model (``model.step``), the valves the plant actually applied, the diagnosis the
-  controllers get (a leak from its effective step on), and the step ``dt``;
+- the model (``model.step``), the valves the plant stepped with, the diagnosis the
+  controllers get (each fault from its effective step on: a leak or failed pump in the
+  model, stuck valves forced, and a diagnosed sensor fault in the measurement: a stuck
+  sensor is left out, so the model carries its tank's level, and a bias is taken off),
+  and the step ``dt``;
 - the initial fuel load: a trial starts with every tank full, as an aircraft knows what
   it was fuelled with, so the prior is exact (``initial_std`` 0) unless told otherwise;
 - the sensor noise model of the plant, multiplicative: ``z_i = L_i g_i`` with
@@ -79,11 +82,11 @@ class LevelEstimator:
         self.mean = model.initial_levels()
         self.cov = np.eye(model.N_TANKS) * self.config.initial_std ** 2
         self.step_index: int | None = None
-        self.diagnosis: model.Leak | None = None
+        self.diagnosis: model.Scenario = model.NO_FAULT
 
-    def diagnose(self, leak: model.Leak) -> None:
-        """The fault as the controllers know it, from ``leak.onset_step`` on."""
-        self.diagnosis = leak
+    def diagnose(self, scenario: model.Scenario) -> None:
+        """The scenario as the controllers know it, each fault from its onset on."""
+        self.diagnosis = scenario
 
     def estimate(self, measured, applied_valves, step_index: int) -> np.ndarray:
         """The levels at ``step_index`` given its measurement and the valves applied in
@@ -94,30 +97,50 @@ class LevelEstimator:
                 raise ValueError(f"step {step_index} is not after step {self.step_index}")
             for step in range(self.step_index, step_index):
                 self._predict(np.asarray(applied_valves, dtype=float), step)
-        self._correct(np.asarray(measured, dtype=float))
+        self._correct(np.asarray(measured, dtype=float), step_index)
         self.step_index = step_index
         return self.mean.copy()
 
     def _predict(self, valves: np.ndarray, step: int) -> None:
-        drain = self.diagnosis.drain(step) if self.diagnosis is not None else None
         points = self.mean + np.vstack([np.zeros(model.N_TANKS),
                                         np.eye(model.N_TANKS) * _JACOBIAN_STEP])
-        after = model.step(points, valves, drain, self.config.dt)
+        after = model.step(points, valves, self.diagnosis.effects(step), self.config.dt)
         jacobian = (after[1:] - after[0]).T / _JACOBIAN_STEP
         self.mean = after[0]
         noise = self.config.model_error_std ** 2 \
             + (self.config.process_noise_sigma * self.mean) ** 2
-        if self.diagnosis is not None and self.diagnosis.fault \
-                and step + 1 == self.diagnosis.onset_step:
-            # a late diagnosis: the tank has leaked since some unknown earlier step, so
-            # the model's belief of its level is worth nothing; the sensors say how much
-            noise[self.diagnosis.fault - 1] += self.mean[self.diagnosis.fault - 1] ** 2
+        for fault in self.diagnosis.faults:
+            if fault.kind in ("leak", "pump_failure") and step + 1 == fault.onset_step:
+                # a late diagnosis: the tank has leaked (or kept its fuel) since some
+                # unknown earlier step, so the model's belief of its level is worth
+                # nothing; the sensors say how much
+                noise[fault.index] += self.mean[fault.index] ** 2
         self.cov = jacobian @ self.cov @ jacobian.T + np.diag(noise)
 
-    def _correct(self, measured: np.ndarray) -> None:
+    def _sensed(self, measured: np.ndarray, step: int) -> tuple[np.ndarray, np.ndarray]:
+        """(the measurement with diagnosed biases taken off, which sensors to use): a
+        stuck sensor tells nothing, nor a biased one that reads 0 (its reading was cut)."""
+        used = np.ones(model.N_TANKS, dtype=bool)
+        for fault in self.diagnosis.sensing():
+            if step < fault.onset_step:
+                continue
+            if fault.kind == "sensor_stuck" or measured[fault.index] <= 0.0:
+                used[fault.index] = False
+            else:
+                measured = measured.copy()
+                measured[fault.index] -= fault.magnitude
+        return measured, used
+
+    def _correct(self, measured: np.ndarray, step: int) -> None:
+        measured, used = self._sensed(measured, step)
         sensor = np.diag(self.config.sensor_noise_sigma ** 2
                          * (self.mean ** 2 + np.diag(self.cov)))
-        gain = self.cov @ np.linalg.pinv(self.cov + sensor)
+        if used.all():
+            gain = self.cov @ np.linalg.pinv(self.cov + sensor)
+        else:  # the update from the sensors in use: K = P H' (H (P + R) H')^+ H
+            gain = np.zeros((model.N_TANKS, model.N_TANKS))
+            gain[:, used] = self.cov[:, used] @ np.linalg.pinv(
+                (self.cov + sensor)[np.ix_(used, used)])
         keep = np.eye(model.N_TANKS) - gain
         self.mean = np.maximum(self.mean + gain @ (measured - self.mean), 0.0)
         # Joseph form: stays symmetric and positive semi-definite whatever the gain

@@ -26,7 +26,7 @@ class EstimatorNode(ContractNode):
         self.filter: LevelEstimator | None = None
         self.trial: tuple[int, int, float, int] | None = None
         """((run, number), start stamp ns, dt, scenario_id) of the newest trial started."""
-        self.diagnoses: dict[int, model.Leak] = {}
+        self.diagnoses: dict[int, model.Scenario] = {}
         self.measurements: dict[int, JointState] = {}  # by stamp, waiting for their turn
         self.valves: dict[int, list[float]] = {}
         self.last_ns = -1
@@ -60,11 +60,11 @@ class EstimatorNode(ContractNode):
 
     def _on_diagnosis(self, msg: DiagnosticArray) -> None:
         try:
-            leak, scenario_id = contract.parse_diagnosis(msg)
+            told, scenario_id = contract.parse_diagnosis(msg)
         except ValueError as err:
             self._reject("diagnosis", err)
             return
-        self.diagnoses = {scenario_id: leak}
+        self.diagnoses = {scenario_id: told}
         self._advance()
 
     def _on_levels(self, msg: JointState) -> None:

@@ -92,7 +92,7 @@ def plan(levels, predict, config: MpcConfig, rng: np.random.Generator) -> int:
         i = int(np.argmin(distances))  # the first of the lowest, in breadth-first order
         if distances[i] < best_distance:
             best_distance, best_first = distances[i], int(firsts[i])
-        expand = ~model.is_terminal(children)
+        expand = ~predict.ended(children)
         frontier, first_actions = children[expand], firsts[expand]
         if len(frontier) == 0:
             break

@@ -74,10 +74,11 @@ def look_ahead(shown, fault, tally: list[int] | None = None) -> np.ndarray:
     single-state model steps it took to ``tally[0]``."""
     if tally is not None:
         tally[0] += len(shown) * len(model.ACTIONS)
-    drain = np.zeros((len(shown), model.N_TANKS))
+    effects = np.repeat(model.NOMINAL_EFFECTS[None], len(shown), axis=0)
     leaking = np.asarray(fault) > 0
-    drain[leaking, np.asarray(fault)[leaking] - 1] = 1.0 / model.DEFAULT_LEAK_CONSTANT
-    return model.step(shown[:, None, :], model.ACTIONS[None], drain[:, None, :])
+    effects[leaking, model.DRAIN, np.asarray(fault)[leaking] - 1] = \
+        1.0 / model.DEFAULT_LEAK_CONSTANT
+    return model.step(shown[:, None, :], model.ACTIONS[None], effects[:, None])
 
 
 class QNetwork:
@@ -150,6 +151,12 @@ class NeuralRL(Controller):
         self.network = network
         super().__init__(**kwargs)
 
+    def refusal(self, scenario):
+        if scenario.paper_dynamics:
+            return ""
+        return (f"neural_rl was trained on the paper's faults (none, or one leak) and does "
+                f"not act on {str(scenario)!r}")
+
     def act(self, measured, step_index: int) -> Decision:
         self.step_index = step_index
         return super().act(measured, step_index)
@@ -157,7 +164,7 @@ class NeuralRL(Controller):
     def choose(self, measured):
         after = self.predict(measured[None, :], model.ACTIONS[None])  # 64 evaluations
         sigma = self.noise.sigma if self.noise.mode == "sensor" else 0.0
-        x = features(measured[None, :], after, [self.predict.leak.fault], [sigma],
+        x = features(measured[None, :], after, [self.predict.scenario.paper_fault], [sigma],
                      [self.step_index])
         return int(np.argmax(self.network(x)[0]))  # ties: the lowest action number
 
@@ -225,7 +232,7 @@ def _play(buffer: Transition, episodes: int, policy, config: TrainingConfig,
     for _ in range(episodes):
         fault = int(rng.integers(model.N_TANKS + 1))
         sigma = float(rng.choice(config.noise_sigmas))
-        plant = FuelPlant(NoiseSpec(sigma), leak=model.Leak(fault),
+        plant = FuelPlant(NoiseSpec(sigma), scenario=model.paper_scenario(fault),
                           seed=int(rng.integers(*TRAINING_SEEDS)))
         shown = plant.measure()
         while not plant.done:
@@ -248,7 +255,7 @@ def validation_score(network: QNetwork, config: TrainingConfig, tally=None) -> f
     for sigma in config.noise_sigmas:
         for trial in range(config.validation_trials):
             fault = trial % (model.N_TANKS + 1)
-            plant = FuelPlant(NoiseSpec(sigma), leak=model.Leak(fault),
+            plant = FuelPlant(NoiseSpec(sigma), scenario=model.paper_scenario(fault),
                               seed=VALIDATION_SEED + trial)
             levels = [plant.levels.copy()]
             while not plant.done:

@@ -1,6 +1,9 @@
 """The model a controller predicts with: the plant's own ``model.step`` under the
-diagnosed fault, plus, in the authors' process-noise semantics, the same multiplicative
-noise inside the look-ahead. It counts every single-state step it takes."""
+diagnosed scenario (its tank and valve faults, present now: a stuck valve is forced in the
+look-ahead, a failed pump feeds nothing), plus, in the authors' process-noise semantics,
+the same multiplicative noise inside the look-ahead. It counts every single-state step
+it takes. Sensor faults are not in it: they change what is measured, not what happens,
+and a controller acts on the levels it is shown (the estimator corrects them)."""
 from __future__ import annotations
 
 from dataclasses import dataclass, field
@@ -13,22 +16,27 @@ from c130_fuel_sim.plant import NoiseSpec
 
 @dataclass
 class PredictionModel:
-    leak: model.Leak = model.NO_LEAK
+    scenario: model.Scenario = model.NO_FAULT
+    """The faults the controller knows of, present from now on."""
     dt: float = 1.0
     noise: NoiseSpec = field(default_factory=NoiseSpec)
     rng: np.random.Generator = field(default_factory=np.random.default_rng)
     evaluations: int = 0
 
     def __post_init__(self):
-        # A diagnosed leak is present now: the look-ahead drains it at every step. Both
-        # attributes are read by the tree backup's compiled episodes too.
-        self.drain = model.Leak(self.leak.fault, self.leak.leak_constant).drain()
+        # Both attributes are read by the tree backup's compiled episodes too.
+        self.effects = self.scenario.known_at(0).effects(0)
         self.noisy = self.noise.mode == "process" and self.noise.sigma > 0
 
     def __call__(self, levels, valves) -> np.ndarray:
         """Next levels for a batch of states and valve configurations (broadcast)."""
-        nxt = model.step(levels, valves, self.drain, self.dt)
+        nxt = model.step(levels, valves, self.effects, self.dt)
         self.evaluations += nxt.size // model.N_TANKS
         if self.noisy:
             nxt = np.maximum(nxt * self.rng.normal(1.0, self.noise.sigma, nxt.shape), 0.0)
         return nxt
+
+    def ended(self, levels) -> np.ndarray:
+        """The trial-end test of each state under the known faults (a failed pump's fuel
+        cannot feed the engines)."""
+        return model.is_terminal(levels, self.effects)

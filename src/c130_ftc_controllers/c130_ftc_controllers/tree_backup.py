@@ -176,7 +176,7 @@ def run_episodes(weights, starts, predict: PredictionModel, config: TreeBackupCo
             raise ValueError("a fixed policy is 64 non-negative action probabilities summing to 1")
     states = np.array(starts, dtype=float).reshape(-1, model.N_TANKS)
     predict.evaluations += _run_episodes(
-        weights, states, config.episode_order == "batched", predict.drain, predict.dt,
+        weights, states, config.episode_order == "batched", predict.effects, predict.dt,
         predict.noisy, predict.noise.sigma, predict.rng, rng, config.alpha, config.gamma,
         config.depth, config.lookahead, code, fixed, model.ACTIONS)
     return weights
@@ -201,8 +201,8 @@ def _sample(probabilities, rng) -> int:
 
 
 @njit(cache=True)
-def _run_batch(weights, states, drain, dt, noisy, sigma, noise_rng, rng, alpha, gamma, d, n,
-               policy, fixed, actions) -> int:
+def _run_batch(weights, states, effects, dt, noisy, sigma, noise_rng, rng, alpha, gamma, d,
+               n, policy, fixed, actions) -> int:
     """Episodes from the rows of ``states`` side by side (one row: Algorithm 2 as written);
     returns the model evaluations. Random draws come in the order a batched numpy
     implementation makes them: at each step, the process noise of every moving episode
@@ -218,6 +218,7 @@ def _run_batch(weights, states, drain, dt, noisy, sigma, noise_rng, rng, alpha, 
     q, p = np.empty(n_actions), np.empty(n_actions)
     levels, duration = np.empty((n_episodes, n_tanks)), np.empty(n_episodes, dtype=np.int64)
     nxt, phi = np.empty(n_tanks), np.empty(n_tanks + 1)
+    pumps = effects[model.PUMP]
     evaluations = 0
 
     def policy_of(q, out):
@@ -244,8 +245,9 @@ def _run_batch(weights, states, drain, dt, noisy, sigma, noise_rng, rng, alpha, 
                 longest = max(longest, duration[e])
         for held in range(longest):
             for e in range(n_episodes):
-                if t < end[e] and held < duration[e] and not model.state_is_terminal(levels[e]):
-                    model.state_step(levels[e], actions[a_hist[t, e]], drain, dt, nxt)
+                if t < end[e] and held < duration[e] and not model.state_is_terminal(
+                        levels[e], pumps):
+                    model.state_step(levels[e], actions[a_hist[t, e]], effects, dt, nxt)
                     evaluations += 1
                     for i in range(n_tanks):
                         levels[e, i] = (max(nxt[i] * noise_rng.normal(1.0, sigma), 0.0)
@@ -253,7 +255,7 @@ def _run_batch(weights, states, drain, dt, noisy, sigma, noise_rng, rng, alpha, 
         for e in range(n_episodes):
             if t >= end[e]:
                 continue
-            goal = model.state_is_terminal(levels[e])
+            goal = model.state_is_terminal(levels[e], pumps)
             state_q_values(weights, levels[e], actions, q)
             policy_of(q, p)
             expected = 0.0

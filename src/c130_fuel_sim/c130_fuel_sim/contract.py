@@ -50,7 +50,7 @@ from sensor_msgs.msg import JointState
 from . import fuel_system
 from .protocol import *  # noqa: F401,F403  (the names and readers, one import for the nodes)
 from .protocol import (DIAGNOSIS_STATUS, JOINT_STATE, LEAK_STATUS, OPEN_TOPICS, TOPIC_TYPES,
-                       WRITER_DEPTH, sim_time_ns)
+                       WRITER_DEPTH, diagnosis_status, leak_status, sim_time_ns)
 
 STREAM_QOS = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST,
                         reliability=ReliabilityPolicy.RELIABLE,
@@ -136,15 +136,12 @@ def status_array(stamp: Time, name: str, message: str, values: dict,
     return msg
 
 
-def leak_msg(stamp: Time, leak: fuel_system.Leak, scenario_id: int) -> DiagnosticArray:
-    return status_array(stamp, LEAK_STATUS, f"leak in {leak.tank}" if leak.fault else "no leak", {
-        "fault": leak.fault, "tank": leak.tank, "leak_constant": repr(float(leak.leak_constant)),
-        "onset_step": leak.onset_step, "scenario_id": scenario_id})
+def leak_msg(stamp: Time, scenario, scenario_id: int) -> DiagnosticArray:
+    return status_array(stamp, LEAK_STATUS, *leak_status(scenario, scenario_id))
 
 
-def diagnosis_msg(stamp: Time, leak: fuel_system.Leak, effective_step: int,
-                  scenario_id: int) -> DiagnosticArray:
-    """What the diagnoser tells controllers: the fault and the trial step it is known from."""
-    return status_array(stamp, DIAGNOSIS_STATUS, f"diagnosed {leak.tank}", {
-        "fault": leak.fault, "tank": leak.tank, "leak_constant": repr(float(leak.leak_constant)),
-        "effective_step": effective_step, "scenario_id": scenario_id})
+def diagnosis_msg(stamp: Time, told, effective_step: int, scenario_id: int) -> DiagnosticArray:
+    """What the diagnoser tells controllers: the scenario and the trial step it is known
+    from."""
+    return status_array(stamp, DIAGNOSIS_STATUS,
+                        *diagnosis_status(told, effective_step, scenario_id))

@@ -1,10 +1,10 @@
-"""The fault-injection node: decides each trial's leak and tells the plant and, as a
-diagnoser would, the controllers.
+"""The fault-injection node: decides each trial's fault scenario and tells the plant and,
+as a diagnoser would, the controllers.
 
 The paper assumes a correct and timely diagnosis, so by default the diagnosis names the
-true fault from its onset. Both announcements are latched (TRANSIENT_LOCAL) and carry
-the trial step they apply from, so the plant and controllers act on them at the same
-step whatever the DDS delivery delay: lockstep runs stay deterministic.
+true scenario from its onset. Both announcements are latched (TRANSIENT_LOCAL) and carry
+the trial step each fault applies from, so the plant and controllers act on them at the
+same step whatever the DDS delivery delay: lockstep runs stay deterministic.
 """
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ import array
 from std_srvs.srv import Trigger
 from diagnostic_msgs.msg import DiagnosticArray
 
-from . import contract, fuel_system, parameters
+from . import contract, faults, parameters
 from .node_support import ContractNode, declare_params, run_node
 from .scenarios import FaultDraw, diagnosed
 
@@ -45,16 +45,16 @@ class FaultInjectorNode(ContractNode):
     def announce(self) -> str:
         """Publish a new scenario (a new scenario_id) to the plant and the controllers."""
         self.scenario_id += 1
-        leak = fuel_system.Leak(fault=self.fault_draw.next(),
-                                leak_constant=self._param("leak_constant"),
-                                onset_step=self._param("onset_step"))
+        truth = faults.parse(self.fault_draw.next(), self._param("leak_constant"),
+                             self._param("onset_step"))
         stamp = self.get_clock().now().to_msg()
-        self.leak_pub.publish(contract.leak_msg(stamp, leak, self.scenario_id))
-        effective = leak.onset_step + self._param("detection_delay")
-        told = diagnosed(leak, self._param("diagnosed_fault"))
-        self.diagnosis_pub.publish(contract.diagnosis_msg(stamp, told, effective, self.scenario_id))
-        summary = f"scenario {self.scenario_id}: fault {leak.fault} ({leak.tank})" + (
-            f", diagnosed as {told.fault} ({told.tank})" if told != leak else "")
+        self.leak_pub.publish(contract.leak_msg(stamp, truth, self.scenario_id))
+        delay = self._param("detection_delay")
+        told = diagnosed(truth, self._param("diagnosed_fault"))
+        self.diagnosis_pub.publish(contract.diagnosis_msg(
+            stamp, told.delayed(delay), truth.onset_step + delay, self.scenario_id))
+        summary = f"scenario {self.scenario_id}: {truth}" + (
+            f", diagnosed as {told}" if told != truth else "")
         self.get_logger().info(summary)
         return summary
 

@@ -1,6 +1,6 @@
 """The fuel system as a description, without its equations: tanks and valves, the
-constants of ``shared/docs/model.md``, the 64 valve actions, and what a scenario varies
-(the leak, the sensor noise). numpy only: the topic contract, the parameter tables and the
+constants of ``shared/docs/model.md``, the 64 valve actions and the sensor noise (the
+faults are ``faults``). numpy only: the topic contract, the parameter tables and the
 nodes that compute nothing (the recorder, the fault injector) read these, and importing
 the compiled equations (``model``, numba) cost each such process ~0.3 s of CPU at start-up.
 ``model`` and ``plant`` re-export every name, which is where users find them.
@@ -40,38 +40,6 @@ def action_index(valves) -> np.ndarray:
     """The action number of each valve configuration (inverse of ``ACTIONS``)."""
     bits = np.asarray(valves).astype(int)
     return bits @ (1 << np.arange(5, -1, -1))
-
-
-@dataclass(frozen=True)
-class Leak:
-    """A single-fault scenario: which tank leaks (0 = none, 1-6 = ``TANKS[fault - 1]``),
-    from which step of the trial, and how fast (leak constant F)."""
-
-    fault: int = 0
-    leak_constant: float = DEFAULT_LEAK_CONSTANT
-    onset_step: int = 0
-
-    def __post_init__(self):
-        if not 0 <= self.fault <= N_TANKS:
-            raise ValueError(f"fault must be 0 (none) or 1-6, not {self.fault}")
-        if not self.leak_constant > 0:
-            raise ValueError(f"leak_constant must be positive, not {self.leak_constant}")
-        if self.onset_step < 0:
-            raise ValueError(f"onset_step must be >= 0, not {self.onset_step}")
-
-    @property
-    def tank(self) -> str:
-        return TANKS[self.fault - 1] if self.fault else "none"
-
-    def drain(self, step_index: int = 0) -> np.ndarray:
-        """Per-tank drain rate (1/F on the leaking tank, 0 elsewhere) at a trial step."""
-        rates = np.zeros(N_TANKS)
-        if self.fault and step_index >= self.onset_step:
-            rates[self.fault - 1] = 1.0 / self.leak_constant
-        return rates
-
-
-NO_LEAK = Leak()
 
 
 NOISE_MODES = ("sensor", "process")

@@ -3,19 +3,26 @@ same model core the plant node steps: ``gymnasium.make("C130Fuel-v0")`` once thi
 is imported (or ``gymnasium.make("c130_fuel_sim.gym_env:C130Fuel-v0")``, which imports it).
 
 - Action: ``Discrete(64)``, the project's numbering (``model.ACTIONS``: V1 the high bit).
-- Observation: what a controller node is told, 13 floats: the six measured levels (noisy
-  as the plant's sensors are), then the diagnosed fault one-hot over 0-6 (0: none, which
-  is what a controller sees before a delayed diagnosis reaches it).
+- Observation: what a controller node is told. ``C130Fuel-v0``, 13 floats: the six
+  measured levels (noisy as the plant's sensors are, and as its faulty sensors are), then
+  the diagnosed leak's tank one-hot over the paper's faults 0-6 (0: none, which is what a
+  controller sees before a delayed diagnosis reaches it). It takes the scenarios that this
+  tells completely: no fault, one leak, and sensor faults beside them (their effect is in
+  the levels). ``C130Fuel-v1`` takes every scenario: the six levels, then the diagnosed
+  scenario's ``faults.features`` (42 floats; the faults known at the step).
 - Reward: the paper's R(s, s') = sum(L') / 600 + 1 / (1 + D(s')), on the true levels.
-- ``terminated``: the trial-end test (total fuel <= 5), as the plant's trials end.
-- ``info``: ``true_levels``, ``imbalance`` (of the true levels), ``fault``, ``plant_seed``.
+- ``terminated``: the trial-end test (the fuel the working pumps can draw <= 5), as the
+  plant's trials end.
+- ``info``: ``true_levels``, ``imbalance`` (of the true levels), ``fault`` (the scenario,
+  canonical), ``plant_seed``.
 
 Options (constructor keywords, each overridable per episode in ``reset(options=...)``):
-``fault`` (0-6, or None: drawn from ``faults`` with the environment's generator),
-``faults``, ``noise_sigma``, ``noise_mode`` (sensor or process), ``leak_constant``,
-``onset_step``, ``detection_delay`` and ``dt``. ``reset(seed=s)`` seeds the plant's noise
-with ``s`` exactly as the plant node's ``seed`` parameter does, so with the same seed,
-fault and actions an episode equals the node's trial value for value.
+``fault`` (a scenario string or a paper number 0-6, or None: drawn from ``faults`` with
+the environment's generator), ``faults``, ``noise_sigma``, ``noise_mode`` (sensor or
+process), ``leak_constant`` and ``onset_step`` (for the faults that set none of their own),
+``detection_delay`` and ``dt``. ``reset(seed=s)`` seeds the plant's noise with ``s`` exactly
+as the plant node's ``seed`` parameter does, so with the same seed, scenario and actions an
+episode equals the node's trial value for value.
 """
 from __future__ import annotations
 
@@ -23,11 +30,15 @@ import gymnasium
 import numpy as np
 from gymnasium import spaces
 
+from . import faults as faults_module
 from . import model
 from .plant import FuelPlant, NoiseSpec
 
 ENV_ID = "C130Fuel-v0"
+#: The same environment observing any scenario (``faults.features``).
+SCENARIO_ENV_ID = "C130Fuel-v1"
 N_FAULTS = model.N_TANKS + 1
+OBSERVATIONS = ("paper", "scenario")
 OPTIONS = ("fault", "faults", "noise_sigma", "noise_mode", "leak_constant", "onset_step",
            "detection_delay", "dt")
 
@@ -35,16 +46,21 @@ OPTIONS = ("fault", "faults", "noise_sigma", "noise_mode", "leak_constant", "ons
 class C130FuelEnv(gymnasium.Env):
     metadata = {"render_modes": []}
 
-    def __init__(self, fault: int | None = None, faults=tuple(range(N_FAULTS)),
+    def __init__(self, fault=None, faults=tuple(range(N_FAULTS)),
                  noise_sigma: float = 0.0, noise_mode: str = "sensor",
                  leak_constant: float = model.DEFAULT_LEAK_CONSTANT, onset_step: int = 0,
-                 detection_delay: int = 0, dt: float = 1.0):
+                 detection_delay: int = 0, dt: float = 1.0, observe: str = "paper"):
+        """``observe``: ``paper`` (C130Fuel-v0's observation) or ``scenario`` (v1's)."""
+        if observe not in OBSERVATIONS:
+            raise ValueError(f"observe must be one of {OBSERVATIONS}, not {observe!r}")
+        self.observe = observe
         self.defaults = {"fault": fault, "faults": tuple(faults), "noise_sigma": noise_sigma,
                          "noise_mode": noise_mode, "leak_constant": leak_constant,
                          "onset_step": onset_step, "detection_delay": detection_delay, "dt": dt}
         self._configure(self.defaults)
         self.action_space = spaces.Discrete(len(model.ACTIONS))
-        self.observation_space = spaces.Box(-np.inf, np.inf, (model.N_TANKS + N_FAULTS,),
+        size = N_FAULTS if observe == "paper" else faults_module.N_FEATURES
+        self.observation_space = spaces.Box(-np.inf, np.inf, (model.N_TANKS + size,),
                                             dtype=np.float64)
         self.plant: FuelPlant | None = None
 
@@ -54,10 +70,11 @@ class C130FuelEnv(gymnasium.Env):
             raise ValueError(f"unknown option {sorted(unknown)[0]!r}; the options are "
                              + ", ".join(OPTIONS))
         self.options = {**self.defaults, **options}
-        if self.options["fault"] is not None:
-            model.Leak(int(self.options["fault"]))            # refuses a fault outside 0-6
         if not self.options["faults"]:
             raise ValueError("faults must not be empty")
+        for fault in ([self.options["fault"]] if self.options["fault"] is not None else []) \
+                + list(self.options["faults"]):
+            self._scenario(fault)                           # refuses what it cannot run
         if self.options["detection_delay"] < 0:
             raise ValueError("detection_delay must be >= 0")
         self.noise = NoiseSpec(float(self.options["noise_sigma"]), self.options["noise_mode"])
@@ -67,12 +84,13 @@ class C130FuelEnv(gymnasium.Env):
         self._configure(options or {})
         fault = self.options["fault"]
         if fault is None:
-            fault = int(self.np_random.choice(self.options["faults"]))
+            faults = self.options["faults"]
+            fault = faults[int(self.np_random.choice(len(faults)))]
         plant_seed = seed if seed is not None else int(self.np_random.integers(2**31 - 1))
-        self.leak = model.Leak(int(fault), float(self.options["leak_constant"]),
-                               int(self.options["onset_step"]))
-        self.plant = FuelPlant(noise=self.noise, dt=float(self.options["dt"]), leak=self.leak,
-                               seed=plant_seed)
+        self.scenario = self._scenario(fault)
+        self.told = self.scenario.delayed(int(self.options["detection_delay"]))
+        self.plant = FuelPlant(noise=self.noise, dt=float(self.options["dt"]),
+                               scenario=self.scenario, seed=plant_seed)
         return self._observe(self.plant.measure()), self._info()
 
     def step(self, action):
@@ -85,27 +103,46 @@ class C130FuelEnv(gymnasium.Env):
         return (self._observe(self.plant.measure()), reward, self.plant.done, False,
                 self._info())
 
-    def diagnosed_fault(self) -> int:
-        """The fault a controller has been told of at the current step."""
-        known = self.leak.onset_step + int(self.options["detection_delay"])
-        return self.leak.fault if self.plant.step_index >= known else 0
+    def _scenario(self, fault) -> model.Scenario:
+        scenario = model.parse(fault, float(self.options["leak_constant"]),
+                               int(self.options["onset_step"]))
+        if self.observe == "paper" and not scenario.paper_dynamics:
+            raise ValueError(f"{ENV_ID} tells a policy the paper's faults only (a leak's "
+                             f"tank); {str(scenario)!r} needs {SCENARIO_ENV_ID}, whose "
+                             "observation describes any scenario")
+        return scenario
+
+    def diagnosed(self) -> model.Scenario:
+        """The scenario a controller has been told of at the current step."""
+        return self.told.known_at(self.plant.step_index)
 
     def _observe(self, measured) -> np.ndarray:
-        return observation(measured, self.diagnosed_fault())
+        if self.observe == "paper":
+            return observation(measured, self.diagnosed())
+        return scenario_observation(measured, self.diagnosed())
 
     def _info(self) -> dict:
         return {"true_levels": self.plant.levels.copy(),
                 "imbalance": float(model.imbalance(self.plant.levels)),
-                "fault": self.leak.fault, "plant_seed": self.plant.seed}
+                "fault": str(self.scenario), "plant_seed": self.plant.seed}
 
 
-def observation(measured, diagnosed_fault: int) -> np.ndarray:
-    """The environment's observation from a controller's view (measured levels and the
-    diagnosed fault): what a policy trained here is given when it runs as a controller."""
-    told = np.zeros(N_FAULTS)
-    told[diagnosed_fault] = 1.0
-    return np.concatenate([np.asarray(measured, dtype=float), told])
+def observation(measured, told) -> np.ndarray:
+    """C130Fuel-v0's observation from a controller's view (measured levels and the
+    diagnosed scenario, or its paper fault number): what a policy trained there is given
+    when it runs as a controller."""
+    number = told.paper_fault if isinstance(told, model.Scenario) else int(told)
+    one_hot = np.zeros(N_FAULTS)
+    one_hot[number] = 1.0
+    return np.concatenate([np.asarray(measured, dtype=float), one_hot])
 
 
-if ENV_ID not in gymnasium.registry:
-    gymnasium.register(ENV_ID, entry_point=C130FuelEnv, max_episode_steps=10_000)
+def scenario_observation(measured, told: model.Scenario) -> np.ndarray:
+    """C130Fuel-v1's observation: measured levels and the diagnosed scenario's features."""
+    return np.concatenate([np.asarray(measured, dtype=float), faults_module.features(told)])
+
+
+for _id, _observe in ((ENV_ID, "paper"), (SCENARIO_ENV_ID, "scenario")):
+    if _id not in gymnasium.registry:
+        gymnasium.register(_id, entry_point=C130FuelEnv, max_episode_steps=10_000,
+                           kwargs={"observe": _observe})

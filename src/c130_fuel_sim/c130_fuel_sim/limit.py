@@ -1,5 +1,7 @@
 """The limit no controller can beat: the lowest maximum imbalance any valve sequence
-reaches on the noiseless model, with the lowest total imbalance as the second criterion.
+reaches on the noiseless model of a scenario, with the lowest total imbalance as the
+second criterion. Sensor faults change what is measured, never what valves can do, so a
+scenario's limit is that of its tank and valve faults.
 
 A trial is 25-31 steps of 64 actions, far too many sequences to enumerate, so the search
 is a beam search over whole trials: at every step each kept state is advanced by all 64
@@ -9,9 +11,10 @@ matters), and the ``beam`` children best by (running maximum, running total) are
 Every answer is a real valve sequence, replayed through ``model.step`` to check it, so it
 is achievable: an upper bound on the limit. ``max_lower_bound`` enumerates every sequence
 of the first steps, which no trial can do better than; on this plant it meets the beam's
-maximum for every fault (the worst imbalance comes in the first two steps, before any
+maximum for every leak (the worst imbalance comes in the first two steps, before any
 valve setting can have moved fuel across), so the maximum is exact and only the total,
-the second criterion, is a beam result. On a horizon short enough to enumerate
+the second criterion, is a beam result. Where it does not meet it (a pump failure's worst
+imbalance comes late), ``best_achievable`` says so. On a horizon short enough to enumerate
 (``horizon``), ``exhaustive`` is the exact answer to hold the beam against.
 """
 from __future__ import annotations
@@ -29,7 +32,8 @@ DEFAULT_BEAM = 1024
 
 @dataclass(frozen=True)
 class Limit:
-    fault: int
+    scenario: str
+    """The scenario, canonical."""
     max_imbalance: float
     total_imbalance: float
     actions: tuple[int, ...]
@@ -42,10 +46,12 @@ def _rank(running_max, running_total, beam):
     return order[:beam]
 
 
-def search(leak: model.Leak, beam: int = DEFAULT_BEAM, dt: float = 1.0,
+def search(scenario, beam: int = DEFAULT_BEAM, dt: float = 1.0,
            horizon: int | None = None) -> Limit:
-    """The best valve sequence the beam finds for a trial with ``leak``: until the trial's
-    end test, or over the first ``horizon`` steps when given (a shorter problem)."""
+    """The best valve sequence the beam finds for a trial of ``scenario`` (a Scenario, a
+    scenario string or a paper fault number): until the trial's end test, or over the
+    first ``horizon`` steps when given (a shorter problem)."""
+    scenario = model.parse(scenario)
     if beam < 1:
         raise ValueError(f"beam must be >= 1, not {beam}")
     levels = model.initial_levels()[None, :]
@@ -57,7 +63,7 @@ def search(leak: model.Leak, beam: int = DEFAULT_BEAM, dt: float = 1.0,
     step = 0
     while len(levels) and (horizon is None or step < horizon):
         children = model.step(levels[:, None, :], model.ACTIONS[None, :, :],
-                              leak.drain(step), dt).reshape(-1, model.N_TANKS)
+                              scenario.effects(step), dt).reshape(-1, model.N_TANKS)
         parent = np.repeat(np.arange(len(levels)), n_actions)
         d_before = model.imbalance(levels)[parent]
         d_after = model.imbalance(children)
@@ -66,7 +72,7 @@ def search(leak: model.Leak, beam: int = DEFAULT_BEAM, dt: float = 1.0,
         child_paths = np.hstack([paths[parent], np.tile(np.arange(n_actions),
                                                         len(levels))[:, None]])
         step += 1
-        ended = model.is_terminal(children)
+        ended = model.is_terminal(children, scenario.effects(step))
         if horizon is not None and step == horizon:
             ended = np.ones_like(ended)
         if ended.any():
@@ -89,25 +95,28 @@ def search(leak: model.Leak, beam: int = DEFAULT_BEAM, dt: float = 1.0,
         running_total, paths = child_total[keep], child_paths[keep]
     if best is None:
         raise RuntimeError("the search ended no trial")
-    return Limit(leak.fault, best[0], best[1], best[2])
+    return Limit(str(scenario), best[0], best[1], best[2])
 
 
-def replay(leak: model.Leak, actions, dt: float = 1.0) -> np.ndarray:
+def replay(scenario, actions, dt: float = 1.0) -> np.ndarray:
     """The true levels of the noiseless trial that applies ``actions`` in turn."""
+    scenario = model.parse(scenario)
     levels = [model.initial_levels()]
     for step, action in enumerate(actions):
-        levels.append(model.step(levels[-1], model.ACTIONS[action], leak.drain(step), dt))
+        levels.append(model.step(levels[-1], model.ACTIONS[action], scenario.effects(step),
+                                 dt))
     return np.array(levels)
 
 
-def exhaustive(leak: model.Leak, horizon: int, dt: float = 1.0) -> tuple[float, float]:
+def exhaustive(scenario, horizon: int, dt: float = 1.0) -> tuple[float, float]:
     """(max, total) imbalance of the best of all 64**horizon sequences over the first
     ``horizon`` steps: the exact answer, for horizons short enough to enumerate."""
+    scenario = model.parse(scenario)
     levels = model.initial_levels()[None, :]
     series = [model.imbalance(levels)]
     for step in range(horizon):
         levels = model.step(levels[:, None, :], model.ACTIONS[None, :, :],
-                            leak.drain(step), dt).reshape(-1, model.N_TANKS)
+                            scenario.effects(step), dt).reshape(-1, model.N_TANKS)
         series = [np.repeat(s, len(model.ACTIONS)) for s in series]
         series.append(model.imbalance(levels))
     series = np.array(series)
@@ -117,8 +126,8 @@ def exhaustive(leak: model.Leak, horizon: int, dt: float = 1.0) -> tuple[float, 
     return float(worst[i]), float(total[i])
 
 
-def max_lower_bound(leak: model.Leak, horizon: int = 2, dt: float = 1.0) -> float:
+def max_lower_bound(scenario, horizon: int = 2, dt: float = 1.0) -> float:
     """No valve sequence keeps the maximum imbalance of a whole trial below this: its first
     ``horizon`` steps are one of the sequences ``exhaustive`` enumerates. Where it equals
     the search's maximum, that maximum is exact, not just achievable."""
-    return exhaustive(leak, horizon, dt)[0]
+    return exhaustive(scenario, horizon, dt)[0]

@@ -21,10 +21,18 @@ def total_imbalance(series) -> float:
     return float(np.sum((series[1:] + series[:-1]) / 2.0))
 
 
+def stranded_fuel(true_levels) -> float:
+    """The fuel left in the tanks at the trial's end (its last state): about 0-5 when every
+    pump works, what a failed pump kept from the engines otherwise (model.md)."""
+    levels = np.asarray(true_levels, dtype=float).reshape(-1, model.N_TANKS)
+    return float(model.total_fuel(levels[-1])) if len(levels) else float("nan")
+
+
 def trial_metrics(true_levels) -> dict[str, float]:
     series = imbalance_series(true_levels)
     return {"steps": len(series) - 1, "max_imbalance": max_imbalance(series),
-            "total_imbalance": total_imbalance(series)}
+            "total_imbalance": total_imbalance(series),
+            "stranded_fuel": stranded_fuel(true_levels)}
 
 
 # Student's t, 97.5th percentile, by degrees of freedom (two-sided 95% intervals).

@@ -12,10 +12,13 @@ import math
 import numpy as np
 from numba import guvectorize, njit
 
+from .faults import (  # noqa: F401  (re-exported: the scenarios' names live here too)
+    DRAIN, FLOW, FORCE, GATE, NO_FAULT, NOMINAL_EFFECTS, PUMP, FaultError, Scenario,
+    paper_scenario, parse)
 from .fuel_system import (  # noqa: F401  (re-exported: the model's names live here)
     TANKS, VALVES, N_TANKS, MOMENT_ARMS, FULL_LEVEL, ENGINE_DEMAND_RATE,
     CONDUIT_RESISTANCE, DEFAULT_LEAK_CONSTANT, EMPTY_TOTAL, LEFT_PUMP_ORDER,
-    RIGHT_PUMP_ORDER, ACTIONS, action_index, Leak, NO_LEAK)
+    RIGHT_PUMP_ORDER, ACTIONS, action_index)
 
 _PUMP_ORDER = np.array(LEFT_PUMP_ORDER + RIGHT_PUMP_ORDER)
 
@@ -44,8 +47,14 @@ def state_imbalance(levels) -> float:
 
 
 @njit(cache=True)
-def state_is_terminal(levels) -> bool:
-    return state_total(levels) <= EMPTY_TOTAL
+def state_is_terminal(levels, pumps) -> bool:
+    """The trial-end test: the fuel the working pumps can still draw (``pumps``, the
+    effects' pump row) is at or below ``EMPTY_TOTAL``. With every pump working that is the
+    total fuel, the implementation's goal test."""
+    pumpable = 0.0
+    for i in range(N_TANKS):
+        pumpable += pumps[i] * levels[i]
+    return pumpable <= EMPTY_TOTAL
 
 
 @njit(cache=True)
@@ -60,34 +69,42 @@ def state_hierarchy(levels) -> int:
 
 
 @njit(cache=True)
-def state_step(levels, valves, drain, dt, out) -> None:
-    """One state's next levels into ``out`` (model.md's steps 1-4, in their order)."""
+def state_step(levels, valves, effects, dt, out) -> None:
+    """One state's next levels into ``out`` (model.md's steps 1-4, in their order) under a
+    scenario's ``effects`` (``faults.EFFECT_ROWS``). With no fault every multiplier is 1
+    and every added term 0, so the doubles are those of the paper's model exactly."""
     demand = ENGINE_DEMAND_RATE * dt
+    pump = effects[PUMP]
     totals = np.empty(2)
     for side in range(2):
-        order = _PUMP_ORDER[3 * side:3 * side + 3]
-        totals[side] = (levels[order[0]] + levels[order[1]]) + levels[order[2]]
-    n_open, weighted = 0.0, 0.0
+        o = _PUMP_ORDER[3 * side:3 * side + 3]
+        totals[side] = (pump[o[0]] * levels[o[0]] + pump[o[1]] * levels[o[1]]) \
+            + pump[o[2]] * levels[o[2]]
     for side in range(2):
         # Each side supplies its demand, or all it has; a side that has its demand also
         # covers the other's deficit as far as it can (the four cases of model.md).
         supply = min(totals[side], max(demand, 2 * demand - totals[1 - side]))
-        # In pump order each tank gives what is still owed after the tanks before it.
-        held = 0.0  # the side's running total, this tank included
+        # In pump order each tank gives what is still owed after the tanks before it; a
+        # tank whose pump failed gives nothing.
+        held = 0.0  # the side's running pumpable total, this tank included
         for k in range(3):
             tank = _PUMP_ORDER[3 * side + k]
-            held += levels[tank]
-            owed = supply - (held - levels[tank])
-            out[tank] = levels[tank] - min(max(owed, 0.0), levels[tank])
+            pumpable = pump[tank] * levels[tank]
+            held += pumpable
+            owed = supply - (held - pumpable)
+            out[tank] = levels[tank] - min(max(owed, 0.0), pumpable)
+    flow_total, weighted = 0.0, 0.0
     for i in range(N_TANKS):
-        n_open += valves[i]
-        weighted += valves[i] * out[i]
-    # With no valve open the numerator is 0, and so is the conduit mean (model.md: p = 0).
-    conduit = weighted / max(n_open, 1.0)
+        flow = effects[FLOW, i] * (valves[i] * effects[GATE, i] + effects[FORCE, i])
+        flow_total += flow
+        weighted += flow * out[i]
+    # The flow-weighted conduit mean; with no valve open, p = 0 (model.md).
+    conduit = weighted / flow_total if flow_total > 0.0 else 0.0
     for i in range(N_TANKS):
         pumped = out[i]
-        nxt = pumped + valves[i] * (conduit - pumped) * (dt / CONDUIT_RESISTANCE)
-        out[i] = max(nxt - drain[i] * pumped * dt, 0.0)
+        flow = effects[FLOW, i] * (valves[i] * effects[GATE, i] + effects[FORCE, i])
+        nxt = pumped + flow * (conduit - pumped) * (dt / CONDUIT_RESISTANCE)
+        out[i] = max(nxt - effects[DRAIN, i] * pumped * dt, 0.0)
 
 
 @guvectorize(["void(float64[:], float64[:])"], "(n)->()", cache=True)
@@ -100,9 +117,9 @@ def _total_fuel(levels, out):
     out[0] = state_total(levels)
 
 
-@guvectorize(["void(float64[:], boolean[:])"], "(n)->()", cache=True)
-def _is_terminal(levels, out):
-    out[0] = state_is_terminal(levels)
+@guvectorize(["void(float64[:], float64[:], boolean[:])"], "(n),(n)->()", cache=True)
+def _is_terminal(levels, pumps, out):
+    out[0] = state_is_terminal(levels, pumps)
 
 
 @guvectorize(["void(float64[:], float64[:])"], "(n)->()", cache=True)
@@ -115,10 +132,10 @@ def _hierarchy(levels, out):
     out[0] = state_hierarchy(levels)
 
 
-@guvectorize(["void(float64[:], float64[:], float64[:], float64, float64[:])"],
-             "(n),(n),(n),()->(n)", cache=True)
-def _step(levels, valves, drain, dt, out):
-    state_step(levels, valves, drain, dt, out)
+@guvectorize(["void(float64[:], float64[:], float64[:, :], float64, float64[:])"],
+             "(n),(n),(r,n),()->(n)", cache=True)
+def _step(levels, valves, effects, dt, out):
+    state_step(levels, valves, effects, dt, out)
 
 
 def imbalance(levels) -> np.ndarray:
@@ -130,9 +147,11 @@ def total_fuel(levels) -> np.ndarray:
     return _total_fuel(np.asarray(levels, dtype=float))
 
 
-def is_terminal(levels) -> np.ndarray:
-    """The trial-end (goal) test of the authors' implementation."""
-    return _is_terminal(np.asarray(levels, dtype=float))
+def is_terminal(levels, effects=None) -> np.ndarray:
+    """The trial-end test: the fuel the working pumps can draw (all of it, with no pump
+    failure in ``effects``: the authors' goal test) is at or below ``EMPTY_TOTAL``."""
+    pumps = NOMINAL_EFFECTS[PUMP] if effects is None else np.asarray(effects)[..., PUMP, :]
+    return _is_terminal(np.asarray(levels, dtype=float), pumps)
 
 
 def reward(next_levels) -> np.ndarray:
@@ -149,17 +168,14 @@ def hierarchy(levels) -> np.ndarray:
     return _hierarchy(np.asarray(levels, dtype=float))
 
 
-_NO_DRAIN = np.zeros(N_TANKS)
-
-
-def step(levels, valves, drain=None, dt: float = 1.0) -> np.ndarray:
-    """Levels after one step of duration ``dt`` with the valve configuration ``valves``.
-
-    ``drain`` is the per-tank leak rate (``Leak.drain``); ``None`` means no leak. Conduit
-    transfer and leak both act on the post-pump levels, applied together (model.md 3-4).
-    """
+def step(levels, valves, effects=None, dt: float = 1.0) -> np.ndarray:
+    """Levels after one step of duration ``dt`` with the valve configuration ``valves``
+    commanded, under a scenario's ``effects`` (``Scenario.effects(step)``; ``None``: no
+    fault). Conduit transfer and leak both act on the post-pump levels, applied together
+    (model.md 3-4); stuck valves are forced whatever ``valves`` commands."""
     return _step(np.asarray(levels, dtype=float), np.asarray(valves, dtype=float),
-                 _NO_DRAIN if drain is None else np.asarray(drain, dtype=float), float(dt))
+                 NOMINAL_EFFECTS if effects is None else np.asarray(effects, dtype=float),
+                 float(dt))
 
 
 def initial_levels() -> np.ndarray:

@@ -143,7 +143,7 @@ def declare_params(node: Node, table: tuple[Param, ...]) -> dict[str, Any]:
         raise ParameterError(f"unknown parameter '{unknown[0]}'; this node takes "
                              + ", ".join(sorted(by_name)))
     for param in table:
-        _widen_integer_override(node, param)
+        _widen_override(node, param)
         try:
             node.declare_parameter(param.name, param.default, descriptor(param))
         except InvalidParameterTypeException as err:
@@ -170,14 +170,18 @@ def declare_params(node: Node, table: tuple[Param, ...]) -> dict[str, Any]:
     return values
 
 
-def _widen_integer_override(node: Node, param: Param) -> None:
-    """Let ``-p noise_sigma:=0`` mean 0.0: YAML and the command line write a whole number
-    without a point, and rclpy would refuse it as an INTEGER for a DOUBLE parameter."""
+def _widen_override(node: Node, param: Param) -> None:
+    """Let ``-p noise_sigma:=0`` mean 0.0 and ``-p fault:=2`` the fault '2': YAML and the
+    command line write a whole number without a point or quotes, and rclpy would refuse an
+    INTEGER for a DOUBLE or a STRING parameter (``Param.coerce``)."""
     override = node._parameter_overrides.get(param.name)
-    if (isinstance(param.default, float) and override is not None
-            and override.type_ == Parameter.Type.INTEGER):
-        node._parameter_overrides[param.name] = Parameter(param.name, Parameter.Type.DOUBLE,
-                                                          float(override.value))
+    if override is None or override.type_ not in (Parameter.Type.INTEGER,
+                                                   Parameter.Type.INTEGER_ARRAY):
+        return
+    value = param.coerce(list(override.value) if override.type_ == Parameter.Type.INTEGER_ARRAY
+                         else override.value)
+    if value != override.value or type(value) is not type(override.value):
+        node._parameter_overrides[param.name] = Parameter(param.name, value=value)
 
 
 def build_node(make_node: Callable[[], Node], name: str) -> Node:

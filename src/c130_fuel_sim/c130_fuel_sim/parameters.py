@@ -6,10 +6,10 @@ from __future__ import annotations
 
 import array
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Callable
 
-from . import fuel_system
-from .scenarios import DRAWS
+from . import faults, fuel_system
+from .scenarios import DRAWS, diagnosis_rule
 
 
 class ParameterError(ValueError):
@@ -21,7 +21,9 @@ class Param:
     """One row of a node's parameter table.
 
     ``bounds`` is an inclusive (low, high) for numbers and for each element of a number
-    array; ``choices`` the allowed strings.
+    array; ``choices`` the allowed strings; ``parse`` reads a string (each element of a
+    string array) and raises ValueError with a sentence for one it refuses, ``form``
+    saying what it takes.
     """
 
     name: str
@@ -29,8 +31,12 @@ class Param:
     description: str
     bounds: tuple[float, float] | None = None
     choices: tuple[str, ...] | None = None
+    parse: Callable[[str], Any] | None = None
+    form: str = ""
 
     def allowed(self) -> str:
+        if self.form:
+            return self.form
         if self.choices:
             return "one of " + ", ".join(repr(c) for c in self.choices)
         if self.bounds:
@@ -38,6 +44,18 @@ class Param:
             each = " each" if isinstance(self.default, (list, tuple)) else ""
             return f"{kind}{each} in [{self.bounds[0]}, {self.bounds[1]}]"
         return f"a {type(self.default).__name__}"
+
+    def coerce(self, value):
+        """``value`` as the type of the default: YAML, the command line and Python write
+        0 for 0.0 and 2 for a fault '2', and a node refuses a change of type."""
+        sample = self.default[0] if isinstance(self.default, (list, tuple)) and self.default \
+            else self.default
+        convert = {float: float, str: str}.get(type(sample))
+        if isinstance(self.default, (list, tuple)):
+            return [convert(v) if convert and not isinstance(v, bool) else v for v in value]
+        if convert and isinstance(value, int) and not isinstance(value, bool):
+            return convert(value)
+        return value
 
     @property
     def integral(self) -> bool:
@@ -54,7 +72,13 @@ class Param:
             raise ParameterError(f"parameter '{self.name}' must not be empty; {self.allowed()}")
         for item in values:
             ok = True
-            if self.choices is not None:
+            if self.parse is not None:
+                try:
+                    self.parse(item)
+                except ValueError as err:
+                    raise ParameterError(f"parameter '{self.name}' is {value!r}: {err}") \
+                        from None
+            elif self.choices is not None:
                 ok = item in self.choices
             elif self.bounds is not None:
                 ok = self.bounds[0] <= item <= self.bounds[1]
@@ -97,21 +121,29 @@ PLANT = (
           "condition of a campaign"),
 )
 
+SCENARIO_FORM = ("none, a paper fault number 0-6, or faults 'KIND COMPONENT [NAME=VALUE]' "
+                 "joined by ' + ' (e.g. 'pump_failure T1 + leak T4 onset=5')")
+
 FAULT_INJECTOR = (
     Param("draw", "fixed", "fixed: always 'fault'; random: drawn from 'faults' with 'seed'; "
           "sequential: 'faults' in order, cycling (a draw at start-up and on every "
           "~/next_scenario)", choices=DRAWS),
-    Param("fault", 0, "the leaking tank when draw is fixed: 0 none, 1-6 = T1 T2 TLA TRA T3 T4",
-          bounds=(0, fuel_system.N_TANKS)),
-    Param("faults", list(range(fuel_system.N_TANKS + 1)), "the faults random and sequential draws "
-          "take", bounds=(0, fuel_system.N_TANKS)),
+    Param("fault", "none", "the scenario when draw is fixed", parse=faults.parse,
+          form=SCENARIO_FORM),
+    Param("faults", [faults.canonical(n) for n in range(fuel_system.N_TANKS + 1)],
+          "the scenarios random and sequential draws take", parse=faults.parse,
+          form="each " + SCENARIO_FORM),
     Param("seed", 0, "seed of the random fault draws", bounds=(0, 2**31 - 1)),
-    Param("leak_constant", fuel_system.DEFAULT_LEAK_CONSTANT, "leak constant F: the leaking tank "
-          "loses 1/F of its fuel per second", bounds=(0.1, 1e6)),
-    Param("onset_step", 0, "trial step from which the tank leaks", bounds=(0, 1_000_000)),
-    Param("detection_delay", 0, "steps between the onset and the diagnosis reaching the "
-          "controllers", bounds=(0, 1_000_000)),
-    Param("diagnosed_fault", -1, "the fault the diagnosis names: -1 the true one; -2 the "
-          "true one's neighbour (T1-T2, TLA-TRA, T3-T4 confused); 0-6 this one whatever "
-          "leaks (a wrong diagnosis)", bounds=(-2, fuel_system.N_TANKS)),
+    Param("leak_constant", fuel_system.DEFAULT_LEAK_CONSTANT, "leak constant F of every leak "
+          "that sets none (F=...): the leaking tank loses 1/F of its fuel per second",
+          bounds=(0.1, 1e6)),
+    Param("onset_step", 0, "trial step from which every fault that sets none (onset=...) "
+          "is present", bounds=(0, faults.MAX_ONSET)),
+    Param("detection_delay", 0, "steps between each fault's onset and the diagnosis of it "
+          "reaching the controllers", bounds=(0, 1_000_000)),
+    Param("diagnosed_fault", "truth", "what the diagnosis names: truth (or -1); neighbour "
+          "(or -2: every fault on the neighbouring tank or valve, T1-T2, TLA-TRA, T3-T4); "
+          "nominal (the true faults with default magnitudes); or this scenario whatever "
+          "is true (a wrong diagnosis)", parse=diagnosis_rule,
+          form="truth, neighbour, nominal, -1, -2, or " + SCENARIO_FORM),
 )

@@ -51,7 +51,7 @@ class PlantNode(ContractNode):
         self.now_ns = 0                 # the stamp of the current state
         self.started_once = False
         self.trial_start_ns = 0
-        self.leak, self.scenario_id = model.NO_LEAK, -1
+        self.scenario, self.scenario_id = model.NO_FAULT, -1
         self.held_valves = np.zeros(model.N_TANKS)
         self.last_command_ns = -1
         self.rejected: Counter[str] = Counter()
@@ -83,7 +83,7 @@ class PlantNode(ContractNode):
         self.dt = self._param("dt")
         noise = NoiseSpec(self._param("noise_sigma"), self._param("noise_mode"))
         seed, self._next_seed = self._next_seed, self._next_seed + 1
-        self.plant = FuelPlant(noise=noise, dt=self.dt, leak=self.leak, seed=seed)
+        self.plant = FuelPlant(noise=noise, dt=self.dt, scenario=self.scenario, seed=seed)
         if self._param("run") != self.run:
             self.run, self.trial = self._param("run"), -1
         self.trial += 1
@@ -102,8 +102,8 @@ class PlantNode(ContractNode):
             self.deadline = self.create_timer(self._param("command_timeout"), self._on_deadline)
         else:
             self.ticker = self.create_timer(1.0 / self._param("rate"), self._on_tick)
-        return (f"trial {self.trial} started: seed {seed}, fault {self.leak.fault} "
-                f"({self.leak.tank}), scenario {self.scenario_id}")
+        return (f"trial {self.trial} started: seed {seed}, {self.scenario}, scenario "
+                f"{self.scenario_id}")
 
     def _stop_timers(self) -> None:
         for timer in (self.deadline, self.ticker):
@@ -147,7 +147,7 @@ class PlantNode(ContractNode):
         try:
             if values is None:
                 raise ValueError("no 'leak' status in the message")
-            self.leak, self.scenario_id = contract.parse_leak(values)
+            self.scenario, self.scenario_id = contract.parse_leak(values)
         except ValueError as err:
             self._reject("leak_message", str(err))
             return
@@ -225,16 +225,15 @@ class PlantNode(ContractNode):
             stamp, contract.IMBALANCE_CHANNELS, [model.imbalance(levels)], frame))
 
     def _metrics(self) -> dict[str, str]:
-        """The trial's imbalances (``metrics``, on its true levels), to the last bit: what
-        a campaign reads without collecting every state."""
+        """The trial's imbalances and stranded fuel (``metrics``, on its true levels), to
+        the last bit: what a campaign reads without collecting every state."""
         found = metrics.trial_metrics(np.array(self.trial_levels))
-        return {name: repr(found[name]) for name in ("max_imbalance", "total_imbalance")}
+        return {name: repr(found[name]) for name in contract.END_METRICS}
 
     def _trial_fields(self) -> dict:
         plant = self.plant
-        return {"run": self.run, "trial": self.trial, "seed": plant.seed, "fault": plant.leak.fault,
-                "tank": plant.leak.tank, "leak_constant": plant.leak.leak_constant,
-                "onset_step": plant.leak.onset_step, "scenario_id": self.scenario_id,
+        return {"run": self.run, "trial": self.trial, "seed": plant.seed,
+                **contract.scenario_fields(plant.scenario), "scenario_id": self.scenario_id,
                 "noise_sigma": plant.noise.sigma, "noise_mode": plant.noise.mode,
                 "mode": self.mode, "dt": plant.dt, "steps": plant.step_index,
                 "missed_deadlines": self.missed_deadlines,
@@ -248,7 +247,7 @@ class PlantNode(ContractNode):
         self._publish_diagnostics()
 
     def _publish_diagnostics(self, level=DiagnosticStatus.OK) -> None:
-        values = {"trial": self.trial, "armed_fault": self.leak.fault,
+        values = {"trial": self.trial, "armed_scenario": str(self.scenario),
                   "armed_scenario_id": self.scenario_id,
                   "command_publishers": self.command_publishers,
                   "command_matches": self.command_matches,

@@ -5,11 +5,9 @@ ROS installation. ``contract`` adds the QoS profiles and the message builders th
 """
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
-from . import fuel_system
+from . import faults, fuel_system
 
 LEVELS = "/fuel/levels"
 TRUE_LEVELS = "/fuel/true_levels"
@@ -57,6 +55,8 @@ CONTROLLER_STATUS = "controller"
 RECORDER_STATUS = "recorder"
 TRIAL_STARTED = "started"
 TRIAL_ENDED = "ended"
+#: The metrics a completed trial's end event carries (``metrics.trial_metrics``).
+END_METRICS = ("max_imbalance", "total_imbalance", "stranded_fuel")
 
 
 def sim_time_ns(step: int, dt: float) -> int:
@@ -136,26 +136,63 @@ def find_status(msg, name: str) -> dict[str, str] | None:
     return None
 
 
-def parse_leak(values: dict[str, str],
-               step_key: str = "onset_step") -> tuple[fuel_system.Leak, int]:
-    """(Leak, scenario_id) from the key-values of a leak or diagnosis status; ValueError
-    when a field is missing or out of range. For a diagnosis, ``step_key`` is
-    ``effective_step`` and becomes the Leak's onset as the controller sees it."""
+def scenario_fields(scenario: faults.Scenario, onset_key: str = "onset_step",
+                    onset_step: int | None = None) -> dict:
+    """The key-values that describe a scenario in an announcement or a trial event:
+    ``scenario`` (canonical, each fault with its onset) and, for readers written for the
+    paper's leaks, its first leak's ``fault`` number (0 without a leak), ``tank`` and
+    ``leak_constant``, with the step it applies from under ``onset_key`` (``onset_step``
+    unless given: the scenario's first onset)."""
+    leak = scenario.leak
+    return {"scenario": str(scenario), "fault": scenario.paper_fault,
+            "tank": leak.component if leak else "none",
+            "leak_constant": repr(float(leak.magnitude if leak
+                                        else fuel_system.DEFAULT_LEAK_CONSTANT)),
+            onset_key: scenario.onset_step if onset_step is None else onset_step}
+
+
+def scenario_of(values: dict[str, str], onset_key: str = "onset_step") -> faults.Scenario:
+    """The scenario of an announcement's or a trial event's key-values; FaultError (a
+    ValueError) when it names none. Messages of earlier versions carry no ``scenario``:
+    theirs is the paper's fault number with its leak constant and onset."""
     try:
-        leak = fuel_system.Leak(fault=int(values["fault"]),
-                                leak_constant=float(values["leak_constant"]),
-                                onset_step=int(values[step_key]))
-        scenario_id = int(values["scenario_id"])
+        if "scenario" in values:
+            return faults.parse(values["scenario"])
+        return faults.paper_scenario(int(values["fault"]), float(values["leak_constant"]),
+                                     int(values[onset_key]))
     except KeyError as missing:
         raise ValueError(f"missing field {missing}") from None
-    if not math.isfinite(leak.leak_constant):
-        raise ValueError("leak_constant must be finite")
-    return leak, scenario_id
 
 
-def parse_diagnosis(msg) -> tuple[fuel_system.Leak, int]:
-    """(the fault as the controllers know it, from its effective step; scenario_id) of a
-    /fuel/diagnosis message, or ValueError saying why not."""
+def leak_status(scenario: faults.Scenario, scenario_id: int) -> tuple[str, dict]:
+    """(message, key-values) of the /fuel/leak status announcing ``scenario``."""
+    return str(scenario), {**scenario_fields(scenario), "scenario_id": scenario_id}
+
+
+def diagnosis_status(told: faults.Scenario, effective_step: int,
+                     scenario_id: int) -> tuple[str, dict]:
+    """(message, key-values) of the /fuel/diagnosis status: the scenario the controllers
+    are told, each fault from the step it is known from, and the first of those steps
+    (``effective_step``: the onset plus the detection delay)."""
+    return (f"diagnosed {told}", {**scenario_fields(told, "effective_step", effective_step),
+                                  "scenario_id": scenario_id})
+
+
+def parse_leak(values: dict[str, str],
+               step_key: str = "onset_step") -> tuple[faults.Scenario, int]:
+    """(Scenario, scenario_id) from the key-values of a leak or diagnosis status;
+    ValueError when a field is missing or names no scenario. For a diagnosis of an earlier
+    version, ``step_key`` is ``effective_step``: the step its leak is known from."""
+    scenario = scenario_of(values, step_key)
+    try:
+        return scenario, int(values["scenario_id"])
+    except KeyError as missing:
+        raise ValueError(f"missing field {missing}") from None
+
+
+def parse_diagnosis(msg) -> tuple[faults.Scenario, int]:
+    """(the scenario as the controllers know it, each fault from the step it is known
+    from; scenario_id) of a /fuel/diagnosis message, or ValueError saying why not."""
     values = find_status(msg, DIAGNOSIS_STATUS)
     if values is None:
         raise ValueError("no 'diagnosis' status")

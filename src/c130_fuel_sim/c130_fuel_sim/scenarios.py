@@ -1,10 +1,11 @@
-"""Which tank leaks in each trial: the fault injector's draws, with no ROS in them, so a
-trial in-process faces the fault the graph's trial with the same seeds faced."""
+"""Which scenario each trial faces and what the controllers are told of it: the fault
+injector's draws and diagnoses, with no ROS in them, so a trial in-process faces the
+scenario the graph's trial with the same seeds faced, and is told the same."""
 from __future__ import annotations
 
 import numpy as np
 
-from . import fuel_system
+from . import faults
 
 DRAWS = ("fixed", "random", "sequential")
 
@@ -12,36 +13,64 @@ DRAWS = ("fixed", "random", "sequential")
 class FaultDraw:
     """fixed: always ``fault``; random: drawn from ``faults`` with ``seed``; sequential:
     ``faults`` in order, cycling. The injector draws once at start-up (the first trial's
-    scenario) and once for every later trial."""
+    scenario) and once for every later trial. Faults are anything ``faults.parse`` takes
+    (a scenario string, a paper fault number); each draw returns it as given."""
 
-    def __init__(self, draw: str = "fixed", fault: int = 0, faults=(0,), seed: int = 0):
+    def __init__(self, draw: str = "fixed", fault=0, faults=(0,), seed: int = 0):
         if draw not in DRAWS:
             raise ValueError(f"draw must be one of {DRAWS}, not {draw!r}")
-        self.draw, self.fault, self.faults = draw, int(fault), [int(f) for f in faults]
+        self.draw, self.fault, self.faults = draw, fault, list(faults)
         self.rng = np.random.default_rng(seed)
         self.draws = 0
 
-    def next(self) -> int:
+    def next(self):
         self.draws += 1
         if self.draw == "random":
-            return int(self.rng.choice(self.faults))
+            # an index, drawn as choice(faults) would draw it, whatever the faults' types
+            return self.faults[int(self.rng.choice(len(self.faults)))]
         if self.draw == "sequential":
             return self.faults[(self.draws - 1) % len(self.faults)]
         return self.fault
 
 
+#: ``diagnosed_fault`` values with a meaning of their own; any other value is a scenario.
 TRUE_DIAGNOSIS = -1
-#: ``diagnosed_fault`` for a diagnoser that confuses each tank with its neighbour in the
-#: tank order (T1 and T2, TLA and TRA, T3 and T4: the pairs whose sensors and plumbing
-#: sit side by side); no leak is still diagnosed as none.
+#: Every fault blamed on the neighbouring component (T1 and T2, TLA and TRA, T3 and T4,
+#: and the valves alike: the pairs whose sensors and plumbing sit side by side).
 NEIGHBOUR_DIAGNOSIS = -2
-NEIGHBOUR = {0: 0, 1: 2, 2: 1, 3: 4, 4: 3, 5: 6, 6: 5}
+#: The true kinds and components with their default magnitudes.
+NOMINAL_DIAGNOSIS = "nominal"
+DIAGNOSIS_WORDS = {"truth": TRUE_DIAGNOSIS, "neighbour": NEIGHBOUR_DIAGNOSIS,
+                   NOMINAL_DIAGNOSIS: NOMINAL_DIAGNOSIS}
 
 
-def diagnosed(leak: fuel_system.Leak, diagnosed_fault: int = TRUE_DIAGNOSIS) -> fuel_system.Leak:
-    """What the diagnoser tells the controllers: the true leak (``diagnosed_fault`` -1), its
-    neighbour's (-2), or the fixed tank 0-6, with the true leak constant and onset."""
-    if diagnosed_fault == TRUE_DIAGNOSIS:
-        return leak
-    told = NEIGHBOUR[leak.fault] if diagnosed_fault == NEIGHBOUR_DIAGNOSIS else diagnosed_fault
-    return fuel_system.Leak(told, leak.leak_constant, leak.onset_step)
+def diagnosis_rule(value):
+    """``diagnosed_fault`` in its one spelling: -1, -2, ``nominal``, or a canonical
+    scenario string (a paper number 0-6 stays a number). FaultError for anything else."""
+    if isinstance(value, str) and value.strip() in DIAGNOSIS_WORDS:
+        return DIAGNOSIS_WORDS[value.strip()]
+    if isinstance(value, str) and value.strip().lstrip("-").isdigit():
+        value = int(value)
+    if value in (TRUE_DIAGNOSIS, NEIGHBOUR_DIAGNOSIS) and not isinstance(value, bool):
+        return value
+    if isinstance(value, (int, np.integer)) and not isinstance(value, bool):
+        faults.parse(value)  # 0-6, or the error saying so
+        return int(value)
+    return faults.canonical(value)
+
+
+def diagnosed(truth: faults.Scenario, diagnosed_fault=TRUE_DIAGNOSIS) -> faults.Scenario:
+    """What the diagnosis tells the controllers of ``truth``: the truth itself (-1), its
+    neighbour's (-2), its ``nominal`` twin, or a fixed scenario (a paper number takes the
+    truth's leak constant), which applies from the truth's first onset unless it sets
+    onsets of its own."""
+    rule = diagnosis_rule(diagnosed_fault)
+    if rule == TRUE_DIAGNOSIS:
+        return truth
+    if rule == NEIGHBOUR_DIAGNOSIS:
+        return truth.neighbour()
+    if rule == NOMINAL_DIAGNOSIS:
+        return truth.nominal()
+    leak = truth.leak
+    told = faults.parse(rule, leak.magnitude if leak else faults.DEFAULT_LEAK_CONSTANT)
+    return told.starting_at(truth.onset_step)

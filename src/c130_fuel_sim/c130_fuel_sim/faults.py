@@ -1,0 +1,415 @@
+"""Fault scenarios (``shared/docs/model.md``, "Faults beyond leaks"), with no ROS and no
+compiled code in them: the one parser of the ``KIND COMPONENT [NAME=VALUE]`` form, the
+canonical text every output uses, and what a scenario changes in one step of the model.
+
+    leak T2                      pump_failure T1 + valve_stuck_closed V1
+    leak T2 F=16 onset=5         sensor_bias T3 b=-5
+    none, 0                      the paper's numbers: 0 is none, 1-6 are leak T1 ... leak T4
+
+A scenario is one fault or several joined by ``+``, at most one per component (a tank or
+a valve). The canonical form lists the faults by kind (``KINDS`` order), then by component
+(tank or valve order), each with the magnitudes and onsets that differ from the defaults.
+
+The model takes a scenario as its *effects* at a step: a ``(5, 6)`` array whose rows are
+``EFFECT_ROWS``, so one compiled kernel steps every kind (``model.state_step``): with no
+fault the rows are the paper's model exactly (no drain, every pump working, valves as
+commanded at full flow), and the kernel computes the same doubles as before.
+"""
+from __future__ import annotations
+
+import bisect
+import functools
+import math
+import re
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from .fuel_system import DEFAULT_LEAK_CONSTANT, N_TANKS, TANKS, VALVES
+
+
+class FaultError(ValueError):
+    """A fault string that names no fault; the message names the string, what is wrong
+    and what is allowed."""
+
+
+@dataclass(frozen=True)
+class Kind:
+    name: str
+    components: tuple[str, ...]
+    """The components it can strike: the tanks or the valves."""
+    magnitude: str | None = None
+    """The name of its magnitude (``F``, ``k``, ``b``), None if it has none."""
+    default: float | None = None
+    low: float | None = None
+    high: float | None = None
+    open_interval: bool = False
+    """``low < m < high`` instead of ``low <= m <= high``."""
+    nonzero: bool = False
+    """0 is no fault, so not a magnitude."""
+    meaning: str = ""
+
+    @property
+    def sort(self) -> str:
+        return "tank" if self.components == TANKS else "valve"
+
+    def allowed(self) -> str:
+        if self.open_interval:
+            return f"{_text(self.low)} < {self.magnitude} < {_text(self.high)}"
+        return (f"{self.magnitude} in [{_text(self.low)}, {_text(self.high)}]"
+                + (", not 0" if self.nonzero else ""))
+
+    def check(self, value: float) -> bool:
+        if not math.isfinite(value) or (self.nonzero and value == 0):
+            return False
+        if self.open_interval:
+            return self.low < value < self.high
+        return self.low <= value <= self.high
+
+
+#: Every kind, in canonical order, with the component it strikes and its magnitude.
+KINDS = (
+    Kind("leak", TANKS, "F", DEFAULT_LEAK_CONSTANT, 0.1, 1e6,
+         meaning="the tank also loses P_i dt / F each step"),
+    Kind("pump_failure", TANKS, meaning="the tank feeds no engine"),
+    Kind("valve_stuck_closed", VALVES, meaning="the valve stays closed whatever is commanded"),
+    Kind("valve_stuck_open", VALVES, meaning="the valve stays open whatever is commanded"),
+    Kind("valve_degraded", VALVES, "k", 0.25, 0.0, 1.0, open_interval=True,
+         meaning="the valve passes fuel with flow coefficient k"),
+    Kind("sensor_bias", TANKS, "b", 10.0, -100.0, 100.0, nonzero=True,
+         meaning="the tank's sensor reads max(0, y + b) (b != 0, level units)"),
+    Kind("sensor_stuck", TANKS, meaning="the tank's sensor repeats its reading of the onset step"),
+)
+KIND_BY_NAME = {kind.name: kind for kind in KINDS}
+SENSOR_KINDS = ("sensor_bias", "sensor_stuck")
+#: The latest onset a fault may have (the fault injector's onset bound).
+MAX_ONSET = 1_000_000
+NONE_TEXT = "none"
+
+#: Rows of a scenario's effects on one step of the model (``Scenario.effects``).
+DRAIN, PUMP, GATE, FORCE, FLOW = range(5)
+EFFECT_ROWS = ("drain", "pump", "gate", "force", "flow")
+"""drain: leak rate 1/F per tank (0 healthy); pump: 1 if the tank's pump feeds the engines;
+gate and force: the applied valve is ``commanded * gate + force`` (a stuck-closed valve has
+gate 0, force 0; stuck open gate 0, force 1; healthy gate 1, force 0); flow: the valve's
+flow coefficient k (1 healthy)."""
+
+
+def _text(value: float) -> str:
+    """A magnitude as the canonical form writes it: the shortest text that reads back to
+    the same double, without a trailing ``.0``."""
+    text = repr(float(value))
+    return text[:-2] if text.endswith(".0") else text
+
+
+@dataclass(frozen=True)
+class Fault:
+    kind: str
+    component: str
+    magnitude: float | None = None
+    """None for a kind without one; otherwise its value (the default when not written)."""
+    onset_step: int = 0
+    """The first step it changes: a tank or valve fault the step taken from this state on,
+    a sensor fault the measurement of this state on."""
+
+    @property
+    def spec(self) -> Kind:
+        return KIND_BY_NAME[self.kind]
+
+    @property
+    def index(self) -> int:
+        """The tank's or the valve's position in the model's order (0-5)."""
+        return self.spec.components.index(self.component)
+
+    @property
+    def sensor(self) -> bool:
+        return self.kind in SENSOR_KINDS
+
+    def __str__(self) -> str:
+        words = [self.kind, self.component]
+        spec = self.spec
+        if spec.magnitude and self.magnitude != spec.default:
+            words.append(f"{spec.magnitude}={_text(self.magnitude)}")
+        if self.onset_step:
+            words.append(f"onset={self.onset_step}")
+        return " ".join(words)
+
+    def _order(self) -> tuple[int, int]:
+        return KINDS.index(self.spec), self.index
+
+
+def _parse_fault(text: str, whole: str, default_leak_constant: float,
+                 default_onset: int) -> Fault:
+    def fail(problem: str):
+        raise FaultError(f"fault {whole!r}: {problem}")
+
+    words = text.split()
+    if not words:
+        fail("an empty fault between '+' signs")
+    kind = KIND_BY_NAME.get(words[0])
+    if kind is None:
+        fail(f"unknown kind {words[0]!r}; the kinds are {', '.join(KIND_BY_NAME)} "
+             "(or none, or a paper fault number 0-6)")
+    if len(words) < 2:
+        fail(f"{kind.name} needs a {kind.sort} ({' '.join(kind.components)})")
+    component = words[1]
+    if component not in kind.components:
+        fail(f"{kind.name} takes a {kind.sort} ({' '.join(kind.components)}), not "
+             f"{component!r}")
+    names = [n for n in (kind.magnitude, "onset") if n]
+    magnitude = default_leak_constant if kind.name == "leak" else kind.default
+    onset = default_onset
+    seen = set()
+    for word in words[2:]:
+        name, equals, value = word.partition("=")
+        if not equals or name not in names:
+            fail(f"{word!r} is not one of {kind.name}'s settings ("
+                 + ", ".join(f"{n}=VALUE" for n in names) + ")")
+        if name in seen:
+            fail(f"{name} is given twice")
+        seen.add(name)
+        if name == "onset":
+            if not re.fullmatch(r"\d+", value) or int(value) > MAX_ONSET:
+                fail(f"onset must be a whole number of steps in [0, {MAX_ONSET}], not "
+                     f"{value!r}")
+            onset = int(value)
+            continue
+        try:
+            magnitude = float(value)
+        except ValueError:
+            fail(f"{name} must be a number, not {value!r}")
+        if not kind.check(magnitude):
+            fail(f"{word} is out of range ({kind.allowed()})")
+    return Fault(kind.name, component, magnitude if kind.magnitude else None, onset)
+
+
+def parse(text, default_leak_constant: float = DEFAULT_LEAK_CONSTANT,
+          default_onset: int = 0) -> Scenario:
+    """The scenario ``text`` writes (a scenario string, a paper fault number 0-6, or a
+    Scenario); FaultError saying why not. A leak that writes no F takes
+    ``default_leak_constant``, a fault that writes no onset ``default_onset``."""
+    if isinstance(text, Scenario):
+        return text
+    if not KIND_BY_NAME["leak"].check(float(default_leak_constant)):
+        raise FaultError(f"leak constant {default_leak_constant!r} is out of range "
+                         f"({KIND_BY_NAME['leak'].allowed()})")
+    if not 0 <= int(default_onset) <= MAX_ONSET:
+        raise FaultError(f"onset {default_onset!r} is out of range [0, {MAX_ONSET}]")
+    if isinstance(text, (int, np.integer)) and not isinstance(text, bool):
+        text = str(int(text))
+    if not isinstance(text, str):
+        raise FaultError(f"fault {text!r}: a fault is a string such as 'leak T2' or a "
+                         "paper fault number 0-6")
+    whole = text.strip()
+    if re.fullmatch(r"-?\d+", whole):
+        number = int(whole)
+        if not 0 <= number <= N_TANKS:
+            raise FaultError(f"fault {text!r}: the paper's fault numbers are 0 (none) and "
+                             "1-6 (a leak in T1 T2 TLA TRA T3 T4)")
+        if number == 0:
+            return NO_FAULT
+        return Scenario((Fault("leak", TANKS[number - 1], float(default_leak_constant),
+                               int(default_onset)),))
+    if whole == NONE_TEXT:
+        return NO_FAULT
+    parts = [part.strip() for part in whole.split("+")]
+    if NONE_TEXT in parts:
+        raise FaultError(f"fault {text!r}: 'none' stands alone, never beside a fault")
+    found = [_parse_fault(part, text, default_leak_constant, default_onset) for part in parts]
+    components = [f.component for f in found]
+    for component in components:
+        if components.count(component) > 1:
+            raise FaultError(f"fault {text!r}: two faults on {component} (a scenario has at "
+                             "most one fault per tank or valve)")
+    return Scenario(tuple(found))
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """What is wrong in a trial: no fault, or several on distinct components. Immutable
+    and hashable; ``str`` is the canonical form."""
+
+    faults: tuple[Fault, ...] = ()
+    # What the plant asks at every step, worked out once: the steps where the effects
+    # change, the effects from each, and the sensor faults.
+    _onsets: tuple[int, ...] = field(init=False, repr=False, compare=False, default=())
+    _segments: tuple[np.ndarray, ...] = field(init=False, repr=False, compare=False,
+                                              default=())
+    _sensors: tuple[Fault, ...] = field(init=False, repr=False, compare=False, default=())
+    # known_at's and actuation's answers, asked at every decision of a controller
+    _derived: dict = field(init=False, repr=False, compare=False, default_factory=dict)
+
+    def __post_init__(self):
+        faults = tuple(sorted(self.faults, key=Fault._order))
+        object.__setattr__(self, "faults", faults)
+        components = [f.component for f in faults]
+        if len(set(components)) != len(components):
+            raise FaultError(f"fault {str(self)!r}: at most one fault per tank or valve")
+        acting = [f for f in faults if not f.sensor]
+        onsets = tuple(sorted({f.onset_step for f in acting}))
+        object.__setattr__(self, "_onsets", onsets)
+        object.__setattr__(self, "_segments", tuple(
+            _effects(tuple(f for f in acting if f.onset_step <= onset)) for onset in onsets))
+        object.__setattr__(self, "_sensors", tuple(f for f in faults if f.sensor))
+
+    def __str__(self) -> str:
+        return " + ".join(map(str, self.faults)) if self.faults else NONE_TEXT
+
+    def __bool__(self) -> bool:
+        return bool(self.faults)
+
+    # --- views --------------------------------------------------------------------------
+    @property
+    def onset_step(self) -> int:
+        """The first step any of its faults changes (0 for no fault)."""
+        return min((f.onset_step for f in self.faults), default=0)
+
+    @property
+    def kinds(self) -> tuple[str, ...]:
+        """The kinds it holds, in canonical order, each once."""
+        return tuple(dict.fromkeys(f.kind for f in self.faults))
+
+    def of_kind(self, kind: str) -> tuple[Fault, ...]:
+        return tuple(f for f in self.faults if f.kind == kind)
+
+    @property
+    def leak(self) -> Fault | None:
+        """Its first leak (None without one): what the paper's fields describe."""
+        leaks = self.of_kind("leak")
+        return leaks[0] if leaks else None
+
+    @property
+    def paper_fault(self) -> int:
+        """The paper's number of its first leak's tank (1-6), 0 without a leak."""
+        return self.leak.index + 1 if self.leak else 0
+
+    def actuation(self) -> Scenario:
+        """Without its sensor faults: what changes the dynamics (the prediction models)."""
+        if not self._sensors:
+            return self
+        if "actuation" not in self._derived:
+            self._derived["actuation"] = Scenario(tuple(f for f in self.faults if not f.sensor))
+        return self._derived["actuation"]
+
+    def sensing(self) -> tuple[Fault, ...]:
+        return self._sensors
+
+    @property
+    def paper_dynamics(self) -> bool:
+        """Whether its dynamics are one of the paper's seven: no fault or a single leak,
+        sensor faults aside (they change the readings only). Such a scenario is told
+        completely by the paper's fault number (with its F)."""
+        acting = self.actuation().faults
+        return not acting or (len(acting) == 1 and acting[0].kind == "leak")
+
+    # --- derived scenarios --------------------------------------------------------------
+    def delayed(self, steps: int) -> Scenario:
+        """Each fault from ``steps`` later: a diagnosis that comes after the onset."""
+        return Scenario(tuple(replace(f, onset_step=f.onset_step + steps) for f in self.faults))
+
+    def known_at(self, step: int) -> Scenario:
+        """The faults present at ``step``, as present from now on (onset 0): what a
+        look-ahead from that step predicts with."""
+        present = sum(f.onset_step <= step for f in self.faults)
+        key = ("known", present)
+        if key not in self._derived:
+            self._derived[key] = Scenario(tuple(replace(f, onset_step=0) for f in self.faults
+                                                if f.onset_step <= step))
+        return self._derived[key]
+
+    def nominal(self) -> Scenario:
+        """The same kinds and components with their default magnitudes: a model that is
+        wrong about how fast a tank leaks or how much a valve passes."""
+        return Scenario(tuple(replace(f, magnitude=f.spec.default) for f in self.faults))
+
+    def neighbour(self) -> Scenario:
+        """Every fault moved to the neighbouring component (T1-T2, TLA-TRA, T3-T4, and the
+        same for the valves): a diagnoser that confuses components side by side."""
+        return Scenario(tuple(replace(f, component=f.spec.components[f.index ^ 1])
+                              for f in self.faults))
+
+    def starting_at(self, step: int) -> Scenario:
+        """The faults that write no onset of their own (onset 0) from ``step`` instead."""
+        return Scenario(tuple(f if f.onset_step else replace(f, onset_step=step)
+                              for f in self.faults))
+
+    # --- what it does to the model --------------------------------------------------------
+    def effects(self, step: int = 0) -> np.ndarray:
+        """The ``(5, 6)`` rows (``EFFECT_ROWS``) of the step taken from state ``step``
+        (read-only; the same array for every step between two onsets)."""
+        segment = bisect.bisect_right(self._onsets, step) - 1
+        return self._segments[segment] if segment >= 0 else NOMINAL_EFFECTS
+
+    def measure(self, measured: np.ndarray, step: int, held: dict[int, float]) -> np.ndarray:
+        """What the sensors publish for the state ``step`` given its (noisy) reading
+        ``measured``. ``held`` keeps each stuck sensor's reading of its onset step for the
+        trial (a new dict per trial)."""
+        out = measured
+        for fault in self._sensors:
+            if step < fault.onset_step:
+                continue
+            if out is measured:
+                out = np.array(measured, dtype=float)
+            i = fault.index
+            if fault.kind == "sensor_bias":
+                out[i] = max(0.0, out[i] + fault.magnitude)
+            else:
+                out[i] = held.setdefault(i, float(out[i]))
+        return out
+
+
+@functools.lru_cache(maxsize=4096)
+def _effects(active: tuple[Fault, ...]) -> np.ndarray:
+    rows = np.zeros((len(EFFECT_ROWS), N_TANKS))
+    rows[PUMP] = rows[GATE] = rows[FLOW] = 1.0
+    for fault in active:
+        i = fault.index
+        if fault.kind == "leak":
+            rows[DRAIN, i] = 1.0 / fault.magnitude
+        elif fault.kind == "pump_failure":
+            rows[PUMP, i] = 0.0
+        elif fault.kind == "valve_stuck_closed":
+            rows[GATE, i] = 0.0
+        elif fault.kind == "valve_stuck_open":
+            rows[GATE, i], rows[FORCE, i] = 0.0, 1.0
+        elif fault.kind == "valve_degraded":
+            rows[FLOW, i] = fault.magnitude
+    rows.flags.writeable = False
+    return rows
+
+
+#: The effects of the fault-free model.
+NOMINAL_EFFECTS = _effects(())
+NO_FAULT = Scenario()
+
+
+#: Per component (tank or valve position 0-5): what ``features`` holds of a scenario.
+FEATURES_PER_COMPONENT = ("leak", "pump_failure", "sensor_bias", "sensor_stuck",
+                          "valve_stuck_closed", "valve_stuck_open", "valve_degraded")
+N_FEATURES = N_TANKS * len(FEATURES_PER_COMPONENT)
+
+
+def features(scenario: Scenario) -> np.ndarray:
+    """A scenario as a fixed-length vector (``N_FEATURES``: 7 per position, in the order
+    of ``FEATURES_PER_COMPONENT``, tank and valve i sharing position i): the leak's rate
+    relative to the default F (1 for F = 8), 1 for a failed pump, the bias / 100, 1 for a
+    stuck sensor, 1 for a valve stuck closed or open, and a degraded valve's 1 - k. All 0
+    for no fault. Onsets are not in it: it describes the faults present now."""
+    out = np.zeros((N_TANKS, len(FEATURES_PER_COMPONENT)))
+    for fault in scenario.faults:
+        column = FEATURES_PER_COMPONENT.index(fault.kind)
+        out[fault.index, column] = {
+            "leak": lambda m: DEFAULT_LEAK_CONSTANT / m, "sensor_bias": lambda m: m / 100.0,
+            "valve_degraded": lambda m: 1.0 - m}.get(fault.kind, lambda m: 1.0)(fault.magnitude)
+    return out.ravel()
+
+
+def canonical(text, **defaults) -> str:
+    """The canonical form of a fault string or number (FaultError if it is none)."""
+    return str(parse(text, **defaults))
+
+
+def paper_scenario(fault: int, leak_constant: float = DEFAULT_LEAK_CONSTANT,
+                   onset_step: int = 0) -> Scenario:
+    """The paper's fault ``fault`` (0 none, 1-6 a leak in T1 ... T4)."""
+    return parse(int(fault), leak_constant, onset_step)
