@@ -57,7 +57,7 @@ def test_a_tutorial_style_node_closes_the_loop_with_no_missed_deadline(launch, s
         ended = client.wait_trial_end(int(client.start_trial()["trial"]), 60.0)
         assert (ended["outcome"], ended["fault"], ended["missed_deadlines"]) == \
             ("completed", str(fault), "0"), ended
-        expected = simulate(registry.build("all_open"), model.Leak(fault),
+        expected = simulate(registry.build("all_open"), model.paper_scenario(fault),
                             plant_seed=int(ended["seed"])).true_levels
         np.testing.assert_array_equal(client.trial_levels(int(ended["trial"])), expected)
         responses = [float(ms) for ms in ended["response_ms"].split()]

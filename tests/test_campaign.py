@@ -446,7 +446,7 @@ def test_a_graph_serves_the_next_condition_with_new_processes_only_where_needed(
     assert "estimator" not in pids[3] and pids[3]["controller"] != pids[2]["controller"]
     for index, condition in enumerate(conditions):
         assert [(t.trial, t.outcome, t.fault) for t in trials[index]] == \
-            [(0, "completed", 1), (1, "completed", 2)], condition.name
+            [(0, "completed", "leak T1"), (1, "completed", "leak T2")], condition.name
         read = Bag(tmp_path / f"c{index}" / "bag")
         recorded = recorded_trials(read)
         assert read.complete and [t.number for t in recorded] == [0, 1], condition.name

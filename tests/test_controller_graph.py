@@ -27,7 +27,7 @@ def start_plant(launch, session, **plant):
 
 
 def in_process(kind, fault, plant_seed):
-    return simulate(registry.build(kind), model.Leak(fault), plant_seed=plant_seed).true_levels
+    return simulate(registry.build(kind), model.paper_scenario(fault), plant_seed=plant_seed).true_levels
 
 
 def launch_controller(launch, client, collector, kind, params=None):

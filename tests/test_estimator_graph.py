@@ -24,7 +24,7 @@ def test_a_controller_on_the_estimates_closes_the_loop_exactly_as_in_process(lau
         ended = client.wait_trial_end(trial, timeout=60.0)
         assert (ended["outcome"], ended["fault"], ended["missed_deadlines"]) == \
             ("completed", str(fault), "0"), ended
-        twin = simulate(registry.build("mpc"), model.Leak(fault), noise,
+        twin = simulate(registry.build("mpc"), model.paper_scenario(fault), noise,
                         plant_seed=int(ended["seed"]),
                         estimator=LevelEstimator(EstimatorConfig(sensor_noise_sigma=noise.sigma)))
         np.testing.assert_array_equal(client.trial_levels(trial), twin.true_levels)

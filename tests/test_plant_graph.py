@@ -40,7 +40,7 @@ def test_lockstep_true_levels_equal_the_models_prediction(launch, session, noise
     trial = int(client.start_trial()["trial"])
     ended = client.wait_trial_end(trial, timeout=60.0)
 
-    expected = run_trial(FuelPlant(noise=NoiseSpec(sigma, noise_mode), leak=model.Leak(fault),
+    expected = run_trial(FuelPlant(noise=NoiseSpec(sigma, noise_mode), scenario=model.paper_scenario(fault),
                                    seed=seed), varied_policy)["true_levels"]
     np.testing.assert_array_equal(client.trial_levels(trial), expected)
     assert (ended["outcome"], ended["missed_deadlines"], ended["rejected_commands"]) == \
@@ -83,7 +83,7 @@ def test_malformed_commands_are_rejected_counted_and_never_applied(launch, sessi
     send()  # answers step 0 again: stale now
     assert wait_for(lambda: rejected(client, "stale_stamp") == 1, 10.0)
     levels = client.trial_levels(0)
-    np.testing.assert_array_equal(levels[1], model.step(levels[0], OPEN, model.Leak(1).drain()))
+    np.testing.assert_array_equal(levels[1], model.step(levels[0], OPEN, model.paper_scenario(1).effects()))
     assert len(client.true_levels) == 2
 
 
@@ -95,7 +95,7 @@ def test_a_missed_deadline_holds_the_valves(launch, session):
     ended = client.wait_trial_end(trial, timeout=60.0)
 
     held = lambda measured, k: OPEN if k in (0, 1) else alternate(measured, k)  # noqa: E731
-    expected = run_trial(FuelPlant(leak=model.Leak(3)), held)["true_levels"]
+    expected = run_trial(FuelPlant(scenario=model.paper_scenario(3)), held)["true_levels"]
     np.testing.assert_array_equal(client.trial_levels(trial), expected)
     assert ended["missed_deadlines"] == "1"
     assert int(client.diagnostics["missed_deadlines"]) == 1
@@ -126,7 +126,7 @@ def test_realtime_mode_steps_on_its_own_with_the_latest_command(launch, session)
     client, _ = start_graph(launch, session, {"mode": "realtime", "rate": 40.0}, fault=6)
     trial = int(client.start_trial()["trial"])
     ended = client.wait_trial_end(trial, timeout=30.0)
-    expected = run_trial(FuelPlant(leak=model.Leak(6)), lambda m, k: CLOSED)["true_levels"]
+    expected = run_trial(FuelPlant(scenario=model.paper_scenario(6)), lambda m, k: CLOSED)["true_levels"]
     np.testing.assert_array_equal(client.trial_levels(trial), expected)
     assert ended["mode"] == "realtime"
 

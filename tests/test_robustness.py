@@ -91,7 +91,7 @@ def test_command_fuzzing_never_moves_the_plant_off_the_valid_trajectory(launch, 
         started = client.start_trial()
         ended = client.wait_trial_end(int(started["trial"]), timeout=120.0)
         assert (ended["trial"], ended["fault"]) == (str(trial), str(fault)), ended
-        expected = run_trial(FuelPlant(leak=model.Leak(fault), seed=4 + trial),
+        expected = run_trial(FuelPlant(scenario=model.paper_scenario(fault), seed=4 + trial),
                              policy)["true_levels"]
         np.testing.assert_array_equal(client.trial_levels(trial), expected)
         assert (ended["outcome"], ended["missed_deadlines"]) == ("completed", "0")

@@ -72,7 +72,7 @@ def test_a_controller_closes_the_loop_without_ros():
         from c130_fuel_sim import metrics, model
         from c130_ftc_controllers import registry
         from c130_ftc_controllers.closed_loop import simulate
-        run = simulate(registry.build("mpc"), model.Leak(2))
+        run = simulate(registry.build("mpc"), model.paper_scenario(2))
         print(metrics.trial_metrics(run.true_levels)["max_imbalance"])
     """)
     assert result.returncode == 0, result.stderr

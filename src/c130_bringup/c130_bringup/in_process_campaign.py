@@ -122,8 +122,8 @@ def run_condition(campaign: Campaign, condition: Condition, directory,
                                             *protocol.leak_status(scenario, trial)))
         bag.put(protocol.DIAGNOSIS, status_array(0, protocol.DIAGNOSIS_STATUS,
                                                  *protocol.diagnosis_status(
-            told.delayed(condition.detection_delay),
-            scenario.onset_step + condition.detection_delay, trial)))
+                                                     told.delayed(condition.detection_delay),
+                                                     trial)))
         computing = time.process_time()
         run = simulate_trial(condition, scenario, seed, campaign.seed)
         compute_s = time.process_time() - computing

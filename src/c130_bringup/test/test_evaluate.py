@@ -36,9 +36,9 @@ def test_every_reason_a_trial_is_left_out(trial, graph_reason, expected):
 
 
 def trial(number, max_imbalance, excluded=""):
-    return Trial("c", "mpc", 0.0, "sensor", 1.0, "", number, number, 1, 25, max_imbalance,
-                 10 * max_imbalance, 0, 0.1, 64.0, 0.5, 0.9, "completed", excluded,
-                 np.zeros(3), np.zeros(2, dtype=int))
+    return Trial("c", "mpc", 0.0, "sensor", 1.0, "", number, number, "leak T1", "leak T1",
+                 25, max_imbalance, 10 * max_imbalance, 1.0, 0, 0.1, 64.0, 0.5, 0.9,
+                 "completed", excluded, np.zeros(3), np.zeros(2, dtype=int))
 
 
 def test_a_summary_counts_and_names_what_it_leaves_out():
@@ -78,7 +78,7 @@ def test_the_report_draws_a_noise_and_a_density_sweep(tmp_path):
     def condition(index, kind, noise, density, epsilon=""):
         trials = [trial(k, 10.0 + k + noise * 100) for k in range(3)]
         for t in trials:
-            t.controller, t.fault = kind, 1
+            t.controller, t.fault = kind, "leak T1"
         return Condition(f"{index:02d}_{kind}", kind, noise, "sensor", density, epsilon, "d",
                          trials, planned=3)
     conditions = [condition(0, "all_open", 0.0, 1.0), condition(1, "all_open", 0.05, 1.0),
@@ -96,7 +96,7 @@ def test_the_noise_sweep_shows_the_limit_and_how_close_each_controller_comes(tmp
     def condition(index, kind, noise, max_imbalance):
         trials = [trial(k, max_imbalance) for k in range(2)]
         for t in trials:
-            t.controller, t.fault = kind, 3    # a TLA leak: the limit is 5.0 (test_limit)
+            t.controller, t.fault = kind, "leak TLA"    # a TLA leak: the limit is 5.0 (test_limit)
         return Condition(f"{index:02d}_{kind}", kind, noise, "sensor", 1.0, "", "d", trials,
                          planned=2)
     conditions = [condition(0, "mpc", 0.0, 5.0), condition(1, "mpc", 0.1, 10.0)]
@@ -110,7 +110,7 @@ def test_a_campaign_beyond_the_paper_gets_its_section_and_a_plain_answer(tmp_pat
     def condition(index, kind, noise, max_imbalance, estimator="none", delay=0):
         trials = [trial(k, max_imbalance) for k in range(2)]
         for t in trials:
-            t.controller, t.fault = kind, 3
+            t.controller, t.fault = kind, "leak TLA"
         return Condition(f"{index:02d}_{kind}", kind, noise, "sensor", 1.0, "", "d", trials,
                          planned=2, estimator=estimator, detection_delay=delay)
     conditions = [condition(0, "mpc", 0.0, 5.0), condition(1, "mpc", 0.1, 20.0),

@@ -22,7 +22,8 @@ conditions:
   - {controller: offline_rl, noise: 0.1, noise_mode: process}
 """)
     mpc, online, offline = campaign.conditions
-    assert (campaign.seed, campaign.faults, campaign.fault_draw) == (9, (1, 2), "sequential")
+    assert (campaign.seed, campaign.faults, campaign.fault_draw) == (
+        9, ("leak T1", "leak T2"), "sequential")
     assert (mpc.trials, mpc.density, mpc.noise) == (4, 0.5, 0.05)
     assert (online.trials, online.density, dict(online.params)) == (2, 0.5, {"epsilon": 0.2})
     assert online.controller_params()["density"] == 0.5
@@ -45,7 +46,9 @@ conditions:
      ":3: conditions[0].epsilon: mpc has no parameter 'epsilon'"),
     ("conditions:\n  - {controller: offline_rl, density: 0.5}\n",
      ":2: conditions[0].density: offline_rl samples no fraction"),
-    ("faults: [1, 9]\nconditions:\n  - {controller: mpc}\n", ":1: faults[1]: 9 is outside"),
+    ("faults: [1, 9]\nconditions:\n  - {controller: mpc}\n", ":1: faults[1]: fault '9': the paper's "),
+    ("faults: [1, 'leak V1']\nconditions:\n  - {controller: mpc}\n",
+     ":1: faults[1]: fault 'leak V1': leak takes a tank"),
     ("fault_draw: shuffled\nconditions:\n  - {controller: mpc}\n", ":1: fault_draw: 'shuffled'"),
     ("condition:\n  - {controller: mpc}\n", ":1: condition: unknown key"),
     ("conditions:\n  - {controller: online_rl, depth: 3}\n",
@@ -84,7 +87,7 @@ def test_the_identity_resolves_every_parameter_of_every_node(tmp_path):
     identity = campaign.identity(campaign.conditions[0])
     assert identity["nodes"]["mpc"]["horizon"] == 1            # a default, resolved
     assert identity["nodes"]["plant"]["rate"] == 10.0          # even one lockstep ignores
-    assert identity["nodes"]["fault_injector"]["faults"] == [1]
+    assert identity["nodes"]["fault_injector"]["faults"] == ["leak T1"]
     assert (identity["seed"], identity["trials"]) == (4, 30)
     assert set(identity["version"]) == {"packages", "numpy", "numba", "python", "git", "source_sha256"}
     changed = load(tmp_path, "seed: 4\nfaults: [1]\nconditions:\n  - {controller: mpc, "
@@ -103,11 +106,11 @@ def test_a_late_or_wrong_diagnosis_is_the_fault_injectors_for_every_controller(t
                               "detection_delay: 2}\n")
     mpc, external = campaign.conditions
     injector = mpc.node_parameters(0, [1], "random")["fault_injector"]
-    assert (injector["detection_delay"], injector["diagnosed_fault"]) == (5, 3)
+    assert (injector["detection_delay"], injector["diagnosed_fault"]) == (5, "3")
     assert mpc.name.endswith("_delay5_diagnosed3") and external.detection_delay == 2
     neighbour = load(tmp_path, "conditions:\n  - {controller: mpc, diagnosed_fault: -2}\n")
     assert neighbour.conditions[0].name.endswith("_diagnosedneighbour")
-    with pytest.raises(ConfigError, match=r"diagnosed_fault: 7 is outside \[-2, 6\]"):
+    with pytest.raises(ConfigError, match=r"diagnosed_fault: fault '7': the paper's fault "):
         load(tmp_path, "conditions:\n  - {controller: mpc, diagnosed_fault: 7}\n")
 
 

@@ -18,7 +18,7 @@ FAULT_TOLERANT = ("mpc", "offline_rl", "online_rl")
 
 
 def closed_loop(kind, fault, seed=0, **params):
-    return simulate(registry.build(kind, **params), model.Leak(fault), plant_seed=seed,
+    return simulate(registry.build(kind, **params), model.paper_scenario(fault), plant_seed=seed,
                     controller_seed=params.get("seed", 0))
 
 
@@ -53,7 +53,7 @@ def test_online_rl_opens_every_valve_at_every_step_of_leak_trials_without_noise(
     111111), checked on leak trials of its own here."""
     for fault in range(1, 7):
         for seed in range(3):
-            actions = {d.action for d in simulate(registry.build("online_rl"), model.Leak(fault),
+            actions = {d.action for d in simulate(registry.build("online_rl"), model.paper_scenario(fault),
                                                   plant_seed=seed).decisions}
             assert actions == {63}, (fault, seed, actions)
 
@@ -65,7 +65,7 @@ def test_offline_rl_runs_one_configuration_per_trial_the_valves_of_positive_weig
     for fault in range(7):
         for seed in range(4):
             controller = registry.build("offline_rl")
-            actions = {d.action for d in simulate(controller, model.Leak(fault),
+            actions = {d.action for d in simulate(controller, model.paper_scenario(fault),
                                                   plant_seed=seed).decisions}
             expected = model.action_index(controller.weights[:6] > 0)
             assert actions == {expected}, (fault, seed, actions)
@@ -88,23 +88,23 @@ def test_model_evaluations_are_counted_per_decision():
 def test_a_delayed_diagnosis_switches_the_model_at_its_step():
     controller = registry.build("offline_rl")
     controller.reset(0)
-    controller.diagnose(model.Leak(fault=2, onset_step=3))
+    controller.diagnose(model.paper_scenario(2, onset_step=3))
     levels = model.initial_levels()
     spent = [controller.act(levels, k).model_evaluations for k in range(5)]
     assert spent[0] > 0 and spent[1] == spent[2] == 0   # learnt on the nominal model
     assert spent[3] > 0 and spent[4] == 0               # relearnt once the fault is known
-    assert controller.predict.leak == model.Leak(fault=2)
+    assert controller.predict.scenario == model.paper_scenario(2)
 
 
 def test_reset_restores_the_initial_state():
     controller = registry.build("online_rl", epsilon=1.0)
     controller.reset(1)
-    controller.diagnose(model.Leak(4))
+    controller.diagnose(model.paper_scenario(4))
     first = [controller.act(model.initial_levels(), k).action for k in range(3)]
     learnt = controller.weights.copy()
     controller.reset(1)
     np.testing.assert_array_equal(controller.weights, np.ones(7))
-    controller.diagnose(model.Leak(4))
+    controller.diagnose(model.paper_scenario(4))
     assert [controller.act(model.initial_levels(), k).action for k in range(3)] == first
     np.testing.assert_array_equal(controller.weights, learnt)
 
@@ -154,7 +154,7 @@ def test_online_rl_explores_from_the_neighbours_its_draws_keep():
     a copy of the controller's generator."""
     controller = registry.build("online_rl", epsilon=0.6, density=0.3)
     controller.reset(0)
-    controller.diagnose(model.Leak(2))
+    controller.diagnose(model.paper_scenario(2))
     controller.act(model.initial_levels(), 0)          # start-up learning happens here
     started = []
     controller.learn = started.append
@@ -166,7 +166,7 @@ def test_online_rl_explores_from_the_neighbours_its_draws_keep():
         controller.choose(levels)
         if replay.random() < 0.6:
             kept = replay.random(64) < 0.3
-            expected = model.step(levels, model.ACTIONS, model.Leak(2).drain())[kept]
+            expected = model.step(levels, model.ACTIONS, model.paper_scenario(2).effects())[kept]
             np.testing.assert_array_equal(started.pop(), expected)
             explored += 1
         assert started == []
@@ -177,21 +177,21 @@ def test_online_rl_explores_from_the_neighbours_its_draws_keep():
 def test_any_controller_runs_in_the_environment_as_it_runs_on_the_plant(kind):
     env = gymnasium.make(ENV_ID, fault=4, noise_sigma=0.02)
     episode = run_in_env(registry.build(kind), env, seed=9)
-    trial = simulate(registry.build(kind), model.Leak(4), NoiseSpec(0.02), plant_seed=9)
+    trial = simulate(registry.build(kind), model.paper_scenario(4), NoiseSpec(0.02), plant_seed=9)
     np.testing.assert_array_equal(episode["true_levels"], trial.true_levels)
     assert list(episode["actions"]) == [d.action for d in trial.decisions]
 
 
 def test_a_wrong_diagnosis_makes_the_controller_predict_another_leak():
-    right = simulate(registry.build("mpc"), model.Leak(1), plant_seed=2)
+    right = simulate(registry.build("mpc"), model.paper_scenario(1), plant_seed=2)
     controller = registry.build("mpc")
-    wrong = simulate(controller, model.Leak(1), plant_seed=2, diagnosed_fault=6)
-    assert controller.predict.leak == model.Leak(6)
+    wrong = simulate(controller, model.paper_scenario(1), plant_seed=2, diagnosed_fault=6)
+    assert controller.predict.scenario == model.paper_scenario(6)
     assert not np.array_equal(right.valves, wrong.valves)
     for true, told in ((3, 4), (4, 3), (5, 6), (0, 0)):  # -2: the neighbour is blamed
         neighbour = registry.build("mpc")
-        simulate(neighbour, model.Leak(true), plant_seed=2, diagnosed_fault=-2)
-        assert neighbour.predict.leak == model.Leak(told)
+        simulate(neighbour, model.paper_scenario(true), plant_seed=2, diagnosed_fault=-2)
+        assert neighbour.predict.scenario == model.paper_scenario(told)
     late = registry.build("mpc")
-    simulate(late, model.Leak(1), plant_seed=2, detection_delay=4)
-    assert late.diagnosis.onset_step == 4 and late.predict.leak == model.Leak(1)
+    simulate(late, model.paper_scenario(1), plant_seed=2, detection_delay=4)
+    assert late.diagnosis.onset_step == 4 and late.predict.scenario == model.paper_scenario(1)

@@ -10,7 +10,7 @@ from c130_ftc_controllers.estimator import EstimatorConfig, LevelEstimator
 
 
 def run(fault, noise, config, seed=0, delay=0, kind="mpc"):
-    return simulate(registry.build(kind), model.Leak(fault), noise, plant_seed=seed,
+    return simulate(registry.build(kind), model.paper_scenario(fault), noise, plant_seed=seed,
                     detection_delay=delay, estimator=LevelEstimator(config))
 
 

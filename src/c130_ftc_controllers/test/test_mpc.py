@@ -60,15 +60,15 @@ def test_low_density_chooses_among_the_sampled_actions_only():
 
 def test_horizon_two_chooses_differently_and_ends_better_two_steps_on():
     levels = np.array([70.0, 100, 40, 90, 80, 20])
-    leak = model.Leak(fault=2)
-    drain = leak.drain()
+    leak = model.paper_scenario(2)
+    effects = leak.effects()
     first = {h: plan(levels, PredictionModel(leak), MpcConfig(horizon=h),
                      np.random.default_rng(0)) for h in (1, 2)}
     assert first[1] != first[2]
 
     def after(action):
-        one = model.step(levels, model.ACTIONS[action], drain)
-        return model.imbalance(one), model.imbalance(model.step(one, model.ACTIONS, drain)).min()
+        one = model.step(levels, model.ACTIONS[action], effects)
+        return model.imbalance(one), model.imbalance(model.step(one, model.ACTIONS, effects)).min()
 
     (one_1, two_1), (one_2, two_2) = after(first[1]), after(first[2])
     assert one_1 < one_2          # horizon 1 is greedier for the next step ...
@@ -79,12 +79,12 @@ def test_horizon_two_chooses_differently_and_ends_better_two_steps_on():
 def test_same_seed_same_actions():
     def actions(seed):
         controller = MpcController(MpcConfig(density=0.3), seed=seed)
-        controller.diagnose(model.Leak(fault=4))
+        controller.diagnose(model.paper_scenario(4))
         levels, chosen = model.initial_levels(), []
         while not model.is_terminal(levels):
             decision = controller.act(levels, len(chosen))
             chosen.append(decision.action)
-            levels = model.step(levels, decision.valves, model.Leak(4).drain())
+            levels = model.step(levels, decision.valves, model.paper_scenario(4).effects())
         return chosen
 
     assert actions(3) == actions(3)
@@ -102,9 +102,9 @@ def brute_force(levels, leak, horizon):
     """Every action sequence, no state dropped: the first action on the path to the
     first lowest-D state in breadth-first order (a repeated state never wins: its D equals
     an earlier one's)."""
-    drain, frontier, distances = leak.drain(), np.asarray(levels)[None], []
+    effects, frontier, distances = leak.effects(), np.asarray(levels)[None], []
     for _ in range(horizon):
-        frontier = model.step(frontier[:, None, :], model.ACTIONS[None], drain).reshape(-1, 6)
+        frontier = model.step(frontier[:, None, :], model.ACTIONS[None], effects).reshape(-1, 6)
         distances.append(model.imbalance(frontier))
     best = int(np.argmin(np.concatenate(distances)))
     for depth, level in enumerate(distances):
@@ -117,7 +117,7 @@ def brute_force(levels, leak, horizon):
 def test_dropping_repeated_levels_changes_no_decision(horizon):
     rng = np.random.default_rng(horizon)
     for trial in range(6 if horizon == 2 else 2):
-        levels, leak = rng.uniform(30, 100, 6), model.Leak(int(rng.integers(7)))
+        levels, leak = rng.uniform(30, 100, 6), model.paper_scenario(int(rng.integers(7)))
         assert plan(levels, PredictionModel(leak), MpcConfig(horizon=horizon),
                     np.random.default_rng(0)) == brute_force(levels, leak, horizon), trial
 

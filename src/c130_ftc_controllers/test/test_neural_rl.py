@@ -49,13 +49,13 @@ def test_its_value_depends_on_the_state():
     would choose the same configuration for both)."""
     controller = registry.build("neural_rl")
     controller.reset([0, 0])
-    controller.diagnose(model.Leak(1))
+    controller.diagnose(model.paper_scenario(1))
     full = controller.act(model.initial_levels(), 0).action
     lopsided = controller.act(np.array([20.0, 30.0, 60.0, 90.0, 90.0, 90.0]), 8).action
     assert full != lopsided
 
 
 def test_each_decision_costs_the_64_look_aheads_it_evaluates():
-    run = simulate(registry.build("neural_rl"), model.Leak(2), plant_seed=4)
+    run = simulate(registry.build("neural_rl"), model.paper_scenario(2), plant_seed=4)
     assert {d.model_evaluations for d in run.decisions} == {64}
     assert len({d.action for d in run.decisions}) > 1

@@ -84,7 +84,7 @@ def test_batched_episodes_are_deterministic_and_learn_finite_weights():
     starts = np.random.default_rng(0).choice([20.0, 40, 60, 80, 100], size=(50, 6))
 
     def learn(seed):
-        return run_episodes(initial_weights(), starts, PredictionModel(model.Leak(3)),
+        return run_episodes(initial_weights(), starts, PredictionModel(model.paper_scenario(3)),
                             TreeBackupConfig(depth=30, lookahead=10), np.random.default_rng(seed))
 
     np.testing.assert_array_equal(learn(1), learn(1))
@@ -190,14 +190,14 @@ def test_an_episode_stops_updating_at_depth_d():
 def test_sequential_episodes_each_start_from_the_weights_the_last_one_left():
     starts = np.random.default_rng(0).choice([20.0, 40, 60, 80, 100], size=(6, 6))
     config = TreeBackupConfig(depth=30, lookahead=10)
-    together = run_episodes(initial_weights(), starts, PredictionModel(model.Leak(3)), config,
+    together = run_episodes(initial_weights(), starts, PredictionModel(model.paper_scenario(3)), config,
                             np.random.default_rng(4))
     one_by_one, rng = initial_weights(), np.random.default_rng(4)
     for start in starts:
-        one_by_one = run_episodes(one_by_one, [start], PredictionModel(model.Leak(3)), config,
+        one_by_one = run_episodes(one_by_one, [start], PredictionModel(model.paper_scenario(3)), config,
                                   rng)
     np.testing.assert_array_equal(together, one_by_one)
-    batched = run_episodes(initial_weights(), starts, PredictionModel(model.Leak(3)),
+    batched = run_episodes(initial_weights(), starts, PredictionModel(model.paper_scenario(3)),
                            TreeBackupConfig(depth=30, lookahead=10, episode_order="batched"),
                            np.random.default_rng(4))
     assert not np.allclose(batched, together)

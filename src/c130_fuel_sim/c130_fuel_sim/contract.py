@@ -140,8 +140,7 @@ def leak_msg(stamp: Time, scenario, scenario_id: int) -> DiagnosticArray:
     return status_array(stamp, LEAK_STATUS, *leak_status(scenario, scenario_id))
 
 
-def diagnosis_msg(stamp: Time, told, effective_step: int, scenario_id: int) -> DiagnosticArray:
-    """What the diagnoser tells controllers: the scenario and the trial step it is known
-    from."""
-    return status_array(stamp, DIAGNOSIS_STATUS,
-                        *diagnosis_status(told, effective_step, scenario_id))
+def diagnosis_msg(stamp: Time, told, scenario_id: int) -> DiagnosticArray:
+    """What the diagnoser tells controllers: the scenario, each fault from the trial step
+    it is known from."""
+    return status_array(stamp, DIAGNOSIS_STATUS, *diagnosis_status(told, scenario_id))

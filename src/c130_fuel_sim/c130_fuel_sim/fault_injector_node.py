@@ -51,8 +51,8 @@ class FaultInjectorNode(ContractNode):
         self.leak_pub.publish(contract.leak_msg(stamp, truth, self.scenario_id))
         delay = self._param("detection_delay")
         told = diagnosed(truth, self._param("diagnosed_fault"))
-        self.diagnosis_pub.publish(contract.diagnosis_msg(
-            stamp, told.delayed(delay), truth.onset_step + delay, self.scenario_id))
+        self.diagnosis_pub.publish(contract.diagnosis_msg(stamp, told.delayed(delay),
+                                                          self.scenario_id))
         summary = f"scenario {self.scenario_id}: {truth}" + (
             f", diagnosed as {told}" if told != truth else "")
         self.get_logger().info(summary)

@@ -8,7 +8,7 @@ is imported (or ``gymnasium.make("c130_fuel_sim.gym_env:C130Fuel-v0")``, which i
   the diagnosed leak's tank one-hot over the paper's faults 0-6 (0: none, which is what a
   controller sees before a delayed diagnosis reaches it). It takes the scenarios that this
   tells completely: no fault, one leak, and sensor faults beside them (their effect is in
-  the levels). ``C130Fuel-v1`` takes every scenario: the six levels, then the diagnosed
+  the levels). ``C130FuelFaults-v0`` takes every scenario: the six levels, then the diagnosed
   scenario's ``faults.features`` (42 floats; the faults known at the step).
 - Reward: the paper's R(s, s') = sum(L') / 600 + 1 / (1 + D(s')), on the true levels.
 - ``terminated``: the trial-end test (the fuel the working pumps can draw <= 5), as the
@@ -36,7 +36,7 @@ from .plant import FuelPlant, NoiseSpec
 
 ENV_ID = "C130Fuel-v0"
 #: The same environment observing any scenario (``faults.features``).
-SCENARIO_ENV_ID = "C130Fuel-v1"
+SCENARIO_ENV_ID = "C130FuelFaults-v0"
 N_FAULTS = model.N_TANKS + 1
 OBSERVATIONS = ("paper", "scenario")
 OPTIONS = ("fault", "faults", "noise_sigma", "noise_mode", "leak_constant", "onset_step",
@@ -50,7 +50,7 @@ class C130FuelEnv(gymnasium.Env):
                  noise_sigma: float = 0.0, noise_mode: str = "sensor",
                  leak_constant: float = model.DEFAULT_LEAK_CONSTANT, onset_step: int = 0,
                  detection_delay: int = 0, dt: float = 1.0, observe: str = "paper"):
-        """``observe``: ``paper`` (C130Fuel-v0's observation) or ``scenario`` (v1's)."""
+        """``observe``: ``paper`` (C130Fuel-v0's observation) or ``scenario`` (C130FuelFaults-v0's)."""
         if observe not in OBSERVATIONS:
             raise ValueError(f"observe must be one of {OBSERVATIONS}, not {observe!r}")
         self.observe = observe
@@ -138,7 +138,7 @@ def observation(measured, told) -> np.ndarray:
 
 
 def scenario_observation(measured, told: model.Scenario) -> np.ndarray:
-    """C130Fuel-v1's observation: measured levels and the diagnosed scenario's features."""
+    """C130FuelFaults-v0's observation: measured levels and the diagnosed scenario's features."""
     return np.concatenate([np.asarray(measured, dtype=float), faults_module.features(told)])
 
 

@@ -14,7 +14,7 @@ from numba import guvectorize, njit
 
 from .faults import (  # noqa: F401  (re-exported: the scenarios' names live here too)
     DRAIN, FLOW, FORCE, GATE, NO_FAULT, NOMINAL_EFFECTS, PUMP, FaultError, Scenario,
-    paper_scenario, parse)
+    canonical, paper_scenario, parse)
 from .fuel_system import (  # noqa: F401  (re-exported: the model's names live here)
     TANKS, VALVES, N_TANKS, MOMENT_ARMS, FULL_LEVEL, ENGINE_DEMAND_RATE,
     CONDUIT_RESISTANCE, DEFAULT_LEAK_CONSTANT, EMPTY_TOTAL, LEFT_PUMP_ORDER,

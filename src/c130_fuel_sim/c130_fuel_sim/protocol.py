@@ -136,19 +136,18 @@ def find_status(msg, name: str) -> dict[str, str] | None:
     return None
 
 
-def scenario_fields(scenario: faults.Scenario, onset_key: str = "onset_step",
-                    onset_step: int | None = None) -> dict:
+def scenario_fields(scenario: faults.Scenario, onset_key: str = "onset_step") -> dict:
     """The key-values that describe a scenario in an announcement or a trial event:
     ``scenario`` (canonical, each fault with its onset) and, for readers written for the
-    paper's leaks, its first leak's ``fault`` number (0 without a leak), ``tank`` and
-    ``leak_constant``, with the step it applies from under ``onset_key`` (``onset_step``
-    unless given: the scenario's first onset)."""
+    paper's leaks, its first leak's ``fault`` number (0 without a leak), ``tank``,
+    ``leak_constant`` and the step it applies from under ``onset_key`` (without a leak:
+    the scenario's first onset)."""
     leak = scenario.leak
     return {"scenario": str(scenario), "fault": scenario.paper_fault,
             "tank": leak.component if leak else "none",
             "leak_constant": repr(float(leak.magnitude if leak
                                         else fuel_system.DEFAULT_LEAK_CONSTANT)),
-            onset_key: scenario.onset_step if onset_step is None else onset_step}
+            onset_key: leak.onset_step if leak else scenario.onset_step}
 
 
 def scenario_of(values: dict[str, str], onset_key: str = "onset_step") -> faults.Scenario:
@@ -169,12 +168,11 @@ def leak_status(scenario: faults.Scenario, scenario_id: int) -> tuple[str, dict]
     return str(scenario), {**scenario_fields(scenario), "scenario_id": scenario_id}
 
 
-def diagnosis_status(told: faults.Scenario, effective_step: int,
-                     scenario_id: int) -> tuple[str, dict]:
+def diagnosis_status(told: faults.Scenario, scenario_id: int) -> tuple[str, dict]:
     """(message, key-values) of the /fuel/diagnosis status: the scenario the controllers
-    are told, each fault from the step it is known from, and the first of those steps
-    (``effective_step``: the onset plus the detection delay)."""
-    return (f"diagnosed {told}", {**scenario_fields(told, "effective_step", effective_step),
+    are told, each fault from the step it is known from (its onset plus the detection
+    delay; ``effective_step`` for the first leak's)."""
+    return (f"diagnosed {told}", {**scenario_fields(told, "effective_step"),
                                   "scenario_id": scenario_id})
 
 

@@ -47,25 +47,49 @@ def test_sim_time_stamps_are_exact_integers():
 
 
 def test_leak_and_diagnosis_round_trip():
-    leak = model.Leak(fault=4, leak_constant=6.5, onset_step=3)
-    msg = contract.leak_msg(contract.sim_time(0, 1.0), leak, scenario_id=9)
-    assert contract.parse_leak(contract.find_status(msg, contract.LEAK_STATUS)) == (leak, 9)
-    diagnosis = contract.diagnosis_msg(contract.sim_time(0, 1.0), leak, effective_step=5,
-                                       scenario_id=9)
-    seen, scenario = contract.parse_leak(contract.find_status(diagnosis, "diagnosis"),
-                                         step_key="effective_step")
-    assert (seen.fault, seen.leak_constant, seen.onset_step, scenario) == (4, 6.5, 5, 9)
+    truth = model.parse("leak TRA F=6.5 onset=3 + valve_stuck_open V1")
+    msg = contract.leak_msg(contract.sim_time(0, 1.0), truth, scenario_id=9)
+    values = contract.find_status(msg, contract.LEAK_STATUS)
+    assert contract.parse_leak(values) == (truth, 9)
+    # the paper's fields describe the first leak, for readers written for leaks
+    assert (values["fault"], values["tank"], values["leak_constant"], values["onset_step"]) \
+        == ("4", "TRA", "6.5", "3")
+    told = truth.delayed(2)
+    diagnosis = contract.diagnosis_msg(contract.sim_time(0, 1.0), told, scenario_id=9)
+    assert contract.parse_diagnosis(diagnosis) == (told, 9)
+    assert str(told) == "leak TRA F=6.5 onset=5 + valve_stuck_open V1 onset=2"
+    assert contract.find_status(diagnosis, "diagnosis")["effective_step"] == "5"
+
+
+def test_an_announcement_of_an_earlier_version_reads_as_the_paper_fault():
+    """Bags and nodes of earlier versions announced a leak by its number alone."""
+    old = {"": "leak in T3", "fault": "5", "tank": "T3", "leak_constant": "16.0",
+           "effective_step": "4", "scenario_id": "2"}
+    assert contract.parse_leak(old, step_key="effective_step") \
+        == (model.parse("leak T3 F=16 onset=4"), 2)
 
 
 @pytest.mark.parametrize("change, match", [
-    ({"fault": "9"}, "fault"), ({"leak_constant": "-1"}, "leak_constant"),
-    ({"leak_constant": "inf"}, "finite"), ({"fault": "one"}, "invalid literal"),
+    ({"scenario": "leak V1"}, "leak takes a tank"), ({"scenario": "lek T1"}, "unknown kind"),
+    ({"scenario": "leak T1 F=-1"}, "out of range"),
+    ({"scenario": "leak T1 + pump_failure T1"}, "two faults on T1"),
 ])
 def test_malformed_leak_messages_are_refused(change, match):
-    msg = contract.leak_msg(contract.sim_time(0, 1.0), model.Leak(fault=1), 0)
+    msg = contract.leak_msg(contract.sim_time(0, 1.0), model.parse("leak T1"), 0)
     values = {**contract.find_status(msg, contract.LEAK_STATUS), **change}
     with pytest.raises(ValueError, match=match):
         contract.parse_leak(values)
     del values["scenario_id"]
     with pytest.raises(ValueError):
+        contract.parse_leak(values)
+
+
+@pytest.mark.parametrize("change, match", [
+    ({"fault": "9"}, "paper's fault numbers are 0"), ({"leak_constant": "-1"}, "out of range"),
+    ({"leak_constant": "inf"}, "out of range"), ({"fault": "one"}, "invalid literal"),
+])
+def test_malformed_announcements_of_an_earlier_version_are_refused(change, match):
+    values = {"fault": "1", "tank": "T1", "leak_constant": "8.0", "onset_step": "0",
+              "scenario_id": "0", **change}
+    with pytest.raises(ValueError, match=match):
         contract.parse_leak(values)

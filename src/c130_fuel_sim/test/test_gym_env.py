@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
-from c130_fuel_sim import model
-from c130_fuel_sim.gym_env import ENV_ID, C130FuelEnv
+from c130_fuel_sim import faults, model
+from c130_fuel_sim.gym_env import ENV_ID, SCENARIO_ENV_ID, C130FuelEnv
 from c130_fuel_sim.plant import FuelPlant, NoiseSpec, run_trial
 
 
@@ -47,7 +47,7 @@ def test_an_episode_equals_the_plants_trial_with_the_same_seed_and_actions():
             true.append(info["true_levels"])
             if terminated:
                 break
-        plant = FuelPlant(noise=NoiseSpec(0.05, mode), leak=model.Leak(5), seed=21)
+        plant = FuelPlant(noise=NoiseSpec(0.05, mode), scenario=model.parse(5), seed=21)
         run = run_trial(plant, lambda m, k: model.ACTIONS[actions[k]])
         np.testing.assert_array_equal(np.array(true), run["true_levels"])
         np.testing.assert_array_equal(np.array(measured)[:-1], run["measured_levels"])
@@ -62,9 +62,9 @@ def test_a_delayed_diagnosis_is_told_from_its_step_and_faults_are_drawn_from_the
         told.append(int(np.argmax(obs[6:])))
     assert told == [0, 0, 0, 2, 2]
     drawn = {C130FuelEnv(faults=(4, 6)).reset(seed=s)[1]["fault"] for s in range(20)}
-    assert drawn == {4, 6}
+    assert drawn == {"leak TRA", "leak T4"}
     _, info = env.reset(seed=1, options={"fault": 6, "leak_constant": 4.0})
-    assert info["fault"] == 6 and env.leak.leak_constant == 4.0
+    assert info["fault"] == "leak T4 F=4 onset=1" and env.scenario.leak.magnitude == 4.0
 
 
 def test_bad_options_are_refused():
@@ -76,3 +76,28 @@ def test_bad_options_are_refused():
         env = C130FuelEnv()
         env.reset(seed=0)
         env.step(64)
+
+
+def test_the_paper_observation_refuses_a_scenario_it_cannot_tell_and_v1_tells_it():
+    with pytest.raises(ValueError, match="C130FuelFaults-v0"):
+        C130FuelEnv(fault="pump_failure T1")
+    # a sensor fault is in the levels: the paper's observation tells the leak beside it
+    obs, _ = C130FuelEnv(fault="leak T2 + sensor_stuck T4").reset(seed=0)
+    np.testing.assert_array_equal(obs, [100] * 6 + [0, 0, 1, 0, 0, 0, 0])
+    env = gymnasium.make(SCENARIO_ENV_ID, fault="pump_failure T1 + valve_degraded V4 k=0.5",
+                         detection_delay=1)
+    obs, _ = env.reset(seed=0)
+    assert obs.shape == (6 + faults.N_FEATURES,)
+    np.testing.assert_array_equal(obs[6:], 0)             # not yet diagnosed
+    obs, *_ = env.step(0)
+    told = obs[6:].reshape(6, len(faults.FEATURES_PER_COMPONENT))
+    expected = np.zeros_like(told)
+    expected[0, faults.FEATURES_PER_COMPONENT.index("pump_failure")] = 1.0
+    expected[5, faults.FEATURES_PER_COMPONENT.index("valve_degraded")] = 0.5
+    np.testing.assert_array_equal(told, expected)
+
+
+@pytest.mark.filterwarnings("ignore:.*Box observation space (minimum|maximum) value")
+def test_the_scenario_environment_passes_gymnasiums_checker():
+    check_env(gymnasium.make(SCENARIO_ENV_ID, fault="sensor_bias T1 + leak T4 onset=3",
+                             noise_sigma=0.05).unwrapped)

@@ -7,7 +7,7 @@ from c130_fuel_sim.plant import FuelPlant, NoiseSpec, run_trial
 
 FULL = [100.0] * 6
 CLOSED = [0] * 6
-T1_LEAK = model.Leak(fault=1).drain()
+T1_LEAK = model.parse("leak T1").effects()
 
 
 def valves(*open_names):
@@ -63,17 +63,17 @@ def test_leak_and_transfer_act_together_on_post_pump_levels():
 
 
 def test_leak_respects_its_onset_step():
-    leak = model.Leak(fault=3, leak_constant=4.0, onset_step=2)
-    np.testing.assert_array_equal(leak.drain(1), np.zeros(6))
-    np.testing.assert_array_equal(leak.drain(2), [0, 0, 0.25, 0, 0, 0])
+    leak = model.parse("leak TLA F=4 onset=2")
+    np.testing.assert_array_equal(leak.effects(1)[model.DRAIN], np.zeros(6))
+    np.testing.assert_array_equal(leak.effects(2)[model.DRAIN], [0, 0, 0.25, 0, 0, 0])
 
 
 def test_levels_never_go_below_zero():
     # Post-pump T1 = 40; a leak with F = 0.5 drains 2 * 40 = 80 of it in a step: the
     # unclipped level would be -40, and the model clips it to 0 (the other tanks as usual).
-    drain = model.Leak(1, leak_constant=0.5).drain()
-    assert 40 - drain[0] * 40 == -40
-    np.testing.assert_array_equal(model.step([50.0] * 6, CLOSED, drain),
+    effects = model.parse("leak T1 F=0.5").effects()
+    assert 40 - effects[model.DRAIN, 0] * 40 == -40
+    np.testing.assert_array_equal(model.step([50.0] * 6, CLOSED, effects),
                                   [0, 50, 50, 50, 50, 40])
 
 
@@ -135,7 +135,7 @@ def test_terminal_test_is_total_at_most_five():
 def test_fuel_accounting_engine_demand_plus_leak():
     """What leaves the tanks in a step is the engines' 20 plus the leak's P_T1 / 8,
     where P_T1 = T1 - 10 while the outer tank alone feeds the left engine."""
-    run = run_trial(FuelPlant(leak=model.Leak(fault=1)), lambda measured, k: CLOSED)
+    run = run_trial(FuelPlant(scenario=model.paper_scenario(1)), lambda measured, k: CLOSED)
     levels = run["true_levels"]
     for before, after in zip(levels[:-1], levels[1:]):
         if before[0] < 10:
@@ -153,7 +153,7 @@ def test_fuel_accounting_engine_demand_plus_leak():
 def test_mirror_leaks_give_the_same_imbalance_series(left, right):
     rng = np.random.default_rng(left)
     actions = model.ACTIONS[rng.integers(0, 64, 40)]
-    runs = [run_trial(FuelPlant(leak=model.Leak(fault=fault)), policy)
+    runs = [run_trial(FuelPlant(scenario=model.paper_scenario(fault)), policy)
             for fault, policy in ((left, lambda m, k: actions[k]),
                                   (right, lambda m, k: actions[k][::-1]))]
     a, b = (metrics.imbalance_series(run["true_levels"]) for run in runs)
@@ -163,7 +163,7 @@ def test_mirror_leaks_give_the_same_imbalance_series(left, right):
 
 @pytest.mark.parametrize("fault", range(7))
 def test_open_loop_trial_per_fault(fault):
-    run = run_trial(FuelPlant(leak=model.Leak(fault=fault)), lambda measured, k: CLOSED)
+    run = run_trial(FuelPlant(scenario=model.paper_scenario(fault)), lambda measured, k: CLOSED)
     levels = run["true_levels"]
     np.testing.assert_array_equal(levels[0], FULL)
     assert 24 <= len(levels) - 1 <= 31
@@ -199,7 +199,7 @@ def test_process_noise_perturbs_the_state_after_each_step():
 
 def test_same_seed_same_noisy_trial_and_reset_restores():
     def run(seed):
-        plant = FuelPlant(noise=NoiseSpec(0.1, "sensor"), leak=model.Leak(2), seed=seed)
+        plant = FuelPlant(noise=NoiseSpec(0.1, "sensor"), scenario=model.paper_scenario(2), seed=seed)
         return run_trial(plant, lambda measured, k: measured > measured.mean())
     a, b, c = run(3), run(3), run(4)
     for key in a:
@@ -209,9 +209,9 @@ def test_same_seed_same_noisy_trial_and_reset_restores():
 
 def test_invalid_scenarios_and_noise_are_refused():
     with pytest.raises(ValueError, match="fault"):
-        model.Leak(fault=7)
-    with pytest.raises(ValueError, match="leak_constant"):
-        model.Leak(fault=1, leak_constant=0)
+        model.paper_scenario(7)
+    with pytest.raises(ValueError, match="leak constant 0 is out of range"):
+        model.paper_scenario(1, leak_constant=0)
     with pytest.raises(ValueError, match="sigma"):
         NoiseSpec(-0.1)
     with pytest.raises(ValueError, match="mode"):
@@ -225,7 +225,8 @@ def test_metrics_on_a_hand_computed_series():
     levels = np.zeros((3, 6))
     levels[:, 0] = [0, 1, 2]        # D = 3 * T1 = 0, 3, 6
     assert metrics.trial_metrics(levels) == {"steps": 2, "max_imbalance": 6.0,
-                                             "total_imbalance": 1.5 + 4.5}
+                                             "total_imbalance": 1.5 + 4.5,
+                                             "stranded_fuel": 2.0}
 
 
 def test_confidence_interval_by_hand():
