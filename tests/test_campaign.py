@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import csv
+import shutil
 import json
 from collections import Counter
 import signal
@@ -347,7 +348,7 @@ def test_bringup_runs_one_trial_and_records_it(tmp_path, domain_id):
                             "offline_rl", "--fault", "4", "--noise", "0.02", "--bag", str(bag)],
                            120, env={"ROS_DOMAIN_ID": str(domain_id)})
     assert result.returncode == 0, result.stderr
-    assert "fault 4 (TRA)" in result.stdout and "completed" in result.stdout
+    assert ", leak TRA, " in result.stdout and "completed" in result.stdout
     ((values, levels),) = trial_series(bag)
     expected = simulate_trial(Condition(0, "offline_rl", noise=0.02), 4, 0, 0).true_levels
     np.testing.assert_array_equal(levels, expected)
@@ -388,7 +389,7 @@ def test_evaluate_equals_what_rosbags_reads_from_the_bags(smoke):
             assert float(row["total_imbalance"]) == pytest.approx(
                 sum((a + b) / 2 for a, b in zip(series, series[1:])), rel=1e-5)
             assert (row["fault"], row["seed"], row["steps"]) == \
-                (values["fault"], values["seed"], values["steps"])
+                (str(contract.scenario_of(values)), values["seed"], values["steps"])
             assert row["controller"] == condition.controller
     summary = list(csv.DictReader(open(out / "summary.csv")))
     assert [s["condition"] for s in summary] == [c.name for c in config.conditions]
@@ -474,3 +475,66 @@ def test_jobs_split_the_controllers_between_them_and_keep_their_processes():
             taken[job].append(condition.controller)
             serving[job] = condition
     assert taken == {0: ["mpc", "mpc", "online_rl"], 1: ["all_open", "all_open", "online_rl"]}
+
+
+#: Every kind of fault, alone and together, with magnitudes and onsets (one per trial).
+SCENARIOS = ["pump_failure T1", "leak T2 F=16 onset=3 + valve_stuck_open V1",
+             "leak T1 + sensor_stuck T4 onset=2 + valve_degraded VRA + valve_stuck_closed V3",
+             "leak TRA + sensor_bias T3 b=-8"]
+
+
+def test_fault_scenarios_through_dds_equal_their_in_process_twins(tmp_path):
+    """Each kind through the graph, trial for trial as the in-process harness runs it, the
+    diagnosis (nominal and late) included; neural_rl refuses the scenarios it was not
+    trained for, in both transports alike."""
+    config = tmp_path / "scenarios.yaml"
+    config.write_text(yaml.safe_dump({
+        "trials": 4, "seed": 11, "fault_draw": "sequential", "faults": SCENARIOS,
+        "conditions": [{"controller": "mpc"},
+                       {"controller": "mpc", "noise": 0.05, "estimator": "kalman"},
+                       {"controller": "neural_rl", "noise": 0.05},
+                       {"controller": "online_rl", "diagnosed_fault": "nominal",
+                        "detection_delay": 1}]}))
+    rows = {}
+    for transport in ("dds", "in-process"):
+        out = tmp_path / transport
+        result = campaign(config, out, transport=transport)
+        assert result.returncode == 0, result.stdout + result.stderr
+        evaluate = processes.run(["ros2", "run", "c130_bringup", "evaluate", str(out)], 300)
+        assert evaluate.returncode == 0, evaluate.stderr
+        rows[transport] = [{k: row[k] for k in (*TRANSPORT_FREE, "diagnosed", "stranded_fuel")}
+                           for row in csv.DictReader(open(out / "trials.csv"))]
+    assert rows["dds"] == rows["in-process"]
+    by_condition = {}
+    for row in rows["dds"]:
+        by_condition.setdefault(row["condition"].split("_")[1], []).append(row)
+    assert [r["fault"] for r in by_condition["mpc"][:4]] == [
+        str(contract.scenario_of({"scenario": s})) for s in SCENARIOS]
+    assert [r["diagnosed"] for r in by_condition["online"]] == [
+        "pump_failure T1 onset=1", "leak T2 onset=4 + valve_stuck_open V1 onset=1",
+        "leak T1 onset=1 + valve_degraded VRA onset=1 + valve_stuck_closed V3 onset=1 + "
+        "sensor_stuck T4 onset=3", "leak TRA onset=1 + sensor_bias T3 b=-8 onset=1"]
+    refused = [r["excluded"] for r in by_condition["neural"]]
+    assert all(r.startswith("controller refused: neural_rl was trained on the paper's")
+               for r in refused[:3]) and refused[3] == "", refused
+    assert float(by_condition["mpc"][0]["stranded_fuel"]) > 10  # a failed pump's fuel
+
+
+def test_evaluate_reads_a_bag_written_before_fault_scenarios(tmp_path):
+    """A condition recorded by the version before scenarios (trial events and diagnoses
+    with a fault number only) evaluates to the trials that version wrote, each fault
+    and diagnosis now in the canonical form."""
+    data = Path(__file__).parent / "data" / "before_scenarios"
+    out = tmp_path / "old"
+    shutil.copytree(data, out, ignore=shutil.ignore_patterns("trials_then.csv"))
+    result = processes.run(["ros2", "run", "c130_bringup", "evaluate", str(out)], 120)
+    assert result.returncode == 0, result.stderr
+    now = list(csv.DictReader(open(out / "trials.csv")))
+    then = list(csv.DictReader(open(data / "trials_then.csv")))
+    for mine, old in zip(now, then, strict=True):
+        for column in ("trial", "seed", "steps", "max_imbalance", "total_imbalance",
+                       "outcome", "excluded"):
+            assert mine[column] == old[column], column
+        assert mine["fault"] == {"1": "leak T1", "2": "leak T2"}[old["fault"]]
+        assert mine["diagnosed"] == "leak T2 onset=3"   # diagnosed_fault 2, 3 steps late
+        assert float(mine["stranded_fuel"]) <= 5

@@ -164,10 +164,18 @@ def held_segments() -> set[Path]:
 def test_a_node_killed_by_a_signal_leaves_no_shared_memory_behind(launch):
     """A participant removes its segment when it is destroyed; a killed one cannot, and its
     0.5 MB of RAM would stay in /dev/shm for good (each run of these tests left 5)."""
-    before = held_segments()
     node = launch("c130_fuel_sim", "plant")
-    assert wait_for(lambda: held_segments() - before, 30.0), "the node holds no segment"
-    its_own = held_segments() - before
+
+    def its_own():  # the locks the node's process has open (other runs on the machine too)
+        opened = set()
+        for fd in Path(f"/proc/{node.proc.pid}/fd").iterdir():
+            try:
+                opened.add(Path(os.readlink(fd)))
+            except OSError:
+                pass
+        return held_segments() & opened
+    assert wait_for(its_own, 30.0), "the node holds no segment"
+    its_own = its_own()
     os.killpg(node.proc.pid, signal.SIGKILL)
     assert node.stop() == -signal.SIGKILL
     left = [path for lock in its_own for path in (lock, lock.with_name(lock.name[:-3]))

@@ -112,10 +112,14 @@ NODES = {"plant": (plant_node.PlantNode, plant_node.PARAMETERS),
 def bad_values(param):
     """(label, value) pairs the parameter must refuse."""
     default = param.default
-    wrong_type = "text" if not isinstance(default, str) else 3
+    # a whole number is a fault to a scenario parameter (the paper's numbers): not a string
+    # at all is a double
+    wrong_type = "text" if not isinstance(default, str) else 3.5 if param.parse else 3
     cases = [("wrong type", wrong_type)]
+    if param.parse:
+        cases.append(("not a scenario", "leak V1"))
     if isinstance(default, list):
-        cases = [("wrong type", ["a", "b"])]
+        cases = [("wrong type", [2.5, 3.5] if param.parse else ["a", "b"])]
         if param.bounds:
             cases.append(("element out of range", [param.bounds[1] + 1]))
     elif param.choices:

@@ -171,10 +171,13 @@ def run_condition(campaign: Campaign, condition: Condition, out: Path, progress:
 
 def summary_line(record: dict) -> str:
     trials = record["trials"]
-    failed = sum(t["outcome"] != "completed" for t in trials)
-    if trials:
-        mean_max = sum(t["max_imbalance"] for t in trials) / len(trials)
-        figures = f"{len(trials)} trials ({failed} failed), mean max imbalance {mean_max:.2f}"
+    completed = [t for t in trials if t["outcome"] == "completed"]
+    if completed:
+        mean_max = sum(t["max_imbalance"] for t in completed) / len(completed)
+        figures = (f"{len(trials)} trials ({len(trials) - len(completed)} failed), mean max "
+                   f"imbalance {mean_max:.2f} (completed)")
+    elif trials:
+        figures = f"{len(trials)} trials, none completed"
     else:
         figures = "no trials"
     state = record["status"] + (f": {record['error']}" if record["error"] else "")

@@ -122,6 +122,7 @@ def read_condition(condition_dir: Path) -> tuple[Condition, dict]:
                           info["noise_mode"], float(info["density"]), info.get("epsilon", ""),
                           infos[0]["identity_digest"], [],
                           estimator=info.get("estimator", "none"),
+                          horizon=int(info["horizon"]) if info.get("horizon", "") != "" else "",
                           detection_delay=int(info.get("detection_delay", 0)),
                           diagnosed_fault=diagnosis_rule(infos[0].get("diagnosed_fault", "-1")))
     failures = _graph_failures(condition_dir)

@@ -10,7 +10,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from c130_fuel_sim import limit, model  # noqa: E402
+from c130_fuel_sim import faults, limit, model  # noqa: E402
 
 from .results import PAPER_TABLE_3, Condition, action_counts  # noqa: E402
 
@@ -18,6 +18,13 @@ from .results import PAPER_TABLE_3, Condition, action_counts  # noqa: E402
 def arm(condition: Condition) -> str:
     """What acted on the measurements: the controller, and the estimator if one."""
     return condition.controller + (" + estimator" if condition.estimator != "none" else "")
+
+
+def arm_label(condition: Condition) -> str:
+    """``arm`` as the tables name it, with MPC's horizon where it is not the paper's."""
+    horizon = f" N={condition.horizon}" if condition.horizon not in ("", 1) else ""
+    label = controller_label(condition.controller) + horizon
+    return label + (" + estimator" if condition.estimator != "none" else "")
 
 
 class Floor:
@@ -30,8 +37,15 @@ class Floor:
 
     def of(self, scenario: str) -> limit.Limit:
         if scenario not in self._by_scenario:
-            self._by_scenario[scenario] = limit.search(scenario, FLOOR_BEAM)
+            found = limit.search(scenario, FLOOR_BEAM)
+            if limit.max_lower_bound(scenario) < found.max_imbalance:  # not exact: search on
+                found = limit.search(scenario, WIDE_BEAM)
+            self._by_scenario[scenario] = found
         return self._by_scenario[scenario]
+
+    def exact(self, scenario: str) -> bool:
+        """Whether the limit's maximum is exact (the lower bound meets it) or a beam's."""
+        return limit.max_lower_bound(scenario) >= self.of(scenario).max_imbalance
 
     def __call__(self, condition: Condition, trials=None) -> dict[str, float]:
         counted = condition.counted() if trials is None else trials
@@ -46,9 +60,13 @@ COLOURS = {"none": "0.55", "all_open": "tab:green", "random": "tab:brown", "mpc"
 LABELS = {"none": "none (all closed)", "all_open": "all_open", "random": "random",
           "mpc": "MPC", "offline_rl": "offline RL", "online_rl": "online RL",
           "neural_rl": "neural RL", "mpc + estimator": "MPC + estimator"}
-#: The limit's search beam in reports: its maximum is exact at any beam (the lower bound
-#: meets it), its total within 0.1% of a beam of 4096 here.
+#: The limit's search beam in reports: for every leak its maximum is exact at any beam
+#: (the lower bound meets it), its total within 0.1% of a beam of 4096 here.
 FLOOR_BEAM = 256
+#: Where the lower bound does not meet it (a pump failure: the worst imbalance comes at
+#: the end), the beam's maximum is an upper bound; pump failure T1 at 256 / 1024 / 4096:
+#: 22.19 / 19.87 / 19.87, T2 15.37 / 13.60 / 13.44 (measured).
+WIDE_BEAM = 1024
 METRICS = (("max_imbalance", "maximum imbalance"), ("total_imbalance", "total imbalance"))
 #: Colours for controllers not above (plugins, users' nodes), handed out by name.
 OTHER_COLOURS = ("tab:orange", "tab:pink", "tab:olive", "tab:cyan", "tab:gray")
@@ -355,6 +373,188 @@ def _beyond(directory: Path, pairs, floor: Floor) -> list[str]:
     return lines
 
 
+PAPER_SCENARIOS = {str(faults.paper_scenario(n)) for n in range(7)}
+
+
+def fault_class(scenario: str) -> str:
+    """A scenario without its components and onsets (``leak F=4 + valve_stuck_closed``):
+    what the report's rows compare across tanks."""
+    parts = [" ".join([f.kind] + [w for w in str(f).split()[2:] if not w.startswith("onset=")])
+             for f in faults.parse(scenario).faults]
+    return " + ".join(parts) or "none"
+
+
+def _sensor_twin(label: str) -> str:
+    """The class without its sensor faults (``none`` for a sensor fault alone)."""
+    kept = [part for part in label.split(" + ") if not part.startswith("sensor_")]
+    return " + ".join(kept) or "none"
+
+
+def _class_cells(pairs, floor: Floor) -> dict:
+    """{(sigma, diagnosis, arm label): {class: (mean max, mean total, mean stranded, limit
+    max, limit total, trials counted, trials refused)}} over the conditions in sensor
+    noise with default parameters but MPC's horizon, no detection delay."""
+    cells = {}
+    for condition, _ in pairs:
+        if condition.noise_mode != "sensor" or condition.detection_delay \
+                or condition.diagnosed_fault not in (-1, "nominal"):
+            continue
+        key = (condition.noise, condition.diagnosed_fault, arm_label(condition))
+        if key in cells:
+            continue
+        by_class = {}
+        for trial in condition.trials:
+            by_class.setdefault(fault_class(trial.fault), []).append(trial)
+        cells[key] = {}
+        for label, trials in by_class.items():
+            counted = [t for t in trials if t.counted]
+            refused = sum(t.excluded.startswith("controller refused") for t in trials)
+            found = floor(condition, counted) if counted else {}
+            cells[key][label] = (
+                *(float(np.mean([getattr(t, m) for t in counted])) if counted else float("nan")
+                  for m in ("max_imbalance", "total_imbalance", "stranded_fuel")),
+                found.get("max_imbalance", float("nan")),
+                found.get("total_imbalance", float("nan")), len(counted), refused)
+    return cells
+
+
+def _ratio(value: float, best: float) -> str:
+    return f"{value / best:.2f}" if best > 0 else "-"
+
+
+def _faults_section(pairs, floor: Floor) -> list[str]:
+    """Per fault class: each arm's imbalances and stranded fuel against the limit, what a
+    wrong magnitude and a stuck or biased sensor cost, and the findings in words."""
+    cells = _class_cells(pairs, floor)
+    if not cells:
+        return []
+    classes = list(dict.fromkeys(label for found in cells.values() for label in found))
+    arms = sorted({a for _, _, a in cells}, key=lambda a: (a.split()[0], a))
+    sigmas = sorted({s for s, _, _ in cells})
+    scenarios = sorted({t.fault for c, _ in pairs for t in c.trials})
+    inexact = [s for s in scenarios if not floor.exact(s)]
+    lines = ["## Faults beyond leaks", "",
+             "Each fault class the paper names (model.md, \"Faults beyond leaks\"): leaks of "
+             "other sizes, pump failures, valves stuck or degraded beside a leak, biased and "
+             "stuck sensors alone and beside a leak; every controller told the true scenario "
+             "unless a table says otherwise. A cell is the mean over the class's counted "
+             "trials, with its ratio to the limit for the same trials (1.00 is the limit; - "
+             "where the limit is 0); *refused* where the controller refuses the class. "
+             "The limit's maximum is exact where its lower bound meets it"
+             + (f"; for {', '.join(inexact)} it is the best a beam of {WIDE_BEAM} found (an "
+                "achievable sequence: the true limit may be lower, the ratios higher)"
+                if inexact else "") + ".", ""]
+
+    def cell(found, metric):
+        if found is None:
+            return ""
+        mean_max, mean_total, stranded, best_max, best_total, counted, refused = found
+        if not counted:
+            return "refused" if refused else "no trial counted"
+        value, best = {"max": (mean_max, best_max), "total": (mean_total, best_total),
+                       "stranded": (stranded, None)}[metric]
+        return f"{value:.1f}" + (f" ({_ratio(value, best)})" if best is not None else "")
+
+    for sigma in sigmas:
+        present = [a for a in arms if (sigma, -1, a) in cells]
+        if not present:
+            continue
+        trials = {cells[(sigma, -1, a)][c][5] + cells[(sigma, -1, a)][c][6]
+                  for a in present for c in cells[(sigma, -1, a)]}
+        for metric, what in (("max", "maximum imbalance (ratio to the limit)"),
+                             ("total", "total imbalance (ratio to the limit)"),
+                             ("stranded", "stranded fuel (left at the end)")):
+            lines += [f"**Sigma = {sigma:g}, the true diagnosis: {what}** "
+                      f"({'/'.join(map(str, sorted(trials)))} trials per class)", "",
+                      "| fault class | " + " | ".join(present) + " |",
+                      "|---|" + "---|" * len(present)]
+            for label in classes:
+                lines.append(f"| {label} | " + " | ".join(
+                    cell(cells[(sigma, -1, a)].get(label), metric) for a in present) + " |")
+            lines.append("")
+    # a wrong magnitude: the nominal diagnosis against the truth, where they differ
+    sized = [c for c in classes if "=" in c]
+    told = [a for a in arms if any((s, "nominal", a) in cells for s in sigmas)]
+    if sized and told:
+        lines += ["**A wrong magnitude** (mean maximum imbalance: the true diagnosis -> the "
+                  "nominal one, the right faults with their default magnitudes)", "",
+                  "| fault class | sigma | " + " | ".join(told) + " |",
+                  "|---|---|" + "---|" * len(told)]
+        for label in sized:
+            for sigma in sigmas:
+                row = []
+                for a in told:
+                    truth = cells.get((sigma, -1, a), {}).get(label)
+                    wrong = cells.get((sigma, "nominal", a), {}).get(label)
+                    row.append(f"{truth[0]:.1f} -> {wrong[0]:.1f}" if truth and wrong
+                               and truth[5] and wrong[5] else "")
+                lines.append(f"| {label} | {sigma:g} | " + " | ".join(row) + " |")
+        lines.append("")
+    # a sensor fault against its twin without it, each arm
+    sensed = [c for c in classes if "sensor_" in c and _sensor_twin(c) in classes]
+    if sensed:
+        lines += ["**What a faulty sensor costs** (mean maximum imbalance: the same class "
+                  "without the sensor fault -> with it; the true diagnosis)", "",
+                  "| fault class | sigma | " + " | ".join(arms) + " |",
+                  "|---|---|" + "---|" * len(arms)]
+        for label in sensed:
+            for sigma in sigmas:
+                row = []
+                for a in arms:
+                    found = cells.get((sigma, -1, a), {})
+                    twin, faulty = found.get(_sensor_twin(label)), found.get(label)
+                    row.append(f"{twin[0]:.1f} -> {faulty[0]:.1f}" if twin and faulty
+                               and twin[5] and faulty[5] else "")
+                lines.append(f"| {label} | {sigma:g} | " + " | ".join(row) + " |")
+        lines.append("")
+    return lines + _fault_findings(cells, classes, arms, sigmas, sized, sensed)
+
+
+def _fault_findings(cells, classes, arms, sigmas, sized, sensed) -> list[str]:
+    """The section's findings, in words computed from its tables."""
+    words = []
+    low = sigmas[0]
+    mpc = controller_label("mpc")
+    base = cells.get((low, -1, mpc), {})
+    # tank and valve faults here; what a sensor fault costs is said below
+    acting = {label: found for label, found in base.items() if "sensor_" not in label}
+    short = sorted(((found[0] / found[3], label) for label, found in acting.items()
+                    if found[5] and found[3] > 0 and found[0] > 1.05 * found[3]), reverse=True)
+    if short:
+        worst_ratio, worst = short[0]
+        rivals = {a: cells[(low, -1, a)][worst] for a in arms
+                  if worst in cells.get((low, -1, a), {}) and cells[(low, -1, a)][worst][5]}
+        best_arm = min(rivals, key=lambda a: rivals[a][0])
+        words.append(
+            f"**Findings.** At sigma = {low:g}, told the truth, N = 1 MPC falls short of the "
+            "limit on the tank and valve faults most on "
+            + ", ".join(f"{label} ({ratio:.2f} times)" for ratio, label in short[:3])
+            + f"; closest to the limit on {worst} comes {best_arm} "
+            f"({rivals[best_arm][0]:.1f}, {rivals[best_arm][0] / rivals[best_arm][3]:.2f} "
+            f"times the limit of {rivals[best_arm][3]:.1f}).")
+    at_limit = [label for label, found in acting.items()
+                if found[5] and found[3] > 0 and found[0] <= 1.05 * found[3]]
+    if at_limit:
+        words.append(f"It is within 5% of the limit on {', '.join(at_limit)}.")
+    for label in sized:
+        truth = cells.get((low, -1, mpc), {}).get(label)
+        wrong = cells.get((low, "nominal", mpc), {}).get(label)
+        if truth and wrong and truth[5] and wrong[5]:
+            words.append(f"Told the wrong magnitude on {label}, MPC goes from {truth[0]:.1f} "
+                         f"to {wrong[0]:.1f} ({wrong[0] - truth[0]:+.1f}).")
+    for label in sensed:
+        costs = []
+        for a in arms:
+            found = cells.get((low, -1, a), {})
+            twin, faulty = found.get(_sensor_twin(label)), found.get(label)
+            if twin and faulty and twin[5] and faulty[5]:
+                costs.append(f"{a} {faulty[0] - twin[0]:+.1f}")
+        if costs:
+            words.append(f"A {label} costs (sigma = {low:g}, maximum imbalance): "
+                         + ", ".join(costs) + ".")
+    return [" ".join(words), ""] if words else []
+
+
 def write(directory: Path, conditions: list[Condition], summaries: list[dict]) -> dict:
     pairs = list(zip(conditions, summaries))
     shortfalls = [(c.name, c.shortfall()) for c in conditions if c.shortfall()]
@@ -374,10 +574,16 @@ def write(directory: Path, conditions: list[Condition], summaries: list[dict]) -
                  "in the last table and in `trials.csv`'s `excluded` column." if excluded
                  else "No trial is left out of the means."), ""]
     floor = Floor()
-    # A campaign with conditions beyond the paper's setting opens with them; the paper's
+    # A campaign with faults or conditions beyond the paper's opens with them; the paper's
     # sections follow, drawn from the conditions in the paper's setting.
-    lines += _beyond(directory, pairs, floor)
-    noise, density = noise_sweep(pairs), density_sweep(pairs)
+    papers_faults = all(t.fault in PAPER_SCENARIOS for c, _ in pairs for t in c.trials)
+    if not papers_faults:  # the paper's and the beyond sections are about the paper's faults
+        lines += _faults_section(pairs, floor)
+        pairs_of_papers_faults = []
+    else:
+        lines += _beyond(directory, pairs, floor)
+        pairs_of_papers_faults = pairs
+    noise, density = noise_sweep(pairs_of_papers_faults), density_sweep(pairs_of_papers_faults)
     if noise:
         _sweep_figure(directory / "fig_noise.png", noise, "sensor noise sigma",
                       "Imbalance against sensor noise (Table 1 parameters)",
@@ -394,7 +600,7 @@ def write(directory: Path, conditions: list[Condition], summaries: list[dict]) -
                   "![density](fig_density.png)", ""]
         lines += _sweep_table(density, "rho")
     combined = list(_first_by(
-        [(c, r) for c, r in pairs if c.noise == 0.05 and c.paper_setting and (
+        [(c, r) for c, r in pairs_of_papers_faults if c.noise == 0.05 and c.paper_setting and (
             c.density == 0.5 or c.controller == "all_open")],
         lambda c: (c.controller, c.noise_mode)).values())
     if combined:

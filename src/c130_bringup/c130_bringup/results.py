@@ -66,6 +66,8 @@ class Condition:
     status: str = "complete"
     """The campaign's word on it: complete, failed (with why), or missing."""
     estimator: str = "none"
+    horizon: int | str = ""
+    """MPC's N ('' for the other controllers)."""
     detection_delay: int = 0
     diagnosed_fault: int | str = -1
     """``scenarios.diagnosis_rule``: -1 the truth, -2 the neighbour's, ``nominal``, or a

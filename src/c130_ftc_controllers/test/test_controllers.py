@@ -195,3 +195,36 @@ def test_a_wrong_diagnosis_makes_the_controller_predict_another_leak():
     late = registry.build("mpc")
     simulate(late, model.paper_scenario(1), plant_seed=2, detection_delay=4)
     assert late.diagnosis.onset_step == 4 and late.predict.scenario == model.paper_scenario(1)
+
+
+def test_mpc_predicts_with_the_diagnosed_stuck_valve_and_failed_pump():
+    """Told V1 is stuck closed, MPC's look-ahead forces it: every action it weighs behaves
+    as its twin with V1 closed, so the choice moves no fuel through V1; told T1's pump has
+    failed, it predicts T1 unpumped."""
+    controller = registry.build("mpc")
+    controller.reset(0)
+    controller.diagnose(model.parse("valve_stuck_closed V1 + pump_failure T1"))
+    levels = np.array([80.0, 40, 60, 60, 70, 90])
+    controller.act(levels, 0)
+    predicted = controller.predict(levels, model.ACTIONS)
+    closed_v1 = model.ACTIONS.copy()
+    closed_v1[:, 0] = 0
+    np.testing.assert_array_equal(predicted, model.step(
+        levels, closed_v1, model.parse("pump_failure T1").effects()))
+    assert (predicted[:, 0] == levels[0]).all()            # T1 neither pumped nor moved
+
+
+def test_a_controller_that_cannot_act_on_a_scenario_refuses_it_in_one_line():
+    run = simulate(registry.build("neural_rl"), "pump_failure T1")
+    assert run.refused == ("neural_rl was trained on the paper's faults (none, or one leak) "
+                           "and does not act on 'pump_failure T1'")
+    assert len(run.valves) == 0 and len(run.true_levels) == 1
+    # what it was trained for it acts on, sensor faults beside it included
+    assert not simulate(registry.build("neural_rl"), "leak T2 + sensor_stuck T1").refused
+    assert not simulate(registry.build("mpc"), "pump_failure T1").refused
+
+
+def test_a_nominal_diagnosis_predicts_with_the_default_magnitude():
+    controller = registry.build("mpc")
+    simulate(controller, "leak T1 F=16", diagnosed_fault="nominal")
+    assert controller.predict.scenario == model.parse("leak T1")

@@ -52,3 +52,29 @@ def test_estimates_go_forward_in_steps_only():
     estimator.estimate(model.initial_levels(), np.zeros(6), 0)
     with pytest.raises(ValueError, match="step 0 is not after step 0"):
         estimator.estimate(model.initial_levels(), np.zeros(6), 0)
+
+
+@pytest.mark.parametrize("sensor", ["sensor_stuck T4", "sensor_bias T4 b=25",
+                                    "sensor_bias T1 b=-40"])
+def test_a_diagnosed_sensor_fault_is_left_out_or_corrected(sensor):
+    """The stuck sensor is left out (the model carries its tank), the bias taken off (or
+    the sensor left out where a negative bias cut its reading to 0): on a noiseless plant
+    the estimate is still the true level, and with noise it stays as close as without the
+    fault (a sensor fewer: measured here, at most 0.02 more mean error)."""
+    noiseless = simulate(registry.build("mpc"), f"leak T1 + {sensor}",
+                         estimator=LevelEstimator(EstimatorConfig()))
+    np.testing.assert_allclose(noiseless.shown_levels, noiseless.true_levels, atol=1e-9)
+    errors = {}
+    for scenario in ("leak T1", f"leak T1 + {sensor}"):
+        result = simulate(registry.build("mpc"), scenario, NoiseSpec(0.05), plant_seed=3,
+                          estimator=LevelEstimator(EstimatorConfig(sensor_noise_sigma=0.05)))
+        errors[scenario] = np.abs(result.shown_levels - result.true_levels).mean()
+    assert errors[f"leak T1 + {sensor}"] < errors["leak T1"] + 0.05, errors
+
+
+def test_an_undiagnosed_stuck_sensor_misleads_the_estimate():
+    """Told nothing of it, the filter fuses the stuck reading like any other."""
+    result = simulate(registry.build("all_open"), "leak T1 + sensor_stuck T4",
+                      NoiseSpec(0.02), diagnosed_fault="leak T1",
+                      estimator=LevelEstimator(EstimatorConfig(sensor_noise_sigma=0.02)))
+    assert np.abs(result.shown_levels - result.true_levels)[-1, 5] > 20

@@ -6,8 +6,11 @@ canonical text every output uses, and what a scenario changes in one step of the
     leak T2 F=16 onset=5         sensor_bias T3 b=-5
     none, 0                      the paper's numbers: 0 is none, 1-6 are leak T1 ... leak T4
 
-A scenario is one fault or several joined by ``+``, at most one per component (a tank or
-a valve). The canonical form lists the faults by kind (``KINDS`` order), then by component
+A scenario is one fault or several joined by ``+``, at most one per component. A kind
+strikes one part of a tank or a valve: the tank itself (a leak), its pump, its level
+sensor, or the valve; so a tank may leak beside a failed pump or a faulty sensor of its
+own (model.md: "a failed tank's fuel ... still leaks"), but one sensor cannot be biased
+and stuck at once, nor one tank leak twice. The canonical form lists the faults by kind (``KINDS`` order), then by component
 (tank or valve order), each with the magnitudes and onsets that differ from the defaults.
 
 The model takes a scenario as its *effects* at a step: a ``(5, 6)`` array whose rows are
@@ -38,6 +41,9 @@ class Kind:
     name: str
     components: tuple[str, ...]
     """The components it can strike: the tanks or the valves."""
+    part: str
+    """What of the component it strikes: ``tank``, ``pump``, ``sensor`` or ``valve``; a
+    scenario holds at most one fault per part of a component."""
     magnitude: str | None = None
     """The name of its magnitude (``F``, ``k``, ``b``), None if it has none."""
     default: float | None = None
@@ -69,16 +75,19 @@ class Kind:
 
 #: Every kind, in canonical order, with the component it strikes and its magnitude.
 KINDS = (
-    Kind("leak", TANKS, "F", DEFAULT_LEAK_CONSTANT, 0.1, 1e6,
+    Kind("leak", TANKS, "tank", "F", DEFAULT_LEAK_CONSTANT, 0.1, 1e6,
          meaning="the tank also loses P_i dt / F each step"),
-    Kind("pump_failure", TANKS, meaning="the tank feeds no engine"),
-    Kind("valve_stuck_closed", VALVES, meaning="the valve stays closed whatever is commanded"),
-    Kind("valve_stuck_open", VALVES, meaning="the valve stays open whatever is commanded"),
-    Kind("valve_degraded", VALVES, "k", 0.25, 0.0, 1.0, open_interval=True,
+    Kind("pump_failure", TANKS, "pump", meaning="the tank feeds no engine"),
+    Kind("valve_stuck_closed", VALVES, "valve",
+         meaning="the valve stays closed whatever is commanded"),
+    Kind("valve_stuck_open", VALVES, "valve",
+         meaning="the valve stays open whatever is commanded"),
+    Kind("valve_degraded", VALVES, "valve", "k", 0.25, 0.0, 1.0, open_interval=True,
          meaning="the valve passes fuel with flow coefficient k"),
-    Kind("sensor_bias", TANKS, "b", 10.0, -100.0, 100.0, nonzero=True,
+    Kind("sensor_bias", TANKS, "sensor", "b", 10.0, -100.0, 100.0, nonzero=True,
          meaning="the tank's sensor reads max(0, y + b) (b != 0, level units)"),
-    Kind("sensor_stuck", TANKS, meaning="the tank's sensor repeats its reading of the onset step"),
+    Kind("sensor_stuck", TANKS, "sensor",
+         meaning="the tank's sensor repeats its reading of the onset step"),
 )
 KIND_BY_NAME = {kind.name: kind for kind in KINDS}
 SENSOR_KINDS = ("sensor_bias", "sensor_stuck")
@@ -124,6 +133,16 @@ class Fault:
     @property
     def sensor(self) -> bool:
         return self.kind in SENSOR_KINDS
+
+    @property
+    def struck(self) -> tuple[str, str]:
+        """(component, part): what no second fault of a scenario may strike."""
+        return self.component, self.spec.part
+
+    def struck_text(self) -> str:
+        part = self.spec.part
+        return f"{part} {self.component}" if part in ("tank", "valve") \
+            else f"{self.component}'s {part}"
 
     def __str__(self) -> str:
         words = [self.kind, self.component]
@@ -216,11 +235,12 @@ def parse(text, default_leak_constant: float = DEFAULT_LEAK_CONSTANT,
     if NONE_TEXT in parts:
         raise FaultError(f"fault {text!r}: 'none' stands alone, never beside a fault")
     found = [_parse_fault(part, text, default_leak_constant, default_onset) for part in parts]
-    components = [f.component for f in found]
-    for component in components:
-        if components.count(component) > 1:
-            raise FaultError(f"fault {text!r}: two faults on {component} (a scenario has at "
-                             "most one fault per tank or valve)")
+    struck = [f.struck for f in found]
+    for fault in found:
+        if struck.count(fault.struck) > 1:
+            raise FaultError(f"fault {text!r}: two faults on {fault.struck_text()} (a "
+                             "scenario has at most one fault per tank, pump, sensor and "
+                             "valve)")
     return Scenario(tuple(found))
 
 
@@ -242,9 +262,10 @@ class Scenario:
     def __post_init__(self):
         faults = tuple(sorted(self.faults, key=Fault._order))
         object.__setattr__(self, "faults", faults)
-        components = [f.component for f in faults]
-        if len(set(components)) != len(components):
-            raise FaultError(f"fault {str(self)!r}: at most one fault per tank or valve")
+        struck = [f.struck for f in faults]
+        if len(set(struck)) != len(struck):
+            raise FaultError(f"fault {str(self)!r}: at most one fault per tank, pump, sensor "
+                             "and valve")
         acting = [f for f in faults if not f.sensor]
         onsets = tuple(sorted({f.onset_step for f in acting}))
         object.__setattr__(self, "_onsets", onsets)

@@ -47,10 +47,11 @@ class Param:
 
     def coerce(self, value):
         """``value`` as the type of the default: YAML, the command line and Python write
-        0 for 0.0 and 2 for a fault '2', and a node refuses a change of type."""
+        0 for 0.0, and 2 for the fault '2' (a string a number means something in: one with
+        ``parse``), and a node refuses a change of type."""
         sample = self.default[0] if isinstance(self.default, (list, tuple)) and self.default \
             else self.default
-        convert = {float: float, str: str}.get(type(sample))
+        convert = {float: float, str: str if self.parse else None}.get(type(sample))
         if isinstance(self.default, (list, tuple)):
             return [convert(v) if convert and not isinstance(v, bool) else v for v in value]
         if convert and isinstance(value, int) and not isinstance(value, bool):

@@ -72,7 +72,7 @@ def test_an_announcement_of_an_earlier_version_reads_as_the_paper_fault():
 @pytest.mark.parametrize("change, match", [
     ({"scenario": "leak V1"}, "leak takes a tank"), ({"scenario": "lek T1"}, "unknown kind"),
     ({"scenario": "leak T1 F=-1"}, "out of range"),
-    ({"scenario": "leak T1 + pump_failure T1"}, "two faults on T1"),
+    ({"scenario": "leak T1 + leak T1 F=2"}, "two faults on tank T1"),
 ])
 def test_malformed_leak_messages_are_refused(change, match):
     msg = contract.leak_msg(contract.sim_time(0, 1.0), model.parse("leak T1"), 0)
