@@ -44,10 +44,12 @@ $(BUILD_STAMP): $(VENV_STAMP) $(SOURCES)
 test: build $(RAY_STAMP)
 	$(IN_WS) python -m pytest $(PYTEST_ARGS) src tests
 
-DEMO_CONFIGS ?= src/c130_bringup/config/paper.yaml src/c130_bringup/config/beyond.yaml
+DEMO_CONFIGS ?= src/c130_bringup/config/paper.yaml src/c130_bringup/config/beyond.yaml \
+  src/c130_bringup/config/faults.yaml
 DEMO_RESULTS ?= results
 
-# The paper's comparison, then the beyond-the-paper campaign, each through the ROS graph
+# The paper's comparison, then the beyond-the-paper campaign and the faults beyond leaks,
+# each through the ROS graph
 # into $(DEMO_RESULTS)/<config name> (resumed where a part of it has an unchanged
 # identity), each evaluated from its bags. Every report is written even when a condition
 # failed; the exit status is then non-zero all the same.

@@ -354,6 +354,14 @@ def test_bringup_runs_one_trial_and_records_it(tmp_path, domain_id):
     np.testing.assert_array_equal(levels, expected)
 
 
+def test_bringup_refuses_a_fault_it_cannot_read_before_it_starts_a_node(tmp_path):
+    result = processes.run(["ros2", "run", "c130_bringup", "bringup", "--controller", "mpc",
+                            "--fault", "pump_failure V1", "--bag", str(tmp_path / "b")], 60)
+    assert result.returncode == 2, result.stderr
+    assert "fault 'pump_failure V1': pump_failure takes a tank" in result.stderr
+    assert not (tmp_path / "b").exists()
+
+
 def test_evaluate_equals_what_rosbags_reads_from_the_bags(smoke):
     out, _ = smoke
     result = processes.run(["ros2", "run", "c130_bringup", "evaluate", str(out)], 300)
@@ -512,8 +520,9 @@ def test_fault_scenarios_through_dds_equal_their_in_process_twins(tmp_path):
         str(contract.scenario_of({"scenario": s})) for s in SCENARIOS]
     assert [r["diagnosed"] for r in by_condition["online"]] == [
         "pump_failure T1 onset=1", "leak T2 onset=4 + valve_stuck_open V1 onset=1",
-        "leak T1 onset=1 + valve_degraded VRA onset=1 + valve_stuck_closed V3 onset=1 + "
-        "sensor_stuck T4 onset=3", "leak TRA onset=1 + sensor_bias T3 b=-8 onset=1"]
+        "leak T1 onset=1 + valve_stuck_closed V3 onset=1 + valve_degraded VRA onset=1 + "
+        "sensor_stuck T4 onset=3",
+        "leak TRA onset=1 + sensor_bias T3 onset=1"]  # nominal: the default bias, b = 10
     refused = [r["excluded"] for r in by_condition["neural"]]
     assert all(r.startswith("controller refused: neural_rl was trained on the paper's")
                for r in refused[:3]) and refused[3] == "", refused

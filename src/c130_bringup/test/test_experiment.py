@@ -66,11 +66,14 @@ def test_mistakes_are_named_by_their_place(tmp_path, text, message):
 def test_the_shipped_configs_load():
     from pathlib import Path
     config = Path(__file__).resolve().parents[1] / "config"
-    paper = load_campaign(config / "paper.yaml")
+    shipped = {path.name: load_campaign(path) for path in sorted(config.glob("*.yaml"))}
+    assert {"paper.yaml", "beyond.yaml", "faults.yaml", "smoke.yaml"} <= set(shipped)
+    paper = shipped["paper.yaml"]
     assert sum(c.trials for c in paper.conditions) == 30 * len(paper.conditions)
     assert {c.controller for c in paper.conditions} == {"none", "all_open", "mpc", "offline_rl",
                                                          "online_rl"}
-    load_campaign(config / "smoke.yaml")
+    faults = shipped["faults.yaml"]
+    assert all(c.trials == 3 * len(faults.faults) for c in faults.conditions)
 
 
 def test_dt_is_set_for_the_plant_and_the_controller_alike(tmp_path):
