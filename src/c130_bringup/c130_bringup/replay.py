@@ -10,7 +10,6 @@ fast as possible). ``--topics`` limits it to some topics. Before it exits it wai
 from __future__ import annotations
 
 import argparse
-import importlib
 import sys
 import time
 
@@ -21,30 +20,37 @@ from rclpy.executors import ExternalShutdownException
 from c130_fuel_sim import contract
 
 from .bag_reader import Bag
+from .cli.messages import message_class
 from .processes import wait_for
 
 
-def message_class(type_name: str):
-    """The Python class of 'sensor_msgs/msg/JointState', to publish the recorded bytes as."""
-    package, _, name = type_name.split("/")
-    return getattr(importlib.import_module(f"{package}.msg"), name)
-
-
-def main(argv=None):
-    parser = argparse.ArgumentParser(prog="replay", description=__doc__.splitlines()[0])
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """replay's arguments (``ros2 bag play`` takes the same)."""
     parser.add_argument("bag", help="a bag directory")
-    parser.add_argument("--rate", type=float, default=1.0, help="speed-up (0: no waiting)")
+    parser.add_argument("-r", "--rate", type=float, default=1.0,
+                        help="speed-up (0: no waiting)")
     parser.add_argument("--topics", nargs="+", help="only these topics")
     parser.add_argument("--wait-for-subscribers", type=float, default=1.0, metavar="S",
                         help="how long to wait for a subscriber to match a topic before its "
                         "first message goes out (discovery takes a moment)")
-    args = parser.parse_args(sys.argv[1:] if argv is None else argv)
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(prog="replay", description=__doc__.splitlines()[0])
+    add_arguments(parser)
+    error = play(parser.parse_args(sys.argv[1:] if argv is None else argv))
+    if error:
+        parser.error(error)
+
+
+def play(args) -> str | None:
+    """Republish the bag ``args`` names; a sentence if it cannot."""
     if args.rate < 0:
-        parser.error("--rate must be >= 0")
+        return "--rate must be >= 0"
     try:
         bag = Bag(args.bag)
     except FileNotFoundError as err:
-        parser.error(str(err))
+        return str(err)
     rclpy.init()
     node = rclpy.create_node("replay")
     publishers, sent, first_log, started = {}, 0, None, time.monotonic()

@@ -1,0 +1,145 @@
+"""The node the graph verbs look through, as ros2cli's ``DirectNode``: hidden
+(``_ros2cli_<pid>``), no parameter services, gone when the verb ends.
+
+There is no ros2 daemon here that already knows the graph, so each verb discovers it
+afresh: a list waits ``--spin-time`` (0.5 s, ros2cli's), and a verb given a topic or a
+node looks for it until it is there, up to ``LOOKUP_TIMEOUT``.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+from contextlib import contextmanager
+
+import rclpy
+from rclpy.expand_topic_name import expand_topic_name
+from rclpy.node import HIDDEN_NODE_PREFIX
+from rclpy.parameter import Parameter
+from rclpy.qos import (QoSDurabilityPolicy, QoSHistoryPolicy, QoSPresetProfiles,
+                       QoSReliabilityPolicy)
+from rclpy.topic_or_service_is_hidden import topic_or_service_is_hidden
+
+from ..processes import wait_for
+
+NODE_NAME_PREFIX = "_ros2cli"
+DEFAULT_SPIN_TIME = 0.5
+#: How long a verb looks for the topic or node it was given before it says it is not there.
+LOOKUP_TIMEOUT = 3.0
+_POLL = 0.05
+
+
+def add_discovery_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--spin-time", type=float, default=DEFAULT_SPIN_TIME,
+                        help="Spin time in seconds to wait for discovery (there is no daemon "
+                        "here: always applies)")
+    parser.add_argument("--no-daemon", action="store_true",
+                        help="Do not spawn nor use an already running daemon (there is none "
+                        "here: accepted for scripts)")
+    parser.add_argument("--use-sim-time", action="store_true",
+                        help="Enable ROS simulation time")
+
+
+@contextmanager
+def cli_node(args, name: str | None = None):
+    """The verb's node, named ``name`` or hidden; destroyed, and rclpy shut down, after."""
+    rclpy.init(args=[])
+    node = rclpy.create_node(
+        name or f"{NODE_NAME_PREFIX}_{os.getpid()}", start_parameter_services=False,
+        parameter_overrides=[Parameter(
+            "use_sim_time", value=bool(getattr(args, "use_sim_time", False)))])
+    try:
+        yield node
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+def discover(args) -> None:
+    """Let discovery run for ``--spin-time`` (what a list shows is what was found by then)."""
+    wait_for(lambda: False, args.spin_time, _POLL)
+
+
+def topic_name(node, name: str) -> str:
+    """The absolute name of ``name`` ('fuel/levels' is '/fuel/levels'); RuntimeError for
+    one that is no topic name."""
+    try:
+        return expand_topic_name(name, node.get_name(), node.get_namespace())
+    except ValueError as err:
+        raise RuntimeError(str(err)) from None
+
+
+def topic_types(node, name: str, include_hidden: bool = True) -> list[str]:
+    for topic, types in node.get_topic_names_and_types():
+        if topic == name and (include_hidden or not topic_or_service_is_hidden(topic)):
+            return types
+    return []
+
+
+def find_topic(node, name: str, timeout: float = LOOKUP_TIMEOUT) -> list[str]:
+    """The types of topic ``name`` once the graph shows it (empty: not within
+    ``timeout``)."""
+    wait_for(lambda: bool(topic_types(node, name)), timeout, _POLL)
+    return topic_types(node, name)
+
+
+def node_names(node, include_hidden: bool = False) -> list[str]:
+    """Full names of the nodes in the graph, sorted ('/plant'; our own node is hidden)."""
+    return sorted(namespace.rstrip("/") + "/" + name
+                  for name, namespace in node.get_node_names_and_namespaces()
+                  if include_hidden or (name and not name.startswith(HIDDEN_NODE_PREFIX)))
+
+
+def absolute_node_name(name: str) -> str:
+    return name if name.startswith("/") else "/" + name
+
+
+def split_node_name(full_name: str) -> tuple[str, str]:
+    """('plant', '/') from '/plant'; ('plant', '/ns') from '/ns/plant'."""
+    namespace, _, name = full_name.rpartition("/")
+    return name, namespace or "/"
+
+
+def find_node(node, name: str, timeout: float = LOOKUP_TIMEOUT,
+              include_hidden: bool = False) -> bool:
+    return wait_for(lambda: name in node_names(node, include_hidden), timeout, _POLL)
+
+
+def add_qos_arguments(parser: argparse.ArgumentParser, verb: str, default_profile: str) -> None:
+    """ros2topic's QoS flags: a preset, and each policy to override it with."""
+    parser.add_argument("--qos-profile", choices=QoSPresetProfiles.short_keys(),
+                        default=default_profile,
+                        help=f"Quality of service preset profile to {verb} with "
+                        f"(default: {default_profile})")
+    parser.add_argument("--qos-depth", metavar="N", type=int,
+                        help=f"Queue size setting to {verb} with (overrides depth value of "
+                        "--qos-profile option)")
+    parser.add_argument("--qos-history", choices=QoSHistoryPolicy.short_keys(),
+                        help=f"History of samples setting to {verb} with (overrides history "
+                        "value of --qos-profile option)")
+    parser.add_argument("--qos-reliability", choices=QoSReliabilityPolicy.short_keys(),
+                        help=f"Quality of service reliability setting to {verb} with "
+                        "(overrides reliability value of --qos-profile option)")
+    parser.add_argument("--qos-durability", choices=QoSDurabilityPolicy.short_keys(),
+                        help=f"Quality of service durability setting to {verb} with "
+                        "(overrides durability value of --qos-profile option)")
+
+
+def overrides_qos(args) -> bool:
+    return any(getattr(args, f"qos_{policy}") is not None
+               for policy in ("depth", "history", "reliability", "durability"))
+
+
+def qos_from_arguments(args):
+    """The preset ``--qos-profile`` with each policy flag given applied to it."""
+    profile = QoSPresetProfiles.get_from_short_key(args.qos_profile)
+    if args.qos_history:
+        profile.history = QoSHistoryPolicy.get_from_short_key(args.qos_history)
+    if args.qos_reliability:
+        profile.reliability = QoSReliabilityPolicy.get_from_short_key(args.qos_reliability)
+    if args.qos_durability:
+        profile.durability = QoSDurabilityPolicy.get_from_short_key(args.qos_durability)
+    if args.qos_depth is not None and args.qos_depth >= 0:
+        profile.depth = args.qos_depth
+    elif profile.durability == QoSDurabilityPolicy.TRANSIENT_LOCAL and profile.depth == 0:
+        profile.depth = 1
+    return profile
