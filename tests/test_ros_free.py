@@ -8,6 +8,7 @@ import sys
 import textwrap
 
 import pytest
+import yaml
 
 ROS_FREE = ["c130_fuel_sim.model", "c130_fuel_sim.fuel_system", "c130_fuel_sim.plant", "c130_fuel_sim.metrics",
             "c130_fuel_sim.protocol", "c130_fuel_sim.parameters", "c130_fuel_sim.limit",
@@ -17,7 +18,9 @@ ROS_FREE = ["c130_fuel_sim.model", "c130_fuel_sim.fuel_system", "c130_fuel_sim.p
             "c130_ftc_controllers.tree_backup", "c130_ftc_controllers.registry",
             "c130_ftc_controllers.controller", "c130_ftc_controllers.closed_loop",
             "c130_bringup.experiment", "c130_bringup.in_process", "c130_bringup.bag_reader",
-            "c130_bringup.results", "c130_bringup.evaluate", "c130_bringup.report"]
+            "c130_bringup.results", "c130_bringup.evaluate", "c130_bringup.report",
+            "c130_bringup.cli", "c130_bringup.cli.bag", "c130_bringup.cli.rates",
+            "c130_bringup.cli.messages"]
 BLOCKED = ("rclpy", "rcl_interfaces", "builtin_interfaces", "sensor_msgs", "diagnostic_msgs",
            "rosgraph_msgs", "std_srvs", "std_msgs", "rosidl_runtime_py", "ament_index_python")
 
@@ -77,3 +80,21 @@ def test_a_controller_closes_the_loop_without_ros():
     """)
     assert result.returncode == 0, result.stderr
     assert float(result.stdout) > 0
+
+
+def test_ros2_bag_info_needs_no_ros(tmp_path):
+    """``ros2 bag info`` reads the metadata alone: it works where rclpy cannot load."""
+    (tmp_path / "bag").mkdir()
+    (tmp_path / "bag" / "metadata.yaml").write_text(yaml.safe_dump({
+        "rosbag2_bagfile_information": {
+            "version": 9, "storage_identifier": "mcap", "message_count": 2,
+            "duration": {"nanoseconds": 5}, "starting_time": {"nanoseconds_since_epoch": 0},
+            "relative_file_paths": ["bag_0.mcap"], "topics_with_message_count": [
+                {"topic_metadata": {"name": "/clock", "type": "rosgraph_msgs/msg/Clock",
+                                    "serialization_format": "cdr"}, "message_count": 2}]}}))
+    result = import_without_ros(f"""
+        from c130_bringup import cli
+        raise SystemExit(cli.main(["bag", "info", {str(tmp_path / "bag")!r}]))
+    """)
+    assert result.returncode == 0, result.stderr
+    assert "Topic: /clock | Type: rosgraph_msgs/msg/Clock | Count: 2 |" in result.stdout
