@@ -23,8 +23,11 @@ def test_unknown_package_and_executable_are_named():
 
 
 def test_other_verbs_are_refused_clearly():
-    result = ros2("topic", "list")
-    assert result.returncode == 2 and "verb 'topic' is not provided" in result.stderr
+    result = ros2("launch", "c130_bringup", "x.launch.py")
+    assert result.returncode == 2 and "verb 'launch' is not provided" in result.stderr
+    assert "bag, node, param, run, topic" in result.stderr
+    result = ros2("topic", "bw", "/fuel/levels")
+    assert result.returncode == 2 and "verb 'topic bw' is not provided" in result.stderr
 
 
 def test_ros_args_pass_through_and_the_exit_status_comes_back():
