@@ -9,14 +9,17 @@ from __future__ import annotations
 
 import argparse
 import os
+import signal
 from contextlib import contextmanager
 
 import rclpy
+from rclpy.executors import ExternalShutdownException
 from rclpy.expand_topic_name import expand_topic_name
 from rclpy.node import HIDDEN_NODE_PREFIX
 from rclpy.parameter import Parameter
 from rclpy.qos import (QoSDurabilityPolicy, QoSHistoryPolicy, QoSPresetProfiles,
                        QoSReliabilityPolicy)
+from rclpy.signals import SignalHandlerOptions
 from rclpy.topic_or_service_is_hidden import topic_or_service_is_hidden
 
 from ..processes import wait_for
@@ -39,10 +42,19 @@ def add_discovery_arguments(parser: argparse.ArgumentParser) -> None:
                         help="Enable ROS simulation time")
 
 
+def _terminated(*_) -> None:
+    raise ExternalShutdownException()
+
+
 @contextmanager
 def cli_node(args, name: str | None = None):
-    """The verb's node, named ``name`` or hidden; destroyed, and rclpy shut down, after."""
-    rclpy.init(args=[])
+    """The verb's node, named ``name`` or hidden; destroyed, and rclpy shut down, after.
+
+    Ctrl-C raises KeyboardInterrupt and SIGTERM ExternalShutdownException wherever the
+    verb is (rclpy's own handlers would shut the context down under a verb that is looking
+    at the graph, and it would fail on the dead context instead of ending quietly)."""
+    rclpy.init(args=[], signal_handler_options=SignalHandlerOptions.NO)
+    previous = signal.signal(signal.SIGTERM, _terminated)
     node = rclpy.create_node(
         name or f"{NODE_NAME_PREFIX}_{os.getpid()}", start_parameter_services=False,
         parameter_overrides=[Parameter(
@@ -52,6 +64,7 @@ def cli_node(args, name: str | None = None):
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
+        signal.signal(signal.SIGTERM, previous)
 
 
 def discover(args) -> None:
