@@ -243,3 +243,61 @@ def test_describe_shows_the_tables_meaning_range_and_allowed_values():
         "    Min value: 0.0\n"
         "    Max value: 1.0\n"
         "    Additional constraints: numbers in [0.0, 1.0]")
+
+
+class FakeGraph:
+    """What the QoS choices read of the graph: the endpoints of one topic."""
+
+    def __init__(self, publishers=(), subscriptions=()):
+        self.publishers, self.subscriptions = publishers, subscriptions
+
+    def get_publishers_info_by_topic(self, _):
+        return self.publishers
+
+    def get_subscriptions_info_by_topic(self, _):
+        return self.subscriptions
+
+
+def endpoint(qos, node_name="plant"):
+    from types import SimpleNamespace
+    return SimpleNamespace(qos_profile=qos, node_name=node_name, node_namespace="/")
+
+
+def echo_args(**flags):
+    from argparse import Namespace
+    return Namespace(**{"qos_profile": "sensor_data", "qos_depth": None, "qos_history": None,
+                        "qos_reliability": None, "qos_durability": None, **flags})
+
+
+def test_echo_asks_for_what_every_publisher_offers(capsys):
+    from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
+
+    from c130_bringup.cli.topic import echo_qos
+
+    ours = echo_qos(FakeGraph([endpoint(contract.STREAM_QOS)] * 2), "/t", echo_args())
+    assert (ours.reliability, ours.durability, ours.depth) == \
+        (ReliabilityPolicy.RELIABLE, DurabilityPolicy.TRANSIENT_LOCAL, 5)
+    assert capsys.readouterr().out == ""
+    mixed = echo_qos(FakeGraph([endpoint(contract.STREAM_QOS), endpoint(contract.OPEN_QOS)]),
+                     "/t", echo_args())
+    assert (mixed.reliability, mixed.durability) == \
+        (ReliabilityPolicy.RELIABLE, DurabilityPolicy.VOLATILE)
+    assert capsys.readouterr().out == (
+        "Some, but not all, publishers are offering QoSDurabilityPolicy.TRANSIENT_LOCAL. "
+        "Falling back to QoSDurabilityPolicy.VOLATILE as it will connect to all publishers\n")
+    told = echo_qos(FakeGraph([endpoint(contract.STREAM_QOS)]), "/t",
+                    echo_args(qos_reliability="best_effort"))
+    assert (told.reliability, told.durability) == \
+        (ReliabilityPolicy.BEST_EFFORT, DurabilityPolicy.VOLATILE)
+
+
+def test_pub_names_the_readers_that_refuse_its_qos():
+    from c130_bringup.cli.topic import refusing_readers
+
+    graph = FakeGraph(subscriptions=[endpoint(contract.LATCHED_QOS),
+                                     endpoint(contract.OPEN_QOS, "recorder")])
+    (line,) = refusing_readers(graph, "/fuel/leak", contract.OPEN_QOS)
+    assert line == ("WARNING: the subscription of /plant on /fuel/leak will not take these "
+                    "messages: it reads transient local and this publisher is volatile "
+                    "(--qos-durability transient_local)")
+    assert refusing_readers(graph, "/fuel/leak", contract.LATCHED_QOS) == []

@@ -165,13 +165,18 @@ def add_get_arguments(parser) -> None:
     parser.add_argument("--hide-type", action="store_true", help="Hide the type information")
 
 
-def get(args):
+def _call(args, request):
+    """The response to ``request(client)`` from the parameter services of the node that
+    ``args`` names; RuntimeError('Node not found') if the graph does not show it."""
     with cli_node(args) as node:
         remote = _remote_node(node, args)
         if remote is None:
-            return "Node not found"
-        client = _client(node, remote)
-        values = _result(node, remote, client.get_parameters([args.parameter_name])).values
+            raise RuntimeError("Node not found")
+        return _result(node, remote, request(_client(node, remote)))
+
+
+def get(args):
+    values = _call(args, lambda client: client.get_parameters([args.parameter_name])).values
     if not values:
         return "Parameter not set"
     try:
@@ -190,12 +195,7 @@ def add_set_arguments(parser) -> None:
 def set_(args):
     parameter = ParameterMsg(name=args.parameter_name,
                              value=get_parameter_value(string_value=args.value))
-    with cli_node(args) as node:
-        remote = _remote_node(node, args)
-        if remote is None:
-            return "Node not found"
-        client = _client(node, remote)
-        (result,) = _result(node, remote, client.set_parameters([parameter])).results
+    (result,) = _call(args, lambda client: client.set_parameters([parameter])).results
     if result.successful:
         print("Set parameter successful" + (f": {result.reason}" if result.reason else ""))
         return None
@@ -210,14 +210,8 @@ def add_describe_arguments(parser) -> None:
 
 
 def describe(args):
-    with cli_node(args) as node:
-        remote = _remote_node(node, args)
-        if remote is None:
-            return "Node not found"
-        client = _client(node, remote)
-        descriptors = _result(node, remote,
-                              client.describe_parameters(args.parameter_names)).descriptors
-    for descriptor in descriptors:
+    response = _call(args, lambda client: client.describe_parameters(args.parameter_names))
+    for descriptor in response.descriptors:
         print(describe_text(descriptor))
 
 

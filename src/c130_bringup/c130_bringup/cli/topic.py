@@ -22,24 +22,20 @@ from .messages import (DEFAULT_TRUNCATE_LENGTH, is_message, message_class, messa
 from .rates import DEFAULT_WINDOW_SIZE, TopicHz
 
 
-def positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        value = -1
-    if value <= 0:
-        raise argparse.ArgumentTypeError("value must be a positive integer")
-    return value
+def _int_from(minimum: int, words: str):
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            value = minimum - 1
+        if value < minimum:
+            raise argparse.ArgumentTypeError(f"value must be a {words} integer")
+        return value
+    return parse
 
 
-def nonnegative_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        value = -1
-    if value < 0:
-        raise argparse.ArgumentTypeError("value must be a non-negative integer")
-    return value
+positive_int = _int_from(1, "positive")
+nonnegative_int = _int_from(0, "non-negative")
 
 
 def positive_float(text: str) -> float:
@@ -146,24 +142,15 @@ def echo_qos(node, name: str, args):
     offered = [info.qos_profile for info in node.get_publishers_info_by_topic(name)]
     if not offered:
         return profile
-    reliable = sum(q.reliability == QoSReliabilityPolicy.RELIABLE for q in offered)
-    durable = sum(q.durability == QoSDurabilityPolicy.TRANSIENT_LOCAL for q in offered)
-    if reliable == len(offered):
-        profile.reliability = QoSReliabilityPolicy.RELIABLE
-    else:
-        if reliable:
-            print("Some, but not all, publishers are offering QoSReliabilityPolicy.RELIABLE. "
-                  "Falling back to QoSReliabilityPolicy.BEST_EFFORT as it will connect to all "
-                  "publishers")
-        profile.reliability = QoSReliabilityPolicy.BEST_EFFORT
-    if durable == len(offered):
-        profile.durability = QoSDurabilityPolicy.TRANSIENT_LOCAL
-    else:
-        if durable:
-            print("Some, but not all, publishers are offering "
-                  "QoSDurabilityPolicy.TRANSIENT_LOCAL. Falling back to "
-                  "QoSDurabilityPolicy.VOLATILE as it will connect to all publishers")
-        profile.durability = QoSDurabilityPolicy.VOLATILE
+    for policy, strong, weak in (
+            ("reliability", QoSReliabilityPolicy.RELIABLE, QoSReliabilityPolicy.BEST_EFFORT),
+            ("durability", QoSDurabilityPolicy.TRANSIENT_LOCAL, QoSDurabilityPolicy.VOLATILE)):
+        offering = sum(getattr(q, policy) == strong for q in offered)
+        if 0 < offering < len(offered):
+            print(f"Some, but not all, publishers are offering QoS{type(strong).__name__}."
+                  f"{strong.name}. Falling back to QoS{type(weak).__name__}.{weak.name} as it "
+                  "will connect to all publishers")
+        setattr(profile, policy, strong if offering == len(offered) else weak)
     return profile
 
 
