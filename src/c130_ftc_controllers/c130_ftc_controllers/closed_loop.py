@@ -9,7 +9,7 @@ produces this trajectory value for value.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -18,6 +18,7 @@ from c130_fuel_sim.plant import FuelPlant, NoiseSpec, run_trial
 from c130_fuel_sim.scenarios import diagnosed
 
 from .controller import Controller, Decision, trial_seed
+from .diagnoser import Diagnoser, Diagnosis
 from .estimator import LevelEstimator
 
 
@@ -40,21 +41,31 @@ class ClosedLoopRun:
     """Why the controller refused the trial's diagnosed scenario (``Controller.refusal``;
     '' if it acted): then the run holds the initial state alone, as the graph's plant
     publishes it before the controller's refusal ends the trial."""
+    diagnoses: list[Diagnosis] = field(default_factory=list)
+    """With a diagnoser: what it said at the trial's start (decided step -1) and after
+    each measurement, the final one included, as its node publishes them."""
 
 
 def simulate(controller: Controller, scenario, noise: NoiseSpec = NoiseSpec(),
              plant_seed: int = 0, controller_seed: int = 0, dt: float = 1.0,
              detection_delay: int = 0, diagnosed_fault=-1,
-             estimator: LevelEstimator | None = None) -> ClosedLoopRun:
+             estimator: LevelEstimator | None = None,
+             diagnoser: Diagnoser | None = None) -> ClosedLoopRun:
     """One trial of ``scenario`` (a Scenario, a scenario string or a paper number).
     ``diagnosed_fault``: -1 tells the controller the true scenario, -2 its neighbour's,
     ``nominal`` its default magnitudes, or a scenario (the fault injector's parameters of
     the same names). With an ``estimator`` the controller is shown its estimate of each
-    measurement, as the estimator node does. A controller that refuses the scenario takes
-    no step (``refused`` says why)."""
+    measurement, as the estimator node does. With a ``diagnoser``, the controller and the
+    estimator are told what it finds instead (no fault until it speaks): its diagnosis
+    after the measurement of step k, from step k + 1 on, as the graph's nodes take it. A
+    controller that refuses the scenario takes no step (``refused`` says why)."""
     scenario = model.parse(scenario)
     controller.reset(trial_seed(controller_seed, plant_seed))
-    known = diagnosed(scenario, diagnosed_fault).delayed(detection_delay)
+    if diagnoser is None:
+        known = diagnosed(scenario, diagnosed_fault).delayed(detection_delay)
+    else:
+        diagnoser.reset()
+        known = diagnoser.told.scenario
     refused = controller.refusal(known)
     controller.diagnose(known)
     if estimator is not None:
@@ -62,21 +73,39 @@ def simulate(controller: Controller, scenario, noise: NoiseSpec = NoiseSpec(),
         estimator.diagnose(known)
     plant = FuelPlant(noise=noise, dt=dt, scenario=scenario, seed=plant_seed)
     decisions, times, shown = [], [], []
+    told = [diagnoser.told] if diagnoser is not None else []
+
+    def sense(measured, step_index) -> np.ndarray:
+        """What the controller is shown; then the diagnoser's word on the measurement."""
+        seen = measured if estimator is None \
+            else estimator.estimate(measured, plant.valves, step_index)
+        shown.append(seen)
+        return seen
+
+    def diagnose(measured, step_index) -> None:
+        if diagnoser is None:
+            return
+        told.append(diagnoser.observe(measured, plant.valves, step_index))
+        if told[-1].changed:
+            controller.diagnose(told[-1].scenario)
+            if estimator is not None:
+                estimator.diagnose(told[-1].scenario)
 
     def policy(measured, step_index):
-        shown.append(measured if estimator is None
-                     else estimator.estimate(measured, plant.valves, step_index))
+        seen = sense(measured, step_index)
         started = time.perf_counter()
-        decisions.append(controller.act(shown[-1], step_index))
+        decisions.append(controller.act(seen, step_index))
         times.append((time.perf_counter() - started) * 1e3)
+        diagnose(measured, step_index)
         return decisions[-1].valves
 
     run = run_trial(plant, policy, max_steps=0 if refused else 10_000)
     final = plant.measure()  # the same draw the plant node makes for its final state
-    shown.append(final if estimator is None
-                 else estimator.estimate(final, plant.valves, plant.step_index))
+    sense(final, plant.step_index)
+    diagnose(final, plant.step_index)
     return ClosedLoopRun(run["true_levels"], np.vstack([run["measured_levels"], final]),
-                         np.array(shown), run["valves"], decisions, np.array(times), refused)
+                         np.array(shown), run["valves"], decisions, np.array(times), refused,
+                         told)
 
 
 def run_in_env(controller: Controller, env, seed: int, controller_seed: int = 0,

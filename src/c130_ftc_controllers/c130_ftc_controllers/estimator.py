@@ -51,10 +51,15 @@ ESTIMATOR = (
           "does not know (an undiagnosed leak), in level units", bounds=(0.0, 100.0)),
     Param("initial_std", 0.0, "standard deviation of the initial load about full tanks "
           "(0: the fuel load is known)", bounds=(0.0, 100.0)),
+    Param("outlier_gate", 5.0, "a reading this many standard deviations from the prediction "
+          "means the model has failed for its tank (an undiagnosed fault): the filter then "
+          "takes that tank from the sensor (0: never)", bounds=(0.0, 100.0)),
 )
 
 #: Step of the finite differences that give the model's Jacobian.
 _JACOBIAN_STEP = 1e-6
+#: Below this (level units) no surprise counts, whatever the variances: floating point.
+_SURPRISE_FLOOR = 1e-6
 
 
 @dataclass(frozen=True)
@@ -64,6 +69,7 @@ class EstimatorConfig:
     process_noise_sigma: float = 0.0
     model_error_std: float = 0.05
     initial_std: float = 0.0
+    outlier_gate: float = 5.0
 
     @classmethod
     def from_values(cls, values: dict, dt: float) -> EstimatorConfig:
@@ -83,10 +89,20 @@ class LevelEstimator:
         self.cov = np.eye(model.N_TANKS) * self.config.initial_std ** 2
         self.step_index: int | None = None
         self.diagnosis: model.Scenario = model.NO_FAULT
+        self.distrusted: set = set()  # the faults whose tank it has stopped believing
+        self.history: list[tuple[np.ndarray, np.ndarray, int]] = []
 
     def diagnose(self, scenario: model.Scenario) -> None:
-        """The scenario as the controllers know it, each fault from its onset on."""
+        """The scenario as the controllers know it, each fault from its onset on. Told
+        mid-trial (a diagnoser's finding, whose onsets lie in the past), the filter runs
+        the trial's measurements again under it: the estimate is then the one it would
+        have made had it known from those onsets (a stuck sensor's readings left out
+        since it stuck, not fused until it was found)."""
+        seen, self.history = self.history, []
+        self.reset()
         self.diagnosis = scenario
+        for measured, valves, step in seen:
+            self.estimate(measured, valves, step)
 
     def estimate(self, measured, applied_valves, step_index: int) -> np.ndarray:
         """The levels at ``step_index`` given its measurement and the valves applied in
@@ -97,6 +113,8 @@ class LevelEstimator:
                 raise ValueError(f"step {step_index} is not after step {self.step_index}")
             for step in range(self.step_index, step_index):
                 self._predict(np.asarray(applied_valves, dtype=float), step)
+        self.history.append((np.asarray(measured, dtype=float),
+                             np.asarray(applied_valves, dtype=float), step_index))
         self._correct(np.asarray(measured, dtype=float), step_index)
         self.step_index = step_index
         return self.mean.copy()
@@ -110,11 +128,15 @@ class LevelEstimator:
         noise = self.config.model_error_std ** 2 \
             + (self.config.process_noise_sigma * self.mean) ** 2
         for fault in self.diagnosis.faults:
-            if fault.kind in ("leak", "pump_failure") and step + 1 == fault.onset_step:
-                # a late diagnosis: the tank has leaked (or kept its fuel) since some
-                # unknown earlier step, so the model's belief of its level is worth
-                # nothing; the sensors say how much
+            if fault.kind in ("leak", "pump_failure") and 0 < fault.onset_step <= step + 1 \
+                    and fault not in self.distrusted:
+                # a diagnosis after the start, late or found: the tank has leaked (or kept
+                # its fuel) since some unknown earlier step, so the model's belief of its
+                # level is worth nothing; the sensors say how much (once, at the first
+                # prediction that knows the fault: the step into its onset, or the next
+                # one where the fault is told after it)
                 noise[fault.index] += self.mean[fault.index] ** 2
+                self.distrusted.add(fault)
         self.cov = jacobian @ self.cov @ jacobian.T + np.diag(noise)
 
     def _sensed(self, measured: np.ndarray, step: int) -> tuple[np.ndarray, np.ndarray]:
@@ -135,6 +157,17 @@ class LevelEstimator:
         measured, used = self._sensed(measured, step)
         sensor = np.diag(self.config.sensor_noise_sigma ** 2
                          * (self.mean ** 2 + np.diag(self.cov)))
+        gate = self.config.outlier_gate
+        if gate > 0:
+            # A surprise no noise explains: the model failed for that tank (a fault not
+            # diagnosed yet), so its prediction is worth no more than the surprise itself.
+            surprise = measured - self.mean
+            failed = used & (np.abs(surprise) > _SURPRISE_FLOOR) & (
+                surprise ** 2 > gate ** 2 * (np.diag(self.cov) + np.diag(sensor)))
+            if failed.any():
+                self.cov[failed, failed] += surprise[failed] ** 2
+                sensor = np.diag(self.config.sensor_noise_sigma ** 2
+                                 * (self.mean ** 2 + np.diag(self.cov)))
         if used.all():
             gain = self.cov @ np.linalg.pinv(self.cov + sensor)
         else:  # the update from the sensors in use: K = P H' (H (P + R) H')^+ H

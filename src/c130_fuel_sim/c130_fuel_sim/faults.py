@@ -401,6 +401,14 @@ def _effects(active: tuple[Fault, ...]) -> np.ndarray:
 
 #: The effects of the fault-free model.
 NOMINAL_EFFECTS = _effects(())
+
+
+def effects_of(present: tuple[Fault, ...]) -> np.ndarray:
+    """The effects of ``present`` faults all acting now, whatever their onsets: what a
+    bank of hypotheses steps with, without making a Scenario of each."""
+    acting = (f if not f.onset_step else replace(f, onset_step=0)
+              for f in present if not f.sensor)
+    return _effects(tuple(sorted(acting, key=Fault._order)))
 NO_FAULT = Scenario()
 
 
