@@ -20,7 +20,7 @@ from c130_fuel_sim import faults
 from c130_fuel_sim.scenarios import diagnosis_rule
 from c130_ftc_controllers import registry
 
-from .experiment import ESTIMATORS, PAPER_FAULTS, Condition
+from .experiment import DIAGNOSES, ESTIMATORS, PAPER_FAULTS, Condition
 from .graph import Graph, GraphFailed, sigterm_as_interrupt
 
 
@@ -37,8 +37,11 @@ def parse_args(argv):
                         "number (0 none, 1-6 a leak in T1 T2 TLA TRA T3 T4), a scenario "
                         "string such as 'pump_failure T1 + leak T4 onset=5', or random (one "
                         "of the paper's seven)")
-    parser.add_argument("--diagnosed-fault", default="truth", help="what the controller is "
-                        "told: truth, neighbour, nominal, or a scenario")
+    parser.add_argument("--diagnosed-fault", default="truth", help="what the fault injector "
+                        "tells the controller: truth, neighbour, nominal, or a scenario")
+    parser.add_argument("--diagnosis", choices=DIAGNOSES, default="oracle", help="oracle: "
+                        "the fault injector tells it; diagnoser: a diagnoser node finds it in "
+                        "the data; none: nobody (told no fault)")
     parser.add_argument("--noise", type=float, default=0.0, help="noise sigma")
     parser.add_argument("--noise-mode", choices=("sensor", "process"), default="sensor")
     parser.add_argument("--density", type=float, default=None,
@@ -84,7 +87,7 @@ def main(argv=None):
         Path("runs") / time.strftime(f"bringup-%Y%m%d-%H%M%S-{args.controller}")
     condition = Condition(0, args.controller, args.noise, args.noise_mode, args.density, 1,
                           dt=args.dt, command=args.command or "", estimator=args.estimator,
-                          diagnosed_fault=args.diagnosed_fault)
+                          diagnosed_fault=args.diagnosed_fault, diagnosis=args.diagnosis)
     domain_id = int(os.environ.get("ROS_DOMAIN_ID", "0"))
     graph = Graph(condition, run_dir, domain_id, args.seed, args.faults,
                   "random" if args.fault == "random" else "sequential",

@@ -12,6 +12,7 @@ and the fault set. Every mistake in the file is one ConfigError naming its place
       - {controller: mpc, dt: 0.5}   # dt: the plant's and the controller's, always both
       - {controller: mpc, noise: 0.1, estimator: kalman}   # MPC acts on the filter's estimate
       - {controller: mpc, diagnosed_fault: nominal}   # told the faults, not their magnitudes
+      - {controller: mpc, diagnosis: diagnoser}       # told what a diagnoser finds
 
 Every condition of a campaign sees the same seeds, so the same fault sequence and the same
 plant noise draws (common random numbers): differences between conditions are the
@@ -34,6 +35,7 @@ from c130_fuel_sim.plant import NOISE_MODES
 from c130_fuel_sim.scenarios import (NEIGHBOUR_DIAGNOSIS, NOMINAL_DIAGNOSIS, TRUE_DIAGNOSIS,
                                      FaultDraw, diagnosis_rule)
 from c130_ftc_controllers import registry
+from c130_ftc_controllers.diagnoser import DIAGNOSER
 from c130_ftc_controllers.estimator import ESTIMATOR
 
 from .version import project_version
@@ -44,8 +46,13 @@ CONDITION_SET = {"noise_sigma", "noise_mode", "dt", "measurement_topic"}
 #: What may stand between the sensors and the controller: ``kalman`` starts the estimator
 #: node (tuned to the condition's noise) and points the controller at its estimates.
 ESTIMATORS = ("none", "kalman")
-#: What the diagnoser does in a condition (for every kind of controller).
-DIAGNOSIS_FIELDS = ("detection_delay", "diagnosed_fault")
+#: Who tells the controllers the fault: the fault injector's ``oracle`` (the truth, or what
+#: ``diagnosed_fault`` and ``detection_delay`` make of it), a ``diagnoser`` node that finds
+#: it in the data (ours, or a user's by ``diagnoser_command``), or ``none`` (nobody: the
+#: no-FDI arm, told no fault).
+DIAGNOSES = ("oracle", "diagnoser", "none")
+#: What the diagnosis does in a condition (for every kind of controller).
+DIAGNOSIS_FIELDS = ("detection_delay", "diagnosed_fault", "diagnosis", "diagnoser_command")
 CONDITION_FIELDS = ("controller", "noise", "noise_mode", "density", "dt", "trials", "estimator",
                     *DIAGNOSIS_FIELDS)
 #: What a condition with ``command`` may hold: its node takes none of our parameters (with
@@ -92,6 +99,11 @@ class Condition:
     scenario string: this one."""
     estimator: str = "none"
     """``ESTIMATORS``: what the controller's measurements go through first."""
+    diagnosis: str = "oracle"
+    """``DIAGNOSES``: who tells the controllers the fault."""
+    diagnoser_command: str = ""
+    """The shell-style command that starts a diagnoser node of the user's (with
+    ``diagnosis: diagnoser``); empty: ours."""
 
     @property
     def external(self) -> bool:
@@ -104,6 +116,8 @@ class Condition:
         step += f"_delay{self.detection_delay}" if self.detection_delay else ""
         step += {TRUE_DIAGNOSIS: "", NEIGHBOUR_DIAGNOSIS: "_diagnosedneighbour"}.get(
             self.diagnosed_fault, f"_diagnosed{_name_part(self.diagnosed_fault)}")
+        step += {"oracle": "", "none": "_nodiagnosis"}.get(
+            self.diagnosis, "_userdiagnoser" if self.diagnoser_command else "_diagnoser")
         step += f"_{self.estimator}" if self.estimator != "none" else ""
         return (f"{self.index:02d}_{self.controller}_sigma{self.noise:g}_{self.noise_mode}"
                 f"_rho{self.density:g}{step}{extra}")
@@ -131,10 +145,14 @@ class Condition:
                       "noise_mode": self.noise_mode, "run": self.name},
             "fault_injector": {"draw": fault_draw, "faults": list(faults), "seed": seed,
                                "detection_delay": self.detection_delay,
-                               "diagnosed_fault": diagnosis_parameter(self.diagnosed_fault)},
+                               "diagnosed_fault": diagnosis_parameter(
+                                   "none" if self.diagnosis == "none" else self.diagnosed_fault),
+                               "announce_diagnosis": self.diagnosis != "diagnoser"},
         }
         if self.estimator != "none":
             nodes["estimator"] = self.estimator_params()
+        if self.diagnosis == "diagnoser" and not self.diagnoser_command:
+            nodes["diagnoser"] = self.diagnoser_params()
         if not self.external:
             nodes[self.controller] = {"seed": seed, **self.controller_params()}
         return nodes
@@ -145,6 +163,11 @@ class Condition:
         sensor = self.noise if self.noise_mode == "sensor" else 0.0
         return {"sensor_noise_sigma": sensor, "process_noise_sigma": self.noise - sensor}
 
+    def diagnoser_params(self) -> dict:
+        """Our diagnoser told the condition's sensor noise (its designer knows the
+        sensors' specification), nothing of the fault."""
+        return {"sensor_noise_sigma": self.noise if self.noise_mode == "sensor" else 0.0}
+
     def describe(self) -> dict:
         """The condition's fields, as trials.csv and the bags' custom_data carry them."""
         values = ({} if self.external else registry.defaults(self.controller)) \
@@ -154,7 +177,9 @@ class Condition:
                 "dt": self.dt, "epsilon": values.get("epsilon", ""),
                 "horizon": values.get("horizon", ""), "command": self.command,
                 "detection_delay": self.detection_delay, "diagnosed_fault": self.diagnosed_fault,
-                "estimator": self.estimator, **{key: value for key, value in self.params}}
+                "estimator": self.estimator, "diagnosis": self.diagnosis,
+                "diagnoser_command": self.diagnoser_command,
+                **{key: value for key, value in self.params}}
 
 
 def diagnosis_parameter(rule) -> str:
@@ -197,7 +222,7 @@ def condition_identity(condition: Condition, seed: int, faults, fault_draw: str,
     result is one whose identity is unchanged."""
     nodes = condition.node_parameters(seed, faults, fault_draw, command_timeout)
     tables = {"plant": parameters.PLANT, "fault_injector": parameters.FAULT_INJECTOR,
-              "estimator": ESTIMATOR}
+              "estimator": ESTIMATOR, "diagnoser": DIAGNOSER}
     if not condition.external:
         tables[condition.controller] = registry.parameters(condition.controller)
     identity = {"condition": condition.name, "controller": condition.controller,
@@ -208,9 +233,11 @@ def condition_identity(condition: Condition, seed: int, faults, fault_draw: str,
                 "version": project_version()}
     if condition.external:
         identity["command"] = condition.command
+    if condition.diagnoser_command:
+        identity["diagnoser_command"] = condition.diagnoser_command
     # Every argument after the program (python3 my_node.py) and every string parameter
     # (a policy file) that names a file: a changed file is a changed condition.
-    words = shlex.split(condition.command)[1:] + [
+    words = shlex.split(condition.command)[1:] + shlex.split(condition.diagnoser_command)[1:] + [
         value for value in dict(condition.params).values() if isinstance(value, str)]
     files = {word: hashlib.sha256(Path(word).read_bytes()).hexdigest()
              for word in words if word and Path(word).is_file()}
@@ -357,10 +384,31 @@ def load_campaign(path) -> Campaign:
         context = {"detection_delay": number(entry.get("detection_delay", 0),
                                                at + ("detection_delay",), 0, 100_000, True),
                      "diagnosed_fault": diagnosis,
-                     "estimator": entry.get("estimator", "none")}
+                     "estimator": entry.get("estimator", "none"),
+                     "diagnosis": entry.get("diagnosis", "oracle"),
+                     "diagnoser_command": entry.get("diagnoser_command", "")}
         if context["estimator"] not in ESTIMATORS:
             fail(at + ("estimator",), f"{context['estimator']!r} is not one of "
                  f"{', '.join(ESTIMATORS)}")
+        if context["diagnosis"] not in DIAGNOSES:
+            fail(at + ("diagnosis",), f"{context['diagnosis']!r} is not one of "
+                 f"{', '.join(DIAGNOSES)}")
+        if context["diagnosis"] != "oracle":
+            for key in ("detection_delay", "diagnosed_fault"):
+                if key in entry:
+                    fail(at + (key,), f"is the oracle's (diagnosis: oracle); with diagnosis: "
+                         f"{context['diagnosis']} nobody applies it")
+        if "diagnoser_command" in entry:
+            command = context["diagnoser_command"]
+            if context["diagnosis"] != "diagnoser":
+                fail(at + ("diagnoser_command",), "needs diagnosis: diagnoser")
+            if not isinstance(command, str) or not command.strip():
+                fail(at + ("diagnoser_command",), "must be the command line that starts "
+                     "the node")
+            try:
+                shlex.split(command)
+            except ValueError as err:
+                fail(at + ("diagnoser_command",), f"cannot be split into words ({err})")
         if "command" in entry:
             conditions.append(replace(_command_condition(
                 index, entry, at, fail, float(noise), noise_mode, dt, count), **context))

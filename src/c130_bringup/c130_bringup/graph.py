@@ -1,5 +1,6 @@
 """One persistent graph: plant, fault injector, controller and recorder (and the
-estimator where a condition has one), each a process started through ``ros2 run ...
+estimator and the diagnoser where a condition has them), each a process started through
+``ros2 run ...
 --ros-args --params-file``, on a domain of its own. Trials are restarted through the reset
 services, never by starting processes; a controller that dies is restarted before the
 next trial, and the trial it died in is marked failed.
@@ -9,8 +10,8 @@ again at each trial, so a new condition is new parameters set through the nodes'
 parameter services, a new run of the plant (trials numbered from 0 again) and the
 recorder's next bag. New processes only where a parameter cannot change in a running
 node: a controller of another kind (another executable, another parameter table), another
-measurement topic (a subscription), a node of the user's own, and the estimator where one
-condition has it and the next has not.
+measurement topic (a subscription), a node of the user's own, and the estimator or the
+diagnoser where one condition has it and the next has not.
 """
 from __future__ import annotations
 
@@ -28,6 +29,7 @@ import yaml
 
 from c130_fuel_sim import contract, parameters
 from c130_ftc_controllers import registry
+from c130_ftc_controllers.diagnoser import DIAGNOSER
 from c130_ftc_controllers.estimator import ESTIMATOR
 
 from .experiment import COMMAND_TIMEOUT, Condition, condition_identity, identity_digest
@@ -139,6 +141,7 @@ class Graph:
     def _node_names(condition: Condition) -> dict[str, str]:
         """Each role's node name (which keys its parameters)."""
         return {"plant": "plant", "fault_injector": "fault_injector", "estimator": "estimator",
+                "diagnoser": "diagnoser",
                 "controller": "" if condition.external else condition.controller,
                 "recorder": "recorder"}
 
@@ -174,6 +177,34 @@ class Graph:
             self._node("controller", "c130_ftc_controllers", "controller",
                        self.params["controller"], leading=[condition.controller])
 
+    def _start_diagnoser(self) -> None:
+        """The condition's diagnoser, if it has one: ours, or a node of the user's by its
+        command (like a user's controller)."""
+        condition = self.condition
+        if condition.diagnosis != "diagnoser":
+            return
+        if condition.diagnoser_command:
+            self.nodes["diagnoser"] = CommandProcess(
+                shlex.split(condition.diagnoser_command), self.env,
+                self._log("diagnoser")).start()
+        else:
+            self._node("diagnoser", "c130_ftc_controllers", "diagnoser",
+                       self.params["diagnoser"])
+
+    def _wait_diagnoser(self) -> None:
+        """Until the condition's diagnoser publishes on /fuel/diagnosis: the controllers
+        act on no step before its word on the step before."""
+        if "diagnoser" not in self.nodes:
+            return
+
+        def publishing():
+            return any(info.node_name != "fault_injector" for info in
+                       self.client.get_publishers_info_by_topic(contract.DIAGNOSIS))
+        if not wait_for(lambda: publishing() or self.nodes["diagnoser"].poll() is not None,
+                        30.0):
+            raise TrialError("the diagnoser did not come up (no publisher on "
+                             f"{contract.DIAGNOSIS} but the fault injector's)")
+
     def __enter__(self) -> "Graph":
         try:
             self._bring_up()
@@ -191,6 +222,7 @@ class Graph:
         if self.params["estimator"]:
             self._node("estimator", "c130_ftc_controllers", "estimator",
                        self.params["estimator"])
+        self._start_diagnoser()
         self._start_controller()
         self.session = RosSession(self.domain_id)
         self.client = self.session.add(TrialClient, node_name=f"trial_client_{self.domain_id}",
@@ -198,6 +230,7 @@ class Graph:
         try:
             self.client.wait_ready(timeout=30.0)
             self._wait_controller(before=(0,) * len(self._connections()))
+            self._wait_diagnoser()
             if self.record:
                 self._wait_recorder()
             self._check_alive()
@@ -254,8 +287,8 @@ class Graph:
     def dead(self) -> dict[str, int]:
         return {role: node.poll() for role, node in self.nodes.items() if node.poll() is not None}
 
-    def _check_alive(self, roles=("plant", "fault_injector", "estimator", "recorder",
-                                  "controller")) -> None:
+    def _check_alive(self, roles=("plant", "fault_injector", "estimator", "diagnoser",
+                                  "recorder", "controller")) -> None:
         dead = {role: code for role, code in self.dead().items() if role in roles}
         if dead:
             role, code = next(iter(dead.items()))
@@ -276,8 +309,8 @@ class Graph:
             finally:
                 self.session = None
                 stop_together([self.nodes[role] for role in
-                               ("controller", "estimator", "fault_injector", "plant")
-                               if role in self.nodes])
+                               ("controller", "estimator", "diagnoser", "fault_injector",
+                                "plant") if role in self.nodes])
                 if "recorder" in self.nodes:
                     self.nodes["recorder"].stop()
 
@@ -308,6 +341,7 @@ class Graph:
             # New processes only now: the newest diagnosis they find is the new run's, so
             # they act on none of the earlier trials the plant's history still holds.
             self._switch_estimator(previous)
+            self._switch_diagnoser(previous)
             self._switch_controller(previous)
             self._check_alive()
         except TrialError as err:
@@ -318,7 +352,7 @@ class Graph:
         """Every node's parameter table, the values resolved over it (so a parameter the
         previous condition set and this one leaves at its default is set back to it)."""
         tables = {"plant": parameters.PLANT, "fault_injector": parameters.FAULT_INJECTOR,
-                  "estimator": ESTIMATOR}
+                  "estimator": ESTIMATOR, "diagnoser": DIAGNOSER}
         if not condition.external:
             tables[condition.controller] = registry.parameters(condition.controller)
         for name, table in tables.items():
@@ -344,6 +378,17 @@ class Graph:
             self._node("estimator", "c130_ftc_controllers", "estimator",
                        self.params["estimator"])
             self.client.parameter_service("estimator")  # it is up
+
+    def _switch_diagnoser(self, previous: Condition) -> None:
+        ours = {c.diagnosis == "diagnoser" and not c.diagnoser_command
+                for c in (previous, self.condition)}
+        if ours == {True}:
+            self.client.set_parameters("diagnoser", self.values["diagnoser"], DIAGNOSER)
+            return
+        if "diagnoser" in self.nodes:
+            self.nodes.pop("diagnoser").stop()
+        self._start_diagnoser()
+        self._wait_diagnoser()
 
     def _switch_controller(self, previous: Condition) -> None:
         condition = self.condition
@@ -373,12 +418,12 @@ class Graph:
                 self._wait_controller(connected)
             except TrialError as err:
                 raise GraphFailed(str(err)) from None
-        self._check_alive(("plant", "fault_injector", "estimator"))
+        self._check_alive(("plant", "fault_injector", "estimator", "diagnoser"))
         asked = time.perf_counter()
         try:
             started = self.client.start_trial()
         except TrialError as err:
-            self._check_alive(("plant", "fault_injector", "estimator"))
+            self._check_alive(("plant", "fault_injector", "estimator", "diagnoser"))
             raise GraphFailed(str(err)) from None
         trial = int(started["trial"])
         restart_ms = (time.perf_counter() - asked) * 1e3
@@ -395,7 +440,7 @@ class Graph:
                 ended = self.client.wait_trial_end(trial, timeout=0.5)
                 break
             except TrialError:
-                self._check_alive(("plant", "estimator"))
+                self._check_alive(("plant", "estimator", "diagnoser"))
                 if time.monotonic() > deadline:
                     raise GraphFailed(f"trial {trial} did not end within {timeout} s") from None
         controller_died = self.nodes["controller"].poll() is not None

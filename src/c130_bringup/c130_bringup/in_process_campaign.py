@@ -26,6 +26,8 @@ from c130_fuel_sim.scenarios import FaultDraw, diagnosed
 from . import bag_format
 from .bag_writer import BagWriter
 from .experiment import Campaign, Condition, identity_digest
+from c130_ftc_controllers.diagnoser import found_fields
+
 from .in_process import simulate_trial
 
 #: Values of DiagnosticStatus.level.
@@ -117,13 +119,15 @@ def run_condition(campaign: Campaign, condition: Condition, directory,
         scenario, seed = faults.parse(draw.next()), campaign.seed + trial
         step += 1 if trial else 0  # the plant never reuses a stamp
         start = step
-        told = diagnosed(scenario, condition.diagnosed_fault)
         bag.put(protocol.LEAK, status_array(0, protocol.LEAK_STATUS,
                                             *protocol.leak_status(scenario, trial)))
-        bag.put(protocol.DIAGNOSIS, status_array(0, protocol.DIAGNOSIS_STATUS,
-                                                 *protocol.diagnosis_status(
-                                                     told.delayed(condition.detection_delay),
-                                                     trial)))
+        if condition.diagnosis != "diagnoser":  # the fault injector's announcement
+            told = diagnosed(scenario, "none" if condition.diagnosis == "none"
+                             else condition.diagnosed_fault)
+            bag.put(protocol.DIAGNOSIS, status_array(0, protocol.DIAGNOSIS_STATUS,
+                                                     *protocol.diagnosis_status(
+                                                         told.delayed(condition.detection_delay),
+                                                         trial)))
         computing = time.process_time()
         run = simulate_trial(condition, scenario, seed, campaign.seed)
         compute_s = time.process_time() - computing
@@ -134,6 +138,10 @@ def run_condition(campaign: Campaign, condition: Condition, directory,
                                                         condition, trial, seed, scenario,
                                                         trial, 0, [])))
         frame = protocol.trial_frame(trial, condition.name)
+        for k, found in enumerate(run.diagnoses):  # a diagnoser's: at the start, then a step
+            bag.put(protocol.DIAGNOSIS, status_array(
+                protocol.sim_time_ns(start + max(k - 1, 0), dt), protocol.DIAGNOSIS_STATUS,
+                *protocol.diagnosis_status(found.scenario, trial, found_fields(found))))
         for k in range(steps + 1):
             ns = protocol.sim_time_ns(start + k, dt)
             bag.put(protocol.LEVELS, joint_state(ns, model.TANKS, run.measured_levels[k], frame))

@@ -56,7 +56,8 @@ class ControllerNode(ContractNode):
         self.add_on_set_parameters_callback(self._check_combination)
         self.trial: Trial | None = None
         self.built = False  # the controller for the current trial
-        self.diagnoses: dict[int, model.Scenario] = {}
+        # the newest scenario's diagnoses (decided step, scenario), in the order they came
+        self.diagnoses: dict[int, list[tuple[int | None, model.Scenario]]] = {}
         self.waiting: JointState | None = None
         self.last_answered_ns = -1
         self.resets = 0
@@ -72,8 +73,10 @@ class ControllerNode(ContractNode):
                                                 event_callbacks=self._links_callbacks())
         self.create_subscription(JointState, self.get_parameter("measurement_topic").value,
                                  self._on_levels, contract.NEWEST_QOS)
+        # every diagnosis, not the newest only: a diagnoser speaks after each measurement,
+        # and the one a step acts on is its verdict on the step before
         self.create_subscription(DiagnosticArray, contract.DIAGNOSIS, self._on_diagnosis,
-                                 contract.LATCHED_QOS)
+                                 contract.EVENT_QOS)
         self.create_subscription(DiagnosticArray, contract.TRIAL_EVENTS, self._on_event,
                                  contract.EVENT_QOS)
         self.create_service(Trigger, "~/reset", self._on_reset)
@@ -135,8 +138,10 @@ class ControllerNode(ContractNode):
     def _reset_controller(self, seed) -> None:
         self.controller = self._build(self._values())
         self.controller.reset(seed)
-        if self.trial is not None and self.trial.scenario_id in self.diagnoses:
-            self.controller.diagnose(self.diagnoses[self.trial.scenario_id])
+
+    def _told(self, step: int) -> model.Scenario | None:
+        """The diagnosis the current trial's ``step`` acts on (None: still to come)."""
+        return contract.applicable(self.diagnoses.get(self.trial.scenario_id, []), step)
 
     def _on_event(self, msg: DiagnosticArray) -> None:
         values = contract.find_status(msg, contract.TRIAL_STATUS)
@@ -156,12 +161,15 @@ class ControllerNode(ContractNode):
     def _on_diagnosis(self, msg: DiagnosticArray) -> None:
         try:
             told, scenario_id = contract.parse_diagnosis(msg)
+            decided = contract.decided_step(contract.find_status(msg, contract.DIAGNOSIS_STATUS))
         except ValueError as err:
             self.get_logger().warning(f"ignored a malformed diagnosis: {err}")
             return
-        self.diagnoses = {scenario_id: told}  # only the newest scenario can still start
-        if self.built and self.trial.scenario_id == scenario_id:
-            self.controller.diagnose(told)
+        if self.diagnoses and scenario_id < max(self.diagnoses):
+            return  # an earlier scenario's (a diagnoser started late replays its history)
+        if scenario_id not in self.diagnoses:
+            self.diagnoses = {scenario_id: []}  # only the newest scenario can still start
+        self.diagnoses[scenario_id].append((decided, told))
         self._retry_waiting()
 
     def _on_reset(self, request, response):
@@ -189,9 +197,9 @@ class ControllerNode(ContractNode):
             return
         if trial is not None and stamp_ns < trial.start_ns:
             return  # an earlier trial's (stamps only grow, over the plant's runs too)
-        if (trial is None or named != (trial.run, trial.number)
-                or trial.scenario_id not in self.diagnoses):
-            self.waiting = msg  # its trial (or that trial's diagnosis) is still to come
+        if trial is None or named != (trial.run, trial.number) \
+                or self._told(trial.step_index(stamp_ns)) is None:
+            self.waiting = msg  # its trial (or the diagnosis it acts on) is still to come
             return
         if stamp_ns == trial.end_ns or trial.refused:
             return  # this trial's final state, or a refused trial
@@ -204,10 +212,13 @@ class ControllerNode(ContractNode):
             self._reset_controller(trial_seed(self.get_parameter("seed").value,
                                               trial.plant_seed))
             self.built = True
-            trial.refused = self.controller.refusal(self.diagnoses[trial.scenario_id])
+            trial.refused = self.controller.refusal(self._told(trial.step_index(stamp_ns)))
             if trial.refused:
                 self._refuse(trial)
                 return
+        told = self._told(trial.step_index(stamp_ns))
+        if told != self.controller.diagnosis:
+            self.controller.diagnose(told)
         started = time.perf_counter()
         decision = self.controller.act(measured, trial.step_index(stamp_ns))
         elapsed_ms = (time.perf_counter() - started) * 1e3

@@ -45,7 +45,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 from numba import njit
 
-from c130_fuel_sim import faults, model
+from c130_fuel_sim import faults, model, protocol
 from c130_fuel_sim.parameters import Param
 
 #: Magnitudes the bank tries for the kinds that have one (a bias is estimated instead).
@@ -71,6 +71,8 @@ MAX_FAULTS = 2
 #: follows.
 RUNNERS_UP = 3
 
+#: The diagnoser node's parameters (ROS-free, as every table). It has no ``dt``: it takes
+#: the plant's from each trial's start event.
 DIAGNOSER = (
     Param("threshold", 12.0, "nats of log-likelihood ratio a fault's CUSUM must pass before "
           "it is announced: higher is later and with fewer false alarms", bounds=(0.1, 1e4)),
@@ -78,6 +80,9 @@ DIAGNOSER = (
           "the diagnoser assumes (a campaign sets the condition's)", bounds=(0.0, 1.0)),
     Param("model_error_std", 0.05, "absolute standard deviation per step of what the model "
           "does not know, in level units", bounds=(1e-4, 100.0)),
+    Param("measurement_topic", protocol.LEVELS, "the levels it diagnoses from: the "
+          f"sensors' {protocol.LEVELS}, or the estimator node's {protocol.ESTIMATED_LEVELS}",
+          choices=(protocol.LEVELS, protocol.ESTIMATED_LEVELS)),
 )
 
 
@@ -90,7 +95,9 @@ class DiagnoserConfig:
 
     @classmethod
     def from_values(cls, values: dict, dt: float) -> DiagnoserConfig:
-        return cls(dt=dt, **{p.name: values[p.name] for p in DIAGNOSER})
+        return cls(dt=dt, threshold=values["threshold"],
+                   sensor_noise_sigma=values["sensor_noise_sigma"],
+                   model_error_std=values["model_error_std"])
 
 
 @dataclass
@@ -107,6 +114,16 @@ class Diagnosis:
     changed: bool
     decision_ms: float = 0.0
     model_evaluations: int = 0
+
+
+def found_fields(told: Diagnosis) -> dict:
+    """What a diagnosis adds to the announcement's key-values (``protocol.diagnosis_status``):
+    the step it was decided at, its confidence, its candidates as ``scenario:probability``
+    joined by ``; `` (best first), and what the decision cost."""
+    return {"decided_step": told.decided_step, "confidence": f"{told.confidence:.6g}",
+            "candidates": "; ".join(f"{name}:{p:.4g}" for name, p in told.candidates),
+            "decision_ms": f"{told.decision_ms:.4f}",
+            "model_evaluations": told.model_evaluations}
 
 
 def single_faults(base: tuple[faults.Fault, ...]) -> list[faults.Fault]:

@@ -5,8 +5,9 @@ It answers each measurement on /fuel/levels with the filter's estimate on
 controller started with ``measurement_topic:=/fuel/estimated_levels`` needs nothing else.
 The estimate of step k needs the valves the plant applied in the step that led to it
 (/fuel/valves, stamped like the measurement), the trial's start (its dt, from the plant)
-and its scenario's diagnosis; a measurement waits until all three have arrived, so topics
-arriving in any order give the estimates the in-process harness gives.
+and the diagnosis it goes by (the oracle's, or a diagnoser's verdict on step k - 1); a
+measurement waits until all have arrived, so topics arriving in any order give the
+estimates the in-process harness gives.
 """
 from __future__ import annotations
 
@@ -17,6 +18,7 @@ from c130_fuel_sim import contract, model
 from c130_fuel_sim.node_support import ContractNode, declare_params, run_node
 
 from .estimator import ESTIMATOR, EstimatorConfig, LevelEstimator
+from .trial_steps import TrialSteps
 
 
 class EstimatorNode(ContractNode):
@@ -24,12 +26,9 @@ class EstimatorNode(ContractNode):
         super().__init__("estimator", **kwargs)
         declare_params(self, ESTIMATOR)
         self.filter: LevelEstimator | None = None
-        self.trial: tuple[int, int, float, int] | None = None
-        """((run, number), start stamp ns, dt, scenario_id) of the newest trial started."""
-        self.diagnoses: dict[int, model.Scenario] = {}
-        self.measurements: dict[int, JointState] = {}  # by stamp, waiting for their turn
-        self.valves: dict[int, list[float]] = {}
-        self.last_ns = -1
+        self.steps = TrialSteps()
+        # the newest scenario's diagnoses (decided step, scenario), in the order they came
+        self.diagnoses: dict[int, list[tuple[int | None, model.Scenario]]] = {}
         self.rejected = 0
         self.estimate_pub = self.create_publisher(JointState, contract.ESTIMATED_LEVELS,
                                                   contract.STREAM_QOS)
@@ -38,7 +37,7 @@ class EstimatorNode(ContractNode):
         self.create_subscription(JointState, contract.VALVES, self._on_valves,
                                  contract.COMPLETE_QOS)
         self.create_subscription(DiagnosticArray, contract.DIAGNOSIS, self._on_diagnosis,
-                                 contract.LATCHED_QOS)
+                                 contract.EVENT_QOS)
         self.create_subscription(DiagnosticArray, contract.TRIAL_EVENTS, self._on_event,
                                  contract.EVENT_QOS)
 
@@ -50,72 +49,66 @@ class EstimatorNode(ContractNode):
         values = contract.find_status(msg, contract.TRIAL_STATUS)
         if values is None or values[""] != contract.TRIAL_STARTED:
             return
-        named, start_ns = (values.get("run", ""), int(values["trial"])), \
-            contract.stamp_ns(msg.header.stamp)
-        if self.trial is not None and start_ns <= self.trial[1]:
-            return  # trials are ordered by stamp: numbers start again with each run
-        self.trial = (named, start_ns, float(values["dt"]), int(values["scenario_id"]))
-        self.filter = None  # built when the trial's diagnosis is known
-        self._advance()
+        if self.steps.start(values, contract.stamp_ns(msg.header.stamp)):
+            self.filter = None  # built when the trial's diagnosis is known
+            self._advance()
 
     def _on_diagnosis(self, msg: DiagnosticArray) -> None:
         try:
             told, scenario_id = contract.parse_diagnosis(msg)
+            decided = contract.decided_step(contract.find_status(msg, contract.DIAGNOSIS_STATUS))
         except ValueError as err:
             self._reject("diagnosis", err)
             return
-        self.diagnoses = {scenario_id: told}
+        if self.diagnoses and scenario_id < max(self.diagnoses):
+            return  # an earlier scenario's (a diagnoser started late replays its history)
+        if scenario_id not in self.diagnoses:
+            self.diagnoses = {scenario_id: []}
+        self.diagnoses[scenario_id].append((decided, told))
         self._advance()
 
     def _on_levels(self, msg: JointState) -> None:
-        if contract.trial_of(msg) is None:
-            self._reject("measurement", ValueError("it names no trial"))
+        try:
+            self.steps.add_measurement(msg)
+        except ValueError as err:
+            self._reject("measurement", err)
             return
-        self.measurements[contract.stamp_ns(msg.header.stamp)] = msg
         self._advance()
 
     def _on_valves(self, msg: JointState) -> None:
         try:
-            valves = contract.read_channels(msg, model.VALVES)
+            self.steps.add_valves(msg)
         except ValueError as err:
             self._reject("valve state", err)
             return
-        self.valves[contract.stamp_ns(msg.header.stamp)] = valves.tolist()
         self._advance()
+
+    def _told(self, step: int) -> model.Scenario | None:
+        trial = self.steps.trial
+        return contract.applicable(self.diagnoses.get(trial.scenario_id, []), step)
 
     def _advance(self) -> None:
         """Estimate every measurement of the current trial whose inputs have all arrived,
-        in stamp order."""
-        if self.trial is None:
+        in stamp order, each under the diagnosis it goes by."""
+        trial = self.steps.trial
+        if trial is None:
             return
-        named, start_ns, dt, scenario_id = self.trial
-        if self.filter is None:
-            if scenario_id not in self.diagnoses:
-                return
-            self.filter = LevelEstimator(EstimatorConfig.from_values(
-                {p.name: self.get_parameter(p.name).value for p in ESTIMATOR}, dt))
-            self.filter.diagnose(self.diagnoses[scenario_id])
-        for stamp in sorted(self.measurements):
-            msg = self.measurements[stamp]
-            if stamp < start_ns or stamp <= self.last_ns:
-                del self.measurements[stamp]  # an earlier trial's
-                continue
-            if contract.trial_of(msg) != named:
-                break  # the next trial's: it waits for its start event
-            if stamp not in self.valves:
-                break
-            del self.measurements[stamp]
+        for step, msg, valves in self.steps.ready(lambda step: self._told(step) is not None):
+            told = self._told(step)
+            if self.filter is None:
+                self.filter = LevelEstimator(EstimatorConfig.from_values(
+                    {p.name: self.get_parameter(p.name).value for p in ESTIMATOR}, trial.dt))
+                self.filter.diagnose(told)
+            elif told != self.filter.diagnosis:
+                self.filter.diagnose(told)  # told mid-trial: it filters the trial again
             try:
                 measured = contract.read_channels(msg, model.TANKS)
             except ValueError as err:
                 self._reject("measurement", err)
                 continue
-            step = round((stamp - start_ns) / (dt * 1e9))
-            estimate = self.filter.estimate(measured, self.valves.pop(stamp), step)
-            self.last_ns = stamp
+            estimate = self.filter.estimate(measured, valves, step)
             self.estimate_pub.publish(contract.levels_msg(msg.header.stamp, estimate,
                                                           msg.header.frame_id))
-        self.valves = {s: v for s, v in self.valves.items() if s > self.last_ns}
 
 
 def main(args=None):

@@ -7,3 +7,4 @@ estimator:
     process_noise_sigma: 0.0  # sigma of the multiplicative process noise after each step
     model_error_std: 0.05     # per-step std of what the model does not know (an undiagnosed leak), level units
     initial_std: 0.0          # std of the initial load about full tanks (0: the fuel load is known)
+    outlier_gate: 5.0         # a reading this many std from the prediction: the model failed for that tank (0: never)

@@ -140,7 +140,8 @@ def leak_msg(stamp: Time, scenario, scenario_id: int) -> DiagnosticArray:
     return status_array(stamp, LEAK_STATUS, *leak_status(scenario, scenario_id))
 
 
-def diagnosis_msg(stamp: Time, told, scenario_id: int) -> DiagnosticArray:
-    """What the diagnoser tells controllers: the scenario, each fault from the trial step
-    it is known from."""
-    return status_array(stamp, DIAGNOSIS_STATUS, *diagnosis_status(told, scenario_id))
+def diagnosis_msg(stamp: Time, told, scenario_id: int, found: dict | None = None
+                  ) -> DiagnosticArray:
+    """What a diagnosis tells controllers: the scenario, each fault from the trial step it
+    is known from (``found``: a diagnoser's own fields, ``protocol.diagnosis_status``)."""
+    return status_array(stamp, DIAGNOSIS_STATUS, *diagnosis_status(told, scenario_id, found))

@@ -2,7 +2,8 @@
 as a diagnoser would, the controllers.
 
 The paper assumes a correct and timely diagnosis, so by default the diagnosis names the
-true scenario from its onset. Both announcements are latched (TRANSIENT_LOCAL) and carry
+true scenario from its onset; with ``announce_diagnosis`` false it says nothing, and a
+diagnoser node has to find the fault. Both announcements are latched (TRANSIENT_LOCAL) and carry
 the trial step each fault applies from, so the plant and controllers act on them at the
 same step whatever the DDS delivery delay: lockstep runs stay deterministic.
 """
@@ -49,12 +50,13 @@ class FaultInjectorNode(ContractNode):
                              self._param("onset_step"))
         stamp = self.get_clock().now().to_msg()
         self.leak_pub.publish(contract.leak_msg(stamp, truth, self.scenario_id))
-        delay = self._param("detection_delay")
-        told = diagnosed(truth, self._param("diagnosed_fault"))
-        self.diagnosis_pub.publish(contract.diagnosis_msg(stamp, told.delayed(delay),
-                                                          self.scenario_id))
-        summary = f"scenario {self.scenario_id}: {truth}" + (
-            f", diagnosed as {told}" if told != truth else "")
+        summary = f"scenario {self.scenario_id}: {truth}"
+        if self._param("announce_diagnosis"):
+            delay = self._param("detection_delay")
+            told = diagnosed(truth, self._param("diagnosed_fault"))
+            self.diagnosis_pub.publish(contract.diagnosis_msg(stamp, told.delayed(delay),
+                                                              self.scenario_id))
+            summary += f", diagnosed as {told}" if told != truth else ""
         self.get_logger().info(summary)
         return summary
 

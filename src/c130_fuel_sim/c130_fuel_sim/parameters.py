@@ -140,6 +140,8 @@ FAULT_INJECTOR = (
           bounds=(0.1, 1e6)),
     Param("onset_step", 0, "trial step from which every fault that sets none (onset=...) "
           "is present", bounds=(0, faults.MAX_ONSET)),
+    Param("announce_diagnosis", True, "tell the controllers the diagnosis on /fuel/diagnosis; "
+          "false: a diagnoser node finds it (the injector injects and stays silent)"),
     Param("detection_delay", 0, "steps between each fault's onset and the diagnosis of it "
           "reaching the controllers", bounds=(0, 1_000_000)),
     Param("diagnosed_fault", "truth", "what the diagnosis names: truth (or -1); neighbour "

@@ -168,12 +168,37 @@ def leak_status(scenario: faults.Scenario, scenario_id: int) -> tuple[str, dict]
     return str(scenario), {**scenario_fields(scenario), "scenario_id": scenario_id}
 
 
-def diagnosis_status(told: faults.Scenario, scenario_id: int) -> tuple[str, dict]:
+def diagnosis_status(told: faults.Scenario, scenario_id: int,
+                     found: dict | None = None) -> tuple[str, dict]:
     """(message, key-values) of the /fuel/diagnosis status: the scenario the controllers
     are told, each fault from the step it is known from (its onset plus the detection
-    delay; ``effective_step`` for the first leak's)."""
+    delay; ``effective_step`` for the first leak's). A diagnoser adds what it ``found``:
+    ``decided_step`` (the measurement it spoke after; a controller acts on it from the
+    next step on), ``confidence``, ``candidates`` and what the decision cost."""
     return (f"diagnosed {told}", {**scenario_fields(told, "effective_step"),
-                                  "scenario_id": scenario_id})
+                                  "scenario_id": scenario_id, **(found or {})})
+
+
+def decided_step(values: dict[str, str]) -> int | None:
+    """The step a diagnoser's diagnosis was decided at (None: an oracle's, known from the
+    start of its trial)."""
+    return int(values["decided_step"]) if "decided_step" in values else None
+
+
+def applicable(diagnoses: list[tuple[int | None, faults.Scenario]],
+               step: int) -> faults.Scenario | None:
+    """What a controller acting on the measurement of ``step`` goes by, among a trial's
+    diagnoses (decided step, scenario) in the order they came: an oracle's, or a
+    diagnoser's latest decided at ``step - 1`` or before; None while that one is still to
+    come (its verdict on the previous measurement has not arrived)."""
+    told = None
+    for decided, scenario in diagnoses:
+        if decided is None:
+            return scenario
+        if decided <= step - 1:
+            told = scenario
+    newest = max((d for d, _ in diagnoses), default=None)
+    return told if newest is not None and newest >= step - 1 else None
 
 
 def parse_leak(values: dict[str, str],

@@ -1,0 +1,75 @@
+"""Following the plant's trial from its topics, with no ROS in it: each measurement paired
+with the valves the plant stepped with to reach it, handed out in step order once both
+have arrived (and the trial's start event, which names its dt). Topics arrive in any
+order, so the nodes that work step by step on the plant's output (the estimator, the
+diagnoser) see the sequence the in-process harness sees.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Iterator
+
+import numpy as np
+
+from c130_fuel_sim import model, protocol
+
+
+@dataclass(frozen=True)
+class Trial:
+    named: tuple[str, int]
+    """(run, number), as the plant's trial frames name it."""
+    start_ns: int
+    dt: float
+    scenario_id: int
+
+    def step_index(self, stamp_ns: int) -> int:
+        return round((stamp_ns - self.start_ns) / (self.dt * 1e9))
+
+
+class TrialSteps:
+    def __init__(self):
+        self.trial: Trial | None = None
+        self.measurements: dict[int, object] = {}   # by stamp, waiting for their turn
+        self.valves: dict[int, np.ndarray] = {}
+        self.last_ns = -1
+
+    def start(self, values: dict[str, str], stamp_ns: int) -> bool:
+        """A trial-started event's key-values; True if it starts a newer trial (trials
+        are ordered by stamp: numbers start again with each run)."""
+        if self.trial is not None and stamp_ns <= self.trial.start_ns:
+            return False
+        self.trial = Trial((values.get("run", ""), int(values["trial"])), stamp_ns,
+                           float(values["dt"]), int(values["scenario_id"]))
+        return True
+
+    def add_measurement(self, msg) -> None:
+        """A plant state message (the trial's frame names it; ValueError if none)."""
+        if protocol.trial_of(msg) is None:
+            raise ValueError("it names no trial")
+        self.measurements[protocol.stamp_ns(msg.header.stamp)] = msg
+
+    def add_valves(self, msg) -> None:
+        """A /fuel/valves message (ValueError if its channels are wrong)."""
+        self.valves[protocol.stamp_ns(msg.header.stamp)] = protocol.read_channels(
+            msg, model.VALVES)
+
+    def ready(self, may_take=lambda step: True) -> Iterator[tuple[int, object, np.ndarray]]:
+        """(step, measurement message, valves) of the current trial, in stamp order, as
+        long as each has its valves and ``may_take(step)``; earlier trials' are dropped."""
+        if self.trial is None:
+            return
+        trial = self.trial
+        for stamp in sorted(self.measurements):
+            msg = self.measurements[stamp]
+            if stamp < trial.start_ns or stamp <= self.last_ns:
+                del self.measurements[stamp]  # an earlier trial's
+                continue
+            if protocol.trial_of(msg) != trial.named or stamp not in self.valves:
+                break  # the next trial's (it waits for its start event), or no valves yet
+            step = trial.step_index(stamp)
+            if not may_take(step):
+                break
+            del self.measurements[stamp]
+            self.last_ns = stamp
+            yield step, msg, self.valves.pop(stamp)
+        self.valves = {s: v for s, v in self.valves.items() if s > self.last_ns}
