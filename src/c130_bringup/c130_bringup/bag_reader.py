@@ -111,9 +111,12 @@ class RecordedTrial:
     @property
     def diagnosed(self) -> str:
         """The last diagnosis of its scenario, canonical ('' if the bag holds none)."""
-        if not self.diagnoses:
-            return ""
-        return str(protocol.scenario_of(self.diagnoses[-1], "effective_step"))
+        return str(self.told()[-1][1]) if self.diagnoses else ""
+
+    def told(self) -> list:
+        """Its diagnoses as (decided step, or None for an oracle's; scenario)."""
+        return [(protocol.decided_step(v), protocol.scenario_of(v, "effective_step"))
+                for v in self.diagnoses]
 
 
 TRIAL_TOPICS = (protocol.TRIAL_EVENTS, protocol.TRUE_LEVELS, protocol.DECISIONS,

@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from c130_fuel_sim import metrics
+from c130_fuel_sim import metrics, protocol
 from c130_fuel_sim.scenarios import diagnosis_rule
 
 from .bag_reader import Bag, RecordedTrial, recorded_trials
@@ -37,14 +37,17 @@ TRIAL_COLUMNS = ("condition", "controller", "noise", "noise_mode", "density", "e
                  "trial", "seed", "fault", "diagnosed", "steps", "max_imbalance",
                  "total_imbalance", "stranded_fuel",
                  "missed_deadlines", "mean_decision_ms", "evaluations_per_step",
-                 "mean_response_ms", "max_response_ms", "outcome", "excluded")
+                 "mean_response_ms", "max_response_ms", "outcome", "excluded",
+                 *metrics.DIAGNOSIS_METRICS, "diagnosis_ms", "diagnosis_evaluations")
 SUMMARY_COLUMNS = ("condition", "controller", "noise", "noise_mode", "density", "epsilon",
-                   "estimator", "detection_delay", "diagnosed_fault",
+                   "estimator", "detection_delay", "diagnosed_fault", "diagnosis",
                    "planned", "trials", "excluded", "excluded_reasons", "max_imbalance_mean",
                    "max_imbalance_ci_low", "max_imbalance_ci_high", "total_imbalance_mean",
                    "total_imbalance_ci_low", "total_imbalance_ci_high", "stranded_fuel_mean",
                    "stranded_fuel_ci_low", "stranded_fuel_ci_high", "mean_decision_ms",
-                   "evaluations_per_step", "mean_response_ms", "max_response_ms")
+                   "evaluations_per_step", "mean_response_ms", "max_response_ms",
+                   "isolated_share", "false_alarms", "missed", "diagnosis_ms",
+                   "diagnosis_evaluations")
 #: The identity fields every condition of one report must share.
 CAMPAIGN_FIELDS = ("seed", "faults", "fault_draw", "transport", "version")
 
@@ -123,6 +126,7 @@ def read_condition(condition_dir: Path) -> tuple[Condition, dict]:
                           infos[0]["identity_digest"], [],
                           estimator=info.get("estimator", "none"),
                           horizon=int(info["horizon"]) if info.get("horizon", "") != "" else "",
+                          diagnosis=info.get("diagnosis", "oracle"),
                           detection_delay=int(info.get("detection_delay", 0)),
                           diagnosed_fault=diagnosis_rule(infos[0].get("diagnosed_fault", "-1")))
     failures = _graph_failures(condition_dir)
@@ -151,7 +155,23 @@ def _trial(condition: Condition, recorded: RecordedTrial, graph_reason: str) -> 
         float(spent[:, 2].mean()) if len(spent) else float("nan"),
         float(responses.mean()) if len(responses) else float("nan"),
         float(responses.max()) if len(responses) else float("nan"),
-        outcome, excluded, series, spent[:, 0].astype(int))
+        outcome, _diagnosis(recorded), excluded, series, spent[:, 0].astype(int))
+
+
+def _diagnosis(recorded: RecordedTrial) -> dict:
+    """The trial's diagnosis metrics, and what a diagnoser's decisions cost a step."""
+    found = metrics.diagnosis_metrics(protocol.scenario_of(recorded.ended or recorded.started),
+                                      recorded.told())
+    costs = [(float(v["decision_ms"]), float(v["model_evaluations"]))
+             for v in recorded.diagnoses if int(v.get("decided_step", -1)) >= 0]
+    found["diagnosis_ms"], found["diagnosis_evaluations"] = (
+        tuple(float(x) for x in np.mean(costs, axis=0)) if costs else ("", ""))
+    return found
+
+
+def _row(trial: Trial) -> dict:
+    row = asdict(trial)
+    return {**row, **row.pop("diagnosis")}
 
 
 def summarize(condition: Condition) -> dict:
@@ -160,7 +180,7 @@ def summarize(condition: Condition) -> dict:
            "noise": condition.noise, "noise_mode": condition.noise_mode,
            "density": condition.density, "epsilon": condition.epsilon,
            "estimator": condition.estimator, "detection_delay": condition.detection_delay,
-           "diagnosed_fault": condition.diagnosed_fault,
+           "diagnosed_fault": condition.diagnosed_fault, "diagnosis": condition.diagnosis,
            "planned": condition.planned if condition.planned is not None else "",
            "trials": len(counted), "excluded": len(condition.trials) - len(counted),
            "excluded_reasons": "; ".join(f"{reason}: {n}" for reason, n in
@@ -174,6 +194,15 @@ def summarize(condition: Condition) -> dict:
             else float("nan")
     worst = [t.max_response_ms for t in counted if t.max_response_ms == t.max_response_ms]
     row["max_response_ms"] = max(worst) if worst else float("nan")
+    # the diagnosis, over every trial recorded (a refused trial was diagnosed all the same)
+    told = [t.diagnosis for t in condition.trials if t.diagnosis]
+    row["isolated_share"] = float(np.mean([d["isolated"] for d in told])) if told \
+        else float("nan")
+    row["false_alarms"] = sum(d["false_alarm"] for d in told)
+    row["missed"] = sum(d["missed"] for d in told)
+    for cost in ("diagnosis_ms", "diagnosis_evaluations"):
+        values = [d[cost] for d in told if d[cost] != ""]
+        row[cost] = float(np.mean(values)) if values else ""
     return row
 
 
@@ -244,7 +273,7 @@ def evaluate(directory: Path) -> dict:
 
     conditions = read_campaign(directory)
     _write_csv(directory / "trials.csv", TRIAL_COLUMNS,
-               [asdict(t) for c in conditions for t in c.trials])
+               [_row(t) for c in conditions for t in c.trials])
     summaries = [summarize(c) for c in conditions]
     _write_csv(directory / "summary.csv", SUMMARY_COLUMNS, summaries)
     return report.write(directory, conditions, summaries)

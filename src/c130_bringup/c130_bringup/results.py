@@ -41,6 +41,9 @@ class Trial:
     max_response_ms: float
     outcome: str
     """completed, aborted or no_end_event: how the trial ended in the bag."""
+    diagnosis: dict
+    """``metrics.diagnosis_metrics`` of its diagnoses, and a diagnoser's mean cost a step
+    (``diagnosis_ms``, ``diagnosis_evaluations``; '' for an oracle)."""
     excluded: str
     """Why the summary leaves this trial out ('' when it is counted)."""
     imbalance: np.ndarray = field(repr=False, default=None)
@@ -68,6 +71,8 @@ class Condition:
     estimator: str = "none"
     horizon: int | str = ""
     """MPC's N ('' for the other controllers)."""
+    diagnosis: str = "oracle"
+    """Who told the controllers the fault (``experiment.DIAGNOSES``)."""
     detection_delay: int = 0
     diagnosed_fault: int | str = -1
     """``scenarios.diagnosis_rule``: -1 the truth, -2 the neighbour's, ``nominal``, or a
@@ -77,7 +82,7 @@ class Condition:
     def paper_setting(self) -> bool:
         """The paper's assumptions: raw measurements and a correct, timely diagnosis."""
         return self.estimator == "none" and not self.detection_delay \
-            and self.diagnosed_fault == -1
+            and self.diagnosed_fault == -1 and self.diagnosis == "oracle"
 
     @property
     def default_parameters(self) -> bool:

@@ -38,7 +38,7 @@ def test_every_reason_a_trial_is_left_out(trial, graph_reason, expected):
 def trial(number, max_imbalance, excluded=""):
     return Trial("c", "mpc", 0.0, "sensor", 1.0, "", number, number, "leak T1", "leak T1",
                  25, max_imbalance, 10 * max_imbalance, 1.0, 0, 0.1, 64.0, 0.5, 0.9,
-                 "completed", excluded, np.zeros(3), np.zeros(2, dtype=int))
+                 "completed", {}, excluded, np.zeros(3), np.zeros(2, dtype=int))
 
 
 def test_a_summary_counts_and_names_what_it_leaves_out():

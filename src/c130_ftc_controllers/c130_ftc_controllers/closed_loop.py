@@ -131,10 +131,11 @@ def run_in_env(controller: Controller, env, seed: int, controller_seed: int = 0,
 
 def compile_kernels() -> None:
     """One short trial of each controller that runs compiled code (MPC, online RL with
-    process noise), so that numba compiles the model's and the tree backup's kernels into
-    its cache now. ``make build`` calls this: otherwise the first processes of a campaign
+    process noise) and of the diagnoser, so that numba compiles the model's, the tree
+    backup's and the diagnoser's kernels into its cache now. ``make build`` calls this: otherwise the first processes of a campaign
     or a test run would each compile them, seconds apiece, at once."""
     from .mpc import MpcController
     from .rl import OnlineRL
     for controller in (MpcController(), OnlineRL(noise=NoiseSpec(0.05, "process"))):
         simulate(controller, "leak T1", NoiseSpec(0.05, "process"))
+    simulate(MpcController(), "leak T1", diagnoser=Diagnoser())

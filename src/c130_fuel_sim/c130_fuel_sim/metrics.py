@@ -61,3 +61,55 @@ def mean_ci95(values) -> tuple[float, float, float]:
         return mean, float("nan"), float("nan")
     half = t_975(len(values) - 1) * float(values.std(ddof=1)) / np.sqrt(len(values))
     return mean, mean - half, mean + half
+
+
+#: What ``diagnosis_metrics`` returns, in trials.csv's order.
+DIAGNOSIS_METRICS = ("detection_step", "detection_delay_steps", "isolation_delay_steps",
+                     "isolated", "false_alarm", "missed", "magnitude_error")
+
+
+def _known_from(decided, scenario) -> int:
+    """The step a diagnosis was given at: a diagnoser's decided step; an oracle's (told
+    ahead of the trial) the step its first fault is known from."""
+    return decided if decided is not None else scenario.onset_step
+
+
+def diagnosis_metrics(truth, diagnoses) -> dict[str, object]:
+    """How a trial's diagnosis did against its true scenario, with the diagnostic
+    competitions' definitions (DXC'09-'11): ``diagnoses`` are (decided step or None for an
+    oracle's, Scenario) in the order they were given.
+
+    - detection_step: the step of the first diagnosis naming a fault ('' if none did);
+    - detection_delay_steps: that, after the true onset ('' without a fault or detection);
+    - isolation_delay_steps: the last change of the diagnosis, after the onset;
+    - isolated: 1 when the last diagnosis names the truth's kinds and components;
+    - false_alarm: 1 when a fault was named in a fault-free trial or before the onset;
+    - missed: 1 when a faulty trial's fault was never named;
+    - magnitude_error: the mean relative error of the magnitudes of the faults named
+      right ('' where none has a magnitude).
+    """
+    found = [(_known_from(d, s), s) for d, s in diagnoses]
+    faulty = [(step, s) for step, s in found if s]
+    onset = truth.onset_step
+    last = found[-1][1] if found else None
+    changes = [step for (step, s), (_, before) in zip(found[1:], found) if s != before]
+    if found and found[0][1]:
+        changes.insert(0, found[0][0])
+    detection = faulty[0][0] if faulty else ""
+    named = set() if last is None else {(f.kind, f.component) for f in last.faults}
+    errors = []
+    if last is not None:
+        for fault in last.faults:
+            true = next((t for t in truth.faults
+                         if (t.kind, t.component) == (fault.kind, fault.component)), None)
+            if true is not None and true.magnitude:
+                errors.append(abs(fault.magnitude - true.magnitude) / abs(true.magnitude))
+    return {
+        "detection_step": detection,
+        "detection_delay_steps": detection - onset if truth and faulty else "",
+        "isolation_delay_steps": changes[-1] - onset if truth and changes else "",
+        "isolated": int(named == {(f.kind, f.component) for f in truth.faults}),
+        "false_alarm": int(bool(faulty) and (not truth or faulty[0][0] < onset)),
+        "missed": int(bool(truth) and not faulty),
+        "magnitude_error": float(np.mean(errors)) if errors else "",
+    }
