@@ -111,12 +111,25 @@ class RecordedTrial:
     @property
     def diagnosed(self) -> str:
         """The last diagnosis of its scenario, canonical ('' if the bag holds none)."""
-        return str(self.told()[-1][1]) if self.diagnoses else ""
+        told = self.told()
+        return str(told[-1][1]) if told else ""
 
     def told(self) -> list:
-        """Its diagnoses as (decided step, or None for an oracle's; scenario)."""
-        return [(protocol.decided_step(v), protocol.scenario_of(v, "effective_step"))
-                for v in self.diagnoses]
+        """Its diagnoses as (decided step, or None for an oracle's; scenario); those that
+        name no scenario (a user's diagnoser's mistake) are left out: ``malformed``."""
+        found = []
+        for values in self.diagnoses:
+            try:
+                found.append((protocol.decided_step(values),
+                              protocol.scenario_of(values, "effective_step")))
+            except ValueError:
+                continue
+        return found
+
+    @property
+    def malformed(self) -> int:
+        """How many of its diagnoses named no scenario."""
+        return len(self.diagnoses) - len(self.told())
 
 
 TRIAL_TOPICS = (protocol.TRIAL_EVENTS, protocol.TRUE_LEVELS, protocol.DECISIONS,
@@ -175,3 +188,25 @@ def recorded_trials(bag: Bag) -> list[RecordedTrial]:
         trial.controller_errors = errors.get((trial.started.get("run", ""), number), [])
         trial.diagnoses = diagnoses.get(int(trial.started.get("scenario_id", -1)), [])
     return [trials[n] for n in sorted(trials)]
+
+
+def recorded_inputs(bag: Bag) -> dict[int, tuple[np.ndarray, np.ndarray]]:
+    """Per trial number: what a diagnoser or an estimator is given, the measurements
+    (/fuel/levels) and the valves the plant stepped with to reach each (/fuel/valves),
+    in step order, (K + 1, 6) each."""
+    found: dict[int, dict[int, list]] = {}
+    for item in bag.messages((protocol.LEVELS, protocol.VALVES)):
+        named = protocol.trial_of(item.message)
+        if named is None:
+            continue
+        slot = 0 if item.topic == protocol.LEVELS else 1
+        names = model.TANKS if slot == 0 else model.VALVES
+        found.setdefault(named[1], {}).setdefault(
+            protocol.stamp_ns(item.message.header.stamp), [None, None])[slot] = \
+            protocol.read_channels(item.message, names)
+    inputs = {}
+    for number, steps in found.items():
+        pairs = [steps[s] for s in sorted(steps) if all(x is not None for x in steps[s])]
+        if pairs:
+            inputs[number] = (np.array([p[0] for p in pairs]), np.array([p[1] for p in pairs]))
+    return inputs

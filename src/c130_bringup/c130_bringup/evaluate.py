@@ -38,7 +38,8 @@ TRIAL_COLUMNS = ("condition", "controller", "noise", "noise_mode", "density", "e
                  "total_imbalance", "stranded_fuel",
                  "missed_deadlines", "mean_decision_ms", "evaluations_per_step",
                  "mean_response_ms", "max_response_ms", "outcome", "excluded",
-                 *metrics.DIAGNOSIS_METRICS, "diagnosis_ms", "diagnosis_evaluations")
+                 *metrics.DIAGNOSIS_METRICS, "diagnosis_ms", "diagnosis_evaluations",
+                 "malformed_diagnoses")
 SUMMARY_COLUMNS = ("condition", "controller", "noise", "noise_mode", "density", "epsilon",
                    "estimator", "detection_delay", "diagnosed_fault", "diagnosis",
                    "planned", "trials", "excluded", "excluded_reasons", "max_imbalance_mean",
@@ -162,10 +163,16 @@ def _diagnosis(recorded: RecordedTrial) -> dict:
     """The trial's diagnosis metrics, and what a diagnoser's decisions cost a step."""
     found = metrics.diagnosis_metrics(protocol.scenario_of(recorded.ended or recorded.started),
                                       recorded.told())
-    costs = [(float(v["decision_ms"]), float(v["model_evaluations"]))
-             for v in recorded.diagnoses if int(v.get("decided_step", -1)) >= 0]
+    costs = []
+    for values in recorded.diagnoses:
+        try:
+            if int(values.get("decided_step", -1)) >= 0:
+                costs.append((float(values["decision_ms"]), float(values["model_evaluations"])))
+        except (KeyError, ValueError):  # a user's diagnoser need not say what it spent
+            continue
     found["diagnosis_ms"], found["diagnosis_evaluations"] = (
         tuple(float(x) for x in np.mean(costs, axis=0)) if costs else ("", ""))
+    found["malformed_diagnoses"] = recorded.malformed
     return found
 
 

@@ -10,7 +10,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from c130_fuel_sim import faults, limit, model  # noqa: E402
+from c130_fuel_sim import faults, limit, metrics, model  # noqa: E402
 
 from .results import PAPER_TABLE_3, Condition, action_counts  # noqa: E402
 
@@ -555,6 +555,204 @@ def _fault_findings(cells, classes, arms, sigmas, sized, sensed) -> list[str]:
     return [" ".join(words), ""] if words else []
 
 
+#: Thresholds the report's trade-off figure replays the diagnoser at, over recorded trials.
+TRADE_OFF_THRESHOLDS = (2.0, 4.0, 8.0, 12.0, 24.0, 48.0)
+
+
+def kinds_of(scenario: str) -> str:
+    """A scenario's kinds alone (``leak + sensor_stuck``): the diagnosis tables' rows."""
+    return " + ".join(faults.parse(scenario).kinds) or "none"
+
+
+def _diagnosis_rows(pairs) -> dict:
+    """{(truth's kinds, sigma): [trial, ...]} over the conditions whose diagnoser is ours
+    or a user's (diagnosis: diagnoser)."""
+    rows = {}
+    for condition, _ in pairs:
+        if condition.diagnosis != "diagnoser":
+            continue
+        for trial in condition.trials:
+            if trial.diagnosis:
+                rows.setdefault((kinds_of(trial.fault), condition.noise), []).append(trial)
+    return rows
+
+
+def _rate(values) -> str:
+    return f"{np.mean(values):.0%}" if len(values) else ""
+
+
+def _diagnosis_table(rows) -> list[str]:
+    lines = ["| true fault | sigma | trials | detected | median delay | 90% delay | isolated | "
+             "false alarms |", "|---|---|---|---|---|---|---|---|"]
+    for (kinds, sigma), trials in sorted(rows.items(), key=lambda item: (item[0][1],
+                                                                          item[0][0])):
+        told = [t.diagnosis for t in trials]
+        delays = [d["detection_delay_steps"] for d in told if d["detection_delay_steps"] != ""]
+        detected = [d["detection_step"] != "" for d in told] if kinds != "none" else []
+        lines.append(
+            f"| {kinds} | {sigma:g} | {len(trials)} | {_rate(detected) or '-'} | "
+            + (f"{np.median(delays):g} | {np.percentile(delays, 90):g}" if delays else "- | -")
+            + f" | {_rate([d['isolated'] for d in told])} | "
+            f"{sum(d['false_alarm'] for d in told)} of {len(told)} |")
+    return lines + [""]
+
+
+def _confusion_figure(path: Path, rows) -> None:
+    """True kinds against the last diagnosis's kinds, one panel per noise level."""
+    sigmas = sorted({sigma for _, sigma in rows})
+    truths = sorted({kinds for kinds, _ in rows}, key=lambda k: (k != "none", k))
+    told = sorted({kinds_of(t.diagnosed or "none") for trials in rows.values()
+                   for t in trials}, key=lambda k: (k != "none", k))
+    fig, axes = plt.subplots(1, len(sigmas), figsize=(1.2 + 0.9 * len(told) * len(sigmas),
+                                                      1.0 + 0.45 * len(truths)), squeeze=False)
+    for ax, sigma in zip(axes[0], sigmas):
+        counts = np.zeros((len(truths), len(told)))
+        for (kinds, at), trials in rows.items():
+            if at == sigma:
+                for t in trials:
+                    counts[truths.index(kinds), told.index(kinds_of(t.diagnosed or "none"))] += 1
+        shares = counts / np.maximum(counts.sum(axis=1, keepdims=True), 1)
+        ax.imshow(shares, cmap="Blues", vmin=0, vmax=1, aspect="auto")
+        for i in range(len(truths)):
+            for j in range(len(told)):
+                if counts[i, j]:
+                    ax.text(j, i, f"{int(counts[i, j])}", ha="center", va="center", fontsize=7)
+        ax.set_xticks(range(len(told)), told, rotation=60, ha="right", fontsize=7)
+        ax.set_yticks(range(len(truths)), truths if ax is axes[0][0] else [""] * len(truths),
+                      fontsize=7)
+        ax.set_title(f"sigma = {sigma:g}", fontsize=9)
+        ax.set_xlabel("last diagnosis", fontsize=8)
+    axes[0][0].set_ylabel("true fault", fontsize=8)
+    fig.suptitle("Confusion: the diagnoser's last word against the truth (trials)", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def _threshold_trade_off(directory: Path, pairs) -> dict:
+    """{sigma: [(threshold, median detection delay, false-alarm share)]}: our diagnoser
+    replayed over the recorded inputs of the first diagnoser condition at each noise level
+    (open loop: the trials were flown with the threshold they were run at)."""
+    from c130_ftc_controllers.diagnoser import Diagnoser, DiagnoserConfig
+
+    from .bag_reader import Bag, recorded_inputs
+    chosen = {}
+    for condition, _ in pairs:
+        if condition.diagnosis == "diagnoser" and condition.noise_mode == "sensor":
+            chosen.setdefault(condition.noise, condition)
+    curves = {}
+    for sigma, condition in sorted(chosen.items()):
+        inputs = {}
+        for bag_dir in sorted((directory / condition.name).glob("bag*")):
+            inputs.update(recorded_inputs(Bag(bag_dir)))
+        trials = [t for t in condition.trials if t.trial in inputs]
+        curve = []
+        for threshold in TRADE_OFF_THRESHOLDS:
+            found = []
+            for trial in trials:
+                core = Diagnoser(DiagnoserConfig(threshold=threshold, sensor_noise_sigma=sigma))
+                told = [(core.told.decided_step, core.told.scenario)]
+                for k, (z, valves) in enumerate(zip(*inputs[trial.trial])):
+                    said = core.observe(z, valves, k)
+                    told.append((said.decided_step, said.scenario))
+                found.append(metrics.diagnosis_metrics(faults.parse(trial.fault), told))
+            delays = [d["detection_delay_steps"] for d in found
+                      if d["detection_delay_steps"] != "" and d["detection_delay_steps"] >= 0]
+            curve.append((threshold, float(np.median(delays)) if delays else float("nan"),
+                          float(np.mean([d["false_alarm"] for d in found]))))
+        curves[sigma] = curve
+    return curves
+
+
+def _trade_off_figure(path: Path, curves: dict) -> None:
+    fig, axes = plt.subplots(1, 2, figsize=(9, 3.4))
+    for sigma, curve in curves.items():
+        thresholds, delays, alarms = zip(*curve)
+        axes[0].plot(thresholds, delays, "o-", label=f"sigma = {sigma:g}")
+        axes[1].plot(thresholds, alarms, "o-", label=f"sigma = {sigma:g}")
+    for ax, label in zip(axes, ("median detection delay (steps)", "trials with a false alarm")):
+        ax.set_xscale("log")
+        ax.set_xlabel("threshold (nats)")
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=8)
+    fig.suptitle("The diagnoser's one threshold: detection delay against false alarms", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def _outcome_table(pairs) -> list[str]:
+    """Each arm's mean maximum imbalance with no diagnosis, the diagnoser, the oracle."""
+    found = {}
+    for condition, row in pairs:
+        if condition.noise_mode != "sensor" or condition.detection_delay \
+                or condition.diagnosed_fault != -1:
+            continue
+        found.setdefault((arm_label(condition), condition.noise), {}).setdefault(
+            condition.diagnosis, row)
+    lines = ["| controller | sigma | no diagnosis | diagnoser | oracle | diagnoser / oracle |",
+             "|---|---|---|---|---|---|"]
+    for (label, sigma), arms in sorted(found.items(), key=lambda item: (item[0][1], item[0][0])):
+        if "diagnoser" not in arms:
+            continue
+        cells = [_fmt(arms[a], "max_imbalance") if a in arms else "" for a in
+                 ("none", "diagnoser", "oracle")]
+        ratio = (arms["diagnoser"]["max_imbalance_mean"] / arms["oracle"]["max_imbalance_mean"]
+                 if "oracle" in arms and arms["oracle"]["max_imbalance_mean"] > 0 else None)
+        lines.append(f"| {label} | {sigma:g} | " + " | ".join(cells)
+                     + f" | {'' if ratio is None else f'{ratio:.2f}'} |")
+    return lines + [""]
+
+
+def _isolability_lines() -> list[str]:
+    from c130_ftc_controllers import isolability
+    rows = isolability.by_kind(isolability.table())
+    policies = list(isolability.POLICIES)
+    lines = ["**What the sensors can tell apart** (from the model, noiseless, every fault from "
+             "the start: the first step at which it changes a measurement, over its six "
+             "components, under three ways of flying the valves; `isolability.py`)", "",
+             "| fault | " + " | ".join(policies) + " | reads the same as, always |",
+             "|---|" + "---|" * (len(policies) + 1)]
+    for kind, steps, same in rows:
+        lines.append(f"| {kind} | " + " | ".join(steps[p] for p in policies)
+                     + f" | {same or '-'} |")
+    return lines + [""]
+
+
+def _diagnosis_section(directory: Path, pairs) -> list[str]:
+    rows = _diagnosis_rows(pairs)
+    if not rows:
+        return []
+    lines = ["## Diagnosis", "",
+             "The controllers told what a diagnoser finds in the data (`diagnosis: diagnoser`), "
+             "beside the oracle (the fault injector tells the truth) and no diagnosis at all. "
+             "Per trial, with the diagnostic competitions' definitions: detected (a fault "
+             "named, in a faulty trial), the delay from the true onset to the first fault "
+             "named (steps), isolated (the last diagnosis names the true kinds and "
+             "components), false alarms (a fault named in a fault-free trial or before the "
+             "onset).", ""] + _isolability_lines()
+    lines += ["**The diagnoser, per true fault and noise**", ""] + _diagnosis_table(rows)
+    _confusion_figure(directory / "fig_confusion.png", rows)
+    lines += ["![confusion](fig_confusion.png)", ""]
+    curves = _threshold_trade_off(directory, pairs)
+    if curves:
+        _trade_off_figure(directory / "fig_threshold.png", curves)
+        lines += ["![threshold](fig_threshold.png)", "",
+                  "The trade-off is the diagnoser replayed at each threshold over the recorded "
+                  "measurements of one diagnoser condition per noise level (open loop).", ""]
+    lines += ["**What each controller makes of it** (mean maximum imbalance [95% CI] on the "
+              "same trials)", ""] + _outcome_table(pairs)
+    costs = [(r["diagnosis_ms"], r["diagnosis_evaluations"]) for c, r in pairs
+             if c.diagnosis == "diagnoser" and r["diagnosis_ms"] != ""]
+    if costs:
+        ms, evaluations = np.mean(costs, axis=0)
+        lines += [f"The diagnoser's decision cost: {ms:.3f} ms and {evaluations:.0f} model "
+                  "evaluations a step (mean over its conditions), counted as a controller's "
+                  "are.", ""]
+    return lines
+
+
 def write(directory: Path, conditions: list[Condition], summaries: list[dict]) -> dict:
     pairs = list(zip(conditions, summaries))
     shortfalls = [(c.name, c.shortfall()) for c in conditions if c.shortfall()]
@@ -637,6 +835,7 @@ def write(directory: Path, conditions: list[Condition], summaries: list[dict]) -
             top = ", ".join(f"{_bits(a)} ({n / total:.0%})" for a, n in counter.most_common(3))
             lines.append(f"| {controller_label(kind)} | {total} | {len(counter)} | {top} |")
         lines.append("")
+    lines += _diagnosis_section(directory, pairs)
     lines += ["## Every condition", "", "| condition | trials counted | left out (why) | "
               "max imbalance | total imbalance | decision ms | model evaluations / step | "
               "response ms (mean, max) |", "|---|---|---|---|---|---|---|---|"]

@@ -48,6 +48,8 @@ class Controller:
         self.rng = np.random.default_rng(seed)
         self.diagnosis: model.Scenario = model.NO_FAULT
         self.predict: PredictionModel | None = None
+        self.notes: set[str] = set()
+        """What the controller has to say of how it acts (its node logs each once)."""
 
     def diagnose(self, scenario: model.Scenario) -> None:
         self.diagnosis = scenario

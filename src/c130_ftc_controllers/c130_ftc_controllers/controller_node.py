@@ -59,6 +59,7 @@ class ControllerNode(ContractNode):
         # the newest scenario's diagnoses (decided step, scenario), in the order they came
         self.diagnoses: dict[int, list[tuple[int | None, model.Scenario]]] = {}
         self.waiting: JointState | None = None
+        self.logged: set[str] = set()  # the controller's notes already logged
         self.last_answered_ns = -1
         self.resets = 0
 
@@ -222,6 +223,9 @@ class ControllerNode(ContractNode):
         started = time.perf_counter()
         decision = self.controller.act(measured, trial.step_index(stamp_ns))
         elapsed_ms = (time.perf_counter() - started) * 1e3
+        for note in sorted(self.controller.notes - self.logged):
+            self.get_logger().warning(f"trial {trial.number}: {note}")
+        self.logged |= self.controller.notes
         self.last_answered_ns = stamp_ns
         self.command_pub.publish(contract.valves_msg(msg.header.stamp, decision.valves,
                                                      self.kind))

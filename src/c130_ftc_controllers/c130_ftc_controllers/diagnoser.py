@@ -126,7 +126,8 @@ def found_fields(told: Diagnosis) -> dict:
             "model_evaluations": told.model_evaluations}
 
 
-def single_faults(base: tuple[faults.Fault, ...]) -> list[faults.Fault]:
+@functools.lru_cache(maxsize=1024)
+def single_faults(base: tuple[faults.Fault, ...]) -> tuple[faults.Fault, ...]:
     """Every fault the bank tries beside ``base``: each kind on each component whose part
     ``base`` leaves free, the leak constant and flow coefficient on their grids."""
     struck = {f.struck for f in base}
@@ -137,10 +138,10 @@ def single_faults(base: tuple[faults.Fault, ...]) -> list[faults.Fault]:
         for component in kind.components:
             if (component, kind.part) not in struck:
                 found += [faults.Fault(kind.name, component, m) for m in magnitudes]
-    return found
+    return tuple(found)
 
 
-@functools.lru_cache(maxsize=256)
+@functools.lru_cache(maxsize=4096)
 def _hypotheses(base: tuple[faults.Fault, ...], last: tuple[faults.Fault, ...],
                 runners_up: tuple[faults.Fault, ...]):
     """(each hypothesis's faults, their effects (H, 5, 6), their sensor modes (H, 6)) for a
@@ -163,12 +164,14 @@ def _hypotheses(base: tuple[faults.Fault, ...], last: tuple[faults.Fault, ...],
         for first in runners_up:
             for fault in single_faults(kept + (first,)):
                 add(kept + (first, fault))
-    effects = np.stack([faults.effects_of(h) for h in found])
+    effects = np.repeat(faults.NOMINAL_EFFECTS[None], len(found), axis=0)
     sense = np.zeros((len(found), model.N_TANKS), dtype=np.int64)
     for h, hypothesis in enumerate(found):
         for fault in hypothesis:
             if fault.sensor:
                 sense[h, fault.index] = BIASED if fault.kind == "sensor_bias" else STUCK
+            else:
+                faults.apply_effect(effects[h], fault)
     for array in (effects, sense):
         array.flags.writeable = False
     return found, effects, sense
@@ -350,11 +353,15 @@ class Diagnoser:
             return False
         chosen = self.hypotheses[best]
         present = self.hypotheses[0]
+        if any(f.kind == "sensor_bias" and f not in present
+               and self.samples[best, f.index] == 0 for f in chosen):
+            return False  # a bias with no reading to estimate it from yet (its were cut)
         first = int(self.started[best])
         new = []
         for fault in (f for f in chosen if f not in present):
-            if fault.kind == "sensor_bias":
-                fault = replace(fault, magnitude=float(self.bias[best, fault.index]))
+            if fault.kind == "sensor_bias":  # as a bias may be written
+                b = float(np.clip(self.bias[best, fault.index], -100.0, 100.0))
+                fault = replace(fault, magnitude=b if b else 1e-9)
             # the onset is the change time Page's test found: the first measurement the
             # hypothesis explains, or the step into it for a fault of the dynamics
             new.append(replace(fault, onset_step=first if fault.sensor else max(first - 1, 0)))

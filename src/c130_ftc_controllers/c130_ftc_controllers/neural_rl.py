@@ -157,6 +157,17 @@ class NeuralRL(Controller):
         return (f"neural_rl was trained on the paper's faults (none, or one leak) and does "
                 f"not act on {str(scenario)!r}")
 
+    def known_fault(self, step_index: int):
+        """What it predicts with: the diagnosis, or, where a diagnoser names mid-trial
+        what it was not trained on, the leak it was (if any), saying so once."""
+        known = super().known_fault(step_index)
+        if known.paper_dynamics:
+            return known
+        kept = model.Scenario((known.leak,) if known.leak else ())
+        self.notes.add(f"{self.name} acts on '{kept}' of the diagnosed '{known}': it was "
+                       "not trained on the rest")
+        return kept
+
     def act(self, measured, step_index: int) -> Decision:
         self.step_index = step_index
         return super().act(measured, step_index)

@@ -379,22 +379,33 @@ class Scenario:
         return out
 
 
-@functools.lru_cache(maxsize=4096)
-def _effects(active: tuple[Fault, ...]) -> np.ndarray:
+def apply_effect(rows: np.ndarray, fault: Fault) -> None:
+    """What ``fault`` does to a step of the model, written into ``rows`` (``EFFECT_ROWS``;
+    a sensor fault does nothing there)."""
+    i = fault.index
+    if fault.kind == "leak":
+        rows[DRAIN, i] = 1.0 / fault.magnitude
+    elif fault.kind == "pump_failure":
+        rows[PUMP, i] = 0.0
+    elif fault.kind == "valve_stuck_closed":
+        rows[GATE, i] = 0.0
+    elif fault.kind == "valve_stuck_open":
+        rows[GATE, i], rows[FORCE, i] = 0.0, 1.0
+    elif fault.kind == "valve_degraded":
+        rows[FLOW, i] = fault.magnitude
+
+
+def _fault_free() -> np.ndarray:
     rows = np.zeros((len(EFFECT_ROWS), N_TANKS))
     rows[PUMP] = rows[GATE] = rows[FLOW] = 1.0
+    return rows
+
+
+@functools.lru_cache(maxsize=4096)
+def _effects(active: tuple[Fault, ...]) -> np.ndarray:
+    rows = _fault_free()
     for fault in active:
-        i = fault.index
-        if fault.kind == "leak":
-            rows[DRAIN, i] = 1.0 / fault.magnitude
-        elif fault.kind == "pump_failure":
-            rows[PUMP, i] = 0.0
-        elif fault.kind == "valve_stuck_closed":
-            rows[GATE, i] = 0.0
-        elif fault.kind == "valve_stuck_open":
-            rows[GATE, i], rows[FORCE, i] = 0.0, 1.0
-        elif fault.kind == "valve_degraded":
-            rows[FLOW, i] = fault.magnitude
+        apply_effect(rows, fault)
     rows.flags.writeable = False
     return rows
 
@@ -403,12 +414,6 @@ def _effects(active: tuple[Fault, ...]) -> np.ndarray:
 NOMINAL_EFFECTS = _effects(())
 
 
-def effects_of(present: tuple[Fault, ...]) -> np.ndarray:
-    """The effects of ``present`` faults all acting now, whatever their onsets: what a
-    bank of hypotheses steps with, without making a Scenario of each."""
-    acting = (f if not f.onset_step else replace(f, onset_step=0)
-              for f in present if not f.sensor)
-    return _effects(tuple(sorted(acting, key=Fault._order)))
 NO_FAULT = Scenario()
 
 

@@ -1,0 +1,107 @@
+"""What the sensors can tell apart, generated from the model (no ROS): for each single
+fault the diagnoser's bank tries, the first step at which it changes a measurement, and
+which other faults read the same, under reference ways of flying the trial.
+
+A fault is *detectable* from the first step its noiseless measurements differ from the
+fault-free trial's under the same valves, and two faults are *indistinguishable* while
+their measurements agree: no diagnoser, however good, can tell them apart before that
+(the structural view of the Fault Diagnosis Toolbox, computed here by simulation since
+the model is piecewise affine). Both depend on how the valves are flown: a valve stuck
+closed is invisible while it is commanded closed; a stuck sensor on a tank that is not
+being drained reads what the tank holds; a pump failure hides while the tank before it
+in the pump order still feeds its engine.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from c130_fuel_sim import faults, model
+from c130_fuel_sim.plant import FuelPlant
+
+from .diagnoser import single_faults
+
+#: Reference policies: the valves a trial is flown with (a step's action number).
+POLICIES = {"all closed": lambda levels, k: model.ACTIONS[0],
+            "all open": lambda levels, k: model.ACTIONS[-1],
+            "V1 VLA V3 open": lambda levels, k: model.ACTIONS[0b101010]}
+#: Measurements equal to this (level units) are the same reading.
+SAME = 1e-9
+
+
+@dataclass(frozen=True)
+class Visibility:
+    fault: str
+    """The fault (canonical), from the start."""
+    first_step: dict[str, int | None]
+    """Per policy: the first step whose measurement it changes (None: never, in a trial)."""
+    confused: dict[str, tuple[str, ...]]
+    """Per policy: the other faults whose measurements equal its own for the whole trial
+    (beside it, 'none' if it is never visible)."""
+
+
+def table(policies=POLICIES) -> list[Visibility]:
+    """Every single fault of the diagnoser's bank (magnitudes at their defaults), by kind
+    and component."""
+    candidates = [f for f in single_faults(()) if f.magnitude in (None, f.spec.default)]
+    found = {}
+    for name, policy in policies.items():
+        series = {str(faults.Scenario((f,))): _measured(faults.Scenario((f,)), policy)
+                  for f in candidates}
+        series["none"] = _measured(faults.NO_FAULT, policy)
+        found[name] = series
+    rows = []
+    for fault in candidates:
+        label = str(faults.Scenario((fault,)))
+        first, confused = {}, {}
+        for name, series in found.items():
+            mine, healthy = series[label], series["none"]
+            first[name] = _first_difference(mine, healthy)
+            confused[name] = tuple(other for other, theirs in series.items()
+                                   if other != label and _first_difference(mine, theirs) is None)
+        rows.append(Visibility(label, first, confused))
+    return rows
+
+
+def _measured(scenario, policy) -> np.ndarray:
+    plant = FuelPlant(scenario=scenario)
+    levels = [plant.measure()]
+    while not plant.done:
+        plant.step(policy(levels[-1], plant.step_index))
+        levels.append(plant.measure())
+    return np.array(levels)
+
+
+def _first_difference(a: np.ndarray, b: np.ndarray) -> int | None:
+    """The first step at which two measurement series differ (None: never; a series
+    that ends first differs where the other goes on)."""
+    n = min(len(a), len(b))
+    differs = np.abs(a[:n] - b[:n]).max(axis=1) > SAME
+    if differs.any():
+        return int(np.argmax(differs))
+    return None if len(a) == len(b) else n
+
+
+def by_kind(rows: list[Visibility]) -> list[tuple[str, dict[str, str], str]]:
+    """(kind, per policy the range of first visible steps over its components, and the
+    pairs that read the same in every policy): the table's summary for a report."""
+    kinds = {}
+    for row in rows:
+        kinds.setdefault(faults.parse(row.fault).faults[0].kind, []).append(row)
+    summary = []
+    for kind, group in kinds.items():
+        steps = {}
+        for name in group[0].first_step:
+            seen = [r.first_step[name] for r in group]
+            visible = [s for s in seen if s is not None]
+            never = len(seen) - len(visible)
+            text = (f"{min(visible)}-{max(visible)}" if visible and min(visible) != max(visible)
+                    else str(visible[0]) if visible else "never")
+            steps[name] = text + (f" ({never} of {len(seen)} never)" if never and visible
+                                  else "")
+        always = sorted({f"{r.fault} ~ {other}" for r in group
+                         for other in set.intersection(*(set(r.confused[n])
+                                                          for n in r.confused))})
+        summary.append((kind, steps, "; ".join(always)))
+    return summary
