@@ -547,3 +547,41 @@ def test_evaluate_reads_a_bag_written_before_fault_scenarios(tmp_path):
         assert mine["fault"] == {"1": "leak T1", "2": "leak T2"}[old["fault"]]
         assert mine["diagnosed"] == "leak T2 onset=3"   # diagnosed_fault 2, 3 steps late
         assert float(mine["stranded_fuel"]) <= 5
+
+
+def test_a_diagnoser_in_the_loop_through_dds_equals_its_in_process_twin(tmp_path):
+    """Our diagnoser node in the graph gives the in-process harness's trials and diagnoses
+    (its verdicts, not an oracle's), and a diagnoser of the user's, started by its
+    command, serves the controllers on the same contract."""
+    tutorial = Path(__file__).resolve().parents[1] / "examples" / "tutorial_diagnoser.py"
+    config = tmp_path / "diagnosis.yaml"
+    config.write_text(yaml.safe_dump({
+        "trials": 3, "seed": 5, "fault_draw": "sequential",
+        "faults": ["leak T1", "none", "leak T2 + sensor_stuck T3 onset=2"],
+        "conditions": [{"controller": "mpc", "noise": 0.02, "estimator": "kalman",
+                        "diagnosis": "diagnoser"},
+                       {"controller": "online_rl", "diagnosis": "none"},
+                       {"controller": "mpc", "diagnosis": "diagnoser",
+                        "diagnoser_command": f"python3 {tutorial}"}]}))
+    rows = {}
+    for transport, conditions in (("dds", 3), ("in-process", 2)):
+        if transport == "in-process":  # a user's node runs only through the graph
+            text = yaml.safe_load(config.read_text())
+            text["conditions"] = text["conditions"][:2]
+            config.write_text(yaml.safe_dump(text))
+        out = tmp_path / transport
+        result = campaign(config, out, transport=transport)
+        assert result.returncode == 0, result.stdout + result.stderr
+        evaluate = processes.run(["ros2", "run", "c130_bringup", "evaluate", str(out)], 300)
+        assert evaluate.returncode == 0, evaluate.stderr
+        rows[transport] = list(csv.DictReader(open(out / "trials.csv")))
+        assert len(rows[transport]) == 3 * conditions
+    columns = (*TRANSPORT_FREE, "diagnosed", "detection_step", "isolated", "false_alarm")
+    assert [{k: r[k] for k in columns} for r in rows["dds"][:6]] == \
+        [{k: r[k] for k in columns} for r in rows["in-process"]]
+    ours = rows["dds"][:3]
+    assert [r["diagnosed"] for r in ours[:2]] == ["leak T1", "none"]
+    assert ours[0]["detection_step"] == "1" and float(ours[0]["diagnosis_ms"]) > 0
+    theirs = rows["dds"][6:]
+    assert all(r["outcome"] == "completed" and not r["excluded"] for r in theirs)
+    assert [r["diagnosed"] for r in theirs[:2]] == ["leak T1", "none"]

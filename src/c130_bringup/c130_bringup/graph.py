@@ -332,7 +332,7 @@ class Graph:
             if self.record:
                 client.set_parameters("recorder", self.values["recorder"], RECORDER_PARAMETERS)
             client.set_parameters("plant", self.values["plant"], tables["plant"])
-            client.new_run()
+            client.new_run(self.condition.name)
             announced = client.announced_scenario
             client.set_parameters("fault_injector", self.values["fault_injector"],
                                   tables["fault_injector"])  # it announces the first scenario

@@ -581,7 +581,7 @@ def _rate(values) -> str:
     return f"{np.mean(values):.0%}" if len(values) else ""
 
 
-def _diagnosis_table(rows) -> list[str]:
+def _detection_table(rows) -> list[str]:
     lines = ["| true fault | sigma | trials | detected | median delay | 90% delay | isolated | "
              "false alarms |", "|---|---|---|---|---|---|---|---|"]
     for (kinds, sigma), trials in sorted(rows.items(), key=lambda item: (item[0][1],
@@ -732,7 +732,7 @@ def _diagnosis_section(directory: Path, pairs) -> list[str]:
              "named (steps), isolated (the last diagnosis names the true kinds and "
              "components), false alarms (a fault named in a fault-free trial or before the "
              "onset).", ""] + _isolability_lines()
-    lines += ["**The diagnoser, per true fault and noise**", ""] + _diagnosis_table(rows)
+    lines += ["**The diagnoser, per true fault and noise**", ""] + _detection_table(rows)
     _confusion_figure(directory / "fig_confusion.png", rows)
     lines += ["![confusion](fig_confusion.png)", ""]
     curves = _threshold_trade_off(directory, pairs)

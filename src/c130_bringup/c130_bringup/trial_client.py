@@ -84,6 +84,8 @@ class TrialClient(Node):
         self._lock = threading.Condition(threading.RLock())
         self.true_levels: dict[int, np.ndarray] = {}
         self.events: list[dict[str, str]] = []
+        self.run: str | None = None
+        """The plant's run whose events are collected (None: any, until ``new_run``)."""
         self.diagnostics: dict[str, str] = {}
         self.controller_errors: dict[tuple[str, int], str] = {}
         """Why the controller refused a trial, by (run, trial): a restarted controller may
@@ -121,6 +123,10 @@ class TrialClient(Node):
         values = contract.find_status(msg, contract.TRIAL_STATUS)
         if values is not None:
             values["stamp_ns"] = str(contract.stamp_ns(msg.header.stamp))
+            if self.run is not None and values.get("run", "") != self.run:
+                # an earlier run's: a trial its controller refused ends (aborted) only
+                # when the next run's first trial starts, and its number may come again
+                return
             with self._changing():
                 self.events.append(values)
                 if values[""] == contract.TRIAL_STARTED:
@@ -200,10 +206,12 @@ class TrialClient(Node):
             raise TrialError(f"service {client.srv_name} is not available")
         return client
 
-    def new_run(self) -> None:
-        """Forget every trial collected: the plant numbers the next run's from 0 again."""
+    def new_run(self, run: str) -> None:
+        """Forget every trial collected, and collect ``run``'s only: the plant numbers the
+        next run's trials from 0 again."""
         with self._lock:
             self.events, self.true_levels, self.controller_errors = [], {}, {}
+            self.run = run
 
     def controller_error(self, run: str, trial: int) -> str | None:
         """Why the controller refused ``trial``, if it did."""

@@ -77,6 +77,11 @@ class DiagnoserNode(ContractNode):
         if self.core is None:
             return
         for step, msg, valves in self.steps.ready():
+            if self.core.step_index is None and step != 0:
+                # a trial it joined late (an earlier one, from the plant's history, whose
+                # first states that history no longer holds): nothing to diagnose
+                self.core = None
+                return
             try:
                 measured = contract.read_channels(msg, model.TANKS)
             except ValueError as err:

@@ -1,0 +1,125 @@
+"""The diagnoser against plants whose fault it is not told."""
+import numpy as np
+import pytest
+
+from c130_fuel_sim import faults, metrics, model
+from c130_fuel_sim.plant import FuelPlant, NoiseSpec
+from c130_ftc_controllers import isolability, registry
+from c130_ftc_controllers.closed_loop import simulate
+from c130_ftc_controllers.diagnoser import Diagnoser, DiagnoserConfig
+from c130_ftc_controllers.estimator import EstimatorConfig, LevelEstimator
+
+OPEN = model.ACTIONS[-1]
+
+
+def diagnose(scenario, sigma=0.0, seed=0, valves=lambda k: OPEN, threshold=12.0):
+    """The diagnoser's announcements (decided step, scenario) over a trial flown with
+    ``valves``."""
+    plant = FuelPlant(NoiseSpec(sigma), scenario=faults.parse(scenario), seed=seed)
+    core = Diagnoser(DiagnoserConfig(sensor_noise_sigma=sigma, threshold=threshold))
+    said = []
+    while True:
+        told = core.observe(plant.measure(), plant.valves, plant.step_index)
+        if told.changed:
+            said.append((told.decided_step, told.scenario))
+        if plant.done:
+            return said
+        plant.step(valves(plant.step_index))
+
+
+FIRST_SEEN = {row.fault: row.first_step["all open"] for row in isolability.table()}
+
+
+@pytest.mark.parametrize("scenario", [
+    *(f"leak {tank} F={f}" for tank in model.TANKS for f in (4, 8, 16)),
+    *(f"pump_failure {tank}" for tank in model.TANKS)])
+def test_noiseless_a_leak_or_pump_failure_is_isolated_where_it_first_shows_with_its_magnitude(
+        scenario):
+    truth = faults.parse(scenario)
+    said = diagnose(truth)
+    fault = truth.faults[0]
+    first = FIRST_SEEN[f"{fault.kind} {fault.component}"]  # any F: a leak shows at once
+    assert said, f"{scenario} never diagnosed (it shows from step {first})"
+    decided, told = said[0]
+    assert decided == first, (scenario, said)
+    assert told.known_at(10**6) == truth, (scenario, said)  # the kind, tank and magnitude
+    assert len(said) == 1, said                               # and nothing after it
+
+
+@pytest.mark.parametrize("sigma, seeds", [(0.0, 1), (0.02, 6), (0.05, 6)])
+def test_a_fault_free_trial_gets_no_announcement(sigma, seeds):
+    flights = {"all open": lambda k: OPEN, "all closed": lambda k: model.ACTIONS[0],
+               "alternating": lambda k: model.ACTIONS[(21, 42)[k % 2]]}
+    for name, valves in flights.items():
+        for seed in range(seeds):
+            assert diagnose("none", sigma, seed, valves) == [], (name, seed)
+
+
+def test_a_wrong_hypothesis_is_revised_when_the_data_contradict_it():
+    """A leak in T3 beside a stuck T4 sensor first reads like one fault that explains
+    both (T4's pump failed: T4 stays full, T3 drains for it); the next steps contradict it
+    (T3 drains faster than the engine alone), and the diagnosis is revised to the pair."""
+    said = diagnose("leak T3 + sensor_stuck T4")
+    first, last = said[0][1], said[-1][1]
+    assert str(first) == "pump_failure T4"
+    assert last.known_at(10**6) == faults.parse("leak T3 + sensor_stuck T4"), said
+
+
+def test_candidates_are_a_distribution_best_first_and_the_confidence_is_the_announced():
+    plant = FuelPlant(scenario=faults.parse("leak T2"))
+    core = Diagnoser()
+    for _ in range(3):
+        told = core.observe(plant.measure(), plant.valves, plant.step_index)
+        plant.step(OPEN)
+    probabilities = [p for _, p in told.candidates]
+    assert probabilities == sorted(probabilities, reverse=True) and sum(probabilities) <= 1
+    assert told.candidates[0] == ("leak T2", told.confidence)
+
+
+def test_observations_go_forward_one_step_at_a_time():
+    core = Diagnoser()
+    core.observe(model.initial_levels(), np.zeros(6), 0)
+    with pytest.raises(ValueError, match="step 2 does not follow step 0"):
+        core.observe(model.initial_levels(), np.zeros(6), 2)
+
+
+def test_in_the_loop_the_controller_acts_on_the_diagnosis_from_the_next_step():
+    """MPC told what the diagnoser found: the leak is known from the step after the
+    measurement that showed it, so the look-ahead drains T1 from then on."""
+    run = simulate(registry.build("mpc"), "leak T1", diagnoser=Diagnoser())
+    assert [(d.decided_step, str(d.scenario)) for d in run.diagnoses if d.changed] == \
+        [(1, "leak T1")]  # decided at step 1, the leak there since step 0
+    told_from_two = simulate(registry.build("mpc"), "leak T1", detection_delay=2)
+    np.testing.assert_array_equal(run.true_levels, told_from_two.true_levels)
+
+
+def test_an_estimator_told_late_filters_the_trial_again_as_if_it_had_known():
+    truth = faults.parse("leak T1 + sensor_stuck T4")
+    plant = FuelPlant(NoiseSpec(0.02), scenario=truth, seed=5)
+    late = LevelEstimator(EstimatorConfig(sensor_noise_sigma=0.02))
+    known = LevelEstimator(EstimatorConfig(sensor_noise_sigma=0.02))
+    known.diagnose(truth)
+    for k in range(6):
+        z = plant.measure()
+        late.estimate(z, plant.valves, k)
+        expected = known.estimate(z, plant.valves, k)
+        plant.step(OPEN)
+    late.diagnose(truth)
+    np.testing.assert_array_equal(late.mean, expected)
+
+
+def test_diagnosis_metrics_by_hand():
+    truth = faults.parse("leak T2 onset=3")
+    told = [(-1, faults.NO_FAULT), (0, faults.NO_FAULT), (4, faults.parse("leak T2 F=4")),
+            (6, faults.parse("leak T2 F=16"))]
+    assert metrics.diagnosis_metrics(truth, told) == {
+        "detection_step": 4, "detection_delay_steps": 1, "isolation_delay_steps": 3,
+        "isolated": 1, "false_alarm": 0, "missed": 0, "magnitude_error": 1.0}  # |16-8|/8
+    early = [(-1, faults.NO_FAULT), (1, faults.parse("pump_failure T2"))]
+    assert metrics.diagnosis_metrics(truth, early)["false_alarm"] == 1
+    assert metrics.diagnosis_metrics(faults.NO_FAULT, early) == {
+        "detection_step": 1, "detection_delay_steps": "", "isolation_delay_steps": "",
+        "isolated": 0, "false_alarm": 1, "missed": 0, "magnitude_error": ""}
+    oracle = [(None, faults.parse("leak T2 onset=5"))]  # told ahead, known from step 5
+    assert metrics.diagnosis_metrics(truth, oracle)["detection_delay_steps"] == 2
+    assert metrics.diagnosis_metrics(truth, [(None, faults.NO_FAULT)])["missed"] == 1
