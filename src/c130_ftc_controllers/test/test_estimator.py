@@ -32,13 +32,28 @@ def test_with_sensor_noise_its_error_is_a_tenth_of_the_measurements():
 
 
 def test_a_late_diagnosis_resets_the_belief_in_the_leaking_tank():
-    """Five steps of an unknown leak leave the model's T1 far off; at the diagnosis the
-    filter stops trusting its T1 and takes it from the sensors."""
-    config = EstimatorConfig(sensor_noise_sigma=0.02)
+    """Five steps of an unknown leak leave the model's T1 far off (the outlier gate off,
+    which would catch it: the next test); at the diagnosis the filter stops trusting its
+    T1 and takes it from the sensors."""
+    config = EstimatorConfig(sensor_noise_sigma=0.02, outlier_gate=0.0)
     result = run(1, NoiseSpec(0.02), config, delay=5, kind="all_open")
     error = np.abs(result.shown_levels - result.true_levels)[:, 0]
     assert error[4] > 5.0            # before the diagnosis: the model knows no leak
     assert error[6:].max() < 1.5     # after it: within the sensors' noise (2% of 100)
+
+
+def test_an_undiagnosed_leak_trips_the_outlier_gate_and_the_filter_follows_the_sensors():
+    """Told nothing, the filter sees T1 fall by a leak's 11 a step against the sensors'
+    2: no noise explains it, so it takes T1 from the sensor (the gate is 5 sigma: at the
+    first step of this trial the surprise is 9.15 against 9.17, just inside; from the
+    second on, beyond) instead of its model, which drifts 5 units a step further."""
+    result = run(1, NoiseSpec(0.02), EstimatorConfig(sensor_noise_sigma=0.02), delay=5,
+                 kind="all_open")
+    gated = np.abs(result.shown_levels - result.true_levels)[2:6, 0]
+    blind = np.abs(run(1, NoiseSpec(0.02), EstimatorConfig(sensor_noise_sigma=0.02,
+                                                           outlier_gate=0.0), delay=5,
+                       kind="all_open").shown_levels[2:6, 0] - result.true_levels[2:6, 0])
+    assert gated.max() < 3.5 < 15.0 < blind.max(), (gated, blind)
 
 
 def test_the_first_estimate_is_the_known_fuel_load():
