@@ -683,25 +683,32 @@ def _trade_off_figure(path: Path, curves: dict) -> None:
 
 
 def _outcome_table(pairs) -> list[str]:
-    """Each arm's mean maximum imbalance with no diagnosis, the diagnoser, the oracle."""
+    """Each arm's mean maximum imbalance with no diagnosis, the diagnoser and the oracle, on
+    the trials counted in all three (one refused, say, is left out of the others too)."""
     found = {}
-    for condition, row in pairs:
+    for condition, _ in pairs:
         if condition.noise_mode != "sensor" or condition.detection_delay \
                 or condition.diagnosed_fault != -1:
             continue
         found.setdefault((arm_label(condition), condition.noise), {}).setdefault(
-            condition.diagnosis, row)
-    lines = ["| controller | sigma | no diagnosis | diagnoser | oracle | diagnoser / oracle |",
-             "|---|---|---|---|---|---|"]
+            condition.diagnosis, condition)
+    lines = ["| controller | sigma | trials | no diagnosis | diagnoser | oracle | "
+             "diagnoser / oracle |", "|---|---|---|---|---|---|---|"]
     for (label, sigma), arms in sorted(found.items(), key=lambda item: (item[0][1], item[0][0])):
         if "diagnoser" not in arms:
             continue
-        cells = [_fmt(arms[a], "max_imbalance") if a in arms else "" for a in
-                 ("none", "diagnoser", "oracle")]
-        ratio = (arms["diagnoser"]["max_imbalance_mean"] / arms["oracle"]["max_imbalance_mean"]
-                 if "oracle" in arms and arms["oracle"]["max_imbalance_mean"] > 0 else None)
-        lines.append(f"| {label} | {sigma:g} | " + " | ".join(cells)
-                     + f" | {'' if ratio is None else f'{ratio:.2f}'} |")
+        common = set.intersection(*({t.trial for t in c.counted()} for c in arms.values()))
+        means = {}
+        for name in ("none", "diagnoser", "oracle"):
+            if name in arms:
+                values = [t.max_imbalance for t in arms[name].counted() if t.trial in common]
+                means[name] = metrics.mean_ci95(values)
+        cells = [f"{m[0]:.1f} [{m[1]:.1f}, {m[2]:.1f}]" if (m := means.get(name)) else ""
+                 for name in ("none", "diagnoser", "oracle")]
+        ratio = (f"{means['diagnoser'][0] / means['oracle'][0]:.2f}"
+                 if "oracle" in means and means["oracle"][0] > 0 else "")
+        lines.append(f"| {label} | {sigma:g} | {len(common)} | " + " | ".join(cells)
+                     + f" | {ratio} |")
     return lines + [""]
 
 
@@ -741,8 +748,8 @@ def _diagnosis_section(directory: Path, pairs) -> list[str]:
         lines += ["![threshold](fig_threshold.png)", "",
                   "The trade-off is the diagnoser replayed at each threshold over the recorded "
                   "measurements of one diagnoser condition per noise level (open loop).", ""]
-    lines += ["**What each controller makes of it** (mean maximum imbalance [95% CI] on the "
-              "same trials)", ""] + _outcome_table(pairs)
+    lines += ["**What each controller makes of it** (mean maximum imbalance [95% CI], on the "
+              "trials all three arms counted)", ""] + _outcome_table(pairs)
     costs = [(r["diagnosis_ms"], r["diagnosis_evaluations"]) for c, r in pairs
              if c.diagnosis == "diagnoser" and r["diagnosis_ms"] != ""]
     if costs:

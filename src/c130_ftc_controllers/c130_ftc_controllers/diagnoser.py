@@ -21,7 +21,7 @@ estimation with Page's CUSUM test on the likelihood ratio, for an unknown change
   anew for what may come next. That is how double faults are found: one, then the other.
 - A sensor fault's magnitude (the bias, the held reading) is set by its first reading,
   which therefore tells nothing of it (it scores as the base does); the bias is then the
-  running mean of its residuals. (Scored at its estimate, a GLR, the first reading after
+  mean of its residuals weighed by their inverse variances. (Scored at its estimate, a GLR, the first reading after
   any change fits a bias or a stuck sensor exactly, and they took leaks' onsets.)
 
 The one threshold trades detection delay against false alarms (the report's figure). A
@@ -178,7 +178,7 @@ def _hypotheses(base: tuple[faults.Fault, ...], last: tuple[faults.Fault, ...],
 
 
 @njit(cache=True)
-def _observe_bank(levels, variance, effects, sense, bias, samples, bias_spread, held, cusum,
+def _observe_bank(levels, variance, effects, sense, bias, samples, bias_weight, held, cusum,
                   started, z, valves, step, dt, q, sigma, floor, totals) -> int:
     """One measurement through the whole bank, in place: each filter's prediction (the
     plant's kernel under its hypothesis), the likelihood of ``z``, its correction, the
@@ -243,7 +243,7 @@ def _observe_bank(levels, variance, effects, sense, bias, samples, bias_spread, 
             exact = mode == STUCK or (mode == BIASED and p + b <= 0.0)
             spread = (q if exact else v + noise) + floor
             if mode == BIASED and samples[h, i] > 0:  # the estimate's own uncertainty
-                spread += bias_spread[h, i] / samples[h, i]
+                spread += 1.0 / bias_weight[h, i]
             innovation = z[i] - expected
             loglik = -0.5 * (innovation * innovation / spread + math.log(2 * math.pi * spread))
             if h == 0:
@@ -255,10 +255,14 @@ def _observe_bank(levels, variance, effects, sense, bias, samples, bias_spread, 
             corrected = z[i] - b if mode == BIASED else z[i]
             levels[h, i] = max(p + gain * (corrected - p), 0.0)
             variance[h, i] = (1.0 - gain) * v
-            if mode == BIASED and used:  # the running mean of its residuals
+            if mode == BIASED and used:
+                # the mean of its residuals, each weighed by the inverse of its variance: an
+                # empty tank's biased sensor reads b exactly, and its readings then settle
+                # the estimate that noisy ones at fuller levels only approached
+                weight = 1.0 / (v + noise + floor)
                 samples[h, i] += 1
-                bias[h, i] += (residual - bias[h, i]) / samples[h, i]
-                bias_spread[h, i] += (v + noise - bias_spread[h, i]) / samples[h, i]
+                bias_weight[h, i] += weight
+                bias[h, i] += weight * (residual - bias[h, i]) / bias_weight[h, i]
         totals[h] = total
     for h in range(1, n):
         cusum[h] = max(0.0, cusum[h] + totals[h] - totals[0])
@@ -270,7 +274,7 @@ def _observe_bank(levels, variance, effects, sense, bias, samples, bias_spread, 
             for i in range(tanks):
                 if sense[h, i] != sense[0, i]:
                     held[h, i] = np.nan
-                    bias[h, i] = bias_spread[h, i] = 0.0
+                    bias[h, i] = bias_weight[h, i] = 0.0
                     samples[h, i] = 0
             started[h] = step + 1
     return evaluations
@@ -302,12 +306,12 @@ class Diagnoser:
         self.levels = np.repeat(np.asarray(levels, float)[None], n, axis=0)
         self.variance = np.repeat(np.asarray(variance, float)[None], n, axis=0)
         self.bias, self.samples = np.zeros((n, 6)), np.zeros((n, 6), dtype=np.int64)
-        self.bias_spread = np.zeros((n, 6))  # the mean variance of each bias's residuals
+        self.bias_weight = np.zeros((n, 6))  # the summed inverse variances of its residuals
         self.held = np.full((n, 6), np.nan)
         for fault in self.base.sensing():
             i, kept = fault.index, self.sense[:, fault.index] == self.sense[0, fault.index]
             if fault.kind == "sensor_bias":
-                self.bias[kept, i], self.samples[kept, i], self.bias_spread[kept, i] = \
+                self.bias[kept, i], self.samples[kept, i], self.bias_weight[kept, i] = \
                     sensors[i]
             else:
                 self.held[kept, i] = sensors[i][0]
@@ -330,7 +334,7 @@ class Diagnoser:
         cfg = self.config
         evaluations = _observe_bank(
             self.levels, self.variance, self.effects, self.sense, self.bias, self.samples,
-            self.bias_spread, self.held, self.cusum, self.started, np.asarray(measured, dtype=float),
+            self.bias_weight, self.held, self.cusum, self.started, np.asarray(measured, dtype=float),
             np.asarray(valves, dtype=float), step_index, cfg.dt, cfg.model_error_std ** 2,
             cfg.sensor_noise_sigma, VARIANCE_FLOOR, self.totals)
         self.step_index = step_index
@@ -373,7 +377,7 @@ class Diagnoser:
         kept = [f for f in self.base.faults if replace(f, onset_step=0) in chosen]
         self.base, self.last = faults.Scenario(tuple(kept) + tuple(new)), tuple(new)
         sensors = {f.index: (float(self.bias[best, f.index]), int(self.samples[best, f.index]),
-                             float(self.bias_spread[best, f.index]))
+                             float(self.bias_weight[best, f.index]))
                    if f.kind == "sensor_bias" else (float(self.held[best, f.index]),)
                    for f in self.base.sensing()}
         self._build(self.levels[best], self.variance[best], sensors)

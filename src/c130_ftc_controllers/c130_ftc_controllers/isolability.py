@@ -84,8 +84,8 @@ def _first_difference(a: np.ndarray, b: np.ndarray) -> int | None:
 
 
 def by_kind(rows: list[Visibility]) -> list[tuple[str, dict[str, str], str]]:
-    """(kind, per policy the range of first visible steps over its components, and the
-    pairs that read the same in every policy): the table's summary for a report."""
+    """(kind, per policy the range of first visible steps over its components, and what
+    reads the same whatever the valves do): the table's summary for a report."""
     kinds = {}
     for row in rows:
         kinds.setdefault(faults.parse(row.fault).faults[0].kind, []).append(row)
@@ -100,8 +100,12 @@ def by_kind(rows: list[Visibility]) -> list[tuple[str, dict[str, str], str]]:
                     else str(visible[0]) if visible else "never")
             steps[name] = text + (f" ({never} of {len(seen)} never)" if never and visible
                                   else "")
-        always = sorted({f"{r.fault} ~ {other}" for r in group
-                         for other in set.intersection(*(set(r.confused[n])
-                                                          for n in r.confused))})
-        summary.append((kind, steps, "; ".join(always)))
+        invisible = [r.fault.split()[1] for r in group
+                     if all("none" in r.confused[n] for n in r.confused)]
+        alike = sorted({" ~ ".join(sorted((r.fault, other))) for r in group
+                        for other in set.intersection(*(set(r.confused[n]) for n in r.confused))
+                        if other != "none" and r.fault.split()[1] not in invisible})
+        notes = ([f"{', '.join(invisible)}: invisible under all three"] if invisible else []) \
+            + alike
+        summary.append((kind, steps, "; ".join(notes)))
     return summary
