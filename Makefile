@@ -45,10 +45,11 @@ test: build $(RAY_STAMP)
 	$(IN_WS) python -m pytest $(PYTEST_ARGS) src tests
 
 DEMO_CONFIGS ?= src/c130_bringup/config/paper.yaml src/c130_bringup/config/beyond.yaml \
-  src/c130_bringup/config/faults.yaml
+  src/c130_bringup/config/faults.yaml src/c130_bringup/config/diagnosis.yaml
 DEMO_RESULTS ?= results
 
-# The paper's comparison, then the beyond-the-paper campaign and the faults beyond leaks,
+# The paper's comparison, then the beyond-the-paper campaign, the faults beyond leaks and
+# the diagnoser in the loop,
 # each through the ROS graph
 # into $(DEMO_RESULTS)/<config name> (resumed where a part of it has an unchanged
 # identity), each evaluated from its bags. Every report is written even when a condition
