@@ -12,6 +12,9 @@ import yaml
 
 ROS_FREE = ["c130_fuel_sim.model", "c130_fuel_sim.fuel_system", "c130_fuel_sim.plant", "c130_fuel_sim.metrics",
             "c130_fuel_sim.protocol", "c130_fuel_sim.parameters", "c130_fuel_sim.limit",
+            "c130_fuel_sim.faults", "c130_fuel_sim.scenarios", "c130_fuel_sim.gym_env",
+            "c130_ftc_controllers.diagnoser", "c130_ftc_controllers.isolability",
+            "c130_ftc_controllers.trial_steps",
             "c130_ftc_controllers.mpc", "c130_ftc_controllers.rl",
             "c130_ftc_controllers.estimator", "c130_ftc_controllers.neural_rl",
             "c130_ftc_controllers.train_neural_rl", "c130_bringup.best_achievable",
