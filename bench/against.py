@@ -26,6 +26,9 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 
 
+#: Wall seconds a measurement may take before the bench gives up on it (a stalled run
+#: says so instead of holding the bench for good).
+MEASURE_TIMEOUT = 900
 #: What a tree's commands start from: no other workspace sourced into them.
 CLEAN_ENV = {"PATH": "/usr/local/bin:/usr/bin:/bin", "HOME": os.environ.get("HOME", "/"),
              "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
@@ -34,7 +37,8 @@ CLEAN_ENV = {"PATH": "/usr/local/bin:/usr/bin:/bin", "HOME": os.environ.get("HOM
 def in_tree(tree: Path, argv: list[str], **run) -> subprocess.CompletedProcess:
     """``argv`` with ``tree``'s workspace sourced (its own install, its own ros2)."""
     return subprocess.run(["bash", "-c", f'source "{tree}/ros2_ws/setup.bash" && exec "$@"',
-                           "bash", *argv], check=True, env=CLEAN_ENV, **run)
+                           "bash", *argv], check=True, env=CLEAN_ENV, timeout=MEASURE_TIMEOUT,
+                          **run)
 
 
 def paper_wall_s(tree: Path, transport: str) -> float:
