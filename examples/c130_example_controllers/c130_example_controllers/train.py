@@ -1,7 +1,8 @@
 """Train ``learned_policy`` in Gymnasium with the cross-entropy method: a light,
 derivative-free method that needs numpy alone. Each generation draws a population of
 weight matrices around a Gaussian, scores each by its mean return (the paper's reward)
-over the leaks 1-6, and refits the Gaussian to the best.
+over the leaks 1-6, and refits the Gaussian to the best. The whole generation's episodes
+(population x 6) run side by side in the vector environment (``gymnasium.make_vec``).
 
     ros2 run c130_example_controllers train --out policy.npz [--generations 30] [--seed 0]
 
@@ -20,27 +21,36 @@ from c130_fuel_sim.gym_env import ENV_ID  # noqa: F401  (importing it registers 
 from .learned_policy import N_INPUTS, act
 
 
-def episode_return(env, weights, fault: int, seed: int) -> float:
-    obs, _ = env.reset(seed=seed, options={"fault": fault})
-    total, done = 0.0, False
-    while not done:
-        obs, reward, terminated, truncated, _ = env.step(act(weights, obs))
-        total += reward
-        done = terminated or truncated
-    return total
+LEAKS = tuple(range(1, 7))
+
+
+def episode_returns(env, weights: np.ndarray, seeds, faults) -> np.ndarray:
+    """The return of one episode per sub-environment of ``env``, each acted on with its
+    own weights (``weights[i]``), fault and seed."""
+    obs, _ = env.reset(seed=list(seeds), options={"fault": list(faults)})
+    totals = np.zeros(len(weights))
+    going = np.ones(len(weights), dtype=bool)
+    while going.any():
+        actions = np.array([act(w, o) for w, o in zip(weights, obs)])
+        obs, reward, terminated, truncated, _ = env.step(actions)
+        totals += np.where(going, reward, 0.0)
+        going &= ~(terminated | truncated)  # the first episode only
+    return totals
 
 
 def train(generations: int, population: int, elite: int, seed: int, noise: float = 0.0):
     rng = np.random.default_rng(seed)
-    env = gymnasium.make(ENV_ID, noise_sigma=noise)
-    shape = (env.action_space.n, N_INPUTS)
+    env = gymnasium.make_vec(ENV_ID, num_envs=population * len(LEAKS),
+                             vectorization_mode="vector_entry_point", noise_sigma=noise)
+    shape = (env.single_action_space.n, N_INPUTS)
     mean, std = np.zeros(shape), np.ones(shape)
     history = []
     for generation in range(generations):
         candidates = mean + std * rng.standard_normal((population, *shape))
-        returns = np.array([np.mean([episode_return(env, w, fault, seed=1000 * generation + k)
-                                     for k, fault in enumerate(range(1, 7))])
-                            for w in candidates])
+        returns = episode_returns(
+            env, np.repeat(candidates, len(LEAKS), axis=0),
+            [1000 * generation + k for k in range(len(LEAKS))] * population,
+            list(LEAKS) * population).reshape(population, len(LEAKS)).mean(axis=1)
         best = candidates[np.argsort(returns)[-elite:]]
         mean, std = best.mean(axis=0), best.std(axis=0) + 0.05
         history.append(float(returns.max()))

@@ -2,9 +2,13 @@
 definitions the bag itself stores (``mcap_ros2``), and the one way the project cuts a
 bag into its trials.
 
-It reads the ``.mcap`` front to back, so a file whose recorder was killed (no summary,
-perhaps a torn last record) reads up to its last complete chunk; ``complete`` says
-whether the file was finished.
+A finished file is read through its index: the summary's chunk indexes and each chunk's
+message indexes lead straight to the records of the topics asked for, and no other
+record is parsed (an evaluation wants a third of a bag's messages, and parsing every
+record was most of its time). A file whose recorder was killed (no summary, perhaps a
+torn last record) is read front to back, up to its last complete chunk; ``complete``
+says whether the file was finished. Our JointState messages are decoded by a reader of
+their fixed layout, the rest by the definitions stored in the bag.
 """
 from __future__ import annotations
 
@@ -13,13 +17,19 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Iterator
 
+import struct
+
 import numpy as np
+import zstandard
 from mcap.exceptions import McapError
+from mcap.reader import SeekingReader
 from mcap.records import Channel, Footer, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
 from mcap_ros2.decoder import DecoderFactory
 
 from c130_fuel_sim import model, protocol
+
+from . import bag_format
 
 
 @dataclass
@@ -49,7 +59,49 @@ class Bag:
         self._schemas: dict[int, Schema] = {}
 
     def raw_messages(self, topics=None) -> Iterator[RawMessage]:
-        """Every message as recorded (CDR bytes), in file order."""
+        """Every message of ``topics`` (None: all) as recorded (CDR bytes), in file order."""
+        with open(self.path, "rb") as stream:
+            try:
+                summary = SeekingReader(stream).get_summary()
+            except (McapError, EOFError, ValueError, struct.error):
+                summary = None
+            if summary is not None and summary.chunk_indexes and all(
+                    c.compression in _DECOMPRESS for c in summary.chunk_indexes):
+                yield from self._indexed(stream, summary, topics)
+                return
+        yield from self._streamed(topics)
+
+    def _indexed(self, stream, summary, topics) -> Iterator[RawMessage]:
+        """Through the index: only the chunks that hold a wanted channel, and in them only
+        the wanted records, found by their message indexes (in file order)."""
+        self._schemas.update(summary.schemas)
+        for name, record in ((m.name, m) for m in SeekingReader(stream).iter_metadata()):
+            self.metadata[name] = dict(record.metadata)
+        self.complete = True
+        wanted = {cid: (c.topic, summary.schemas[c.schema_id].name)
+                  for cid, c in summary.channels.items()
+                  if topics is None or c.topic in topics}
+        for chunk in sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset):
+            here = [cid for cid in chunk.message_index_offsets if cid in wanted]
+            if not here:
+                continue
+            offsets = []
+            for cid in here:
+                stream.seek(chunk.message_index_offsets[cid])
+                head = stream.read(1 + 8 + 2 + 4)
+                count = struct.unpack_from("<I", head, 11)[0] // 16
+                pairs = np.frombuffer(stream.read(16 * count), dtype="<u8").reshape(-1, 2)
+                offsets += [(int(offset), cid) for offset in pairs[:, 1]]
+            records = _chunk_records(stream, chunk)
+            for offset, cid in sorted(offsets):
+                length, = struct.unpack_from("<Q", records, offset + 1)
+                log_time, = struct.unpack_from("<Q", records, offset + 1 + 8 + 2 + 4)
+                start = offset + 1 + 8 + 22
+                topic, type_name = wanted[cid]
+                yield RawMessage(topic, type_name, log_time, records[start:start + length - 22])
+
+    def _streamed(self, topics) -> Iterator[RawMessage]:
+        """Front to back: a file with no summary (its recorder was killed)."""
         channels: dict[int, tuple[str, str]] = {}
         with open(self.path, "rb") as stream:
             try:
@@ -71,13 +123,90 @@ class Bag:
                 return  # a torn end: everything before it has been read
 
     def messages(self, topics=None) -> Iterator[BagMessage]:
-        """Every message decoded with the definition stored in the bag."""
+        """Every message decoded with the definition stored in the bag (a JointState whose
+        stored definition is the standard one by the reader of its layout)."""
         factory, decoders = DecoderFactory(), {}
         for raw in self.raw_messages(topics):
             if raw.type_name not in decoders:
                 schema = next(s for s in self._schemas.values() if s.name == raw.type_name)
-                decoders[raw.type_name] = factory.decoder_for("cdr", schema)
+                standard = raw.type_name == protocol.JOINT_STATE and schema.data.decode() \
+                    == bag_format.message_definition(protocol.JOINT_STATE)
+                decoders[raw.type_name] = decode_joint_state if standard else \
+                    factory.decoder_for("cdr", schema)
             yield BagMessage(raw.topic, raw.log_time_ns, decoders[raw.type_name](raw.data))
+
+
+_DECOMPRESS = {"": lambda data, size: data,
+               "zstd": lambda data, size: zstandard.ZstdDecompressor().decompress(
+                   data, max_output_size=size)}
+
+
+def _chunk_records(stream, chunk) -> bytes:
+    """A chunk's records, decompressed (the Chunk record read at its index's offset)."""
+    stream.seek(chunk.chunk_start_offset + 1 + 8 + 8 + 8 + 8 + 4)
+    length, = struct.unpack("<I", stream.read(4))
+    compression = stream.read(length).decode()
+    size, = struct.unpack("<Q", stream.read(8))
+    return _DECOMPRESS[compression](stream.read(size), chunk.uncompressed_size)
+
+
+class _Stamp:
+    __slots__ = ("sec", "nanosec")
+
+    def __init__(self, sec: int, nanosec: int):
+        self.sec, self.nanosec = sec, nanosec
+
+
+class _Header:
+    __slots__ = ("stamp", "frame_id")
+
+    def __init__(self, stamp: _Stamp, frame_id: str):
+        self.stamp, self.frame_id = stamp, frame_id
+
+
+class JointStateRecord:
+    """A decoded sensor_msgs/JointState: the fields our readers use."""
+
+    __slots__ = ("header", "name", "position", "velocity", "effort")
+
+
+def _string(data: bytes, at: int) -> tuple[str, int]:
+    """A CDR string at ``at`` (aligned to 4 from the body): (text, offset after it)."""
+    at += -(at - 4) % 4
+    length, = struct.unpack_from("<I", data, at)
+    return data[at + 4:at + 3 + length].decode(), at + 4 + length
+
+
+def _doubles(data: bytes, at: int) -> tuple[list[float], int]:
+    at += -(at - 4) % 4
+    count, = struct.unpack_from("<I", data, at)
+    at += 4
+    if count:
+        at += -(at - 4) % 8
+    return list(struct.unpack_from(f"<{count}d", data, at)), at + 8 * count
+
+
+def decode_joint_state(data: bytes) -> JointStateRecord:
+    """A little-endian CDR sensor_msgs/JointState (``in_process_campaign.joint_state``'s
+    layout, and the middleware's): header, names, positions, velocities, efforts."""
+    if data[1] != 1:
+        raise ValueError("not little-endian CDR")
+    sec, nanosec = struct.unpack_from("<iI", data, 4)
+    frame_id, at = _string(data, 12)
+    at += -(at - 4) % 4
+    count, = struct.unpack_from("<I", data, at)
+    at += 4
+    names = []
+    for _ in range(count):
+        name, at = _string(data, at)
+        names.append(name)
+    msg = JointStateRecord()
+    msg.header = _Header(_Stamp(sec, nanosec), frame_id)
+    msg.name = names
+    msg.position, at = _doubles(data, at)
+    msg.velocity, at = _doubles(data, at)
+    msg.effort, _ = _doubles(data, at)
+    return msg
 
 
 @dataclass

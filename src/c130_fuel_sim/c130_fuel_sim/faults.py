@@ -316,6 +316,12 @@ class Scenario:
         return self._sensors
 
     @property
+    def acting_onsets(self) -> tuple[int, ...]:
+        """The steps at which its effects on the model change (its tank and valve faults'
+        onsets): none after 0 means the same model every step."""
+        return self._onsets
+
+    @property
     def paper_dynamics(self) -> bool:
         """Whether its dynamics are one of the paper's seven: no fault or a single leak,
         sensor faults aside (they change the readings only). Such a scenario is told

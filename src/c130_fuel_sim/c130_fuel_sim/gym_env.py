@@ -145,4 +145,5 @@ def scenario_observation(measured, told: model.Scenario) -> np.ndarray:
 for _id, _observe in ((ENV_ID, "paper"), (SCENARIO_ENV_ID, "scenario")):
     if _id not in gymnasium.registry:
         gymnasium.register(_id, entry_point=C130FuelEnv, max_episode_steps=10_000,
+                           vector_entry_point="c130_fuel_sim.gym_vector:C130FuelVectorEnv",
                            kwargs={"observe": _observe})

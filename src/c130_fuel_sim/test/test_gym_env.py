@@ -101,3 +101,60 @@ def test_the_paper_observation_refuses_a_scenario_it_cannot_tell_and_v1_tells_it
 def test_the_scenario_environment_passes_gymnasiums_checker():
     check_env(gymnasium.make(SCENARIO_ENV_ID, fault="sensor_bias T1 + leak T4 onset=3",
                              noise_sigma=0.05).unwrapped)
+
+
+VECTOR_CASES = [
+    (ENV_ID, {"noise_sigma": 0.05}),
+    (ENV_ID, {"noise_sigma": 0.05, "noise_mode": "process", "detection_delay": 2,
+              "onset_step": 3}),
+    (SCENARIO_ENV_ID, {"noise_sigma": 0.02, "faults": (
+        "none", "pump_failure T1", "leak T2 onset=4 + sensor_stuck T4",
+        "valve_stuck_closed V1 + leak T1 F=4")}),
+]
+
+
+@pytest.mark.parametrize("env_id, options", VECTOR_CASES)
+def test_each_vector_sub_environment_equals_the_single_environment_with_its_seed(env_id,
+                                                                                   options):
+    """N trials at once, through several autoresets: every observation, reward, end and
+    info of sub-environment i equals those of a single environment reset with seed + i
+    (and reset again, without a seed, when its trial ends)."""
+    n = 6
+    vector = gymnasium.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point",
+                                **options)
+    singles = [gymnasium.make(env_id, **options) for _ in range(n)]
+    obs, info = vector.reset(seed=40)
+    np.testing.assert_array_equal(obs, [s.reset(seed=40 + i)[0] for i, s in enumerate(singles)])
+    actions = np.random.default_rng(1).integers(0, 64, (100, n))
+    ended, trials = np.zeros(n, dtype=bool), 0
+    for step in range(100):
+        obs, reward, terminated, truncated, info = vector.step(actions[step])
+        for i, single in enumerate(singles):
+            if ended[i]:   # the next-step autoreset: a new trial, the action unused
+                expected, single_info = single.reset()
+                expected_reward, expected_end = 0.0, False
+            else:
+                expected, expected_reward, expected_end, _, single_info = \
+                    single.step(int(actions[step, i]))
+            np.testing.assert_array_equal(obs[i], expected)
+            assert (reward[i], terminated[i]) == (expected_reward, expected_end), (step, i)
+            np.testing.assert_array_equal(info["true_levels"][i], single_info["true_levels"])
+            assert info["fault"][i] == single_info["fault"]
+            assert info["plant_seed"][i] == single_info["plant_seed"]
+        trials += int(terminated.sum())
+        ended = terminated | truncated
+    assert trials >= n  # every sub-environment went through at least one autoreset
+
+
+@pytest.mark.filterwarnings("ignore:.*Box observation space (minimum|maximum) value")
+def test_the_vector_environment_passes_gymnasiums_vector_checks():
+    vector = gymnasium.make_vec(ENV_ID, num_envs=4, vectorization_mode="vector_entry_point")
+    assert vector.metadata["autoreset_mode"] == gymnasium.vector.AutoresetMode.NEXT_STEP
+    obs, info = vector.reset(seed=0)
+    assert vector.observation_space.contains(obs) and obs.shape == (4, 13)
+    assert vector.single_action_space == gymnasium.spaces.Discrete(64)
+    assert set(info) >= {"true_levels", "_true_levels", "fault", "_fault"}
+    obs, reward, terminated, truncated, info = vector.step(vector.action_space.sample())
+    assert obs.shape == (4, 13) and reward.shape == terminated.shape == truncated.shape == (4,)
+    with pytest.raises(ValueError, match="not 4 of the 64"):
+        vector.step(np.array([0, 1, 2, 64]))
