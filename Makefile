@@ -49,9 +49,7 @@ DEMO_CONFIGS ?= src/c130_bringup/config/paper.yaml src/c130_bringup/config/beyon
 DEMO_RESULTS ?= results
 
 # The paper's comparison, then the beyond-the-paper campaign, the faults beyond leaks and
-# the diagnoser in the loop,
-# each through the ROS graph
-# into $(DEMO_RESULTS)/<config name> (resumed where a part of it has an unchanged
+# the diagnoser in the loop, each through the ROS graph into $(DEMO_RESULTS)/<config name> (resumed where a part of it has an unchanged
 # identity), each evaluated from its bags. Every report is written even when a condition
 # failed; the exit status is then non-zero all the same.
 demo: build
@@ -60,7 +58,7 @@ demo: build
 	  out=$(DEMO_RESULTS)/$$(basename $$config .yaml); reports="$$reports $$out/report.md"; \
 	  $(IN_WS) ros2 run c130_bringup campaign --config $$config --out $$out \
 	    --jobs 2 || status=$$?; \
-	  $(IN_WS) ros2 run c130_bringup evaluate $$out || [ $$status -ne 0 ] || status=1; \
+	  $(IN_WS) ros2 run c130_bringup evaluate --jobs 2 $$out || [ $$status -ne 0 ] || status=1; \
 	done; \
 	if [ $$status -eq 0 ]; then echo "demo: the reports are$$reports"; \
 	else echo "demo: FAILED (exit $$status); what completed is in$$reports" >&2; fi; \

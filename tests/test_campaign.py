@@ -227,6 +227,30 @@ def test_a_changed_seed_or_trials_runs_the_condition_again_and_says_why(tmp_path
     assert f"{name}: kept (identity unchanged)" in kept.stderr
 
 
+def test_evaluate_in_two_processes_writes_what_one_writes(smoke, tmp_path):
+    import shutil
+    out, _ = smoke
+    written = {}
+    for jobs in (1, 2):
+        copy = tmp_path / "campaign"  # one path for both: the report names its directory
+        shutil.rmtree(copy, ignore_errors=True)
+        shutil.copytree(out, copy, ignore=shutil.ignore_patterns("*.csv", "*.md", "*.png"))
+        result = processes.run(["ros2", "run", "c130_bringup", "evaluate", str(copy),
+                                "--jobs", str(jobs)], 120)
+        assert result.returncode == 0, result.stderr
+        written[jobs] = {name: (copy / name).read_bytes()
+                         for name in ("trials.csv", "summary.csv", "report.md")}
+    assert len(load_campaign(SMOKE).conditions) > 1  # so that two processes share them
+    assert written[2] == written[1]
+
+
+def test_evaluate_refuses_jobs_below_one(tmp_path):
+    result = processes.run(["ros2", "run", "c130_bringup", "evaluate", str(tmp_path),
+                            "--jobs", "0"], 60)
+    assert result.returncode == 2
+    assert "--jobs must be at least 1, not 0" in result.stderr
+
+
 def test_the_identity_is_recorded_in_the_bag_and_evaluate_refuses_mixed_runs(tmp_path):
     config, out = tmp_path / "tiny.yaml", tmp_path / "out"
     assert campaign(tiny(config), out, jobs=1).returncode == 0

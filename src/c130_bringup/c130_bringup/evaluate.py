@@ -21,7 +21,7 @@ import argparse
 import csv
 import json
 import sys
-from dataclasses import asdict
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -62,6 +62,13 @@ def _number(text: str):
         return float(text)
     except ValueError:
         return text
+
+
+def _jobs(text: str) -> int:
+    jobs = int(text)
+    if jobs < 1:
+        raise argparse.ArgumentTypeError(f"--jobs must be at least 1, not {jobs}")
+    return jobs
 
 
 def _graph_failures(condition_dir: Path) -> dict[int, str]:
@@ -176,9 +183,12 @@ def _diagnosis(recorded: RecordedTrial) -> dict:
     return found
 
 
+_ROW_FIELDS = tuple(name for name in TRIAL_COLUMNS if name in Trial.__dataclass_fields__)
+
+
 def _row(trial: Trial) -> dict:
-    row = asdict(trial)
-    return {**row, **row.pop("diagnosis")}
+    """A row of trials.csv (the fields by name: ``asdict`` would copy every series)."""
+    return {**{name: getattr(trial, name) for name in _ROW_FIELDS}, **trial.diagnosis}
 
 
 def summarize(condition: Condition) -> dict:
@@ -242,7 +252,17 @@ def _planned(directory: Path) -> dict[str, dict]:
     return {c["condition"]: c for c in json.loads(path.read_text())["conditions"]}
 
 
-def read_campaign(directory: Path) -> list[Condition]:
+def _read_conditions(found: list[Path], jobs: int):
+    """``read_condition`` of each directory, in order; with ``jobs`` > 1 in that many
+    processes (a condition's bags are read whole by one of them, so nothing read
+    depends on how many)."""
+    if jobs <= 1 or len(found) <= 1:
+        return map(read_condition, found)
+    with ProcessPoolExecutor(min(jobs, len(found))) as pool:
+        return list(pool.map(read_condition, found))
+
+
+def read_campaign(directory: Path, jobs: int = 1) -> list[Condition]:
     """Every condition of the campaign in ``directory``: those it recorded, and those it
     planned but has no bag of (status 'missing')."""
     plan = _planned(directory)
@@ -250,8 +270,7 @@ def read_campaign(directory: Path) -> list[Condition]:
     if not found and not plan:
         raise FileNotFoundError(f"no condition bags under {directory}")
     conditions, identities = {}, {}
-    for condition_dir in found:
-        condition, identity = read_condition(condition_dir)
+    for condition_dir, (condition, identity) in zip(found, _read_conditions(found, jobs)):
         planned = plan.get(condition.name)
         if planned is not None:
             if planned["identity_digest"] != condition.identity_digest:
@@ -274,11 +293,12 @@ def read_campaign(directory: Path) -> list[Condition]:
     return [conditions[name] for name in order]
 
 
-def evaluate(directory: Path) -> dict:
-    """Read every condition of ``directory``; write the CSVs, figures and report."""
+def evaluate(directory: Path, jobs: int = 1) -> dict:
+    """Read every condition of ``directory`` (in ``jobs`` processes); write the CSVs,
+    figures and report."""
     from . import report  # matplotlib is only needed here
 
-    conditions = read_campaign(directory)
+    conditions = read_campaign(directory, jobs)
     _write_csv(directory / "trials.csv", TRIAL_COLUMNS,
                [_row(t) for c in conditions for t in c.trials])
     summaries = [summarize(c) for c in conditions]
@@ -289,11 +309,14 @@ def evaluate(directory: Path) -> dict:
 def main(argv=None):
     parser = argparse.ArgumentParser(prog="evaluate", description=__doc__.splitlines()[0])
     parser.add_argument("directories", nargs="+", metavar="DIR", help="campaign directories")
+    parser.add_argument("--jobs", type=_jobs, default=1, metavar="N",
+                        help="read the conditions' bags in N processes (default 1; the "
+                             "files written are the same for every N)")
     args = parser.parse_args(sys.argv[1:] if argv is None else argv)
     status = 0
     for directory in map(Path, args.directories):
         try:
-            written = evaluate(directory)
+            written = evaluate(directory, args.jobs)
         except (FileNotFoundError, EvaluationError) as err:
             print(f"evaluate: {err}", file=sys.stderr)
             status = 1
