@@ -123,15 +123,17 @@ class Bag:
                 return  # a torn end: everything before it has been read
 
     def messages(self, topics=None) -> Iterator[BagMessage]:
-        """Every message decoded with the definition stored in the bag (a JointState whose
-        stored definition is the standard one by the reader of its layout)."""
+        """Every message decoded with the definition stored in the bag (a type of
+        ``LAYOUT_DECODERS`` whose stored definition is the standard one by the reader of
+        its layout)."""
         factory, decoders = DecoderFactory(), {}
         for raw in self.raw_messages(topics):
             if raw.type_name not in decoders:
                 schema = next(s for s in self._schemas.values() if s.name == raw.type_name)
-                standard = raw.type_name == protocol.JOINT_STATE and schema.data.decode() \
-                    == bag_format.message_definition(protocol.JOINT_STATE)
-                decoders[raw.type_name] = decode_joint_state if standard else \
+                layout = LAYOUT_DECODERS.get(raw.type_name)
+                standard = layout is not None and schema.data.decode() == \
+                    bag_format.message_definition(raw.type_name)
+                decoders[raw.type_name] = layout if standard else \
                     factory.decoder_for("cdr", schema)
             yield BagMessage(raw.topic, raw.log_time_ns, decoders[raw.type_name](raw.data))
 
@@ -170,6 +172,20 @@ class JointStateRecord:
     __slots__ = ("header", "name", "position", "velocity", "effort")
 
 
+class KeyValueRecord:
+    __slots__ = ("key", "value")
+
+
+class DiagnosticStatusRecord:
+    __slots__ = ("level", "name", "message", "hardware_id", "values")
+
+
+class DiagnosticArrayRecord:
+    """A decoded diagnostic_msgs/DiagnosticArray (trial events, diagnoses, statuses)."""
+
+    __slots__ = ("header", "status")
+
+
 def _string(data: bytes, at: int) -> tuple[str, int]:
     """A CDR string at ``at`` (aligned to 4 from the body): (text, offset after it)."""
     at += -(at - 4) % 4
@@ -177,36 +193,88 @@ def _string(data: bytes, at: int) -> tuple[str, int]:
     return data[at + 4:at + 3 + length].decode(), at + 4 + length
 
 
-def _doubles(data: bytes, at: int) -> tuple[list[float], int]:
+def _count(data: bytes, at: int) -> tuple[int, int]:
+    """A sequence's length (aligned to 4): (count, offset after it)."""
     at += -(at - 4) % 4
-    count, = struct.unpack_from("<I", data, at)
-    at += 4
+    return struct.unpack_from("<I", data, at)[0], at + 4
+
+
+#: The string sequences read last, as (their bytes, their strings): a topic's messages
+#: name the same channels every time, and a sequence that starts aligned to 4 is the same
+#: bytes wherever it sits, so most are recognised instead of read.
+_SEEN_STRINGS: list[tuple[bytes, list[str]]] = []
+
+
+def _strings(data: bytes, at: int) -> tuple[list[str], int]:
+    at += -(at - 4) % 4
+    for raw, found in _SEEN_STRINGS:
+        if data.startswith(raw, at):
+            return list(found), at + len(raw)
+    start = at
+    count, at = _count(data, at)
+    found = []
+    for _ in range(count):
+        text, at = _string(data, at)
+        found.append(text)
+    _SEEN_STRINGS.insert(0, (data[start:at], found))
+    del _SEEN_STRINGS[8:]
+    return list(found), at
+
+
+def _doubles(data: bytes, at: int) -> tuple[list[float], int]:
+    count, at = _count(data, at)
     if count:
         at += -(at - 4) % 8
     return list(struct.unpack_from(f"<{count}d", data, at)), at + 8 * count
 
 
-def decode_joint_state(data: bytes) -> JointStateRecord:
-    """A little-endian CDR sensor_msgs/JointState (``in_process_campaign.joint_state``'s
-    layout, and the middleware's): header, names, positions, velocities, efforts."""
+def _header(data: bytes) -> tuple[_Header, int]:
     if data[1] != 1:
         raise ValueError("not little-endian CDR")
     sec, nanosec = struct.unpack_from("<iI", data, 4)
     frame_id, at = _string(data, 12)
-    at += -(at - 4) % 4
-    count, = struct.unpack_from("<I", data, at)
-    at += 4
-    names = []
-    for _ in range(count):
-        name, at = _string(data, at)
-        names.append(name)
+    return _Header(_Stamp(sec, nanosec), frame_id), at
+
+
+def decode_joint_state(data: bytes) -> JointStateRecord:
+    """A little-endian CDR sensor_msgs/JointState (``in_process_campaign.joint_state``'s
+    layout, and the middleware's): header, names, positions, velocities, efforts."""
     msg = JointStateRecord()
-    msg.header = _Header(_Stamp(sec, nanosec), frame_id)
-    msg.name = names
+    msg.header, at = _header(data)
+    msg.name, at = _strings(data, at)
     msg.position, at = _doubles(data, at)
     msg.velocity, at = _doubles(data, at)
     msg.effort, _ = _doubles(data, at)
     return msg
+
+
+def decode_diagnostic_array(data: bytes) -> DiagnosticArrayRecord:
+    """A little-endian CDR diagnostic_msgs/DiagnosticArray: header, then each status's
+    level (a byte), name, message, hardware id and key-values."""
+    msg = DiagnosticArrayRecord()
+    msg.header, at = _header(data)
+    count, at = _count(data, at)
+    msg.status = []
+    for _ in range(count):
+        status = DiagnosticStatusRecord()
+        status.level = data[at]
+        status.name, at = _string(data, at + 1)
+        status.message, at = _string(data, at)
+        status.hardware_id, at = _string(data, at)
+        pairs, at = _count(data, at)
+        status.values = []
+        for _ in range(pairs):
+            pair = KeyValueRecord()
+            pair.key, at = _string(data, at)
+            pair.value, at = _string(data, at)
+            status.values.append(pair)
+        msg.status.append(status)
+    return msg
+
+
+#: The types read by their layout when the bag stores their standard definition.
+LAYOUT_DECODERS = {protocol.JOINT_STATE: decode_joint_state,
+                   protocol.TOPIC_TYPES[protocol.TRIAL_EVENTS]: decode_diagnostic_array}
 
 
 @dataclass

@@ -219,6 +219,14 @@ def parse(text, default_leak_constant: float = DEFAULT_LEAK_CONSTANT,
     if not isinstance(text, str):
         raise FaultError(f"fault {text!r}: a fault is a string such as 'leak T2' or a "
                          "paper fault number 0-6")
+    return _parse_text(text, float(default_leak_constant), int(default_onset))
+
+
+@functools.lru_cache(maxsize=4096)
+def _parse_text(text: str, default_leak_constant: float, default_onset: int) -> Scenario:
+    """``parse`` of a string, remembered: a bag's evaluation reads the same few scenario
+    strings in every trial's events (a Scenario is immutable; a FaultError is raised
+    again each time, never remembered)."""
     whole = text.strip()
     if re.fullmatch(r"-?\d+", whole):
         number = int(whole)

@@ -1,0 +1,103 @@
+"""Reading bags back: the layout readers against mcap_ros2's decoder of the stored
+definition, and the read through the index against the read front to back."""
+from collections import Counter
+
+import pytest
+from mcap.records import Schema
+from mcap_ros2._dynamic import serialize_dynamic
+from mcap_ros2.decoder import DecoderFactory
+
+from c130_bringup import bag_format
+from c130_bringup.bag_reader import LAYOUT_DECODERS, Bag
+from c130_bringup.bag_writer import BagWriter
+from c130_fuel_sim import protocol
+
+DIAGNOSTIC_ARRAY = protocol.TOPIC_TYPES[protocol.TRIAL_EVENTS]
+
+
+def header(ns, frame):
+    return {"stamp": {"sec": ns // 1_000_000_000, "nanosec": ns % 1_000_000_000},
+            "frame_id": frame}
+
+
+# lengths chosen to move every alignment: empty strings and sequences, odd lengths
+# before doubles (padding to 8) and before a byte followed by a string (padding to 4)
+JOINT_STATES = [
+    {"header": header(0, ""), "name": [], "position": [], "velocity": [], "effort": []},
+    {"header": header(1_234_567_891_011, "trial 12 of run_7"), "name": ["V1", "V2x", "VLA3"],
+     "position": [0.0, -1e300, 3.25], "velocity": [1.5], "effort": []},
+    {"header": header(5, "t"), "name": ["a"], "position": [], "velocity": [],
+     "effort": [2.0, 4.0]},
+]
+DIAGNOSTIC_ARRAYS = [
+    {"header": header(0, ""), "status": []},
+    {"header": header(7_500_000_000, "ab"), "status": [
+        {"level": 2, "name": "trial", "message": "ended", "hardware_id": "c130_fuel",
+         "values": [{"key": "trial", "value": "3"}, {"key": "scenario",
+                                                   "value": "leak T2 + pump_failure T3"}]},
+        {"level": 0, "name": "x", "message": "", "hardware_id": "", "values": []},
+        {"level": 1, "name": "diagnosis", "message": "ünïcode", "hardware_id": "h",
+         "values": [{"key": "", "value": ""}]}]},
+]
+
+
+def fields(value):
+    """A decoded message as plain Python values (each decoder has classes of its own)."""
+    if isinstance(value, (list, tuple)):
+        return [fields(v) for v in value]
+    slots = getattr(type(value), "__slots__", None) or getattr(value, "__dict__", None)
+    if slots is None or isinstance(value, (str, bytes, int, float)):
+        return value
+    return {name: fields(getattr(value, name)) for name in slots if not name.startswith("_")}
+
+
+@pytest.mark.parametrize("type_name, messages", [(protocol.JOINT_STATE, JOINT_STATES),
+                                                 (DIAGNOSTIC_ARRAY, DIAGNOSTIC_ARRAYS)])
+def test_a_layout_reader_decodes_what_the_stored_definition_decodes(type_name, messages):
+    definition = bag_format.message_definition(type_name)
+    encode = serialize_dynamic(type_name, definition)[type_name]
+    generic = DecoderFactory().decoder_for("cdr", Schema(
+        id=1, name=type_name, encoding="ros2msg", data=definition.encode()))
+    for message in messages:
+        data = encode(message)
+        assert fields(LAYOUT_DECODERS[type_name](data)) == fields(generic(data))
+
+
+def test_a_layout_reader_refuses_big_endian_cdr():
+    data = bytearray(serialize_dynamic(DIAGNOSTIC_ARRAY, bag_format.message_definition(
+        DIAGNOSTIC_ARRAY))[DIAGNOSTIC_ARRAY](DIAGNOSTIC_ARRAYS[1]))
+    data[1] = 0
+    with pytest.raises(ValueError, match="not little-endian CDR"):
+        LAYOUT_DECODERS[DIAGNOSTIC_ARRAY](bytes(data))
+
+
+def test_the_index_leads_to_the_records_a_read_front_to_back_finds(tmp_path):
+    # small chunks: many of them, some holding no wanted channel
+    writer = BagWriter(tmp_path / "bag", {"condition": "c"}, chunk_size=512)
+    encoders = {t: serialize_dynamic(t, bag_format.message_definition(t))[t]
+                for t in (protocol.JOINT_STATE, DIAGNOSTIC_ARRAY)}
+    for topic in (protocol.TRUE_LEVELS, protocol.TRIAL_EVENTS, protocol.LEVELS):
+        writer.add_channel(topic, protocol.TOPIC_TYPES[topic], bag_format.writer_qos(topic))
+    written = Counter()
+    for step in range(300):
+        topic = protocol.LEVELS if step < 100 else (
+            protocol.TRIAL_EVENTS if step % 7 == 0 else protocol.TRUE_LEVELS)
+        messages = DIAGNOSTIC_ARRAYS if topic == protocol.TRIAL_EVENTS else JOINT_STATES
+        writer.write(topic, encoders[protocol.TOPIC_TYPES[topic]](
+            messages[step % len(messages)]), log_time_ns=step)
+        written[topic] += 1
+    writer.finish()
+
+    def never(topics):
+        raise AssertionError("a finished file was read front to back")
+    for topics in (None, [protocol.TRIAL_EVENTS], [protocol.TRUE_LEVELS, protocol.LEVELS]):
+        indexed, streamed = Bag(tmp_path / "bag"), Bag(tmp_path / "bag")
+        indexed._streamed = never
+        through_index = list(indexed.raw_messages(topics))
+        front_to_back = list(streamed._streamed(topics))
+        assert through_index == front_to_back
+        assert Counter(m.topic for m in through_index) == \
+            {t: n for t, n in written.items() if topics is None or t in topics}
+        assert [m.log_time_ns for m in through_index] == sorted(
+            m.log_time_ns for m in through_index)  # file order
+        assert indexed.complete and indexed.metadata == streamed.metadata
