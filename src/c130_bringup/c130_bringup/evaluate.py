@@ -294,8 +294,8 @@ def read_campaign(directory: Path, jobs: int = 1) -> list[Condition]:
 
 
 def evaluate(directory: Path, jobs: int = 1) -> dict:
-    """Read every condition of ``directory`` (in ``jobs`` processes); write the CSVs,
-    figures and report."""
+    """Read every condition of ``directory`` and search the limits of its scenarios (in
+    ``jobs`` processes); write the CSVs, figures and report."""
     from . import report  # matplotlib is only needed here
 
     conditions = read_campaign(directory, jobs)
@@ -303,15 +303,16 @@ def evaluate(directory: Path, jobs: int = 1) -> dict:
                [_row(t) for c in conditions for t in c.trials])
     summaries = [summarize(c) for c in conditions]
     _write_csv(directory / "summary.csv", SUMMARY_COLUMNS, summaries)
-    return report.write(directory, conditions, summaries)
+    return report.write(directory, conditions, summaries, jobs)
 
 
 def main(argv=None):
     parser = argparse.ArgumentParser(prog="evaluate", description=__doc__.splitlines()[0])
     parser.add_argument("directories", nargs="+", metavar="DIR", help="campaign directories")
     parser.add_argument("--jobs", type=_jobs, default=1, metavar="N",
-                        help="read the conditions' bags in N processes (default 1; the "
-                             "files written are the same for every N)")
+                        help="read the conditions' bags and search the limits in N "
+                             "processes (default 1; the files written are the same for "
+                             "every N)")
     args = parser.parse_args(sys.argv[1:] if argv is None else argv)
     status = 0
     for directory in map(Path, args.directories):

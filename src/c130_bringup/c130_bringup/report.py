@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 from collections import Counter
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import matplotlib
@@ -27,20 +28,29 @@ def arm_label(condition: Condition) -> str:
     return label + (" + estimator" if condition.estimator != "none" else "")
 
 
+def _floor_limit(scenario: str) -> limit.Limit:
+    found = limit.search(scenario, FLOOR_BEAM)
+    if limit.max_lower_bound(scenario) < found.max_imbalance:  # not exact: search on
+        found = limit.search(scenario, WIDE_BEAM)
+    return found
+
+
 class Floor:
     """The limit no controller can beat, per condition: the mean over its counted trials
     (or over ``trials``) of the best achievable maximum and total imbalance for each
-    trial's scenario."""
+    trial's scenario. With ``jobs`` > 1 the limits of ``scenarios`` are searched first,
+    side by side in that many processes (each is the same search wherever it runs)."""
 
-    def __init__(self):
+    def __init__(self, scenarios=(), jobs: int = 1):
         self._by_scenario: dict[str, limit.Limit] = {}
+        wanted = sorted(set(scenarios))
+        if jobs > 1 and len(wanted) > 1:
+            with ProcessPoolExecutor(min(jobs, len(wanted))) as pool:
+                self._by_scenario = dict(zip(wanted, pool.map(_floor_limit, wanted)))
 
     def of(self, scenario: str) -> limit.Limit:
         if scenario not in self._by_scenario:
-            found = limit.search(scenario, FLOOR_BEAM)
-            if limit.max_lower_bound(scenario) < found.max_imbalance:  # not exact: search on
-                found = limit.search(scenario, WIDE_BEAM)
-            self._by_scenario[scenario] = found
+            self._by_scenario[scenario] = _floor_limit(scenario)
         return self._by_scenario[scenario]
 
     def exact(self, scenario: str) -> bool:
@@ -760,7 +770,9 @@ def _diagnosis_section(directory: Path, pairs) -> list[str]:
     return lines
 
 
-def write(directory: Path, conditions: list[Condition], summaries: list[dict]) -> dict:
+def write(directory: Path, conditions: list[Condition], summaries: list[dict],
+          jobs: int = 1) -> dict:
+    """The figures and report.md; ``jobs`` processes search the limits."""
     pairs = list(zip(conditions, summaries))
     shortfalls = [(c.name, c.shortfall()) for c in conditions if c.shortfall()]
     lines = ["# Evaluation of the campaign in `" + str(directory) + "`", ""]
@@ -778,7 +790,7 @@ def write(directory: Path, conditions: list[Condition], summaries: list[dict]) -
               + (f"{excluded} trials are left out of the means, each for the reason given "
                  "in the last table and in `trials.csv`'s `excluded` column." if excluded
                  else "No trial is left out of the means."), ""]
-    floor = Floor()
+    floor = Floor([t.fault for c in conditions for t in c.counted()], jobs)
     # A campaign with faults or conditions beyond the paper's opens with them; the paper's
     # sections follow, drawn from the conditions in the paper's setting.
     papers_faults = all(t.fault in PAPER_SCENARIOS for c, _ in pairs for t in c.trials)
