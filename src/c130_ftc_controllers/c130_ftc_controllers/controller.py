@@ -72,6 +72,13 @@ class Controller:
         action = self.choose(np.asarray(measured, dtype=float))
         return Decision(int(action), self.predict.evaluations - spent_before)
 
+    @property
+    def prediction(self) -> PredictionModel:
+        """The model it predicts with now: there from its first decision on."""
+        if self.predict is None:
+            raise RuntimeError(f"{self.name} has no prediction model before its first act")
+        return self.predict
+
     def on_new_model(self) -> None:
         """Called when the prediction model changes; learners learn here."""
 

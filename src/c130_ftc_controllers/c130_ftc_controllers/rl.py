@@ -69,7 +69,7 @@ class OfflineRL(Controller):
         self.learn(grid_start_states(self.startup.coverage, self.rng))
 
     def learn(self, starts) -> None:
-        run_episodes(self.weights, starts, self.predict, self.learning, self.rng)
+        run_episodes(self.weights, starts, self.prediction, self.learning, self.rng)
 
     def choose(self, measured):
         return greedy_action(self.weights, measured)

@@ -25,6 +25,7 @@ import functools
 import math
 import re
 from dataclasses import dataclass, field, replace
+from typing import NoReturn
 
 import numpy as np
 
@@ -59,18 +60,27 @@ class Kind:
     def sort(self) -> str:
         return "tank" if self.components == TANKS else "valve"
 
+    @property
+    def bounds(self) -> tuple[float, float]:
+        """(low, high) of its magnitude; FaultError for a kind that has none."""
+        if self.low is None or self.high is None:
+            raise FaultError(f"{self.name} has no magnitude")
+        return self.low, self.high
+
     def allowed(self) -> str:
+        low, high = self.bounds
         if self.open_interval:
-            return f"{_text(self.low)} < {self.magnitude} < {_text(self.high)}"
-        return (f"{self.magnitude} in [{_text(self.low)}, {_text(self.high)}]"
+            return f"{_text(low)} < {self.magnitude} < {_text(high)}"
+        return (f"{self.magnitude} in [{_text(low)}, {_text(high)}]"
                 + (", not 0" if self.nonzero else ""))
 
     def check(self, value: float) -> bool:
+        low, high = self.bounds
         if not math.isfinite(value) or (self.nonzero and value == 0):
             return False
         if self.open_interval:
-            return self.low < value < self.high
-        return self.low <= value <= self.high
+            return low < value < high
+        return low <= value <= high
 
 
 #: Every kind, in canonical order, with the component it strikes and its magnitude.
@@ -126,6 +136,13 @@ class Fault:
         return KIND_BY_NAME[self.kind]
 
     @property
+    def value(self) -> float:
+        """Its magnitude; FaultError for a kind that has none."""
+        if self.magnitude is None:
+            raise FaultError(f"{self.kind} has no magnitude")
+        return self.magnitude
+
+    @property
     def index(self) -> int:
         """The tank's or the valve's position in the model's order (0-5)."""
         return self.spec.components.index(self.component)
@@ -148,7 +165,7 @@ class Fault:
         words = [self.kind, self.component]
         spec = self.spec
         if spec.magnitude and self.magnitude != spec.default:
-            words.append(f"{spec.magnitude}={_text(self.magnitude)}")
+            words.append(f"{spec.magnitude}={_text(self.value)}")
         if self.onset_step:
             words.append(f"onset={self.onset_step}")
         return " ".join(words)
@@ -159,7 +176,7 @@ class Fault:
 
 def _parse_fault(text: str, whole: str, default_leak_constant: float,
                  default_onset: int) -> Fault:
-    def fail(problem: str):
+    def fail(problem: str) -> NoReturn:
         raise FaultError(f"fault {whole!r}: {problem}")
 
     words = text.split()
@@ -386,7 +403,7 @@ def _effects(active: tuple[Fault, ...]) -> np.ndarray:
     for fault in active:
         i = fault.index
         if fault.kind == "leak":
-            rows[DRAIN, i] = 1.0 / fault.magnitude
+            rows[DRAIN, i] = 1.0 / fault.value
         elif fault.kind == "pump_failure":
             rows[PUMP, i] = 0.0
         elif fault.kind == "valve_stuck_closed":

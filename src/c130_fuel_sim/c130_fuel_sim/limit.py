@@ -119,9 +119,9 @@ def exhaustive(scenario, horizon: int, dt: float = 1.0) -> tuple[float, float]:
                             scenario.effects(step), dt).reshape(-1, model.N_TANKS)
         series = [np.repeat(s, len(model.ACTIONS)) for s in series]
         series.append(model.imbalance(levels))
-    series = np.array(series)
-    worst = series.max(axis=0)
-    total = ((series[1:] + series[:-1]) / 2.0).sum(axis=0)
+    rows = np.array(series)
+    worst = rows.max(axis=0)
+    total = ((rows[1:] + rows[:-1]) / 2.0).sum(axis=0)
     i = np.lexsort((total, worst))[0]
     return float(worst[i]), float(total[i])
 

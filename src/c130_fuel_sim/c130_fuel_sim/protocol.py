@@ -145,7 +145,7 @@ def scenario_fields(scenario: faults.Scenario, onset_key: str = "onset_step") ->
     leak = scenario.leak
     return {"scenario": str(scenario), "fault": scenario.paper_fault,
             "tank": leak.component if leak else "none",
-            "leak_constant": repr(float(leak.magnitude if leak
+            "leak_constant": repr(float(leak.value if leak
                                         else fuel_system.DEFAULT_LEAK_CONSTANT)),
             onset_key: leak.onset_step if leak else scenario.onset_step}
 

@@ -72,5 +72,5 @@ def diagnosed(truth: faults.Scenario, diagnosed_fault=TRUE_DIAGNOSIS) -> faults.
     if rule == NOMINAL_DIAGNOSIS:
         return truth.nominal()
     leak = truth.leak
-    told = faults.parse(rule, leak.magnitude if leak else faults.DEFAULT_LEAK_CONSTANT)
+    told = faults.parse(rule, leak.value if leak else faults.DEFAULT_LEAK_CONSTANT)
     return told.starting_at(truth.onset_step)
