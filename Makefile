@@ -9,7 +9,7 @@ SOURCES := $(shell find src -type f -not -path '*/__pycache__/*' -not -name '*.p
 IN_WS := bash -c 'source ros2_ws/setup.bash && exec "$$0" "$$@"'
 PYTEST_ARGS ?=
 
-.PHONY: all venv build test demo clean
+.PHONY: all venv build lint test demo clean
 
 all: build
 
@@ -41,7 +41,13 @@ $(BUILD_STAMP): $(VENV_STAMP) $(SOURCES)
 	$(IN_WS) python -c 'from c130_ftc_controllers.closed_loop import compile_kernels; compile_kernels()'
 	touch $@
 
-test: build $(RAY_STAMP)
+# ruff (pyflakes, bugbear, import order: ruff.toml) on everything, mypy on the ROS-free
+# cores (mypy.ini); a finding fails make test before any test runs.
+lint: $(VENV_STAMP)
+	$(VENV)/bin/ruff check . tools/ros2
+	$(VENV)/bin/mypy
+
+test: lint build $(RAY_STAMP)
 	$(IN_WS) python -m pytest $(PYTEST_ARGS) src tests
 
 DEMO_CONFIGS ?= src/c130_bringup/config/paper.yaml src/c130_bringup/config/beyond.yaml \

@@ -113,7 +113,7 @@ def closed_loop(domain_id: int, trials: int, ping: PingPong, rounds: int,
         results, loop_s, pings, ping_s = [], 0.0, 0, 0.0
         with graph:
             up = time.perf_counter()
-            for segment in range(segments):
+            for _ in range(segments):
                 done, took = ping.round_trips(rounds // segments)
                 pings, ping_s = pings + done, ping_s + took
                 began = time.perf_counter()

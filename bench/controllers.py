@@ -70,10 +70,11 @@ def mpc_horizons(decisions_per_horizon=(20, 10, 5, 1)) -> dict:
 
 def as_node(kind: str, trials: int, domain_id: int) -> dict:
     """Decision times the node itself reports on /controller/decisions, over DDS."""
-    from c130_bringup.processes import NodeProcess, ros_args, wait_for
-    from c130_bringup.trial_client import TrialClient, ros_session
     from rclpy.node import Node
     from sensor_msgs.msg import JointState
+
+    from c130_bringup.processes import NodeProcess, ros_args, wait_for
+    from c130_bringup.trial_client import TrialClient, ros_session
 
     class Decisions(Node):
         def __init__(self, **kwargs):

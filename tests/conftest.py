@@ -8,8 +8,8 @@ import subprocess
 
 import pytest
 
-from c130_bringup.domains import claimed_domain_id
 from c130_bringup import processes
+from c130_bringup.domains import claimed_domain_id
 from c130_bringup.processes import CommandProcess, NodeProcess, ros_args
 from c130_bringup.trial_client import ros_session
 

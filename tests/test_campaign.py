@@ -2,11 +2,11 @@
 from __future__ import annotations
 
 import csv
-import shutil
 import json
-from collections import Counter
+import shutil
 import signal
 import threading
+from collections import Counter
 from pathlib import Path
 
 import numpy as np

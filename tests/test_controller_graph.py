@@ -149,5 +149,5 @@ def test_an_invalid_controller_parameter_stops_the_node_with_its_name(launch):
                              ("online_rl", ["-p", "on_new_fault:=forget"], "on_new_fault"),
                              ("random", ["-p", "horizon:=2"], "horizon")):
         node = launch("c130_ftc_controllers", kind, extra_args=["--ros-args", *args])
-        assert wait_for(lambda: node.poll() is not None, 20.0), kind
+        assert wait_for(lambda node=node: node.poll() is not None, 20.0), kind
         assert node.poll() == 2 and name in node.output() and "Traceback" not in node.output()

@@ -31,8 +31,8 @@ def test_a_controller_on_the_estimates_closes_the_loop_exactly_as_in_process(lau
         frame = contract.trial_frame(trial)
         steps = int(ended["steps"])
         estimates = collector.messages[contract.ESTIMATED_LEVELS]
-        assert wait_for(lambda: sum(m.header.frame_id == frame for m in estimates) > steps,
-                        10.0)
+        assert wait_for(lambda frame=frame, steps=steps, estimates=estimates: sum(
+            m.header.frame_id == frame for m in estimates) > steps, 10.0)
         published = np.array([m.position for m in estimates if m.header.frame_id == frame])
         # every state's, in order, the final one's too (no controller acts on it)
         np.testing.assert_array_equal(published, twin.shown_levels)

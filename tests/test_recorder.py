@@ -7,9 +7,8 @@ import time
 import numpy as np
 import pytest
 import yaml
-from rosbags.rosbag2 import Reader
-
 from rclpy.parameter import Parameter
+from rosbags.rosbag2 import Reader
 from sensor_msgs.msg import JointState
 
 from c130_bringup.bag_reader import Bag, recorded_trials

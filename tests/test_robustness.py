@@ -20,9 +20,9 @@ from c130_bringup.trial_client import TrialClient
 from c130_fuel_sim import contract, fault_injector_node, model, plant_node
 from c130_fuel_sim.parameters import ParameterError
 from c130_fuel_sim.plant import FuelPlant, run_trial
-from graph_helpers import processes_mentioning
 from c130_ftc_controllers import registry
 from c130_ftc_controllers.controller_node import ControllerNode
+from graph_helpers import processes_mentioning
 
 
 def policy(measured, k):

@@ -30,8 +30,15 @@ from pathlib import Path
 
 from . import in_process_campaign
 from .domains import claimed_domain_id
-from .experiment import (TRANSPORTS, Campaign, Condition, ConfigError, identity_changes,
-                         identity_digest, load_campaign)
+from .experiment import (
+    TRANSPORTS,
+    Campaign,
+    Condition,
+    ConfigError,
+    identity_changes,
+    identity_digest,
+    load_campaign,
+)
 from .graph import Graph, GraphFailed, sigterm_as_interrupt
 from .progress import Progress
 

@@ -28,11 +28,15 @@ from pathlib import Path
 
 import yaml
 
-from c130_fuel_sim import faults as fault_strings
-from c130_fuel_sim import parameters, protocol
+from c130_fuel_sim import faults as fault_strings, parameters, protocol
 from c130_fuel_sim.plant import NOISE_MODES
-from c130_fuel_sim.scenarios import (NEIGHBOUR_DIAGNOSIS, NOMINAL_DIAGNOSIS, TRUE_DIAGNOSIS,
-                                     FaultDraw, diagnosis_rule)
+from c130_fuel_sim.scenarios import (
+    NEIGHBOUR_DIAGNOSIS,
+    NOMINAL_DIAGNOSIS,
+    TRUE_DIAGNOSIS,
+    FaultDraw,
+    diagnosis_rule,
+)
 from c130_ftc_controllers import registry
 from c130_ftc_controllers.estimator import ESTIMATOR
 

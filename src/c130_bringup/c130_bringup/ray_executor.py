@@ -22,7 +22,6 @@ import threading
 from pathlib import Path
 
 import ray
-
 from mcap.writer import MCAP0_MAGIC as MCAP_MAGIC
 
 from .experiment import Campaign, Condition

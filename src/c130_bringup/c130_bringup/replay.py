@@ -53,7 +53,7 @@ def main(argv=None):
             if item.topic not in publishers:
                 qos = contract.TOPICS.get(item.topic, (None, contract.STREAM_QOS))[1]
                 publisher = node.create_publisher(message_class(item.type_name), item.topic, qos)
-                wait_for(lambda: publisher.get_subscription_count() > 0,
+                wait_for(lambda publisher=publisher: publisher.get_subscription_count() > 0,
                          args.wait_for_subscribers)
                 publishers[item.topic] = publisher
             if args.rate > 0:

@@ -229,6 +229,7 @@ def main(args=None):
     """``ros2 run c130_ftc_controllers controller NAME [--ros-args ...]``: any controller by
     name, a plugin's included; the node is called NAME, so its params file is keyed NAME."""
     import sys
+
     from rclpy.utilities import remove_ros_args
     names = remove_ros_args(sys.argv if args is None else args)[1:]
     if len(names) != 1:

@@ -17,6 +17,7 @@ Two readings of the pseudo-code, made explicit:
 from __future__ import annotations
 
 from dataclasses import dataclass
+
 import numpy as np
 from numba import guvectorize, njit
 

@@ -6,9 +6,16 @@ import pytest
 
 from c130_fuel_sim import model
 from c130_ftc_controllers.prediction import PredictionModel
-from c130_ftc_controllers.tree_backup import (TreeBackupConfig, exploration_policy, features,
-                                              greedy_action, greedy_policy, initial_weights,
-                                              q_values, run_episodes)
+from c130_ftc_controllers.tree_backup import (
+    TreeBackupConfig,
+    exploration_policy,
+    features,
+    greedy_action,
+    greedy_policy,
+    initial_weights,
+    q_values,
+    run_episodes,
+)
 
 
 def test_features_and_q_values_by_hand():

@@ -49,8 +49,17 @@ from sensor_msgs.msg import JointState
 
 from . import fuel_system
 from .protocol import *  # noqa: F401,F403  (the names and readers, one import for the nodes)
-from .protocol import (DIAGNOSIS_STATUS, JOINT_STATE, LEAK_STATUS, OPEN_TOPICS, TOPIC_TYPES,
-                       WRITER_DEPTH, diagnosis_status, leak_status, sim_time_ns)
+from .protocol import (
+    DIAGNOSIS_STATUS,
+    JOINT_STATE,
+    LEAK_STATUS,
+    OPEN_TOPICS,
+    TOPIC_TYPES,
+    WRITER_DEPTH,
+    diagnosis_status,
+    leak_status,
+    sim_time_ns,
+)
 
 STREAM_QOS = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST,
                         reliability=ReliabilityPolicy.RELIABLE,

@@ -10,8 +10,8 @@ from __future__ import annotations
 
 import array
 
-from std_srvs.srv import Trigger
 from diagnostic_msgs.msg import DiagnosticArray
+from std_srvs.srv import Trigger
 
 from . import contract, faults, parameters
 from .node_support import ContractNode, declare_params, run_node

@@ -30,8 +30,7 @@ import gymnasium
 import numpy as np
 from gymnasium import spaces
 
-from . import faults as faults_module
-from . import model
+from . import faults as faults_module, model
 from .plant import FuelPlant, NoiseSpec
 
 ENV_ID = "C130Fuel-v0"

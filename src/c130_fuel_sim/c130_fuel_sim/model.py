@@ -13,12 +13,34 @@ import numpy as np
 from numba import guvectorize, njit
 
 from .faults import (  # noqa: F401  (re-exported: the scenarios' names live here too)
-    DRAIN, FLOW, FORCE, GATE, NO_FAULT, NOMINAL_EFFECTS, PUMP, FaultError, Scenario,
-    canonical, paper_scenario, parse)
+    DRAIN,
+    FLOW,
+    FORCE,
+    GATE,
+    NO_FAULT,
+    NOMINAL_EFFECTS,
+    PUMP,
+    FaultError,
+    Scenario,
+    canonical,
+    paper_scenario,
+    parse,
+)
 from .fuel_system import (  # noqa: F401  (re-exported: the model's names live here)
-    TANKS, VALVES, N_TANKS, MOMENT_ARMS, FULL_LEVEL, ENGINE_DEMAND_RATE,
-    CONDUIT_RESISTANCE, DEFAULT_LEAK_CONSTANT, EMPTY_TOTAL, LEFT_PUMP_ORDER,
-    RIGHT_PUMP_ORDER, ACTIONS, action_index)
+    ACTIONS,
+    CONDUIT_RESISTANCE,
+    DEFAULT_LEAK_CONSTANT,
+    EMPTY_TOTAL,
+    ENGINE_DEMAND_RATE,
+    FULL_LEVEL,
+    LEFT_PUMP_ORDER,
+    MOMENT_ARMS,
+    N_TANKS,
+    RIGHT_PUMP_ORDER,
+    TANKS,
+    VALVES,
+    action_index,
+)
 
 _PUMP_ORDER = np.array(LEFT_PUMP_ORDER + RIGHT_PUMP_ORDER)
 
