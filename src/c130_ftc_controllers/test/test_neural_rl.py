@@ -44,6 +44,23 @@ def test_the_packaged_network_is_small_and_says_how_it_was_made():
     assert meta["config"]["gamma"] == 0.75 and meta["seed"] == 0
 
 
+def test_the_packaged_weights_are_what_their_command_trains_on_this_version():
+    """The packaged file's first iteration as its metadata recorded it, against a fresh
+    one-iteration run of the same configuration and seed (a few seconds; the iterations
+    after it only add to the same stream): a change to the model, the plant or the
+    trainer since the file was made shows as other transitions or another validation
+    score. Retrain with the command in its metadata (README, neural_rl)."""
+    _, meta = neural_rl.QNetwork.load(neural_rl.PACKAGED_WEIGHTS)
+    recorded = meta["history"][0]
+    config = neural_rl.TrainingConfig(**{**meta["config"], "iterations": 1,
+                                         "noise_sigmas": tuple(meta["config"]["noise_sigmas"])})
+    _, fresh = neural_rl.train(config, seed=meta["seed"])
+    (first,) = fresh["history"]
+    assert (first["transitions"], first["validation"], first["loss"]) == \
+        (recorded["transitions"], recorded["validation"], recorded["loss"]), \
+        "the packaged neural_rl weights are stale: retrain them"
+
+
 def test_its_value_depends_on_the_state():
     """Two states of one trial, the same fault: different actions (the paper's linear Q
     would choose the same configuration for both)."""
