@@ -37,7 +37,9 @@ def test_qos_is_recorded_as_rosbag2_writes_it():
     (qos,) = bag_format.qos_dicts([contract.STREAM_QOS])
     assert (qos["history"], qos["depth"], qos["reliability"], qos["durability"]) == \
         ("keep_last", 1000, "reliable", "transient_local")
-    assert qos["deadline"] == bag_format.INFINITE
+    # rosbag2's "infinite" duration: the largest int64 of nanoseconds, split as it writes it
+    assert qos["deadline"] == {"sec": 9_223_372_036, "nsec": 854_775_807} == \
+        {"sec": (2**63 - 1) // 10**9, "nsec": (2**63 - 1) % 10**9}
 
 
 def test_the_in_process_messages_are_the_nodes_messages():

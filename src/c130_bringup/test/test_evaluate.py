@@ -88,6 +88,8 @@ def test_the_report_draws_a_noise_and_a_density_sweep(tmp_path):
     assert (tmp_path / "fig_noise.png").stat().st_size > 0
     assert (tmp_path / "fig_density.png").stat().st_size > 0
     assert "## Sensor noise (the paper's Figure 1)" in text
+    # trials 10, 11, 12: mean 11, sample sd 1; the 95% interval is 11 -+ t(2) 1 / sqrt(3)
+    # with t(2) = 4.303 (Student's t, two trials' freedom): 11 -+ 2.48 = [8.5, 13.5]
     assert "| all_open | 11.0 [8.5, 13.5] | 16.0 [13.5, 18.5] |" in text
     assert "## Sampling density (the paper's Figure 2)" in text and "rho = 0.5" in text
 
@@ -96,7 +98,9 @@ def test_the_noise_sweep_shows_the_limit_and_how_close_each_controller_comes(tmp
     def condition(index, kind, noise, max_imbalance):
         trials = [trial(k, max_imbalance) for k in range(2)]
         for t in trials:
-            t.controller, t.fault = kind, "leak TLA"    # a TLA leak: the limit is 5.0 (test_limit)
+            # a TLA leak: the limit is 5.0 (derived in test_limit's
+            # test_the_limit_of_a_left_auxiliary_leak_is_5_by_hand)
+            t.controller, t.fault = kind, "leak TLA"
         return Condition(f"{index:02d}_{kind}", kind, noise, "sensor", 1.0, "", "d", trials,
                          planned=2)
     conditions = [condition(0, "mpc", 0.0, 5.0), condition(1, "mpc", 0.1, 10.0)]

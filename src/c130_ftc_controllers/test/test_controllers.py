@@ -41,11 +41,22 @@ def test_same_seed_same_trial(kind):
         [d.model_evaluations for d in again.decisions]
 
 
-def test_every_trial_ends():
+def test_every_trial_applies_each_decision_through_the_model_up_to_its_first_end():
+    """Engine demand ends any trial within about 30 steps whatever the valves do; what the
+    harness must get right is that each step applies the valves its decision chose, through
+    the model, and that it stops at the first terminal state, not before or after."""
     for kind in registry.BUILT_IN:
         for fault in range(7):
-            run = closed_loop(kind, fault)
-            assert model.is_terminal(run.true_levels[-1]), (kind, fault)
+            run, scenario = closed_loop(kind, fault), model.paper_scenario(fault)
+            steps = len(run.true_levels) - 1
+            assert len(run.decisions) == len(run.valves) == steps > 0, (kind, fault)
+            np.testing.assert_array_equal(
+                run.valves, model.ACTIONS[[d.action for d in run.decisions]])
+            for k in range(steps):
+                np.testing.assert_array_equal(run.true_levels[k + 1], model.step(
+                    run.true_levels[k], run.valves[k], scenario.effects(k)))
+            ended = [bool(model.is_terminal(levels)) for levels in run.true_levels]
+            assert ended == [False] * steps + [True], (kind, fault)
 
 
 def test_online_rl_opens_every_valve_at_every_step_of_leak_trials_without_noise():

@@ -20,15 +20,18 @@ def test_on_a_noiseless_plant_the_estimate_is_the_true_level(fault):
     np.testing.assert_allclose(result.shown_levels, result.true_levels, atol=1e-9)
 
 
-def test_with_sensor_noise_its_error_is_a_tenth_of_the_measurements():
+def test_with_sensor_noise_its_error_is_under_a_250th_of_the_measurements():
     raw, estimated = [], []
     for seed in range(10):
         result = run(seed % 7, NoiseSpec(0.1), EstimatorConfig(sensor_noise_sigma=0.1), seed)
         truth = result.true_levels
         raw.append(np.abs(result.measured_levels - truth).mean())
         estimated.append(np.abs(result.shown_levels - truth).mean())
-    # measured here: raw about 3.9, estimated about 0.01 (a correct, timely diagnosis)
-    assert np.mean(estimated) < np.mean(raw) / 10
+    # Measured here: raw 3.65, estimated 0.0105, a ratio of 348 (a correct, timely
+    # diagnosis; trial by trial 144 to 594). The trials are seeded, so the ratio is the
+    # same on every run: 250 leaves room for a change of the model's rounding, not for an
+    # estimator 1.4 times worse.
+    assert np.mean(estimated) < np.mean(raw) / 250, (np.mean(raw), np.mean(estimated))
 
 
 def test_a_late_diagnosis_resets_the_belief_in_the_leaking_tank():

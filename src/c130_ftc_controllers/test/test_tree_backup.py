@@ -32,15 +32,12 @@ def test_n1_greedy_update_equals_td0_by_hand():
     # From full tanks, w = 1: Q(s, a) = 4 + |a| / 2, so greedy opens all: Q0 = 7.
     # All open, no leak: s1 = [91.67, 99.17, 99.17, 99.17, 99.17, 91.67], total 580, D = 0.
     # R = 580/600 + 1/(1 + 0); max_a Q(s1, a) = 580/100 + 1 = 6.8.
-    # TD(0): G = R + 0.75 * 6.8; w <- w - 0.1 (Q0 - G) phi, with phi(s0, all open) = 1.
-    reward = 580 / 600 + 1.0
-    target = reward + 0.75 * 6.8
-    expected = 1.0 - 0.1 * (7.0 - target) * 1.0
+    # TD(0): G = R + 0.75 * 6.8 = 59/30 + 5.1 = 7.0667; w <- w - 0.1 (Q0 - G) phi, with
+    # phi(s0, all open) = 1 and Q0 - G = -1/15: every weight is 1 + 0.1 / 15 = 1.00667.
     weights = run_episodes(initial_weights(), [np.full(6, 100.0)], PredictionModel(),
                            TreeBackupConfig(alpha=0.1, gamma=0.75, depth=1, lookahead=1),
                            np.random.default_rng(0), policy=greedy_policy)
-    np.testing.assert_allclose(weights, np.full(7, expected))
-    assert expected == pytest.approx(1.0066666667)
+    np.testing.assert_allclose(weights, np.full(7, 1 + 0.1 / 15))
 
 
 def test_a_terminal_state_inside_the_lookahead_cuts_the_return():

@@ -32,7 +32,9 @@ def test_spaces_observation_reward_and_termination_by_hand():
     while not terminated:
         obs, reward, terminated, truncated, info = env.step(63)
         steps += 1
-    assert model.is_terminal(info["true_levels"]) and not truncated and 24 <= steps <= 31
+    # 27 steps: the open valves keep refilling the leaking T1 from the other tanks, so more
+    # fuel leaks and the trial ends two steps before the all-closed one (29, test_model)
+    assert model.is_terminal(info["true_levels"]) and not truncated and steps == 27
 
 
 def test_an_episode_equals_the_plants_trial_with_the_same_seed_and_actions():

@@ -22,6 +22,18 @@ def test_one_step_limit_for_a_left_outer_leak_by_hand():
     assert limit.exhaustive(model.paper_scenario(1), horizon=1) == pytest.approx((26.25, 13.125))
 
 
+def test_the_limit_of_a_left_auxiliary_leak_is_5_by_hand():
+    # After pumping P = [90, 100, 100, 100, 100, 90] TLA (arm 1) loses 100/8 = 12.5: closed
+    # valves leave m.L = -12.5. Opening V1, VRA and V3 moves 7.5 back, as for the T1 leak
+    # above (T1 +1.667 x 3, TRA -0.833 x -1, T3 -0.833 x -2): D_1 = 5.0, trapezoid 2.5. No
+    # trial's maximum is below its first step's, and the whole trial's search meets it.
+    found = limit.search(model.paper_scenario(3), beam=1, horizon=1)
+    assert (found.max_imbalance, found.total_imbalance) == pytest.approx((5.0, 2.5))
+    assert found.actions == (int(model.action_index([1, 0, 0, 1, 1, 0])),)
+    assert limit.exhaustive(model.paper_scenario(3), horizon=1) == pytest.approx((5.0, 2.5))
+    assert limit.search(model.paper_scenario(3), beam=64).max_imbalance == pytest.approx(5.0)
+
+
 @pytest.mark.parametrize("fault", [1, 2, 3])
 def test_beam_search_finds_the_exhaustive_optimum_over_three_steps(fault):
     leak = model.paper_scenario(fault)

@@ -161,12 +161,19 @@ def test_mirror_leaks_give_the_same_imbalance_series(left, right):
     np.testing.assert_allclose(runs[0]["true_levels"], runs[1]["true_levels"][:, ::-1])
 
 
+# Steps of the all-closed trial per fault: with no leak the engines draw 20 a step from
+# 600 (30 steps to the goal's 5); a leak takes 1/8 of its tank each step on top, the more
+# the fuller that tank stays: an inner or auxiliary tank's (the pumps empty the outer
+# tanks first) ends the trial sooner than an outer one's.
+OPEN_LOOP_STEPS = {0: 30, 1: 29, 2: 26, 3: 26, 4: 26, 5: 26, 6: 29}
+
+
 @pytest.mark.parametrize("fault", range(7))
 def test_open_loop_trial_per_fault(fault):
     run = run_trial(FuelPlant(scenario=model.paper_scenario(fault)), lambda measured, k: CLOSED)
     levels = run["true_levels"]
     np.testing.assert_array_equal(levels[0], FULL)
-    assert 24 <= len(levels) - 1 <= 31
+    assert len(levels) - 1 == OPEN_LOOP_STEPS[fault]
     assert model.is_terminal(levels[-1]) and not model.is_terminal(levels[-2])
     series = metrics.imbalance_series(levels)
     if fault == 0:
