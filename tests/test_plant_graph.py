@@ -9,7 +9,7 @@ from c130_bringup.processes import wait_for
 from c130_bringup.trial_client import TrialClient
 from c130_fuel_sim import contract, metrics, model
 from c130_fuel_sim.plant import FuelPlant, NoiseSpec, run_trial
-from graph_helpers import Commander, Publisher
+from graph_helpers import Collector, Commander, Publisher
 
 OPEN = np.ones(6)
 CLOSED = np.zeros(6)
@@ -18,6 +18,31 @@ CLOSED = np.zeros(6)
 def varied_policy(measured, k):
     """Valve choices that change every step and depend on the measured (noisy) levels."""
     return model.ACTIONS[(37 * k + int(measured.sum())) % 64]
+
+
+def distinct_policy(measured, k):
+    """A configuration of its own at every step (never all closed), so a step the plant
+    held on the valves of the step before shows in what it applied."""
+    return model.ACTIONS[1 + k]
+
+
+def applied_valves(client, collector, trial, steps):
+    """The valves the plant applied at each step of ``trial``, as its /fuel/valves says
+    (the message of state k + 1 carries the configuration of step k)."""
+    frame = contract.trial_frame(trial)
+    assert wait_for(lambda: sum(m.header.frame_id == frame
+                                for m in collector.messages[contract.VALVES]) == steps + 1,
+                    10.0)
+    messages = sorted((m for m in collector.messages[contract.VALVES]
+                       if m.header.frame_id == frame),
+                      key=lambda m: contract.stamp_ns(m.header.stamp))
+    return np.array([list(m.position) for m in messages[1:]])
+
+
+def replayed(fault, applied):
+    """The noiseless trial that applies ``applied`` step by step."""
+    return run_trial(FuelPlant(scenario=model.paper_scenario(fault)),
+                     lambda measured, k: applied[k])["true_levels"]
 
 
 def start_graph(launch, session, plant_params, fault, **commander):
@@ -88,17 +113,25 @@ def test_malformed_commands_are_rejected_counted_and_never_applied(launch, sessi
 
 
 def test_a_missed_deadline_holds_the_valves(launch, session):
-    alternate = lambda measured, k: OPEN if k % 2 == 0 else CLOSED  # noqa: E731
+    """Step 1 goes unanswered; on a loaded machine a late answer may miss its deadline
+    too. Whichever steps were missed, each held the valves of the step before, the count
+    says how many, and the trajectory is the one those applied valves make."""
+    collector = session.add(Collector, topics=(contract.VALVES,), durable=True)
     client, commander = start_graph(launch, session, {"command_timeout": 0.3}, fault=3,
-                                    policy=alternate, skip=(1,))
+                                    policy=distinct_policy, skip=(1,))
     trial = int(client.start_trial()["trial"])
     ended = client.wait_trial_end(trial, timeout=60.0)
+    steps = int(ended["steps"])
+    applied = applied_valves(client, collector, trial, steps)
 
-    held = lambda measured, k: OPEN if k in (0, 1) else alternate(measured, k)  # noqa: E731
-    expected = run_trial(FuelPlant(scenario=model.paper_scenario(3)), held)["true_levels"]
-    np.testing.assert_array_equal(client.trial_levels(trial), expected)
-    assert ended["missed_deadlines"] == "1"
-    assert int(client.diagnostics["missed_deadlines"]) == 1
+    held = [k for k in range(steps) if not np.array_equal(applied[k], distinct_policy(None, k))]
+    assert 1 in held
+    for k in held:
+        np.testing.assert_array_equal(applied[k], applied[k - 1] if k else CLOSED)
+    assert int(ended["missed_deadlines"]) == len(held)
+    assert wait_for(lambda: int(client.diagnostics.get("missed_deadlines", -1)) == len(held),
+                    10.0), (client.diagnostics, held)
+    np.testing.assert_array_equal(client.trial_levels(trial), replayed(3, applied))
 
 
 def test_reset_starts_a_new_trial_with_the_next_seed_and_scenario(launch, session):
@@ -122,13 +155,55 @@ def test_reset_starts_a_new_trial_with_the_next_seed_and_scenario(launch, sessio
     np.testing.assert_array_equal(client.trial_levels(1)[0], model.initial_levels())
 
 
+STALE = model.ACTIONS[63]  # all open: never one of distinct_policy's configurations
+
+
+class StaleAfterFive(Commander):
+    """Answers as a Commander does; right after its answer to measurement 5 it answers
+    measurement 4 again, with STALE: older than its last command, which realtime refuses."""
+
+    def _on_levels(self, msg):
+        super()._on_levels(msg)
+        if len(self.seen) == 6:
+            self.pub.publish(contract.valves_msg(contract.time_of(self.seen[4][0]), STALE,
+                                                 "test_commander"))
+
+
 def test_realtime_mode_steps_on_its_own_with_the_latest_command(launch, session):
-    client, _ = start_graph(launch, session, {"mode": "realtime", "rate": 40.0}, fault=6)
+    """A tick applies the newest accepted command, or holds the one before while none has
+    come (a late answer, the unanswered step 3); a command older than the last accepted
+    is refused. Which command each tick finds depends on the timing; what it applied is
+    on /fuel/valves, and every assertion is about that."""
+    collector = session.add(Collector, topics=(contract.VALVES,), durable=True)
+    launch("c130_fuel_sim", "plant", {"autostart": False, "mode": "realtime", "rate": 10.0})
+    launch("c130_fuel_sim", "fault_injector", {"fault": 6})
+    commander = session.add(StaleAfterFive, policy=distinct_policy, skip=(3,))
+    client = session.add(TrialClient)
+    client.wait_ready()
+    assert wait_for(lambda: commander.sub.get_publisher_count()
+                    and commander.pub.get_subscription_count(), 10.0)
     trial = int(client.start_trial()["trial"])
     ended = client.wait_trial_end(trial, timeout=30.0)
-    expected = run_trial(FuelPlant(scenario=model.paper_scenario(6)), lambda m, k: CLOSED)["true_levels"]
-    np.testing.assert_array_equal(client.trial_levels(trial), expected)
-    assert ended["mode"] == "realtime"
+    assert (ended["mode"], ended["outcome"]) == ("realtime", "completed")
+    steps = int(ended["steps"])
+    applied = applied_valves(client, collector, trial, steps)
+
+    # each step's valves: closed until a command came, then the newest command answering
+    # a step no later than this one, never going back to an older one
+    answered = []
+    for k in range(steps):
+        found = [j for j in range(k + 1) if j != 3
+                 and np.array_equal(applied[k], distinct_policy(None, j))]
+        assert found or np.array_equal(applied[k], CLOSED), (k, applied[k])
+        if found:
+            assert not answered or found[0] >= answered[-1], (k, found, answered)
+            answered.append(found[0])
+    assert answered, "no command was ever applied"
+    assert not any(np.array_equal(valves, STALE) for valves in applied)
+    assert int(ended["rejected_commands"]) == 1
+    assert wait_for(lambda: rejected(client, "stale_stamp") == 1, 10.0), client.diagnostics
+    np.testing.assert_array_equal(client.trial_levels(trial), replayed(6, applied))
+    assert steps == len(client.trial_levels(trial)) - 1
 
 
 @pytest.mark.parametrize("executable, args, names", [
