@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
 
 from c130_bringup.processes import wait_for
 from c130_bringup.trial_client import TrialClient
@@ -104,11 +105,26 @@ def test_in_realtime_a_slow_controller_answers_the_newest_measurement(launch, se
 
 
 def test_a_controller_started_before_the_plant_picks_up(launch, session):
-    launch("c130_ftc_controllers", "online_rl")
+    """The controller is up (its command publisher and reset service are in the graph)
+    while no plant is; the plant comes after it, and its trials are the controller's
+    decisions, to the bit, from the first step on."""
+    probe = session.add(Node, node_name="probe")
+    controller = launch("c130_ftc_controllers", "online_rl")
+    reset = probe.create_client(Trigger, "/online_rl/reset")
+    assert reset.wait_for_service(timeout_sec=20.0), "the controller did not come up"
+    assert wait_for(lambda: any(info.node_name == "online_rl" for info in
+                                probe.get_publishers_info_by_topic(contract.VALVE_CMD)), 20.0)
+    assert not probe.get_publishers_info_by_topic(contract.LEVELS), "a plant came first"
     client = start_plant(launch, session)
-    trial = int(client.start_trial()["trial"])
-    ended = client.wait_trial_end(trial, timeout=60.0)
-    assert (ended["outcome"], ended["missed_deadlines"]) == ("completed", "0")
+    # its command writer has matched the plant's reader: no first command is lost
+    assert wait_for(lambda: client.controller_readers(controller.proc.pid)[0] >= 1, 20.0)
+    for fault in ALL_FAULTS[:2]:
+        trial = int(client.start_trial()["trial"])
+        ended = client.wait_trial_end(trial, timeout=60.0)
+        assert (ended["outcome"], ended["fault"], ended["missed_deadlines"]) == \
+            ("completed", str(fault), "0"), ended
+        np.testing.assert_array_equal(client.trial_levels(trial),
+                                      in_process("online_rl", fault, int(ended["seed"])))
 
 
 def test_a_controller_restarted_mid_trial_picks_up_where_the_plant_is(launch, session):
