@@ -30,15 +30,16 @@ spec.loader.exec_module(fixtures)
 globals().update({{name: value for name, value in vars(fixtures).items()
                   if not name.startswith("__")}})
 '''
-INNER_TEST = f'''
+INNER_TEST = '''
 import os
 from c130_bringup import processes
 
 
 def test_a_plant_and_a_campaign(launch, tmp_path):
-    launch("c130_fuel_sim", "plant", {{"autostart": False}})
-    processes.run(["ros2", "run", "c130_bringup", "campaign", "--config", {str(SMOKE)!r},
-                   "--out", str(tmp_path / "out")], float(os.environ["INNER_TIMEOUT"]))
+    launch("c130_fuel_sim", "plant", {"autostart": False})
+    processes.run(["ros2", "run", "c130_bringup", "campaign", "--config",
+                   os.environ["INNER_CONFIG"], "--out", str(tmp_path / "out")],
+                  float(os.environ["INNER_TIMEOUT"]))
 '''
 
 
@@ -67,8 +68,9 @@ def inner(tmp_path):
     marker = f"C130_CLEANUP_{uuid.uuid4().hex}"
     started = []
 
-    def start(timeout: float):
+    def start(timeout: float, config=SMOKE):
         env = {**os.environ, marker: "1", "INNER_TIMEOUT": str(timeout),
+               "INNER_CONFIG": str(config),
                "PYTHONPATH": f"{TESTS}:{os.environ.get('PYTHONPATH', '')}"}
         proc = subprocess.Popen(
             [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider",
@@ -87,8 +89,19 @@ def campaign_running(base: Path) -> bool:
     return any(base.glob("*/out/*/bag/*.mcap"))
 
 
-def test_a_command_timeout_stops_the_campaigns_nodes(inner):
-    proc, marker, base = inner(timeout=8.0)
+def campaign_nodes(marker: str, base: Path) -> list[str]:
+    """The nodes of the campaign's graph (started with params files under its --out)."""
+    return [line for line in nodes_of(marker) if f"{base}" in line and "/params/" in line]
+
+
+def test_a_command_timeout_stops_the_campaigns_nodes(inner, tmp_path):
+    # 2,000 trials cannot finish in 20 s: the timeout comes while the graph runs, and 20 s
+    # leave a loaded machine time to bring it up first
+    config = tmp_path / "endless.yaml"
+    config.write_text("trials: 2000\nfaults: [1]\nconditions:\n  - {controller: all_open}\n")
+    proc, marker, base = inner(timeout=20.0, config=config)
+    assert wait_for(lambda: campaign_nodes(marker, base) or proc.poll() is not None, 120.0)
+    assert campaign_nodes(marker, base), "nothing to clean up: the test proves nothing"
     out, _ = proc.communicate(timeout=180)
     assert proc.returncode == 1 and "TimeoutExpired" in out, out
     assert wait_for(lambda: not nodes_of(marker), 30.0), nodes_of(marker)
