@@ -7,6 +7,7 @@ import time
 import numpy as np
 import pytest
 import yaml
+from rclpy.duration import Duration
 from rclpy.parameter import Parameter
 from rosbags.rosbag2 import Reader
 from sensor_msgs.msg import JointState
@@ -16,7 +17,7 @@ from c130_bringup.processes import wait_for
 from c130_bringup.recorder_node import PARAMETERS as RECORDER_PARAMETERS, RecorderNode
 from c130_bringup.trial_client import TrialClient, TrialError
 from c130_fuel_sim import contract, model
-from graph_helpers import Collector, Publisher
+from graph_helpers import Collector, Commander, Publisher
 
 
 def record_trials(launch, session, bag, trials):
@@ -62,19 +63,66 @@ def test_sigint_and_sigterm_finish_the_bag(launch, session, tmp_path, sig):
         recorder.output()
 
 
-def test_after_sigkill_the_bag_reads_up_to_the_last_finished_trial(launch, session, tmp_path):
+class StopsInTrial2(Commander):
+    """Answers every measurement all open, except from step 3 of trial 2 on: that trial
+    stays in flight (the plant waits for an answer that never comes)."""
+
+    def __init__(self, **kwargs):
+        super().__init__(lambda measured, k: model.ACTIONS[63], **kwargs)
+        self.answered_in_2 = 0
+
+    def _on_levels(self, msg):
+        if msg.header.frame_id == contract.trial_frame(2):
+            if self.answered_in_2 >= 3:
+                return
+            self.answered_in_2 += 1
+        super()._on_levels(msg)
+
+
+@pytest.mark.parametrize("chunk_size", [256 * 1024, 1024])
+def test_after_sigkill_the_bag_reads_up_to_the_last_finished_trial(launch, session, tmp_path,
+                                                                   chunk_size):
+    """Killed while trial 2 is in flight: the recorder has acknowledged commands of it
+    (and has its start and first states), none of it finished. With the default chunk
+    size only trial ends write the file, so nothing of trial 2 is in it; with 1 KiB chunks
+    part of it is. Either way trials 0 and 1 read whole, and trial 2 as unfinished."""
     bag = tmp_path / "bag"
-    recorder, client, _ = record_trials(launch, session, bag, 3)
-    steps = sum(len(client.trial_levels(t)) for t in range(3))
-    # the recorder rewrites metadata.yaml each time a finished trial is flushed
-    assert wait_for(lambda: recorded_count(bag, contract.TRUE_LEVELS) == steps, 20.0)
+    recorder = launch("c130_bringup", "recorder", {"bag": str(bag), "chunk_size": chunk_size})
+    launch("c130_fuel_sim", "plant", {"autostart": False, "command_timeout": 60.0})
+    launch("c130_fuel_sim", "fault_injector", {"draw": "sequential", "faults": [1, 2, 3]})
+    commander = session.add(StopsInTrial2)
+    client = session.add(TrialClient)
+    client.wait_ready()
+    assert wait_for(lambda: all(any(i.node_name == "recorder" for i in
+                                    client.get_subscriptions_info_by_topic(t))
+                                for t in contract.TOPICS), 20.0)
+    assert wait_for(lambda: client.recorder_matches(contract.VALVE_CMD) > 0
+                    and client.command_publishers() > 0, 20.0)
+    for _ in range(2):
+        client.wait_trial_end(int(client.start_trial()["trial"]), 60.0)
+    last_end = int(client.event(contract.TRIAL_ENDED, 1)["stamp_ns"])
+    client.start_trial()
+    assert wait_for(lambda: commander.answered_in_2 == 3 and len(client.trial_levels(2)) == 4,
+                    20.0)
+    assert wait_for(lambda: client.recorder_flushed_ns() == last_end, 20.0)
+    assert commander.pub.wait_for_all_acked(Duration(seconds=20)), "in flight, not yet sent"
+    if chunk_size == 1024:  # a chunk of trial 2 is written before the kill
+        assert wait_for(lambda: len(recorded_trials(Bag(bag))) == 3, 20.0)
     recorder.proc.send_signal(signal.SIGKILL)
     recorder.proc.wait()
+
     read = Bag(bag)
-    levels = list(read.messages([contract.TRUE_LEVELS]))
+    trials = recorded_trials(read)
     assert not read.complete
-    assert ended_trials(bag) == [0, 1, 2]
-    assert len(levels) == steps
+    assert [t.number for t in trials if t.ended] == [0, 1]
+    for trial in trials[:2]:
+        np.testing.assert_array_equal(trial.true_levels, client.trial_levels(trial.number))
+    unfinished = trials[2:]
+    assert all(t.ended is None for t in unfinished)
+    for trial in unfinished:  # what of it made a chunk: its first states, in order
+        np.testing.assert_array_equal(trial.true_levels,
+                                      client.trial_levels(2)[:len(trial.true_levels)])
+    assert len(unfinished) == (chunk_size == 1024)
 
 
 def test_a_new_recorder_refuses_a_directory_holding_a_bag(launch, tmp_path):
