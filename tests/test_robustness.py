@@ -2,10 +2,12 @@
 runs). The soak runs from bench/soak.py; the results are tabulated in docs/robustness.md."""
 from __future__ import annotations
 
+import fcntl
 import math
 import os
 import signal
 import subprocess
+from contextlib import contextmanager
 
 import numpy as np
 import pytest
@@ -14,15 +16,15 @@ from rclpy.parameter import Parameter
 from rosbags.rosbag2 import Reader
 from sensor_msgs.msg import JointState
 
-from c130_bringup import processes, recorder_node
-from c130_bringup.processes import wait_for
-from c130_bringup.trial_client import TrialClient
+from c130_bringup import domains, recorder_node
+from c130_bringup.processes import NodeProcess, ros_args, wait_for
+from c130_bringup.trial_client import TrialClient, ros_session
 from c130_fuel_sim import contract, fault_injector_node, model, plant_node
 from c130_fuel_sim.parameters import ParameterError
 from c130_fuel_sim.plant import FuelPlant, run_trial
 from c130_ftc_controllers import registry
 from c130_ftc_controllers.controller_node import ControllerNode
-from graph_helpers import processes_mentioning
+from graph_helpers import Commander, processes_mentioning
 
 
 def policy(measured, k):
@@ -36,6 +38,8 @@ class Fuzzer(Node):
         super().__init__("fuzzer", **kwargs)
         self.rng, self.burst = np.random.default_rng(seed), burst
         self.bad = 0
+        self.well_formed = 0  # drawn bad, came out valid by chance: not sent
+        self.answered = 0     # measurements answered, over the trials
         self.steps = 0
         self.pub = self.create_publisher(JointState, contract.VALVE_CMD, contract.STREAM_QOS)
         self.sub = self.create_subscription(JointState, contract.LEVELS, self.on_levels,
@@ -72,11 +76,13 @@ class Fuzzer(Node):
             if list(bad.name) == list(model.VALVES) and len(bad.position) == 6 and \
                     all(v in (0.0, 1.0) for v in bad.position) and \
                     contract.stamp_ns(bad.header.stamp) == stamp_ns:
-                continue  # a well-formed answer by chance (a stale stamp clipped to now)
+                self.well_formed += 1  # by chance (a stale stamp clipped to now)
+                continue
             self.pub.publish(bad)
             self.bad += 1
         self.pub.publish(contract.valves_msg(msg.header.stamp, policy(None, self.steps)))
         self.steps += 1
+        self.answered += 1
 
 
 def test_command_fuzzing_never_moves_the_plant_off_the_valid_trajectory(launch, session):
@@ -86,6 +92,7 @@ def test_command_fuzzing_never_moves_the_plant_off_the_valid_trajectory(launch, 
     client = session.add(TrialClient)
     client.wait_ready()
     assert wait_for(lambda: fuzzer.pub.get_subscription_count() > 0, 20.0)
+    steps = 0
     for trial, fault in enumerate((1, 3, 5)):
         fuzzer.steps = 0
         started = client.start_trial()
@@ -95,7 +102,12 @@ def test_command_fuzzing_never_moves_the_plant_off_the_valid_trajectory(launch, 
                              policy)["true_levels"]
         np.testing.assert_array_equal(client.trial_levels(trial), expected)
         assert (ended["outcome"], ended["missed_deadlines"]) == ("completed", "0")
-    assert fuzzer.bad > 3000
+        steps += int(ended["steps"])
+    # 40 bad commands drawn before each answer: every one sent but those that came out
+    # well-formed, which only a stale stamp clipped to 0 can (the first step of trial 0,
+    # stamped 0: a sixth of its 40 draws, expected ~7)
+    assert fuzzer.answered == steps
+    assert fuzzer.bad + fuzzer.well_formed == 40 * steps and fuzzer.well_formed < 40
     assert wait_for(lambda: int(client.diagnostics.get("rejected_total", 0)) == fuzzer.bad,
                     30.0), (client.diagnostics.get("rejected_total"), fuzzer.bad)
 
@@ -206,32 +218,74 @@ def _measurements(bag):
 
 
 # --- isolation --------------------------------------------------------------------------
-def test_a_campaign_never_crosses_a_users_nodes_on_the_default_domain(launch, session,
-                                                                       tmp_path):
-    """The user's graph (here: the test's domain stands for theirs) keeps its own trials
-    while a campaign runs beside it."""
-    launch("c130_fuel_sim", "plant", {"autostart": False})
-    launch("c130_fuel_sim", "fault_injector", {"fault": 4})
-    users = session.add(TrialClient)
-    users.wait_ready()
-    config = tmp_path / "beside.yaml"
-    config.write_text("trials: 2\nfaults: [1]\nfault_draw: sequential\n"
-                      "conditions:\n  - {controller: all_open}\n")
-    campaign = processes.run(["ros2", "run", "c130_bringup", "campaign", "--config",
-                              str(config), "--out", str(tmp_path / "out")], 300)
-    assert campaign.returncode == 0, campaign.stderr
-    assert users.events == [] and users.true_levels == {}, "the campaign's graph leaked in"
-    ended = users.wait_trial_end(int(users.start_trial()["trial"]), 60.0)
-    assert (ended["trial"], ended["fault"]) == ("0", "4")
+#: The domain a user's shell has: what ros2_ws/setup.bash sets unless one was set (ROS's
+#: own default is 0). Our tests and campaigns claim domains of their own (domains.POOL).
+USERS_DOMAIN = int(os.environ.get("ROS_DOMAIN_ID", "0"))
+
+
+@contextmanager
+def users_domain_held(timeout: float = 600.0):
+    """The user's domain, for this test alone on the machine (a parallel run of it waits):
+    the domain locks' file for an id outside the pool, which only this test takes."""
+    os.makedirs(domains.LOCK_DIR, exist_ok=True)
+    with open(os.path.join(domains.LOCK_DIR, f"users-{USERS_DOMAIN}"), "w") as handle:
+        assert wait_for(lambda: _try_lock(handle), timeout, interval=0.5)
+        yield USERS_DOMAIN
+
+
+def _try_lock(handle) -> bool:
+    try:
+        fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        return True
+    except BlockingIOError:
+        return False
+
+
+def test_a_campaign_never_crosses_a_users_nodes_on_the_default_domain(tmp_path, commands):
+    """A user's graph on the domain their shell gives them runs a trial while a campaign,
+    started from the same shell, runs beside it: neither sees the other's trials."""
+    assert USERS_DOMAIN not in domains.POOL
+    with users_domain_held() as domain, ros_session(domain) as users_session:
+        env = {"ROS_DOMAIN_ID": str(domain), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
+        users_nodes = [NodeProcess(package, executable, ros_args(params), env=env,
+                                   log_path=str(tmp_path / f"{executable}.log")).start()
+                       for package, executable, params in (
+                           ("c130_fuel_sim", "plant", {"autostart": False}),
+                           ("c130_fuel_sim", "fault_injector", {"fault": 4}))]
+        try:
+            users_session.add(Commander, policy=lambda measured, k: model.ACTIONS[0])
+            users = users_session.add(TrialClient)
+            users.wait_ready()
+            assert wait_for(lambda: users.command_publishers() > 0, 20.0)
+            config = tmp_path / "beside.yaml"
+            config.write_text("trials: 10\nfaults: [1]\nfault_draw: sequential\n"
+                              "conditions:\n  - {controller: mpc}\n")
+            campaign = commands(["ros2", "run", "c130_bringup", "campaign", "--config",
+                                 str(config), "--out", str(tmp_path / "out")])
+            # the user's trial while the campaign's graph is up (its recorder writes)
+            assert wait_for(lambda: any((tmp_path / "out").glob("*/bag/*.mcap"))
+                            or campaign.poll() is not None, 120.0)
+            ended = users.wait_trial_end(int(users.start_trial()["trial"]), 60.0)
+            _, err = campaign.communicate(timeout=300)
+            assert campaign.returncode == 0, err
+        finally:
+            for node in users_nodes:
+                node.stop()
+    assert (ended["trial"], ended["fault"], ended["outcome"]) == ("0", "4", "completed")
+    assert {(e["run"], e["fault"]) for e in users.events} == {("", "4")}, \
+        "the campaign's graph leaked in"
+    np.testing.assert_array_equal(users.trial_levels(0), run_trial(
+        FuelPlant(scenario=model.paper_scenario(4)), lambda measured, k: model.ACTIONS[0])
+        ["true_levels"])
     from c130_bringup.bag_reader import Bag
     (bag,) = (tmp_path / "out").glob("*/bag")
-    faults = {contract.find_status(m.message, contract.TRIAL_STATUS)["fault"]
-              for m in Bag(bag).messages([contract.TRIAL_EVENTS])}
-    assert faults == {"1"}
+    faults = [contract.find_status(m.message, contract.TRIAL_STATUS)["fault"]
+              for m in Bag(bag).messages([contract.TRIAL_EVENTS])]
+    assert faults == ["1"] * 20  # ten trials, each started and ended: none of the user's
 
 
 def test_killing_the_recorder_keeps_its_bag_and_marks_what_is_missing(tmp_path):
-    from c130_bringup.bag_reader import Bag
+    from c130_bringup.bag_reader import Bag, recorded_trials
     from c130_bringup.domains import claimed_domain_id
     from c130_bringup.experiment import Condition
     from c130_bringup.graph import Graph
@@ -239,18 +293,25 @@ def test_killing_the_recorder_keeps_its_bag_and_marks_what_is_missing(tmp_path):
             Graph(Condition(0, "all_open", trials=3), tmp_path, domain_id, seed=0,
                   faults=[1], fault_draw="sequential") as graph:
         recorded = [graph.run_trial() for _ in range(2)]
-        # the recorder rewrites metadata.yaml once a finished trial is flushed
-        assert wait_for(lambda: "message_count: 0" not in (graph.bag / "metadata.yaml")
-                        .read_text() and _ended(graph.bag) == 2, 20.0)
-        graph.nodes["recorder"].proc.send_signal(signal.SIGKILL)
-        graph.nodes["recorder"].proc.wait()
+        # killed in the middle of the third trial: at its first command
+        recorder = graph.nodes["recorder"].proc
+        killed = []
+
+        def kill_at_first_command(msg):  # (the history of trials 0 and 1 comes too)
+            if not killed and contract.stamp_ns(msg.header.stamp) > graph.last_end_ns:
+                killed.append(recorder.send_signal(signal.SIGKILL))
+        killer = graph.session.add(Node, node_name="killer").create_subscription(
+            JointState, contract.VALVE_CMD, kill_at_first_command, contract.COMPLETE_QOS)
+        assert wait_for(lambda: killer.get_publisher_count() > 0, 20.0)
+        assert wait_for(lambda: graph.client.recorder_flushed_ns() == graph.last_end_ns, 20.0)
         unrecorded = graph.run_trial()
+        recorder.wait()
+    assert killed
     assert [r.outcome for r in recorded] == ["completed", "completed"]
     assert (unrecorded.outcome, unrecorded.reason) == ("failed", "recorder died")
     assert graph.died == {"recorder": -signal.SIGKILL}
-    assert _ended(graph.bag) == 2 and not Bag(graph.bag).complete
-
-
-def _ended(bag):
-    from c130_bringup.bag_reader import Bag, recorded_trials
-    return sum(trial.ended is not None for trial in recorded_trials(Bag(bag)))
+    trials = recorded_trials(Bag(graph.bag))
+    assert not Bag(graph.bag).complete
+    assert [t.number for t in trials if t.ended] == [0, 1]
+    assert [len(t.true_levels) for t in trials[:2]] == [r.steps + 1 for r in recorded]
+    assert all(t.ended is None for t in trials[2:])  # the third, if any of it is there
