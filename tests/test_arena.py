@@ -44,6 +44,26 @@ def condition_records(out):
     return {p.parent.name: json.loads(p.read_text()) for p in out.glob("*/condition.json")}
 
 
+def assert_trials_equal_in_process(out, config, condition, trials):
+    """Each of the condition's trials, as the campaign recorded it and as its bag holds
+    it, is the in-process trial whole: every step's true levels, the step count, every
+    metric, completed with no missed deadline."""
+    from c130_bringup.bag_reader import Bag, recorded_trials
+    from c130_fuel_sim import metrics
+    record = condition_records(out)[condition.name]
+    bag = recorded_trials(Bag(out / condition.name / "bag"))
+    assert len(record["trials"]) == len(bag) == trials
+    for trial, recorded in zip(record["trials"], bag):
+        expected = simulate_trial(condition, trial["fault"], trial["seed"], config.seed)
+        found = metrics.trial_metrics(expected.true_levels)
+        np.testing.assert_array_equal(recorded.true_levels, expected.true_levels)
+        assert {name: trial[name] for name in contract.END_METRICS} == \
+            {name: found[name] for name in contract.END_METRICS}
+        assert (trial["steps"], trial["outcome"], trial["missed_deadlines"]) == \
+            (len(expected.true_levels) - 1, "completed", 0)
+    return record
+
+
 # --- 1. any node that speaks the topic contract -----------------------------------------
 def test_a_tutorial_style_node_closes_the_loop_with_no_missed_deadline(launch, session):
     launch("c130_fuel_sim", "plant", {"autostart": False, "command_timeout": 10.0})
@@ -77,7 +97,8 @@ def test_a_campaign_runs_a_users_node_and_its_trials_equal_the_built_in_all_open
     by_trial = {(r["condition"], r["trial"]): r for r in rows}
     for trial in map(str, range(3)):
         ours, users = by_trial[(built_in, trial)], by_trial[(theirs, trial)]
-        for field in ("fault", "seed", "steps", "max_imbalance", "total_imbalance"):
+        for field in ("fault", "seed", "steps", "max_imbalance", "total_imbalance",
+                      "stranded_fuel", "outcome", "missed_deadlines"):
             assert ours[field] == users[field], (trial, field)
         assert users["excluded"] == "" and users["missed_deadlines"] == "0"
     summary = {r["condition"]: r for r in csv.DictReader(open(out / "summary.csv"))}
@@ -124,14 +145,8 @@ def test_a_plugin_is_known_by_name_and_its_campaign_trials_equal_in_process(exam
     assert result.returncode == 0, result.stdout + result.stderr
     config = load_campaign(config)
     (condition,) = config.conditions
-    record = condition_records(out)[condition.name]
+    record = assert_trials_equal_in_process(out, config, condition, trials=3)
     assert record["identity"]["nodes"]["mirror_pairs"]["threshold"] == 2.0
-    for trial in record["trials"]:
-        expected = simulate_trial(condition, trial["fault"], trial["seed"], config.seed)
-        from c130_fuel_sim import metrics
-        assert metrics.trial_metrics(expected.true_levels)["max_imbalance"] == \
-            trial["max_imbalance"]
-        assert trial["outcome"] == "completed" and trial["missed_deadlines"] == 0
 
 
 def test_an_unknown_controller_lists_the_plugins_too(example_plugins, tmp_path):
@@ -182,12 +197,7 @@ def test_train_in_gymnasium_run_in_the_graph_evaluate_from_the_bags(example_plug
     assert result.returncode == 0, result.stdout + result.stderr
     config = load_campaign(config)
     (condition,) = config.conditions
-    record = condition_records(out)[condition.name]
-    for trial in record["trials"]:
-        expected = simulate_trial(condition, trial["fault"], trial["seed"], config.seed)
-        from c130_fuel_sim import metrics
-        assert metrics.trial_metrics(expected.true_levels)["total_imbalance"] == \
-            trial["total_imbalance"]
+    assert_trials_equal_in_process(out, config, condition, trials=2)
     evaluated = processes.run(["ros2", "run", "c130_bringup", "evaluate", str(out)], 120)
     assert evaluated.returncode == 0, evaluated.stderr
     assert "learned_policy" in (out / "report.md").read_text()
