@@ -3,6 +3,8 @@ conditions' directories back under --out, resumable as ever."""
 import csv
 import json
 
+import numpy as np
+
 from c130_bringup import processes
 from c130_bringup.bag_reader import Bag, recorded_trials
 from c130_bringup.experiment import load_campaign
@@ -28,7 +30,10 @@ def test_in_process_conditions_on_ray_jobs_equal_a_local_run_and_resume(tmp_path
     assert result.returncode == 0, result.stderr
     local = campaign(SMOKE, tmp_path / "local", transport="in-process")
     assert local.returncode == 0, local.stderr
-    assert trials_csv(tmp_path / "ray") == trials_csv(tmp_path / "local")
+    ray_trials, local_trials = trials_csv(tmp_path / "ray"), trials_csv(tmp_path / "local")
+    planned = load_campaign(SMOKE)
+    assert len(ray_trials) == sum(c.trials for c in planned.conditions)
+    assert ray_trials == local_trials
     again = ray_campaign(SMOKE, tmp_path / "ray", "in-process")
     assert again.returncode == 0, again.stderr
     for condition in load_campaign(SMOKE).conditions:
@@ -53,10 +58,12 @@ def test_a_ray_jobs_dds_graph_serves_its_conditions_and_sends_back_their_logs(tm
         # one graph for the job: one plant for the three conditions
         assert (directory / "logs" / "plant.log").exists()
         assert not (directory / "logs" / "plant-1.log").exists()
-        for trial in recorded_trials(Bag(tmp_path / "out" / condition.name / "bag")):
-            expected = simulate_trial(condition, int(trial.ended["fault"]),
-                                      int(trial.ended["seed"]), loaded.seed)
-            assert (trial.true_levels == expected.true_levels).all()
+        recorded = recorded_trials(Bag(tmp_path / "out" / condition.name / "bag"))
+        assert [t.number for t in recorded if t.ended] == [0, 1]  # both trials, whole
+        for trial in recorded:
+            expected = simulate_trial(condition, trial.scenario, int(trial.ended["seed"]),
+                                      loaded.seed)
+            np.testing.assert_array_equal(trial.true_levels, expected.true_levels)
     assert len(domains) == 1
 
 
