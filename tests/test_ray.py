@@ -58,8 +58,11 @@ def test_a_ray_jobs_dds_graph_serves_its_conditions_and_sends_back_their_logs(tm
         # one graph for the job: one plant for the three conditions
         assert (directory / "logs" / "plant.log").exists()
         assert not (directory / "logs" / "plant-1.log").exists()
-        recorded = recorded_trials(Bag(tmp_path / "out" / condition.name / "bag"))
-        assert [t.number for t in recorded if t.ended] == [0, 1]  # both trials, whole
+        bag = Bag(tmp_path / "out" / condition.name / "bag")
+        recorded = recorded_trials(bag)
+        assert [t.number for t in recorded if t.ended] == [0, 1], (  # both trials, whole
+            condition.name, bag.complete, [(t.number, t.ended is not None,
+                                            len(t.true_levels)) for t in recorded])
         for trial in recorded:
             expected = simulate_trial(condition, trial.scenario, int(trial.ended["seed"]),
                                       loaded.seed)
