@@ -294,9 +294,9 @@ def test_bag_play_publishes_what_replay_publishes(launch, session, tmp_path):
                                                   *flags]):
         before = len(heard)
         player = launch.command(argv)
-        assert wait_for(lambda: player.poll() is not None, 60.0) and player.poll() == 0, \
+        assert wait_for(lambda p=player: p.poll() is not None, 60.0) and player.poll() == 0, \
             player.output()
-        assert wait_for(lambda: len(heard) >= before + 6, 10.0)
+        assert wait_for(lambda n=before: len(heard) >= n + 6, 10.0)
         runs.append([(contract.stamp_ns(m.header.stamp), list(m.name), list(m.position))
                      for m in heard[before:]])
         assert "replay: 6 messages on 1 topics" in player.output()

@@ -20,7 +20,6 @@ from c130_fuel_sim.gym_env import ENV_ID  # noqa: F401  (importing it registers 
 
 from .learned_policy import N_INPUTS, act
 
-
 LEAKS = tuple(range(1, 7))
 
 

@@ -12,12 +12,11 @@ their fixed layout, the rest by the definitions stored in the bag.
 """
 from __future__ import annotations
 
+import struct
 from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Iterator
-
-import struct
 
 import numpy as np
 import zstandard

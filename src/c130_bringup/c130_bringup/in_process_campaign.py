@@ -22,12 +22,11 @@ from mcap_ros2._dynamic import serialize_dynamic
 
 from c130_fuel_sim import faults, metrics, model, protocol
 from c130_fuel_sim.scenarios import FaultDraw, diagnosed
+from c130_ftc_controllers.diagnoser import found_fields
 
 from . import bag_format
 from .bag_writer import BagWriter
 from .experiment import Campaign, Condition, identity_digest
-from c130_ftc_controllers.diagnoser import found_fields
-
 from .in_process import simulate_trial
 
 #: Values of DiagnosticStatus.level.

@@ -197,7 +197,7 @@ def applicable(diagnoses: list[tuple[int | None, faults.Scenario]],
             return scenario
         if decided <= step - 1:
             told = scenario
-    newest = max((d for d, _ in diagnoses), default=None)
+    newest = max((d for d, _ in diagnoses if d is not None), default=None)
     return told if newest is not None and newest >= step - 1 else None
 
 

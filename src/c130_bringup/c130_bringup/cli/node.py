@@ -3,13 +3,23 @@ from __future__ import annotations
 
 import sys
 
-from rclpy.action.graph import (get_action_client_names_and_types_by_node,
-                                get_action_server_names_and_types_by_node)
+from rclpy.action.graph import (
+    get_action_client_names_and_types_by_node,
+    get_action_server_names_and_types_by_node,
+)
 from rclpy.node import HIDDEN_NODE_PREFIX
 
 from . import Verb
-from .graph import (LOOKUP_TIMEOUT, absolute_node_name, add_discovery_arguments, cli_node, discover,
-                    find_node, node_names, split_node_name)
+from .graph import (
+    LOOKUP_TIMEOUT,
+    absolute_node_name,
+    add_discovery_arguments,
+    cli_node,
+    discover,
+    find_node,
+    node_names,
+    split_node_name,
+)
 
 NONUNIQUE_WARNING = ("There are {count} nodes in the graph with the exact name \"{name}\". "
                      "You are seeing information about only one of them.")

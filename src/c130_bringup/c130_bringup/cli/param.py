@@ -12,14 +12,19 @@ import re
 import sys
 
 import rclpy
-from rcl_interfaces.msg import Parameter as ParameterMsg
-from rcl_interfaces.msg import ParameterType
+from rcl_interfaces.msg import Parameter as ParameterMsg, ParameterType
 from rclpy.parameter import get_parameter_value
 from rclpy.parameter_client import AsyncParameterClient
 
 from . import Verb
-from .graph import (absolute_node_name, add_discovery_arguments, cli_node, discover,
-                    find_node, node_names)
+from .graph import (
+    absolute_node_name,
+    add_discovery_arguments,
+    cli_node,
+    discover,
+    find_node,
+    node_names,
+)
 
 #: How long a service call may take once the node's services are there.
 CALL_TIMEOUT = 10.0

@@ -9,16 +9,34 @@ import time
 import yaml
 from rclpy.duration import Duration
 from rclpy.executors import SingleThreadedExecutor
-from rclpy.qos import (QoSDurabilityPolicy, QoSPresetProfiles, QoSReliabilityPolicy,
-                       qos_profile_sensor_data)
+from rclpy.qos import (
+    QoSDurabilityPolicy,
+    QoSPresetProfiles,
+    QoSReliabilityPolicy,
+    qos_profile_sensor_data,
+)
 from rclpy.topic_or_service_is_hidden import topic_or_service_is_hidden
 
 from ..processes import wait_for
 from . import Verb
-from .graph import (LOOKUP_TIMEOUT, add_discovery_arguments, add_qos_arguments, cli_node,
-                    discover, find_topic, overrides_qos, qos_from_arguments, topic_name)
-from .messages import (DEFAULT_TRUNCATE_LENGTH, is_message, message_class, message_to_yaml,
-                       set_message_fields)
+from .graph import (
+    LOOKUP_TIMEOUT,
+    add_discovery_arguments,
+    add_qos_arguments,
+    cli_node,
+    discover,
+    find_topic,
+    overrides_qos,
+    qos_from_arguments,
+    topic_name,
+)
+from .messages import (
+    DEFAULT_TRUNCATE_LENGTH,
+    is_message,
+    message_class,
+    message_to_yaml,
+    set_message_fields,
+)
 from .rates import DEFAULT_WINDOW_SIZE, TopicHz
 
 
