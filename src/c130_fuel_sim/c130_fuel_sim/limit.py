@@ -46,6 +46,26 @@ def _rank(running_max, running_total, beam):
     return order[:beam]
 
 
+def _first_of_each(rows: np.ndarray) -> np.ndarray:
+    """The position of the first of each set of equal rows, ascending: what
+    ``np.unique(rows, axis=0, return_index=True)`` finds (numpy's sort of whole rows was
+    most of a search's time). The rows are sorted, stably, by a hash of their bits; equal
+    rows hash alike, and if two different rows meet in a run of one hash the columns are
+    sorted instead, so the answer is exact."""
+    bits = (rows + 0.0).view(np.uint64)  # + 0.0: -0.0 is 0.0, as comparisons take it
+    key = bits[:, 0].copy()
+    for column in range(1, bits.shape[1]):
+        key = key * np.uint64(0x9E3779B97F4A7C15) ^ bits[:, column]
+    order = np.argsort(key, kind="stable")
+    ranked = rows[order]
+    differ = (ranked[1:] != ranked[:-1]).any(axis=1)
+    if (differ & (key[order][1:] == key[order][:-1])).any():
+        order = np.lexsort(rows.T[::-1])
+        ranked = rows[order]
+        differ = (ranked[1:] != ranked[:-1]).any(axis=1)
+    return np.sort(order[np.concatenate(([True], differ))[:len(rows)]])
+
+
 def search(scenario, beam: int = DEFAULT_BEAM, dt: float = 1.0,
            horizon: int | None = None) -> Limit:
     """The best valve sequence the beam finds for a trial of ``scenario`` (a Scenario, a
@@ -87,10 +107,8 @@ def search(scenario, beam: int = DEFAULT_BEAM, dt: float = 1.0,
                                               & (child_total < best[1]))
         children, child_max = children[going], child_max[going]
         child_total, child_paths = child_total[going], child_paths[going]
-        order = np.lexsort((child_total, child_max))  # best first, so unique keeps it
-        _, first = np.unique(np.round(children[order], MERGE_DECIMALS), axis=0,
-                             return_index=True)
-        keep = order[np.sort(first)][:beam]
+        order = np.lexsort((child_total, child_max))  # best first, so the first is kept
+        keep = order[_first_of_each(np.round(children[order], MERGE_DECIMALS))][:beam]
         levels, running_max = children[keep], child_max[keep]
         running_total, paths = child_total[keep], child_paths[keep]
     if best is None:

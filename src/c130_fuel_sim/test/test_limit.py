@@ -58,3 +58,37 @@ def test_mirror_leaks_have_the_same_limit():
     assert left.max_imbalance == pytest.approx(right.max_imbalance)
     assert left.total_imbalance == pytest.approx(right.total_imbalance)
     assert not np.array_equal(left.actions, right.actions)
+
+
+def _colliding_rows():
+    """Two rows that differ in their last two columns and hash alike."""
+    multiplier, mask = 0x9E3779B97F4A7C15, 2**64 - 1
+    base = np.array([1.5, 2.0, 3.25, 4.0, 5.0, 6.0])
+    bits = base.view(np.uint64).astype(object)  # Python ints: the wrap is done by hand
+    key = 0
+    for value in bits[:4]:
+        key = (key * multiplier ^ int(value)) & mask if key else int(value)
+    for step in range(1, 10_000):
+        other4 = int(bits[4]) + step
+        wanted = ((key * multiplier ^ int(bits[4])) * multiplier ^ int(bits[5])) & mask
+        other5 = (wanted ^ ((key * multiplier ^ other4) * multiplier)) & mask
+        row = base.copy()
+        row[4:] = np.array([other4, other5], dtype=np.uint64).view(np.float64)
+        if np.isfinite(row).all():
+            return base, row
+    raise AssertionError("no finite colliding row found")
+
+
+@pytest.mark.parametrize("case", ["random", "signed_zero", "empty", "collision"])
+def test_first_of_each_finds_what_numpys_unique_finds(case):
+    rng = np.random.default_rng(3)
+    rows = np.round(rng.integers(0, 3, size=(500, 6)) * 0.5, 9)
+    if case == "signed_zero":
+        rows[::7, 2] = -0.0  # -0.0 and 0.0 are one state
+    elif case == "empty":
+        rows = rows[:0]
+    elif case == "collision":
+        first, other = _colliding_rows()
+        rows = np.vstack([first, other, first, rows, other])
+    _, expected = np.unique(rows, axis=0, return_index=True)
+    np.testing.assert_array_equal(limit._first_of_each(rows), np.sort(expected))
