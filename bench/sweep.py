@@ -111,19 +111,22 @@ def sweep(path: Path, out: Path, executor: str, jobs: int) -> dict:
             "evaluate_over_campaign": evaluation["wall_s"] / campaign["wall_s"]}
 
 
-def million_estimate(local: dict, jobs: int, workers: int) -> dict:
+def million_estimate(small: dict, large: dict, jobs: int, workers: int) -> dict:
     """A million trials on ``workers`` Ray workers, from this machine's figures: each
-    worker runs conditions at the local rate per job, so the campaign takes
+    worker runs conditions at the large local run's rate per job, so the campaign takes
     1e6 / (rate per job x workers) (a condition is the unit of work: the sweep needs at
     least ``workers`` conditions); the bags come back to the driver's disk, and the
-    evaluation reads them there at the local rate per job."""
-    per_job = local["trials_per_s"] / jobs
+    evaluation reads them there: its time per trial and its fixed part (the report's
+    limits and figures) from the two local runs' evaluations."""
+    per_job = large["trials_per_s"] / jobs
     campaign = 1e6 / (per_job * workers)
-    evaluation = local["evaluate_s"] / local["trials"] * 1e6
+    per_trial = (large["evaluate_s"] - small["evaluate_s"]) / (large["trials"] - small["trials"])
+    fixed = small["evaluate_s"] - per_trial * small["trials"]
     return {"workers": workers, "campaign_s": campaign,
-            "disk_gib": local["disk_kib_per_trial"] * 1e6 / 2**20,
-            "driver_write_mib_per_s": local["disk_kib_per_trial"] * 1e6 / campaign / 1024,
-            "evaluate_s": evaluation}
+            "disk_gib": large["disk_kib_per_trial"] * 1e6 / 2**20,
+            "driver_write_mib_per_s": large["disk_kib_per_trial"] * 1e6 / campaign / 1024,
+            "evaluate_fixed_s": fixed, "evaluate_ms_per_trial": per_trial * 1e3,
+            "evaluate_s": fixed + per_trial * 1e6}
 
 
 def main(argv=None):
@@ -158,13 +161,16 @@ def main(argv=None):
     print(f"target: evaluate / campaign on {figures['target']['trials']} trials = "
           f"{target:.2f} (at most 0.33 on 10,000: "
           f"{'met' if target <= 1 / 3 else 'missed'})")
-    estimate = figures["million"] = million_estimate(figures["local"], args.jobs, args.workers)
+    estimate = figures["million"] = million_estimate(figures["target"], figures["local"],
+                                                     args.jobs, args.workers)
     print(f"a million trials on {args.workers} workers: campaign about "
           f"{estimate['campaign_s'] / 60:.1f} min ({figures['local']['trials_per_s'] / args.jobs:.0f} "
           f"trials/s a worker, as a job here), {estimate['disk_gib']:.1f} GiB of bags written "
           f"to the driver at {estimate['driver_write_mib_per_s']:.1f} MiB/s, then evaluate "
-          f"about {estimate['evaluate_s'] / 60:.1f} min on 2 cores (its reading is bound by "
-          "one machine's cores; the campaign by workers while conditions outnumber them)")
+          f"about {estimate['evaluate_s'] / 60:.1f} min with --jobs {args.jobs} here "
+          f"({estimate['evaluate_ms_per_trial']:.2f} ms a trial + "
+          f"{estimate['evaluate_fixed_s']:.0f} s; its reading is bound by one machine's "
+          "cores, the campaign by workers while conditions outnumber them)")
     print(json.dumps(figures))
 
 
