@@ -300,8 +300,35 @@ def _diagnosis_table(pairs) -> list[str]:
     return lines + [""]
 
 
+def paired(first, second, metric: str = "max_imbalance") -> tuple | None:
+    """(mean, low, high, trials) of ``first - second`` in ``metric``, paired trial by trial:
+    over the trials both count that ran the same scenario with the same plant seed (a
+    campaign's trial k of every condition does: common random numbers). ``first`` and
+    ``second`` are conditions or lists of trials; None under two such pairs."""
+    first = first.counted() if isinstance(first, Condition) else first
+    second = second.counted() if isinstance(second, Condition) else second
+    theirs = {t.trial: t for t in second if t.counted}
+    matched = [(t, theirs[t.trial]) for t in first if t.counted and t.trial in theirs
+               and (theirs[t.trial].seed, theirs[t.trial].fault) == (t.seed, t.fault)]
+    if len(matched) < 2:
+        return None
+    return (*metrics.paired_difference([getattr(a, metric) for a, _ in matched],
+                                       [getattr(b, metric) for _, b in matched]), len(matched))
+
+
+def interval_words(difference) -> tuple[str, str]:
+    """("lower" / "higher" / "", the interval in words) of a difference (first - second):
+    ``paired``'s (with its count of paired trials) or an unpaired one (mean, low, high).
+    The words follow the interval, and "" says none was found (it holds 0)."""
+    mean, low, high, *n = difference
+    where = f"{n[0]} paired trials" if n else "unpaired trials"
+    text = f"difference {mean:+.1f} [{low:+.1f}, {high:+.1f}], {where}"
+    return ("lower" if high < 0 else "higher" if low > 0 else ""), text
+
+
 def _answer(sweep: dict, floor: Floor) -> list[str]:
-    """The paper's question answered from this campaign's numbers."""
+    """The paper's question answered from this campaign's numbers: every comparison in
+    words is a paired difference whose interval decides the words."""
     sigmas = sorted({x for points in sweep.values() for x in points})
     if len(sigmas) < 2:
         return []
@@ -310,35 +337,65 @@ def _answer(sweep: dict, floor: Floor) -> list[str]:
             for k, v in sweep.items() if low in v and high in v}
     if not both:
         return []
+    at_high = {k: sweep[k][high][0] for k in both}
     limit_max = np.mean([floor(c)["max_imbalance"] for v in sweep.values()
                          for x, (c, _) in v.items() if x == high])
-    best_high = min(both, key=lambda k: both[k][1])
+    ranked = sorted(both, key=lambda k: both[k][1])
+    best_high = ranked[0]
     lines = ["**The paper's question, answered here.** Which is more robust to noise, "
              "model-based or learning-based fault-tolerant control? Mean maximum imbalance "
              f"at sigma = {low:g} and {high:g} (sensor noise), and the growth between them:", ""]
     for kind, (a, b) in sorted(both.items(), key=lambda item: item[1][1]):
         lines.append(f"- {controller_label(kind)}: {a:.1f} -> {b:.1f} (x{b / a:.2f}; "
                      f"{b / limit_max:.2f} times the limit at sigma = {high:g})")
-    lines.append("")
+    lines += ["", "Each comparison below is the paired difference in maximum imbalance at "
+              f"sigma = {high:g} (the same trials: the same faults and noise draws) with its "
+              "95% interval; where the interval holds 0, no difference is found.", ""]
+    verdict = [f"At sigma = {high:g} the lowest mean here is {controller_label(best_high)}'s "
+               f"({both[best_high][1]:.1f}, the limit being {limit_max:.1f})"]
+    runner = ranked[1] if len(ranked) > 1 else None
+    against = paired(at_high[best_high], at_high[runner]) if runner else None
+    if against is not None:
+        side, text = interval_words(against)
+        verdict[-1] += (f", below the next, {controller_label(runner)} ({text})." if side
+                        else f"; against the next, {controller_label(runner)}, no difference "
+                        f"is found ({text}).")
+    else:
+        verdict[-1] += "."
     raw = {k: both[k] for k in ("mpc", "neural_rl", "online_rl") if k in both}
-    verdict = [f"At sigma = {high:g} the best here is {controller_label(best_high)} "
-               f"({both[best_high][1]:.1f}, the limit being {limit_max:.1f})."]
     if "mpc" in raw and "neural_rl" in raw:
-        learner_wins = raw["neural_rl"][1] < raw["mpc"][1]
+        learner = paired(at_high["neural_rl"], at_high["mpc"])
+        side, text = interval_words(learner) if learner else ("", "no paired trials")
+        head = (f"On raw measurements the learning controller (neural RL, "
+                f"{raw['neural_rl'][1]:.1f}) ")
         verdict.append(
-            f"On raw measurements the learning controller (neural RL, {raw['neural_rl'][1]:.1f})"
-            f" is {'more' if learner_wins else 'less'} robust than MPC ({raw['mpc'][1]:.1f}): "
-            + ("it was trained on noisy measurements and learned not to chase them, while "
-               "MPC takes each one at its word." if learner_wins else
-               "its network acts on the same noisy measurements MPC does."))
+            head + f"is more robust than MPC ({raw['mpc'][1]:.1f}; {text}): it was trained "
+            "on noisy measurements and learned not to chase them, while MPC takes each one at "
+            "its word." if side == "lower" else
+            head + f"is less robust than MPC ({raw['mpc'][1]:.1f}; {text}): its network "
+            "acts on the same noisy measurements MPC does." if side == "higher" else
+            head + f"and MPC ({raw['mpc'][1]:.1f}) cannot be told apart on this campaign's "
+            f"trials ({text}).")
     if "mpc + estimator" in both and "mpc" in both:
         a, b = both["mpc + estimator"]
+        filtered = paired(at_high["mpc + estimator"], at_high["mpc"])
+        side, text = interval_words(filtered) if filtered else ("", "no paired trials")
+        if best_high == "mpc + estimator":
+            ending = ("the most robust of all here." if against is None
+                      or interval_words(against)[0] else
+                      f"level with {controller_label(runner)} here (no difference found).")
+        else:
+            ahead = paired(at_high["mpc + estimator"], at_high[best_high])
+            ending = (f"behind {controller_label(best_high)} here ({interval_words(ahead)[1]})."
+                      if ahead is not None and interval_words(ahead)[0] else
+                      f"level with {controller_label(best_high)} here (no difference found).")
         verdict.append(
-            f"Given a state estimator, MPC goes from {a:.1f} to {b:.1f} (x{b / a:.2f}): "
-            "the noise sensitivity was never model-based control's, it was acting on raw "
-            "measurements; a model-based controller with the filter a control engineer would "
-            "add is " + ("the most robust of all here." if best_high == "mpc + estimator"
-                         else f"behind {controller_label(best_high)} here."))
+            f"Given a state estimator, MPC goes from {a:.1f} to {b:.1f} (x{b / a:.2f}; "
+            + (f"{side} than MPC on raw measurements: {text})" if side else
+               f"no different from MPC on raw measurements: {text})")
+            + (": the noise sensitivity was never model-based control's, it was acting on "
+               "raw measurements; a model-based controller with the filter a control "
+               "engineer would add is " + ending if side == "lower" else "."))
     return lines + [" ".join(verdict), ""]
 
 
@@ -402,8 +459,9 @@ def _sensor_twin(label: str) -> str:
 
 def _class_cells(pairs, floor: Floor) -> dict:
     """{(sigma, diagnosis, arm label): {class: (mean max, mean total, mean stranded, limit
-    max, limit total, trials counted, trials refused)}} over the conditions in sensor
-    noise with default parameters but MPC's horizon, no detection delay."""
+    max, limit total, trials counted, trials refused, the counted trials)}} over the
+    conditions in sensor noise with default parameters but MPC's horizon, no detection
+    delay."""
     cells = {}
     for condition, _ in pairs:
         if condition.noise_mode != "sensor" or condition.detection_delay \
@@ -424,7 +482,7 @@ def _class_cells(pairs, floor: Floor) -> dict:
                 *(float(np.mean([getattr(t, m) for t in counted])) if counted else float("nan")
                   for m in ("max_imbalance", "total_imbalance", "stranded_fuel")),
                 found.get("max_imbalance", float("nan")),
-                found.get("total_imbalance", float("nan")), len(counted), refused)
+                found.get("total_imbalance", float("nan")), len(counted), refused, counted)
     return cells
 
 
@@ -458,7 +516,7 @@ def _faults_section(pairs, floor: Floor) -> list[str]:
     def cell(found, metric):
         if found is None:
             return ""
-        mean_max, mean_total, stranded, best_max, best_total, counted, refused = found
+        mean_max, mean_total, stranded, best_max, best_total, counted, refused = found[:7]
         if not counted:
             return "refused" if refused else "no trial counted"
         value, best = {"max": (mean_max, best_max), "total": (mean_total, best_total),
@@ -521,7 +579,9 @@ def _faults_section(pairs, floor: Floor) -> list[str]:
 
 
 def _fault_findings(cells, classes, arms, sigmas, sized, sensed) -> list[str]:
-    """The section's findings, in words computed from its tables."""
+    """The section's findings, in words computed from its tables; a comparison of two arms
+    or two diagnoses is the paired difference over the same trials, a sensor fault's cost
+    the unpaired one against its twin class, and the words follow the interval."""
     words = []
     low = sigmas[0]
     mpc = controller_label("mpc")
@@ -534,14 +594,23 @@ def _fault_findings(cells, classes, arms, sigmas, sized, sensed) -> list[str]:
         worst_ratio, worst = short[0]
         rivals = {a: cells[(low, -1, a)][worst] for a in arms
                   if worst in cells.get((low, -1, a), {}) and cells[(low, -1, a)][worst][5]}
-        best_arm = min(rivals, key=lambda a: rivals[a][0])
+        ranked = sorted(rivals, key=lambda a: rivals[a][0])
+        best_arm = ranked[0]
         words.append(
             f"**Findings.** At sigma = {low:g}, told the truth, N = 1 MPC falls short of the "
             "limit on the tank and valve faults most on "
             + ", ".join(f"{label} ({ratio:.2f} times)" for ratio, label in short[:3])
-            + f"; closest to the limit on {worst} comes {best_arm} "
+            + f"; the lowest mean on {worst} is {best_arm}'s "
             f"({rivals[best_arm][0]:.1f}, {rivals[best_arm][0] / rivals[best_arm][3]:.2f} "
-            f"times the limit of {rivals[best_arm][3]:.1f}).")
+            f"times the limit of {rivals[best_arm][3]:.1f})")
+        against = paired(rivals[best_arm][7], rivals[ranked[1]][7]) if len(ranked) > 1 \
+            else None
+        if against is not None:
+            side, text = interval_words(against)
+            words[-1] += (f", below the next, {ranked[1]} ({text})." if side else
+                          f"; against the next, {ranked[1]}, no difference is found ({text}).")
+        else:
+            words[-1] += "."
     at_limit = [label for label, found in acting.items()
                 if found[5] and found[3] > 0 and found[0] <= 1.05 * found[3]]
     if at_limit:
@@ -550,18 +619,25 @@ def _fault_findings(cells, classes, arms, sigmas, sized, sensed) -> list[str]:
         truth = cells.get((low, -1, mpc), {}).get(label)
         wrong = cells.get((low, "nominal", mpc), {}).get(label)
         if truth and wrong and truth[5] and wrong[5]:
+            cost = paired(wrong[7], truth[7])
+            side, text = interval_words(cost) if cost else ("", "no paired trials")
             words.append(f"Told the wrong magnitude on {label}, MPC goes from {truth[0]:.1f} "
-                         f"to {wrong[0]:.1f} ({wrong[0] - truth[0]:+.1f}).")
+                         f"to {wrong[0]:.1f}: " + (f"{side} ({text})." if side else
+                                                   f"no difference found ({text})."))
     for label in sensed:
         costs = []
         for a in arms:
             found = cells.get((low, -1, a), {})
             twin, faulty = found.get(_sensor_twin(label)), found.get(label)
             if twin and faulty and twin[5] and faulty[5]:
-                costs.append(f"{a} {faulty[0] - twin[0]:+.1f}")
+                mean, lo, hi = metrics.unpaired_difference(
+                    [t.max_imbalance for t in faulty[7]], [t.max_imbalance for t in twin[7]])
+                costs.append(f"{a} {mean:+.1f} [{lo:+.1f}, {hi:+.1f}]"
+                             + ("" if lo > 0 or hi < 0 else " (none found)"))
         if costs:
-            words.append(f"A {label} costs (sigma = {low:g}, maximum imbalance): "
-                         + ", ".join(costs) + ".")
+            words.append(f"A {label} costs (sigma = {low:g}, maximum imbalance: the "
+                         "difference from the same class without it, over different trials, "
+                         "with Welch's 95% interval): " + ", ".join(costs) + ".")
     return [" ".join(words), ""] if words else []
 
 

@@ -127,6 +127,54 @@ def test_a_campaign_beyond_the_paper_gets_its_section_and_a_plain_answer(tmp_pat
     assert text.index("## Beyond the paper") < text.index("## Sensor noise (the paper's Figure 1)")
     assert "| MPC + estimator | 5.0 [5.0, 5.0] | 6.0 [6.0, 6.0] |" in text
     assert "| MPC | 5.0 [5.0, 5.0] | 9.0 [9.0, 9.0] |" in text   # timely, then delay 5
-    assert "At sigma = 0.1 the best here is MPC + estimator (6.0, the limit being 5.0)." in text
-    assert "the learning controller (neural RL, 12.0) is more robust than MPC (20.0)" in text
+    assert ("At sigma = 0.1 the lowest mean here is MPC + estimator's (6.0, the limit being "
+            "5.0), below the next, neural RL (difference -6.0 [-6.0, -6.0], 2 paired "
+            "trials).") in text
+    assert ("the learning controller (neural RL, 12.0) is more robust than MPC (20.0; "
+            "difference -8.0 [-8.0, -8.0], 2 paired trials)") in text
+    assert "a model-based controller with the filter a control engineer would add is the " \
+        "most robust of all here." in text
     assert (tmp_path / "fig_beyond_noise.png").stat().st_size > 0
+
+
+def sweep_of(values: dict) -> list[Condition]:
+    """Conditions of (kind, estimator, sigma) -> their trials' maximum imbalances, trial k
+    of each the same fault and plant seed (a campaign's common random numbers)."""
+    conditions = []
+    for index, ((kind, estimator, noise), maxima) in enumerate(values.items()):
+        trials = [trial(k, value) for k, value in enumerate(maxima)]
+        for t in trials:
+            t.controller, t.fault = kind, "leak TLA"
+        conditions.append(Condition(f"{index:02d}_{kind}", kind, noise, "sensor", 1.0, "",
+                                    "d", trials, planned=len(trials), estimator=estimator))
+    return conditions
+
+
+def test_the_plain_answer_finds_no_difference_where_the_paired_interval_holds_0(tmp_path):
+    # neural RL's mean is lower at sigma 0.1, but trial by trial it is as often above MPC
+    # as below: the paired differences -4, +3, -4, +3 (mean -0.5, sd sqrt(49/3), t(3) =
+    # 3.182: -0.5 +- 6.43) hold 0 in their interval
+    conditions = sweep_of({("mpc", "none", 0.0): [5, 5, 5, 5],
+                           ("mpc", "none", 0.1): [20, 10, 20, 10],
+                           ("neural_rl", "none", 0.0): [6, 6, 6, 6],
+                           ("neural_rl", "none", 0.1): [16, 13, 16, 13]})
+    report.write(tmp_path, conditions, [summarize(c) for c in conditions])
+    text = (tmp_path / "report.md").read_text()
+    assert ("the learning controller (neural RL, 14.5) and MPC (15.0) cannot be told apart on "
+            "this campaign's trials (difference -0.5 [-6.9, +5.9], 4 paired trials).") in text
+    assert "more robust than MPC" not in text and "less robust than MPC" not in text
+    assert ("the lowest mean here is neural RL's (14.5, the limit being 5.0); against the "
+            "next, MPC, no difference is found") in text
+
+
+def test_paired_differences_pair_the_same_trial_number_fault_and_seed():
+    first = [trial(k, v) for k, v in enumerate([10.0, 12.0, 14.0, 99.0, 50.0])]
+    second = [trial(k, v) for k, v in enumerate([9.0, 10.0, 11.0, 0.0])]
+    first[3].excluded = "aborted"     # not counted: no pair
+    first[4].fault = "leak T2"        # no trial 4 in second anyway
+    second[2].seed = 77               # another plant seed: not the same trial
+    mean, low, high, n = report.paired(first, second)
+    assert n == 2 and mean == pytest.approx(1.5)  # 10-9 and 12-10
+    assert (low, high) == pytest.approx((1.5 - 12.706 * np.sqrt(0.5) / np.sqrt(2),
+                                         1.5 + 12.706 * np.sqrt(0.5) / np.sqrt(2)))
+    assert report.paired(first[:1], second) is None  # one pair: no interval

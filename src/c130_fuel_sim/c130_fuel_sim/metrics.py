@@ -63,6 +63,32 @@ def mean_ci95(values) -> tuple[float, float, float]:
     return mean, mean - half, mean + half
 
 
+def paired_difference(first, second) -> tuple[float, float, float]:
+    """(mean, low, high) of ``first - second`` over paired values (the same trials under two
+    conditions: the same faults and noise draws), with the 95% t interval of the mean
+    difference: the comparison common random numbers allow, far narrower than the two
+    means' intervals side by side."""
+    first, second = np.asarray(first, dtype=float), np.asarray(second, dtype=float)
+    if first.shape != second.shape:
+        raise ValueError(f"paired values must match: {first.shape} against {second.shape}")
+    return mean_ci95(first - second)
+
+
+def unpaired_difference(first, second) -> tuple[float, float, float]:
+    """(mean, low, high) of ``mean(first) - mean(second)`` over different trials, with
+    Welch's 95% interval (t at the Welch-Satterthwaite degrees of freedom, rounded down)."""
+    first, second = np.asarray(first, dtype=float), np.asarray(second, dtype=float)
+    mean = float(first.mean() - second.mean()) if len(first) and len(second) else float("nan")
+    if len(first) < 2 or len(second) < 2:
+        return mean, float("nan"), float("nan")
+    va, vb = first.var(ddof=1) / len(first), second.var(ddof=1) / len(second)
+    if va + vb == 0:
+        return mean, mean, mean
+    df = (va + vb) ** 2 / (va ** 2 / (len(first) - 1) + vb ** 2 / (len(second) - 1))
+    half = t_975(int(df)) * float(np.sqrt(va + vb))
+    return mean, mean - half, mean + half
+
+
 #: What ``diagnosis_metrics`` returns, in trials.csv's order.
 DIAGNOSIS_METRICS = ("detection_step", "detection_delay_steps", "isolation_delay_steps",
                      "isolated", "false_alarm", "missed", "magnitude_error")

@@ -243,3 +243,24 @@ def test_confidence_interval_by_hand():
     assert (mean, low, high) == pytest.approx((5, 5 - half, 5 + half))
     assert metrics.t_975(35) == 2.042 and metrics.t_975(500) == 1.96
     assert np.isnan(metrics.mean_ci95([1.0])[1])
+
+
+def test_paired_difference_by_hand():
+    # differences [1, 2, 3, 2]: mean 2, sample sd sqrt(2/3); t(3) = 3.182
+    mean, low, high = metrics.paired_difference([5, 7, 9, 6], [4, 5, 6, 4])
+    half = 3.182 * np.sqrt(2 / 3) / 2
+    assert (mean, low, high) == pytest.approx((2, 2 - half, 2 + half))
+    # the same two samples unpaired: their spread is the trials', not the differences'
+    _, wide_low, wide_high = metrics.unpaired_difference([5, 7, 9, 6], [4, 5, 6, 4])
+    assert wide_high - wide_low > 2 * (high - low)
+    with pytest.raises(ValueError, match="paired values must match"):
+        metrics.paired_difference([1, 2, 3], [1, 2])
+
+
+def test_welch_difference_by_hand():
+    # means 6.75 and 4.75; variances of the means 2.9167/4 and 0.9167/4; Welch's df
+    # (0.9583)^2 / ((0.7292^2 + 0.2292^2) / 3) = 4.73 -> 4, t(4) = 2.776
+    mean, low, high = metrics.unpaired_difference([5, 7, 9, 6], [4, 5, 6, 4])
+    half = 2.776 * np.sqrt(2.9167 / 4 + 0.9167 / 4)
+    assert mean == pytest.approx(2.0)
+    assert (low, high) == pytest.approx((2 - half, 2 + half), abs=1e-3)
