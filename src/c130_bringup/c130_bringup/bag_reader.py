@@ -7,8 +7,9 @@ message indexes lead straight to the records of the topics asked for, and no oth
 record is parsed (an evaluation wants a third of a bag's messages, and parsing every
 record was most of its time). A file whose recorder was killed (no summary, perhaps a
 torn last record) is read front to back, up to its last complete chunk; ``complete``
-says whether the file was finished. Our JointState messages are decoded by a reader of
-their fixed layout, the rest by the definitions stored in the bag.
+says whether the file was finished. Our JointState and DiagnosticArray messages are
+decoded by readers of their fixed layouts (where the bag's stored definition has that
+layout), the rest by the definitions stored in the bag.
 """
 from __future__ import annotations
 
@@ -28,7 +29,6 @@ from mcap_ros2.decoder import DecoderFactory
 
 from c130_fuel_sim import model, protocol
 
-from . import bag_format
 
 
 @dataclass
@@ -123,16 +123,15 @@ class Bag:
 
     def messages(self, topics=None) -> Iterator[BagMessage]:
         """Every message decoded with the definition stored in the bag (a type of
-        ``LAYOUT_DECODERS`` whose stored definition is the standard one by the reader of
-        its layout)."""
+        ``LAYOUT_DECODERS`` whose stored definition has the standard layout by the reader
+        of that layout)."""
         factory, decoders = DecoderFactory(), {}
         for raw in self.raw_messages(topics):
             if raw.type_name not in decoders:
                 schema = next(s for s in self._schemas.values() if s.name == raw.type_name)
-                layout = LAYOUT_DECODERS.get(raw.type_name)
-                standard = layout is not None and schema.data.decode() == \
-                    bag_format.message_definition(raw.type_name)
-                decoders[raw.type_name] = layout if standard else \
+                layout = LAYOUTS.get(raw.type_name)
+                standard = layout is not None and layout_of(schema.data.decode()) == layout
+                decoders[raw.type_name] = LAYOUT_DECODERS[raw.type_name] if standard else \
                     factory.decoder_for("cdr", schema)
             yield BagMessage(raw.topic, raw.log_time_ns, decoders[raw.type_name](raw.data))
 
@@ -274,6 +273,38 @@ def decode_diagnostic_array(data: bytes) -> DiagnosticArrayRecord:
 #: The types read by their layout when the bag stores their standard definition.
 LAYOUT_DECODERS = {protocol.JOINT_STATE: decode_joint_state,
                    protocol.TOPIC_TYPES[protocol.TRIAL_EVENTS]: decode_diagnostic_array}
+_TIME = {"builtin_interfaces/Time": ("int32 sec", "uint32 nanosec"),
+         "std_msgs/Header": ("builtin_interfaces/Time stamp", "string frame_id")}
+#: The layouts those readers decode: each definition's fields, section by section (the
+#: type's own under ''), as the standard .msg files write them (held against them in a
+#: test; a bag whose stored definition says otherwise is decoded by that definition).
+LAYOUTS = {
+    protocol.JOINT_STATE: {"": ("std_msgs/Header header", "string[] name",
+                                "float64[] position", "float64[] velocity",
+                                "float64[] effort"), **_TIME},
+    protocol.TOPIC_TYPES[protocol.TRIAL_EVENTS]: {
+        "": ("std_msgs/Header header", "DiagnosticStatus[] status"),
+        "diagnostic_msgs/DiagnosticStatus": ("byte level", "string name", "string message",
+                                             "string hardware_id", "KeyValue[] values"),
+        "diagnostic_msgs/KeyValue": ("string key", "string value"), **_TIME}}
+
+
+def layout_of(definition: str) -> dict[str, tuple[str, ...]]:
+    """A stored definition's fields (type and name), section by section: what decides the
+    bytes, without the comments, constants and default values that do not."""
+    sections: dict[str, tuple[str, ...]] = {}
+    for section in definition.split("=" * 80 + "\n"):
+        name, fields = "", []
+        for line in section.splitlines():
+            words = line.split("#", 1)[0].split()
+            if not words:
+                continue
+            if words[0] == "MSG:":
+                name = words[1] if len(words) > 1 else ""
+            elif len(words) >= 2 and "=" not in words[1]:  # a field, not a constant
+                fields.append(f"{words[0]} {words[1]}")
+        sections[name] = tuple(fields)
+    return sections
 
 
 @dataclass

@@ -4,11 +4,12 @@ from collections import Counter
 
 import pytest
 from mcap.records import Schema
+from mcap.writer import Writer
 from mcap_ros2._dynamic import serialize_dynamic
 from mcap_ros2.decoder import DecoderFactory
 
 from c130_bringup import bag_format
-from c130_bringup.bag_reader import LAYOUT_DECODERS, Bag
+from c130_bringup.bag_reader import LAYOUT_DECODERS, LAYOUTS, Bag, layout_of
 from c130_bringup.bag_writer import BagWriter
 from c130_fuel_sim import protocol
 
@@ -61,6 +62,31 @@ def test_a_layout_reader_decodes_what_the_stored_definition_decodes(type_name, m
     for message in messages:
         data = encode(message)
         assert fields(LAYOUT_DECODERS[type_name](data)) == fields(generic(data))
+
+
+@pytest.mark.parametrize("type_name", list(LAYOUTS))
+def test_the_layouts_read_by_hand_are_the_standard_definitions(type_name):
+    assert layout_of(bag_format.message_definition(type_name)) == LAYOUTS[type_name]
+
+
+def test_a_stored_definition_of_another_layout_is_decoded_by_that_definition(tmp_path):
+    """A JointState whose stored definition adds a field is no longer the layout the
+    hand reader knows: the bag's definition decodes it, the added field with it."""
+    definition = bag_format.message_definition(protocol.JOINT_STATE).replace(
+        "float64[] effort\n", "float64[] effort\nstring note\n", 1)
+    assert layout_of(definition) != LAYOUTS[protocol.JOINT_STATE]
+    (tmp_path / "bag").mkdir()
+    with open(tmp_path / "bag" / "bag_0.mcap", "wb") as stream:
+        writer = Writer(stream)
+        writer.start(profile="ros2", library="test")
+        schema_id = writer.register_schema(protocol.JOINT_STATE, "ros2msg", definition.encode())
+        channel = writer.register_channel(protocol.LEVELS, "cdr", schema_id)
+        encode = serialize_dynamic(protocol.JOINT_STATE, definition)[protocol.JOINT_STATE]
+        writer.add_message(channel, log_time=1, publish_time=1,
+                           data=encode({**JOINT_STATES[1], "note": "added"}))
+        writer.finish()
+    (message,) = [m.message for m in Bag(tmp_path / "bag").messages([protocol.LEVELS])]
+    assert message.note == "added" and list(message.position) == [0.0, -1e300, 3.25]
 
 
 def test_a_layout_reader_refuses_big_endian_cdr():

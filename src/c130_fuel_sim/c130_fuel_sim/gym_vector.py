@@ -144,7 +144,7 @@ class C130FuelVectorEnv(VectorEnv):
         environment i takes seed + i) or one per sub-environment; ``options`` for all of
         them, but ``fault`` may be one per sub-environment (for this reset only, as the
         single environment's options hold for the reset they are given to)."""
-        super().reset(seed=seed)
+        super().reset(seed=seed if isinstance(seed, int) else None)  # its own: an int
         n = self.num_envs
         options = dict(options or {})
         each = options.pop("fault") if isinstance(options.get("fault"), (list, tuple,

@@ -148,6 +148,19 @@ def test_each_vector_sub_environment_equals_the_single_environment_with_its_seed
     assert trials >= n  # every sub-environment went through at least one autoreset
 
 
+def test_a_vector_reset_takes_a_seed_and_a_fault_per_sub_environment():
+    vector = gymnasium.make_vec(ENV_ID, num_envs=3, vectorization_mode="vector_entry_point")
+    seeds, faults = [7, 3, 11], [2, "leak T4", 0]
+    obs, info = vector.reset(seed=seeds, options={"fault": faults})
+    for i, (seed, fault) in enumerate(zip(seeds, faults)):
+        expected, single_info = gymnasium.make(ENV_ID).reset(seed=seed,
+                                                             options={"fault": fault})
+        np.testing.assert_array_equal(obs[i], expected)
+        assert (info["fault"][i], info["plant_seed"][i]) == (single_info["fault"], seed)
+    with pytest.raises(ValueError, match="fault: 2 faults for 3 sub-environments"):
+        vector.reset(seed=seeds, options={"fault": [1, 2]})
+
+
 @pytest.mark.filterwarnings("ignore:.*Box observation space (minimum|maximum) value")
 def test_the_vector_environment_passes_gymnasiums_vector_checks():
     vector = gymnasium.make_vec(ENV_ID, num_envs=4, vectorization_mode="vector_entry_point")
