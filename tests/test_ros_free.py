@@ -13,6 +13,7 @@ import yaml
 ROS_FREE = ["c130_fuel_sim.model", "c130_fuel_sim.fuel_system", "c130_fuel_sim.plant", "c130_fuel_sim.metrics",
             "c130_fuel_sim.protocol", "c130_fuel_sim.parameters", "c130_fuel_sim.limit",
             "c130_fuel_sim.faults", "c130_fuel_sim.scenarios", "c130_fuel_sim.gym_env",
+            "c130_fuel_sim.gym_vector", "c130_fuel_sim.rng",
             "c130_ftc_controllers.diagnoser", "c130_ftc_controllers.isolability",
             "c130_ftc_controllers.trial_steps",
             "c130_ftc_controllers.mpc", "c130_ftc_controllers.rl",

@@ -30,7 +30,6 @@ from mcap_ros2.decoder import DecoderFactory
 from c130_fuel_sim import model, protocol
 
 
-
 @dataclass
 class BagMessage:
     topic: str

@@ -132,8 +132,11 @@ def run_in_env(controller: Controller, env, seed: int, controller_seed: int = 0,
 def compile_kernels() -> None:
     """One short trial of each controller that runs compiled code (MPC, online RL with
     process noise) and of the diagnoser, so that numba compiles the model's, the tree
-    backup's and the diagnoser's kernels into its cache now. ``make build`` calls this: otherwise the first processes of a campaign
+    backup's and the diagnoser's kernels (and the vector environment's seeding) into its
+    cache now. ``make build`` calls this: otherwise the first processes of a campaign
     or a test run would each compile them, seconds apiece, at once."""
+    import c130_fuel_sim.rng  # noqa: F401  (its seeding kernel compiles as it loads)
+
     from .mpc import MpcController
     from .rl import OnlineRL
     for controller in (MpcController(), OnlineRL(noise=NoiseSpec(0.05, "process"))):

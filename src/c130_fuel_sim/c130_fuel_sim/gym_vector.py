@@ -8,8 +8,9 @@ Each sub-environment is the single environment (``gym_env.C130FuelEnv``) with th
 seed, step for step: ``reset(seed=s)`` seeds sub-environment i with ``s + i`` as
 ``SyncVectorEnv`` does, each draws its scenarios and plant seeds from a generator of its
 own as the single one does, and each trial's noise comes from a generator seeded with the
-trial's plant seed, drawn ahead for the whole trial (numpy's normal draws are the same
-whether drawn six at a time or all at once). The physics, the rewards and the end tests of
+trial's plant seed (``rng.reseed``: ``default_rng``'s state without its cost), drawn
+ahead for the whole trial (numpy's normal draws are the same whether drawn six at a time
+or all at once). The physics, the rewards and the end tests of
 all N trials are one call each of the model's kernels.
 """
 from __future__ import annotations
@@ -21,7 +22,7 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from . import faults, model
+from . import faults, model, rng
 from .gym_env import C130FuelEnv, observation, scenario_observation
 
 
@@ -55,28 +56,37 @@ class C130FuelVectorEnv(VectorEnv):
         self.prev_done = np.zeros(num_envs, dtype=bool)
         self.levels: np.ndarray | None = None
 
-    # --- one sub-environment's new trial ------------------------------------------------
-    def _reset_one(self, i: int, seed: int | None, fault=None) -> None:
+    # --- new trials ---------------------------------------------------------------------
+    def _restart(self, indices, seeds=None, chosen=None) -> None:
+        """New trials for the sub-environments ``indices``: each draws its fault and plant
+        seed from its own generator as the single environment does (a ``seeds`` entry
+        reseeds that generator and is the plant seed; a ``chosen`` entry is the fault),
+        then every trial's noise stream starts at once (``rng.reseed``)."""
         options = self.template.options
-        if seed is not None:
-            self.generators[i] = seeding.np_random(seed)[0]
-        fault = options["fault"] if fault is None else fault
-        if fault is None:
-            draws = options["faults"]
-            # integers(n) draws what the single environment's choice(n) draws, 6x faster
-            fault = draws[int(self.generators[i].integers(len(draws)))]
-        plant_seed = seed if seed is not None else int(self.generators[i].integers(2**31 - 1))
-        trial = self._trial(fault)
-        self.scenarios[i], self.names[i], self.plant_seeds[i] = trial.scenario, trial.name, \
-            plant_seed
-        self.plant_rngs[i] = np.random.default_rng(plant_seed)
-        self.gains[i] = self._draw(self.plant_rngs[i], self.gains.shape[1])
-        self.levels[i] = model.FULL_LEVEL
-        self.steps[i] = 0
-        self.held[i] = {}
-        self.told_from[i], self.told_as[i] = trial.told_from, trial.told_as
-        self.varying[i], self.sensing[i] = trial.varying, trial.sensing
-        self.effects[i] = trial.scenario.effects(0)
+        draws = options["faults"]
+        plant_seeds = []
+        for k, i in enumerate(indices):
+            seed = None if seeds is None else seeds[k]
+            if seed is not None:
+                self.generators[i] = seeding.np_random(seed)[0]
+            fault = options["fault"] if chosen is None or chosen[k] is None else chosen[k]
+            if fault is None:
+                # integers(n) draws what the single environment's choice(n) draws, 6x faster
+                fault = draws[int(self.generators[i].integers(len(draws)))]
+            plant_seed = seed if seed is not None else int(self.generators[i].integers(2**31 - 1))
+            plant_seeds.append(plant_seed)
+            trial = self._trial(fault)
+            self.scenarios[i], self.names[i] = trial.scenario, trial.name
+            self.held[i] = {}
+            self.told_from[i], self.told_as[i] = trial.told_from, trial.told_as
+            self.varying[i], self.sensing[i] = trial.varying, trial.sensing
+            self.effects[i] = trial.scenario.effects(0)
+        rng.reseed(self.plant_rngs, indices, plant_seeds)
+        for i in indices:
+            self.gains[i] = self._draw(self.plant_rngs[i], self.gains.shape[1])
+        self.plant_seeds[indices] = plant_seeds
+        self.levels[indices] = model.FULL_LEVEL
+        self.steps[indices] = 0
 
     def _trial(self, fault) -> _Trial:
         """What a trial of ``fault`` is, worked out once per fault drawn."""
@@ -102,16 +112,16 @@ class C130FuelVectorEnv(VectorEnv):
             return observation(np.zeros(model.N_TANKS), known)[model.N_TANKS:]
         return scenario_observation(np.zeros(model.N_TANKS), known)[model.N_TANKS:]
 
-    def _draw(self, rng, rows: int) -> np.ndarray:
+    def _draw(self, generator, rows: int) -> np.ndarray:
         sigma = self.template.noise.sigma
         shape = (rows, model.N_TANKS)
-        return rng.normal(1.0, sigma, shape) if sigma > 0 else np.ones(shape)
+        return generator.normal(1.0, sigma, shape) if sigma > 0 else np.ones(shape)
 
     def _grow(self) -> None:
         """More noise rows for every trial (one ran longer than was drawn for)."""
         extra = self.gains.shape[1]
         self.gains = np.concatenate(
-            [self.gains, np.stack([self._draw(rng, extra) for rng in self.plant_rngs])], axis=1)
+            [self.gains, np.stack([self._draw(g, extra) for g in self.plant_rngs])], axis=1)
 
     # --- observing ----------------------------------------------------------------------
     def _measure(self, rows: np.ndarray) -> np.ndarray:
@@ -172,8 +182,7 @@ class C130FuelVectorEnv(VectorEnv):
         self.told_as = np.zeros((n, most + 1, self.single_observation_space.shape[0]
                                  - model.N_TANKS))
         self.varying, self.sensing = np.zeros(n, dtype=bool), np.zeros(n, dtype=bool)
-        for i in range(n):
-            self._reset_one(i, seeds[i], None if each is None else each[i])
+        self._restart(list(range(n)), seeds, each)
         self.prev_done = np.zeros(n, dtype=bool)
         every = np.ones(n, dtype=bool)
         return self._observe(self._measure(every)), self._info()
@@ -186,8 +195,8 @@ class C130FuelVectorEnv(VectorEnv):
             raise ValueError(f"actions {actions!r} are not {self.num_envs} of the 64 valve "
                              "configurations")
         restart, going = self.prev_done, ~self.prev_done
-        for i in np.flatnonzero(restart):  # the next-step autoreset
-            self._reset_one(i, None)
+        if restart.any():  # the next-step autoreset
+            self._restart(np.flatnonzero(restart).tolist())
         dt = float(self.template.options["dt"])
         for i in np.flatnonzero(going & self.varying):  # a fault starting mid-trial
             self.effects[i] = self.scenarios[i].effects(int(self.steps[i]))
