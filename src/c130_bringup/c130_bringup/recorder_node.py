@@ -18,7 +18,6 @@ has its first trial whole; everything else goes to the new bag.
 """
 from __future__ import annotations
 
-import struct
 import time
 from pathlib import Path
 
@@ -32,6 +31,7 @@ from c130_fuel_sim.node_support import ContractNode, declare_params, run_node
 from c130_fuel_sim.parameters import Param, ParameterError
 
 from . import bag_format
+from .bag_format import header_stamp_ns
 from .bag_writer import BagExists, BagWriter
 
 PARAMETERS = (
@@ -51,15 +51,6 @@ BATCH_EVERY = 0.005
 #: What the plant publishes at every step, stamped with that step's sim time.
 PLANT_STATE_TOPICS = (contract.CLOCK, contract.TRUE_LEVELS, contract.VALVES,
                       contract.IMBALANCE, contract.LEVELS)
-
-
-def header_stamp_ns(data: bytes) -> int:
-    """The stamp of a serialized JointState or Clock without decoding it: both begin with
-    a builtin_interfaces/Time (int32 sec, uint32 nanosec) right after the 4-byte CDR
-    encapsulation header."""
-    byte_order = "<" if data[1] == 1 else ">"
-    sec, nanosec = struct.unpack_from(byte_order + "iI", data, 4)
-    return sec * 1_000_000_000 + nanosec
 
 
 def type_name(msg_type) -> str:

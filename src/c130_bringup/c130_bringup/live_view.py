@@ -1,0 +1,375 @@
+"""The live view, without ROS: a Foxglove WebSocket server (``foxglove-sdk``) that serves
+every topic of the contract as its ROS 2 type, and the page that shows a trial in a
+browser. The live node feeds it from DDS, ``replay --live`` from a bag, both through
+``put(topic, cdr_bytes)``.
+
+- Each topic is a channel with schema encoding ``ros2msg`` (the full definition text, the
+  same the bags store: ``bag_format.message_definition``) and message encoding ``cdr``:
+  the serialized bytes go out untouched, logged at the message's own stamp (sim time).
+  ``/clock`` becomes the server's time (at most every ``TIME_EVERY`` wall seconds).
+- The SDK latches nothing, so the view keeps what a client joining mid-trial needs and
+  sends it again when a client subscribes: the announcements (``/fuel/leak``,
+  ``/fuel/diagnosis``), the current trial's events, its imbalance so far and its best
+  achievable. The SDK's Python API cannot address one client, so the other subscribers of
+  that channel get the copies too (same bytes, same log time).
+- ``/live/best_achievable`` (JSON, ``LIMIT_TOPIC``): the limit of the trial's fault
+  (``best_achievable``), computed once per scenario in a background thread at the lowest
+  priority, for the page's reference line.
+- Every client has a queue of ``backlog`` messages in the SDK; when it is full the oldest
+  is dropped (as foxglove_bridge does), so a slow or stalled client costs the caller of
+  ``put`` nothing but a copy into that queue. Its control queue (server time, status) is
+  as long; a client that reads nothing at all is dropped by the SDK once that fills.
+- The page (``share/c130_bringup/live/``: plain HTML, CSS and JS, no build step and no
+  CDN) is served over HTTP on ``http_port``, with ``/config.json`` telling it the
+  WebSocket port; it speaks the same protocol (subprotocol ``foxglove.sdk.v1``) and
+  decodes the CDR itself from the advertised schemas.
+"""
+from __future__ import annotations
+
+import json
+import os
+import re
+import struct
+import threading
+import time
+from collections import deque
+from concurrent.futures import ThreadPoolExecutor
+from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
+from pathlib import Path
+
+import foxglove
+from ament_index_python.packages import get_package_share_directory
+from foxglove.websocket import Capability
+from mcap.records import Schema as McapSchema
+from mcap.well_known import MessageEncoding, SchemaEncoding
+from mcap_ros2.decoder import DecoderFactory
+
+from c130_fuel_sim import fuel_system, protocol
+from c130_fuel_sim.parameters import Param, ParameterError
+
+from . import bag_format
+from .bag_format import header_stamp_ns
+
+#: The JSON channel with the best achievable of the current trial's fault.
+LIMIT_TOPIC = "/live/best_achievable"
+LIMIT_SCHEMA = {
+    "title": "c130.BestAchievable", "type": "object",
+    "description": "The lowest imbalance any valve sequence reaches for the trial's fault on "
+                   "the noiseless model (c130_fuel_sim.limit), with that sequence's imbalance "
+                   "at each step; available is false for a fault the search cannot model.",
+    "properties": {
+        "run": {"type": "string"}, "trial": {"type": "integer"},
+        "fault": {"type": "string"}, "tank": {"type": "string"},
+        "start_ns": {"type": "integer"}, "dt": {"type": "number"},
+        "available": {"type": "boolean"}, "reason": {"type": "string"},
+        "max_imbalance": {"type": "number"}, "total_imbalance": {"type": "number"},
+        "imbalance": {"type": "array", "items": {"type": "number"}},
+        "beam": {"type": "integer"}},
+}
+#: Wall seconds between two broadcasts of the server's time (sim time from /clock): a
+#: lockstep graph sends a thousand clocks a second, and the SDK sends time on each
+#: client's control queue, whose overflow drops the client.
+TIME_EVERY = 0.1
+#: Messages of the current trial's imbalance kept to send again to a client that joins.
+HISTORY = 1000
+PAGE_FILES = {"/": ("index.html", "text/html; charset=utf-8"),
+              "/index.html": ("index.html", "text/html; charset=utf-8"),
+              "/live.js": ("live.js", "text/javascript; charset=utf-8"),
+              "/live.css": ("live.css", "text/css; charset=utf-8")}
+
+PARAMETERS = (
+    Param("address", "127.0.0.1", "the address the WebSocket server and the page listen on "
+          "(0.0.0.0: every interface)"),
+    Param("port", 8765, "the Foxglove WebSocket port (0: any free port, logged)",
+          bounds=(0, 65535)),
+    Param("http_port", 8080, "the page's HTTP port (0: any free port, logged)",
+          bounds=(0, 65535)),
+    Param("topics", list(protocol.CONTRACT_TOPICS), "the topics served (a whitelist of the "
+          "contract's topics)", choices=protocol.CONTRACT_TOPICS),
+    Param("backlog", 1024, "messages queued per client; when full, the oldest is dropped",
+          bounds=(16, 1_000_000)),
+    Param("limit_beam", 128, "states the best-achievable search keeps per step (its maximum "
+          "is exact whatever the beam; c130_fuel_sim.limit)", bounds=(1, 65536)),
+)
+
+
+def page_directory() -> Path:
+    return Path(get_package_share_directory("c130_bringup")) / "live"
+
+
+_LEAK_SCENARIO = re.compile(r"^\s*leak\s+(\w+)\s*$", re.IGNORECASE)
+
+
+def leak_of(fault: str) -> int | None:
+    """The single leak a trial's ``fault`` field names, as the model's fault number: the
+    number itself (``2``, as the trial events carry it today), ``none``, or a scenario
+    string ``leak T2``; None for a scenario the limit search cannot model (several faults,
+    a pump or valve failure). The one place to teach new scenario strings to."""
+    text = fault.strip()
+    if text.isdigit() and 0 <= int(text) <= fuel_system.N_TANKS:
+        return int(text)
+    if text.lower() in ("", "none", "no leak", "nominal"):
+        return 0
+    found = _LEAK_SCENARIO.match(text)
+    if found and found.group(1).upper() in fuel_system.TANKS:
+        return fuel_system.TANKS.index(found.group(1).upper()) + 1
+    return None
+
+
+def best_achievable(trial: dict[str, str], beam: int) -> dict:
+    """What the page draws as the best achievable for the trial whose start event has the
+    fields ``trial``: the limit search (``c130_fuel_sim.limit``) for its leak, with the
+    imbalance at each step of the sequence that reaches it. Keep the computation here:
+    when faults become scenarios (``pump_failure T1 + ...``), this is what changes."""
+    found = {"run": trial.get("run", ""), "trial": int(trial.get("trial", -1)),
+             "fault": trial.get("fault", ""), "tank": trial.get("tank", ""),
+             "dt": float(trial.get("dt", 1.0)), "beam": beam}
+    fault = leak_of(found["fault"])
+    if fault is None:
+        return {**found, "available": False,
+                "reason": f"no limit search for the scenario {found['fault']!r}"}
+    from c130_fuel_sim import limit, model  # numba: only here, in the worker thread
+    leak = model.Leak(fault, float(trial.get("leak_constant", model.DEFAULT_LEAK_CONSTANT)),
+                      int(trial.get("onset_step", 0)))
+    best = limit.search(leak, beam=beam, dt=found["dt"])
+    levels = limit.replay(leak, best.actions, dt=found["dt"])
+    return {**found, "available": True, "max_imbalance": best.max_imbalance,
+            "total_imbalance": best.total_imbalance,
+            "imbalance": [float(d) for d in model.imbalance(levels)]}
+
+
+def frame_of(data: bytes) -> bytes:
+    """``header.frame_id`` of a serialized JointState (the plant's trial frame), raw: the
+    string right after the stamp."""
+    byte_order = "<" if data[1] == 1 else ">"
+    (length,) = struct.unpack_from(byte_order + "I", data, 12)
+    return data[16:16 + max(0, length - 1)]
+
+
+class LiveView:
+    """The server, its channels, what it keeps for late joiners, and the page. ``topics``
+    maps each topic to serve to its type name (``sensor_msgs/msg/JointState``)."""
+
+    def __init__(self, topics: dict[str, str], address: str = "127.0.0.1", port: int = 8765,
+                 http_port: int = 8080, backlog: int = 1024, limit_beam: int = 128,
+                 name: str = "c130 fuel system", on_change=None):
+        self.limit_beam, self.on_change = limit_beam, on_change
+        self.lock = threading.Lock()
+        self.context = foxglove.Context()
+        self.channels: dict[str, foxglove.Channel] = {}
+        self.decoders = {}
+        factory = DecoderFactory()
+        for topic, type_name in topics.items():
+            definition = bag_format.message_definition(type_name).encode()
+            self.channels[topic] = foxglove.Channel(
+                topic, schema=foxglove.Schema(name=type_name, encoding=SchemaEncoding.ROS2,
+                                              data=definition),
+                message_encoding=MessageEncoding.CDR, context=self.context)
+            if topic in (protocol.TRIAL_EVENTS, protocol.LEAK, protocol.DIAGNOSIS):
+                self.decoders[topic] = factory.decoder_for(MessageEncoding.CDR, McapSchema(
+                    id=1, name=type_name, encoding=SchemaEncoding.ROS2, data=definition))
+        self.limit_channel = foxglove.Channel(LIMIT_TOPIC, schema=LIMIT_SCHEMA,
+                                              context=self.context) \
+            if protocol.TRIAL_EVENTS in topics else None
+        self.kept: dict[str, list[tuple[bytes, int]]] = {}
+        """What is sent again on a subscription, by topic: (data, log time)."""
+        self.trial: tuple[str, str] | None = None  # (run, trial) of the newest start event
+        self.history: deque[tuple[bytes, int]] = deque(maxlen=HISTORY)
+        self.history_frame = b""
+        self.subscriptions: dict[int, set[int]] = {}  # client id -> channel ids
+        self.limits: dict[tuple, dict] = {}
+        self.worker = ThreadPoolExecutor(max_workers=1, thread_name_prefix="best_achievable",
+                                         initializer=_lowest_priority)
+        self.time_ns, self.time_sent_ns, self.time_sent_at = -1, -1, 0.0
+        try:
+            self.server = foxglove.start_server(
+                name=name, host=address, port=port, capabilities=[Capability.Time],
+                server_listener=self, supported_encodings=[MessageEncoding.CDR, "json"],
+                context=self.context, message_backlog_size=backlog)
+        except Exception as err:  # the SDK's error for an address in use or refused
+            raise ParameterError(f"parameter 'port' is {port}; the WebSocket server cannot "
+                                 f"listen on {address}:{port} ({err})") from None
+        try:
+            self.page = PageServer(address, http_port, self.server.port)
+        except OSError as err:
+            self.server.stop()
+            raise ParameterError(f"parameter 'http_port' is {http_port}; the page cannot be "
+                                 f"served on {address}:{http_port} ({err.strerror})") from None
+        self.port, self.http_port = self.server.port, self.page.server_address[1]
+        self.closed = threading.Event()
+        self.ticker = threading.Thread(target=self._send_time_later, name="live_time",
+                                       daemon=True)
+        self.ticker.start()
+
+    # --- in ----------------------------------------------------------------------------
+    def put(self, topic: str, data: bytes) -> None:
+        """One serialized message of ``topic``: out to every subscriber at once (the SDK
+        queues it per client and never blocks), and kept if a late joiner needs it."""
+        channel = self.channels.get(topic)
+        if channel is None:
+            return
+        stamp = header_stamp_ns(data)
+        channel.log(data, log_time=stamp)
+        if topic == protocol.CLOCK:
+            self._time(stamp)
+        elif topic == protocol.IMBALANCE:
+            self._keep_history(data, stamp)
+        elif topic == protocol.TRIAL_EVENTS:
+            self._on_event(data, stamp)
+        elif topic in (protocol.LEAK, protocol.DIAGNOSIS):
+            with self.lock:
+                self.kept[topic] = [(data, stamp)]
+
+    def _time(self, stamp: int) -> None:
+        self.time_ns = stamp
+        now = time.monotonic()
+        if now - self.time_sent_at >= TIME_EVERY:
+            self.time_sent_at, self.time_sent_ns = now, stamp
+            self.server.broadcast_time(stamp)
+
+    def _send_time_later(self) -> None:
+        """The newest sim time that the throttle held back (a trial's last steps)."""
+        while not self.closed.wait(TIME_EVERY):
+            if self.time_ns != self.time_sent_ns and \
+                    time.monotonic() - self.time_sent_at >= TIME_EVERY:
+                self._time(self.time_ns)
+
+    def _keep_history(self, data: bytes, stamp: int) -> None:
+        """The current trial's imbalance: a new trial frame starts it afresh (one topic of
+        one writer arrives in order)."""
+        frame = frame_of(data)
+        with self.lock:
+            if frame != self.history_frame:
+                self.history.clear()
+                self.history_frame = frame
+            self.history.append((data, stamp))
+
+    def _on_event(self, data: bytes, stamp: int) -> None:
+        values = protocol.find_status(self.decoders[protocol.TRIAL_EVENTS](data),
+                                      protocol.TRIAL_STATUS)
+        if values is None:
+            return
+        trial = (values.get("run", ""), values.get("trial", ""))
+        with self.lock:
+            if values[""] == protocol.TRIAL_STARTED:  # the newest: the plant's events in order
+                self.trial = trial
+                self.kept[protocol.TRIAL_EVENTS] = [(data, stamp)]
+                self.kept.pop(LIMIT_TOPIC, None)
+            elif trial == self.trial:
+                self.kept.setdefault(protocol.TRIAL_EVENTS, []).append((data, stamp))
+                return
+            else:
+                return
+        if self.limit_channel is not None:
+            self._best_achievable(values, stamp)
+
+    def _best_achievable(self, values: dict[str, str], stamp: int) -> None:
+        key = tuple(values.get(k, "") for k in ("fault", "leak_constant", "onset_step", "dt"))
+        trial = (values.get("run", ""), values.get("trial", ""))
+
+        def publish(found: dict) -> None:
+            message = {**found, "run": trial[0], "trial": int(trial[1] or -1),
+                       "start_ns": stamp}
+            data = json.dumps(message).encode()
+            with self.lock:
+                if self.trial != trial:
+                    return
+                self.kept[LIMIT_TOPIC] = [(data, stamp)]
+            self.limit_channel.log(data, log_time=stamp)
+
+        if key in self.limits:
+            publish(self.limits[key])
+            return
+
+        def compute():
+            try:
+                found = best_achievable(values, self.limit_beam)
+            except Exception as err:  # a field out of range: the page says why
+                found = {"fault": values.get("fault", ""), "available": False,
+                         "reason": f"{type(err).__name__}: {err}"}
+            self.limits[key] = found
+            publish(found)
+        self.worker.submit(compute)
+
+    # --- the SDK's listener (its threads) ------------------------------------------------
+    def on_subscribe(self, client, channel) -> None:
+        """Send what a late joiner needs: the SDK's log goes to every subscriber of the
+        channel, this one included (it is subscribed before this is called)."""
+        with self.lock:
+            self.subscriptions.setdefault(client.id, set()).add(channel.id)
+            again = list(self.history) if channel.topic == protocol.IMBALANCE else \
+                list(self.kept.get(channel.topic, ()))
+        target = self.limit_channel if channel.topic == LIMIT_TOPIC else \
+            self.channels.get(channel.topic)
+        for data, stamp in again:
+            target.log(data, log_time=stamp)
+        if self.on_change is not None:
+            self.on_change()
+
+    def on_unsubscribe(self, client, channel) -> None:
+        with self.lock:
+            channels = self.subscriptions.get(client.id, set())
+            channels.discard(channel.id)
+            if not channels:
+                self.subscriptions.pop(client.id, None)
+        if self.on_change is not None:
+            self.on_change()
+
+    def status(self) -> dict[str, int]:
+        """Clients subscribed to anything, and their subscriptions in all."""
+        with self.lock:
+            return {"clients": len(self.subscriptions),
+                    "subscriptions": sum(len(c) for c in self.subscriptions.values())}
+
+    def urls(self, address: str) -> tuple[str, str]:
+        host = "127.0.0.1" if address in ("0.0.0.0", "") else address
+        return f"ws://{host}:{self.port}", f"http://{host}:{self.http_port}/"
+
+    def close(self) -> None:
+        self.closed.set()
+        self.worker.shutdown(wait=False, cancel_futures=True)
+        self.page.shutdown()
+        self.page.server_close()
+        self.server.stop()
+
+
+def _lowest_priority() -> None:
+    """The best-achievable search runs at nice 19 (Linux sets a thread's own), so it never
+    takes a core from the graph."""
+    try:
+        os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), 19)
+    except (AttributeError, OSError):
+        pass
+
+
+class PageServer(ThreadingHTTPServer):
+    """The page's files and ``/config.json`` (the WebSocket port), in a daemon thread."""
+
+    daemon_threads = True
+
+    def __init__(self, address: str, port: int, ws_port: int):
+        directory, config = page_directory(), json.dumps({"ws_port": ws_port}).encode()
+
+        class Handler(BaseHTTPRequestHandler):
+            def do_GET(self):
+                path = self.path.split("?", 1)[0]
+                if path == "/config.json":
+                    body, kind = config, "application/json"
+                elif path in PAGE_FILES:
+                    name, kind = PAGE_FILES[path]
+                    body = (directory / name).read_bytes()
+                else:
+                    self.send_error(404)
+                    return
+                self.send_response(200)
+                self.send_header("Content-Type", kind)
+                self.send_header("Content-Length", str(len(body)))
+                self.send_header("Cache-Control", "no-cache")
+                self.end_headers()
+                self.wfile.write(body)
+
+            def log_message(self, *args):  # no line per request
+                pass
+
+        super().__init__((address, port), Handler)
+        threading.Thread(target=self.serve_forever, name="live_page", daemon=True).start()
