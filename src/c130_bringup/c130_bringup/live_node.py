@@ -3,13 +3,16 @@ a Foxglove WebSocket server and a page in the browser (``live_view``).
 
     ros2 run c130_bringup live [--ros-args -p port:=8765 -p http_port:=8080 -p topics:=[...]]
 
-Its readers take messages in batches (it sleeps ``BATCH_EVERY`` after taking what was
-queued) and hand each to the SDK, which queues it per client and never blocks: a slow or
-stalled client costs the graph nothing (bench/live_view.py measures it). The streams are
-read volatile, keep last ``READER_DEPTH``: a reader that joins late asks the plant for no
-history, and one that falls behind drops its oldest. The events and announcements are read
-transient local, so a live node started mid-trial knows the trial. Its status on
-/diagnostics (``live``: clients, subscriptions, the URLs) changes as clients come and go.
+A topic is read only while a client watches it (as foxglove_bridge does): a live node that
+nobody looks at reads the trial events and the announcements alone, which a late joiner
+is sent again. Its readers take messages in batches (it sleeps ``BATCH_EVERY`` after
+taking what was queued) and hand each to the SDK, which queues it per client and never
+blocks: a slow or stalled client costs the graph nothing but the reading
+(bench/live_view.py measures it). The streams are read volatile, keep last
+``READER_DEPTH``: a reader that joins late asks the plant for no history, and one that
+falls behind drops its oldest. The events and announcements are read transient local, so
+a live node started mid-trial knows the trial. Its status on /diagnostics (``live``:
+clients, subscriptions, the topics it reads, the URLs) changes as clients come and go.
 """
 from __future__ import annotations
 
@@ -19,7 +22,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from c130_fuel_sim import contract
 from c130_fuel_sim.node_support import ContractNode, declare_params, run_node
 
-from .live_view import PARAMETERS, LiveView
+from .live_view import KEPT_TOPICS, PARAMETERS, LiveView
 from .recorder_node import type_name
 
 #: Seconds the node sleeps after taking what was queued: it wakes once for several
@@ -27,11 +30,11 @@ from .recorder_node import type_name
 BATCH_EVERY = 0.01
 READER_DEPTH = 100
 LIVE_STATUS = "live"
-#: What a late joiner must be told: read transient local (only our nodes write them).
-KEPT_TOPICS = (contract.TRIAL_EVENTS, contract.LEAK, contract.DIAGNOSIS)
 
 
 def reader_qos(topic: str) -> QoSProfile:
+    """Transient local for what a late joiner is told (only our nodes write those);
+    volatile for the rest, the open topics included (any publisher matches)."""
     durable = topic in KEPT_TOPICS
     return QoSProfile(depth=10 if durable else READER_DEPTH, history=HistoryPolicy.KEEP_LAST,
                       reliability=ReliabilityPolicy.RELIABLE,
@@ -43,21 +46,42 @@ class LiveNode(ContractNode):
     def __init__(self, **kwargs):
         super().__init__("live", **kwargs)
         values = declare_params(self, PARAMETERS)
-        topics = list(dict.fromkeys(values["topics"]))
-        self.changed = self.create_guard_condition(self._publish_status)
-        self.view = LiveView({topic: type_name(contract.TOPICS[topic][0]) for topic in topics},
+        self.topics = list(dict.fromkeys(values["topics"]))
+        self.readers = {}
+        self.wanted_changed = False
+        self.changed = self.create_guard_condition(self._on_change)
+        self.view = LiveView({topic: type_name(contract.TOPICS[topic][0])
+                              for topic in self.topics},
                              values["address"], values["port"], values["http_port"],
-                             values["backlog"], values["limit_beam"],
-                             on_change=lambda: self.changed.trigger())
+                             values["backlog"], values["limit_beam"], on_change=self._changed)
         self.urls = self.view.urls(values["address"])
         self.status_pub = self.create_publisher(DiagnosticArray, contract.DIAGNOSTICS,
                                                 contract.EVENT_QOS)
-        for topic in topics:
-            self.create_subscription(contract.TOPICS[topic][0], topic, self._forward(topic),
-                                     reader_qos(topic), raw=True)
+        self._read_what_is_wanted()
         self.get_logger().info(f"Foxglove WebSocket on {self.urls[0]} (subprotocol "
                                f"foxglove.sdk.v1), the page on {self.urls[1]}")
         self._publish_status()
+
+    def _changed(self, wanted_changed: bool) -> None:
+        """From the SDK's threads: the spin does the rest (subscriptions are the node's)."""
+        self.wanted_changed |= wanted_changed
+        self.changed.trigger()
+
+    def _on_change(self) -> None:
+        if self.wanted_changed:
+            self.wanted_changed = False
+            self._read_what_is_wanted()
+        self._publish_status()
+
+    def _read_what_is_wanted(self) -> None:
+        """A reader for each topic the view wants, none for the others."""
+        wanted = self.view.wanted()
+        for topic in [t for t in self.readers if t not in wanted]:
+            self.destroy_subscription(self.readers.pop(topic))
+        for topic in [t for t in self.topics if t in wanted and t not in self.readers]:
+            self.readers[topic] = self.create_subscription(
+                contract.TOPICS[topic][0], topic, self._forward(topic), reader_qos(topic),
+                raw=True, qos_overriding_options=None)  # readers come and go: no overrides
 
     def _forward(self, topic: str):
         put = self.view.put
@@ -66,7 +90,8 @@ class LiveNode(ContractNode):
     def _publish_status(self) -> None:
         self.status_pub.publish(contract.status_array(
             contract.sim_time(0, 1.0), LIVE_STATUS, "serving",
-            {**self.view.status(), "websocket": self.urls[0], "page": self.urls[1]}))
+            {**self.view.status(), "reading": " ".join(sorted(self.readers)),
+             "websocket": self.urls[0], "page": self.urls[1]}))
 
     def destroy_node(self):
         self.view.close()

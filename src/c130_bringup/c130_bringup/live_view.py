@@ -13,8 +13,8 @@ browser. The live node feeds it from DDS, ``replay --live`` from a bag, both thr
   achievable. The SDK's Python API cannot address one client, so the other subscribers of
   that channel get the copies too (same bytes, same log time).
 - ``/live/best_achievable`` (JSON, ``LIMIT_TOPIC``): the limit of the trial's fault
-  (``best_achievable``), computed once per scenario in a background thread at the lowest
-  priority, for the page's reference line.
+  (``best_achievable.for_trial``), for the page's reference line: computed while a client
+  watches it, once per scenario, in a child process at the lowest priority.
 - Every client has a queue of ``backlog`` messages in the SDK; when it is full the oldest
   is dropped (as foxglove_bridge does), so a slow or stalled client costs the caller of
   ``put`` nothing but a copy into that queue. Its control queue (server time, status) is
@@ -28,8 +28,9 @@ from __future__ import annotations
 
 import json
 import os
-import re
 import struct
+import subprocess
+import sys
 import threading
 import time
 from collections import deque
@@ -44,7 +45,7 @@ from mcap.records import Schema as McapSchema
 from mcap.well_known import MessageEncoding, SchemaEncoding
 from mcap_ros2.decoder import DecoderFactory
 
-from c130_fuel_sim import fuel_system, protocol
+from c130_fuel_sim import protocol
 from c130_fuel_sim.parameters import Param, ParameterError
 
 from . import bag_format
@@ -72,6 +73,8 @@ LIMIT_SCHEMA = {
 TIME_EVERY = 0.1
 #: Messages of the current trial's imbalance kept to send again to a client that joins.
 HISTORY = 1000
+#: What a client that joins late is sent again: read whether or not anyone watches.
+KEPT_TOPICS = (protocol.TRIAL_EVENTS, protocol.LEAK, protocol.DIAGNOSIS)
 PAGE_FILES = {"/": ("index.html", "text/html; charset=utf-8"),
               "/index.html": ("index.html", "text/html; charset=utf-8"),
               "/live.js": ("live.js", "text/javascript; charset=utf-8"),
@@ -97,45 +100,16 @@ def page_directory() -> Path:
     return Path(get_package_share_directory("c130_bringup")) / "live"
 
 
-_LEAK_SCENARIO = re.compile(r"^\s*leak\s+(\w+)\s*$", re.IGNORECASE)
-
-
-def leak_of(fault: str) -> int | None:
-    """The single leak a trial's ``fault`` field names, as the model's fault number: the
-    number itself (``2``, as the trial events carry it today), ``none``, or a scenario
-    string ``leak T2``; None for a scenario the limit search cannot model (several faults,
-    a pump or valve failure). The one place to teach new scenario strings to."""
-    text = fault.strip()
-    if text.isdigit() and 0 <= int(text) <= fuel_system.N_TANKS:
-        return int(text)
-    if text.lower() in ("", "none", "no leak", "nominal"):
-        return 0
-    found = _LEAK_SCENARIO.match(text)
-    if found and found.group(1).upper() in fuel_system.TANKS:
-        return fuel_system.TANKS.index(found.group(1).upper()) + 1
-    return None
-
-
-def best_achievable(trial: dict[str, str], beam: int) -> dict:
-    """What the page draws as the best achievable for the trial whose start event has the
-    fields ``trial``: the limit search (``c130_fuel_sim.limit``) for its leak, with the
-    imbalance at each step of the sequence that reaches it. Keep the computation here:
-    when faults become scenarios (``pump_failure T1 + ...``), this is what changes."""
-    found = {"run": trial.get("run", ""), "trial": int(trial.get("trial", -1)),
-             "fault": trial.get("fault", ""), "tank": trial.get("tank", ""),
-             "dt": float(trial.get("dt", 1.0)), "beam": beam}
-    fault = leak_of(found["fault"])
-    if fault is None:
-        return {**found, "available": False,
-                "reason": f"no limit search for the scenario {found['fault']!r}"}
-    from c130_fuel_sim import limit, model  # numba: only here, in the worker thread
-    leak = model.Leak(fault, float(trial.get("leak_constant", model.DEFAULT_LEAK_CONSTANT)),
-                      int(trial.get("onset_step", 0)))
-    best = limit.search(leak, beam=beam, dt=found["dt"])
-    levels = limit.replay(leak, best.actions, dt=found["dt"])
-    return {**found, "available": True, "max_imbalance": best.max_imbalance,
-            "total_imbalance": best.total_imbalance,
-            "imbalance": [float(d) for d in model.imbalance(levels)]}
+def best_achievable(trial: dict[str, str], beam: int, timeout: float = 300.0) -> dict:
+    """``best_achievable.for_trial`` in a child process at nice 19: numba and the search's
+    memory stay out of the live node, its CPU takes the lowest priority, and the GIL is
+    not held while it runs."""
+    done = subprocess.run([sys.executable, "-m", "c130_bringup.best_achievable", "--trial",
+                           "--beam", str(beam)], input=json.dumps(trial), capture_output=True,
+                          text=True, timeout=timeout, preexec_fn=lambda: os.nice(19))
+    if done.returncode != 0:
+        raise RuntimeError((done.stderr.strip().splitlines() or [f"exit {done.returncode}"])[-1])
+    return json.loads(done.stdout)
 
 
 def frame_of(data: bytes) -> bytes:
@@ -154,6 +128,8 @@ class LiveView:
                  http_port: int = 8080, backlog: int = 1024, limit_beam: int = 128,
                  name: str = "c130 fuel system", on_change=None):
         self.limit_beam, self.on_change = limit_beam, on_change
+        """``on_change(wanted_changed)``: a client subscribed or unsubscribed (from the SDK's
+        threads); ``wanted_changed`` when ``wanted()`` is no longer what it was."""
         self.lock = threading.Lock()
         self.context = foxglove.Context()
         self.channels: dict[str, foxglove.Channel] = {}
@@ -174,12 +150,12 @@ class LiveView:
         self.kept: dict[str, list[tuple[bytes, int]]] = {}
         """What is sent again on a subscription, by topic: (data, log time)."""
         self.trial: tuple[str, str] | None = None  # (run, trial) of the newest start event
+        self.trial_started: tuple[dict, int] | None = None  # its fields and stamp
         self.history: deque[tuple[bytes, int]] = deque(maxlen=HISTORY)
         self.history_frame = b""
-        self.subscriptions: dict[int, set[int]] = {}  # client id -> channel ids
+        self.watchers: dict[str, set[int]] = {}  # topic -> ids of the clients subscribed
         self.limits: dict[tuple, dict] = {}
-        self.worker = ThreadPoolExecutor(max_workers=1, thread_name_prefix="best_achievable",
-                                         initializer=_lowest_priority)
+        self.worker = ThreadPoolExecutor(max_workers=1, thread_name_prefix="best_achievable")
         self.time_ns, self.time_sent_ns, self.time_sent_at = -1, -1, 0.0
         try:
             self.server = foxglove.start_server(
@@ -252,18 +228,20 @@ class LiveView:
         trial = (values.get("run", ""), values.get("trial", ""))
         with self.lock:
             if values[""] == protocol.TRIAL_STARTED:  # the newest: the plant's events in order
-                self.trial = trial
+                self.trial, self.trial_started = trial, (values, stamp)
                 self.kept[protocol.TRIAL_EVENTS] = [(data, stamp)]
                 self.kept.pop(LIMIT_TOPIC, None)
-            elif trial == self.trial:
-                self.kept.setdefault(protocol.TRIAL_EVENTS, []).append((data, stamp))
-                return
+                wanted = bool(self.watchers.get(LIMIT_TOPIC))
             else:
+                if trial == self.trial:
+                    self.kept.setdefault(protocol.TRIAL_EVENTS, []).append((data, stamp))
                 return
-        if self.limit_channel is not None:
+        if wanted:
             self._best_achievable(values, stamp)
 
     def _best_achievable(self, values: dict[str, str], stamp: int) -> None:
+        """The trial's limit on ``LIMIT_TOPIC``, from the cache or, once per scenario, from
+        the search in the worker thread (asked for only while a client watches it)."""
         key = tuple(values.get(k, "") for k in ("fault", "leak_constant", "onset_step", "dt"))
         trial = (values.get("run", ""), values.get("trial", ""))
 
@@ -282,13 +260,13 @@ class LiveView:
             return
 
         def compute():
-            try:
-                found = best_achievable(values, self.limit_beam)
-            except Exception as err:  # a field out of range: the page says why
-                found = {"fault": values.get("fault", ""), "available": False,
-                         "reason": f"{type(err).__name__}: {err}"}
-            self.limits[key] = found
-            publish(found)
+            if key not in self.limits:
+                try:
+                    self.limits[key] = best_achievable(values, self.limit_beam)
+                except Exception as err:  # a field out of range: the page says why
+                    self.limits[key] = {"fault": values.get("fault", ""), "available": False,
+                                        "reason": f"{type(err).__name__}: {err}"}
+            publish(self.limits[key])
         self.worker.submit(compute)
 
     # --- the SDK's listener (its threads) ------------------------------------------------
@@ -296,30 +274,49 @@ class LiveView:
         """Send what a late joiner needs: the SDK's log goes to every subscriber of the
         channel, this one included (it is subscribed before this is called)."""
         with self.lock:
-            self.subscriptions.setdefault(client.id, set()).add(channel.id)
+            before = self._wanted()
+            self.watchers.setdefault(channel.topic, set()).add(client.id)
+            changed = self._wanted() != before
             again = list(self.history) if channel.topic == protocol.IMBALANCE else \
                 list(self.kept.get(channel.topic, ()))
+            started = self.trial_started if channel.topic == LIMIT_TOPIC and not again \
+                else None
         target = self.limit_channel if channel.topic == LIMIT_TOPIC else \
             self.channels.get(channel.topic)
         for data, stamp in again:
             target.log(data, log_time=stamp)
+        if started is not None:
+            self._best_achievable(*started)
         if self.on_change is not None:
-            self.on_change()
+            self.on_change(changed)
 
     def on_unsubscribe(self, client, channel) -> None:
         with self.lock:
-            channels = self.subscriptions.get(client.id, set())
-            channels.discard(channel.id)
-            if not channels:
-                self.subscriptions.pop(client.id, None)
+            before = self._wanted()
+            self.watchers.get(channel.topic, set()).discard(client.id)
+            changed = self._wanted() != before
         if self.on_change is not None:
-            self.on_change()
+            self.on_change(changed)
+
+    def _wanted(self) -> frozenset[str]:
+        """The topics some client watches, and /clock while any client watches anything
+        (it becomes the server's time)."""
+        watched = {topic for topic, clients in self.watchers.items() if clients}
+        return frozenset(watched | ({protocol.CLOCK} if watched else set()))
+
+    def wanted(self) -> frozenset[str]:
+        """What the caller need ``put`` (the rest goes to nobody): the topics a client
+        watches (with /clock), and the announcements and trial events a late joiner is
+        sent again."""
+        with self.lock:
+            return self._wanted() | {t for t in KEPT_TOPICS if t in self.channels}
 
     def status(self) -> dict[str, int]:
-        """Clients subscribed to anything, and their subscriptions in all."""
+        """Clients watching anything, and their subscriptions in all."""
         with self.lock:
-            return {"clients": len(self.subscriptions),
-                    "subscriptions": sum(len(c) for c in self.subscriptions.values())}
+            clients = set().union(*self.watchers.values()) if self.watchers else set()
+            return {"clients": len(clients),
+                    "subscriptions": sum(len(c) for c in self.watchers.values())}
 
     def urls(self, address: str) -> tuple[str, str]:
         host = "127.0.0.1" if address in ("0.0.0.0", "") else address
@@ -331,15 +328,6 @@ class LiveView:
         self.page.shutdown()
         self.page.server_close()
         self.server.stop()
-
-
-def _lowest_priority() -> None:
-    """The best-achievable search runs at nice 19 (Linux sets a thread's own), so it never
-    takes a core from the graph."""
-    try:
-        os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), 19)
-    except (AttributeError, OSError):
-        pass
 
 
 class PageServer(ThreadingHTTPServer):
