@@ -22,6 +22,8 @@ import time
 from pathlib import Path
 
 
+import numpy as np
+
 from c130_bringup.domains import claimed_domain_id
 from c130_bringup.experiment import Condition
 from c130_bringup.graph import Graph
@@ -112,6 +114,7 @@ def _listening(port: int) -> bool:
 def measure(domain_id: int, trials: int, rounds: int) -> dict:
     steps = {kind: 0 for kind in KINDS}
     wall = {kind: 0.0 for kind in KINDS}
+    rates: dict[str, list[float]] = {kind: [] for kind in KINDS}  # per round
     live_cpu = {kind: 0.0 for kind in KINDS}
     rss: list[float] = []
     read = 0
@@ -137,10 +140,13 @@ def measure(domain_id: int, trials: int, rounds: int) -> dict:
                             graph.run_trial()
                         settle(node.proc.pid)
                         cpu_before = cpu_s(node.proc.pid)
-                    began = time.perf_counter()
+                    began, done = time.perf_counter(), 0
                     for _ in range(trials):
-                        steps[kind] += graph.run_trial().steps
-                    wall[kind] += time.perf_counter() - began
+                        done += graph.run_trial().steps
+                    took = time.perf_counter() - began
+                    steps[kind] += done
+                    wall[kind] += took
+                    rates[kind].append(done / took)
                     if node is not None:
                         live_cpu[kind] += cpu_s(node.proc.pid) - cpu_before
                         if kind == "stalled":
@@ -152,6 +158,9 @@ def measure(domain_id: int, trials: int, rounds: int) -> dict:
     figures = {f"{kind}_steps_per_s": steps[kind] / wall[kind] for kind in KINDS}
     base = figures["without_steps_per_s"]
     figures |= {f"{kind}_ratio": figures[f"{kind}_steps_per_s"] / base for kind in KINDS[1:]}
+    # each round's ratio to the same round's run without: the machine's drift cancels
+    figures |= {f"{kind}_ratio_median_of_rounds": float(np.median(
+        np.array(rates[kind]) / np.array(rates["without"]))) for kind in KINDS[1:]}
     figures |= {f"{kind}_live_cpu_ms_per_step": 1e3 * live_cpu[kind] / steps[kind]
                 for kind in KINDS[1:]}
     figures |= {"stalled_rss_mib": rss, "steps_per_kind": steps["without"],
@@ -172,9 +181,10 @@ def main(argv=None):
     for kind, label in (("idle", "live node, no client"), ("stalled", "live node, a stalled client"),
                         ("reading", "live node, a reading client")):
         print(f"  {label + ':':36} {figures[f'{kind}_steps_per_s']:.0f} steps/s, ratio "
-              f"{figures[f'{kind}_ratio']:.3f}; live node {figures[f'{kind}_live_cpu_ms_per_step']:.3f} "
+              f"{figures[f'{kind}_ratio']:.3f} (median of rounds "
+              f"{figures[f'{kind}_ratio_median_of_rounds']:.3f}); live node {figures[f'{kind}_live_cpu_ms_per_step']:.3f} "
               "ms CPU per step")
-    ratio = figures["stalled_ratio"]
+    ratio = min(figures["stalled_ratio"], figures["stalled_ratio_median_of_rounds"])
     print(f"stalled client: ratio {ratio:.3f} (target >= 0.95: {'met' if ratio >= 0.95 else 'MISSED'})"
           f"; live node RSS at the end of each stalled segment: "
           f"{', '.join(f'{m:.1f}' for m in figures['stalled_rss_mib'])} MiB")

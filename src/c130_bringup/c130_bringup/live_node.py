@@ -8,13 +8,16 @@ nobody looks at reads the trial events and the announcements alone, which a late
 is sent again. Its readers take messages in batches (it sleeps ``BATCH_EVERY`` after
 taking what was queued) and hand each to the SDK, which queues it per client and never
 blocks: a slow or stalled client costs the graph nothing but the reading
-(bench/live_view.py measures it). The streams are read volatile, keep last
-``READER_DEPTH``: a reader that joins late asks the plant for no history, and one that
-falls behind drops its oldest. The events and announcements are read transient local, so
+(bench/live_view.py measures it), and the node runs at a lower priority (``nice``), so
+under load it is the view that falls behind. The streams are read best effort, volatile,
+keep last ``READER_DEPTH``: a reader that joins late asks the plant for no history, and
+one that falls behind drops its oldest. The events and announcements are read transient local, so
 a live node started mid-trial knows the trial. Its status on /diagnostics (``live``:
 clients, subscriptions, the topics it reads, the URLs) changes as clients come and go.
 """
 from __future__ import annotations
+
+import os
 
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -33,19 +36,25 @@ LIVE_STATUS = "live"
 
 
 def reader_qos(topic: str) -> QoSProfile:
-    """Transient local for what a late joiner is told (only our nodes write those);
-    volatile for the rest, the open topics included (any publisher matches)."""
-    durable = topic in KEPT_TOPICS
-    return QoSProfile(depth=10 if durable else READER_DEPTH, history=HistoryPolicy.KEEP_LAST,
-                      reliability=ReliabilityPolicy.RELIABLE,
-                      durability=DurabilityPolicy.TRANSIENT_LOCAL if durable
-                      else DurabilityPolicy.VOLATILE)
+    """Reliable and transient local for what a late joiner is told (only our nodes write
+    those); best effort and volatile for the rest, the open topics included (any
+    publisher matches): a view that falls behind drops, and the writers keep no account
+    of what it acknowledged (the plant's writers did, for every sample, when it was
+    reliable)."""
+    if topic in KEPT_TOPICS:
+        return QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST,
+                          reliability=ReliabilityPolicy.RELIABLE,
+                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    return QoSProfile(depth=READER_DEPTH, history=HistoryPolicy.KEEP_LAST,
+                      reliability=ReliabilityPolicy.BEST_EFFORT,
+                      durability=DurabilityPolicy.VOLATILE)
 
 
 class LiveNode(ContractNode):
     def __init__(self, **kwargs):
         super().__init__("live", **kwargs)
         values = declare_params(self, PARAMETERS)
+        os.nice(values["nice"])  # a viewer yields the cores to the graph it watches
         self.topics = list(dict.fromkeys(values["topics"]))
         self.readers = {}
         self.wanted_changed = False
