@@ -3,9 +3,12 @@ controller and recorder as separate processes, each started through ``ros2 run .
 --ros-args --params-file ...``.
 
     ros2 run c130_bringup bringup --controller mpc --fault 2 --noise 0.05 --bag runs/one
+    ros2 run c130_bringup bringup --controller mpc --fault 2 --live [--rate 4] [--trials 3]
 
 It prints the trial's metrics and exits non-zero if any node failed. Ctrl-C at any
 moment stops every process (SIGINT, then SIGTERM, then SIGKILL) and leaves a readable bag.
+``--live`` adds the live node (Foxglove WebSocket and the page in the browser) and runs
+the trials in realtime at ``--rate`` steps per second, so that a person can follow them.
 """
 from __future__ import annotations
 
@@ -15,11 +18,15 @@ import sys
 import time
 from pathlib import Path
 
-from c130_fuel_sim import model
+from c130_fuel_sim import model, parameters
 from c130_ftc_controllers import registry
 
 from .experiment import ESTIMATORS, Condition
 from .graph import Graph, GraphFailed, sigterm_as_interrupt
+from .live_view import PARAMETERS as LIVE_PARAMETERS
+
+#: Realtime steps per second with --live: a trial of 25-31 steps takes 6-8 s.
+LIVE_RATE = 4.0
 
 
 def parse_args(argv):
@@ -44,7 +51,28 @@ def parse_args(argv):
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--params", help="a params file applied to every node after ours")
     parser.add_argument("--bag", help="bag directory (default runs/bringup-<time>/bag)")
+    parser.add_argument("--trials", type=int, default=1, help="trials one after another")
+    live = parser.add_argument_group("the live view")
+    live.add_argument("--live", action="store_true", help="start the live node (Foxglove "
+                      "WebSocket and the page) and run the trials in realtime")
+    live.add_argument("--rate", type=float, default=LIVE_RATE, help="with --live: steps per "
+                      f"wall-clock second (default {LIVE_RATE:g})")
+    defaults = {p.name: p.default for p in LIVE_PARAMETERS}
+    live.add_argument("--port", type=int, default=defaults["port"],
+                      help=f"the Foxglove WebSocket port (default {defaults['port']})")
+    live.add_argument("--http-port", type=int, default=defaults["http_port"],
+                      help=f"the page's port (default {defaults['http_port']})")
+    live.add_argument("--address", default=defaults["address"],
+                      help=f"where they listen (default {defaults['address']})")
     args = parser.parse_args(argv)
+    if args.trials < 1:
+        parser.error("--trials must be >= 1")
+    low, high = next(p.bounds for p in parameters.PLANT if p.name == "rate")
+    if not low <= args.rate <= high:
+        parser.error(f"--rate must be in [{low:g}, {high:g}]")
+    for name in ("port", "http_port"):
+        if not 0 <= getattr(args, name) <= 65535:
+            parser.error(f"--{name.replace('_', '-')} must be a port (0-65535)")
     if args.command:
         args.controller = args.label
         defaults = {}
@@ -74,14 +102,24 @@ def main(argv=None):
                           dt=args.dt, command=args.command or "", estimator=args.estimator)
     faults = list(range(7)) if args.fault == "random" else [int(args.fault)]
     domain_id = int(os.environ.get("ROS_DOMAIN_ID", "0"))
+    live = {"address": args.address, "port": args.port, "http_port": args.http_port} \
+        if args.live else None
     graph = Graph(condition, run_dir, domain_id, args.seed, faults,
                   "random" if args.fault == "random" else "sequential",
-                  params_file=args.params, bag=args.bag)
-    result, error = None, ""
+                  params_file=args.params, bag=args.bag, live=live,
+                  plant_overrides={"mode": "realtime", "rate": args.rate} if args.live else None)
+    results, error = [], ""
     sigterm_as_interrupt()
     try:
         with graph:
-            result = graph.run_trial()
+            if args.live:
+                host = "127.0.0.1" if args.address == "0.0.0.0" else args.address
+                print(f"bringup: live view: the page on http://{host}:{args.http_port}/, "
+                      f"Foxglove or Lichtblick on ws://{host}:{args.port} (docs/foxglove/"
+                      f"c130.json is a layout); {args.rate:g} steps/s", flush=True)
+            for _ in range(args.trials):
+                results.append(graph.run_trial())
+                report(results[-1], args)
     except GraphFailed as err:
         error = str(err)
     except KeyboardInterrupt:
@@ -89,14 +127,19 @@ def main(argv=None):
         sys.exit(130)
     for role, code in graph.died.items():
         print(f"bringup: {role} died (exit code {code}); see {graph.logs}", file=sys.stderr)
-    if result is None:
+    if error:
         print(f"bringup: {error}", file=sys.stderr)
+    if not results:
         sys.exit(1)
+    print(f"bag: {graph.bag}")
+    sys.exit(0 if len(results) == args.trials and not error and not graph.died and
+             all(r.outcome == "completed" for r in results) else 1)
+
+
+def report(result, args) -> None:
     tank = model.Leak(result.fault).tank
     print(f"trial {result.trial}: {args.controller}, fault {result.fault} ({tank}), seed "
           f"{result.seed}, noise {args.noise} ({args.noise_mode}), density {args.density}: "
           f"{result.steps} steps, max imbalance {result.max_imbalance:.2f}, total imbalance "
           f"{result.total_imbalance:.2f}, missed deadlines {result.missed_deadlines}, "
-          f"{result.outcome}{' (' + result.reason + ')' if result.reason else ''}")
-    print(f"bag: {graph.bag}")
-    sys.exit(0 if result.outcome == "completed" and not graph.died else 1)
+          f"{result.outcome}{' (' + result.reason + ')' if result.reason else ''}", flush=True)

@@ -96,8 +96,13 @@ class Graph:
 
     def __init__(self, condition: Condition, directory, domain_id: int, seed: int,
                  faults, fault_draw: str, command_timeout: float = COMMAND_TIMEOUT,
-                 params_file: str | None = None, record: bool = True, bag=None, logs=None):
+                 params_file: str | None = None, record: bool = True, bag=None, logs=None,
+                 plant_overrides: dict | None = None, live: dict | None = None):
+        """``plant_overrides``: plant parameters over the condition's (``bringup --live``
+        runs realtime), kept in the identity; ``live``: the live node's parameters, to
+        start it with the graph (None: no live node)."""
         self.domain_id, self.record = domain_id, record
+        self.plant_overrides, self.live = dict(plant_overrides or {}), live
         self.seed, self.faults, self.fault_draw = seed, list(faults), fault_draw
         self.command_timeout = command_timeout
         self.env = {"ROS_DOMAIN_ID": str(domain_id), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
@@ -124,6 +129,11 @@ class Graph:
         self.bag = Path(bag) if bag else self.directory / "bag"
         self.values = condition.node_parameters(self.seed, self.faults, self.fault_draw,
                                                 self.command_timeout)
+        if self.plant_overrides:
+            self.values["plant"].update(self.plant_overrides)
+            self.identity["plant_overrides"] = dict(sorted(self.plant_overrides.items()))
+        if self.live is not None:
+            self.values["live"] = dict(self.live)
         self.values["recorder"] = {"bag": str(self.bag), "custom_data": [
             f"{k}={v}" for k, v in {**condition.describe(),
                                     "identity_digest": identity_digest(self.identity),
@@ -138,7 +148,7 @@ class Graph:
         """Each role's node name (which keys its parameters)."""
         return {"plant": "plant", "fault_injector": "fault_injector", "estimator": "estimator",
                 "controller": "" if condition.external else condition.controller,
-                "recorder": "recorder"}
+                "recorder": "recorder", "live": "live"}
 
     # --- processes ---------------------------------------------------------------------
     def _log(self, role: str) -> str:
@@ -183,6 +193,8 @@ class Graph:
     def _bring_up(self) -> None:
         if self.record:
             self._node("recorder", "c130_bringup", "recorder", self.params["recorder"])
+        if self.live is not None:
+            self._node("live", "c130_bringup", "live", self.params["live"])
         self._node("plant", "c130_fuel_sim", "plant", self.params["plant"])
         self._node("fault_injector", "c130_fuel_sim", "fault_injector",
                    self.params["fault_injector"])
@@ -198,6 +210,8 @@ class Graph:
             self._wait_controller(before=(0,) * len(self._connections()))
             if self.record:
                 self._wait_recorder()
+            if self.live is not None:
+                self._wait_live()
             self._check_alive()
         except TrialError as err:
             self._check_alive()
@@ -249,6 +263,17 @@ class Graph:
         if not wait_for(lambda: subscribed() or self.nodes["recorder"].poll() is not None, 30.0):
             raise TrialError("the recorder did not come up")
 
+    def _wait_live(self) -> None:
+        """Until the live node reads the trial events (it knows the trial from its start)."""
+        def reading():
+            return any(info.node_name == "live" for info in
+                       self.client.get_subscriptions_info_by_topic(contract.TRIAL_EVENTS))
+        if not wait_for(lambda: reading() or self.nodes["live"].poll() is not None, 30.0):
+            raise TrialError("the live node did not come up")
+        if self.nodes["live"].poll() is not None:
+            tail = self.nodes["live"].output().strip().splitlines()[-1:] or [""]
+            raise TrialError(f"the live node exited with {self.nodes['live'].poll()}: {tail[0]}")
+
     def dead(self) -> dict[str, int]:
         return {role: node.poll() for role, node in self.nodes.items() if node.poll() is not None}
 
@@ -274,7 +299,7 @@ class Graph:
             finally:
                 self.session = None
                 stop_together([self.nodes[role] for role in
-                               ("controller", "estimator", "fault_injector", "plant")
+                               ("controller", "estimator", "fault_injector", "plant", "live")
                                if role in self.nodes])
                 if "recorder" in self.nodes:
                     self.nodes["recorder"].stop()

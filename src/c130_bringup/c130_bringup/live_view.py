@@ -136,16 +136,8 @@ class LiveView:
         self.context = foxglove.Context()
         self.channels: dict[str, foxglove.Channel] = {}
         self.decoders = {}
-        factory = DecoderFactory()
         for topic, type_name in topics.items():
-            definition = bag_format.message_definition(type_name).encode()
-            self.channels[topic] = foxglove.Channel(
-                topic, schema=foxglove.Schema(name=type_name, encoding=SchemaEncoding.ROS2,
-                                              data=definition),
-                message_encoding=MessageEncoding.CDR, context=self.context)
-            if topic in (protocol.TRIAL_EVENTS, protocol.LEAK, protocol.DIAGNOSIS):
-                self.decoders[topic] = factory.decoder_for(MessageEncoding.CDR, McapSchema(
-                    id=1, name=type_name, encoding=SchemaEncoding.ROS2, data=definition))
+            self.add_channel(topic, type_name)
         self.limit_channel = foxglove.Channel(LIMIT_TOPIC, schema=LIMIT_SCHEMA,
                                               context=self.context) \
             if protocol.TRIAL_EVENTS in topics else None
@@ -178,6 +170,18 @@ class LiveView:
         self.ticker = threading.Thread(target=self._send_time_later, name="live_time",
                                        daemon=True)
         self.ticker.start()
+
+    def add_channel(self, topic: str, type_name: str) -> None:
+        """Serve ``topic`` (advertised to the clients at once), as ROS 2 type ``type_name``
+        (``sensor_msgs/msg/JointState``), with the definition text the bags store."""
+        definition = bag_format.message_definition(type_name).encode()
+        self.channels[topic] = foxglove.Channel(
+            topic, schema=foxglove.Schema(name=type_name, encoding=SchemaEncoding.ROS2,
+                                          data=definition),
+            message_encoding=MessageEncoding.CDR, context=self.context)
+        if topic == protocol.TRIAL_EVENTS:
+            self.decoders[topic] = DecoderFactory().decoder_for(MessageEncoding.CDR, McapSchema(
+                id=1, name=type_name, encoding=SchemaEncoding.ROS2, data=definition))
 
     # --- in ----------------------------------------------------------------------------
     def put(self, topic: str, data: bytes) -> None:

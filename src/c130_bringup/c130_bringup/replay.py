@@ -1,16 +1,25 @@
-"""Republish a bag on its topics, with its /clock, as ``ros2 bag play`` would.
+"""Republish a bag on its topics, with its /clock, as ``ros2 bag play`` would; or, with
+``--live``, play it into the live view (Foxglove and the page) without ROS.
 
     ros2 run c130_bringup replay runs/paper/03_mpc_sigma0.05_sensor_rho0.5/bag --rate 10
+    ros2 run c130_bringup replay runs/paper/03_mpc_sigma0.05_sensor_rho0.5/bag --live --rate 4
 
 Messages go out as the serialized bytes that were recorded, on each topic with the QoS
 the contract gives it, spaced as they were received (divided by ``--rate``; 0 means as
 fast as possible). ``--topics`` limits it to some topics. Before it exits it waits (up to
 5 s a topic) until every matched subscriber has acknowledged what was sent.
+
+``--live`` serves the bag as the live node serves a graph (``live_view``: the Foxglove
+WebSocket on ``--port``, the page on ``--http-port``), spaced by the messages' sim-time
+stamps: ``--rate`` is sim seconds per wall second (a lockstep campaign was recorded far
+faster than anyone can watch). Once the bag is played it keeps serving until Ctrl-C
+(or ``--linger`` seconds), so the last trial stays on the screen.
 """
 from __future__ import annotations
 
 import argparse
 import importlib
+import signal
 import sys
 import time
 
@@ -20,6 +29,8 @@ from rclpy.executors import ExternalShutdownException
 
 from c130_fuel_sim import contract
 
+from . import live_view
+from .bag_format import header_stamp_ns
 from .bag_reader import Bag
 from .processes import wait_for
 
@@ -38,6 +49,17 @@ def main(argv=None):
     parser.add_argument("--wait-for-subscribers", type=float, default=1.0, metavar="S",
                         help="how long to wait for a subscriber to match a topic before its "
                         "first message goes out (discovery takes a moment)")
+    live = parser.add_argument_group("the live view (--live)")
+    live.add_argument("--live", action="store_true", help="play into the live view (Foxglove "
+                      "WebSocket and the page) instead of onto DDS, spaced by sim time")
+    defaults = {p.name: p.default for p in live_view.PARAMETERS}
+    live.add_argument("--address", default=defaults["address"])
+    live.add_argument("--port", type=int, default=defaults["port"],
+                      help=f"the Foxglove WebSocket port (default {defaults['port']})")
+    live.add_argument("--http-port", type=int, default=defaults["http_port"],
+                      help=f"the page's port (default {defaults['http_port']})")
+    live.add_argument("--linger", type=float, default=None, metavar="S",
+                      help="seconds to keep serving once played (default: until Ctrl-C)")
     args = parser.parse_args(sys.argv[1:] if argv is None else argv)
     if args.rate < 0:
         parser.error("--rate must be >= 0")
@@ -45,6 +67,8 @@ def main(argv=None):
         bag = Bag(args.bag)
     except FileNotFoundError as err:
         parser.error(str(err))
+    if args.live:
+        sys.exit(play_live(bag, args))
     rclpy.init()
     node = rclpy.create_node("replay")
     publishers, sent, first_log, started = {}, 0, None, time.monotonic()
@@ -73,3 +97,49 @@ def main(argv=None):
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
+
+
+def play_live(bag: Bag, args) -> int:
+    """The bag into a ``LiveView``, spaced by sim time over ``args.rate``."""
+    for name, value in (("port", args.port), ("http_port", args.http_port)):
+        if not 0 <= value <= 65535:
+            print(f"replay: --{name.replace('_', '-')} {value} is not a port", file=sys.stderr)
+            return 2
+    stop = []
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.append(True))
+    try:
+        view = live_view.LiveView(dict(contract.TOPIC_TYPES), args.address, args.port,
+                                  args.http_port)
+    except live_view.ParameterError as err:
+        print(f"replay: {err}", file=sys.stderr)
+        return 2
+    ws_url, page_url = view.urls(args.address)
+    print(f"replay: Foxglove WebSocket on {ws_url}, the page on {page_url}", flush=True)
+    sent, first, latest, started = 0, None, 0, time.monotonic()
+    try:
+        for item in bag.raw_messages(args.topics):
+            if stop:
+                break
+            if item.topic not in view.channels:
+                view.add_channel(item.topic, item.type_name)
+            stamp = header_stamp_ns(item.data)
+            if args.rate > 0 and stamp > latest:  # a stamp behind the newest waits for nothing
+                latest = stamp
+                first = stamp if first is None else first
+                delay = started + (stamp - first) / 1e9 / args.rate - time.monotonic()
+                while delay > 0 and not stop:
+                    time.sleep(min(delay, 0.1))
+                    delay = started + (stamp - first) / 1e9 / args.rate - time.monotonic()
+            view.put(item.topic, item.data)
+            sent += 1
+        print(f"replay: {sent} messages into the live view"
+              + ("" if bag.complete else " (the file was not finished: read to its last chunk)")
+              + ("" if stop else "; serving until Ctrl-C" if args.linger is None
+                 else f"; serving {args.linger:g} s more"), flush=True)
+        until = None if args.linger is None else time.monotonic() + args.linger
+        while not stop and (until is None or time.monotonic() < until):
+            time.sleep(0.1)
+    finally:
+        view.close()
+    return 0
