@@ -1,0 +1,310 @@
+"""The live view: the live node and replay --live over the Foxglove WebSocket, read by a
+WebSocket client that decodes what it gets with the advertised schemas, and the page in a
+real headless browser."""
+from __future__ import annotations
+
+import json
+import socket
+import time
+from pathlib import Path
+
+import pytest
+
+import browser
+from c130_bringup import bag_format
+from c130_bringup.bag_reader import Bag
+from c130_bringup.experiment import Campaign, Condition
+from c130_bringup.in_process_campaign import run_condition
+from c130_bringup.live_client import LiveClient, StalledClient
+from c130_bringup.live_view import LIMIT_TOPIC
+from c130_bringup.processes import wait_for
+from c130_bringup.trial_client import TrialClient
+from c130_fuel_sim import contract, limit, model
+from graph_helpers import Collector
+
+ROOT = Path(__file__).resolve().parents[1]
+LAYOUT = ROOT / "docs" / "foxglove" / "c130.json"
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def start_live_graph(launch, session, tmp_path, plant=None, fault=2, recorder=True):
+    """Recorder, live node, plant, fault injector and MPC: the trial client, the nodes by
+    role and the ports of the live node."""
+    ports = {"port": free_port(), "http_port": free_port()}
+    nodes = {}
+    if recorder:
+        nodes["recorder"] = launch("c130_bringup", "recorder", {"bag": str(tmp_path / "bag")})
+    live = nodes["live"] = launch("c130_bringup", "live", ports)
+    launch("c130_fuel_sim", "plant", {"autostart": False, **(plant or {})})
+    launch("c130_fuel_sim", "fault_injector", {"fault": fault})
+    launch("c130_ftc_controllers", "mpc")
+    client = session.add(TrialClient)
+    client.wait_ready()
+    assert wait_for(lambda: client.count_publishers(contract.VALVE_CMD) > 0, 20.0)
+    assert wait_for(lambda: reads(client, "live", contract.TRIAL_EVENTS), 20.0), live.output()
+    if recorder:
+        assert wait_for(lambda: all(reads(client, "recorder", t) for t in contract.TOPICS), 20.0)
+    return client, nodes, ports
+
+
+def reads(node, name: str, topic: str) -> bool:
+    return any(info.node_name == name for info in node.get_subscriptions_info_by_topic(topic))
+
+
+def receive_until(client: LiveClient, done, timeout: float) -> list:
+    """Every message until ``done(received)`` holds, within ``timeout`` seconds."""
+    received, deadline = [], time.monotonic() + timeout
+    while not done(received):
+        assert time.monotonic() < deadline, f"gave up after {len(received)} messages"
+        item = client.receive(0.5)
+        if item is not None:
+            received.append(item)
+    return received
+
+
+def trial_event(item, kind: str, trial: int):
+    if item.topic != contract.TRIAL_EVENTS:
+        return None
+    values = contract.find_status(item.message, contract.TRIAL_STATUS)
+    return values if values and values[""] == kind and values["trial"] == str(trial) else None
+
+
+def test_a_client_that_joins_mid_trial_gets_its_start_and_the_values_the_recorder_wrote(
+        launch, session, tmp_path):
+    client, nodes, ports = start_live_graph(launch, session, tmp_path,
+                                            {"mode": "realtime", "rate": 20.0})
+    trial = int(client.start_trial()["trial"])
+    assert wait_for(lambda: len(client.true_levels) >= 5, 20.0)  # well into the trial
+    topics = (contract.LEVELS, contract.TRUE_LEVELS, contract.TRIAL_EVENTS)
+    with LiveClient(f"ws://127.0.0.1:{ports['port']}") as viewer:
+        viewer.subscribe(topics)
+        received = receive_until(
+            viewer, lambda got: any(trial_event(i, "ended", trial) for i in got), 30.0)
+        channels = {topic: viewer.channels[topic] for topic in topics}
+    client.wait_trial_end(trial, 10.0)
+    nodes["recorder"].stop()  # the bag finished
+
+    bag = Bag(tmp_path / "bag")
+    recorded = {(m.topic, stamp(m.message)): m.message for m in bag.messages(topics)}
+    schemas = {s.name: s.data.decode() for s in bag._schemas.values()}
+    for topic, channel in channels.items():  # the schema the bag stores, the bytes untouched
+        assert (channel["encoding"], channel["schemaEncoding"]) == ("cdr", "ros2msg")
+        assert channel["schema"] == schemas[channel["schemaName"]] == \
+            bag_format.message_definition(contract.TOPIC_TYPES[topic])
+    levels = [i for i in received if i.topic in (contract.LEVELS, contract.TRUE_LEVELS)]
+    assert len(levels) >= 10
+    for item in levels:
+        written = recorded[(item.topic, stamp(item.message))]
+        assert item.log_time_ns == stamp(item.message)  # logged at its sim time
+        assert item.message.header.frame_id == written.header.frame_id
+        assert list(item.message.name) == list(written.name) == list(model.TANKS)
+        assert list(item.message.position) == list(written.position)
+    events = [i for i in received if i.topic == contract.TRIAL_EVENTS]
+    started = next(i for i in events if trial_event(i, "started", trial))  # sent again
+    ended = next(i for i in events if trial_event(i, "ended", trial))
+    for item in (started, ended):
+        written = recorded[(contract.TRIAL_EVENTS, stamp(item.message))]
+        assert contract.find_status(item.message, contract.TRIAL_STATUS) == \
+            contract.find_status(written, contract.TRIAL_STATUS)
+
+
+def stamp(message) -> int:
+    return contract.stamp_ns(message.header.stamp)
+
+
+def test_a_client_after_the_trial_is_sent_its_events_the_diagnosis_and_the_best_achievable(
+        launch, session, tmp_path):
+    fault = 5
+    client, _, ports = start_live_graph(launch, session, tmp_path, fault=fault, recorder=False)
+    trial = int(client.start_trial()["trial"])
+    client.wait_trial_end(trial, 30.0)
+    topics = (contract.TRIAL_EVENTS, contract.DIAGNOSIS, contract.LEAK, LIMIT_TOPIC)
+    with LiveClient(f"ws://127.0.0.1:{ports['port']}") as viewer:
+        viewer.subscribe(topics)
+
+        def complete(got):
+            return ({i.topic for i in got} >= set(topics)
+                    and any(trial_event(i, "started", trial) for i in got)
+                    and any(trial_event(i, "ended", trial) for i in got))
+        received = receive_until(viewer, complete, 60.0)
+    by_topic = {i.topic: i for i in received}
+    diagnosis = contract.find_status(by_topic[contract.DIAGNOSIS].message,
+                                     contract.DIAGNOSIS_STATUS)
+    assert (diagnosis["fault"], diagnosis["tank"]) == (str(fault), model.TANKS[fault - 1])
+    best = by_topic[LIMIT_TOPIC].message
+    expected = limit.search(model.Leak(fault), beam=best["beam"])
+    assert (best["trial"], best["fault"], best["available"]) == (trial, str(fault), True)
+    assert (best["max_imbalance"], best["total_imbalance"]) == \
+        (expected.max_imbalance, expected.total_imbalance)
+    assert best["imbalance"] == pytest.approx(
+        model.imbalance(limit.replay(model.Leak(fault), expected.actions)).tolist())
+
+
+def test_a_stalled_client_holds_up_neither_lockstep_trials_nor_another_client(
+        launch, session, tmp_path):
+    client, nodes, ports = start_live_graph(launch, session, tmp_path, recorder=False)
+    stalled = StalledClient("127.0.0.1", ports["port"])  # every topic, never read again
+    assert len(stalled.subscribed) == len(contract.CONTRACT_TOPICS) + 1  # and the limit's
+    with LiveClient(f"ws://127.0.0.1:{ports['port']}") as viewer:
+        viewer.subscribe([contract.TRUE_LEVELS])
+        assert wait_for(lambda: reads(client, "live", contract.LEVELS), 20.0)
+        for _ in range(4):  # the viewer reads nothing meanwhile: it falls behind too
+            trial = int(client.start_trial()["trial"])
+            ended = client.wait_trial_end(trial, 30.0)
+            assert (ended["outcome"], ended["missed_deadlines"]) == ("completed", "0")
+        last = contract.trial_frame(trial, "")
+        received = receive_until(viewer, lambda got: any(
+            i.message.header.frame_id == last for i in got), 30.0)
+    stalled.close()
+    assert nodes["live"].poll() is None
+    assert all(i.topic == contract.TRUE_LEVELS for i in received)
+
+
+@pytest.mark.skipif(not browser.available(), reason="no chromium at /usr/bin/chromium "
+                    "(apt-get install chromium; .ci/run installs it)")
+def test_the_page_shows_the_levels_the_plant_published_across_trials_and_a_reconnect(
+        launch, session, tmp_path):
+    client, nodes, ports = start_live_graph(launch, session, tmp_path,
+                                            {"mode": "realtime", "rate": 10.0}, recorder=False)
+    live = nodes["live"]
+    measured = session.add(Collector, topics=(contract.LEVELS,), durable=True)
+    with browser.Chromium(f"http://127.0.0.1:{ports['http_port']}/", tmp_path) as page:
+        assert wait_for(lambda: page.evaluate("document.body.dataset.connected") == "true", 30.0)
+        for round_ in range(3):
+            if round_ == 2:  # a reconnect: the live node goes, a new one takes its ports
+                live.stop()
+                assert wait_for(lambda: page.evaluate("document.body.dataset.connected")
+                                == "false", 20.0)
+                live = launch("c130_bringup", "live", ports)
+                assert wait_for(lambda: reads(client, "live", contract.TRIAL_EVENTS), 20.0)
+                assert wait_for(lambda: page.evaluate("document.body.dataset.connected")
+                                == "true", 30.0)
+                assert wait_for(lambda: reads(client, "live", contract.TRUE_LEVELS), 20.0)
+            trial = int(client.start_trial()["trial"])
+            assert wait_for(lambda: shown(page)["trial"] == str(trial)
+                            and shown(page)["state"] == "running"
+                            and all(shown(page)["true"].values()), 30.0), shown(page)
+            assert wait_for(lambda: len(client.true_levels) >= 8, 30.0)
+            view = shown(page)
+            plant_measured = {stamp(m): m.position for m in measured.messages[contract.LEVELS]}
+            for tank, (text, ns) in view["true"].items():
+                published = client.true_levels[int(ns)][model.TANKS.index(tank)]
+                assert abs(float(text) - published) <= 0.005 + 1e-9, (tank, text, published)
+            for tank, (text, ns) in view["measured"].items():
+                published = plant_measured[int(ns)][model.TANKS.index(tank)]
+                assert abs(float(text) - published) <= 0.005 + 1e-9, (tank, text, published)
+            if round_ == 0:
+                shot = page.screenshot(tmp_path / "live-page.png")
+                print(f"screenshot: {shot}")
+            client.wait_trial_end(trial, 30.0)
+            assert wait_for(lambda: shown(page)["state"].startswith("completed"), 20.0)
+        shot = page.screenshot(tmp_path / "live-page-after-reconnect.png")
+        print(f"screenshot: {shot}")
+
+
+def shown(page) -> dict:
+    """What the page shows: the trial, its state, and each tank's true and measured level
+    as (text, stamp in ns of the message it came from)."""
+    return page.evaluate("""(() => {
+        const levels = (kind) => Object.fromEntries(
+            %s.map((t) => { const e = document.getElementById(`level-${kind}-${t}`);
+                            return [t, e.dataset.stampNs ? [e.textContent, e.dataset.stampNs]
+                                                        : null]; }));
+        return {trial: document.getElementById("trial-number").textContent,
+                state: document.getElementById("trial-state").textContent,
+                true: levels("true"), measured: levels("measured")};
+    })()""" % json.dumps(list(model.TANKS)))
+
+
+def test_replay_live_serves_a_bag_at_its_sim_time_with_its_best_achievable(commands, tmp_path):
+    campaign = Campaign((Condition(0, "all_open", trials=2),), faults=(2, 6),
+                        fault_draw="sequential")
+    run_condition(campaign, campaign.conditions[0], tmp_path, identity={})
+    port, http_port = free_port(), free_port()
+    began = time.monotonic()
+    replay = commands(["ros2", "run", "c130_bringup", "replay", str(tmp_path / "bag"), "--live",
+                       "--rate", "20", "--port", str(port), "--http-port", str(http_port),
+                       "--linger", "60"])
+    assert wait_for(lambda: port_open(port) or replay.poll() is not None, 30.0)
+    recorded = {stamp(m.message): m.message for m in Bag(tmp_path / "bag").messages(
+        [contract.TRUE_LEVELS])}
+    last = max(recorded)
+    with LiveClient(f"ws://127.0.0.1:{port}") as viewer:
+        viewer.subscribe([contract.TRUE_LEVELS, LIMIT_TOPIC])
+        received = receive_until(viewer, lambda got: any(
+            i.topic == contract.TRUE_LEVELS and stamp(i.message) == last for i in got), 60.0)
+    levels = [i for i in received if i.topic == contract.TRUE_LEVELS]
+    assert len(levels) >= 20
+    for item in levels:
+        assert item.log_time_ns == stamp(item.message)
+        assert list(item.message.position) == list(recorded[stamp(item.message)].position)
+    faults = {i.message["fault"] for i in received if i.topic == LIMIT_TOPIC}
+    assert faults <= {"2", "6"} and faults
+    # spaced by sim time: 20 sim seconds a wall second
+    sim_span_s = (last - min(recorded)) / 1e9
+    assert time.monotonic() - began >= 0.8 * sim_span_s / 20
+
+
+def port_open(port: int) -> bool:
+    with socket.socket() as s:
+        return s.connect_ex(("127.0.0.1", port)) == 0
+
+
+def test_an_invalid_parameter_stops_the_live_node_naming_it(launch):
+    wrong = launch("c130_bringup", "live", {"topics": ["/fuel/levels", "/nope"],
+                                            "port": free_port(), "http_port": free_port()})
+    assert wait_for(lambda: wrong.poll() is not None, 20.0)
+    assert wrong.poll() == 2 and "parameter 'topics'" in wrong.output()
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        busy = launch("c130_bringup", "live", {"port": taken.getsockname()[1],
+                                               "http_port": free_port()})
+        assert wait_for(lambda: busy.poll() is not None, 20.0)
+    assert busy.poll() == 2 and "parameter 'port'" in busy.output()
+
+
+# --- the layout ------------------------------------------------------------------------------
+PANEL_TYPES = {"Plot", "StateTransitions", "DiagnosticSummary", "DiagnosticStatusPanel",
+               "RawMessages", "Indicator", "Gauge", "Table"}
+
+
+def message_paths(config: dict) -> list[str]:
+    """Every topic path a panel's configuration names."""
+    found = [p["value"] for p in config.get("paths", []) if isinstance(p.get("value"), str)]
+    found += [config[key] for key in ("topicToRender", "topicPath", "path")
+              if isinstance(config.get(key), str)]
+    return found
+
+
+def mosaic_leaves(node) -> list[str]:
+    if isinstance(node, str):
+        return [node]
+    return mosaic_leaves(node["first"]) + mosaic_leaves(node["second"])
+
+
+def test_the_layout_parses_and_every_topic_path_in_it_is_in_the_contract():
+    layout = json.loads(LAYOUT.read_text())
+    # what Lichtblick's import checks (validateLayoutData), and Foxglove's format alike
+    assert isinstance(layout["configById"], dict) and isinstance(layout["globalVariables"], dict)
+    assert isinstance(layout["playbackConfig"]["speed"], (int, float))
+    assert isinstance(layout.get("userNodes", {}), dict)
+    leaves = mosaic_leaves(layout["layout"])
+    assert sorted(leaves) == sorted(layout["configById"])
+    paths = []
+    for panel, config in layout["configById"].items():
+        assert panel.split("!")[0] in PANEL_TYPES, panel
+        # a title for both apps: Foxglove's key and Lichtblick's
+        assert config["foxglovePanelTitle"] == config["lichtblickPanelTitle"] != ""
+        paths += message_paths(config)
+    assert paths
+    for path in paths:
+        topic = path.split(".")[0].split("{")[0]
+        assert topic in contract.CONTRACT_TOPICS, path
+    kinds = {p.split("!")[0] for p in layout["configById"]}
+    assert {"Plot", "StateTransitions", "DiagnosticSummary"} <= kinds
