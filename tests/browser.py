@@ -9,6 +9,7 @@ import shutil
 import subprocess
 import time
 import urllib.request
+from contextlib import ExitStack
 from pathlib import Path
 
 from websockets.sync.client import connect
@@ -37,9 +38,10 @@ class Chromium:
             [CHROMIUM, *FLAGS, f"--user-data-dir={self.profile}", "--remote-debugging-port=0",
              "about:blank"], stdout=subprocess.DEVNULL, stderr=self.log.open("w"))
         self.ids = itertools.count(1)
-        self.socket = None
+        self.stack = ExitStack()  # websockets wants its connection used as a context
         try:
-            self.socket = connect(self._page_target(), max_size=None, open_timeout=10)
+            self.socket = self.stack.enter_context(
+                connect(self._page_target(), max_size=None, open_timeout=10))
             self.call("Page.enable")
             self.call("Runtime.enable")
             self.navigate(url)
@@ -84,8 +86,14 @@ class Chromium:
                     raise RuntimeError(f"{method}: {message['error']}")
                 return message.get("result", {})
 
-    def navigate(self, url: str) -> None:
+    def navigate(self, url: str, timeout: float = 30.0) -> None:
+        """Open ``url`` and wait until the page has loaded."""
         self.call("Page.navigate", url=url)
+        deadline = time.monotonic() + timeout
+        while self.evaluate("document.readyState + ' ' + location.href") != f"complete {url}":
+            if time.monotonic() > deadline:
+                raise TimeoutError(f"{url} did not load within {timeout} s")
+            time.sleep(0.05)
 
     def evaluate(self, expression: str):
         """The value of a JavaScript expression in the page (JSON-serialisable)."""
@@ -100,8 +108,7 @@ class Chromium:
         return Path(path)
 
     def close(self) -> None:
-        if self.socket is not None:
-            self.socket.close()
+        self.stack.close()
         processes.stop(self.proc)
         shutil.rmtree(self.profile, ignore_errors=True)
 

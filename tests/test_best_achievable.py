@@ -2,10 +2,10 @@
 import csv
 import io
 
-from c130_bringup.best_achievable import limits
+from c130_bringup.best_achievable import for_trial, leak_of, limits
 
 from c130_bringup import processes
-from c130_fuel_sim import metrics, model
+from c130_fuel_sim import limit, metrics, model
 from c130_ftc_controllers import registry
 from c130_ftc_controllers.closed_loop import simulate
 
@@ -36,3 +36,15 @@ def test_no_controller_beats_the_limit_on_the_noiseless_plant():
             run = simulate(registry.build(kind), model.Leak(fault))
             assert metrics.max_imbalance(metrics.imbalance_series(run.true_levels)) \
                 >= floor[fault].max_imbalance - 1e-9, (kind, fault)
+
+
+def test_the_live_views_limit_reads_the_trials_fault_as_text():
+    assert [leak_of(text) for text in ("0", "2", "6", "none", "leak T2", "leak tra")] == \
+        [0, 2, 6, 0, 2, 4]
+    assert leak_of("7") is None and leak_of("pump_failure T1 + valve_stuck_closed V1") is None
+    found = for_trial({"fault": "leak T4", "dt": "1.0"}, beam=64)
+    assert (found["available"], found["max_imbalance"]) == \
+        (True, limit.search(model.Leak(6), beam=64).max_imbalance)
+    assert len(found["imbalance"]) == len(limit.search(model.Leak(6), beam=64).actions) + 1
+    unknown = for_trial({"fault": "pump_failure T1"}, beam=64)
+    assert not unknown["available"] and "pump_failure T1" in unknown["reason"]

@@ -228,7 +228,7 @@ def test_replay_live_serves_a_bag_at_its_sim_time_with_its_best_achievable(comma
     port, http_port = free_port(), free_port()
     began = time.monotonic()
     replay = commands(["ros2", "run", "c130_bringup", "replay", str(tmp_path / "bag"), "--live",
-                       "--rate", "20", "--port", str(port), "--http-port", str(http_port),
+                       "--rate", "10", "--port", str(port), "--http-port", str(http_port),
                        "--linger", "60"])
     assert wait_for(lambda: port_open(port) or replay.poll() is not None, 30.0)
     recorded = {stamp(m.message): m.message for m in Bag(tmp_path / "bag").messages(
@@ -237,7 +237,8 @@ def test_replay_live_serves_a_bag_at_its_sim_time_with_its_best_achievable(comma
     with LiveClient(f"ws://127.0.0.1:{port}") as viewer:
         viewer.subscribe([contract.TRUE_LEVELS, LIMIT_TOPIC])
         received = receive_until(viewer, lambda got: any(
-            i.topic == contract.TRUE_LEVELS and stamp(i.message) == last for i in got), 60.0)
+            i.topic == contract.TRUE_LEVELS and stamp(i.message) == last for i in got)
+            and any(i.topic == LIMIT_TOPIC for i in got), 60.0)
     levels = [i for i in received if i.topic == contract.TRUE_LEVELS]
     assert len(levels) >= 20
     for item in levels:
@@ -245,9 +246,9 @@ def test_replay_live_serves_a_bag_at_its_sim_time_with_its_best_achievable(comma
         assert list(item.message.position) == list(recorded[stamp(item.message)].position)
     faults = {i.message["fault"] for i in received if i.topic == LIMIT_TOPIC}
     assert faults <= {"2", "6"} and faults
-    # spaced by sim time: 20 sim seconds a wall second
+    # spaced by sim time: 10 sim seconds a wall second
     sim_span_s = (last - min(recorded)) / 1e9
-    assert time.monotonic() - began >= 0.8 * sim_span_s / 20
+    assert time.monotonic() - began >= 0.8 * sim_span_s / 10
 
 
 def port_open(port: int) -> bool:

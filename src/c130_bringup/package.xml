@@ -23,6 +23,9 @@
   <exec_depend>python3-matplotlib</exec_depend>
   <!-- The MCAP writer and reader; from PyPI (requirements.txt) where rosdep has no key. -->
   <exec_depend>python3-mcap</exec_depend>
+  <!-- The live view's Foxglove WebSocket server (foxglove-sdk) and its client
+       (websockets); from PyPI (requirements.txt): rosdep has no key for foxglove-sdk. -->
+  <exec_depend>python3-websockets</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

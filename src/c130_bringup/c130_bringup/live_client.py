@@ -12,6 +12,7 @@ import os
 import socket
 import struct
 import time
+from contextlib import ExitStack
 from dataclasses import dataclass
 
 from mcap.records import Schema
@@ -36,8 +37,9 @@ class LiveClient:
     server time."""
 
     def __init__(self, url: str, timeout: float = 10.0):
-        self.socket = connect(url, subprotocols=[SUBPROTOCOL], open_timeout=timeout,
-                              max_size=None)
+        self._stack = ExitStack()  # websockets wants its connection used as a context
+        self.socket = self._stack.enter_context(connect(
+            url, subprotocols=[SUBPROTOCOL], open_timeout=timeout, max_size=None))
         self.server_info: dict = {}
         self.channels: dict[str, dict] = {}
         self.time_ns: int | None = None
@@ -104,7 +106,7 @@ class LiveClient:
         return self._decoders[subscription](payload)
 
     def close(self) -> None:
-        self.socket.close()
+        self._stack.close()
 
     def __enter__(self) -> "LiveClient":
         return self

@@ -271,7 +271,7 @@ function drawImbalance(trial, series, limit) {
     const d = (yMax / 1.1) * k / 4;
     g.fillText(d.toFixed(0), 4, y(d) + 4);
   }
-  g.fillText("step", w - right - 28, h - 8);
+  g.fillText("step", (left + w - right) / 2 - 12, h - 8);
   g.fillText("0", left - 3, h - 10);
   g.fillText(xMax.toFixed(0), x(xMax) - 12, h - 10);
   const line = (pts, color, dash) => {
