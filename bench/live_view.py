@@ -15,9 +15,11 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import signal
 import socket
+import subprocess
+import sys
 import tempfile
-import threading
 import time
 from pathlib import Path
 
@@ -33,10 +35,13 @@ from c130_fuel_sim import contract
 
 TICKS = os.sysconf("SC_CLK_TCK")
 KINDS = ("without", "idle", "stalled", "reading")
-#: Untimed trials a segment with the live node starts with: one of each fault, so the
+#: Untimed trials every segment starts with: one of each fault, so, with a live node, the
 #: best-achievable searches (once per fault, in a child process at nice 19, when a client
 #: watches them) are done before the live node's CPU per step is counted.
 WARM_TRIALS = 7
+#: Seconds of quiet before a segment is timed, after the untimed trials (and the live
+#: node's start or stop, whose discovery traffic every node of the graph handles).
+QUIET = 1.0
 
 
 def free_port() -> int:
@@ -57,24 +62,27 @@ def rss_mib(pid: int) -> float:
     return float("nan")
 
 
-class Reader(threading.Thread):
-    """A client that reads (and decodes) everything, as fast as it can."""
+class Reader:
+    """A client that reads (and decodes) everything as fast as it can, in a process of its
+    own (in this one it would take the GIL from the trial client)."""
 
     def __init__(self, port: int):
-        super().__init__(daemon=True)
-        self.client = LiveClient(f"ws://127.0.0.1:{port}")
-        self.client.subscribe(sorted(self.client.channels))
-        self.count, self.stopped = 0, threading.Event()
+        self.proc = subprocess.Popen([sys.executable, __file__, "--read", str(port)],
+                                     stdout=subprocess.PIPE, text=True)
+        self.count = 0
 
-    def run(self) -> None:
-        while not self.stopped.is_set():
-            if self.client.receive(0.1) is not None:
-                self.count += 1
+    @staticmethod
+    def run(port: int) -> None:
+        client, count = LiveClient(f"ws://127.0.0.1:{port}"), 0
+        client.subscribe(sorted(client.channels))
+        signal.signal(signal.SIGTERM, lambda *_: (print(count, flush=True), os._exit(0)))
+        while True:
+            if client.receive(0.1) is not None:
+                count += 1
 
     def close(self) -> None:
-        self.stopped.set()
-        self.join(5)
-        self.client.close()
+        self.proc.terminate()
+        self.count = int(self.proc.communicate(timeout=10)[0].strip() or 0)
 
 
 def live_node(graph: Graph, directory: Path, port: int, http_port: int) -> NodeProcess:
@@ -116,6 +124,7 @@ def measure(domain_id: int, trials: int, rounds: int) -> dict:
     wall = {kind: 0.0 for kind in KINDS}
     rates: dict[str, list[float]] = {kind: [] for kind in KINDS}  # per round
     live_cpu = {kind: 0.0 for kind in KINDS}
+    graph_cpu = {kind: 0.0 for kind in KINDS}  # the plant's, the controller's, the recorder's
     rss: list[float] = []
     read = 0
     with tempfile.TemporaryDirectory() as name:
@@ -123,8 +132,8 @@ def measure(domain_id: int, trials: int, rounds: int) -> dict:
         with Graph(Condition(0, "mpc", trials=trials), directory, domain_id, seed=0,
                    faults=list(range(7)), fault_draw="sequential") as graph:
             graph.run_trial()  # warm: the first trial's start-up learning is not a step
-            for _ in range(rounds):
-                for kind in KINDS:
+            for round_ in range(rounds):
+                for kind in KINDS[round_ % 4:] + KINDS[:round_ % 4]:  # each kind in each place
                     node = client = None
                     if kind != "without":
                         port = free_port()
@@ -133,19 +142,23 @@ def measure(domain_id: int, trials: int, rounds: int) -> dict:
                             client = StalledClient("127.0.0.1", port)
                         elif kind == "reading":
                             client = Reader(port)
-                            client.start()
                         if client is not None:
                             assert reads(graph, contract.LEVELS), "no reader for a watched topic"
-                        for _ in range(WARM_TRIALS):  # one of each fault: its limit asked for
-                            graph.run_trial()
+                    for _ in range(WARM_TRIALS):  # one of each fault: its limit asked for
+                        graph.run_trial()
+                    if node is not None:
                         settle(node.proc.pid)
                         cpu_before = cpu_s(node.proc.pid)
+                    time.sleep(QUIET)
+                    graph_cpu_before = sum(cpu_s(n.proc.pid) for n in graph.nodes.values())
                     began, done = time.perf_counter(), 0
                     for _ in range(trials):
                         done += graph.run_trial().steps
                     took = time.perf_counter() - began
                     steps[kind] += done
                     wall[kind] += took
+                    graph_cpu[kind] += sum(cpu_s(n.proc.pid) for n in graph.nodes.values()) \
+                        - graph_cpu_before
                     rates[kind].append(done / took)
                     if node is not None:
                         live_cpu[kind] += cpu_s(node.proc.pid) - cpu_before
@@ -163,6 +176,8 @@ def measure(domain_id: int, trials: int, rounds: int) -> dict:
         np.array(rates[kind]) / np.array(rates["without"]))) for kind in KINDS[1:]}
     figures |= {f"{kind}_live_cpu_ms_per_step": 1e3 * live_cpu[kind] / steps[kind]
                 for kind in KINDS[1:]}
+    figures |= {f"{kind}_graph_cpu_ms_per_step": 1e3 * graph_cpu[kind] / steps[kind]
+                for kind in KINDS}
     figures |= {"stalled_rss_mib": rss, "steps_per_kind": steps["without"],
                 "reading_client_messages": read, "target_stalled_ratio": 0.95}
     return figures
@@ -172,18 +187,23 @@ def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--trials", type=int, default=40, help="trials per segment")
     parser.add_argument("--rounds", type=int, default=4, help="segments of each kind")
+    parser.add_argument("--read", type=int, help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
+    if args.read is not None:
+        return Reader.run(args.read)
     with claimed_domain_id() as domain_id:
         figures = measure(domain_id, args.trials, args.rounds)
     print(f"closed loop (plant + MPC + recorder, lockstep), {figures['steps_per_kind']} steps "
           f"of each kind, in turns:")
-    print(f"  without the live node:               {figures['without_steps_per_s']:.0f} steps/s")
+    print(f"  without the live node:               {figures['without_steps_per_s']:.0f} steps/s; "
+          f"the graph's nodes {figures['without_graph_cpu_ms_per_step']:.3f} ms CPU per step")
     for kind, label in (("idle", "live node, no client"), ("stalled", "live node, a stalled client"),
                         ("reading", "live node, a reading client")):
         print(f"  {label + ':':36} {figures[f'{kind}_steps_per_s']:.0f} steps/s, ratio "
               f"{figures[f'{kind}_ratio']:.3f} (median of rounds "
-              f"{figures[f'{kind}_ratio_median_of_rounds']:.3f}); live node {figures[f'{kind}_live_cpu_ms_per_step']:.3f} "
-              "ms CPU per step")
+              f"{figures[f'{kind}_ratio_median_of_rounds']:.3f}); live node "
+              f"{figures[f'{kind}_live_cpu_ms_per_step']:.3f}, the graph's nodes "
+              f"{figures[f'{kind}_graph_cpu_ms_per_step']:.3f} ms CPU per step")
     ratio = min(figures["stalled_ratio"], figures["stalled_ratio_median_of_rounds"])
     print(f"stalled client: ratio {ratio:.3f} (target >= 0.95: {'met' if ratio >= 0.95 else 'MISSED'})"
           f"; live node RSS at the end of each stalled segment: "

@@ -6,13 +6,14 @@ from __future__ import annotations
 import json
 import socket
 import time
+import urllib.request
 from pathlib import Path
 
 import pytest
 
 import browser
 from c130_bringup import bag_format
-from c130_bringup.bag_reader import Bag
+from c130_bringup.bag_reader import Bag, recorded_trials
 from c130_bringup.experiment import Campaign, Condition
 from c130_bringup.in_process_campaign import run_condition
 from c130_bringup.live_client import LiveClient, StalledClient
@@ -32,6 +33,12 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
+#: The live node's CPU priority in these tests, which check what it serves, not how it is
+#: scheduled (bench/live_view.py measures that): at its default, SCHED_IDLE, it would wait
+#: for seconds on a machine whose cores other work keeps busy.
+PRIORITY = {"priority": "normal"}
+
+
 def start_live_graph(launch, session, tmp_path, plant=None, fault=2, recorder=True):
     """Recorder, live node, plant, fault injector and MPC: the trial client, the nodes by
     role and the ports of the live node."""
@@ -39,7 +46,7 @@ def start_live_graph(launch, session, tmp_path, plant=None, fault=2, recorder=Tr
     nodes = {}
     if recorder:
         nodes["recorder"] = launch("c130_bringup", "recorder", {"bag": str(tmp_path / "bag")})
-    live = nodes["live"] = launch("c130_bringup", "live", ports)
+    live = nodes["live"] = launch("c130_bringup", "live", {**ports, **PRIORITY})
     launch("c130_fuel_sim", "plant", {"autostart": False, **(plant or {})})
     launch("c130_fuel_sim", "fault_injector", {"fault": fault})
     launch("c130_ftc_controllers", "mpc")
@@ -180,7 +187,7 @@ def test_the_page_shows_the_levels_the_plant_published_across_trials_and_a_recon
                 live.stop()
                 assert wait_for(lambda: page.evaluate("document.body.dataset.connected")
                                 == "false", 20.0)
-                live = launch("c130_bringup", "live", ports)
+                live = launch("c130_bringup", "live", {**ports, **PRIORITY})
                 assert wait_for(lambda: reads(client, "live", contract.TRIAL_EVENTS), 20.0)
                 assert wait_for(lambda: page.evaluate("document.body.dataset.connected")
                                 == "true", 30.0)
@@ -309,3 +316,30 @@ def test_the_layout_parses_and_every_topic_path_in_it_is_in_the_contract():
         assert topic in contract.CONTRACT_TOPICS, path
     kinds = {p.split("!")[0] for p in layout["configById"]}
     assert {"Plot", "StateTransitions", "DiagnosticSummary"} <= kinds
+
+
+def test_bringup_live_runs_realtime_trials_and_serves_the_page_meanwhile(commands, domain_id,
+                                                                       tmp_path):
+    port, http_port = free_port(), free_port()
+    run = commands(["ros2", "run", "c130_bringup", "bringup", "--controller", "all_open",
+                    "--fault", "4", "--live", "--rate", "10", "--trials", "2", "--port",
+                    str(port), "--http-port", str(http_port), "--bag", str(tmp_path / "bag")],
+                   env={"ROS_DOMAIN_ID": str(domain_id)})
+    page = config = None
+    deadline = time.monotonic() + 60
+    while page is None and run.poll() is None and time.monotonic() < deadline:
+        try:
+            with urllib.request.urlopen(f"http://127.0.0.1:{http_port}/", timeout=10) as got:
+                page = got.read().decode()
+            with urllib.request.urlopen(f"http://127.0.0.1:{http_port}/config.json",
+                                        timeout=10) as got:
+                config = json.load(got)
+        except OSError:
+            time.sleep(0.2)
+    out, err = run.communicate(timeout=120)
+    assert run.returncode == 0, err
+    assert "C-130 fuel system" in page and config == {"ws_port": port}
+    assert f"http://127.0.0.1:{http_port}/" in out
+    assert out.count(", completed") == 2
+    started = [t.started for t in recorded_trials(Bag(tmp_path / "bag"))]
+    assert [(s["mode"], s["fault"]) for s in started] == [("realtime", "4")] * 2

@@ -8,8 +8,8 @@ nobody looks at reads the trial events and the announcements alone, which a late
 is sent again. Its readers take messages in batches (it sleeps ``BATCH_EVERY`` after
 taking what was queued) and hand each to the SDK, which queues it per client and never
 blocks: a slow or stalled client costs the graph nothing but the reading
-(bench/live_view.py measures it), and the node runs at a lower priority (``nice``), so
-under load it is the view that falls behind. The streams are read best effort, volatile,
+(bench/live_view.py measures it), and the node takes only the CPU nobody else wants
+(``priority``), so under load it is the view that falls behind. The streams are read best effort, volatile,
 keep last ``READER_DEPTH``: a reader that joins late asks the plant for no history, and
 one that falls behind drops its oldest. The events and announcements are read transient local, so
 a live node started mid-trial knows the trial. Its status on /diagnostics (``live``:
@@ -50,11 +50,31 @@ def reader_qos(topic: str) -> QoSProfile:
                       durability=DurabilityPolicy.VOLATILE)
 
 
+#: What the ``priority`` parameter does to every thread of the process.
+LOW_NICE = 10
+
+
+def lower_priority(priority: str) -> None:
+    """Every thread of the process at ``priority``: ``idle`` is Linux's SCHED_IDLE (the CPU
+    only when nothing else wants it), ``low`` nice 10, ``normal`` unchanged. Linux keeps
+    these per thread: the middleware's threads, which take the messages, and the SDK's
+    are all running by now; a thread started later inherits its starter's."""
+    if priority == "normal" or not os.path.isdir("/proc/self/task"):
+        return
+    for task in os.listdir("/proc/self/task"):
+        try:
+            if priority == "idle":
+                os.sched_setscheduler(int(task), os.SCHED_IDLE, os.sched_param(0))
+            else:
+                os.setpriority(os.PRIO_PROCESS, int(task), LOW_NICE)
+        except OSError:  # a thread that has just ended
+            pass
+
+
 class LiveNode(ContractNode):
     def __init__(self, **kwargs):
         super().__init__("live", **kwargs)
         values = declare_params(self, PARAMETERS)
-        os.nice(values["nice"])  # a viewer yields the cores to the graph it watches
         self.topics = list(dict.fromkeys(values["topics"]))
         self.readers = {}
         self.wanted_changed = False
@@ -67,6 +87,9 @@ class LiveNode(ContractNode):
         self.status_pub = self.create_publisher(DiagnosticArray, contract.DIAGNOSTICS,
                                                 contract.EVENT_QOS)
         self._read_what_is_wanted()
+        # Up (at full speed, so that it comes up under load too), it yields the cores to
+        # the graph it watches.
+        lower_priority(values["priority"])
         self.get_logger().info(f"Foxglove WebSocket on {self.urls[0]} (subprotocol "
                                f"foxglove.sdk.v1), the page on {self.urls[1]}")
         self._publish_status()

@@ -91,8 +91,9 @@ PARAMETERS = (
           "contract's topics)", choices=protocol.CONTRACT_TOPICS),
     Param("backlog", 1024, "messages queued per client; when full, the oldest is dropped",
           bounds=(16, 1_000_000)),
-    Param("nice", 10, "how much the live node lowers its own CPU priority at start-up "
-          "(os.nice): under load the view falls behind, not the graph", bounds=(0, 19)),
+    Param("priority", "idle", "the live node's CPU priority, for every thread: idle "
+          "(SCHED_IDLE: only the CPU nothing else wants), low (nice 10) or normal; under load "
+          "the view falls behind, not the graph", choices=("idle", "low", "normal")),
     Param("limit_beam", 128, "states the best-achievable search keeps per step (its maximum "
           "is exact whatever the beam; c130_fuel_sim.limit)", bounds=(1, 65536)),
 )
