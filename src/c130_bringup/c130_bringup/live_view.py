@@ -103,16 +103,28 @@ def page_directory() -> Path:
     return Path(get_package_share_directory("c130_bringup")) / "live"
 
 
-def best_achievable(trial: dict[str, str], beam: int, timeout: float = 300.0) -> dict:
+def best_achievable(trial: dict[str, str], beam: int, children: set | None = None,
+                    timeout: float = 300.0) -> dict:
     """``best_achievable.for_trial`` in a child process at nice 19: numba and the search's
     memory stay out of the live node, its CPU takes the lowest priority, and the GIL is
-    not held while it runs."""
-    done = subprocess.run([sys.executable, "-m", "c130_bringup.best_achievable", "--trial",
-                           "--beam", str(beam)], input=json.dumps(trial), capture_output=True,
-                          text=True, timeout=timeout, preexec_fn=lambda: os.nice(19))
-    if done.returncode != 0:
-        raise RuntimeError((done.stderr.strip().splitlines() or [f"exit {done.returncode}"])[-1])
-    return json.loads(done.stdout)
+    not held while it runs. The child is in ``children`` while it runs (to be stopped with
+    the view)."""
+    child = subprocess.Popen([sys.executable, "-m", "c130_bringup.best_achievable", "--trial",
+                              "--beam", str(beam)], stdin=subprocess.PIPE,
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                             preexec_fn=lambda: os.nice(19))
+    if children is not None:
+        children.add(child)
+    try:
+        out, err = child.communicate(json.dumps(trial), timeout=timeout)
+    finally:
+        child.kill()
+        child.wait()
+        if children is not None:
+            children.discard(child)
+    if child.returncode != 0:
+        raise RuntimeError((err.strip().splitlines() or [f"exit {child.returncode}"])[-1])
+    return json.loads(out)
 
 
 def frame_of(data: bytes) -> bytes:
@@ -151,6 +163,7 @@ class LiveView:
         self.watchers: dict[str, set[int]] = {}  # topic -> ids of the clients subscribed
         self.limits: dict[tuple, dict] = {}
         self.worker = ThreadPoolExecutor(max_workers=1, thread_name_prefix="best_achievable")
+        self.children: set[subprocess.Popen] = set()
         self.time_ns, self.time_sent_ns, self.time_sent_at = -1, -1, 0.0
         try:
             self.server = foxglove.start_server(
@@ -269,7 +282,8 @@ class LiveView:
         def compute():
             if key not in self.limits:
                 try:
-                    self.limits[key] = best_achievable(values, self.limit_beam)
+                    self.limits[key] = best_achievable(values, self.limit_beam,
+                                                       self.children)
                 except Exception as err:  # a field out of range: the page says why
                     self.limits[key] = {"fault": values.get("fault", ""), "available": False,
                                         "reason": f"{type(err).__name__}: {err}"}
@@ -332,6 +346,8 @@ class LiveView:
     def close(self) -> None:
         self.closed.set()
         self.worker.shutdown(wait=False, cancel_futures=True)
+        for child in list(self.children):
+            child.kill()
         self.page.shutdown()
         self.page.server_close()
         self.server.stop()
