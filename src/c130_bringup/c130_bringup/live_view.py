@@ -6,7 +6,8 @@ browser. The live node feeds it from DDS, ``replay --live`` from a bag, both thr
 - Each topic is a channel with schema encoding ``ros2msg`` (the full definition text, the
   same the bags store: ``bag_format.message_definition``) and message encoding ``cdr``:
   the serialized bytes go out untouched, logged at the message's own stamp (sim time).
-  ``/clock`` becomes the server's time (at most every ``TIME_EVERY`` wall seconds).
+  The newest sim time (``/clock``, or any plant stream's stamp) is the server's time, sent
+  at most every ``TIME_EVERY`` wall seconds.
 - The SDK latches nothing, so the view keeps what a client joining mid-trial needs and
   sends it again when a client subscribes: the announcements (``/fuel/leak``,
   ``/fuel/diagnosis``), the current trial's events, its imbalance so far and its best
@@ -71,6 +72,10 @@ LIMIT_SCHEMA = {
 #: lockstep graph sends a thousand clocks a second, and the SDK sends time on each
 #: client's control queue, whose overflow drops the client.
 TIME_EVERY = 0.1
+#: Topics stamped with a plant step's sim time: the newest stamp of any of them is the
+#: server's time (as /clock is; a client that watches the levels need not read /clock too).
+SIM_TIME_TOPICS = (protocol.CLOCK, protocol.LEVELS, protocol.TRUE_LEVELS, protocol.VALVES,
+                   protocol.IMBALANCE, protocol.TRIAL_EVENTS, protocol.ESTIMATED_LEVELS)
 #: Messages of the current trial's imbalance kept to send again to a client that joins.
 HISTORY = 1000
 #: What a client that joins late is sent again: read whether or not anyone watches.
@@ -206,9 +211,10 @@ class LiveView:
             return
         stamp = header_stamp_ns(data)
         channel.log(data, log_time=stamp)
-        if topic == protocol.CLOCK:
+        if topic in (protocol.CLOCK, protocol.TRIAL_EVENTS) or \
+                (topic in SIM_TIME_TOPICS and stamp > self.time_ns):  # (a new plant: back)
             self._time(stamp)
-        elif topic == protocol.IMBALANCE:
+        if topic == protocol.IMBALANCE:
             self._keep_history(data, stamp)
         elif topic == protocol.TRIAL_EVENTS:
             self._on_event(data, stamp)
@@ -320,15 +326,12 @@ class LiveView:
             self.on_change(changed)
 
     def _wanted(self) -> frozenset[str]:
-        """The topics some client watches, and /clock while any client watches anything
-        (it becomes the server's time)."""
-        watched = {topic for topic, clients in self.watchers.items() if clients}
-        return frozenset(watched | ({protocol.CLOCK} if watched else set()))
+        """The topics some client watches."""
+        return frozenset(topic for topic, clients in self.watchers.items() if clients)
 
     def wanted(self) -> frozenset[str]:
         """What the caller need ``put`` (the rest goes to nobody): the topics a client
-        watches (with /clock), and the announcements and trial events a late joiner is
-        sent again."""
+        watches, and the announcements and trial events a late joiner is sent again."""
         with self.lock:
             return self._wanted() | {t for t in KEPT_TOPICS if t in self.channels}
 
