@@ -17,7 +17,7 @@ from c130_bringup.bag_reader import Bag, recorded_trials
 from c130_bringup.experiment import Campaign, Condition
 from c130_bringup.in_process_campaign import run_condition
 from c130_bringup.live_client import LiveClient, StalledClient
-from c130_bringup.live_view import LIMIT_TOPIC
+from c130_bringup.live_view import LIMIT_TOPIC, event_of, frame_of
 from c130_bringup.processes import wait_for
 from c130_bringup.trial_client import TrialClient
 from c130_fuel_sim import contract, limit, model
@@ -343,3 +343,15 @@ def test_bringup_live_runs_realtime_trials_and_serves_the_page_meanwhile(command
     assert out.count(", completed") == 2
     started = [t.started for t in recorded_trials(Bag(tmp_path / "bag"))]
     assert [(s["mode"], s["fault"]) for s in started] == [("realtime", "4")] * 2
+
+
+def test_the_view_reads_a_trial_events_kind_and_a_states_frame_without_decoding():
+    from rclpy.serialization import serialize_message
+    for frame, name, event in (("", "trial", "started"), ("x" * 7, "trial", "ended"),
+                               ("abc", "plant", "commands rejected")):
+        msg = contract.status_array(contract.sim_time(12, 1.0), name, event,
+                                    {"run": "started", "trial": 3})
+        msg.header.frame_id = frame
+        assert event_of(serialize_message(msg)) == (name, event)
+    state = contract.levels_msg(contract.sim_time(5, 1.0), [1.0] * 6, "trial 4 of run")
+    assert frame_of(serialize_message(state)) == b"trial 4 of run"

@@ -132,6 +132,29 @@ def best_achievable(trial: dict[str, str], beam: int, children: set | None = Non
     return json.loads(out)
 
 
+def _cdr_string(data: bytes, offset: int, byte_order: str) -> tuple[bytes, int]:
+    """The CDR string at ``offset`` (4-aligned from the payload's start, 4 bytes in), and
+    the offset after it."""
+    offset += -(offset - 4) % 4
+    (length,) = struct.unpack_from(byte_order + "I", data, offset)
+    return data[offset + 4:offset + 4 + max(0, length - 1)], offset + 4 + length
+
+
+def event_of(data: bytes) -> tuple[str, str]:
+    """(name, message) of the first status of a serialized DiagnosticArray (a trial event:
+    ``trial``, ``started``), read without decoding the rest: the header's stamp and frame,
+    the status count, the level byte, then the name and message strings."""
+    byte_order = "<" if data[1] == 1 else ">"
+    _, offset = _cdr_string(data, 12, byte_order)  # the header's frame_id
+    offset += -(offset - 4) % 4
+    (count,) = struct.unpack_from(byte_order + "I", data, offset)
+    if count == 0:
+        return "", ""
+    name, offset = _cdr_string(data, offset + 5, byte_order)  # after the count and level
+    message, _ = _cdr_string(data, offset, byte_order)
+    return name.decode(), message.decode()
+
+
 def frame_of(data: bytes) -> bytes:
     """``header.frame_id`` of a serialized JointState (the plant's trial frame), raw: the
     string right after the stamp."""
@@ -161,8 +184,7 @@ class LiveView:
             if protocol.TRIAL_EVENTS in topics else None
         self.kept: dict[str, list[tuple[bytes, int]]] = {}
         """What is sent again on a subscription, by topic: (data, log time)."""
-        self.trial: tuple[str, str] | None = None  # (run, trial) of the newest start event
-        self.trial_started: tuple[dict, int] | None = None  # its fields and stamp
+        self.trial_started: tuple[bytes, int] | None = None  # the newest start event, stamp
         self.history: deque[tuple[bytes, int]] = deque(maxlen=HISTORY)
         self.history_frame = b""
         self.watchers: dict[str, set[int]] = {}  # topic -> ids of the clients subscribed
@@ -247,45 +269,44 @@ class LiveView:
             self.history.append((data, stamp))
 
     def _on_event(self, data: bytes, stamp: int) -> None:
-        values = protocol.find_status(self.decoders[protocol.TRIAL_EVENTS](data),
-                                      protocol.TRIAL_STATUS)
-        if values is None:
+        """A trial event, told apart without decoding it (``event_of``): the plant sends its
+        events in order, so a start is the newest trial and an end that follows it is that
+        trial's (an aborted trial ends before the next one starts)."""
+        name, event = event_of(data)
+        if name != protocol.TRIAL_STATUS:
             return
-        trial = (values.get("run", ""), values.get("trial", ""))
         with self.lock:
-            if values[""] == protocol.TRIAL_STARTED:  # the newest: the plant's events in order
-                self.trial, self.trial_started = trial, (values, stamp)
+            if event == protocol.TRIAL_STARTED:
+                self.trial_started = (data, stamp)
                 self.kept[protocol.TRIAL_EVENTS] = [(data, stamp)]
                 self.kept.pop(LIMIT_TOPIC, None)
                 wanted = bool(self.watchers.get(LIMIT_TOPIC))
             else:
-                if trial == self.trial:
-                    self.kept.setdefault(protocol.TRIAL_EVENTS, []).append((data, stamp))
+                if self.trial_started is not None:
+                    self.kept[protocol.TRIAL_EVENTS].append((data, stamp))
                 return
         if wanted:
-            self._best_achievable(values, stamp)
+            self._best_achievable(data, stamp)
 
-    def _best_achievable(self, values: dict[str, str], stamp: int) -> None:
-        """The trial's limit on ``LIMIT_TOPIC``, from the cache or, once per scenario, from
-        the search in the worker thread (asked for only while a client watches it)."""
-        key = tuple(values.get(k, "") for k in ("fault", "leak_constant", "onset_step", "dt"))
-        trial = (values.get("run", ""), values.get("trial", ""))
-
-        def publish(found: dict) -> None:
-            message = {**found, "run": trial[0], "trial": int(trial[1] or -1),
-                       "start_ns": stamp}
+    def _best_achievable(self, started: bytes, stamp: int) -> None:
+        """The limit of the trial that ``started`` (its start event) began, on
+        ``LIMIT_TOPIC``: decoded, looked up in the cache or, once per scenario, searched,
+        all in the worker thread (asked for only while a client watches it)."""
+        def publish(found: dict, values: dict) -> None:
+            message = {**found, "run": values.get("run", ""),
+                       "trial": int(values.get("trial", -1)), "start_ns": stamp}
             data = json.dumps(message).encode()
             with self.lock:
-                if self.trial != trial:
-                    return
+                if self.trial_started is None or self.trial_started[1] != stamp:
+                    return  # another trial has started meanwhile
                 self.kept[LIMIT_TOPIC] = [(data, stamp)]
             self.limit_channel.log(data, log_time=stamp)
 
-        if key in self.limits:
-            publish(self.limits[key])
-            return
-
         def compute():
+            values = protocol.find_status(self.decoders[protocol.TRIAL_EVENTS](started),
+                                          protocol.TRIAL_STATUS)
+            key = tuple(values.get(k, "") for k in ("fault", "leak_constant", "onset_step",
+                                                    "dt"))
             if key not in self.limits:
                 try:
                     self.limits[key] = best_achievable(values, self.limit_beam,
@@ -293,7 +314,7 @@ class LiveView:
                 except Exception as err:  # a field out of range: the page says why
                     self.limits[key] = {"fault": values.get("fault", ""), "available": False,
                                         "reason": f"{type(err).__name__}: {err}"}
-            publish(self.limits[key])
+            publish(self.limits[key], values)
         self.worker.submit(compute)
 
     # --- the SDK's listener (its threads) ------------------------------------------------
