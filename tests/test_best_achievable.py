@@ -3,7 +3,7 @@ import csv
 import io
 
 from c130_bringup import processes
-from c130_bringup.best_achievable import limits
+from c130_bringup.best_achievable import for_trial, limits
 from c130_fuel_sim import limit, metrics, model
 from c130_ftc_controllers import registry
 from c130_ftc_controllers.closed_loop import simulate
@@ -41,3 +41,17 @@ def test_no_controller_beats_the_limit_on_the_noiseless_plant():
             run = simulate(registry.build(kind), fault)
             assert metrics.max_imbalance(metrics.imbalance_series(run.true_levels)) \
                 >= floor[model.canonical(fault)].max_imbalance - 1e-9, (kind, fault)
+
+
+def test_the_live_views_limit_is_that_of_the_trials_scenario():
+    found = for_trial({"scenario": "pump_failure T1", "dt": "1.0"}, beam=64)
+    best = limit.search("pump_failure T1", beam=64)
+    assert (found["available"], found["fault"], found["max_imbalance"]) == \
+        (True, "pump_failure T1", best.max_imbalance)
+    assert len(found["imbalance"]) == len(best.actions) + 1
+    # an earlier version's start event: the paper's fault number and its leak
+    old = for_trial({"fault": "6", "leak_constant": "8.0", "onset_step": "0"}, beam=64)
+    assert (old["fault"], old["max_imbalance"]) == \
+        ("leak T4", limit.search(6, beam=64).max_imbalance)
+    unknown = for_trial({"fault": "pump_failure"}, beam=64)
+    assert not unknown["available"] and "no scenario to search" in unknown["reason"]

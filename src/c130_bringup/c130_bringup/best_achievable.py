@@ -6,13 +6,35 @@
 reaches on the noiseless model (exact where stderr says so), and the lowest total
 imbalance the search found with it (``c130_fuel_sim.limit`` says how). ``fault`` is the
 scenario's canonical form; faults are paper numbers 0-6 or scenario strings.
+
+With ``--trial``, the limit of one trial for the live view: the fields of its start event
+as JSON on stdin, the answer (``for_trial``) as JSON on stdout.
 """
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 
-from c130_fuel_sim import faults, limit
+from c130_fuel_sim import faults, limit, model, protocol
+
+
+def for_trial(trial: dict[str, str], beam: int) -> dict:
+    """The best achievable of the trial whose start event has the fields ``trial`` (its
+    scenario as the event writes it, an earlier version's paper fault number included),
+    with the imbalance at each step of the valve sequence that reaches it; ``available``
+    false, with the reason, for fields that name no scenario."""
+    found = {"fault": trial.get("scenario", trial.get("fault", "")),
+             "tank": trial.get("tank", ""), "dt": float(trial.get("dt", 1.0)), "beam": beam}
+    try:
+        scenario = protocol.scenario_of(trial)
+    except ValueError as err:
+        return {**found, "available": False, "reason": f"no scenario to search: {err}"}
+    best = limit.search(scenario, beam=beam, dt=found["dt"])
+    levels = limit.replay(scenario, best.actions, dt=found["dt"])
+    return {**found, "fault": str(scenario), "available": True,
+            "max_imbalance": best.max_imbalance, "total_imbalance": best.total_imbalance,
+            "imbalance": [float(d) for d in model.imbalance(levels)]}
 
 
 def limits(scenarios, beam: int = limit.DEFAULT_BEAM, dt: float = 1.0) -> dict[str, limit.Limit]:
@@ -28,7 +50,12 @@ def main(argv=None):
     parser.add_argument("--beam", type=int, default=limit.DEFAULT_BEAM,
                         help=f"states kept per step (default {limit.DEFAULT_BEAM})")
     parser.add_argument("--dt", type=float, default=1.0, help="step duration (default 1.0)")
+    parser.add_argument("--trial", action="store_true", help="one trial's limit: its start "
+                        "event's fields as JSON on stdin, the answer as JSON on stdout")
     args = parser.parse_args(sys.argv[1:] if argv is None else argv)
+    if args.trial:
+        print(json.dumps(for_trial(json.load(sys.stdin), args.beam)))
+        return
     if args.beam < 1 or not args.dt > 0:
         parser.error("--beam must be >= 1 and --dt positive")
     try:
@@ -43,3 +70,6 @@ def main(argv=None):
         print(f"best_achievable: {scenario}: max {exact}; total from a beam of {args.beam}, "
               f"{len(found.actions)} steps", file=sys.stderr)
 
+
+if __name__ == "__main__":
+    main()
