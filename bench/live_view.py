@@ -23,7 +23,6 @@ import tempfile
 import time
 from pathlib import Path
 
-
 import numpy as np
 
 from c130_bringup.domains import claimed_domain_id

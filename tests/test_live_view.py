@@ -9,9 +9,9 @@ import time
 import urllib.request
 from pathlib import Path
 
+import browser
 import pytest
 
-import browser
 from c130_bringup import bag_format
 from c130_bringup.bag_reader import Bag, recorded_trials
 from c130_bringup.experiment import Campaign, Condition
@@ -193,7 +193,7 @@ def test_the_page_shows_the_levels_the_plant_published_across_trials_and_a_recon
                                 == "true", 30.0)
                 assert wait_for(lambda: reads(client, "live", contract.TRUE_LEVELS), 20.0)
             trial = int(client.start_trial()["trial"])
-            assert wait_for(lambda: shown(page)["trial"] == str(trial)
+            assert wait_for(lambda trial=trial: shown(page)["trial"] == str(trial)
                             and shown(page)["state"] == "running"
                             and all(shown(page)["true"].values()), 30.0), shown(page)
             assert wait_for(lambda: len(client.true_levels) >= 8, 30.0)
