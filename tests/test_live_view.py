@@ -145,7 +145,7 @@ def test_a_client_after_the_trial_is_sent_its_events_the_diagnosis_and_the_best_
     assert (diagnosis["fault"], diagnosis["tank"]) == (str(fault), model.TANKS[fault - 1])
     best = by_topic[LIMIT_TOPIC].message
     expected = limit.search(fault, beam=best["beam"])
-    assert (best["trial"], best["fault"], best["available"]) == (trial, "leak TRA", True)
+    assert (best["trial"], best["fault"], best["available"]) == (trial, "leak T3", True)
     assert (best["max_imbalance"], best["total_imbalance"]) == \
         (expected.max_imbalance, expected.total_imbalance)
     assert best["imbalance"] == pytest.approx(

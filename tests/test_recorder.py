@@ -84,8 +84,9 @@ def test_after_sigkill_the_bag_reads_up_to_the_last_finished_trial(launch, sessi
                                                                    chunk_size):
     """Killed while trial 2 is in flight: the recorder has acknowledged commands of it
     (and has its start and first states), none of it finished. With the default chunk
-    size only trial ends write the file, so nothing of trial 2 is in it; with 1 KiB chunks
-    part of it is. Either way trials 0 and 1 read whole, and trial 2 as unfinished."""
+    size only trial ends write the file, so at most what of trial 2 came before trial 1's
+    last state is in it; with 1 KiB chunks part of it is. Either way trials 0 and 1 read
+    whole, and trial 2, if at all, as unfinished."""
     bag = tmp_path / "bag"
     recorder = launch("c130_bringup", "recorder", {"bag": str(bag), "chunk_size": chunk_size})
     launch("c130_fuel_sim", "plant", {"autostart": False, "command_timeout": 60.0})
@@ -122,7 +123,11 @@ def test_after_sigkill_the_bag_reads_up_to_the_last_finished_trial(launch, sessi
     for trial in unfinished:  # what of it made a chunk: its first states, in order
         np.testing.assert_array_equal(trial.true_levels,
                                       client.trial_levels(2)[:len(trial.true_levels)])
-    assert len(unfinished) == (chunk_size == 1024)
+    # with 1 KiB chunks trial 2 made a chunk before the kill; with the default size only
+    # trial 1's flush can have carried any of it (the first states of trial 2 that reached
+    # the recorder before the last of trial 1's, topics arriving in no fixed order)
+    assert [t.number for t in unfinished] == [2] if chunk_size == 1024 else \
+        [t.number for t in unfinished] in ([], [2])
 
 
 def test_a_new_recorder_refuses_a_directory_holding_a_bag(launch, tmp_path):
