@@ -196,26 +196,13 @@ def _count(data: bytes, at: int) -> tuple[int, int]:
     return struct.unpack_from("<I", data, at)[0], at + 4
 
 
-#: The string sequences read last, as (their bytes, their strings): a topic's messages
-#: name the same channels every time, and a sequence that starts aligned to 4 is the same
-#: bytes wherever it sits, so most are recognised instead of read.
-_SEEN_STRINGS: list[tuple[bytes, list[str]]] = []
-
-
 def _strings(data: bytes, at: int) -> tuple[list[str], int]:
-    at += -(at - 4) % 4
-    for raw, found in _SEEN_STRINGS:
-        if data.startswith(raw, at):
-            return list(found), at + len(raw)
-    start = at
     count, at = _count(data, at)
     found = []
     for _ in range(count):
         text, at = _string(data, at)
         found.append(text)
-    _SEEN_STRINGS.insert(0, (data[start:at], found))
-    del _SEEN_STRINGS[8:]
-    return list(found), at
+    return found, at
 
 
 def _doubles(data: bytes, at: int) -> tuple[list[float], int]:
@@ -233,15 +220,40 @@ def _header(data: bytes) -> tuple[_Header, int]:
     return _Header(_Stamp(sec, nanosec), frame_id), at
 
 
+_STAMP = struct.Struct("<iI")
+#: The shapes of the JointState messages read last: the messages of one stream in one
+#: trial differ only in their stamp and their positions (the frame, the channel names and
+#: the velocities and efforts are the same bytes), so most are read by two unpacks. A
+#: shape: (length, the bytes from the frame to the positions, where these start and their
+#: unpacker, the bytes after them, the frame, the names, the velocities, the efforts).
+_SEEN_SHAPES: list[tuple] = []
+
+
 def decode_joint_state(data: bytes) -> JointStateRecord:
     """A little-endian CDR sensor_msgs/JointState (``in_process_campaign.joint_state``'s
     layout, and the middleware's): header, names, positions, velocities, efforts."""
     msg = JointStateRecord()
+    size = len(data)
+    for length, prefix, at, positions, suffix, frame_id, names, velocity, effort \
+            in _SEEN_SHAPES:
+        if size == length and data.startswith(prefix, 12) and data.endswith(suffix) \
+                and data[:2] == b"\x00\x01":
+            msg.header = _Header(_Stamp(*_STAMP.unpack_from(data, 4)), frame_id)
+            msg.name, msg.velocity, msg.effort = list(names), list(velocity), list(effort)
+            msg.position = list(positions.unpack_from(data, at))
+            return msg
     msg.header, at = _header(data)
     msg.name, at = _strings(data, at)
-    msg.position, at = _doubles(data, at)
+    msg.position, end = _doubles(data, at)
+    at = end
     msg.velocity, at = _doubles(data, at)
     msg.effort, _ = _doubles(data, at)
+    begins = end - 8 * len(msg.position)
+    _SEEN_SHAPES.insert(0, (size, data[12:begins], begins,
+                            struct.Struct(f"<{len(msg.position)}d"), data[end:],
+                            msg.header.frame_id, tuple(msg.name), tuple(msg.velocity),
+                            tuple(msg.effort)))
+    del _SEEN_SHAPES[8:]
     return msg
 
 

@@ -59,7 +59,12 @@ def test_a_layout_reader_decodes_what_the_stored_definition_decodes(type_name, m
     encode = serialize_dynamic(type_name, definition)[type_name]
     generic = DecoderFactory().decoder_for("cdr", Schema(
         id=1, name=type_name, encoding="ros2msg", data=definition.encode()))
-    for message in messages:
+    # each twice, and one of the same shape with another stamp and other values: the
+    # second reading of a shape is by the shape remembered
+    again = {**messages[1], "header": header(99_000_000_123, messages[1]["header"]["frame_id"])}
+    if type_name == protocol.JOINT_STATE:
+        again["position"] = [7.0, 8.5, -0.25]
+    for message in [*messages, *messages, again]:
         data = encode(message)
         assert fields(LAYOUT_DECODERS[type_name](data)) == fields(generic(data))
 
