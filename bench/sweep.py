@@ -138,6 +138,9 @@ def main(argv=None):
                         help="trials per condition of the target's campaign (default 500: "
                              "10,000 trials)")
     parser.add_argument("--jobs", type=int, default=2, help="--jobs of campaign and evaluate")
+    parser.add_argument("--runs", nargs="+", choices=("target", "local", "ray"),
+                        default=["target", "local", "ray"],
+                        help="which runs (default all; the estimate needs target and local)")
     parser.add_argument("--workers", type=int, default=64,
                         help="K of the million-trial estimate (default 64)")
     args = parser.parse_args(argv)
@@ -146,7 +149,7 @@ def main(argv=None):
         scratch = Path(scratch)
         runs = [("target", "local", args.target_trials), ("local", "local", args.trials),
                 ("ray", "ray", args.trials)]
-        for name, executor, trials in runs:
+        for name, executor, trials in [r for r in runs if r[0] in args.runs]:
             path = scratch / f"{name}.yaml"
             path.write_text(yaml.safe_dump(config(trials)))
             found = figures[name] = sweep(path, scratch / name, executor, args.jobs)
@@ -157,10 +160,14 @@ def main(argv=None):
                   f"{found['evaluate_s']:.1f} s (peak {found['evaluate_peak_mib']:.0f} MiB) = "
                   f"{found['evaluate_over_campaign']:.2f} of the campaign", flush=True)
             subprocess.run(["rm", "-rf", str(scratch / name)], check=True)
-    target = figures["target"]["evaluate_over_campaign"]
-    print(f"target: evaluate / campaign on {figures['target']['trials']} trials = "
-          f"{target:.2f} (at most 0.33 on 10,000: "
-          f"{'met' if target <= 1 / 3 else 'missed'})")
+    if "target" in figures:
+        target = figures["target"]["evaluate_over_campaign"]
+        print(f"target: evaluate / campaign on {figures['target']['trials']} trials = "
+              f"{target:.2f} (at most 0.33 on 10,000: "
+              f"{'met' if target <= 1 / 3 else 'missed'})")
+    if "target" not in figures or "local" not in figures:
+        print(json.dumps(figures))
+        return
     estimate = figures["million"] = million_estimate(figures["target"], figures["local"],
                                                      args.jobs, args.workers)
     print(f"a million trials on {args.workers} workers: campaign about "
