@@ -88,6 +88,8 @@ def plan(levels, predict, config: MpcConfig, rng: np.random.Generator) -> int:
             new = _first_occurrences(children, visited)
             children, firsts = children[new], firsts[new]
             visited = np.concatenate([visited, children.view(visited.dtype).ravel()])
+        if len(children) == 0:  # no action changes anything (every tank empty): no choice
+            break
         distances = model.imbalance(children)
         i = int(np.argmin(distances))  # the first of the lowest, in breadth-first order
         if distances[i] < best_distance:

@@ -128,3 +128,11 @@ def test_horizon_is_bounded_where_the_search_still_runs():
     assert registry.param("mpc", "horizon").bounds == (1, MAX_HORIZON) == (1, 3)
     with pytest.raises(ValueError, match="horizon"):
         registry.param("mpc", "horizon").check(4)
+
+
+@pytest.mark.parametrize("horizon", [2, 3])
+def test_a_state_no_action_changes_gets_an_answer_at_every_horizon(horizon):
+    # Every tank empty (an estimator's estimate of a trial's final state): each action
+    # leads back to the same levels, which the search has seen; it answers all closed.
+    assert plan(np.zeros(6), PredictionModel(), MpcConfig(horizon=horizon),
+                np.random.default_rng(0)) == 0
