@@ -109,16 +109,20 @@ def dump_qos(dicts: list[dict]) -> str:
     return _dump(dicts)
 
 
-def bag_metadata(file_name: str, topics: list[dict], start_ns: int, end_ns: int,
+def bag_metadata(files: list[dict], topics: list[dict],
                  custom_data: dict[str, str] | None = None) -> dict:
-    """``metadata.yaml`` for a one-file bag. ``topics``: dicts with name, type,
-    offered_qos_profiles (list of dicts), type_description_hash and message_count."""
+    """``metadata.yaml`` for a bag of one or more files (rosbag2 splits a bag into
+    ``bag_0.mcap``, ``bag_1.mcap``, ...). ``files``: dicts with path, start_ns, end_ns and
+    message_count, in order; ``topics``: dicts with name, type, offered_qos_profiles (list
+    of dicts), type_description_hash and message_count (over every file)."""
     count = sum(t["message_count"] for t in topics)
-    duration = max(0, end_ns - start_ns)
+    held = [f for f in files if f["message_count"]] or files[-1:]  # an empty file's times
+    start_ns = min(f["start_ns"] for f in held)                    # are when it was made
+    end_ns = max(f["end_ns"] for f in held)
     return {"rosbag2_bagfile_information": {
         "version": ROSBAG2_VERSION,
         "storage_identifier": "mcap",
-        "duration": {"nanoseconds": duration},
+        "duration": {"nanoseconds": max(0, end_ns - start_ns)},
         "starting_time": {"nanoseconds_since_epoch": start_ns},
         "message_count": count,
         "topics_with_message_count": [{
@@ -129,12 +133,32 @@ def bag_metadata(file_name: str, topics: list[dict], start_ns: int, end_ns: int,
             "message_count": t["message_count"]} for t in topics],
         "compression_format": "",
         "compression_mode": "",
-        "relative_file_paths": [file_name],
-        "files": [{"path": file_name, "starting_time": {"nanoseconds_since_epoch": start_ns},
-                   "duration": {"nanoseconds": duration}, "message_count": count}],
+        "relative_file_paths": [f["path"] for f in files],
+        "files": [{"path": f["path"], "starting_time": {"nanoseconds_since_epoch": f["start_ns"]},
+                   "duration": {"nanoseconds": max(0, f["end_ns"] - f["start_ns"])},
+                   "message_count": f["message_count"]} for f in files],
         "custom_data": dict(custom_data) if custom_data else None,
         "ros_distro": "jazzy",
     }}
+
+
+def bag_files(directory) -> list[Path]:
+    """The ``.mcap`` files of a bag directory in their order: as its ``metadata.yaml``
+    lists them, then any it does not list (a file whose writer died before it rewrote the
+    metadata), by their split index (``bag_10`` after ``bag_9``)."""
+    directory = Path(directory)
+    listed = []
+    metadata = directory / "metadata.yaml"
+    if metadata.exists():
+        info = yaml.safe_load(metadata.read_text()) or {}
+        listed = [directory / name for name in
+                  info.get("rosbag2_bagfile_information", {}).get("relative_file_paths", [])]
+
+    def index(path: Path):
+        tail = path.stem.rpartition("_")[2]
+        return (int(tail) if tail.isdigit() else -1, path.name)
+    return [path for path in listed if path.exists()] + sorted(
+        (path for path in directory.glob("*.mcap") if path not in listed), key=index)
 
 
 def dump_metadata(metadata: dict) -> str:

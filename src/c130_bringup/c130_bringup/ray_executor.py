@@ -25,6 +25,7 @@ import ray
 
 from mcap.writer import MCAP0_MAGIC as MCAP_MAGIC
 
+from .bag_format import bag_files
 from .experiment import Campaign, Condition
 from .progress import Progress
 
@@ -85,11 +86,12 @@ class _JobActor:
 
 
 def _bag_finished(bag: Path) -> bool:
-    """Whether the bag's file ends with MCAP's closing magic (the recorder finished it)."""
-    files = sorted(bag.glob("*.mcap"))
+    """Whether the bag's last file ends with MCAP's closing magic (the recorder finished
+    it; a split bag's earlier files were finished when the next was begun)."""
+    files = bag_files(bag)
     if not files:
         return True  # no bag: nothing more will be written
-    with open(files[0], "rb") as stream:
+    with open(files[-1], "rb") as stream:
         stream.seek(0, 2)
         if stream.tell() < len(MCAP_MAGIC):
             return False

@@ -68,20 +68,40 @@ def stamp_ns(stamp) -> int:
     return stamp.sec * 1_000_000_000 + stamp.nanosec
 
 
-def trial_frame(trial: int, run: str = "") -> str:
-    """``header.frame_id`` of the plant's state messages: the trial they belong to, and the
-    plant's run when it has a name (``trial 3 of smoke_mpc``). Topics arrive in no fixed
-    order, so a controller cannot tell from /trial/events alone whether a measurement is
-    the next step of the trial it knows or the first of the next one; and trial numbers
-    start at 0 again with each run."""
-    return f"trial {trial}" + (f" of {run}" if run else "")
+def trial_frame(trial: int, run: str = "", start_ns: int | None = None) -> str:
+    """``header.frame_id`` of the plant's state messages: the trial they belong to, the
+    plant's run when it has a name, and the stamp the trial started at
+    (``trial 3 of smoke_mpc #28000000000``). Topics arrive in no fixed order, so a
+    controller cannot tell from /trial/events alone whether a measurement is the next
+    step of the trial it knows or the first of the next one; trial numbers start at 0
+    again with each run, and a trial run again (a node died while it ran) keeps its
+    number: its start stamp tells it from the earlier start."""
+    return f"trial {trial}" + (f" of {run}" if run else "") + (
+        f" #{start_ns}" if start_ns is not None else "")
+
+
+def _frame(msg) -> tuple[str, int, int | None] | None:
+    kind, _, rest = msg.header.frame_id.partition(" ")
+    body, sep, start = rest.rpartition(" #")
+    if not (sep and start.isdigit()):
+        body, start = rest, ""
+    number, _, run = body.partition(" of ")
+    if kind != "trial" or not number.isdigit():
+        return None
+    return run, int(number), int(start) if start else None
 
 
 def trial_of(msg) -> tuple[str, int] | None:
     """(run, trial number) of a plant state message (None if it names no trial)."""
-    kind, _, rest = msg.header.frame_id.partition(" ")
-    number, _, run = rest.partition(" of ")
-    return (run, int(number)) if kind == "trial" and number.isdigit() else None
+    found = _frame(msg)
+    return found[:2] if found else None
+
+
+def is_of_start(msg, start_ns: int) -> bool:
+    """Whether a plant state message belongs to the trial that started at ``start_ns``, as
+    far as its frame says (one of an earlier version names no start: any may be it)."""
+    found = _frame(msg)
+    return found is not None and found[2] in (None, start_ns)
 
 
 def read_channels(msg, names) -> np.ndarray:
