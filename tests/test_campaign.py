@@ -266,7 +266,7 @@ def test_two_campaigns_at_once_never_see_each_other(tmp_path, commands):
             [(str(seed + i), str(fault)) for i in range(3)]
 
 
-def test_a_controller_killed_mid_trial_fails_that_trial_and_the_next_runs(tmp_path):
+def test_a_controller_killed_mid_trial_is_restarted_and_the_trial_runs_again(tmp_path):
     condition = Condition(0, "mpc", params=(("horizon", 3),), trials=2)
     with claimed_domain_id() as domain_id, \
             Graph(condition, tmp_path, domain_id, seed=0, faults=[1], fault_draw="sequential",
@@ -280,10 +280,15 @@ def test_a_controller_killed_mid_trial_fails_that_trial_and_the_next_runs(tmp_pa
         first = graph.run_trial()
         killer.join()
         second = graph.run_trial()
-    assert (first.outcome, first.reason) == ("failed", "controller died")
-    assert first.missed_deadlines >= 1
-    assert (second.outcome, graph.restarts) == ("completed", 1)
+    assert (first.outcome, first.attempts, first.missed_deadlines) == ("completed", 2, 0)
+    assert graph.reruns == [{"trial": 0, "attempt": 2,
+                             "why": f"controller exited with -{int(signal.SIGKILL)}"}]
+    assert (second.outcome, second.attempts, dict(graph.restarts)) == \
+        ("completed", 1, {"controller": 1})
     assert graph.died == {}
+    expected = simulate_trial(condition, first.fault, first.seed, 0).true_levels
+    (trial, _) = recorded_trials(Bag(graph.bag))
+    np.testing.assert_array_equal(trial.true_levels, expected)
 
 
 def test_a_controller_whose_dt_is_not_the_plants_refuses_the_trial_and_it_fails(tmp_path):

@@ -28,7 +28,8 @@ def test_a_controller_on_the_estimates_closes_the_loop_exactly_as_in_process(lau
                         plant_seed=int(ended["seed"]),
                         estimator=LevelEstimator(EstimatorConfig(sensor_noise_sigma=noise.sigma)))
         np.testing.assert_array_equal(client.trial_levels(trial), twin.true_levels)
-        frame = contract.trial_frame(trial)
+        frame = contract.trial_frame(trial, "", int(client.event(contract.TRIAL_STARTED,
+                                                                 trial)["stamp_ns"]))
         steps = int(ended["steps"])
         estimates = collector.messages[contract.ESTIMATED_LEVELS]
         assert wait_for(lambda: sum(m.header.frame_id == frame for m in estimates) > steps,

@@ -182,8 +182,8 @@ def _pid_of(tmp_path, executable):
     return find()
 
 
-def test_killing_the_plant_fails_bringup_and_leaves_a_readable_bag(tmp_path, domain_id,
-                                                                    commands):
+def test_killing_the_plant_under_bringup_restarts_it_and_runs_the_trial_again(
+        tmp_path, domain_id, commands):
     # a slow controller, and small chunks so the recording shows the trial under way
     proc, bag = _bringup(commands, tmp_path, domain_id, "mpc:\n  ros__parameters:\n    horizon: 3\n"
                          "recorder:\n  ros__parameters:\n    chunk_size: 1024\n")
@@ -192,8 +192,12 @@ def test_killing_the_plant_fails_bringup_and_leaves_a_readable_bag(tmp_path, dom
     assert wait_for(lambda: _measurements(bag) > 0, 60.0)
     os.kill(plant, signal.SIGKILL)
     out, err = proc.communicate(timeout=120)
-    assert proc.returncode == 1, out + err
-    assert "plant" in err and "exited with" in err
+    assert proc.returncode == 0, out + err
+    assert f"bringup: trial 0 ran again: plant exited with -{int(signal.SIGKILL)}" in err
+    assert "trial 0: mpc, leak T2" in out and "missed deadlines 0, completed" in out
+    from c130_bringup.bag_reader import Bag, recorded_trials
+    (trial,) = recorded_trials(Bag(bag))
+    assert (trial.attempts, trial.ended["outcome"]) == (2, "completed")
     with Reader(bag) as reader:
         assert reader.message_count > 0
     assert wait_for(lambda: not processes_mentioning(str(tmp_path)), 10.0), \
@@ -230,7 +234,7 @@ def test_a_campaign_never_crosses_a_users_nodes_on_the_default_domain(launch, se
     assert faults == {"1"}
 
 
-def test_killing_the_recorder_keeps_its_bag_and_marks_what_is_missing(tmp_path):
+def test_a_recorder_killed_between_trials_goes_on_in_the_next_file_of_its_bag(tmp_path):
     from c130_bringup.bag_reader import Bag
     from c130_bringup.domains import claimed_domain_id
     from c130_bringup.experiment import Condition
@@ -244,13 +248,37 @@ def test_killing_the_recorder_keeps_its_bag_and_marks_what_is_missing(tmp_path):
                         .read_text() and _ended(graph.bag) == 2, 20.0)
         graph.nodes["recorder"].proc.send_signal(signal.SIGKILL)
         graph.nodes["recorder"].proc.wait()
-        unrecorded = graph.run_trial()
-    assert [r.outcome for r in recorded] == ["completed", "completed"]
-    assert (unrecorded.outcome, unrecorded.reason) == ("failed", "recorder died")
-    assert graph.died == {"recorder": -signal.SIGKILL}
-    assert _ended(graph.bag) == 2 and not Bag(graph.bag).complete
+        recorded.append(graph.run_trial())
+        graph.settle()
+    assert [r.outcome for r in recorded] == ["completed"] * 3
+    # both trials were whole in the file: none runs again
+    assert (graph.reruns, dict(graph.restarts), graph.died) == ([], {"recorder": 1}, {})
+    bag = Bag(graph.bag)
+    messages = sum(1 for _ in bag.raw_messages())
+    assert _ended(graph.bag) == 3 and bag.complete  # the dead recorder's file made whole
+    assert [path.name for path in bag.paths] == ["bag_0.mcap", "bag_1.mcap"]
+    with Reader(graph.bag) as reader:
+        assert reader.message_count == messages
 
 
 def _ended(bag):
     from c130_bringup.bag_reader import Bag, recorded_trials
     return sum(trial.ended is not None for trial in recorded_trials(Bag(bag)))
+
+
+# --- long runs --------------------------------------------------------------------------
+def test_a_short_realtime_soak_loses_no_trial_and_records_none_twice():
+    """bench/soak.py's realtime mode, for 12 s (docs/robustness.md has a 10-minute run)."""
+    import json
+    import sys
+    from pathlib import Path
+    soak = Path(__file__).resolve().parents[1] / "bench" / "soak.py"
+    result = processes.run([sys.executable, str(soak), "--realtime", "--rate", "20",
+                            "--minutes", "0.2"], 300)
+    assert result.returncode == 0, result.stderr
+    figures = json.loads(result.stdout.strip().splitlines()[-1])
+    assert figures["mode"] == "realtime" and figures["trials"] >= 3, figures
+    assert (figures["lost"], figures["duplicated"], figures["failed"]) == (0, 0, 0), figures
+    assert figures["in_bag"] == figures["trials"] and figures["steps"] > 20 * figures["trials"]
+    assert len(figures["rss_kib"]) >= 2 and set(figures["rss_growth_kib_per_10_minutes"]) == \
+        {"recorder", "plant", "fault_injector", "controller"}

@@ -97,11 +97,14 @@ def main(argv=None):
     try:
         with graph:
             result = graph.run_trial()
+            graph.settle()
     except GraphFailed as err:
         error = str(err)
     except KeyboardInterrupt:
         print(f"\nbringup: interrupted; every node stopped, bag in {graph.bag}", file=sys.stderr)
         sys.exit(130)
+    for rerun in graph.reruns:
+        print(f"bringup: trial {rerun['trial']} ran again: {rerun['why']}", file=sys.stderr)
     for role, code in graph.died.items():
         print(f"bringup: {role} died (exit code {code}); see {graph.logs}", file=sys.stderr)
     if result is None:

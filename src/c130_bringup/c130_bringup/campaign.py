@@ -14,7 +14,8 @@ resumes: a condition is kept only when it finished and its identity (every resol
 parameter of every node, the seeds, trials, faults and fault draw, the project's version)
 is unchanged; any other is run again from scratch, and a line says why. A condition whose
 graph fails is reported and the campaign goes on; the exit code is 1 if any condition
-failed. ``DIR/campaign.json`` lists the planned conditions (written first) and what each
+failed. A node that dies is started again and the trial it died in runs again
+(``condition.json``: ``restarts``, ``reruns``). ``DIR/campaign.json`` lists the planned conditions (written first) and what each
 did (written last); SIGINT and SIGTERM stop every node before the campaign exits.
 """
 from __future__ import annotations
@@ -151,6 +152,7 @@ def run_condition(campaign: Campaign, condition: Condition, out: Path, progress:
                     raise GraphFailed("interrupted")
                 trials.append(asdict(graph.run_trial()))
                 progress.advance()
+            graph.settle()  # its bag holds every trial whole
             died = graph.dead()
         except GraphFailed as err:
             status, error = "failed", str(err)
@@ -163,7 +165,10 @@ def run_condition(campaign: Campaign, condition: Condition, out: Path, progress:
               "transport": transport,
               "domain_id": domain_id,
               "logs": str(graph.logs) if graph else "",
-              "controller_restarts": graph.restarts if graph else 0,
+              "controller_restarts": graph.restarts["controller"] if graph else 0,
+              # nodes started again after they died, by role, and the trials run again
+              "restarts": dict(graph.restarts) if graph else {},
+              "reruns": list(graph.reruns) if graph else [],
               "died": died, "trials": trials}
     marker.write_text(json.dumps(record, indent=1))
     return record

@@ -79,6 +79,9 @@ def exclusion(recorded: RecordedTrial, graph_reason: str = "") -> tuple[str, str
     else:
         outcome = recorded.ended["outcome"]
     reasons = []
+    contested = (recorded.ended or {}).get("contested", "")
+    if contested:  # its commands may not all be its controller's
+        reasons.append(f"contested: {contested}")
     if recorded.controller_errors:
         reasons.append(f"controller refused: {recorded.controller_errors[0]}")
     if graph_reason:

@@ -137,7 +137,7 @@ def run_condition(campaign: Campaign, condition: Condition, directory,
                                                     protocol.TRIAL_STARTED, _trial_fields(
                                                         condition, trial, seed, scenario,
                                                         trial, 0, [])))
-        frame = protocol.trial_frame(trial, condition.name)
+        frame = protocol.trial_frame(trial, condition.name, stamp)
         for k, found in enumerate(run.diagnoses):  # a diagnoser's: at the start, then a step
             bag.put(protocol.DIAGNOSIS, status_array(
                 protocol.sim_time_ns(start + max(k - 1, 0), dt), protocol.DIAGNOSIS_STATUS,

@@ -43,15 +43,15 @@ def ros_args(params: dict | None = None, params_file: str | None = None) -> list
     if params_file:
         args += ["--params-file", str(params_file)]
     for name, value in (params or {}).items():
-        args += ["-p", f"{name}:={_param_text(value)}"]
+        args += ["-p", f"{name}:={param_text(value)}"]
     return ["--ros-args", *args] if args else []
 
 
-def _param_text(value) -> str:
+def param_text(value) -> str:
     if isinstance(value, bool):
         return "true" if value else "false"
     if isinstance(value, (list, tuple)):
-        return "[" + ",".join(_param_text(v) for v in value) + "]"
+        return "[" + ",".join(param_text(v) for v in value) + "]"
     return str(value)
 
 

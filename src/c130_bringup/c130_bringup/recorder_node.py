@@ -15,9 +15,15 @@ graph that serves one condition after another needs: what is stamped up to the l
 end the recorder has seen still goes to the old bag (topics arrive in no fixed order, so a
 late decision of that trial may still be on its way), which is finished once the new bag
 has its first trial whole; everything else goes to the new bag.
+
+A recorder that replaces a dead one (``continue_bag``) writes the dead one's bag on, in
+its next file, and leaves out what is stamped up to ``after_ns``: what the writers'
+histories give it again belongs to trials the bag holds already, or to the trial that
+runs again because a node died.
 """
 from __future__ import annotations
 
+import os
 import struct
 import time
 from pathlib import Path
@@ -43,6 +49,11 @@ PARAMETERS = (
     Param("custom_data", [""], "key=value strings kept in metadata.yaml's custom_data and "
           "the file's 'c130_condition' metadata record (what the run was); set with the "
           "next bag"),
+    Param("continue_bag", False, "read at start-up: 'bag' holds the bag of a recorder that "
+          "died; its files are made whole and this one writes the next (bag_N.mcap)"),
+    Param("after_ns", -1, "read at start-up: leave out the messages of the plant's steps "
+          "stamped up to this (ns): what a continued bag holds already (-1: none)",
+          bounds=(-1, 2**62)),
 )
 #: Seconds the recorder sleeps after taking what was queued: it wakes once for a few
 #: lockstep steps instead of for each message, and the CPU it saves is the two cores'
@@ -89,7 +100,8 @@ class RecorderNode(ContractNode):
     def __init__(self, **kwargs):
         super().__init__("recorder", **kwargs)
         values = declare_params(self, PARAMETERS)
-        self.bag = self._open(values["bag"], values["custom_data"])
+        self.after_ns = values["after_ns"]
+        self.bag = self._open(values["bag"], values["custom_data"], values["continue_bag"])
         self.closing: tuple[BagWriter, int] | None = None
         """The previous bag, with the last trial end stamp that still belongs to it."""
         self.latest_state: dict[str, int] = {}
@@ -110,16 +122,19 @@ class RecorderNode(ContractNode):
                                      contract.complete_reader_qos(topic), raw=True,
                                      event_callbacks=events)
 
-    def _open(self, bag: str, custom_data) -> BagWriter:
+    def _open(self, bag: str, custom_data, continue_bag: bool = False) -> BagWriter:
         if not bag:
             raise ParameterError("parameter 'bag' is ''; it must name the bag directory")
         try:
             return BagWriter(bag, _custom_data(custom_data), self.get_parameter(
                 "compression").value, self.get_parameter("chunk_size").value,
-                library="c130_bringup recorder")
+                library="c130_bringup recorder", continue_bag=continue_bag)
         except BagExists:
             raise ParameterError(f"parameter 'bag' is {bag!r}; a bag is already there") \
                 from None
+        except FileNotFoundError:
+            raise ParameterError(f"parameter 'bag' is {bag!r}; with continue_bag it must "
+                                 "hold a bag") from None
 
     # --- the next bag ------------------------------------------------------------------
     def _check_next_bag(self, parameters) -> SetParametersResult:
@@ -162,7 +177,8 @@ class RecorderNode(ContractNode):
         last trial end written whole to it."""
         self.status_pub.publish(contract.status_array(
             contract.sim_time(0, 1.0), contract.RECORDER_STATUS, "recording",
-            {**self.matched, "bag": str(self.bag.directory), "flushed_ns": self.flushed_ns}))
+            {**self.matched, "pid": os.getpid(), "bag": str(self.bag.directory),
+             "flushed_ns": self.flushed_ns}))
 
     def _put(self, bag: BagWriter, topic: str, msg_type, data: bytes) -> None:
         """Into ``bag``, the topic's channel added on its first message, with the QoS its
@@ -176,8 +192,12 @@ class RecorderNode(ContractNode):
 
     def _writer_for(self, topic: str, msg_type):
         step_stamped = topic in STEP_STAMPED_TOPICS
+        # a diagnoser's verdicts carry the stamps of the steps they follow
+        floored = step_stamped or topic == contract.DIAGNOSIS
 
         def write(data: bytes) -> None:
+            if floored and header_stamp_ns(data) <= self.after_ns:
+                return  # a step the bag holds already, or of a trial that runs again
             if (self.closing is not None and step_stamped
                     and header_stamp_ns(data) <= self.closing[1]):
                 self._put(self.closing[0], topic, msg_type, data)  # a late one of its run

@@ -13,6 +13,8 @@ from rclpy.context import Context
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
 from rcl_interfaces.srv import SetParametersAtomically
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
@@ -36,6 +38,7 @@ class RosSession:
         self.context = Context()
         rclpy.init(args=[], context=self.context, domain_id=domain_id)
         self.nodes: list[Node] = []
+        self.unspun: list[Node] = []
         self.spin = BatchedSpin(self.nodes, context=self.context)
         self.stopping = threading.Event()
         self.thread = threading.Thread(target=self._spin, daemon=True)
@@ -45,10 +48,11 @@ class RosSession:
         while not self.stopping.is_set() and self.context.ok():
             self.spin(0.05)
 
-    def add(self, node_class, **kwargs):
-        """Create ``node_class(context=..., **kwargs)`` and spin it; returns the node."""
+    def add(self, node_class, spin: bool = True, **kwargs):
+        """Create ``node_class(context=..., **kwargs)`` and spin it (``spin=False``: a node
+        whose readers only keep what DDS delivers, for the owner to take); returns it."""
         node = node_class(context=self.context, **kwargs)
-        self.nodes.append(node)
+        (self.nodes if spin else self.unspun).append(node)
         return node
 
     def close(self) -> None:
@@ -57,7 +61,7 @@ class RosSession:
         self.thread.join(timeout=5)
         self.spin.shutdown()
         self.context.try_shutdown()
-        for node in self.nodes:
+        for node in self.nodes + self.unspun:
             node.destroy_node()
 
 
@@ -68,6 +72,30 @@ def ros_session(domain_id: int):
         yield session
     finally:
         session.close()
+
+
+class LatestStamp(Node):
+    """The newest /clock stamp (the plant's latest step), kept by DDS in a reader that
+    nobody waits on (never spun: ``RosSession.add(..., spin=False)``): a graph reads it
+    only when a node has died, to start its replacement after it, and waking for every
+    step would cost the graph's process CPU at every step."""
+
+    def __init__(self, node_name: str = "latest_stamp", **kwargs):
+        super().__init__(node_name, start_parameter_services=False, enable_rosout=False,
+                         **kwargs)
+        self.reader = self.create_subscription(
+            Clock, contract.CLOCK, lambda _: None,
+            QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,
+                       reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.TRANSIENT_LOCAL))
+        self.latest_ns = -1
+
+    def read(self) -> int:
+        """The newest stamp delivered so far (-1: none)."""
+        with self.reader.handle:
+            while (taken := self.reader.handle.take_message(Clock, False)) is not None:
+                self.latest_ns = max(self.latest_ns, contract.stamp_ns(taken[0].clock))
+        return self.latest_ns
 
 
 class TrialClient(Node):
@@ -85,12 +113,17 @@ class TrialClient(Node):
         self.true_levels: dict[int, np.ndarray] = {}
         self.events: list[dict[str, str]] = []
         self.diagnostics: dict[str, str] = {}
+        self.plant_status: dict[int, dict[str, str]] = {}
+        """Each plant process's last status, by pid (a plant that replaces a dead one
+        counts its matches from 0)."""
+        self.latest_ns = -1  # the newest event stamp seen
         self.controller_errors: dict[tuple[str, int], str] = {}
         """Why the controller refused a trial, by (run, trial): a restarted controller may
         refuse a trial of an earlier run it learns of from the events' history."""
         self.controller_links: dict[int, dict[str, str]] = {}
         """What our controller processes (by pid) last said of their writers' readers."""
         self.recorder: dict[str, str] = {}
+        self.recorder_status: dict[int, dict[str, str]] = {}  # the same, by pid
         self.announced_scenario = -1
         self.armed_scenario = -1
         self.used_scenarios: set[int] = set()
@@ -123,6 +156,7 @@ class TrialClient(Node):
             values["stamp_ns"] = str(contract.stamp_ns(msg.header.stamp))
             with self._changing():
                 self.events.append(values)
+                self.latest_ns = max(self.latest_ns, int(values["stamp_ns"]))
                 if values[""] == contract.TRIAL_STARTED:
                     self.used_scenarios.add(int(values["scenario_id"]))
 
@@ -131,11 +165,13 @@ class TrialClient(Node):
         if values is not None:
             with self._changing():
                 self.diagnostics = values
+                self.plant_status[int(values.get("pid", 0))] = values
                 self.armed_scenario = int(values["armed_scenario_id"])
         recorder = contract.find_status(msg, contract.RECORDER_STATUS)
         if recorder is not None:
             with self._changing():
                 self.recorder = recorder
+                self.recorder_status[int(recorder.get("pid", 0))] = recorder
         controller = contract.find_status(msg, contract.CONTROLLER_STATUS)
         if controller is not None and "trial" in controller:  # a refusal
             with self._changing():
@@ -150,11 +186,18 @@ class TrialClient(Node):
         with self._lock:
             return int(self.diagnostics.get("command_publishers", 0))
 
-    def command_matches(self) -> int:
+    def command_matches(self, pid: int | None = None) -> int:
         """Matches the plant's command reader has ever made: one more for every new
-        publisher, even if an old one was dropped meanwhile."""
+        publisher, even if an old one was dropped meanwhile; of the plant process ``pid``
+        (0 before it has said anything), or as the last status said."""
         with self._lock:
-            return int(self.diagnostics.get("command_matches", 0))
+            status = self.diagnostics if pid is None else self.plant_status.get(pid, {})
+            return int(status.get("command_matches", 0))
+
+    def latest_event_ns(self) -> int:
+        """The newest stamp of a trial event seen (-1: none)."""
+        with self._lock:
+            return self.latest_ns
 
     def controller_readers(self, pid: int) -> tuple[int, int]:
         """The readers the command and decision writers of our controller process ``pid``
@@ -163,15 +206,27 @@ class TrialClient(Node):
             links = self.controller_links.get(pid, {})
             return int(links.get("command_readers", 0)), int(links.get("decision_readers", 0))
 
-    def recorder_matches(self, topic: str) -> int:
-        """Matches the recorder's reader of ``topic`` has ever made, as it last said."""
+    def controller_matches(self, pid: int) -> tuple[int, int]:
+        """The matches ever made by the command and decision writers of our controller
+        process ``pid``, as it last said ((0, 0) before it has said anything)."""
         with self._lock:
-            return int(self.recorder.get(topic, 0))
+            links = self.controller_links.get(pid, {})
+            return int(links.get("command_matches", 0)), int(links.get("decision_matches", 0))
 
-    def recorder_flushed_ns(self) -> int:
-        """The stamp of the last trial end the recorder has written whole, as it last said."""
+    def _recorder(self, pid: int | None) -> dict[str, str]:
+        return self.recorder if pid is None else self.recorder_status.get(pid, {})
+
+    def recorder_matches(self, topic: str, pid: int | None = None) -> int:
+        """Matches the recorder's reader of ``topic`` has ever made, as the recorder process
+        ``pid`` (or the last status) said."""
         with self._lock:
-            return int(self.recorder.get("flushed_ns", -1))
+            return int(self._recorder(pid).get(topic, 0))
+
+    def recorder_flushed_ns(self, pid: int | None = None) -> int:
+        """The stamp of the last trial end the recorder has written whole, as the recorder
+        process ``pid`` (or the last status) said."""
+        with self._lock:
+            return int(self._recorder(pid).get("flushed_ns", -1))
 
     def recorder_bag(self) -> str:
         with self._lock:
@@ -256,7 +311,15 @@ class TrialClient(Node):
             raise TrialError(f"no scenario on {contract.LEAK}")
 
     def event(self, kind: str, trial: int) -> dict[str, str] | None:
-        return self._find_event(lambda values: values[""] == kind and int(values["trial"]) == trial)
+        """The event of ``trial``'s latest start: a trial run again ends its earlier start
+        as aborted (or not at all, when its plant died), under the same number."""
+        with self._lock:
+            starts = [values for values in self.events if values[""] == contract.TRIAL_STARTED
+                      and int(values["trial"]) == trial]
+            since = max((int(values["stamp_ns"]) for values in starts), default=-1)
+            return self._find_event(lambda values: values[""] == kind
+                                    and int(values["trial"]) == trial
+                                    and int(values["stamp_ns"]) >= since)
 
     def _find_event(self, matches) -> dict[str, str] | None:
         with self._lock:

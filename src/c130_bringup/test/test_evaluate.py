@@ -11,9 +11,10 @@ from c130_bringup.evaluate import _write_csv, exclusion, summarize
 from c130_bringup.results import Condition, Trial
 
 
-def recorded(steps=3, outcome="completed", missed=0, levels=None, ended_count=1, errors=()):
+def recorded(steps=3, outcome="completed", missed=0, levels=None, ended_count=1, errors=(),
+             contested=""):
     fields = {"trial": "0", "seed": "1", "fault": "2", "steps": str(steps),
-              "missed_deadlines": str(missed), "outcome": outcome}
+              "missed_deadlines": str(missed), "outcome": outcome, "contested": contested}
     levels = np.zeros((steps + 1, 6)) if levels is None else levels
     return RecordedTrial(0, fields, fields if outcome else None, ended_count,
                          np.arange(len(levels)), levels, np.zeros((max(len(levels) - 1, 0), 3)),
@@ -30,6 +31,8 @@ def recorded(steps=3, outcome="completed", missed=0, levels=None, ended_count=1,
     (recorded(missed=1), "controller died", ("completed", "controller died; missed deadlines")),
     (recorded(outcome=None, errors=["dt 0.5 differs"]), "",
      ("no_end_event", "controller refused: dt 0.5 differs; no end event in the bag")),
+    (recorded(contested="2 writers matched on /fuel/valve_cmd"), "",
+     ("completed", "contested: 2 writers matched on /fuel/valve_cmd")),
 ])
 def test_every_reason_a_trial_is_left_out(trial, graph_reason, expected):
     assert exclusion(trial, graph_reason) == expected

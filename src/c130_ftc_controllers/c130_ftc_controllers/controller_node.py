@@ -62,12 +62,13 @@ class ControllerNode(ContractNode):
         self.last_answered_ns = -1
         self.resets = 0
 
-        self.command_pub = self.create_publisher(JointState, contract.VALVE_CMD,
-                                                 contract.STREAM_QOS,
-                                                 event_callbacks=self._links_callbacks())
-        self.decision_pub = self.create_publisher(JointState, contract.DECISIONS,
-                                                  contract.STREAM_QOS,
-                                                  event_callbacks=self._links_callbacks())
+        self.matches = {"command_matches": 0, "decision_matches": 0}  # ever, per writer
+        self.command_pub = self.create_publisher(
+            JointState, contract.VALVE_CMD, contract.STREAM_QOS,
+            event_callbacks=self._links_callbacks("command_matches"))
+        self.decision_pub = self.create_publisher(
+            JointState, contract.DECISIONS, contract.STREAM_QOS,
+            event_callbacks=self._links_callbacks("decision_matches"))
         self.status_pub = self.create_publisher(DiagnosticArray, contract.DIAGNOSTICS,
                                                 contract.EVENT_QOS,
                                                 event_callbacks=self._links_callbacks())
@@ -82,19 +83,26 @@ class ControllerNode(ContractNode):
         self.create_service(Trigger, "~/reset", self._on_reset)
 
     # --- links -------------------------------------------------------------------------
-    def _links_callbacks(self) -> PublisherEventCallbacks:
-        return PublisherEventCallbacks(matched=lambda _: self._report_links())
+    def _links_callbacks(self, counter: str = "") -> PublisherEventCallbacks:
+        def matched(info) -> None:
+            if counter:
+                self.matches[counter] = info.total_count
+            self._report_links()
+        return PublisherEventCallbacks(matched=matched)
 
     def _report_links(self) -> None:
         """The readers our writers have matched, on /diagnostics whenever one changes. The
         plant's and the recorder's command and decision readers are volatile: a command
         sent before our writer has matched them is lost, and a reader's match (which a
-        graph sees) can come before the writer's. A graph waits for this before a trial."""
+        graph sees) can come before the writer's. A graph waits for this before a trial:
+        the matches each writer has ever made (a reader that replaces a dead one adds one,
+        even while DDS still counts the dead one), and the readers matched now."""
         self.status_pub.publish(contract.status_array(
             contract.sim_time(0, 1.0), contract.CONTROLLER_STATUS, "links",
             {"node": self.get_name(), "pid": os.getpid(),
              "command_readers": self.command_pub.get_subscription_count(),
-             "decision_readers": self.decision_pub.get_subscription_count()}))
+             "decision_readers": self.decision_pub.get_subscription_count(),
+             **self.matches}))
 
     # --- parameters --------------------------------------------------------------------
     def _values(self, changes=()) -> dict:
@@ -198,6 +206,7 @@ class ControllerNode(ContractNode):
         if trial is not None and stamp_ns < trial.start_ns:
             return  # an earlier trial's (stamps only grow, over the plant's runs too)
         if trial is None or named != (trial.run, trial.number) \
+                or not contract.is_of_start(msg, trial.start_ns) \
                 or self._told(trial.step_index(stamp_ns)) is None:
             self.waiting = msg  # its trial (or the diagnosis it acts on) is still to come
             return

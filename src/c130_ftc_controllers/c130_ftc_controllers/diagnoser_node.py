@@ -19,14 +19,14 @@ from c130_fuel_sim import contract, model
 from c130_fuel_sim.node_support import ContractNode, declare_params, run_node
 
 from .diagnoser import DIAGNOSER, Diagnoser, DiagnoserConfig, Diagnosis, found_fields
-from .trial_steps import TrialSteps
+from .trial_steps import AFTER, TrialSteps
 
 
 class DiagnoserNode(ContractNode):
     def __init__(self, **kwargs):
         super().__init__("diagnoser", **kwargs)
-        declare_params(self, DIAGNOSER)
-        self.steps = TrialSteps()
+        after_ns = declare_params(self, DIAGNOSER + (AFTER,))["after_ns"]
+        self.steps = TrialSteps(after_ns)
         self.core: Diagnoser | None = None
         self.rejected = 0
         # every verdict is kept for late joiners and the recorder (not the newest only)

@@ -18,15 +18,15 @@ from c130_fuel_sim import contract, model
 from c130_fuel_sim.node_support import ContractNode, declare_params, run_node
 
 from .estimator import ESTIMATOR, EstimatorConfig, LevelEstimator
-from .trial_steps import TrialSteps
+from .trial_steps import AFTER, TrialSteps
 
 
 class EstimatorNode(ContractNode):
     def __init__(self, **kwargs):
         super().__init__("estimator", **kwargs)
-        declare_params(self, ESTIMATOR)
+        after_ns = declare_params(self, ESTIMATOR + (AFTER,))["after_ns"]
         self.filter: LevelEstimator | None = None
-        self.steps = TrialSteps()
+        self.steps = TrialSteps(after_ns)
         # the newest scenario's diagnoses (decided step, scenario), in the order they came
         self.diagnoses: dict[int, list[tuple[int | None, model.Scenario]]] = {}
         self.rejected = 0

@@ -12,6 +12,14 @@ from typing import Iterator
 import numpy as np
 
 from c130_fuel_sim import model, protocol
+from c130_fuel_sim.parameters import Param
+
+#: The parameter of a node that follows the trials step by step (estimator, diagnoser):
+#: one that replaces a node that died ignores the trials its predecessor served, or that
+#: run again (what the writers' histories give it again).
+AFTER = Param("after_ns", -1, "read at start-up: ignore the trials started up to this "
+              "stamp (ns), which the node this one replaces served (-1: none)",
+              bounds=(-1, 2**62))
 
 
 @dataclass(frozen=True)
@@ -27,7 +35,9 @@ class Trial:
 
 
 class TrialSteps:
-    def __init__(self):
+    def __init__(self, after_ns: int = -1):
+        """``after_ns``: trials started up to this stamp are not followed."""
+        self.after_ns = after_ns
         self.trial: Trial | None = None
         self.measurements: dict[int, object] = {}   # by stamp, waiting for their turn
         self.valves: dict[int, np.ndarray] = {}
@@ -36,7 +46,8 @@ class TrialSteps:
     def start(self, values: dict[str, str], stamp_ns: int) -> bool:
         """A trial-started event's key-values; True if it starts a newer trial (trials
         are ordered by stamp: numbers start again with each run)."""
-        if self.trial is not None and stamp_ns <= self.trial.start_ns:
+        if stamp_ns <= self.after_ns or (self.trial is not None
+                                         and stamp_ns <= self.trial.start_ns):
             return False
         self.trial = Trial((values.get("run", ""), int(values["trial"])), stamp_ns,
                            float(values["dt"]), int(values["scenario_id"]))
@@ -64,7 +75,8 @@ class TrialSteps:
             if stamp < trial.start_ns or stamp <= self.last_ns:
                 del self.measurements[stamp]  # an earlier trial's
                 continue
-            if protocol.trial_of(msg) != trial.named or stamp not in self.valves:
+            if protocol.trial_of(msg) != trial.named or stamp not in self.valves \
+                    or not protocol.is_of_start(msg, trial.start_ns):
                 break  # the next trial's (it waits for its start event), or no valves yet
             step = trial.step_index(stamp)
             if not may_take(step):

@@ -30,7 +30,7 @@ class FaultInjectorNode(ContractNode):
         self.diagnosis_pub = self.create_publisher(DiagnosticArray, contract.DIAGNOSIS,
                                                    contract.LATCHED_QOS)
         self.create_service(Trigger, "~/next_scenario", self._on_next_scenario)
-        self.scenario_id = -1
+        self.scenario_id = self._param("first_scenario_id") - 1
         self.fault_draw = self._new_draw()
         self.add_post_set_parameters_callback(self._on_parameters_set)
         self.announce()
@@ -40,8 +40,12 @@ class FaultInjectorNode(ContractNode):
         return list(value) if isinstance(value, array.array) else value  # a set array
 
     def _new_draw(self) -> FaultDraw:
-        return FaultDraw(self._param("draw"), self._param("fault"), self._param("faults"),
+        """The draws from the start, moved on to ``first_draw``."""
+        draw = FaultDraw(self._param("draw"), self._param("fault"), self._param("faults"),
                          self._param("seed"))
+        for _ in range(self._param("first_draw")):
+            draw.next()
+        return draw
 
     def announce(self) -> str:
         """Publish a new scenario (a new scenario_id) to the plant and the controllers."""
@@ -61,7 +65,8 @@ class FaultInjectorNode(ContractNode):
         return summary
 
     def _on_parameters_set(self, parameters) -> None:
-        if any(p.name in ("seed", "draw", "faults", "fault") for p in parameters):
+        if any(p.name in ("seed", "draw", "faults", "fault", "first_draw")
+               for p in parameters):
             self.fault_draw = self._new_draw()  # the draws start afresh
         self.announce()
 

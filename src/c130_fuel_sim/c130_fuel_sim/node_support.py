@@ -37,6 +37,7 @@ from rclpy.subscription import Subscription
 
 from . import protocol
 from .parameters import Param, ParameterError
+from .writers import TakenWithWriter, take_with_writer
 
 
 def descriptor(param: Param) -> ParameterDescriptor:
@@ -296,6 +297,10 @@ class BatchedSpin:
 
 
 def _take_messages(reader: Subscription) -> None:
+    if isinstance(reader.callback_group, TakenWithWriter):  # callback(data, writer's GID)
+        while (taken := take_with_writer(reader)) is not None:
+            reader.callback(*taken)
+        return
     only_message = reader._callback_type is Subscription.CallbackType.MessageOnly
     while (taken := reader.handle.take_message(reader.msg_type, reader.raw)) is not None:
         reader.callback(*taken[:1] if only_message else taken)

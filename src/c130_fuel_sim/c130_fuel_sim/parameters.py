@@ -120,6 +120,15 @@ PLANT = (
     Param("run", "", "name of the run the trials belong to: a new name numbers the next "
           "trial 0 again (sim time goes on), so one graph can serve condition after "
           "condition of a campaign"),
+    Param("next_trial", 0, "number of the next trial; later trials count on from it (a new "
+          "run starts again at 0): a graph runs a trial again under its own number",
+          bounds=(0, 2**31 - 1)),
+    Param("command_author", "", "the node whose valve commands count ('/mpc' or 'mpc'): "
+          "every other writer's are refused and counted (rejected_foreign); '': any "
+          "writer's, and a trial in which more than one writer was matched is contested"),
+    Param("clock_after_ns", -1, "read at start-up: the last stamp (ns) the plant this one "
+          "replaces published; the first trial starts a step after it, so sim time never "
+          "goes back (-1: from 0)", bounds=(-1, 2**62)),
 )
 
 SCENARIO_FORM = ("none, a paper fault number 0-6, or faults 'KIND COMPONENT [NAME=VALUE]' "
@@ -144,6 +153,12 @@ FAULT_INJECTOR = (
           "false: a diagnoser node finds it (the injector injects and stays silent)"),
     Param("detection_delay", 0, "steps between each fault's onset and the diagnosis of it "
           "reaching the controllers", bounds=(0, 1_000_000)),
+    Param("first_draw", 0, "the draw the draws start at whenever they start afresh (at "
+          "start-up, or when a draw parameter is set): trial N's scenario is draw N, so a "
+          "graph gets a trial's scenario again", bounds=(0, 2**31 - 1)),
+    Param("first_scenario_id", 0, "read at start-up: the id of the first announcement "
+          "(an injector that replaces another continues its ids, which only grow)",
+          bounds=(0, 2**31 - 1)),
     Param("diagnosed_fault", "truth", "what the diagnosis names: truth (or -1); neighbour "
           "(or -2: every fault on the neighbouring tank or valve, T1-T2, TLA-TRA, T3-T4); "
           "nominal (the true faults with default magnitudes); or this scenario whatever "

@@ -1,0 +1,103 @@
+"""Graphs that heal: any node of a condition's graph killed mid-trial is started again, the
+trial runs again with the same result, and every trial is in the bag once; a node that
+dies again and again fails its condition; a campaign under random kills of every kind of
+node equals its undisturbed run (bench/chaos.py). docs/robustness.md has the rows."""
+from __future__ import annotations
+
+import json
+import signal
+import sys
+import threading
+from collections import Counter
+from pathlib import Path
+
+import numpy as np
+import pytest
+from rosbags.rosbag2 import Reader
+
+from c130_bringup import processes
+from c130_bringup.bag_reader import Bag, recorded_trials
+from c130_bringup.domains import claimed_domain_id
+from c130_bringup.experiment import Condition
+from c130_bringup.graph import MAX_DEATHS, ROLES, Graph, GraphFailed
+from c130_bringup.in_process import simulate_trial
+from c130_bringup.processes import wait_for
+from c130_fuel_sim import contract
+
+CHAOS = Path(__file__).resolve().parents[1] / "bench" / "chaos.py"
+#: Every kind of node: MPC (horizon 2, a few ms a step) on the estimator's estimates, told
+#: the fault by the diagnoser.
+EVERY_KIND = Condition(0, "mpc", params=(("horizon", 2),), trials=3, estimator="kalman",
+                       diagnosis="diagnoser")
+
+
+def kill_mid_trial(graph: Graph, role: str, trial: int, steps: int = 3) -> None:
+    """SIGKILL ``role``'s process once ``trial`` has taken ``steps`` steps."""
+    def under_way():
+        started = graph.client.event(contract.TRIAL_STARTED, trial)
+        return started is not None and graph.clock.read() >= int(started["stamp_ns"]) + \
+            steps * 1_000_000_000
+    assert wait_for(under_way, 60.0)
+    graph.nodes[role].proc.send_signal(signal.SIGKILL)
+
+
+@pytest.mark.parametrize("role", ROLES)
+def test_a_node_killed_mid_trial_is_started_again_and_the_trial_runs_again(tmp_path, role):
+    with claimed_domain_id() as domain_id, \
+            Graph(EVERY_KIND, tmp_path, domain_id, seed=0, faults=[1, 2, 3],
+                  fault_draw="sequential") as graph:
+        results = [graph.run_trial()]
+        killer = threading.Thread(target=kill_mid_trial, args=(graph, role, 1))
+        killer.start()
+        results += [graph.run_trial() for _ in range(2)]
+        killer.join()
+        graph.settle()
+    assert graph.reruns == [{"trial": 1, "attempt": 2,
+                             "why": f"{role} exited with -{int(signal.SIGKILL)}"}]
+    assert (dict(graph.restarts), graph.died) == ({role: 1}, {})
+    assert [(r.trial, r.outcome, r.missed_deadlines, r.attempts) for r in results] == \
+        [(0, "completed", 0, 1), (1, "completed", 0, 2), (2, "completed", 0, 1)]
+    bag = Bag(graph.bag)
+    trials = recorded_trials(bag)
+    assert [(t.number, t.ended["outcome"], t.ended_count) for t in trials] == \
+        [(n, "completed", 1) for n in range(3)]
+    for result, trial in zip(results, trials):  # the same as undisturbed, value for value
+        expected = simulate_trial(EVERY_KIND, trial.scenario, int(trial.started["seed"]), 0)
+        np.testing.assert_array_equal(trial.true_levels, expected.true_levels)
+        assert result.max_imbalance == float(trial.ended["max_imbalance"])
+    assert [p.name for p in bag.paths] == \
+        (["bag_0.mcap", "bag_1.mcap"] if role == "recorder" else ["bag_0.mcap"])
+    with Reader(graph.bag) as reader:  # read back whole by rosbags too
+        assert Counter(c.topic for c, _, _ in reader.messages()) == \
+            Counter(m.topic for m in bag.raw_messages())
+
+
+def test_a_node_that_dies_again_and_again_fails_the_condition_with_its_logs_last_lines(
+        tmp_path):
+    with claimed_domain_id() as domain_id, \
+            Graph(Condition(0, "all_open", trials=2), tmp_path, domain_id, seed=0,
+                  faults=[1], fault_draw="sequential") as graph:
+        graph.run_trial()
+        for death in range(1, MAX_DEATHS + 1):
+            injector = graph.nodes["fault_injector"]
+            injector.proc.send_signal(signal.SIGKILL)
+            injector.proc.wait()
+            if death < MAX_DEATHS:
+                assert graph.heal() == [f"fault_injector exited with -{int(signal.SIGKILL)}"]
+        with pytest.raises(GraphFailed, match=rf"fault_injector died {MAX_DEATHS} times in "
+                           r"this condition \(exit -9\); its log ends: .*scenario \d+: "):
+            graph.run_trial()
+
+
+def test_a_campaign_under_random_kills_of_every_kind_of_node_equals_its_undisturbed_run(
+        tmp_path):
+    result = processes.run([sys.executable, str(CHAOS), "--out", str(tmp_path), "--trials",
+                            "7", "--every", "2", "--seed", "3"], 1500)
+    figures = json.loads(result.stdout.strip().splitlines()[-1])
+    assert figures["kills"] == {role: 1 for role in ROLES}, result.stdout + result.stderr
+    assert figures["complete"] and figures["equal"] and figures["rows"] == 14, figures
+    # each kill cut a trial short (or left one unwritten): it ran again, and condition.json
+    # says so; the graph started each killed node again
+    assert len(figures["reruns"]) >= len(ROLES), figures["reruns"]
+    assert Counter(role for restarts in figures["restarts"] for role, n in restarts.items()
+                   for _ in range(n)) == {role: 1 for role in ROLES}
