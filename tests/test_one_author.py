@@ -32,9 +32,9 @@ CLOSED = np.zeros(6)
 
 
 class Rogue(Node):
-    """A second controller started by mistake: answers every measurement at once (before
-    the condition's controller has decided), with every valve closed; or, ``silent``,
-    only sits on the command topic."""
+    """A second controller started by mistake: answers every measurement at once (as a
+    rule before the condition's controller has decided), with every valve closed; or,
+    ``silent``, only sits on the command topic."""
 
     def __init__(self, silent: bool = False, **kwargs):
         super().__init__("rogue", **kwargs)
@@ -80,7 +80,7 @@ def test_a_samples_writer_reaches_python_through_rcl_only_and_is_the_graphs_endp
     assert sorted(named[gid] for gid in listener.writers) == ["/alice"] * 3 + ["/bob"] * 3
 
 
-def test_a_foreign_writer_answering_first_changes_nothing_and_is_counted(tmp_path):
+def test_a_foreign_writer_answering_at_once_changes_nothing_and_is_counted(tmp_path):
     condition = Condition(0, "mpc", params=(("horizon", 2),), trials=2)
     with claimed_domain_id() as domain_id, \
             Graph(condition, tmp_path, domain_id, seed=4, faults=[1, 3],
@@ -99,9 +99,10 @@ def test_a_foreign_writer_answering_first_changes_nothing_and_is_counted(tmp_pat
                                   4).true_levels
         np.testing.assert_array_equal(trial.true_levels, expected)
         assert (result.outcome, result.missed_deadlines) == ("completed", 0)
-        # every step answered first by the rogue, each refused; none of the rogue's commands
-        # moved the plant (or the controller's would have come too late: a stale stamp)
-        assert int(trial.ended["rejected_foreign"]) >= result.steps
+        # every step answered by the rogue (its answer to the last may come after the end),
+        # each refused; none of the rogue's commands moved the plant (or the controller's
+        # would have come too late: a stale stamp)
+        assert int(trial.ended["rejected_foreign"]) >= result.steps - 1
         assert trial.ended["foreign_writers"] == f"/rogue={trial.ended['rejected_foreign']}"
         assert (trial.ended["contested"], trial.ended["rejected_commands"]) == ("", "0")
     log = (graph.logs / "plant.log").read_text()

@@ -121,7 +121,7 @@ def test_echo_once_prints_one_joint_state_with_the_six_channels(launch, session,
     assert document["name"] == list(model.TANKS)
     full = model.initial_levels().max()
     assert len(document["position"]) == 6 and all(0 <= v <= full for v in document["position"])
-    assert re.fullmatch(r"trial \d+", document["header"]["frame_id"])
+    assert re.fullmatch(r"trial \d+ #\d+", document["header"]["frame_id"])
 
 
 def test_echo_field_prints_the_field_alone(launch, session, ros2):

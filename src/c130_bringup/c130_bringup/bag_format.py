@@ -10,7 +10,6 @@ import re
 from pathlib import Path
 
 import yaml
-from ament_index_python.packages import get_package_share_directory
 
 from c130_fuel_sim import protocol
 
@@ -33,6 +32,8 @@ def _split(type_name: str) -> tuple[str, str]:
 
 
 def _msg_text(package: str, name: str) -> str:
+    # imported here: reading a bag (bag_files) needs no ROS, writing one needs the .msg files
+    from ament_index_python.packages import get_package_share_directory
     return (Path(get_package_share_directory(package)) / "msg" / f"{name}.msg").read_text()
 
 
