@@ -16,7 +16,7 @@ from rclpy.parameter import Parameter
 from rosbags.rosbag2 import Reader
 from sensor_msgs.msg import JointState
 
-from c130_bringup import domains, recorder_node
+from c130_bringup import domains, processes, recorder_node
 from c130_bringup.processes import NodeProcess, ros_args, wait_for
 from c130_bringup.trial_client import TrialClient, ros_session
 from c130_fuel_sim import contract, fault_injector_node, model, plant_node
@@ -194,8 +194,8 @@ def _pid_of(tmp_path, executable):
     return find()
 
 
-def test_killing_the_plant_fails_bringup_and_leaves_a_readable_bag(tmp_path, domain_id,
-                                                                    commands):
+def test_killing_the_plant_under_bringup_restarts_it_and_runs_the_trial_again(
+        tmp_path, domain_id, commands):
     # a slow controller, and small chunks so the recording shows the trial under way
     proc, bag = _bringup(commands, tmp_path, domain_id, "mpc:\n  ros__parameters:\n    horizon: 3\n"
                          "recorder:\n  ros__parameters:\n    chunk_size: 1024\n")
@@ -204,8 +204,12 @@ def test_killing_the_plant_fails_bringup_and_leaves_a_readable_bag(tmp_path, dom
     assert wait_for(lambda: _measurements(bag) > 0, 60.0)
     os.kill(plant, signal.SIGKILL)
     out, err = proc.communicate(timeout=120)
-    assert proc.returncode == 1, out + err
-    assert "plant" in err and "exited with" in err
+    assert proc.returncode == 0, out + err
+    assert f"bringup: trial 0 ran again: plant exited with -{int(signal.SIGKILL)}" in err
+    assert "trial 0: mpc, leak T2" in out and "missed deadlines 0, completed" in out
+    from c130_bringup.bag_reader import Bag, recorded_trials
+    (trial,) = recorded_trials(Bag(bag))
+    assert (trial.attempts, trial.ended["outcome"]) == (2, "completed")
     with Reader(bag) as reader:
         assert reader.message_count > 0
     assert wait_for(lambda: not processes_mentioning(str(tmp_path)), 10.0), \
@@ -284,8 +288,8 @@ def test_a_campaign_never_crosses_a_users_nodes_on_the_default_domain(tmp_path, 
     assert faults == ["1"] * 20  # ten trials, each started and ended: none of the user's
 
 
-def test_killing_the_recorder_keeps_its_bag_and_marks_what_is_missing(tmp_path):
-    from c130_bringup.bag_reader import Bag, recorded_trials
+def test_a_recorder_killed_between_trials_goes_on_in_the_next_file_of_its_bag(tmp_path):
+    from c130_bringup.bag_reader import Bag
     from c130_bringup.domains import claimed_domain_id
     from c130_bringup.experiment import Condition
     from c130_bringup.graph import Graph
@@ -293,25 +297,42 @@ def test_killing_the_recorder_keeps_its_bag_and_marks_what_is_missing(tmp_path):
             Graph(Condition(0, "all_open", trials=3), tmp_path, domain_id, seed=0,
                   faults=[1], fault_draw="sequential") as graph:
         recorded = [graph.run_trial() for _ in range(2)]
-        # killed in the middle of the third trial: at its first command
-        recorder = graph.nodes["recorder"].proc
-        killed = []
+        # the recorder rewrites metadata.yaml once a finished trial is flushed
+        assert wait_for(lambda: "message_count: 0" not in (graph.bag / "metadata.yaml")
+                        .read_text() and _ended(graph.bag) == 2, 20.0)
+        graph.nodes["recorder"].proc.send_signal(signal.SIGKILL)
+        graph.nodes["recorder"].proc.wait()
+        recorded.append(graph.run_trial())
+        graph.settle()
+    assert [r.outcome for r in recorded] == ["completed"] * 3
+    # both trials were whole in the file: none runs again
+    assert (graph.reruns, dict(graph.restarts), graph.died) == ([], {"recorder": 1}, {})
+    bag = Bag(graph.bag)
+    messages = sum(1 for _ in bag.raw_messages())
+    assert _ended(graph.bag) == 3 and bag.complete  # the dead recorder's file made whole
+    assert [path.name for path in bag.paths] == ["bag_0.mcap", "bag_1.mcap"]
+    with Reader(graph.bag) as reader:
+        assert reader.message_count == messages
 
-        def kill_at_first_command(msg):  # (the history of trials 0 and 1 comes too)
-            if not killed and contract.stamp_ns(msg.header.stamp) > graph.last_end_ns:
-                killed.append(recorder.send_signal(signal.SIGKILL))
-        killer = graph.session.add(Node, node_name="killer").create_subscription(
-            JointState, contract.VALVE_CMD, kill_at_first_command, contract.COMPLETE_QOS)
-        assert wait_for(lambda: killer.get_publisher_count() > 0, 20.0)
-        assert wait_for(lambda: graph.client.recorder_flushed_ns() == graph.last_end_ns, 20.0)
-        unrecorded = graph.run_trial()
-        recorder.wait()
-    assert killed
-    assert [r.outcome for r in recorded] == ["completed", "completed"]
-    assert (unrecorded.outcome, unrecorded.reason) == ("failed", "recorder died")
-    assert graph.died == {"recorder": -signal.SIGKILL}
-    trials = recorded_trials(Bag(graph.bag))
-    assert not Bag(graph.bag).complete
-    assert [t.number for t in trials if t.ended] == [0, 1]
-    assert [len(t.true_levels) for t in trials[:2]] == [r.steps + 1 for r in recorded]
-    assert all(t.ended is None for t in trials[2:])  # the third, if any of it is there
+
+def _ended(bag):
+    from c130_bringup.bag_reader import Bag, recorded_trials
+    return sum(trial.ended is not None for trial in recorded_trials(Bag(bag)))
+
+
+# --- long runs --------------------------------------------------------------------------
+def test_a_short_realtime_soak_loses_no_trial_and_records_none_twice():
+    """bench/soak.py's realtime mode, for 12 s (docs/robustness.md has a 10-minute run)."""
+    import json
+    import sys
+    from pathlib import Path
+    soak = Path(__file__).resolve().parents[1] / "bench" / "soak.py"
+    result = processes.run([sys.executable, str(soak), "--realtime", "--rate", "20",
+                            "--minutes", "0.2"], 300)
+    assert result.returncode == 0, result.stderr
+    figures = json.loads(result.stdout.strip().splitlines()[-1])
+    assert figures["mode"] == "realtime" and figures["trials"] >= 3, figures
+    assert (figures["lost"], figures["duplicated"], figures["failed"]) == (0, 0, 0), figures
+    assert figures["in_bag"] == figures["trials"] and figures["steps"] > 20 * figures["trials"]
+    assert len(figures["rss_kib"]) >= 2 and set(figures["rss_growth_kib_per_10_minutes"]) == \
+        {"recorder", "plant", "fault_injector", "controller"}
