@@ -119,13 +119,13 @@ def test_the_index_leads_to_the_records_a_read_front_to_back_finds(tmp_path):
         written[topic] += 1
     writer.finish()
 
-    def never(topics):
+    def never(index, path, topics):
         raise AssertionError("a finished file was read front to back")
     for topics in (None, [protocol.TRIAL_EVENTS], [protocol.TRUE_LEVELS, protocol.LEVELS]):
         indexed, streamed = Bag(tmp_path / "bag"), Bag(tmp_path / "bag")
         indexed._streamed = never
         through_index = list(indexed.raw_messages(topics))
-        front_to_back = list(streamed._streamed(topics))
+        front_to_back = list(streamed._streamed(0, streamed.path, topics))
         assert through_index == front_to_back
         assert Counter(m.topic for m in through_index) == \
             {t: n for t, n in written.items() if topics is None or t in topics}
