@@ -164,9 +164,8 @@ def test_a_stalled_client_holds_up_neither_lockstep_trials_nor_another_client(
             trial = int(client.start_trial()["trial"])
             ended = client.wait_trial_end(trial, 30.0)
             assert (ended["outcome"], ended["missed_deadlines"]) == ("completed", "0")
-        last = contract.trial_frame(trial, "")
         received = receive_until(viewer, lambda got: any(
-            i.message.header.frame_id == last for i in got), 30.0)
+            contract.trial_of(i.message) == ("", trial) for i in got), 30.0)
     stalled.close()
     assert nodes["live"].poll() is None
     assert all(i.topic == contract.TRUE_LEVELS for i in received)

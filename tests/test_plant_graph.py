@@ -29,12 +29,11 @@ def distinct_policy(measured, k):
 def applied_valves(client, collector, trial, steps):
     """The valves the plant applied at each step of ``trial``, as its /fuel/valves says
     (the message of state k + 1 carries the configuration of step k)."""
-    frame = contract.trial_frame(trial)
-    assert wait_for(lambda: sum(m.header.frame_id == frame
+    assert wait_for(lambda: sum(contract.trial_of(m) == ("", trial)
                                 for m in collector.messages[contract.VALVES]) == steps + 1,
                     10.0)
     messages = sorted((m for m in collector.messages[contract.VALVES]
-                       if m.header.frame_id == frame),
+                       if contract.trial_of(m) == ("", trial)),
                       key=lambda m: contract.stamp_ns(m.header.stamp))
     return np.array([list(m.position) for m in messages[1:]])
 

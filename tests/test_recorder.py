@@ -72,7 +72,7 @@ class StopsInTrial2(Commander):
         self.answered_in_2 = 0
 
     def _on_levels(self, msg):
-        if msg.header.frame_id == contract.trial_frame(2):
+        if contract.trial_of(msg) == ("", 2):
             if self.answered_in_2 >= 3:
                 return
             self.answered_in_2 += 1

@@ -116,6 +116,9 @@ function makeDecoder(channel) {
 // --- what the page knows -----------------------------------------------------------------
 const stampNs = (stamp) => stamp.sec * 1e9 + stamp.nanosec;
 const frameOf = (run, trial) => `trial ${trial}` + (run ? ` of ${run}` : "");
+/** The trial a plant state message belongs to, as ``frameOf`` names it: its frame without
+ * the start stamp (a trial run again keeps its number; its started event resets it). */
+const trialOf = (m) => m.header.frame_id.replace(/ #\d+$/, "");
 const statusOf = (message, name) => {
   const found = message.status.find((s) => s.name === name);
   if (!found) return null;
@@ -149,17 +152,17 @@ function noteFrame(frame, ns) {
 
 const handlers = {
   "/fuel/true_levels": (m) => {
-    if (noteFrame(m.header.frame_id, stampNs(m.header.stamp))) {
+    if (noteFrame(trialOf(m), stampNs(m.header.stamp))) {
       state.levels = { ns: stampNs(m.header.stamp), names: m.name, values: m.position };
     }
   },
   "/fuel/levels": (m) => {
-    if (noteFrame(m.header.frame_id, stampNs(m.header.stamp))) {
+    if (noteFrame(trialOf(m), stampNs(m.header.stamp))) {
       state.measured = { ns: stampNs(m.header.stamp), names: m.name, values: m.position };
     }
   },
   "/fuel/valves": (m) => {
-    if (noteFrame(m.header.frame_id, stampNs(m.header.stamp))) state.applied = m.position;
+    if (noteFrame(trialOf(m), stampNs(m.header.stamp))) state.applied = m.position;
   },
   "/fuel/valve_cmd": (m) => {
     const ns = stampNs(m.header.stamp);
@@ -170,7 +173,7 @@ const handlers = {
   },
   "/fuel/imbalance": (m) => {
     const ns = stampNs(m.header.stamp);
-    const frame = m.header.frame_id;
+    const frame = trialOf(m);
     if (!noteFrame(frame, ns) && !(frame in state.series)) return;
     const series = (state.series[frame] ??= new Map());
     series.set(ns, m.position[0]);
