@@ -44,8 +44,9 @@ class TutorialDiagnoser(Node):
         if status.name != "trial" or status.message != "started":
             return
         run = values.get("run", "")
-        frame = f"trial {values['trial']}" + (f" of {run}" if run else "")
         start = msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
+        # the plant's frame for the trial's state messages: its number, run and start stamp
+        frame = f"trial {values['trial']}" + (f" of {run}" if run else "") + f" #{start}"
         if self.trial is None or start > self.trial[1]:
             self.trial = (frame, start, float(values["dt"]), int(values["scenario_id"]))
             self.previous, self.leaking = None, None
