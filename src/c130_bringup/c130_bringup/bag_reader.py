@@ -399,7 +399,7 @@ def recorded_trials(bag: Bag) -> list[RecordedTrial]:
     start (the trial's events and states are told apart from an earlier start's by their
     stamps, which only grow in a graph's life)."""
     starts: dict[int, list[tuple[int, dict[str, str]]]] = {}
-    ends: list[tuple[tuple[str, int], int, dict[str, str]]] = []
+    ends: dict[tuple[str, int], list[tuple[int, dict[str, str]]]] = {}  # by (run, trial)
     levels: dict[int, dict[int, np.ndarray]] = {}
     decisions: dict[int, np.ndarray] = {}
     errors: dict[tuple[str, int], list[str]] = {}
@@ -435,13 +435,14 @@ def recorded_trials(bag: Bag) -> list[RecordedTrial]:
             elif values[""] == protocol.TRIAL_ENDED:
                 # by run too: a trial the plant ends only when the next run's first trial
                 # starts (one its controller refused) has its end in the next run's bag
-                ends.append(((values.get("run", ""), int(values["trial"])), stamp, values))
+                ends.setdefault((values.get("run", ""), int(values["trial"])), []).append(
+                    (stamp, values))
     trials = []
     for number in sorted(starts):
         start_ns, started = max(starts[number], key=lambda start: start[0])
         run = started.get("run", "")
-        mine = [(stamp, values) for named, stamp, values in ends
-                if named == (run, number) and stamp >= start_ns]
+        mine = [(stamp, values) for stamp, values in ends.get((run, number), ())
+                if stamp >= start_ns]
         trial = RecordedTrial(number, started, mine[0][1] if mine else None, len(mine),
                               attempts=len(starts[number]))
         end_ns = mine[0][0] if mine else float("inf")
