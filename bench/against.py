@@ -63,7 +63,7 @@ MEASURES = {"in_process_paper_s": lambda tree: paper_wall_s(tree, "in-process"),
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--reference", type=Path, required=True,
                         help="the other checkout (built with make build)")
     parser.add_argument("--rounds", type=int, default=2)

@@ -175,7 +175,7 @@ def paper_campaign(transport: str) -> dict:
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--trials", type=int, default=40)
     parser.add_argument("--rounds", type=int, default=2000)
     parser.add_argument("--changes", type=int, default=10, help="condition changes timed")

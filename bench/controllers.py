@@ -115,7 +115,7 @@ def as_node(kind: str, trials: int, domain_id: int) -> dict:
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--trials", type=int, default=28, help="in-process trials each")
     parser.add_argument("--node-trials", type=int, default=7, help="trials each over DDS")
     args = parser.parse_args(argv)

@@ -81,7 +81,7 @@ def loops(trials: int, segments: int) -> dict:
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--trials", type=int, default=40, help="trials of each loop")
     parser.add_argument("--segments", type=int, default=4)
     args = parser.parse_args(argv)

@@ -40,7 +40,7 @@ def run(condition, campaign, faults) -> dict:
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--trials", type=int, default=None, help="per condition (paper: 30)")
     args = parser.parse_args(argv)
     campaign = load_campaign(PAPER)

@@ -44,7 +44,7 @@ def rate(make, n: int, seconds: float) -> float:
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--seconds", type=float, default=2.0, help="per measurement")
     args = parser.parse_args(argv)
     ours = {"single": lambda n: gymnasium.make("C130Fuel-v0", noise_sigma=0.05)}

@@ -183,7 +183,7 @@ def measure(domain_id: int, trials: int, rounds: int) -> dict:
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--trials", type=int, default=40, help="trials per segment")
     parser.add_argument("--rounds", type=int, default=4, help="segments of each kind")
     parser.add_argument("--read", type=int, help=argparse.SUPPRESS)

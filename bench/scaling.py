@@ -1,7 +1,8 @@
 """How a campaign's cost grows: trials per second against --jobs (1, 2), the transport
 (dds, in-process) and the executor (local, ray: Ray workers on this machine), all on one
-campaign in one run, with the bag size per trial. (Ray's rows include starting and
-stopping the local Ray instance, a few seconds.)
+campaign in one run, with the bag size per trial.
+
+Ray's rows include starting and stopping the local Ray instance, a few seconds.
 
     source ros2_ws/setup.bash && python bench/scaling.py [--conditions 8] [--trials 20]
 
@@ -50,7 +51,7 @@ def run(path: Path, executor: str, transport: str, jobs: int) -> dict:
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--conditions", type=int, default=8)
     parser.add_argument("--trials", type=int, default=20)
     args = parser.parse_args(argv)

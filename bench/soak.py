@@ -27,7 +27,7 @@ def rss_kib(pid: int) -> int:
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--trials", type=int, default=2000)
     parser.add_argument("--controller", default="mpc")
     parser.add_argument("--every", type=int, default=250, help="memory sample interval")

@@ -130,7 +130,7 @@ def million_estimate(small: dict, large: dict, jobs: int, workers: int) -> dict:
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--trials", type=int, default=5000,
                         help="trials per condition of the large sweep (default 5000: "
                              "100,000 trials)")

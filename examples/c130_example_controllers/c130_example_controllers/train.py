@@ -16,6 +16,7 @@ import sys
 import gymnasium
 import numpy as np
 
+from c130_fuel_sim import helptext
 from c130_fuel_sim.gym_env import ENV_ID  # noqa: F401  (importing it registers the env)
 
 from .learned_policy import N_INPUTS, act
@@ -59,7 +60,7 @@ def train(generations: int, population: int, elite: int, seed: int, noise: float
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(prog="train", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog="train", description=helptext.summary(__doc__))
     parser.add_argument("--out", required=True, help="the .npz to write")
     parser.add_argument("--generations", type=int, default=30)
     parser.add_argument("--population", type=int, default=40)

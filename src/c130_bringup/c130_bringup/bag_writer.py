@@ -11,10 +11,25 @@ from pathlib import Path
 from mcap.well_known import MessageEncoding, Profile, SchemaEncoding
 from mcap.writer import CompressionType, Writer
 
+from c130_fuel_sim.parameters import Param
+
 from . import bag_format
 
 COMPRESSION = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4,
                "none": CompressionType.NONE}
+
+#: The recorder node's parameters (ROS-free, as every table: docs/nodes.md is generated
+#: from them).
+RECORDER = (
+    Param("bag", "", "the bag directory to create (it must not hold a bag already); set "
+          "while recording, the directory of the next bag"),
+    Param("compression", "zstd", "chunk compression", choices=tuple(COMPRESSION)),
+    Param("chunk_size", 256 * 1024, "bytes of messages per chunk before it is written",
+          bounds=(1024, 64 * 1024 * 1024)),
+    Param("custom_data", [""], "key=value strings kept in metadata.yaml's custom_data and "
+          "the file's 'c130_condition' metadata record (what the run was); set with the "
+          "next bag"),
+)
 #: The metadata record that says which condition a bag holds (``evaluate`` reads it).
 CONDITION_RECORD = "c130_condition"
 

@@ -1,4 +1,4 @@
-"""The limit no controller can beat, per fault scenario, as CSV on stdout:
+"""Print the limit no controller can beat, per fault scenario, as CSV on stdout.
 
     ros2 run c130_bringup best_achievable [--faults 0 2 "pump_failure T1" ...] [--beam 1024]
 
@@ -16,7 +16,7 @@ import argparse
 import json
 import sys
 
-from c130_fuel_sim import faults, limit, model, protocol
+from c130_fuel_sim import faults, helptext, limit, model, protocol
 
 
 def for_trial(trial: dict[str, str], beam: int) -> dict:
@@ -43,7 +43,7 @@ def limits(scenarios, beam: int = limit.DEFAULT_BEAM, dt: float = 1.0) -> dict[s
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(prog="best_achievable", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog="best_achievable", description=helptext.summary(__doc__))
     parser.add_argument("--faults", nargs="+", default=[str(n) for n in range(7)],
                         metavar="FAULT", help="paper fault numbers 0 (none) to 6, or scenario "
                         "strings such as 'pump_failure T1' (default: 0-6)")

@@ -1,6 +1,6 @@
-"""One trial of one controller through the whole graph: plant, fault injector,
-controller and recorder as separate processes, each started through ``ros2 run ...
---ros-args --params-file ...``.
+"""Run one trial of one controller through the whole graph: plant, fault injector,
+controller and recorder as separate processes, each started through ``ros2 run`` with a
+generated params file.
 
     ros2 run c130_bringup bringup --controller mpc --fault 2 --noise 0.05 --bag runs/one
     ros2 run c130_bringup bringup --controller mpc --fault "pump_failure T1 + leak T4"
@@ -19,7 +19,7 @@ import sys
 import time
 from pathlib import Path
 
-from c130_fuel_sim import faults, parameters
+from c130_fuel_sim import faults, helptext, parameters
 from c130_fuel_sim.scenarios import diagnosis_rule
 from c130_ftc_controllers import registry
 
@@ -32,7 +32,7 @@ LIVE_RATE = 4.0
 
 
 def parse_args(argv):
-    parser = argparse.ArgumentParser(prog="bringup", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog="bringup", description=helptext.summary(__doc__))
     which = parser.add_mutually_exclusive_group(required=True)
     which.add_argument("--controller", help="a controller by name: "
                        + ", ".join(sorted(registry.controllers())))

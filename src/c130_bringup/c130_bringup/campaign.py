@@ -28,6 +28,8 @@ from concurrent.futures import Executor, ProcessPoolExecutor, ThreadPoolExecutor
 from dataclasses import asdict
 from pathlib import Path
 
+from c130_fuel_sim import helptext
+
 from . import in_process_campaign
 from .domains import claimed_domain_id
 from .experiment import (
@@ -303,7 +305,7 @@ def _run_all(campaign: Campaign, run, new_job, jobs: int, stop: threading.Event,
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(prog="campaign", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog="campaign", description=helptext.summary(__doc__))
     parser.add_argument("--config", required=True, help="the experiment's YAML file")
     parser.add_argument("--out", required=True, help="campaign directory (resumed if present)")
     parser.add_argument("--jobs", type=int, default=1, help="conditions run at once")

@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from c130_fuel_sim import metrics, protocol
+from c130_fuel_sim import helptext, metrics, protocol
 from c130_fuel_sim.scenarios import diagnosis_rule
 
 from .bag_reader import Bag, RecordedTrial, recorded_trials
@@ -307,7 +307,7 @@ def evaluate(directory: Path, jobs: int = 1) -> dict:
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(prog="evaluate", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog="evaluate", description=helptext.summary(__doc__))
     parser.add_argument("directories", nargs="+", metavar="DIR", help="campaign directories")
     parser.add_argument("--jobs", type=_jobs, default=1, metavar="N",
                         help="read the conditions' bags and search the limits in N "

@@ -22,7 +22,7 @@ import os
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from c130_fuel_sim import contract
+from c130_fuel_sim import contract, helptext
 from c130_fuel_sim.node_support import ContractNode, declare_params, run_node
 
 from .live_view import KEPT_TOPICS, PARAMETERS, LiveView
@@ -131,4 +131,5 @@ class LiveNode(ContractNode):
 
 
 def main(args=None):
-    run_node(LiveNode, "live", args, batch_every=BATCH_EVERY)
+    run_node(LiveNode, "live", args, batch_every=BATCH_EVERY, about=helptext.summary(__doc__),
+             table=PARAMETERS)

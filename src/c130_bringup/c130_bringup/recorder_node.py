@@ -26,24 +26,15 @@ from rcl_interfaces.msg import SetParametersResult
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.serialization import deserialize_message
 
-from c130_fuel_sim import contract
+from c130_fuel_sim import contract, helptext
 from c130_fuel_sim.node_support import ContractNode, declare_params, run_node
-from c130_fuel_sim.parameters import Param, ParameterError
+from c130_fuel_sim.parameters import ParameterError
 
 from . import bag_format
 from .bag_format import header_stamp_ns
-from .bag_writer import BagExists, BagWriter
+from .bag_writer import RECORDER, BagExists, BagWriter
 
-PARAMETERS = (
-    Param("bag", "", "the bag directory to create (it must not hold a bag already); set "
-          "while recording, the directory of the next bag"),
-    Param("compression", "zstd", "chunk compression", choices=("zstd", "lz4", "none")),
-    Param("chunk_size", 256 * 1024, "bytes of messages per chunk before it is written",
-          bounds=(1024, 64 * 1024 * 1024)),
-    Param("custom_data", [""], "key=value strings kept in metadata.yaml's custom_data and "
-          "the file's 'c130_condition' metadata record (what the run was); set with the "
-          "next bag"),
-)
+PARAMETERS = RECORDER
 #: Seconds the recorder sleeps after taking what was queued: it wakes once for a few
 #: lockstep steps instead of for each message, and the CPU it saves is the two cores'
 #: the plant and controller step on. Nothing waits on it within 5 ms.
@@ -238,4 +229,4 @@ def main(args=None):
     recorder that lags behind the plant would otherwise drop its queue on the floor).
     It takes in batches (``BATCH_EVERY``): nobody waits on it within a step."""
     run_node(RecorderNode, "recorder", args, before_stop=lambda node, spin: node.drain(spin),
-             batch_every=BATCH_EVERY)
+             batch_every=BATCH_EVERY, about=helptext.summary(__doc__), table=PARAMETERS)

@@ -26,7 +26,7 @@ import rclpy
 from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException
 
-from c130_fuel_sim import contract
+from c130_fuel_sim import contract, helptext
 
 from . import live_view
 from .bag_format import header_stamp_ns
@@ -47,7 +47,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(prog="replay", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog="replay", description=helptext.summary(__doc__))
     add_arguments(parser)
     live = parser.add_argument_group("the live view (--live)")
     live.add_argument("--live", action="store_true", help="play into the live view (Foxglove "

@@ -234,9 +234,22 @@ class ControllerNode(ContractNode):
             [decision.action, elapsed_ms, decision.model_evaluations], self.kind))
 
 
+def about(kind: str) -> str:
+    """What the ``kind`` node does, for its ``--help``."""
+    what = registry.spec(kind).summary
+    return (f"The {kind} controller node{': ' + what if what else ''}. It answers each "
+            "measurement on /fuel/levels with a valve command on /fuel/valve_cmd and reports "
+            "the decision's cost on /controller/decisions.")
+
+
+def _run(kind: str, args) -> None:
+    run_node(lambda: ControllerNode(kind), kind, args, about=about(kind),
+             table=registry.parameters(kind))
+
+
 def _main(kind: str):
     def main(args=None):
-        run_node(lambda: ControllerNode(kind), kind, args)
+        _run(kind, args)
     return main
 
 
@@ -247,6 +260,14 @@ def main(args=None):
 
     from rclpy.utilities import remove_ros_args
     names = remove_ros_args(sys.argv if args is None else args)[1:]
+    if names in (["-h"], ["--help"]):
+        print("usage: ros2 run c130_ftc_controllers controller NAME [--ros-args ...]\n\n"
+              "Run any controller by name as a node, a plugin's included: NAME is one of "
+              f"{', '.join(sorted(registry.controllers()))}. The node is called NAME, so "
+              "its params file is keyed NAME; 'controller NAME --help' lists its "
+              "parameters.")
+        sys.exit(0)
+    names = [name for name in names if name not in ("-h", "--help")]
     if len(names) != 1:
         print("usage: ros2 run c130_ftc_controllers controller NAME [--ros-args ...]; NAME "
               f"is one of {', '.join(sorted(registry.controllers()))}", file=sys.stderr)
@@ -256,7 +277,7 @@ def main(args=None):
     except registry.UnknownController as err:
         print(f"[controller] {err}", file=sys.stderr)
         sys.exit(2)
-    run_node(lambda: ControllerNode(names[0]), names[0], args)
+    _run(names[0], args)
 
 
 main_mpc = _main("mpc")

@@ -1,4 +1,6 @@
-"""The diagnoser node: ``ros2 run c130_ftc_controllers diagnoser``.
+"""The diagnoser node: it finds each trial's fault in the measurements and announces it
+on /fuel/diagnosis, as the fault injector's oracle would
+(``ros2 run c130_ftc_controllers diagnoser``).
 
 It finds each trial's fault scenario in the data (``diagnoser.py``) and says so on
 /fuel/diagnosis in the form the fault injector's announcement has, so no controller
@@ -15,7 +17,7 @@ from __future__ import annotations
 from diagnostic_msgs.msg import DiagnosticArray
 from sensor_msgs.msg import JointState
 
-from c130_fuel_sim import contract, model
+from c130_fuel_sim import contract, helptext, model
 from c130_fuel_sim.node_support import ContractNode, declare_params, run_node
 
 from .diagnoser import DIAGNOSER, Diagnoser, DiagnoserConfig, Diagnosis, found_fields
@@ -91,4 +93,5 @@ class DiagnoserNode(ContractNode):
 
 
 def main(args=None):
-    run_node(DiagnoserNode, "diagnoser", args)
+    run_node(DiagnoserNode, "diagnoser", args, about=helptext.summary(__doc__),
+             table=DIAGNOSER)

@@ -1,4 +1,6 @@
-"""The state estimator node: ``ros2 run c130_ftc_controllers estimator``.
+"""The state estimator node: an extended Kalman filter on the plant's model that
+answers each measurement with its estimate of the levels
+(``ros2 run c130_ftc_controllers estimator``).
 
 It answers each measurement on /fuel/levels with the filter's estimate on
 /fuel/estimated_levels, with the measurement's stamp, trial frame and channels, so a
@@ -14,7 +16,7 @@ from __future__ import annotations
 from diagnostic_msgs.msg import DiagnosticArray
 from sensor_msgs.msg import JointState
 
-from c130_fuel_sim import contract, model
+from c130_fuel_sim import contract, helptext, model
 from c130_fuel_sim.node_support import ContractNode, declare_params, run_node
 
 from .estimator import ESTIMATOR, EstimatorConfig, LevelEstimator
@@ -112,4 +114,5 @@ class EstimatorNode(ContractNode):
 
 
 def main(args=None):
-    run_node(EstimatorNode, "estimator", args)
+    run_node(EstimatorNode, "estimator", args, about=helptext.summary(__doc__),
+             table=ESTIMATOR)

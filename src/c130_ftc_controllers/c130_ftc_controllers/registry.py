@@ -3,7 +3,7 @@ parameters' values: one place that the node, the campaign and the tests all read
 
 Besides the built-in ones, any installed package can add controllers under the entry
 point group ``c130_ftc_controllers.controllers``: each entry point names a
-``ControllerSpec`` (README, "Bring your own controller"). A plugin is then usable by its
+``ControllerSpec`` (docs/bring-your-own-controller.md). A plugin is then usable by its
 entry point's name everywhere a built-in is.
 """
 from __future__ import annotations
@@ -61,11 +61,13 @@ ENTRY_POINT_GROUP = "c130_ftc_controllers.controllers"
 @dataclass(frozen=True)
 class ControllerSpec:
     """What makes a controller usable by name: its own parameters (the common ones, seed,
-    dt, noise_sigma and noise_mode, are added for every controller) and how to build it
-    from the values of all of them."""
+    dt, noise_sigma, noise_mode and measurement_topic, are added for every controller),
+    how to build it from the values of all of them, and what it does in a phrase (its
+    node's ``--help`` and docs/nodes.md say it)."""
 
     params: tuple[Param, ...]
     build: Callable[[dict], Controller]
+    summary: str = ""
 
 
 class UnknownController(ValueError):
@@ -86,18 +88,25 @@ def _tree_backup(values) -> dict:
 
 
 BUILT_IN: dict[str, ControllerSpec] = {
-    "none": ControllerSpec((), lambda v: NoControl(**common_arguments(v))),
-    "all_open": ControllerSpec((), lambda v: AllOpen(**common_arguments(v))),
-    "random": ControllerSpec((), lambda v: RandomValves(**common_arguments(v))),
+    "none": ControllerSpec((), lambda v: NoControl(**common_arguments(v)),
+                           "every valve closed at every step (the open-loop baseline)"),
+    "all_open": ControllerSpec((), lambda v: AllOpen(**common_arguments(v)),
+                               "every valve open at every step"),
+    "random": ControllerSpec((), lambda v: RandomValves(**common_arguments(v)),
+                             "a uniformly drawn valve configuration at every step"),
     "mpc": ControllerSpec(
         (Param("horizon", 1, "N: look-ahead steps of the breadth-first search (N = 4 takes "
                "seconds and gigabytes a decision)", bounds=(1, MAX_HORIZON)),
          Param("density", 1.0, "rho: fraction of the 64 actions advanced per expansion",
                bounds=(0.01, 1.0))),
-        lambda v: MpcController(MpcConfig(v["horizon"], v["density"]), **common_arguments(v))),
+        lambda v: MpcController(MpcConfig(v["horizon"], v["density"]), **common_arguments(v)),
+        "model predictive control: a breadth-first search over valve actions on the "
+        "diagnosed model, keeping the least imbalanced state it finds"),
     "offline_rl": ControllerSpec(
         _learning(depth=30, lookahead=10),
-        lambda v: OfflineRL(**_tree_backup(v), **common_arguments(v))),
+        lambda v: OfflineRL(**_tree_backup(v), **common_arguments(v)),
+        "offline RL: a linear value function learnt by variable n-step tree backup from "
+        "start-up episodes on the diagnosed model, then acted on greedily"),
     "online_rl": ControllerSpec(
         _learning(depth=5, lookahead=5) + (
             Param("epsilon", 0.4, "probability that a step explores", bounds=(0.0, 1.0)),
@@ -107,11 +116,15 @@ BUILT_IN: dict[str, ControllerSpec] = {
                   "continue: learning goes on from them", choices=("restart", "continue"))),
         lambda v: OnlineRL(exploration=ExplorationConfig(v["epsilon"], v["density"],
                                                          v["on_new_fault"]),
-                           **_tree_backup(v), **common_arguments(v))),
+                           **_tree_backup(v), **common_arguments(v)),
+        "online RL: the tree-backup learner of offline_rl, which also explores and learns "
+        "at every step of the trial"),
     "neural_rl": ControllerSpec(
         (Param("weights", "", "the trained Q-network (.npz written by train_neural_rl); "
                "'' for the packaged one (train_neural_rl --seed 0)"),),
-        lambda v: NeuralRL(load_controller_network(v["weights"]), **common_arguments(v))),
+        lambda v: NeuralRL(load_controller_network(v["weights"]), **common_arguments(v)),
+        "a Q-network over the state, trained ahead by fitted Q iteration (beyond the "
+        "paper), acted on greedily"),
 }
 
 

@@ -1,4 +1,4 @@
-"""Train the neural_rl controller's Q-network, seeded, and write its weights:
+"""Train the neural_rl controller's Q-network, seeded, and write its weights.
 
     ros2 run c130_ftc_controllers train_neural_rl --seed 0 --out neural_rl.npz
 
@@ -14,11 +14,13 @@ import sys
 import time
 from dataclasses import fields
 
+from c130_fuel_sim import helptext
+
 from .neural_rl import TrainingConfig, train
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(prog="train_neural_rl", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog="train_neural_rl", description=helptext.summary(__doc__))
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", required=True, help="the .npz file to write")
     defaults = TrainingConfig()

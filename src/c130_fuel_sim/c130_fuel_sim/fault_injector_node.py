@@ -14,7 +14,7 @@ import array
 from diagnostic_msgs.msg import DiagnosticArray
 from std_srvs.srv import Trigger
 
-from . import contract, faults, parameters
+from . import contract, faults, helptext, parameters
 from .node_support import ContractNode, declare_params, run_node
 from .scenarios import FaultDraw, diagnosed
 
@@ -72,4 +72,5 @@ class FaultInjectorNode(ContractNode):
 
 
 def main(args=None):
-    run_node(FaultInjectorNode, "fault_injector", args)
+    run_node(FaultInjectorNode, "fault_injector", args, about=helptext.summary(__doc__),
+             table=PARAMETERS)

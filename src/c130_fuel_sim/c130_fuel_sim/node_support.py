@@ -15,6 +15,7 @@ import sys
 import threading
 import time
 from contextlib import ExitStack
+from pathlib import Path
 from typing import Any, Callable, NoReturn
 
 import rclpy
@@ -42,8 +43,9 @@ from rclpy.qos_overriding_options import QoSOverridingOptions
 from rclpy.service import Service
 from rclpy.signals import SignalHandlerOptions
 from rclpy.subscription import Subscription
+from rclpy.utilities import remove_ros_args
 
-from . import protocol
+from . import helptext, protocol
 from .parameters import Param, ParameterError
 
 
@@ -334,11 +336,13 @@ def _complete_requests(client: Client) -> None:
 
 def run_node(make_node: Callable[[], Node], name: str, args=None,
              before_stop: Callable[[Node, BatchedSpin], None] | None = None,
-             batch_every: float = 0.0) -> None:
+             batch_every: float = 0.0, *, about: str = "",
+             table: tuple[Param, ...] = ()) -> None:
     """The body of every executable's ``main``: build, spin, and on Ctrl-C or SIGTERM stop
     without a traceback, after ``before_stop(node, spin)`` (the recorder takes what DDS
     has delivered) and after delivering what was published; a ParameterError exits 2 with
-    its sentence.
+    its sentence. ``-h``/``--help`` (outside ``--ros-args``) prints ``about`` and the
+    parameter ``table`` and exits 0 instead of starting the node.
 
     The stop signals only set a flag: rclpy's own handlers would shut the context down at
     once, and a publisher of a dead context can no longer wait for its readers'
@@ -346,6 +350,7 @@ def run_node(make_node: Callable[[], Node], name: str, args=None,
 
     Once the node is gone and the context shut down the process ends at once
     (``_end_process``)."""
+    exit_if_help(args, about, table)
     stop = []
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     for sig in (signal.SIGINT, signal.SIGTERM):
@@ -363,6 +368,22 @@ def run_node(make_node: Callable[[], Node], name: str, args=None,
         node.destroy_node()
         rclpy.try_shutdown()
     _end_process()
+
+
+def exit_if_help(args, about: str, table: tuple[Param, ...]) -> None:
+    """``--help`` among the arguments that are not ROS's: what the node does and its
+    parameters on stdout, exit 0 (rclpy would ignore the flag and start the node). The
+    usage names the executable as ``ros2 run`` finds it (``<prefix>/lib/<pkg>/<exe>``),
+    with the arguments it was given (the generic controller's NAME)."""
+    argv = list(sys.argv if args is None else args)
+    given = remove_ros_args(argv)[1:]
+    if not {"-h", "--help"} & set(given):
+        return
+    exe = Path(argv[0]) if argv else Path("node")
+    prog = " ".join([f"ros2 run {exe.parent.name} {exe.name}" if exe.parent.name else exe.name,
+                     *(arg for arg in given if not arg.startswith("-"))])
+    print(helptext.node_help(prog, about, table), end="")
+    sys.exit(0)
 
 
 def _wake_on_stop_signals(node: Node) -> None:

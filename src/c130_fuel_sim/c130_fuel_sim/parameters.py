@@ -43,7 +43,8 @@ class Param:
             kind = "integers" if self.integral else "numbers"
             each = " each" if isinstance(self.default, (list, tuple)) else ""
             return f"{kind}{each} in [{self.bounds[0]}, {self.bounds[1]}]"
-        return f"a {type(self.default).__name__}"
+        return {bool: "true or false", str: "a string"}.get(
+            type(self.default), f"a {type(self.default).__name__}")
 
     def coerce(self, value):
         """``value`` as the type of the default: YAML, the command line and Python write
@@ -105,16 +106,17 @@ def resolve(table: tuple[Param, ...], values: dict) -> dict:
 PLANT = (
     Param("mode", "lockstep", "lockstep: step on each answered command; realtime: step on a "
           "wall-clock timer", choices=("lockstep", "realtime")),
-    Param("dt", 1.0, "simulated seconds per step (the model's dt)", bounds=(1e-3, 60.0)),
+    Param("dt", 1.0, "simulated seconds per step (the model's dt; model.md: dt = 1)",
+          bounds=(1e-3, 60.0)),
     Param("command_timeout", 2.0, "lockstep: wall seconds to wait for a command before the "
           "valves are held and a missed deadline is counted", bounds=(1e-3, 3600.0)),
     Param("rate", 10.0, "realtime: steps per wall-clock second", bounds=(0.01, 1000.0)),
-    Param("noise_sigma", 0.0, "standard deviation of the multiplicative noise gain",
-          bounds=(0.0, 1.0)),
-    Param("noise_mode", "sensor", "sensor: noisy measurements; process: noisy state",
-          choices=fuel_system.NOISE_MODES),
+    Param("noise_sigma", 0.0, "standard deviation sigma of the multiplicative noise gain "
+          "g ~ N(1, sigma)", bounds=(0.0, 1.0)),
+    Param("noise_mode", "sensor", "sensor: noisy measurements (the paper's text); process: "
+          "noisy state (the authors' code)", choices=fuel_system.NOISE_MODES),
     Param("seed", 0, "noise seed of the next trial; later trials take the next ones in "
-          "sequence", bounds=(0, 2**31 - 1)),
+          "sequence (seed+1, seed+2, ...)", bounds=(0, 2**31 - 1)),
     Param("autostart", True, "start the first trial once a leak scenario has arrived; "
           "otherwise wait for ~/reset"),
     Param("run", "", "name of the run the trials belong to: a new name numbers the next "

@@ -17,7 +17,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
-from . import contract, metrics, model, parameters
+from . import contract, helptext, metrics, model, parameters
 from .node_support import ContractNode, declare_params, run_node
 from .plant import FuelPlant, NoiseSpec
 
@@ -263,4 +263,4 @@ class PlantNode(ContractNode):
 
 
 def main(args=None):
-    run_node(PlantNode, "plant", args)
+    run_node(PlantNode, "plant", args, about=helptext.summary(__doc__), table=PARAMETERS)

@@ -23,6 +23,15 @@ COMMANDS = {
     "run": "Run a package specific executable",
     "topic": "Various topic related sub-commands",
 }
+#: What each command's ``--help`` says first, in a sentence.
+DESCRIPTIONS = {
+    "bag": "Print what a bag holds (info) or play it back on its topics (play).",
+    "node": "List the nodes of the ROS graph, or show what one of them publishes, "
+            "subscribes to and serves.",
+    "param": "List, get, set and describe the parameters of a running node.",
+    "topic": "List the topics of the ROS graph, echo one, publish on one, or measure its "
+             "rate or endpoints.",
+}
 USAGE_EXIT = 2
 HINT = "Call `ros2 <command> -h` for more detailed usage."
 
@@ -65,11 +74,11 @@ def main(argv=None) -> int:
         print(not_provided(f"{command} {rest[0]}", [f"{command} {v}" for v in verbs]),
               file=sys.stderr)
         return USAGE_EXIT
-    parser = argparse.ArgumentParser(prog=f"ros2 {command}", description=COMMANDS[command])
+    parser = argparse.ArgumentParser(prog=f"ros2 {command}", description=DESCRIPTIONS[command])
     sub = parser.add_subparsers(dest="verb", metavar="Commands", title=f"Call `ros2 "
                                 f"{command} <command> -h` for more detailed usage.")
     for name, verb in verbs.items():  # only the chosen verb's arguments: imports stay lean
-        verb_parser = sub.add_parser(name, help=verb.help, description=verb.help)
+        verb_parser = sub.add_parser(name, help=verb.help, description=f"{verb.help}.")
         if rest[:1] == [name]:
             verb.add_arguments(verb_parser)
     args = parser.parse_args(rest)

@@ -223,7 +223,7 @@ def describe(args):
 VERBS = {
     "describe": Verb("Show descriptive information about declared parameters",
                      add_describe_arguments, describe),
-    "get": Verb("Get parameter", add_get_arguments, get),
+    "get": Verb("Get a parameter of a node", add_get_arguments, get),
     "list": Verb("Output a list of available parameters", add_list_arguments, list_parameters),
-    "set": Verb("Set parameter", add_set_arguments, set_),
+    "set": Verb("Set a parameter of a node", add_set_arguments, set_),
 }
