@@ -120,11 +120,10 @@ def page_id(page: Path) -> str:
     return str(page.relative_to(ROOT))
 
 
-@pytest.mark.parametrize("page", PAGES, ids=page_id)
+@pytest.mark.parametrize("page", [p for p in PAGES if any(map(executed, blocks(p)))],
+                         ids=page_id)
 def test_the_pages_blocks_run(page, tmp_path):
     todo = [block for block in blocks(page) if executed(block)]
-    if not todo:
-        pytest.skip(f"{page_id(page)} has no block to run")
     cwd = scratch(tmp_path)
     with claimed_domain_id() as domain_id:
         for block in todo:

@@ -1,1 +1,1 @@
-"""Example controller plugins: see README, "Bring your own controller"."""
+"""Example controller plugins: see docs/bring-your-own-controller.md."""

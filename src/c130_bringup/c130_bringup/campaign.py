@@ -1,6 +1,6 @@
-"""Run an experiment through the DDS graph: one persistent graph per job, serving its
-conditions one after another (``Graph.switch``), trials restarted through the reset
-services, ``--jobs`` conditions in parallel on distinct domains.
+"""Run an experiment through the DDS graph (or in-process): one persistent graph per
+job, serving its conditions one after another (``Graph.switch``), trials restarted
+through the reset services, ``--jobs`` conditions in parallel on distinct domains.
 
     ros2 run c130_bringup campaign --config paper.yaml --out runs/paper [--jobs 2]
         [--transport dds|in-process]

@@ -430,7 +430,7 @@ def _beyond(directory: Path, pairs, floor: Floor) -> list[str]:
     if sensor:
         lines += ["**What each decision cost** (sigma = 0; the same counting for all: "
                   "single-state model steps, learning at start-up included; neural RL's "
-                  "training is offline, see the README)", "",
+                  "training is offline, see docs/beyond.md)", "",
                   "| controller | model evaluations / step | decision ms |", "|---|---|---|"]
         for kind, points in sorted(sensor.items()):
             row = points[min(points)][1]

@@ -237,9 +237,9 @@ class ControllerNode(ContractNode):
 def about(kind: str) -> str:
     """What the ``kind`` node does, for its ``--help``."""
     what = registry.spec(kind).summary
-    return (f"The {kind} controller node{': ' + what if what else ''}. It answers each "
-            "measurement on /fuel/levels with a valve command on /fuel/valve_cmd and reports "
-            "the decision's cost on /controller/decisions.")
+    return (f"The {kind} controller node. {what[:1].upper() + what[1:] + '. ' if what else ''}"
+            "It answers each measurement on /fuel/levels with a valve command on "
+            "/fuel/valve_cmd and reports the decision's cost on /controller/decisions.")
 
 
 def _run(kind: str, args) -> None:
@@ -257,15 +257,16 @@ def main(args=None):
     """``ros2 run c130_ftc_controllers controller NAME [--ros-args ...]``: any controller by
     name, a plugin's included; the node is called NAME, so its params file is keyed NAME."""
     import sys
+    import textwrap
 
     from rclpy.utilities import remove_ros_args
     names = remove_ros_args(sys.argv if args is None else args)[1:]
     if names in (["-h"], ["--help"]):
         print("usage: ros2 run c130_ftc_controllers controller NAME [--ros-args ...]\n\n"
-              "Run any controller by name as a node, a plugin's included: NAME is one of "
-              f"{', '.join(sorted(registry.controllers()))}. The node is called NAME, so "
-              "its params file is keyed NAME; 'controller NAME --help' lists its "
-              "parameters.")
+              + textwrap.fill("Run any controller by name as a node, a plugin's included: "
+                              f"NAME is one of {', '.join(sorted(registry.controllers()))}. "
+                              "The node is called NAME, so its params file is keyed NAME; "
+                              "'controller NAME --help' lists its parameters.", 88))
         sys.exit(0)
     names = [name for name in names if name not in ("-h", "--help")]
     if len(names) != 1:

@@ -23,7 +23,7 @@ linear between the points where a tank runs dry), so the Jacobian is exact almos
 everywhere; it is taken by finite differences of ``model.step`` itself, so the filter can
 never drift from the plant's equations. With a correct, timely diagnosis and sensor noise
 only, the model is exact and the filter could ignore the sensors entirely; the default
-``model_error_std`` keeps it listening to them at a small price in noise (README).
+``model_error_std`` keeps it listening to them at a small price in noise (docs/beyond.md).
 
 Why not filterpy or pykalman: the filter is fifteen lines of numpy on top of the model;
 filterpy (unreleased since 2018) would add scipy and matplotlib to the default install

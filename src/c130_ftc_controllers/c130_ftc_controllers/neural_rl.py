@@ -24,7 +24,7 @@ the greedy policy plays validation trials whose plant seeds (from 10^6; training
 2 x 10^6) no campaign uses;
 the network with the best validation score is kept. The weights are a small ``.npz``
 (``train_neural_rl`` writes it; the packaged file's command and statistics are in its
-metadata and the README).
+metadata and in docs/beyond.md).
 """
 from __future__ import annotations
 

@@ -6,8 +6,8 @@ the weights the one before it left. ``episode_order = "batched"`` runs them side
 instead (time-major): at each step t every live episode advances, then the updates of the
 episodes whose tau = t - n + 1 has come are applied to the shared weights one after
 another, in episode order. One model call then advances all of them, but an episode no
-longer learns from the ones before it, so it learns something else (README: what that
-does to the paper's numbers).
+longer learns from the ones before it, so it learns something else (docs/paper.md:
+what that does to the paper's numbers).
 
 Two readings of the pseudo-code, made explicit:
 - the return starts from the stored Q(s_tau, a_tau) (the paper's "G <- Q_t" is that value

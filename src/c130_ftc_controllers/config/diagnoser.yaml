@@ -1,5 +1,5 @@
 # Parameters of `ros2 run c130_ftc_controllers diagnoser --ros-args --params-file <this file>`.
-# A model-based diagnoser (README "A diagnoser in the loop"); dt comes from each trial's
+# A model-based diagnoser (docs/diagnoser.md); dt comes from each trial's
 # start event, and the parameters are read again at every trial start.
 diagnoser:
   ros__parameters:

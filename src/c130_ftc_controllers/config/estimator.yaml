@@ -1,5 +1,5 @@
 # Parameters of `ros2 run c130_ftc_controllers estimator --ros-args --params-file <this file>`.
-# An extended Kalman filter on the plant's model (README "A state estimator"); dt comes
+# An extended Kalman filter on the plant's model (docs/beyond.md, "The estimator"); dt comes
 # from each trial's start event. Read again at every trial start.
 estimator:
   ros__parameters:

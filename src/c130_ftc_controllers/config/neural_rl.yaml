@@ -1,6 +1,6 @@
 # Parameters of `ros2 run c130_ftc_controllers neural_rl --ros-args --params-file <this file>`.
 # The network is trained ahead (`ros2 run c130_ftc_controllers train_neural_rl`, defaults:
-# Table 1's discount gamma = 0.75, README "neural_rl"). Read again at every trial start.
+# Table 1's discount gamma = 0.75, docs/beyond.md, "neural_rl"). Read again at every trial start.
 neural_rl:
   ros__parameters:
     seed: 0                   # controller seed; each trial reseeds with (seed, the plant's trial seed)

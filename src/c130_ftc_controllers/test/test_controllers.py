@@ -60,7 +60,7 @@ def test_every_trial_applies_each_decision_through_the_model_up_to_its_first_end
 
 
 def test_online_rl_opens_every_valve_at_every_step_of_leak_trials_without_noise():
-    """The README's claim for online RL (every one of its decisions in paper.yaml was
+    """docs/paper.md's claim for online RL (every one of its decisions in paper.yaml was
     111111), checked on leak trials of its own here."""
     for fault in range(1, 7):
         for seed in range(3):
@@ -72,7 +72,7 @@ def test_online_rl_opens_every_valve_at_every_step_of_leak_trials_without_noise(
 def test_offline_rl_runs_one_configuration_per_trial_the_valves_of_positive_weights():
     """model.md: greedy selection opens valve i exactly when w_i > 0, whatever the state.
     Offline RL learns once per diagnosis and never after, so every decision of a trial is
-    the same configuration: the README's "a fixed valve setting", checked as stated."""
+    the same configuration: docs/paper.md's "a fixed valve setting", checked as stated."""
     for fault in range(7):
         for seed in range(4):
             controller = registry.build("offline_rl")

@@ -49,7 +49,7 @@ def test_the_packaged_weights_are_what_their_command_trains_on_this_version():
     one-iteration run of the same configuration and seed (a few seconds; the iterations
     after it only add to the same stream): a change to the model, the plant or the
     trainer since the file was made shows as other transitions or another validation
-    score. Retrain with the command in its metadata (README, neural_rl)."""
+    score. Retrain with the command in its metadata (docs/beyond.md, "neural_rl")."""
     _, meta = neural_rl.QNetwork.load(neural_rl.PACKAGED_WEIGHTS)
     recorded = meta["history"][0]
     config = neural_rl.TrainingConfig(**{**meta["config"], "iterations": 1,
