@@ -37,12 +37,13 @@ class Param:
     def allowed(self) -> str:
         if self.form:
             return self.form
+        each = isinstance(self.default, (list, tuple))
         if self.choices:
-            return "one of " + ", ".join(repr(c) for c in self.choices)
+            return ("each " if each else "") + "one of " + ", ".join(repr(c)
+                                                                  for c in self.choices)
         if self.bounds:
             kind = "integers" if self.integral else "numbers"
-            each = " each" if isinstance(self.default, (list, tuple)) else ""
-            return f"{kind}{each} in [{self.bounds[0]}, {self.bounds[1]}]"
+            return f"{kind}{' each' if each else ''} in [{self.bounds[0]}, {self.bounds[1]}]"
         return {bool: "true or false", str: "a string"}.get(
             type(self.default), f"a {type(self.default).__name__}")
 
