@@ -13,7 +13,9 @@ sourced workspace) on a ROS_DOMAIN_ID claimed for the page.
 """
 from __future__ import annotations
 
+import importlib
 import importlib.util
+import pkgutil
 import re
 import shlex
 import subprocess
@@ -244,3 +246,36 @@ def test_the_nodes_page_check_fails_on_a_stale_page(tmp_path):
     result = subprocess.run([sys.executable, str(ROOT / "tools" / "nodes_page.py"), "--check",
                              "--page", str(stale)], capture_output=True, text=True, timeout=300)
     assert result.returncode == 1 and "run python tools/nodes_page.py" in result.stderr
+
+
+# --- names ------------------------------------------------------------------------------
+PACKAGES = ("c130_fuel_sim", "c130_ftc_controllers", "c130_bringup")
+DOTTED = re.compile(r"`([a-z_][a-z0-9_]*(?:\.[A-Za-z_][A-Za-z0-9_]*)+)(?:\([^`]*\))?`")
+NOT_NAMES = ("py", "md", "yaml", "json", "npz", "mcap", "csv", "png", "controllers")
+
+
+def test_every_module_and_attribute_the_docs_name_exists():
+    """`closed_loop.run_in_env`, `c130_fuel_sim.limit`, `Graph.switch`'s module...: a
+    name the docs give in code, in one of our modules, resolves (a renamed function then
+    fails here, not in a reader's hands)."""
+    modules = {info.name: f"{package}.{info.name}" for package in PACKAGES
+               for info in pkgutil.iter_modules(importlib.import_module(package).__path__)}
+    missing = []
+    for page in PAGES:
+        for name in sorted(set(DOTTED.findall(page.read_text()))):
+            head, *rest = name.split(".")
+            if rest[-1] in NOT_NAMES or (head not in PACKAGES and head not in modules):
+                continue
+            module = head if head in PACKAGES else modules[head]
+            while rest:  # the longest prefix that is a module, then attributes
+                try:
+                    importlib.import_module(f"{module}.{rest[0]}")
+                except ImportError:
+                    break
+                module = f"{module}.{rest.pop(0)}"
+            found = importlib.import_module(module)
+            for attribute in rest:
+                found = getattr(found, attribute, None)
+            if found is None:
+                missing.append(f"{page_id(page)}: {name}")
+    assert not missing, missing
