@@ -2,19 +2,24 @@
 definitions the bag itself stores (``mcap_ros2``), and the one way the project cuts a
 bag into its trials.
 
-A finished file is read through its index: the summary's chunk indexes and each chunk's
-message indexes lead straight to the records of the topics asked for, and no other
-record is parsed (an evaluation wants a third of a bag's messages, and parsing every
-record was most of its time). A file whose recorder was killed (no summary, perhaps a
-torn last record) is read front to back, up to its last complete chunk; ``complete``
-says whether the file was finished. Our JointState and DiagnosticArray messages are
-decoded by readers of their fixed layouts (where the bag's stored definition has that
-layout), the rest by the definitions stored in the bag.
+A bag is one ``.mcap`` file, or a split bag's ``bag_0.mcap``, ``bag_1.mcap``, ... read in
+order. A finished file is read through its index: the summary's chunk indexes and each
+chunk's message indexes lead straight to the records of the topics asked for, and no
+other record is parsed (an evaluation wants a third of a bag's messages, and parsing
+every record was most of its time). A file whose recorder was killed (no summary,
+perhaps a torn last record) is read front to back, up to its last complete chunk;
+``complete`` says whether every file was finished. Our JointState and DiagnosticArray
+messages are decoded by readers of their fixed layouts (where the bag's stored
+definition has that layout), the rest by the definitions stored in the bag.
+
+A trial that ran more than once (a node died while it ran, and the graph ran it again
+under its number) is in the bag as often as it was started, the earlier starts cut
+short: each trial is read as its latest start, with the end and the states stamped from
+that start on.
 """
 from __future__ import annotations
 
 import struct
-from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Iterator
@@ -28,6 +33,8 @@ from mcap.stream_reader import StreamReader
 from mcap_ros2.decoder import DecoderFactory
 
 from c130_fuel_sim import model, protocol
+
+from .bag_format import bag_files
 
 
 @dataclass
@@ -48,34 +55,42 @@ class RawMessage:
 class Bag:
     def __init__(self, directory):
         self.directory = Path(directory)
-        files = sorted(self.directory.glob("*.mcap"))
-        if not files:
+        self.paths = bag_files(self.directory)
+        if not self.paths:
             raise FileNotFoundError(f"no .mcap file in {self.directory}")
-        self.path = files[0]
+        self.path = self.paths[0]
         self.complete = False
         self.metadata: dict[str, dict[str, str]] = {}
-        self._schemas: dict[int, Schema] = {}
+        self._schemas: dict[tuple[int, int], Schema] = {}  # by file and id
 
     def raw_messages(self, topics=None) -> Iterator[RawMessage]:
-        """Every message of ``topics`` (None: all) as recorded (CDR bytes), in file order."""
-        with open(self.path, "rb") as stream:
+        """Every message of ``topics`` (None: all) as recorded (CDR bytes), file after
+        file, in file order."""
+        finished = 0
+        for index, path in enumerate(self.paths):
+            finished += yield from self._file_messages(index, path, topics)
+        self.complete = finished == len(self.paths)
+
+    def _file_messages(self, index: int, path: Path, topics):
+        """The messages of one file, through its index if it has one; returns whether it
+        was finished."""
+        with open(path, "rb") as stream:
             try:
                 summary = SeekingReader(stream).get_summary()
             except (McapError, EOFError, ValueError, struct.error):
                 summary = None
             if summary is not None and summary.chunk_indexes and all(
                     c.compression in _DECOMPRESS for c in summary.chunk_indexes):
-                yield from self._indexed(stream, summary, topics)
-                return
-        yield from self._streamed(topics)
+                yield from self._indexed(index, stream, summary, topics)
+                return True
+        return (yield from self._streamed(index, path, topics))
 
-    def _indexed(self, stream, summary, topics) -> Iterator[RawMessage]:
+    def _indexed(self, index: int, stream, summary, topics) -> Iterator[RawMessage]:
         """Through the index: only the chunks that hold a wanted channel, and in them only
         the wanted records, found by their message indexes (in file order)."""
-        self._schemas.update(summary.schemas)
+        self._schemas.update({(index, i): s for i, s in summary.schemas.items()})
         for name, record in ((m.name, m) for m in SeekingReader(stream).iter_metadata()):
-            self.metadata[name] = dict(record.metadata)
-        self.complete = True
+            self.metadata.setdefault(name, dict(record.metadata))
         wanted = {cid: (c.topic, summary.schemas[c.schema_id].name)
                   for cid, c in summary.channels.items()
                   if topics is None or c.topic in topics}
@@ -98,27 +113,29 @@ class Bag:
                 topic, type_name = wanted[cid]
                 yield RawMessage(topic, type_name, log_time, records[start:start + length - 22])
 
-    def _streamed(self, topics) -> Iterator[RawMessage]:
-        """Front to back: a file with no summary (its recorder was killed)."""
-        channels: dict[int, tuple[str, str]] = {}
-        with open(self.path, "rb") as stream:
+    def _streamed(self, index: int, path: Path, topics):
+        """Front to back: a file with no summary (its recorder was killed); returns whether
+        it was finished all the same."""
+        channels: dict[int, tuple[str, int]] = {}
+        with open(path, "rb") as stream:
             try:
                 for record in StreamReader(stream, skip_magic=False).records:
                     if isinstance(record, Schema):
-                        self._schemas[record.id] = record
+                        self._schemas[(index, record.id)] = record
                     elif isinstance(record, Channel):
                         channels[record.id] = (record.topic, record.schema_id)
                     elif isinstance(record, Message):
                         topic, schema_id = channels[record.channel_id]
                         if topics is None or topic in topics:
-                            yield RawMessage(topic, self._schemas[schema_id].name,
+                            yield RawMessage(topic, self._schemas[(index, schema_id)].name,
                                              record.log_time, record.data)
                     elif isinstance(record, Metadata):
-                        self.metadata[record.name] = dict(record.metadata)
+                        self.metadata.setdefault(record.name, dict(record.metadata))
                     elif isinstance(record, Footer):
-                        self.complete = True
-            except (McapError, EOFError, ValueError):
-                return  # a torn end: everything before it has been read
+                        return True
+            except (McapError, EOFError, ValueError, struct.error):
+                pass  # a torn end: everything before it has been read
+        return False
 
     def messages(self, topics=None) -> Iterator[BagMessage]:
         """Every message decoded with the definition stored in the bag (a type of
@@ -196,26 +213,13 @@ def _count(data: bytes, at: int) -> tuple[int, int]:
     return struct.unpack_from("<I", data, at)[0], at + 4
 
 
-#: The string sequences read last, as (their bytes, their strings): a topic's messages
-#: name the same channels every time, and a sequence that starts aligned to 4 is the same
-#: bytes wherever it sits, so most are recognised instead of read.
-_SEEN_STRINGS: list[tuple[bytes, list[str]]] = []
-
-
 def _strings(data: bytes, at: int) -> tuple[list[str], int]:
-    at += -(at - 4) % 4
-    for raw, found in _SEEN_STRINGS:
-        if data.startswith(raw, at):
-            return list(found), at + len(raw)
-    start = at
     count, at = _count(data, at)
     found = []
     for _ in range(count):
         text, at = _string(data, at)
         found.append(text)
-    _SEEN_STRINGS.insert(0, (data[start:at], found))
-    del _SEEN_STRINGS[8:]
-    return list(found), at
+    return found, at
 
 
 def _doubles(data: bytes, at: int) -> tuple[list[float], int]:
@@ -233,15 +237,40 @@ def _header(data: bytes) -> tuple[_Header, int]:
     return _Header(_Stamp(sec, nanosec), frame_id), at
 
 
+_STAMP = struct.Struct("<iI")
+#: The shapes of the JointState messages read last: the messages of one stream in one
+#: trial differ only in their stamp and their positions (the frame, the channel names and
+#: the velocities and efforts are the same bytes), so most are read by two unpacks. A
+#: shape: (length, the bytes from the frame to the positions, where these start and their
+#: unpacker, the bytes after them, the frame, the names, the velocities, the efforts).
+_SEEN_SHAPES: list[tuple] = []
+
+
 def decode_joint_state(data: bytes) -> JointStateRecord:
     """A little-endian CDR sensor_msgs/JointState (``in_process_campaign.joint_state``'s
     layout, and the middleware's): header, names, positions, velocities, efforts."""
     msg = JointStateRecord()
+    size = len(data)
+    for length, prefix, at, positions, suffix, frame_id, names, velocity, effort \
+            in _SEEN_SHAPES:
+        if size == length and data.startswith(prefix, 12) and data.endswith(suffix) \
+                and data[:2] == b"\x00\x01":
+            msg.header = _Header(_Stamp(*_STAMP.unpack_from(data, 4)), frame_id)
+            msg.name, msg.velocity, msg.effort = list(names), list(velocity), list(effort)
+            msg.position = list(positions.unpack_from(data, at))
+            return msg
     msg.header, at = _header(data)
     msg.name, at = _strings(data, at)
-    msg.position, at = _doubles(data, at)
+    msg.position, end = _doubles(data, at)
+    at = end
     msg.velocity, at = _doubles(data, at)
     msg.effort, _ = _doubles(data, at)
+    begins = end - 8 * len(msg.position)
+    _SEEN_SHAPES.insert(0, (size, data[12:begins], begins,
+                            struct.Struct(f"<{len(msg.position)}d"), data[end:],
+                            msg.header.frame_id, tuple(msg.name), tuple(msg.velocity),
+                            tuple(msg.effort)))
+    del _SEEN_SHAPES[8:]
     return msg
 
 
@@ -316,7 +345,8 @@ class RecordedTrial:
     ended: dict[str, str] | None = None
     """The end event's fields (None: the bag holds no end for this trial)."""
     ended_count: int = 0
-    """How many end events the bag holds for it (one, unless something went wrong)."""
+    """How many end events the bag holds for its latest start (one, unless something went
+    wrong)."""
     stamps: np.ndarray = field(default_factory=lambda: np.empty(0, dtype=np.int64))
     true_levels: np.ndarray = field(default_factory=lambda: np.empty((0, model.N_TANKS)))
     decisions: np.ndarray = field(default_factory=lambda: np.empty((0, 3)))
@@ -327,6 +357,8 @@ class RecordedTrial:
     diagnoses: list[dict[str, str]] = field(default_factory=list)
     """The /fuel/diagnosis statuses of its scenario, in the order they were recorded (one
     from an oracle; a diagnoser may revise)."""
+    attempts: int = 1
+    """How often the bag saw it start (more than once: it ran again after a node died)."""
 
     @property
     def scenario(self) -> str:
@@ -363,13 +395,15 @@ TRIAL_TOPICS = (protocol.TRIAL_EVENTS, protocol.TRUE_LEVELS, protocol.DECISIONS,
 
 
 def recorded_trials(bag: Bag) -> list[RecordedTrial]:
-    """Every trial the bag saw start, in order, with what the bag holds of it."""
-    trials: dict[int, RecordedTrial] = {}
+    """Every trial the bag saw start, in order, with what the bag holds of its latest
+    start (the trial's events and states are told apart from an earlier start's by their
+    stamps, which only grow in a graph's life)."""
+    starts: dict[int, list[tuple[int, dict[str, str]]]] = {}
+    ends: list[tuple[tuple[str, int], int, dict[str, str]]] = []
     levels: dict[int, dict[int, np.ndarray]] = {}
     decisions: dict[int, np.ndarray] = {}
     errors: dict[tuple[str, int], list[str]] = {}
     diagnoses: dict[int, list[dict[str, str]]] = {}
-    ended: Counter[tuple[str, int]] = Counter()
     for item in bag.messages(TRIAL_TOPICS):
         msg = item.message
         if item.topic == protocol.TRUE_LEVELS:
@@ -388,50 +422,58 @@ def recorded_trials(bag: Bag) -> list[RecordedTrial]:
             values = protocol.find_status(msg, protocol.CONTROLLER_STATUS)
             if values is not None and "trial" in values:
                 # by run too: a restarted controller may refuse an earlier run's trial
-                errors.setdefault((values.get("run", ""), int(values["trial"])), []).append(
-                    values[""])
+                said = errors.setdefault((values.get("run", ""), int(values["trial"])), [])
+                if values[""] not in said:  # (and say it again, from the history)
+                    said.append(values[""])
         else:
             values = protocol.find_status(msg, protocol.TRIAL_STATUS)
             if values is None:
                 continue
-            number, run = int(values["trial"]), values.get("run", "")
+            stamp = protocol.stamp_ns(msg.header.stamp)
             if values[""] == protocol.TRIAL_STARTED:
-                trials.setdefault(number, RecordedTrial(number, values))
+                starts.setdefault(int(values["trial"]), []).append((stamp, values))
             elif values[""] == protocol.TRIAL_ENDED:
                 # by run too: a trial the plant ends only when the next run's first trial
                 # starts (one its controller refused) has its end in the next run's bag
-                ended[(run, number)] += 1
-                if (number in trials and trials[number].ended is None
-                        and trials[number].started.get("run", "") == run):
-                    trials[number].ended = values
-    for number, trial in trials.items():
-        series = levels.get(number, {})
+                ends.append(((values.get("run", ""), int(values["trial"])), stamp, values))
+    trials = []
+    for number in sorted(starts):
+        start_ns, started = max(starts[number], key=lambda start: start[0])
+        run = started.get("run", "")
+        mine = [(stamp, values) for named, stamp, values in ends
+                if named == (run, number) and stamp >= start_ns]
+        trial = RecordedTrial(number, started, mine[0][1] if mine else None, len(mine),
+                              attempts=len(starts[number]))
+        end_ns = mine[0][0] if mine else float("inf")
+        series = {s: v for s, v in levels.get(number, {}).items() if start_ns <= s <= end_ns}
         trial.stamps = np.array(sorted(series), dtype=np.int64)
         trial.true_levels = np.array([series[s] for s in trial.stamps]).reshape(-1, model.N_TANKS)
         trial.decisions = np.array([decisions.get(int(s), np.full(3, np.nan))
                                     for s in trial.stamps[:-1]]).reshape(-1, 3)
-        trial.ended_count = ended[(trial.started.get("run", ""), number)]
-        trial.controller_errors = errors.get((trial.started.get("run", ""), number), [])
-        trial.diagnoses = diagnoses.get(int(trial.started.get("scenario_id", -1)), [])
-    return [trials[n] for n in sorted(trials)]
+        trial.controller_errors = errors.get((run, number), [])
+        trial.diagnoses = diagnoses.get(int(started.get("scenario_id", -1)), [])
+        trials.append(trial)
+    return trials
 
 
 def recorded_inputs(bag: Bag) -> dict[int, tuple[np.ndarray, np.ndarray]]:
     """Per trial number: what a diagnoser or an estimator is given, the measurements
     (/fuel/levels) and the valves the plant stepped with to reach each (/fuel/valves),
-    in step order, (K + 1, 6) each."""
-    found: dict[int, dict[int, list]] = {}
+    in step order, (K + 1, 6) each, of the trial's latest start."""
+    found: dict[int, dict[str, dict[int, list]]] = {}
     for item in bag.messages((protocol.LEVELS, protocol.VALVES)):
         named = protocol.trial_of(item.message)
         if named is None:
             continue
         slot = 0 if item.topic == protocol.LEVELS else 1
         names = model.TANKS if slot == 0 else model.VALVES
-        found.setdefault(named[1], {}).setdefault(
+        # by frame too: a trial run again names its new start in its frames
+        found.setdefault(named[1], {}).setdefault(item.message.header.frame_id, {}).setdefault(
             protocol.stamp_ns(item.message.header.stamp), [None, None])[slot] = \
             protocol.read_channels(item.message, names)
     inputs = {}
-    for number, steps in found.items():
+    for number, attempts in found.items():
+        steps = max(attempts.values(), key=min)  # its latest start
         pairs = [steps[s] for s in sorted(steps) if all(x is not None for x in steps[s])]
         if pairs:
             inputs[number] = (np.array([p[0] for p in pairs]), np.array([p[1] for p in pairs]))

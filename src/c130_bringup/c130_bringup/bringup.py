@@ -122,7 +122,7 @@ def main(argv=None):
     graph = Graph(condition, run_dir, domain_id, args.seed, args.faults,
                   "random" if args.fault == "random" else "sequential",
                   params_file=args.params, bag=args.bag, live=live,
-                  plant_overrides={"mode": "realtime", "rate": args.rate} if args.live else None)
+                  plant_params={"mode": "realtime", "rate": args.rate} if args.live else None)
     results, error = [], ""
     sigterm_as_interrupt()
     try:
@@ -135,11 +135,14 @@ def main(argv=None):
             for _ in range(args.trials):
                 results.append(graph.run_trial())
                 report(results[-1], args)
+            graph.settle()
     except GraphFailed as err:
         error = str(err)
     except KeyboardInterrupt:
         print(f"\nbringup: interrupted; every node stopped, bag in {graph.bag}", file=sys.stderr)
         sys.exit(130)
+    for rerun in graph.reruns:
+        print(f"bringup: trial {rerun['trial']} ran again: {rerun['why']}", file=sys.stderr)
     for role, code in graph.died.items():
         print(f"bringup: {role} died (exit code {code}); see {graph.logs}", file=sys.stderr)
     if error:
