@@ -163,7 +163,7 @@ def rows(out: Path) -> list[dict]:
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--out", help="where both campaigns go (default: a temporary one)")
     parser.add_argument("--config", help="the experiment (default: two conditions with "
                         "every kind of node, --trials each)")
