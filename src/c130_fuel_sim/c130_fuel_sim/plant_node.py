@@ -25,7 +25,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
-from . import contract, metrics, model, parameters
+from . import contract, helptext, metrics, model, parameters
 from .node_support import ContractNode, declare_params, run_node
 from .plant import FuelPlant, NoiseSpec
 from .writers import TakenWithWriter, full_name, writers_of
@@ -370,4 +370,4 @@ def _per_writer(counts: Counter) -> str:
 
 
 def main(args=None):
-    run_node(PlantNode, "plant", args)
+    run_node(PlantNode, "plant", args, about=helptext.summary(__doc__), table=PARAMETERS)
