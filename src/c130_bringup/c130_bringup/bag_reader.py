@@ -77,8 +77,8 @@ class Bag:
         with open(path, "rb") as stream:
             try:
                 summary = SeekingReader(stream).get_summary()
-            except (McapError, EOFError, ValueError, struct.error):
-                summary = None
+            except (McapError, EOFError, ValueError, struct.error, OSError):
+                summary = None  # unfinished (OSError: shorter than a footer, just begun)
             if summary is not None and summary.chunk_indexes and all(
                     c.compression in _DECOMPRESS for c in summary.chunk_indexes):
                 yield from self._indexed(index, stream, summary, topics)

@@ -132,3 +132,14 @@ def test_the_index_leads_to_the_records_a_read_front_to_back_finds(tmp_path):
         assert [m.log_time_ns for m in through_index] == sorted(
             m.log_time_ns for m in through_index)  # file order
         assert indexed.complete and indexed.metadata == streamed.metadata
+
+
+@pytest.mark.parametrize("written", [b"", b"\x89MCAP0\r\n", b"\x89MCAP0\r\n\x01\x02"])
+def test_a_file_just_begun_reads_as_an_unfinished_bag_with_nothing_in_it(tmp_path, written):
+    """A recorder that has opened its file and written less than a footer's worth: a
+    reader polling the bag (a test waiting for the first step) finds no message and an
+    unfinished bag, instead of an error seeking before the file's start."""
+    (tmp_path / "bag").mkdir()
+    (tmp_path / "bag" / "bag_0.mcap").write_bytes(written)
+    bag = Bag(tmp_path / "bag")
+    assert list(bag.raw_messages()) == [] and not bag.complete
