@@ -15,65 +15,31 @@ nominal model and the sensor noise, not the fault. At a trial's start it says "n
 from __future__ import annotations
 
 from diagnostic_msgs.msg import DiagnosticArray
-from sensor_msgs.msg import JointState
 
 from c130_fuel_sim import contract, helptext, model
-from c130_fuel_sim.node_support import ContractNode, declare_params, run_node
+from c130_fuel_sim.node_support import run_node
 
 from .diagnoser import DIAGNOSER, Diagnoser, DiagnoserConfig, Diagnosis, found_fields
-from .trial_steps import AFTER, TrialSteps
+from .step_follower_node import StepFollowerNode
 
 
-class DiagnoserNode(ContractNode):
+class DiagnoserNode(StepFollowerNode):
     def __init__(self, **kwargs):
-        super().__init__("diagnoser", **kwargs)
-        after_ns = declare_params(self, DIAGNOSER + (AFTER,))["after_ns"]
-        self.steps = TrialSteps(after_ns)
+        super().__init__("diagnoser", DIAGNOSER, **kwargs)
         self.core: Diagnoser | None = None
-        self.rejected = 0
         # every verdict is kept for late joiners and the recorder (not the newest only)
         self.diagnosis_pub = self.create_publisher(DiagnosticArray, contract.DIAGNOSIS,
                                                    contract.STREAM_QOS)
-        self.create_subscription(JointState, self.get_parameter("measurement_topic").value,
-                                 self._on_levels, contract.COMPLETE_QOS)
-        self.create_subscription(JointState, contract.VALVES, self._on_valves,
-                                 contract.COMPLETE_QOS)
-        self.create_subscription(DiagnosticArray, contract.TRIAL_EVENTS, self._on_event,
-                                 contract.EVENT_QOS)
-
-    def _reject(self, what: str, err: Exception) -> None:
-        self.rejected += 1
-        self.get_logger().warning(f"ignored a malformed {what} ({self.rejected} so far): {err}")
+        self._follow(self.get_parameter("measurement_topic").value)
 
     def _publish(self, told: Diagnosis, stamp) -> None:
         self.diagnosis_pub.publish(contract.diagnosis_msg(
             stamp, told.scenario, self.steps.trial.scenario_id, found_fields(told)))
 
-    def _on_event(self, msg: DiagnosticArray) -> None:
-        values = contract.find_status(msg, contract.TRIAL_STATUS)
-        if values is None or values[""] != contract.TRIAL_STARTED:
-            return
-        if self.steps.start(values, contract.stamp_ns(msg.header.stamp)):
-            values = {p.name: self.get_parameter(p.name).value for p in DIAGNOSER}
-            self.core = Diagnoser(DiagnoserConfig.from_values(values, self.steps.trial.dt))
-            self._publish(self.core.told, msg.header.stamp)
-            self._advance()
-
-    def _on_levels(self, msg: JointState) -> None:
-        try:
-            self.steps.add_measurement(msg)
-        except ValueError as err:
-            self._reject("measurement", err)
-            return
-        self._advance()
-
-    def _on_valves(self, msg: JointState) -> None:
-        try:
-            self.steps.add_valves(msg)
-        except ValueError as err:
-            self._reject("valve state", err)
-            return
-        self._advance()
+    def _trial_started(self, stamp) -> None:
+        values = {p.name: self.get_parameter(p.name).value for p in DIAGNOSER}
+        self.core = Diagnoser(DiagnoserConfig.from_values(values, self.steps.trial.dt))
+        self._publish(self.core.told, stamp)
 
     def _advance(self) -> None:
         if self.core is None:

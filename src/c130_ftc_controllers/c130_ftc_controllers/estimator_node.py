@@ -17,43 +17,26 @@ from diagnostic_msgs.msg import DiagnosticArray
 from sensor_msgs.msg import JointState
 
 from c130_fuel_sim import contract, helptext, model
-from c130_fuel_sim.node_support import ContractNode, declare_params, run_node
+from c130_fuel_sim.node_support import run_node
 
 from .estimator import ESTIMATOR, EstimatorConfig, LevelEstimator
-from .trial_steps import AFTER, TrialSteps
+from .step_follower_node import StepFollowerNode
 
 
-class EstimatorNode(ContractNode):
+class EstimatorNode(StepFollowerNode):
     def __init__(self, **kwargs):
-        super().__init__("estimator", **kwargs)
-        after_ns = declare_params(self, ESTIMATOR + (AFTER,))["after_ns"]
+        super().__init__("estimator", ESTIMATOR, **kwargs)
         self.filter: LevelEstimator | None = None
-        self.steps = TrialSteps(after_ns)
         # the newest scenario's diagnoses (decided step, scenario), in the order they came
         self.diagnoses: dict[int, list[tuple[int | None, model.Scenario]]] = {}
-        self.rejected = 0
         self.estimate_pub = self.create_publisher(JointState, contract.ESTIMATED_LEVELS,
                                                   contract.STREAM_QOS)
-        self.create_subscription(JointState, contract.LEVELS, self._on_levels,
-                                 contract.COMPLETE_QOS)
-        self.create_subscription(JointState, contract.VALVES, self._on_valves,
-                                 contract.COMPLETE_QOS)
         self.create_subscription(DiagnosticArray, contract.DIAGNOSIS, self._on_diagnosis,
                                  contract.EVENT_QOS)
-        self.create_subscription(DiagnosticArray, contract.TRIAL_EVENTS, self._on_event,
-                                 contract.EVENT_QOS)
+        self._follow(contract.LEVELS)
 
-    def _reject(self, what: str, err: Exception) -> None:
-        self.rejected += 1
-        self.get_logger().warning(f"ignored a malformed {what} ({self.rejected} so far): {err}")
-
-    def _on_event(self, msg: DiagnosticArray) -> None:
-        values = contract.find_status(msg, contract.TRIAL_STATUS)
-        if values is None or values[""] != contract.TRIAL_STARTED:
-            return
-        if self.steps.start(values, contract.stamp_ns(msg.header.stamp)):
-            self.filter = None  # built when the trial's diagnosis is known
-            self._advance()
+    def _trial_started(self, stamp) -> None:
+        self.filter = None  # built when the trial's diagnosis is known
 
     def _on_diagnosis(self, msg: DiagnosticArray) -> None:
         try:
@@ -67,22 +50,6 @@ class EstimatorNode(ContractNode):
         if scenario_id not in self.diagnoses:
             self.diagnoses = {scenario_id: []}
         self.diagnoses[scenario_id].append((decided, told))
-        self._advance()
-
-    def _on_levels(self, msg: JointState) -> None:
-        try:
-            self.steps.add_measurement(msg)
-        except ValueError as err:
-            self._reject("measurement", err)
-            return
-        self._advance()
-
-    def _on_valves(self, msg: JointState) -> None:
-        try:
-            self.steps.add_valves(msg)
-        except ValueError as err:
-            self._reject("valve state", err)
-            return
         self._advance()
 
     def _told(self, step: int) -> model.Scenario | None:

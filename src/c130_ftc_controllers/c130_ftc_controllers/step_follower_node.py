@@ -1,0 +1,67 @@
+"""What the nodes that work step by step on the plant's output (the estimator, the
+diagnoser) share: they follow the plant's trials from its topics (``TrialSteps`` pairs
+each measurement with the valves that led to it), count and log malformed input instead
+of dying on it, and work whenever a step may have become ready (``_advance``).
+"""
+from __future__ import annotations
+
+from diagnostic_msgs.msg import DiagnosticArray
+from sensor_msgs.msg import JointState
+
+from c130_fuel_sim import contract
+from c130_fuel_sim.node_support import ContractNode, declare_params
+
+from .trial_steps import AFTER, TrialSteps
+
+
+class StepFollowerNode(ContractNode):
+    def __init__(self, name: str, table, **kwargs):
+        """Declares ``table`` (and ``after_ns``, which a node replacing one that died is
+        started with); ``_follow`` then subscribes, once the node knows its topics."""
+        super().__init__(name, **kwargs)
+        self.steps = TrialSteps(declare_params(self, table + (AFTER,))["after_ns"])
+        self.rejected = 0
+
+    def _follow(self, measurement_topic: str) -> None:
+        self.create_subscription(JointState, measurement_topic, self._on_levels,
+                                 contract.COMPLETE_QOS)
+        self.create_subscription(JointState, contract.VALVES, self._on_valves,
+                                 contract.COMPLETE_QOS)
+        self.create_subscription(DiagnosticArray, contract.TRIAL_EVENTS, self._on_event,
+                                 contract.EVENT_QOS)
+
+    def _reject(self, what: str, err: Exception) -> None:
+        self.rejected += 1
+        self.get_logger().warning(f"ignored a malformed {what} ({self.rejected} so far): {err}")
+
+    def _on_event(self, msg: DiagnosticArray) -> None:
+        values = contract.find_status(msg, contract.TRIAL_STATUS)
+        if values is None or values[""] != contract.TRIAL_STARTED:
+            return
+        if self.steps.start(values, contract.stamp_ns(msg.header.stamp)):
+            self._trial_started(msg.header.stamp)
+            self._advance()
+
+    def _on_levels(self, msg: JointState) -> None:
+        try:
+            self.steps.add_measurement(msg)
+        except ValueError as err:
+            self._reject("measurement", err)
+            return
+        self._advance()
+
+    def _on_valves(self, msg: JointState) -> None:
+        try:
+            self.steps.add_valves(msg)
+        except ValueError as err:
+            self._reject("valve state", err)
+            return
+        self._advance()
+
+    def _trial_started(self, stamp) -> None:
+        """A new trial is followed (``self.steps.trial``), stamped ``stamp``."""
+        raise NotImplementedError
+
+    def _advance(self) -> None:
+        """Work on every step of the current trial that is ready."""
+        raise NotImplementedError
