@@ -133,6 +133,29 @@ def test_a_missed_deadline_holds_the_valves(launch, session):
     np.testing.assert_array_equal(client.trial_levels(trial), replayed(3, applied))
 
 
+def test_an_answer_to_the_previous_trials_final_state_is_late_not_bad_input(launch, session):
+    """A controller that saw a trial's final state before its end event answers it; when the
+    answer comes after the next trial has started it is counted as ignored after the end
+    (a trial's rejected commands say what was wrong with the input, and this was not)."""
+    client, publisher = start_graph(launch, session, {"command_timeout": 60.0}, fault=1)
+    client.start_trial()
+    assert wait_for(lambda: len(publisher.levels) == 1, 10.0)
+    final_of_trial_0 = publisher.levels[0].header.stamp  # trial 0 ends (aborted) on it
+    client.start_trial()
+    assert wait_for(lambda: len(publisher.levels) == 2, 10.0)
+    publisher.pub.publish(contract.channels_msg(final_of_trial_0, model.VALVES, OPEN))
+    # then the answer to trial 1's first step (in order after it): it steps the plant
+    publisher.pub.publish(contract.channels_msg(publisher.levels[1].header.stamp,
+                                                model.VALVES, CLOSED))
+    assert wait_for(lambda: len(client.trial_levels(1)) == 2, 10.0)
+    levels = client.trial_levels(1)
+    np.testing.assert_array_equal(levels[1], model.step(levels[0], CLOSED,
+                                                        model.paper_scenario(1).effects()))
+    client.start_trial()  # ends trial 1, whose end event counts its rejected commands
+    assert wait_for(lambda: client.event(contract.TRIAL_ENDED, 1) is not None, 10.0)
+    assert client.event(contract.TRIAL_ENDED, 1)["rejected_commands"] == "0"
+
+
 def test_reset_starts_a_new_trial_with_the_next_seed_and_scenario(launch, session):
     faults, seed = [1, 2, 3, 4, 5, 6], 5
     launch("c130_fuel_sim", "plant", {"autostart": False, "seed": 40, "command_timeout": 60.0})

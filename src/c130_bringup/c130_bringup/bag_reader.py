@@ -417,7 +417,10 @@ def recorded_trials(bag: Bag) -> list[RecordedTrial]:
         elif item.topic == protocol.DIAGNOSIS:
             values = protocol.find_status(msg, protocol.DIAGNOSIS_STATUS)
             if values is not None and "scenario_id" in values:
-                diagnoses.setdefault(int(values["scenario_id"]), []).append(values)
+                scenario_id = int(values["scenario_id"])
+                if values.get("decided_step") == str(protocol.TRIAL_START_VERDICT):
+                    diagnoses[scenario_id] = []  # a trial's start: a rerun's are its own
+                diagnoses.setdefault(scenario_id, []).append(values)
         elif item.topic == protocol.DIAGNOSTICS:
             values = protocol.find_status(msg, protocol.CONTROLLER_STATUS)
             if values is not None and "trial" in values:

@@ -174,11 +174,7 @@ class ControllerNode(ContractNode):
         except ValueError as err:
             self.get_logger().warning(f"ignored a malformed diagnosis: {err}")
             return
-        if self.diagnoses and scenario_id < max(self.diagnoses):
-            return  # an earlier scenario's (a diagnoser started late replays its history)
-        if scenario_id not in self.diagnoses:
-            self.diagnoses = {scenario_id: []}  # only the newest scenario can still start
-        self.diagnoses[scenario_id].append((decided, told))
+        contract.add_diagnosis(self.diagnoses, scenario_id, decided, told)
         self._retry_waiting()
 
     def _on_reset(self, request, response):

@@ -45,11 +45,7 @@ class EstimatorNode(StepFollowerNode):
         except ValueError as err:
             self._reject("diagnosis", err)
             return
-        if self.diagnoses and scenario_id < max(self.diagnoses):
-            return  # an earlier scenario's (a diagnoser started late replays its history)
-        if scenario_id not in self.diagnoses:
-            self.diagnoses = {scenario_id: []}
-        self.diagnoses[scenario_id].append((decided, told))
+        contract.add_diagnosis(self.diagnoses, scenario_id, decided, told)
         self._advance()
 
     def _told(self, step: int) -> model.Scenario | None:

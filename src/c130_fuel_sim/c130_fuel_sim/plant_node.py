@@ -120,6 +120,9 @@ class PlantNode(ContractNode):
         self.plant = FuelPlant(noise=noise, dt=self.dt, scenario=self.scenario, seed=seed)
         self.run = self._param("run")
         self.trial, self._next_trial = self._next_trial, self._next_trial + 1
+        # the previous trial's last state: an answer to it that comes once this trial has
+        # started is late, not bad input (the controller saw the state before the end)
+        self.previous_final_ns = self.now_ns if self.started_once else None
         if self.started_once:  # a trial never reuses a stamp
             self.now_ns += round(self.dt * 1e9)
         self.started_once = True
@@ -271,6 +274,8 @@ class PlantNode(ContractNode):
             raise contract.CommandRejected("no_trial", "the trial has ended")
         if answered_ns > now_ns:
             raise contract.CommandRejected("future_stamp", f"{answered_ns} ns > now {now_ns} ns")
+        if answered_ns == self.previous_final_ns:
+            raise contract.CommandRejected("after_end", "answers the previous trial's final state")
         start_ns = self.trial_start_ns
         oldest_ns = now_ns if self.mode == "lockstep" else max(start_ns, self.last_command_ns)
         if answered_ns < oldest_ns:

@@ -123,8 +123,9 @@ class CommandRejected(ValueError):
 
 #: Counters of rejected input. ``stale_stamp`` answers a step already taken (or, in
 #: realtime, is older than the last accepted command); ``future_stamp`` answers a step
-#: not yet published. An answer to a trial's final state is not bad input: it is
-#: counted apart, as ``ignored_after_end``.
+#: not yet published. An answer to a trial's final state is not bad input, even one
+#: that comes after the next trial has started: it is counted apart, as
+#: ``ignored_after_end``.
 REJECTION_REASONS = ("names", "length", "non_finite", "not_binary", "stale_stamp",
                      "future_stamp", "no_trial", "leak_message")
 
@@ -203,6 +204,27 @@ def decided_step(values: dict[str, str]) -> int | None:
     """The step a diagnoser's diagnosis was decided at (None: an oracle's, known from the
     start of its trial)."""
     return int(values["decided_step"]) if "decided_step" in values else None
+
+
+#: The step a diagnoser's first verdict of a trial is decided at: it is said at the
+#: trial's start, before any measurement (``"none"``, unless the diagnoser knows better).
+TRIAL_START_VERDICT = -1
+
+
+def add_diagnosis(diagnoses: dict[int, list[tuple[int | None, faults.Scenario]]],
+                  scenario_id: int, decided: int | None, told: faults.Scenario) -> None:
+    """Keep a diagnosis among the newest scenario's (decided step, scenario), in the order
+    they came. An earlier scenario's is dropped (a diagnoser started late replays its
+    history); a diagnoser's verdict at a trial's start begins the list again, so a trial
+    run again under its scenario (a node died while it ran) goes by its own verdicts, not
+    by those of its earlier start."""
+    if diagnoses and scenario_id < max(diagnoses):
+        return
+    if scenario_id not in diagnoses:
+        diagnoses.clear()  # only the newest scenario can still start
+    if decided == TRIAL_START_VERDICT or scenario_id not in diagnoses:
+        diagnoses[scenario_id] = []
+    diagnoses[scenario_id].append((decided, told))
 
 
 def applicable(diagnoses: list[tuple[int | None, faults.Scenario]],

@@ -4,7 +4,7 @@ import math
 import numpy as np
 import pytest
 
-from c130_fuel_sim import contract, model
+from c130_fuel_sim import contract, faults, model
 
 
 def command(names=model.VALVES, positions=(1, 0, 1, 0, 0, 1)):
@@ -93,3 +93,23 @@ def test_malformed_announcements_of_an_earlier_version_are_refused(change, match
               "scenario_id": "0", **change}
     with pytest.raises(ValueError, match=match):
         contract.parse_leak(values)
+
+
+def test_a_trial_run_again_goes_by_its_own_verdicts_not_its_earlier_starts():
+    """A diagnoser's verdicts for a scenario, then the same scenario's trial started again
+    (a node died): from the rerun's start verdict on, only the rerun's count, so a
+    controller at step 2 waits for the rerun's verdict on step 1 instead of taking the
+    earlier start's."""
+    none, leak = faults.parse("none"), faults.parse("leak T1")
+    diagnoses: dict = {}
+    for decided, told in [(-1, none), (0, none), (1, leak), (2, leak)]:
+        contract.add_diagnosis(diagnoses, 3, decided, told)
+    assert contract.applicable(diagnoses[3], 2) == leak
+    contract.add_diagnosis(diagnoses, 3, -1, none)   # the rerun's start
+    contract.add_diagnosis(diagnoses, 3, 0, none)
+    assert diagnoses == {3: [(-1, none), (0, none)]}
+    assert contract.applicable(diagnoses[3], 1) == none
+    assert contract.applicable(diagnoses[3], 2) is None  # its verdict on step 1 is to come
+    contract.add_diagnosis(diagnoses, 2, -1, leak)   # an earlier scenario's: dropped
+    contract.add_diagnosis(diagnoses, 4, None, leak)  # the next scenario's (an oracle's)
+    assert diagnoses == {4: [(None, leak)]}
