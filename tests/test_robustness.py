@@ -38,7 +38,8 @@ class Fuzzer(Node):
         super().__init__("fuzzer", **kwargs)
         self.rng, self.burst = np.random.default_rng(seed), burst
         self.bad = 0
-        self.well_formed = 0  # drawn bad, came out valid by chance: not sent
+        self.well_formed = 0  # drawn bad, came out valid or merely late by chance: not sent
+        self.last_final_ns = -1  # the previous trial's final state: an answer to it is late
         self.answered = 0     # measurements answered, over the trials
         self.steps = 0
         self.pub = self.create_publisher(JointState, contract.VALVE_CMD, contract.STREAM_QOS)
@@ -69,14 +70,17 @@ class Fuzzer(Node):
 
     def on_levels(self, msg):
         if model.is_terminal(contract.read_channels(msg, model.TANKS)):
+            self.last_final_ns = contract.stamp_ns(msg.header.stamp)
             return  # noise-free: the trial's final state, nothing to answer
         stamp_ns = contract.stamp_ns(msg.header.stamp)
         for _ in range(self.burst):
             bad = self.bad_command(stamp_ns, 1_000_000_000)
             if list(bad.name) == list(model.VALVES) and len(bad.position) == 6 and \
                     all(v in (0.0, 1.0) for v in bad.position) and \
-                    contract.stamp_ns(bad.header.stamp) == stamp_ns:
-                self.well_formed += 1  # by chance (a stale stamp clipped to now)
+                    contract.stamp_ns(bad.header.stamp) in (stamp_ns, self.last_final_ns):
+                # by chance: a stale stamp clipped to now, or one that answers the previous
+                # trial's final state (late, not bad: the plant ignores it after the end)
+                self.well_formed += 1
                 continue
             self.pub.publish(bad)
             self.bad += 1
@@ -104,8 +108,9 @@ def test_command_fuzzing_never_moves_the_plant_off_the_valid_trajectory(launch, 
         assert (ended["outcome"], ended["missed_deadlines"]) == ("completed", "0")
         steps += int(ended["steps"])
     # 40 bad commands drawn before each answer: every one sent but those that came out
-    # well-formed, which only a stale stamp clipped to 0 can (the first step of trial 0,
-    # stamped 0: a sixth of its 40 draws, expected ~7)
+    # well-formed, which only a stale stamp can: clipped to 0 (the first step of trial 0,
+    # stamped 0: a sixth of its 40 draws, expected ~7), or on the previous trial's final
+    # state (a sixth of a fortieth of the draws of the next trial's first 39 steps)
     assert fuzzer.answered == steps
     assert fuzzer.bad + fuzzer.well_formed == 40 * steps and fuzzer.well_formed < 40
     assert wait_for(lambda: int(client.diagnostics.get("rejected_total", 0)) == fuzzer.bad,
