@@ -26,9 +26,9 @@ from pathlib import Path
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 
-from c130_bringup import processes
-from c130_bringup.experiment import load_campaign
-from c130_bringup.trial_client import RosSession
+from c130_bringup.experiment.config import load_campaign
+from c130_bringup.graph import processes
+from c130_bringup.graph.trial_client import RosSession
 from c130_fuel_sim import contract, metrics
 
 #: Every column of trials.csv a rerun of a lockstep trial cannot change.

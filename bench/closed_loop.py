@@ -24,9 +24,9 @@ from pathlib import Path
 import numpy as np
 from sensor_msgs.msg import JointState
 
-from c130_bringup.domains import claimed_domain_id
-from c130_bringup.experiment import Condition
-from c130_bringup.graph import Graph
+from c130_bringup.experiment.config import Condition
+from c130_bringup.graph.domains import claimed_domain_id
+from c130_bringup.graph.graph import Graph
 from c130_fuel_sim import contract
 
 ROOT = Path(__file__).resolve().parents[1]

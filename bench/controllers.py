@@ -73,8 +73,8 @@ def as_node(kind: str, trials: int, domain_id: int) -> dict:
     from rclpy.node import Node
     from sensor_msgs.msg import JointState
 
-    from c130_bringup.processes import NodeProcess, ros_args, wait_for
-    from c130_bringup.trial_client import TrialClient, ros_session
+    from c130_bringup.graph.processes import NodeProcess, ros_args, wait_for
+    from c130_bringup.graph.trial_client import TrialClient, ros_session
 
     class Decisions(Node):
         def __init__(self, **kwargs):

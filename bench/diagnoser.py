@@ -19,9 +19,9 @@ from dataclasses import replace
 
 import numpy as np
 
-from c130_bringup.domains import claimed_domain_id
-from c130_bringup.experiment import Condition
-from c130_bringup.graph import Graph
+from c130_bringup.experiment.config import Condition
+from c130_bringup.graph.domains import claimed_domain_id
+from c130_bringup.graph.graph import Graph
 from c130_fuel_sim import faults, model
 from c130_fuel_sim.plant import FuelPlant, NoiseSpec
 from c130_ftc_controllers.diagnoser import Diagnoser, DiagnoserConfig

@@ -19,8 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
-from c130_bringup.experiment import load_campaign
-from c130_bringup.in_process import simulate_trial
+from c130_bringup.campaign.in_process_trial import simulate_trial
+from c130_bringup.experiment.config import load_campaign
 from c130_fuel_sim import metrics
 
 PAPER = Path(__file__).resolve().parents[1] / "src/c130_bringup/config/paper.yaml"

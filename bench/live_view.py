@@ -25,11 +25,11 @@ from pathlib import Path
 
 import numpy as np
 
-from c130_bringup.domains import claimed_domain_id
-from c130_bringup.experiment import Condition
-from c130_bringup.graph import Graph
-from c130_bringup.live_client import LiveClient, StalledClient
-from c130_bringup.processes import NodeProcess, ros_args, wait_for
+from c130_bringup.experiment.config import Condition
+from c130_bringup.graph.domains import claimed_domain_id
+from c130_bringup.graph.graph import Graph
+from c130_bringup.graph.processes import NodeProcess, ros_args, wait_for
+from c130_bringup.live.client import LiveClient, StalledClient
 from c130_fuel_sim import contract
 
 TICKS = os.sysconf("SC_CLK_TCK")

@@ -19,10 +19,10 @@ import sys
 import tempfile
 import time
 
-from c130_bringup.bag_reader import Bag, recorded_trials
-from c130_bringup.domains import claimed_domain_id
-from c130_bringup.experiment import Condition
-from c130_bringup.graph import Graph
+from c130_bringup.bags.reader import Bag, recorded_trials
+from c130_bringup.experiment.config import Condition
+from c130_bringup.graph.domains import claimed_domain_id
+from c130_bringup.graph.graph import Graph
 
 
 def rss_kib(pid: int) -> int:

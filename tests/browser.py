@@ -14,7 +14,7 @@ from pathlib import Path
 
 from websockets.sync.client import connect
 
-from c130_bringup import processes
+from c130_bringup.graph import processes
 
 CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
 #: What the closed network needs: no background connections, no first-run work.

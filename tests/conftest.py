@@ -8,10 +8,10 @@ import subprocess
 
 import pytest
 
-from c130_bringup import processes
-from c130_bringup.domains import claimed_domain_id
-from c130_bringup.processes import CommandProcess, NodeProcess, ros_args
-from c130_bringup.trial_client import ros_session
+from c130_bringup.graph import processes
+from c130_bringup.graph.domains import claimed_domain_id
+from c130_bringup.graph.processes import CommandProcess, NodeProcess, ros_args
+from c130_bringup.graph.trial_client import ros_session
 
 
 @pytest.fixture(scope="session", autouse=True)

@@ -14,11 +14,11 @@ import pytest
 import yaml
 from diagnostic_msgs.msg import DiagnosticArray
 
-from c130_bringup import processes
-from c130_bringup.experiment import load_campaign
-from c130_bringup.in_process import simulate_trial
-from c130_bringup.processes import wait_for
-from c130_bringup.trial_client import TrialClient
+from c130_bringup.campaign.in_process_trial import simulate_trial
+from c130_bringup.experiment.config import load_campaign
+from c130_bringup.graph import processes
+from c130_bringup.graph.processes import wait_for
+from c130_bringup.graph.trial_client import TrialClient
 from c130_fuel_sim import contract, model
 from c130_fuel_sim.gym_env import C130FuelEnv
 from c130_ftc_controllers import registry
@@ -48,7 +48,7 @@ def assert_trials_equal_in_process(out, config, condition, trials):
     """Each of the condition's trials, as the campaign recorded it and as its bag holds
     it, is the in-process trial whole: every step's true levels, the step count, every
     metric, completed with no missed deadline."""
-    from c130_bringup.bag_reader import Bag, recorded_trials
+    from c130_bringup.bags.reader import Bag, recorded_trials
     from c130_fuel_sim import metrics
     record = condition_records(out)[condition.name]
     bag = recorded_trials(Bag(out / condition.name / "bag"))

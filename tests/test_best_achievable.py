@@ -2,8 +2,8 @@
 import csv
 import io
 
-from c130_bringup import processes
-from c130_bringup.best_achievable import for_trial, limits
+from c130_bringup.analysis.best_achievable import for_trial, limits
+from c130_bringup.graph import processes
 from c130_fuel_sim import limit, metrics, model
 from c130_ftc_controllers import registry
 from c130_ftc_controllers.closed_loop import simulate

@@ -15,13 +15,14 @@ import yaml
 from rosbags.rosbag2 import Reader
 from rosbags.typesys import Stores, get_typestore
 
-from c130_bringup import bag_format, processes
-from c130_bringup.bag_reader import Bag, recorded_trials
-from c130_bringup.domains import claimed_domain_id
-from c130_bringup.experiment import Condition, load_campaign
-from c130_bringup.graph import Graph
-from c130_bringup.in_process import simulate_trial
-from c130_bringup.processes import wait_for
+from c130_bringup.bags import rosbag2
+from c130_bringup.bags.reader import Bag, recorded_trials
+from c130_bringup.campaign.in_process_trial import simulate_trial
+from c130_bringup.experiment.config import Condition, load_campaign
+from c130_bringup.graph import processes
+from c130_bringup.graph.domains import claimed_domain_id
+from c130_bringup.graph.graph import Graph
+from c130_bringup.graph.processes import wait_for
 from c130_fuel_sim import contract
 from graph_helpers import Collector, processes_mentioning
 
@@ -122,7 +123,7 @@ def test_the_mcap_profile_schema_and_compression(smoke):
         schemas = {s.name: s for s in summary.schemas.values()}
         assert schemas["sensor_msgs/msg/JointState"].encoding == "ros2msg"
         assert schemas["sensor_msgs/msg/JointState"].data.decode() == \
-            bag_format.message_definition("sensor_msgs/msg/JointState")
+            rosbag2.message_definition("sensor_msgs/msg/JointState")
         assert {c.message_encoding for c in summary.channels.values()} == {"cdr"}
         assert all("offered_qos_profiles" in c.metadata for c in summary.channels.values())
         assert summary.chunk_indexes and {c.compression for c in summary.chunk_indexes} == {"zstd"}
@@ -501,7 +502,7 @@ def test_jobs_split_the_controllers_between_them_and_keep_their_processes():
     """Two jobs taking conditions in turn: each keeps to its controller while one of its
     conditions is left, and otherwise moves to a controller the other job does not serve
     (each move starts a process), so the second job does not start on the first's."""
-    from c130_bringup.campaign import _Pending
+    from c130_bringup.campaign.main import _Pending
     kinds = ["mpc", "mpc", "all_open", "all_open", "online_rl", "online_rl"]
     pending = _Pending([Condition(i, kind, noise=0.01 * i, trials=1)
                         for i, kind in enumerate(kinds)])

@@ -16,8 +16,8 @@ from pathlib import Path
 
 import pytest
 
-from c130_bringup import processes
-from c130_bringup.processes import wait_for
+from c130_bringup.graph import processes
+from c130_bringup.graph.processes import wait_for
 
 TESTS = Path(__file__).resolve().parent
 SMOKE = TESTS.parent / "src" / "c130_bringup" / "config" / "smoke.yaml"
@@ -32,7 +32,7 @@ globals().update({{name: value for name, value in vars(fixtures).items()
 '''
 INNER_TEST = '''
 import os
-from c130_bringup import processes
+from c130_bringup.graph import processes
 
 
 def test_a_plant_and_a_campaign(launch, tmp_path):

@@ -9,8 +9,8 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
-from c130_bringup.processes import wait_for
-from c130_bringup.trial_client import TrialClient
+from c130_bringup.graph.processes import wait_for
+from c130_bringup.graph.trial_client import TrialClient
 from c130_fuel_sim import contract, model
 from c130_ftc_controllers import registry
 from c130_ftc_controllers.closed_loop import simulate

@@ -7,7 +7,7 @@ from rclpy.duration import Duration
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
-from c130_bringup.processes import wait_for
+from c130_bringup.graph.processes import wait_for
 from c130_fuel_sim import contract
 
 

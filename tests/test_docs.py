@@ -26,9 +26,9 @@ from pathlib import Path
 import pytest
 import yaml
 
-from c130_bringup import processes
-from c130_bringup.domains import claimed_domain_id
-from c130_bringup.experiment import load_campaign
+from c130_bringup.experiment.config import load_campaign
+from c130_bringup.graph import processes
+from c130_bringup.graph.domains import claimed_domain_id
 
 ROOT = Path(__file__).resolve().parent.parent
 PAGES = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]

@@ -1,7 +1,7 @@
 """The estimator node between the plant and a controller, over DDS."""
 import numpy as np
 
-from c130_bringup.processes import wait_for
+from c130_bringup.graph.processes import wait_for
 from c130_fuel_sim import contract, model
 from c130_fuel_sim.plant import NoiseSpec
 from c130_ftc_controllers import registry

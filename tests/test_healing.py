@@ -15,13 +15,13 @@ import numpy as np
 import pytest
 from rosbags.rosbag2 import Reader
 
-from c130_bringup import processes
-from c130_bringup.bag_reader import Bag, recorded_trials
-from c130_bringup.domains import claimed_domain_id
-from c130_bringup.experiment import Condition
-from c130_bringup.graph import MAX_DEATHS, ROLES, Graph, GraphFailed
-from c130_bringup.in_process import simulate_trial
-from c130_bringup.processes import wait_for
+from c130_bringup.bags.reader import Bag, recorded_trials
+from c130_bringup.campaign.in_process_trial import simulate_trial
+from c130_bringup.experiment.config import Condition
+from c130_bringup.graph import processes
+from c130_bringup.graph.domains import claimed_domain_id
+from c130_bringup.graph.graph import MAX_DEATHS, ROLES, Graph, GraphFailed
+from c130_bringup.graph.processes import wait_for
 from c130_fuel_sim import contract
 
 CHAOS = Path(__file__).resolve().parents[1] / "bench" / "chaos.py"

@@ -11,9 +11,10 @@ from pathlib import Path
 
 import pytest
 
-from c130_bringup import live_view, processes
-from c130_bringup.bag_writer import RECORDER
+from c130_bringup.bags.writer import RECORDER
 from c130_bringup.cli import COMMANDS
+from c130_bringup.graph import processes
+from c130_bringup.live import server
 from c130_fuel_sim import parameters
 from c130_ftc_controllers import registry
 from c130_ftc_controllers.diagnoser import DIAGNOSER
@@ -79,7 +80,7 @@ def test_a_nodes_help_lists_its_parameters_from_its_table(node):
     assert result.returncode == 0, result.stderr
     tables = {"plant": parameters.PLANT, "fault_injector": parameters.FAULT_INJECTOR,
               "estimator": ESTIMATOR, "diagnoser": DIAGNOSER, "recorder": RECORDER,
-              "live": live_view.PARAMETERS}
+              "live": server.PARAMETERS}
     table = tables[node] if node in tables else registry.parameters(node)
     for param in table:
         assert f"  {param.name} = " in result.stdout, (node, param.name)

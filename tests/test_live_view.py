@@ -12,14 +12,14 @@ from pathlib import Path
 import browser
 import pytest
 
-from c130_bringup import bag_format
-from c130_bringup.bag_reader import Bag, recorded_trials
-from c130_bringup.experiment import Campaign, Condition
-from c130_bringup.in_process_campaign import run_condition
-from c130_bringup.live_client import LiveClient, StalledClient
-from c130_bringup.live_view import LIMIT_TOPIC, event_of, frame_of
-from c130_bringup.processes import wait_for
-from c130_bringup.trial_client import TrialClient
+from c130_bringup.bags import rosbag2
+from c130_bringup.bags.reader import Bag, recorded_trials
+from c130_bringup.campaign.in_process import run_condition
+from c130_bringup.experiment.config import Campaign, Condition
+from c130_bringup.graph.processes import wait_for
+from c130_bringup.graph.trial_client import TrialClient
+from c130_bringup.live.client import LiveClient, StalledClient
+from c130_bringup.live.server import LIMIT_TOPIC, event_of, frame_of
 from c130_fuel_sim import contract, limit, model
 from graph_helpers import Collector
 
@@ -102,7 +102,7 @@ def test_a_client_that_joins_mid_trial_gets_its_start_and_the_values_the_recorde
     for topic, channel in channels.items():  # the schema the bag stores, the bytes untouched
         assert (channel["encoding"], channel["schemaEncoding"]) == ("cdr", "ros2msg")
         assert channel["schema"] == schemas[channel["schemaName"]] == \
-            bag_format.message_definition(contract.TOPIC_TYPES[topic])
+            rosbag2.message_definition(contract.TOPIC_TYPES[topic])
     levels = [i for i in received if i.topic in (contract.LEVELS, contract.TRUE_LEVELS)]
     assert len(levels) >= 10
     for item in levels:

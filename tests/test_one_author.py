@@ -16,13 +16,13 @@ import pytest
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
-from c130_bringup.bag_reader import Bag, recorded_trials
-from c130_bringup.domains import claimed_domain_id
-from c130_bringup.experiment import Condition
-from c130_bringup.graph import Graph
-from c130_bringup.in_process import simulate_trial
-from c130_bringup.processes import wait_for
-from c130_bringup.trial_client import TrialClient
+from c130_bringup.bags.reader import Bag, recorded_trials
+from c130_bringup.campaign.in_process_trial import simulate_trial
+from c130_bringup.experiment.config import Condition
+from c130_bringup.graph.domains import claimed_domain_id
+from c130_bringup.graph.graph import Graph
+from c130_bringup.graph.processes import wait_for
+from c130_bringup.graph.trial_client import TrialClient
 from c130_fuel_sim import contract, model
 from c130_fuel_sim.plant import FuelPlant, run_trial
 from c130_fuel_sim.writers import TakenWithWriter, writers_of

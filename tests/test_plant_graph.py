@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 from rclpy.qos import ReliabilityPolicy
 
-from c130_bringup.processes import wait_for
-from c130_bringup.trial_client import TrialClient
+from c130_bringup.graph.processes import wait_for
+from c130_bringup.graph.trial_client import TrialClient
 from c130_fuel_sim import contract, metrics, model
 from c130_fuel_sim.plant import FuelPlant, NoiseSpec, run_trial
 from graph_helpers import Collector, Commander, Publisher

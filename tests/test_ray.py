@@ -5,10 +5,10 @@ import json
 
 import numpy as np
 
-from c130_bringup import processes
-from c130_bringup.bag_reader import Bag, recorded_trials
-from c130_bringup.experiment import load_campaign
-from c130_bringup.in_process import simulate_trial
+from c130_bringup.bags.reader import Bag, recorded_trials
+from c130_bringup.campaign.in_process_trial import simulate_trial
+from c130_bringup.experiment.config import load_campaign
+from c130_bringup.graph import processes
 from test_campaign import SMOKE, TRANSPORT_FREE, campaign
 
 

@@ -12,10 +12,10 @@ from rclpy.parameter import Parameter
 from rosbags.rosbag2 import Reader
 from sensor_msgs.msg import JointState
 
-from c130_bringup.bag_reader import Bag, recorded_trials
-from c130_bringup.processes import wait_for
-from c130_bringup.recorder_node import PARAMETERS as RECORDER_PARAMETERS, RecorderNode
-from c130_bringup.trial_client import TrialClient, TrialError
+from c130_bringup.bags.reader import Bag, recorded_trials
+from c130_bringup.bags.recorder_node import PARAMETERS as RECORDER_PARAMETERS, RecorderNode
+from c130_bringup.graph.processes import wait_for
+from c130_bringup.graph.trial_client import TrialClient, TrialError
 from c130_fuel_sim import contract, model
 from graph_helpers import Collector, Commander, Publisher
 

@@ -16,9 +16,10 @@ from rclpy.parameter import Parameter
 from rosbags.rosbag2 import Reader
 from sensor_msgs.msg import JointState
 
-from c130_bringup import domains, processes, recorder_node
-from c130_bringup.processes import NodeProcess, ros_args, wait_for
-from c130_bringup.trial_client import TrialClient, ros_session
+from c130_bringup.bags import recorder_node
+from c130_bringup.graph import domains, processes
+from c130_bringup.graph.processes import NodeProcess, ros_args, wait_for
+from c130_bringup.graph.trial_client import TrialClient, ros_session
 from c130_fuel_sim import contract, fault_injector_node, model, plant_node
 from c130_fuel_sim.parameters import ParameterError
 from c130_fuel_sim.plant import FuelPlant, run_trial
@@ -212,7 +213,7 @@ def test_killing_the_plant_under_bringup_restarts_it_and_runs_the_trial_again(
     assert proc.returncode == 0, out + err
     assert f"bringup: trial 0 ran again: plant exited with -{int(signal.SIGKILL)}" in err
     assert "trial 0: mpc, leak T2" in out and "missed deadlines 0, completed" in out
-    from c130_bringup.bag_reader import Bag, recorded_trials
+    from c130_bringup.bags.reader import Bag, recorded_trials
     (trial,) = recorded_trials(Bag(bag))
     assert (trial.attempts, trial.ended["outcome"]) == (2, "completed")
     with Reader(bag) as reader:
@@ -222,7 +223,7 @@ def test_killing_the_plant_under_bringup_restarts_it_and_runs_the_trial_again(
 
 
 def _measurements(bag):
-    from c130_bringup.bag_reader import Bag
+    from c130_bringup.bags.reader import Bag
     return sum(1 for _ in Bag(bag).raw_messages([contract.LEVELS]))
 
 
@@ -286,7 +287,7 @@ def test_a_campaign_never_crosses_a_users_nodes_on_the_default_domain(tmp_path, 
     np.testing.assert_array_equal(users.trial_levels(0), run_trial(
         FuelPlant(scenario=model.paper_scenario(4)), lambda measured, k: model.ACTIONS[0])
         ["true_levels"])
-    from c130_bringup.bag_reader import Bag
+    from c130_bringup.bags.reader import Bag
     (bag,) = (tmp_path / "out").glob("*/bag")
     faults = [contract.find_status(m.message, contract.TRIAL_STATUS)["fault"]
               for m in Bag(bag).messages([contract.TRIAL_EVENTS])]
@@ -294,10 +295,10 @@ def test_a_campaign_never_crosses_a_users_nodes_on_the_default_domain(tmp_path, 
 
 
 def test_a_recorder_killed_between_trials_goes_on_in_the_next_file_of_its_bag(tmp_path):
-    from c130_bringup.bag_reader import Bag
-    from c130_bringup.domains import claimed_domain_id
-    from c130_bringup.experiment import Condition
-    from c130_bringup.graph import Graph
+    from c130_bringup.bags.reader import Bag
+    from c130_bringup.experiment.config import Condition
+    from c130_bringup.graph.domains import claimed_domain_id
+    from c130_bringup.graph.graph import Graph
     with claimed_domain_id() as domain_id, \
             Graph(Condition(0, "all_open", trials=3), tmp_path, domain_id, seed=0,
                   faults=[1], fault_draw="sequential") as graph:
@@ -321,7 +322,7 @@ def test_a_recorder_killed_between_trials_goes_on_in_the_next_file_of_its_bag(tm
 
 
 def _ended(bag):
-    from c130_bringup.bag_reader import Bag, recorded_trials
+    from c130_bringup.bags.reader import Bag, recorded_trials
     return sum(trial.ended is not None for trial in recorded_trials(Bag(bag)))
 
 

@@ -12,10 +12,11 @@ from rclpy.node import Node
 from rclpy.serialization import serialize_message
 from rosgraph_msgs.msg import Clock
 
-from c130_bringup import bag_format, processes
-from c130_bringup.bag_reader import Bag
-from c130_bringup.bag_writer import BagWriter
-from c130_bringup.processes import wait_for
+from c130_bringup.bags import rosbag2
+from c130_bringup.bags.reader import Bag
+from c130_bringup.bags.writer import BagWriter
+from c130_bringup.graph import processes
+from c130_bringup.graph.processes import wait_for
 from c130_fuel_sim import contract, model, parameters
 from graph_helpers import Collector
 
@@ -248,9 +249,9 @@ def write_bag(directory, levels: int, clocks: int) -> None:
     """A bag our writer made, as a recording would: true levels and clocks."""
     writer = BagWriter(directory)
     writer.add_channel(contract.TRUE_LEVELS, contract.JOINT_STATE,
-                       bag_format.writer_qos(contract.TRUE_LEVELS))
+                       rosbag2.writer_qos(contract.TRUE_LEVELS))
     writer.add_channel(contract.CLOCK, "rosgraph_msgs/msg/Clock",
-                       bag_format.writer_qos(contract.CLOCK))
+                       rosbag2.writer_qos(contract.CLOCK))
     for k in range(max(levels, clocks)):
         stamp = contract.sim_time(k, 1.0)
         if k < levels:

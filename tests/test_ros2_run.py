@@ -4,8 +4,8 @@ import signal
 
 import pytest
 
-from c130_bringup import processes
-from c130_bringup.processes import wait_for
+from c130_bringup.graph import processes
+from c130_bringup.graph.processes import wait_for
 from graph_helpers import Publisher
 
 

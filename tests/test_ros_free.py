@@ -18,12 +18,12 @@ ROS_FREE = ["c130_fuel_sim.model", "c130_fuel_sim.fuel_system", "c130_fuel_sim.p
             "c130_ftc_controllers.trial_steps",
             "c130_ftc_controllers.mpc", "c130_ftc_controllers.rl",
             "c130_ftc_controllers.estimator", "c130_ftc_controllers.neural_rl",
-            "c130_ftc_controllers.train_neural_rl", "c130_bringup.best_achievable",
-            "c130_bringup.live_client",
+            "c130_ftc_controllers.train_neural_rl", "c130_bringup.analysis.best_achievable",
+            "c130_bringup.live.client",
             "c130_ftc_controllers.tree_backup", "c130_ftc_controllers.registry",
             "c130_ftc_controllers.controller", "c130_ftc_controllers.closed_loop",
-            "c130_bringup.experiment", "c130_bringup.in_process", "c130_bringup.bag_reader",
-            "c130_bringup.results", "c130_bringup.evaluate", "c130_bringup.report",
+            "c130_bringup.experiment.config", "c130_bringup.campaign.in_process_trial", "c130_bringup.bags.reader",
+            "c130_bringup.analysis.results", "c130_bringup.analysis.evaluate", "c130_bringup.analysis.report",
             "c130_bringup.cli", "c130_bringup.cli.bag", "c130_bringup.cli.rates",
             "c130_bringup.cli.messages"]
 BLOCKED = ("rclpy", "rcl_interfaces", "builtin_interfaces", "sensor_msgs", "diagnostic_msgs",
@@ -33,8 +33,8 @@ BLOCKED = ("rclpy", "rcl_interfaces", "builtin_interfaces", "sensor_msgs", "diag
 #: What the recorder, the fault injector and the contract they import must not need.
 NUMBA_FREE = ["c130_fuel_sim.fuel_system", "c130_fuel_sim.protocol", "c130_fuel_sim.contract",
               "c130_fuel_sim.parameters", "c130_fuel_sim.node_support",
-              "c130_fuel_sim.fault_injector_node", "c130_bringup.recorder_node",
-              "c130_bringup.live_node", "c130_bringup.live_view"]
+              "c130_fuel_sim.fault_injector_node", "c130_bringup.bags.recorder_node",
+              "c130_bringup.live.node", "c130_bringup.live.server"]
 
 
 def import_blocking(blocked, code: str) -> subprocess.CompletedProcess:

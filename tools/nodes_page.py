@@ -17,8 +17,8 @@ import sys
 from pathlib import Path
 from typing import Callable
 
-from c130_bringup import live_view
-from c130_bringup.bag_writer import RECORDER
+from c130_bringup.bags.writer import RECORDER
+from c130_bringup.live import server
 from c130_fuel_sim import parameters
 from c130_fuel_sim.helptext import value_text
 from c130_fuel_sim.parameters import Param
@@ -88,7 +88,7 @@ TABLES: dict[str, Callable[[], str]] = {
     "estimator": lambda: table(ESTIMATOR),
     "diagnoser": lambda: table(DIAGNOSER),
     "recorder": lambda: table(RECORDER),
-    "live": lambda: table(live_view.PARAMETERS),
+    "live": lambda: table(server.PARAMETERS),
 }
 
 

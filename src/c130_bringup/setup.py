@@ -23,13 +23,13 @@ setup(
     tests_require=["pytest"],
     entry_points={
         "console_scripts": [
-            "recorder = c130_bringup.recorder_node:main",
-            "bringup = c130_bringup.bringup:main",
-            "campaign = c130_bringup.campaign:main",
-            "replay = c130_bringup.replay:main",
-            "live = c130_bringup.live_node:main",
-            "evaluate = c130_bringup.evaluate:main",
-            "best_achievable = c130_bringup.best_achievable:main",
+            "recorder = c130_bringup.bags.recorder_node:main",
+            "bringup = c130_bringup.graph.bringup:main",
+            "campaign = c130_bringup.campaign.main:main",
+            "replay = c130_bringup.cli.replay:main",
+            "live = c130_bringup.live.node:main",
+            "evaluate = c130_bringup.analysis.evaluate:main",
+            "best_achievable = c130_bringup.analysis.best_achievable:main",
         ],
     },
 )

@@ -8,9 +8,9 @@ from mcap.writer import Writer
 from mcap_ros2._dynamic import serialize_dynamic
 from mcap_ros2.decoder import DecoderFactory
 
-from c130_bringup import bag_format
-from c130_bringup.bag_reader import LAYOUT_DECODERS, LAYOUTS, Bag, layout_of
-from c130_bringup.bag_writer import BagWriter
+from c130_bringup.bags import rosbag2
+from c130_bringup.bags.reader import LAYOUT_DECODERS, LAYOUTS, Bag, layout_of
+from c130_bringup.bags.writer import BagWriter
 from c130_fuel_sim import protocol
 
 DIAGNOSTIC_ARRAY = protocol.TOPIC_TYPES[protocol.TRIAL_EVENTS]
@@ -55,7 +55,7 @@ def fields(value):
 @pytest.mark.parametrize("type_name, messages", [(protocol.JOINT_STATE, JOINT_STATES),
                                                  (DIAGNOSTIC_ARRAY, DIAGNOSTIC_ARRAYS)])
 def test_a_layout_reader_decodes_what_the_stored_definition_decodes(type_name, messages):
-    definition = bag_format.message_definition(type_name)
+    definition = rosbag2.message_definition(type_name)
     encode = serialize_dynamic(type_name, definition)[type_name]
     generic = DecoderFactory().decoder_for("cdr", Schema(
         id=1, name=type_name, encoding="ros2msg", data=definition.encode()))
@@ -71,13 +71,13 @@ def test_a_layout_reader_decodes_what_the_stored_definition_decodes(type_name, m
 
 @pytest.mark.parametrize("type_name", list(LAYOUTS))
 def test_the_layouts_read_by_hand_are_the_standard_definitions(type_name):
-    assert layout_of(bag_format.message_definition(type_name)) == LAYOUTS[type_name]
+    assert layout_of(rosbag2.message_definition(type_name)) == LAYOUTS[type_name]
 
 
 def test_a_stored_definition_of_another_layout_is_decoded_by_that_definition(tmp_path):
     """A JointState whose stored definition adds a field is no longer the layout the
     hand reader knows: the bag's definition decodes it, the added field with it."""
-    definition = bag_format.message_definition(protocol.JOINT_STATE).replace(
+    definition = rosbag2.message_definition(protocol.JOINT_STATE).replace(
         "float64[] effort\n", "float64[] effort\nstring note\n", 1)
     assert layout_of(definition) != LAYOUTS[protocol.JOINT_STATE]
     (tmp_path / "bag").mkdir()
@@ -95,7 +95,7 @@ def test_a_stored_definition_of_another_layout_is_decoded_by_that_definition(tmp
 
 
 def test_a_layout_reader_refuses_big_endian_cdr():
-    data = bytearray(serialize_dynamic(DIAGNOSTIC_ARRAY, bag_format.message_definition(
+    data = bytearray(serialize_dynamic(DIAGNOSTIC_ARRAY, rosbag2.message_definition(
         DIAGNOSTIC_ARRAY))[DIAGNOSTIC_ARRAY](DIAGNOSTIC_ARRAYS[1]))
     data[1] = 0
     with pytest.raises(ValueError, match="not little-endian CDR"):
@@ -105,10 +105,10 @@ def test_a_layout_reader_refuses_big_endian_cdr():
 def test_the_index_leads_to_the_records_a_read_front_to_back_finds(tmp_path):
     # small chunks: many of them, some holding no wanted channel
     writer = BagWriter(tmp_path / "bag", {"condition": "c"}, chunk_size=512)
-    encoders = {t: serialize_dynamic(t, bag_format.message_definition(t))[t]
+    encoders = {t: serialize_dynamic(t, rosbag2.message_definition(t))[t]
                 for t in (protocol.JOINT_STATE, DIAGNOSTIC_ARRAY)}
     for topic in (protocol.TRUE_LEVELS, protocol.TRIAL_EVENTS, protocol.LEVELS):
-        writer.add_channel(topic, protocol.TOPIC_TYPES[topic], bag_format.writer_qos(topic))
+        writer.add_channel(topic, protocol.TOPIC_TYPES[topic], rosbag2.writer_qos(topic))
     written = Counter()
     for step in range(300):
         topic = protocol.LEVELS if step < 100 else (

@@ -11,7 +11,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import ParameterType, ParameterValue
 from sensor_msgs.msg import JointState
 
-from c130_bringup.bag_writer import BagWriter
+from c130_bringup.bags.writer import BagWriter
 from c130_bringup.cli import bag as bag_cli
 from c130_bringup.cli.messages import message_class, message_to_yaml, set_message_fields
 from c130_bringup.cli.param import describe_text, value_text

@@ -5,10 +5,10 @@ import csv
 import numpy as np
 import pytest
 
-from c130_bringup import report
-from c130_bringup.bag_reader import RecordedTrial
-from c130_bringup.evaluate import _write_csv, exclusion, summarize
-from c130_bringup.results import Condition, Trial
+from c130_bringup.analysis import report
+from c130_bringup.analysis.evaluate import _write_csv, exclusion, summarize
+from c130_bringup.analysis.results import Condition, Trial
+from c130_bringup.bags.reader import RecordedTrial
 
 
 def recorded(steps=3, outcome="completed", missed=0, levels=None, ended_count=1, errors=(),

@@ -1,7 +1,7 @@
 """Campaign config files: what is accepted, and mistakes named by their place."""
 import pytest
 
-from c130_bringup.experiment import ConfigError, identity_changes, load_campaign
+from c130_bringup.experiment.config import ConfigError, identity_changes, load_campaign
 
 
 def load(tmp_path, text):

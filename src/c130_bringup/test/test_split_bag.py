@@ -6,20 +6,20 @@ import yaml
 from mcap_ros2._dynamic import serialize_dynamic
 from rosbags.rosbag2 import Reader
 
-from c130_bringup import bag_format
-from c130_bringup.bag_reader import Bag, recorded_trials
-from c130_bringup.bag_writer import BagWriter
-from c130_bringup.in_process_campaign import joint_state, status_array
+from c130_bringup.bags import rosbag2
+from c130_bringup.bags.reader import Bag, recorded_trials
+from c130_bringup.bags.writer import BagWriter
+from c130_bringup.campaign.in_process import joint_state, status_array
 from c130_fuel_sim import model, protocol
 
 ARRAY = protocol.TOPIC_TYPES[protocol.TRIAL_EVENTS]
-EVENTS = serialize_dynamic(ARRAY, bag_format.message_definition(ARRAY))[ARRAY]
+EVENTS = serialize_dynamic(ARRAY, rosbag2.message_definition(ARRAY))[ARRAY]
 SECOND = 1_000_000_000
 
 
 def open_channels(writer: BagWriter) -> None:
     for topic in (protocol.TRIAL_EVENTS, protocol.TRUE_LEVELS):
-        writer.add_channel(topic, protocol.TOPIC_TYPES[topic], bag_format.writer_qos(topic))
+        writer.add_channel(topic, protocol.TOPIC_TYPES[topic], rosbag2.writer_qos(topic))
 
 
 def write_trial(writer: BagWriter, number: int, start: int, steps: int, end: bool = True):
@@ -82,10 +82,10 @@ def test_a_continued_bag_keeps_each_topics_offered_qos_in_every_file(tmp_path):
     bag = tmp_path / "bag"
     first = BagWriter(bag, chunk_size=1024)
     first.add_channel(protocol.DIAGNOSTICS, protocol.TOPIC_TYPES[protocol.DIAGNOSTICS],
-                      bag_format.writer_qos(protocol.DIAGNOSTICS))
+                      rosbag2.writer_qos(protocol.DIAGNOSTICS))
     first.finish()
     second = BagWriter(bag, chunk_size=1024, continue_bag=True)
-    other = [{**bag_format.writer_qos(protocol.DIAGNOSTICS)[0], "durability": "volatile"}]
+    other = [{**rosbag2.writer_qos(protocol.DIAGNOSTICS)[0], "durability": "volatile"}]
     second.add_channel(protocol.DIAGNOSTICS, protocol.TOPIC_TYPES[protocol.DIAGNOSTICS], other)
     assert second.topics[protocol.DIAGNOSTICS]["offered_qos_profiles"] == \
-        bag_format.writer_qos(protocol.DIAGNOSTICS)
+        rosbag2.writer_qos(protocol.DIAGNOSTICS)

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import yaml
 
-from . import Verb
+from c130_bringup.cli import Verb
 
 METADATA_FILE = "metadata.yaml"
 #: rosbag2 aligns every value after its longest label, "Topic information: ".
@@ -146,13 +146,13 @@ def info(args):
 
 
 def add_play_arguments(parser: argparse.ArgumentParser) -> None:
-    from .. import replay
+    from c130_bringup.cli import replay
 
     replay.add_arguments(parser)
 
 
 def play(args):
-    from .. import replay
+    from c130_bringup.cli import replay
 
     return replay.play(args)
 

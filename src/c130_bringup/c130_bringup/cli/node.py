@@ -9,8 +9,8 @@ from rclpy.action.graph import (
 )
 from rclpy.node import HIDDEN_NODE_PREFIX
 
-from . import Verb
-from .graph import (
+from c130_bringup.cli import Verb
+from c130_bringup.cli.discovery import (
     LOOKUP_TIMEOUT,
     absolute_node_name,
     add_discovery_arguments,

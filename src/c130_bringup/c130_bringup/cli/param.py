@@ -16,8 +16,8 @@ from rcl_interfaces.msg import Parameter as ParameterMsg, ParameterType
 from rclpy.parameter import get_parameter_value
 from rclpy.parameter_client import AsyncParameterClient
 
-from . import Verb
-from .graph import (
+from c130_bringup.cli import Verb
+from c130_bringup.cli.discovery import (
     absolute_node_name,
     add_discovery_arguments,
     cli_node,

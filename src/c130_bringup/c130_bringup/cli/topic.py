@@ -17,9 +17,8 @@ from rclpy.qos import (
 )
 from rclpy.topic_or_service_is_hidden import topic_or_service_is_hidden
 
-from ..processes import wait_for
-from . import Verb
-from .graph import (
+from c130_bringup.cli import Verb
+from c130_bringup.cli.discovery import (
     LOOKUP_TIMEOUT,
     add_discovery_arguments,
     add_qos_arguments,
@@ -30,14 +29,15 @@ from .graph import (
     qos_from_arguments,
     topic_name,
 )
-from .messages import (
+from c130_bringup.cli.messages import (
     DEFAULT_TRUNCATE_LENGTH,
     is_message,
     message_class,
     message_to_yaml,
     set_message_fields,
 )
-from .rates import DEFAULT_WINDOW_SIZE, TopicHz
+from c130_bringup.cli.rates import DEFAULT_WINDOW_SIZE, TopicHz
+from c130_bringup.graph.processes import wait_for
 
 
 def _int_from(minimum: int, words: str):

@@ -29,11 +29,9 @@ from concurrent.futures import Executor, ProcessPoolExecutor, ThreadPoolExecutor
 from dataclasses import asdict
 from pathlib import Path
 
-from c130_fuel_sim import helptext
-
-from . import in_process_campaign
-from .domains import claimed_domain_id
-from .experiment import (
+from c130_bringup.campaign import in_process
+from c130_bringup.campaign.progress import Progress
+from c130_bringup.experiment.config import (
     TRANSPORTS,
     Campaign,
     Condition,
@@ -42,8 +40,9 @@ from .experiment import (
     identity_digest,
     load_campaign,
 )
-from .graph import Graph, GraphFailed, sigterm_as_interrupt
-from .progress import Progress
+from c130_bringup.graph.domains import claimed_domain_id
+from c130_bringup.graph.graph import Graph, GraphFailed, sigterm_as_interrupt
+from c130_fuel_sim import helptext
 
 MARKER = "condition.json"
 EXECUTORS = ("local", "ray")
@@ -144,9 +143,9 @@ def run_condition(campaign: Campaign, condition: Condition, out: Path, progress:
     marker = directory / MARKER
     if transport == "in-process":
         try:
-            trials = workers.submit(in_process_campaign.run_condition, campaign, condition,
+            trials = workers.submit(in_process.run_condition, campaign, condition,
                                     directory, identity).result() if workers else \
-                in_process_campaign.run_condition(campaign, condition, directory, identity)
+                in_process.run_condition(campaign, condition, directory, identity)
         except ValueError as err:
             status, error = "failed", str(err)
         progress.advance(len(trials))
@@ -224,7 +223,9 @@ def run_campaign(campaign: Campaign, out: Path, jobs: int, transport: str = "dds
     stop = threading.Event()
     workers, cluster = None, None
     if executor == "ray":
-        from .ray_executor import RayCluster  # ray is an extra: imported only when asked for
+        from c130_bringup.campaign.ray_executor import (
+            RayCluster,  # ray is an extra: imported only when asked for
+        )
         cluster = RayCluster(address)
     elif transport == "in-process":  # a job is a process of its own (the trials are Python)
         workers = ProcessPoolExecutor(max_workers=jobs)

@@ -35,16 +35,26 @@ from pathlib import Path
 
 import yaml
 
+from c130_bringup.bags.recorder_node import PARAMETERS as RECORDER_PARAMETERS
+from c130_bringup.experiment.config import (
+    COMMAND_TIMEOUT,
+    Condition,
+    condition_identity,
+    identity_digest,
+)
+from c130_bringup.graph.processes import (
+    CommandProcess,
+    NodeProcess,
+    param_text,
+    stop_together,
+    wait_for,
+)
+from c130_bringup.graph.trial_client import LatestStamp, RosSession, TrialClient, TrialError
 from c130_fuel_sim import contract, parameters
 from c130_fuel_sim.writers import full_name, writers_of
 from c130_ftc_controllers import registry
 from c130_ftc_controllers.diagnoser import DIAGNOSER
 from c130_ftc_controllers.estimator import ESTIMATOR
-
-from .experiment import COMMAND_TIMEOUT, Condition, condition_identity, identity_digest
-from .processes import CommandProcess, NodeProcess, param_text, stop_together, wait_for
-from .recorder_node import PARAMETERS as RECORDER_PARAMETERS
-from .trial_client import LatestStamp, RosSession, TrialClient, TrialError
 
 #: How often one role may die in one condition: the last death fails the condition (a node
 #: that dies again and again is broken, and restarting it would loop).

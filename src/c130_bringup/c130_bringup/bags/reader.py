@@ -32,9 +32,8 @@ from mcap.records import Channel, Footer, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
 from mcap_ros2.decoder import DecoderFactory
 
+from c130_bringup.bags.rosbag2 import bag_files
 from c130_fuel_sim import model, protocol
-
-from .bag_format import bag_files
 
 
 @dataclass

@@ -11,9 +11,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from c130_bringup.analysis.results import PAPER_TABLE_3, Condition, action_counts  # noqa: E402
 from c130_fuel_sim import faults, limit, metrics, model  # noqa: E402
-
-from .results import PAPER_TABLE_3, Condition, action_counts  # noqa: E402
 
 
 def arm(condition: Condition) -> str:
@@ -719,9 +718,8 @@ def _threshold_trade_off(directory: Path, pairs) -> dict:
     """{sigma: [(threshold, median detection delay, false-alarm share)]}: our diagnoser
     replayed over the recorded inputs of the first diagnoser condition at each noise level
     (open loop: the trials were flown with the threshold they were run at)."""
+    from c130_bringup.bags.reader import Bag, recorded_inputs
     from c130_ftc_controllers.diagnoser import Diagnoser, DiagnoserConfig
-
-    from .bag_reader import Bag, recorded_inputs
     chosen = {}
     for condition, _ in pairs:
         if condition.diagnosis == "diagnoser" and condition.noise_mode == "sensor":

@@ -3,14 +3,13 @@ this process by the one in-process harness. A lockstep trial through DDS gives e
 this trajectory."""
 from __future__ import annotations
 
+from c130_bringup.experiment.config import Condition
 from c130_fuel_sim import parameters
 from c130_fuel_sim.plant import NoiseSpec
 from c130_ftc_controllers import registry
 from c130_ftc_controllers.closed_loop import ClosedLoopRun, simulate
 from c130_ftc_controllers.diagnoser import DIAGNOSER, Diagnoser, DiagnoserConfig
 from c130_ftc_controllers.estimator import ESTIMATOR, EstimatorConfig, LevelEstimator
-
-from .experiment import Condition
 
 
 def simulate_trial(condition: Condition, scenario, plant_seed: int,

@@ -29,6 +29,7 @@ from pathlib import Path
 
 import yaml
 
+from c130_bringup.experiment.version import project_version
 from c130_fuel_sim import faults as fault_strings, parameters, protocol
 from c130_fuel_sim.plant import NOISE_MODES
 from c130_fuel_sim.scenarios import (
@@ -41,8 +42,6 @@ from c130_fuel_sim.scenarios import (
 from c130_ftc_controllers import registry
 from c130_ftc_controllers.diagnoser import DIAGNOSER
 from c130_ftc_controllers.estimator import ESTIMATOR
-
-from .version import project_version
 
 FAULT_DRAWS = ("random", "sequential")
 #: Controller parameters a condition sets through its own fields, for every node at once.

@@ -22,11 +22,10 @@ import os
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+from c130_bringup.bags.recorder_node import type_name
+from c130_bringup.live.server import KEPT_TOPICS, PARAMETERS, LiveView
 from c130_fuel_sim import contract, helptext
 from c130_fuel_sim.node_support import ContractNode, declare_params, run_node
-
-from .live_view import KEPT_TOPICS, PARAMETERS, LiveView
-from .recorder_node import type_name
 
 #: Seconds the node sleeps after taking what was queued: it wakes once for several
 #: lockstep steps (a screen shows 60 frames a second at most).

@@ -19,13 +19,12 @@ import sys
 import time
 from pathlib import Path
 
+from c130_bringup.experiment.config import DIAGNOSES, ESTIMATORS, PAPER_FAULTS, Condition
+from c130_bringup.graph.graph import Graph, GraphFailed, sigterm_as_interrupt
+from c130_bringup.live.server import PARAMETERS as LIVE_PARAMETERS
 from c130_fuel_sim import faults, helptext, parameters
 from c130_fuel_sim.scenarios import diagnosis_rule
 from c130_ftc_controllers import registry
-
-from .experiment import DIAGNOSES, ESTIMATORS, PAPER_FAULTS, Condition
-from .graph import Graph, GraphFailed, sigterm_as_interrupt
-from .live_view import PARAMETERS as LIVE_PARAMETERS
 
 #: Realtime steps per second with --live: a trial of 25-31 steps takes 6-8 s.
 LIVE_RATE = 4.0

@@ -24,9 +24,9 @@ from pathlib import Path
 import ray
 from mcap.writer import MCAP0_MAGIC as MCAP_MAGIC
 
-from .bag_format import bag_files
-from .experiment import Campaign, Condition
-from .progress import Progress
+from c130_bringup.bags.rosbag2 import bag_files
+from c130_bringup.campaign.progress import Progress
+from c130_bringup.experiment.config import Campaign, Condition
 
 
 def _pack(directory: Path) -> bytes:
@@ -44,7 +44,7 @@ class _JobActor:
     or when the graph stops."""
 
     def __init__(self, campaign: Campaign):
-        from . import campaign as runner  # the worker's own copy of the project
+        from c130_bringup.campaign import main as runner  # the worker's own copy of the project
         self.runner, self.campaign = runner, campaign
         self.scratch = Path(tempfile.mkdtemp(prefix="c130_job_"))
         self.job = runner.Job(campaign, self.scratch / "logs")
@@ -137,7 +137,7 @@ class RayCluster:
                       progress: Progress, transport: str, job: RayJob) -> dict:
         """The condition's result: kept, or run by ``job`` (its directory comes back under
         ``out`` when its bag is finished, at the latest when the job is closed)."""
-        from .campaign import resumed
+        from c130_bringup.campaign.main import resumed
         kept = resumed(campaign, condition, out, progress, transport)
         if kept is not None:
             return kept

@@ -32,13 +32,12 @@ from rcl_interfaces.msg import SetParametersResult
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.serialization import deserialize_message
 
+from c130_bringup.bags import rosbag2
+from c130_bringup.bags.rosbag2 import header_stamp_ns
+from c130_bringup.bags.writer import RECORDER, BagExists, BagWriter
 from c130_fuel_sim import contract, helptext
 from c130_fuel_sim.node_support import ContractNode, declare_params, run_node
 from c130_fuel_sim.parameters import ParameterError
-
-from . import bag_format
-from .bag_format import header_stamp_ns
-from .bag_writer import RECORDER, BagExists, BagWriter
 
 PARAMETERS = RECORDER
 #: Seconds the recorder sleeps after taking what was queued: it wakes once for a few
@@ -163,7 +162,7 @@ class RecorderNode(ContractNode):
         if not bag.has_channel(topic):
             publishers = self.get_publishers_info_by_topic(topic)
             profiles = [p.qos_profile for p in publishers] or [contract.TOPICS[topic][1]]
-            bag.add_channel(topic, type_name(msg_type), bag_format.qos_dicts(profiles),
+            bag.add_channel(topic, type_name(msg_type), rosbag2.qos_dicts(profiles),
                             str(publishers[0].topic_type_hash) if publishers else "")
         bag.write(topic, data)
 

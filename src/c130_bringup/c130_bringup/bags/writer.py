@@ -24,9 +24,8 @@ from mcap.stream_reader import StreamReader
 from mcap.well_known import MessageEncoding, Profile, SchemaEncoding
 from mcap.writer import CompressionType, Writer
 
+from c130_bringup.bags import rosbag2
 from c130_fuel_sim.parameters import Param
-
-from . import bag_format
 
 COMPRESSION = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4,
                "none": CompressionType.NONE}
@@ -193,7 +192,7 @@ class BagWriter:
             hashes = {t["topic_metadata"]["name"]: t["topic_metadata"]["type_description_hash"]
                       for t in info["topics_with_message_count"]}
         files = [finished_file(path, compression)
-                 for path in bag_format.bag_files(self.directory)]
+                 for path in rosbag2.bag_files(self.directory)]
         for summary in files:
             for name, topic in summary.topics.items():
                 topic["type_description_hash"] = hashes.get(name, "")
@@ -210,7 +209,7 @@ class BagWriter:
     def add_channel(self, topic: str, type_name: str, offered_qos: list[dict],
                     type_hash: str = "") -> None:
         """The topic's schema (once per type) and channel, with the QoS its writers offer
-        (``bag_format.qos_dicts``) and the type hash, as rosbag2 records them; a topic the
+        (``rosbag2.qos_dicts``) and the type hash, as rosbag2 records them; a topic the
         bag's earlier files have keeps theirs (readers take a topic's files together only
         when they agree on it, as rosbag2's splits do)."""
         earlier = next((summary.topics[topic] for summary in self.earlier
@@ -221,10 +220,10 @@ class BagWriter:
         if type_name not in self.schemas:
             self.schemas[type_name] = self.writer.register_schema(
                 name=type_name, encoding=SchemaEncoding.ROS2,
-                data=bag_format.message_definition(type_name).encode())
+                data=rosbag2.message_definition(type_name).encode())
         channel_id = self.writer.register_channel(
             topic=topic, message_encoding=MessageEncoding.CDR, schema_id=self.schemas[type_name],
-            metadata={"offered_qos_profiles": bag_format.dump_qos(offered_qos)})
+            metadata={"offered_qos_profiles": rosbag2.dump_qos(offered_qos)})
         self.topics[topic] = {"name": topic, "type": type_name, "channel_id": channel_id,
                               "offered_qos_profiles": offered_qos,
                               "type_description_hash": type_hash, "message_count": 0}
@@ -263,7 +262,7 @@ class BagWriter:
             "path": self.file_name, "start_ns": self.start_ns or now,
             "end_ns": self.end_ns or now,
             "message_count": sum(t["message_count"] for t in self.topics.values())}]
-        return bag_format.bag_metadata(
+        return rosbag2.bag_metadata(
             files, [{k: v for k, v in t.items() if k != "channel_id"} for t in topics.values()],
             self.custom_data)
 
@@ -271,7 +270,7 @@ class BagWriter:
         """Atomically, so a reader (or a kill) never meets half a file."""
         target = self.directory / "metadata.yaml"
         partial = target.with_suffix(".yaml.partial")
-        partial.write_text(bag_format.dump_metadata(self._metadata()))
+        partial.write_text(rosbag2.dump_metadata(self._metadata()))
         partial.replace(target)
 
     def finish(self) -> None:
@@ -279,7 +278,7 @@ class BagWriter:
             return
         self.finished = True
         metadata = self._metadata()
-        self.writer.add_metadata("rosbag2", {"serialized_metadata": bag_format.dump_metadata(
+        self.writer.add_metadata("rosbag2", {"serialized_metadata": rosbag2.dump_metadata(
             metadata["rosbag2_bagfile_information"])})
         self.writer.finish()
         self.stream.close()

@@ -20,14 +20,13 @@ import time
 
 from mcap_ros2._dynamic import serialize_dynamic
 
+from c130_bringup.bags import rosbag2
+from c130_bringup.bags.writer import BagWriter
+from c130_bringup.campaign.in_process_trial import simulate_trial
+from c130_bringup.experiment.config import Campaign, Condition, identity_digest
 from c130_fuel_sim import faults, metrics, model, protocol
 from c130_fuel_sim.scenarios import FaultDraw, diagnosed
 from c130_ftc_controllers.diagnoser import found_fields
-
-from . import bag_format
-from .bag_writer import BagWriter
-from .experiment import Campaign, Condition, identity_digest
-from .in_process import simulate_trial
 
 #: Values of DiagnosticStatus.level.
 OK, ERROR = 0, 2
@@ -84,10 +83,10 @@ class _Bag:
         if not isinstance(message, bytes):
             if type_name not in self.encoders:
                 self.encoders[type_name] = serialize_dynamic(
-                    type_name, bag_format.message_definition(type_name))[type_name]
+                    type_name, rosbag2.message_definition(type_name))[type_name]
             message = self.encoders[type_name](message)
         if not self.writer.has_channel(topic):
-            self.writer.add_channel(topic, type_name, bag_format.writer_qos(topic))
+            self.writer.add_channel(topic, type_name, rosbag2.writer_qos(topic))
         self.writer.write(topic, message)
 
 

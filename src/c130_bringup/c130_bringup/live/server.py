@@ -4,7 +4,7 @@ browser. The live node feeds it from DDS, ``replay --live`` from a bag, both thr
 ``put(topic, cdr_bytes)``.
 
 - Each topic is a channel with schema encoding ``ros2msg`` (the full definition text, the
-  same the bags store: ``bag_format.message_definition``) and message encoding ``cdr``:
+  same the bags store: ``rosbag2.message_definition``) and message encoding ``cdr``:
   the serialized bytes go out untouched, logged at the message's own stamp (sim time).
   The newest sim time (``/clock``, or any plant stream's stamp) is the server's time, sent
   at most every ``TIME_EVERY`` wall seconds.
@@ -46,11 +46,10 @@ from mcap.records import Schema as McapSchema
 from mcap.well_known import MessageEncoding, SchemaEncoding
 from mcap_ros2.decoder import DecoderFactory
 
+from c130_bringup.bags import rosbag2
+from c130_bringup.bags.rosbag2 import header_stamp_ns
 from c130_fuel_sim import protocol
 from c130_fuel_sim.parameters import Param, ParameterError
-
-from . import bag_format
-from .bag_format import header_stamp_ns
 
 #: The JSON channel with the best achievable of the current trial's fault.
 LIMIT_TOPIC = "/live/best_achievable"
@@ -115,7 +114,7 @@ def best_achievable(trial: dict[str, str], beam: int, children: set | None = Non
     memory stay out of the live node, its CPU takes the lowest priority, and the GIL is
     not held while it runs. The child is in ``children`` while it runs (to be stopped with
     the view)."""
-    child = subprocess.Popen([sys.executable, "-m", "c130_bringup.best_achievable", "--trial",
+    child = subprocess.Popen([sys.executable, "-m", "c130_bringup.analysis.best_achievable", "--trial",
                               "--beam", str(beam)], stdin=subprocess.PIPE,
                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                              preexec_fn=lambda: os.nice(19))
@@ -216,7 +215,7 @@ class LiveView:
     def add_channel(self, topic: str, type_name: str) -> None:
         """Serve ``topic`` (advertised to the clients at once), as ROS 2 type ``type_name``
         (``sensor_msgs/msg/JointState``), with the definition text the bags store."""
-        definition = bag_format.message_definition(type_name).encode()
+        definition = rosbag2.message_definition(type_name).encode()
         self.channels[topic] = foxglove.Channel(
             topic, schema=foxglove.Schema(name=type_name, encoding=SchemaEncoding.ROS2,
                                           data=definition),

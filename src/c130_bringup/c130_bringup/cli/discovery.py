@@ -21,7 +21,7 @@ from rclpy.qos import QoSDurabilityPolicy, QoSHistoryPolicy, QoSPresetProfiles, 
 from rclpy.signals import SignalHandlerOptions
 from rclpy.topic_or_service_is_hidden import topic_or_service_is_hidden
 
-from ..processes import wait_for
+from c130_bringup.graph.processes import wait_for
 
 NODE_NAME_PREFIX = "_ros2cli"
 DEFAULT_SPIN_TIME = 0.5

@@ -26,13 +26,12 @@ import rclpy
 from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException
 
+from c130_bringup.bags.reader import Bag
+from c130_bringup.bags.rosbag2 import header_stamp_ns
+from c130_bringup.cli.messages import message_class
+from c130_bringup.graph.processes import wait_for
+from c130_bringup.live import server
 from c130_fuel_sim import contract, helptext
-
-from . import live_view
-from .bag_format import header_stamp_ns
-from .bag_reader import Bag
-from .cli.messages import message_class
-from .processes import wait_for
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -52,7 +51,7 @@ def main(argv=None):
     live = parser.add_argument_group("the live view (--live)")
     live.add_argument("--live", action="store_true", help="play into the live view (Foxglove "
                       "WebSocket and the page) instead of onto DDS, spaced by sim time")
-    defaults = {p.name: p.default for p in live_view.PARAMETERS}
+    defaults = {p.name: p.default for p in server.PARAMETERS}
     live.add_argument("--address", default=defaults["address"])
     live.add_argument("--port", type=int, default=defaults["port"],
                       help=f"the Foxglove WebSocket port (default {defaults['port']})")
@@ -115,9 +114,9 @@ def play_live(bag: Bag, args) -> int:
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.append(True))
     try:
-        view = live_view.LiveView(dict(contract.TOPIC_TYPES), args.address, args.port,
+        view = server.LiveView(dict(contract.TOPIC_TYPES), args.address, args.port,
                                   args.http_port)
-    except live_view.ParameterError as err:
+    except server.ParameterError as err:
         print(f"replay: {err}", file=sys.stderr)
         return 2
     ws_url, page_url = view.urls(args.address)

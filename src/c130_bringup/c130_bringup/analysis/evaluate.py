@@ -26,12 +26,11 @@ from pathlib import Path
 
 import numpy as np
 
+from c130_bringup.analysis.results import Condition, Trial
+from c130_bringup.bags.reader import Bag, RecordedTrial, recorded_trials
+from c130_bringup.experiment.config import identity_changes
 from c130_fuel_sim import helptext, metrics, protocol
 from c130_fuel_sim.scenarios import diagnosis_rule
-
-from .bag_reader import Bag, RecordedTrial, recorded_trials
-from .experiment import identity_changes
-from .results import Condition, Trial
 
 TRIAL_COLUMNS = ("condition", "controller", "noise", "noise_mode", "density", "epsilon",
                  "trial", "seed", "fault", "diagnosed", "steps", "max_imbalance",
@@ -299,7 +298,7 @@ def read_campaign(directory: Path, jobs: int = 1) -> list[Condition]:
 def evaluate(directory: Path, jobs: int = 1) -> dict:
     """Read every condition of ``directory`` and search the limits of its scenarios (in
     ``jobs`` processes); write the CSVs, figures and report."""
-    from . import report  # matplotlib is only needed here
+    from c130_bringup.analysis import report  # matplotlib is only needed here
 
     conditions = read_campaign(directory, jobs)
     _write_csv(directory / "trials.csv", TRIAL_COLUMNS,

@@ -19,10 +19,9 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
+from c130_bringup.graph.processes import wait_for
 from c130_fuel_sim import contract, model
 from c130_fuel_sim.node_support import BatchedSpin
-
-from .processes import wait_for
 
 
 class TrialError(RuntimeError):
