@@ -29,7 +29,7 @@ from rclpy.node import Node
 from c130_bringup.experiment.config import load_campaign
 from c130_bringup.graph import processes
 from c130_bringup.graph.trial_client import RosSession
-from c130_fuel_sim import contract, metrics
+from c130_fuel_sim import contract, metrics, protocol
 
 #: Every column of trials.csv a rerun of a lockstep trial cannot change.
 DETERMINISTIC = ("condition", "trial", "seed", "fault", "diagnosed", "steps", "max_imbalance",
@@ -92,13 +92,13 @@ class Starts(Node):
         super().__init__("chaos_starts", **kwargs)
         self.starts: list[tuple[str, int]] = []
         self.seen: set[int] = set()
-        self.create_subscription(DiagnosticArray, contract.TRIAL_EVENTS, self._on_event,
-                                 contract.EVENT_QOS)
+        self.create_subscription(DiagnosticArray, protocol.TRIAL_EVENTS, self._on_event,
+                                 contract.STREAM_QOS)
 
     def _on_event(self, msg):
-        values = contract.find_status(msg, contract.TRIAL_STATUS)
-        stamp = contract.stamp_ns(msg.header.stamp)
-        if values and values[""] == contract.TRIAL_STARTED and stamp not in self.seen:
+        values = protocol.find_status(msg, protocol.TRIAL_STATUS)
+        stamp = protocol.stamp_ns(msg.header.stamp)
+        if values and values[""] == protocol.TRIAL_STARTED and stamp not in self.seen:
             self.seen.add(stamp)
             self.starts.append((values.get("run", ""), int(values["trial"])))
 

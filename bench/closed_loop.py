@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 from sensor_msgs.msg import JointState
 
-from c130_bringup.experiment.config import Condition
+from c130_bringup.experiment.conditions import Condition
 from c130_bringup.graph.domains import claimed_domain_id
 from c130_bringup.graph.graph import Graph
 from c130_fuel_sim import contract

@@ -17,7 +17,7 @@ import tracemalloc
 
 import numpy as np
 
-from c130_fuel_sim import contract, model
+from c130_fuel_sim import contract, model, protocol
 from c130_ftc_controllers import registry
 from c130_ftc_controllers.closed_loop import simulate
 from c130_ftc_controllers.mpc import MpcConfig, plan
@@ -80,7 +80,7 @@ def as_node(kind: str, trials: int, domain_id: int) -> dict:
         def __init__(self, **kwargs):
             super().__init__("bench_decisions", **kwargs)
             self.rows = []
-            self.create_subscription(JointState, contract.DECISIONS,
+            self.create_subscription(JointState, protocol.DECISIONS,
                                      lambda m: self.rows.append(list(m.position)),
                                      contract.COMPLETE_QOS)
 

@@ -19,7 +19,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from c130_bringup.experiment.config import Condition
+from c130_bringup.experiment.conditions import Condition
 from c130_bringup.graph.domains import claimed_domain_id
 from c130_bringup.graph.graph import Graph
 from c130_fuel_sim import faults, model

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from c130_bringup.campaign.in_process_trial import simulate_trial
+from c130_bringup.campaign.in_process import simulate_trial
 from c130_bringup.experiment.config import load_campaign
 from c130_fuel_sim import metrics
 

@@ -25,12 +25,12 @@ from pathlib import Path
 
 import numpy as np
 
-from c130_bringup.experiment.config import Condition
+from c130_bringup.experiment.conditions import Condition
 from c130_bringup.graph.domains import claimed_domain_id
 from c130_bringup.graph.graph import Graph
 from c130_bringup.graph.processes import NodeProcess, ros_args, wait_for
 from c130_bringup.live.client import LiveClient, StalledClient
-from c130_fuel_sim import contract
+from c130_fuel_sim import protocol
 
 TICKS = os.sysconf("SC_CLK_TCK")
 KINDS = ("without", "idle", "stalled", "reading")
@@ -89,7 +89,7 @@ def live_node(graph: Graph, directory: Path, port: int, http_port: int) -> NodeP
                        graph.env, str(directory / f"live-{time.monotonic_ns()}.log")).start()
     assert wait_for(lambda: _listening(port) or node.poll() is not None, 30.0), node.output()
     assert node.poll() is None, node.output()
-    assert reads(graph, contract.TRIAL_EVENTS), "the live node does not read the trial events"
+    assert reads(graph, protocol.TRIAL_EVENTS), "the live node does not read the trial events"
     return node
 
 
@@ -142,7 +142,7 @@ def measure(domain_id: int, trials: int, rounds: int) -> dict:
                         elif kind == "reading":
                             client = Reader(port)
                         if client is not None:
-                            assert reads(graph, contract.LEVELS), "no reader for a watched topic"
+                            assert reads(graph, protocol.LEVELS), "no reader for a watched topic"
                     for _ in range(WARM_TRIALS):  # one of each fault: its limit asked for
                         graph.run_trial()
                     if node is not None:

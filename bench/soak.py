@@ -19,8 +19,9 @@ import sys
 import tempfile
 import time
 
-from c130_bringup.bags.reader import Bag, recorded_trials
-from c130_bringup.experiment.config import Condition
+from c130_bringup.bags.reader import Bag
+from c130_bringup.bags.trials import recorded_trials
+from c130_bringup.experiment.conditions import Condition
 from c130_bringup.graph.domains import claimed_domain_id
 from c130_bringup.graph.graph import Graph
 

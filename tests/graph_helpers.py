@@ -9,7 +9,7 @@ from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
-from c130_fuel_sim import contract, model
+from c130_fuel_sim import contract, model, protocol
 
 
 class Commander(Node):
@@ -22,15 +22,15 @@ class Commander(Node):
         self.answered = 0
         self.seen: list[tuple[int, np.ndarray]] = []
         self.lock = threading.Lock()
-        self.pub = self.create_publisher(JointState, contract.VALVE_CMD, contract.STREAM_QOS)
-        self.sub = self.create_subscription(JointState, contract.LEVELS, self._on_levels,
+        self.pub = self.create_publisher(JointState, protocol.VALVE_CMD, contract.STREAM_QOS)
+        self.sub = self.create_subscription(JointState, protocol.LEVELS, self._on_levels,
                                             contract.STREAM_QOS)
 
     def _on_levels(self, msg):
-        measured = contract.read_channels(msg, model.TANKS)
+        measured = protocol.read_channels(msg, model.TANKS)
         with self.lock:
             k = len(self.seen)
-            self.seen.append((contract.stamp_ns(msg.header.stamp), measured))
+            self.seen.append((protocol.stamp_ns(msg.header.stamp), measured))
         if k in self.skip:
             return
         valves = self.policy(measured, k)
@@ -43,9 +43,9 @@ class Publisher(Node):
 
     def __init__(self, **kwargs):
         super().__init__("test_publisher", **kwargs)
-        self.pub = self.create_publisher(JointState, contract.VALVE_CMD, contract.STREAM_QOS)
+        self.pub = self.create_publisher(JointState, protocol.VALVE_CMD, contract.STREAM_QOS)
         self.levels: list[JointState] = []
-        self.sub = self.create_subscription(JointState, contract.LEVELS, self.levels.append,
+        self.sub = self.create_subscription(JointState, protocol.LEVELS, self.levels.append,
                                             contract.COMPLETE_QOS)
 
 
@@ -55,7 +55,7 @@ class Collector(Node):
     message published before its reader matched is never delivered, so a test waits for
     the match itself, not for the graph to list the publisher."""
 
-    def __init__(self, topics=(contract.DECISIONS, contract.VALVE_CMD, contract.VALVES),
+    def __init__(self, topics=(protocol.DECISIONS, protocol.VALVE_CMD, protocol.VALVES),
                  durable: bool = False, **kwargs):
         """``durable``: read every topic transient local, which only our nodes' writers
         match, but then loses nothing whichever side of a match comes first (a reader's

@@ -14,12 +14,12 @@ import pytest
 import yaml
 from diagnostic_msgs.msg import DiagnosticArray
 
-from c130_bringup.campaign.in_process_trial import simulate_trial
+from c130_bringup.campaign.in_process import simulate_trial
 from c130_bringup.experiment.config import load_campaign
 from c130_bringup.graph import processes
 from c130_bringup.graph.processes import wait_for
 from c130_bringup.graph.trial_client import TrialClient
-from c130_fuel_sim import contract, model
+from c130_fuel_sim import model, protocol
 from c130_fuel_sim.gym_env import C130FuelEnv
 from c130_ftc_controllers import registry
 from c130_ftc_controllers.closed_loop import simulate
@@ -48,7 +48,8 @@ def assert_trials_equal_in_process(out, config, condition, trials):
     """Each of the condition's trials, as the campaign recorded it and as its bag holds
     it, is the in-process trial whole: every step's true levels, the step count, every
     metric, completed with no missed deadline."""
-    from c130_bringup.bags.reader import Bag, recorded_trials
+    from c130_bringup.bags.reader import Bag
+    from c130_bringup.bags.trials import recorded_trials
     from c130_fuel_sim import metrics
     record = condition_records(out)[condition.name]
     bag = recorded_trials(Bag(out / condition.name / "bag"))
@@ -57,8 +58,8 @@ def assert_trials_equal_in_process(out, config, condition, trials):
         expected = simulate_trial(condition, trial["fault"], trial["seed"], config.seed)
         found = metrics.trial_metrics(expected.true_levels)
         np.testing.assert_array_equal(recorded.true_levels, expected.true_levels)
-        assert {name: trial[name] for name in contract.END_METRICS} == \
-            {name: found[name] for name in contract.END_METRICS}
+        assert {name: trial[name] for name in protocol.END_METRICS} == \
+            {name: found[name] for name in protocol.END_METRICS}
         assert (trial["steps"], trial["outcome"], trial["missed_deadlines"]) == \
             (len(expected.true_levels) - 1, "completed", 0)
     return record
@@ -111,7 +112,7 @@ def test_a_campaign_runs_a_users_node_and_its_trials_equal_the_built_in_all_open
 def test_a_transient_local_reader_names_the_volatile_publisher_it_refuses(launch, session):
     node = launch("c130_ftc_controllers", "mpc")
     rogue = session.add(lambda **kw: __import__("rclpy").node.Node("rogue_diagnoser", **kw))
-    rogue.create_publisher(DiagnosticArray, contract.DIAGNOSIS, 10)   # default: volatile
+    rogue.create_publisher(DiagnosticArray, protocol.DIAGNOSIS, 10)   # default: volatile
     assert wait_for(lambda: "refused the volatile publisher of /rogue_diagnoser" in
                     node.output(), 30.0), node.output()
 

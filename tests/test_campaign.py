@@ -16,14 +16,16 @@ from rosbags.rosbag2 import Reader
 from rosbags.typesys import Stores, get_typestore
 
 from c130_bringup.bags import rosbag2
-from c130_bringup.bags.reader import Bag, recorded_trials
-from c130_bringup.campaign.in_process_trial import simulate_trial
-from c130_bringup.experiment.config import Condition, load_campaign
+from c130_bringup.bags.reader import Bag
+from c130_bringup.bags.trials import recorded_trials
+from c130_bringup.campaign.in_process import simulate_trial
+from c130_bringup.experiment.conditions import Condition
+from c130_bringup.experiment.config import load_campaign
 from c130_bringup.graph import processes
 from c130_bringup.graph.domains import claimed_domain_id
 from c130_bringup.graph.graph import Graph
 from c130_bringup.graph.processes import wait_for
-from c130_fuel_sim import contract
+from c130_fuel_sim import contract, protocol
 from graph_helpers import Collector, processes_mentioning
 
 SMOKE = Path(__file__).resolve().parents[1] / "src" / "c130_bringup" / "config" / "smoke.yaml"
@@ -42,6 +44,15 @@ def smoke(tmp_path_factory):
     result = campaign(SMOKE, out)
     assert result.returncode == 0, result.stdout + result.stderr
     return out, result
+
+
+@pytest.fixture(scope="module")
+def smoke_in_process(tmp_path_factory):
+    """The smoke campaign without the middleware."""
+    out = tmp_path_factory.mktemp("smoke_in_process")
+    result = campaign(SMOKE, out, transport="in-process")
+    assert result.returncode == 0, result.stderr
+    return out
 
 
 def trial_series(bag_dir):
@@ -87,10 +98,10 @@ def test_bags_open_with_rosbags_and_decode_to_what_was_published(smoke):
                   for c, t, raw in reader.messages()]
         assert reader.message_count == len(ours)
     # a channel per topic that carried a message: this condition has no estimator
-    assert set(connections) == set(contract.TOPICS) - {contract.ESTIMATED_LEVELS}
+    assert set(connections) == set(contract.TOPICS) - {protocol.ESTIMATED_LEVELS}
     for (topic, stamp, mine), (their_topic, their_stamp, other) in zip(ours, theirs):
         assert (topic, stamp) == (their_topic, their_stamp)
-        if topic in (contract.LEVELS, contract.TRUE_LEVELS, contract.VALVE_CMD):
+        if topic in (protocol.LEVELS, protocol.TRUE_LEVELS, protocol.VALVE_CMD):
             assert list(other.name) == list(mine.name)
             np.testing.assert_array_equal(other.position, mine.position)
             assert (other.header.stamp.sec, other.header.stamp.nanosec) == \
@@ -107,7 +118,7 @@ def test_bags_open_with_rosbags_and_decode_to_what_was_published(smoke):
     assert metadata["custom_data"]["controller"] == "mpc"
     assert metadata["custom_data"]["density"] == "0.5"
     bag = Bag(bag_dir)
-    list(bag.raw_messages([contract.CLOCK]))
+    list(bag.raw_messages([protocol.CLOCK]))
     assert bag.complete and bag.metadata["c130_condition"]["condition"] == condition.name
     assert "serialized_metadata" in bag.metadata["rosbag2"]
 
@@ -145,11 +156,9 @@ TRANSPORT_FREE = ("condition", "trial", "seed", "fault", "steps", "max_imbalance
                   "excluded")
 
 
-def test_in_process_the_same_campaign_writes_the_same_bags_and_trials(smoke, tmp_path):
+def test_in_process_the_same_campaign_writes_the_same_bags_and_trials(smoke, smoke_in_process):
     out, _ = smoke
-    inside = tmp_path / "in-process"
-    result = campaign(SMOKE, inside, transport="in-process")
-    assert result.returncode == 0, result.stderr
+    inside = smoke_in_process
     for directory in (out, inside):
         evaluated = processes.run(["ros2", "run", "c130_bringup", "evaluate", str(directory)],
                                   120)
@@ -169,20 +178,44 @@ def test_in_process_the_same_campaign_writes_the_same_bags_and_trials(smoke, tmp
         # event (the plant ignores that answer), and so may the next condition's new
         # controller, from the plant's history, this condition's last; the graph adds its
         # status reports
-        answers = (contract.VALVE_CMD, contract.DECISIONS)
+        answers = (protocol.VALVE_CMD, protocol.DECISIONS)
         for topic in answers:
             assert 0 <= graph.pop(topic) - mine.pop(topic) <= condition.trials + 1, \
                 condition.name
         # the announcements are latched with depth 1: a recorder the fault injector's
         # writer matches late gets the newest only (in-process: one per trial, all)
-        for topic in (contract.LEAK, contract.DIAGNOSIS):
+        for topic in (protocol.LEAK, protocol.DIAGNOSIS):
             assert 1 <= graph.pop(topic) <= mine.pop(topic) == condition.trials, condition.name
-        graph.pop(contract.DIAGNOSTICS)
+        graph.pop(protocol.DIAGNOSTICS)
         assert mine == graph, condition.name
         assert ours.complete and ours.metadata["c130_condition"]["identity_digest"] != \
             theirs.metadata["c130_condition"]["identity_digest"]  # the transport differs
     plan = json.loads((inside / "campaign.json").read_text())
     assert plan["transport"] == "in-process"
+
+
+#: What a trial event says that the wall clock measured.
+WALL_CLOCK_FIELDS = ("response_ms",)
+
+
+def test_the_trial_events_of_both_transports_carry_the_same_fields_and_values(
+        smoke, smoke_in_process):
+    """One builder of trial events (``TrialAccount``) for the plant node and the in-process
+    transport: the same fields in the same order, every value equal but the wall clock's."""
+    def events(directory, condition):
+        found = []
+        for item in Bag(directory / condition.name / "bag").messages([protocol.TRIAL_EVENTS]):
+            values = protocol.find_status(item.message, protocol.TRIAL_STATUS)
+            if values is not None:
+                found.append((protocol.stamp_ns(item.message.header.stamp), values))
+        return sorted(found, key=lambda event: event[0])
+    for condition in load_campaign(SMOKE).conditions:
+        graph, ours = events(smoke[0], condition), events(smoke_in_process, condition)
+        assert len(graph) == len(ours) == 2 * condition.trials, condition.name
+        for (_, theirs), (_, mine) in zip(graph, ours):
+            assert list(theirs) == list(mine), condition.name  # the fields, in order
+            assert {k: v for k, v in theirs.items() if k not in WALL_CLOCK_FIELDS} == \
+                {k: v for k, v in mine.items() if k not in WALL_CLOCK_FIELDS}, condition.name
 
 
 def test_a_rerun_resumes_and_keeps_finished_conditions(smoke):
@@ -296,10 +329,10 @@ def test_a_controller_killed_mid_trial_is_restarted_and_the_trial_runs_again(tmp
     with claimed_domain_id() as domain_id, \
             Graph(condition, tmp_path, domain_id, seed=0, faults=[1], fault_draw="sequential",
                   command_timeout=0.5) as graph:
-        levels = graph.session.add(Collector, topics=(contract.TRUE_LEVELS,))
-        assert wait_for(lambda: levels.matched[contract.TRUE_LEVELS] > 0, 20.0)
+        levels = graph.session.add(Collector, topics=(protocol.TRUE_LEVELS,))
+        assert wait_for(lambda: levels.matched[protocol.TRUE_LEVELS] > 0, 20.0)
         killer = threading.Thread(target=lambda: (
-            wait_for(lambda: len(levels.messages[contract.TRUE_LEVELS]) >= 2, 60.0),
+            wait_for(lambda: len(levels.messages[protocol.TRUE_LEVELS]) >= 2, 60.0),
             graph.nodes["controller"].proc.send_signal(signal.SIGKILL)))
         killer.start()
         first = graph.run_trial()
@@ -408,11 +441,11 @@ def test_evaluate_equals_what_rosbags_reads_from_the_bags(smoke):
         with Reader(out / condition.name / "bag") as reader:
             events, levels = [], {}
             for connection, _, raw in reader.messages():
-                if connection.topic not in (contract.TRIAL_EVENTS, contract.TRUE_LEVELS):
+                if connection.topic not in (protocol.TRIAL_EVENTS, protocol.TRUE_LEVELS):
                     continue
                 msg = TYPESTORE.deserialize_cdr(raw, connection.msgtype)
                 stamp = msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
-                if connection.topic == contract.TRUE_LEVELS:
+                if connection.topic == protocol.TRUE_LEVELS:
                     levels[stamp] = np.array(msg.position)
                 else:
                     values = {kv.key: kv.value for kv in msg.status[0].values}
@@ -427,7 +460,7 @@ def test_evaluate_equals_what_rosbags_reads_from_the_bags(smoke):
             assert float(row["total_imbalance"]) == pytest.approx(
                 sum((a + b) / 2 for a, b in zip(series, series[1:])), rel=1e-5)
             assert (row["fault"], row["seed"], row["steps"]) == \
-                (str(contract.scenario_of(values)), values["seed"], values["steps"])
+                (str(protocol.scenario_of(values)), values["seed"], values["steps"])
             assert row["controller"] == condition.controller
     summary = list(csv.DictReader(open(out / "summary.csv")))
     assert [s["condition"] for s in summary] == [c.name for c in config.conditions]
@@ -440,7 +473,7 @@ def test_ctrl_c_during_bringup_leaves_no_process_and_a_readable_bag(tmp_path, do
                      "--fault", "1", "--bag", str(bag), "--params", str(_slow_mpc(tmp_path))],
                     env={"ROS_DOMAIN_ID": str(domain_id)})
     # wait until the trial is under way: the recorder has written a step's measurement
-    assert wait_for(lambda: any(True for _ in Bag(bag).raw_messages([contract.LEVELS]))
+    assert wait_for(lambda: any(True for _ in Bag(bag).raw_messages([protocol.LEVELS]))
                     if list(bag.glob("*.mcap")) else False, 60.0)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
@@ -502,7 +535,7 @@ def test_jobs_split_the_controllers_between_them_and_keep_their_processes():
     """Two jobs taking conditions in turn: each keeps to its controller while one of its
     conditions is left, and otherwise moves to a controller the other job does not serve
     (each move starts a process), so the second job does not start on the first's."""
-    from c130_bringup.campaign.main import _Pending
+    from c130_bringup.campaign.runner import _Pending
     kinds = ["mpc", "mpc", "all_open", "all_open", "online_rl", "online_rl"]
     pending = _Pending([Condition(i, kind, noise=0.01 * i, trials=1)
                         for i, kind in enumerate(kinds)])
@@ -547,7 +580,7 @@ def test_fault_scenarios_through_dds_equal_their_in_process_twins(tmp_path):
     for row in rows["dds"]:
         by_condition.setdefault(row["condition"].split("_")[1], []).append(row)
     assert [r["fault"] for r in by_condition["mpc"][:4]] == [
-        str(contract.scenario_of({"scenario": s})) for s in SCENARIOS]
+        str(protocol.scenario_of({"scenario": s})) for s in SCENARIOS]
     assert [r["diagnosed"] for r in by_condition["online"]] == [
         "pump_failure T1 onset=1", "leak T2 onset=4 + valve_stuck_open V1 onset=1",
         "leak T1 onset=1 + valve_stuck_closed V3 onset=1 + valve_degraded VRA onset=1 + "

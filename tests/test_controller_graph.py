@@ -11,7 +11,7 @@ from std_srvs.srv import Trigger
 
 from c130_bringup.graph.processes import wait_for
 from c130_bringup.graph.trial_client import TrialClient
-from c130_fuel_sim import contract, model
+from c130_fuel_sim import contract, model, protocol
 from c130_ftc_controllers import registry
 from c130_ftc_controllers.closed_loop import simulate
 from graph_helpers import Collector
@@ -39,7 +39,7 @@ def launch_controller(launch, client, collector, kind, params=None):
     (seen in CI: a missed deadline at a trial's first step)."""
     before = dict(collector.matched)
     node = launch("c130_ftc_controllers", kind, params)
-    topics = (contract.VALVE_CMD, contract.DECISIONS)
+    topics = (protocol.VALVE_CMD, protocol.DECISIONS)
     assert wait_for(lambda: all(collector.matched[t] > before[t] for t in topics), 20.0), kind
     readers = [len(client.get_subscriptions_info_by_topic(t)) for t in topics]
     assert wait_for(lambda: all(n >= want for n, want in
@@ -49,7 +49,7 @@ def launch_controller(launch, client, collector, kind, params=None):
 
 
 def decisions_of(collector, kind):
-    return [m for m in collector.messages[contract.DECISIONS] if m.header.frame_id == kind]
+    return [m for m in collector.messages[protocol.DECISIONS] if m.header.frame_id == kind]
 
 
 @pytest.mark.parametrize("kind", sorted(registry.BUILT_IN))
@@ -66,10 +66,10 @@ def test_each_controller_closes_the_loop_for_every_fault(launch, session, kind):
         np.testing.assert_array_equal(client.trial_levels(trial),
                                       in_process(kind, fault, int(ended["seed"])))
     assert wait_for(lambda: len(decisions_of(collector, kind))
-                    == len(collector.messages[contract.VALVE_CMD]), 10.0), \
-        (len(decisions_of(collector, kind)), len(collector.messages[contract.VALVE_CMD]))
+                    == len(collector.messages[protocol.VALVE_CMD]), 10.0), \
+        (len(decisions_of(collector, kind)), len(collector.messages[protocol.VALVE_CMD]))
     spent = decisions_of(collector, kind)
-    assert all(list(m.name) == list(contract.DECISION_CHANNELS) for m in spent)
+    assert all(list(m.name) == list(protocol.DECISION_CHANNELS) for m in spent)
     if kind == "mpc":
         assert {m.position[2] for m in spent} == {64.0}
     assert all(m.position[1] >= 0 for m in spent)
@@ -92,13 +92,13 @@ def test_in_realtime_a_slow_controller_answers_the_newest_measurement(launch, se
     # first (a diagnosis it got only after this 0.3 s trial would leave it nothing to answer)
     assert wait_for(lambda: all(any(info.node_name == "mpc" for info in
                                     client.get_subscriptions_info_by_topic(topic))
-                                for topic in (contract.LEVELS, contract.DIAGNOSIS,
-                                              contract.TRIAL_EVENTS)), 20.0)
+                                for topic in (protocol.LEVELS, protocol.DIAGNOSIS,
+                                              protocol.TRIAL_EVENTS)), 20.0)
     trial = int(client.start_trial()["trial"])
     ended = client.wait_trial_end(trial, timeout=120.0)
     assert ended["outcome"] == "completed"
     assert wait_for(lambda: len(decisions_of(collector, "mpc")) >= 1, 10.0)
-    answered = [contract.stamp_ns(m.header.stamp) for m in decisions_of(collector, "mpc")]
+    answered = [protocol.stamp_ns(m.header.stamp) for m in decisions_of(collector, "mpc")]
     assert answered == sorted(set(answered)), "a measurement was answered twice or out of order"
     assert len(answered) < int(ended["steps"]), "nothing was dropped: the controller is not slow"
     assert int(ended["rejected_commands"]) == 0
@@ -113,8 +113,8 @@ def test_a_controller_started_before_the_plant_picks_up(launch, session):
     reset = probe.create_client(Trigger, "/online_rl/reset")
     assert reset.wait_for_service(timeout_sec=20.0), "the controller did not come up"
     assert wait_for(lambda: any(info.node_name == "online_rl" for info in
-                                probe.get_publishers_info_by_topic(contract.VALVE_CMD)), 20.0)
-    assert not probe.get_publishers_info_by_topic(contract.LEVELS), "a plant came first"
+                                probe.get_publishers_info_by_topic(protocol.VALVE_CMD)), 20.0)
+    assert not probe.get_publishers_info_by_topic(protocol.LEVELS), "a plant came first"
     client = start_plant(launch, session)
     # its command writer has matched the plant's reader: no first command is lost
     assert wait_for(lambda: client.controller_readers(controller.proc.pid)[0] >= 1, 20.0)
@@ -137,7 +137,7 @@ def test_a_controller_restarted_mid_trial_picks_up_where_the_plant_is(launch, se
         if not killed:
             killed.append(slow.proc.send_signal(signal.SIGKILL))
     killer = session.add(Node, node_name="killer").create_subscription(
-        JointState, contract.VALVE_CMD, kill_at_first_command, contract.COMPLETE_QOS)
+        JointState, protocol.VALVE_CMD, kill_at_first_command, contract.COMPLETE_QOS)
     assert wait_for(lambda: killer.get_publisher_count() > 0, 20.0)
     trial = int(client.start_trial()["trial"])
     assert wait_for(lambda: bool(killed), 60.0)
@@ -146,7 +146,7 @@ def test_a_controller_restarted_mid_trial_picks_up_where_the_plant_is(launch, se
     ended = client.wait_trial_end(trial, timeout=60.0)
     steps = int(ended["steps"])
     assert ended["outcome"] == "completed" and int(ended["missed_deadlines"]) <= 1
-    valves = collector.messages[contract.VALVES]
+    valves = collector.messages[protocol.VALVES]
     assert wait_for(lambda: len(valves) == steps + 1, 10.0)
     # The killed controller answered a step or more (how many depends on when the kill
     # landed), the plant held the valves once, and from then on every step is the
@@ -154,7 +154,7 @@ def test_a_controller_restarted_mid_trial_picks_up_where_the_plant_is(launch, se
     took_over = next(k for k, m in enumerate(valves) if list(m.position) == [1.0] * 6)
     assert took_over < steps // 2
     assert all(list(m.position) == [1.0] * 6 for m in valves[took_over:])
-    replacement = [m for m in collector.messages[contract.VALVE_CMD]
+    replacement = [m for m in collector.messages[protocol.VALVE_CMD]
                    if m.header.frame_id == "all_open"]
     assert len(replacement) >= steps - took_over, "the restarted controller fell behind"
 

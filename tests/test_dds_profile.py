@@ -8,7 +8,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
 from c130_bringup.graph.processes import wait_for
-from c130_fuel_sim import contract
+from c130_fuel_sim import contract, protocol
 
 
 def test_a_publisher_hears_its_readers_acknowledge_within_a_second(launch, session):
@@ -16,7 +16,7 @@ def test_a_publisher_hears_its_readers_acknowledge_within_a_second(launch, sessi
     default heartbeat (every 3 s) that wait ran out its whole grace on every stop."""
     launch("c130_fuel_sim", "plant")  # its command reader is the remote reader here
     node = session.add(Node, node_name="acknowledged")
-    publisher = node.create_publisher(JointState, contract.VALVE_CMD, contract.OPEN_QOS)
+    publisher = node.create_publisher(JointState, protocol.VALVE_CMD, contract.OPEN_QOS)
     assert wait_for(lambda: publisher.get_subscription_count() > 0, 20.0)
     for attempt in range(3):  # the plant refuses them (no trial), after receiving them
         publisher.publish(contract.valves_msg(contract.sim_time(attempt, 1.0), [1.0] * 6))

@@ -2,7 +2,7 @@
 import numpy as np
 
 from c130_bringup.graph.processes import wait_for
-from c130_fuel_sim import contract, model
+from c130_fuel_sim import model, protocol
 from c130_fuel_sim.plant import NoiseSpec
 from c130_ftc_controllers import registry
 from c130_ftc_controllers.closed_loop import simulate
@@ -14,11 +14,11 @@ from test_controller_graph import launch_controller, start_plant
 def test_a_controller_on_the_estimates_closes_the_loop_exactly_as_in_process(launch, session):
     noise = NoiseSpec(0.1)
     client = start_plant(launch, session, noise_sigma=noise.sigma)
-    collector = session.add(Collector, topics=(contract.DECISIONS, contract.VALVE_CMD,
-                                               contract.ESTIMATED_LEVELS))
+    collector = session.add(Collector, topics=(protocol.DECISIONS, protocol.VALVE_CMD,
+                                               protocol.ESTIMATED_LEVELS))
     launch("c130_ftc_controllers", "estimator", {"sensor_noise_sigma": noise.sigma})
     launch_controller(launch, client, collector, "mpc",
-                      {"measurement_topic": contract.ESTIMATED_LEVELS})
+                      {"measurement_topic": protocol.ESTIMATED_LEVELS})
     for fault in (0, 1, 2):
         trial = int(client.start_trial()["trial"])
         ended = client.wait_trial_end(trial, timeout=60.0)
@@ -28,10 +28,10 @@ def test_a_controller_on_the_estimates_closes_the_loop_exactly_as_in_process(lau
                         plant_seed=int(ended["seed"]),
                         estimator=LevelEstimator(EstimatorConfig(sensor_noise_sigma=noise.sigma)))
         np.testing.assert_array_equal(client.trial_levels(trial), twin.true_levels)
-        frame = contract.trial_frame(trial, "", int(client.event(contract.TRIAL_STARTED,
+        frame = protocol.trial_frame(trial, "", int(client.event(protocol.TRIAL_STARTED,
                                                                  trial)["stamp_ns"]))
         steps = int(ended["steps"])
-        estimates = collector.messages[contract.ESTIMATED_LEVELS]
+        estimates = collector.messages[protocol.ESTIMATED_LEVELS]
         assert wait_for(lambda frame=frame, steps=steps, estimates=estimates: sum(
             m.header.frame_id == frame for m in estimates) > steps, 10.0)
         published = np.array([m.position for m in estimates if m.header.frame_id == frame])

@@ -15,14 +15,16 @@ import numpy as np
 import pytest
 from rosbags.rosbag2 import Reader
 
-from c130_bringup.bags.reader import Bag, recorded_trials
-from c130_bringup.campaign.in_process_trial import simulate_trial
-from c130_bringup.experiment.config import Condition
+from c130_bringup.bags.reader import Bag
+from c130_bringup.bags.trials import recorded_trials
+from c130_bringup.campaign.in_process import simulate_trial
+from c130_bringup.experiment.conditions import Condition
 from c130_bringup.graph import processes
 from c130_bringup.graph.domains import claimed_domain_id
-from c130_bringup.graph.graph import MAX_DEATHS, ROLES, Graph, GraphFailed
+from c130_bringup.graph.graph import Graph
 from c130_bringup.graph.processes import wait_for
-from c130_fuel_sim import contract
+from c130_bringup.graph.roles import MAX_DEATHS, ROLES, GraphFailed
+from c130_fuel_sim import protocol
 
 CHAOS = Path(__file__).resolve().parents[1] / "bench" / "chaos.py"
 #: Every kind of node: MPC (horizon 2, a few ms a step) on the estimator's estimates, told
@@ -34,7 +36,7 @@ EVERY_KIND = Condition(0, "mpc", params=(("horizon", 2),), trials=3, estimator="
 def kill_mid_trial(graph: Graph, role: str, trial: int, steps: int = 3) -> None:
     """SIGKILL ``role``'s process once ``trial`` has taken ``steps`` steps."""
     def under_way():
-        started = graph.client.event(contract.TRIAL_STARTED, trial)
+        started = graph.client.event(protocol.TRIAL_STARTED, trial)
         return started is not None and graph.clock.read() >= int(started["stamp_ns"]) + \
             steps * 1_000_000_000
     assert wait_for(under_way, 60.0)

@@ -13,14 +13,16 @@ import browser
 import pytest
 
 from c130_bringup.bags import rosbag2
-from c130_bringup.bags.reader import Bag, recorded_trials
+from c130_bringup.bags.reader import Bag
+from c130_bringup.bags.trials import recorded_trials
 from c130_bringup.campaign.in_process import run_condition
-from c130_bringup.experiment.config import Campaign, Condition
+from c130_bringup.experiment.conditions import Condition
+from c130_bringup.experiment.config import Campaign
 from c130_bringup.graph.processes import wait_for
 from c130_bringup.graph.trial_client import TrialClient
 from c130_bringup.live.client import LiveClient, StalledClient
 from c130_bringup.live.server import LIMIT_TOPIC, event_of, frame_of
-from c130_fuel_sim import contract, limit, model
+from c130_fuel_sim import contract, limit, model, protocol
 from graph_helpers import Collector
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -52,8 +54,8 @@ def start_live_graph(launch, session, tmp_path, plant=None, fault=2, recorder=Tr
     launch("c130_ftc_controllers", "mpc")
     client = session.add(TrialClient)
     client.wait_ready()
-    assert wait_for(lambda: client.count_publishers(contract.VALVE_CMD) > 0, 20.0)
-    assert wait_for(lambda: reads(client, "live", contract.TRIAL_EVENTS), 20.0), live.output()
+    assert wait_for(lambda: client.count_publishers(protocol.VALVE_CMD) > 0, 20.0)
+    assert wait_for(lambda: reads(client, "live", protocol.TRIAL_EVENTS), 20.0), live.output()
     if recorder:
         assert wait_for(lambda: all(reads(client, "recorder", t) for t in contract.TOPICS), 20.0)
     return client, nodes, ports
@@ -75,9 +77,9 @@ def receive_until(client: LiveClient, done, timeout: float) -> list:
 
 
 def trial_event(item, kind: str, trial: int):
-    if item.topic != contract.TRIAL_EVENTS:
+    if item.topic != protocol.TRIAL_EVENTS:
         return None
-    values = contract.find_status(item.message, contract.TRIAL_STATUS)
+    values = protocol.find_status(item.message, protocol.TRIAL_STATUS)
     return values if values and values[""] == kind and values["trial"] == str(trial) else None
 
 
@@ -87,7 +89,7 @@ def test_a_client_that_joins_mid_trial_gets_its_start_and_the_values_the_recorde
                                             {"mode": "realtime", "rate": 20.0})
     trial = int(client.start_trial()["trial"])
     assert wait_for(lambda: len(client.true_levels) >= 5, 20.0)  # well into the trial
-    topics = (contract.LEVELS, contract.TRUE_LEVELS, contract.TRIAL_EVENTS)
+    topics = (protocol.LEVELS, protocol.TRUE_LEVELS, protocol.TRIAL_EVENTS)
     with LiveClient(f"ws://127.0.0.1:{ports['port']}") as viewer:
         viewer.subscribe(topics)
         received = receive_until(
@@ -102,8 +104,8 @@ def test_a_client_that_joins_mid_trial_gets_its_start_and_the_values_the_recorde
     for topic, channel in channels.items():  # the schema the bag stores, the bytes untouched
         assert (channel["encoding"], channel["schemaEncoding"]) == ("cdr", "ros2msg")
         assert channel["schema"] == schemas[channel["schemaName"]] == \
-            rosbag2.message_definition(contract.TOPIC_TYPES[topic])
-    levels = [i for i in received if i.topic in (contract.LEVELS, contract.TRUE_LEVELS)]
+            rosbag2.message_definition(protocol.TOPIC_TYPES[topic])
+    levels = [i for i in received if i.topic in (protocol.LEVELS, protocol.TRUE_LEVELS)]
     assert len(levels) >= 10
     for item in levels:
         written = recorded[(item.topic, stamp(item.message))]
@@ -111,17 +113,17 @@ def test_a_client_that_joins_mid_trial_gets_its_start_and_the_values_the_recorde
         assert item.message.header.frame_id == written.header.frame_id
         assert list(item.message.name) == list(written.name) == list(model.TANKS)
         assert list(item.message.position) == list(written.position)
-    events = [i for i in received if i.topic == contract.TRIAL_EVENTS]
+    events = [i for i in received if i.topic == protocol.TRIAL_EVENTS]
     started = next(i for i in events if trial_event(i, "started", trial))  # sent again
     ended = next(i for i in events if trial_event(i, "ended", trial))
     for item in (started, ended):
-        written = recorded[(contract.TRIAL_EVENTS, stamp(item.message))]
-        assert contract.find_status(item.message, contract.TRIAL_STATUS) == \
-            contract.find_status(written, contract.TRIAL_STATUS)
+        written = recorded[(protocol.TRIAL_EVENTS, stamp(item.message))]
+        assert protocol.find_status(item.message, protocol.TRIAL_STATUS) == \
+            protocol.find_status(written, protocol.TRIAL_STATUS)
 
 
 def stamp(message) -> int:
-    return contract.stamp_ns(message.header.stamp)
+    return protocol.stamp_ns(message.header.stamp)
 
 
 def test_a_client_after_the_trial_is_sent_its_events_the_diagnosis_and_the_best_achievable(
@@ -130,7 +132,7 @@ def test_a_client_after_the_trial_is_sent_its_events_the_diagnosis_and_the_best_
     client, _, ports = start_live_graph(launch, session, tmp_path, fault=fault, recorder=False)
     trial = int(client.start_trial()["trial"])
     client.wait_trial_end(trial, 30.0)
-    topics = (contract.TRIAL_EVENTS, contract.DIAGNOSIS, contract.LEAK, LIMIT_TOPIC)
+    topics = (protocol.TRIAL_EVENTS, protocol.DIAGNOSIS, protocol.LEAK, LIMIT_TOPIC)
     with LiveClient(f"ws://127.0.0.1:{ports['port']}") as viewer:
         viewer.subscribe(topics)
 
@@ -140,8 +142,8 @@ def test_a_client_after_the_trial_is_sent_its_events_the_diagnosis_and_the_best_
                     and any(trial_event(i, "ended", trial) for i in got))
         received = receive_until(viewer, complete, 60.0)
     by_topic = {i.topic: i for i in received}
-    diagnosis = contract.find_status(by_topic[contract.DIAGNOSIS].message,
-                                     contract.DIAGNOSIS_STATUS)
+    diagnosis = protocol.find_status(by_topic[protocol.DIAGNOSIS].message,
+                                     protocol.DIAGNOSIS_STATUS)
     assert (diagnosis["fault"], diagnosis["tank"]) == (str(fault), model.TANKS[fault - 1])
     best = by_topic[LIMIT_TOPIC].message
     expected = limit.search(fault, beam=best["beam"])
@@ -156,19 +158,19 @@ def test_a_stalled_client_holds_up_neither_lockstep_trials_nor_another_client(
         launch, session, tmp_path):
     client, nodes, ports = start_live_graph(launch, session, tmp_path, recorder=False)
     stalled = StalledClient("127.0.0.1", ports["port"])  # every topic, never read again
-    assert len(stalled.subscribed) == len(contract.CONTRACT_TOPICS) + 1  # and the limit's
+    assert len(stalled.subscribed) == len(protocol.CONTRACT_TOPICS) + 1  # and the limit's
     with LiveClient(f"ws://127.0.0.1:{ports['port']}") as viewer:
-        viewer.subscribe([contract.TRUE_LEVELS])
-        assert wait_for(lambda: reads(client, "live", contract.LEVELS), 20.0)
+        viewer.subscribe([protocol.TRUE_LEVELS])
+        assert wait_for(lambda: reads(client, "live", protocol.LEVELS), 20.0)
         for _ in range(4):  # the viewer reads nothing meanwhile: it falls behind too
             trial = int(client.start_trial()["trial"])
             ended = client.wait_trial_end(trial, 30.0)
             assert (ended["outcome"], ended["missed_deadlines"]) == ("completed", "0")
         received = receive_until(viewer, lambda got: any(
-            contract.trial_of(i.message) == ("", trial) for i in got), 30.0)
+            protocol.trial_of(i.message) == ("", trial) for i in got), 30.0)
     stalled.close()
     assert nodes["live"].poll() is None
-    assert all(i.topic == contract.TRUE_LEVELS for i in received)
+    assert all(i.topic == protocol.TRUE_LEVELS for i in received)
 
 
 @pytest.mark.skipif(not browser.available(), reason="no chromium at /usr/bin/chromium "
@@ -178,7 +180,7 @@ def test_the_page_shows_the_levels_the_plant_published_across_trials_and_a_recon
     client, nodes, ports = start_live_graph(launch, session, tmp_path,
                                             {"mode": "realtime", "rate": 10.0}, recorder=False)
     live = nodes["live"]
-    measured = session.add(Collector, topics=(contract.LEVELS,), durable=True)
+    measured = session.add(Collector, topics=(protocol.LEVELS,), durable=True)
     with browser.Chromium(f"http://127.0.0.1:{ports['http_port']}/", tmp_path) as page:
         assert wait_for(lambda: page.evaluate("document.body.dataset.connected") == "true", 30.0)
         for round_ in range(3):
@@ -187,17 +189,17 @@ def test_the_page_shows_the_levels_the_plant_published_across_trials_and_a_recon
                 assert wait_for(lambda: page.evaluate("document.body.dataset.connected")
                                 == "false", 20.0)
                 live = launch("c130_bringup", "live", {**ports, **PRIORITY})
-                assert wait_for(lambda: reads(client, "live", contract.TRIAL_EVENTS), 20.0)
+                assert wait_for(lambda: reads(client, "live", protocol.TRIAL_EVENTS), 20.0)
                 assert wait_for(lambda: page.evaluate("document.body.dataset.connected")
                                 == "true", 30.0)
-                assert wait_for(lambda: reads(client, "live", contract.TRUE_LEVELS), 20.0)
+                assert wait_for(lambda: reads(client, "live", protocol.TRUE_LEVELS), 20.0)
             trial = int(client.start_trial()["trial"])
             assert wait_for(lambda trial=trial: shown(page)["trial"] == str(trial)
                             and shown(page)["state"] == "running"
                             and all(shown(page)["true"].values()), 30.0), shown(page)
             assert wait_for(lambda: len(client.true_levels) >= 8, 30.0)
             view = shown(page)
-            plant_measured = {stamp(m): m.position for m in measured.messages[contract.LEVELS]}
+            plant_measured = {stamp(m): m.position for m in measured.messages[protocol.LEVELS]}
             for tank, (text, ns) in view["true"].items():
                 published = client.true_levels[int(ns)][model.TANKS.index(tank)]
                 assert abs(float(text) - published) <= 0.005 + 1e-9, (tank, text, published)
@@ -238,14 +240,14 @@ def test_replay_live_serves_a_bag_at_its_sim_time_with_its_best_achievable(comma
                        "--linger", "60"])
     assert wait_for(lambda: port_open(port) or replay.poll() is not None, 30.0)
     recorded = {stamp(m.message): m.message for m in Bag(tmp_path / "bag").messages(
-        [contract.TRUE_LEVELS])}
+        [protocol.TRUE_LEVELS])}
     last = max(recorded)
     with LiveClient(f"ws://127.0.0.1:{port}") as viewer:
-        viewer.subscribe([contract.TRUE_LEVELS, LIMIT_TOPIC])
+        viewer.subscribe([protocol.TRUE_LEVELS, LIMIT_TOPIC])
         received = receive_until(viewer, lambda got: any(
-            i.topic == contract.TRUE_LEVELS and stamp(i.message) == last for i in got)
+            i.topic == protocol.TRUE_LEVELS and stamp(i.message) == last for i in got)
             and any(i.topic == LIMIT_TOPIC for i in got), 60.0)
-    levels = [i for i in received if i.topic == contract.TRUE_LEVELS]
+    levels = [i for i in received if i.topic == protocol.TRUE_LEVELS]
     assert len(levels) >= 20
     for item in levels:
         assert item.log_time_ns == stamp(item.message)
@@ -312,7 +314,7 @@ def test_the_layout_parses_and_every_topic_path_in_it_is_in_the_contract():
     assert paths
     for path in paths:
         topic = path.split(".")[0].split("{")[0]
-        assert topic in contract.CONTRACT_TOPICS, path
+        assert topic in protocol.CONTRACT_TOPICS, path
     kinds = {p.split("!")[0] for p in layout["configById"]}
     assert {"Plot", "StateTransitions", "DiagnosticSummary"} <= kinds
 
@@ -348,7 +350,7 @@ def test_the_view_reads_a_trial_events_kind_and_a_states_frame_without_decoding(
     from rclpy.serialization import serialize_message
     for frame, name, event in (("", "trial", "started"), ("x" * 7, "trial", "ended"),
                                ("abc", "plant", "commands rejected")):
-        msg = contract.status_array(contract.sim_time(12, 1.0), name, event,
+        msg = contract.status_array(12_000_000_000, name, event,
                                     {"run": "started", "trial": 3})
         msg.header.frame_id = frame
         assert event_of(serialize_message(msg)) == (name, event)

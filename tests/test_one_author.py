@@ -16,14 +16,15 @@ import pytest
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
-from c130_bringup.bags.reader import Bag, recorded_trials
-from c130_bringup.campaign.in_process_trial import simulate_trial
-from c130_bringup.experiment.config import Condition
+from c130_bringup.bags.reader import Bag
+from c130_bringup.bags.trials import recorded_trials
+from c130_bringup.campaign.in_process import simulate_trial
+from c130_bringup.experiment.conditions import Condition
 from c130_bringup.graph.domains import claimed_domain_id
 from c130_bringup.graph.graph import Graph
 from c130_bringup.graph.processes import wait_for
 from c130_bringup.graph.trial_client import TrialClient
-from c130_fuel_sim import contract, model
+from c130_fuel_sim import contract, model, protocol
 from c130_fuel_sim.plant import FuelPlant, run_trial
 from c130_fuel_sim.writers import TakenWithWriter, writers_of
 
@@ -39,8 +40,8 @@ class Rogue(Node):
     def __init__(self, silent: bool = False, **kwargs):
         super().__init__("rogue", **kwargs)
         self.silent, self.sent = silent, 0
-        self.pub = self.create_publisher(JointState, contract.VALVE_CMD, 10)
-        self.sub = self.create_subscription(JointState, contract.LEVELS, self._on_levels,
+        self.pub = self.create_publisher(JointState, protocol.VALVE_CMD, 10)
+        self.sub = self.create_subscription(JointState, protocol.LEVELS, self._on_levels,
                                             contract.COMPLETE_QOS)
 
     def _on_levels(self, msg):
@@ -119,7 +120,7 @@ def test_a_plant_with_no_author_marks_a_trial_two_writers_were_matched_for_conte
     client.wait_ready()
     assert wait_for(lambda: client.command_publishers() == 2, 20.0)
     ended = client.wait_trial_end(int(client.start_trial()["trial"]), 60.0)
-    assert ended["contested"] == f"2 writers matched on {contract.VALVE_CMD}"
+    assert ended["contested"] == f"2 writers matched on {protocol.VALVE_CMD}"
     assert (ended["outcome"], ended["rejected_foreign"]) == ("completed", "0")
     expected = run_trial(FuelPlant(scenario=model.paper_scenario(5), seed=2),
                          lambda m, k: CLOSED)["true_levels"]

@@ -7,7 +7,7 @@ from rclpy.qos import ReliabilityPolicy
 
 from c130_bringup.graph.processes import wait_for
 from c130_bringup.graph.trial_client import TrialClient
-from c130_fuel_sim import contract, metrics, model
+from c130_fuel_sim import contract, metrics, model, protocol
 from c130_fuel_sim.plant import FuelPlant, NoiseSpec, run_trial
 from graph_helpers import Collector, Commander, Publisher
 
@@ -29,12 +29,12 @@ def distinct_policy(measured, k):
 def applied_valves(client, collector, trial, steps):
     """The valves the plant applied at each step of ``trial``, as its /fuel/valves says
     (the message of state k + 1 carries the configuration of step k)."""
-    assert wait_for(lambda: sum(contract.trial_of(m) == ("", trial)
-                                for m in collector.messages[contract.VALVES]) == steps + 1,
+    assert wait_for(lambda: sum(protocol.trial_of(m) == ("", trial)
+                                for m in collector.messages[protocol.VALVES]) == steps + 1,
                     10.0)
-    messages = sorted((m for m in collector.messages[contract.VALVES]
-                       if contract.trial_of(m) == ("", trial)),
-                      key=lambda m: contract.stamp_ns(m.header.stamp))
+    messages = sorted((m for m in collector.messages[protocol.VALVES]
+                       if protocol.trial_of(m) == ("", trial)),
+                      key=lambda m: protocol.stamp_ns(m.header.stamp))
     return np.array([list(m.position) for m in messages[1:]])
 
 
@@ -115,7 +115,7 @@ def test_a_missed_deadline_holds_the_valves(launch, session):
     """Step 1 goes unanswered; on a loaded machine a late answer may miss its deadline
     too. Whichever steps were missed, each held the valves of the step before, the count
     says how many, and the trajectory is the one those applied valves make."""
-    collector = session.add(Collector, topics=(contract.VALVES,), durable=True)
+    collector = session.add(Collector, topics=(protocol.VALVES,), durable=True)
     client, commander = start_graph(launch, session, {"command_timeout": 0.3}, fault=3,
                                     policy=distinct_policy, skip=(1,))
     trial = int(client.start_trial()["trial"])
@@ -152,8 +152,8 @@ def test_an_answer_to_the_previous_trials_final_state_is_late_not_bad_input(laun
     np.testing.assert_array_equal(levels[1], model.step(levels[0], CLOSED,
                                                         model.paper_scenario(1).effects()))
     client.start_trial()  # ends trial 1, whose end event counts its rejected commands
-    assert wait_for(lambda: client.event(contract.TRIAL_ENDED, 1) is not None, 10.0)
-    assert client.event(contract.TRIAL_ENDED, 1)["rejected_commands"] == "0"
+    assert wait_for(lambda: client.event(protocol.TRIAL_ENDED, 1) is not None, 10.0)
+    assert client.event(protocol.TRIAL_ENDED, 1)["rejected_commands"] == "0"
 
 
 def test_reset_starts_a_new_trial_with_the_next_seed_and_scenario(launch, session):
@@ -168,7 +168,7 @@ def test_reset_starts_a_new_trial_with_the_next_seed_and_scenario(launch, sessio
     first = client.start_trial()
     assert wait_for(lambda: len(client.trial_levels(0)) == 1, 10.0)
     second = client.start_trial()
-    aborted = client.event(contract.TRIAL_ENDED, 0)
+    aborted = client.event(protocol.TRIAL_ENDED, 0)
     assert (first["trial"], first["seed"], first["fault"]) == ("0", "40", str(draws[0]))
     assert (second["trial"], second["seed"], second["fault"]) == ("1", "41", str(draws[1]))
     assert aborted["outcome"] == "aborted" and aborted["steps"] == "0"
@@ -196,7 +196,7 @@ def test_realtime_mode_steps_on_its_own_with_the_latest_command(launch, session)
     come (a late answer, the unanswered step 3); a command older than the last accepted
     is refused. Which command each tick finds depends on the timing; what it applied is
     on /fuel/valves, and every assertion is about that."""
-    collector = session.add(Collector, topics=(contract.VALVES,), durable=True)
+    collector = session.add(Collector, topics=(protocol.VALVES,), durable=True)
     launch("c130_fuel_sim", "plant", {"autostart": False, "mode": "realtime", "rate": 10.0})
     launch("c130_fuel_sim", "fault_injector", {"fault": 6})
     commander = session.add(StaleAfterFive, policy=distinct_policy, skip=(3,))
@@ -259,8 +259,8 @@ def test_standard_qos_overrides_are_accepted_and_applied(launch, session):
     launch("c130_fuel_sim", "plant", extra_args=[
         "--ros-args", "-p", "qos_overrides./fuel/levels.publisher.reliability:=best_effort"])
     probe = session.add(Publisher)
-    assert wait_for(lambda: probe.get_publishers_info_by_topic(contract.LEVELS), 20.0)
-    (offered,) = probe.get_publishers_info_by_topic(contract.LEVELS)
+    assert wait_for(lambda: probe.get_publishers_info_by_topic(protocol.LEVELS), 20.0)
+    (offered,) = probe.get_publishers_info_by_topic(protocol.LEVELS)
     assert offered.qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT
 
 

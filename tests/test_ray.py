@@ -5,8 +5,9 @@ import json
 
 import numpy as np
 
-from c130_bringup.bags.reader import Bag, recorded_trials
-from c130_bringup.campaign.in_process_trial import simulate_trial
+from c130_bringup.bags.reader import Bag
+from c130_bringup.bags.trials import recorded_trials
+from c130_bringup.campaign.in_process import simulate_trial
 from c130_bringup.experiment.config import load_campaign
 from c130_bringup.graph import processes
 from test_campaign import SMOKE, TRANSPORT_FREE, campaign

@@ -12,11 +12,12 @@ from rclpy.parameter import Parameter
 from rosbags.rosbag2 import Reader
 from sensor_msgs.msg import JointState
 
-from c130_bringup.bags.reader import Bag, recorded_trials
+from c130_bringup.bags.reader import Bag
 from c130_bringup.bags.recorder_node import PARAMETERS as RECORDER_PARAMETERS, RecorderNode
+from c130_bringup.bags.trials import recorded_trials
 from c130_bringup.graph.processes import wait_for
 from c130_bringup.graph.trial_client import TrialClient, TrialError
-from c130_fuel_sim import contract, model
+from c130_fuel_sim import contract, model, protocol
 from graph_helpers import Collector, Commander, Publisher
 
 
@@ -28,7 +29,7 @@ def record_trials(launch, session, bag, trials):
               launch("c130_ftc_controllers", "mpc")]
     client = session.add(TrialClient)
     client.wait_ready()
-    assert wait_for(lambda: client.count_publishers(contract.VALVE_CMD) > 0, 20.0)
+    assert wait_for(lambda: client.count_publishers(protocol.VALVE_CMD) > 0, 20.0)
     assert wait_for(lambda: all(any(i.node_name == "recorder" for i in
                                     client.get_subscriptions_info_by_topic(t))
                                 for t in contract.TOPICS), 20.0)
@@ -58,8 +59,8 @@ def test_sigint_and_sigterm_finish_the_bag(launch, session, tmp_path, sig):
         counts = {c.topic: c.msgcount for c in reader.connections}
     steps = sum(len(client.trial_levels(t)) for t in (0, 1))
     read = Bag(bag)
-    in_file = len(list(read.messages([contract.TRUE_LEVELS])))
-    assert (counts[contract.TRUE_LEVELS], in_file, read.complete) == (steps, steps, True), \
+    in_file = len(list(read.messages([protocol.TRUE_LEVELS])))
+    assert (counts[protocol.TRUE_LEVELS], in_file, read.complete) == (steps, steps, True), \
         recorder.output()
 
 
@@ -72,7 +73,7 @@ class StopsInTrial2(Commander):
         self.answered_in_2 = 0
 
     def _on_levels(self, msg):
-        if contract.trial_of(msg) == ("", 2):
+        if protocol.trial_of(msg) == ("", 2):
             if self.answered_in_2 >= 3:
                 return
             self.answered_in_2 += 1
@@ -97,11 +98,11 @@ def test_after_sigkill_the_bag_reads_up_to_the_last_finished_trial(launch, sessi
     assert wait_for(lambda: all(any(i.node_name == "recorder" for i in
                                     client.get_subscriptions_info_by_topic(t))
                                 for t in contract.TOPICS), 20.0)
-    assert wait_for(lambda: client.recorder_matches(contract.VALVE_CMD) > 0
+    assert wait_for(lambda: client.recorder_matches(protocol.VALVE_CMD) > 0
                     and client.command_publishers() > 0, 20.0)
     for _ in range(2):
         client.wait_trial_end(int(client.start_trial()["trial"]), 60.0)
-    last_end = int(client.event(contract.TRIAL_ENDED, 1)["stamp_ns"])
+    last_end = int(client.event(protocol.TRIAL_ENDED, 1)["stamp_ns"])
     client.start_trial()
     assert wait_for(lambda: commander.answered_in_2 == 3 and len(client.trial_levels(2)) == 4,
                     20.0)
@@ -143,20 +144,20 @@ def test_replay_republishes_the_recorded_values(launch, session, tmp_path, domai
     recorder, client, others = record_trials(launch, session, bag, 1)
     for node in [recorder, *others]:
         node.stop()  # nothing but the replay publishes now
-    recorded = [m.message for m in Bag(bag).messages([contract.TRUE_LEVELS])]
-    listener = session.add(Collector, topics=(contract.TRUE_LEVELS,))
-    heard = listener.messages[contract.TRUE_LEVELS]
+    recorded = [m.message for m in Bag(bag).messages([protocol.TRUE_LEVELS])]
+    listener = session.add(Collector, topics=(protocol.TRUE_LEVELS,))
+    heard = listener.messages[protocol.TRUE_LEVELS]
     before = len(heard)
     replay = launch("c130_bringup", "replay", extra_args=[str(bag), "--rate", "0",
                                                          "--wait-for-subscribers", "20",
-                                                         "--topics", contract.TRUE_LEVELS])
+                                                         "--topics", protocol.TRUE_LEVELS])
     assert wait_for(lambda: replay.poll() is not None, 30.0) and replay.poll() == 0
     assert wait_for(lambda: len(heard) >= before + len(recorded), 10.0)
     replayed = heard[-len(recorded):]
     np.testing.assert_array_equal([m.position for m in replayed],
                                   [m.position for m in recorded])
-    assert [contract.stamp_ns(m.header.stamp) for m in replayed] == \
-        [contract.stamp_ns(m.header.stamp) for m in recorded]
+    assert [protocol.stamp_ns(m.header.stamp) for m in replayed] == \
+        [protocol.stamp_ns(m.header.stamp) for m in recorded]
     assert list(replayed[0].name) == list(model.TANKS)
 
 
@@ -164,7 +165,7 @@ def test_a_next_bag_set_while_recording_takes_what_follows_and_late_ones_go_back
         launch, session, tmp_path):
     first, second = tmp_path / "first", tmp_path / "second"
     recorder, client, _ = record_trials(launch, session, first, 1)
-    ended = client.event(contract.TRIAL_ENDED, 0)
+    ended = client.event(protocol.TRIAL_ENDED, 0)
     last_ns = int(ended["stamp_ns"])
     assert wait_for(lambda: client.recorder_flushed_ns() == last_ns, 10.0)
     with pytest.raises(TrialError, match="a bag is already there"):
@@ -173,12 +174,12 @@ def test_a_next_bag_set_while_recording_takes_what_follows_and_late_ones_go_back
                           RECORDER_PARAMETERS)
     assert wait_for(lambda: client.recorder_bag() == str(second), 5.0)
     late = session.add(Publisher)
-    late_pub = late.create_publisher(JointState, contract.DECISIONS, contract.STREAM_QOS)
-    matched = client.recorder_matches(contract.DECISIONS)
-    assert wait_for(lambda: client.recorder_matches(contract.DECISIONS) > matched, 20.0)
+    late_pub = late.create_publisher(JointState, protocol.DECISIONS, contract.STREAM_QOS)
+    matched = client.recorder_matches(protocol.DECISIONS)
+    assert wait_for(lambda: client.recorder_matches(protocol.DECISIONS) > matched, 20.0)
     step_ns = last_ns - round(float(ended["dt"]) * 1e9)
     # a decision of the first bag's last step, arriving after the switch
-    late_pub.publish(contract.channels_msg(contract.time_of(step_ns), contract.DECISION_CHANNELS,
+    late_pub.publish(contract.channels_msg(contract.time_of(step_ns), protocol.DECISION_CHANNELS,
                                            [63.0, 0.0, 0.0], "late"))
     client.wait_trial_end(int(client.start_trial()["trial"]), 60.0)
     # the first bag is finished once the second has a trial whole
@@ -187,10 +188,10 @@ def test_a_next_bag_set_while_recording_takes_what_follows_and_late_ones_go_back
     assert _finished(first) and _finished(second)
     old, new = Bag(first), Bag(second)
     assert ended_trials(first) == [0] and ended_trials(second) == [1]
-    late_ones = [m for m in old.messages([contract.DECISIONS])
+    late_ones = [m for m in old.messages([protocol.DECISIONS])
                  if m.message.header.frame_id == "late"]
-    assert [contract.stamp_ns(m.message.header.stamp) for m in late_ones] == [step_ns]
-    assert not [m for m in new.messages([contract.DECISIONS])
+    assert [protocol.stamp_ns(m.message.header.stamp) for m in late_ones] == [step_ns]
+    assert not [m for m in new.messages([protocol.DECISIONS])
                 if m.message.header.frame_id == "late"]
     assert new.metadata["c130_condition"] == {"run": "second"}
 

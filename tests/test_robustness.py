@@ -20,7 +20,7 @@ from c130_bringup.bags import recorder_node
 from c130_bringup.graph import domains, processes
 from c130_bringup.graph.processes import NodeProcess, ros_args, wait_for
 from c130_bringup.graph.trial_client import TrialClient, ros_session
-from c130_fuel_sim import contract, fault_injector_node, model, plant_node
+from c130_fuel_sim import contract, fault_injector_node, model, plant_node, protocol
 from c130_fuel_sim.parameters import ParameterError
 from c130_fuel_sim.plant import FuelPlant, run_trial
 from c130_ftc_controllers import registry
@@ -43,8 +43,8 @@ class Fuzzer(Node):
         self.last_final_ns = -1  # the previous trial's final state: an answer to it is late
         self.answered = 0     # measurements answered, over the trials
         self.steps = 0
-        self.pub = self.create_publisher(JointState, contract.VALVE_CMD, contract.STREAM_QOS)
-        self.sub = self.create_subscription(JointState, contract.LEVELS, self.on_levels,
+        self.pub = self.create_publisher(JointState, protocol.VALVE_CMD, contract.STREAM_QOS)
+        self.sub = self.create_subscription(JointState, protocol.LEVELS, self.on_levels,
                                             contract.COMPLETE_QOS)
 
     def bad_command(self, stamp_ns: int, dt_ns: int) -> JointState:
@@ -70,15 +70,15 @@ class Fuzzer(Node):
         return msg
 
     def on_levels(self, msg):
-        if model.is_terminal(contract.read_channels(msg, model.TANKS)):
-            self.last_final_ns = contract.stamp_ns(msg.header.stamp)
+        if model.is_terminal(protocol.read_channels(msg, model.TANKS)):
+            self.last_final_ns = protocol.stamp_ns(msg.header.stamp)
             return  # noise-free: the trial's final state, nothing to answer
-        stamp_ns = contract.stamp_ns(msg.header.stamp)
+        stamp_ns = protocol.stamp_ns(msg.header.stamp)
         for _ in range(self.burst):
             bad = self.bad_command(stamp_ns, 1_000_000_000)
             if list(bad.name) == list(model.VALVES) and len(bad.position) == 6 and \
                     all(v in (0.0, 1.0) for v in bad.position) and \
-                    contract.stamp_ns(bad.header.stamp) in (stamp_ns, self.last_final_ns):
+                    protocol.stamp_ns(bad.header.stamp) in (stamp_ns, self.last_final_ns):
                 # by chance: a stale stamp clipped to now, or one that answers the previous
                 # trial's final state (late, not bad: the plant ignores it after the end)
                 self.well_formed += 1
@@ -213,7 +213,8 @@ def test_killing_the_plant_under_bringup_restarts_it_and_runs_the_trial_again(
     assert proc.returncode == 0, out + err
     assert f"bringup: trial 0 ran again: plant exited with -{int(signal.SIGKILL)}" in err
     assert "trial 0: mpc, leak T2" in out and "missed deadlines 0, completed" in out
-    from c130_bringup.bags.reader import Bag, recorded_trials
+    from c130_bringup.bags.reader import Bag
+    from c130_bringup.bags.trials import recorded_trials
     (trial,) = recorded_trials(Bag(bag))
     assert (trial.attempts, trial.ended["outcome"]) == (2, "completed")
     with Reader(bag) as reader:
@@ -224,7 +225,7 @@ def test_killing_the_plant_under_bringup_restarts_it_and_runs_the_trial_again(
 
 def _measurements(bag):
     from c130_bringup.bags.reader import Bag
-    return sum(1 for _ in Bag(bag).raw_messages([contract.LEVELS]))
+    return sum(1 for _ in Bag(bag).raw_messages([protocol.LEVELS]))
 
 
 # --- isolation --------------------------------------------------------------------------
@@ -289,14 +290,14 @@ def test_a_campaign_never_crosses_a_users_nodes_on_the_default_domain(tmp_path, 
         ["true_levels"])
     from c130_bringup.bags.reader import Bag
     (bag,) = (tmp_path / "out").glob("*/bag")
-    faults = [contract.find_status(m.message, contract.TRIAL_STATUS)["fault"]
-              for m in Bag(bag).messages([contract.TRIAL_EVENTS])]
+    faults = [protocol.find_status(m.message, protocol.TRIAL_STATUS)["fault"]
+              for m in Bag(bag).messages([protocol.TRIAL_EVENTS])]
     assert faults == ["1"] * 20  # ten trials, each started and ended: none of the user's
 
 
 def test_a_recorder_killed_between_trials_goes_on_in_the_next_file_of_its_bag(tmp_path):
     from c130_bringup.bags.reader import Bag
-    from c130_bringup.experiment.config import Condition
+    from c130_bringup.experiment.conditions import Condition
     from c130_bringup.graph.domains import claimed_domain_id
     from c130_bringup.graph.graph import Graph
     with claimed_domain_id() as domain_id, \
@@ -322,7 +323,8 @@ def test_a_recorder_killed_between_trials_goes_on_in_the_next_file_of_its_bag(tm
 
 
 def _ended(bag):
-    from c130_bringup.bags.reader import Bag, recorded_trials
+    from c130_bringup.bags.reader import Bag
+    from c130_bringup.bags.trials import recorded_trials
     return sum(trial.ended is not None for trial in recorded_trials(Bag(bag)))
 
 

@@ -17,7 +17,7 @@ from c130_bringup.bags.reader import Bag
 from c130_bringup.bags.writer import BagWriter
 from c130_bringup.graph import processes
 from c130_bringup.graph.processes import wait_for
-from c130_fuel_sim import contract, model, parameters
+from c130_fuel_sim import contract, model, parameters, protocol
 from graph_helpers import Collector
 
 RATE = 20.0
@@ -67,9 +67,9 @@ def start_realtime_loop(launch, session):
     launch("c130_fuel_sim", "fault_injector", {"fault": 0})
     launch("c130_ftc_controllers", "all_open", {"dt": DT})
     probe = session.add(Probe)
-    assert wait_for(lambda: set(contract.TOPIC_TYPES) <= dict(
+    assert wait_for(lambda: set(protocol.TOPIC_TYPES) <= dict(
         probe.get_topic_names_and_types()).keys() and probe.count_publishers(
-        contract.VALVE_CMD) > 0, 30.0), probe.get_topic_names_and_types()
+        protocol.VALVE_CMD) > 0, 30.0), probe.get_topic_names_and_types()
     return probe
 
 
@@ -108,13 +108,13 @@ def test_topic_list_shows_the_contracts_topics_with_their_types(launch, session,
     assert result.returncode == 0, result.stderr
     listed = dict(re.fullmatch(r"(\S+) \[(\S+)\]", line).groups()
                   for line in result.stdout.splitlines())
-    assert {topic: listed.get(topic) for topic in contract.TOPIC_TYPES} == contract.TOPIC_TYPES
-    assert set(contract.TOPIC_TYPES) <= set(plain.stdout.splitlines())
+    assert {topic: listed.get(topic) for topic in protocol.TOPIC_TYPES} == protocol.TOPIC_TYPES
+    assert set(protocol.TOPIC_TYPES) <= set(plain.stdout.splitlines())
 
 
 def test_echo_once_prints_one_joint_state_with_the_six_channels(launch, session, ros2):
     start_realtime_loop(launch, session)
-    result = ros2("topic", "echo", "--once", contract.LEVELS)
+    result = ros2("topic", "echo", "--once", protocol.LEVELS)
     assert result.returncode == 0, result.stderr
     assert result.stdout.endswith("---\n")
     (document,) = [d for d in yaml.safe_load_all(result.stdout) if d is not None]
@@ -127,7 +127,7 @@ def test_echo_once_prints_one_joint_state_with_the_six_channels(launch, session,
 
 def test_echo_field_prints_the_field_alone(launch, session, ros2):
     start_realtime_loop(launch, session)
-    result = ros2("topic", "echo", "--once", contract.LEVELS, "--field", "header.stamp")
+    result = ros2("topic", "echo", "--once", protocol.LEVELS, "--field", "header.stamp")
     assert result.returncode == 0, result.stderr
     (document,) = [d for d in yaml.safe_load_all(result.stdout) if d is not None]
     assert list(document) == ["sec", "nanosec"]
@@ -135,7 +135,7 @@ def test_echo_field_prints_the_field_alone(launch, session, ros2):
 
 def test_hz_reports_roughly_the_realtime_plants_rate(launch, session):
     start_realtime_loop(launch, session)
-    hz = launch.command(["ros2", "topic", "hz", contract.LEVELS])
+    hz = launch.command(["ros2", "topic", "hz", protocol.LEVELS])
     reports = lambda: re.findall(r"average rate: ([\d.]+)", hz.output())  # noqa: E731
     assert wait_for(lambda: len(reports()) >= 3, 30.0), hz.output()
     rate = float(reports()[-1])
@@ -146,43 +146,43 @@ def test_hz_reports_roughly_the_realtime_plants_rate(launch, session):
 def test_info_verbose_shows_each_endpoints_node_and_qos(launch, session, ros2):
     start_realtime_loop(launch, session)
     result, commands, counts = ros2.together(
-        ("topic", "info", contract.LEVELS, "--verbose", "--spin-time", SPIN),
-        ("topic", "info", contract.VALVE_CMD, "-v", "--spin-time", SPIN),
-        ("topic", "info", contract.VALVE_CMD, "--spin-time", SPIN))
+        ("topic", "info", protocol.LEVELS, "--verbose", "--spin-time", SPIN),
+        ("topic", "info", protocol.VALVE_CMD, "-v", "--spin-time", SPIN),
+        ("topic", "info", protocol.VALVE_CMD, "--spin-time", SPIN))
     assert result.returncode == 0, result.stderr
     (plant,) = [e for e in endpoints(result.stdout) if e["Endpoint type"] == "PUBLISHER"]
     assert (plant["Node name"], plant["Topic type"], plant["Reliability"],
-            plant["Durability"]) == ("plant", contract.JOINT_STATE, "RELIABLE",
+            plant["Durability"]) == ("plant", protocol.JOINT_STATE, "RELIABLE",
                                      "TRANSIENT_LOCAL")
-    assert result.stdout.startswith(f"Type: {contract.JOINT_STATE}\n\nPublisher count: 1\n\n")
+    assert result.stdout.startswith(f"Type: {protocol.JOINT_STATE}\n\nPublisher count: 1\n\n")
     # the plant's reader of the open command topic asks for no more than volatile
     by_type = {e["Endpoint type"]: e for e in endpoints(commands.stdout)}
     assert (by_type["PUBLISHER"]["Node name"], by_type["SUBSCRIPTION"]["Node name"],
             by_type["SUBSCRIPTION"]["Durability"]) == ("all_open", "plant", "VOLATILE")
-    assert counts.stdout == (f"Type: {contract.JOINT_STATE}\nPublisher count: 1\n"
+    assert counts.stdout == (f"Type: {protocol.JOINT_STATE}\nPublisher count: 1\n"
                              "Subscription count: 1\n")
 
 
 def test_pub_once_delivers_the_message_it_was_given(launch, session, ros2):
-    collector = session.add(Collector, topics=(contract.VALVE_CMD,))
-    result = ros2("topic", "pub", "--once", contract.VALVE_CMD, contract.JOINT_STATE,
+    collector = session.add(Collector, topics=(protocol.VALVE_CMD,))
+    result = ros2("topic", "pub", "--once", protocol.VALVE_CMD, protocol.JOINT_STATE,
                   "{header: {frame_id: cli}, name: [V1, V2, VLA, VRA, V3, V4], "
                   "position: [1, 0, 1, 0, 1, 0]}")
     assert result.returncode == 0, result.stderr
     assert "publisher: beginning loop" in result.stdout
-    assert wait_for(lambda: collector.messages[contract.VALVE_CMD], 10.0)
-    (msg,) = collector.messages[contract.VALVE_CMD]
+    assert wait_for(lambda: collector.messages[protocol.VALVE_CMD], 10.0)
+    (msg,) = collector.messages[protocol.VALVE_CMD]
     assert (msg.header.frame_id, list(msg.name), list(msg.position)) == \
         ("cli", list(model.VALVES), [1.0, 0.0, 1.0, 0.0, 1.0, 0.0])
 
 
 def test_pub_warns_that_a_transient_local_reader_refuses_it(launch, session, ros2):
     start_plant(launch, session)  # it reads /fuel/leak transient local
-    result = ros2("topic", "pub", "--once", contract.LEAK,
+    result = ros2("topic", "pub", "--once", protocol.LEAK,
                   "diagnostic_msgs/msg/DiagnosticArray", "{}", "--max-wait-time-secs", "2",
                   "--spin-time", SPIN)
     assert result.returncode == 1
-    assert (f"on {contract.LEAK} will not take these messages: it reads transient local and "
+    assert (f"on {protocol.LEAK} will not take these messages: it reads transient local and "
             "this publisher is volatile (--qos-durability transient_local)") in result.stderr
     assert "Timed out waiting for subscribers" in result.stderr
 
@@ -196,8 +196,8 @@ def test_node_list_and_info_show_the_nodes_and_their_endpoints(launch, session, 
     assert info.returncode == 0, info.stderr
     sections = re.split(r"^  (\w[\w ]*):$", info.stdout, flags=re.M)
     found = dict(zip(sections[1::2], sections[2::2]))
-    assert f"    {contract.LEVELS}: {contract.JOINT_STATE}" in found["Publishers"]
-    assert f"    {contract.VALVE_CMD}: {contract.JOINT_STATE}" in found["Subscribers"]
+    assert f"    {protocol.LEVELS}: {protocol.JOINT_STATE}" in found["Publishers"]
+    assert f"    {protocol.VALVE_CMD}: {protocol.JOINT_STATE}" in found["Subscribers"]
     assert "    /plant/reset: std_srvs/srv/Trigger" in found["Service Servers"]
     assert info.stdout.startswith("/plant\n")
 
@@ -248,18 +248,18 @@ def test_unknown_topics_nodes_and_parameters_are_errors_in_ros2clis_words(ros2):
 def write_bag(directory, levels: int, clocks: int) -> None:
     """A bag our writer made, as a recording would: true levels and clocks."""
     writer = BagWriter(directory)
-    writer.add_channel(contract.TRUE_LEVELS, contract.JOINT_STATE,
-                       rosbag2.writer_qos(contract.TRUE_LEVELS))
-    writer.add_channel(contract.CLOCK, "rosgraph_msgs/msg/Clock",
-                       rosbag2.writer_qos(contract.CLOCK))
+    writer.add_channel(protocol.TRUE_LEVELS, protocol.JOINT_STATE,
+                       rosbag2.writer_qos(protocol.TRUE_LEVELS))
+    writer.add_channel(protocol.CLOCK, "rosgraph_msgs/msg/Clock",
+                       rosbag2.writer_qos(protocol.CLOCK))
     for k in range(max(levels, clocks)):
         stamp = contract.sim_time(k, 1.0)
         if k < levels:
-            writer.write(contract.TRUE_LEVELS, serialize_message(
+            writer.write(protocol.TRUE_LEVELS, serialize_message(
                 contract.levels_msg(stamp, np.full(6, 100.0 - k), "trial 0")),
                 log_time_ns=10**18 + k * 10**6)
         if k < clocks:
-            writer.write(contract.CLOCK, serialize_message(Clock(clock=stamp)),
+            writer.write(protocol.CLOCK, serialize_message(Clock(clock=stamp)),
                          log_time_ns=10**18 + k * 10**6 + 1)
     writer.finish()
 
@@ -273,12 +273,12 @@ def test_bag_info_gives_the_counts_of_its_metadata(ros2, tmp_path):
     shown = dict(re.findall(r"Topic: (\S+) \| Type: \S+ \| Count: (\d+) \|", result.stdout))
     assert shown == {t["topic_metadata"]["name"]: str(t["message_count"])
                      for t in metadata["topics_with_message_count"]} \
-        == {contract.TRUE_LEVELS: "7", contract.CLOCK: "4"}
+        == {protocol.TRUE_LEVELS: "7", protocol.CLOCK: "4"}
     assert f"\nMessages:          {metadata['message_count']}\n" in result.stdout
     assert "\nStorage id:        mcap\n" in result.stdout
     assert f"\nFiles:             {bag.name}_0.mcap\n" in result.stdout
     names = ros2("bag", "info", "-t", str(bag))
-    assert names.stdout.splitlines() == [contract.TRUE_LEVELS, contract.CLOCK]
+    assert names.stdout.splitlines() == [protocol.TRUE_LEVELS, protocol.CLOCK]
     missing = ros2("bag", "info", str(tmp_path / "nothing"))
     assert missing.returncode == 2 and "Bag path" in missing.stderr
 
@@ -286,10 +286,10 @@ def test_bag_info_gives_the_counts_of_its_metadata(ros2, tmp_path):
 def test_bag_play_publishes_what_replay_publishes(launch, session, tmp_path):
     bag = tmp_path / "bag"
     write_bag(bag, levels=6, clocks=6)
-    listener = session.add(Collector, topics=(contract.TRUE_LEVELS,), durable=True)
-    heard = listener.messages[contract.TRUE_LEVELS]
+    listener = session.add(Collector, topics=(protocol.TRUE_LEVELS,), durable=True)
+    heard = listener.messages[protocol.TRUE_LEVELS]
     flags = [str(bag), "--rate", "0", "--wait-for-subscribers", "20",
-             "--topics", contract.TRUE_LEVELS]
+             "--topics", protocol.TRUE_LEVELS]
     runs = []
     for argv in (["ros2", "bag", "play", *flags], ["ros2", "run", "c130_bringup", "replay",
                                                   *flags]):
@@ -298,9 +298,9 @@ def test_bag_play_publishes_what_replay_publishes(launch, session, tmp_path):
         assert wait_for(lambda p=player: p.poll() is not None, 60.0) and player.poll() == 0, \
             player.output()
         assert wait_for(lambda n=before: len(heard) >= n + 6, 10.0)
-        runs.append([(contract.stamp_ns(m.header.stamp), list(m.name), list(m.position))
+        runs.append([(protocol.stamp_ns(m.header.stamp), list(m.name), list(m.position))
                      for m in heard[before:]])
         assert "replay: 6 messages on 1 topics" in player.output()
-    recorded = [(contract.stamp_ns(m.message.header.stamp), list(m.message.name),
-                 list(m.message.position)) for m in Bag(bag).messages([contract.TRUE_LEVELS])]
+    recorded = [(protocol.stamp_ns(m.message.header.stamp), list(m.message.name),
+                 list(m.message.position)) for m in Bag(bag).messages([protocol.TRUE_LEVELS])]
     assert runs[0] == runs[1] == recorded

@@ -22,7 +22,12 @@ ROS_FREE = ["c130_fuel_sim.model", "c130_fuel_sim.fuel_system", "c130_fuel_sim.p
             "c130_bringup.live.client",
             "c130_ftc_controllers.tree_backup", "c130_ftc_controllers.registry",
             "c130_ftc_controllers.controller", "c130_ftc_controllers.closed_loop",
-            "c130_bringup.experiment.config", "c130_bringup.campaign.in_process_trial", "c130_bringup.bags.reader",
+            "c130_fuel_sim.messages", "c130_fuel_sim.trial_account",
+            "c130_bringup.experiment.config", "c130_bringup.experiment.conditions",
+            "c130_bringup.experiment.identity", "c130_bringup.experiment.records",
+            "c130_bringup.campaign.in_process",
+            "c130_bringup.bags.reader", "c130_bringup.bags.cdr", "c130_bringup.bags.trials",
+            "c130_bringup.bags.sink", "c130_bringup.bags.writer", "c130_bringup.bags.rosbag2",
             "c130_bringup.analysis.results", "c130_bringup.analysis.evaluate", "c130_bringup.analysis.report",
             "c130_bringup.cli", "c130_bringup.cli.bag", "c130_bringup.cli.rates",
             "c130_bringup.cli.messages"]
@@ -32,7 +37,8 @@ BLOCKED = ("rclpy", "rcl_interfaces", "builtin_interfaces", "sensor_msgs", "diag
 
 #: What the recorder, the fault injector and the contract they import must not need.
 NUMBA_FREE = ["c130_fuel_sim.fuel_system", "c130_fuel_sim.protocol", "c130_fuel_sim.contract",
-              "c130_fuel_sim.parameters", "c130_fuel_sim.node_support",
+              "c130_fuel_sim.parameters", "c130_fuel_sim.node_parameters",
+              "c130_fuel_sim.contract_node", "c130_fuel_sim.node_main", "c130_fuel_sim.rclpy_internals",
               "c130_fuel_sim.fault_injector_node", "c130_bringup.bags.recorder_node",
               "c130_bringup.live.node", "c130_bringup.live.server"]
 

@@ -1,4 +1,4 @@
-"""How our nodes spin (``node_support.BatchedSpin``), against a real remote node."""
+"""How our nodes spin (``rclpy_internals.BatchedSpin``), against a real remote node."""
 from __future__ import annotations
 
 import threading
@@ -9,8 +9,8 @@ from rclpy.context import Context
 from rclpy.event_handler import SubscriptionEventCallbacks
 from sensor_msgs.msg import JointState
 
-from c130_fuel_sim import contract
-from c130_fuel_sim.node_support import BatchedSpin
+from c130_fuel_sim import contract, protocol
+from c130_fuel_sim.rclpy_internals import BatchedSpin
 
 
 def test_a_readers_match_is_taken_and_does_not_keep_the_spin_awake(launch, domain_id):
@@ -20,7 +20,7 @@ def test_a_readers_match_is_taken_and_does_not_keep_the_spin_awake(launch, domai
     rclpy.init(args=[], context=context, domain_id=domain_id)
     node = rclpy.create_node("spun", context=context)
     matches = []
-    node.create_subscription(JointState, contract.LEVELS, lambda msg: None,
+    node.create_subscription(JointState, protocol.LEVELS, lambda msg: None,
                              contract.NEWEST_QOS, event_callbacks=SubscriptionEventCallbacks(
                                  matched=lambda info: matches.append(info.total_count)))
     spin = BatchedSpin(node)
@@ -44,7 +44,7 @@ def test_a_readers_match_is_taken_and_does_not_keep_the_spin_awake(launch, domai
 
 
 def test_a_triggered_guard_condition_wakes_the_spin_at_once(domain_id):
-    """How a stop signal reaches a node's wait (``node_support._wake_on_stop_signals``):
+    """How a stop signal reaches a node's wait (``node_main._wake_on_stop_signals``):
     a thread triggers a guard condition while the wait runs, and the wait returns."""
     context = Context()
     rclpy.init(args=[], context=context, domain_id=domain_id)

@@ -16,8 +16,8 @@ from c130_bringup.cli import bag as bag_cli
 from c130_bringup.cli.messages import message_class, message_to_yaml, set_message_fields
 from c130_bringup.cli.param import describe_text, value_text
 from c130_bringup.cli.rates import TopicHz
-from c130_fuel_sim import contract, parameters
-from c130_fuel_sim.node_support import descriptor
+from c130_fuel_sim import contract, parameters, protocol
+from c130_fuel_sim.node_parameters import descriptor
 
 JOINT_STATE_YAML = """\
 header:
@@ -198,9 +198,9 @@ def test_service_events_are_listed_apart_and_not_counted_as_messages(utc):
 
 def test_a_bags_info_is_read_from_its_directory_or_its_finished_file(tmp_path):
     writer = BagWriter(tmp_path / "bag")
-    writer.add_channel(contract.CLOCK, "rosgraph_msgs/msg/Clock", [])
+    writer.add_channel(protocol.CLOCK, "rosgraph_msgs/msg/Clock", [])
     for k in range(3):
-        writer.write(contract.CLOCK, b"\x00\x01\x00\x00" + bytes(8), log_time_ns=10**9 + k)
+        writer.write(protocol.CLOCK, b"\x00\x01\x00\x00" + bytes(8), log_time_ns=10**9 + k)
     writer.finish()
     info, size = bag_cli.read_bag_info(tmp_path / "bag")
     assert (info["message_count"], info["duration"]["nanoseconds"]) == (3, 2)
@@ -294,10 +294,10 @@ def test_echo_asks_for_what_every_publisher_offers(capsys):
 def test_pub_names_the_readers_that_refuse_its_qos():
     from c130_bringup.cli.topic import refusing_readers
 
-    graph = FakeGraph(subscriptions=[endpoint(contract.LATCHED_QOS),
+    graph = FakeGraph(subscriptions=[endpoint(contract.NEWEST_QOS),
                                      endpoint(contract.OPEN_QOS, "recorder")])
     (line,) = refusing_readers(graph, "/fuel/leak", contract.OPEN_QOS)
     assert line == ("WARNING: the subscription of /plant on /fuel/leak will not take these "
                     "messages: it reads transient local and this publisher is volatile "
                     "(--qos-durability transient_local)")
-    assert refusing_readers(graph, "/fuel/leak", contract.LATCHED_QOS) == []
+    assert refusing_readers(graph, "/fuel/leak", contract.NEWEST_QOS) == []

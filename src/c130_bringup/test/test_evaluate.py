@@ -8,7 +8,7 @@ import pytest
 from c130_bringup.analysis import report
 from c130_bringup.analysis.evaluate import _write_csv, exclusion, summarize
 from c130_bringup.analysis.results import Condition, Trial
-from c130_bringup.bags.reader import RecordedTrial
+from c130_bringup.bags.trials import RecordedTrial
 
 
 def recorded(steps=3, outcome="completed", missed=0, levels=None, ended_count=1, errors=(),

@@ -1,7 +1,8 @@
 """Campaign config files: what is accepted, and mistakes named by their place."""
 import pytest
 
-from c130_bringup.experiment.config import ConfigError, identity_changes, load_campaign
+from c130_bringup.experiment.config import ConfigError, load_campaign
+from c130_bringup.experiment.identity import identity_changes
 
 
 def load(tmp_path, text):

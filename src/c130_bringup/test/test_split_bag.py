@@ -3,17 +3,14 @@ trial that ran twice in it: read back whole by our reader and by rosbags, withou
 from collections import Counter
 
 import yaml
-from mcap_ros2._dynamic import serialize_dynamic
 from rosbags.rosbag2 import Reader
 
-from c130_bringup.bags import rosbag2
-from c130_bringup.bags.reader import Bag, recorded_trials
+from c130_bringup.bags import cdr, rosbag2
+from c130_bringup.bags.reader import Bag
+from c130_bringup.bags.trials import recorded_trials
 from c130_bringup.bags.writer import BagWriter
-from c130_bringup.campaign.in_process import joint_state, status_array
-from c130_fuel_sim import model, protocol
+from c130_fuel_sim import messages, model, protocol
 
-ARRAY = protocol.TOPIC_TYPES[protocol.TRIAL_EVENTS]
-EVENTS = serialize_dynamic(ARRAY, rosbag2.message_definition(ARRAY))[ARRAY]
 SECOND = 1_000_000_000
 
 
@@ -27,14 +24,14 @@ def write_trial(writer: BagWriter, number: int, start: int, steps: int, end: boo
     step as every level), its end event."""
     fields = {"run": "r", "trial": number, "seed": number, "scenario": "leak T1",
               "scenario_id": start, "steps": steps, "missed_deadlines": 0}
-    writer.write(protocol.TRIAL_EVENTS, EVENTS(status_array(
+    writer.write(protocol.TRIAL_EVENTS, cdr.encode_diagnostic_array(messages.status_array(
         start * SECOND, protocol.TRIAL_STATUS, protocol.TRIAL_STARTED, fields)))
     for k in range(steps + 1 if end else steps):
-        writer.write(protocol.TRUE_LEVELS, joint_state(
+        writer.write(protocol.TRUE_LEVELS, cdr.encode_channels(
             (start + k) * SECOND, model.TANKS, [float(start + k)] * 6,
             protocol.trial_frame(number, "r", start * SECOND)))
     if end:
-        writer.write(protocol.TRIAL_EVENTS, EVENTS(status_array(
+        writer.write(protocol.TRIAL_EVENTS, cdr.encode_diagnostic_array(messages.status_array(
             (start + steps) * SECOND, protocol.TRIAL_STATUS, protocol.TRIAL_ENDED,
             {**fields, "outcome": "completed"})))
 

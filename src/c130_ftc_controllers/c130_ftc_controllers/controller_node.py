@@ -14,36 +14,21 @@ from __future__ import annotations
 
 import os
 import time
-from dataclasses import dataclass
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.event_handler import PublisherEventCallbacks
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
-from c130_fuel_sim import contract, model
-from c130_fuel_sim.node_support import ContractNode, declare_params, run_node
+from c130_fuel_sim import contract, model, protocol
+from c130_fuel_sim.contract_node import ContractNode
+from c130_fuel_sim.node_main import run_node
+from c130_fuel_sim.node_parameters import declare_params
 from c130_fuel_sim.parameters import ParameterError
 
 from . import registry
 from .controller import trial_seed
-
-
-@dataclass
-class Trial:
-    run: str
-    number: int
-    start_ns: int
-    dt: float
-    plant_seed: int
-    scenario_id: int
-    end_ns: int | None = None
-    refused: str = ""
-    """Why this controller will not act in the trial ('' if it will)."""
-
-    def step_index(self, stamp_ns: int) -> int:
-        return round((stamp_ns - self.start_ns) / (self.dt * 1e9))
 
 
 class ControllerNode(ContractNode):
@@ -54,7 +39,9 @@ class ControllerNode(ContractNode):
         declare_params(self, self.table)
         self.controller = self._build(self._values())
         self.add_on_set_parameters_callback(self._check_combination)
-        self.trial: Trial | None = None
+        self.trial: protocol.StartedTrial | None = None
+        self.trial_end_ns: int | None = None  # the stamp of the current trial's end
+        self.refused = ""  # why this controller will not act in the current trial
         self.built = False  # the controller for the current trial
         # the newest scenario's diagnoses (decided step, scenario), in the order they came
         self.diagnoses: dict[int, list[tuple[int | None, model.Scenario]]] = {}
@@ -65,22 +52,22 @@ class ControllerNode(ContractNode):
 
         self.matches = {"command_matches": 0, "decision_matches": 0}  # ever, per writer
         self.command_pub = self.create_publisher(
-            JointState, contract.VALVE_CMD, contract.STREAM_QOS,
+            JointState, protocol.VALVE_CMD, contract.STREAM_QOS,
             event_callbacks=self._links_callbacks("command_matches"))
         self.decision_pub = self.create_publisher(
-            JointState, contract.DECISIONS, contract.STREAM_QOS,
+            JointState, protocol.DECISIONS, contract.STREAM_QOS,
             event_callbacks=self._links_callbacks("decision_matches"))
-        self.status_pub = self.create_publisher(DiagnosticArray, contract.DIAGNOSTICS,
-                                                contract.EVENT_QOS,
+        self.status_pub = self.create_publisher(DiagnosticArray, protocol.DIAGNOSTICS,
+                                                contract.STREAM_QOS,
                                                 event_callbacks=self._links_callbacks())
         self.create_subscription(JointState, self.get_parameter("measurement_topic").value,
                                  self._on_levels, contract.NEWEST_QOS)
         # every diagnosis, not the newest only: a diagnoser speaks after each measurement,
         # and the one a step acts on is its verdict on the step before
-        self.create_subscription(DiagnosticArray, contract.DIAGNOSIS, self._on_diagnosis,
-                                 contract.EVENT_QOS)
-        self.create_subscription(DiagnosticArray, contract.TRIAL_EVENTS, self._on_event,
-                                 contract.EVENT_QOS)
+        self.create_subscription(DiagnosticArray, protocol.DIAGNOSIS, self._on_diagnosis,
+                                 contract.STREAM_QOS)
+        self.create_subscription(DiagnosticArray, protocol.TRIAL_EVENTS, self._on_event,
+                                 contract.STREAM_QOS)
         self.create_service(Trigger, "~/reset", self._on_reset)
 
     # --- links -------------------------------------------------------------------------
@@ -99,7 +86,7 @@ class ControllerNode(ContractNode):
         the matches each writer has ever made (a reader that replaces a dead one adds one,
         even while DDS still counts the dead one), and the readers matched now."""
         self.status_pub.publish(contract.status_array(
-            contract.sim_time(0, 1.0), contract.CONTROLLER_STATUS, "links",
+            0, protocol.CONTROLLER_STATUS, "links",
             {"node": self.get_name(), "pid": os.getpid(),
              "command_readers": self.command_pub.get_subscription_count(),
              "decision_readers": self.decision_pub.get_subscription_count(),
@@ -125,24 +112,22 @@ class ControllerNode(ContractNode):
         return SetParametersResult(successful=True)
 
     # --- trials ------------------------------------------------------------------------
-    def _start(self, trial: Trial) -> None:
+    def _start(self, trial: protocol.StartedTrial) -> None:
         """A new trial. Its controller (the current parameters, the initial state, a seed
         of its own) is built for its first measurement: a restarted controller learns of
         every trial still in the events' history, and learning for each would be wasted."""
-        self.trial, self.built = trial, False
+        self.trial, self.built, self.trial_end_ns, self.refused = trial, False, None, ""
         dt = self.get_parameter("dt").value
         if dt != trial.dt:  # its model would predict another plant: no answer is right
-            trial.refused = (f"the controller's dt {dt} differs from the plant's dt "
-                             f"{trial.dt}; set dt for both")
-            self._refuse(trial)
+            self._refuse(f"the controller's dt {dt} differs from the plant's dt {trial.dt}; "
+                         "set dt for both")
 
-    def _refuse(self, trial: Trial) -> None:
-        """Say once, on /diagnostics, why no step of ``trial`` will be answered."""
-        self.get_logger().error(f"refusing trial {trial.number}: {trial.refused}")
-        self.status_pub.publish(contract.status_array(
-            contract.sim_time(0, 1.0), contract.CONTROLLER_STATUS, trial.refused,
-            {"trial": trial.number, "run": trial.run, "node": self.get_name()},
-            level=DiagnosticStatus.ERROR))
+    def _refuse(self, why: str) -> None:
+        """Say once, on /diagnostics, why no step of the current trial will be answered."""
+        trial, self.refused = self.trial, why
+        self.get_logger().error(f"refusing trial {trial.number}: {why}")
+        self.status_pub.publish(contract.ros_message(protocol.controller_refusal(
+            trial.number, trial.run, self.get_name(), why)))
 
     def _reset_controller(self, seed) -> None:
         self.controller = self._build(self._values())
@@ -150,37 +135,35 @@ class ControllerNode(ContractNode):
 
     def _told(self, step: int) -> model.Scenario | None:
         """The diagnosis the current trial's ``step`` acts on (None: still to come)."""
-        return contract.applicable(self.diagnoses.get(self.trial.scenario_id, []), step)
+        return protocol.applicable(self.diagnoses.get(self.trial.scenario_id, []), step)
 
     def _on_event(self, msg: DiagnosticArray) -> None:
-        values = contract.find_status(msg, contract.TRIAL_STATUS)
+        values = protocol.find_status(msg, protocol.TRIAL_STATUS)
         if values is None:
             return
-        stamp_ns = contract.stamp_ns(msg.header.stamp)
+        stamp_ns = protocol.stamp_ns(msg.header.stamp)
         if self.trial is not None and stamp_ns < self.trial.start_ns:
             return  # an earlier trial's (a restarted controller gets the history too)
-        if values[""] == contract.TRIAL_STARTED:
-            self._start(Trial(values.get("run", ""), int(values["trial"]), stamp_ns,
-                              float(values["dt"]), int(values["seed"]),
-                              int(values["scenario_id"])))
+        if values[""] == protocol.TRIAL_STARTED:
+            self._start(protocol.StartedTrial.of_event(values, stamp_ns))
         elif self.trial is not None and int(values["trial"]) == self.trial.number:
-            self.trial.end_ns = stamp_ns
+            self.trial_end_ns = stamp_ns
         self._retry_waiting()
 
     def _on_diagnosis(self, msg: DiagnosticArray) -> None:
         try:
-            told, scenario_id = contract.parse_diagnosis(msg)
-            decided = contract.decided_step(contract.find_status(msg, contract.DIAGNOSIS_STATUS))
+            told, scenario_id = protocol.parse_diagnosis(msg)
+            decided = protocol.decided_step(protocol.find_status(msg, protocol.DIAGNOSIS_STATUS))
         except ValueError as err:
             self.get_logger().warning(f"ignored a malformed diagnosis: {err}")
             return
-        contract.add_diagnosis(self.diagnoses, scenario_id, decided, told)
+        protocol.add_diagnosis(self.diagnoses, scenario_id, decided, told)
         self._retry_waiting()
 
     def _on_reset(self, request, response):
         """The initial state again, seeded apart from any trial's seed."""
         self.resets += 1
-        plant_seed = self.trial.plant_seed if self.trial is not None else 0
+        plant_seed = self.trial.seed if self.trial is not None else 0
         self._reset_controller(trial_seed(self.get_parameter("seed").value, plant_seed)
                                + [self.resets])
         response.success, response.message = True, f"{self.kind} reset ({self.resets})"
@@ -193,34 +176,33 @@ class ControllerNode(ContractNode):
             self._on_levels(msg)
 
     def _on_levels(self, msg: JointState) -> None:
-        stamp_ns = contract.stamp_ns(msg.header.stamp)
+        stamp_ns = protocol.stamp_ns(msg.header.stamp)
         if stamp_ns <= self.last_answered_ns:
             return
-        trial, named = self.trial, contract.trial_of(msg)
+        trial, named = self.trial, protocol.trial_of(msg)
         if named is None:
             self.get_logger().warning("ignored a measurement that names no trial")
             return
         if trial is not None and stamp_ns < trial.start_ns:
             return  # an earlier trial's (stamps only grow, over the plant's runs too)
-        if trial is None or named != (trial.run, trial.number) \
-                or not contract.is_of_start(msg, trial.start_ns) \
+        if trial is None or named != trial.named \
+                or not protocol.is_of_start(msg, trial.start_ns) \
                 or self._told(trial.step_index(stamp_ns)) is None:
             self.waiting = msg  # its trial (or the diagnosis it acts on) is still to come
             return
-        if stamp_ns == trial.end_ns or trial.refused:
+        if stamp_ns == self.trial_end_ns or self.refused:
             return  # this trial's final state, or a refused trial
         try:
-            measured = contract.read_channels(msg, model.TANKS)
+            measured = protocol.read_channels(msg, model.TANKS)
         except ValueError as err:
             self.get_logger().warning(f"ignored a malformed measurement: {err}")
             return
         if not self.built:
-            self._reset_controller(trial_seed(self.get_parameter("seed").value,
-                                              trial.plant_seed))
+            self._reset_controller(trial_seed(self.get_parameter("seed").value, trial.seed))
             self.built = True
-            trial.refused = self.controller.refusal(self._told(trial.step_index(stamp_ns)))
-            if trial.refused:
-                self._refuse(trial)
+            refusal = self.controller.refusal(self._told(trial.step_index(stamp_ns)))
+            if refusal:
+                self._refuse(refusal)
                 return
         told = self._told(trial.step_index(stamp_ns))
         if told != self.controller.diagnosis:
@@ -235,7 +217,7 @@ class ControllerNode(ContractNode):
         self.command_pub.publish(contract.valves_msg(msg.header.stamp, decision.valves,
                                                      self.kind))
         self.decision_pub.publish(contract.channels_msg(
-            msg.header.stamp, contract.DECISION_CHANNELS,
+            msg.header.stamp, protocol.DECISION_CHANNELS,
             [decision.action, elapsed_ms, decision.model_evaluations], self.kind))
 
 

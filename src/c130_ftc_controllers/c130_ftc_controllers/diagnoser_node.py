@@ -16,8 +16,8 @@ from __future__ import annotations
 
 from diagnostic_msgs.msg import DiagnosticArray
 
-from c130_fuel_sim import contract, helptext, model
-from c130_fuel_sim.node_support import run_node
+from c130_fuel_sim import contract, helptext, model, protocol
+from c130_fuel_sim.node_main import run_node
 
 from .diagnoser import DIAGNOSER, Diagnoser, DiagnoserConfig, Diagnosis, found_fields
 from .step_follower_node import StepFollowerNode
@@ -28,13 +28,14 @@ class DiagnoserNode(StepFollowerNode):
         super().__init__("diagnoser", DIAGNOSER, **kwargs)
         self.core: Diagnoser | None = None
         # every verdict is kept for late joiners and the recorder (not the newest only)
-        self.diagnosis_pub = self.create_publisher(DiagnosticArray, contract.DIAGNOSIS,
+        self.diagnosis_pub = self.create_publisher(DiagnosticArray, protocol.DIAGNOSIS,
                                                    contract.STREAM_QOS)
         self._follow(self.get_parameter("measurement_topic").value)
 
     def _publish(self, told: Diagnosis, stamp) -> None:
         self.diagnosis_pub.publish(contract.diagnosis_msg(
-            stamp, told.scenario, self.steps.trial.scenario_id, found_fields(told)))
+            protocol.stamp_ns(stamp), told.scenario, self.steps.trial.scenario_id,
+            found_fields(told)))
 
     def _trial_started(self, stamp) -> None:
         values = {p.name: self.get_parameter(p.name).value for p in DIAGNOSER}
@@ -51,7 +52,7 @@ class DiagnoserNode(StepFollowerNode):
                 self.core = None
                 return
             try:
-                measured = contract.read_channels(msg, model.TANKS)
+                measured = protocol.read_channels(msg, model.TANKS)
             except ValueError as err:
                 self._reject("measurement", err)
                 continue

@@ -16,8 +16,8 @@ from __future__ import annotations
 from diagnostic_msgs.msg import DiagnosticArray
 from sensor_msgs.msg import JointState
 
-from c130_fuel_sim import contract, helptext, model
-from c130_fuel_sim.node_support import run_node
+from c130_fuel_sim import contract, helptext, model, protocol
+from c130_fuel_sim.node_main import run_node
 
 from .estimator import ESTIMATOR, EstimatorConfig, LevelEstimator
 from .step_follower_node import StepFollowerNode
@@ -29,28 +29,28 @@ class EstimatorNode(StepFollowerNode):
         self.filter: LevelEstimator | None = None
         # the newest scenario's diagnoses (decided step, scenario), in the order they came
         self.diagnoses: dict[int, list[tuple[int | None, model.Scenario]]] = {}
-        self.estimate_pub = self.create_publisher(JointState, contract.ESTIMATED_LEVELS,
+        self.estimate_pub = self.create_publisher(JointState, protocol.ESTIMATED_LEVELS,
                                                   contract.STREAM_QOS)
-        self.create_subscription(DiagnosticArray, contract.DIAGNOSIS, self._on_diagnosis,
-                                 contract.EVENT_QOS)
-        self._follow(contract.LEVELS)
+        self.create_subscription(DiagnosticArray, protocol.DIAGNOSIS, self._on_diagnosis,
+                                 contract.STREAM_QOS)
+        self._follow(protocol.LEVELS)
 
     def _trial_started(self, stamp) -> None:
         self.filter = None  # built when the trial's diagnosis is known
 
     def _on_diagnosis(self, msg: DiagnosticArray) -> None:
         try:
-            told, scenario_id = contract.parse_diagnosis(msg)
-            decided = contract.decided_step(contract.find_status(msg, contract.DIAGNOSIS_STATUS))
+            told, scenario_id = protocol.parse_diagnosis(msg)
+            decided = protocol.decided_step(protocol.find_status(msg, protocol.DIAGNOSIS_STATUS))
         except ValueError as err:
             self._reject("diagnosis", err)
             return
-        contract.add_diagnosis(self.diagnoses, scenario_id, decided, told)
+        protocol.add_diagnosis(self.diagnoses, scenario_id, decided, told)
         self._advance()
 
     def _told(self, step: int) -> model.Scenario | None:
         trial = self.steps.trial
-        return contract.applicable(self.diagnoses.get(trial.scenario_id, []), step)
+        return protocol.applicable(self.diagnoses.get(trial.scenario_id, []), step)
 
     def _advance(self) -> None:
         """Estimate every measurement of the current trial whose inputs have all arrived,
@@ -67,7 +67,7 @@ class EstimatorNode(StepFollowerNode):
             elif told != self.filter.diagnosis:
                 self.filter.diagnose(told)  # told mid-trial: it filters the trial again
             try:
-                measured = contract.read_channels(msg, model.TANKS)
+                measured = protocol.read_channels(msg, model.TANKS)
             except ValueError as err:
                 self._reject("measurement", err)
                 continue

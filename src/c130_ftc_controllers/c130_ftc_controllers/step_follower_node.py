@@ -8,8 +8,9 @@ from __future__ import annotations
 from diagnostic_msgs.msg import DiagnosticArray
 from sensor_msgs.msg import JointState
 
-from c130_fuel_sim import contract
-from c130_fuel_sim.node_support import ContractNode, declare_params
+from c130_fuel_sim import contract, protocol
+from c130_fuel_sim.contract_node import ContractNode
+from c130_fuel_sim.node_parameters import declare_params
 
 from .trial_steps import AFTER, TrialSteps
 
@@ -25,20 +26,20 @@ class StepFollowerNode(ContractNode):
     def _follow(self, measurement_topic: str) -> None:
         self.create_subscription(JointState, measurement_topic, self._on_levels,
                                  contract.COMPLETE_QOS)
-        self.create_subscription(JointState, contract.VALVES, self._on_valves,
+        self.create_subscription(JointState, protocol.VALVES, self._on_valves,
                                  contract.COMPLETE_QOS)
-        self.create_subscription(DiagnosticArray, contract.TRIAL_EVENTS, self._on_event,
-                                 contract.EVENT_QOS)
+        self.create_subscription(DiagnosticArray, protocol.TRIAL_EVENTS, self._on_event,
+                                 contract.STREAM_QOS)
 
     def _reject(self, what: str, err: Exception) -> None:
         self.rejected += 1
         self.get_logger().warning(f"ignored a malformed {what} ({self.rejected} so far): {err}")
 
     def _on_event(self, msg: DiagnosticArray) -> None:
-        values = contract.find_status(msg, contract.TRIAL_STATUS)
-        if values is None or values[""] != contract.TRIAL_STARTED:
+        values = protocol.find_status(msg, protocol.TRIAL_STATUS)
+        if values is None or values[""] != protocol.TRIAL_STARTED:
             return
-        if self.steps.start(values, contract.stamp_ns(msg.header.stamp)):
+        if self.steps.start(values, protocol.stamp_ns(msg.header.stamp)):
             self._trial_started(msg.header.stamp)
             self._advance()
 

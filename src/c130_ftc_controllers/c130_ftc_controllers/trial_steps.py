@@ -6,7 +6,6 @@ diagnoser) see the sequence the in-process harness sees.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import Iterator
 
 import numpy as np
@@ -22,23 +21,11 @@ AFTER = Param("after_ns", -1, "read at start-up: ignore the trials started up to
               bounds=(-1, 2**62))
 
 
-@dataclass(frozen=True)
-class Trial:
-    named: tuple[str, int]
-    """(run, number), as the plant's trial frames name it."""
-    start_ns: int
-    dt: float
-    scenario_id: int
-
-    def step_index(self, stamp_ns: int) -> int:
-        return round((stamp_ns - self.start_ns) / (self.dt * 1e9))
-
-
 class TrialSteps:
     def __init__(self, after_ns: int = -1):
         """``after_ns``: trials started up to this stamp are not followed."""
         self.after_ns = after_ns
-        self.trial: Trial | None = None
+        self.trial: protocol.StartedTrial | None = None
         self.measurements: dict[int, object] = {}   # by stamp, waiting for their turn
         self.valves: dict[int, np.ndarray] = {}
         self.last_ns = -1
@@ -49,8 +36,7 @@ class TrialSteps:
         if stamp_ns <= self.after_ns or (self.trial is not None
                                          and stamp_ns <= self.trial.start_ns):
             return False
-        self.trial = Trial((values.get("run", ""), int(values["trial"])), stamp_ns,
-                           float(values["dt"]), int(values["scenario_id"]))
+        self.trial = protocol.StartedTrial.of_event(values, stamp_ns)
         return True
 
     def add_measurement(self, msg) -> None:

@@ -1,6 +1,7 @@
-"""The topic contract of the C-130 graph: names, message types, QoS, and the codecs
-between messages and arrays. Every node imports it from here; the names and readers live
-in ``protocol`` (no ROS), re-exported here, so ROS-free code reads the same contract.
+"""The topic contract of the C-130 graph as ROS sees it: the message types, the QoS
+profiles and the rclpy messages the nodes publish. The names, the readers and the builders
+of the contract live in ``protocol`` (no ROS, so ROS-free code reads the same contract);
+what protocol builds as a ``messages`` record, ``ros_message`` turns into the rclpy one.
 
 Streams (recorded; RELIABLE, TRANSIENT_LOCAL, KEEP_LAST 1000), all stamped with sim time
 ``k * dt``. Transient local because in lockstep a sample is never sent twice: a reader
@@ -47,65 +48,50 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
-from . import fuel_system
-from .protocol import *  # noqa: F401,F403  (the names and readers, one import for the nodes)
-from .protocol import (
-    DIAGNOSIS_STATUS,
-    JOINT_STATE,
-    LEAK_STATUS,
-    OPEN_TOPICS,
-    TOPIC_TYPES,
-    WRITER_DEPTH,
-    diagnosis_status,
-    leak_status,
-    sim_time_ns,
-)
+from . import faults, fuel_system, messages, protocol
 
-STREAM_QOS = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST,
-                        reliability=ReliabilityPolicy.RELIABLE,
-                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+def qos(depth: int | None, durable: bool = True, reliable: bool = True) -> QoSProfile:
+    """Every profile of the project, from what differs between them: the history kept
+    (``depth`` samples; None keeps all), whether a late reader gets what was sent before
+    it matched (transient local, else volatile), and reliable or best-effort delivery."""
+    return QoSProfile(
+        depth=1 if depth is None else depth,
+        history=HistoryPolicy.KEEP_ALL if depth is None else HistoryPolicy.KEEP_LAST,
+        reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if durable else DurabilityPolicy.VOLATILE)
+
+
+#: Our writers of the streams and events, and the readers that keep up: the writer keeps
+#: its last thousand samples for readers that match late or fall behind.
+STREAM_QOS = qos(1000)
 #: For readers that must not drop a sample however far behind they fall.
-COMPLETE_QOS = QoSProfile(depth=1, history=HistoryPolicy.KEEP_ALL,
-                          reliability=ReliabilityPolicy.RELIABLE,
-                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
-#: A controller reads only the newest measurement: in realtime mode it answers that one
-#: and the ones it had no time for are dropped (in lockstep there is only ever one).
-NEWEST_QOS = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,
-                        reliability=ReliabilityPolicy.RELIABLE,
-                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
-EVENT_QOS = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST,
-                       reliability=ReliabilityPolicy.RELIABLE,
-                       durability=DurabilityPolicy.TRANSIENT_LOCAL)
-LATCHED_QOS = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,
-                         reliability=ReliabilityPolicy.RELIABLE,
-                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+COMPLETE_QOS = qos(None)
+#: The announcements (their writer keeps its newest only, for late joiners), and a
+#: controller's reader of the measurements: in realtime mode it answers the newest and
+#: the ones it had no time for are dropped (in lockstep there is only ever one).
+NEWEST_QOS = qos(1)
 #: Readers of the topics any node may publish (a user's controller writes /fuel/valve_cmd
 #: and /controller/decisions; anything may write the standard /diagnostics) request no more
 #: than ``create_publisher(Msg, topic, 10)`` offers: reliable, volatile. A transient-local
 #: reader would refuse such a publisher outright (DDS only logs a warning).
-OPEN_QOS = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST,
-                      reliability=ReliabilityPolicy.RELIABLE,
-                      durability=DurabilityPolicy.VOLATILE)
+OPEN_QOS = qos(1000, durable=False)
 #: The same for a reader that must see everything (the recorder, the trial client).
-OPEN_COMPLETE_QOS = QoSProfile(depth=1, history=HistoryPolicy.KEEP_ALL,
-                               reliability=ReliabilityPolicy.RELIABLE,
-                               durability=DurabilityPolicy.VOLATILE)
+OPEN_COMPLETE_QOS = qos(None, durable=False)
 
-_MESSAGE_TYPES = {JOINT_STATE: JointState, "rosgraph_msgs/msg/Clock": Clock,
+_MESSAGE_TYPES = {protocol.JOINT_STATE: JointState, "rosgraph_msgs/msg/Clock": Clock,
                   "diagnostic_msgs/msg/DiagnosticArray": DiagnosticArray}
-#: Every topic of the contract with its type and QoS (protocol's types and writer depths):
-#: what the recorder subscribes to.
-TOPICS = {topic: (_MESSAGE_TYPES[type_name],
-                  LATCHED_QOS if WRITER_DEPTH[topic] == 1 else
-                  EVENT_QOS if type_name.startswith("diagnostic_msgs/") else STREAM_QOS)
-          for topic, type_name in TOPIC_TYPES.items()}
+#: Every topic of the contract with its type and the QoS our writers offer on it
+#: (``protocol.WRITER_DEPTH``): what the recorder subscribes to.
+TOPICS = {topic: (_MESSAGE_TYPES[type_name], qos(protocol.WRITER_DEPTH[topic]))
+          for topic, type_name in protocol.TOPIC_TYPES.items()}
 
 
 def complete_reader_qos(topic: str) -> QoSProfile:
     """What a reader that must not lose a sample of ``topic`` requests: transient local for
     the streams only our nodes write (a late match still gets what was sent), volatile for
     the open topics (so any publisher matches)."""
-    return OPEN_COMPLETE_QOS if topic in OPEN_TOPICS else COMPLETE_QOS
+    return OPEN_COMPLETE_QOS if topic in protocol.OPEN_TOPICS else COMPLETE_QOS
 
 
 def time_of(ns: int) -> Time:
@@ -115,7 +101,7 @@ def time_of(ns: int) -> Time:
 
 def sim_time(step: int, dt: float) -> Time:
     """The stamp of global step ``step``."""
-    return time_of(sim_time_ns(step, dt))
+    return time_of(protocol.sim_time_ns(step, dt))
 
 
 def channels_msg(stamp: Time, names, values, frame_id: str = "") -> JointState:
@@ -135,22 +121,31 @@ def valves_msg(stamp: Time, valves, frame_id: str = "") -> JointState:
     return channels_msg(stamp, fuel_system.VALVES, valves, frame_id)
 
 
-def status_array(stamp: Time, name: str, message: str, values: dict,
-                 level: bytes = DiagnosticStatus.OK) -> DiagnosticArray:
+def ros_message(record: messages.DiagnosticArray) -> DiagnosticArray:
+    """The rclpy message of a DiagnosticArray record (``messages``), field for field."""
     msg = DiagnosticArray()
-    msg.header.stamp = stamp
+    msg.header.stamp = Time(sec=record.header.stamp.sec, nanosec=record.header.stamp.nanosec)
+    msg.header.frame_id = record.header.frame_id
     msg.status = [DiagnosticStatus(
-        level=level, name=name, message=message, hardware_id="c130_fuel",
-        values=[KeyValue(key=k, value=str(v)) for k, v in values.items()])]
+        level=bytes([status.level]), name=status.name, message=status.message,
+        hardware_id=status.hardware_id,
+        values=[KeyValue(key=kv.key, value=kv.value) for kv in status.values])
+        for status in record.status]
     return msg
 
 
-def leak_msg(stamp: Time, scenario, scenario_id: int) -> DiagnosticArray:
-    return status_array(stamp, LEAK_STATUS, *leak_status(scenario, scenario_id))
+def status_array(stamp_ns: int, name: str, message: str, values: dict,
+                 level: int = messages.OK) -> DiagnosticArray:
+    """``messages.status_array`` as the rclpy message a node publishes."""
+    return ros_message(messages.status_array(stamp_ns, name, message, values, level))
 
 
-def diagnosis_msg(stamp: Time, told, scenario_id: int, found: dict | None = None
-                  ) -> DiagnosticArray:
+def leak_msg(stamp_ns: int, scenario: faults.Scenario, scenario_id: int) -> DiagnosticArray:
+    return ros_message(protocol.leak_announcement(stamp_ns, scenario, scenario_id))
+
+
+def diagnosis_msg(stamp_ns: int, told: faults.Scenario, scenario_id: int,
+                  found: dict | None = None) -> DiagnosticArray:
     """What a diagnosis tells controllers: the scenario, each fault from the trial step it
     is known from (``found``: a diagnoser's own fields, ``protocol.diagnosis_status``)."""
-    return status_array(stamp, DIAGNOSIS_STATUS, *diagnosis_status(told, scenario_id, found))
+    return ros_message(protocol.diagnosis_announcement(stamp_ns, told, scenario_id, found))

@@ -14,8 +14,10 @@ import array
 from diagnostic_msgs.msg import DiagnosticArray
 from std_srvs.srv import Trigger
 
-from . import contract, faults, helptext, parameters
-from .node_support import ContractNode, declare_params, run_node
+from . import contract, faults, helptext, parameters, protocol
+from .contract_node import ContractNode
+from .node_main import run_node
+from .node_parameters import declare_params
 from .scenarios import FaultDraw, diagnosed
 
 PARAMETERS = parameters.FAULT_INJECTOR
@@ -25,10 +27,10 @@ class FaultInjectorNode(ContractNode):
     def __init__(self, **kwargs):
         super().__init__("fault_injector", **kwargs)
         declare_params(self, PARAMETERS)
-        self.leak_pub = self.create_publisher(DiagnosticArray, contract.LEAK,
-                                              contract.LATCHED_QOS)
-        self.diagnosis_pub = self.create_publisher(DiagnosticArray, contract.DIAGNOSIS,
-                                                   contract.LATCHED_QOS)
+        self.leak_pub = self.create_publisher(DiagnosticArray, protocol.LEAK,
+                                              contract.NEWEST_QOS)
+        self.diagnosis_pub = self.create_publisher(DiagnosticArray, protocol.DIAGNOSIS,
+                                                   contract.NEWEST_QOS)
         self.create_service(Trigger, "~/next_scenario", self._on_next_scenario)
         self.scenario_id = self._param("first_scenario_id") - 1
         self.fault_draw = self._new_draw()
@@ -52,7 +54,7 @@ class FaultInjectorNode(ContractNode):
         self.scenario_id += 1
         truth = faults.parse(self.fault_draw.next(), self._param("leak_constant"),
                              self._param("onset_step"))
-        stamp = self.get_clock().now().to_msg()
+        stamp = self.get_clock().now().nanoseconds  # wall clock: announcements are not sim time
         self.leak_pub.publish(contract.leak_msg(stamp, truth, self.scenario_id))
         summary = f"scenario {self.scenario_id}: {truth}"
         if self._param("announce_diagnosis"):

@@ -56,14 +56,16 @@ class C130FuelEnv(gymnasium.Env):
         self.defaults = {"fault": fault, "faults": tuple(faults), "noise_sigma": noise_sigma,
                          "noise_mode": noise_mode, "leak_constant": leak_constant,
                          "onset_step": onset_step, "detection_delay": detection_delay, "dt": dt}
-        self._configure(self.defaults)
+        self.configure(self.defaults)
         self.action_space = spaces.Discrete(len(model.ACTIONS))
         size = N_FAULTS if observe == "paper" else faults_module.N_FEATURES
         self.observation_space = spaces.Box(-np.inf, np.inf, (model.N_TANKS + size,),
                                             dtype=np.float64)
         self.plant: FuelPlant | None = None
 
-    def _configure(self, options: dict) -> None:
+    def configure(self, options: dict) -> None:
+        """Take ``options`` (``OPTIONS``) over the constructor's, as ``reset`` does; ValueError
+        naming one it cannot run (the vector environment checks its options here)."""
         unknown = set(options) - set(OPTIONS)
         if unknown:
             raise ValueError(f"unknown option {sorted(unknown)[0]!r}; the options are "
@@ -73,20 +75,20 @@ class C130FuelEnv(gymnasium.Env):
             raise ValueError("faults must not be empty")
         for fault in ([self.options["fault"]] if self.options["fault"] is not None else []) \
                 + list(self.options["faults"]):
-            self._scenario(fault)                           # refuses what it cannot run
+            self.scenario_of(fault)                           # refuses what it cannot run
         if self.options["detection_delay"] < 0:
             raise ValueError("detection_delay must be >= 0")
         self.noise = NoiseSpec(float(self.options["noise_sigma"]), self.options["noise_mode"])
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
-        self._configure(options or {})
+        self.configure(options or {})
         fault = self.options["fault"]
         if fault is None:
             faults = self.options["faults"]
             fault = faults[int(self.np_random.choice(len(faults)))]
         plant_seed = seed if seed is not None else int(self.np_random.integers(2**31 - 1))
-        self.scenario = self._scenario(fault)
+        self.scenario = self.scenario_of(fault)
         self.told = self.scenario.delayed(int(self.options["detection_delay"]))
         self.plant = FuelPlant(noise=self.noise, dt=float(self.options["dt"]),
                                scenario=self.scenario, seed=plant_seed)
@@ -102,7 +104,9 @@ class C130FuelEnv(gymnasium.Env):
         return (self._observe(self.plant.measure()), reward, self.plant.done, False,
                 self._info())
 
-    def _scenario(self, fault) -> model.Scenario:
+    def scenario_of(self, fault) -> model.Scenario:
+        """The scenario ``fault`` names under the options (its leak constant and onset);
+        ValueError for one this environment's observation cannot describe."""
         scenario = model.parse(fault, float(self.options["leak_constant"]),
                                int(self.options["onset_step"]))
         if self.observe == "paper" and not scenario.paper_dynamics:

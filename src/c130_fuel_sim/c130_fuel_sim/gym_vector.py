@@ -91,7 +91,7 @@ class C130FuelVectorEnv(VectorEnv):
     def _trial(self, fault) -> _Trial:
         """What a trial of ``fault`` is, worked out once per fault drawn."""
         if fault not in self._trials:
-            scenario = self.template._scenario(fault)
+            scenario = self.template.scenario_of(fault)
             told = scenario.delayed(int(self.template.options["detection_delay"]))
             # what the observation says of the diagnosis, from each step a fault is known
             onsets = sorted({f.onset_step for f in told.faults})
@@ -161,7 +161,7 @@ class C130FuelVectorEnv(VectorEnv):
                                                                           np.ndarray)) else None
         if each is not None and len(each) != n:
             raise ValueError(f"fault: {len(each)} faults for {n} sub-environments")
-        self.template._configure(options)
+        self.template.configure(options)
         seeds = [None] * n if seed is None else (
             [seed + i for i in range(n)] if isinstance(seed, int) else list(seed))
         rows = int(np.ceil(32.0 / float(self.template.options["dt"]))) + 2

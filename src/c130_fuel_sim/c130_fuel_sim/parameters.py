@@ -1,5 +1,5 @@
 """Parameter tables, with no ROS in them: one row per parameter (name, default, meaning,
-what it may be). The nodes declare them through ``node_support``; campaigns and the
+what it may be). The nodes declare them through ``node_parameters``; campaigns and the
 in-process harness read the same tables to resolve every value a node will run with.
 """
 from __future__ import annotations

@@ -1,13 +1,17 @@
-"""The topic contract without ROS: topic, channel and status names, and the codecs that
-read messages. Readers here take any object with the message's fields (an rclpy message,
-or one decoded from a bag by ``mcap_ros2``), so the evaluation of recorded runs needs no
-ROS installation. ``contract`` adds the QoS profiles and the message builders the nodes use.
+"""The topic contract without ROS: topic, channel and status names, the readers of
+messages and the builders of the announcements. Readers here take any object with the
+message's fields (an rclpy message, or a ``messages`` record decoded from a bag), and the
+builders make ``messages`` records, so the evaluation of recorded runs and the in-process
+transport need no ROS installation. ``contract`` adds the QoS profiles and turns these
+records into rclpy messages for the nodes.
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
-from . import faults, fuel_system
+from . import faults, fuel_system, messages
 
 LEVELS = "/fuel/levels"
 TRUE_LEVELS = "/fuel/true_levels"
@@ -89,6 +93,34 @@ def _frame(msg) -> tuple[str, int, int | None] | None:
     if kind != "trial" or not number.isdigit():
         return None
     return run, int(number), int(start) if start else None
+
+
+@dataclass(frozen=True)
+class StartedTrial:
+    """A plant's trial as its start event tells it: what every node that follows the
+    plant's trials (a controller, the estimator, the diagnoser) knows of one."""
+
+    run: str
+    number: int
+    start_ns: int
+    dt: float
+    seed: int
+    """The plant's noise seed of the trial (a controller seeds itself from it)."""
+    scenario_id: int
+
+    @classmethod
+    def of_event(cls, values: dict[str, str], stamp_ns: int) -> StartedTrial:
+        """The trial a start event's key-values and stamp describe."""
+        return cls(values.get("run", ""), int(values["trial"]), stamp_ns, float(values["dt"]),
+                   int(values["seed"]), int(values["scenario_id"]))
+
+    @property
+    def named(self) -> tuple[str, int]:
+        """(run, number), as the plant's trial frames name it (``trial_of``)."""
+        return self.run, self.number
+
+    def step_index(self, stamp_ns: int) -> int:
+        return round((stamp_ns - self.start_ns) / (self.dt * 1e9))
 
 
 def trial_of(msg) -> tuple[str, int] | None:
@@ -198,6 +230,28 @@ def diagnosis_status(told: faults.Scenario, scenario_id: int,
     next step on), ``confidence``, ``candidates`` and what the decision cost."""
     return (f"diagnosed {told}", {**scenario_fields(told, "effective_step"),
                                   "scenario_id": scenario_id, **(found or {})})
+
+
+def leak_announcement(stamp_ns: int, scenario: faults.Scenario,
+                      scenario_id: int) -> messages.DiagnosticArray:
+    """The /fuel/leak message that arms the plant with ``scenario`` for its next trial."""
+    return messages.status_array(stamp_ns, LEAK_STATUS, *leak_status(scenario, scenario_id))
+
+
+def diagnosis_announcement(stamp_ns: int, told: faults.Scenario, scenario_id: int,
+                           found: dict | None = None) -> messages.DiagnosticArray:
+    """The /fuel/diagnosis message: what the controllers are told (``diagnosis_status``)."""
+    return messages.status_array(stamp_ns, DIAGNOSIS_STATUS,
+                                 *diagnosis_status(told, scenario_id, found))
+
+
+def controller_refusal(trial: int, run: str, node: str,
+                       reason: str) -> messages.DiagnosticArray:
+    """A controller's word on /diagnostics that it will not act in a trial (level ERROR):
+    the graph ends the trial as failed, and the evaluation says why."""
+    return messages.status_array(0, CONTROLLER_STATUS, reason,
+                                 {"trial": trial, "run": run, "node": node},
+                                 level=messages.ERROR)
 
 
 def decided_step(values: dict[str, str]) -> int | None:

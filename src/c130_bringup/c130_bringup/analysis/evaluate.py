@@ -27,8 +27,9 @@ from pathlib import Path
 import numpy as np
 
 from c130_bringup.analysis.results import Condition, Trial
-from c130_bringup.bags.reader import Bag, RecordedTrial, recorded_trials
-from c130_bringup.experiment.config import identity_changes
+from c130_bringup.bags.reader import Bag
+from c130_bringup.bags.trials import RecordedTrial, recorded_trials
+from c130_bringup.experiment.identity import identity_changes
 from c130_fuel_sim import helptext, metrics, protocol
 from c130_fuel_sim.scenarios import diagnosis_rule
 

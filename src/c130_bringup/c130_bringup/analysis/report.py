@@ -718,7 +718,8 @@ def _threshold_trade_off(directory: Path, pairs) -> dict:
     """{sigma: [(threshold, median detection delay, false-alarm share)]}: our diagnoser
     replayed over the recorded inputs of the first diagnoser condition at each noise level
     (open loop: the trials were flown with the threshold they were run at)."""
-    from c130_bringup.bags.reader import Bag, recorded_inputs
+    from c130_bringup.bags.reader import Bag
+    from c130_bringup.bags.trials import recorded_inputs
     from c130_ftc_controllers.diagnoser import Diagnoser, DiagnoserConfig
     chosen = {}
     for condition, _ in pairs:

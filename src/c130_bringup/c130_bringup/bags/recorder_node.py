@@ -30,13 +30,14 @@ from pathlib import Path
 from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.event_handler import SubscriptionEventCallbacks
-from rclpy.serialization import deserialize_message
 
-from c130_bringup.bags import rosbag2
-from c130_bringup.bags.rosbag2 import header_stamp_ns
+from c130_bringup.bags import cdr, rosbag2
+from c130_bringup.bags.sink import STEP_STAMPED_TOPICS, BagSink
 from c130_bringup.bags.writer import RECORDER, BagExists, BagWriter
-from c130_fuel_sim import contract, helptext
-from c130_fuel_sim.node_support import ContractNode, declare_params, run_node
+from c130_fuel_sim import contract, helptext, protocol
+from c130_fuel_sim.contract_node import ContractNode
+from c130_fuel_sim.node_main import run_node
+from c130_fuel_sim.node_parameters import declare_params
 from c130_fuel_sim.parameters import ParameterError
 
 PARAMETERS = RECORDER
@@ -44,20 +45,6 @@ PARAMETERS = RECORDER
 #: lockstep steps instead of for each message, and the CPU it saves is the two cores'
 #: the plant and controller step on. Nothing waits on it within 5 ms.
 BATCH_EVERY = 0.005
-#: What the plant publishes at every step, stamped with that step's sim time.
-PLANT_STATE_TOPICS = (contract.CLOCK, contract.TRUE_LEVELS, contract.VALVES,
-                      contract.IMBALANCE, contract.LEVELS)
-
-
-def type_name(msg_type) -> str:
-    """'sensor_msgs/msg/JointState' for the JointState class."""
-    return f"{msg_type.__module__.split('.')[0]}/msg/{msg_type.__name__}"
-
-
-#: Topics whose header stamp is a plant step's sim time (the rest carry a wall-clock or no
-#: meaningful stamp): on these the stamp says which bag a message belongs to.
-STEP_STAMPED_TOPICS = PLANT_STATE_TOPICS + (contract.TRIAL_EVENTS, contract.VALVE_CMD,
-                                            contract.DECISIONS, contract.ESTIMATED_LEVELS)
 
 
 def _custom_data(items) -> dict[str, str]:
@@ -77,34 +64,32 @@ class RecorderNode(ContractNode):
         super().__init__("recorder", **kwargs)
         values = declare_params(self, PARAMETERS)
         self.after_ns = values["after_ns"]
-        self.bag = self._open(values["bag"], values["custom_data"], values["continue_bag"])
-        self.closing: tuple[BagWriter, int] | None = None
+        self.sink = self._open(values["bag"], values["custom_data"], values["continue_bag"])
+        self.closing: tuple[BagSink, int] | None = None
         """The previous bag, with the last trial end stamp that still belongs to it."""
-        self.latest_state: dict[str, int] = {}
-        self.flush_at_ns: int | None = None
         self.flushed_ns = -1  # the stamp of the last trial end written whole
         self.add_on_set_parameters_callback(self._check_next_bag)
         self.add_post_set_parameters_callback(self._on_parameters_set)
         # Readers of the open topics are volatile (any publisher matches), so they keep no
         # history for a late match: the recorder says how many matches each has made, and
         # a graph waits for its controller to be matched here before a trial starts.
-        self.matched = {topic: 0 for topic in contract.OPEN_TOPICS}
-        self.status_pub = self.create_publisher(DiagnosticArray, contract.DIAGNOSTICS,
-                                                contract.EVENT_QOS)
+        self.matched = {topic: 0 for topic in protocol.OPEN_TOPICS}
+        self.status_pub = self.create_publisher(DiagnosticArray, protocol.DIAGNOSTICS,
+                                                contract.STREAM_QOS)
         for topic, (msg_type, _) in contract.TOPICS.items():
             events = SubscriptionEventCallbacks(matched=self._on_matched(topic)) \
-                if topic in contract.OPEN_TOPICS else None
-            self.create_subscription(msg_type, topic, self._writer_for(topic, msg_type),
+                if topic in protocol.OPEN_TOPICS else None
+            self.create_subscription(msg_type, topic, self._writer_for(topic),
                                      contract.complete_reader_qos(topic), raw=True,
                                      event_callbacks=events)
 
-    def _open(self, bag: str, custom_data, continue_bag: bool = False) -> BagWriter:
+    def _open(self, bag: str, custom_data, continue_bag: bool = False) -> BagSink:
         if not bag:
             raise ParameterError("parameter 'bag' is ''; it must name the bag directory")
         try:
-            return BagWriter(bag, _custom_data(custom_data), self.get_parameter(
+            return BagSink(BagWriter(bag, _custom_data(custom_data), self.get_parameter(
                 "compression").value, self.get_parameter("chunk_size").value,
-                library="c130_bringup recorder", continue_bag=continue_bag)
+                library="c130_bringup recorder", continue_bag=continue_bag), self._offered)
         except BagExists:
             raise ParameterError(f"parameter 'bag' is {bag!r}; a bag is already there") \
                 from None
@@ -123,7 +108,7 @@ class RecorderNode(ContractNode):
                 if not changed["bag"]:
                     raise ParameterError("parameter 'bag' is ''; it must name the bag "
                                          "directory")
-                if Path(changed["bag"]).resolve() == self.bag.directory.resolve() or \
+                if Path(changed["bag"]).resolve() == self.sink.writer.directory.resolve() or \
                         BagWriter.holds_bag(changed["bag"]):
                     raise ParameterError(f"parameter 'bag' is {changed['bag']!r}; a bag is "
                                          "already there")
@@ -136,10 +121,10 @@ class RecorderNode(ContractNode):
             return
         if self.closing is not None:
             self.closing[0].finish()
-        self.closing = (self.bag, self.flushed_ns)
-        self.bag = self._open(self.get_parameter("bag").value,
-                              self.get_parameter("custom_data").value)
-        self.latest_state, self.flush_at_ns = {}, None
+        self.sink.flush_trials = False  # what comes late of its run is written as it comes
+        self.closing = (self.sink, self.flushed_ns)
+        self.sink = self._open(self.get_parameter("bag").value,
+                               self.get_parameter("custom_data").value)
         self._publish_status()
 
     def _on_matched(self, topic: str):
@@ -152,63 +137,44 @@ class RecorderNode(ContractNode):
         """The matches each open topic's reader has made, the bag being written and the
         last trial end written whole to it."""
         self.status_pub.publish(contract.status_array(
-            contract.sim_time(0, 1.0), contract.RECORDER_STATUS, "recording",
-            {**self.matched, "pid": os.getpid(), "bag": str(self.bag.directory),
+            0, protocol.RECORDER_STATUS, "recording",
+            {**self.matched, "pid": os.getpid(), "bag": str(self.sink.writer.directory),
              "flushed_ns": self.flushed_ns}))
 
-    def _put(self, bag: BagWriter, topic: str, msg_type, data: bytes) -> None:
-        """Into ``bag``, the topic's channel added on its first message, with the QoS its
-        publishers offer."""
-        if not bag.has_channel(topic):
-            publishers = self.get_publishers_info_by_topic(topic)
-            profiles = [p.qos_profile for p in publishers] or [contract.TOPICS[topic][1]]
-            bag.add_channel(topic, type_name(msg_type), rosbag2.qos_dicts(profiles),
-                            str(publishers[0].topic_type_hash) if publishers else "")
-        bag.write(topic, data)
+    def _offered(self, topic: str) -> tuple[list[dict], str]:
+        """The QoS the topic's publishers offer and its type hash, as DDS reports them (the
+        contract's profile while none is matched)."""
+        publishers = self.get_publishers_info_by_topic(topic)
+        profiles = [p.qos_profile for p in publishers] or [contract.TOPICS[topic][1]]
+        return (rosbag2.qos_dicts(profiles),
+                str(publishers[0].topic_type_hash) if publishers else "")
 
-    def _writer_for(self, topic: str, msg_type):
+    def _writer_for(self, topic: str):
         step_stamped = topic in STEP_STAMPED_TOPICS
         # a diagnoser's verdicts carry the stamps of the steps they follow
-        floored = step_stamped or topic == contract.DIAGNOSIS
+        floored = step_stamped or topic == protocol.DIAGNOSIS
 
         def write(data: bytes) -> None:
-            if floored and header_stamp_ns(data) <= self.after_ns:
+            if floored and cdr.stamp_ns(data) <= self.after_ns:
                 return  # a step the bag holds already, or of a trial that runs again
             if (self.closing is not None and step_stamped
-                    and header_stamp_ns(data) <= self.closing[1]):
-                self._put(self.closing[0], topic, msg_type, data)  # a late one of its run
+                    and cdr.stamp_ns(data) <= self.closing[1]):
+                self.closing[0].put(topic, data)  # a late one of its run
                 return
-            if self.bag.finished:
+            if self.sink.writer.finished:
                 return
-            self._put(self.bag, topic, msg_type, data)
-            if topic in PLANT_STATE_TOPICS:
-                self.latest_state[topic] = header_stamp_ns(data)
-            elif topic == contract.TRIAL_EVENTS:
-                message = deserialize_message(data, msg_type)
-                values = contract.find_status(message, contract.TRIAL_STATUS)
-                if values is not None and values[""] == contract.TRIAL_ENDED:
-                    self.flush_at_ns = contract.stamp_ns(message.header.stamp)
-            self._flush_finished_trial()
+            if self.sink.put(topic, data):  # a trial is whole
+                self.flushed_ns = self.sink.flushed_ns
+                if self.closing is not None:  # the new bag has a trial whole: none is late
+                    self.closing[0].finish()
+                    self.closing = None
+                self._publish_status()
         return write
-
-    def _flush_finished_trial(self) -> None:
-        """Once a trial's end event and its final state on every plant stream are in
-        (topics arrive in no fixed order), finish the chunk: after a SIGKILL every finished
-        trial is readable whole."""
-        if self.flush_at_ns is None or any(self.latest_state.get(topic, -1) < self.flush_at_ns
-                                           for topic in PLANT_STATE_TOPICS):
-            return
-        self.flushed_ns, self.flush_at_ns = self.flush_at_ns, None
-        self.bag.flush()
-        if self.closing is not None:  # the new bag has a trial whole: nothing late is left
-            self.closing[0].finish()
-            self.closing = None
-        self._publish_status()
 
     def finish(self) -> None:
         if self.closing is not None:
             self.closing[0].finish()
-        self.bag.finish()
+        self.sink.finish()
 
     def drain(self, spin, quiet: float = 0.3, longest: float = 10.0) -> None:
         """Spin until nothing has arrived for ``quiet`` seconds (at most ``longest``), or
@@ -216,12 +182,12 @@ class RecorderNode(ContractNode):
         taken. A node that stops first waits for its readers to acknowledge what it sent
         (a graph stops the recorder last): once its writers are gone, all it sent is in."""
         deadline = time.monotonic() + longest
-        last_count, last_change = self.bag.written, time.monotonic()
+        last_count, last_change = self.sink.writer.written, time.monotonic()
         while time.monotonic() < deadline and time.monotonic() - last_change < quiet:
             writers = self.writers_left()  # before the spin, which then takes what they left
             spin(0.02)
-            if self.bag.written != last_count:
-                last_count, last_change = self.bag.written, time.monotonic()
+            if self.sink.writer.written != last_count:
+                last_count, last_change = self.sink.writer.written, time.monotonic()
             elif not writers:
                 return
 

@@ -7,7 +7,6 @@ No ROS runtime here; the ``.msg`` files come from the packages' share directorie
 from __future__ import annotations
 
 import re
-import struct
 from pathlib import Path
 
 import yaml
@@ -63,16 +62,6 @@ def message_definition(type_name: str) -> str:
         return result
 
     return expand(*_split(type_name))
-
-
-def header_stamp_ns(data: bytes) -> int:
-    """The stamp of a serialized message of the contract without decoding it: a JointState
-    or a DiagnosticArray (its std_msgs/Header) and a Clock all begin with a
-    builtin_interfaces/Time (int32 sec, uint32 nanosec) right after the 4-byte CDR
-    encapsulation header."""
-    byte_order = "<" if data[1] == 1 else ">"
-    sec, nanosec = struct.unpack_from(byte_order + "iI", data, 4)
-    return sec * 1_000_000_000 + nanosec
 
 
 def _duration(duration) -> dict:

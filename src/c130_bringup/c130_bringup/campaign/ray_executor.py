@@ -25,8 +25,10 @@ import ray
 from mcap.writer import MCAP0_MAGIC as MCAP_MAGIC
 
 from c130_bringup.bags.rosbag2 import bag_files
+from c130_bringup.campaign import runner
 from c130_bringup.campaign.progress import Progress
-from c130_bringup.experiment.config import Campaign, Condition
+from c130_bringup.experiment.conditions import Condition
+from c130_bringup.experiment.config import Campaign
 
 
 def _pack(directory: Path) -> bytes:
@@ -44,8 +46,7 @@ class _JobActor:
     or when the graph stops."""
 
     def __init__(self, campaign: Campaign):
-        from c130_bringup.campaign import main as runner  # the worker's own copy of the project
-        self.runner, self.campaign = runner, campaign
+        self.campaign = campaign
         self.scratch = Path(tempfile.mkdtemp(prefix="c130_job_"))
         self.job = runner.Job(campaign, self.scratch / "logs")
         self.pending: list[str] = []  # conditions run whose bags may still be written
@@ -54,7 +55,7 @@ class _JobActor:
         """The condition run here: its record, and the directories packed of the
         conditions (this one or earlier ones) whose bags are finished now."""
         with open("/dev/null", "w") as quiet:
-            record = self.runner.run_condition(
+            record = runner.run_condition(
                 self.campaign, condition, self.scratch, Progress(condition.trials, stream=quiet),
                 threading.Event(), transport, job=self.job if transport == "dds" else None)
         self.pending.append(condition.name)
@@ -75,7 +76,7 @@ class _JobActor:
             if all_of_them or _bag_finished(directory / "bag"):
                 if self.job.logs.exists():  # the job's logs so far, where the driver finds them
                     shutil.copytree(self.job.logs, directory / "logs", dirs_exist_ok=True)
-                    marker = directory / self.runner.MARKER
+                    marker = directory / runner.MARKER
                     record = json.loads(marker.read_text())
                     marker.write_text(json.dumps({**record, "logs": "logs"}, indent=1))
                 packed.append(_pack(directory))
@@ -137,8 +138,7 @@ class RayCluster:
                       progress: Progress, transport: str, job: RayJob) -> dict:
         """The condition's result: kept, or run by ``job`` (its directory comes back under
         ``out`` when its bag is finished, at the latest when the job is closed)."""
-        from c130_bringup.campaign.main import resumed
-        kept = resumed(campaign, condition, out, progress, transport)
+        kept = runner.resumed(campaign, condition, out, progress, transport)
         if kept is not None:
             return kept
         record = job.run(condition, transport)

@@ -26,12 +26,12 @@ import rclpy
 from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException
 
+from c130_bringup.bags import cdr
 from c130_bringup.bags.reader import Bag
-from c130_bringup.bags.rosbag2 import header_stamp_ns
 from c130_bringup.cli.messages import message_class
 from c130_bringup.graph.processes import wait_for
 from c130_bringup.live import server
-from c130_fuel_sim import contract, helptext
+from c130_fuel_sim import contract, helptext, protocol
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -114,7 +114,7 @@ def play_live(bag: Bag, args) -> int:
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.append(True))
     try:
-        view = server.LiveView(dict(contract.TOPIC_TYPES), args.address, args.port,
+        view = server.LiveView(dict(protocol.TOPIC_TYPES), args.address, args.port,
                                   args.http_port)
     except server.ParameterError as err:
         print(f"replay: {err}", file=sys.stderr)
@@ -128,7 +128,7 @@ def play_live(bag: Bag, args) -> int:
                 break
             if item.topic not in view.channels:
                 view.add_channel(item.topic, item.type_name)
-            stamp = header_stamp_ns(item.data)
+            stamp = cdr.stamp_ns(item.data)
             if args.rate > 0 and stamp > latest:  # a stamp behind the newest waits for nothing
                 latest = stamp
                 first = stamp if first is None else first

@@ -19,8 +19,10 @@ import sys
 import time
 from pathlib import Path
 
-from c130_bringup.experiment.config import DIAGNOSES, ESTIMATORS, PAPER_FAULTS, Condition
-from c130_bringup.graph.graph import Graph, GraphFailed, sigterm_as_interrupt
+from c130_bringup.experiment.conditions import DIAGNOSES, ESTIMATORS, PAPER_FAULTS, Condition
+from c130_bringup.graph.graph import Graph
+from c130_bringup.graph.processes import sigterm_as_interrupt
+from c130_bringup.graph.roles import GraphFailed
 from c130_bringup.live.server import PARAMETERS as LIVE_PARAMETERS
 from c130_fuel_sim import faults, helptext, parameters
 from c130_fuel_sim.scenarios import diagnosis_rule

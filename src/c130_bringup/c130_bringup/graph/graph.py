@@ -24,128 +24,41 @@ from __future__ import annotations
 
 import hashlib
 import json
-import shlex
-import signal
-import threading
 import time
 from collections import Counter
-from contextlib import contextmanager
-from dataclasses import dataclass
 from pathlib import Path
 
-import yaml
-
-from c130_bringup.bags.recorder_node import PARAMETERS as RECORDER_PARAMETERS
-from c130_bringup.experiment.config import (
-    COMMAND_TIMEOUT,
-    Condition,
-    condition_identity,
-    identity_digest,
-)
+from c130_bringup.bags.writer import RECORDER as RECORDER_PARAMETERS
+from c130_bringup.experiment.conditions import COMMAND_TIMEOUT, Condition
+from c130_bringup.experiment.identity import condition_identity, identity_digest
+from c130_bringup.experiment.records import TrialResult
+from c130_bringup.graph.launcher import Launcher
 from c130_bringup.graph.processes import (
-    CommandProcess,
-    NodeProcess,
-    param_text,
+    interrupts_held,
     stop_together,
     wait_for,
 )
+from c130_bringup.graph.readiness import Readiness
+from c130_bringup.graph.roles import (
+    CLOCK_MARGIN_STEPS,
+    LINKS,
+    MAX_DEATHS,
+    OUTPUTS,
+    ROLES,
+    GraphFailed,
+    node_names,
+    write_params,
+)
 from c130_bringup.graph.trial_client import LatestStamp, RosSession, TrialClient, TrialError
-from c130_fuel_sim import contract, parameters
-from c130_fuel_sim.writers import full_name, writers_of
+from c130_fuel_sim import parameters, protocol
+from c130_fuel_sim.writers import writers_of
 from c130_ftc_controllers import registry
 from c130_ftc_controllers.diagnoser import DIAGNOSER
 from c130_ftc_controllers.estimator import ESTIMATOR
 
-#: How often one role may die in one condition: the last death fails the condition (a node
-#: that dies again and again is broken, and restarting it would loop).
-MAX_DEATHS = 3
-#: Steps a replacement plant leaves after the last stamp the graph saw (a step may have
-#: gone out to the controller before the plant's /clock of it did).
-CLOCK_MARGIN_STEPS = 10
-#: Roles in the order a graph starts them: the recorder first, so it misses nothing.
-ROLES = ("recorder", "plant", "fault_injector", "estimator", "diagnoser", "controller")
-#: Each role's package and executable (a controller's depends on the condition).
-EXECUTABLES = {"recorder": ("c130_bringup", "recorder"), "plant": ("c130_fuel_sim", "plant"),
-               "fault_injector": ("c130_fuel_sim", "fault_injector"),
-               "estimator": ("c130_ftc_controllers", "estimator"),
-               "diagnoser": ("c130_ftc_controllers", "diagnoser"),
-               "live": ("c130_bringup", "live")}
-#: Each role's own writer, by which a process of it is known to be up.
-OUTPUTS = {"recorder": contract.DIAGNOSTICS, "plant": contract.LEVELS,
-           "fault_injector": contract.LEAK, "estimator": contract.ESTIMATED_LEVELS,
-           "diagnoser": contract.DIAGNOSIS, "controller": contract.VALVE_CMD}
-#: The matches on the command path (a reader's, as the plant and the recorder count them,
-#: and our controller's writers') that a new process of each role must make before a
-#: trial: the readers are volatile, so a command sent before its writer and reader have
-#: both matched is lost.
-LINKS = {"plant": ("plant.command", "controller.command"),
-         "recorder": ("recorder.command", "recorder.decisions", "controller.command",
-                      "controller.decisions"),
-         "controller": ("plant.command", "recorder.command", "recorder.decisions",
-                        "controller.command", "controller.decisions")}
-
-
-def _raise_interrupt(signum, frame):
-    raise KeyboardInterrupt
-
-
-def sigterm_as_interrupt() -> None:
-    """SIGTERM (a test runner's timeout, a cluster's scheduler) stops the graphs as Ctrl-C
-    does, instead of ending the process with its nodes still running."""
-    signal.signal(signal.SIGTERM, _raise_interrupt)
-
-
-@contextmanager
-def _interrupts_held():
-    """Hold Ctrl-C and SIGTERM while the graph is being stopped, and raise once it is: an
-    interrupt in the middle of stopping would leave processes behind."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    caught = []
-    previous = {sig: signal.signal(sig, lambda *_: caught.append(True))
-                for sig in (signal.SIGINT, signal.SIGTERM)}
-    try:
-        yield
-    finally:
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
-        if caught:
-            raise KeyboardInterrupt
-
-
-class GraphFailed(RuntimeError):
-    """A node the graph cannot go on without has died."""
-
 
 class _NodeDied(Exception):
     """A node died while a trial was under way (or as it ended): the trial runs again."""
-
-
-@dataclass
-class TrialResult:
-    trial: int
-    fault: str
-    """The scenario, canonical."""
-    seed: int
-    steps: int
-    outcome: str            # completed | failed
-    reason: str
-    missed_deadlines: int
-    max_imbalance: float
-    total_imbalance: float
-    stranded_fuel: float
-    restart_ms: float = float("nan")
-    """Wall ms from asking for the trial to its start event (the first measurement follows
-    it at once): what moving to a new trial costs."""
-    attempts: int = 1
-    """How often the trial was started: more than once when a node died while it ran."""
-
-
-def _write_params(path: Path, node_name: str, values: dict) -> Path:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(yaml.safe_dump({node_name: {"ros__parameters": values}}, sort_keys=True))
-    return path
 
 
 class Graph:
@@ -167,8 +80,8 @@ class Graph:
         self.logs = Path(logs) if logs else Path(directory) / "logs"
         self.logs.mkdir(parents=True, exist_ok=True)
         self.user_params = params_file
-        self.nodes: dict[str, NodeProcess | CommandProcess] = {}
-        self.starts: dict[str, int] = {}  # processes started per role, for their log names
+        self.launcher = Launcher(self.env, self.logs, params_file)
+        self.nodes = self.launcher.nodes  # each role's process
         self.died: dict[str, int] = {}  # nodes found dead when the graph was closed
         self.session: RosSession | None = None
         self.last_end_ns = -1  # the stamp of the last trial's end event
@@ -205,60 +118,16 @@ class Graph:
                                     "identity_digest": identity_digest(self.identity),
                                     "identity": json.dumps(self.identity, sort_keys=True)}.items()]}
         params_dir = self.directory / "params"
-        self.params = {role: _write_params(params_dir / f"{name}.yaml", name, self.values[name])
+        self.params = {role: write_params(params_dir / f"{name}.yaml", name, self.values[name])
                        if name in self.values else None
-                       for role, name in self._node_names(condition).items()}
-
-    @staticmethod
-    def _node_names(condition: Condition) -> dict[str, str]:
-        """Each role's node name (which keys its parameters)."""
-        return {"plant": "plant", "fault_injector": "fault_injector", "estimator": "estimator",
-                "diagnoser": "diagnoser",
-                "controller": "" if condition.external else condition.controller,
-                "recorder": "recorder", "live": "live"}
+                       for role, name in node_names(condition).items()}
 
     def _roles(self) -> list[str]:
         """The roles of the current condition's graph, in start order."""
         condition = self.condition
         present = {"recorder": self.record, "estimator": bool(self.params["estimator"]),
-                   "diagnoser": condition.diagnosis == "diagnoser"}
+                   "diagnoser": condition.diagnosis.by_diagnoser}
         return [role for role in ROLES if present.get(role, True)]
-
-    # --- processes ---------------------------------------------------------------------
-    def _log(self, role: str) -> str:
-        """``role.log`` for its first process, ``role-N.log`` for the N-th after it."""
-        count = self.starts.get(role, 0)
-        self.starts[role] = count + 1
-        return str(self.logs / f"{role}{'-' + str(count) if count else ''}.log")
-
-    def _launch(self, role: str, resume: dict | None = None) -> None:
-        """Start ``role``'s process for the current condition: ours through ``ros2 run``
-        with its params file (the user's after it) and ``resume`` (what a replacement
-        continues from) after both; a node of the user's by its command, in its own
-        process group on the condition's domain (our parameters are not its business)."""
-        condition = self.condition
-        command = {"controller": condition.command,
-                   "diagnoser": condition.diagnoser_command}.get(role, "")
-        if command:
-            self.nodes[role] = CommandProcess(shlex.split(command), self.env,
-                                              self._log(role)).start()
-            return
-        leading = []
-        if role != "controller":
-            package, executable = EXECUTABLES[role]
-        elif condition.controller in registry.BUILT_IN:
-            package, executable = "c130_ftc_controllers", condition.controller
-        else:  # a plugin, through the generic executable
-            package, executable, leading = "c130_ftc_controllers", "controller", \
-                [condition.controller]
-        args = [*leading, "--ros-args"]
-        for path in (self.params[role], self.user_params):
-            if path:
-                args += ["--params-file", str(path)]
-        for name, value in (resume or {}).items():
-            args += ["-p", f"{name}:={param_text(value)}"]
-        self.nodes[role] = NodeProcess(package, executable, args, self.env,
-                                       self._log(role)).start()
 
     def __enter__(self) -> "Graph":
         try:
@@ -278,133 +147,35 @@ class Graph:
                                        collect_levels=False)  # the end events' metrics
         self.clock = self.session.add(LatestStamp, spin=False,
                                       node_name=f"graph_clock_{self.domain_id}")
+        self.ready = Readiness(self, self.client, self.launcher, self.record)
         try:
             self.client.wait_ready(timeout=30.0)
-            self._wait_links("controller", {})
+            self.ready.wait_links("controller", {})
             if "diagnoser" in self.nodes:
-                self._wait_up("diagnoser", set())
+                self.ready.wait_up("diagnoser", set())
             if self.record:
-                self._wait_recorder()
+                self.ready.wait_recorder()
             if self.live is not None:
-                self._wait_live()
+                self.ready.wait_live()
             self._name_author(set())
             self._check_alive()
         except TrialError as err:
             self._check_alive()
             raise GraphFailed(str(err)) from None
 
-    def _links(self) -> dict[str, int]:
-        """Matches ever made on the command path, each as the process of its role now
-        running last said (0 before it has said anything): by the plant's command reader,
-        the recorder's command and decision readers, and our controller's command and
-        decision writers. Counts of matches ever, not of live ones: a killed node may be
-        dropped by DDS in the very moment its replacement is matched."""
-        client, pid = self.client, self._pid
-        links = {"plant.command": client.command_matches(pid("plant"))}
-        if self.record:
-            links["recorder.command"] = client.recorder_matches(contract.VALVE_CMD,
-                                                                pid("recorder"))
-        if not self.condition.external:
-            if self.record:
-                links["recorder.decisions"] = client.recorder_matches(contract.DECISIONS,
-                                                                      pid("recorder"))
-            links["controller.command"], links["controller.decisions"] = \
-                client.controller_matches(pid("controller"))
-        return links
+    def dead(self) -> dict[str, int]:
+        return self.launcher.dead()
 
-    def _pid(self, role: str) -> int:
-        return self.nodes[role].proc.pid
+    def _check_alive(self) -> None:
+        self.launcher.check_alive()
 
-    def _wait_links(self, role: str, before: dict[str, int]) -> None:
-        """Until the command path's matches touching ``role``'s new process are made: each
-        of its own counters above 0 (our new controller's writers: one match per reader of
-        its topic), and each partner's above what it was ``before`` the process started.
-        A reader's match can come before the writer's, whose first command would then be
-        lost (the plant waited out its timeout at step 0), so both sides are waited for;
-        a controller of the user's says nothing, and only the readers' side counts."""
-        readers = {"controller.command": 1 + self.record, "controller.decisions": self.record}
-
-        def wanted(link: str) -> int:
-            if link.startswith(role + "."):
-                return readers.get(link, 1)
-            return before.get(link, 0) + 1
-
-        def linked() -> bool:
-            now = self._links()
-            return all(now[link] >= wanted(link) for link in LINKS.get(role, ()) if link in now)
-        if not wait_for(lambda: linked() or self.nodes[role].poll() is not None, 30.0):
-            raise TrialError(f"the {role} did not connect within 30 s (matches on the "
-                             f"command path: {self._links()}, before it started: {before})")
-
-    def _wait_up(self, role: str, before: set[bytes]) -> None:
-        """Until the new process of ``role`` writes its output (a writer the graph did not
-        list ``before`` it started): the controllers act on no step before a diagnoser's
-        word on the step before, and a replacement must be there when its trial starts."""
-        name = self._node_names(self.condition).get(role, "")
-
-        def up():
-            return any(gid not in before and (role in ("controller", "diagnoser")
-                                              or node == full_name(name))
-                       for gid, node in writers_of(self.client, OUTPUTS[role]).items())
-        if not wait_for(lambda: up() or self.nodes[role].poll() is not None, 30.0):
-            raise TrialError(f"the {role} did not come up (no new writer on "
-                             f"{OUTPUTS[role]} within 30 s)")
-
-    def _wait_recorder(self) -> None:
-        """Until the recorder's process subscribes to every topic of the contract."""
-        def subscribed():
-            return all(any(info.node_name == "recorder"
-                           for info in self.client.get_subscriptions_info_by_topic(topic))
-                       for topic in contract.TOPICS)
-        if not wait_for(lambda: subscribed() or self.nodes["recorder"].poll() is not None, 30.0):
-            raise TrialError("the recorder did not come up")
-
-    def _wait_live(self) -> None:
-        """Until the live node reads the trial events (it knows the trial from its start)."""
-        def reading():
-            return any(info.node_name == "live" for info in
-                       self.client.get_subscriptions_info_by_topic(contract.TRIAL_EVENTS))
-        if not wait_for(lambda: reading() or self.nodes["live"].poll() is not None, 30.0):
-            raise TrialError("the live node did not come up")
-        if self.nodes["live"].poll() is not None:
-            tail = self.nodes["live"].output().strip().splitlines()[-1:] or [""]
-            raise TrialError(f"the live node exited with {self.nodes['live'].poll()}: {tail[0]}")
+    def _launch(self, role: str, resume: dict | None = None) -> None:
+        self.launcher.launch(role, self.condition, self.params[role], resume)
 
     def _name_author(self, before: set[bytes]) -> None:
-        """Tell the plant whose commands count: our controller, by its node's name; a
-        node of the user's by the node of the command writer that appeared when it
-        started (the writers the graph listed ``before`` it started excepted)."""
-        if not self.condition.external:
-            author = full_name(self.condition.controller)
-        else:
-            def new_writers() -> set[str]:
-                return {node for gid, node in writers_of(self.client, contract.VALVE_CMD)
-                        .items() if gid not in before}
-            if not wait_for(lambda: new_writers() or self.nodes["controller"].poll()
-                            is not None, 30.0):
-                raise TrialError(f"the command {self.condition.command!r} added no writer "
-                                 f"on {contract.VALVE_CMD}")
-            found = new_writers()
-            if len(found) > 1:
-                raise TrialError(f"more than one new writer on {contract.VALVE_CMD} "
-                                 f"({', '.join(sorted(found))}): cannot tell which is the "
-                                 f"command {self.condition.command!r}'s")
-            author = found.pop() if found else self.author
-        self.author = author
-        self.client.set_parameters("plant", {"command_author": author}, parameters.PLANT)
-
-    def dead(self) -> dict[str, int]:
-        return {role: node.poll() for role, node in self.nodes.items() if node.poll() is not None}
-
-    def _check_alive(self, roles=ROLES) -> None:
-        dead = {role: code for role, code in self.dead().items() if role in roles}
-        if dead:
-            role, code = next(iter(dead.items()))
-            raise GraphFailed(f"{role} exited with {code}: {self._tail(role, 1)}")
-
-    def _tail(self, role: str, lines: int = 5) -> str:
-        """The last lines of the log of ``role``'s process."""
-        return " | ".join(self.nodes[role].output().strip().splitlines()[-lines:])
+        """Tell the plant whose commands count (``Readiness.author``)."""
+        self.author = self.ready.author(before)
+        self.client.set_parameters("plant", {"command_author": self.author}, parameters.PLANT)
 
     def __exit__(self, *exc) -> None:
         self.close()
@@ -412,7 +183,7 @@ class Graph:
     def close(self) -> None:
         """Stop everything, the recorder last so it keeps the final events; ``died`` keeps
         the exit codes of the nodes that had died before they were asked to stop."""
-        with _interrupts_held():
+        with interrupts_held():
             self.died = self.dead()
             try:
                 if self.session is not None:
@@ -439,7 +210,7 @@ class Graph:
             deaths = self.restarts[role] + 1
             if deaths >= MAX_DEATHS:
                 raise GraphFailed(f"{role} died {deaths} times in this condition (exit "
-                                  f"{code}); its log ends: {self._tail(role)}")
+                                  f"{code}); its log ends: {self.launcher.tail(role)}")
             died.append(f"{role} exited with {code}")
             self.restarts[role] = deaths
             if role == "recorder":  # what it had not written whole is not in the bag
@@ -458,12 +229,12 @@ class Graph:
     def _restart(self, role: str) -> None:
         """``role`` in a new process, told what it continues from, once it is up and, on the
         command path, linked (a new controller: the plant told its author again)."""
-        before = self._links()
+        before = self.ready.counts()
         writers = set(writers_of(self.client, OUTPUTS[role]))
         self._launch(role, self._resume(role))
-        self._wait_up(role, writers)
+        self.ready.wait_up(role, writers)
         if role in LINKS:
-            self._wait_links(role, {k: v for k, v in before.items()
+            self.ready.wait_links(role, {k: v for k, v in before.items()
                                     if not k.startswith(role + ".")})
         if role == "controller":
             self._name_author(writers)
@@ -570,17 +341,17 @@ class Graph:
             self.client.parameter_service("estimator")  # it is up
 
     def _switch_diagnoser(self, previous: Condition) -> None:
-        ours = {c.diagnosis == "diagnoser" and not c.diagnoser_command
+        ours = {c.diagnosis.by_diagnoser and not c.diagnoser_command
                 for c in (previous, self.condition)}
         if ours == {True}:
             self.client.set_parameters("diagnoser", self.values["diagnoser"], DIAGNOSER)
             return
-        writers = set(writers_of(self.client, contract.DIAGNOSIS))
+        writers = set(writers_of(self.client, protocol.DIAGNOSIS))
         if "diagnoser" in self.nodes:
             self.nodes.pop("diagnoser").stop()
-        if self.condition.diagnosis == "diagnoser":
+        if self.condition.diagnosis.by_diagnoser:
             self._launch("diagnoser")
-            self._wait_up("diagnoser", writers)
+            self.ready.wait_up("diagnoser", writers)
 
     def _switch_controller(self, previous: Condition) -> None:
         condition = self.condition
@@ -589,13 +360,13 @@ class Graph:
             self.client.set_parameters(condition.controller, self.values[condition.controller],
                                        registry.parameters(condition.controller))
             return
-        before = self._links()  # matches ever, of the topics this condition has
-        writers = set(writers_of(self.client, contract.VALVE_CMD))
+        before = self.ready.counts()  # matches ever, of the topics this condition has
+        writers = set(writers_of(self.client, protocol.VALVE_CMD))
         previous_controller = self.nodes.pop("controller")
         previous_controller.interrupt()  # it stops while the next one starts
         self._launch("controller")
         try:
-            self._wait_links("controller", before)
+            self.ready.wait_links("controller", before)
         finally:  # gone before any trial: no two controllers answer one
             previous_controller.stop()
         self._name_author(writers)
@@ -678,10 +449,7 @@ class Graph:
             if refusal is not None:  # it will answer none of this trial's steps
                 self.client.forget_before(trial)
                 self.ends[trial] = int(started["stamp_ns"])
-                return TrialResult(trial, str(contract.scenario_of(started)),
-                                   int(started["seed"]), 0, "failed",
-                                   f"controller refused: {refusal}", 0, float("nan"),
-                                   float("nan"), float("nan"), restart_ms)
+                return TrialResult.refused(started, refusal, restart_ms=restart_ms)
             try:
                 ended = self.client.wait_trial_end(trial, timeout=0.2)
                 break
@@ -692,13 +460,6 @@ class Graph:
                     raise GraphFailed(f"trial {trial} did not end within {timeout} s") from None
         if self.dead():  # it may have died as the trial ended: what it did is not sure
             raise _NodeDied
-        reason = "" if ended["outcome"] == "completed" else ended["outcome"]
-        if ended.get("contested"):
-            reason = f"contested: {ended['contested']}"
         self.client.forget_before(trial)
         self.last_end_ns = self.ends[trial] = int(ended["stamp_ns"])
-        return TrialResult(trial, str(contract.scenario_of(ended)), int(ended["seed"]),
-                           int(ended["steps"]), "failed" if reason else "completed", reason,
-                           int(ended["missed_deadlines"]),
-                           *(float(ended.get(name, "nan")) for name in contract.END_METRICS),
-                           restart_ms)
+        return TrialResult.ended(ended, restart_ms=restart_ms)

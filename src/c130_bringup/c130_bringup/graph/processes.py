@@ -15,7 +15,9 @@ import signal
 import subprocess
 import sys
 import tempfile
+import threading
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 
 _PR_SET_PDEATHSIG = 1
@@ -197,3 +199,32 @@ def wait_for(condition, timeout: float, interval: float = 0.002) -> bool:
             return True
         time.sleep(interval)
     return bool(condition())
+
+
+def _raise_interrupt(signum, frame):
+    raise KeyboardInterrupt
+
+
+def sigterm_as_interrupt() -> None:
+    """SIGTERM (a test runner's timeout, a cluster's scheduler) stops the graphs as Ctrl-C
+    does, instead of ending the process with its nodes still running."""
+    signal.signal(signal.SIGTERM, _raise_interrupt)
+
+
+@contextmanager
+def interrupts_held():
+    """Hold Ctrl-C and SIGTERM while the graph is being stopped, and raise once it is: an
+    interrupt in the middle of stopping would leave processes behind."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    caught = []
+    previous = {sig: signal.signal(sig, lambda *_: caught.append(True))
+                for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+        if caught:
+            raise KeyboardInterrupt

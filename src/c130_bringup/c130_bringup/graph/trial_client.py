@@ -20,8 +20,8 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
 from c130_bringup.graph.processes import wait_for
-from c130_fuel_sim import contract, model
-from c130_fuel_sim.node_support import BatchedSpin
+from c130_fuel_sim import contract, model, protocol
+from c130_fuel_sim.rclpy_internals import BatchedSpin
 
 
 class TrialError(RuntimeError):
@@ -83,7 +83,7 @@ class LatestStamp(Node):
         super().__init__(node_name, start_parameter_services=False, enable_rosout=False,
                          **kwargs)
         self.reader = self.create_subscription(
-            Clock, contract.CLOCK, lambda _: None,
+            Clock, protocol.CLOCK, lambda _: None,
             QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,
                        reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.TRANSIENT_LOCAL))
@@ -93,7 +93,7 @@ class LatestStamp(Node):
         """The newest stamp delivered so far (-1: none)."""
         with self.reader.handle:
             while (taken := self.reader.handle.take_message(Clock, False)) is not None:
-                self.latest_ns = max(self.latest_ns, contract.stamp_ns(taken[0].clock))
+                self.latest_ns = max(self.latest_ns, protocol.stamp_ns(taken[0].clock))
         return self.latest_ns
 
 
@@ -129,18 +129,18 @@ class TrialClient(Node):
         self.armed_scenario = -1
         self.used_scenarios: set[int] = set()
         self._subs = [
-            *([self.create_subscription(JointState, contract.TRUE_LEVELS, self._on_levels,
+            *([self.create_subscription(JointState, protocol.TRUE_LEVELS, self._on_levels,
                                         contract.COMPLETE_QOS)] if collect_levels else []),
-            self.create_subscription(DiagnosticArray, contract.TRIAL_EVENTS, self._on_event,
+            self.create_subscription(DiagnosticArray, protocol.TRIAL_EVENTS, self._on_event,
                                      contract.COMPLETE_QOS),
             # Transient local: the plant's and recorder's statuses are state, sent once. Any
             # other node's volatile /diagnostics publisher is refused, silently: not ours.
-            self.create_subscription(DiagnosticArray, contract.DIAGNOSTICS,
+            self.create_subscription(DiagnosticArray, protocol.DIAGNOSTICS,
                                      self._on_diagnostics, contract.COMPLETE_QOS,
                                      event_callbacks=SubscriptionEventCallbacks(
                                          incompatible_qos=lambda _: None)),
-            self.create_subscription(DiagnosticArray, contract.LEAK, self._on_leak,
-                                     contract.LATCHED_QOS),
+            self.create_subscription(DiagnosticArray, protocol.LEAK, self._on_leak,
+                                     contract.NEWEST_QOS),
         ]
         self._parameter_clients = {}
         self.reset_client = self.create_client(Trigger, f"{plant}/reset")
@@ -148,13 +148,13 @@ class TrialClient(Node):
 
     def _on_levels(self, msg):
         with self._changing():
-            self.true_levels[contract.stamp_ns(msg.header.stamp)] = \
-                contract.read_channels(msg, model.TANKS)
+            self.true_levels[protocol.stamp_ns(msg.header.stamp)] = \
+                protocol.read_channels(msg, model.TANKS)
 
     def _on_event(self, msg):
-        values = contract.find_status(msg, contract.TRIAL_STATUS)
+        values = protocol.find_status(msg, protocol.TRIAL_STATUS)
         if values is not None:
-            values["stamp_ns"] = str(contract.stamp_ns(msg.header.stamp))
+            values["stamp_ns"] = str(protocol.stamp_ns(msg.header.stamp))
             if self.run is not None and values.get("run", "") != self.run:
                 # an earlier run's: a trial its controller refused ends (aborted) only
                 # when the next run's first trial starts, and its number may come again
@@ -162,22 +162,22 @@ class TrialClient(Node):
             with self._changing():
                 self.events.append(values)
                 self.latest_ns = max(self.latest_ns, int(values["stamp_ns"]))
-                if values[""] == contract.TRIAL_STARTED:
+                if values[""] == protocol.TRIAL_STARTED:
                     self.used_scenarios.add(int(values["scenario_id"]))
 
     def _on_diagnostics(self, msg):
-        values = contract.find_status(msg, "plant")
+        values = protocol.find_status(msg, "plant")
         if values is not None:
             with self._changing():
                 self.diagnostics = values
                 self.plant_status[int(values.get("pid", 0))] = values
                 self.armed_scenario = int(values["armed_scenario_id"])
-        recorder = contract.find_status(msg, contract.RECORDER_STATUS)
+        recorder = protocol.find_status(msg, protocol.RECORDER_STATUS)
         if recorder is not None:
             with self._changing():
                 self.recorder = recorder
                 self.recorder_status[int(recorder.get("pid", 0))] = recorder
-        controller = contract.find_status(msg, contract.CONTROLLER_STATUS)
+        controller = protocol.find_status(msg, protocol.CONTROLLER_STATUS)
         if controller is not None and "trial" in controller:  # a refusal
             with self._changing():
                 self.controller_errors[(controller.get("run", ""), int(controller["trial"]))] = \
@@ -273,7 +273,7 @@ class TrialClient(Node):
             return self.controller_errors.get((run, trial))
 
     def _on_leak(self, msg):
-        values = contract.find_status(msg, contract.LEAK_STATUS)
+        values = protocol.find_status(msg, protocol.LEAK_STATUS)
         if values is not None:
             with self._changing():
                 self.announced_scenario = int(values["scenario_id"])
@@ -315,13 +315,13 @@ class TrialClient(Node):
             if not client.wait_for_service(timeout_sec=timeout):
                 raise TrialError(f"service {client.srv_name} did not appear")
         if not self._wait(lambda: self.announced_scenario >= 0, timeout):
-            raise TrialError(f"no scenario on {contract.LEAK}")
+            raise TrialError(f"no scenario on {protocol.LEAK}")
 
     def event(self, kind: str, trial: int) -> dict[str, str] | None:
         """The event of ``trial``'s latest start: a trial run again ends its earlier start
         as aborted (or not at all, when its plant died), under the same number."""
         with self._lock:
-            starts = [values for values in self.events if values[""] == contract.TRIAL_STARTED
+            starts = [values for values in self.events if values[""] == protocol.TRIAL_STARTED
                       and int(values["trial"]) == trial]
             since = max((int(values["stamp_ns"]) for values in starts), default=-1)
             return self._find_event(lambda values: values[""] == kind
@@ -352,7 +352,7 @@ class TrialClient(Node):
         reset = self._send(self.reset_client, Trigger.Request(), timeout)
 
         def started():  # the trial of our scenario: its number comes from the event's fields
-            return self._find_event(lambda values: values[""] == contract.TRIAL_STARTED
+            return self._find_event(lambda values: values[""] == protocol.TRIAL_STARTED
                                     and int(values["scenario_id"]) == scenario)
 
         def refused() -> bool:
@@ -367,19 +367,19 @@ class TrialClient(Node):
         """The trial's end event, once every true-level message of the trial has arrived
         (when the client collects them)."""
         def complete():
-            ended = self.event(contract.TRIAL_ENDED, trial)
+            ended = self.event(protocol.TRIAL_ENDED, trial)
             return ended is not None and (not self.collect_levels or len(
                 self.trial_levels(trial)) == int(ended["steps"]) + 1)
         if not self._wait(complete, timeout):
-            ended = self.event(contract.TRIAL_ENDED, trial)
+            ended = self.event(protocol.TRIAL_ENDED, trial)
             state = (f"ended after {ended['steps']} steps" if ended else "no end event") + \
                 f", {len(self.trial_levels(trial))} true-level messages"
             raise TrialError(f"trial {trial} did not end within {timeout} s ({state})")
-        return self.event(contract.TRIAL_ENDED, trial)
+        return self.event(protocol.TRIAL_ENDED, trial)
 
     def forget_before(self, trial: int) -> None:
         """Drop what was collected of earlier trials: a long campaign's client stays flat."""
-        started = self.event(contract.TRIAL_STARTED, trial)
+        started = self.event(protocol.TRIAL_STARTED, trial)
         if started is None:
             return
         first = int(started["stamp_ns"])
@@ -391,8 +391,8 @@ class TrialClient(Node):
 
     def trial_levels(self, trial: int) -> np.ndarray:
         """True levels of ``trial`` from its initial state on, in step order."""
-        started = self.event(contract.TRIAL_STARTED, trial)
-        ended = self.event(contract.TRIAL_ENDED, trial)
+        started = self.event(protocol.TRIAL_STARTED, trial)
+        ended = self.event(protocol.TRIAL_ENDED, trial)
         if started is None:
             return np.empty((0, model.N_TANKS))
         first = int(started["stamp_ns"])

@@ -22,10 +22,11 @@ import os
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from c130_bringup.bags.recorder_node import type_name
 from c130_bringup.live.server import KEPT_TOPICS, PARAMETERS, LiveView
-from c130_fuel_sim import contract, helptext
-from c130_fuel_sim.node_support import ContractNode, declare_params, run_node
+from c130_fuel_sim import contract, helptext, protocol
+from c130_fuel_sim.contract_node import ContractNode
+from c130_fuel_sim.node_main import run_node
+from c130_fuel_sim.node_parameters import declare_params
 
 #: Seconds the node sleeps after taking what was queued: it wakes once for several
 #: lockstep steps (a screen shows 60 frames a second at most).
@@ -78,13 +79,13 @@ class LiveNode(ContractNode):
         self.readers = {}
         self.wanted_changed = False
         self.changed = self.create_guard_condition(self._on_change)
-        self.view = LiveView({topic: type_name(contract.TOPICS[topic][0])
+        self.view = LiveView({topic: protocol.TOPIC_TYPES[topic]
                               for topic in self.topics},
                              values["address"], values["port"], values["http_port"],
                              values["backlog"], values["limit_beam"], on_change=self._changed)
         self.urls = self.view.urls(values["address"])
-        self.status_pub = self.create_publisher(DiagnosticArray, contract.DIAGNOSTICS,
-                                                contract.EVENT_QOS)
+        self.status_pub = self.create_publisher(DiagnosticArray, protocol.DIAGNOSTICS,
+                                                contract.STREAM_QOS)
         self._read_what_is_wanted()
         # Up (at full speed, so that it comes up under load too), it yields the cores to
         # the graph it watches.
@@ -120,7 +121,7 @@ class LiveNode(ContractNode):
 
     def _publish_status(self) -> None:
         self.status_pub.publish(contract.status_array(
-            contract.sim_time(0, 1.0), LIVE_STATUS, "serving",
+            0, LIVE_STATUS, "serving",
             {**self.view.status(), "reading": " ".join(sorted(self.readers)),
              "websocket": self.urls[0], "page": self.urls[1]}))
 

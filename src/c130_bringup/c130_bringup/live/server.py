@@ -29,7 +29,6 @@ from __future__ import annotations
 
 import json
 import os
-import struct
 import subprocess
 import sys
 import threading
@@ -42,12 +41,9 @@ from pathlib import Path
 import foxglove
 from ament_index_python.packages import get_package_share_directory
 from foxglove.websocket import Capability
-from mcap.records import Schema as McapSchema
 from mcap.well_known import MessageEncoding, SchemaEncoding
-from mcap_ros2.decoder import DecoderFactory
 
-from c130_bringup.bags import rosbag2
-from c130_bringup.bags.rosbag2 import header_stamp_ns
+from c130_bringup.bags import cdr, rosbag2
 from c130_fuel_sim import protocol
 from c130_fuel_sim.parameters import Param, ParameterError
 
@@ -132,37 +128,6 @@ def best_achievable(trial: dict[str, str], beam: int, children: set | None = Non
     return json.loads(out)
 
 
-def _cdr_string(data: bytes, offset: int, byte_order: str) -> tuple[bytes, int]:
-    """The CDR string at ``offset`` (4-aligned from the payload's start, 4 bytes in), and
-    the offset after it."""
-    offset += -(offset - 4) % 4
-    (length,) = struct.unpack_from(byte_order + "I", data, offset)
-    return data[offset + 4:offset + 4 + max(0, length - 1)], offset + 4 + length
-
-
-def event_of(data: bytes) -> tuple[str, str]:
-    """(name, message) of the first status of a serialized DiagnosticArray (a trial event:
-    ``trial``, ``started``), read without decoding the rest: the header's stamp and frame,
-    the status count, the level byte, then the name and message strings."""
-    byte_order = "<" if data[1] == 1 else ">"
-    _, offset = _cdr_string(data, 12, byte_order)  # the header's frame_id
-    offset += -(offset - 4) % 4
-    (count,) = struct.unpack_from(byte_order + "I", data, offset)
-    if count == 0:
-        return "", ""
-    name, offset = _cdr_string(data, offset + 5, byte_order)  # after the count and level
-    message, _ = _cdr_string(data, offset, byte_order)
-    return name.decode(), message.decode()
-
-
-def frame_of(data: bytes) -> bytes:
-    """``header.frame_id`` of a serialized JointState (the plant's trial frame), raw: the
-    string right after the stamp."""
-    byte_order = "<" if data[1] == 1 else ">"
-    (length,) = struct.unpack_from(byte_order + "I", data, 12)
-    return data[16:16 + max(0, length - 1)]
-
-
 class LiveView:
     """The server, its channels, what it keeps for late joiners, and the page. ``topics``
     maps each topic to serve to its type name (``sensor_msgs/msg/JointState``)."""
@@ -176,7 +141,6 @@ class LiveView:
         self.lock = threading.Lock()
         self.context = foxglove.Context()
         self.channels: dict[str, foxglove.Channel] = {}
-        self.decoders = {}
         for topic, type_name in topics.items():
             self.add_channel(topic, type_name)
         self.limit_channel = foxglove.Channel(LIMIT_TOPIC, schema=LIMIT_SCHEMA,
@@ -220,9 +184,6 @@ class LiveView:
             topic, schema=foxglove.Schema(name=type_name, encoding=SchemaEncoding.ROS2,
                                           data=definition),
             message_encoding=MessageEncoding.CDR, context=self.context)
-        if topic == protocol.TRIAL_EVENTS:
-            self.decoders[topic] = DecoderFactory().decoder_for(MessageEncoding.CDR, McapSchema(
-                id=1, name=type_name, encoding=SchemaEncoding.ROS2, data=definition))
 
     # --- in ----------------------------------------------------------------------------
     def put(self, topic: str, data: bytes) -> None:
@@ -231,7 +192,7 @@ class LiveView:
         channel = self.channels.get(topic)
         if channel is None:
             return
-        stamp = header_stamp_ns(data)
+        stamp = cdr.stamp_ns(data)
         channel.log(data, log_time=stamp)
         if topic in (protocol.CLOCK, protocol.TRIAL_EVENTS) or \
                 (topic in SIM_TIME_TOPICS and stamp > self.time_ns):  # (a new plant: back)
@@ -261,7 +222,7 @@ class LiveView:
     def _keep_history(self, data: bytes, stamp: int) -> None:
         """The current trial's imbalance: a new trial frame starts it afresh (one topic of
         one writer arrives in order)."""
-        frame = frame_of(data)
+        frame = cdr.frame_id(data)
         with self.lock:
             if frame != self.history_frame:
                 self.history.clear()
@@ -269,10 +230,10 @@ class LiveView:
             self.history.append((data, stamp))
 
     def _on_event(self, data: bytes, stamp: int) -> None:
-        """A trial event, told apart without decoding it (``event_of``): the plant sends its
+        """A trial event, told apart without decoding it (``cdr.first_status``): the plant sends its
         events in order, so a start is the newest trial and an end that follows it is that
         trial's (an aborted trial ends before the next one starts)."""
-        name, event = event_of(data)
+        name, event = cdr.first_status(data)
         if name != protocol.TRIAL_STATUS:
             return
         with self.lock:
@@ -303,7 +264,7 @@ class LiveView:
             self.limit_channel.log(data, log_time=stamp)
 
         def compute():
-            values = protocol.find_status(self.decoders[protocol.TRIAL_EVENTS](started),
+            values = protocol.find_status(cdr.decode_diagnostic_array(started),
                                           protocol.TRIAL_STATUS)
             key = tuple(values.get(k, "") for k in ("scenario", "fault", "leak_constant",
                                                     "onset_step", "dt"))

@@ -1,0 +1,191 @@
+"""A planned condition of a campaign, without ROS: what it runs (the controller, the
+noise, the estimator, who diagnoses), its name, and the parameters each node of its graph
+is started with. ``config`` reads conditions from a campaign file; ``identity`` says what
+a condition's results depend on.
+"""
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+from enum import StrEnum
+from pathlib import Path
+
+from c130_fuel_sim import faults as fault_strings, protocol
+from c130_fuel_sim.scenarios import NEIGHBOUR_DIAGNOSIS, TRUE_DIAGNOSIS
+from c130_ftc_controllers import registry
+
+FAULT_DRAWS = ("random", "sequential")
+#: Controller parameters a condition sets through its own fields, for every node at once.
+CONDITION_SET = {"noise_sigma", "noise_mode", "dt", "measurement_topic"}
+#: What may stand between the sensors and the controller: ``kalman`` starts the estimator
+#: node (tuned to the condition's noise) and points the controller at its estimates.
+ESTIMATORS = ("none", "kalman")
+#: What the diagnosis does in a condition (for every kind of controller).
+DIAGNOSIS_FIELDS = ("detection_delay", "diagnosed_fault", "diagnosis", "diagnoser_command")
+CONDITION_FIELDS = ("controller", "noise", "noise_mode", "density", "dt", "trials", "estimator",
+                    *DIAGNOSIS_FIELDS)
+#: What a condition with ``command`` may hold: its node takes none of our parameters (with
+#: an estimator, /fuel/estimated_levels is there for it to read).
+COMMAND_FIELDS = ("command", "label", "noise", "noise_mode", "dt", "trials", "estimator",
+                  *DIAGNOSIS_FIELDS)
+#: Wall seconds the plant waits for a command in a campaign before it holds the valves.
+COMMAND_TIMEOUT = 10.0
+TOP_FIELDS = ("trials", "seed", "faults", "fault_draw", "conditions")
+
+
+class Diagnosis(StrEnum):
+    """Who tells the controllers the fault: the fault injector's ``oracle`` (the truth, or
+    what ``diagnosed_fault`` and ``detection_delay`` make of it), a ``diagnoser`` node that
+    finds it in the data (ours, or a user's by ``diagnoser_command``), or ``none`` (nobody:
+    the no-FDI arm, told no fault)."""
+
+    ORACLE = "oracle"
+    DIAGNOSER = "diagnoser"
+    NONE = "none"
+
+    @property
+    def by_diagnoser(self) -> bool:
+        """A diagnoser node speaks, not the fault injector."""
+        return self is Diagnosis.DIAGNOSER
+
+    def told_fault(self, diagnosed_fault: int | str) -> int | str:
+        """The ``diagnosed_fault`` the fault injector announces under this diagnosis: with
+        nobody diagnosing, no fault ('none')."""
+        return "none" if self is Diagnosis.NONE else diagnosed_fault
+
+
+#: Every ``diagnosis`` a condition may have.
+DIAGNOSES = tuple(d.value for d in Diagnosis)
+
+
+def _name_part(value) -> str:
+    """A parameter value as a directory name can hold it (a file: its name alone)."""
+    if isinstance(value, float):
+        return f"{value:g}"
+    text = Path(value).name if isinstance(value, str) and "/" in value else str(value)
+    return re.sub(r"[^A-Za-z0-9.+-]+", "-", text)
+
+
+@dataclass(frozen=True)
+class Condition:
+    index: int
+    controller: str
+    noise: float = 0.0
+    noise_mode: str = "sensor"
+    density: float = 1.0
+    trials: int = 30
+    params: tuple[tuple[str, object], ...] = ()
+    """Further controller parameters by their ROS names, sorted."""
+    dt: float = 1.0
+    """Simulated seconds per step, for the plant and the controller's model alike."""
+    command: str = ""
+    """The shell-style command that starts the controller: any node that speaks the topic
+    contract (``controller`` is then its label). Empty: the named controller."""
+    detection_delay: int = 0
+    """Steps from each fault's onset to the diagnosis reaching the controller."""
+    diagnosed_fault: int | str = TRUE_DIAGNOSIS
+    """What the diagnosis names (``scenarios.diagnosis_rule``): -1 the truth, -2 its
+    neighbour's, ``nominal`` its default magnitudes, a paper number 0-6 or a canonical
+    scenario string: this one."""
+    estimator: str = "none"
+    """``ESTIMATORS``: what the controller's measurements go through first."""
+    diagnosis: Diagnosis = Diagnosis.ORACLE
+    """Who tells the controllers the fault (a ``Diagnosis``, or its value)."""
+    diagnoser_command: str = ""
+    """The shell-style command that starts a diagnoser node of the user's (with
+    ``diagnosis: diagnoser``); empty: ours."""
+
+    def __post_init__(self):
+        object.__setattr__(self, "diagnosis", Diagnosis(self.diagnosis))
+
+    @property
+    def external(self) -> bool:
+        return bool(self.command)
+
+    @property
+    def name(self) -> str:
+        extra = "".join(f"_{key}{_name_part(value)}" for key, value in self.params)
+        step = f"_dt{self.dt:g}" if self.dt != 1.0 else ""
+        step += f"_delay{self.detection_delay}" if self.detection_delay else ""
+        step += {TRUE_DIAGNOSIS: "", NEIGHBOUR_DIAGNOSIS: "_diagnosedneighbour"}.get(
+            self.diagnosed_fault, f"_diagnosed{_name_part(self.diagnosed_fault)}")
+        step += {Diagnosis.ORACLE: "", Diagnosis.NONE: "_nodiagnosis"}.get(
+            self.diagnosis, "_userdiagnoser" if self.diagnoser_command else "_diagnoser")
+        step += f"_{self.estimator}" if self.estimator != "none" else ""
+        return (f"{self.index:02d}_{self.controller}_sigma{self.noise:g}_{self.noise_mode}"
+                f"_rho{self.density:g}{step}{extra}")
+
+    def controller_params(self) -> dict:
+        """What the controller node is started with (the noise: for a process-noise
+        look-ahead; the density: for the controllers that have one; the plant's dt). An
+        external node takes its own parameters, none of ours."""
+        if self.external:
+            return {}
+        values = {"noise_sigma": self.noise, "noise_mode": self.noise_mode, "dt": self.dt,
+                  **dict(self.params)}
+        if self.estimator != "none":
+            values["measurement_topic"] = protocol.ESTIMATED_LEVELS
+        if "density" in registry.defaults(self.controller):
+            values["density"] = self.density
+        return values
+
+    def node_parameters(self, seed: int, faults, fault_draw: str,
+                        command_timeout: float = COMMAND_TIMEOUT) -> dict[str, dict]:
+        """What each node of the condition's graph is started with, by node name."""
+        nodes = {
+            "plant": {"mode": "lockstep", "autostart": False, "seed": seed, "dt": self.dt,
+                      "command_timeout": command_timeout, "noise_sigma": self.noise,
+                      "noise_mode": self.noise_mode, "run": self.name},
+            "fault_injector": {"draw": fault_draw, "faults": list(faults), "seed": seed,
+                               "detection_delay": self.detection_delay,
+                               "diagnosed_fault": diagnosis_parameter(self.told_fault()),
+                               "announce_diagnosis": not self.diagnosis.by_diagnoser},
+        }
+        if self.estimator != "none":
+            nodes["estimator"] = self.estimator_params()
+        if self.diagnosis.by_diagnoser and not self.diagnoser_command:
+            nodes["diagnoser"] = self.diagnoser_params()
+        if not self.external:
+            nodes[self.controller] = {"seed": seed, **self.controller_params()}
+        return nodes
+
+    def told_fault(self) -> int | str:
+        """What the fault injector tells the controllers (its ``diagnosed_fault``)."""
+        return self.diagnosis.told_fault(self.diagnosed_fault)
+
+    def estimator_params(self) -> dict:
+        """The filter tuned to the condition's noise, as its designer would tune it to the
+        sensors' and the airframe's specification."""
+        sensor = self.noise if self.noise_mode == "sensor" else 0.0
+        return {"sensor_noise_sigma": sensor, "process_noise_sigma": self.noise - sensor}
+
+    def diagnoser_params(self) -> dict:
+        """Our diagnoser told the condition's sensor noise (its designer knows the
+        sensors' specification), nothing of the fault."""
+        return {"sensor_noise_sigma": self.noise if self.noise_mode == "sensor" else 0.0}
+
+    def describe(self) -> dict:
+        """The condition's fields, as trials.csv and the bags' custom_data carry them."""
+        values = ({} if self.external else registry.defaults(self.controller)) \
+            | self.controller_params()
+        return {"condition": self.name, "controller": self.controller, "noise": self.noise,
+                "noise_mode": self.noise_mode, "density": self.density,
+                "dt": self.dt, "epsilon": values.get("epsilon", ""),
+                "horizon": values.get("horizon", ""), "command": self.command,
+                "detection_delay": self.detection_delay, "diagnosed_fault": self.diagnosed_fault,
+                "estimator": self.estimator, "diagnosis": self.diagnosis.value,
+                "diagnoser_command": self.diagnoser_command,
+                **{key: value for key, value in self.params}}
+
+
+def diagnosis_parameter(rule) -> str:
+    """The fault injector's ``diagnosed_fault`` value for a condition's."""
+    return {TRUE_DIAGNOSIS: "truth", NEIGHBOUR_DIAGNOSIS: "neighbour"}.get(rule, str(rule))
+
+
+#: A campaign's faults when it names none: the paper's seven.
+
+
+PAPER_FAULTS = tuple(fault_strings.canonical(n) for n in range(7))
+
+TRANSPORTS = ("dds", "in-process")
