@@ -255,27 +255,51 @@ NOT_NAMES = ("py", "md", "yaml", "json", "npz", "mcap", "csv", "png", "controlle
 
 
 def test_every_module_and_attribute_the_docs_name_exists():
-    """`closed_loop.run_in_env`, `c130_fuel_sim.limit`, `Graph.switch`'s module...: a
-    name the docs give in code, in one of our modules, resolves (a renamed function then
-    fails here, not in a reader's hands)."""
-    modules = {info.name: f"{package}.{info.name}" for package in PACKAGES
-               for info in pkgutil.iter_modules(importlib.import_module(package).__path__)}
+    """`closed_loop.run_in_env`, `c130_fuel_sim.limit`, `graph.Graph.switch`...: a name the
+    docs give in code, in one of our modules, resolves (a renamed function then fails
+    here, not in a reader's hands). A name may start at a package, or at any module or
+    room of one by its own name (`in_process.simulate_trial`, `bags.cdr`)."""
+    modules: dict[str, list[str]] = {}
+    for package in PACKAGES:
+        for info in pkgutil.walk_packages(importlib.import_module(package).__path__,
+                                          f"{package}."):
+            modules.setdefault(info.name.rsplit(".", 1)[1], []).append(info.name)
     missing = []
     for page in PAGES:
         for name in sorted(set(DOTTED.findall(page.read_text()))):
             head, *rest = name.split(".")
             if rest[-1] in NOT_NAMES or (head not in PACKAGES and head not in modules):
                 continue
-            module = head if head in PACKAGES else modules[head]
-            while rest:  # the longest prefix that is a module, then attributes
-                try:
-                    importlib.import_module(f"{module}.{rest[0]}")
-                except ImportError:
-                    break
-                module = f"{module}.{rest.pop(0)}"
-            found = importlib.import_module(module)
-            for attribute in rest:
-                found = getattr(found, attribute, None)
-            if found is None:
+            if not any(_resolves(module, list(rest)) for module in
+                       ([head] if head in PACKAGES else modules[head])):
                 missing.append(f"{page_id(page)}: {name}")
     assert not missing, missing
+
+
+PY_FILE = re.compile(r"`((?:[\w.-]+/)*[\w-]+\.py)`")
+
+
+def test_every_python_file_the_docs_name_exists():
+    """`bags/reader.py`, `tests/test_campaign.py`: a path resolves from the repository's
+    root, a bare file name is one of the repository's files (a moved module fails here)."""
+    ours = {path.name for path in ROOT.rglob("*.py") if not {"ros2_ws", ".venv"} & set(path.parts)}
+    missing = [f"{page_id(page)}: {name}" for page in PAGES
+               for name in sorted(set(PY_FILE.findall(page.read_text())))
+               if not ((ROOT / name).is_file() or ("/" not in name and name in ours)
+                       or any(ROOT.glob(f"src/*/*/{name}")) or any(ROOT.glob(f"src/*/{name}")))]
+    assert not missing, missing
+
+
+def _resolves(module: str, rest: list[str]) -> bool:
+    """Whether ``rest`` names something in ``module``: the longest prefix that is a
+    module, then attributes."""
+    while rest:
+        try:
+            importlib.import_module(f"{module}.{rest[0]}")
+        except ImportError:
+            break
+        module = f"{module}.{rest.pop(0)}"
+    found = importlib.import_module(module)
+    for attribute in rest:
+        found = getattr(found, attribute, None)
+    return found is not None

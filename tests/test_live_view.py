@@ -12,7 +12,7 @@ from pathlib import Path
 import browser
 import pytest
 
-from c130_bringup.bags import rosbag2
+from c130_bringup.bags import cdr, rosbag2
 from c130_bringup.bags.reader import Bag
 from c130_bringup.bags.trials import recorded_trials
 from c130_bringup.campaign.in_process import run_condition
@@ -21,7 +21,7 @@ from c130_bringup.experiment.config import Campaign
 from c130_bringup.graph.processes import wait_for
 from c130_bringup.graph.trial_client import TrialClient
 from c130_bringup.live.client import LiveClient, StalledClient
-from c130_bringup.live.server import LIMIT_TOPIC, event_of, frame_of
+from c130_bringup.live.server import LIMIT_TOPIC
 from c130_fuel_sim import contract, limit, model, protocol
 from graph_helpers import Collector
 
@@ -353,6 +353,6 @@ def test_the_view_reads_a_trial_events_kind_and_a_states_frame_without_decoding(
         msg = contract.status_array(12_000_000_000, name, event,
                                     {"run": "started", "trial": 3})
         msg.header.frame_id = frame
-        assert event_of(serialize_message(msg)) == (name, event)
+        assert cdr.first_status(serialize_message(msg)) == (name, event)
     state = contract.levels_msg(contract.sim_time(5, 1.0), [1.0] * 6, "trial 4 of run")
-    assert frame_of(serialize_message(state)) == b"trial 4 of run"
+    assert cdr.frame_id(serialize_message(state)) == b"trial 4 of run"

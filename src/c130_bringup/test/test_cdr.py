@@ -67,8 +67,8 @@ def plain(value):
         return value.item() if isinstance(value, np.number) else value
     names = getattr(type(value), "__slots__", None) or getattr(value, "__dataclass_fields__",
                                                                 None) or vars(value)
-    return {name: plain(getattr(value, name)) for name in names
-            if not name.startswith("_") and name != "__msgtype__"}
+    return {name: plain(getattr(value, name)) for name in names  # fields, not constants
+            if not name.startswith("_") and not name.isupper()}
 
 
 def mcap_decoder(type_name):
@@ -111,20 +111,25 @@ def test_the_channels_encoder_writes_what_the_record_encoder_writes():
     assert cdr.encode_clock_at(4_000_000_007) == cdr.encode(cdr.CLOCK, CLOCKS[2])
 
 
-def test_the_codec_writes_the_bytes_the_middleware_writes():
-    from rclpy.serialization import serialize_message
+def test_the_codec_and_the_middleware_read_each_others_bytes():
+    """What the nodes publish (rclpy's messages, serialized by the middleware) and what the
+    codec writes are the same messages either way round. (Not the same bytes: the
+    middleware leaves its alignment padding unset.)"""
+    from rclpy.serialization import deserialize_message, serialize_message
 
-    from c130_fuel_sim import contract, protocol
+    from c130_fuel_sim import contract, fuel_system
     event = messages.status_array(7_500_000_000, "trial", "started", {"trial": 3, "dt": 0.5},
                                   level=messages.WARN)
-    assert cdr.encode_diagnostic_array(event) == serialize_message(contract.ros_message(event))
+    published = contract.ros_message(event)
+    assert cdr.decode_diagnostic_array(serialize_message(published)) == event
+    assert deserialize_message(cdr.encode_diagnostic_array(event), type(published)) == published
     # an rclpy message encodes as its record does (its level is a byte)
-    assert cdr.encode_diagnostic_array(contract.ros_message(event)) == \
-        cdr.encode_diagnostic_array(event)
+    assert cdr.encode_diagnostic_array(published) == cdr.encode_diagnostic_array(event)
     state = contract.levels_msg(contract.time_of(3_500_000_000), [1, 2, 3, 4, 5, 6.5], "trial 2")
-    assert cdr.encode_joint_state(state) == serialize_message(state) == \
-        cdr.encode_channels(3_500_000_000, protocol.fuel_system.TANKS, [1, 2, 3, 4, 5, 6.5],
-                            "trial 2")
+    ours = cdr.encode_channels(3_500_000_000, fuel_system.TANKS, [1, 2, 3, 4, 5, 6.5], "trial 2")
+    assert deserialize_message(ours, type(state)) == state
+    assert cdr.JointStateDecoder()(serialize_message(state)) == \
+        messages.channels(3_500_000_000, fuel_system.TANKS, [1, 2, 3, 4, 5, 6.5], "trial 2")
 
 
 def test_a_stamp_a_frame_and_a_first_status_are_read_without_decoding():

@@ -188,22 +188,17 @@ def _write_plan(out: Path, campaign: Campaign, records: dict[str, dict],
 
 
 def run_campaign(campaign: Campaign, out: Path, jobs: int, transport: str = "dds",
-                 executor: str = "local", address: str | None = None) -> list[dict]:
+                 cluster=None) -> list[dict]:
     """Every condition, ``jobs`` at a time: here (a DDS graph per job, or in-process in a
-    process pool), or as Ray actors (``ray_executor``), a job each, on the cluster's
-    workers."""
+    process pool), or on ``cluster``, the Ray executor's (its actors run a job each on the
+    cluster's workers), which is closed at the end."""
     out.mkdir(parents=True, exist_ok=True)
     done, lock = {}, threading.Lock()
     _write_plan(out, campaign, done, transport)
     progress = Progress(sum(c.trials for c in campaign.conditions))
     stop = threading.Event()
-    workers, cluster = None, None
-    if executor == "ray":
-        from c130_bringup.campaign.ray_executor import (
-            RayCluster,  # ray is an extra: imported only when asked for
-        )
-        cluster = RayCluster(address)
-    elif transport == "in-process":  # a job is a process of its own (the trials are Python)
+    workers = None
+    if cluster is None and transport == "in-process":  # a job is a process of its own
         workers = ProcessPoolExecutor(max_workers=jobs)
 
     def run(condition: Condition, job) -> dict:

@@ -14,7 +14,6 @@ from rclpy.context import Context
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
@@ -83,10 +82,7 @@ class LatestStamp(Node):
         super().__init__(node_name, start_parameter_services=False, enable_rosout=False,
                          **kwargs)
         self.reader = self.create_subscription(
-            Clock, protocol.CLOCK, lambda _: None,
-            QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,
-                       reliability=ReliabilityPolicy.RELIABLE,
-                       durability=DurabilityPolicy.TRANSIENT_LOCAL))
+            Clock, protocol.CLOCK, lambda _: None, contract.NEWEST_QOS)
         self.latest_ns = -1
 
     def read(self) -> int:

@@ -20,7 +20,7 @@ from __future__ import annotations
 import os
 
 from diagnostic_msgs.msg import DiagnosticArray
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import QoSProfile
 
 from c130_bringup.live.server import KEPT_TOPICS, PARAMETERS, LiveView
 from c130_fuel_sim import contract, helptext, protocol
@@ -42,12 +42,8 @@ def reader_qos(topic: str) -> QoSProfile:
     of what it acknowledged (the plant's writers did, for every sample, when it was
     reliable)."""
     if topic in KEPT_TOPICS:
-        return QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST,
-                          reliability=ReliabilityPolicy.RELIABLE,
-                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
-    return QoSProfile(depth=READER_DEPTH, history=HistoryPolicy.KEEP_LAST,
-                      reliability=ReliabilityPolicy.BEST_EFFORT,
-                      durability=DurabilityPolicy.VOLATILE)
+        return contract.qos(10)
+    return contract.qos(READER_DEPTH, durable=False, reliable=False)
 
 
 #: What the ``priority`` parameter does to every thread of the process.
