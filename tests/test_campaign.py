@@ -194,14 +194,17 @@ def test_in_process_the_same_campaign_writes_the_same_bags_and_trials(smoke, smo
     assert plan["transport"] == "in-process"
 
 
-#: What a trial event says that the wall clock measured.
-WALL_CLOCK_FIELDS = ("response_ms",)
+#: What a trial event says that the wall clock measured, and the scenario's id: the fault
+#: injector numbers its announcements over its graph's life (a job's graph serves
+#: condition after condition), the in-process transport from 0 in each condition.
+NOT_THE_TRIALS = ("response_ms", "scenario_id")
 
 
 def test_the_trial_events_of_both_transports_carry_the_same_fields_and_values(
         smoke, smoke_in_process):
     """One builder of trial events (``TrialAccount``) for the plant node and the in-process
-    transport: the same fields in the same order, every value equal but the wall clock's."""
+    transport: the same fields in the same order, every value equal but the wall clock's
+    (and the graph's count of announcements)."""
     def events(directory, condition):
         found = []
         for item in Bag(directory / condition.name / "bag").messages([protocol.TRIAL_EVENTS]):
@@ -214,8 +217,8 @@ def test_the_trial_events_of_both_transports_carry_the_same_fields_and_values(
         assert len(graph) == len(ours) == 2 * condition.trials, condition.name
         for (_, theirs), (_, mine) in zip(graph, ours):
             assert list(theirs) == list(mine), condition.name  # the fields, in order
-            assert {k: v for k, v in theirs.items() if k not in WALL_CLOCK_FIELDS} == \
-                {k: v for k, v in mine.items() if k not in WALL_CLOCK_FIELDS}, condition.name
+            assert {k: v for k, v in theirs.items() if k not in NOT_THE_TRIALS} == \
+                {k: v for k, v in mine.items() if k not in NOT_THE_TRIALS}, condition.name
 
 
 def test_a_rerun_resumes_and_keeps_finished_conditions(smoke):

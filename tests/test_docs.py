@@ -277,6 +277,8 @@ def test_every_module_and_attribute_the_docs_name_exists():
 
 
 PY_FILE = re.compile(r"`((?:[\w.-]+/)*[\w-]+\.py)`")
+#: Files the docs have the reader write.
+WRITTEN_BY_THE_READER = ("my_node.py",)
 
 
 def test_every_python_file_the_docs_name_exists():
@@ -285,7 +287,8 @@ def test_every_python_file_the_docs_name_exists():
     ours = {path.name for path in ROOT.rglob("*.py") if not {"ros2_ws", ".venv"} & set(path.parts)}
     missing = [f"{page_id(page)}: {name}" for page in PAGES
                for name in sorted(set(PY_FILE.findall(page.read_text())))
-               if not ((ROOT / name).is_file() or ("/" not in name and name in ours)
+               if name not in WRITTEN_BY_THE_READER
+               and not ((ROOT / name).is_file() or ("/" not in name and name in ours)
                        or any(ROOT.glob(f"src/*/*/{name}")) or any(ROOT.glob(f"src/*/{name}")))]
     assert not missing, missing
 

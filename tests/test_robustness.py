@@ -304,9 +304,14 @@ def test_a_recorder_killed_between_trials_goes_on_in_the_next_file_of_its_bag(tm
             Graph(Condition(0, "all_open", trials=3), tmp_path, domain_id, seed=0,
                   faults=[1], fault_draw="sequential") as graph:
         recorded = [graph.run_trial() for _ in range(2)]
-        # the recorder rewrites metadata.yaml once a finished trial is flushed
+        # the recorder rewrites metadata.yaml once a finished trial is flushed, and says
+        # so on /diagnostics; killed once the graph has heard it (what the graph knows the
+        # recorder wrote whole is what it does not run again)
+        recorder = graph.nodes["recorder"].proc.pid
         assert wait_for(lambda: "message_count: 0" not in (graph.bag / "metadata.yaml")
                         .read_text() and _ended(graph.bag) == 2, 20.0)
+        assert wait_for(lambda: graph.client.recorder_flushed_ns(recorder) >= graph.ends[1],
+                        20.0)
         graph.nodes["recorder"].proc.send_signal(signal.SIGKILL)
         graph.nodes["recorder"].proc.wait()
         recorded.append(graph.run_trial())
