@@ -1,13 +1,16 @@
-"""Evaluation without a graph: why a trial is left out, what a summary counts, and that
-the CSVs read back to the very doubles that were computed."""
+"""Evaluation without a graph: why a trial is left out, what a summary counts, that the
+CSVs read back to the very doubles that were computed, and what the report says."""
 import csv
 
 import numpy as np
 import pytest
 
 from c130_bringup.analysis import report
-from c130_bringup.analysis.evaluate import _write_csv, exclusion, summarize
-from c130_bringup.analysis.results import Condition, Trial
+from c130_bringup.analysis.comparisons import paired
+from c130_bringup.analysis.evaluation import evaluation
+from c130_bringup.analysis.reading import exclusion
+from c130_bringup.analysis.results import EvaluatedCondition, TrialRecord
+from c130_bringup.analysis.summary import summarize, write_csv
 from c130_bringup.bags.reader import RecordedTrial
 
 
@@ -39,13 +42,13 @@ def test_every_reason_a_trial_is_left_out(trial, graph_reason, expected):
 
 
 def trial(number, max_imbalance, excluded=""):
-    return Trial("c", "mpc", 0.0, "sensor", 1.0, "", number, number, "leak T1", "leak T1",
+    return TrialRecord("c", "mpc", 0.0, "sensor", 1.0, "", number, number, "leak T1", "leak T1",
                  25, max_imbalance, 10 * max_imbalance, 1.0, 0, 0.1, 64.0, 0.5, 0.9,
                  "completed", {}, excluded, np.zeros(3), np.zeros(2, dtype=int))
 
 
 def test_a_summary_counts_and_names_what_it_leaves_out():
-    condition = Condition("c", "mpc", 0.0, "sensor", 1.0, "", "digest", [
+    condition = EvaluatedCondition("c", "mpc", 0.0, "sensor", 1.0, "", "digest", [
         trial(0, 10.0), trial(1, 20.0), trial(2, 99.0, "missed deadlines"),
         trial(3, 98.0, "aborted"), trial(4, 97.0, "missed deadlines")], planned=6)
     row = summarize(condition)
@@ -57,23 +60,28 @@ def test_a_summary_counts_and_names_what_it_leaves_out():
 
 def test_csv_floats_read_back_to_the_same_double(tmp_path):
     values = [0.1 + 0.2, 1 / 3, 2.0 ** -40, 123456.78901234567, float(np.float64(np.pi))]
-    _write_csv(tmp_path / "x.csv", ["v"], [{"v": v} for v in values])
+    write_csv(tmp_path / "x.csv", ["v"], [{"v": v} for v in values])
     read = [float(row["v"]) for row in csv.DictReader(open(tmp_path / "x.csv"))]
     assert read == values
 
 
+def written(directory, conditions) -> str:
+    """The report of ``conditions``, as evaluate writes it."""
+    return report.write(evaluation(directory, conditions, [summarize(c) for c in conditions])
+                        ).read_text()
+
+
 def test_the_report_lists_missing_conditions_first_and_the_reasons_of_exclusions(tmp_path):
-    complete = Condition("00_mpc", "mpc", 0.0, "sensor", 1.0, "", "d", [
+    complete = EvaluatedCondition("00_mpc", "mpc", 0.0, "sensor", 1.0, "", "d", [
         trial(0, 10.0), trial(1, 12.0, "missed deadlines")], planned=2)
-    missing = Condition("01_all_open", "all_open", 0.0, "sensor", 1.0, "", "d", [],
+    missing = EvaluatedCondition("01_all_open", "all_open", 0.0, "sensor", 1.0, "", "d", [],
                         planned=2, status="missing: no bag")
-    conditions = [complete, missing]
-    written = report.write(tmp_path, conditions, [summarize(c) for c in conditions])
-    text = (tmp_path / "report.md").read_text()
-    assert written["shortfalls"] == [("01_all_open", "missing: no bag; 0 of 2 planned "
-                                      "trials recorded")]
+    numbers = evaluation(tmp_path, [complete, missing], [summarize(complete), summarize(missing)])
+    text = report.write(numbers).read_text()
+    assert numbers.shortfalls == [("01_all_open", "missing: no bag; 0 of 2 planned "
+                                   "trials recorded")]
     assert text.index("Missing or incomplete: 1 of 2") < text.index("## Every condition")
-    assert "| 00_mpc | 1 | 1 (missed deadlines: 1) |" in text
+    assert "| 00_mpc | 1 | 1 (missed deadlines: 1, on leak) |" in text
     assert "| 0.100 | 64.0 | 0.50, 0.90 |" in text
 
 
@@ -82,12 +90,11 @@ def test_the_report_draws_a_noise_and_a_density_sweep(tmp_path):
         trials = [trial(k, 10.0 + k + noise * 100) for k in range(3)]
         for t in trials:
             t.controller, t.fault = kind, "leak T1"
-        return Condition(f"{index:02d}_{kind}", kind, noise, "sensor", density, epsilon, "d",
+        return EvaluatedCondition(f"{index:02d}_{kind}", kind, noise, "sensor", density, epsilon, "d",
                          trials, planned=3)
     conditions = [condition(0, "all_open", 0.0, 1.0), condition(1, "all_open", 0.05, 1.0),
                   condition(2, "mpc", 0.0, 1.0), condition(3, "mpc", 0.0, 0.5)]
-    report.write(tmp_path, conditions, [summarize(c) for c in conditions])
-    text = (tmp_path / "report.md").read_text()
+    text = written(tmp_path, conditions)
     assert (tmp_path / "fig_noise.png").stat().st_size > 0
     assert (tmp_path / "fig_density.png").stat().st_size > 0
     assert "## Sensor noise (the paper's Figure 1)" in text
@@ -104,11 +111,10 @@ def test_the_noise_sweep_shows_the_limit_and_how_close_each_controller_comes(tmp
             # a TLA leak: the limit is 5.0 (derived in test_limit's
             # test_the_limit_of_a_left_auxiliary_leak_is_5_by_hand)
             t.controller, t.fault = kind, "leak TLA"
-        return Condition(f"{index:02d}_{kind}", kind, noise, "sensor", 1.0, "", "d", trials,
+        return EvaluatedCondition(f"{index:02d}_{kind}", kind, noise, "sensor", 1.0, "", "d", trials,
                          planned=2)
     conditions = [condition(0, "mpc", 0.0, 5.0), condition(1, "mpc", 0.1, 10.0)]
-    report.write(tmp_path, conditions, [summarize(c) for c in conditions])
-    text = (tmp_path / "report.md").read_text()
+    text = written(tmp_path, conditions)
     assert "**How close to the limit: maximum imbalance**" in text
     assert "| MPC | 1.00 | 2.00 |" in text
 
@@ -118,29 +124,33 @@ def test_a_campaign_beyond_the_paper_gets_its_section_and_a_plain_answer(tmp_pat
         trials = [trial(k, max_imbalance) for k in range(2)]
         for t in trials:
             t.controller, t.fault = kind, "leak TLA"
-        return Condition(f"{index:02d}_{kind}", kind, noise, "sensor", 1.0, "", "d", trials,
+        return EvaluatedCondition(f"{index:02d}_{kind}", kind, noise, "sensor", 1.0, "", "d", trials,
                          planned=2, estimator=estimator, detection_delay=delay)
     conditions = [condition(0, "mpc", 0.0, 5.0), condition(1, "mpc", 0.1, 20.0),
                   condition(2, "mpc", 0.0, 5.0, "kalman"),
                   condition(3, "mpc", 0.1, 6.0, "kalman"),
                   condition(4, "neural_rl", 0.0, 6.0), condition(5, "neural_rl", 0.1, 12.0),
                   condition(6, "mpc", 0.0, 9.0, delay=5)]
-    report.write(tmp_path, conditions, [summarize(c) for c in conditions])
-    text = (tmp_path / "report.md").read_text()
+    text = written(tmp_path, conditions)
     assert text.index("## Beyond the paper") < text.index("## Sensor noise (the paper's Figure 1)")
     assert "| MPC + estimator | 5.0 [5.0, 5.0] | 6.0 [6.0, 6.0] |" in text
     assert "| MPC | 5.0 [5.0, 5.0] | 9.0 [9.0, 9.0] |" in text   # timely, then delay 5
-    assert ("At sigma = 0.1 the lowest mean here is MPC + estimator's (6.0, the limit being "
-            "5.0), below the next, neural RL (difference -6.0 [-6.0, -6.0], 2 paired "
-            "trials).") in text
-    assert ("the learning controller (neural RL, 12.0) is more robust than MPC (20.0; "
-            "difference -8.0 [-8.0, -8.0], 2 paired trials)") in text
+    assert ("**Answer.** At sigma = 0.1 the lowest mean is MPC + estimator's (6.0, the limit "
+            "being 5.0), below neural RL's; on raw measurements the learning controller (neural "
+            "RL) is more robust than MPC: ") in text
     assert "a model-based controller with the filter a control engineer would add is the " \
         "most robust of all here." in text
+    # every trial of a condition alike: the differences are exact, not estimated
+    assert ("| the lowest against the next: MPC + estimator - neural RL | -6.0 | "
+            "deterministic: 2 identical trials | lower |") in text
+    assert ("| learning against model-based, on raw measurements: neural RL - MPC | -8.0 | "
+            "deterministic: 2 identical trials | lower |") in text
+    assert ("| what the estimator gives MPC: MPC + estimator - MPC | -14.0 | deterministic: 2 "
+            "identical trials | lower |") in text
     assert (tmp_path / "fig_beyond_noise.png").stat().st_size > 0
 
 
-def sweep_of(values: dict) -> list[Condition]:
+def sweep_of(values: dict) -> list[EvaluatedCondition]:
     """Conditions of (kind, estimator, sigma) -> their trials' maximum imbalances, trial k
     of each the same fault and plant seed (a campaign's common random numbers)."""
     conditions = []
@@ -148,7 +158,7 @@ def sweep_of(values: dict) -> list[Condition]:
         trials = [trial(k, value) for k, value in enumerate(maxima)]
         for t in trials:
             t.controller, t.fault = kind, "leak TLA"
-        conditions.append(Condition(f"{index:02d}_{kind}", kind, noise, "sensor", 1.0, "",
+        conditions.append(EvaluatedCondition(f"{index:02d}_{kind}", kind, noise, "sensor", 1.0, "",
                                     "d", trials, planned=len(trials), estimator=estimator))
     return conditions
 
@@ -161,13 +171,13 @@ def test_the_plain_answer_finds_no_difference_where_the_paired_interval_holds_0(
                            ("mpc", "none", 0.1): [20, 10, 20, 10],
                            ("neural_rl", "none", 0.0): [6, 6, 6, 6],
                            ("neural_rl", "none", 0.1): [16, 13, 16, 13]})
-    report.write(tmp_path, conditions, [summarize(c) for c in conditions])
-    text = (tmp_path / "report.md").read_text()
-    assert ("the learning controller (neural RL, 14.5) and MPC (15.0) cannot be told apart on "
-            "this campaign's trials (difference -0.5 [-6.9, +5.9], 4 paired trials).") in text
+    text = written(tmp_path, conditions)
+    assert ("| learning against model-based, on raw measurements: neural RL - MPC | -0.5 | "
+            "[-6.9, +5.9], 4 paired trials | no difference found |") in text
+    assert "the learning controller (neural RL) and MPC cannot be told apart" in text
     assert "more robust than MPC" not in text and "less robust than MPC" not in text
-    assert ("the lowest mean here is neural RL's (14.5, the limit being 5.0); against the "
-            "next, MPC, no difference is found") in text
+    assert ("**Answer.** At sigma = 0.1 the lowest mean is neural RL's (14.5, the limit being "
+            "5.0), level with MPC's;") in text
 
 
 def test_paired_differences_pair_the_same_trial_number_fault_and_seed():
@@ -176,8 +186,85 @@ def test_paired_differences_pair_the_same_trial_number_fault_and_seed():
     first[3].excluded = "aborted"     # not counted: no pair
     first[4].fault = "leak T2"        # no trial 4 in second anyway
     second[2].seed = 77               # another plant seed: not the same trial
-    mean, low, high, n = report.paired(first, second)
-    assert n == 2 and mean == pytest.approx(1.5)  # 10-9 and 12-10
-    assert (low, high) == pytest.approx((1.5 - 12.706 * np.sqrt(0.5) / np.sqrt(2),
-                                         1.5 + 12.706 * np.sqrt(0.5) / np.sqrt(2)))
-    assert report.paired(first[:1], second) is None  # one pair: no interval
+    found = paired(first, second)
+    assert found.trials == (2,) and found.mean == pytest.approx(1.5)  # 10-9 and 12-10
+    assert (found.low, found.high) == pytest.approx((1.5 - 12.706 * np.sqrt(0.5) / np.sqrt(2),
+                                                     1.5 + 12.706 * np.sqrt(0.5) / np.sqrt(2)))
+    assert not found.identical and not found.constant
+    assert paired(first[:1], second) is None  # one pair: no interval
+
+
+def test_trials_left_out_for_one_reason_read_as_one_reason_with_its_classes():
+    refusal = "controller refused: neural_rl does not act on '{}'; aborted"
+    trials = [trial(k, 0.0) for k in range(5)]
+    for t, fault in zip(trials, ("pump_failure T1", "pump_failure T2", "sensor_stuck T2",
+                                 "leak TLA", "leak TLA")):
+        t.fault, t.excluded = fault, refusal.format(fault)
+    trials[3].excluded = "missed deadlines"
+    trials[4].excluded = ""
+    condition = EvaluatedCondition("c", "neural_rl", 0.0, "sensor", 1.0, "", "d", trials)
+    assert [(e.reason, e.classes, e.trials) for e in condition.left_out()] == [
+        ("controller refused: neural_rl does not act on the trial's fault; aborted",
+         ("pump_failure", "sensor_stuck"), 3),
+        ("missed deadlines", ("leak",), 1)]
+    # summary.csv keeps every reason word for word
+    assert summarize(condition)["excluded_reasons"].count("controller refused") == 3
+
+
+def faults_campaign() -> list[EvaluatedCondition]:
+    """MPC, misled by a biased sensor (30 where it would be 0), and all_open, which reads
+    no sensor: three trials of each class, alike within a class (sigma 0)."""
+    conditions = []
+    for index, (kind, biased) in enumerate((("mpc", 30.0), ("all_open", 0.0))):
+        trials = [trial(k, biased if k < 3 else 0.0) for k in range(6)]
+        for t in trials:
+            t.controller, t.fault = kind, "sensor_bias T1" if t.trial < 3 else "none"
+        conditions.append(EvaluatedCondition(f"{index:02d}_{kind}", kind, 0.0, "sensor", 1.0,
+                                             "", "d", trials, planned=6))
+    return conditions
+
+
+def test_the_faults_findings_are_one_sentence_over_a_table_of_differences(tmp_path):
+    text = written(tmp_path, faults_campaign())
+    findings = text[text.index("**Findings.**"):text.index("## A representative")]
+    assert findings.startswith(
+        "**Findings.** At sigma = 0, told the truth, a faulty sensor raises the maximum "
+        "imbalance of MPC, not that of all_open.\n")
+    assert findings.count("Welch's") == 1  # the method, once
+    assert "| comparison | difference | interval | verdict |" in findings
+    assert ("| MPC: sensor_bias - none | +30.0 | deterministic: 3 identical trials | higher |"
+            in findings)
+    assert ("| all_open: sensor_bias - none | +0.0 | deterministic: 3 identical trials | "
+            "no difference found |") in findings
+    assert "[+30.0, +30.0]" not in text
+
+
+def test_a_difference_says_when_its_trials_did_not_vary():
+    def trials(values, fault="leak TLA"):
+        found = [trial(k, v) for k, v in enumerate(values)]
+        for t in found:
+            t.fault = fault
+        return found
+    # the same difference in every pair, over trials that differ: no width, but not alike
+    constant = paired(trials([10.0, 20.0, 30.0]), trials([9.0, 19.0, 29.0]))
+    assert constant.constant and not constant.identical and constant.verdict == "higher"
+    assert report.tables.interval(constant) == "the same difference in all 3 paired trials"
+    # every trial alike on each side
+    alike = paired(trials([4.0, 4.0]), trials([4.0, 4.0]))
+    assert alike.identical and alike.verdict == ""
+    assert report.tables.interval(alike) == "deterministic: 2 identical trials"
+    # a measured interval: (-4, +3, -4, +3), as in the plain answer's test
+    varied = paired(trials([16.0, 13.0, 16.0, 13.0]), trials([20.0, 10.0, 20.0, 10.0]))
+    assert report.tables.interval(varied) == "[-6.9, +5.9], 4 paired trials"
+
+
+def test_the_report_draws_without_pyplot_or_a_backend_of_its_own():
+    import subprocess
+    import sys
+    code = ("import sys, matplotlib\n"
+            "def refuse(*args, **kwargs): raise AssertionError('matplotlib.use called')\n"
+            "matplotlib.use = refuse\n"
+            "import c130_bringup.analysis.report\n"
+            "assert 'matplotlib.pyplot' not in sys.modules, 'pyplot imported'\n")
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr

@@ -1,21 +1,32 @@
-"""What an evaluated campaign is made of: conditions and their trials as read from the
-bags, shared by ``evaluate`` (which reads and summarises them) and ``report`` (which
-draws and tabulates them)."""
+"""What an evaluated campaign is made of: each condition as its bags recorded it
+(``EvaluatedCondition``, with its trials as ``TrialRecord``), and what a summary row is.
+
+Records and the questions they answer about themselves (which trials count, why the others
+are left out), nothing that reads a file: ``reading`` makes them from the bags. Every
+other module of ``analysis`` reads them; they import nothing of c130_bringup but
+``labels``. The condition a campaign plans is ``experiment.config.Condition``; this is
+the one its bags say was run.
+"""
 from __future__ import annotations
 
 from collections import Counter
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
+from c130_bringup.analysis.labels import controller_label, fault_class
 from c130_ftc_controllers import registry
 
-#: Published Table 3 (sigma = 0.05, rho = 0.5).
-PAPER_TABLE_3 = {"mpc": (147.66, 1972.89), "online_rl": (75.17, 721.57)}
+#: A row of summary.csv: ``summary.summarize`` of a condition, by column name.
+Summary = dict[str, Any]
 
 
 @dataclass
-class Trial:
+class TrialRecord:
+    """One trial of a condition, evaluated: its row of trials.csv, and the series the
+    figures draw."""
+
     condition: str
     controller: str
     noise: float
@@ -41,21 +52,36 @@ class Trial:
     max_response_ms: float
     outcome: str
     """completed, aborted or no_end_event: how the trial ended in the bag."""
-    diagnosis: dict
+    diagnosis: dict[str, Any]
     """``metrics.diagnosis_metrics`` of its diagnoses, and a diagnoser's mean cost a step
     (``diagnosis_ms``, ``diagnosis_evaluations``; '' for an oracle)."""
     excluded: str
     """Why the summary leaves this trial out ('' when it is counted)."""
-    imbalance: np.ndarray = field(repr=False, default=None)
-    actions: np.ndarray = field(repr=False, default=None)
+    imbalance: np.ndarray = field(repr=False)
+    """D at every step, the initial state included."""
+    actions: np.ndarray = field(repr=False)
+    """The action of every step that has a decision."""
 
     @property
     def counted(self) -> bool:
         return not self.excluded
 
 
+@dataclass(frozen=True)
+class LeftOut:
+    """Trials of one condition left out for one reason (the trial's own scenario taken
+    out of it, so that one refusal of many scenarios reads as one)."""
+
+    reason: str
+    classes: tuple[str, ...]
+    """The fault classes (``labels.fault_class``) of those trials, in name order."""
+    trials: int
+
+
 @dataclass
-class Condition:
+class EvaluatedCondition:
+    """A condition as its bags recorded it, with every trial they saw start."""
+
     name: str
     controller: str
     noise: float
@@ -63,7 +89,7 @@ class Condition:
     density: float
     epsilon: float | str
     identity_digest: str
-    trials: list[Trial]
+    trials: list[TrialRecord]
     planned: int | None = None
     """Trials the campaign planned for it (None when no campaign.json says)."""
     status: str = "complete"
@@ -77,6 +103,18 @@ class Condition:
     diagnosed_fault: int | str = -1
     """``scenarios.diagnosis_rule``: -1 the truth, -2 the neighbour's, ``nominal``, or a
     scenario."""
+
+    @property
+    def arm(self) -> str:
+        """What acted on the measurements: the controller, and the estimator if one."""
+        return self.controller + (" + estimator" if self.estimator != "none" else "")
+
+    @property
+    def arm_label(self) -> str:
+        """``arm`` as the report names it, with MPC's horizon where it is not the paper's."""
+        horizon = f" N={self.horizon}" if self.horizon not in ("", 1) else ""
+        label = controller_label(self.controller) + horizon
+        return label + (" + estimator" if self.estimator != "none" else "")
 
     @property
     def paper_setting(self) -> bool:
@@ -100,11 +138,24 @@ class Condition:
         the paper's setting."""
         return "table1" if self.paper_setting and self.default_parameters else "other"
 
-    def counted(self) -> list[Trial]:
+    def counted(self) -> list[TrialRecord]:
         return [t for t in self.trials if t.counted]
 
-    def exclusions(self) -> Counter:
+    def exclusions(self) -> Counter[str]:
+        """Trials left out by their exclusion, word for word (summary.csv's reasons)."""
         return Counter(t.excluded for t in self.trials if not t.counted)
+
+    def left_out(self) -> list[LeftOut]:
+        """The trials left out, one entry per reason once each trial's own scenario is
+        taken out of it (a controller that refuses five fault classes gives one reason
+        with five classes, not five reasons), in the order of the reasons."""
+        grouped: dict[str, list[TrialRecord]] = {}
+        for trial in self.trials:
+            if not trial.counted:
+                reason = trial.excluded.replace(f"'{trial.fault}'", "the trial's fault")
+                grouped.setdefault(reason, []).append(trial)
+        return [LeftOut(reason, tuple(sorted({fault_class(t.fault) for t in trials})),
+                        len(trials)) for reason, trials in sorted(grouped.items())]
 
     def shortfall(self) -> str:
         """'' when every planned trial is in the bag and the campaign completed it; else
@@ -115,5 +166,5 @@ class Condition:
         return "; ".join(problems)
 
 
-def action_counts(condition: Condition) -> Counter:
-    return Counter(int(a) for t in condition.counted() for a in t.actions)
+#: A condition with its summary row: what every section of the report selects from.
+Evaluated = tuple[EvaluatedCondition, Summary]

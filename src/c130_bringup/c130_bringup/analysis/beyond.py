@@ -1,0 +1,140 @@
+"""The numbers of the section "Beyond the paper": each arm (a controller, with the state
+estimator or not) against sensor noise and the limit, under process noise, with a late
+or wrong diagnosis, what each decision cost, and the paper's question answered by paired
+differences at the highest noise.
+
+``report.beyond`` renders them; ``evaluation`` computes them when a campaign has
+conditions beyond the paper's setting or the learning controller.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from c130_bringup.analysis.comparisons import Comparison, paired
+from c130_bringup.analysis.labels import controller_label
+from c130_bringup.analysis.limits import Floor
+from c130_bringup.analysis.results import Evaluated, EvaluatedCondition, Summary
+from c130_bringup.analysis.sweeps import Points, Sweep, against_limit, by_arm, first_by
+
+
+@dataclass(frozen=True)
+class Growth:
+    """One arm's mean maximum imbalance at the lowest and the highest noise."""
+
+    arm: str
+    at_low: float
+    at_high: float
+    growth: float
+    """at_high / at_low (NaN where at_low is 0)."""
+    to_limit: float
+    """at_high over the limit at the highest noise."""
+
+
+@dataclass
+class Answer:
+    """Which is more robust to noise, model-based or learning-based control: the arms'
+    growth, and the comparisons that decide the words, each at the highest noise."""
+
+    low: float
+    high: float
+    limit: float
+    """The limit at the highest noise."""
+    growth: list[Growth]
+    """Lowest mean at the highest noise first."""
+    runner_up: Comparison | None
+    """The lowest arm against the next."""
+    learner: Comparison | None
+    """neural RL against MPC, both on raw measurements."""
+    estimator: Comparison | None
+    """MPC with the estimator against MPC on raw measurements."""
+    estimator_to_best: Comparison | None
+    """MPC with the estimator against the lowest arm, when that is another."""
+
+
+@dataclass
+class LateDiagnosis:
+    """Mean maximum imbalance per arm with a late or wrong diagnosis, beside the timely,
+    correct one at sigma 0."""
+
+    arms: list[str]
+    columns: list[tuple[int, int | str]]
+    """(detection delay, diagnosed fault) of each column."""
+    late: dict[tuple[str, int, int | str], Summary]
+    timely: dict[str, Summary]
+
+
+@dataclass
+class Beyond:
+    sensor: Sweep | None
+    """Arms under sensor noise (more than one sigma), against the limit."""
+    process: Points
+    late: LateDiagnosis | None
+    costs: list[tuple[str, Summary]]
+    """Each arm's summary at its lowest sensor noise."""
+    answer: Answer | None
+
+
+def _late_diagnosis(pairs: list[Evaluated]) -> LateDiagnosis | None:
+    late = [p for p in pairs if p[0].detection_delay or p[0].diagnosed_fault != -1]
+    if not late:
+        return None
+    timely = {c.arm: r for c, r in first_by(
+        [p for p in pairs if p[0].noise == 0 and p[0].default_parameters
+         and not p[0].detection_delay and p[0].diagnosed_fault == -1],
+        lambda c: c.arm).values()}
+    return LateDiagnosis(sorted({c.arm for c, _ in late}),
+                         sorted({(c.detection_delay, c.diagnosed_fault) for c, _ in late},
+                                key=str),
+                         {(c.arm, c.detection_delay, c.diagnosed_fault): r for c, r in late},
+                         timely)
+
+
+def _compare(first: EvaluatedCondition, second: EvaluatedCondition, subject: str,
+             ) -> Comparison:
+    return Comparison(subject, controller_label(first.arm), controller_label(second.arm),
+                      paired(first, second))
+
+
+def answer(sweep: Sweep, floor: Floor) -> Answer | None:
+    """The paper's question answered from a sensor-noise sweep by arm; None under two
+    noise levels or with no arm at both ends."""
+    sigmas = sweep.values
+    if len(sigmas) < 2:
+        return None
+    low, high = sigmas[0], sigmas[-1]
+    both = {k: (v[low][1]["max_imbalance_mean"], v[high][1]["max_imbalance_mean"])
+            for k, v in sweep.points.items() if low in v and high in v}
+    if not both:
+        return None
+    at_high = {k: sweep.points[k][high][0] for k in both}
+    limit = float(np.mean([floor(c)["max_imbalance"] for v in sweep.points.values()
+                           for x, (c, _) in v.items() if x == high]))
+    ranked = sorted(both, key=lambda k: both[k][1])
+    growth = [Growth(k, a, b, b / a if a > 0 else float("nan"), b / limit)
+              for k, (a, b) in sorted(both.items(), key=lambda item: item[1][1])]
+    best = ranked[0]
+    estimator = "mpc + estimator"
+    return Answer(
+        low, high, limit, growth,
+        _compare(at_high[best], at_high[ranked[1]], "the lowest against the next")
+        if len(ranked) > 1 else None,
+        _compare(at_high["neural_rl"], at_high["mpc"], "learning against model-based, on raw "
+                 "measurements") if {"neural_rl", "mpc"} <= set(both) else None,
+        _compare(at_high[estimator], at_high["mpc"], "what the estimator gives MPC")
+        if {estimator, "mpc"} <= set(both) else None,
+        _compare(at_high[estimator], at_high[best], "the estimator against the lowest")
+        if estimator in both and best != estimator else None)
+
+
+def beyond(pairs: list[Evaluated], floor: Floor) -> Beyond | None:
+    """The section's numbers, or None when every condition is in the paper's setting with
+    one of the paper's controllers."""
+    if not any(not c.paper_setting or c.controller == "neural_rl" for c, _ in pairs):
+        return None
+    points = {k: v for k, v in by_arm(pairs, "sensor").items() if len(v) > 1}
+    sensor = against_limit(points, floor) if points else None
+    return Beyond(sensor, by_arm(pairs, "process"), _late_diagnosis(pairs),
+                  [(kind, series[min(series)][1]) for kind, series in sorted(points.items())],
+                  answer(sensor, floor) if sensor else None)

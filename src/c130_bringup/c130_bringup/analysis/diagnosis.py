@@ -1,0 +1,162 @@
+"""The numbers of the section "Diagnosis": what the sensors can tell apart (from the
+model), how the diagnoser did per true fault and noise (the diagnostic competitions'
+detection, delay, isolation and false alarms), its confusion, its threshold's trade-off,
+what each controller makes of its diagnoses, and what it cost a step.
+
+``report.diagnosis`` renders them; ``evaluation`` computes them for a campaign with a
+diagnoser condition (``diagnosis: diagnoser``).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from c130_bringup.analysis.labels import kinds_of
+from c130_bringup.analysis.results import Evaluated, EvaluatedCondition, TrialRecord
+from c130_bringup.analysis.trade_off import Curve
+from c130_fuel_sim import metrics
+from c130_ftc_controllers import isolability
+
+#: Who told the controllers, in the outcome table's column order.
+TOLD_BY = ("none", "diagnoser", "oracle")
+
+
+@dataclass(frozen=True)
+class Detection:
+    """The diagnoser on the trials of one true fault (its kinds) at one noise level."""
+
+    kinds: str
+    sigma: float
+    trials: int
+    detected: float | None
+    """The share of trials with a fault named (None for fault-free trials)."""
+    median_delay: float | None
+    """Steps from the true onset to the first fault named (None: never named)."""
+    delay_90: float | None
+    isolated: float | None
+    false_alarms: int
+
+
+@dataclass
+class Confusion:
+    """True kinds (rows) against the last diagnosis's kinds (columns), per noise level."""
+
+    truths: list[str]
+    told: list[str]
+    counts: dict[float, np.ndarray]
+    shares: dict[float, np.ndarray]
+    """Each row of ``counts`` over its sum."""
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """An arm's mean maximum imbalance [95% interval] by who told it the fault, on the
+    trials counted by all of them."""
+
+    arm: str
+    sigma: float
+    trials: int
+    means: dict[str, tuple[float, float, float]]
+    """By ``TOLD_BY`` entry, for those run."""
+    ratio: float | None
+    """The diagnoser's mean over the oracle's."""
+
+
+@dataclass
+class Diagnosis:
+    isolability: list[tuple[str, dict[str, str], str]]
+    """``isolability.by_kind``: what the model lets the sensors tell apart."""
+    policies: list[str]
+    detections: list[Detection]
+    confusion: Confusion
+    trade_off: dict[float, Curve]
+    outcomes: list[Outcome]
+    cost: tuple[float, float] | None
+    """The diagnoser's mean decision ms and model evaluations a step, over its conditions."""
+
+
+def diagnosed_trials(pairs: list[Evaluated]) -> dict[tuple[str, float], list[TrialRecord]]:
+    """{(truth's kinds, sigma): trials} over the conditions whose diagnoser is ours or a
+    user's (diagnosis: diagnoser), the trials it told anything."""
+    rows: dict[tuple[str, float], list[TrialRecord]] = {}
+    for condition, _ in pairs:
+        if condition.diagnosis != "diagnoser":
+            continue
+        for trial in condition.trials:
+            if trial.diagnosis:
+                rows.setdefault((kinds_of(trial.fault), condition.noise), []).append(trial)
+    return rows
+
+
+def _share(values: list[bool]) -> float | None:
+    return float(np.mean(values)) if values else None
+
+
+def _detection(kinds: str, sigma: float, trials: list[TrialRecord]) -> Detection:
+    told = [t.diagnosis for t in trials]
+    delays = [d["detection_delay_steps"] for d in told if d["detection_delay_steps"] != ""]
+    return Detection(
+        kinds, sigma, len(trials),
+        _share([d["detection_step"] != "" for d in told]) if kinds != "none" else None,
+        float(np.median(delays)) if delays else None,
+        float(np.percentile(delays, 90)) if delays else None,
+        _share([d["isolated"] for d in told]), sum(d["false_alarm"] for d in told))
+
+
+def confusion(rows: dict[tuple[str, float], list[TrialRecord]]) -> Confusion:
+    sigmas = sorted({sigma for _, sigma in rows})
+    truths = sorted({kinds for kinds, _ in rows}, key=lambda k: (k != "none", k))
+    told = sorted({kinds_of(t.diagnosed or "none") for trials in rows.values()
+                   for t in trials}, key=lambda k: (k != "none", k))
+    counts, shares = {}, {}
+    for sigma in sigmas:
+        found = np.zeros((len(truths), len(told)))
+        for (kinds, at), trials in rows.items():
+            if at == sigma:
+                for t in trials:
+                    found[truths.index(kinds), told.index(kinds_of(t.diagnosed or "none"))] += 1
+        counts[sigma] = found
+        shares[sigma] = found / np.maximum(found.sum(axis=1, keepdims=True), 1)
+    return Confusion(truths, told, counts, shares)
+
+
+def outcomes(pairs: list[Evaluated]) -> list[Outcome]:
+    """Each arm's mean maximum imbalance with no diagnosis, the diagnoser and the oracle,
+    on the trials counted in all three (one refused, say, is left out of the others too)."""
+    found: dict[tuple[str, float], dict[str, EvaluatedCondition]] = {}
+    for condition, _ in pairs:
+        if condition.noise_mode != "sensor" or condition.detection_delay \
+                or condition.diagnosed_fault != -1:
+            continue
+        found.setdefault((condition.arm_label, condition.noise), {}).setdefault(
+            condition.diagnosis, condition)
+    rows = []
+    for (label, sigma), arms in sorted(found.items(), key=lambda item: (item[0][1], item[0][0])):
+        if "diagnoser" not in arms:
+            continue
+        common = set.intersection(*({t.trial for t in c.counted()} for c in arms.values()))
+        means = {name: metrics.mean_ci95([t.max_imbalance for t in arms[name].counted()
+                                          if t.trial in common])
+                 for name in TOLD_BY if name in arms}
+        ratio = (means["diagnoser"][0] / means["oracle"][0]
+                 if "oracle" in means and means["oracle"][0] > 0 else None)
+        rows.append(Outcome(label, sigma, len(common), means, ratio))
+    return rows
+
+
+def diagnosis(pairs: list[Evaluated], trade_off: dict[float, Curve]) -> Diagnosis | None:
+    """The section's numbers (``trade_off``: ``trade_off.curve`` per noise level), or None
+    when no trial was diagnosed by a diagnoser."""
+    rows = diagnosed_trials(pairs)
+    if not rows:
+        return None
+    costs = [(r["diagnosis_ms"], r["diagnosis_evaluations"]) for c, r in pairs
+             if c.diagnosis == "diagnoser" and r["diagnosis_ms"] != ""]
+    mean_cost = np.mean(costs, axis=0) if costs else None
+    return Diagnosis(
+        isolability.by_kind(isolability.table()), list(isolability.POLICIES),
+        [_detection(kinds, sigma, trials) for (kinds, sigma), trials in
+         sorted(rows.items(), key=lambda item: (item[0][1], item[0][0]))],
+        confusion(rows), trade_off, outcomes(pairs),
+        (float(mean_cost[0]), float(mean_cost[1])) if mean_cost is not None else None)

@@ -1,0 +1,40 @@
+"""The names the report gives controllers and faults, which are also the keys its numbers
+are grouped by: a fault class (a scenario without its components and onsets) is what a
+row of the faults section compares across tanks, a scenario's kinds what a row of the
+diagnosis section does.
+
+Names only, from strings: anything in ``analysis`` may import this, and it imports
+nothing of ``analysis``.
+"""
+from __future__ import annotations
+
+from c130_fuel_sim import faults
+
+LABELS = {"none": "none (all closed)", "all_open": "all_open", "random": "random",
+          "mpc": "MPC", "offline_rl": "offline RL", "online_rl": "online RL",
+          "neural_rl": "neural RL", "mpc + estimator": "MPC + estimator"}
+
+
+def controller_label(kind: str) -> str:
+    """A controller (or an arm: ``mpc + estimator``) as the report names it; a plugin's
+    or a user's controller by its own name."""
+    return LABELS.get(kind, kind)
+
+
+def fault_class(scenario: str) -> str:
+    """A scenario without its components and onsets (``leak F=4 + valve_stuck_closed``)."""
+    parts = [" ".join([f.kind] + [w for w in str(f).split()[2:] if not w.startswith("onset=")])
+             for f in faults.parse(scenario).faults]
+    return " + ".join(parts) or "none"
+
+
+def sensor_twin(label: str) -> str:
+    """A fault class without its sensor faults (``none`` for a sensor fault alone): what
+    a sensor fault's cost is measured against."""
+    kept = [part for part in label.split(" + ") if not part.startswith("sensor_")]
+    return " + ".join(kept) or "none"
+
+
+def kinds_of(scenario: str) -> str:
+    """A scenario's kinds alone (``leak + sensor_stuck``)."""
+    return " + ".join(faults.parse(scenario).kinds) or "none"

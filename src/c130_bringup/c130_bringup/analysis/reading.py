@@ -1,0 +1,220 @@
+"""A campaign directory's bags read into ``EvaluatedCondition`` records: the condition
+from each bag's own metadata, the trials from /trial/events, the metrics from the true
+levels, the cost of each decision from /controller/decisions. What the campaign planned
+(``campaign.json``) and how its graph saw each trial (``condition.json``) say what is
+missing and why a trial is left out.
+
+It refuses to put together what was not run together (``EvaluationError``). The one
+module of ``analysis`` that opens a campaign's bags for their trials (``trade_off``
+reads their measurements again); ``evaluate`` calls it.
+"""
+from __future__ import annotations
+
+import json
+from collections.abc import Iterable
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from c130_bringup.analysis.results import EvaluatedCondition, TrialRecord
+from c130_bringup.bags.reader import Bag, RecordedTrial, recorded_trials
+from c130_bringup.experiment.config import identity_changes
+from c130_fuel_sim import metrics, protocol
+from c130_fuel_sim.scenarios import diagnosis_rule
+
+#: The identity fields every condition of one report must share.
+CAMPAIGN_FIELDS = ("seed", "faults", "fault_draw", "transport", "version")
+
+
+class EvaluationError(ValueError):
+    """Bags that cannot be evaluated together, or at all; the message says which."""
+
+
+def _number(text: str) -> float | str:
+    try:
+        return float(text)
+    except ValueError:
+        return text
+
+
+def _graph_failures(condition_dir: Path) -> dict[int, str]:
+    """Trials the campaign's graph failed (a controller that died, say), by number."""
+    marker = condition_dir / "condition.json"
+    if not marker.exists():
+        return {}
+    return {t["trial"]: t["reason"] for t in json.loads(marker.read_text())["trials"]
+            if t["outcome"] != "completed"}
+
+
+def exclusion(recorded: RecordedTrial, graph_reason: str = "") -> tuple[str, str]:
+    """(outcome, why the summary leaves the trial out, or '')."""
+    outcome = "no_end_event" if recorded.ended is None else recorded.ended["outcome"]
+    ended = recorded.ended or {}
+    reasons = []
+    contested = ended.get("contested", "")
+    if contested:  # its commands may not all be its controller's
+        reasons.append(f"contested: {contested}")
+    if recorded.controller_errors:
+        reasons.append(f"controller refused: {recorded.controller_errors[0]}")
+    if graph_reason:
+        reasons.append(graph_reason)
+    if outcome == "no_end_event":
+        reasons.append("no end event in the bag")
+    elif outcome != "completed":
+        reasons.append(outcome)
+    else:
+        if recorded.ended_count > 1:
+            reasons.append(f"ended {recorded.ended_count} times")
+        if len(recorded.true_levels) != int(ended["steps"]) + 1:
+            reasons.append("incomplete record")
+        if int(ended["missed_deadlines"]):
+            reasons.append("missed deadlines")
+    return outcome, "; ".join(dict.fromkeys(reasons))
+
+
+def _info(bag: Bag, bag_dir: Path) -> dict[str, Any]:
+    list(bag.raw_messages([]))  # the metadata records are read with the file
+    info = bag.metadata.get("c130_condition", {})
+    if not info:
+        raise EvaluationError(f"{bag_dir}: the bag does not say which condition it recorded")
+    if "identity" not in info:
+        raise EvaluationError(f"{bag_dir}: the bag records no identity (it was made by an "
+                              "older version); run its campaign again")
+    return info
+
+
+def read_condition(condition_dir: Path) -> tuple[EvaluatedCondition, dict[str, Any]]:
+    """A condition and its trials from its bags, with its identity. Several bags of one
+    condition are read as one only if their identities agree."""
+    bags = sorted(p for p in condition_dir.glob("bag*") if any(p.glob("*.mcap")))
+    opened = [(path, Bag(path)) for path in bags]
+    infos = [_info(bag, path) for path, bag in opened]
+    digests = {info["identity_digest"] for info in infos}
+    if len(digests) > 1:
+        changes = identity_changes(json.loads(infos[0]["identity"]),
+                                   json.loads(infos[-1]["identity"]))
+        raise EvaluationError(f"{condition_dir}: its bags were recorded by different runs "
+                              f"({'; '.join(changes[:3])}); they cannot make one row")
+    info: dict[str, Any] = {k: _number(v) for k, v in infos[0].items()}
+    condition = EvaluatedCondition(
+        info["condition"], info["controller"], float(info["noise"]), info["noise_mode"],
+        float(info["density"]), info.get("epsilon", ""), infos[0]["identity_digest"], [],
+        estimator=info.get("estimator", "none"),
+        horizon=int(info["horizon"]) if info.get("horizon", "") != "" else "",
+        diagnosis=info.get("diagnosis", "oracle"),
+        detection_delay=int(info.get("detection_delay", 0)),
+        diagnosed_fault=diagnosis_rule(infos[0].get("diagnosed_fault", "-1")))
+    failures = _graph_failures(condition_dir)
+    for _, bag in opened:
+        for recorded in recorded_trials(bag):
+            condition.trials.append(_trial(condition, recorded,
+                                           failures.get(recorded.number, "")))
+    return condition, json.loads(infos[0]["identity"])
+
+
+def _nan_or(values: np.ndarray, reduce: Any) -> float:
+    return float(reduce(values)) if len(values) else float("nan")
+
+
+def _trial(condition: EvaluatedCondition, recorded: RecordedTrial,
+           graph_reason: str) -> TrialRecord:
+    outcome, excluded = exclusion(recorded, graph_reason)
+    fields = recorded.ended or recorded.started
+    series = metrics.imbalance_series(recorded.true_levels)
+    spent = recorded.decisions[~np.isnan(recorded.decisions).any(axis=1)]
+    responses = np.array([float(ms) for ms in fields.get("response_ms", "").split()])
+    return TrialRecord(
+        condition.name, condition.controller, condition.noise, condition.noise_mode,
+        condition.density, condition.epsilon, recorded.number, int(fields["seed"]),
+        recorded.scenario, recorded.diagnosed, int(fields["steps"]),
+        _nan_or(series, metrics.max_imbalance), _nan_or(series, metrics.total_imbalance),
+        metrics.stranded_fuel(recorded.true_levels), int(fields["missed_deadlines"]),
+        _nan_or(spent[:, 1], np.mean), _nan_or(spent[:, 2], np.mean),
+        _nan_or(responses, np.mean), _nan_or(responses, np.max),
+        outcome, _diagnosis(recorded), excluded, series, spent[:, 0].astype(int))
+
+
+def _diagnosis(recorded: RecordedTrial) -> dict[str, Any]:
+    """The trial's diagnosis metrics, and what a diagnoser's decisions cost a step."""
+    found = metrics.diagnosis_metrics(protocol.scenario_of(recorded.ended or recorded.started),
+                                      recorded.told())
+    costs = []
+    for values in recorded.diagnoses:
+        try:
+            if int(values.get("decided_step", -1)) >= 0:
+                costs.append((float(values["decision_ms"]), float(values["model_evaluations"])))
+        except (KeyError, ValueError):  # a user's diagnoser need not say what it spent
+            continue
+    found["diagnosis_ms"], found["diagnosis_evaluations"] = (
+        tuple(float(x) for x in np.mean(costs, axis=0)) if costs else ("", ""))
+    found["malformed_diagnoses"] = recorded.malformed
+    return found
+
+
+def _check_one_campaign(identities: dict[str, dict[str, Any]]) -> None:
+    """Conditions of one report must come from one campaign: same seeds, faults, code."""
+    names = list(identities)
+    first = {k: identities[names[0]].get(k) for k in CAMPAIGN_FIELDS}
+    for name in names[1:]:
+        changes = identity_changes(first, {k: identities[name].get(k) for k in CAMPAIGN_FIELDS})
+        if changes:
+            raise EvaluationError(f"{names[0]} and {name} were not run together "
+                                  f"({'; '.join(changes[:3])}); evaluate them apart or run "
+                                  "the campaign again")
+
+
+def _planned(directory: Path) -> dict[str, dict[str, Any]]:
+    path = directory / "campaign.json"
+    if not path.exists():
+        return {}
+    return {c["condition"]: c for c in json.loads(path.read_text())["conditions"]}
+
+
+def _read_conditions(found: list[Path], jobs: int) -> Iterable[
+        tuple[EvaluatedCondition, dict[str, Any]]]:
+    """``read_condition`` of each directory, in order; with ``jobs`` > 1 in that many
+    processes (a condition's bags are read whole by one of them, so nothing read
+    depends on how many)."""
+    if jobs <= 1 or len(found) <= 1:
+        return map(read_condition, found)
+    with ProcessPoolExecutor(min(jobs, len(found))) as pool:
+        return list(pool.map(read_condition, found))
+
+
+def _as_planned(condition: EvaluatedCondition, planned: dict[str, Any],
+                condition_dir: Path) -> None:
+    """What ``campaign.json`` says of a recorded condition: its planned trials and status."""
+    if planned["identity_digest"] != condition.identity_digest:
+        raise EvaluationError(f"{condition_dir}: its bag was recorded by another run "
+                              "than campaign.json plans; run the campaign again")
+    condition.planned = planned["planned_trials"]
+    status = planned.get("status", "pending")
+    condition.status = {"pending": "the campaign did not finish it",
+                        "failed": f"failed: {planned.get('error')}"}.get(status, status)
+
+
+def read_campaign(directory: Path, jobs: int = 1) -> list[EvaluatedCondition]:
+    """Every condition of the campaign in ``directory``: those it recorded, and those it
+    planned but has no bag of (status 'missing'); the planned ones in the plan's order,
+    then the others by name."""
+    plan = _planned(directory)
+    found = sorted({p.parent for p in directory.glob("*/bag*") if any(p.glob("*.mcap"))})
+    if not found and not plan:
+        raise FileNotFoundError(f"no condition bags under {directory}")
+    conditions, identities = {}, {}
+    for condition_dir, (condition, identity) in zip(found, _read_conditions(found, jobs)):
+        if condition.name in plan:
+            _as_planned(condition, plan[condition.name], condition_dir)
+        conditions[condition.name], identities[condition.name] = condition, identity
+    if identities:
+        _check_one_campaign(identities)
+    for name, planned in plan.items():
+        if name not in conditions:
+            conditions[name] = EvaluatedCondition(
+                name, planned["controller"], planned["noise"], planned["noise_mode"],
+                planned["density"], planned["epsilon"], planned["identity_digest"], [],
+                planned["planned_trials"], "missing: no bag")
+    order = list(plan) + sorted(set(conditions) - set(plan))
+    return [conditions[name] for name in order]

@@ -1,0 +1,74 @@
+"""The report's section "Diagnosis": what the sensors can tell apart, how the diagnoser
+did per true fault and noise, its confusion and its threshold's trade-off, what each
+controller makes of its diagnoses, and what it cost.
+
+Renders ``analysis.diagnosis.Diagnosis``; ``document`` puts it in the report.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+from c130_bringup.analysis.diagnosis import TOLD_BY, Detection, Diagnosis
+from c130_bringup.analysis.report import figures
+from c130_bringup.analysis.report.tables import table
+
+INTRODUCTION = ("The controllers told what a diagnoser finds in the data (`diagnosis: "
+                "diagnoser`), beside the oracle (the fault injector tells the truth) and no "
+                "diagnosis at all. Per trial, with the diagnostic competitions' definitions: "
+                "detected (a fault named, in a faulty trial), the delay from the true onset to "
+                "the first fault named (steps), isolated (the last diagnosis names the true "
+                "kinds and components), false alarms (a fault named in a fault-free trial or "
+                "before the onset).")
+
+
+def _share(value: float | None) -> str:
+    return "-" if value is None else f"{value:.0%}"
+
+
+def _isolability(numbers: Diagnosis) -> list[str]:
+    return ["**What the sensors can tell apart** (from the model, noiseless, every fault from "
+            "the start: the first step at which it changes a measurement, over its six "
+            "components, under three ways of flying the valves; `isolability.py`)", ""] + table(
+        ("fault", *numbers.policies, "reads the same as, always"),
+        ([kind, *(steps[p] for p in numbers.policies), same or "-"]
+         for kind, steps, same in numbers.isolability))
+
+
+def _detection_row(row: Detection) -> list[str]:
+    delays = (["-", "-"] if row.median_delay is None or row.delay_90 is None
+              else [f"{row.median_delay:g}", f"{row.delay_90:g}"])
+    return [row.kinds, f"{row.sigma:g}", str(row.trials), _share(row.detected), *delays,
+            _share(row.isolated), f"{row.false_alarms} of {row.trials}"]
+
+
+def _outcomes(numbers: Diagnosis) -> list[str]:
+    return ["**What each controller makes of it** (mean maximum imbalance [95% CI], on the "
+            "trials all three arms counted)", ""] + table(
+        ("controller", "sigma", "trials", "no diagnosis", "diagnoser", "oracle",
+         "diagnoser / oracle"),
+        ([row.arm, f"{row.sigma:g}", str(row.trials),
+          *(f"{m[0]:.1f} [{m[1]:.1f}, {m[2]:.1f}]" if (m := row.means.get(name)) else ""
+            for name in TOLD_BY), "" if row.ratio is None else f"{row.ratio:.2f}"]
+         for row in numbers.outcomes))
+
+
+def section(directory: Path, numbers: Diagnosis) -> list[str]:
+    """The section, its figures drawn into ``directory``."""
+    lines = ["## Diagnosis", "", INTRODUCTION, ""] + _isolability(numbers)
+    lines += ["**The diagnoser, per true fault and noise**", ""] + table(
+        ("true fault", "sigma", "trials", "detected", "median delay", "90% delay", "isolated",
+         "false alarms"), map(_detection_row, numbers.detections))
+    figures.confusion_figure(directory / "fig_confusion.png", numbers.confusion)
+    lines += ["![confusion](fig_confusion.png)", ""]
+    if numbers.trade_off:
+        figures.trade_off_figure(directory / "fig_threshold.png", numbers.trade_off)
+        lines += ["![threshold](fig_threshold.png)", "",
+                  "The trade-off is the diagnoser replayed at each threshold over the recorded "
+                  "measurements of one diagnoser condition per noise level (open loop).", ""]
+    lines += _outcomes(numbers)
+    if numbers.cost is not None:
+        ms, evaluations = numbers.cost
+        lines += [f"The diagnoser's decision cost: {ms:.3f} ms and {evaluations:.0f} model "
+                  "evaluations a step (mean over its conditions), counted as a controller's "
+                  "are.", ""]
+    return lines

@@ -1,0 +1,106 @@
+"""The report's sections on the paper's results: the noise sweep (Figure 1) with how close
+each controller comes to the limit, the density sweep (Figure 2), the combined case
+(Table 3), a representative trial per controller and the policy each really ran.
+
+Renders ``analysis.paper.Paper``; ``document`` puts it in the report. The sweep tables
+are shared with ``beyond``.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+from c130_bringup.analysis.labels import controller_label
+from c130_bringup.analysis.limits import METRICS
+from c130_bringup.analysis.paper import Paper
+from c130_bringup.analysis.report import figures
+from c130_bringup.analysis.report.tables import mean_ci, ratio, table
+from c130_bringup.analysis.sweeps import Sweep
+
+LIMIT_NOTE = ("The dashed line is the limit: the lowest imbalance any valve sequence reaches "
+              "on the noiseless model for the same trials' faults (`ros2 run c130_bringup "
+              "best_achievable`).")
+
+
+def _header(sweep: Sweep, axis: str) -> list[str]:
+    return ["controller", *(f"{axis} = {v:g}" for v in sweep.values)]
+
+
+def sweep_tables(sweep: Sweep, axis: str) -> list[str]:
+    """Each metric's mean [95% CI] per controller and value."""
+    lines: list[str] = []
+    for metric in METRICS:
+        lines += [f"**{figures.METRIC_NAMES[metric].capitalize()}** (mean [95% CI], "
+                  f"{len(sweep.values)} values of {axis})", ""]
+        lines += table(_header(sweep, axis), (
+            [controller_label(kind)] + [mean_ci(points[v][1], metric) if v in points else ""
+                                        for v in sweep.values]
+            for kind, points in sorted(sweep.points.items())))
+    return lines
+
+
+def closeness_tables(sweep: Sweep, axis: str) -> list[str]:
+    """How far above the limit each controller's means are, metric by metric."""
+    lines: list[str] = []
+    for metric in METRICS:
+        lines += [f"**How close to the limit: {figures.METRIC_NAMES[metric]}** (the mean / "
+                  "the best achievable for the same trials' faults; 1.00 is the limit)", ""]
+        lines += table(_header(sweep, axis), (
+            [controller_label(kind)] + [
+                ratio(sweep.closeness[kind][v][metric], "n/a (no leak)") if v in points else ""
+                for v in sweep.values]
+            for kind, points in sorted(sweep.points.items())))
+    return lines
+
+
+def _sweeps(directory: Path, numbers: Paper) -> list[str]:
+    lines: list[str] = []
+    if numbers.noise:
+        figures.sweep_figure(directory / "fig_noise.png", numbers.noise, "sensor noise sigma",
+                             "Imbalance against sensor noise (Table 1 parameters)")
+        lines += ["## Sensor noise (the paper's Figure 1)", "", "![noise](fig_noise.png)", "",
+                  LIMIT_NOTE, ""]
+        lines += sweep_tables(numbers.noise, "sigma") + closeness_tables(numbers.noise, "sigma")
+    if numbers.density:
+        figures.sweep_figure(directory / "fig_density.png", numbers.density,
+                             "sampling density rho", "Imbalance against sampling density "
+                             "(sigma = 0, online RL epsilon = 0.2)")
+        lines += ["## Sampling density (the paper's Figure 2)", "",
+                  "![density](fig_density.png)", ""] + sweep_tables(numbers.density, "rho")
+    return lines
+
+
+def _combined(numbers: Paper) -> list[str]:
+    if not numbers.combined:
+        return []
+    return ["## The combined case (the paper's Table 3: sigma = 0.05, rho = 0.5)", ""] + table(
+        ("controller", "noise semantics", "max imbalance", "total imbalance", "paper: max",
+         "paper: total"),
+        ([controller_label(condition.controller), condition.noise_mode,
+          mean_ci(row, "max_imbalance"), mean_ci(row, "total_imbalance"),
+          *(map(str, published) if published else ("", ""))]
+         for (condition, row), published in numbers.combined))
+
+
+def _policies(directory: Path, numbers: Paper) -> list[str]:
+    if not numbers.policies:
+        return []
+    figures.policy_figure(directory / "fig_policies.png", numbers.policies)
+    return ["## What policy each controller really ran", "",
+            "Share of all decisions (every condition) per valve configuration "
+            "(V1 V2 VLA VRA V3 V4, 1 = open).", "", "![policies](fig_policies.png)", ""] + table(
+        ("controller", "decisions", "distinct configurations", "most chosen"),
+        ([controller_label(kind), str(policy.decisions),
+          str(policy.distinct),
+          ", ".join(f"{bits} ({share:.0%})" for bits, share in policy.most_chosen)]
+         for kind, policy in numbers.policies.items()))
+
+
+def section(directory: Path, numbers: Paper) -> list[str]:
+    """The paper's sections, their figures drawn into ``directory``."""
+    lines = _sweeps(directory, numbers) + _combined(numbers)
+    if numbers.representative:
+        figures.trials_figure(directory / "fig_trials.png", numbers.representative)
+        lines += ["## A representative trial per controller (sigma = 0)", "",
+                  "The leak trial nearest its condition's median maximum imbalance; under it, "
+                  "the valves the controller chose.", "", "![trials](fig_trials.png)", ""]
+    return lines + _policies(directory, numbers)

@@ -1,0 +1,95 @@
+"""The two CSV files of an evaluated campaign: a row of ``trials.csv`` per trial and a
+row of ``summary.csv`` per condition (its means with their 95% intervals, its costs, how
+its diagnoser did), with every float at full precision.
+
+These files are the campaign's published numbers and must not change unless what they
+measure does: the column lists are their format. Imports only ``results``; ``evaluate``
+writes the files, and the report's sections read the summary rows.
+"""
+from __future__ import annotations
+
+import csv
+from collections.abc import Iterable, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from c130_bringup.analysis.results import EvaluatedCondition, Summary, TrialRecord
+from c130_fuel_sim import metrics
+
+TRIAL_COLUMNS = ("condition", "controller", "noise", "noise_mode", "density", "epsilon",
+                 "trial", "seed", "fault", "diagnosed", "steps", "max_imbalance",
+                 "total_imbalance", "stranded_fuel",
+                 "missed_deadlines", "mean_decision_ms", "evaluations_per_step",
+                 "mean_response_ms", "max_response_ms", "outcome", "excluded",
+                 *metrics.DIAGNOSIS_METRICS, "diagnosis_ms", "diagnosis_evaluations",
+                 "malformed_diagnoses")
+SUMMARY_COLUMNS = ("condition", "controller", "noise", "noise_mode", "density", "epsilon",
+                   "estimator", "detection_delay", "diagnosed_fault", "diagnosis",
+                   "planned", "trials", "excluded", "excluded_reasons", "max_imbalance_mean",
+                   "max_imbalance_ci_low", "max_imbalance_ci_high", "total_imbalance_mean",
+                   "total_imbalance_ci_low", "total_imbalance_ci_high", "stranded_fuel_mean",
+                   "stranded_fuel_ci_low", "stranded_fuel_ci_high", "mean_decision_ms",
+                   "evaluations_per_step", "mean_response_ms", "max_response_ms",
+                   "isolated_share", "false_alarms", "missed", "diagnosis_ms",
+                   "diagnosis_evaluations")
+#: The metrics whose mean and 95% interval a summary row holds.
+MEANS = ("max_imbalance", "total_imbalance", "stranded_fuel")
+
+_ROW_FIELDS = tuple(name for name in TRIAL_COLUMNS if name in TrialRecord.__dataclass_fields__)
+
+
+def trial_row(trial: TrialRecord) -> dict[str, Any]:
+    """A row of trials.csv (the fields by name: ``asdict`` would copy every series)."""
+    return {**{name: getattr(trial, name) for name in _ROW_FIELDS}, **trial.diagnosis}
+
+
+def _diagnosis_columns(condition: EvaluatedCondition) -> Summary:
+    """How the condition's diagnoses went, over every trial recorded (a refused trial was
+    diagnosed all the same)."""
+    told = [t.diagnosis for t in condition.trials if t.diagnosis]
+    row: Summary = {
+        "isolated_share": float(np.mean([d["isolated"] for d in told])) if told
+        else float("nan"),
+        "false_alarms": sum(d["false_alarm"] for d in told),
+        "missed": sum(d["missed"] for d in told)}
+    for cost in ("diagnosis_ms", "diagnosis_evaluations"):
+        values = [d[cost] for d in told if d[cost] != ""]
+        row[cost] = float(np.mean(values)) if values else ""
+    return row
+
+
+def summarize(condition: EvaluatedCondition) -> Summary:
+    """The condition's row of summary.csv, over its counted trials."""
+    counted = condition.counted()
+    row: Summary = {
+        "condition": condition.name, "controller": condition.controller,
+        "noise": condition.noise, "noise_mode": condition.noise_mode,
+        "density": condition.density, "epsilon": condition.epsilon,
+        "estimator": condition.estimator, "detection_delay": condition.detection_delay,
+        "diagnosed_fault": condition.diagnosed_fault, "diagnosis": condition.diagnosis,
+        "planned": condition.planned if condition.planned is not None else "",
+        "trials": len(counted), "excluded": len(condition.trials) - len(counted),
+        "excluded_reasons": "; ".join(f"{reason}: {n}" for reason, n in
+                                      sorted(condition.exclusions().items()))}
+    for metric in MEANS:
+        mean, low, high = metrics.mean_ci95([getattr(t, metric) for t in counted])
+        row |= {f"{metric}_mean": mean, f"{metric}_ci_low": low, f"{metric}_ci_high": high}
+    for cost in ("mean_decision_ms", "evaluations_per_step", "mean_response_ms"):
+        values = [getattr(t, cost) for t in counted]
+        row[cost] = float(np.nanmean(values)) if values and not np.isnan(values).all() \
+            else float("nan")
+    worst = [t.max_response_ms for t in counted if t.max_response_ms == t.max_response_ms]
+    row["max_response_ms"] = max(worst) if worst else float("nan")
+    return row | _diagnosis_columns(condition)
+
+
+def write_csv(path: Path, columns: Sequence[str], rows: Iterable[dict[str, Any]]) -> None:
+    """Floats as Python writes them: the shortest text that reads back to the same double."""
+    with open(path, "w", newline="") as out:
+        writer = csv.DictWriter(out, columns, extrasaction="ignore")
+        writer.writeheader()
+        for row in rows:
+            writer.writerow({k: (repr(float(v)) if isinstance(v, (float, np.floating)) else v)
+                             for k, v in row.items()})
