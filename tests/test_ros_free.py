@@ -23,7 +23,7 @@ ROS_FREE = ["c130_fuel_sim.model", "c130_fuel_sim.fuel_system", "c130_fuel_sim.p
             "c130_ftc_controllers.tree_backup", "c130_ftc_controllers.registry",
             "c130_ftc_controllers.controller", "c130_ftc_controllers.closed_loop",
             "c130_bringup.experiment.config", "c130_bringup.campaign.in_process_trial", "c130_bringup.bags.reader",
-            "c130_bringup.analysis.results", "c130_bringup.analysis.evaluate", "c130_bringup.analysis.report",
+            "c130_bringup.analysis.results", "c130_bringup.analysis.evaluate", "c130_bringup.analysis.report.document",
             "c130_bringup.cli", "c130_bringup.cli.bag", "c130_bringup.cli.rates",
             "c130_bringup.cli.messages"]
 BLOCKED = ("rclpy", "rcl_interfaces", "builtin_interfaces", "sensor_msgs", "diagnostic_msgs",

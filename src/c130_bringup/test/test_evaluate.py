@@ -5,7 +5,7 @@ import csv
 import numpy as np
 import pytest
 
-from c130_bringup.analysis import report
+from c130_bringup.analysis.report import document, tables
 from c130_bringup.analysis.comparisons import paired
 from c130_bringup.analysis.evaluation import evaluation
 from c130_bringup.analysis.reading import exclusion
@@ -67,7 +67,7 @@ def test_csv_floats_read_back_to_the_same_double(tmp_path):
 
 def written(directory, conditions) -> str:
     """The report of ``conditions``, as evaluate writes it."""
-    return report.write(evaluation(directory, conditions, [summarize(c) for c in conditions])
+    return document.write(evaluation(directory, conditions, [summarize(c) for c in conditions])
                         ).read_text()
 
 
@@ -77,7 +77,7 @@ def test_the_report_lists_missing_conditions_first_and_the_reasons_of_exclusions
     missing = EvaluatedCondition("01_all_open", "all_open", 0.0, "sensor", 1.0, "", "d", [],
                         planned=2, status="missing: no bag")
     numbers = evaluation(tmp_path, [complete, missing], [summarize(complete), summarize(missing)])
-    text = report.write(numbers).read_text()
+    text = document.write(numbers).read_text()
     assert numbers.shortfalls == [("01_all_open", "missing: no bag; 0 of 2 planned "
                                    "trials recorded")]
     assert text.index("Missing or incomplete: 1 of 2") < text.index("## Every condition")
@@ -248,14 +248,14 @@ def test_a_difference_says_when_its_trials_did_not_vary():
     # the same difference in every pair, over trials that differ: no width, but not alike
     constant = paired(trials([10.0, 20.0, 30.0]), trials([9.0, 19.0, 29.0]))
     assert constant.constant and not constant.identical and constant.verdict == "higher"
-    assert report.tables.interval(constant) == "the same difference in all 3 paired trials"
+    assert tables.interval(constant) == "the same difference in all 3 paired trials"
     # every trial alike on each side
     alike = paired(trials([4.0, 4.0]), trials([4.0, 4.0]))
     assert alike.identical and alike.verdict == ""
-    assert report.tables.interval(alike) == "deterministic: 2 identical trials"
+    assert tables.interval(alike) == "deterministic: 2 identical trials"
     # a measured interval: (-4, +3, -4, +3), as in the plain answer's test
     varied = paired(trials([16.0, 13.0, 16.0, 13.0]), trials([20.0, 10.0, 20.0, 10.0]))
-    assert report.tables.interval(varied) == "[-6.9, +5.9], 4 paired trials"
+    assert tables.interval(varied) == "[-6.9, +5.9], 4 paired trials"
 
 
 def test_the_report_draws_without_pyplot_or_a_backend_of_its_own():
@@ -264,7 +264,7 @@ def test_the_report_draws_without_pyplot_or_a_backend_of_its_own():
     code = ("import sys, matplotlib\n"
             "def refuse(*args, **kwargs): raise AssertionError('matplotlib.use called')\n"
             "matplotlib.use = refuse\n"
-            "import c130_bringup.analysis.report\n"
+            "import c130_bringup.analysis.report.document\n"
             "assert 'matplotlib.pyplot' not in sys.modules, 'pyplot imported'\n")
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert result.returncode == 0, result.stderr

@@ -15,34 +15,38 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from collections.abc import Iterable, Sequence
+from typing import Any
 
 from c130_fuel_sim import faults, helptext, limit, model, protocol
 
 
-def for_trial(trial: dict[str, str], beam: int) -> dict:
+def for_trial(trial: dict[str, str], beam: int) -> dict[str, Any]:
     """The best achievable of the trial whose start event has the fields ``trial`` (its
     scenario as the event writes it, an earlier version's paper fault number included),
     with the imbalance at each step of the valve sequence that reaches it; ``available``
     false, with the reason, for fields that name no scenario."""
+    dt = float(trial.get("dt", 1.0))
     found = {"fault": trial.get("scenario", trial.get("fault", "")),
-             "tank": trial.get("tank", ""), "dt": float(trial.get("dt", 1.0)), "beam": beam}
+             "tank": trial.get("tank", ""), "dt": dt, "beam": beam}
     try:
         scenario = protocol.scenario_of(trial)
     except ValueError as err:
         return {**found, "available": False, "reason": f"no scenario to search: {err}"}
-    best = limit.search(scenario, beam=beam, dt=found["dt"])
-    levels = limit.replay(scenario, best.actions, dt=found["dt"])
+    best = limit.search(scenario, beam=beam, dt=dt)
+    levels = limit.replay(scenario, best.actions, dt=dt)
     return {**found, "fault": str(scenario), "available": True,
             "max_imbalance": best.max_imbalance, "total_imbalance": best.total_imbalance,
             "imbalance": [float(d) for d in model.imbalance(levels)]}
 
 
-def limits(scenarios, beam: int = limit.DEFAULT_BEAM, dt: float = 1.0) -> dict[str, limit.Limit]:
+def limits(scenarios: Iterable[str | int | faults.Scenario], beam: int = limit.DEFAULT_BEAM,
+           dt: float = 1.0) -> dict[str, limit.Limit]:
     """The limit of each scenario (anything ``faults.parse`` takes), by canonical form."""
     return {str(s): limit.search(s, beam, dt) for s in map(faults.parse, scenarios)}
 
 
-def main(argv=None):
+def main(argv: Sequence[str] | None = None) -> None:
     parser = argparse.ArgumentParser(prog="best_achievable", description=helptext.summary(__doc__))
     parser.add_argument("--faults", nargs="+", default=[str(n) for n in range(7)],
                         metavar="FAULT", help="paper fault numbers 0 (none) to 6, or scenario "

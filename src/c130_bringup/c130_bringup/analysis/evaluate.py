@@ -46,7 +46,7 @@ def evaluate(directory: Path, jobs: int = 1) -> dict[str, Any]:
     """Read every condition of ``directory``, write the CSVs, compute the report's numbers
     (in ``jobs`` processes) and write the figures and report: what was written, with the
     counts and shortfalls ``main`` prints."""
-    from c130_bringup.analysis import report  # matplotlib is only needed here
+    from c130_bringup.analysis.report import document  # matplotlib is only needed here
 
     conditions = read_campaign(directory, jobs)
     write_csv(directory / "trials.csv", TRIAL_COLUMNS,
@@ -55,7 +55,7 @@ def evaluate(directory: Path, jobs: int = 1) -> dict[str, Any]:
     write_csv(directory / "summary.csv", SUMMARY_COLUMNS, summaries)
     numbers = evaluation(directory, conditions, summaries, jobs)
     return {"conditions": len(conditions), "trials": numbers.trials,
-            "shortfalls": numbers.shortfalls, "report": report.write(numbers)}
+            "shortfalls": numbers.shortfalls, "report": document.write(numbers)}
 
 
 def main(argv: Sequence[str] | None = None) -> None:

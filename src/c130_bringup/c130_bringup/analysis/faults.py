@@ -89,9 +89,12 @@ class FaultClasses:
 def _cell(trials: list[TrialRecord], floor: Floor, condition: EvaluatedCondition) -> ClassCell:
     counted = [t for t in trials if t.counted]
     found = floor(condition, counted) if counted else {}
-    means = [float(np.mean([getattr(t, m) for t in counted])) if counted else float("nan")
-             for m in ("max_imbalance", "total_imbalance", "stranded_fuel")]
-    return ClassCell(*means, found.get("max_imbalance", float("nan")),
+    def mean(metric: str) -> float:
+        return float(np.mean([getattr(t, metric) for t in counted])) if counted \
+            else float("nan")
+
+    return ClassCell(mean("max_imbalance"), mean("total_imbalance"), mean("stranded_fuel"),
+                     found.get("max_imbalance", float("nan")),
                      found.get("total_imbalance", float("nan")), tuple(counted),
                      sum(t.excluded.startswith("controller refused") for t in trials))
 
@@ -115,15 +118,14 @@ def class_cells(pairs: list[Evaluated], floor: Floor) -> dict[CellKey, dict[str,
     return cells
 
 
-def _counted(cell: ClassCell | None) -> bool:
-    return cell is not None and bool(cell.counted)
-
-
 def _lowest(cells: dict[CellKey, dict[str, ClassCell]], arms: Sequence[str], sigma: float,
             label: str) -> tuple[tuple[str, ClassCell] | None, list[Comparison]]:
     """The arm with the lowest mean on ``label``, and it against the next."""
-    rivals = {a: found for a in arms
-              if _counted(found := cells.get((sigma, -1, a), {}).get(label))}
+    rivals = {}
+    for a in arms:
+        found = cells.get((sigma, -1, a), {}).get(label)
+        if found is not None and found.counted:
+            rivals[a] = found
     ranked = sorted(rivals, key=lambda a: rivals[a].max_imbalance)
     if not ranked:
         return None, []

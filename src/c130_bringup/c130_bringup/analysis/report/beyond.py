@@ -14,6 +14,7 @@ from c130_bringup.analysis.labels import controller_label
 from c130_bringup.analysis.report import figures
 from c130_bringup.analysis.report.paper import closeness_tables, sweep_tables
 from c130_bringup.analysis.report.tables import findings, mean_ci, table
+from c130_bringup.analysis.sweeps import Points
 
 INTRODUCTION = ("What a control engineer would give each side: MPC with the state estimator "
                 "(`estimator: kalman`), and a learning controller whose value depends on the "
@@ -101,7 +102,7 @@ def _answer(answer: Answer) -> list[str]:
                     "no difference is found.", ""] + findings(rows)
 
 
-def _process(process: dict) -> list[str]:
+def _process(process: Points) -> list[str]:
     return ["**Process noise** (the authors' semantics: the state itself is perturbed "
             "after every step)", ""] + table(
         ("controller", "sigma", "max imbalance", "total imbalance", "model evaluations / step"),
