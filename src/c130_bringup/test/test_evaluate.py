@@ -5,10 +5,10 @@ import csv
 import numpy as np
 import pytest
 
-from c130_bringup.analysis.report import document, tables
 from c130_bringup.analysis.comparisons import paired
 from c130_bringup.analysis.evaluation import evaluation
 from c130_bringup.analysis.reading import exclusion
+from c130_bringup.analysis.report import document, tables
 from c130_bringup.analysis.results import EvaluatedCondition, TrialRecord
 from c130_bringup.analysis.summary import summarize, write_csv
 from c130_bringup.bags.reader import RecordedTrial
