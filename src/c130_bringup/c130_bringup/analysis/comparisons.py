@@ -5,7 +5,7 @@ Paired where both sides ran the same trials (a campaign's trial k of every condi
 the same scenario and plant seed: common random numbers), Welch's otherwise. A
 difference also says whether its trials varied at all: at sigma 0 trials of one scenario
 are often identical, and a zero-width interval then says nothing was random, not that
-something was measured to be exact. Imports only ``results``.
+something was measured to be exact. Of ``analysis`` it imports only ``results``.
 """
 from __future__ import annotations
 

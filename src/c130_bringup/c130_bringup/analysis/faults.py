@@ -89,11 +89,9 @@ class FaultClasses:
 def _cell(trials: list[TrialRecord], floor: Floor, condition: EvaluatedCondition) -> ClassCell:
     counted = [t for t in trials if t.counted]
     found = floor(condition, counted) if counted else {}
-    def mean(metric: str) -> float:
-        return float(np.mean([getattr(t, metric) for t in counted])) if counted \
-            else float("nan")
-
-    return ClassCell(mean("max_imbalance"), mean("total_imbalance"), mean("stranded_fuel"),
+    means = {metric: float(np.mean([getattr(t, metric) for t in counted])) if counted
+             else float("nan") for metric in ("max_imbalance", "total_imbalance", "stranded_fuel")}
+    return ClassCell(means["max_imbalance"], means["total_imbalance"], means["stranded_fuel"],
                      found.get("max_imbalance", float("nan")),
                      found.get("total_imbalance", float("nan")), tuple(counted),
                      sum(t.excluded.startswith("controller refused") for t in trials))

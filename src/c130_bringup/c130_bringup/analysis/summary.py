@@ -3,8 +3,8 @@ row of ``summary.csv`` per condition (its means with their 95% intervals, its co
 its diagnoser did), with every float at full precision.
 
 These files are the campaign's published numbers and must not change unless what they
-measure does: the column lists are their format. Imports only ``results``; ``evaluate``
-writes the files, and the report's sections read the summary rows.
+measure does: the column lists are their format. Of ``analysis`` it imports only
+``results``; ``evaluate`` writes the files, and the report's sections read the rows.
 """
 from __future__ import annotations
 

@@ -113,8 +113,9 @@ def _mpc_clause(found: Findings) -> str:
     clause = "N = 1 MPC " + " and ".join(parts)
     if found.lowest is not None:
         arm, cell = found.lowest
-        clause += (f", where the lowest mean is {arm}'s ({cell.max_imbalance:.1f}, "
-                   f"{ratio(cell.max_ratio)} times the limit of {cell.limit_max:.1f})")
+        clause += (f"; on {found.short[0][1]} the lowest mean is {arm}'s "
+                   f"({cell.max_imbalance:.1f}, {ratio(cell.max_ratio)} times the limit of "
+                   f"{cell.limit_max:.1f})")
     return clause
 
 

@@ -42,7 +42,7 @@ def interval(difference: Difference) -> str:
     if difference.constant:
         return f"the same difference in all {trials}"
     if difference.low != difference.low:
-        return f"none: {trials}"
+        return f"no interval over {trials}"
     return f"[{difference.low:+.1f}, {difference.high:+.1f}], {trials}"
 
 
