@@ -62,9 +62,9 @@ def main(argv: Sequence[str] | None = None) -> None:
     parser = argparse.ArgumentParser(prog="evaluate", description=helptext.summary(__doc__))
     parser.add_argument("directories", nargs="+", metavar="DIR", help="campaign directories")
     parser.add_argument("--jobs", type=_jobs, default=1, metavar="N",
-                        help="read the conditions' bags and search the limits in N "
-                             "processes (default 1; the files written are the same for "
-                             "every N)")
+                        help="read the conditions' bags, search the limits and replay "
+                             "the diagnoser in N processes (default 1; the files written "
+                             "are the same for every N)")
     args = parser.parse_args(sys.argv[1:] if argv is None else argv)
     status = 0
     for directory in map(Path, args.directories):

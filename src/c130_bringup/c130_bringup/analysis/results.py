@@ -98,7 +98,7 @@ class EvaluatedCondition:
     horizon: int | str = ""
     """MPC's N ('' for the other controllers)."""
     diagnosis: str = "oracle"
-    """Who told the controllers the fault (``experiment.DIAGNOSES``)."""
+    """Who told the controllers the fault (``experiment.config.DIAGNOSES``)."""
     detection_delay: int = 0
     diagnosed_fault: int | str = -1
     """``scenarios.diagnosis_rule``: -1 the truth, -2 the neighbour's, ``nominal``, or a
