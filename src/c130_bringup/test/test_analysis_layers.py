@@ -79,7 +79,8 @@ def test_analysis_reads_the_bags_and_experiment_rooms_and_they_do_not_import_it(
     modules = graph()
     read = {t for name, targets in modules.items() if inside(name, ANALYSIS)
             for t in targets if inside(t, "c130_bringup") and not inside(t, ANALYSIS)}
-    assert read <= {"c130_bringup.bags.reader", "c130_bringup.experiment.config"}, read
+    assert all(inside(t, "c130_bringup.bags") or inside(t, "c130_bringup.experiment")
+               for t in read), read
     for name, targets in modules.items():
         if inside(name, "c130_bringup.bags") or inside(name, "c130_bringup.experiment"):
             assert not any(inside(t, ANALYSIS) for t in targets), f"{name} imports analysis"

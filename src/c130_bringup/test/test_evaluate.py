@@ -11,7 +11,7 @@ from c130_bringup.analysis.reading import exclusion
 from c130_bringup.analysis.report import document, tables
 from c130_bringup.analysis.results import EvaluatedCondition, TrialRecord
 from c130_bringup.analysis.summary import summarize, write_csv
-from c130_bringup.bags.reader import RecordedTrial
+from c130_bringup.bags.trials import RecordedTrial
 
 
 def recorded(steps=3, outcome="completed", missed=0, levels=None, ended_count=1, errors=(),

@@ -14,6 +14,6 @@
 ``evaluate`` (``ros2 run c130_bringup evaluate``) runs the four; ``best_achievable``
 prints the limit. What may import what: each step imports only the steps before it
 (``report`` is imported by ``evaluate`` alone), and nothing outside ``analysis`` imports
-it but the entry points and the tests. It reads ``bags`` and ``experiment`` and no other
-room of c130_bringup, and needs no ROS.
+it (``live`` starts ``best_achievable`` as a process of its own). It reads ``bags`` and
+``experiment`` and no other room of c130_bringup, and needs no ROS.
 """

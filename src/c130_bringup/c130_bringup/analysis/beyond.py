@@ -66,7 +66,9 @@ class LateDiagnosis:
 
 
 @dataclass
-class Beyond:
+class BeyondNumbers:
+    """The numbers of the section "Beyond the paper"."""
+
     sensor: Sweep | None
     """Arms under sensor noise (more than one sigma), against the limit."""
     process: Points
@@ -128,13 +130,13 @@ def answer(sweep: Sweep, floor: Floor) -> Answer | None:
         if estimator in both and best != estimator else None)
 
 
-def beyond(pairs: list[Evaluated], floor: Floor) -> Beyond | None:
+def beyond(pairs: list[Evaluated], floor: Floor) -> BeyondNumbers | None:
     """The section's numbers, or None when every condition is in the paper's setting with
     one of the paper's controllers."""
     if not any(not c.paper_setting or c.controller == "neural_rl" for c, _ in pairs):
         return None
     points = {k: v for k, v in by_arm(pairs, "sensor").items() if len(v) > 1}
     sensor = against_limit(points, floor) if points else None
-    return Beyond(sensor, by_arm(pairs, "process"), _late_diagnosis(pairs),
+    return BeyondNumbers(sensor, by_arm(pairs, "process"), _late_diagnosis(pairs),
                   [(kind, series[min(series)][1]) for kind, series in sorted(points.items())],
                   answer(sensor, floor) if sensor else None)

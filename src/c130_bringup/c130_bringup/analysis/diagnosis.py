@@ -15,11 +15,12 @@ import numpy as np
 from c130_bringup.analysis.labels import kinds_of
 from c130_bringup.analysis.results import Evaluated, EvaluatedCondition, TrialRecord
 from c130_bringup.analysis.trade_off import Curve
+from c130_bringup.experiment.conditions import Diagnosis
 from c130_fuel_sim import metrics
 from c130_ftc_controllers import isolability
 
 #: Who told the controllers, in the outcome table's column order.
-TOLD_BY = ("none", "diagnoser", "oracle")
+TOLD_BY = (Diagnosis.NONE, Diagnosis.DIAGNOSER, Diagnosis.ORACLE)
 
 
 @dataclass(frozen=True)
@@ -57,14 +58,16 @@ class Outcome:
     arm: str
     sigma: float
     trials: int
-    means: dict[str, tuple[float, float, float]]
+    means: dict[Diagnosis, tuple[float, float, float]]
     """By ``TOLD_BY`` entry, for those run."""
     ratio: float | None
     """The diagnoser's mean over the oracle's."""
 
 
 @dataclass
-class Diagnosis:
+class DiagnosisNumbers:
+    """The numbers of the section "Diagnosis"."""
+
     isolability: list[tuple[str, dict[str, str], str]]
     """``isolability.by_kind``: what the model lets the sensors tell apart."""
     policies: list[str]
@@ -81,7 +84,7 @@ def diagnosed_trials(pairs: list[Evaluated]) -> dict[tuple[str, float], list[Tri
     user's (diagnosis: diagnoser), the trials it told anything."""
     rows: dict[tuple[str, float], list[TrialRecord]] = {}
     for condition, _ in pairs:
-        if condition.diagnosis != "diagnoser":
+        if not condition.diagnosis.by_diagnoser:
             continue
         for trial in condition.trials:
             if trial.diagnosis:
@@ -124,7 +127,7 @@ def confusion(rows: dict[tuple[str, float], list[TrialRecord]]) -> Confusion:
 def outcomes(pairs: list[Evaluated]) -> list[Outcome]:
     """Each arm's mean maximum imbalance with no diagnosis, the diagnoser and the oracle,
     on the trials counted in all three (one refused, say, is left out of the others too)."""
-    found: dict[tuple[str, float], dict[str, EvaluatedCondition]] = {}
+    found: dict[tuple[str, float], dict[Diagnosis, EvaluatedCondition]] = {}
     for condition, _ in pairs:
         if condition.noise_mode != "sensor" or condition.detection_delay \
                 or condition.diagnosed_fault != -1:
@@ -133,28 +136,29 @@ def outcomes(pairs: list[Evaluated]) -> list[Outcome]:
             condition.diagnosis, condition)
     rows = []
     for (label, sigma), arms in sorted(found.items(), key=lambda item: (item[0][1], item[0][0])):
-        if "diagnoser" not in arms:
+        if Diagnosis.DIAGNOSER not in arms:
             continue
         common = set.intersection(*({t.trial for t in c.counted()} for c in arms.values()))
         means = {name: metrics.mean_ci95([t.max_imbalance for t in arms[name].counted()
                                           if t.trial in common])
                  for name in TOLD_BY if name in arms}
-        ratio = (means["diagnoser"][0] / means["oracle"][0]
-                 if "oracle" in means and means["oracle"][0] > 0 else None)
+        oracle = means.get(Diagnosis.ORACLE)
+        ratio = (means[Diagnosis.DIAGNOSER][0] / oracle[0]
+                 if oracle is not None and oracle[0] > 0 else None)
         rows.append(Outcome(label, sigma, len(common), means, ratio))
     return rows
 
 
-def diagnosis(pairs: list[Evaluated], trade_off: dict[float, Curve]) -> Diagnosis | None:
+def diagnosis(pairs: list[Evaluated], trade_off: dict[float, Curve]) -> DiagnosisNumbers | None:
     """The section's numbers (``trade_off``: ``trade_off.curve`` per noise level), or None
     when no trial was diagnosed by a diagnoser."""
     rows = diagnosed_trials(pairs)
     if not rows:
         return None
     costs = [(r["diagnosis_ms"], r["diagnosis_evaluations"]) for c, r in pairs
-             if c.diagnosis == "diagnoser" and r["diagnosis_ms"] != ""]
+             if c.diagnosis.by_diagnoser and r["diagnosis_ms"] != ""]
     mean_cost = np.mean(costs, axis=0) if costs else None
-    return Diagnosis(
+    return DiagnosisNumbers(
         isolability.by_kind(isolability.table()), list(isolability.POLICIES),
         [_detection(kinds, sigma, trials) for (kinds, sigma), trials in
          sorted(rows.items(), key=lambda item: (item[0][1], item[0][0]))],

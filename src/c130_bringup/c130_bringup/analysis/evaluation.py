@@ -15,11 +15,11 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from c130_bringup.analysis import trade_off
-from c130_bringup.analysis.beyond import Beyond, beyond
-from c130_bringup.analysis.diagnosis import Diagnosis, diagnosed_trials, diagnosis
-from c130_bringup.analysis.faults import FaultClasses, fault_classes
+from c130_bringup.analysis.beyond import BeyondNumbers, beyond
+from c130_bringup.analysis.diagnosis import DiagnosisNumbers, diagnosed_trials, diagnosis
+from c130_bringup.analysis.faults import FaultNumbers, fault_classes
 from c130_bringup.analysis.limits import Floor
-from c130_bringup.analysis.paper import Paper, paper
+from c130_bringup.analysis.paper import PaperNumbers, paper
 from c130_bringup.analysis.results import Evaluated, EvaluatedCondition, LeftOut, Summary
 from c130_fuel_sim import faults
 
@@ -41,10 +41,10 @@ class Evaluation:
     """Trials recorded, over every condition."""
     left_out: dict[str, list[LeftOut]]
     """By condition, why its trials were left out, each reason once."""
-    paper: Paper
-    beyond: Beyond | None
-    faults: FaultClasses | None
-    diagnosis: Diagnosis | None
+    paper: PaperNumbers
+    beyond: BeyondNumbers | None
+    faults: FaultNumbers | None
+    diagnosis: DiagnosisNumbers | None
 
 
 def _start_trade_off(directory: Path, pairs: list[Evaluated], pool: Executor | None,

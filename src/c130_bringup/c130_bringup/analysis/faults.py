@@ -68,10 +68,14 @@ class Findings:
 
 
 @dataclass
-class FaultClasses:
+class FaultNumbers:
+    """The numbers of the section "Faults beyond leaks"."""
+
     cells: dict[CellKey, dict[str, ClassCell]]
     classes: list[str]
+    """The fault classes, in the order the campaign first ran them: the tables' rows."""
     arms: list[str]
+    """The arms by label (its first word, then the whole): the tables' columns."""
     sigmas: list[float]
     sizes: dict[float, list[int]]
     """Per sigma, the trials per class (counted or refused), each size once."""
@@ -187,7 +191,7 @@ def findings(cells: dict[CellKey, dict[str, ClassCell]], arms: list[str], sigma:
                     [a for a in arms if a in higher and not higher[a]])
 
 
-def fault_classes(pairs: list[Evaluated], floor: Floor) -> FaultClasses | None:
+def fault_classes(pairs: list[Evaluated], floor: Floor) -> FaultNumbers | None:
     """The section's numbers, or None when no condition has a table here."""
     cells = class_cells(pairs, floor)
     if not cells:
@@ -201,7 +205,7 @@ def fault_classes(pairs: list[Evaluated], floor: Floor) -> FaultClasses | None:
     scenarios = sorted({t.fault for c, _ in pairs for t in c.trials})
     sized = [c for c in classes if "=" in c]
     sensed = {c: sensor_twin(c) for c in classes if "sensor_" in c and sensor_twin(c) in classes}
-    return FaultClasses(
+    return FaultNumbers(
         cells, classes, arms, sigmas, sizes, [s for s in scenarios if not floor.exact(s)],
         sized, [a for a in arms if any((s, "nominal", a) in cells for s in sigmas)], sensed,
         findings(cells, arms, sigmas[0], sized, sensed))

@@ -41,7 +41,9 @@ class Policy:
 
 
 @dataclass
-class Paper:
+class PaperNumbers:
+    """The numbers of the paper's sections."""
+
     noise: Sweep | None
     """Table-1 conditions under sensor noise, against the limit."""
     density: Sweep | None
@@ -80,7 +82,7 @@ def _policies(pairs: list[Evaluated]) -> dict[str, Policy]:
     return policies
 
 
-def paper(pairs: list[Evaluated], papers_faults: list[Evaluated], floor: Floor) -> Paper:
+def paper(pairs: list[Evaluated], papers_faults: list[Evaluated], floor: Floor) -> PaperNumbers:
     """The paper's sections: the sweeps and the combined case from ``papers_faults`` (the
     conditions whose every trial ran one of the paper's faults), the representative
     trials and policies from every condition."""
@@ -93,7 +95,7 @@ def paper(pairs: list[Evaluated], papers_faults: list[Evaluated], floor: Floor) 
     baseline = {c.controller: c for c, _ in first_by(
         [p for p in pairs if p[0].noise == 0 and p[0].family() == "table1"],
         lambda c: c.controller).values()}
-    return Paper(against_limit(noise, floor) if noise else None,
+    return PaperNumbers(against_limit(noise, floor) if noise else None,
                  Sweep(density) if density else None,
                  [(pair, PAPER_TABLE_3.get(pair[0].controller)) for pair in combined],
                  {kind: t for kind, c in baseline.items() if (t := _representative(c))},

@@ -19,8 +19,10 @@ from typing import Any
 import numpy as np
 
 from c130_bringup.analysis.results import EvaluatedCondition, TrialRecord
-from c130_bringup.bags.reader import Bag, RecordedTrial, recorded_trials
-from c130_bringup.experiment.config import identity_changes
+from c130_bringup.bags.reader import Bag
+from c130_bringup.bags.trials import RecordedTrial, recorded_trials
+from c130_bringup.experiment.conditions import Diagnosis
+from c130_bringup.experiment.identity import identity_changes
 from c130_fuel_sim import metrics, protocol
 from c130_fuel_sim.scenarios import diagnosis_rule
 
@@ -85,6 +87,16 @@ def _info(bag: Bag, bag_dir: Path) -> dict[str, Any]:
     return info
 
 
+def _diagnosis_of(info: dict[str, Any], condition_dir: Path) -> Diagnosis:
+    """Who told the condition's controllers the fault (a bag of an earlier version, which
+    records none: the oracle)."""
+    try:
+        return Diagnosis(info.get("diagnosis", Diagnosis.ORACLE))
+    except ValueError:
+        raise EvaluationError(f"{condition_dir}: its bag records the diagnosis "
+                              f"{info['diagnosis']!r}, none of {', '.join(Diagnosis)}") from None
+
+
 def read_condition(condition_dir: Path) -> tuple[EvaluatedCondition, dict[str, Any]]:
     """A condition and its trials from its bags, with its identity. Several bags of one
     condition are read as one only if their identities agree."""
@@ -103,7 +115,7 @@ def read_condition(condition_dir: Path) -> tuple[EvaluatedCondition, dict[str, A
         float(info["density"]), info.get("epsilon", ""), infos[0]["identity_digest"], [],
         estimator=info.get("estimator", "none"),
         horizon=int(info["horizon"]) if info.get("horizon", "") != "" else "",
-        diagnosis=info.get("diagnosis", "oracle"),
+        diagnosis=_diagnosis_of(info, condition_dir),
         detection_delay=int(info.get("detection_delay", 0)),
         diagnosed_fault=diagnosis_rule(infos[0].get("diagnosed_fault", "-1")))
     failures = _graph_failures(condition_dir)

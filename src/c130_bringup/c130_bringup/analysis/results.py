@@ -4,8 +4,8 @@
 Records and the questions they answer about themselves (which trials count, why the others
 are left out), nothing that reads a file: ``reading`` makes them from the bags. Every
 other module of ``analysis`` reads them; they import nothing of c130_bringup but
-``labels``. The condition a campaign plans is ``experiment.config.Condition``; this is
-the one its bags say was run.
+``labels`` and ``experiment.conditions`` (its ``Diagnosis``). The condition a campaign
+plans is ``experiment.conditions.Condition``; this is the one its bags say was run.
 """
 from __future__ import annotations
 
@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from c130_bringup.analysis.labels import controller_label, fault_class
+from c130_bringup.experiment.conditions import Diagnosis
 from c130_ftc_controllers import registry
 
 #: A row of summary.csv: ``summary.summarize`` of a condition, by column name.
@@ -97,8 +98,8 @@ class EvaluatedCondition:
     estimator: str = "none"
     horizon: int | str = ""
     """MPC's N ('' for the other controllers)."""
-    diagnosis: str = "oracle"
-    """Who told the controllers the fault (``experiment.config.DIAGNOSES``)."""
+    diagnosis: Diagnosis = Diagnosis.ORACLE
+    """Who told the controllers the fault."""
     detection_delay: int = 0
     diagnosed_fault: int | str = -1
     """``scenarios.diagnosis_rule``: -1 the truth, -2 the neighbour's, ``nominal``, or a
@@ -120,7 +121,7 @@ class EvaluatedCondition:
     def paper_setting(self) -> bool:
         """The paper's assumptions: raw measurements and a correct, timely diagnosis."""
         return self.estimator == "none" and not self.detection_delay \
-            and self.diagnosed_fault == -1 and self.diagnosis == "oracle"
+            and self.diagnosed_fault == -1 and self.diagnosis is Diagnosis.ORACLE
 
     @property
     def default_parameters(self) -> bool:

@@ -15,7 +15,8 @@ from typing import Any
 import numpy as np
 
 from c130_bringup.analysis.results import Evaluated, EvaluatedCondition
-from c130_bringup.bags.reader import Bag, recorded_inputs
+from c130_bringup.bags.reader import Bag
+from c130_bringup.bags.trials import recorded_inputs
 from c130_fuel_sim import faults, metrics
 from c130_ftc_controllers.diagnoser import Diagnoser, DiagnoserConfig
 
@@ -32,7 +33,7 @@ def tasks(directory: Path, pairs: list[Evaluated]) -> dict[float, Task]:
     """Per sensor noise sigma, the first diagnoser condition's replay."""
     chosen: dict[float, EvaluatedCondition] = {}
     for condition, _ in pairs:
-        if condition.diagnosis == "diagnoser" and condition.noise_mode == "sensor":
+        if condition.diagnosis.by_diagnoser and condition.noise_mode == "sensor":
             chosen.setdefault(condition.noise, condition)
     return {sigma: (sorted((directory / condition.name).glob("bag*")),
                     [(t.trial, t.fault) for t in condition.trials], sigma)

@@ -2,13 +2,13 @@
 under process noise, with a late or wrong diagnosis, what each decision cost, and the
 paper's question answered in one sentence over a table of the differences that decide it.
 
-Renders ``analysis.beyond.Beyond``; ``document`` puts it in the report.
+Renders ``analysis.beyond.BeyondNumbers``; ``document`` puts it in the report.
 """
 from __future__ import annotations
 
 from pathlib import Path
 
-from c130_bringup.analysis.beyond import Answer, Beyond, LateDiagnosis
+from c130_bringup.analysis.beyond import Answer, BeyondNumbers, LateDiagnosis
 from c130_bringup.analysis.comparisons import Comparison
 from c130_bringup.analysis.labels import controller_label
 from c130_bringup.analysis.report import figures
@@ -112,7 +112,7 @@ def _process(process: Points) -> list[str]:
          for sigma, (_, row) in sorted(points.items())))
 
 
-def section(directory: Path, numbers: Beyond) -> list[str]:
+def section(directory: Path, numbers: BeyondNumbers) -> list[str]:
     """The section, its figure drawn into ``directory``."""
     lines = ["## Beyond the paper", "", INTRODUCTION, ""]
     if numbers.sensor:

@@ -2,13 +2,13 @@
 did per true fault and noise, its confusion and its threshold's trade-off, what each
 controller makes of its diagnoses, and what it cost.
 
-Renders ``analysis.diagnosis.Diagnosis``; ``document`` puts it in the report.
+Renders ``analysis.diagnosis.DiagnosisNumbers``; ``document`` puts it in the report.
 """
 from __future__ import annotations
 
 from pathlib import Path
 
-from c130_bringup.analysis.diagnosis import TOLD_BY, Detection, Diagnosis
+from c130_bringup.analysis.diagnosis import TOLD_BY, Detection, DiagnosisNumbers
 from c130_bringup.analysis.report import figures
 from c130_bringup.analysis.report.tables import table
 
@@ -25,7 +25,7 @@ def _share(value: float | None) -> str:
     return "-" if value is None else f"{value:.0%}"
 
 
-def _isolability(numbers: Diagnosis) -> list[str]:
+def _isolability(numbers: DiagnosisNumbers) -> list[str]:
     return ["**What the sensors can tell apart** (from the model, noiseless, every fault from "
             "the start: the first step at which it changes a measurement, over its six "
             "components, under three ways of flying the valves; `isolability.py`)", ""] + table(
@@ -41,7 +41,7 @@ def _detection_row(row: Detection) -> list[str]:
             _share(row.isolated), f"{row.false_alarms} of {row.trials}"]
 
 
-def _outcomes(numbers: Diagnosis) -> list[str]:
+def _outcomes(numbers: DiagnosisNumbers) -> list[str]:
     return ["**What each controller makes of it** (mean maximum imbalance [95% CI], on the "
             "trials all three arms counted)", ""] + table(
         ("controller", "sigma", "trials", "no diagnosis", "diagnoser", "oracle",
@@ -52,7 +52,7 @@ def _outcomes(numbers: Diagnosis) -> list[str]:
          for row in numbers.outcomes))
 
 
-def section(directory: Path, numbers: Diagnosis) -> list[str]:
+def section(directory: Path, numbers: DiagnosisNumbers) -> list[str]:
     """The section, its figures drawn into ``directory``."""
     lines = ["## Diagnosis", "", INTRODUCTION, ""] + _isolability(numbers)
     lines += ["**The diagnoser, per true fault and noise**", ""] + table(

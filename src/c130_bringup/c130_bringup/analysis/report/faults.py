@@ -2,11 +2,11 @@
 and the stranded fuel against the limit, what a wrong magnitude and a faulty sensor
 cost, and the findings: one sentence of answer over a table of differences.
 
-Renders ``analysis.faults.FaultClasses``; ``document`` puts it in the report.
+Renders ``analysis.faults.FaultNumbers``; ``document`` puts it in the report.
 """
 from __future__ import annotations
 
-from c130_bringup.analysis.faults import ClassCell, FaultClasses, Findings
+from c130_bringup.analysis.faults import ClassCell, FaultNumbers, Findings
 from c130_bringup.analysis.limits import WIDE_BEAM
 from c130_bringup.analysis.report.tables import findings, ratio, table
 
@@ -21,7 +21,7 @@ METHOD = ("Each row is a difference in maximum imbalance at sigma = {sigma:g}, f
           "interval holds 0, no difference is found.")
 
 
-def _introduction(numbers: FaultClasses) -> str:
+def _introduction(numbers: FaultNumbers) -> str:
     inexact = numbers.inexact
     return ("Each fault class the paper names (model.md, \"Faults beyond leaks\"): leaks of "
             "other sizes, pump failures, valves stuck or degraded beside a leak, biased and "
@@ -47,7 +47,7 @@ def _cell(found: ClassCell | None, metric: str) -> str:
     return f"{found.total_imbalance:.1f} ({ratio(found.total_ratio)})"
 
 
-def _class_tables(numbers: FaultClasses) -> list[str]:
+def _class_tables(numbers: FaultNumbers) -> list[str]:
     lines: list[str] = []
     for sigma in numbers.sigmas:
         present = [a for a in numbers.arms if (sigma, -1, a) in numbers.cells]
@@ -70,7 +70,7 @@ def _change(before: ClassCell | None, after: ClassCell | None) -> str:
     return f"{before.max_imbalance:.1f} -> {after.max_imbalance:.1f}"
 
 
-def _wrong_magnitude(numbers: FaultClasses) -> list[str]:
+def _wrong_magnitude(numbers: FaultNumbers) -> list[str]:
     if not numbers.sized or not numbers.told_nominal:
         return []
     cells = numbers.cells
@@ -83,7 +83,7 @@ def _wrong_magnitude(numbers: FaultClasses) -> list[str]:
          for label in numbers.sized for sigma in numbers.sigmas))
 
 
-def _sensor_costs(numbers: FaultClasses) -> list[str]:
+def _sensor_costs(numbers: FaultNumbers) -> list[str]:
     if not numbers.sensed:
         return []
     cells = numbers.cells
@@ -143,7 +143,7 @@ def _findings(found: Findings) -> list[str]:
     return lines
 
 
-def section(numbers: FaultClasses) -> list[str]:
+def section(numbers: FaultNumbers) -> list[str]:
     return (["## Faults beyond leaks", "", _introduction(numbers), ""]
             + _class_tables(numbers) + _wrong_magnitude(numbers) + _sensor_costs(numbers)
             + _findings(numbers.findings))

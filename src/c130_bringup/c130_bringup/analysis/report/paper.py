@@ -2,7 +2,7 @@
 each controller comes to the limit, the density sweep (Figure 2), the combined case
 (Table 3), a representative trial per controller and the policy each really ran.
 
-Renders ``analysis.paper.Paper``; ``document`` puts it in the report. The sweep tables
+Renders ``analysis.paper.PaperNumbers``; ``document`` puts it in the report. The sweep tables
 are shared with ``beyond``.
 """
 from __future__ import annotations
@@ -11,7 +11,7 @@ from pathlib import Path
 
 from c130_bringup.analysis.labels import controller_label
 from c130_bringup.analysis.limits import METRICS
-from c130_bringup.analysis.paper import Paper
+from c130_bringup.analysis.paper import PaperNumbers
 from c130_bringup.analysis.report import figures
 from c130_bringup.analysis.report.tables import mean_ci, ratio, table
 from c130_bringup.analysis.sweeps import Sweep
@@ -52,7 +52,7 @@ def closeness_tables(sweep: Sweep, axis: str) -> list[str]:
     return lines
 
 
-def _sweeps(directory: Path, numbers: Paper) -> list[str]:
+def _sweeps(directory: Path, numbers: PaperNumbers) -> list[str]:
     lines: list[str] = []
     if numbers.noise:
         figures.sweep_figure(directory / "fig_noise.png", numbers.noise, "sensor noise sigma",
@@ -69,7 +69,7 @@ def _sweeps(directory: Path, numbers: Paper) -> list[str]:
     return lines
 
 
-def _combined(numbers: Paper) -> list[str]:
+def _combined(numbers: PaperNumbers) -> list[str]:
     if not numbers.combined:
         return []
     return ["## The combined case (the paper's Table 3: sigma = 0.05, rho = 0.5)", ""] + table(
@@ -81,7 +81,7 @@ def _combined(numbers: Paper) -> list[str]:
          for (condition, row), published in numbers.combined))
 
 
-def _policies(directory: Path, numbers: Paper) -> list[str]:
+def _policies(directory: Path, numbers: PaperNumbers) -> list[str]:
     if not numbers.policies:
         return []
     figures.policy_figure(directory / "fig_policies.png", numbers.policies)
@@ -95,7 +95,7 @@ def _policies(directory: Path, numbers: Paper) -> list[str]:
          for kind, policy in numbers.policies.items()))
 
 
-def section(directory: Path, numbers: Paper) -> list[str]:
+def section(directory: Path, numbers: PaperNumbers) -> list[str]:
     """The paper's sections, their figures drawn into ``directory``."""
     lines = _sweeps(directory, numbers) + _combined(numbers)
     if numbers.representative:
