@@ -1,17 +1,20 @@
 """Evaluation without a graph: why a trial is left out, what a summary counts, that the
 CSVs read back to the very doubles that were computed, and what the report says."""
 import csv
+import subprocess
+import sys
 
 import numpy as np
 import pytest
 
 from c130_bringup.analysis.comparisons import paired
 from c130_bringup.analysis.evaluation import evaluation
-from c130_bringup.analysis.reading import exclusion
+from c130_bringup.analysis.reading import EvaluationError, _diagnosis_of, exclusion
 from c130_bringup.analysis.report import document, tables
 from c130_bringup.analysis.results import EvaluatedCondition, TrialRecord
 from c130_bringup.analysis.summary import summarize, write_csv
 from c130_bringup.bags.trials import RecordedTrial
+from c130_bringup.experiment.conditions import Diagnosis
 
 
 def recorded(steps=3, outcome="completed", missed=0, levels=None, ended_count=1, errors=(),
@@ -259,8 +262,6 @@ def test_a_difference_says_when_its_trials_did_not_vary():
 
 
 def test_the_report_draws_without_pyplot_or_a_backend_of_its_own():
-    import subprocess
-    import sys
     code = ("import sys, matplotlib\n"
             "def refuse(*args, **kwargs): raise AssertionError('matplotlib.use called')\n"
             "matplotlib.use = refuse\n"
@@ -268,3 +269,10 @@ def test_the_report_draws_without_pyplot_or_a_backend_of_its_own():
             "assert 'matplotlib.pyplot' not in sys.modules, 'pyplot imported'\n")
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert result.returncode == 0, result.stderr
+
+
+def test_a_bag_that_names_no_known_diagnosis_is_refused_by_name(tmp_path):
+    assert _diagnosis_of({}, tmp_path) is Diagnosis.ORACLE  # a bag from before diagnosers
+    assert _diagnosis_of({"diagnosis": "diagnoser"}, tmp_path).by_diagnoser
+    with pytest.raises(EvaluationError, match="records the diagnosis 'psychic'"):
+        _diagnosis_of({"diagnosis": "psychic"}, tmp_path)
