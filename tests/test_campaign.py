@@ -182,10 +182,9 @@ def test_in_process_the_same_campaign_writes_the_same_bags_and_trials(smoke, smo
         for topic in answers:
             assert 0 <= graph.pop(topic) - mine.pop(topic) <= condition.trials + 1, \
                 condition.name
-        # the announcements are latched with depth 1: a recorder the fault injector's
-        # writer matches late gets the newest only (in-process: one per trial, all)
+        # one announcement of each kind a trial: none lost (their writers keep a history)
         for topic in (protocol.LEAK, protocol.DIAGNOSIS):
-            assert 1 <= graph.pop(topic) <= mine.pop(topic) == condition.trials, condition.name
+            assert graph.pop(topic) == mine.pop(topic) == condition.trials, condition.name
         graph.pop(protocol.DIAGNOSTICS)
         assert mine == graph, condition.name
         assert ours.complete and ours.metadata["c130_condition"]["identity_digest"] != \

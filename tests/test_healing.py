@@ -82,6 +82,8 @@ def test_a_node_that_dies_again_and_again_fails_the_condition_with_its_logs_last
         graph.run_trial()
         for death in range(1, MAX_DEATHS + 1):
             injector = graph.nodes["fault_injector"]
+            # killed once it has logged its scenario, which its last lines are to show
+            assert wait_for(lambda injector=injector: "scenario" in injector.output(), 30.0)
             injector.proc.send_signal(signal.SIGKILL)
             injector.proc.wait()
             if death < MAX_DEATHS:

@@ -37,10 +37,16 @@ TOPIC_TYPES = {LEVELS: JOINT_STATE, TRUE_LEVELS: JOINT_STATE, VALVES: JOINT_STAT
                DIAGNOSTICS: "diagnostic_msgs/msg/DiagnosticArray",
                LEAK: "diagnostic_msgs/msg/DiagnosticArray",
                DIAGNOSIS: "diagnostic_msgs/msg/DiagnosticArray", ESTIMATED_LEVELS: JOINT_STATE}
-#: What our writers offer: reliable, transient local, keep last ``WRITER_DEPTH[topic]``
-#: (the announcements keep their newest only). ``contract`` makes the QoS profiles of it;
-#: a bag written without DDS records it as the offered QoS.
-WRITER_DEPTH = {topic: 1 if topic in (LEAK, DIAGNOSIS) else 1000 for topic in TOPIC_TYPES}
+#: The announcements' writers keep their last hundred: a reliable reader that lags loses
+#: none (a writer that keeps its newest only dropped the one a loaded recorder had not yet
+#: acknowledged when the next trial's came: a trial's diagnosis went missing from its bag),
+#: and a late joiner that wants the current one reads them with depth 1.
+ANNOUNCEMENT_DEPTH = 100
+#: What our writers offer: reliable, transient local, keep last ``WRITER_DEPTH[topic]``.
+#: ``contract`` makes the QoS profiles of it; a bag written without DDS records it as the
+#: offered QoS.
+WRITER_DEPTH = {topic: ANNOUNCEMENT_DEPTH if topic in (LEAK, DIAGNOSIS) else 1000
+                for topic in TOPIC_TYPES}
 #: Topics any node may publish: a controller of the user's writes the first two, and
 #: /diagnostics is the standard topic every diagnostic_updater writes.
 OPEN_TOPICS = (VALVE_CMD, DECISIONS, DIAGNOSTICS)

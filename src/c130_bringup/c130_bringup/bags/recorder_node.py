@@ -32,6 +32,7 @@ from rcl_interfaces.msg import SetParametersResult
 from rclpy.event_handler import SubscriptionEventCallbacks
 
 from c130_bringup.bags import cdr, rosbag2
+from c130_bringup.bags.reader import Bag
 from c130_bringup.bags.sink import STEP_STAMPED_TOPICS, BagSink
 from c130_bringup.bags.writer import RECORDER, BagExists, BagWriter
 from c130_fuel_sim import contract, helptext, protocol
@@ -45,6 +46,19 @@ PARAMETERS = RECORDER
 #: lockstep steps instead of for each message, and the CPU it saves is the two cores'
 #: the plant and controller step on. Nothing waits on it within 5 ms.
 BATCH_EVERY = 0.005
+
+
+def _scenario_id(data: bytes) -> int:
+    """The scenario id an announcement (/fuel/leak, /fuel/diagnosis) names (-1: none)."""
+    status = cdr.decode_diagnostic_array(data).status
+    values = protocol.key_values(status[0]) if status else {}
+    return int(values.get("scenario_id", -1))
+
+
+def _last_scenario(directory) -> int:
+    """The newest scenario id a bag's announcements name (-1: none)."""
+    return max((_scenario_id(raw.data) for raw in
+                Bag(directory).raw_messages([protocol.LEAK, protocol.DIAGNOSIS])), default=-1)
 
 
 def _custom_data(items) -> dict[str, str]:
@@ -65,6 +79,10 @@ class RecorderNode(ContractNode):
         values = declare_params(self, PARAMETERS)
         self.after_ns = values["after_ns"]
         self.sink = self._open(values["bag"], values["custom_data"], values["continue_bag"])
+        # what the writers' histories give a replacement again of the announcements its
+        # predecessor recorded (their stamps are wall-clock, not the trials' sim time)
+        self.announced_up_to = _last_scenario(self.sink.writer.directory) \
+            if values["continue_bag"] else -1
         self.closing: tuple[BagSink, int] | None = None
         """The previous bag, with the last trial end stamp that still belongs to it."""
         self.flushed_ns = -1  # the stamp of the last trial end written whole
@@ -154,9 +172,14 @@ class RecorderNode(ContractNode):
         # a diagnoser's verdicts carry the stamps of the steps they follow
         floored = step_stamped or topic == protocol.DIAGNOSIS
 
+        announcement = topic in (protocol.LEAK, protocol.DIAGNOSIS)
+
         def write(data: bytes) -> None:
             if floored and cdr.stamp_ns(data) <= self.after_ns:
                 return  # a step the bag holds already, or of a trial that runs again
+            if announcement and self.announced_up_to >= 0 and \
+                    _scenario_id(data) <= self.announced_up_to:
+                return  # an announcement the bag holds already
             if (self.closing is not None and step_stamped
                     and cdr.stamp_ns(data) <= self.closing[1]):
                 self.closing[0].put(topic, data)  # a late one of its run

@@ -28,7 +28,7 @@ import time
 from collections import Counter
 from pathlib import Path
 
-from c130_bringup.bags.writer import RECORDER as RECORDER_PARAMETERS
+from c130_bringup.bags.writer import RECORDER as RECORDER_PARAMETERS, BagWriter
 from c130_bringup.experiment.conditions import COMMAND_TIMEOUT, Condition
 from c130_bringup.experiment.identity import condition_identity, identity_digest
 from c130_bringup.experiment.records import TrialResult
@@ -86,6 +86,7 @@ class Graph:
         self.session: RosSession | None = None
         self.last_end_ns = -1  # the stamp of the last trial's end event
         self.author = ""  # the node whose commands the plant takes
+        self.up = False  # brought up: every node up and linked
         self._configure(condition, directory, bag)
 
     def _configure(self, condition: Condition, directory, bag=None) -> None:
@@ -138,6 +139,9 @@ class Graph:
         return self
 
     def _bring_up(self) -> None:
+        """Every role's process, then a wait until each is up and linked; a node that dies
+        meanwhile is started again as ``heal`` does mid-run (``MAX_DEATHS`` bounds it, and
+        the failure then names the node and ends with its log)."""
         if self.live is not None:  # first: it reads what the others publish from the start
             self._launch("live")
         for role in self._roles():
@@ -148,20 +152,34 @@ class Graph:
         self.clock = self.session.add(LatestStamp, spin=False,
                                       node_name=f"graph_clock_{self.domain_id}")
         self.ready = Readiness(self, self.client, self.launcher, self.record)
-        try:
-            self.client.wait_ready(timeout=30.0)
-            self.ready.wait_links("controller", {})
-            if "diagnoser" in self.nodes:
-                self.ready.wait_up("diagnoser", set())
-            if self.record:
-                self.ready.wait_recorder()
-            if self.live is not None:
-                self.ready.wait_live()
-            self._name_author(set())
-            self._check_alive()
-        except TrialError as err:
-            self._check_alive()
-            raise GraphFailed(str(err)) from None
+        while True:
+            self.ready.starting = True
+            try:
+                self._wait_brought_up()
+                self.up = True
+                return
+            except TrialError as err:
+                if not self.ready.died():
+                    self._check_alive()
+                    raise GraphFailed(str(err)) from None
+            finally:
+                self.ready.starting = False  # each replacement waited for by itself
+            self.heal()  # (GraphFailed once a role has died too often)
+
+    def _wait_brought_up(self) -> None:
+        """Until every process is up and the command path linked; TrialError if one died."""
+        self.client.wait_ready(timeout=30.0, abandon=self.ready.died)
+        self.ready.wait_links("controller", {})
+        if "diagnoser" in self.nodes:
+            self.ready.wait_up("diagnoser", set())
+        if self.record:
+            self.ready.wait_recorder()
+        if self.live is not None:
+            self.ready.wait_live()
+        self._name_author(set())
+        if self.ready.died():
+            raise TrialError(f"{', '.join(sorted(self.dead()))} died while the graph started")
+        self._check_alive()
 
     def dead(self) -> dict[str, int]:
         return self.launcher.dead()
@@ -199,40 +217,48 @@ class Graph:
     # --- healing -----------------------------------------------------------------------
     def heal(self) -> list[str]:
         """Start again every node of the graph found dead, in start order; what died, as
-        'plant exited with -9'. GraphFailed when a role has died ``MAX_DEATHS`` times in
-        this condition, or its replacement does not come up."""
+        'plant exited with -9'. A replacement that dies as it starts counts as a death too.
+        GraphFailed when a role has died ``MAX_DEATHS`` times in this condition (naming it,
+        with its log's last lines), or its replacement does not come up."""
         died = []
         for role in ROLES:
-            node = self.nodes.get(role)
-            if node is None or node.poll() is None:
-                continue
-            code = node.stop()  # reaped, and what its middleware left in /dev/shm removed
-            deaths = self.restarts[role] + 1
-            if deaths >= MAX_DEATHS:
-                raise GraphFailed(f"{role} died {deaths} times in this condition (exit "
-                                  f"{code}); its log ends: {self.launcher.tail(role)}")
-            died.append(f"{role} exited with {code}")
-            self.restarts[role] = deaths
-            if role == "recorder":  # what it had not written whole is not in the bag
-                flushed = self.client.recorder_flushed_ns(node.proc.pid)
-                lost = [trial for trial, end_ns in self.ends.items() if end_ns > flushed]
-                self.next_trial = min([self.next_trial, *lost])
-            try:
-                self._restart(role)
-            except TrialError as err:
-                self._check_alive()
-                raise GraphFailed(str(err)) from None
+            while (node := self.nodes.get(role)) is not None and node.poll() is not None:
+                code = node.stop()  # reaped, and what its middleware left in /dev/shm removed
+                deaths = self.restarts[role] + 1
+                if deaths >= MAX_DEATHS:
+                    raise GraphFailed(f"{role} died {deaths} times in this condition (exit "
+                                      f"{code}); its log ends: {self.launcher.tail(role)}")
+                died.append(f"{role} exited with {code}")
+                self.restarts[role] = deaths
+                if role == "recorder":  # what it had not written whole is not in the bag
+                    flushed = self.client.recorder_flushed_ns(node.proc.pid)
+                    lost = [trial for trial, end_ns in self.ends.items() if end_ns > flushed]
+                    self.next_trial = min([self.next_trial, *lost])
+                try:
+                    self._restart(role)
+                except TrialError as err:
+                    if self.nodes[role].poll() is not None:
+                        continue  # it died again as it started: counted at the next turn
+                    self._check_alive()
+                    raise GraphFailed(str(err)) from None
         if died:
             self.why, self._nodes_next = "; ".join(died), None
         return died
 
     def _restart(self, role: str) -> None:
-        """``role`` in a new process, told what it continues from, once it is up and, on the
-        command path, linked (a new controller: the plant told its author again)."""
+        """``role`` in a new process, told what it continues from, once it is up (a fault
+        injector: once it has announced its first scenario, which the next trial needs)
+        and, on the command path, linked (a new controller: the plant told its author
+        again)."""
         before = self.ready.counts()
         writers = set(writers_of(self.client, OUTPUTS[role]))
+        announced = self.client.announced_scenario
         self._launch(role, self._resume(role))
         self.ready.wait_up(role, writers)
+        if role == "fault_injector" and not wait_for(
+                lambda: self.client.announced_scenario > announced
+                or self.nodes[role].poll() is not None, 30.0):
+            raise TrialError("the new fault injector announced no scenario within 30 s")
         if role in LINKS:
             self.ready.wait_links(role, {k: v for k, v in before.items()
                                     if not k.startswith(role + ".")})
@@ -255,8 +281,8 @@ class Graph:
         if role == "fault_injector":
             return {"first_draw": self.next_trial,
                     "first_scenario_id": self.client.announced_scenario + 1}
-        if role == "recorder":
-            return {"continue_bag": True, "after_ns": latest}
+        if role == "recorder":  # (one that died before it began its bag begins it)
+            return {"continue_bag": BagWriter.holds_bag(self.bag), "after_ns": latest}
         if role in ("estimator", "diagnoser") and role in self.values:
             return {"after_ns": latest}
         return {}  # a controller follows the trials from the plant's history

@@ -18,6 +18,18 @@ class Readiness:
     def __init__(self, graph, client: TrialClient, launcher: Launcher, record: bool):
         """``graph``: what it is waiting for (its ``condition`` and ``author`` now)."""
         self.graph, self.client, self.launcher, self.record = graph, client, launcher, record
+        self.starting = True
+        """While the graph starts, a wait ends as soon as any of its nodes has died (the
+        graph heals them all, then waits again); later, when the one it waits for has
+        (the graph restarts the dead one by one)."""
+
+    def died(self) -> bool:
+        """Whether a node the graph heals has died (the live node is an observer)."""
+        return bool(set(self.launcher.dead()) - {"live"})
+
+    def _gone(self, role: str) -> bool:
+        """Whether a wait for ``role`` is in vain: a wait ends at once, not at its timeout."""
+        return self.launcher.nodes[role].poll() is not None or (self.starting and self.died())
 
     def counts(self) -> dict[str, int]:
         """Matches ever made on the command path, each as the process of its role now
@@ -55,7 +67,7 @@ class Readiness:
         def linked() -> bool:
             now = self.counts()
             return all(now[link] >= wanted(link) for link in LINKS.get(role, ()) if link in now)
-        if not wait_for(lambda: linked() or self.launcher.nodes[role].poll() is not None, 30.0):
+        if not wait_for(lambda: linked() or self._gone(role), 30.0):
             raise TrialError(f"the {role} did not connect within 30 s (matches on the "
                              f"command path: {self.counts()}, before it started: {before})")
 
@@ -69,7 +81,7 @@ class Readiness:
             return any(gid not in before and (role in ("controller", "diagnoser")
                                               or node == full_name(name))
                        for gid, node in writers_of(self.client, OUTPUTS[role]).items())
-        if not wait_for(lambda: up() or self.launcher.nodes[role].poll() is not None, 30.0):
+        if not wait_for(lambda: up() or self._gone(role), 30.0):
             raise TrialError(f"the {role} did not come up (no new writer on "
                              f"{OUTPUTS[role]} within 30 s)")
 
@@ -79,7 +91,7 @@ class Readiness:
             return all(any(info.node_name == "recorder"
                            for info in self.client.get_subscriptions_info_by_topic(topic))
                        for topic in contract.TOPICS)
-        if not wait_for(lambda: subscribed() or self.launcher.nodes["recorder"].poll() is not None, 30.0):
+        if not wait_for(lambda: subscribed() or self._gone("recorder"), 30.0):
             raise TrialError("the recorder did not come up")
 
     def wait_live(self) -> None:
@@ -87,11 +99,13 @@ class Readiness:
         def reading():
             return any(info.node_name == "live" for info in
                        self.client.get_subscriptions_info_by_topic(protocol.TRIAL_EVENTS))
-        if not wait_for(lambda: reading() or self.launcher.nodes["live"].poll() is not None, 30.0):
+        if not wait_for(lambda: reading() or self.launcher.nodes["live"].poll() is not None,
+                        30.0):
             raise TrialError("the live node did not come up")
         if self.launcher.nodes["live"].poll() is not None:
             tail = self.launcher.nodes["live"].output().strip().splitlines()[-1:] or [""]
-            raise TrialError(f"the live node exited with {self.nodes['live'].poll()}: {tail[0]}")
+            raise TrialError(f"the live node exited with {self.launcher.nodes['live'].poll()}: "
+                             f"{tail[0]}")
 
     def author(self, before: set[bytes]) -> str:
         """Whose commands count: our controller, by its node's name; a node of the user's

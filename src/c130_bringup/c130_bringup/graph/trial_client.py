@@ -4,6 +4,7 @@ topic-level tests and the campaigns use to start a trial and collect what it pub
 from __future__ import annotations
 
 import threading
+import time
 from contextlib import contextmanager
 
 import numpy as np
@@ -302,16 +303,22 @@ class TrialClient(Node):
             raise TrialError(f"service {client.srv_name} did not answer in {timeout} s")
         return future.result()
 
-    def wait_ready(self, timeout: float = 20.0) -> None:
-        """Until every stream is matched and both services answer."""
-        if not wait_for(lambda: all(sub.get_publisher_count() > 0 for sub in self._subs),
-                        timeout):
+    def wait_ready(self, timeout: float = 20.0, abandon=lambda: False) -> None:
+        """Until every stream is matched, both services answer and a scenario is announced;
+        TrialError when ``timeout`` passes, or at once once ``abandon()`` (a node died)."""
+        deadline = time.monotonic() + timeout
+        if not wait_for(lambda: all(sub.get_publisher_count() > 0 for sub in self._subs)
+                        or abandon(), timeout):
             raise TrialError("the plant's and fault injector's topics did not appear")
         for client in (self.reset_client, self.scenario_client):
-            if not client.wait_for_service(timeout_sec=timeout):
-                raise TrialError(f"service {client.srv_name} did not appear")
-        if not self._wait(lambda: self.announced_scenario >= 0, timeout):
-            raise TrialError(f"no scenario on {protocol.LEAK}")
+            while not client.wait_for_service(timeout_sec=0.1):
+                if abandon() or time.monotonic() > deadline:
+                    raise TrialError(f"service {client.srv_name} did not appear")
+        while not self._wait(lambda: self.announced_scenario >= 0, 0.1):
+            if abandon() or time.monotonic() > deadline:
+                raise TrialError(f"no scenario on {protocol.LEAK}")
+        if abandon():
+            raise TrialError("a node died while the graph started")
 
     def event(self, kind: str, trial: int) -> dict[str, str] | None:
         """The event of ``trial``'s latest start: a trial run again ends its earlier start
