@@ -19,6 +19,7 @@ from c130_bringup.graph.domains import claimed_domain_id
 from c130_bringup.graph.graph import Graph
 from c130_bringup.graph.processes import wait_for
 from c130_bringup.graph.roles import MAX_DEATHS, GraphFailed
+from c130_fuel_sim import protocol
 
 MPC = Condition(0, "mpc", trials=3)
 #: The nodes the issue killed by hand, each 0.3 s after its process appeared.
@@ -70,3 +71,30 @@ def test_a_node_that_dies_at_every_start_fails_its_condition_naming_it(tmp_path)
                            r"its log ends: .*horizon"):
             graph.__enter__()
     assert graph.launcher.starts["controller"] == MAX_DEATHS
+
+
+def test_a_replacement_recorder_records_each_announcement_once(tmp_path):
+    """The announcements' writers keep a history, which a recorder that replaces a dead one
+    gets again: it leaves out what its bag holds already, so every trial's announcements
+    are in the bag once."""
+    condition = Condition(0, "all_open", trials=4)
+    with claimed_domain_id() as domain_id, \
+            Graph(condition, tmp_path, domain_id, seed=0, faults=[1, 2],
+                  fault_draw="sequential") as graph:
+        results = [graph.run_trial() for _ in range(2)]
+        recorder = graph.nodes["recorder"].proc.pid
+        assert wait_for(lambda: graph.client.recorder_flushed_ns(recorder) >= graph.ends[1],
+                        20.0)
+        graph.nodes["recorder"].proc.send_signal(signal.SIGKILL)
+        graph.nodes["recorder"].proc.wait()
+        results += [graph.run_trial() for _ in range(2)]
+        graph.settle()
+    assert dict(graph.restarts) == {"recorder": 1} and graph.reruns == []
+    bag = Bag(graph.bag)
+    assert len(bag.paths) == 2
+    for topic in (protocol.LEAK, protocol.DIAGNOSIS):
+        ids = [int(protocol.find_status(m.message, status)["scenario_id"])
+               for m in bag.messages([topic])
+               for status in (protocol.LEAK_STATUS if topic == protocol.LEAK
+                              else protocol.DIAGNOSIS_STATUS,)]
+        assert sorted(ids) == [int(t.started["scenario_id"]) for t in recorded_trials(bag)]

@@ -55,10 +55,13 @@ def _scenario_id(data: bytes) -> int:
     return int(values.get("scenario_id", -1))
 
 
-def _last_scenario(directory) -> int:
-    """The newest scenario id a bag's announcements name (-1: none)."""
-    return max((_scenario_id(raw.data) for raw in
-                Bag(directory).raw_messages([protocol.LEAK, protocol.DIAGNOSIS])), default=-1)
+def _last_scenarios(directory) -> dict[str, int]:
+    """The newest scenario id a bag's announcements name, by topic (each topic apart: the
+    last chunk of a killed recorder may have lost one topic's newest and not the other's)."""
+    newest: dict[str, int] = {}
+    for raw in Bag(directory).raw_messages([protocol.LEAK, protocol.DIAGNOSIS]):
+        newest[raw.topic] = max(newest.get(raw.topic, -1), _scenario_id(raw.data))
+    return newest
 
 
 def _custom_data(items) -> dict[str, str]:
@@ -81,8 +84,8 @@ class RecorderNode(ContractNode):
         self.sink = self._open(values["bag"], values["custom_data"], values["continue_bag"])
         # what the writers' histories give a replacement again of the announcements its
         # predecessor recorded (their stamps are wall-clock, not the trials' sim time)
-        self.announced_up_to = _last_scenario(self.sink.writer.directory) \
-            if values["continue_bag"] else -1
+        self.announced_up_to = _last_scenarios(self.sink.writer.directory) \
+            if values["continue_bag"] else {}
         self.closing: tuple[BagSink, int] | None = None
         """The previous bag, with the last trial end stamp that still belongs to it."""
         self.flushed_ns = -1  # the stamp of the last trial end written whole
@@ -177,8 +180,8 @@ class RecorderNode(ContractNode):
         def write(data: bytes) -> None:
             if floored and cdr.stamp_ns(data) <= self.after_ns:
                 return  # a step the bag holds already, or of a trial that runs again
-            if announcement and self.announced_up_to >= 0 and \
-                    _scenario_id(data) <= self.announced_up_to:
+            if announcement and topic in self.announced_up_to and \
+                    _scenario_id(data) <= self.announced_up_to[topic]:
                 return  # an announcement the bag holds already
             if (self.closing is not None and step_stamped
                     and cdr.stamp_ns(data) <= self.closing[1]):
