@@ -4,7 +4,11 @@ order, a few milliseconds into a trial); then both are evaluated and their trial
 compared, trial for trial, on every column a rerun cannot change (timings can).
 
     source ros2_ws/setup.bash && python bench/chaos.py [--out DIR] [--trials 8] [--every 2]
-        [--seed 1] [--config FILE]
+        [--seed 1] [--config FILE] [--at-start]
+
+``--at-start`` also kills one node (a kind drawn with the seed) 0.3 s after its first
+process appeared, while the graph is still starting (the graph heals it before its first
+trial).
 
 The killer ends only processes of its own campaign (their command lines name its output
 directory). The last line of output is one JSON object with the figures.
@@ -108,14 +112,28 @@ class Killer(threading.Thread):
     the campaign's graph: each kind once, in a random order (``seed``); never in the last
     trial of a condition, so no kill lands between conditions."""
 
-    def __init__(self, out: Path, trials: int, every: int, seed: int):
+    def __init__(self, out: Path, trials: int, every: int, seed: int, at_start: bool = False):
         super().__init__(daemon=True)
-        self.out, self.trials, self.every = out, trials, every
+        self.out, self.trials, self.every, self.at_start = out, trials, every, at_start
         self.rng = random.Random(seed)
         self.kills: list[dict] = []
         self.done = threading.Event()
 
+    def _kill_while_starting(self) -> None:
+        """One node, 0.3 s after its first process appeared (the graph is not up yet)."""
+        kind = self.rng.choice(sorted(set(KINDS) - {"estimator", "diagnoser"} | {"controller"}))
+        while not self.done.is_set() and kind not in nodes_of(self.out):
+            time.sleep(0.01)
+        time.sleep(0.3)
+        pid = nodes_of(self.out).get(kind)
+        if pid is not None:
+            os.kill(pid, signal.SIGKILL)
+            self.kills.append({"kind": kind, "pid": pid, "run": "", "trial": -1})
+            print(f"killed the {kind} ({pid}) while the graph started", flush=True)
+
     def run(self) -> None:
+        if self.at_start:
+            self._kill_while_starting()
         while not self.done.is_set() and not nodes_of(self.out).get("plant"):
             time.sleep(0.05)
         if self.done.is_set():
@@ -170,6 +188,8 @@ def main(argv=None):
     parser.add_argument("--trials", type=int, default=8)
     parser.add_argument("--every", type=int, default=2, help="trials between kills")
     parser.add_argument("--seed", type=int, default=1, help="the kill order's")
+    parser.add_argument("--at-start", action="store_true", help="also kill a node 0.3 s "
+                        "after its first process appeared, while the graph starts")
     args = parser.parse_args(argv)
     out = Path(args.out or tempfile.mkdtemp(prefix="chaos-"))
     out.mkdir(parents=True, exist_ok=True)
@@ -178,7 +198,7 @@ def main(argv=None):
         config.write_text(CONFIG.format(trials=args.trials))
     trials = min(c.trials for c in load_campaign(config).conditions)
     calm_code, calm_s = campaign(config, out / "undisturbed")
-    killer = Killer(out / "chaos", trials, args.every, args.seed)
+    killer = Killer(out / "chaos", trials, args.every, args.seed, args.at_start)
     killer.start()
     chaos_code, chaos_s = campaign(config, out / "chaos")
     killer.done.set()
@@ -187,8 +207,10 @@ def main(argv=None):
     records = [json.loads(path.read_text())
                for path in sorted((out / "chaos").glob("*/condition.json"))]
     figures = {
-        "kills": {kill["kind"]: sum(k["kind"] == kill["kind"] for k in killer.kills)
-                  for kill in killer.kills},
+        "kills": {kill["kind"]: sum(k["kind"] == kill["kind"] for k in killer.kills
+                                    if k["trial"] >= 0) for kill in killer.kills
+                  if kill["trial"] >= 0},
+        "killed_at_start": [k["kind"] for k in killer.kills if k["trial"] < 0],
         "killed_in": killer.kills,
         "reruns": [r for record in records for r in record["reruns"]],
         "restarts": [record["restarts"] for record in records],

@@ -27,10 +27,11 @@ class FaultInjectorNode(ContractNode):
     def __init__(self, **kwargs):
         super().__init__("fault_injector", **kwargs)
         declare_params(self, PARAMETERS)
+        # the announcements' writers keep a history (protocol.ANNOUNCEMENT_DEPTH)
         self.leak_pub = self.create_publisher(DiagnosticArray, protocol.LEAK,
-                                              contract.NEWEST_QOS)
+                                              contract.TOPICS[protocol.LEAK][1])
         self.diagnosis_pub = self.create_publisher(DiagnosticArray, protocol.DIAGNOSIS,
-                                                   contract.NEWEST_QOS)
+                                                   contract.TOPICS[protocol.DIAGNOSIS][1])
         self.create_service(Trigger, "~/next_scenario", self._on_next_scenario)
         self.scenario_id = self._param("first_scenario_id") - 1
         self.fault_draw = self._new_draw()
@@ -70,6 +71,9 @@ class FaultInjectorNode(ContractNode):
         if any(p.name in ("seed", "draw", "faults", "fault", "first_draw")
                for p in parameters):
             self.fault_draw = self._new_draw()  # the draws start afresh
+        for parameter in parameters:
+            if parameter.name == "first_scenario_id":  # ids only grow
+                self.scenario_id = max(self.scenario_id, parameter.value - 1)
         self.announce()
 
     def _on_next_scenario(self, request, response):

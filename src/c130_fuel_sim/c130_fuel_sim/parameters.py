@@ -129,9 +129,10 @@ PLANT = (
     Param("command_author", "", "the node whose valve commands count ('/mpc' or 'mpc'): "
           "every other writer's are refused and counted (rejected_foreign); '': any "
           "writer's, and a trial in which more than one writer was matched is contested"),
-    Param("clock_after_ns", -1, "read at start-up: the last stamp (ns) the plant this one "
-          "replaces published; the first trial starts a step after it, so sim time never "
-          "goes back (-1: from 0)", bounds=(-1, 2**62)),
+    Param("clock_after_ns", -1, "the stamp (ns) the next trial starts after, at start-up "
+          "(the last stamp of the plant this one replaces) or when set (a condition that "
+          "adds trials to its bag); sim time never goes back (-1: from 0)",
+          bounds=(-1, 2**62)),
 )
 
 SCENARIO_FORM = ("none, a paper fault number 0-6, or faults 'KIND COMPONENT [NAME=VALUE]' "
@@ -159,8 +160,9 @@ FAULT_INJECTOR = (
     Param("first_draw", 0, "the draw the draws start at whenever they start afresh (at "
           "start-up, or when a draw parameter is set): trial N's scenario is draw N, so a "
           "graph gets a trial's scenario again", bounds=(0, 2**31 - 1)),
-    Param("first_scenario_id", 0, "read at start-up: the id of the first announcement "
-          "(an injector that replaces another continues its ids, which only grow)",
+    Param("first_scenario_id", 0, "the id the next announcement takes at least, at "
+          "start-up or when set (ids only grow: an injector that replaces another, or a "
+          "condition that adds trials to its bag, continues the ids)",
           bounds=(0, 2**31 - 1)),
     Param("diagnosed_fault", "truth", "what the diagnosis names: truth (or -1); neighbour "
           "(or -2: every fault on the neighbouring tank or valve, T1-T2, TLA-TRA, T3-T4); "

@@ -92,6 +92,9 @@ class PlantNode(ContractNode):
             self._next_trial = names["next_trial"]
         elif "run" in names and names["run"] != self.run:
             self._next_trial = 0  # a new run numbers its trials from 0
+        if names.get("clock_after_ns", -1) >= 0:  # sim time never goes back
+            self.now_ns = max(self.now_ns, names["clock_after_ns"])
+            self.started_once = True
         if "command_author" in names:
             self.author.name_author(names["command_author"])
             if self.account is not None:

@@ -164,3 +164,12 @@ def recorded_inputs(bag: Bag) -> dict[int, tuple[np.ndarray, np.ndarray]]:
         if pairs:
             inputs[number] = (np.array([p[0] for p in pairs]), np.array([p[1] for p in pairs]))
     return inputs
+
+
+def extent(bag: Bag) -> tuple[int, int]:
+    """(the newest stamp of the bag's trials, the newest scenario id they ran): what a run
+    that adds trials to the bag continues after (-1, -1 for a bag with no trial)."""
+    trials = recorded_trials(bag)
+    last_ns = max((int(t.stamps.max()) for t in trials if len(t.stamps)), default=-1)
+    last_id = max((int(t.started.get("scenario_id", -1)) for t in trials), default=-1)
+    return last_ns, last_id

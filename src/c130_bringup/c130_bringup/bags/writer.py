@@ -25,6 +25,7 @@ from mcap.well_known import MessageEncoding, Profile, SchemaEncoding
 from mcap.writer import CompressionType, Writer
 
 from c130_bringup.bags import rosbag2
+from c130_bringup.bags.reader import Bag
 from c130_fuel_sim.parameters import Param
 
 COMPRESSION = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4,
@@ -283,3 +284,21 @@ class BagWriter:
         self.writer.finish()
         self.stream.close()
         self._write_metadata()
+
+
+def copy_bag(source: Path, target: Path, custom_data: dict[str, str],
+             compression: str = "zstd") -> None:
+    """The bag at ``source`` written again at ``target``, message for message (the recorded
+    bytes and log times, each topic with its type, offered QoS and type hash), under
+    ``custom_data``: a condition that grew keeps its trials under its new identity."""
+    info = yaml.safe_load((source / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    topics = {t["topic_metadata"]["name"]: t["topic_metadata"]
+              for t in info["topics_with_message_count"]}
+    writer = BagWriter(target, custom_data, compression)
+    for raw in Bag(source).raw_messages():
+        if not writer.has_channel(raw.topic):
+            meta = topics.get(raw.topic, {})
+            writer.add_channel(raw.topic, raw.type_name, meta.get("offered_qos_profiles", []),
+                               meta.get("type_description_hash", ""))
+        writer.write(raw.topic, raw.data, raw.log_time_ns)
+    writer.finish()

@@ -20,7 +20,6 @@ controller's own decision time.
 """
 from __future__ import annotations
 
-import json
 import time
 from collections.abc import Iterator
 from dataclasses import asdict
@@ -31,7 +30,7 @@ from c130_bringup.bags.sink import BagSink
 from c130_bringup.bags.writer import BagWriter
 from c130_bringup.experiment.conditions import Condition
 from c130_bringup.experiment.config import Campaign
-from c130_bringup.experiment.identity import identity_digest
+from c130_bringup.experiment.identity import bag_custom_data
 from c130_bringup.experiment.records import TrialResult
 from c130_fuel_sim import faults, model, parameters, protocol
 from c130_fuel_sim.plant import NoiseSpec
@@ -66,23 +65,30 @@ def simulate_trial(condition: Condition, scenario, plant_seed: int,
 
 
 class InProcessGraph:
-    """The stream of one condition's trials (``messages``); ``compute_s`` holds, by trial,
-    the CPU seconds its cores took (the harness alone, the stream not included)."""
+    """The stream of one condition's trials (``messages``) from trial ``first`` on, after
+    the stamp ``after_ns`` (a condition that grew: its earlier trials' newest); ``compute_s``
+    holds, by trial, the CPU seconds its cores took (the harness alone, the stream not
+    included)."""
 
-    def __init__(self, campaign: Campaign, condition: Condition):
+    def __init__(self, campaign: Campaign, condition: Condition, first: int = 0,
+                 after_ns: int = -1):
         if condition.external:
             raise ValueError(f"{condition.name}: a node of your own (command) runs only "
                              "through the DDS graph")
-        self.campaign, self.condition = campaign, condition
+        self.campaign, self.condition, self.first = campaign, condition, first
+        self.after_ns = after_ns
         self.compute_s: dict[int, float] = {}
 
     def messages(self) -> Iterator[tuple[str, bytes]]:
         campaign, condition = self.campaign, self.condition
         draw = FaultDraw(campaign.fault_draw, 0, campaign.faults, campaign.seed)
-        step = 0  # the global step of the trial's first state: the plant never reuses one
-        for trial in range(condition.trials):
+        for _ in range(self.first):
+            draw.next()
+        # the global step of the trial's first state: the plant never reuses one
+        step = -1 if self.after_ns < 0 else round(self.after_ns / (condition.dt * 1e9))
+        for trial in range(self.first, condition.trials):
             scenario, seed = faults.parse(draw.next()), campaign.seed + trial
-            step += 1 if trial else 0
+            step += 1
             yield from self._injector(scenario, trial)
             computing = time.process_time()
             run = simulate_trial(condition, scenario, seed, campaign.seed)
@@ -180,16 +186,15 @@ class TrialRecords:
                 self.results[trial] = TrialResult.refused(self.started[trial], values[""])
 
 
-def run_condition(campaign: Campaign, condition: Condition, directory: Path,
-                  identity: dict) -> list[dict]:
-    """Every trial of ``condition`` into ``directory / "bag"``; the trial records the DDS
-    graph's ``run_trial`` returns, with the CPU seconds of each trial's cores."""
-    graph = InProcessGraph(campaign, condition)
-    custom_data = {**condition.describe(), "identity_digest": identity_digest(identity),
-                   "identity": json.dumps(identity, sort_keys=True)}
+def run_condition(campaign: Campaign, condition: Condition, bag: Path, identity: dict,
+                  first: int = 0, after_ns: int = -1) -> list[dict]:
+    """The trials of ``condition`` from ``first`` on (after the stamp ``after_ns``) into
+    the bag ``bag``; the trial records the DDS graph's ``run_trial`` returns, with the CPU
+    seconds of each trial's cores."""
+    graph = InProcessGraph(campaign, condition, first, after_ns)
     # No flush per trial, as the recorder does for a bag read while it grows: a condition
     # cut short is run again from scratch.
-    sink = BagSink(BagWriter(directory / "bag", {k: str(v) for k, v in custom_data.items()},
+    sink = BagSink(BagWriter(bag, bag_custom_data(condition, identity),
                              library="c130_bringup in-process"),
                    lambda topic: (rosbag2.writer_qos(topic), ""), flush_trials=False)
     records = TrialRecords()

@@ -137,10 +137,12 @@ class RayCluster:
     def run_condition(self, campaign: Campaign, condition: Condition, out: Path,
                       progress: Progress, transport: str, job: RayJob) -> dict:
         """The condition's result: kept, or run by ``job`` (its directory comes back under
-        ``out`` when its bag is finished, at the latest when the job is closed)."""
-        kept = runner.resumed(campaign, condition, out, progress, transport)
-        if kept is not None:
-            return kept
+        ``out`` when its bag is finished, at the latest when the job is closed). A
+        condition whose trials grew runs them all again: its bag is on the driver, the job's
+        worker starts from nothing."""
+        kept = runner.resumed(campaign, condition, out, progress, transport, grow=False)
+        if kept.record is not None:
+            return kept.record
         record = job.run(condition, transport)
         progress.advance(len(record["trials"]))
         return record

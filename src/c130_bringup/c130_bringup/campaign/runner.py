@@ -9,14 +9,17 @@ import json
 import shutil
 import threading
 from concurrent.futures import Executor, ProcessPoolExecutor, ThreadPoolExecutor
-from dataclasses import asdict
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
+from c130_bringup.bags.reader import Bag
+from c130_bringup.bags.trials import extent
+from c130_bringup.bags.writer import copy_bag
 from c130_bringup.campaign import in_process
 from c130_bringup.campaign.progress import Progress
 from c130_bringup.experiment.conditions import Condition
 from c130_bringup.experiment.config import Campaign
-from c130_bringup.experiment.identity import identity_changes, identity_digest
+from c130_bringup.experiment.identity import bag_custom_data, identity_changes, identity_digest
 from c130_bringup.graph.domains import claimed_domain_id
 from c130_bringup.graph.graph import Graph
 from c130_bringup.graph.roles import GraphFailed
@@ -24,9 +27,21 @@ from c130_bringup.graph.roles import GraphFailed
 MARKER = "condition.json"
 
 
+@dataclass
+class Resumed:
+    """What a condition's directory holds of an earlier run that stands."""
+
+    record: dict | None = None
+    """Its result, when it stands whole (its identity is unchanged)."""
+    trials: list[dict] = field(default_factory=list)
+    """The trials that stand when only the number of trials grew: these, in order; the
+    condition runs the ones after them (trials are independent given their seeds)."""
+
+
 def kept_result(directory: Path, identity: dict) -> tuple[dict | None, str]:
-    """The finished result in ``directory`` if its identity is ``identity``; else None and
-    why it must run again."""
+    """The finished result in ``directory`` if its identity is ``identity`` (or one that
+    differs from it only in having fewer trials, when ``why`` is empty too); else None
+    and why it must run again."""
     marker = directory / MARKER
     if not marker.exists():
         return None, "not run yet" if not directory.exists() else "unfinished"
@@ -35,28 +50,63 @@ def kept_result(directory: Path, identity: dict) -> tuple[dict | None, str]:
         return None, f"the last run {kept['status']}" + (f" ({kept['error']})"
                                                         if kept.get("error") else "")
     changes = identity_changes(kept.get("identity"), identity)
-    if changes:
+    if changes and not _grown(kept.get("identity"), identity):
         shown = "; ".join(changes[:3]) + (f"; and {len(changes) - 3} more"
                                           if len(changes) > 3 else "")
         return None, f"changed since it ran: {shown}"
     return kept, ""
 
 
+def _grown(old: dict | None, new: dict) -> bool:
+    """Whether ``new`` is ``old`` with more trials and nothing else changed."""
+    return bool(old) and old.get("trials", 0) < new["trials"] and \
+        identity_changes({**old, "trials": new["trials"]}, new) == []
+
+
 def resumed(campaign: Campaign, condition: Condition, out: Path, progress: Progress,
-            transport: str) -> dict | None:
-    """The condition's kept result, or None after clearing its directory for a new run
-    (saying why when there was one)."""
+            transport: str, grow: bool = True) -> Resumed:
+    """What stands of the condition's earlier run: all of it (its identity is unchanged),
+    or, with ``grow``, its trials when only their number grew (its bag is then kept
+    under the new identity: ``grown``); else nothing, after clearing its directory for a
+    new run (saying why when there was one)."""
     directory = out / condition.name
-    kept, why = kept_result(directory, campaign.identity(condition, transport))
-    if kept is not None:
+    identity = campaign.identity(condition, transport)
+    kept, why = kept_result(directory, identity)
+    if kept is not None and kept["identity"] == identity:
         progress.note(f"{condition.name}: kept (identity unchanged)")
         progress.advance(condition.trials, skipped=True)
-        return kept
+        return Resumed(record=kept)
+    if kept is not None and grow:
+        standing = len(kept["trials"])
+        progress.note(f"{condition.name}: {standing} trials kept from before, "
+                      f"{condition.trials - standing} to run (trials {standing} -> "
+                      f"{condition.trials})")
+        progress.advance(standing, skipped=True)
+        grown(directory, condition, identity)
+        return Resumed(trials=kept["trials"])
+    if kept is not None:
+        why = f"changed since it ran: trials {len(kept['trials'])} -> {condition.trials}"
     if why != "not run yet":
         progress.note(f"{condition.name}: running again: {why}")
     if directory.exists():
         shutil.rmtree(directory)  # what is there must not be mixed with this run
-    return None
+    return Resumed()
+
+
+def grown(directory: Path, condition: Condition, identity: dict) -> None:
+    """The bags of a condition that grew, rewritten under its new identity: they hold the
+    trials that stand, and the new ones go into a bag of their own beside them."""
+    for bag in sorted(p for p in directory.glob("bag*") if p.is_dir()):
+        again = bag.with_name(bag.name + ".partial")
+        shutil.rmtree(again, ignore_errors=True)
+        copy_bag(bag, again, bag_custom_data(condition, identity))
+        shutil.rmtree(bag)
+        again.rename(bag)
+
+
+def more_trials_bag(directory: Path, first: int) -> Path:
+    """Where the trials of a condition from ``first`` on are recorded (``bag`` from 0)."""
+    return directory / ("bag" if first == 0 else f"bag_from{first}")
 
 
 class Job:
@@ -75,9 +125,11 @@ class Job:
     def serving(self) -> Condition | None:
         return self.graph.condition if self.graph is not None else None
 
-    def graph_for(self, condition: Condition, directory: Path) -> Graph:
+    def graph_for(self, condition: Condition, directory: Path, bag: Path | None = None) -> Graph:
+        """A graph serving ``condition`` into ``directory`` (its bag ``bag``, by default
+        ``directory / "bag"``): the job's, switched to it, or a new one."""
         if self.graph is not None:
-            self.graph.switch(condition, directory)
+            self.graph.switch(condition, directory, bag)
             return self.graph
         if self._domain is None:
             self._domain = claimed_domain_id()
@@ -85,7 +137,8 @@ class Job:
         campaign, self.graphs = self.campaign, self.graphs + 1
         logs = self.logs if self.graphs == 1 else self.logs / f"graph{self.graphs}"
         self.graph = Graph(condition, directory, self.domain_id, campaign.seed,
-                           campaign.faults, campaign.fault_draw, logs=logs).__enter__()
+                           campaign.faults, campaign.fault_draw, bag=bag,
+                           logs=logs).__enter__()
         return self.graph  # (__enter__ stops what it started if it fails)
 
     def close(self) -> dict[str, int]:
@@ -105,23 +158,27 @@ class Job:
 
 def run_condition(campaign: Campaign, condition: Condition, out: Path, progress: Progress,
                   stop: threading.Event, transport: str = "dds",
-                  workers: Executor | None = None, job: Job | None = None) -> dict:
+                  workers: Executor | None = None, job: Job | None = None,
+                  grow: bool = True) -> dict:
     """The condition through the DDS graph of ``job`` (a graph of its own without one), or
     in-process (in one of ``workers``, a process pool, when given), unless its result is
-    kept."""
-    kept = resumed(campaign, condition, out, progress, transport)
-    if kept is not None:
-        return kept
+    kept; with ``grow``, a condition whose trials only grew runs the new ones alone."""
+    earlier = resumed(campaign, condition, out, progress, transport, grow)
+    if earlier.record is not None:
+        return earlier.record
     directory = out / condition.name
     identity = campaign.identity(condition, transport)
-    directory.mkdir(parents=True)
+    first = len(earlier.trials)
+    bag = more_trials_bag(directory, first)
+    after_ns, after_id = extent(Bag(directory / "bag")) if first else (-1, -1)
+    directory.mkdir(parents=True, exist_ok=bool(first))
     trials, status, error, graph, died, domain_id = [], "complete", "", None, {}, None
     marker = directory / MARKER
     if transport == "in-process":
         try:
-            trials = workers.submit(in_process.run_condition, campaign, condition,
-                                    directory, identity).result() if workers else \
-                in_process.run_condition(campaign, condition, directory, identity)
+            trials = workers.submit(in_process.run_condition, campaign, condition, bag,
+                                    identity, first, after_ns).result() if workers else \
+                in_process.run_condition(campaign, condition, bag, identity, first, after_ns)
         except ValueError as err:
             status, error = "failed", str(err)
         progress.advance(len(trials))
@@ -129,9 +186,11 @@ def run_condition(campaign: Campaign, condition: Condition, out: Path, progress:
         own = job is None
         job = job or Job(campaign, directory / "logs")
         try:
-            graph = job.graph_for(condition, directory)
+            graph = job.graph_for(condition, directory, bag)
             domain_id = job.domain_id
-            for _ in range(condition.trials):
+            if first:
+                graph.start_at(first, after_ns, after_id)
+            for _ in range(first, condition.trials):
                 if stop.is_set():
                     raise GraphFailed("interrupted")
                 trials.append(asdict(graph.run_trial()))
@@ -153,7 +212,7 @@ def run_condition(campaign: Campaign, condition: Condition, out: Path, progress:
               # nodes started again after they died, by role, and the trials run again
               "restarts": dict(graph.restarts) if graph else {},
               "reruns": list(graph.reruns) if graph else [],
-              "died": died, "trials": trials}
+              "died": died, "trials": earlier.trials + trials}
     marker.write_text(json.dumps(record, indent=1))
     return record
 

@@ -73,3 +73,11 @@ def identity_changes(old: dict | None, new: dict) -> list[str]:
     keys = sorted(set(before) | set(after), key=lambda k: (k.count("."), k))  # top level first
     return [f"{key} {shown(before.get(key, '(none)'))} -> {shown(after.get(key, '(none)'))}"
             for key in keys if before.get(key) != after.get(key)]
+
+
+def bag_custom_data(condition: Condition, identity: dict) -> dict[str, str]:
+    """What a condition's bag says it holds (its metadata's custom_data): the condition's
+    fields and its identity, which ``evaluate`` holds against campaign.json's."""
+    return {k: str(v) for k, v in {**condition.describe(),
+                                   "identity_digest": identity_digest(identity),
+                                   "identity": json.dumps(identity, sort_keys=True)}.items()}

@@ -23,14 +23,13 @@ diagnoser where one condition has it and the next has not.
 from __future__ import annotations
 
 import hashlib
-import json
 import time
 from collections import Counter
 from pathlib import Path
 
 from c130_bringup.bags.writer import RECORDER as RECORDER_PARAMETERS, BagWriter
 from c130_bringup.experiment.conditions import COMMAND_TIMEOUT, Condition
-from c130_bringup.experiment.identity import condition_identity, identity_digest
+from c130_bringup.experiment.identity import bag_custom_data, condition_identity
 from c130_bringup.experiment.records import TrialResult
 from c130_bringup.graph.launcher import Launcher
 from c130_bringup.graph.processes import (
@@ -115,9 +114,7 @@ class Graph:
         if self.live is not None:
             self.values["live"] = dict(self.live)
         self.values["recorder"] = {"bag": str(self.bag), "custom_data": [
-            f"{k}={v}" for k, v in {**condition.describe(),
-                                    "identity_digest": identity_digest(self.identity),
-                                    "identity": json.dumps(self.identity, sort_keys=True)}.items()]}
+            f"{k}={v}" for k, v in bag_custom_data(condition, self.identity).items()]}
         params_dir = self.directory / "params"
         self.params = {role: write_params(params_dir / f"{name}.yaml", name, self.values[name])
                        if name in self.values else None
@@ -303,18 +300,41 @@ class Graph:
         if not wait_for(lambda: client.announced_scenario > announced, 10.0):
             raise TrialError(f"the fault injector did not announce trial {trial}'s scenario")
 
+    def start_at(self, trial: int, after_ns: int, after_scenario_id: int) -> None:
+        """The condition's trials from ``trial`` on, after sim time ``after_ns`` and with
+        scenario ids above ``after_scenario_id``: a condition that grew, whose bag holds
+        the trials before it (stamps and ids only grow in a bag)."""
+        client = self.client
+        try:
+            client.set_parameters("plant", {"clock_after_ns": after_ns,
+                                            "seed": self._plant_seed(trial),
+                                            "next_trial": trial}, parameters.PLANT)
+            announced = client.announced_scenario
+            client.set_parameters("fault_injector", {
+                "first_draw": trial,
+                "first_scenario_id": max(after_scenario_id, announced) + 1},
+                parameters.FAULT_INJECTOR)
+            if not wait_for(lambda: client.announced_scenario > announced, 10.0):
+                raise TrialError(f"the fault injector did not announce trial {trial}'s "
+                                 "scenario")
+        except TrialError as err:
+            self._check_alive()
+            raise GraphFailed(str(err)) from None
+        self.next_trial = self.returned = self._nodes_next = trial
+
     # --- the next condition ------------------------------------------------------------
-    def switch(self, condition: Condition, directory) -> None:
-        """Serve ``condition`` next, into ``directory``: parameters set where the nodes can
-        take them, processes started only where they cannot (the module says which). The
-        recorder first gets everything of the last trial, then opens the next bag, so no
-        message lands in another condition's bag; GraphFailed if a node refuses."""
+    def switch(self, condition: Condition, directory, bag=None) -> None:
+        """Serve ``condition`` next, into ``directory`` (its bag ``bag``, by default
+        ``directory / "bag"``): parameters set where the nodes can take them, processes
+        started only where they cannot (the module says which). The recorder first gets
+        everything of the last trial, then opens the next bag, so no message lands in
+        another condition's bag; GraphFailed if a node refuses."""
         if self.user_params:
             raise ValueError("a graph started with a user's params file serves one condition")
         self.settle()  # the last condition's trials whole in its bag, every node alive
         previous, client = self.condition, self.client
         try:
-            self._configure(condition, directory)
+            self._configure(condition, directory, bag)
             tables = self._tables(condition)
             if self.record:
                 client.set_parameters("recorder", self.values["recorder"], RECORDER_PARAMETERS)
