@@ -16,13 +16,23 @@ estimation with Page's CUSUM test on the likelihood ratio, for an unknown change
   pass over the plant's own kernel (``model.state_step``) per measurement.
 - Each hypothesis keeps a CUSUM of its log-likelihood ratio against the base, restarted
   (its filter reset to the base's) whenever it falls to 0, so its fault starts at the most
-  likely onset. When the best one passes ``threshold`` (nats), its fault is announced (or
-  the last announced fault is revised) and becomes part of the base; the bank is built
-  anew for what may come next. That is how double faults are found: one, then the other.
-- A sensor fault's magnitude (the bias, the held reading) is set by its first reading,
-  which therefore tells nothing of it (it scores as the base does); the bias is then the
-  mean of its residuals weighed by their inverse variances. (Scored at its estimate, a GLR, the first reading after
-  any change fits a bias or a stuck sensor exactly, and they took leaks' onsets.)
+  likely onset. When the best one passes ``threshold`` (nats), and each fault it adds
+  passes it on its own (over the same hypothesis without that fault: a second fault that
+  only fits the noise is not named), its fault is announced (or the last announced fault
+  is revised) and becomes part of the base; the bank is built anew for what may come
+  next. That is how double faults are found: one, then the other.
+- A revision the old bank held goes on in the new one with its own filter and its
+  evidence against the announcement (Wald's test from where it stood, both ways at the
+  threshold; rejected, it is a Page test again): built afresh from the announced
+  hypothesis's filter, it would have lost what told it apart (a leak announced for a
+  biased sensor's first reading, whose filter took the jump for a level, left a bias
+  estimated near 0).
+- A bias is filtered with the level, a constant whose prior is a normal about 0
+  (``BIAS_PRIOR_STD``): the reading at its onset is scored by how likely some bias made
+  it (scored as the base's, a leak that half explains the jump won), and it is announced
+  once a second reading confirms it (the first reading after any change fits a bias of
+  its own size). A stuck sensor holds its first reading, which therefore tells nothing of
+  it (scored as the base's).
 
 The one threshold trades detection delay against false alarms (the report's figure). A
 diagnosis decided from the measurement of step k is acted on from step k + 1; each fault
@@ -30,7 +40,7 @@ in it carries the onset the test estimated (the step it restarted at), so an est
 told of it late can filter the trial again as if it had known.
 
 Why not filterpy's ``MMAEFilterBank`` / ``IMMEstimator``: they run their filters one after
-another in Python (here a bank of 85 to 170 hypotheses, at 30-50 us a filter a step,
+another in Python (here a bank of 85 to 400 hypotheses, at 30-50 us a filter a step,
 against a closed loop of about 1 ms a step on two cores), and they know neither this
 plant's model nor its multiplicative, state-dependent sensor noise. Here the bank is one
 compiled pass, a few hundredths of a millisecond.
@@ -51,6 +61,12 @@ from c130_fuel_sim.parameters import Param
 #: Magnitudes the bank tries for the kinds that have one (a bias is estimated instead).
 LEAK_CONSTANTS = (2.0, 4.0, 8.0, 16.0, 32.0)
 FLOW_COEFFICIENTS = (0.1, 0.25, 0.5, 0.75)
+#: What a bias is before its first reading (level units): a normal about 0 with this
+#: standard deviation, as likely either way and up to a full tank's 100 within two of it.
+BIAS_PRIOR_STD = 50.0
+#: The readings a new bias must have explained before it is announced: the first reading
+#: after any change fits a bias of its own size, the second shows whether it holds.
+BIAS_READINGS = 2
 #: A measurement's variance never goes below this (level units squared): exact data (no
 #: noise) still has the last bits of floating point.
 VARIANCE_FLOOR = 1e-8
@@ -141,20 +157,35 @@ def single_faults(base: tuple[faults.Fault, ...]) -> tuple[faults.Fault, ...]:
     return tuple(found)
 
 
+@dataclass(frozen=True, eq=False)
+class _Bank:
+    """A bank's hypotheses, as built for a base (the same for every trial that reaches
+    it, so built once)."""
+
+    hypotheses: list[tuple[faults.Fault, ...]]
+    effects: np.ndarray
+    """(H, 5, 6): each hypothesis's effects on the model."""
+    sense: np.ndarray
+    """(H, 6): each hypothesis's sensor modes."""
+    rows: dict[frozenset, int]
+    """Each hypothesis's row, by ``_key``."""
+    fewer: np.ndarray
+    """(H, MAX_FAULTS + 1): each hypothesis's row without one of the faults it adds to
+    the base (where the bank holds it), padded with the base's row 0."""
+
+
 @functools.lru_cache(maxsize=4096)
 def _hypotheses(base: tuple[faults.Fault, ...], last: tuple[faults.Fault, ...],
-                runners_up: tuple[faults.Fault, ...]):
-    """(each hypothesis's faults, their effects (H, 5, 6), their sensor modes (H, 6)) for a
-    base (its faults with onset 0), the faults it announced last and their runners-up:
-    the base with one more fault, the base with its last faults replaced by one other, or
-    by a runner-up and one more. The same for every trial that reaches that base, so
-    built once."""
+                runners_up: tuple[faults.Fault, ...]) -> _Bank:
+    """The bank for a base (its faults with onset 0), the faults it announced last and
+    their runners-up: the base with one more fault, the base with its last faults replaced
+    by one other, or by a runner-up and one more."""
     kept = tuple(f for f in base if f not in last)
-    found, seen = [base], {frozenset(base)}
+    found, rows = [base], {_key(base): 0}
 
     def add(hypothesis):
-        if len(hypothesis) <= MAX_FAULTS and frozenset(hypothesis) not in seen:
-            seen.add(frozenset(hypothesis))
+        if len(hypothesis) <= MAX_FAULTS and _key(hypothesis) not in rows:
+            rows[_key(hypothesis)] = len(found)
             found.append(hypothesis)
     for fault in single_faults(base):
         add(base + (fault,))
@@ -166,24 +197,70 @@ def _hypotheses(base: tuple[faults.Fault, ...], last: tuple[faults.Fault, ...],
                 add(kept + (first, fault))
     effects = np.repeat(faults.NOMINAL_EFFECTS[None], len(found), axis=0)
     sense = np.zeros((len(found), model.N_TANKS), dtype=np.int64)
+    fewer = np.zeros((len(found), MAX_FAULTS + 1), dtype=np.int64)
     for h, hypothesis in enumerate(found):
         for fault in hypothesis:
             if fault.sensor:
                 sense[h, fault.index] = BIASED if fault.kind == "sensor_bias" else STUCK
             else:
                 faults.apply_effect(effects[h], fault)
-    for array in (effects, sense):
+        added = [f for f in hypothesis if f not in base]
+        for j, fault in enumerate(added if h else ()):
+            fewer[h, j + 1] = rows.get(_key(tuple(f for f in hypothesis if f != fault)), 0)
+    for array in (effects, sense, fewer):
         array.flags.writeable = False
-    return found, effects, sense
+    return _Bank(found, effects, sense, rows, fewer)
+
+
+def _key(hypothesis: tuple[faults.Fault, ...]) -> frozenset:
+    """A hypothesis as a set of faults, a bias by its sensor alone (its size is estimated,
+    not tried): how a bank finds its hypotheses in the bank before it."""
+    return frozenset(replace(f, magnitude=None) if f.kind == "sensor_bias" else f
+                     for f in hypothesis)
+
+
+@functools.lru_cache(maxsize=4096)
+def _continued(old: _Bank, new: _Bank, best: int) -> np.ndarray:
+    """(H, MAX_FAULTS + 1) for the hypotheses of ``new``, built after ``old``'s row
+    ``best`` was announced: the rows of ``old`` that each revision (a hypothesis without
+    all of ``best``'s faults) may go on from, -1 where none: itself (first), or itself
+    with one fault fewer; -1 throughout for the rest, which start from ``best``."""
+    announced = _key(old.hypotheses[best])
+    found = np.full((len(new.hypotheses), MAX_FAULTS + 1), -1, dtype=np.int64)
+    for h, hypothesis in enumerate(new.hypotheses):
+        if announced <= _key(hypothesis):
+            continue
+        for j, key in enumerate([_key(hypothesis)] + [
+                _key(tuple(f for f in hypothesis if f != fault)) for fault in hypothesis]):
+            found[h, j] = old.rows.get(key, -1)
+    found.flags.writeable = False
+    return found
 
 
 @njit(cache=True)
-def _observe_bank(levels, variance, effects, sense, bias, samples, bias_weight, held, cusum,
-                  started, z, valves, step, dt, q, sigma, floor, totals) -> int:
+def _log_normal(innovation, spread) -> float:
+    return -0.5 * (innovation * innovation / spread + math.log(2 * math.pi * spread))
+
+
+@njit(cache=True)
+def _log_reading_cut(expected, spread) -> float:
+    """The log of the chance that a reading of mean ``expected`` and variance ``spread``
+    falls at or below 0, where a biased sensor's reading is cut (its tail's asymptote
+    where the chance underflows)."""
+    x = expected / math.sqrt(spread)
+    if x < 30.0:
+        return math.log(0.5 * math.erfc(x / math.sqrt(2.0)))
+    return -0.5 * x * x - math.log(x * math.sqrt(2.0 * math.pi))
+
+
+@njit(cache=True)
+def _observe_bank(levels, variance, effects, sense, bias, bias_var, cross, samples, held,
+                  cusum, tested, started, z, valves, step, dt, q, sigma, floor, threshold,
+                  bias_prior_var, totals) -> int:
     """One measurement through the whole bank, in place: each filter's prediction (the
     plant's kernel under its hypothesis), the likelihood of ``z``, its correction, the
-    CUSUM against the base (row 0), and the restart of every hypothesis that did no better
-    than the base. Returns the model evaluations."""
+    test against the base (row 0), and the restart of every hypothesis whose test says it
+    did no better than the base. Returns the model evaluations."""
     n, tanks = levels.shape
     predicted = np.empty(tanks)
     base = np.empty(tanks)  # the base's (row 0's) log-likelihood of each reading
@@ -193,6 +270,7 @@ def _observe_bank(levels, variance, effects, sense, bias, samples, bias_weight, 
     # the open tanks, a side short of fuel draws from the other): the base's Jacobian, by
     # finite differences of the kernel, stands for every hypothesis's.
     squared = np.zeros((tanks, tanks))
+    keeps = np.ones(tanks)  # its diagonal: how much of a tank's own error it keeps
     if step > 0:
         at, moved = levels[0].copy(), np.empty(tanks)
         model.state_step(at, valves, effects[0], dt, predicted)
@@ -201,7 +279,10 @@ def _observe_bank(levels, variance, effects, sense, bias, samples, bias_weight, 
             model.state_step(at, valves, effects[0], dt, moved)
             at[j] -= _JACOBIAN_STEP
             for i in range(tanks):
-                squared[i, j] = ((moved[i] - predicted[i]) / _JACOBIAN_STEP) ** 2
+                slope = (moved[i] - predicted[i]) / _JACOBIAN_STEP
+                squared[i, j] = slope * slope
+                if i == j:
+                    keeps[i] = slope
         evaluations += tanks + 1
     for h in range(n):
         if step > 0:
@@ -216,66 +297,89 @@ def _observe_bank(levels, variance, effects, sense, bias, samples, bias_weight, 
                 spread_in = q
                 for j in range(tanks):
                     spread_in += squared[i, j] * variance[h, j]
+                c = keeps[i] * cross[h, i]
             else:
-                spread_in = variance[h, i]
+                spread_in, c = variance[h, i], cross[h, i]
             # a level the model clips to 0 (an empty tank) is no surer than the model: an
             # empty tank reads exactly 0, and a hypothesis that happens to clip there must
             # not win over one that predicts a trace
-            v = spread_in if p > 0.0 else q
-            noise = (sigma * max(p, 0.0)) ** 2
-            mode = sense[h, i]
-            residual = z[i] - p
-            first = (mode == STUCK and math.isnan(held[h, i])) or \
-                (mode == BIASED and samples[h, i] == 0)
-            if mode == STUCK and first:
-                held[h, i] = z[i]
-            b = residual if mode == BIASED and first else bias[h, i]  # a first reading sets it
-            fresh[h] = fresh[h] or first
-            if mode == BIASED:
-                expected = max(p + b, 0.0)
-            elif mode == STUCK:
-                expected = held[h, i]
+            if p > 0.0:
+                v = spread_in
             else:
-                expected = p
-            # a stuck sensor repeats its reading exactly (a bias cut to 0 reads 0), but the
-            # level it is held against is no surer than the model: a tank whose level does
-            # not move reads the same either way, and must not look stuck
-            exact = mode == STUCK or (mode == BIASED and p + b <= 0.0)
-            spread = (q if exact else v + noise) + floor
-            if mode == BIASED and samples[h, i] > 0:  # the estimate's own uncertainty
-                spread += 1.0 / bias_weight[h, i]
-            innovation = z[i] - expected
-            loglik = -0.5 * (innovation * innovation / spread + math.log(2 * math.pi * spread))
+                v, c = q, 0.0
+            noise = (sigma * max(p, 0.0)) ** 2 + floor
+            mode = sense[h, i]
+            if mode == BIASED:
+                # level and bias filtered jointly: the bias is a constant of unknown prior
+                # (mean 0, variance bias_prior_var), so its first reading is scored by how
+                # likely any bias made it, and only the model tells the level from the bias
+                b, w = bias[h, i], bias_var[h, i]
+                expected = p + b
+                spread = v + w + 2.0 * c + noise
+                if z[i] <= 0.0:
+                    # cut at 0: the chance of a reading at or below it, times what any
+                    # reading a hypothesis makes certain scores (a stuck sensor's repeat,
+                    # an empty tank's 0): the model's own error
+                    loglik = _log_reading_cut(expected, spread) + _log_normal(0.0, q + floor)
+                    levels[h, i], variance[h, i], cross[h, i] = max(p, 0.0), v, c
+                else:
+                    innovation = z[i] - expected
+                    loglik = _log_normal(innovation, spread)
+                    to_level, to_bias = (v + c) / spread, (w + c) / spread
+                    levels[h, i] = max(p + to_level * innovation, 0.0)
+                    bias[h, i] = b + to_bias * innovation
+                    variance[h, i] = max(v - to_level * (v + c), 0.0)
+                    bias_var[h, i] = max(w - to_bias * (w + c), 0.0)
+                    cross[h, i] = c - to_level * (w + c)
+                    samples[h, i] += 1
+            elif mode == STUCK:
+                # a stuck sensor repeats its reading exactly, but the level it is held
+                # against is no surer than the model: a tank whose level does not move
+                # reads the same either way, and must not look stuck. Its first reading
+                # sets what it holds, and so tells nothing of it: scored as the base's
+                first = math.isnan(held[h, i])
+                if first:
+                    held[h, i] = z[i]
+                    fresh[h] = True
+                loglik = base[i] if first and h > 0 else _log_normal(z[i] - held[h, i],
+                                                                      q + floor)
+                levels[h, i], variance[h, i] = max(p, 0.0), v
+            else:
+                spread = v + noise
+                innovation = z[i] - p
+                loglik = _log_normal(innovation, spread)
+                gain = v / spread
+                levels[h, i] = max(p + gain * innovation, 0.0)
+                variance[h, i] = (1.0 - gain) * v
             if h == 0:
                 base[i] = loglik
-            # a reading that set its sensor fault's magnitude tells nothing of that fault yet
-            total += base[i] if first else loglik
-            used = mode != STUCK and not (mode == BIASED and z[i] <= 0.0)
-            gain = v / (v + noise + floor) if used else 0.0
-            corrected = z[i] - b if mode == BIASED else z[i]
-            levels[h, i] = max(p + gain * (corrected - p), 0.0)
-            variance[h, i] = (1.0 - gain) * v
-            if mode == BIASED and used:
-                # the mean of its residuals, each weighed by the inverse of its variance: an
-                # empty tank's biased sensor reads b exactly, and its readings then settle
-                # the estimate that noisy ones at fuller levels only approached
-                weight = 1.0 / (v + noise + floor)
-                samples[h, i] += 1
-                bias_weight[h, i] += weight
-                bias[h, i] += weight * (residual - bias[h, i]) / bias_weight[h, i]
+            total += loglik
         totals[h] = total
     for h in range(1, n):
-        cusum[h] = max(0.0, cusum[h] + totals[h] - totals[0])
+        score = cusum[h] + totals[h] - totals[0]
+        if tested[h]:
+            # an alternative to the last announcement, carried over with its own onset:
+            # Wald's test against it, both ways; rejected, it is a Page test again
+            if score > -threshold:
+                cusum[h] = score
+                continue
+            tested[h] = False
+            score = 0.0
+        cusum[h] = max(0.0, score)
         if cusum[h] <= 0.0 and not fresh[h]:
             # Page's test at 0: the hypothesis starts again from the base, its fault (if it
             # comes) later; a sensor fault of its own is estimated anew
             levels[h] = levels[0]
             variance[h] = variance[0]
             for i in range(tanks):
-                if sense[h, i] != sense[0, i]:
-                    held[h, i] = np.nan
-                    bias[h, i] = bias_weight[h, i] = 0.0
+                if sense[h, i] == sense[0, i]:
+                    bias[h, i], bias_var[h, i] = bias[0, i], bias_var[0, i]
+                    cross[h, i], samples[h, i] = cross[0, i], samples[0, i]
+                    held[h, i] = held[0, i]
+                else:
+                    bias[h, i], bias_var[h, i], cross[h, i] = 0.0, bias_prior_var, 0.0
                     samples[h, i] = 0
+                    held[h, i] = np.nan
             started[h] = step + 1
     return evaluations
 
@@ -293,31 +397,55 @@ class Diagnoser:
         self.last: tuple[faults.Fault, ...] = ()  # announced last (can be revised)
         self.runners_up: tuple[faults.Fault, ...] = ()
         self.step_index: int | None = None
-        self._build(model.initial_levels(), np.zeros(model.N_TANKS), {})
+        self._build()
         self.told = Diagnosis(faults.NO_FAULT, -1, 1.0, [(faults.NONE_TEXT, 1.0)], False)
 
-    def _build(self, levels, variance, sensors: dict[int, tuple]) -> None:
-        """The bank beside ``self.base``, every filter starting from the base's estimate;
-        the base's sensor faults keep their bias (with its samples) or held reading."""
-        present = _present(self.base).faults
-        last = tuple(replace(f, onset_step=0) for f in self.last)
-        self.hypotheses, self.effects, self.sense = _hypotheses(present, last, self.runners_up)
+    def _build(self, best: int | None = None, step: int = -1) -> None:
+        """The bank beside ``self.base``: at a trial's start, every filter on the full
+        tanks; after the old bank's row ``best`` was announced at ``step``, each revision
+        of it (a hypothesis without all of its faults) that the old bank held, itself or
+        with one fault fewer, goes on from there, tested against the announcement with the
+        evidence it had (a leak announced for a bias's first reading, which it half
+        explains, gives way to the bias, which explains what follows); every other
+        hypothesis starts from ``best``'s estimate. A sensor mode that the hypothesis it
+        goes on from did not have is estimated anew."""
+        old = None if best is None else (self.bank, self.cusum, self.started, (
+            self.levels, self.variance, self.bias, self.bias_var, self.cross, self.samples,
+            self.held))
+        self.bank = _hypotheses(_present(self.base).faults,
+                                tuple(replace(f, onset_step=0) for f in self.last),
+                                self.runners_up)
+        self.hypotheses, self.sense = self.bank.hypotheses, self.bank.sense
         n = len(self.hypotheses)
-        self.levels = np.repeat(np.asarray(levels, float)[None], n, axis=0)
-        self.variance = np.repeat(np.asarray(variance, float)[None], n, axis=0)
-        self.bias, self.samples = np.zeros((n, 6)), np.zeros((n, 6), dtype=np.int64)
-        self.bias_weight = np.zeros((n, 6))  # the summed inverse variances of its residuals
-        self.held = np.full((n, 6), np.nan)
-        for fault in self.base.sensing():
-            i, kept = fault.index, self.sense[:, fault.index] == self.sense[0, fault.index]
-            if fault.kind == "sensor_bias":
-                self.bias[kept, i], self.samples[kept, i], self.bias_weight[kept, i] = \
-                    sensors[i]
-            else:
-                self.held[kept, i] = sensors[i][0]
-        self.cusum, self.started = np.zeros(n), np.zeros(n, dtype=np.int64)
         self.totals = np.zeros(n)
         self._names: dict[int, str] = {}
+        if old is None:
+            self.levels = np.repeat(model.initial_levels()[None], n, axis=0)
+            self.variance = np.zeros((n, model.N_TANKS))
+            self.bias, self.cross = np.zeros((n, model.N_TANKS)), np.zeros((n, model.N_TANKS))
+            self.bias_var = np.full((n, model.N_TANKS), BIAS_PRIOR_STD ** 2)
+            self.samples = np.zeros((n, model.N_TANKS), dtype=np.int64)
+            self.held = np.full((n, model.N_TANKS), np.nan)
+            self.cusum = np.zeros(n)
+            self.started = np.zeros(n, dtype=np.int64)
+            self.tested = np.zeros(n, dtype=np.bool_)
+            return
+        bank, cusum, started, states = old
+        candidates = _continued(bank, self.bank, best)
+        # a revision goes on as itself, or else from the better of itself with one fault fewer
+        scores = np.where(candidates >= 0, cusum[candidates], -np.inf)
+        scores[:, 0] = np.where(candidates[:, 0] >= 0, np.inf, -np.inf)
+        parent = candidates[np.arange(n), np.argmax(scores, axis=1)]
+        behind = np.where(parent >= 0, cusum[parent] - cusum[best], -np.inf)
+        self.tested = behind > -self.config.threshold
+        parent = np.where(self.tested, parent, best)
+        self.cusum = np.where(self.tested, behind, 0.0)
+        self.started = np.where(self.tested, started[parent], step + 1)
+        (self.levels, self.variance, self.bias, self.bias_var, self.cross, self.samples,
+         self.held) = (state[parent] for state in states)
+        anew = self.sense != bank.sense[parent]
+        self.bias[anew], self.bias_var[anew], self.cross[anew] = 0.0, BIAS_PRIOR_STD ** 2, 0.0
+        self.samples[anew], self.held[anew] = 0, np.nan
 
     def name(self, h: int) -> str:
         """Hypothesis ``h`` as a canonical scenario, every fault present."""
@@ -333,10 +461,11 @@ class Diagnoser:
             raise ValueError(f"step {step_index} does not follow step {self.step_index}")
         cfg = self.config
         evaluations = _observe_bank(
-            self.levels, self.variance, self.effects, self.sense, self.bias, self.samples,
-            self.bias_weight, self.held, self.cusum, self.started, np.asarray(measured, dtype=float),
-            np.asarray(valves, dtype=float), step_index, cfg.dt, cfg.model_error_std ** 2,
-            cfg.sensor_noise_sigma, VARIANCE_FLOOR, self.totals)
+            self.levels, self.variance, self.bank.effects, self.sense, self.bias, self.bias_var,
+            self.cross, self.samples, self.held, self.cusum, self.tested, self.started,
+            np.asarray(measured, dtype=float), np.asarray(valves, dtype=float), step_index,
+            cfg.dt, cfg.model_error_std ** 2, cfg.sensor_noise_sigma, VARIANCE_FLOOR,
+            cfg.threshold, BIAS_PRIOR_STD ** 2, self.totals)
         self.step_index = step_index
         changed = self._decide(step_index)
         prior = np.full(len(self.cusum), 1.0 / max(len(self.cusum) - 1, 1))
@@ -350,23 +479,28 @@ class Diagnoser:
         return self.told
 
     def _decide(self, step: int) -> bool:
-        """Announce (or revise with) the best hypothesis once its CUSUM passes the
-        threshold; the bank is then built anew around the new base."""
-        best = int(np.argmax(self.cusum))
-        if best == 0 or self.cusum[best] < self.config.threshold:
+        """Announce (or revise with) the best hypothesis whose test passes the threshold,
+        each fault it adds by the threshold on its own (over the same hypothesis without
+        it: a second fault that only fits the noise is not named); the bank is then built
+        anew around the new base."""
+        margin = self.cusum - self.cusum[self.bank.fewer].max(axis=1)
+        passed = np.where(margin >= self.config.threshold, self.cusum, -np.inf)
+        passed[0] = -np.inf
+        best = int(np.argmax(passed))
+        if not np.isfinite(passed[best]):
             return False
         chosen = self.hypotheses[best]
         present = self.hypotheses[0]
         if any(f.kind == "sensor_bias" and f not in present
-               and self.samples[best, f.index] == 0 for f in chosen):
-            return False  # a bias with no reading to estimate it from yet (its were cut)
+               and self.samples[best, f.index] < BIAS_READINGS for f in chosen):
+            return False  # a bias not yet confirmed by a reading after the one it explains
         first = int(self.started[best])
         new = []
         for fault in (f for f in chosen if f not in present):
             if fault.kind == "sensor_bias":  # as a bias may be written
                 b = float(np.clip(self.bias[best, fault.index], -100.0, 100.0))
                 fault = replace(fault, magnitude=b if b else 1e-9)
-            # the onset is the change time Page's test found: the first measurement the
+            # the onset is the change time the test found: the first measurement the
             # hypothesis explains, or the step into it for a fault of the dynamics
             new.append(replace(fault, onset_step=first if fault.sensor else max(first - 1, 0)))
         # the runners-up: the best other hypotheses' own faults (a pair may replace these)
@@ -376,11 +510,7 @@ class Diagnoser:
             for f in self.hypotheses[h] if f not in present))[:RUNNERS_UP]
         kept = [f for f in self.base.faults if replace(f, onset_step=0) in chosen]
         self.base, self.last = faults.Scenario(tuple(kept) + tuple(new)), tuple(new)
-        sensors = {f.index: (float(self.bias[best, f.index]), int(self.samples[best, f.index]),
-                             float(self.bias_weight[best, f.index]))
-                   if f.kind == "sensor_bias" else (float(self.held[best, f.index]),)
-                   for f in self.base.sensing()}
-        self._build(self.levels[best], self.variance[best], sensors)
+        self._build(best, step)
         return True
 
 
