@@ -12,8 +12,10 @@ harness ``closed_loop.simulate``:
 - leaks from step 0 in each tank at sigma 0.05 (five plant seeds): the mean maximum and
   total imbalance told by the diagnoser, by the oracle on time and told 1, 2 and 3 steps
   late, and by nobody; the trials in which the diagnoser named a fault that is not there;
-  and the evidence for the true leak (its log-likelihood ratio against no fault, in nats,
-  after the measurements of steps 1, 2 and 3) against the diagnoser's threshold;
+  the evidence for the true leak (its log-likelihood ratio against no fault, in nats,
+  after the measurements of steps 1, 2 and 3) against the diagnoser's threshold; and what
+  lower thresholds (4 and 8 nats) would give, and cost in false alarms (30 fault-free
+  trials);
 - fault-free trials at sigma 0, 0.02 and 0.05 (ten plant seeds each): false alarms;
 - the diagnoser's decision time and model evaluations a step over all of them.
 
@@ -149,6 +151,30 @@ def _evidence(truth: faults.Scenario, run: ClosedLoopRun, sigma: float) -> list[
     return found
 
 
+def lower_thresholds(sigma: float, thresholds: tuple[float, ...], leak_numbers: tuple[int, ...],
+                     free_numbers: tuple[int, ...]) -> dict:
+    """What deciding sooner would cost: at each threshold, the leaks' mean maximum
+    imbalance and first announcements, and the false alarms in fault-free trials."""
+    found = {}
+    for threshold in thresholds:
+        imbalance, first = [], []
+        for number in leak_numbers:
+            for tank in model.TANKS:
+                run = trial(faults.parse(f"leak {tank}"), sigma, number, threshold=threshold)
+                imbalance.append(metrics.max_imbalance(metrics.imbalance_series(run.true_levels)))
+                said = announced(run)
+                first.append(said[0][0] if said else None)
+        alarms = sum(verdict(faults.NO_FAULT, trial(faults.NO_FAULT, sigma, number,
+                                                    threshold=threshold))["false_alarm"]
+                     for number in free_numbers)
+        decided = [k for k in first if k is not None]
+        found[f"{threshold:g}"] = {
+            "max_imbalance": float(np.mean(imbalance)),
+            "first_decided_step": {str(k): decided.count(k) for k in sorted(set(decided))},
+            "false_alarms": alarms, "fault_free_trials": len(free_numbers)}
+    return found
+
+
 def fault_free(sigma: float, numbers: tuple[int, ...], runs: list) -> int:
     alarms = 0
     for number in numbers:
@@ -170,6 +196,8 @@ def main(argv=None) -> int:
                **{f"false_alarms_sigma{s:g}": fault_free(s, tuple(range(10)), runs)
                   for s in (0.0, 0.02, 0.05)}}
     figures["decision_ms_mean"], figures["model_evaluations_per_step"] = costs(runs)
+    figures["leak_sigma0.05_sooner"] = lower_thresholds(
+        0.05, (4.0, 8.0), tuple(range(args.leak_seeds)), tuple(range(30)))
     for name in ("bias_sigma0", "bias_sigma0.02"):
         found = figures[name]
         print(f"{name}: {found['isolated']} of {found['trials']} isolated, bias error "
@@ -190,6 +218,11 @@ def main(argv=None) -> int:
           "{:.1f}, {:.1f}, {:.1f}; over the threshold in {}, {}, {} trials".format(
               threshold, *(found[f"evidence_step{k}_median"] for k in (1, 2, 3)),
               *(found[f"evidence_step{k}_over_threshold"] for k in (1, 2, 3))))
+    for threshold, sooner in figures["leak_sigma0.05_sooner"].items():
+        print(f"  at threshold {threshold}: mean maximum imbalance {sooner['max_imbalance']:.2f}, "
+              f"first announcement at step (count) {sooner['first_decided_step']}, false "
+              f"alarms in {sooner['false_alarms']} of {sooner['fault_free_trials']} fault-free "
+              "trials")
     print("false alarms in 10 fault-free trials at sigma 0, 0.02, 0.05: " + ", ".join(
         str(figures[f"false_alarms_sigma{s:g}"]) for s in (0.0, 0.02, 0.05)))
     print(f"diagnoser decision: {figures['decision_ms_mean']:.3f} ms and "

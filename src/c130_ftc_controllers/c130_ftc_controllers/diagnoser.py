@@ -31,8 +31,11 @@ estimation with Page's CUSUM test on the likelihood ratio, for an unknown change
   (``BIAS_PRIOR_STD``): the reading at its onset is scored by how likely some bias made
   it (scored as the base's, a leak that half explains the jump won), and it is announced
   once a second reading confirms it (the first reading after any change fits a bias of
-  its own size). A stuck sensor holds its first reading, which therefore tells nothing of
-  it (scored as the base's).
+  its own size). A stuck sensor's first reading is a working sensor's, scored under the
+  hypothesis's own model, and it holds it after; a stuck sensor in a bank built anew holds
+  what the likeliest of the old bank's held (scored as the base's, its first reading gave
+  a revision the announcement's fit for nothing: a leak's tank "stuck" took the leak's
+  place), and its onset is the first of the readings it has repeated.
 
 The one threshold trades detection delay against false alarms (the report's figure). A
 diagnosis decided from the measurement of step k is acted on from step k + 1; each fault
@@ -43,14 +46,14 @@ Why not filterpy's ``MMAEFilterBank`` / ``IMMEstimator``: they run their filters
 another in Python (here a bank of 85 to 400 hypotheses, at 30-50 us a filter a step,
 against a closed loop of about 1 ms a step on two cores), and they know neither this
 plant's model nor its multiplicative, state-dependent sensor noise. Here the bank is one
-compiled pass, a few hundredths of a millisecond.
+compiled pass, a few tenths of a millisecond.
 """
 from __future__ import annotations
 
 import functools
 import math
 import time
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from numba import njit
@@ -167,11 +170,16 @@ class _Bank:
     """(H, 5, 6): each hypothesis's effects on the model."""
     sense: np.ndarray
     """(H, 6): each hypothesis's sensor modes."""
+    keys: list[frozenset]
+    """Each hypothesis by ``_key``, and ``rows`` the row of each key."""
     rows: dict[frozenset, int]
-    """Each hypothesis's row, by ``_key``."""
+    without: list[tuple[frozenset, ...]]
+    """Each hypothesis's key without each of its faults, in its order."""
     fewer: np.ndarray
     """(H, MAX_FAULTS + 1): each hypothesis's row without one of the faults it adds to
     the base (where the bank holds it), padded with the base's row 0."""
+    names: dict[int, str] = field(default_factory=dict)
+    """Each hypothesis as a canonical scenario, once asked for."""
 
 
 @functools.lru_cache(maxsize=4096)
@@ -184,8 +192,9 @@ def _hypotheses(base: tuple[faults.Fault, ...], last: tuple[faults.Fault, ...],
     found, rows = [base], {_key(base): 0}
 
     def add(hypothesis):
-        if len(hypothesis) <= MAX_FAULTS and _key(hypothesis) not in rows:
-            rows[_key(hypothesis)] = len(found)
+        key = _key(hypothesis)
+        if len(hypothesis) <= MAX_FAULTS and key not in rows:
+            rows[key] = len(found)
             found.append(hypothesis)
     for fault in single_faults(base):
         add(base + (fault,))
@@ -195,6 +204,9 @@ def _hypotheses(base: tuple[faults.Fault, ...], last: tuple[faults.Fault, ...],
         for first in runners_up:
             for fault in single_faults(kept + (first,)):
                 add(kept + (first, fault))
+    keys = list(rows)
+    without = [tuple(key - {_named(f)} for f in hypothesis)
+               for key, hypothesis in zip(keys, found)]
     effects = np.repeat(faults.NOMINAL_EFFECTS[None], len(found), axis=0)
     sense = np.zeros((len(found), model.N_TANKS), dtype=np.int64)
     fewer = np.zeros((len(found), MAX_FAULTS + 1), dtype=np.int64)
@@ -204,19 +216,24 @@ def _hypotheses(base: tuple[faults.Fault, ...], last: tuple[faults.Fault, ...],
                 sense[h, fault.index] = BIASED if fault.kind == "sensor_bias" else STUCK
             else:
                 faults.apply_effect(effects[h], fault)
-        added = [f for f in hypothesis if f not in base]
-        for j, fault in enumerate(added if h else ()):
-            fewer[h, j + 1] = rows.get(_key(tuple(f for f in hypothesis if f != fault)), 0)
+        added = [j for j, f in enumerate(hypothesis) if f not in base]
+        for column, j in enumerate(added if h else (), 1):
+            fewer[h, column] = rows.get(without[h][j], 0)
     for array in (effects, sense, fewer):
         array.flags.writeable = False
-    return _Bank(found, effects, sense, rows, fewer)
+    return _Bank(found, effects, sense, keys, rows, without, fewer)
+
+
+def _named(fault: faults.Fault) -> faults.Fault | tuple[str, str]:
+    """A fault as a bank tells it apart: a bias by its sensor alone (its size is
+    estimated, not tried)."""
+    return (fault.kind, fault.component) if fault.kind == "sensor_bias" else fault
 
 
 def _key(hypothesis: tuple[faults.Fault, ...]) -> frozenset:
-    """A hypothesis as a set of faults, a bias by its sensor alone (its size is estimated,
-    not tried): how a bank finds its hypotheses in the bank before it."""
-    return frozenset(replace(f, magnitude=None) if f.kind == "sensor_bias" else f
-                     for f in hypothesis)
+    """A hypothesis as a set of faults as a bank tells them apart: how a bank finds its
+    hypotheses in the bank before it."""
+    return frozenset(_named(f) for f in hypothesis)
 
 
 @functools.lru_cache(maxsize=4096)
@@ -225,14 +242,13 @@ def _continued(old: _Bank, new: _Bank, best: int) -> np.ndarray:
     ``best`` was announced: the rows of ``old`` that each revision (a hypothesis without
     all of ``best``'s faults) may go on from, -1 where none: itself (first), or itself
     with one fault fewer; -1 throughout for the rest, which start from ``best``."""
-    announced = _key(old.hypotheses[best])
+    announced = old.keys[best]
     found = np.full((len(new.hypotheses), MAX_FAULTS + 1), -1, dtype=np.int64)
-    for h, hypothesis in enumerate(new.hypotheses):
-        if announced <= _key(hypothesis):
+    for h, key in enumerate(new.keys):
+        if announced <= key:
             continue
-        for j, key in enumerate([_key(hypothesis)] + [
-                _key(tuple(f for f in hypothesis if f != fault)) for fault in hypothesis]):
-            found[h, j] = old.rows.get(key, -1)
+        for j, parent in enumerate((key, *new.without[h])):
+            found[h, j] = old.rows.get(parent, -1)
     found.flags.writeable = False
     return found
 
@@ -309,6 +325,13 @@ def _observe_bank(levels, variance, effects, sense, bias, bias_var, cross, sampl
                 v, c = q, 0.0
             noise = (sigma * max(p, 0.0)) ** 2 + floor
             mode = sense[h, i]
+            if mode == STUCK and math.isnan(held[h, i]):
+                # a sensor sticks at the reading it makes: that reading is a working
+                # sensor's (scored as one, under the hypothesis's own model), and it holds
+                # it from the next on
+                held[h, i] = z[i]
+                fresh[h] = True
+                mode = WORKING
             if mode == BIASED:
                 # level and bias filtered jointly: the bias is a constant of unknown prior
                 # (mean 0, variance bias_prior_var), so its first reading is scored by how
@@ -335,14 +358,8 @@ def _observe_bank(levels, variance, effects, sense, bias, bias_var, cross, sampl
             elif mode == STUCK:
                 # a stuck sensor repeats its reading exactly, but the level it is held
                 # against is no surer than the model: a tank whose level does not move
-                # reads the same either way, and must not look stuck. Its first reading
-                # sets what it holds, and so tells nothing of it: scored as the base's
-                first = math.isnan(held[h, i])
-                if first:
-                    held[h, i] = z[i]
-                    fresh[h] = True
-                loglik = base[i] if first and h > 0 else _log_normal(z[i] - held[h, i],
-                                                                      q + floor)
+                # reads the same either way, and must not look stuck
+                loglik = _log_normal(z[i] - held[h, i], q + floor)
                 levels[h, i], variance[h, i] = max(p, 0.0), v
             else:
                 spread = v + noise
@@ -397,6 +414,8 @@ class Diagnoser:
         self.last: tuple[faults.Fault, ...] = ()  # announced last (can be revised)
         self.runners_up: tuple[faults.Fault, ...] = ()
         self.step_index: int | None = None
+        self.reading = np.full(model.N_TANKS, np.nan)  # the last measurement
+        self.read_since = np.zeros(model.N_TANKS, dtype=np.int64)  # unchanged since
         self._build()
         self.told = Diagnosis(faults.NO_FAULT, -1, 1.0, [(faults.NONE_TEXT, 1.0)], False)
 
@@ -418,7 +437,6 @@ class Diagnoser:
         self.hypotheses, self.sense = self.bank.hypotheses, self.bank.sense
         n = len(self.hypotheses)
         self.totals = np.zeros(n)
-        self._names: dict[int, str] = {}
         if old is None:
             self.levels = np.repeat(model.initial_levels()[None], n, axis=0)
             self.variance = np.zeros((n, model.N_TANKS))
@@ -446,12 +464,22 @@ class Diagnoser:
         anew = self.sense != bank.sense[parent]
         self.bias[anew], self.bias_var[anew], self.cross[anew] = 0.0, BIAS_PRIOR_STD ** 2, 0.0
         self.samples[anew], self.held[anew] = 0, np.nan
+        # a stuck sensor holds what it read when it stuck, whatever else a hypothesis says:
+        # a new one holds what the likeliest of the old bank's stuck ones held (from its
+        # first reading, it would have the announcement's fit of it for nothing)
+        held = states[-1]
+        for i in range(model.N_TANKS):
+            holding = (bank.sense[:, i] == STUCK) & ~np.isnan(held[:, i])
+            if holding.any():
+                likeliest = np.flatnonzero(holding)[np.argmax(cusum[holding])]
+                self.held[anew[:, i] & (self.sense[:, i] == STUCK), i] = held[likeliest, i]
 
     def name(self, h: int) -> str:
         """Hypothesis ``h`` as a canonical scenario, every fault present."""
-        if h not in self._names:
-            self._names[h] = str(faults.Scenario(self.hypotheses[h]))
-        return self._names[h]
+        names = self.bank.names
+        if h not in names:
+            names[h] = str(faults.Scenario(self.hypotheses[h]))
+        return names[h]
 
     def observe(self, measured, valves, step_index: int) -> Diagnosis:
         """The diagnosis after the measurement of ``step_index`` (``valves``: the
@@ -460,13 +488,16 @@ class Diagnoser:
         if step_index != (0 if self.step_index is None else self.step_index + 1):
             raise ValueError(f"step {step_index} does not follow step {self.step_index}")
         cfg = self.config
+        measured = np.asarray(measured, dtype=float)
         evaluations = _observe_bank(
             self.levels, self.variance, self.bank.effects, self.sense, self.bias, self.bias_var,
             self.cross, self.samples, self.held, self.cusum, self.tested, self.started,
-            np.asarray(measured, dtype=float), np.asarray(valves, dtype=float), step_index,
+            measured, np.asarray(valves, dtype=float), step_index,
             cfg.dt, cfg.model_error_std ** 2, cfg.sensor_noise_sigma, VARIANCE_FLOOR,
             cfg.threshold, BIAS_PRIOR_STD ** 2, self.totals)
         self.step_index = step_index
+        self.read_since[measured != self.reading] = step_index
+        self.reading = measured.copy()
         changed = self._decide(step_index)
         prior = np.full(len(self.cusum), 1.0 / max(len(self.cusum) - 1, 1))
         prior[0] = 1.0
@@ -501,8 +532,13 @@ class Diagnoser:
                 b = float(np.clip(self.bias[best, fault.index], -100.0, 100.0))
                 fault = replace(fault, magnitude=b if b else 1e-9)
             # the onset is the change time the test found: the first measurement the
-            # hypothesis explains, or the step into it for a fault of the dynamics
-            new.append(replace(fault, onset_step=first if fault.sensor else max(first - 1, 0)))
+            # hypothesis explains, or the step into it for a fault of the dynamics; a
+            # stuck sensor has repeated its reading (noise and all) since it stuck, which
+            # may be before the bank it was found in began
+            onset = first if fault.sensor else max(first - 1, 0)
+            if fault.kind == "sensor_stuck":
+                onset = min(onset, int(self.read_since[fault.index]))
+            new.append(replace(fault, onset_step=onset))
         # the runners-up: the best other hypotheses' own faults (a pair may replace these)
         order = np.argsort(-self.cusum, kind="stable")
         self.runners_up = tuple(dict.fromkeys(

@@ -1,10 +1,12 @@
 """The diagnoser against plants whose fault it is not told."""
+import copy
+
 import numpy as np
 import pytest
 
 from c130_fuel_sim import faults, metrics, model
 from c130_fuel_sim.plant import FuelPlant, NoiseSpec
-from c130_ftc_controllers import isolability, registry
+from c130_ftc_controllers import diagnoser, isolability, registry
 from c130_ftc_controllers.closed_loop import simulate
 from c130_ftc_controllers.diagnoser import Diagnoser, DiagnoserConfig
 from c130_ftc_controllers.estimator import EstimatorConfig, LevelEstimator
@@ -44,6 +46,99 @@ def test_noiseless_a_leak_or_pump_failure_is_isolated_where_it_first_shows_with_
     assert decided == first, (scenario, said)
     assert told.known_at(10**6) == truth, (scenario, said)  # the kind, tank and magnitude
     assert len(said) == 1, said                               # and nothing after it
+
+
+@pytest.mark.parametrize("b", [10.0, -10.0])
+@pytest.mark.parametrize("onset", [0, 4])
+@pytest.mark.parametrize("tank", model.TANKS)
+def test_noiseless_a_biased_sensor_is_isolated_the_reading_after_its_onset_with_its_bias(
+        tank, onset, b):
+    """The onset's reading jumps by b: a bias explains it at the price of its prior, a leak
+    or a failed pump only in part, and the next reading confirms the bias. Its estimate is
+    the jump shared with the level's own uncertainty: b w / (w + v), with the prior's
+    variance w = 50^2 and the level's v, 0 at step 0 (the full tanks are known) and a
+    step's model error 0.05^2 after it (the floating-point floor aside)."""
+    truth = faults.parse(f"sensor_bias {tank} b={b:g} onset={onset}")
+    said = diagnose(truth)
+    assert [(k, [(f.kind, f.component) for f in s.faults]) for k, s in said] == [
+        (onset + 1, [("sensor_bias", tank)])], said  # and nothing after it
+    (fault,) = said[0][1].faults
+    assert fault.onset_step == onset
+    w, v = diagnoser.BIAS_PRIOR_STD ** 2, 0.0 if onset == 0 else 0.05 ** 2
+    assert fault.magnitude == pytest.approx(b * w / (w + v), rel=1e-7)
+
+
+@pytest.mark.parametrize("scenario, seed, first", [
+    ("sensor_bias T3 b=-10 onset=8", 1, (8, "leak T3 onset=7")),
+    ("sensor_bias T2 b=-10 onset=4", 3, (5, "leak T2 F=16 onset=3"))])
+def test_a_negative_bias_first_read_as_a_leak_is_revised_to_the_bias_from_its_onset(
+        scenario, seed, first):
+    """At sigma 0.02 a bias of -10 reads first as a leak, which explains the jump but for
+    the noise while a bias pays for its prior; the leak then drains what the tank keeps,
+    and the bias, kept with its own filter and its evidence since the onset, replaces it
+    with its onset and its size (built afresh from the leak's filter, which took the jump
+    for a level, it was estimated near 0 and never replaced the leak)."""
+    truth = faults.parse(scenario)
+    said = diagnose(truth, sigma=0.02, seed=seed)
+    assert (said[0][0], str(said[0][1])) == first
+    assert len(said) == 2, said
+    (fault,) = said[1][1].faults
+    assert (fault.kind, fault.component, fault.onset_step) == (
+        "sensor_bias", truth.faults[0].component, truth.faults[0].onset_step)
+    assert fault.magnitude == pytest.approx(-10, abs=0.5)
+
+
+@pytest.mark.parametrize("tank", model.TANKS)
+def test_in_the_loop_a_negative_bias_with_a_later_onset_is_isolated_as_a_bias(tank):
+    """MPC on the estimator's levels, as a campaign flies it: the bias, not a leak."""
+    truth = faults.parse(f"sensor_bias {tank} b=-10 onset=4")
+    run = simulate(registry.build("mpc"), truth, estimator=LevelEstimator(),
+                   diagnoser=Diagnoser())
+    said = [(d.decided_step, d.scenario) for d in run.diagnoses if d.changed]
+    assert [(k, [(f.kind, f.component, f.onset_step) for f in s.faults]) for k, s in said] \
+        == [(5, [("sensor_bias", tank, 4)])], said
+
+
+@pytest.mark.parametrize("scenario, found", [
+    ("leak T1 + sensor_stuck T4", 2), ("leak T2 + sensor_stuck T3", 4),
+    ("leak T3 + sensor_stuck T4", 2)])
+def test_in_the_loop_a_stuck_sensor_beside_a_leak_is_named_from_the_readings_it_repeats(
+        scenario, found):
+    """A stuck sensor found beside a leak holds what the old bank's stuck sensor held (its
+    reading at the start), so its repeat tells it from a biased sensor or a failed pump at
+    once, and its onset is the first of the readings it repeats: 0, before the bank it was
+    found in began."""
+    truth = faults.parse(scenario)
+    run = simulate(registry.build("mpc"), truth, estimator=LevelEstimator(),
+                   diagnoser=Diagnoser())
+    decided, last = [(d.decided_step, d.scenario) for d in run.diagnoses if d.changed][-1]
+    assert decided == found
+    assert {(f.kind, f.component) for f in last.faults} == \
+        {(f.kind, f.component) for f in truth.faults}
+    assert next(f for f in last.faults if f.kind == "sensor_stuck").onset_step == 0
+
+
+def test_a_fault_is_named_beside_another_only_when_it_passes_the_threshold_on_its_own():
+    """After a first announcement the bank holds pairs (a runner-up of it and one more
+    fault): a pair ahead of the base by more than the threshold but of its own single by
+    less names the single (the pair's second fault only fits the noise); ahead of both
+    singles by the threshold, it names the pair."""
+    plant = FuelPlant(scenario=faults.parse("leak T1"))
+    core = Diagnoser()
+    while not core.observe(plant.measure(), plant.valves, plant.step_index).changed:
+        plant.step(OPEN)
+    pair = next(h for h, hypothesis in enumerate(core.hypotheses)  # of two leaks, say
+                if len(hypothesis) == 2 and not set(hypothesis) & set(core.hypotheses[0])
+                and not any(f.sensor for f in hypothesis))
+    singles = core.bank.fewer[pair, 1:]
+    threshold = core.config.threshold
+    for lead, named in ((threshold - 1, singles[0]), (threshold + 1, pair)):
+        trial = copy.deepcopy(core)
+        trial.cusum[:] = 0.0
+        trial.cusum[singles] = 2 * threshold, threshold
+        trial.cusum[pair] = 2 * threshold + lead
+        assert trial._decide(plant.step_index + 1)
+        assert trial.base.known_at(10**6) == faults.Scenario(core.hypotheses[named])
 
 
 @pytest.mark.parametrize("sigma, seeds", [(0.0, 1), (0.02, 6), (0.05, 6)])
