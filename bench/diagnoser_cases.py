@@ -9,10 +9,12 @@ harness ``closed_loop.simulate``:
 - biased sensors: each tank, b = +10 and -10, at sigma 0 (onsets 0 and 4, one trial each)
   and at sigma 0.02 (onsets 4 and 8, two plant seeds): how many are isolated (the last
   diagnosis names the biased sensor and nothing else), and the bias it estimates;
-- leaks from step 0 in each tank at sigma 0.05 (five plant seeds): the mean maximum and
-  total imbalance told by the diagnoser, by the oracle on time and told 1, 2 and 3 steps
-  late, and by nobody; the trials in which the diagnoser named a fault that is not there;
-  the evidence for the true leak (its log-likelihood ratio against no fault, in nats,
+- leaks from step 0 in each tank at sigma 0.05 (five plant seeds, or ``--leak-seeds``):
+  the mean maximum and total imbalance told by the diagnoser, by the oracle on time and
+  told 1, 2 and 3 steps late, and by nobody (the diagnoser's paired against nobody's); the
+  leaks it isolated, the first announcements that named another fault, the trials in which
+  it named a fault that is not there, and a second fault (after the right leak or after a
+  wrong diagnosis); the evidence for the true leak (its log-likelihood ratio against no fault, in nats,
   after the measurements of steps 1, 2 and 3) against the diagnoser's threshold; and what
   lower thresholds (4 and 8 nats) would give, and cost in false alarms (30 fault-free
   trials);
@@ -106,6 +108,8 @@ def leaks(sigma: float, numbers: tuple[int, ...], runs: list, threshold: float) 
     imbalance = {arm: [] for arm in arms}
     total = {arm: [] for arm in arms}
     spurious, decided, evidence = [], [], []
+    isolated = first_wrong = 0
+    second = {"after_the_right_leak": 0, "after_a_wrong_diagnosis": 0}
     for number in numbers:
         for tank in model.TANKS:
             truth = faults.parse(f"leak {tank}")
@@ -119,6 +123,14 @@ def leaks(sigma: float, numbers: tuple[int, ...], runs: list, threshold: float) 
                 runs.append(run)
                 said = announced(run)
                 decided.append(said[0][0] if said else None)
+                isolated += verdict(truth, run)["isolated"]
+                first_wrong += bool(said) and [(f.kind, f.component)
+                                               for f in said[0][1].faults] != [("leak", tank)]
+                singles = [s for _, s in said[:next(
+                    (j for j, (_, s) in enumerate(said) if len(s.faults) > 1), len(said))]]
+                if len(singles) < len(said):  # a second fault named, after these
+                    right = bool(singles) and singles[-1].known_at(10**6) == truth
+                    second["after_the_right_leak" if right else "after_a_wrong_diagnosis"] += 1
                 extra = sorted({f"{f.kind} {f.component}" for _, s in said for f in s.faults
                                 if (f.kind, f.component) != ("leak", tank)})
                 if extra:
@@ -126,7 +138,13 @@ def leaks(sigma: float, numbers: tuple[int, ...], runs: list, threshold: float) 
                 evidence.append(_evidence(truth, run, sigma))
     first = [k for k in decided if k is not None]
     evidence = np.array(evidence)
-    return {"trials": len(numbers) * 6,
+    paired = np.array(imbalance["diagnoser"]) - np.array(imbalance["none"])
+    half = 1.96 * paired.std(ddof=1) / np.sqrt(len(paired))
+    return {"trials": len(numbers) * 6, "isolated": isolated,
+            "first_announcement_wrong": first_wrong, "second_fault_named": second,
+            "max_imbalance_diagnoser_minus_none": [float(paired.mean() - half),
+                                                   float(paired.mean()),
+                                                   float(paired.mean() + half)],
             **{f"max_imbalance_{arm}": float(np.mean(v)) for arm, v in imbalance.items()},
             **{f"total_imbalance_{arm}": float(np.mean(v)) for arm, v in total.items()},
             "first_decided_step": {str(k): first.count(k) for k in sorted(set(first))},
@@ -210,8 +228,14 @@ def main(argv=None) -> int:
               f"{arm} {found[f'max_imbalance_{arm}']:.2f} ({found[f'total_imbalance_{arm}']:.1f})"
               for arm in ("diagnoser", "oracle", "oracle_late_1", "oracle_late_2",
                           "oracle_late_3", "none")))
+    low, mean, high = found["max_imbalance_diagnoser_minus_none"]
+    print(f"  diagnoser minus none, paired: {mean:.2f} (95% interval {low:.2f} to {high:.2f}); "
+          f"isolated {found['isolated']}; the first announcement not the leak in "
+          f"{found['first_announcement_wrong']} (another kind or tank)")
     print(f"  first announcement at step (count): {found['first_decided_step']}; "
-          f"a fault that is not there named in {len(found['spurious'])}")
+          f"a fault that is not there named in {len(found['spurious'])}; a second fault "
+          f"named after the right leak in {found['second_fault_named']['after_the_right_leak']}"
+          f", after a wrong diagnosis in {found['second_fault_named']['after_a_wrong_diagnosis']}")
     for line in found["spurious"]:
         print(f"  named beyond the leak: {line}")
     print("  the true leak's evidence (nats; threshold {:g}) after step 1, 2, 3: median "

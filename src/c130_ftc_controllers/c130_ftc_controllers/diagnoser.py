@@ -405,6 +405,22 @@ class Diagnoser:
     """One trial's diagnosis: ``reset`` at its start, then ``observe`` each measurement in
     step order with the valves the plant stepped with to reach it."""
 
+    bank: _Bank
+    # each hypothesis's filter (H, 6): its levels and their variances, its biases, their
+    # variances and their covariances with the levels, the readings each bias took in,
+    # the readings held (nan: none yet); and its test: its CUSUM (or Wald's statistic,
+    # where ``tested``) against the base and the step it started at
+    levels: np.ndarray
+    variance: np.ndarray
+    bias: np.ndarray
+    bias_var: np.ndarray
+    cross: np.ndarray
+    samples: np.ndarray
+    held: np.ndarray
+    cusum: np.ndarray
+    tested: np.ndarray
+    started: np.ndarray
+
     def __init__(self, config: DiagnoserConfig = DiagnoserConfig()):
         self.config = config
         self.reset()
