@@ -61,9 +61,13 @@ def diagnosis_rule(value):
 
 def diagnosed(truth: faults.Scenario, diagnosed_fault=TRUE_DIAGNOSIS) -> faults.Scenario:
     """What the diagnosis tells the controllers of ``truth``: the truth itself (-1), its
-    neighbour's (-2), its ``nominal`` twin, or a fixed scenario (a paper number takes the
-    truth's leak constant), which applies from the truth's first onset unless it sets
-    onsets of its own."""
+    neighbour's (-2), its ``nominal`` twin, or a fixed scenario, which applies from the
+    truth's first onset unless it sets onsets of its own.
+
+    A paper number (0-6) names only a tank, so it takes the truth's leak constant. A
+    written-out scenario is told as written: ``leak T3`` and ``leak T2 F=8`` are F = 8
+    whatever the truth's F (the canonical spelling drops a default F, so the two read
+    alike here, and neither may inherit)."""
     rule = diagnosis_rule(diagnosed_fault)
     if rule == TRUE_DIAGNOSIS:
         return truth
@@ -71,6 +75,6 @@ def diagnosed(truth: faults.Scenario, diagnosed_fault=TRUE_DIAGNOSIS) -> faults.
         return truth.neighbour()
     if rule == NOMINAL_DIAGNOSIS:
         return truth.nominal()
-    leak = truth.leak
+    leak = truth.leak if isinstance(rule, int) else None
     told = faults.parse(rule, leak.value if leak else faults.DEFAULT_LEAK_CONSTANT)
     return told.starting_at(truth.onset_step)
