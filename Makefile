@@ -48,7 +48,7 @@ lint: $(VENV_STAMP)
 	$(VENV)/bin/mypy
 
 test: lint build $(RAY_STAMP)
-	$(IN_WS) python -m pytest $(PYTEST_ARGS) src tests
+	$(IN_WS) python -m pytest $(PYTEST_ARGS) src examples tests
 
 DEMO_CONFIGS ?= src/c130_bringup/config/paper.yaml src/c130_bringup/config/beyond.yaml \
   src/c130_bringup/config/faults.yaml src/c130_bringup/config/diagnosis.yaml

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from c130_fuel_sim import model
+from c130_fuel_sim import model, ties
 from c130_fuel_sim.gym_env import observation
 from c130_fuel_sim.parameters import Param, ParameterError
 from c130_ftc_controllers.controller import Controller
@@ -25,7 +25,8 @@ def scores(weights: np.ndarray, obs: np.ndarray) -> np.ndarray:
 
 
 def act(weights: np.ndarray, obs: np.ndarray) -> int:
-    return int(np.argmax(scores(weights, obs)))
+    """The best-scoring action, ties to the lowest action number (model.md's rule)."""
+    return ties.lowest(-scores(weights, obs))
 
 
 def load(path) -> np.ndarray:

@@ -16,7 +16,7 @@ import sys
 import gymnasium
 import numpy as np
 
-from c130_fuel_sim import helptext
+from c130_fuel_sim import helptext, ties
 from c130_fuel_sim.gym_env import ENV_ID  # noqa: F401  (importing it registers the env)
 
 from .learned_policy import N_INPUTS, act
@@ -38,6 +38,12 @@ def episode_returns(env, weights: np.ndarray, seeds, faults) -> np.ndarray:
     return totals
 
 
+def elites(candidates: np.ndarray, returns: np.ndarray, elite: int) -> np.ndarray:
+    """The ``elite`` candidates of the highest returns, best first, by model.md's tie rule:
+    returns within 1e-9 are equal and the earlier candidate goes first."""
+    return candidates[np.argsort(ties.snapped(-returns), kind="stable")[:elite]]
+
+
 def train(generations: int, population: int, elite: int, seed: int, noise: float = 0.0):
     rng = np.random.default_rng(seed)
     env = gymnasium.make_vec(ENV_ID, num_envs=population * len(LEAKS),
@@ -51,7 +57,7 @@ def train(generations: int, population: int, elite: int, seed: int, noise: float
             env, np.repeat(candidates, len(LEAKS), axis=0),
             [1000 * generation + k for k in range(len(LEAKS))] * population,
             list(LEAKS) * population).reshape(population, len(LEAKS)).mean(axis=1)
-        best = candidates[np.argsort(returns)[-elite:]]
+        best = elites(candidates, returns, elite)
         mean, std = best.mean(axis=0), best.std(axis=0) + 0.05
         history.append(float(returns.max()))
         print(f"generation {generation + 1}/{generations}: best return {returns.max():.3f}, "

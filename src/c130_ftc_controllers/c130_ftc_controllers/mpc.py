@@ -5,17 +5,26 @@ lowest-imbalance state found.
 Horizon N counts look-ahead steps: N = 1 advances the 64 actions from the current state
 once (64 model evaluations), which is what makes the paper's "MP and online RL sampled
 the same number of states" hold at Table 1's parameters. With density rho, each expanded
-state advances ceil(64 rho) actions drawn at random without replacement (kept in action
-order, so ties go to the lower action number as they do at rho = 1). States found at
+state advances ceil(64 rho) actions drawn at random without replacement. States found at
 the goal (trial end) are not expanded.
+
+The decision follows model.md's tie rule: each first action costs the lowest D found on
+any path that starts with it, at any depth, and ``ties.lowest`` picks among those costs
+(equal within 1e-9, the lowest action number wins). Several equal-best states are then
+decided by their first actions, not by which one the search met first nor by the last
+bits of their sums.
 
 Repeated states are dropped level by level, vectorised, as Algorithm 1's Visited set does,
 with one refinement that changes no decision: a state is identified by its levels alone.
 The dynamics depend on the levels and the action applied, never on the valves the state
-was reached with, so two nodes with equal levels have the same subtree; the later one
-(in breadth-first order) has an equal D, so it can never be the strict new minimum, and
-each of its children repeats one of the earlier node's. Dropping it saves those model
-evaluations (many: every configuration whose open tanks are level moves no fuel).
+was reached with, so two nodes of one level with equal levels have the same subtree. The
+first is kept, and its first action is the lower (a level is in the order of its first
+actions), so it wins every tie the other could; the other's own D still counts for its
+first action, and dropping it saves the model evaluations of its subtree (many: every
+configuration whose open tanks are level moves no fuel). No state repeats across levels:
+every step before the goal feeds the engines, so the noiseless model's total falls from
+level to level (with process noise a repeat has probability 0).
+
 The search still grows about 50-fold per level: N = 3 takes up to 0.13 s a decision here,
 N = 4 eight seconds and 1 GB (bench/controllers.py measures N = 1 to 4), so the node's
 ``horizon`` parameter stops at ``MAX_HORIZON``.
@@ -27,7 +36,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from c130_fuel_sim import model
+from c130_fuel_sim import model, ties
 
 from .controller import Controller
 
@@ -62,43 +71,37 @@ def sampled_actions(n_states: int, config: MpcConfig, rng: np.random.Generator) 
     return np.sort(subsets, axis=1)
 
 
-def _first_occurrences(keys: np.ndarray, seen: np.ndarray) -> np.ndarray:
-    """Mask of the rows of ``keys`` (n, 6) that are in neither ``seen`` nor earlier rows."""
+def _first_occurrences(keys: np.ndarray) -> np.ndarray:
+    """Mask of the rows of ``keys`` (n, 6) that equal no earlier row."""
     rows = np.ascontiguousarray(keys).view(np.dtype((np.void, keys.itemsize * keys.shape[1])))
-    rows = rows.ravel()
-    _, first = np.unique(rows, return_index=True)
-    new = np.zeros(len(rows), dtype=bool)
+    _, first = np.unique(rows.ravel(), return_index=True)
+    new = np.zeros(len(keys), dtype=bool)
     new[first] = True
-    if len(seen):
-        new &= ~np.isin(rows, seen)
     return new
 
 
 def plan(levels, predict, config: MpcConfig, rng: np.random.Generator) -> int:
     """The action number to apply now from ``levels``, by Algorithm 1."""
     frontier = np.asarray(levels, dtype=float)[None, :]
-    first_actions = np.zeros(1, dtype=int)
-    visited = frontier.view(np.dtype((np.void, frontier.itemsize * model.N_TANKS))).ravel()
-    best_distance, best_first = math.inf, 0
+    frontier_firsts = np.zeros(1, dtype=int)  # each one's first action, as a position
     for depth in range(1, config.horizon + 1):
         actions = sampled_actions(len(frontier), config, rng)
         children = predict(frontier[:, None, :], model.ACTIONS[actions]).reshape(-1, model.N_TANKS)
-        firsts = actions.reshape(-1) if depth == 1 else np.repeat(first_actions, actions.shape[1])
-        if depth < config.horizon:  # the last level is never expanded: nothing to drop
-            new = _first_occurrences(children, visited)
-            children, firsts = children[new], firsts[new]
-            visited = np.concatenate([visited, children.view(visited.dtype).ravel()])
-        if len(children) == 0:  # no action changes anything (every tank empty): no choice
-            break
         distances = model.imbalance(children)
-        i = int(np.argmin(distances))  # the first of the lowest, in breadth-first order
-        if distances[i] < best_distance:
-            best_distance, best_first = distances[i], int(firsts[i])
-        expand = ~predict.ended(children)
-        frontier, first_actions = children[expand], firsts[expand]
-        if len(frontier) == 0:
+        if depth == 1:  # the first actions, in action order, and the lowest D of each so far
+            first_actions, costs = actions[0], distances
+            firsts = np.arange(len(first_actions))
+        else:
+            firsts = np.repeat(frontier_firsts, actions.shape[1])
+            np.minimum.at(costs, firsts, distances)
+        if depth == config.horizon:  # the last level is never expanded
             break
-    return best_first
+        new = _first_occurrences(children)
+        expand = np.flatnonzero(new)[~predict.ended(children[new])]
+        if len(expand) == 0:
+            break
+        frontier, frontier_firsts = children[expand], firsts[expand]
+    return int(first_actions[ties.lowest(costs)])
 
 
 class MpcController(Controller):

@@ -34,7 +34,7 @@ from pathlib import Path
 
 import numpy as np
 
-from c130_fuel_sim import metrics, model
+from c130_fuel_sim import metrics, model, ties
 from c130_fuel_sim.plant import FuelPlant, NoiseSpec
 
 from .controller import Controller, Decision
@@ -177,7 +177,7 @@ class NeuralRL(Controller):
         sigma = self.noise.sigma if self.noise.mode == "sensor" else 0.0
         x = features(measured[None, :], after, [self.predict.scenario.paper_fault], [sigma],
                      [self.step_index])
-        return int(np.argmax(self.network(x)[0]))  # ties: the lowest action number
+        return ties.lowest(-self.network(x)[0])
 
 
 @dataclass(frozen=True)
@@ -220,13 +220,13 @@ def _greedy(network: QNetwork, tally=None):
     def policy(shown, fault, sigma, step, rng):
         x = features(shown[None], look_ahead(shown[None], [fault], tally), [fault], [sigma],
                      [step])
-        return int(np.argmax(network(x)[0]))
+        return ties.lowest(-network(x)[0])
     return policy
 
 
 def _imbalance_minimiser(tally):
     def policy(shown, fault, sigma, step, rng):
-        return int(np.argmin(model.imbalance(look_ahead(shown[None], [fault], tally)[0])))
+        return ties.lowest(model.imbalance(look_ahead(shown[None], [fault], tally)[0]))
     return policy
 
 

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import guvectorize, njit
 
-from c130_fuel_sim import model
+from c130_fuel_sim import model, ties
 
 from .prediction import PredictionModel
 
@@ -104,7 +104,7 @@ def state_exploration_policy(q, out) -> None:
 @njit(cache=True)
 def state_greedy_policy(q, out) -> None:
     out[:] = 0.0
-    out[np.argmax(q)] = 1.0
+    out[ties.lowest(-q)] = 1.0
 
 
 @njit(cache=True)
@@ -127,7 +127,8 @@ def exploration_policy(q, out):
 
 @guvectorize(["void(float64[:], float64[:])"], "(m)->(m)", cache=True)
 def greedy_policy(q, out):
-    """All probability on argmax_a Q: with n = 1 the tree backup becomes TD(0)."""
+    """All probability on argmax_a Q (by the tie rule, as ``greedy_action``): with n = 1 the
+    tree backup becomes TD(0)."""
     state_greedy_policy(q, out)
 
 
@@ -146,8 +147,10 @@ def q_values(weights, levels) -> np.ndarray:
 
 
 def greedy_action(weights, levels) -> int:
-    """argmax_a Q(s, a); the lowest action number among equals."""
-    return int(np.argmax(q_values(weights, levels)))
+    """argmax_a Q(s, a), by the tie rule: Q values within 1e-9 are equal, and the lowest
+    action number among equals wins (a valve whose tank holds too little to change Q
+    beyond that stays closed)."""
+    return ties.lowest(-q_values(weights, levels))
 
 
 #: The Q-dependent policies ``run_episodes`` can follow, by the code its compiled episodes take.

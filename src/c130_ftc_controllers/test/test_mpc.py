@@ -4,7 +4,8 @@ import math
 import numpy as np
 import pytest
 
-from c130_fuel_sim import model
+from c130_fuel_sim import metrics, model
+from c130_ftc_controllers.closed_loop import simulate
 from c130_ftc_controllers.mpc import MpcConfig, MpcController, plan, sampled_actions
 from c130_ftc_controllers.prediction import PredictionModel
 
@@ -98,28 +99,107 @@ def test_invalid_configurations_are_refused():
         MpcConfig(density=0.0)
 
 
-def brute_force(levels, leak, horizon):
-    """Every action sequence, no state dropped: the first action on the path to the
-    first lowest-D state in breadth-first order (a repeated state never wins: its D equals
-    an earlier one's)."""
-    effects, frontier, distances = leak.effects(), np.asarray(levels)[None], []
-    for _ in range(horizon):
-        frontier = model.step(frontier[:, None, :], model.ACTIONS[None], effects).reshape(-1, 6)
-        distances.append(model.imbalance(frontier))
-    best = int(np.argmin(np.concatenate(distances)))
-    for depth, level in enumerate(distances):
-        if best < len(level):
-            return best // 64 ** depth
-        best -= len(level)
+def brute_force(levels, scenario, horizon):
+    """Every action sequence, no state dropped: each first action costs the lowest D on
+    any path that starts with it (a state at the goal is not expanded), and the lowest
+    cost wins, equal ones (within 1e-9 max(1, |D|)) going to the lowest action number."""
+    effects, costs = scenario.effects(), []
+    for first in range(64):
+        frontier = model.step(np.asarray(levels), model.ACTIONS[first], effects)[None]
+        best = float(model.imbalance(frontier)[0])
+        for _ in range(horizon - 1):
+            frontier = frontier[~model.is_terminal(frontier, effects)]
+            frontier = model.step(frontier[:, None, :], model.ACTIONS[None],
+                                  effects).reshape(-1, 6)
+            best = min([best, *model.imbalance(frontier)])
+        costs.append(best)
+    lowest = min(costs)
+    return next(a for a, cost in enumerate(costs) if cost <= lowest + 1e-9 * max(1.0, lowest))
+
+
+def _pump_failure_states():
+    """The states one-step MPC meets on a T1 pump failure, where exact ties abound."""
+    return simulate(MpcController(), "pump_failure T1").true_levels[:-1]
 
 
 @pytest.mark.parametrize("horizon", [2, 3])
 def test_dropping_repeated_levels_changes_no_decision(horizon):
     rng = np.random.default_rng(horizon)
-    for trial in range(6 if horizon == 2 else 2):
-        levels, leak = rng.uniform(30, 100, 6), model.paper_scenario(int(rng.integers(7)))
-        assert plan(levels, PredictionModel(leak), MpcConfig(horizon=horizon),
-                    np.random.default_rng(0)) == brute_force(levels, leak, horizon), trial
+    cases = [(rng.uniform(30, 100, 6), model.paper_scenario(int(rng.integers(7))))
+             for _ in range(4 if horizon == 2 else 2)]
+    cases += [(rng.uniform(2, 6, 6), model.paper_scenario(2))]  # the goal within reach
+    pump_failure = model.parse("pump_failure T1")
+    cases += [(levels, pump_failure) for levels in _pump_failure_states()[::4 if horizon == 2
+                                                                          else 9]]
+    for levels, scenario in cases:
+        assert plan(levels, PredictionModel(scenario), MpcConfig(horizon=horizon),
+                    np.random.default_rng(0)) == brute_force(levels, scenario, horizon), \
+            (levels, scenario)
+
+
+class TableModel:
+    """A made-up model whose states say what they cost: a child of (parent, action)
+    is named ``parent * 64 + action + 1`` (in TLA and TRA, which cancel in D) and has
+    ``D = COSTS.get((parent, action), 100 + name / 1e3)`` (in T3, whose arm is -2)."""
+
+    def __init__(self, costs):
+        self.costs = costs
+
+    def __call__(self, levels, valves):
+        parents = np.broadcast_to(levels, valves.shape)[..., 2]
+        actions = model.action_index(valves)
+        names = parents * 64 + actions + 1
+        cost = np.vectorize(lambda p, a, n: self.costs.get((int(p), int(a)), 100 + n / 1e3))(
+            parents, actions, names)
+        children = np.zeros(valves.shape)
+        children[..., 2] = children[..., 3] = names
+        children[..., 4] = -cost / 2
+        return children
+
+    def ended(self, levels):
+        return np.zeros(len(levels), dtype=bool)
+
+
+def test_the_table_models_states_cost_what_it_says_to_the_bit():
+    children = TableModel({(0, 5): 1.0 + 3e-10})(np.zeros((1, 1, 6)), model.ACTIONS[None])[0]
+    assert model.imbalance(children)[5] == 1.0 + 3e-10
+    assert model.imbalance(children)[6] == 100 + 7 / 1e3
+
+
+@pytest.mark.parametrize("apart, chosen", [(0.5e-9, 10), (-0.5e-9, 10), (2e-9, 40)])
+def test_horizon_one_decides_near_ties_by_the_rule(apart, chosen):
+    # action 10 costs 1 + apart, action 40 costs 1: equal within 1e-9, the lower number
+    costs = {(0, a): 5.0 for a in range(64)} | {(0, 10): 1.0 + apart, (0, 40): 1.0}
+    assert plan(np.zeros(6), TableModel(costs), MpcConfig(), np.random.default_rng(0)) == chosen
+
+
+@pytest.mark.parametrize("apart, chosen", [(3e-10, 7), (0.0, 7), (3e-9, 40)])
+def test_deeper_equal_best_states_go_to_the_lowest_first_action(apart, chosen):
+    # First actions 5, 7 and 40 cost 1.5, 2 and 3 a step ahead; two steps ahead 7 reaches
+    # D = 1 (through 3) and 40 reaches 1 - apart (through 0): the tree's lowest D is what
+    # counts, not the first step's, and of equal ones the lower first action wins.
+    costs = {(0, 5): 1.5, (0, 7): 2.0, (0, 40): 3.0, (8, 3): 1.0, (41, 0): 1.0 - apart}
+    assert plan(np.zeros(6), TableModel(costs), MpcConfig(horizon=2),
+                np.random.default_rng(0)) == chosen
+
+
+def test_horizon_one_decides_a_tie_rounding_would_give_the_higher_action():
+    # A leak in T2: actions 19 and 23 lead to different states with D = 10 exactly, but
+    # the fixed-order sums say 10.000000000000028 for 19
+    levels, leak = np.array([90.0, 60, 90, 60, 80, 90]), model.paper_scenario(2)
+    distances = model.imbalance(model.step(levels, model.ACTIONS, leak.effects()))
+    assert int(np.argmin(distances)) == 23 and 0 < distances[19] - distances[23] < 1e-13
+    assert plan(levels, PredictionModel(leak), MpcConfig(), np.random.default_rng(0)) == 19
+
+
+def test_mpc_knowing_a_pump_failure_in_t1_meets_the_specifications_worked_value():
+    # model.md: noiseless, N = 1 MPC told the scenario, ends after 29 steps with 20.0
+    # units stranded and a maximum imbalance of 39.39 by the tie rule (anything from 32 to
+    # 41 by others: rounding made it 37.55 here before the rule)
+    found = metrics.trial_metrics(simulate(MpcController(), "pump_failure T1").true_levels)
+    assert found["steps"] == 29
+    assert round(found["stranded_fuel"], 2) == 20.0
+    assert round(found["max_imbalance"], 2) == 39.39
 
 
 def test_horizon_is_bounded_where_the_search_still_runs():

@@ -76,3 +76,38 @@ def test_each_decision_costs_the_64_look_aheads_it_evaluates():
     run = simulate(registry.build("neural_rl"), model.paper_scenario(2), plant_seed=4)
     assert {d.model_evaluations for d in run.decisions} == {64}
     assert len({d.action for d in run.decisions}) > 1
+
+
+class FixedValues:
+    """A stand-in network whose 64 action values are given."""
+
+    def __init__(self, q):
+        self.q = np.asarray(q, dtype=float)
+
+    def __call__(self, x):
+        return np.broadcast_to(self.q, x.shape[:2])
+
+
+def _values(apart):
+    """Action 10 worth 9 - apart, action 40 worth 9 (the tolerance at 9 is 9e-9)."""
+    q = np.full(64, 5.0)
+    q[10], q[40] = 9.0 - apart, 9.0
+    return q
+
+
+@pytest.mark.parametrize("apart, chosen", [(0.0, 10), (5e-10, 10), (2e-8, 40)])
+def test_the_greedy_decision_and_policy_decide_ties_by_the_rule(apart, chosen):
+    network = FixedValues(_values(apart))
+    controller = neural_rl.NeuralRL(network)
+    controller.diagnose(model.paper_scenario(1))
+    assert controller.act(model.initial_levels(), 0).action == chosen
+    assert neural_rl._greedy(network)(model.initial_levels(), 1, 0.0, 0, None) == chosen
+
+
+def test_the_imbalance_minimiser_decides_a_tie_rounding_would_give_the_higher_action():
+    # A leak in T2: actions 19 and 23 give D = 10 exactly, but the fixed-order sums say
+    # 10.000000000000028 for 19, so a float argmin would take 23
+    shown = np.array([90.0, 60, 90, 60, 80, 90])
+    distances = model.imbalance(neural_rl.look_ahead(shown[None], [2])[0])
+    assert int(np.argmin(distances)) == 23 and distances[19] - distances[23] < 1e-13
+    assert neural_rl._imbalance_minimiser(None)(shown, 2, 0.0, 0, None) == 19

@@ -69,13 +69,35 @@ def test_the_hierarchy_sets_how_many_model_steps_an_action_lasts(levels, duratio
     assert predict.evaluations == duration
 
 
-def test_greedy_action_opens_exactly_the_valves_with_positive_weights():
+def test_greedy_action_opens_the_valves_with_positive_weights():
     rng = np.random.default_rng(7)
     for _ in range(200):
         weights = rng.normal(size=7)
         levels = rng.uniform(1, 100, 6)
         chosen = model.ACTIONS[greedy_action(weights, levels)]
         np.testing.assert_array_equal(chosen, weights[:6] > 0)
+
+
+ALL_BUT_V1 = int(model.action_index([0, 1, 1, 1, 1, 1]))
+
+
+@pytest.mark.parametrize("gain, chosen", [(0.0, ALL_BUT_V1), (1e-9, ALL_BUT_V1), (1e-8, 63)])
+def test_greedy_action_keeps_a_valve_closed_that_gains_no_more_than_the_tolerance(gain, chosen):
+    # Full tanks, w = 1 but w1: Q(all open) is about 7, so Q values within 7e-9 are equal.
+    # Opening V1 adds w1 T1 / 200 = gain; closed is the lower action number (V1 is the
+    # most significant bit), so it wins every tie, the exact one included.
+    weights = np.array([2 * gain, 1, 1, 1, 1, 1, 1])
+    levels = np.full(6, 100.0)
+    q = q_values(weights, levels)
+    assert q[63] - q[ALL_BUT_V1] == pytest.approx(gain, abs=1e-15)
+    assert greedy_action(weights, levels) == chosen
+
+
+def test_the_compiled_greedy_policy_decides_ties_by_the_rule():
+    np.testing.assert_array_equal(greedy_policy(np.array([1.0, 2.0 - 1e-10, 2.0, 0.0])),
+                                  [0, 1, 0, 0])
+    np.testing.assert_array_equal(greedy_policy(np.array([1.0, 2.0 - 1e-8, 2.0, 0.0])),
+                                  [0, 0, 1, 0])
 
 
 def test_exploration_policy_is_proportional_to_q_minus_its_minimum():

@@ -16,6 +16,13 @@ valve setting can have moved fuel across), so the maximum is exact and only the 
 the second criterion, is a beam result. Where it does not meet it (a pump failure's worst
 imbalance comes late), ``best_achievable`` says so. On a horizon short enough to enumerate
 (``horizon``), ``exhaustive`` is the exact answer to hold the beam against.
+
+Every comparison of those floats follows model.md's tie rule (``ties``): values within
+1e-9 are equal. Of equal children the beam keeps the first in its own order (that of
+their parents, which the rule ranked a step before, then the action number), so the
+history a merged state keeps and the states that fill the beam do not depend on the last
+bits of the running sums; of equal finished trials it reports the lowest valve sequence
+(compared action number by action number, first step first).
 """
 from __future__ import annotations
 
@@ -23,11 +30,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import model
+from . import model, ties
 
 #: Levels equal to this many decimals are one state when the beam merges children.
 MERGE_DECIMALS = 9
 DEFAULT_BEAM = 1024
+#: A finished trial: its maximum and total imbalance and its valve sequence.
+Found = tuple[float, float, tuple[int, ...]]
 
 
 @dataclass(frozen=True)
@@ -40,10 +49,28 @@ class Limit:
     """The valve sequence (action numbers) that reaches it."""
 
 
-def _rank(running_max, running_total, beam):
-    """Indices of the ``beam`` best (max first, total second), best first."""
-    order = np.lexsort((running_total, running_max))
-    return order[:beam]
+def _rank(running_max, running_total) -> np.ndarray:
+    """Indices from best to worst: max first, total second, by the tie rule; equal ones
+    in the order they are given."""
+    return np.lexsort((ties.snapped(running_total), ties.snapped(running_max)))
+
+
+def _best_of_step(worst, total, paths) -> Found:
+    """The best of one step's finished trials by the tie rule: of equal ones, the lowest
+    valve sequence."""
+    worst_key, total_key = ties.snapped(worst), ties.snapped(total)
+    first = np.lexsort((total_key, worst_key))[0]
+    equal = np.flatnonzero((worst_key == worst_key[first]) & (total_key == total_key[first]))
+    i = equal[np.lexsort(paths[equal].T[::-1])[0]]
+    return float(worst[i]), float(total[i]), tuple(int(a) for a in paths[i])
+
+
+def _best(found: list[Found]) -> Found:
+    """The best of trials found, (max, total, actions), by the tie rule: of equal ones,
+    the lowest valve sequence."""
+    worst = ties.snapped(np.array([f[0] for f in found]))
+    total = ties.snapped(np.array([f[1] for f in found]))
+    return found[min(range(len(found)), key=lambda k: (worst[k], total[k], found[k][2]))]
 
 
 def _first_of_each(rows: np.ndarray) -> np.ndarray:
@@ -78,7 +105,8 @@ def search(scenario, beam: int = DEFAULT_BEAM, dt: float = 1.0,
     running_max = model.imbalance(levels)
     running_total = np.zeros(1)
     paths = np.zeros((1, 0), dtype=int)
-    best: tuple[float, float, tuple[int, ...]] | None = None
+    finished: list[Found] = []
+    best: Found | None = None
     n_actions = len(model.ACTIONS)
     step = 0
     while len(levels) and (horizon is None or step < horizon):
@@ -96,24 +124,22 @@ def search(scenario, beam: int = DEFAULT_BEAM, dt: float = 1.0,
         if horizon is not None and step == horizon:
             ended = np.ones_like(ended)
         if ended.any():
-            i = _rank(child_max[ended], child_total[ended], 1)[0]
-            found = (float(child_max[ended][i]), float(child_total[ended][i]),
-                     tuple(int(a) for a in child_paths[ended][i]))
-            if best is None or found[:2] < best[:2]:
-                best = found
+            finished.append(_best_of_step(child_max[ended], child_total[ended],
+                                          child_paths[ended]))
+            best = _best(finished)
         going = ~ended
-        if best is not None:  # a state already worse than a finished trial cannot win
-            going &= (child_max < best[0]) | ((child_max == best[0])
-                                              & (child_total < best[1]))
+        if best is not None:  # a state already worse than a finished trial cannot win or tie
+            going &= ((child_max <= ties.ceiling(best[0]))
+                      & ((child_max < best[0]) | (child_total <= ties.ceiling(best[1]))))
         children, child_max = children[going], child_max[going]
         child_total, child_paths = child_total[going], child_paths[going]
-        order = np.lexsort((child_total, child_max))  # best first, so the first is kept
+        order = _rank(child_max, child_total)  # best first, so the first is kept
         keep = order[_first_of_each(np.round(children[order], MERGE_DECIMALS))][:beam]
         levels, running_max = children[keep], child_max[keep]
         running_total, paths = child_total[keep], child_paths[keep]
     if best is None:
         raise RuntimeError("the search ended no trial")
-    return Limit(str(scenario), best[0], best[1], best[2])
+    return Limit(str(scenario), *best)
 
 
 def replay(scenario, actions, dt: float = 1.0) -> np.ndarray:
@@ -140,7 +166,7 @@ def exhaustive(scenario, horizon: int, dt: float = 1.0) -> tuple[float, float]:
     rows = np.array(series)
     worst = rows.max(axis=0)
     total = ((rows[1:] + rows[:-1]) / 2.0).sum(axis=0)
-    i = np.lexsort((total, worst))[0]
+    i = _rank(worst, total)[0]
     return float(worst[i]), float(total[i])
 
 

@@ -92,3 +92,37 @@ def test_first_of_each_finds_what_numpys_unique_finds(case):
         rows = np.vstack([first, other, first, rows, other])
     _, expected = np.unique(rows, axis=0, return_index=True)
     np.testing.assert_array_equal(limit._first_of_each(rows), np.sort(expected))
+
+
+# --- the tie rule (model.md, "Ties") in every ordering of the search --------------------------
+
+def test_the_ranking_takes_values_within_the_tolerance_as_equal_and_keeps_their_order():
+    worst = np.array([5.0, 2.0 + 1e-12, 2.0, 2.0, 2.0 + 1e-8])
+    total = np.array([1.0, 7.0, 7.0 + 3e-9, 6.0, 1.0])
+    # 1 and 2 are equal in both (7e-9 is the tolerance at 7), so they keep their order;
+    # 3 has the lower total; 4's maximum is apart by more than 2e-9
+    assert list(limit._rank(worst, total)) == [3, 1, 2, 4, 0]
+    assert list(np.lexsort((total, worst))) == [3, 2, 1, 4, 0]   # what floats alone say
+
+
+def test_of_equal_finished_trials_the_lowest_valve_sequence_is_reported():
+    worst = np.array([3.0, 3.0 - 1e-12, 3.0, 4.0])
+    total = np.array([9.0, 9.0, 9.0 - 1e-12, 1.0])
+    paths = np.array([[5, 9], [5, 2], [7, 0], [0, 0]])
+    assert limit._best_of_step(worst, total, paths) == (3.0 - 1e-12, 9.0, (5, 2))
+    found = [(3.0, 9.0, (5, 9, 1)), (3.0 + 1e-12, 9.0, (5, 2)), (3.0, 8.0, (6,))]
+    assert limit._best(found) == (3.0, 8.0, (6,))
+    assert limit._best(found[:2]) == (3.0 + 1e-12, 9.0, (5, 2))
+
+
+def test_where_every_sequence_ties_the_search_reports_all_valves_closed():
+    # No fault: every symmetric setting keeps D = 0 at every step, all closed among them
+    found = limit.search(model.paper_scenario(0), beam=16)
+    assert found.actions == (0,) * len(found.actions) and len(found.actions) > 20
+
+
+@pytest.mark.parametrize("scenario", ["pump_failure T1", "leak T1"])
+def test_the_exhaustive_answer_is_the_best_by_the_rule(scenario):
+    worst, total = limit.exhaustive(scenario, horizon=2)
+    found = limit.search(scenario, beam=64 * 64, horizon=2)
+    assert (found.max_imbalance, found.total_imbalance) == (worst, total)
