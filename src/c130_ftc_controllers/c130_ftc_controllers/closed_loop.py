@@ -131,14 +131,17 @@ def run_in_env(controller: Controller, env, seed: int, controller_seed: int = 0,
 
 def compile_kernels() -> None:
     """One short trial of each controller that runs compiled code (MPC, online RL with
-    process noise) and of the diagnoser, so that numba compiles the model's, the tree
-    backup's and the diagnoser's kernels (and the vector environment's seeding) into its
-    cache now. ``make build`` calls this: otherwise the first processes of a campaign
-    or a test run would each compile them, seconds apiece, at once."""
+    process noise) and of the diagnoser, and one step of the limit's search, so that numba
+    compiles the model's, the tree backup's, the diagnoser's and the tie rule's kernels
+    (and the vector environment's seeding) into its cache now. ``make build`` calls this:
+    otherwise the first processes of a campaign or a test run would each compile them,
+    seconds apiece, at once."""
     import c130_fuel_sim.rng  # noqa: F401  (its seeding kernel compiles as it loads)
+    from c130_fuel_sim import limit
 
     from .mpc import MpcController
     from .rl import OnlineRL
     for controller in (MpcController(), OnlineRL(noise=NoiseSpec(0.05, "process"))):
         simulate(controller, "leak T1", NoiseSpec(0.05, "process"))
     simulate(MpcController(), "leak T1", diagnoser=Diagnoser())
+    limit.search("leak T1", beam=1, horizon=1)
