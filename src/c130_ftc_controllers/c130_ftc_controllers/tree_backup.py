@@ -104,7 +104,7 @@ def state_exploration_policy(q, out) -> None:
 @njit(cache=True)
 def state_greedy_policy(q, out) -> None:
     out[:] = 0.0
-    out[ties.lowest(-q)] = 1.0
+    out[ties.state_lowest(-q)] = 1.0
 
 
 @njit(cache=True)

@@ -55,7 +55,7 @@ def test_the_first_of_the_snapped_order_is_the_lowest():
 def test_a_compiled_kernel_calls_the_same_rule():
     @njit
     def best_of_rows(values):
-        return [ties.lowest(-values[i]) for i in range(values.shape[0])]
+        return [ties.state_lowest(-values[i]) for i in range(values.shape[0])]
 
     values = np.array([[1.0, 2.0 - 1e-10, 2.0], [4.0, 4.0, 3.0]])
     assert best_of_rows(values) == [1, 0] == [ties.lowest(-row) for row in values]
