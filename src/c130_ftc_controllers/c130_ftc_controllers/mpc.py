@@ -86,16 +86,17 @@ def plan(levels, predict, config: MpcConfig, rng: np.random.Generator) -> int:
     frontier_firsts = np.zeros(1, dtype=int)  # each one's first action, as a position
     for depth in range(1, config.horizon + 1):
         actions = sampled_actions(len(frontier), config, rng)
-        children = predict(frontier[:, None, :], model.ACTIONS[actions]).reshape(-1, model.N_TANKS)
-        distances = model.imbalance(children)
+        children = predict(frontier[:, None, :], model.ACTIONS[actions])
+        distances = model.imbalance(children)  # (frontier, actions)
         if depth == 1:  # the first actions, in action order, and the lowest D of each so far
-            first_actions, costs = actions[0], distances
-            firsts = np.arange(len(first_actions))
+            first_actions, costs = actions[0], distances[0]
         else:
-            firsts = np.repeat(frontier_firsts, actions.shape[1])
-            np.minimum.at(costs, firsts, distances)
+            np.minimum.at(costs, frontier_firsts, distances.min(axis=1))
         if depth == config.horizon:  # the last level is never expanded
             break
+        children = children.reshape(-1, model.N_TANKS)
+        firsts = (np.arange(len(first_actions)) if depth == 1
+                  else np.repeat(frontier_firsts, actions.shape[1]))
         new = _first_occurrences(children)
         expand = np.flatnonzero(new)[~predict.ended(children[new])]
         if len(expand) == 0:
