@@ -55,22 +55,22 @@ def _rank(running_max, running_total) -> np.ndarray:
     return np.lexsort((ties.snapped(running_total), ties.snapped(running_max)))
 
 
-def _best_of_step(worst, total, paths) -> Found:
-    """The best of one step's finished trials by the tie rule: of equal ones, the lowest
-    valve sequence."""
-    worst_key, total_key = ties.snapped(worst), ties.snapped(total)
-    first = np.lexsort((total_key, worst_key))[0]
-    equal = np.flatnonzero((worst_key == worst_key[first]) & (total_key == total_key[first]))
-    i = equal[np.lexsort(paths[equal].T[::-1])[0]]
-    return float(worst[i]), float(total[i]), tuple(int(a) for a in paths[i])
-
-
 def _best(found: list[Found]) -> Found:
     """The best of trials found, (max, total, actions), by the tie rule: of equal ones,
     the lowest valve sequence."""
     worst = ties.snapped(np.array([f[0] for f in found]))
     total = ties.snapped(np.array([f[1] for f in found]))
     return found[min(range(len(found)), key=lambda k: (worst[k], total[k], found[k][2]))]
+
+
+def _best_of_step(worst, total, paths) -> Found:
+    """``_best`` of one step's finished trials, given as arrays (only those equal to the
+    step's best become tuples)."""
+    worst_key, total_key = ties.snapped(worst), ties.snapped(total)
+    first = np.lexsort((total_key, worst_key))[0]
+    equal = np.flatnonzero((worst_key == worst_key[first]) & (total_key == total_key[first]))
+    return _best([(float(worst[i]), float(total[i]), tuple(int(a) for a in paths[i]))
+                  for i in equal])
 
 
 def _first_of_each(rows: np.ndarray) -> np.ndarray:
