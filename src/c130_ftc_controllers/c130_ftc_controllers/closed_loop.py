@@ -71,7 +71,7 @@ def simulate(controller: Controller, scenario, noise: NoiseSpec = NoiseSpec(),
     if estimator is not None:
         estimator.reset()
         estimator.diagnose(known)
-    plant = FuelPlant(noise=noise, dt=dt, scenario=scenario, seed=plant_seed)
+    plant = FuelPlant(noise=noise, plant_dt=dt, scenario=scenario, seed=plant_seed)
     decisions, times, shown = [], [], []
     told = [diagnoser.told] if diagnoser is not None else []
 

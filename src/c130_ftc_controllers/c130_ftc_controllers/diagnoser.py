@@ -296,7 +296,7 @@ class Diagnoser:
             self.levels, self.variance, self.bias, self.bias_var, self.cross, self.samples,
             self.held))
         self.bank = _hypotheses(_present(self.base).faults,
-                                tuple(replace(f, onset_step=0) for f in self.last),
+                                tuple(replace(f, onset=0) for f in self.last),
                                 self.runners_up)
         self.hypotheses, self.sense = self.bank.hypotheses, self.bank.sense
         n = len(self.hypotheses)
@@ -402,13 +402,13 @@ class Diagnoser:
             onset = first if fault.sensor else max(first - 1, 0)
             if fault.kind == "sensor_stuck":
                 onset = min(onset, int(self.read_since[fault.index]))
-            new.append(replace(fault, onset_step=onset))
+            new.append(replace(fault, onset=onset))
         # the runners-up: the best other hypotheses' own faults (a pair may replace these)
         order = np.argsort(-self.cusum, kind="stable")
         self.runners_up = tuple(dict.fromkeys(
             f for h in order[1:1 + 4 * RUNNERS_UP] if h not in (0, best)
             for f in self.hypotheses[h] if f not in present))[:RUNNERS_UP]
-        kept = [f for f in self.base.faults if replace(f, onset_step=0) in chosen]
+        kept = [f for f in self.base.faults if replace(f, onset=0) in chosen]
         self.base, self.last = faults.Scenario(tuple(kept) + tuple(new)), tuple(new)
         self._build(best, step)
         return True

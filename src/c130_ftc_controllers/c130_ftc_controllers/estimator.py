@@ -128,7 +128,7 @@ class LevelEstimator:
         noise = self.config.model_error_std ** 2 \
             + (self.config.process_noise_sigma * self.mean) ** 2
         for fault in self.diagnosis.faults:
-            if fault.kind in ("leak", "pump_failure") and 0 < fault.onset_step <= step + 1 \
+            if fault.kind in ("leak", "pump_failure") and 0 < fault.onset <= step + 1 \
                     and fault not in self.distrusted:
                 # a diagnosis after the start, late or found: the tank has leaked (or kept
                 # its fuel) since some unknown earlier step, so the model's belief of its
@@ -144,7 +144,7 @@ class LevelEstimator:
         stuck sensor tells nothing, nor a biased one that reads 0 (its reading was cut)."""
         used = np.ones(model.N_TANKS, dtype=bool)
         for fault in self.diagnosis.sensing():
-            if step < fault.onset_step:
+            if step < fault.onset:
                 continue
             if fault.kind == "sensor_stuck" or measured[fault.index] <= 0.0:
                 used[fault.index] = False

@@ -205,7 +205,7 @@ def test_a_wrong_diagnosis_makes_the_controller_predict_another_leak():
         assert neighbour.predict.scenario == model.paper_scenario(told)
     late = registry.build("mpc")
     simulate(late, model.paper_scenario(1), plant_seed=2, detection_delay=4)
-    assert late.diagnosis.onset_step == 4 and late.predict.scenario == model.paper_scenario(1)
+    assert late.diagnosis.onset == 4 and late.predict.scenario == model.paper_scenario(1)
 
 
 def test_mpc_predicts_with_the_diagnosed_stuck_valve_and_failed_pump():

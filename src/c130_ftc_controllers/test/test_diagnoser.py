@@ -63,7 +63,7 @@ def test_noiseless_a_biased_sensor_is_isolated_the_reading_after_its_onset_with_
     assert [(k, [(f.kind, f.component) for f in s.faults]) for k, s in said] == [
         (onset + 1, [("sensor_bias", tank)])], said  # and nothing after it
     (fault,) = said[0][1].faults
-    assert fault.onset_step == onset
+    assert fault.onset == onset
     w, v = diagnoser.BIAS_PRIOR_STD ** 2, 0.0 if onset == 0 else 0.05 ** 2
     assert fault.magnitude == pytest.approx(b * w / (w + v), rel=1e-7)
 
@@ -83,8 +83,8 @@ def test_a_negative_bias_first_read_as_a_leak_is_revised_to_the_bias_from_its_on
     assert (said[0][0], str(said[0][1])) == first
     assert len(said) == 2, said
     (fault,) = said[1][1].faults
-    assert (fault.kind, fault.component, fault.onset_step) == (
-        "sensor_bias", truth.faults[0].component, truth.faults[0].onset_step)
+    assert (fault.kind, fault.component, fault.onset) == (
+        "sensor_bias", truth.faults[0].component, truth.faults[0].onset)
     assert fault.magnitude == pytest.approx(-10, abs=0.5)
 
 
@@ -95,7 +95,7 @@ def test_in_the_loop_a_negative_bias_with_a_later_onset_is_isolated_as_a_bias(ta
     run = simulate(registry.build("mpc"), truth, estimator=LevelEstimator(),
                    diagnoser=Diagnoser())
     said = [(d.decided_step, d.scenario) for d in run.diagnoses if d.changed]
-    assert [(k, [(f.kind, f.component, f.onset_step) for f in s.faults]) for k, s in said] \
+    assert [(k, [(f.kind, f.component, f.onset) for f in s.faults]) for k, s in said] \
         == [(5, [("sensor_bias", tank, 4)])], said
 
 
@@ -115,7 +115,7 @@ def test_in_the_loop_a_stuck_sensor_beside_a_leak_is_named_from_the_readings_it_
     assert decided == found
     assert {(f.kind, f.component) for f in last.faults} == \
         {(f.kind, f.component) for f in truth.faults}
-    assert next(f for f in last.faults if f.kind == "sensor_stuck").onset_step == 0
+    assert next(f for f in last.faults if f.kind == "sensor_stuck").onset == 0
 
 
 def test_a_fault_is_named_beside_another_only_when_it_passes_the_threshold_on_its_own():

@@ -3,7 +3,7 @@ compiled code in them: the one parser of the ``KIND COMPONENT [NAME=VALUE]`` for
 canonical text every output uses, and what a scenario changes in one step of the model.
 
     leak T2                      pump_failure T1 + valve_stuck_closed V1
-    leak T2 F=16 onset=5         sensor_bias T3 b=-5
+    leak T2 F=16 onset=5         sensor_bias T3 b=-5 onset=3.5
     none, 0                      the paper's numbers: 0 is none, 1-6 are leak T1 ... leak T4
 
 A scenario is one fault or several joined by ``+``, at most one per component. A kind
@@ -103,6 +103,9 @@ KIND_BY_NAME = {kind.name: kind for kind in KINDS}
 SENSOR_KINDS = ("sensor_bias", "sensor_stuck")
 #: The latest onset a fault may have (the fault injector's onset bound).
 MAX_ONSET = 1_000_000
+#: Times closer than this are the same time (a substep's start computed as ``i * plant_dt``
+#: against an onset written in decimal): model time is in seconds, substeps are at least 1 ms.
+TIME_TOLERANCE = 1e-9
 NONE_TEXT = "none"
 
 #: Rows of a scenario's effects on one step of the model (``Scenario.effects``).
@@ -127,9 +130,10 @@ class Fault:
     component: str
     magnitude: float | None = None
     """None for a kind without one; otherwise its value (the default when not written)."""
-    onset_step: int = 0
-    """The first step it changes: a tank or valve fault the step taken from this state on,
-    a sensor fault the measurement of this state on."""
+    onset: float = 0.0
+    """The time it applies from: a tank or valve fault changes every substep that starts at
+    or after it, a sensor fault every measurement taken at or after it (model.md, "Onsets
+    are times"; at the paper's period of 1, time k is step k)."""
 
     @property
     def spec(self) -> Kind:
@@ -166,8 +170,8 @@ class Fault:
         spec = self.spec
         if spec.magnitude and self.magnitude != spec.default:
             words.append(f"{spec.magnitude}={_text(self.value)}")
-        if self.onset_step:
-            words.append(f"onset={self.onset_step}")
+        if self.onset:
+            words.append(f"onset={_text(self.onset)}")
         return " ".join(words)
 
     def _order(self) -> tuple[int, int]:
@@ -175,7 +179,7 @@ class Fault:
 
 
 def _parse_fault(text: str, whole: str, default_leak_constant: float,
-                 default_onset: int) -> Fault:
+                 default_onset: float) -> Fault:
     def fail(problem: str) -> NoReturn:
         raise FaultError(f"fault {whole!r}: {problem}")
 
@@ -205,10 +209,10 @@ def _parse_fault(text: str, whole: str, default_leak_constant: float,
             fail(f"{name} is given twice")
         seen.add(name)
         if name == "onset":
-            if not re.fullmatch(r"\d+", value) or int(value) > MAX_ONSET:
-                fail(f"onset must be a whole number of steps in [0, {MAX_ONSET}], not "
+            if not re.fullmatch(r"\d+(\.\d+)?", value) or float(value) > MAX_ONSET:
+                fail(f"onset must be a time in [0, {MAX_ONSET}] (e.g. 5 or 3.5), not "
                      f"{value!r}")
-            onset = int(value)
+            onset = float(value)
             continue
         try:
             magnitude = float(value)
@@ -220,7 +224,7 @@ def _parse_fault(text: str, whole: str, default_leak_constant: float,
 
 
 def parse(text, default_leak_constant: float = DEFAULT_LEAK_CONSTANT,
-          default_onset: int = 0) -> Scenario:
+          default_onset: float = 0.0) -> Scenario:
     """The scenario ``text`` writes (a scenario string, a paper fault number 0-6, or a
     Scenario); FaultError saying why not. A leak that writes no F takes
     ``default_leak_constant``, a fault that writes no onset ``default_onset``."""
@@ -229,18 +233,18 @@ def parse(text, default_leak_constant: float = DEFAULT_LEAK_CONSTANT,
     if not KIND_BY_NAME["leak"].check(float(default_leak_constant)):
         raise FaultError(f"leak constant {default_leak_constant!r} is out of range "
                          f"({KIND_BY_NAME['leak'].allowed()})")
-    if not 0 <= int(default_onset) <= MAX_ONSET:
+    if not 0 <= float(default_onset) <= MAX_ONSET:
         raise FaultError(f"onset {default_onset!r} is out of range [0, {MAX_ONSET}]")
     if isinstance(text, (int, np.integer)) and not isinstance(text, bool):
         text = str(int(text))
     if not isinstance(text, str):
         raise FaultError(f"fault {text!r}: a fault is a string such as 'leak T2' or a "
                          "paper fault number 0-6")
-    return _parse_text(text, float(default_leak_constant), int(default_onset))
+    return _parse_text(text, float(default_leak_constant), float(default_onset))
 
 
 @functools.lru_cache(maxsize=4096)
-def _parse_text(text: str, default_leak_constant: float, default_onset: int) -> Scenario:
+def _parse_text(text: str, default_leak_constant: float, default_onset: float) -> Scenario:
     """``parse`` of a string, remembered: a bag's evaluation reads the same few scenario
     strings in every trial's events (a Scenario is immutable; a FaultError is raised
     again each time, never remembered)."""
@@ -253,7 +257,7 @@ def _parse_text(text: str, default_leak_constant: float, default_onset: int) -> 
         if number == 0:
             return NO_FAULT
         return Scenario((Fault("leak", TANKS[number - 1], float(default_leak_constant),
-                               int(default_onset)),))
+                               float(default_onset)),))
     if whole == NONE_TEXT:
         return NO_FAULT
     parts = [part.strip() for part in whole.split("+")]
@@ -277,7 +281,7 @@ class Scenario:
     faults: tuple[Fault, ...] = ()
     # What the plant asks at every step, worked out once: the steps where the effects
     # change, the effects from each, and the sensor faults.
-    _onsets: tuple[int, ...] = field(init=False, repr=False, compare=False, default=())
+    _onsets: tuple[float, ...] = field(init=False, repr=False, compare=False, default=())
     _segments: tuple[np.ndarray, ...] = field(init=False, repr=False, compare=False,
                                               default=())
     _sensors: tuple[Fault, ...] = field(init=False, repr=False, compare=False, default=())
@@ -292,10 +296,10 @@ class Scenario:
             raise FaultError(f"fault {str(self)!r}: at most one fault per tank, pump, sensor "
                              "and valve")
         acting = [f for f in faults if not f.sensor]
-        onsets = tuple(sorted({f.onset_step for f in acting}))
+        onsets = tuple(sorted({f.onset for f in acting}))
         object.__setattr__(self, "_onsets", onsets)
         object.__setattr__(self, "_segments", tuple(
-            _effects(tuple(f for f in acting if f.onset_step <= onset)) for onset in onsets))
+            _effects(tuple(f for f in acting if f.onset <= onset)) for onset in onsets))
         object.__setattr__(self, "_sensors", tuple(f for f in faults if f.sensor))
 
     def __str__(self) -> str:
@@ -306,9 +310,9 @@ class Scenario:
 
     # --- views --------------------------------------------------------------------------
     @property
-    def onset_step(self) -> int:
-        """The first step any of its faults changes (0 for no fault)."""
-        return min((f.onset_step for f in self.faults), default=0)
+    def onset(self) -> float:
+        """The time from which any of its faults applies (0 for no fault)."""
+        return min((f.onset for f in self.faults), default=0.0)
 
     @property
     def kinds(self) -> tuple[str, ...]:
@@ -341,7 +345,7 @@ class Scenario:
         return self._sensors
 
     @property
-    def acting_onsets(self) -> tuple[int, ...]:
+    def acting_onsets(self) -> tuple[float, ...]:
         """The steps at which its effects on the model change (its tank and valve faults'
         onsets): none after 0 means the same model every step."""
         return self._onsets
@@ -355,18 +359,18 @@ class Scenario:
         return not acting or (len(acting) == 1 and acting[0].kind == "leak")
 
     # --- derived scenarios --------------------------------------------------------------
-    def delayed(self, steps: int) -> Scenario:
-        """Each fault from ``steps`` later: a diagnosis that comes after the onset."""
-        return Scenario(tuple(replace(f, onset_step=f.onset_step + steps) for f in self.faults))
+    def delayed(self, delay: float) -> Scenario:
+        """Each fault from ``delay`` (time) later: a diagnosis that comes after the onset."""
+        return Scenario(tuple(replace(f, onset=f.onset + delay) for f in self.faults))
 
-    def known_at(self, step: int) -> Scenario:
-        """The faults present at ``step``, as present from now on (onset 0): what a
-        look-ahead from that step predicts with."""
-        present = sum(f.onset_step <= step for f in self.faults)
+    def known_at(self, time: float) -> Scenario:
+        """The faults present at ``time``, as present from now on (onset 0): what a
+        look-ahead from then predicts with."""
+        present = sum(_reached(time, f.onset) for f in self.faults)
         key = ("known", present)
         if key not in self._derived:
-            self._derived[key] = Scenario(tuple(replace(f, onset_step=0) for f in self.faults
-                                                if f.onset_step <= step))
+            self._derived[key] = Scenario(tuple(replace(f, onset=0.0) for f in self.faults
+                                                if _reached(time, f.onset)))
         return self._derived[key]
 
     def nominal(self) -> Scenario:
@@ -380,25 +384,26 @@ class Scenario:
         return Scenario(tuple(replace(f, component=f.spec.components[f.index ^ 1])
                               for f in self.faults))
 
-    def starting_at(self, step: int) -> Scenario:
-        """The faults that write no onset of their own (onset 0) from ``step`` instead."""
-        return Scenario(tuple(f if f.onset_step else replace(f, onset_step=step)
+    def starting_at(self, time: float) -> Scenario:
+        """The faults that write no onset of their own (onset 0) from ``time`` instead."""
+        return Scenario(tuple(f if f.onset else replace(f, onset=float(time))
                               for f in self.faults))
 
     # --- what it does to the model --------------------------------------------------------
-    def effects(self, step: int = 0) -> np.ndarray:
-        """The ``(5, 6)`` rows (``EFFECT_ROWS``) of the step taken from state ``step``
-        (read-only; the same array for every step between two onsets)."""
-        segment = bisect.bisect_right(self._onsets, step) - 1
+    def effects(self, time: float = 0.0) -> np.ndarray:
+        """The ``(5, 6)`` rows (``EFFECT_ROWS``) of a substep that starts at ``time``
+        (read-only; the same array for every substep between two onsets)."""
+        segment = bisect.bisect_right(self._onsets, time + TIME_TOLERANCE) - 1
         return self._segments[segment] if segment >= 0 else NOMINAL_EFFECTS
 
-    def measure(self, measured: np.ndarray, step: int, held: dict[int, float]) -> np.ndarray:
-        """What the sensors publish for the state ``step`` given its (noisy) reading
-        ``measured``. ``held`` keeps each stuck sensor's reading of its onset step for the
-        trial (a new dict per trial)."""
+    def measure(self, measured: np.ndarray, time: float,
+                held: dict[int, float]) -> np.ndarray:
+        """What the sensors publish of the state measured at ``time`` given its (noisy)
+        reading ``measured``. ``held`` keeps each stuck sensor's reading at its onset for
+        the trial (a new dict per trial)."""
         out = measured
         for fault in self._sensors:
-            if step < fault.onset_step:
+            if not _reached(time, fault.onset):
                 continue
             if out is measured:
                 out = np.array(measured, dtype=float)
@@ -475,6 +480,16 @@ def canonical(text, **defaults) -> str:
 
 
 def paper_scenario(fault: int, leak_constant: float = DEFAULT_LEAK_CONSTANT,
-                   onset_step: int = 0) -> Scenario:
+                   onset_step: float = 0.0) -> Scenario:
     """The paper's fault ``fault`` (0 none, 1-6 a leak in T1 ... T4)."""
     return parse(int(fault), leak_constant, onset_step)
+
+
+def _reached(time: float, onset: float) -> bool:
+    """Whether a fault of ``onset`` applies at ``time`` (within ``TIME_TOLERANCE``)."""
+    return time + TIME_TOLERANCE >= onset
+
+
+def time_text(value: float) -> str:
+    """A time as the canonical form and the announcements write it (``5``, ``3.5``)."""
+    return _text(value)

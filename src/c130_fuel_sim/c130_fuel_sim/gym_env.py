@@ -90,7 +90,7 @@ class C130FuelEnv(gymnasium.Env):
         plant_seed = seed if seed is not None else int(self.np_random.integers(2**31 - 1))
         self.scenario = self.scenario_of(fault)
         self.told = self.scenario.delayed(int(self.options["detection_delay"]))
-        self.plant = FuelPlant(noise=self.noise, dt=float(self.options["dt"]),
+        self.plant = FuelPlant(noise=self.noise, plant_dt=float(self.options["dt"]),
                                scenario=self.scenario, seed=plant_seed)
         return self._observe(self.plant.measure()), self._info()
 

@@ -94,7 +94,7 @@ class C130FuelVectorEnv(VectorEnv):
             scenario = self.template.scenario_of(fault)
             told = scenario.delayed(int(self.template.options["detection_delay"]))
             # what the observation says of the diagnosis, from each step a fault is known
-            onsets = sorted({f.onset_step for f in told.faults})
+            onsets = sorted({f.onset for f in told.faults})
             told_from = np.full(self.told_from.shape[1], np.iinfo(np.int64).max)
             told_from[:len(onsets)] = onsets
             told_as = np.zeros(self.told_as.shape[1:])

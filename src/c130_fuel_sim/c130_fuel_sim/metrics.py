@@ -1,9 +1,11 @@
 """The paper's performance metrics, on the true levels of one trial (model.md)."""
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
-from . import model
+from . import faults, model
 
 
 def imbalance_series(true_levels) -> np.ndarray:
@@ -15,10 +17,11 @@ def max_imbalance(series) -> float:
     return float(np.max(series))
 
 
-def total_imbalance(series) -> float:
-    """Trapezoidal integral of the series with unit spacing (one step)."""
+def total_imbalance(series, spacing: float = 1.0) -> float:
+    """Trapezoidal integral of the series with its ``spacing`` (``plant_dt``: the series
+    holds every substep's state; one step at the paper's)."""
     series = np.asarray(series, dtype=float)
-    return float(np.sum((series[1:] + series[:-1]) / 2.0))
+    return float(np.sum((series[1:] + series[:-1]) / 2.0)) * spacing
 
 
 def stranded_fuel(true_levels) -> float:
@@ -28,11 +31,14 @@ def stranded_fuel(true_levels) -> float:
     return float(model.total_fuel(levels[-1])) if len(levels) else float("nan")
 
 
-def trial_metrics(true_levels) -> dict[str, float]:
+def trial_metrics(true_levels, plant_dt: float = 1.0) -> dict[str, float]:
+    """The metrics in time (model.md): ``true_levels`` holds the state at every substep of
+    ``plant_dt`` from time 0 to the end; ``duration`` is the end's time."""
     series = imbalance_series(true_levels)
     return {"steps": len(series) - 1, "max_imbalance": max_imbalance(series),
-            "total_imbalance": total_imbalance(series),
-            "stranded_fuel": stranded_fuel(true_levels)}
+            "total_imbalance": total_imbalance(series, plant_dt),
+            "stranded_fuel": stranded_fuel(true_levels),
+            "duration": (len(series) - 1) * plant_dt}
 
 
 # Student's t, 97.5th percentile, by degrees of freedom (two-sided 95% intervals).
@@ -94,16 +100,23 @@ DIAGNOSIS_METRICS = ("detection_step", "detection_delay_steps", "isolation_delay
                      "isolated", "false_alarm", "missed", "magnitude_error")
 
 
-def _known_from(decided, scenario) -> int:
+def step_of(time: float, period: float = 1.0) -> int:
+    """The index of the first measurement taken at or after ``time`` (measurements every
+    ``period``): where a diagnosis's steps count a fault from."""
+    return max(0, math.ceil(time / period - faults.TIME_TOLERANCE))
+
+
+def _known_from(decided, scenario, period: float) -> int:
     """The step a diagnosis was given at: a diagnoser's decided step; an oracle's (told
     ahead of the trial) the step its first fault is known from."""
-    return decided if decided is not None else scenario.onset_step
+    return decided if decided is not None else step_of(scenario.onset, period)
 
 
-def diagnosis_metrics(truth, diagnoses) -> dict[str, object]:
+def diagnosis_metrics(truth, diagnoses, period: float = 1.0) -> dict[str, object]:
     """How a trial's diagnosis did against its true scenario, with the diagnostic
     competitions' definitions (DXC'09-'11): ``diagnoses`` are (decided step or None for an
-    oracle's, Scenario) in the order they were given.
+    oracle's, Scenario) in the order they were given; steps are measurements, one every
+    ``period``, and a fault's onset counts from the first measurement at or after it.
 
     - detection_step: the step of the first diagnosis naming a fault ('' if none did);
     - detection_delay_steps: that, after the true onset ('' without a fault or detection);
@@ -114,9 +127,9 @@ def diagnosis_metrics(truth, diagnoses) -> dict[str, object]:
     - magnitude_error: the mean relative error of the magnitudes of the faults named
       right ('' where none has a magnitude).
     """
-    found = [(_known_from(d, s), s) for d, s in diagnoses]
+    found = [(_known_from(d, s, period), s) for d, s in diagnoses]
     faulty = [(step, s) for step, s in found if s]
-    onset = truth.onset_step
+    onset = step_of(truth.onset, period)
     last = found[-1][1] if found else None
     changes = [step for (step, s), (_, before) in zip(found[1:], found) if s != before]
     if found and found[0][1]:

@@ -129,6 +129,37 @@ def state_step(levels, valves, effects, dt, out) -> None:
         out[i] = max(nxt - effects[DRAIN, i] * pumped * dt, 0.0)
 
 
+@njit(cache=True)
+def state_period(levels, valves, effects, dt, substeps, out) -> int:
+    """One state held at ``valves`` for up to ``substeps`` substeps of ``dt`` (a control
+    period, model.md "Time"), its end into ``out``; the end test after every substep, so a
+    state that ends within the period stops there. Returns the substeps taken."""
+    out[:] = levels
+    current = levels.copy()
+    pumps = effects[PUMP]
+    for taken in range(1, substeps + 1):
+        state_step(current, valves, effects, dt, out)
+        if state_is_terminal(out, pumps):
+            return taken
+        current[:] = out
+    return substeps
+
+
+@njit(cache=True)
+def segment(levels, valves, effects, dt, series) -> int:
+    """The plant's substeps of ``dt`` from ``levels`` with ``valves`` held under constant
+    ``effects``, each state into a row of ``series`` (as many rows as substeps asked for),
+    the end test after every substep. Returns the substeps taken (it stops at the end)."""
+    current = levels.copy()
+    pumps = effects[PUMP]
+    for i in range(series.shape[0]):
+        state_step(current, valves, effects, dt, series[i])
+        if state_is_terminal(series[i], pumps):
+            return i + 1
+        current[:] = series[i]
+    return series.shape[0]
+
+
 @guvectorize(["void(float64[:], float64[:])"], "(n)->()", cache=True)
 def _imbalance(levels, out):
     out[0] = state_imbalance(levels)
@@ -158,6 +189,12 @@ def _hierarchy(levels, out):
              "(n),(n),(r,n),()->(n)", cache=True)
 def _step(levels, valves, effects, dt, out):
     state_step(levels, valves, effects, dt, out)
+
+
+@guvectorize(["void(float64[:], float64[:], float64[:, :], float64, int64, float64[:])"],
+             "(n),(n),(r,n),(),()->(n)", cache=True)
+def _period(levels, valves, effects, dt, substeps, out):
+    state_period(levels, valves, effects, dt, substeps, out)
 
 
 def imbalance(levels) -> np.ndarray:
@@ -198,6 +235,16 @@ def step(levels, valves, effects=None, dt: float = 1.0) -> np.ndarray:
     return _step(np.asarray(levels, dtype=float), np.asarray(valves, dtype=float),
                  NOMINAL_EFFECTS if effects is None else np.asarray(effects, dtype=float),
                  float(dt))
+
+
+def period(levels, valves, effects=None, dt: float = 1.0, substeps: int = 1) -> np.ndarray:
+    """Levels after a control period of ``substeps`` substeps of ``dt`` with ``valves``
+    held (zero-order hold), each state stopping at the substep whose end passes the end
+    test (model.md "Time"; ``substeps = 1`` is ``step``'s one substep). Broadcasts like
+    ``step``: the look-ahead of a controller predicts one period ahead with this."""
+    return _period(np.asarray(levels, dtype=float), np.asarray(valves, dtype=float),
+                   NOMINAL_EFFECTS if effects is None else np.asarray(effects, dtype=float),
+                   float(dt), int(substeps))
 
 
 def initial_levels() -> np.ndarray:

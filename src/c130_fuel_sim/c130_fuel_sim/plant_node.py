@@ -111,7 +111,7 @@ class PlantNode(ContractNode):
         self.dt = self._param("dt")
         noise = NoiseSpec(self._param("noise_sigma"), self._param("noise_mode"))
         seed, self._next_seed = self._next_seed, self._next_seed + 1
-        self.plant = FuelPlant(noise=noise, dt=self.dt, scenario=self.scenario, seed=seed)
+        self.plant = FuelPlant(noise=noise, plant_dt=self.dt, scenario=self.scenario, seed=seed)
         self.run = self._param("run")
         self.trial, self._next_trial = self._next_trial, self._next_trial + 1
         # the previous trial's last state: an answer to it that comes once this trial has

@@ -206,7 +206,7 @@ def scenario_fields(scenario: faults.Scenario, onset_key: str = "onset_step") ->
             "tank": leak.component if leak else "none",
             "leak_constant": repr(float(leak.value if leak
                                         else fuel_system.DEFAULT_LEAK_CONSTANT)),
-            onset_key: leak.onset_step if leak else scenario.onset_step}
+            onset_key: faults.time_text(leak.onset if leak else scenario.onset)}
 
 
 def scenario_of(values: dict[str, str], onset_key: str = "onset_step") -> faults.Scenario:
@@ -217,7 +217,7 @@ def scenario_of(values: dict[str, str], onset_key: str = "onset_step") -> faults
         if "scenario" in values:
             return faults.parse(values["scenario"])
         return faults.paper_scenario(int(values["fault"]), float(values["leak_constant"]),
-                                     int(values[onset_key]))
+                                     float(values[onset_key]))
     except KeyError as missing:
         raise ValueError(f"missing field {missing}") from None
 

@@ -77,4 +77,4 @@ def diagnosed(truth: faults.Scenario, diagnosed_fault=TRUE_DIAGNOSIS) -> faults.
         return truth.nominal()
     leak = truth.leak if isinstance(rule, int) else None
     told = faults.parse(rule, leak.value if leak else faults.DEFAULT_LEAK_CONSTANT)
-    return told.starting_at(truth.onset_step)
+    return told.starting_at(truth.onset)

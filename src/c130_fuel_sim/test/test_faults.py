@@ -137,6 +137,7 @@ def test_a_sensor_fault_leaves_the_true_state_alone():
 @pytest.mark.parametrize("text, canonical", [
     ("none", "none"), (0, "none"), ("0", "none"), (2, "leak T2"), ("6", "leak T4"),
     ("leak T2 F=8", "leak T2"), ("leak T2 F=16.0 onset=5", "leak T2 F=16 onset=5"),
+    ("leak T2 onset=5.0", "leak T2 onset=5"), ("leak T2 onset=3.50", "leak T2 onset=3.5"),
     ("valve_stuck_closed V1 + pump_failure T1", "pump_failure T1 + valve_stuck_closed V1"),
     ("  sensor_bias  T3   b=-2.5 +leak T1", "leak T1 + sensor_bias T3 b=-2.5"),
     ("valve_degraded VRA k=0.25 onset=0", "valve_degraded VRA"),
@@ -180,7 +181,8 @@ def test_canonical_forms_round_trip_for_every_kind_and_component():
     ("leak T2 + leak T2 F=4", "two faults on tank T2"),
     ("valve_degraded V1 + valve_stuck_open V1", "two faults on valve V1"),
     ("leak T1 k=0.5", "'k=0.5' is not one of leak's settings (F=VALUE, onset=VALUE)"),
-    ("leak T1 onset=-1", "onset must be a whole number of steps"),
+    ("leak T1 onset=-1", "onset must be a time in [0, 1000000]"),
+    ("leak T1 onset=1e3", "onset must be a time in [0, 1000000]"),
     ("7", "the paper's fault numbers are 0 (none) and 1-6"),
     ("none + leak T1", "'none' stands alone"),
     ("pump_failure", "pump_failure needs a tank"),
@@ -204,3 +206,21 @@ def test_diagnosis_views_of_a_scenario():
     assert str(truth.actuation()) == "leak T1 F=16 + valve_degraded V3 k=0.5 onset=4"
     assert truth.paper_fault == 1 and not truth.paper_dynamics
     assert faults.parse("leak T3 F=4 + sensor_bias T1").paper_dynamics
+
+
+def test_an_onset_is_a_time_a_substep_starting_at_it_or_after_applies_it():
+    """model.md, "Onsets are times": a fault of onset 3.5 changes the substeps that start
+    at 3.5 and after (within the time tolerance of a substep computed as i * plant_dt), a
+    sensor fault the measurements taken at 3.5 and after; at the paper's period, onset k
+    is step k."""
+    leak = faults.parse("leak T2 onset=3.5")
+    drain = [leak.effects(t)[faults.DRAIN, 1] for t in (0.0, 3.25, 3.5, 0.25 * 14, 3.75)]
+    assert drain == [0.0, 0.0, 0.125, 0.125, 0.125]
+    late = faults.parse("leak T2 onset=2.1")
+    assert 3 * 0.7 < 2.1 and late.effects(3 * 0.7)[faults.DRAIN, 1] == 0.125
+    bias = faults.parse("sensor_bias T1 b=10 onset=2.5")
+    assert [bias.measure(np.full(6, 50.0), t, {})[0] for t in (2.0, 2.5, 3.0)] == \
+        [50.0, 60.0, 60.0]
+    assert faults.parse("leak T2 onset=4").effects(4)[faults.DRAIN, 1] == 0.125
+    assert faults.parse("leak T2 onset=4").effects(3)[faults.DRAIN, 1] == 0.0
+    assert str(leak.known_at(3.5)) == "leak T2" and str(leak.known_at(3.4)) == "none"

@@ -233,7 +233,11 @@ def test_metrics_on_a_hand_computed_series():
     levels[:, 0] = [0, 1, 2]        # D = 3 * T1 = 0, 3, 6
     assert metrics.trial_metrics(levels) == {"steps": 2, "max_imbalance": 6.0,
                                              "total_imbalance": 1.5 + 4.5,
-                                             "stranded_fuel": 2.0}
+                                             "stranded_fuel": 2.0, "duration": 2.0}
+    # substeps of a quarter: the same states, a quarter of the time between them
+    assert metrics.trial_metrics(levels, 0.25) == {"steps": 2, "max_imbalance": 6.0,
+                                                   "total_imbalance": (1.5 + 4.5) * 0.25,
+                                                   "stranded_fuel": 2.0, "duration": 0.5}
 
 
 def test_confidence_interval_by_hand():

@@ -32,7 +32,7 @@ def test_a_paper_number_without_a_true_leak_is_the_papers_leak():
 
 
 def test_a_written_out_diagnosis_starts_at_the_true_onset_unless_it_sets_its_own():
-    late = Scenario((Fault("leak", "T2", 4.0, onset_step=5),))
+    late = Scenario((Fault("leak", "T2", 4.0, onset=5),))
     assert diagnosed(late, "leak T2 F=8") == Scenario((Fault("leak", "T2", 8.0, 5),))
     assert diagnosed(late, "leak T3 onset=2") == Scenario((Fault("leak", "T3", 8.0, 2),))
     assert diagnosed(late, 2) == Scenario((Fault("leak", "T2", 4.0, 5),))
