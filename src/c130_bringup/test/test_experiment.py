@@ -141,3 +141,49 @@ def test_an_estimator_starts_tuned_to_the_noise_and_feeds_the_controller(tmp_pat
         load(tmp_path, "conditions:\n  - {controller: mpc, estimator: ukf}\n")
     with pytest.raises(ConfigError, match=r"mpc has no parameter 'measurement_topic'"):
         load(tmp_path, "conditions:\n  - {controller: mpc, measurement_topic: /x}\n")
+
+
+def test_a_conditions_time_is_its_own_keys_and_in_its_name_and_identity(tmp_path):
+    campaign = load(tmp_path, """
+conditions:
+  - {controller: mpc}
+  - {controller: mpc, plant_dt: 0.25, control_period: 1}
+  - {controller: mpc, dt: 0.5}
+  - {controller: mpc, plant_dt: 0.5, control_period: 0.5}
+  - {controller: all_open, command_delay: 0.5, compute_scale: 100}
+""")
+    paper, quarter, half, same, delayed = campaign.conditions
+    assert (quarter.dt, quarter.period) == (0.25, 1.0)
+    assert (half.dt, half.period) == (0.5, 0.5)
+    assert same.control_period == 0.0 and same.name.replace("03_", "02_") == half.name
+    assert quarter.name.endswith("_dt0.25_period1")
+    assert delayed.name.endswith("_cmddelay0.5_compute100")
+    plant = delayed.node_parameters(0, ("none",), "random")["plant"]
+    assert (plant["command_delay"], plant["compute_scale"]) == (0.5, 100.0)
+    changes = identity_changes(campaign.identity(paper), campaign.identity(quarter))
+    assert "nodes.plant.control_period 0.0 -> 1.0" in changes
+    assert "nodes.plant.dt 1.0 -> 0.25" in changes
+    assert identity_changes(campaign.identity(half), campaign.identity(same)) == \
+        ["condition 02_mpc_sigma0_sensor_rho1_dt0.5 -> 03_mpc_sigma0_sensor_rho1_dt0.5"]
+
+
+@pytest.mark.parametrize("text, message", [
+    ("conditions:\n  - {controller: mpc, plant_dt: 0.1, control_period: 0.35}\n",
+     ":2: conditions[0].control_period: control_period 0.35 is not a whole multiple of "
+     "plant_dt 0.1"),
+    ("conditions:\n  - {controller: mpc, command_delay: -1}\n",
+     ":2: conditions[0].command_delay: -1 is outside [0.0, 3600.0]"),
+    ("conditions:\n  - {command: python3 my_node.py, compute_scale: 10}\n",
+     ":2: conditions[0].compute_scale: needs the controller's decision times"),
+    ("conditions:\n  - {controller: mpc, noise: 0.05, noise_mode: process, plant_dt: 0.5}\n",
+     ":2: conditions[0].plant_dt: process noise (the authors' semantics) is defined at the "
+     "paper's period only"),
+    ("conditions:\n  - {controller: mpc, noise: 0.05, noise_mode: process, "
+     "control_period: 2}\n", ":2: conditions[0].control_period: process noise"),
+    ("conditions:\n  - {controller: mpc, dt: 0.5, plant_dt: 0.5}\n",
+     ":2: conditions[0].plant_dt: dt is plant_dt's older name: give one of them"),
+])
+def test_a_conditions_time_is_refused_at_its_key(tmp_path, text, message):
+    with pytest.raises(ConfigError) as err:
+        load(tmp_path, text)
+    assert message in str(err.value)

@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from c130_fuel_sim import model
-from c130_fuel_sim.plant import FuelPlant, NoiseSpec, run_trial
+from c130_fuel_sim.plant import Applied, FuelPlant, NoiseSpec, run_trial
 from c130_fuel_sim.scenarios import diagnosed
 
 from .controller import Controller, Decision, trial_seed
@@ -25,7 +25,7 @@ from .estimator import LevelEstimator
 @dataclass
 class ClosedLoopRun:
     true_levels: np.ndarray
-    """(K + 1, 6): the initial state and every state after it."""
+    """(substeps + 1, 6): the initial state and the state after every substep."""
     measured_levels: np.ndarray
     """(K + 1, 6): what the sensors read at each state, the final one included (the plant
     node publishes it too; no controller acts on it)."""
@@ -33,7 +33,7 @@ class ClosedLoopRun:
     """(K + 1, 6): what the controller was shown: the measurement, or the estimate of it
     (the estimator node estimates the final state too)."""
     valves: np.ndarray
-    """(K, 6): the configuration applied at each step."""
+    """(substeps, 6): the configuration applied in each substep."""
     decisions: list[Decision]
     decision_ms: np.ndarray
     """Wall time of each ``act`` call, as the node measures it."""
@@ -44,13 +44,19 @@ class ClosedLoopRun:
     diagnoses: list[Diagnosis] = field(default_factory=list)
     """With a diagnoser: what it said at the trial's start (decided step -1) and after
     each measurement, the final one included, as its node publishes them."""
+    applied: list[Applied] = field(default_factory=list)
+    """What became of each command: the time it was decided and the time it applied
+    from (model.md's command delay and charged compute)."""
+    plant_dt: float = 1.0
+    control_period: float = 1.0
 
 
 def simulate(controller: Controller, scenario, noise: NoiseSpec = NoiseSpec(),
              plant_seed: int = 0, controller_seed: int = 0, dt: float = 1.0,
              detection_delay: int = 0, diagnosed_fault=-1,
              estimator: LevelEstimator | None = None,
-             diagnoser: Diagnoser | None = None) -> ClosedLoopRun:
+             diagnoser: Diagnoser | None = None, *, control_period: float | None = None,
+             command_delay: float = 0.0, compute_scale: float = 0.0) -> ClosedLoopRun:
     """One trial of ``scenario`` (a Scenario, a scenario string or a paper number).
     ``diagnosed_fault``: -1 tells the controller the true scenario, -2 its neighbour's,
     ``nominal`` its default magnitudes, or a scenario (the fault injector's parameters of
@@ -58,11 +64,20 @@ def simulate(controller: Controller, scenario, noise: NoiseSpec = NoiseSpec(),
     measurement, as the estimator node does. With a ``diagnoser``, the controller and the
     estimator are told what it finds instead (no fault until it speaks): its diagnosis
     after the measurement of step k, from step k + 1 on, as the graph's nodes take it. A
-    controller that refuses the scenario takes no step (``refused`` says why)."""
+    controller that refuses the scenario takes no step (``refused`` says why).
+
+    Time (model.md): the plant takes substeps of ``dt`` and is measured every
+    ``control_period`` (None: ``dt``); each command applies ``command_delay`` after its
+    measurement, plus ``compute_scale`` times the controller's decision time in seconds
+    (charged compute: then the run is not reproducible to the bit). The oracle's
+    ``detection_delay`` counts control periods."""
     scenario = model.parse(scenario)
     controller.reset(trial_seed(controller_seed, plant_seed))
+    plant = FuelPlant(noise=noise, plant_dt=dt, scenario=scenario, seed=plant_seed,
+                      control_period=control_period)
     if diagnoser is None:
-        known = diagnosed(scenario, diagnosed_fault).delayed(detection_delay)
+        known = diagnosed(scenario, diagnosed_fault).delayed(
+            detection_delay * plant.period)
     else:
         diagnoser.reset()
         known = diagnoser.told.scenario
@@ -71,7 +86,6 @@ def simulate(controller: Controller, scenario, noise: NoiseSpec = NoiseSpec(),
     if estimator is not None:
         estimator.reset()
         estimator.diagnose(known)
-    plant = FuelPlant(noise=noise, plant_dt=dt, scenario=scenario, seed=plant_seed)
     decisions, times, shown = [], [], []
     told = [diagnoser.told] if diagnoser is not None else []
 
@@ -99,13 +113,16 @@ def simulate(controller: Controller, scenario, noise: NoiseSpec = NoiseSpec(),
         diagnose(measured, step_index)
         return decisions[-1].valves
 
-    run = run_trial(plant, policy, max_steps=0 if refused else 10_000)
+    def charged() -> float:
+        return compute_scale * times[-1] / 1e3
+    run = run_trial(plant, policy, max_steps=0 if refused else 10_000, delay=command_delay,
+                    charged=charged)
     final = plant.measure()  # the same draw the plant node makes for its final state
     sense(final, plant.step_index)
     diagnose(final, plant.step_index)
     return ClosedLoopRun(run["true_levels"], np.vstack([run["measured_levels"], final]),
                          np.array(shown), run["valves"], decisions, np.array(times), refused,
-                         told)
+                         told, plant.commands, plant.plant_dt, plant.period)
 
 
 def run_in_env(controller: Controller, env, seed: int, controller_seed: int = 0,

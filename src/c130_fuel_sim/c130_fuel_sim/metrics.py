@@ -145,7 +145,7 @@ def diagnosis_metrics(truth, diagnoses, period: float = 1.0) -> dict[str, object
                 errors.append(abs(fault.magnitude - true.magnitude) / abs(true.magnitude))
     return {
         "detection_step": detection,
-        "detection_delay_steps": detection - onset if truth and faulty else "",
+        "detection_delay_steps": faulty[0][0] - onset if truth and faulty else "",
         "isolation_delay_steps": changes[-1] - onset if truth and changes else "",
         "isolated": int(named == {(f.kind, f.component) for f in truth.faults}),
         "false_alarm": int(bool(faulty) and (not truth or faulty[0][0] < onset)),

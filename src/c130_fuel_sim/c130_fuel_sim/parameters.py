@@ -107,11 +107,21 @@ def resolve(table: tuple[Param, ...], values: dict) -> dict:
 PLANT = (
     Param("mode", "lockstep", "lockstep: step on each answered command; realtime: step on a "
           "wall-clock timer", choices=("lockstep", "realtime")),
-    Param("dt", 1.0, "simulated seconds per step (the model's dt; model.md: dt = 1)",
-          bounds=(1e-3, 60.0)),
+    Param("dt", 1.0, "simulated seconds per substep (the model's dt, plant_dt; model.md: "
+          "dt = 1)", bounds=(1e-3, 60.0)),
+    Param("control_period", 0.0, "simulated seconds between measurements, a whole multiple "
+          "of dt (the valves held between commands; 0: dt, the paper's one substep a "
+          "decision)", bounds=(0.0, 3600.0)),
+    Param("command_delay", 0.0, "simulated seconds from a measurement to when the command "
+          "answering it applies (from the first substep starting then or after)",
+          bounds=(0.0, 3600.0)),
+    Param("compute_scale", 0.0, "charged compute: a command also waits this many times "
+          "its controller's decision time (what /controller/decisions reports) in "
+          "simulated seconds; 0: decisions cost no sim time", bounds=(0.0, 1e6)),
     Param("command_timeout", 2.0, "lockstep: wall seconds to wait for a command before the "
           "valves are held and a missed deadline is counted", bounds=(1e-3, 3600.0)),
-    Param("rate", 10.0, "realtime: steps per wall-clock second", bounds=(0.01, 1000.0)),
+    Param("rate", 10.0, "realtime: simulated seconds per wall-clock second (substeps every "
+          "dt / rate wall seconds)", bounds=(0.01, 1000.0)),
     Param("noise_sigma", 0.0, "standard deviation sigma of the multiplicative noise gain "
           "g ~ N(1, sigma)", bounds=(0.0, 1.0)),
     Param("noise_mode", "sensor", "sensor: noisy measurements (the paper's text); process: "

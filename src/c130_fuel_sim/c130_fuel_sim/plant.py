@@ -44,6 +44,8 @@ class Applied:
     """The time it was to apply from (``decided`` plus its delay)."""
     applied: float | None = None
     """The start of the first substep it applied in (None: the trial ended first)."""
+    charged: float = 0.0
+    """The compute it was charged (sim time, part of its delay)."""
 
 
 @dataclass
@@ -53,7 +55,8 @@ class FuelPlant:
     ``step_index`` counts the control periods of the trial (the measurements after the
     first), ``substep`` its substeps; ``levels`` are the true levels, ``valves`` the
     configuration applied in the last substep (a stuck valve's true position follows from
-    the scenario), ``series`` the true levels at every substep from the start.
+    the scenario), ``series`` the true levels at every substep from the start, and
+    ``commands`` what became of each command.
     """
 
     noise: NoiseSpec = field(default_factory=NoiseSpec)
@@ -61,12 +64,13 @@ class FuelPlant:
     scenario: model.Scenario = model.NO_FAULT
     seed: int = 0
     control_period: float | None = None
-    """A whole multiple of ``plant_dt`` (None: ``plant_dt``, the paper's one substep)."""
+    """A whole multiple of ``plant_dt`` (None or 0: ``plant_dt``, the paper's one substep)."""
+    period: float = field(init=False)
+    """The control period in effect."""
 
     def __post_init__(self):
-        if self.control_period is None:
-            self.control_period = self.plant_dt
-        self.substeps = substeps_per_period(self.plant_dt, self.control_period)
+        self.period = self.control_period or self.plant_dt
+        self.substeps = substeps_per_period(self.plant_dt, self.period)
         if self.noise.mode == "process" and self.noise.sigma > 0 and (
                 self.plant_dt != 1.0 or self.substeps != 1):
             raise ValueError("process noise (the authors' semantics) is defined at the "
@@ -81,9 +85,9 @@ class FuelPlant:
         self.rng = np.random.default_rng(self.seed)
         self.levels = model.initial_levels()
         self.valves = np.zeros(model.N_TANKS)
-        self.step_index = 0
         self.substep = 0
         self.series = [self.levels.copy()]
+        self.valve_series: list[np.ndarray] = []  # the valves applied in each substep
         self.commands: list[Applied] = []
         self._pending: list[tuple[Applied, np.ndarray]] = []
         self._stuck_readings: dict[int, float] = {}
@@ -92,6 +96,17 @@ class FuelPlant:
     def time(self) -> float:
         """Sim time of the current state: its substep's end."""
         return self.substep * self.plant_dt
+
+    @property
+    def step_index(self) -> int:
+        """The control periods taken (the last of a trial may be short)."""
+        return -(-self.substep // self.substeps)
+
+    @property
+    def at_measurement(self) -> bool:
+        """Whether the current state is one the sensors measure: a control period's end,
+        or the trial's (its last period may be short)."""
+        return self.substep % self.substeps == 0 or self.done
 
     @property
     def done(self) -> bool:
@@ -111,25 +126,35 @@ class FuelPlant:
             reading = self.levels.copy()
         return self.scenario.measure(reading, self.time, self._stuck_readings)
 
-    def step(self, valves, delay: float = 0.0) -> np.ndarray:
-        """One control period after the command ``valves``, decided on the measurement of
-        now, which applies ``delay`` (time) later (in the order commands are decided: never
-        before the one before it); returns the true levels at the period's end, or at the
-        substep that ended the trial."""
-        if self.done:
-            raise RuntimeError("the trial has ended; reset the plant first")
-        decided = self.time
-        due = decided + delay
-        if self.commands:
-            due = max(due, self.commands[-1].due)
-        command = Applied(decided, due)
+    def command(self, valves, delay: float = 0.0, decided: float | None = None,
+                charged: float = 0.0) -> Applied:
+        """The command ``valves``, decided on the measurement at ``decided`` (default: now),
+        to apply ``delay`` (time: the command delay, plus ``charged`` compute) later, never
+        before now nor before the command decided before it; it applies from the first
+        substep that starts at or after that."""
+        decided = self.time if decided is None else decided
+        due = max(decided + delay + charged, self.time, *(c.due for c in self.commands[-1:]))
+        command = Applied(decided, due, charged=charged)
         self.commands.append(command)
         self._pending.append((command, np.asarray(valves, dtype=float).copy()))
-        end = self.substep + self.substeps
+        return command
+
+    def step(self, valves, delay: float = 0.0, charged: float = 0.0) -> np.ndarray:
+        """The command ``valves`` decided on the measurement of now (``command``), then the
+        rest of the control period; returns the true levels at its end, or at the substep
+        that ended the trial."""
+        if self.done:
+            raise RuntimeError("the trial has ended; reset the plant first")
+        self.command(valves, delay, charged=charged)
+        self.advance((self.step_index + 1) * self.substeps)
+        return self.levels.copy()
+
+    def advance(self, end: int) -> None:
+        """The substeps up to substep ``end`` (or the trial's end), the applied valves held
+        but where a pending command falls due: in lockstep to the period's end, in
+        realtime one substep a tick."""
         while self.substep < end and not self.done:
             self._substeps(end)
-        self.step_index += 1
-        return self.levels.copy()
 
     def _substeps(self, end: int) -> None:
         """From now, the substeps up to the next change (an onset, a command's due time,
@@ -153,30 +178,34 @@ class FuelPlant:
                                                 self.plant_dt) * self._gain(), 0.0)
             self.substep += 1
             self.series.append(self.levels.copy())
+            self.valve_series.append(self.valves)
             return
         states = np.empty((change - self.substep, model.N_TANKS))
         taken = model.segment(self.levels, np.asarray(self.valves, dtype=float), effects,
                               self.plant_dt, states)
         self.series.extend(states[:taken])
+        self.valve_series.extend([self.valves] * taken)
         self.levels = states[taken - 1].copy()
         self.substep += taken
 
 
-def run_trial(plant: FuelPlant, policy, max_steps: int = 10_000) -> dict[str, np.ndarray]:
-    """Close the loop in-process: ``policy(measured_levels, step_index) -> valves``.
+def run_trial(plant: FuelPlant, policy, max_steps: int = 10_000, delay: float = 0.0,
+              charged=lambda: 0.0) -> dict[str, np.ndarray]:
+    """Close the loop in-process: ``policy(measured_levels, step_index) -> valves``, each
+    command applying ``delay`` after its measurement, plus the compute ``charged()``
+    charges it (asked after the policy answers).
 
-    Returns the true levels at every substep, the measured levels and the commanded valves
-    at every measurement, the same shape of record a trial through the ROS graph leaves in
-    its bag.
+    Returns the true levels and the applied valves at every substep, and the measured
+    levels at every measurement but the last: the same record a trial through the ROS
+    graph leaves in its bag.
     """
-    measured, valves = [], []
+    measured = []
     while not plant.done and plant.step_index < max_steps:
         measured.append(plant.measure())
         action = np.asarray(policy(measured[-1], plant.step_index), dtype=float)
-        valves.append(action)
-        plant.step(action)
+        plant.step(action, delay, charged())
     return {
         "true_levels": np.array(plant.series),
         "measured_levels": np.array(measured).reshape(-1, model.N_TANKS),
-        "valves": np.array(valves).reshape(-1, model.N_TANKS),
+        "valves": np.array(plant.valve_series).reshape(-1, model.N_TANKS),
     }

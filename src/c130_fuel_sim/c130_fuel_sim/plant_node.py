@@ -1,9 +1,17 @@
 """The plant node: owns the true state of a ``FuelPlant`` and steps it over DDS.
 
-In ``lockstep`` it publishes step k, waits for the command that answers step k (or
-holds the valves when ``command_timeout`` passes: a missed deadline), then steps. In
-``realtime`` a wall-clock timer steps at ``rate`` with the latest accepted command (a tick
-before the command answering the step is a missed deadline).
+Time (model.md, "Time"): the plant takes substeps of ``dt`` and measures every
+``control_period``; a command applies from the first substep at or after its due time
+(its measurement's time plus ``command_delay``, plus ``compute_scale`` times the
+controller's own decision time, which it reports on /controller/decisions), and
+/fuel/applied records when each did. In ``lockstep`` it publishes the measurement at
+``t_k``, waits for the command that answers it (or holds the valves when
+``command_timeout`` passes: a missed deadline), then takes the period's substeps. In
+``realtime`` a wall-clock timer takes a substep every ``dt / rate`` wall seconds (``rate``
+sim seconds a wall second); a command applies at the first substep after it arrives (and
+its delay), and a measurement whose command has not come when the next is taken is a
+missed deadline. It publishes the true levels, the applied valves and the imbalance of
+every substep, the measurement and the clock of every control period.
 Parameters are read at every reset, so a change takes effect from the next trial.
 
 With ``command_author`` set, only that node's writers command the valves
@@ -50,13 +58,16 @@ class PlantNode(ContractNode):
         self._pub = {topic: self.create_publisher(msg_type, topic, qos)
                      for topic, (msg_type, qos) in contract.TOPICS.items()
                      if topic not in (protocol.VALVE_CMD, protocol.DECISIONS, protocol.LEAK,
-                                      protocol.DIAGNOSIS)}
+                                      protocol.DIAGNOSIS, protocol.ESTIMATED_LEVELS)}
         self.command_sub = self.create_subscription(  # each command with its writer
             JointState, protocol.VALVE_CMD, self.author.on_sample, contract.OPEN_QOS,
             raw=True, callback_group=TakenWithWriter(),
             event_callbacks=SubscriptionEventCallbacks(matched=self._on_command_matched))
         self.create_subscription(DiagnosticArray, protocol.LEAK, self._on_leak,
                                  contract.NEWEST_QOS)
+        # a command's charged compute is its decision's time, reported beside it
+        self.create_subscription(JointState, protocol.DECISIONS, self._on_decision,
+                                 contract.OPEN_QOS)
         self.create_service(Trigger, "~/reset", self._on_reset)
 
         self.plant: FuelPlant | None = None
@@ -80,8 +91,11 @@ class PlantNode(ContractNode):
         self.command_publishers = 0     # matched by our command reader, as DDS last said
         self.command_matches = 0        # matches ever made: grows with every new publisher
         self.measured_at = 0.0          # wall time the current step's measurement went out
-        self.trial_levels: list[np.ndarray] = []  # the true states of the current trial
         self.foreign: Counter[str] = Counter()  # commands refused, by writer
+        self.decision_ms: dict[int, float] = {}  # decisions' times, by the stamp answered
+        self.waiting: tuple[np.ndarray, int] | None = None  # a command owed its decision
+        self.published = 0  # substeps of the trial published
+        self.applied_sent = 0  # commands whose /fuel/applied record went out
 
     # --- trials ------------------------------------------------------------------------
     def _on_parameters_set(self, parameters) -> None:
@@ -109,9 +123,12 @@ class PlantNode(ContractNode):
         self._stop_timers()
         self.mode = self._param("mode")
         self.dt = self._param("dt")
+        self.period = self._param("control_period") or self.dt
+        self.delay, self.scale = self._param("command_delay"), self._param("compute_scale")
         noise = NoiseSpec(self._param("noise_sigma"), self._param("noise_mode"))
         seed, self._next_seed = self._next_seed, self._next_seed + 1
-        self.plant = FuelPlant(noise=noise, plant_dt=self.dt, scenario=self.scenario, seed=seed)
+        self.plant = FuelPlant(noise=noise, plant_dt=self.dt, scenario=self.scenario,
+                               seed=seed, control_period=self.period)
         self.run = self._param("run")
         self.trial, self._next_trial = self._next_trial, self._next_trial + 1
         # the previous trial's last state: an answer to it that comes once this trial has
@@ -123,16 +140,18 @@ class PlantNode(ContractNode):
         self.trial_start_ns = self.now_ns
         self.held_valves = np.zeros(model.N_TANKS)
         self.last_command_ns = -1
-        self.trial_levels = []
+        self.decision_ms, self.waiting = {}, None
+        self.published = self.applied_sent = 0
         self.account = TrialAccount(self.run, self.trial, seed, self.scenario, self.scenario_id,
-                                    noise, self.mode, self.dt, bool(self.author.name),
+                                    noise, self.mode, self.dt, self.period, self.delay,
+                                    self.scale, bool(self.author.name),
                                     matched=self.command_publishers)
         self._publish_event(self.account.started(self.now_ns))
         self._publish_state()
         if self.mode == "lockstep":
             self.deadline = self.create_timer(self._param("command_timeout"), self._on_deadline)
         else:
-            self.ticker = self.create_timer(1.0 / self._param("rate"), self._on_tick)
+            self.ticker = self.create_timer(self.dt / self._param("rate"), self._on_tick)
         return (f"trial {self.trial} started: seed {seed}, {self.scenario}, scenario "
                 f"{self.scenario_id}")
 
@@ -142,17 +161,29 @@ class PlantNode(ContractNode):
                 self.destroy_timer(timer)
         self.deadline = self.ticker = None
 
-    def _advance(self, valves) -> None:
+    def _advance(self, valves, charged: float = 0.0) -> None:
+        """Lockstep: the command answering the current measurement, then the period."""
         self.held_valves = valves
-        self.plant.step(valves)
-        self.account.steps = self.plant.step_index
-        self.now_ns = self.trial_start_ns + round(self.plant.step_index * self.dt * 1e9)
-        self._publish_state()
-        if self.plant.done:
-            self._stop_timers()
-            self._publish_event(self.account.completed(self.now_ns, self.trial_levels))
-        elif self.deadline is not None:
+        self.plant.step(valves, self.delay, charged)
+        self._after_substeps()
+        if self.deadline is not None and self._running:
             self.deadline.reset()
+
+    def _after_substeps(self) -> None:
+        """What the substeps taken say: their states, the measurement at a period's end,
+        the commands that applied, and the trial's end."""
+        plant = self.plant
+        self.account.steps, self.account.substeps = plant.step_index, plant.substep
+        self.now_ns = self._ns(plant.time)
+        self._publish_state()
+        self._publish_applied(final=plant.done)
+        if plant.done:
+            self._stop_timers()
+            self._publish_event(self.account.completed(self.now_ns, plant.series))
+
+    def _ns(self, time_s: float) -> int:
+        """A time of the trial as its stamp."""
+        return self.trial_start_ns + round(time_s * 1e9)
 
     @property
     def _running(self) -> bool:
@@ -207,13 +238,38 @@ class PlantNode(ContractNode):
             else:
                 self._reject(err.reason, str(err))
             return
-        self.last_command_ns = protocol.stamp_ns(msg.header.stamp)
+        answered = protocol.stamp_ns(msg.header.stamp)
+        self.last_command_ns = answered
         self.account.authors.add(gid)
         self.account.response_ms.append((time.perf_counter() - self.measured_at) * 1e3)
-        if self.mode == "lockstep":
-            self._advance(valves)
-        else:
+        if self.mode == "realtime":
             self.held_valves = valves
+            self.plant.command(valves, self.delay, (answered - self.trial_start_ns) / 1e9,
+                               self._charged(answered))
+        elif self.scale and answered not in self.decision_ms:
+            self.waiting = (valves, answered)  # its decision's time is still to come
+        else:
+            self._advance(valves, self._charged(answered))
+
+    def _charged(self, answered_ns: int) -> float:
+        """The compute charged to the command answering ``answered_ns``: ``compute_scale``
+        times its decision's seconds (0 without a scale, or without a decision)."""
+        return self.scale * self.decision_ms.pop(answered_ns, 0.0) / 1e3
+
+    def _on_decision(self, msg: JointState) -> None:
+        """A decision's time, for the compute charged to its command."""
+        if not self.scale or self.plant is None:
+            return
+        try:
+            spent = protocol.read_channels(msg, protocol.DECISION_CHANNELS)
+        except ValueError:
+            return  # not ours to judge: the evaluation reads what it can of decisions
+        answered = protocol.stamp_ns(msg.header.stamp)
+        self.decision_ms[answered] = float(spent[1])
+        if self.waiting is not None and self.waiting[1] == answered and self._running:
+            valves, _ = self.waiting
+            self.waiting = None
+            self._advance(valves, self._charged(answered))
 
     def _on_command_matched(self, info) -> None:
         """A command publisher came or went: say so, so a client can wait for its controller
@@ -242,6 +298,10 @@ class PlantNode(ContractNode):
             raise protocol.CommandRejected("stale_stamp", f"{answered_ns} ns < {oldest_ns} ns")
 
     def _on_deadline(self) -> None:
+        if self.waiting is not None:  # the command came, its decision's time did not
+            valves, self.waiting = self.waiting[0], None
+            self._advance(valves)
+            return
         self.account.missed_deadlines += 1
         self.get_logger().warning(f"missed deadline at step {self.plant.step_index}: "
                                   "valves held", throttle_duration_sec=5.0)
@@ -249,9 +309,14 @@ class PlantNode(ContractNode):
         self._advance(self.held_valves)
 
     def _on_tick(self) -> None:
-        if self.last_command_ns < self.now_ns:  # nothing answered this step in time
+        """Realtime: one substep; at a period's end, a measurement (and a missed deadline
+        when the last one's command has not come)."""
+        plant = self.plant
+        measured_ns = self._ns(plant.substep // plant.substeps * self.period)
+        plant.advance(plant.substep + 1)
+        if plant.at_measurement and self.last_command_ns < measured_ns:
             self.account.missed_deadlines += 1
-        self._advance(self.held_valves)
+        self._after_substeps()
 
     # --- publishing --------------------------------------------------------------------
     def _reject(self, reason: str, detail: str) -> None:
@@ -262,18 +327,38 @@ class PlantNode(ContractNode):
         self._publish_diagnostics(level=messages.WARN)
 
     def _publish_state(self) -> None:
-        """The measurement first: the controller can decide while the rest goes out."""
-        stamp, levels = self._stamp, self.plant.levels
-        self.trial_levels.append(levels)
+        """The substeps not published yet: at a measurement its reading first (the
+        controller can decide while the rest goes out) and the clock, then each substep's
+        true levels, the valves applied in it and its imbalance."""
+        plant = self.plant
         frame = protocol.trial_frame(self.trial, self.run, self.trial_start_ns)
-        self._pub[protocol.LEVELS].publish(contract.levels_msg(stamp, self.plant.measure(),
-                                                               frame))
-        self.measured_at = time.perf_counter()
-        self._pub[protocol.CLOCK].publish(Clock(clock=stamp))
-        self._pub[protocol.TRUE_LEVELS].publish(contract.levels_msg(stamp, levels, frame))
-        self._pub[protocol.VALVES].publish(contract.valves_msg(stamp, self.plant.valves, frame))
-        self._pub[protocol.IMBALANCE].publish(contract.channels_msg(
-            stamp, protocol.IMBALANCE_CHANNELS, [model.imbalance(levels)], frame))
+        if plant.at_measurement:
+            stamp = self._stamp
+            self._pub[protocol.LEVELS].publish(contract.levels_msg(stamp, plant.measure(),
+                                                                   frame))
+            self.measured_at = time.perf_counter()
+            self._pub[protocol.CLOCK].publish(Clock(clock=stamp))
+        for substep in range(self.published, plant.substep + 1):
+            stamp, levels = contract.time_of(self._ns(substep * self.dt)), plant.series[substep]
+            valves = plant.valve_series[substep - 1] if substep else plant.valves * 0.0
+            self._pub[protocol.TRUE_LEVELS].publish(contract.levels_msg(stamp, levels, frame))
+            self._pub[protocol.VALVES].publish(contract.valves_msg(stamp, valves, frame))
+            self._pub[protocol.IMBALANCE].publish(contract.channels_msg(
+                stamp, protocol.IMBALANCE_CHANNELS, [model.imbalance(levels)], frame))
+        self.published = plant.substep + 1
+
+    def _publish_applied(self, final: bool) -> None:
+        """/fuel/applied for each command that applied (with the trial's end, those that
+        never did), in the order they were decided."""
+        commands = self.plant.commands
+        frame = protocol.trial_frame(self.trial, self.run, self.trial_start_ns)
+        while self.applied_sent < len(commands) and (
+                final or commands[self.applied_sent].applied is not None):
+            command = commands[self.applied_sent]
+            self._pub[protocol.APPLIED].publish(contract.channels_msg(
+                contract.time_of(self._ns(command.decided)), protocol.APPLIED_CHANNELS,
+                protocol.applied_record(command), frame))
+            self.applied_sent += 1
 
     def _publish_event(self, event: messages.DiagnosticArray) -> None:
         self._pub[protocol.TRIAL_EVENTS].publish(contract.ros_message(event))

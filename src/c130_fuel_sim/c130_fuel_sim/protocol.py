@@ -26,8 +26,11 @@ LEAK = "/fuel/leak"
 DIAGNOSIS = "/fuel/diagnosis"
 #: The estimator node's estimate of each measurement (same stamp, trial frame and channels).
 ESTIMATED_LEVELS = "/fuel/estimated_levels"
+#: When each command applied (model.md's command delay and charged compute): the plant's
+#: record, stamped like the command (the measurement it answers) with its trial frame.
+APPLIED = "/fuel/applied"
 CONTRACT_TOPICS = (LEVELS, TRUE_LEVELS, VALVES, IMBALANCE, VALVE_CMD, DECISIONS, CLOCK,
-                   TRIAL_EVENTS, DIAGNOSTICS, LEAK, DIAGNOSIS, ESTIMATED_LEVELS)
+                   TRIAL_EVENTS, DIAGNOSTICS, LEAK, DIAGNOSIS, ESTIMATED_LEVELS, APPLIED)
 JOINT_STATE = "sensor_msgs/msg/JointState"
 #: Every topic's message type, as ROS names it.
 TOPIC_TYPES = {LEVELS: JOINT_STATE, TRUE_LEVELS: JOINT_STATE, VALVES: JOINT_STATE,
@@ -36,7 +39,8 @@ TOPIC_TYPES = {LEVELS: JOINT_STATE, TRUE_LEVELS: JOINT_STATE, VALVES: JOINT_STAT
                TRIAL_EVENTS: "diagnostic_msgs/msg/DiagnosticArray",
                DIAGNOSTICS: "diagnostic_msgs/msg/DiagnosticArray",
                LEAK: "diagnostic_msgs/msg/DiagnosticArray",
-               DIAGNOSIS: "diagnostic_msgs/msg/DiagnosticArray", ESTIMATED_LEVELS: JOINT_STATE}
+               DIAGNOSIS: "diagnostic_msgs/msg/DiagnosticArray", ESTIMATED_LEVELS: JOINT_STATE,
+               APPLIED: JOINT_STATE}
 #: The announcements' writers keep their last hundred: a reliable reader that lags loses
 #: none (a writer that keeps its newest only dropped the one a loaded recorder had not yet
 #: acknowledged when the next trial's came: a trial's diagnosis went missing from its bag),
@@ -54,6 +58,10 @@ OPEN_TOPICS = (VALVE_CMD, DECISIONS, DIAGNOSTICS)
 IMBALANCE_CHANNELS = ("imbalance",)
 #: What a controller spent on each command, stamped like the command it goes with.
 DECISION_CHANNELS = ("action", "decision_time_ms", "model_evaluations")
+#: /fuel/applied: the times (s, from the trial's start) the command was decided at, was due
+#: at (its delay and charged compute after) and applied from (NaN: the trial ended first),
+#: and the compute it was charged (s of sim time).
+APPLIED_CHANNELS = ("decided_time", "due_time", "applied_time", "charged_s")
 
 # Status names inside the DiagnosticArray messages.
 TRIAL_STATUS = "trial"
@@ -67,6 +75,13 @@ TRIAL_STARTED = "started"
 TRIAL_ENDED = "ended"
 #: The metrics a completed trial's end event carries (``metrics.trial_metrics``).
 END_METRICS = ("max_imbalance", "total_imbalance", "stranded_fuel")
+
+
+def applied_record(command) -> list[float]:
+    """A command's /fuel/applied positions (``APPLIED_CHANNELS``) from the plant's record
+    of it (``plant.Applied``)."""
+    applied = float("nan") if command.applied is None else command.applied
+    return [command.decided, command.due, applied, command.charged]
 
 
 def sim_time_ns(step: int, dt: float) -> int:
@@ -110,15 +125,20 @@ class StartedTrial:
     number: int
     start_ns: int
     dt: float
+    """The plant's substep."""
     seed: int
     """The plant's noise seed of the trial (a controller seeds itself from it)."""
     scenario_id: int
+    control_period: float
+    """The time between measurements (an event of an earlier version names none: dt)."""
 
     @classmethod
     def of_event(cls, values: dict[str, str], stamp_ns: int) -> StartedTrial:
         """The trial a start event's key-values and stamp describe."""
-        return cls(values.get("run", ""), int(values["trial"]), stamp_ns, float(values["dt"]),
-                   int(values["seed"]), int(values["scenario_id"]))
+        dt = float(values["dt"])
+        return cls(values.get("run", ""), int(values["trial"]), stamp_ns, dt,
+                   int(values["seed"]), int(values["scenario_id"]),
+                   float(values.get("control_period", dt)))
 
     @property
     def named(self) -> tuple[str, int]:
@@ -126,7 +146,12 @@ class StartedTrial:
         return self.run, self.number
 
     def step_index(self, stamp_ns: int) -> int:
-        return round((stamp_ns - self.start_ns) / (self.dt * 1e9))
+        """The measurement a stamp of the trial is (0 at its start)."""
+        return round((stamp_ns - self.start_ns) / (self.control_period * 1e9))
+
+    def time_of(self, stamp_ns: int) -> float:
+        """A stamp of the trial as time from its start."""
+        return (stamp_ns - self.start_ns) / 1e9
 
 
 def trial_of(msg) -> tuple[str, int] | None:

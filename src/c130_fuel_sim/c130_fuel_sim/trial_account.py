@@ -24,11 +24,17 @@ class TrialAccount:
     noise: NoiseSpec
     mode: str
     dt: float
+    """The plant's substep (plant_dt)."""
+    control_period: float = 1.0
+    command_delay: float = 0.0
+    compute_scale: float = 0.0
     author_named: bool = False
     """Whether the plant was told whose commands count (``command_author``)."""
     matched: int = 0
     """The most command writers matched while the trial ran."""
     steps: int = 0
+    """Control periods taken (the last may be short)."""
+    substeps: int = 0
     missed_deadlines: int = 0
     rejected_commands: int = 0
     foreign: Counter[str] = field(default_factory=Counter)
@@ -52,7 +58,10 @@ class TrialAccount:
         return {"run": self.run, "trial": self.trial, "seed": self.seed,
                 **protocol.scenario_fields(self.scenario), "scenario_id": self.scenario_id,
                 "noise_sigma": self.noise.sigma, "noise_mode": self.noise.mode,
-                "mode": self.mode, "dt": self.dt, "steps": self.steps,
+                "mode": self.mode, "dt": self.dt, "control_period": self.control_period,
+                "command_delay": self.command_delay, "compute_scale": self.compute_scale,
+                "steps": self.steps, "substeps": self.substeps,
+                "duration": repr(self.substeps * self.dt),
                 "missed_deadlines": self.missed_deadlines,
                 "rejected_commands": self.rejected_commands,
                 "rejected_foreign": sum(self.foreign.values()),
@@ -68,9 +77,9 @@ class TrialAccount:
         return self._event(stamp_ns, protocol.TRIAL_ENDED, {"outcome": "aborted"})
 
     def completed(self, stamp_ns: int, true_levels) -> messages.DiagnosticArray:
-        """Its end, with the metrics of its true states (to the last bit: what a campaign
-        reads without collecting every state)."""
-        found = metrics.trial_metrics(np.asarray(true_levels))
+        """Its end, with the metrics of its true states at every substep (to the last bit:
+        what a campaign reads without collecting every state)."""
+        found = metrics.trial_metrics(np.asarray(true_levels), self.dt)
         return self._event(stamp_ns, protocol.TRIAL_ENDED, {
             "outcome": "completed", **{name: repr(found[name]) for name in protocol.END_METRICS}})
 

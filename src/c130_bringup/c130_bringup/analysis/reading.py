@@ -69,7 +69,7 @@ def exclusion(recorded: RecordedTrial, graph_reason: str = "") -> tuple[str, str
     else:
         if recorded.ended_count > 1:
             reasons.append(f"ended {recorded.ended_count} times")
-        if len(recorded.true_levels) != int(ended["steps"]) + 1:
+        if len(recorded.true_levels) != int(ended.get("substeps", ended["steps"])) + 1:
             reasons.append("incomplete record")
         if int(ended["missed_deadlines"]):
             reasons.append("missed deadlines")
@@ -135,23 +135,31 @@ def _trial(condition: EvaluatedCondition, recorded: RecordedTrial,
     outcome, excluded = exclusion(recorded, graph_reason)
     fields = recorded.ended or recorded.started
     series = metrics.imbalance_series(recorded.true_levels)
+    plant_dt = float(fields.get("dt", 1.0))  # the true levels are every substep's
+    delays = recorded.applied[:, 2] - recorded.applied[:, 0]
+    delays = delays[~np.isnan(delays)]
     spent = recorded.decisions[~np.isnan(recorded.decisions).any(axis=1)]
     responses = np.array([float(ms) for ms in fields.get("response_ms", "").split()])
     return TrialRecord(
         condition.name, condition.controller, condition.noise, condition.noise_mode,
         condition.density, condition.epsilon, recorded.number, int(fields["seed"]),
         recorded.scenario, recorded.diagnosed, int(fields["steps"]),
-        _nan_or(series, metrics.max_imbalance), _nan_or(series, metrics.total_imbalance),
+        _nan_or(series, metrics.max_imbalance),
+        _nan_or(series, lambda found: metrics.total_imbalance(found, plant_dt)),
         metrics.stranded_fuel(recorded.true_levels), int(fields["missed_deadlines"]),
         _nan_or(spent[:, 1], np.mean), _nan_or(spent[:, 2], np.mean),
         _nan_or(responses, np.mean), _nan_or(responses, np.max),
-        outcome, _diagnosis(recorded), excluded, series, spent[:, 0].astype(int))
+        outcome, _diagnosis(recorded), excluded, series, spent[:, 0].astype(int),
+        (len(series) - 1) * plant_dt if len(series) else float("nan"),
+        _nan_or(delays, np.mean), _nan_or(delays, np.max), _nan_or(spent[:, 2], np.max))
 
 
 def _diagnosis(recorded: RecordedTrial) -> dict[str, Any]:
     """The trial's diagnosis metrics, and what a diagnoser's decisions cost a step."""
-    found = metrics.diagnosis_metrics(protocol.scenario_of(recorded.ended or recorded.started),
-                                      recorded.told())
+    fields = recorded.ended or recorded.started
+    dt = float(fields.get("dt", 1.0))
+    found = metrics.diagnosis_metrics(protocol.scenario_of(fields), recorded.told(),
+                                      float(fields.get("control_period", dt)))
     costs = []
     for values in recorded.diagnoses:
         try:

@@ -62,6 +62,14 @@ class TrialRecord:
     """D at every step, the initial state included."""
     actions: np.ndarray = field(repr=False)
     """The action of every step that has a decision."""
+    duration: float = float("nan")
+    """The trial's end time (model.md's metrics in time)."""
+    mean_applied_delay: float = float("nan")
+    """Mean time from a measurement to when the command answering it applied (the command
+    delay and any charged compute, as the plant recorded them; NaN: none recorded)."""
+    max_applied_delay: float = float("nan")
+    max_decision_evaluations: float = float("nan")
+    """The most model evaluations any decision of the trial spent."""
 
     @property
     def counted(self) -> bool:

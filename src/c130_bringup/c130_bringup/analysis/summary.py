@@ -24,7 +24,8 @@ TRIAL_COLUMNS = ("condition", "controller", "noise", "noise_mode", "density", "e
                  "missed_deadlines", "mean_decision_ms", "evaluations_per_step",
                  "mean_response_ms", "max_response_ms", "outcome", "excluded",
                  *metrics.DIAGNOSIS_METRICS, "diagnosis_ms", "diagnosis_evaluations",
-                 "malformed_diagnoses")
+                 "malformed_diagnoses", "duration", "mean_applied_delay", "max_applied_delay",
+                 "max_decision_evaluations")
 SUMMARY_COLUMNS = ("condition", "controller", "noise", "noise_mode", "density", "epsilon",
                    "estimator", "detection_delay", "diagnosed_fault", "diagnosis",
                    "planned", "trials", "excluded", "excluded_reasons", "max_imbalance_mean",

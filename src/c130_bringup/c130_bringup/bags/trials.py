@@ -32,6 +32,9 @@ class RecordedTrial:
     stamps: np.ndarray = field(default_factory=lambda: np.empty(0, dtype=np.int64))
     true_levels: np.ndarray = field(default_factory=lambda: np.empty((0, model.N_TANKS)))
     decisions: np.ndarray = field(default_factory=lambda: np.empty((0, 3)))
+    applied: np.ndarray = field(default_factory=lambda: np.empty((0, 4)))
+    """One row per command the plant recorded (/fuel/applied: ``APPLIED_CHANNELS``), in
+    the order decided; none in a bag of an earlier version."""
     """One row per step but the last (action, decision ms, model evaluations); NaN where
     the bag holds no decision for that step."""
     controller_errors: list[str] = field(default_factory=list)
@@ -73,7 +76,7 @@ class RecordedTrial:
 
 
 TRIAL_TOPICS = (protocol.TRIAL_EVENTS, protocol.TRUE_LEVELS, protocol.DECISIONS,
-                protocol.DIAGNOSTICS, protocol.DIAGNOSIS)
+                protocol.DIAGNOSTICS, protocol.DIAGNOSIS, protocol.APPLIED)
 
 
 def recorded_trials(bag: Bag) -> list[RecordedTrial]:
@@ -84,6 +87,7 @@ def recorded_trials(bag: Bag) -> list[RecordedTrial]:
     ends: dict[tuple[str, int], list[tuple[int, dict[str, str]]]] = {}  # by (run, trial)
     levels: dict[int, dict[int, np.ndarray]] = {}
     decisions: dict[int, np.ndarray] = {}
+    applied: dict[int, np.ndarray] = {}
     errors: dict[tuple[str, int], list[str]] = {}
     diagnoses: dict[int, list[dict[str, str]]] = {}
     for item in bag.messages(TRIAL_TOPICS):
@@ -96,6 +100,9 @@ def recorded_trials(bag: Bag) -> list[RecordedTrial]:
         elif item.topic == protocol.DECISIONS:
             decisions[protocol.stamp_ns(msg.header.stamp)] = \
                 protocol.read_channels(msg, protocol.DECISION_CHANNELS)
+        elif item.topic == protocol.APPLIED:
+            applied[protocol.stamp_ns(msg.header.stamp)] = \
+                protocol.read_channels(msg, protocol.APPLIED_CHANNELS)
         elif item.topic == protocol.DIAGNOSIS:
             values = protocol.find_status(msg, protocol.DIAGNOSIS_STATUS)
             if values is not None and "scenario_id" in values:
@@ -136,6 +143,8 @@ def recorded_trials(bag: Bag) -> list[RecordedTrial]:
         trial.true_levels = np.array([series[s] for s in trial.stamps]).reshape(-1, model.N_TANKS)
         trial.decisions = np.array([decisions.get(int(s), np.full(3, np.nan))
                                     for s in trial.stamps[:-1]]).reshape(-1, 3)
+        trial.applied = np.array([applied[s] for s in sorted(applied)
+                                  if start_ns <= s <= end_ns]).reshape(-1, 4)
         trial.controller_errors = errors.get((run, number), [])
         trial.diagnoses = diagnoses.get(int(started.get("scenario_id", -1)), [])
         trials.append(trial)

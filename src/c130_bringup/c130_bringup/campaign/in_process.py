@@ -61,7 +61,9 @@ def simulate_trial(condition: Condition, scenario, plant_seed: int,
         diagnoser = Diagnoser(DiagnoserConfig.from_values(values, condition.dt))
     return simulate(controller, scenario, NoiseSpec(condition.noise, condition.noise_mode),
                     plant_seed, controller_seed, condition.dt, condition.detection_delay,
-                    condition.told_fault(), estimator, diagnoser)
+                    condition.told_fault(), estimator, diagnoser,
+                    control_period=condition.period, command_delay=condition.command_delay,
+                    compute_scale=condition.compute_scale)
 
 
 class InProcessGraph:
@@ -95,7 +97,8 @@ class InProcessGraph:
             self.compute_s[trial] = time.process_time() - computing
             account = TrialAccount(condition.name, trial, seed, scenario, trial,
                                    NoiseSpec(condition.noise, condition.noise_mode),
-                                   "lockstep", condition.dt)
+                                   "lockstep", condition.dt, condition.period,
+                                   condition.command_delay, condition.compute_scale)
             yield from self._trial(account, run, step)
             step += len(run.valves)
 
@@ -111,30 +114,38 @@ class InProcessGraph:
         if not condition.diagnosis.by_diagnoser:
             told = diagnosed(scenario, condition.told_fault())
             yield protocol.DIAGNOSIS, cdr.encode_diagnostic_array(
-                protocol.diagnosis_announcement(0, told.delayed(condition.detection_delay),
-                                                scenario_id))
+                protocol.diagnosis_announcement(0, told.delayed(
+                    condition.detection_delay * condition.period), scenario_id))
 
     def _trial(self, account: TrialAccount, run: ClosedLoopRun, start: int
                ) -> Iterator[tuple[str, bytes]]:
-        condition, steps = self.condition, len(run.valves)
+        """What the graph publishes of a trial whose first state is the global substep
+        ``start``: its measurements every control period, every substep's state."""
+        condition, substeps = self.condition, len(run.valves)
+        per_period = round(condition.period / condition.dt)
+        steps = len(run.decisions)
         start_ns = self._ns(start)
         yield protocol.TRIAL_EVENTS, cdr.encode_diagnostic_array(account.started(start_ns))
         for k, found in enumerate(run.diagnoses):  # a diagnoser's: at the start, then a step
-            yield protocol.DIAGNOSIS, cdr.encode_diagnostic_array(
-                protocol.diagnosis_announcement(self._ns(start + max(k - 1, 0)), found.scenario,
-                                                account.scenario_id, found_fields(found)))
+            yield protocol.DIAGNOSIS, cdr.encode_diagnostic_array(protocol.diagnosis_announcement(
+                self._ns(start + max(k - 1, 0) * per_period), found.scenario,
+                account.scenario_id, found_fields(found)))
         frame = protocol.trial_frame(account.trial, condition.name, start_ns)
         encode = cdr.encode_channels
+        published = 0  # substeps
         for k in range(steps + 1):
-            ns = self._ns(start + k)
-            true_levels = run.true_levels[k]
+            measured = min(k * per_period, substeps)
+            ns = self._ns(start + measured)
             yield protocol.LEVELS, encode(ns, model.TANKS, run.measured_levels[k], frame)
             yield protocol.CLOCK, cdr.encode_clock_at(ns)
-            yield protocol.TRUE_LEVELS, encode(ns, model.TANKS, true_levels, frame)
-            yield protocol.VALVES, encode(ns, model.VALVES, run.valves[k - 1] if k
-                                          else [0.0] * model.N_TANKS, frame)
-            yield protocol.IMBALANCE, encode(ns, protocol.IMBALANCE_CHANNELS,
-                                             [model.imbalance(true_levels)], frame)
+            for i in range(published, measured + 1):
+                at, true_levels = self._ns(start + i), run.true_levels[i]
+                yield protocol.TRUE_LEVELS, encode(at, model.TANKS, true_levels, frame)
+                yield protocol.VALVES, encode(at, model.VALVES, run.valves[i - 1] if i
+                                              else [0.0] * model.N_TANKS, frame)
+                yield protocol.IMBALANCE, encode(at, protocol.IMBALANCE_CHANNELS,
+                                                 [model.imbalance(true_levels)], frame)
+            published = measured + 1
             if condition.estimator != "none":
                 yield protocol.ESTIMATED_LEVELS, encode(ns, model.TANKS, run.shown_levels[k],
                                                         frame)
@@ -146,6 +157,9 @@ class InProcessGraph:
                     ns, protocol.DECISION_CHANNELS,
                     [decision.action, run.decision_ms[k], decision.model_evaluations],
                     condition.controller)
+                yield protocol.APPLIED, encode(ns, protocol.APPLIED_CHANNELS,
+                                               protocol.applied_record(run.applied[k]), frame)
+        account.substeps = substeps
         account.steps, account.response_ms = steps, list(run.decision_ms)
         if run.refused:
             # the controller's word, and the plant's end of the trial as aborted when the
@@ -157,7 +171,7 @@ class InProcessGraph:
                     account.aborted(start_ns))
             return
         yield protocol.TRIAL_EVENTS, cdr.encode_diagnostic_array(
-            account.completed(self._ns(start + steps), run.true_levels))
+            account.completed(self._ns(start + substeps), run.true_levels))
 
 
 class TrialRecords:

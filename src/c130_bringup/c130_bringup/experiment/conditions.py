@@ -22,11 +22,17 @@ CONDITION_SET = {"noise_sigma", "noise_mode", "dt", "measurement_topic"}
 ESTIMATORS = ("none", "kalman")
 #: What the diagnosis does in a condition (for every kind of controller).
 DIAGNOSIS_FIELDS = ("detection_delay", "diagnosed_fault", "diagnosis", "diagnoser_command")
-CONDITION_FIELDS = ("controller", "noise", "noise_mode", "density", "dt", "trials", "estimator",
+#: When a condition's time runs other than the paper's (model.md, "Time"): the plant's
+#: substep (``dt`` is its older name), the control period, the command delay and the
+#: compute charged to each decision.
+TIME_FIELDS = ("plant_dt", "control_period", "command_delay", "compute_scale")
+CONDITION_FIELDS = ("controller", "noise", "noise_mode", "density", "dt", *TIME_FIELDS,
+                    "trials", "estimator",
                     *DIAGNOSIS_FIELDS)
 #: What a condition with ``command`` may hold: its node takes none of our parameters (with
 #: an estimator, /fuel/estimated_levels is there for it to read).
-COMMAND_FIELDS = ("command", "label", "noise", "noise_mode", "dt", "trials", "estimator",
+COMMAND_FIELDS = ("command", "label", "noise", "noise_mode", "dt", "plant_dt",
+                  "control_period", "command_delay", "trials", "estimator",
                   *DIAGNOSIS_FIELDS)
 #: Wall seconds the plant waits for a command in a campaign before it holds the valves.
 COMMAND_TIMEOUT = 10.0
@@ -94,9 +100,20 @@ class Condition:
     diagnoser_command: str = ""
     """The shell-style command that starts a diagnoser node of the user's (with
     ``diagnosis: diagnoser``); empty: ours."""
+    control_period: float = 0.0
+    """Simulated seconds between measurements, a whole multiple of ``dt`` (0: ``dt``)."""
+    command_delay: float = 0.0
+    """Simulated seconds from a measurement to when the command answering it applies."""
+    compute_scale: float = 0.0
+    """Charged compute: a command also waits this many times its decision's time."""
 
     def __post_init__(self):
         object.__setattr__(self, "diagnosis", Diagnosis(self.diagnosis))
+
+    @property
+    def period(self) -> float:
+        """The control period (``control_period``, or ``dt`` when it is 0)."""
+        return self.control_period or self.dt
 
     @property
     def external(self) -> bool:
@@ -106,6 +123,9 @@ class Condition:
     def name(self) -> str:
         extra = "".join(f"_{key}{_name_part(value)}" for key, value in self.params)
         step = f"_dt{self.dt:g}" if self.dt != 1.0 else ""
+        step += f"_period{self.period:g}" if self.period != self.dt else ""
+        step += f"_cmddelay{self.command_delay:g}" if self.command_delay else ""
+        step += f"_compute{self.compute_scale:g}" if self.compute_scale else ""
         step += f"_delay{self.detection_delay}" if self.detection_delay else ""
         step += {TRUE_DIAGNOSIS: "", NEIGHBOUR_DIAGNOSIS: "_diagnosedneighbour"}.get(
             self.diagnosed_fault, f"_diagnosed{_name_part(self.diagnosed_fault)}")
@@ -134,6 +154,9 @@ class Condition:
         """What each node of the condition's graph is started with, by node name."""
         nodes = {
             "plant": {"mode": "lockstep", "autostart": False, "seed": seed, "dt": self.dt,
+                      "control_period": self.control_period,
+                      "command_delay": self.command_delay,
+                      "compute_scale": self.compute_scale,
                       "command_timeout": command_timeout, "noise_sigma": self.noise,
                       "noise_mode": self.noise_mode, "run": self.name},
             "fault_injector": {"draw": fault_draw, "faults": list(faults), "seed": seed,
@@ -170,7 +193,9 @@ class Condition:
             | self.controller_params()
         return {"condition": self.name, "controller": self.controller, "noise": self.noise,
                 "noise_mode": self.noise_mode, "density": self.density,
-                "dt": self.dt, "epsilon": values.get("epsilon", ""),
+                "dt": self.dt, "control_period": self.period,
+                "command_delay": self.command_delay, "compute_scale": self.compute_scale,
+                "epsilon": values.get("epsilon", ""),
                 "horizon": values.get("horizon", ""), "command": self.command,
                 "detection_delay": self.detection_delay, "diagnosed_fault": self.diagnosed_fault,
                 "estimator": self.estimator, "diagnosis": self.diagnosis.value,

@@ -41,7 +41,7 @@ from c130_bringup.experiment.conditions import (
 )
 from c130_bringup.experiment.identity import condition_identity
 from c130_fuel_sim import faults as fault_strings
-from c130_fuel_sim.plant import NOISE_MODES
+from c130_fuel_sim.plant import NOISE_MODES, substeps_per_period
 from c130_fuel_sim.scenarios import NOMINAL_DIAGNOSIS, TRUE_DIAGNOSIS, FaultDraw, diagnosis_rule
 from c130_ftc_controllers import registry
 
@@ -240,6 +240,38 @@ def _controller_condition(doc: _Document, index: int, entry: dict, at: tuple,
     return condition
 
 
+def _time_fields(doc: _Document, entry: dict, at: tuple, process_noise: float) -> dict:
+    """A condition's time (model.md, "Time"): the plant's substep (``plant_dt``, or its
+    older name ``dt``), the control period (a whole multiple of it), the command delay and
+    the compute charged to each decision; each refused at its key."""
+    if "dt" in entry and "plant_dt" in entry:
+        at_dt = at + ("plant_dt",)
+        doc.fail(at_dt, "dt is plant_dt's older name: give one of them")
+    key = "plant_dt" if "plant_dt" in entry else "dt"
+    dt = float(doc.number(entry.get(key, 1.0), at + (key,), *registry.COMMON_DT.bounds))
+    period = float(doc.number(entry.get("control_period", 0.0), at + ("control_period",),
+                              0.0, 3600.0))
+    if period:
+        try:
+            substeps_per_period(dt, period)
+        except ValueError as err:
+            doc.fail(at + ("control_period",), str(err))
+        period = 0.0 if period == dt else period  # one substep a period: the default's
+    delay = float(doc.number(entry.get("command_delay", 0.0), at + ("command_delay",),
+                             0.0, 3600.0))
+    scale = float(doc.number(entry.get("compute_scale", 0.0), at + ("compute_scale",),
+                             0.0, 1e6))
+    if scale and "command" in entry:
+        doc.fail(at + ("compute_scale",), "needs the controller's decision times, which "
+                 "a node of your own (command) need not report on /controller/decisions")
+    if process_noise and (dt != 1.0 or (period or dt) != 1.0):
+        doc.fail(at + (key if dt != 1.0 else "control_period",), "process noise (the "
+                 "authors' semantics) is defined at the paper's period only: plant_dt = "
+                 "control_period = 1")
+    return {"dt": dt, "control_period": period, "command_delay": delay,
+            "compute_scale": scale}
+
+
 def _condition(doc: _Document, index: int, entry, trials: int) -> Condition:
     at = ("conditions", index)
     if not isinstance(entry, dict):
@@ -249,8 +281,7 @@ def _condition(doc: _Document, index: int, entry, trials: int) -> Condition:
     if noise_mode not in NOISE_MODES:
         doc.fail(at + ("noise_mode",), f"{noise_mode!r} is not one of {', '.join(NOISE_MODES)}")
     common = {"noise": noise, "noise_mode": noise_mode,
-              "dt": float(doc.number(entry.get("dt", 1.0), at + ("dt",),
-                                     *registry.COMMON_DT.bounds)),
+              **_time_fields(doc, entry, at, noise if noise_mode == "process" else 0.0),
               "trials": doc.number(entry.get("trials", trials), at + ("trials",), 1, 100_000,
                                    integral=True),
               **_diagnosis_context(doc, entry, at)}

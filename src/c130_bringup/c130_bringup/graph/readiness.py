@@ -57,7 +57,9 @@ class Readiness:
         A reader's match can come before the writer's, whose first command would then be
         lost (the plant waited out its timeout at step 0), so both sides are waited for;
         a controller of the user's says nothing, and only the readers' side counts."""
-        readers = {"controller.command": 1 + self.record, "controller.decisions": self.record}
+        # the plant reads the decisions too (a command's charged compute is its decision's)
+        readers = {"controller.command": 1 + self.record,
+                   "controller.decisions": 1 + self.record}
 
         def wanted(link: str) -> int:
             if link.startswith(role + "."):

@@ -1,0 +1,99 @@
+"""Time through the graph (model.md, "Time"): the plant in substeps, a measurement every
+control period, commands applying after their delay and their charged compute, and the
+bag's record of when each applied (/fuel/applied); through DDS equal to in-process trial
+for trial where nothing charges wall-clock time."""
+from __future__ import annotations
+
+import csv
+import math
+
+import numpy as np
+import pytest
+import yaml
+
+from c130_bringup.bags.reader import Bag
+from c130_bringup.bags.trials import recorded_trials
+from c130_bringup.experiment.config import load_campaign
+from c130_bringup.graph import processes
+from c130_fuel_sim import faults
+
+#: What trials.csv says of a trial that the wall clock does not.
+WALL_CLOCK = ("mean_decision_ms", "mean_response_ms", "max_response_ms", "diagnosis_ms")
+CONDITIONS = [
+    {"controller": "all_open", "plant_dt": 0.25, "control_period": 1.0,
+     "command_delay": 0.6},
+    {"controller": "mpc", "plant_dt": 0.5, "control_period": 1.0, "noise": 0.02},
+    {"controller": "mpc", "command_delay": 1.0},
+    {"controller": "none", "plant_dt": 0.25, "control_period": 0.5},
+]
+
+
+def run(config, out, transport):
+    result = processes.run(["ros2", "run", "c130_bringup", "campaign", "--config", str(config),
+                            "--out", str(out), "--jobs", "2", "--transport", transport], 900)
+    assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-2000:]
+    evaluated = processes.run(["ros2", "run", "c130_bringup", "evaluate", str(out)], 300)
+    assert evaluated.returncode == 0, evaluated.stderr
+    with open(out / "trials.csv") as table:
+        return [{k: v for k, v in row.items() if k not in WALL_CLOCK}
+                for row in csv.DictReader(table)]
+
+
+@pytest.fixture(scope="module")
+def timed(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("timed")
+    config = tmp / "timed.yaml"
+    config.write_text(yaml.safe_dump({"trials": 2, "seed": 4, "faults": ["leak T2", 3],
+                                      "fault_draw": "sequential", "conditions": CONDITIONS}))
+    return config, run(config, tmp / "dds", "dds"), run(config, tmp / "in", "in-process"), tmp
+
+
+def test_at_another_period_and_delay_dds_equals_in_process_trial_for_trial(timed):
+    _, dds, in_process, _ = timed
+    assert dds == in_process
+    assert {row["duration"] for row in dds} != {row["steps"] for row in dds}  # in time
+
+
+def test_the_bag_records_when_each_command_applied_on_the_substep_grid(timed):
+    config, _, _, tmp = timed
+    for condition in load_campaign(config).conditions:
+        for transport in ("dds", "in"):
+            trials = recorded_trials(Bag(tmp / transport / condition.name / "bag"))
+            for trial in trials:
+                decided, due, applied, charged = trial.applied.T
+                steps = int(trial.ended["steps"])
+                assert len(trial.applied) == steps, condition.name
+                np.testing.assert_allclose(decided, np.arange(steps) * condition.period,
+                                           atol=1e-9)
+                np.testing.assert_allclose(due, decided + condition.command_delay, atol=1e-9)
+                assert np.all(charged == 0.0)
+                done = ~np.isnan(applied)  # the last commands may not apply before the end
+                expected = np.ceil(due / condition.dt - faults.TIME_TOLERANCE) * condition.dt
+                np.testing.assert_allclose(applied[done], expected[done], atol=1e-9)
+                end = float(trial.ended["duration"])
+                assert np.all(expected[~done] >= end - 1e-9), condition.name
+                # the true levels of every substep, the measurements every period
+                assert len(trial.true_levels) == int(trial.ended["substeps"]) + 1
+                assert math.isclose(end, int(trial.ended["substeps"]) * condition.dt)
+
+
+def test_charged_compute_delays_each_command_by_its_own_decision_time(tmp_path):
+    """A command waits ``compute_scale`` times its decision's time (what its controller
+    reported on /controller/decisions) after its measurement, through DDS."""
+    config = tmp_path / "charged.yaml"
+    config.write_text(yaml.safe_dump({"trials": 2, "seed": 4, "faults": ["leak T2"],
+                                      "fault_draw": "sequential", "conditions": [
+                                          {"controller": "mpc", "horizon": 2,
+                                           "plant_dt": 0.1, "compute_scale": 50.0}]}))
+    run(config, tmp_path / "dds", "dds")
+    (condition,) = load_campaign(config).conditions
+    bag = Bag(tmp_path / "dds" / condition.name / "bag")
+    for trial in recorded_trials(bag):
+        decided, due, applied, charged = trial.applied.T
+        decision_ms = trial.decisions[~np.isnan(trial.decisions).any(axis=1), 1]
+        np.testing.assert_allclose(charged, 50.0 * decision_ms / 1e3, rtol=1e-12)
+        np.testing.assert_allclose(due, np.maximum.accumulate(decided + charged), atol=1e-9)
+        assert np.all(charged > 0)
+        done = ~np.isnan(applied)
+        np.testing.assert_allclose(
+            applied[done], np.ceil(due[done] / 0.1 - faults.TIME_TOLERANCE) * 0.1, atol=1e-9)
