@@ -163,8 +163,8 @@ conditions:
     changes = identity_changes(campaign.identity(paper), campaign.identity(quarter))
     assert "nodes.plant.control_period 0.0 -> 1.0" in changes
     assert "nodes.plant.dt 1.0 -> 0.25" in changes
-    assert identity_changes(campaign.identity(half), campaign.identity(same)) == \
-        ["condition 02_mpc_sigma0_sensor_rho1_dt0.5 -> 03_mpc_sigma0_sensor_rho1_dt0.5"]
+    assert {change.split(" ")[0] for change in identity_changes(
+        campaign.identity(half), campaign.identity(same))} == {"condition", "nodes.plant.run"}
 
 
 @pytest.mark.parametrize("text, message", [

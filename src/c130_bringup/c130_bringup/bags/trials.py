@@ -32,9 +32,6 @@ class RecordedTrial:
     stamps: np.ndarray = field(default_factory=lambda: np.empty(0, dtype=np.int64))
     true_levels: np.ndarray = field(default_factory=lambda: np.empty((0, model.N_TANKS)))
     decisions: np.ndarray = field(default_factory=lambda: np.empty((0, 3)))
-    applied: np.ndarray = field(default_factory=lambda: np.empty((0, 4)))
-    """One row per command the plant recorded (/fuel/applied: ``APPLIED_CHANNELS``), in
-    the order decided; none in a bag of an earlier version."""
     """One row per step but the last (action, decision ms, model evaluations); NaN where
     the bag holds no decision for that step."""
     controller_errors: list[str] = field(default_factory=list)
@@ -44,6 +41,9 @@ class RecordedTrial:
     from an oracle; a diagnoser may revise)."""
     attempts: int = 1
     """How often the bag saw it start (more than once: it ran again after a node died)."""
+    applied: np.ndarray = field(default_factory=lambda: np.empty((0, 4)))
+    """One row per command the plant recorded (/fuel/applied: ``APPLIED_CHANNELS``), in
+    the order decided; none in a bag of an earlier version."""
 
     @property
     def scenario(self) -> str:
