@@ -257,8 +257,9 @@ def test_a_changed_seed_or_trials_runs_the_condition_again_and_says_why(tmp_path
     assert ended["seed"] == "7", "the old bag was kept"
 
     more = campaign(tiny(config, seed=7, trials=2), out, jobs=1)
-    assert "trials 1 -> 2" in more.stderr
-    assert [v["trial"] for v, _ in trial_series(out / name / "bag")] == ["0", "1"]
+    assert "1 trials kept from before, 1 to run (trials 1 -> 2)" in more.stderr
+    assert [v["trial"] for bag in ("bag", "bag_from1")
+            for v, _ in trial_series(out / name / bag)] == ["0", "1"]
     kept = campaign(tiny(config, seed=7, trials=2), out, jobs=1)
     assert f"{name}: kept (identity unchanged)" in kept.stderr
 
@@ -459,8 +460,9 @@ def test_evaluate_equals_what_rosbags_reads_from_the_bags(smoke):
                       if starts[values["trial"]] <= s <= end]
             row = next(r for r in mine if r["trial"] == values["trial"])
             assert float(row["max_imbalance"]) == pytest.approx(max(series), rel=1e-5)
-            assert float(row["total_imbalance"]) == pytest.approx(
-                sum((a + b) / 2 for a, b in zip(series, series[1:])), rel=1e-5)
+            assert float(row["total_imbalance"]) == pytest.approx(  # spacing: the substep
+                sum((a + b) / 2 for a, b in zip(series, series[1:])) * float(values["dt"]),
+                rel=1e-5)
             assert (row["fault"], row["seed"], row["steps"]) == \
                 (str(protocol.scenario_of(values)), values["seed"], values["steps"])
             assert row["controller"] == condition.controller

@@ -346,8 +346,8 @@ class Graph:
                                   tables["fault_injector"])  # it announces the first scenario
             if not wait_for(lambda: client.announced_scenario > announced, 10.0):
                 raise TrialError("the fault injector announced no scenario for the new run")
-            # New processes only now: the newest diagnosis they find is the new run's, so
-            # they act on none of the earlier trials the plant's history still holds.
+            # New processes only now, told to follow the trials after the last stamp seen:
+            # the plant's and the announcements' histories still hold the earlier run's.
             self._switch_estimator(previous)
             self._switch_diagnoser(previous)
             self._switch_controller(previous)
@@ -383,7 +383,7 @@ class Graph:
         if "estimator" in self.nodes:
             self.nodes.pop("estimator").stop()
         if self.params["estimator"]:
-            self._launch("estimator")
+            self._launch("estimator", self._resume("estimator"))  # the new run's only
             self.client.parameter_service("estimator")  # it is up
 
     def _switch_diagnoser(self, previous: Condition) -> None:
@@ -396,7 +396,7 @@ class Graph:
         if "diagnoser" in self.nodes:
             self.nodes.pop("diagnoser").stop()
         if self.condition.diagnosis.by_diagnoser:
-            self._launch("diagnoser")
+            self._launch("diagnoser", self._resume("diagnoser"))  # the new run's only
             self.ready.wait_up("diagnoser", writers)
 
     def _switch_controller(self, previous: Condition) -> None:
