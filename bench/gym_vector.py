@@ -1,12 +1,15 @@
 """Environment steps per second of ``C130Fuel-v0`` as one environment and as the vector
 environment over N (``gymnasium.make_vec(..., vectorization_mode="vector_entry_point")``),
 with the observation noise (sensor sigma 0.05) and the paper's reward, random actions,
-every trial ended and restarted as it comes (the next-step autoreset); beside Gymnasium's
-own CartPole, single and vector, measured in turns in the same run.
+every trial ended and restarted as it comes (the next-step autoreset); beside the model
+core under it (one ``model.step`` of N states, the states' effects and the actions'
+valves looked up) and Gymnasium's own CartPole, single and vector. Whatever is compared
+is measured in turns (short slices, one after the other, over the same seconds), so a
+machine whose load changes weighs on both sides of a ratio alike.
 
     source ros2_ws/setup.bash && python bench/gym_vector.py [--seconds 2]
 
-The last line of output is one JSON object with the figures.
+The last line of output is one JSON object with the figures and the ratios.
 """
 from __future__ import annotations
 
@@ -19,54 +22,112 @@ import gymnasium
 import numpy as np
 
 import c130_fuel_sim.gym_env  # noqa: F401  (registers the environments)
+from c130_fuel_sim import model
 
 SIZES = (1, 16, 64, 256, 1024, 4096)
+SLICES = 10
+#: the targets of issue 32: the vector environment's steps per second at N = 1024, and
+#: the single environment's rate over CartPole-v1's
+VECTOR_TARGET, SINGLE_TARGET = 2_000_000, 0.8
 
 
-def rate(make, n: int, seconds: float) -> float:
-    """Environment steps per second (sub-environment steps for a vector one)."""
-    env = make(n)
+def single(env):
+    """A slice of single-environment steps, reset when a trial ends."""
     env.reset(seed=0)
-    rng = np.random.default_rng(0)
-    vector = hasattr(env, "num_envs")
-    steps, started = 0, time.perf_counter()
-    while time.perf_counter() - started < seconds:
-        for _ in range(50):
-            if vector:
-                env.step(rng.integers(0, env.single_action_space.n, env.num_envs))
-                steps += env.num_envs
-            else:
-                *_, terminated, truncated, _ = env.step(int(rng.integers(env.action_space.n)))
-                steps += 1
-                if terminated or truncated:
-                    env.reset()
-    return steps / (time.perf_counter() - started)
+    actions = np.random.default_rng(0).integers(0, env.action_space.n, 4096).tolist()
+
+    def run(count: int) -> int:
+        for k in range(count):
+            *_, terminated, truncated, _ = env.step(actions[k % 4096])
+            if terminated or truncated:
+                env.reset()
+        return count
+    return run
+
+
+def vector(env):
+    """A slice of vector steps (sub-environment steps counted)."""
+    env.reset(seed=0)
+    actions = np.random.default_rng(0).integers(0, env.single_action_space.n,
+                                                (64, env.num_envs))
+
+    def run(count: int) -> int:
+        for k in range(count):
+            env.step(actions[k % 64])
+        return count * env.num_envs
+    return run
+
+
+def core(n: int):
+    """A slice of ``model.step`` over n states, as the vector environment's step used it."""
+    levels = np.full((n, model.N_TANKS), model.FULL_LEVEL)
+    effects = np.broadcast_to(model.NOMINAL_EFFECTS, (n, *model.NOMINAL_EFFECTS.shape)).copy()
+    actions = np.random.default_rng(0).integers(0, len(model.ACTIONS), (64, n))
+
+    def run(count: int) -> int:
+        for k in range(count):
+            model.step(levels, model.ACTIONS[actions[k % 64]], effects, 1.0)
+        return count * n
+    return run
+
+
+def in_turns(runners: dict, seconds: float) -> dict:
+    """Steps per second of each runner, each given ``seconds`` in ``SLICES`` turns of
+    calls of about 5 ms."""
+    steps = dict.fromkeys(runners, 0)
+    spent = dict.fromkeys(runners, 0.0)
+    chunk = dict.fromkeys(runners, 1)
+    for name, run in runners.items():  # warm up, and find the chunk
+        while True:
+            started = time.perf_counter()
+            run(chunk[name])
+            if time.perf_counter() - started >= 0.005:
+                break
+            chunk[name] *= 2
+    for _ in range(SLICES):
+        for name, run in runners.items():
+            started = time.perf_counter()
+            while time.perf_counter() - started < seconds / SLICES:
+                steps[name] += run(chunk[name])
+            spent[name] += time.perf_counter() - started
+    return {name: steps[name] / spent[name] for name in runners}
 
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--seconds", type=float, default=2.0, help="per measurement")
     args = parser.parse_args(argv)
-    ours = {"single": lambda n: gymnasium.make("C130Fuel-v0", noise_sigma=0.05)}
-    theirs = {"single": lambda n: gymnasium.make("CartPole-v1")}
-    figures = {"c130": {}, "cartpole": {}}
-    figures["c130"]["single"] = rate(ours["single"], 1, args.seconds)
-    figures["cartpole"]["single"] = rate(theirs["single"], 1, args.seconds)
+    figures: dict = {"c130": {}, "core": {}, "cartpole": {}}
+    rates = in_turns({"c130": single(gymnasium.make("C130Fuel-v0", noise_sigma=0.05)),
+                      "cartpole": single(gymnasium.make("CartPole-v1"))}, args.seconds)
+    figures["c130"]["single"], figures["cartpole"]["single"] = rates["c130"], rates["cartpole"]
+    print(f"single environments: C130Fuel-v0 {rates['c130']:,.0f} steps/s, CartPole-v1 "
+          f"{rates['cartpole']:,.0f}: ratio {rates['c130'] / rates['cartpole']:.2f}",
+          flush=True)
     for n in SIZES:
-        figures["c130"][n] = rate(lambda n: gymnasium.make_vec(
-            "C130Fuel-v0", num_envs=n, vectorization_mode="vector_entry_point",
-            noise_sigma=0.05), n, args.seconds)
-        figures["cartpole"][n] = rate(lambda n: gymnasium.make_vec(
-            "CartPole-v1", num_envs=n, vectorization_mode="vector_entry_point"), n,
+        rates = in_turns({
+            "c130": vector(gymnasium.make_vec("C130Fuel-v0", num_envs=n,
+                                              vectorization_mode="vector_entry_point",
+                                              noise_sigma=0.05)),
+            "core": core(n),
+            "cartpole": vector(gymnasium.make_vec("CartPole-v1", num_envs=n,
+                                                  vectorization_mode="vector_entry_point"))},
             args.seconds)
-        print(f"N = {n:5d}: C130Fuel-v0 {figures['c130'][n]:12,.0f} steps/s, CartPole-v1 "
-              f"{figures['cartpole'][n]:12,.0f}", flush=True)
-    print(f"single environments: C130Fuel-v0 {figures['c130']['single']:,.0f} steps/s, "
-          f"CartPole-v1 {figures['cartpole']['single']:,.0f}")
+        for name, rate in rates.items():
+            figures[name][n] = rate
+        print(f"N = {n:5d}: C130Fuel-v0 {rates['c130']:12,.0f} steps/s, model core "
+              f"{rates['core']:12,.0f} (ratio {rates['c130'] / rates['core']:.2f}), "
+              f"CartPole-v1 {rates['cartpole']:12,.0f}", flush=True)
+    ratios = {"single_over_cartpole": figures["c130"]["single"] / figures["cartpole"]["single"],
+              **{f"vector_over_core_{n}": figures["c130"][n] / figures["core"][n]
+                 for n in SIZES}}
     at = figures["c130"][1024]
-    print(f"C130Fuel-v0 at N = 1024: {at:,.0f} steps/s (target >= 1,000,000: "
-          f"{'met' if at >= 1e6 else 'MISSED'})")
-    print(json.dumps({k: {str(n): v for n, v in d.items()} for k, d in figures.items()}))
+    print(f"C130Fuel-v0 at N = 1024: {at:,.0f} steps/s (target >= {VECTOR_TARGET:,}: "
+          f"{'met' if at >= VECTOR_TARGET else 'MISSED'}); single over CartPole-v1 "
+          f"{ratios['single_over_cartpole']:.2f} (target >= {SINGLE_TARGET}: "
+          f"{'met' if ratios['single_over_cartpole'] >= SINGLE_TARGET else 'MISSED'})")
+    print(json.dumps({**{k: {str(n): v for n, v in d.items()} for k, d in figures.items()},
+                      "ratios": ratios}))
     return 0
 
 

@@ -23,15 +23,27 @@ process), ``leak_constant`` and ``onset_step`` (for the faults that set none of 
 ``detection_delay`` and ``dt``. ``reset(seed=s)`` seeds the plant's noise with ``s`` exactly
 as the plant node's ``seed`` parameter does, so with the same seed, scenario and actions an
 episode equals the node's trial value for value.
+
+A step is one call of compiled code (``_advance`` and ``_observe``, which the vector
+environment runs for all its trials): the model's own kernel (``model.state_step``), the
+plant's noise drawn from numpy's PCG64 compiled (``rng``, the stream ``default_rng(seed)``
+gives the plant), the scenario's sensor faults, the reward and the end test, the same
+doubles ``FuelPlant`` computes (``test_gym_golden``, and the plant's trial in
+``test_gym_env``).
 """
+
 from __future__ import annotations
+
+from typing import NamedTuple
 
 import gymnasium
 import numpy as np
 from gymnasium import spaces
+from numba import njit
 
-from . import faults as faults_module, model
-from .plant import FuelPlant, NoiseSpec
+from . import faults as faults_module, model, rng
+from .fuel_system import NoiseSpec
+from .model import state_imbalance, state_is_terminal, state_reward, state_step
 
 ENV_ID = "C130Fuel-v0"
 #: The same environment observing any scenario (``faults.features``).
@@ -40,6 +52,62 @@ N_FAULTS = model.N_TANKS + 1
 OBSERVATIONS = ("paper", "scenario")
 OPTIONS = ("fault", "faults", "noise_sigma", "noise_mode", "leak_constant", "onset_step",
            "detection_delay", "dt")
+#: A seed the compiled seeding takes (``rng.seed``); the plant's others go through numpy.
+_SEEDS_COMPILED = 2**32
+_BIAS, _STUCK = 1, 2  # a tank's sensor fault in Kinds.sensor_kind (0: none)
+_NEVER = np.iinfo(np.int64).max
+
+
+class Kinds(NamedTuple):
+    """The trials a reset may start, one kind per fault it may draw or be given, worked
+    out once per configuration: the scenario, its canonical name and the scenario a
+    controller is told, and ``arrays``, what the compiled step reads of each kind: the
+    steps its effects change (``onsets``, padded with never) and the effects before and
+    from each one; the steps the observed diagnosis changes and what it says from each;
+    per tank its sensor fault (0, bias or stuck), magnitude and onset."""
+
+    names: tuple[str, ...]
+    scenarios: tuple[model.Scenario, ...]
+    told: tuple[model.Scenario, ...]
+    arrays: tuple[np.ndarray, ...]
+
+
+class TrialView:
+    """The single environment's trial under ``FuelPlant``'s names, read from the compiled
+    state: what code written against the environment's plant reads
+    (``closed_loop.run_in_env`` reads ``step_index``)."""
+
+    def __init__(self, env: C130FuelEnv):
+        self._env = env
+
+    @property
+    def levels(self) -> np.ndarray:
+        return self._env.state[0][0].copy()
+
+    @property
+    def step_index(self) -> int:
+        return int(self._env.state[1][0])
+
+    @property
+    def seed(self) -> int:
+        return self._env.plant_seed
+
+    @property
+    def scenario(self) -> model.Scenario:
+        return self._env.scenario
+
+    @property
+    def done(self) -> bool:
+        return self._env.ended
+
+
+def trial_state(n: int) -> tuple[np.ndarray, ...]:
+    """The compiled state of ``n`` trials: levels, step, kind, stuck sensors' held
+    readings and whether each holds one, and the noise generator (an ``rng`` row)."""
+    return (np.empty((n, model.N_TANKS)), np.zeros(n, dtype=np.int64),
+            np.zeros(n, dtype=np.int64), np.zeros((n, model.N_TANKS)),
+            np.zeros((n, model.N_TANKS), dtype=bool),
+            np.zeros((n, rng.STATE_WORDS), dtype=np.uint64))
 
 
 class C130FuelEnv(gymnasium.Env):
@@ -53,19 +121,25 @@ class C130FuelEnv(gymnasium.Env):
         if observe not in OBSERVATIONS:
             raise ValueError(f"observe must be one of {OBSERVATIONS}, not {observe!r}")
         self.observe = observe
-        self.defaults = {"fault": fault, "faults": tuple(faults), "noise_sigma": noise_sigma,
-                         "noise_mode": noise_mode, "leak_constant": leak_constant,
-                         "onset_step": onset_step, "detection_delay": detection_delay, "dt": dt}
-        self.configure(self.defaults)
         self.action_space = spaces.Discrete(len(model.ACTIONS))
         size = N_FAULTS if observe == "paper" else faults_module.N_FEATURES
         self.observation_space = spaces.Box(-np.inf, np.inf, (model.N_TANKS + size,),
                                             dtype=np.float64)
-        self.plant: FuelPlant | None = None
+        self.defaults = {"fault": fault, "faults": tuple(faults), "noise_sigma": noise_sigma,
+                         "noise_mode": noise_mode, "leak_constant": leak_constant,
+                         "onset_step": onset_step, "detection_delay": detection_delay, "dt": dt}
+        self._configured: tuple | None = None  # the defaults' configuration, once made
+        self.configure({})
+        self.state = trial_state(1)
+        self.plant: TrialView | None = None
+        self.ended = False
 
     def configure(self, options: dict) -> None:
         """Take ``options`` (``OPTIONS``) over the constructor's, as ``reset`` does; ValueError
         naming one it cannot run (the vector environment checks its options here)."""
+        if not options and self._configured is not None:
+            self.options, self.noise, self.kinds, self.physics = self._configured
+            return
         unknown = set(options) - set(OPTIONS)
         if unknown:
             raise ValueError(f"unknown option {sorted(unknown)[0]!r}; the options are "
@@ -79,30 +153,44 @@ class C130FuelEnv(gymnasium.Env):
         if self.options["detection_delay"] < 0:
             raise ValueError("detection_delay must be >= 0")
         self.noise = NoiseSpec(float(self.options["noise_sigma"]), self.options["noise_mode"])
+        fault = self.options["fault"]
+        self.kinds = self.kinds_of(list(self.options["faults"]) if fault is None else [fault])
+        noisy = self.noise.sigma > 0
+        #: what the compiled step takes of the options: dt, sigma, and whether the sensors
+        #: or the process are noisy
+        self.physics = (float(self.options["dt"]), self.noise.sigma,
+                        noisy and self.noise.mode == "sensor",
+                        noisy and self.noise.mode == "process")
+        if not options:
+            self._configured = (self.options, self.noise, self.kinds, self.physics)
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
         self.configure(options or {})
-        fault = self.options["fault"]
-        if fault is None:
-            faults = self.options["faults"]
-            fault = faults[int(self.np_random.choice(len(faults)))]
+        kind = 0 if self.options["fault"] is not None else \
+            int(self.np_random.integers(len(self.kinds.names)))  # as choice(n) draws
         plant_seed = seed if seed is not None else int(self.np_random.integers(2**31 - 1))
-        self.scenario = self.scenario_of(fault)
-        self.told = self.scenario.delayed(int(self.options["detection_delay"]))
-        self.plant = FuelPlant(noise=self.noise, dt=float(self.options["dt"]),
-                               scenario=self.scenario, seed=plant_seed)
-        return self._observe(self.plant.measure()), self._info()
+        self.scenario, self.told = self.kinds.scenarios[kind], self.kinds.told[kind]
+        self.plant_seed, self.plant = plant_seed, TrialView(self)
+        if plant_seed >= _SEEDS_COMPILED:
+            self.state[-1][0] = rng.state_of(np.random.default_rng(plant_seed))
+        obs = np.empty(self.observation_space.shape)
+        self.ended = _start_one(kind, plant_seed if plant_seed < _SEEDS_COMPILED else -1,
+                                *self.physics, *self.state, *self.kinds.arrays, obs)
+        return obs, self._info(float(state_imbalance(self.state[0][0])))
 
     def step(self, action):
         if self.plant is None:
             raise RuntimeError("call reset() before step()")
-        if not self.action_space.contains(action):
+        if not (type(action) is int and 0 <= action < len(model.ACTIONS)) \
+                and not self.action_space.contains(action):
             raise ValueError(f"action {action!r} is not one of the 64 valve configurations")
-        self.plant.step(model.ACTIONS[int(action)])
-        reward = float(model.reward(self.plant.levels))
-        return (self._observe(self.plant.measure()), reward, self.plant.done, False,
-                self._info())
+        if self.ended:
+            raise RuntimeError("the trial has ended; reset the plant first")
+        obs = np.empty(self.observation_space.shape)
+        reward, self.ended, imbalance = _step_one(int(action), *self.physics, *self.state,
+                                                  *self.kinds.arrays, obs)
+        return obs, reward, self.ended, False, self._info(imbalance)
 
     def scenario_of(self, fault) -> model.Scenario:
         """The scenario ``fault`` names under the options (its leak constant and onset);
@@ -115,19 +203,156 @@ class C130FuelEnv(gymnasium.Env):
                              "observation describes any scenario")
         return scenario
 
+    def kinds_of(self, faults) -> Kinds:
+        """The ``Kinds`` of ``faults`` under the options."""
+        scenarios = [self.scenario_of(fault) for fault in faults]
+        told = [s.delayed(int(self.options["detection_delay"])) for s in scenarios]
+        count, width = len(scenarios), self.observation_space.shape[0] - model.N_TANKS
+        acting = max([1] + [len(s.acting_onsets) for s in scenarios])
+        onsets = np.full((count, acting), _NEVER)
+        effects = np.empty((count, acting + 1, len(faults_module.EFFECT_ROWS), model.N_TANKS))
+        said = max([1] + [len({f.onset_step for f in t.faults}) for t in told])
+        told_from = np.full((count, said), _NEVER)
+        told_as = np.zeros((count, said + 1, width))
+        sensor_kind = np.zeros((count, model.N_TANKS), dtype=np.int64)
+        sensor_value = np.zeros((count, model.N_TANKS))
+        sensor_onset = np.zeros((count, model.N_TANKS), dtype=np.int64)
+        for n, (scenario, known) in enumerate(zip(scenarios, told)):
+            effects[n, 0] = model.NOMINAL_EFFECTS
+            for j, onset in enumerate(scenario.acting_onsets):
+                onsets[n, j], effects[n, j + 1] = onset, scenario.effects(onset)
+            changes = sorted({f.onset_step for f in known.faults})
+            told_from[n, :len(changes)] = changes
+            for j, step in enumerate([-1, *changes]):
+                told_as[n, j] = self._said(known.known_at(step))
+            for fault in scenario.sensing():
+                sensor_kind[n, fault.index] = _BIAS if fault.kind == "sensor_bias" else _STUCK
+                sensor_value[n, fault.index] = fault.magnitude or 0.0
+                sensor_onset[n, fault.index] = fault.onset_step
+        return Kinds(tuple(map(str, scenarios)), tuple(scenarios), tuple(told),
+                     (onsets, effects, told_from, told_as, sensor_kind, sensor_value,
+                      sensor_onset))
+
+    def _said(self, known: model.Scenario) -> np.ndarray:
+        """The diagnosis part of the observation for a scenario known as ``known``."""
+        if self.observe == "paper":
+            return observation(np.zeros(model.N_TANKS), known)[model.N_TANKS:]
+        return scenario_observation(np.zeros(model.N_TANKS), known)[model.N_TANKS:]
+
     def diagnosed(self) -> model.Scenario:
         """The scenario a controller has been told of at the current step."""
-        return self.told.known_at(self.plant.step_index)
+        return self.told.known_at(int(self.state[1][0]))
 
-    def _observe(self, measured) -> np.ndarray:
-        if self.observe == "paper":
-            return observation(measured, self.diagnosed())
-        return scenario_observation(measured, self.diagnosed())
+    def _info(self, imbalance: float) -> dict:
+        return {"true_levels": self.state[0][0].copy(), "imbalance": imbalance,
+                "fault": self.kinds.names[int(self.state[2][0])],
+                "plant_seed": self.plant_seed}
 
-    def _info(self) -> dict:
-        return {"true_levels": self.plant.levels.copy(),
-                "imbalance": float(model.imbalance(self.plant.levels)),
-                "fault": str(self.scenario), "plant_seed": self.plant.seed}
+
+# --- the compiled trial ----------------------------------------------------------------
+# ``physics`` is (dt, sigma, sensor noise, process noise), ``state`` ``trial_state``'s
+# arrays and ``kinds`` ``Kinds.arrays``; ``k`` is the trial's row.
+
+@njit(cache=True, inline="always")
+def _effects_at(k, steps, kind, onsets, effects):
+    """The effects of the step taken from trial ``k``'s state (``Scenario.effects``)."""
+    segment = 0
+    while segment < onsets.shape[1] and onsets[kind[k], segment] <= steps[k]:
+        segment += 1
+    return effects[kind[k], segment]
+
+
+@njit(cache=True, inline="always")
+def _begin(k, trial_kind, plant_seed, levels, steps, kind, held, holding, noise) -> None:
+    """A new trial in row ``k``: tanks full, the noise generator ``default_rng(plant_seed)``
+    (left as it is for ``plant_seed`` -1, set by numpy)."""
+    kind[k], steps[k] = trial_kind, 0
+    levels[k] = model.FULL_LEVEL
+    holding[k] = False
+    if plant_seed >= 0:
+        rng.seed(noise, k, plant_seed)
+
+
+@njit(cache=True, inline="always")
+def _advance(k, action, dt, sigma, sensor, process, levels, steps, kind, held, holding,
+             noise, onsets, effects, told_from, told_as, sensor_kind, sensor_value,
+             sensor_onset, scratch) -> None:
+    """``FuelPlant.step``: the model's step under the scenario's effects, then the process
+    noise (numpy's ``np.maximum(next * gain, 0.0)``, NaN and all)."""
+    state_step(levels[k], model.ACTIONS[action], _effects_at(k, steps, kind, onsets, effects),
+               dt, scratch)
+    if process:
+        rng.normals(noise, k, 1.0, sigma, levels[k])  # the gains, where the state was
+        for i in range(model.N_TANKS):
+            value = scratch[i] * levels[k, i]
+            levels[k, i] = value if value > 0.0 or value != value else 0.0
+    else:
+        for i in range(model.N_TANKS):  # a loop: a slice assignment copies through a buffer
+            levels[k, i] = scratch[i]
+    steps[k] += 1
+
+
+@njit(cache=True, inline="always")
+def _observe(k, dt, sigma, sensor, process, levels, steps, kind, held, holding, noise,
+             onsets, effects, told_from, told_as, sensor_kind, sensor_value, sensor_onset,
+             out) -> None:
+    """The observation of trial ``k``'s state into ``out``: ``FuelPlant.measure`` (the
+    sensor noise, then ``Scenario.measure``'s sensor faults), then the diagnosis as told
+    at the step."""
+    trial, step = kind[k], steps[k]
+    if sensor:
+        rng.normals(noise, k, 1.0, sigma, out[:model.N_TANKS])
+    for i in range(model.N_TANKS):
+        reading = levels[k, i] * out[i] if sensor else levels[k, i]
+        if sensor_kind[trial, i] != 0 and step >= sensor_onset[trial, i]:
+            if sensor_kind[trial, i] == _BIAS:
+                reading = reading + sensor_value[trial, i]
+                reading = reading if reading > 0.0 else 0.0   # Python's max(0.0, reading)
+            else:
+                if not holding[k, i]:
+                    held[k, i], holding[k, i] = reading, True
+                reading = held[k, i]
+        out[i] = reading
+    segment = 0
+    while segment < told_from.shape[1] and told_from[trial, segment] <= step:
+        segment += 1
+    for i in range(told_as.shape[2]):  # a loop: a slice assignment copies through a buffer
+        out[model.N_TANKS + i] = told_as[trial, segment, i]
+
+
+@njit(cache=True, inline="always")
+def _is_over(k, levels, steps, kind, onsets, effects) -> bool:
+    return state_is_terminal(levels[k],
+                             _effects_at(k, steps, kind, onsets, effects)[model.PUMP])
+
+
+@njit(cache=True)
+def _start_one(trial_kind, plant_seed, dt, sigma, sensor, process, levels, steps, kind,
+               held, holding, noise, onsets, effects, told_from, told_as, sensor_kind,
+               sensor_value, sensor_onset, out) -> bool:
+    """The single environment's reset: a new trial and its first observation; whether it
+    is already over (no working pump)."""
+    _begin(0, trial_kind, plant_seed, levels, steps, kind, held, holding, noise)
+    _observe(0, dt, sigma, sensor, process, levels, steps, kind, held, holding, noise,
+             onsets, effects, told_from, told_as, sensor_kind, sensor_value, sensor_onset,
+             out)
+    return _is_over(0, levels, steps, kind, onsets, effects)
+
+
+@njit(cache=True)
+def _step_one(action, dt, sigma, sensor, process, levels, steps, kind, held, holding, noise,
+              onsets, effects, told_from, told_as, sensor_kind, sensor_value, sensor_onset,
+              out):
+    """The single environment's step: (reward, terminated, imbalance), the observation
+    into ``out``."""
+    _advance(0, action, dt, sigma, sensor, process, levels, steps, kind, held, holding,
+             noise, onsets, effects, told_from, told_as, sensor_kind, sensor_value,
+             sensor_onset, np.empty(model.N_TANKS))
+    _observe(0, dt, sigma, sensor, process, levels, steps, kind, held, holding, noise,
+             onsets, effects, told_from, told_as, sensor_kind, sensor_value, sensor_onset,
+             out)
+    return (state_reward(levels[0]), _is_over(0, levels, steps, kind, onsets, effects),
+            state_imbalance(levels[0]))
 
 
 def observation(measured, told) -> np.ndarray:
@@ -145,8 +370,8 @@ def scenario_observation(measured, told: model.Scenario) -> np.ndarray:
     return np.concatenate([np.asarray(measured, dtype=float), faults_module.features(told)])
 
 
-for _id, _observe in ((ENV_ID, "paper"), (SCENARIO_ENV_ID, "scenario")):
+for _id, _observe_as in ((ENV_ID, "paper"), (SCENARIO_ENV_ID, "scenario")):
     if _id not in gymnasium.registry:
         gymnasium.register(_id, entry_point=C130FuelEnv, max_episode_steps=10_000,
                            vector_entry_point="c130_fuel_sim.gym_vector:C130FuelVectorEnv",
-                           kwargs={"observe": _observe})
+                           kwargs={"observe": _observe_as})

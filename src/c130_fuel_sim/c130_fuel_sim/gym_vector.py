@@ -1,43 +1,32 @@
-"""The Gymnasium environment for N trials at once, on the broadcasting model core:
-``gymnasium.make_vec("C130Fuel-v0", num_envs=N)`` (its ``vector_entry_point``; also for
-``C130FuelFaults-v0``), with Gymnasium's vector conventions: the next-step autoreset (the
-step after a trial ends returns the next trial's first observation, reward 0), infos as
-arrays with their ``_name`` masks.
+"""The Gymnasium environment for N trials at once: ``gymnasium.make_vec("C130Fuel-v0",
+num_envs=N)`` (its ``vector_entry_point``; also for ``C130FuelFaults-v0``), with Gymnasium's
+vector conventions: the next-step autoreset (the step after a trial ends returns the next
+trial's first observation, reward 0), infos as arrays with their ``_name`` masks.
 
 Each sub-environment is the single environment (``gym_env.C130FuelEnv``) with the same
 seed, step for step: ``reset(seed=s)`` seeds sub-environment i with ``s + i`` as
 ``SyncVectorEnv`` does, each draws its scenarios and plant seeds from a generator of its
-own as the single one does, and each trial's noise comes from a generator seeded with the
-trial's plant seed (``rng.reseed``: ``default_rng``'s state without its cost), drawn
-ahead for the whole trial (numpy's normal draws are the same whether drawn six at a time
-or all at once). The physics, the rewards and the end tests of
-all N trials are one call each of the model's kernels.
+own as the single one does from its ``np_random``, and each trial's noise comes from a
+generator seeded with the trial's plant seed. A step, restarts included, is one call of
+compiled code over the N trials, the single environment's own (``gym_env._advance``,
+``_observe``) with the generators as ``rng`` rows: a restart draws and seeds as numpy
+would, in a fraction of a microsecond. The step's outputs are filled into buffers made
+once, and returned as copies (as Stable-Baselines3's ``DummyVecEnv`` does).
 """
 from __future__ import annotations
-
-from dataclasses import dataclass
 
 import numpy as np
 from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
+from numba import njit
 
-from . import faults, model, rng
-from .gym_env import C130FuelEnv, observation, scenario_observation
+from . import model, rng
+from .gym_env import C130FuelEnv, _advance, _begin, _is_over, _observe, trial_state
+from .model import state_imbalance, state_reward
 
-
-@dataclass(frozen=True)
-class _Trial:
-    """What a trial of one drawn fault is: the scenario, its name, when the observation's
-    diagnosis part changes and what it says, whether its model changes mid-trial and
-    whether it has a faulty sensor."""
-
-    scenario: faults.Scenario
-    name: str
-    told_from: np.ndarray
-    told_as: np.ndarray
-    varying: bool
-    sensing: bool
+#: the single environment's plant seeds: ``np_random.integers(2**31 - 1)``
+_PLANT_SEEDS = 2**31 - 1
 
 
 class C130FuelVectorEnv(VectorEnv):
@@ -52,103 +41,19 @@ class C130FuelVectorEnv(VectorEnv):
         self.single_observation_space = self.template.observation_space
         self.action_space = batch_space(self.single_action_space, num_envs)
         self.observation_space = batch_space(self.single_observation_space, num_envs)
-        self.generators = [seeding.np_random()[0] for _ in range(num_envs)]
-        self.prev_done = np.zeros(num_envs, dtype=bool)
-        self.levels: np.ndarray | None = None
+        #: each sub-environment's generator of faults and plant seeds, an ``rng`` row
+        self.generators = np.stack([rng.state_of(seeding.np_random()[0])
+                                    for _ in range(num_envs)])
+        self.state = trial_state(num_envs)
+        self.plant_seeds = np.zeros(num_envs, dtype=np.int64)
+        self.names = np.empty(num_envs, dtype=object)
+        self.done = np.zeros(num_envs, dtype=bool)  # the trials the next step restarts
+        self._obs = np.empty(self.observation_space.shape)
+        self._reward, self._imbalance = np.empty(num_envs), np.empty(num_envs)
+        self._terminated = np.zeros(num_envs, dtype=bool)
+        self._truncated = np.zeros(num_envs, dtype=bool)
+        self._kinds_names: np.ndarray | None = None  # the reset's Kinds.names
 
-    # --- new trials ---------------------------------------------------------------------
-    def _restart(self, indices, seeds=None, chosen=None) -> None:
-        """New trials for the sub-environments ``indices``: each draws its fault and plant
-        seed from its own generator as the single environment does (a ``seeds`` entry
-        reseeds that generator and is the plant seed; a ``chosen`` entry is the fault),
-        then every trial's noise stream starts at once (``rng.reseed``)."""
-        options = self.template.options
-        draws = options["faults"]
-        plant_seeds = []
-        for k, i in enumerate(indices):
-            seed = None if seeds is None else seeds[k]
-            if seed is not None:
-                self.generators[i] = seeding.np_random(seed)[0]
-            fault = options["fault"] if chosen is None or chosen[k] is None else chosen[k]
-            if fault is None:
-                # integers(n) draws what the single environment's choice(n) draws, 6x faster
-                fault = draws[int(self.generators[i].integers(len(draws)))]
-            plant_seed = seed if seed is not None else int(self.generators[i].integers(2**31 - 1))
-            plant_seeds.append(plant_seed)
-            trial = self._trial(fault)
-            self.scenarios[i], self.names[i] = trial.scenario, trial.name
-            self.held[i] = {}
-            self.told_from[i], self.told_as[i] = trial.told_from, trial.told_as
-            self.varying[i], self.sensing[i] = trial.varying, trial.sensing
-            self.effects[i] = trial.scenario.effects(0)
-        rng.reseed(self.plant_rngs, indices, plant_seeds)
-        for i in indices:
-            self.gains[i] = self._draw(self.plant_rngs[i], self.gains.shape[1])
-        self.plant_seeds[indices] = plant_seeds
-        self.levels[indices] = model.FULL_LEVEL
-        self.steps[indices] = 0
-
-    def _trial(self, fault) -> _Trial:
-        """What a trial of ``fault`` is, worked out once per fault drawn."""
-        if fault not in self._trials:
-            scenario = self.template.scenario_of(fault)
-            told = scenario.delayed(int(self.template.options["detection_delay"]))
-            # what the observation says of the diagnosis, from each step a fault is known
-            onsets = sorted({f.onset_step for f in told.faults})
-            told_from = np.full(self.told_from.shape[1], np.iinfo(np.int64).max)
-            told_from[:len(onsets)] = onsets
-            told_as = np.zeros(self.told_as.shape[1:])
-            for k, known in enumerate([told.known_at(-1)]
-                                      + [told.known_at(onset) for onset in onsets]):
-                told_as[k] = self._said(known)
-            self._trials[fault] = _Trial(scenario, str(scenario), told_from, told_as,
-                                         any(o > 0 for o in scenario.acting_onsets),
-                                         bool(scenario.sensing()))
-        return self._trials[fault]
-
-    def _said(self, known: faults.Scenario) -> np.ndarray:
-        """The diagnosis part of the observation for a scenario known as ``known``."""
-        if self.template.observe == "paper":
-            return observation(np.zeros(model.N_TANKS), known)[model.N_TANKS:]
-        return scenario_observation(np.zeros(model.N_TANKS), known)[model.N_TANKS:]
-
-    def _draw(self, generator, rows: int) -> np.ndarray:
-        sigma = self.template.noise.sigma
-        shape = (rows, model.N_TANKS)
-        return generator.normal(1.0, sigma, shape) if sigma > 0 else np.ones(shape)
-
-    def _grow(self) -> None:
-        """More noise rows for every trial (one ran longer than was drawn for)."""
-        extra = self.gains.shape[1]
-        self.gains = np.concatenate(
-            [self.gains, np.stack([self._draw(g, extra) for g in self.plant_rngs])], axis=1)
-
-    # --- observing ----------------------------------------------------------------------
-    def _measure(self, rows: np.ndarray) -> np.ndarray:
-        """What the sensors publish for the trials ``rows`` (a boolean mask)."""
-        idx = np.flatnonzero(rows)
-        reading = self.levels[idx].copy()
-        if self.template.noise.mode == "sensor" and self.template.noise.sigma > 0:
-            reading *= self.gains[idx, self.steps[idx]]
-        for j in np.flatnonzero(self.sensing[idx]):
-            i = idx[j]
-            reading[j] = self.scenarios[i].measure(reading[j], int(self.steps[i]), self.held[i])
-        return reading
-
-    def _observe(self, measured: np.ndarray) -> np.ndarray:
-        """The observations: the readings, then what the diagnosis says at each step."""
-        segment = (self.steps[:, None] >= self.told_from).sum(axis=1)
-        return np.concatenate([measured, self.told_as[np.arange(self.num_envs), segment]],
-                              axis=1)
-
-    def _info(self) -> dict:
-        every = np.ones(self.num_envs, dtype=bool)
-        return {"true_levels": self.levels.copy(), "_true_levels": every,
-                "imbalance": model.imbalance(self.levels), "_imbalance": every,
-                "fault": self.names.copy(), "_fault": every,
-                "plant_seed": self.plant_seeds.copy(), "_plant_seed": every}
-
-    # --- the vector API -----------------------------------------------------------------
     def reset(self, *, seed=None, options=None):
         """As the single environment's, for each sub-environment: ``seed`` an int (sub-
         environment i takes seed + i) or one per sub-environment; ``options`` for all of
@@ -162,57 +67,110 @@ class C130FuelVectorEnv(VectorEnv):
         if each is not None and len(each) != n:
             raise ValueError(f"fault: {len(each)} faults for {n} sub-environments")
         self.template.configure(options)
+        self.kinds, given = self.template.kinds, np.full(n, -1)
+        self._draws = len(self.kinds.names)  # 1 for a fixed fault: integers(1) draws none
+        if each is not None:
+            chosen = {f: k for k, f in enumerate(dict.fromkeys(f for f in each if f is not None),
+                                                 start=self._draws)}
+            base = list(self.template.options["faults"]) \
+                if self.template.options["fault"] is None else [self.template.options["fault"]]
+            self.kinds = self.template.kinds_of(base + list(chosen))
+            given = np.array([-1 if f is None else chosen[f] for f in each])
         seeds = [None] * n if seed is None else (
             [seed + i for i in range(n)] if isinstance(seed, int) else list(seed))
-        rows = int(np.ceil(32.0 / float(self.template.options["dt"]))) + 2
-        self.levels = np.empty((n, model.N_TANKS))
-        self.steps = np.zeros(n, dtype=np.int64)
-        self.gains = np.empty((n, rows, model.N_TANKS))
-        self.effects = np.empty((n, len(faults.EFFECT_ROWS), model.N_TANKS))
-        self.scenarios, self.plant_rngs = [None] * n, [None] * n
-        self.plant_seeds = np.zeros(n, dtype=np.int64)
-        self.names = np.empty(n, dtype=object)
-        self.held = [None] * n
-        self._trials: dict = {}
-        # the diagnosis as observed: up to two faults a scenario with onsets of their own
-        most = 1 + max(len(faults.parse(f).faults) for f in
-                       [self.template.options["fault"] or 0, *self.template.options["faults"],
-                        *(each if each is not None else [])])
-        self.told_from = np.zeros((n, most), dtype=np.int64)
-        self.told_as = np.zeros((n, most + 1, self.single_observation_space.shape[0]
-                                 - model.N_TANKS))
-        self.varying, self.sensing = np.zeros(n, dtype=bool), np.zeros(n, dtype=bool)
-        self._restart(list(range(n)), seeds, each)
-        self.prev_done = np.zeros(n, dtype=bool)
-        every = np.ones(n, dtype=bool)
-        return self._observe(self._measure(every)), self._info()
+        seeded = np.zeros(n, dtype=bool)
+        for i in range(n):
+            if seeds[i] is not None:  # the generator and the noise both start at the seed
+                row = rng.state_of(seeding.np_random(seeds[i])[0])
+                self.generators[i], self.state[-1][i] = row, row
+                self.plant_seeds[i], seeded[i] = seeds[i], True
+        _start_all(given, seeded, self._draws, self.generators, self.plant_seeds,
+                   *self.template.physics, *self.state, *self.kinds.arrays, self._obs,
+                   self._imbalance)
+        self._kinds_names = np.array(self.kinds.names, dtype=object)
+        self.names[:] = self._kinds_names[self.state[2]]
+        self.done[:] = False
+        return self._obs.copy(), self._info()
 
     def step(self, actions):
-        if self.levels is None:
+        if self._kinds_names is None:
             raise RuntimeError("call reset() before step()")
         actions = np.asarray(actions)
-        if not self.action_space.contains(actions):
+        if actions.shape != (self.num_envs,) or not np.can_cast(actions.dtype, np.int64) \
+                or not _step_all(actions.astype(np.int64, copy=False), self.max_episode_steps,
+                                 self._draws, self.generators, self.plant_seeds, self.done,
+                                 *self.template.physics, *self.state, *self.kinds.arrays,
+                                 self._obs, self._reward, self._terminated, self._truncated,
+                                 self._imbalance):
             raise ValueError(f"actions {actions!r} are not {self.num_envs} of the 64 valve "
                              "configurations")
-        restart, going = self.prev_done, ~self.prev_done
-        if restart.any():  # the next-step autoreset
-            self._restart(np.flatnonzero(restart).tolist())
-        dt = float(self.template.options["dt"])
-        for i in np.flatnonzero(going & self.varying):  # a fault starting mid-trial
-            self.effects[i] = self.scenarios[i].effects(int(self.steps[i]))
-        nxt = model.step(self.levels, model.ACTIONS[actions], self.effects, dt)
-        if self.steps.max() + 1 >= self.gains.shape[1]:
-            self._grow()
-        noise = self.template.noise
-        if noise.mode == "process" and noise.sigma > 0:
-            nxt = np.maximum(nxt * self.gains[np.arange(self.num_envs), self.steps], 0.0)
-        self.levels[going] = nxt[going]
-        self.steps[going] += 1
-        for i in np.flatnonzero(going & self.varying):
-            self.effects[i] = self.scenarios[i].effects(int(self.steps[i]))
-        reward = np.where(going, model.reward(self.levels), 0.0)
-        terminated = going & model.is_terminal(self.levels, self.effects)
-        truncated = going & ~terminated & (self.steps >= self.max_episode_steps)
-        self.prev_done = terminated | truncated
+        restarted = np.flatnonzero(self.state[1] == 0)
+        if len(restarted):
+            self.names[restarted] = self._kinds_names[self.state[2][restarted]]
+        return (self._obs.copy(), self._reward.copy(), self._terminated.copy(),
+                self._truncated.copy(), self._info())
+
+    def _info(self) -> dict:
         every = np.ones(self.num_envs, dtype=bool)
-        return self._observe(self._measure(every)), reward, terminated, truncated, self._info()
+        return {"true_levels": self.state[0].copy(), "_true_levels": every,
+                "imbalance": self._imbalance.copy(), "_imbalance": every,
+                "fault": self.names.copy(), "_fault": every,
+                "plant_seed": self.plant_seeds.copy(), "_plant_seed": every}
+
+
+@njit(cache=True, inline="always")
+def _start(k, given, seeded, draws, generators, plant_seeds, levels, steps, kind, held,
+           holding, noise) -> None:
+    """A new trial for sub-environment ``k`` as the single environment's reset starts one:
+    the kind ``given`` (-1: drawn from the first ``draws`` kinds), then the plant seed
+    drawn, unless ``seeded`` (its seed and noise generator are set already)."""
+    trial_kind = given if given >= 0 else rng.integers(generators, k, draws)
+    plant_seed = -1
+    if not seeded:
+        plant_seed = rng.integers(generators, k, _PLANT_SEEDS)
+        plant_seeds[k] = plant_seed
+    _begin(k, trial_kind, plant_seed, levels, steps, kind, held, holding, noise)
+
+
+@njit(cache=True)
+def _start_all(given, seeded, draws, generators, plant_seeds, dt, sigma, sensor, process,
+               levels, steps, kind, held, holding, noise, onsets, effects, told_from,
+               told_as, sensor_kind, sensor_value, sensor_onset, obs, imbalance) -> None:
+    for k in range(len(given)):
+        _start(k, given[k], seeded[k], draws, generators, plant_seeds, levels, steps, kind,
+               held, holding, noise)
+        _observe(k, dt, sigma, sensor, process, levels, steps, kind, held, holding, noise,
+                 onsets, effects, told_from, told_as, sensor_kind, sensor_value,
+                 sensor_onset, obs[k])
+        imbalance[k] = state_imbalance(levels[k])
+
+
+@njit(cache=True)
+def _step_all(actions, max_steps, draws, generators, plant_seeds, done, dt, sigma, sensor,
+              process, levels, steps, kind, held, holding, noise, onsets, effects, told_from,
+              told_as, sensor_kind, sensor_value, sensor_onset, obs, reward, terminated,
+              truncated, imbalance) -> bool:
+    """One step of every sub-environment, the next-step autoreset for those ``done``;
+    False, with nothing changed, if an action is not one of the 64."""
+    for k in range(len(actions)):
+        if actions[k] < 0 or actions[k] >= len(model.ACTIONS):
+            return False
+    scratch = np.empty(model.N_TANKS)
+    for k in range(len(actions)):
+        if done[k]:
+            _start(k, -1, False, draws, generators, plant_seeds, levels, steps, kind, held,
+                   holding, noise)
+            reward[k], terminated[k], truncated[k] = 0.0, False, False
+        else:
+            _advance(k, actions[k], dt, sigma, sensor, process, levels, steps, kind, held,
+                     holding, noise, onsets, effects, told_from, told_as, sensor_kind,
+                     sensor_value, sensor_onset, scratch)
+            reward[k] = state_reward(levels[k])
+            terminated[k] = _is_over(k, levels, steps, kind, onsets, effects)
+            truncated[k] = not terminated[k] and steps[k] >= max_steps
+        _observe(k, dt, sigma, sensor, process, levels, steps, kind, held, holding, noise,
+                 onsets, effects, told_from, told_as, sensor_kind, sensor_value, sensor_onset,
+                 obs[k])
+        imbalance[k] = state_imbalance(levels[k])
+        done[k] = terminated[k] or truncated[k]
+    return True
