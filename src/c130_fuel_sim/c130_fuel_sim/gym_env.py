@@ -54,6 +54,9 @@ OPTIONS = ("fault", "faults", "noise_sigma", "noise_mode", "leak_constant", "ons
            "detection_delay", "dt")
 #: A seed the compiled seeding takes (``rng.seed``); the plant's others go through numpy.
 _SEEDS_COMPILED = 2**32
+#: action types ``Discrete.contains`` takes whenever they are in range (Python's and
+#: numpy's ints, what ``action_space.sample()`` gives): checked without it
+_PLAIN_ACTIONS = (int, np.int64)
 _BIAS, _STUCK = 1, 2  # a tank's sensor fault in Kinds.sensor_kind (0: none)
 _NEVER = np.iinfo(np.int64).max
 
@@ -91,14 +94,6 @@ class TrialView:
     @property
     def seed(self) -> int:
         return self._env.plant_seed
-
-    @property
-    def scenario(self) -> model.Scenario:
-        return self._env.scenario
-
-    @property
-    def done(self) -> bool:
-        return self._env.ended
 
 
 def trial_state(n: int) -> tuple[np.ndarray, ...]:
@@ -182,7 +177,7 @@ class C130FuelEnv(gymnasium.Env):
     def step(self, action):
         if self.plant is None:
             raise RuntimeError("call reset() before step()")
-        if not (type(action) is int and 0 <= action < len(model.ACTIONS)) \
+        if not (type(action) in _PLAIN_ACTIONS and 0 <= action < len(model.ACTIONS)) \
                 and not self.action_space.contains(action):
             raise ValueError(f"action {action!r} is not one of the 64 valve configurations")
         if self.ended:

@@ -69,6 +69,26 @@ def test_a_delayed_diagnosis_is_told_from_its_step_and_faults_are_drawn_from_the
     assert info["fault"] == "leak T4 F=4 onset=1" and env.scenario.leak.magnitude == 4.0
 
 
+def test_a_trial_is_stepped_until_it_ends_and_no_further():
+    """Every pump failed: no fuel can be drawn, the trial is over at its first state, as
+    the plant's is; a numpy integer is an action as a Python one is."""
+    env = C130FuelEnv(fault=" + ".join(f"pump_failure {t}" for t in model.TANKS),
+                      observe="scenario")
+    env.reset(seed=0)
+    with pytest.raises(RuntimeError, match="the trial has ended"):
+        env.step(np.int64(3))
+    plant = FuelPlant(scenario=env.scenario)
+    assert plant.done
+    env = C130FuelEnv(fault=1)
+    env.reset(seed=0)
+    terminated = False
+    while not terminated:
+        _, _, terminated, _, _ = env.step(np.int64(63))
+    assert env.plant.step_index == 27
+    with pytest.raises(RuntimeError, match="the trial has ended"):
+        env.step(0)
+
+
 def test_bad_options_are_refused():
     with pytest.raises(ValueError, match="unknown option 'nosie_sigma'"):
         C130FuelEnv().reset(options={"nosie_sigma": 0.1})
@@ -78,6 +98,8 @@ def test_bad_options_are_refused():
         env = C130FuelEnv()
         env.reset(seed=0)
         env.step(64)
+    with pytest.raises(ValueError, match="not one of the 64"):
+        env.step(np.int64(-1))
 
 
 def test_the_paper_observation_refuses_a_scenario_it_cannot_tell_and_v1_tells_it():
@@ -173,3 +195,24 @@ def test_the_vector_environment_passes_gymnasiums_vector_checks():
     assert obs.shape == (4, 13) and reward.shape == terminated.shape == truncated.shape == (4,)
     with pytest.raises(ValueError, match="not 4 of the 64"):
         vector.step(np.array([0, 1, 2, 64]))
+
+
+def test_the_vector_step_fills_buffers_made_once_and_returns_copies():
+    """As Stable-Baselines3's DummyVecEnv: the step writes into arrays made with the
+    environment, and what it returns is the caller's, untouched by later steps."""
+    vector = gymnasium.make_vec(ENV_ID, num_envs=4, vectorization_mode="vector_entry_point",
+                                noise_sigma=0.05).unwrapped
+    vector.reset(seed=0)
+    buffers = (vector._obs, vector._reward, vector._terminated, vector._truncated,
+               vector.state[0])
+    first = vector.step(np.arange(4))
+    kept = [np.copy(first[0]), np.copy(first[1]), np.copy(first[4]["true_levels"])]
+    for step in range(40):
+        vector.step(np.full(4, step % 64))
+    for array, copy in zip((first[0], first[1], first[4]["true_levels"]), kept):
+        np.testing.assert_array_equal(array, copy)
+    assert all(a is b for a, b in zip(buffers, (vector._obs, vector._reward,
+                                                vector._terminated, vector._truncated,
+                                                vector.state[0])))
+    with pytest.raises(ValueError, match="not 4 of the 64"):
+        vector.step(np.array([0.0, 1.0, 2.0, 3.0]))  # floats, as MultiDiscrete refuses them

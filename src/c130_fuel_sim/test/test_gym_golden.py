@@ -105,6 +105,15 @@ def outputs() -> dict:
     return store
 
 
+def assert_bits_equal(value, golden, key) -> None:
+    """Equal bit for bit: doubles compared as their 64 bits (-0.0 is not 0.0)."""
+    value = np.asarray(value)
+    assert value.dtype == golden.dtype and value.shape == golden.shape, key
+    if value.dtype == np.float64:
+        value, golden = value.view(np.uint64), golden.view(np.uint64)
+    np.testing.assert_array_equal(value, golden, err_msg=key)
+
+
 @pytest.fixture(scope="module")
 def golden():
     with np.load(GOLDEN) as data:
@@ -115,14 +124,14 @@ def golden():
 def test_the_single_environment_gives_its_recorded_outputs(golden, name, env_id, options,
                                                            later):
     for key, value in single_outputs(env_id, options, later).items():
-        np.testing.assert_array_equal(value, golden[f"single/{name}/{key}"], err_msg=key)
+        assert_bits_equal(value, golden[f"single/{name}/{key}"], key)
 
 
 @pytest.mark.parametrize("name, env_id, options, later", CASES, ids=[c[0] for c in CASES])
 def test_the_vector_environment_gives_its_recorded_outputs(golden, name, env_id, options,
                                                            later):
     for key, value in vector_outputs(env_id, options).items():
-        np.testing.assert_array_equal(value, golden[f"vector/{name}/{key}"], err_msg=key)
+        assert_bits_equal(value, golden[f"vector/{name}/{key}"], key)
 
 
 if __name__ == "__main__":
