@@ -20,7 +20,9 @@ bit for bit (tested against ``default_rng`` and ``Generator`` draw for draw):
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from llvmlite import ir
+from numba import njit, types
+from numba.extending import intrinsic
 from numba.np.random._constants import (  # numpy's ziggurat tables, as numba copies them
     fi_double,
     ki_double,
@@ -40,8 +42,8 @@ _U32, _U58, _U63, _U64 = (np.uint64(v) for v in (32, 58, 63, 64))
 _LOW_32 = np.uint64(0xFFFFFFFF)
 _LOW_52 = np.uint64(0x000FFFFFFFFFFFFF)
 _BYTE = np.uint64(0xFF)
-#: PCG64's multiplier (PCG_DEFAULT_MULTIPLIER_128) in halves
-_MULT_HI, _MULT_LO = np.uint64(2549297995355413924), np.uint64(4865540595714422341)
+#: PCG64's multiplier (PCG_DEFAULT_MULTIPLIER_128)
+_MULTIPLIER = (2549297995355413924 << 64) | 4865540595714422341
 _TO_DOUBLE = 1.0 / 9007199254740992.0
 _MASK_64 = (1 << 64) - 1
 
@@ -89,23 +91,27 @@ def seed_words(seeds):
     return out
 
 
-@njit(cache=True, inline="always")
-def _mul_hi(a, b):
-    """The high 64 bits of the 128-bit product of two uint64."""
-    a_lo, a_hi = a & _LOW_32, a >> _U32
-    b_lo, b_hi = b & _LOW_32, b >> _U32
-    cross_1, cross_2 = a_lo * b_hi, a_hi * b_lo
-    middle = ((a_lo * b_lo) >> _U32) + (cross_1 & _LOW_32) + (cross_2 & _LOW_32)
-    return a_hi * b_hi + (cross_1 >> _U32) + (cross_2 >> _U32) + (middle >> _U32)
+@intrinsic
+def _advanced(typingctx, hi, lo, inc_hi, inc_lo):
+    """The LCG's next state, state * multiplier + increment (mod 2**128), in halves:
+    LLVM's 128-bit integers, which compile to the machine's 64x64->128 multiply, as
+    numpy's C does."""
+    u64 = types.uint64
+    signature = types.UniTuple(u64, 2)(u64, u64, u64, u64)
 
+    def codegen(context, builder, sig, args):
+        wide = ir.IntType(128)
 
-@njit(cache=True, inline="always")
-def _advanced(hi, lo, inc_hi, inc_lo):
-    """The LCG's next state: state * multiplier + increment (mod 2**128), in halves."""
-    product_lo = lo * _MULT_LO
-    product_hi = _mul_hi(lo, _MULT_LO) + hi * _MULT_LO + lo * _MULT_HI
-    new_lo = product_lo + inc_lo
-    return product_hi + inc_hi + (_U1 if new_lo < product_lo else _U0), new_lo
+        def joined(high, low):
+            return builder.or_(builder.shl(builder.zext(high, wide), ir.Constant(wide, 64)),
+                               builder.zext(low, wide))
+        state = builder.add(builder.mul(joined(args[0], args[1]),
+                                        ir.Constant(wide, _MULTIPLIER)),
+                            joined(args[2], args[3]))
+        halves = [builder.trunc(builder.lshr(state, ir.Constant(wide, 64)), ir.IntType(64)),
+                  builder.trunc(state, ir.IntType(64))]
+        return context.make_tuple(builder, sig.return_type, halves)
+    return signature, codegen
 
 
 @njit(cache=True, inline="always")
