@@ -19,8 +19,10 @@ bit for bit (tested against ``default_rng`` and ``Generator`` draw for draw):
 """
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
-from llvmlite import ir
+from llvmlite import ir  # type: ignore[import-untyped]  # no type information, as numba
 from numba import njit, types
 from numba.extending import intrinsic
 from numba.np.random._constants import (  # numpy's ziggurat tables, as numba copies them
@@ -91,8 +93,7 @@ def seed_words(seeds):
     return out
 
 
-@intrinsic
-def _advanced(typingctx, hi, lo, inc_hi, inc_lo):
+def _lcg_step(typingctx, hi, lo, inc_hi, inc_lo):
     """The LCG's next state, state * multiplier + increment (mod 2**128), in halves:
     LLVM's 128-bit integers, which compile to the machine's 64x64->128 multiply, as
     numpy's C does."""
@@ -112,6 +113,9 @@ def _advanced(typingctx, hi, lo, inc_hi, inc_lo):
                   builder.trunc(state, ir.IntType(64))]
         return context.make_tuple(builder, sig.return_type, halves)
     return signature, codegen
+
+
+_advanced: Any = intrinsic(_lcg_step)  # Any: mypy reads numba's decorator, not the call
 
 
 @njit(cache=True, inline="always")
