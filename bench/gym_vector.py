@@ -71,6 +71,23 @@ def core(n: int):
     return run
 
 
+def restart_cost(n: int, restarts: int = 300) -> float:
+    """Seconds a trial's restart takes, its first observation included: the fastest of
+    ``restarts`` steps that restart all n trials (with ``max_episode_steps=1`` every trial
+    ends on the first step after its reset, so every other step restarts all of them)."""
+    env = gymnasium.make_vec("C130Fuel-v0", num_envs=n, vectorization_mode="vector_entry_point",
+                             noise_sigma=0.05, max_episode_steps=1)
+    env.reset(seed=0)
+    actions = np.random.default_rng(0).integers(0, env.single_action_space.n, n)
+    fastest = float("inf")
+    for _ in range(restarts):
+        env.step(actions)  # every trial ends
+        started = time.perf_counter()
+        env.step(actions)  # every trial restarts
+        fastest = min(fastest, time.perf_counter() - started)
+    return fastest / n
+
+
 def in_turns(runners: dict, seconds: float) -> dict:
     """Steps per second of each runner, each given ``seconds`` in ``SLICES`` turns of
     calls of about 5 ms."""
@@ -118,6 +135,9 @@ def main(argv=None) -> int:
         print(f"N = {n:5d}: C130Fuel-v0 {rates['c130']:12,.0f} steps/s, model core "
               f"{rates['core']:12,.0f} (ratio {rates['c130'] / rates['core']:.2f}), "
               f"CartPole-v1 {rates['cartpole']:12,.0f}", flush=True)
+    figures["restart_seconds"] = restart_cost(1024)
+    print(f"a trial's restart at N = 1024: {figures['restart_seconds'] * 1e6:.2f} us "
+          "(the fastest of 300 steps that restart every trial)")
     ratios = {"single_over_cartpole": figures["c130"]["single"] / figures["cartpole"]["single"],
               **{f"vector_over_core_{n}": figures["c130"][n] / figures["core"][n]
                  for n in SIZES}}
@@ -126,8 +146,8 @@ def main(argv=None) -> int:
           f"{'met' if at >= VECTOR_TARGET else 'MISSED'}); single over CartPole-v1 "
           f"{ratios['single_over_cartpole']:.2f} (target >= {SINGLE_TARGET}: "
           f"{'met' if ratios['single_over_cartpole'] >= SINGLE_TARGET else 'MISSED'})")
-    print(json.dumps({**{k: {str(n): v for n, v in d.items()} for k, d in figures.items()},
-                      "ratios": ratios}))
+    print(json.dumps({**{k: {str(n): v for n, v in d.items()} if isinstance(d, dict) else d
+                         for k, d in figures.items()}, "ratios": ratios}))
     return 0
 
 
