@@ -57,6 +57,8 @@ _SEEDS_COMPILED = 2**32
 #: action types ``Discrete.contains`` takes whenever they are in range (Python's and
 #: numpy's ints, what ``action_space.sample()`` gives): checked without it
 _PLAIN_ACTIONS = (int, np.int64)
+#: the single environment's plant seeds: ``np_random.integers(2**31 - 1)``
+_PLANT_SEEDS = 2**31 - 1
 _BIAS, _STUCK = 1, 2  # a tank's sensor fault in Kinds.sensor_kind (0: none)
 _NEVER = np.iinfo(np.int64).max
 
@@ -164,7 +166,7 @@ class C130FuelEnv(gymnasium.Env):
         self.configure(options or {})
         kind = 0 if self.options["fault"] is not None else \
             int(self.np_random.integers(len(self.kinds.names)))  # as choice(n) draws
-        plant_seed = seed if seed is not None else int(self.np_random.integers(2**31 - 1))
+        plant_seed = seed if seed is not None else int(self.np_random.integers(_PLANT_SEEDS))
         self.scenario, self.told = self.kinds.scenarios[kind], self.kinds.told[kind]
         self.plant_seed, self.plant = plant_seed, TrialView(self)
         if plant_seed >= _SEEDS_COMPILED:
@@ -244,9 +246,12 @@ class C130FuelEnv(gymnasium.Env):
                 "plant_seed": self.plant_seed}
 
 
-# --- the compiled trial ----------------------------------------------------------------
-# ``physics`` is (dt, sigma, sensor noise, process noise), ``state`` ``trial_state``'s
-# arrays and ``kinds`` ``Kinds.arrays``; ``k`` is the trial's row.
+# --- the compiled trials ---------------------------------------------------------------
+# One trial (the single environment) or N (the vector one, ``gym_vector``): ``physics``
+# is (dt, sigma, sensor noise, process noise), ``state`` ``trial_state``'s arrays and
+# ``kinds`` ``Kinds.arrays``; ``k`` is a trial's row. Every kernel lives in this module:
+# numba's cache knows a kernel's own file only, and a kernel holds the helpers it calls
+# (``rng``'s and ``model``'s too: an edit there needs the cached kernels deleted).
 
 @njit(cache=True, inline="always")
 def _effects_at(k, steps, kind, onsets, effects):
@@ -258,7 +263,7 @@ def _effects_at(k, steps, kind, onsets, effects):
 
 
 @njit(cache=True, inline="always")
-def _begin(k, trial_kind, plant_seed, levels, steps, kind, held, holding, noise) -> None:
+def _begin(k, trial_kind, plant_seed, levels, steps, kind, holding, noise) -> None:
     """A new trial in row ``k``: tanks full, the noise generator ``default_rng(plant_seed)``
     (left as it is for ``plant_seed`` -1, set by numpy)."""
     kind[k], steps[k] = trial_kind, 0
@@ -269,9 +274,8 @@ def _begin(k, trial_kind, plant_seed, levels, steps, kind, held, holding, noise)
 
 
 @njit(cache=True, inline="always")
-def _advance(k, action, dt, sigma, sensor, process, levels, steps, kind, held, holding,
-             noise, onsets, effects, told_from, told_as, sensor_kind, sensor_value,
-             sensor_onset, scratch) -> None:
+def _advance(k, action, dt, sigma, process, levels, steps, kind, noise, onsets, effects,
+             scratch) -> None:
     """``FuelPlant.step``: the model's step under the scenario's effects, then the process
     noise (numpy's ``np.maximum(next * gain, 0.0)``, NaN and all)."""
     state_step(levels[k], model.ACTIONS[action], _effects_at(k, steps, kind, onsets, effects),
@@ -282,15 +286,14 @@ def _advance(k, action, dt, sigma, sensor, process, levels, steps, kind, held, h
             value = scratch[i] * levels[k, i]
             levels[k, i] = value if value > 0.0 or value != value else 0.0
     else:
-        for i in range(model.N_TANKS):  # a loop: a slice assignment copies through a buffer
+        for i in range(model.N_TANKS):  # a slice assignment takes twice as long
             levels[k, i] = scratch[i]
     steps[k] += 1
 
 
 @njit(cache=True, inline="always")
-def _observe(k, dt, sigma, sensor, process, levels, steps, kind, held, holding, noise,
-             onsets, effects, told_from, told_as, sensor_kind, sensor_value, sensor_onset,
-             out) -> None:
+def _observe(k, sigma, sensor, levels, steps, kind, held, holding, noise, told_from,
+             told_as, sensor_kind, sensor_value, sensor_onset, out) -> None:
     """The observation of trial ``k``'s state into ``out``: ``FuelPlant.measure`` (the
     sensor noise, then ``Scenario.measure``'s sensor faults), then the diagnosis as told
     at the step."""
@@ -311,7 +314,7 @@ def _observe(k, dt, sigma, sensor, process, levels, steps, kind, held, holding, 
     segment = 0
     while segment < told_from.shape[1] and told_from[trial, segment] <= step:
         segment += 1
-    for i in range(told_as.shape[2]):  # a loop: a slice assignment copies through a buffer
+    for i in range(told_as.shape[2]):  # a slice assignment takes twice as long
         out[model.N_TANKS + i] = told_as[trial, segment, i]
 
 
@@ -327,10 +330,9 @@ def _start_one(trial_kind, plant_seed, dt, sigma, sensor, process, levels, steps
                sensor_value, sensor_onset, out) -> bool:
     """The single environment's reset: a new trial and its first observation; whether it
     is already over (no working pump)."""
-    _begin(0, trial_kind, plant_seed, levels, steps, kind, held, holding, noise)
-    _observe(0, dt, sigma, sensor, process, levels, steps, kind, held, holding, noise,
-             onsets, effects, told_from, told_as, sensor_kind, sensor_value, sensor_onset,
-             out)
+    _begin(0, trial_kind, plant_seed, levels, steps, kind, holding, noise)
+    _observe(0, sigma, sensor, levels, steps, kind, held, holding, noise, told_from, told_as,
+             sensor_kind, sensor_value, sensor_onset, out)
     return _is_over(0, levels, steps, kind, onsets, effects)
 
 
@@ -340,14 +342,68 @@ def _step_one(action, dt, sigma, sensor, process, levels, steps, kind, held, hol
               out):
     """The single environment's step: (reward, terminated, imbalance), the observation
     into ``out``."""
-    _advance(0, action, dt, sigma, sensor, process, levels, steps, kind, held, holding,
-             noise, onsets, effects, told_from, told_as, sensor_kind, sensor_value,
-             sensor_onset, np.empty(model.N_TANKS))
-    _observe(0, dt, sigma, sensor, process, levels, steps, kind, held, holding, noise,
-             onsets, effects, told_from, told_as, sensor_kind, sensor_value, sensor_onset,
-             out)
+    _advance(0, action, dt, sigma, process, levels, steps, kind, noise, onsets, effects,
+             np.empty(model.N_TANKS))
+    _observe(0, sigma, sensor, levels, steps, kind, held, holding, noise, told_from, told_as,
+             sensor_kind, sensor_value, sensor_onset, out)
     return (state_reward(levels[0]), _is_over(0, levels, steps, kind, onsets, effects),
             state_imbalance(levels[0]))
+
+
+@njit(cache=True, inline="always")
+def _start(k, given, seeded, draws, generators, plant_seeds, levels, steps, kind, holding,
+           noise) -> None:
+    """A new trial for sub-environment ``k`` as the single environment's reset starts one:
+    the kind ``given`` (-1: drawn from the first ``draws`` kinds), then the plant seed
+    drawn, unless ``seeded`` (its seed and noise generator are set already)."""
+    trial_kind = given if given >= 0 else rng.integers(generators, k, draws)
+    plant_seed = -1
+    if not seeded:
+        plant_seed = rng.integers(generators, k, _PLANT_SEEDS)
+        plant_seeds[k] = plant_seed
+    _begin(k, trial_kind, plant_seed, levels, steps, kind, holding, noise)
+
+
+@njit(cache=True)
+def _start_all(given, seeded, draws, generators, plant_seeds, dt, sigma, sensor, process,
+               levels, steps, kind, held, holding, noise, onsets, effects, told_from,
+               told_as, sensor_kind, sensor_value, sensor_onset, obs, imbalance) -> None:
+    """The vector reset: every sub-environment's new trial and its first observation."""
+    for k in range(len(given)):
+        _start(k, given[k], seeded[k], draws, generators, plant_seeds, levels, steps, kind,
+               holding, noise)
+        _observe(k, sigma, sensor, levels, steps, kind, held, holding, noise, told_from,
+                 told_as, sensor_kind, sensor_value, sensor_onset, obs[k])
+        imbalance[k] = state_imbalance(levels[k])
+
+
+@njit(cache=True)
+def _step_all(actions, max_steps, draws, generators, plant_seeds, done, dt, sigma, sensor,
+              process, levels, steps, kind, held, holding, noise, onsets, effects, told_from,
+              told_as, sensor_kind, sensor_value, sensor_onset, obs, reward, terminated,
+              truncated, imbalance) -> bool:
+    """One step of every sub-environment, the next-step autoreset for those ``done``;
+    False, with nothing changed, if an action is not one of the 64."""
+    for k in range(len(actions)):
+        if actions[k] < 0 or actions[k] >= len(model.ACTIONS):
+            return False
+    scratch = np.empty(model.N_TANKS)
+    for k in range(len(actions)):
+        if done[k]:
+            _start(k, -1, False, draws, generators, plant_seeds, levels, steps, kind,
+                   holding, noise)
+            reward[k], terminated[k], truncated[k] = 0.0, False, False
+        else:
+            _advance(k, actions[k], dt, sigma, process, levels, steps, kind, noise, onsets,
+                     effects, scratch)
+            reward[k] = state_reward(levels[k])
+            terminated[k] = _is_over(k, levels, steps, kind, onsets, effects)
+            truncated[k] = not terminated[k] and steps[k] >= max_steps
+        _observe(k, sigma, sensor, levels, steps, kind, held, holding, noise, told_from,
+                 told_as, sensor_kind, sensor_value, sensor_onset, obs[k])
+        imbalance[k] = state_imbalance(levels[k])
+        done[k] = terminated[k] or truncated[k]
+    return True
 
 
 def observation(measured, told) -> np.ndarray:

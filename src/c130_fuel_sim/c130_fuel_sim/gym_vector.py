@@ -8,9 +8,9 @@ seed, step for step: ``reset(seed=s)`` seeds sub-environment i with ``s + i`` as
 ``SyncVectorEnv`` does, each draws its scenarios and plant seeds from a generator of its
 own as the single one does from its ``np_random``, and each trial's noise comes from a
 generator seeded with the trial's plant seed. A step, restarts included, is one call of
-compiled code over the N trials, the single environment's own (``gym_env._advance``,
-``_observe``) with the generators as ``rng`` rows: a restart draws and seeds as numpy
-would, in a fraction of a microsecond. The step's outputs are filled into buffers made
+compiled code over the N trials (``gym_env._step_all``), the single environment's own
+(``_advance``, ``_observe``) with the generators as ``rng`` rows: a restart draws and
+seeds as numpy would, in a fraction of a microsecond. The step's outputs are filled into buffers made
 once, and returned as copies (as Stable-Baselines3's ``DummyVecEnv`` does).
 """
 from __future__ import annotations
@@ -19,14 +19,9 @@ import numpy as np
 from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
-from numba import njit
 
-from . import model, rng
-from .gym_env import C130FuelEnv, _advance, _begin, _is_over, _observe, trial_state
-from .model import state_imbalance, state_reward
-
-#: the single environment's plant seeds: ``np_random.integers(2**31 - 1)``
-_PLANT_SEEDS = 2**31 - 1
+from . import rng
+from .gym_env import C130FuelEnv, _start_all, _step_all, trial_state
 
 
 class C130FuelVectorEnv(VectorEnv):
@@ -116,61 +111,3 @@ class C130FuelVectorEnv(VectorEnv):
                 "imbalance": self._imbalance.copy(), "_imbalance": every,
                 "fault": self.names.copy(), "_fault": every,
                 "plant_seed": self.plant_seeds.copy(), "_plant_seed": every}
-
-
-@njit(cache=True, inline="always")
-def _start(k, given, seeded, draws, generators, plant_seeds, levels, steps, kind, held,
-           holding, noise) -> None:
-    """A new trial for sub-environment ``k`` as the single environment's reset starts one:
-    the kind ``given`` (-1: drawn from the first ``draws`` kinds), then the plant seed
-    drawn, unless ``seeded`` (its seed and noise generator are set already)."""
-    trial_kind = given if given >= 0 else rng.integers(generators, k, draws)
-    plant_seed = -1
-    if not seeded:
-        plant_seed = rng.integers(generators, k, _PLANT_SEEDS)
-        plant_seeds[k] = plant_seed
-    _begin(k, trial_kind, plant_seed, levels, steps, kind, held, holding, noise)
-
-
-@njit(cache=True)
-def _start_all(given, seeded, draws, generators, plant_seeds, dt, sigma, sensor, process,
-               levels, steps, kind, held, holding, noise, onsets, effects, told_from,
-               told_as, sensor_kind, sensor_value, sensor_onset, obs, imbalance) -> None:
-    for k in range(len(given)):
-        _start(k, given[k], seeded[k], draws, generators, plant_seeds, levels, steps, kind,
-               held, holding, noise)
-        _observe(k, dt, sigma, sensor, process, levels, steps, kind, held, holding, noise,
-                 onsets, effects, told_from, told_as, sensor_kind, sensor_value,
-                 sensor_onset, obs[k])
-        imbalance[k] = state_imbalance(levels[k])
-
-
-@njit(cache=True)
-def _step_all(actions, max_steps, draws, generators, plant_seeds, done, dt, sigma, sensor,
-              process, levels, steps, kind, held, holding, noise, onsets, effects, told_from,
-              told_as, sensor_kind, sensor_value, sensor_onset, obs, reward, terminated,
-              truncated, imbalance) -> bool:
-    """One step of every sub-environment, the next-step autoreset for those ``done``;
-    False, with nothing changed, if an action is not one of the 64."""
-    for k in range(len(actions)):
-        if actions[k] < 0 or actions[k] >= len(model.ACTIONS):
-            return False
-    scratch = np.empty(model.N_TANKS)
-    for k in range(len(actions)):
-        if done[k]:
-            _start(k, -1, False, draws, generators, plant_seeds, levels, steps, kind, held,
-                   holding, noise)
-            reward[k], terminated[k], truncated[k] = 0.0, False, False
-        else:
-            _advance(k, actions[k], dt, sigma, sensor, process, levels, steps, kind, held,
-                     holding, noise, onsets, effects, told_from, told_as, sensor_kind,
-                     sensor_value, sensor_onset, scratch)
-            reward[k] = state_reward(levels[k])
-            terminated[k] = _is_over(k, levels, steps, kind, onsets, effects)
-            truncated[k] = not terminated[k] and steps[k] >= max_steps
-        _observe(k, dt, sigma, sensor, process, levels, steps, kind, held, holding, noise,
-                 onsets, effects, told_from, told_as, sensor_kind, sensor_value, sensor_onset,
-                 obs[k])
-        imbalance[k] = state_imbalance(levels[k])
-        done[k] = terminated[k] or truncated[k]
-    return True
