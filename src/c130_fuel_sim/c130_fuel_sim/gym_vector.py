@@ -10,8 +10,8 @@ own as the single one does from its ``np_random``, and each trial's noise comes 
 generator seeded with the trial's plant seed. A step, restarts included, is one call of
 compiled code over the N trials (``gym_env._step_all``), the single environment's own
 (``_advance``, ``_observe``) with the generators as ``rng`` rows: a restart draws and
-seeds as numpy would, in a fraction of a microsecond. The step's outputs are filled into buffers made
-once, and returned as copies (as Stable-Baselines3's ``DummyVecEnv`` does).
+seeds as numpy would, in a fraction of a microsecond. The step's outputs are filled into
+buffers made once, and returned as copies (as Stable-Baselines3's ``DummyVecEnv`` does).
 """
 from __future__ import annotations
 
