@@ -1,20 +1,29 @@
 """Evaluation without a graph: why a trial is left out, what a summary counts, that the
 CSVs read back to the very doubles that were computed, and what the report says."""
 import csv
+import json
 import subprocess
 import sys
 
 import numpy as np
 import pytest
+from matplotlib.backends.backend_agg import FigureCanvasAgg
 
+from c130_bringup.analysis import trade_off
 from c130_bringup.analysis.comparisons import paired
 from c130_bringup.analysis.evaluation import evaluation
-from c130_bringup.analysis.reading import EvaluationError, _diagnosis_of, exclusion
-from c130_bringup.analysis.report import document, tables
+from c130_bringup.analysis.reading import (
+    EvaluationError,
+    _diagnosis_of,
+    exclusion,
+    read_campaign,
+)
+from c130_bringup.analysis.report import document, figures, tables
 from c130_bringup.analysis.results import EvaluatedCondition, TrialRecord
 from c130_bringup.analysis.summary import summarize, write_csv
 from c130_bringup.bags.trials import RecordedTrial
 from c130_bringup.experiment.conditions import Diagnosis
+from c130_fuel_sim import faults, metrics
 
 
 def recorded(steps=3, outcome="completed", missed=0, levels=None, ended_count=1, errors=(),
@@ -276,3 +285,222 @@ def test_a_bag_that_names_no_known_diagnosis_is_refused_by_name(tmp_path):
     assert _diagnosis_of({"diagnosis": "diagnoser"}, tmp_path).by_diagnoser
     with pytest.raises(EvaluationError, match="records the diagnosis 'psychic'"):
         _diagnosis_of({"diagnosis": "psychic"}, tmp_path)
+
+
+def arm(name, kind="mpc", noise=0.0, maxima=(10.0, 20.0), faults=("leak TLA", "leak TLA"),
+        **fields):
+    """A condition of ``kind`` whose trial k ran ``faults[k]`` and reached ``maxima[k]``;
+    ``fields``: EvaluatedCondition's own (horizon, estimator, diagnosis, ...)."""
+    trials = [trial(k, value) for k, value in enumerate(maxima)]
+    for t, fault in zip(trials, faults):
+        t.controller, t.fault, t.noise = kind, fault, noise
+    fields.setdefault("horizon", 1 if kind == "mpc" else "")
+    return EvaluatedCondition(name, kind, noise, "sensor", fields.pop("density", 1.0),
+                              fields.pop("epsilon", ""), "d", trials, planned=len(trials),
+                              **fields)
+
+
+def told_by(condition, said):
+    """``condition``'s trials diagnosed as a diagnoser would: trial k told ``said[k]`` at
+    step 3, and what that cost where the diagnoser says (ours does, a user's need not)."""
+    for t, scenario in zip(condition.trials, said):
+        t.diagnosed = scenario
+        t.diagnosis = metrics.diagnosis_metrics(faults.parse(t.fault),
+                                                [(-1, faults.parse("none")),
+                                                 (3, faults.parse(scenario))])
+        ours = not condition.diagnoser_command
+        t.diagnosis |= {"diagnosis_ms": 0.5 if ours else "",
+                        "diagnosis_evaluations": 64.0 if ours else "",
+                        "malformed_diagnoses": 0}
+    return condition
+
+
+USERS = "python3 examples/tutorial_diagnoser.py"
+
+
+def test_a_condition_is_labelled_by_everything_but_its_noise_that_tells_it_apart():
+    assert arm("a").full_label == "MPC"
+    assert arm("a", horizon=3, estimator="kalman").full_label == "MPC N=3 + estimator"
+    assert arm("a", "online_rl", density=0.5, epsilon=0.4).full_label == "online RL"
+    assert arm("a", "online_rl", density=0.2, epsilon=0.2).full_label == \
+        "online RL, rho=0.2, epsilon=0.2"
+    assert arm("a", "offline_rl", parameters=(("episode_order", "random"),)).label == \
+        "offline RL, episode_order=random"
+    assert arm("a", dt=0.5).label == "MPC, dt=0.5"
+    users = arm("a", diagnosis=Diagnosis.DIAGNOSER, diagnoser_command=USERS)
+    assert (users.label, users.full_label) == ("MPC", "MPC, diagnoser tutorial_diagnoser.py")
+    assert arm("a", diagnosis=Diagnosis.DIAGNOSER).full_label == "MPC, our diagnoser"
+    assert arm("a", diagnosis=Diagnosis.NONE).full_label == "MPC, no diagnosis"
+    assert arm("a", detection_delay=5, diagnosed_fault=-2).full_label == \
+        "MPC, delay 5, neighbour blamed"
+    node = arm("a", "tutorial_all_open", command="python3 examples/tutorial_all_open.py")
+    assert node.full_label == "tutorial_all_open" and node.family() == "table1"
+    # a bag of before horizons were recorded: the default, not a horizon of its own
+    assert arm("a", horizon="").full_label == "MPC"
+
+
+def leak_campaign() -> list[EvaluatedCondition]:
+    """MPC told by a user's diagnoser (first, as a campaign may have it), by ours, by the
+    oracle, and with N = 2, on a leak of a magnitude beyond the paper's and a fault-free
+    trial: the user's diagnoser is wrong both times, ours right."""
+    fault_list = ("leak TLA F=4", "none")
+    return [told_by(arm("00_users", maxima=(40.0, 9.0), faults=fault_list,
+                        diagnosis=Diagnosis.DIAGNOSER, diagnoser_command=USERS),
+                    ("leak T3", "leak T1")),
+            told_by(arm("01_ours", maxima=(30.0, 0.0), faults=fault_list,
+                        diagnosis=Diagnosis.DIAGNOSER), ("leak TLA F=4", "none")),
+            arm("02_oracle", maxima=(20.0, 0.0), faults=fault_list),
+            arm("03_horizon2", maxima=(25.0, 0.0), faults=fault_list, horizon=2)]
+
+
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")  # no bags to replay ours over
+def test_the_true_diagnosis_holds_the_oracle_alone_and_no_two_diagnosers_are_pooled(tmp_path):
+    text = written(tmp_path, leak_campaign())
+    faults_section = text[text.index("## Faults beyond leaks"):text.index("## Diagnosis")]
+    assert "The fault classes of this campaign (model.md, \"Faults beyond leaks\"): leak " \
+        "F=4, none;" in faults_section
+    # the user's diagnoser (40) and ours (30) are no column of "the true diagnosis"
+    assert "| fault class | MPC | MPC N=2 |" in faults_section
+    assert "| leak F=4 | 20.0 (" in faults_section and "40.0" not in faults_section
+    assert "diagnoser" not in faults_section.split("(a diagnoser's arms are")[1]
+    diagnosis_section = text[text.index("## Diagnosis"):text.index("## Every condition")]
+    assert ("| diagnoser tutorial_diagnoser.py | leak | 0 | 1 | 100% | 3 | 3 | 0% | 0 of 1 |"
+            in diagnosis_section)
+    assert "| our diagnoser | leak | 0 | 1 | 100% | 3 | 3 | 100% | 0 of 1 |" in diagnosis_section
+    assert "| diagnoser tutorial_diagnoser.py | none | 0 | 1 | - | - | - | 0% | 1 of 1 |" \
+        in diagnosis_section
+    # each diagnoser's own row beside the same arm told by the oracle: (40 + 9) / 2 = 24.5
+    # and (30 + 0) / 2 = 15 over (20 + 0) / 2 = 10
+    assert "| MPC | diagnoser tutorial_diagnoser.py | 0 | 2 |  | 24.5 [" in diagnosis_section
+    assert "| 10.0 [0*, 137.1] | 2.45 |" in diagnosis_section
+    assert "| MPC | our diagnoser | 0 | 2 |  | 15.0 [" in diagnosis_section
+    assert "| our diagnoser | none | 0 | 1 | - | - | - | 100% | 0 of 1 |" in diagnosis_section
+    assert "diagnoser tutorial_diagnoser.py reports none; our diagnoser's, 0.500 ms and 64 " \
+        "model evaluations a step" in diagnosis_section
+
+
+def plan(directory, conditions):
+    """A campaign.json planning ``conditions`` (name, planned trials), none run yet."""
+    (directory / "campaign.json").write_text(json.dumps({"conditions": [
+        {"condition": name, "controller": "mpc", "noise": 0.0, "noise_mode": "sensor",
+         "density": 1.0, "epsilon": "", "identity_digest": "d", "planned_trials": trials,
+         "status": "pending"} for name, trials in conditions]}))
+
+
+def test_a_condition_directory_the_campaign_no_longer_plans_is_named_and_not_read(tmp_path):
+    plan(tmp_path, [("00_mpc_sigma0_sensor_rho1_horizon3", 2)])
+    old = tmp_path / "00_mpc_sigma0_sensor_rho1_horizon2" / "bag"
+    old.mkdir(parents=True)
+    (old / "bag_0.mcap").write_bytes(b"not a bag")  # read, it would refuse the campaign
+    conditions, leftovers = read_campaign(tmp_path)
+    assert [(c.name, c.status) for c in conditions] == [
+        ("00_mpc_sigma0_sensor_rho1_horizon3", "missing: no bag")]
+    assert leftovers == ["00_mpc_sigma0_sensor_rho1_horizon2"]
+    text = document.write(evaluation(tmp_path, conditions, [summarize(c) for c in conditions],
+                                     leftovers=leftovers)).read_text()
+    assert "Missing or incomplete: 1 of 1 conditions." in text
+    assert (f"Left out: 1 condition directory campaign.json no longer plans (an earlier "
+            f"config's), `00_mpc_sigma0_sensor_rho1_horizon2`; `rm -r {tmp_path}/"
+            "00_mpc_sigma0_sensor_rho1_horizon2` removes it.") in text
+
+
+def test_the_report_counts_what_the_campaign_plans(tmp_path):
+    assert "Every condition campaign.json plans (2) is here with all its trials." in written(
+        tmp_path, [arm("00_a"), arm("01_b", horizon=2)])
+    unplanned = [arm("00_a"), arm("01_b", horizon=2)]
+    for condition in unplanned:
+        condition.planned = None
+    assert (f"Every condition under `{tmp_path}` (2; no campaign.json says what was planned) "
+            "is here") in written(tmp_path, unplanned)
+
+
+def test_a_users_node_is_read_from_what_the_plant_applied_and_measured(tmp_path):
+    node = arm("01_tutorial_all_open", "tutorial_all_open", maxima=(30.0, 32.0),
+               command="python3 examples/tutorial_all_open.py")
+    for t in node.trials:  # it reports no decisions; reading took what the plant applied
+        t.mean_decision_ms = t.evaluations_per_step = float("nan")
+        t.actions = np.full(25, 63)
+    numbers = evaluation(tmp_path, [arm("00_mpc"), node], [summarize(arm("00_mpc")),
+                                                          summarize(node)])
+    assert list(numbers.paper.representative) == ["MPC", "tutorial_all_open"]
+    text = document.write(numbers).read_text()
+    assert "| tutorial_all_open *(applied)* | 50 | 1 | 111111 (100%) |" in text
+    assert "| 0.500 *(response)* | - | 0.50, 0.90 |" in text
+    assert tables.RESPONSE_NOTE in text
+    assert "the valves the controller chose (for a node of yours, those the plant applied)" \
+        in text
+
+
+def test_the_policy_table_keeps_each_horizon_and_the_estimator_apart(tmp_path):
+    conditions = [arm("00_n1"), arm("01_n2", horizon=2), arm("02_n3", horizon=3),
+                  arm("03_kalman", estimator="kalman")]
+    for index, condition in enumerate(conditions):
+        for t in condition.trials:
+            t.actions = np.full(25, index)
+    policies = evaluation(tmp_path, conditions, [summarize(c) for c in conditions]).paper.policies
+    assert {label: p.most_chosen for label, p in policies.items()} == {
+        "MPC": (("000000", 1.0),), "MPC N=2": (("000001", 1.0),),
+        "MPC N=3": (("000010", 1.0),), "MPC + estimator": (("000011", 1.0),)}
+
+
+def test_beyond_the_paper_appears_with_its_tables_and_says_what_they_compare(tmp_path):
+    # an estimator at one noise level, and MPC told by our diagnoser or nobody: no table
+    # of the section's (the diagnoser's conditions are the diagnosis section's)
+    single = [arm("00_mpc"), arm("01_kalman", estimator="kalman"),
+              arm("02_nobody", diagnosis=Diagnosis.NONE)]
+    assert "## Beyond the paper" not in written(tmp_path, single)
+    late = [arm("00_mpc"), arm("01_late", maxima=(15.0, 25.0), detection_delay=5)]
+    text = written(tmp_path, late)
+    section = text[text.index("## Beyond the paper"):text.index("## A representative")]
+    assert section.startswith("## Beyond the paper\n\nBelow, each arm under a late or wrong "
+                              "diagnosis, told the fault by the oracle (the fault injector).\n")
+    assert "estimator" not in section and "neural" not in section and "dashed" not in section
+    assert "| MPC | 15.0 [0*, 78.5] | 20.0 [0*, 83.5] |" in section
+
+
+def test_the_combined_case_compares_like_with_like_and_says_who_ran_elsewhere(tmp_path):
+    conditions = [arm("00_rl", "online_rl", 0.05, density=0.5, epsilon=0.4),
+                  arm("01_mpc", noise=0.05)]
+    text = written(tmp_path, conditions)
+    combined = text[text.index("## The combined case"):text.index("## What policy")]
+    assert "| online RL | sensor |" in combined and "| MPC | sensor |" not in combined
+    assert "Not in this table: MPC, which ran at sigma = 0.05 only at rho = 1 (the table " \
+        "compares like with like" in combined
+    conditions.append(arm("02_mpc", noise=0.05, density=0.5))
+    combined = written(tmp_path, conditions).split("## The combined case")[1]
+    assert "| MPC | sensor |" in combined and "Not in this table" not in combined
+
+
+def test_small_samples_get_a_word_of_caution_and_intervals_stop_at_0(tmp_path):
+    conditions = [arm("00_two", maxima=(0.0, 10.0)),
+                  arm("01_three", maxima=(10.0, 12.0, 14.0), faults=("leak TLA",) * 3)]
+    text = written(tmp_path, conditions)
+    assert ("**Small samples.** 1 condition counts 2 trials, 1 condition counts 3 trials. "
+            "Student's t stretches the standard error 12.7 times at n = 2 and 4.3 times at "
+            "n = 3 into the 95% interval") in text
+    # 0 and 10: mean 5, sd sqrt(50), t(1) = 12.706: 5 -+ 12.706 * 5 = [-58.5, 68.5]
+    assert "| 00_two | 2 | 0 | 5.0 [0*, 68.5] |" in text
+    # 10, 12, 14: mean 12, sd 2, t(2) = 4.303: 12 -+ 4.303 * 2 / sqrt(3) = [7.0, 17.0]
+    assert "| 01_three | 3 | 0 | 12.0 [7.0, 17.0] |" in text
+    assert tables.CUT_NOTE in text
+    assert summarize(conditions[0])["max_imbalance_ci_low"] == pytest.approx(5 - 12.706 * 5,
+                                                                             abs=1e-3)
+    assert tables.mean_interval(4.0, float("nan"), float("nan")) == "4.0 (1 trial: no interval)"
+
+
+def test_a_small_campaign_gets_a_figure_of_each_condition_and_a_trial_at_its_noise(tmp_path):
+    text = written(tmp_path, [arm("00_mpc", noise=0.05), arm("01_all_open", "all_open", 0.05)])
+    assert "![conditions](fig_conditions.png)" in text
+    assert (tmp_path / "fig_conditions.png").stat().st_size > 0
+    assert "## A representative trial per controller (sigma = 0.05)" in text
+
+
+def test_the_thresholds_label_the_trade_off_axis_and_no_two_labels_overlap(tmp_path):
+    curve = [(threshold, 1.0, 0.1) for threshold in trade_off.THRESHOLDS]
+    fig = figures.trade_off_figure(tmp_path / "fig.png", {0.0: curve, 0.05: curve})
+    renderer = FigureCanvasAgg(fig).get_renderer()
+    for ax in fig.axes:
+        assert [t.get_text() for t in ax.get_xticklabels()] == ["2", "4", "8", "12", "24", "48"]
+        shown = [t.get_window_extent(renderer) for t in
+                 ax.get_xticklabels() + ax.get_xticklabels(minor=True) if t.get_text()]
+        assert not any(a.overlaps(b) for i, a in enumerate(shown) for b in shown[i + 1:])

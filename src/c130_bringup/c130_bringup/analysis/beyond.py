@@ -1,10 +1,11 @@
-"""The numbers of the section "Beyond the paper": each arm (a controller, with the state
-estimator or not) against sensor noise and the limit, under process noise, with a late
-or wrong diagnosis, what each decision cost, and the paper's question answered by paired
-differences at the highest noise.
+"""The numbers of the section "Beyond the paper": each arm (by its label: a controller,
+with the state estimator or not) against sensor noise and the limit, under process noise,
+with a late or wrong diagnosis from the oracle, what each decision cost, and the paper's
+question answered by paired differences at the highest noise.
 
 ``report.beyond`` renders them; ``evaluation`` computes them when a campaign has
-conditions beyond the paper's setting or the learning controller.
+conditions beyond the paper's setting or the learning controller, told by the oracle
+(those told by a diagnoser or nobody are the diagnosis section's), and they make a table.
 """
 from __future__ import annotations
 
@@ -17,11 +18,17 @@ from c130_bringup.analysis.labels import controller_label
 from c130_bringup.analysis.limits import Floor
 from c130_bringup.analysis.results import Evaluated, EvaluatedCondition, Summary
 from c130_bringup.analysis.sweeps import Points, Sweep, against_limit, by_arm, first_by
+from c130_bringup.experiment.conditions import Diagnosis
+
+#: The arms the paper's question is answered with, by label.
+MPC = controller_label("mpc")
+NEURAL_RL = controller_label("neural_rl")
+MPC_ESTIMATOR = MPC + " + estimator"
 
 
 @dataclass(frozen=True)
 class Growth:
-    """One arm's mean maximum imbalance at the lowest and the highest noise."""
+    """One arm's (by label) mean maximum imbalance at the lowest and the highest noise."""
 
     arm: str
     at_low: float
@@ -55,8 +62,8 @@ class Answer:
 
 @dataclass
 class LateDiagnosis:
-    """Mean maximum imbalance per arm with a late or wrong diagnosis, beside the timely,
-    correct one at sigma 0."""
+    """Mean maximum imbalance per arm (by label) with a late or wrong diagnosis from the
+    oracle, beside the timely, correct one at sigma 0."""
 
     arms: list[str]
     columns: list[tuple[int, int | str]]
@@ -76,27 +83,33 @@ class BeyondNumbers:
     costs: list[tuple[str, Summary]]
     """Each arm's summary at its lowest sensor noise."""
     answer: Answer | None
+    estimator: bool
+    """An arm has the state estimator."""
+    learner: bool
+    """neural RL is an arm."""
+
+
+def _oracle(pairs: list[Evaluated]) -> list[Evaluated]:
+    """The conditions the fault injector told (the diagnosis section's are the others)."""
+    return [p for p in pairs if p[0].diagnosis is Diagnosis.ORACLE]
 
 
 def _late_diagnosis(pairs: list[Evaluated]) -> LateDiagnosis | None:
-    late = [p for p in pairs if p[0].detection_delay or p[0].diagnosed_fault != -1]
+    late = [p for p in _oracle(pairs) if p[0].told]
     if not late:
         return None
-    timely = {c.arm: r for c, r in first_by(
-        [p for p in pairs if p[0].noise == 0 and p[0].default_parameters
-         and not p[0].detection_delay and p[0].diagnosed_fault == -1],
-        lambda c: c.arm).values()}
-    return LateDiagnosis(sorted({c.arm for c, _ in late}),
+    timely = {c.label: r for c, r in first_by(
+        [p for p in pairs if p[0].noise == 0 and not p[0].told], lambda c: c.label).values()}
+    return LateDiagnosis(sorted({c.label for c, _ in late}),
                          sorted({(c.detection_delay, c.diagnosed_fault) for c, _ in late},
                                 key=str),
-                         {(c.arm, c.detection_delay, c.diagnosed_fault): r for c, r in late},
+                         {(c.label, c.detection_delay, c.diagnosed_fault): r for c, r in late},
                          timely)
 
 
 def _compare(first: EvaluatedCondition, second: EvaluatedCondition, subject: str,
              ) -> Comparison:
-    return Comparison(subject, controller_label(first.arm), controller_label(second.arm),
-                      paired(first, second))
+    return Comparison(subject, first.label, second.label, paired(first, second))
 
 
 def answer(sweep: Sweep, floor: Floor) -> Answer | None:
@@ -117,26 +130,35 @@ def answer(sweep: Sweep, floor: Floor) -> Answer | None:
     growth = [Growth(k, a, b, b / a if a > 0 else float("nan"), b / limit)
               for k, (a, b) in sorted(both.items(), key=lambda item: item[1][1])]
     best = ranked[0]
-    estimator = "mpc + estimator"
     return Answer(
         low, high, limit, growth,
         _compare(at_high[best], at_high[ranked[1]], "the lowest against the next")
         if len(ranked) > 1 else None,
-        _compare(at_high["neural_rl"], at_high["mpc"], "learning against model-based, on raw "
-                 "measurements") if {"neural_rl", "mpc"} <= set(both) else None,
-        _compare(at_high[estimator], at_high["mpc"], "what the estimator gives MPC")
-        if {estimator, "mpc"} <= set(both) else None,
-        _compare(at_high[estimator], at_high[best], "the estimator against the lowest")
-        if estimator in both and best != estimator else None)
+        _compare(at_high[NEURAL_RL], at_high[MPC], "learning against model-based, on raw "
+                 "measurements") if {NEURAL_RL, MPC} <= set(both) else None,
+        _compare(at_high[MPC_ESTIMATOR], at_high[MPC], "what the estimator gives MPC")
+        if {MPC_ESTIMATOR, MPC} <= set(both) else None,
+        _compare(at_high[MPC_ESTIMATOR], at_high[best], "the estimator against the lowest")
+        if MPC_ESTIMATOR in both and best != MPC_ESTIMATOR else None)
 
 
 def beyond(pairs: list[Evaluated], floor: Floor) -> BeyondNumbers | None:
-    """The section's numbers, or None when every condition is in the paper's setting with
-    one of the paper's controllers."""
-    if not any(not c.paper_setting or c.controller == "neural_rl" for c, _ in pairs):
+    """The section's numbers, or None when no condition the oracle told goes beyond the
+    paper (an estimator, a late or wrong diagnosis, neural RL), or none makes a table
+    (a sensor-noise sweep, process noise, a late or wrong diagnosis)."""
+    told = _oracle(pairs)
+    if not any(c.estimator != "none" or c.told or c.controller == "neural_rl"
+               for c, _ in told):
         return None
-    points = {k: v for k, v in by_arm(pairs, "sensor").items() if len(v) > 1}
+    points = {k: v for k, v in by_arm(told, "sensor").items() if len(v) > 1}
     sensor = against_limit(points, floor) if points else None
-    return BeyondNumbers(sensor, by_arm(pairs, "process"), _late_diagnosis(pairs),
-                  [(kind, series[min(series)][1]) for kind, series in sorted(points.items())],
-                  answer(sensor, floor) if sensor else None)
+    process, late = by_arm(told, "process"), _late_diagnosis(told)
+    if not (sensor or process or late):
+        return None
+    tabled = [c for series in [*points.values(), *process.values()] for c, _ in series.values()]
+    tabled += [c for c, _ in told if late and c.told]
+    return BeyondNumbers(sensor, process, late,
+                  [(label, series[min(series)][1]) for label, series in points.items()],
+                  answer(sensor, floor) if sensor else None,
+                  any(c.estimator != "none" for c in tabled),
+                  any(c.controller == "neural_rl" for c in tabled))

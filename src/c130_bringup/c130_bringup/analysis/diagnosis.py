@@ -1,7 +1,8 @@
 """The numbers of the section "Diagnosis": what the sensors can tell apart (from the
-model), how the diagnoser did per true fault and noise (the diagnostic competitions'
-detection, delay, isolation and false alarms), its confusion, its threshold's trade-off,
-what each controller makes of its diagnoses, and what it cost a step.
+model), how each diagnoser (ours, or a user's: never pooled) did per true fault and noise
+(the diagnostic competitions' detection, delay, isolation and false alarms), its
+confusion, our diagnoser's threshold's trade-off, what each controller makes of each
+diagnoser's word, and what it cost a step.
 
 ``report.diagnosis`` renders them; ``evaluation`` computes them for a campaign with a
 diagnoser condition (``diagnosis: diagnoser``).
@@ -25,8 +26,10 @@ TOLD_BY = (Diagnosis.NONE, Diagnosis.DIAGNOSER, Diagnosis.ORACLE)
 
 @dataclass(frozen=True)
 class Detection:
-    """The diagnoser on the trials of one true fault (its kinds) at one noise level."""
+    """A diagnoser on the trials of one true fault (its kinds) at one noise level."""
 
+    diagnoser: str
+    """``EvaluatedCondition.diagnoser_label``."""
     kinds: str
     sigma: float
     trials: int
@@ -39,27 +42,34 @@ class Detection:
     false_alarms: int
 
 
+#: (diagnoser, sigma): a panel of the confusion.
+Panel = tuple[str, float]
+
+
 @dataclass
 class Confusion:
-    """True kinds (rows) against the last diagnosis's kinds (columns), per noise level."""
+    """True kinds (rows) against the last diagnosis's kinds (columns), per diagnoser and
+    noise level."""
 
     truths: list[str]
     told: list[str]
-    counts: dict[float, np.ndarray]
-    shares: dict[float, np.ndarray]
+    counts: dict[Panel, np.ndarray]
+    shares: dict[Panel, np.ndarray]
     """Each row of ``counts`` over its sum."""
 
 
 @dataclass(frozen=True)
 class Outcome:
-    """An arm's mean maximum imbalance [95% interval] by who told it the fault, on the
-    trials counted by all of them."""
+    """An arm's (by label) mean maximum imbalance [95% interval] told by one diagnoser,
+    beside the same arm told nothing and told the truth, on the trials counted by all of
+    them."""
 
     arm: str
+    diagnoser: str
     sigma: float
     trials: int
     means: dict[Diagnosis, tuple[float, float, float]]
-    """By ``TOLD_BY`` entry, for those run."""
+    """By ``TOLD_BY`` entry, for those run (``DIAGNOSER``: this diagnoser)."""
     ratio: float | None
     """The diagnoser's mean over the oracle's."""
 
@@ -74,21 +84,28 @@ class DiagnosisNumbers:
     detections: list[Detection]
     confusion: Confusion
     trade_off: dict[float, Curve]
+    """Our diagnoser's, per noise level."""
     outcomes: list[Outcome]
-    cost: tuple[float, float] | None
-    """The diagnoser's mean decision ms and model evaluations a step, over its conditions."""
+    costs: dict[str, tuple[float, float] | None]
+    """Per diagnoser, its mean decision ms and model evaluations a step over its
+    conditions (None: it reports none)."""
 
 
-def diagnosed_trials(pairs: list[Evaluated]) -> dict[tuple[str, float], list[TrialRecord]]:
-    """{(truth's kinds, sigma): trials} over the conditions whose diagnoser is ours or a
-    user's (diagnosis: diagnoser), the trials it told anything."""
-    rows: dict[tuple[str, float], list[TrialRecord]] = {}
+#: (diagnoser, truth's kinds, sigma): a row of the diagnoser table.
+Row = tuple[str, str, float]
+
+
+def diagnosed_trials(pairs: list[Evaluated]) -> dict[Row, list[TrialRecord]]:
+    """{(diagnoser, truth's kinds, sigma): trials} over the conditions a diagnoser told
+    (ours or a user's: ``diagnosis: diagnoser``), the trials it told anything."""
+    rows: dict[Row, list[TrialRecord]] = {}
     for condition, _ in pairs:
         if not condition.diagnosis.by_diagnoser:
             continue
         for trial in condition.trials:
             if trial.diagnosis:
-                rows.setdefault((kinds_of(trial.fault), condition.noise), []).append(trial)
+                rows.setdefault((condition.diagnoser_label, kinds_of(trial.fault),
+                                 condition.noise), []).append(trial)
     return rows
 
 
@@ -96,56 +113,59 @@ def _share(values: list[bool]) -> float | None:
     return float(np.mean(values)) if values else None
 
 
-def _detection(kinds: str, sigma: float, trials: list[TrialRecord]) -> Detection:
+def _detection(diagnoser: str, kinds: str, sigma: float, trials: list[TrialRecord]
+               ) -> Detection:
     told = [t.diagnosis for t in trials]
     delays = [d["detection_delay_steps"] for d in told if d["detection_delay_steps"] != ""]
     return Detection(
-        kinds, sigma, len(trials),
+        diagnoser, kinds, sigma, len(trials),
         _share([d["detection_step"] != "" for d in told]) if kinds != "none" else None,
         float(np.median(delays)) if delays else None,
         float(np.percentile(delays, 90)) if delays else None,
         _share([d["isolated"] for d in told]), sum(d["false_alarm"] for d in told))
 
 
-def confusion(rows: dict[tuple[str, float], list[TrialRecord]]) -> Confusion:
-    sigmas = sorted({sigma for _, sigma in rows})
-    truths = sorted({kinds for kinds, _ in rows}, key=lambda k: (k != "none", k))
+def confusion(rows: dict[Row, list[TrialRecord]]) -> Confusion:
+    panels = sorted({(diagnoser, sigma) for diagnoser, _, sigma in rows})
+    truths = sorted({kinds for _, kinds, _ in rows}, key=lambda k: (k != "none", k))
     told = sorted({kinds_of(t.diagnosed or "none") for trials in rows.values()
                    for t in trials}, key=lambda k: (k != "none", k))
     counts, shares = {}, {}
-    for sigma in sigmas:
+    for panel in panels:
         found = np.zeros((len(truths), len(told)))
-        for (kinds, at), trials in rows.items():
-            if at == sigma:
+        for (diagnoser, kinds, sigma), trials in rows.items():
+            if (diagnoser, sigma) == panel:
                 for t in trials:
                     found[truths.index(kinds), told.index(kinds_of(t.diagnosed or "none"))] += 1
-        counts[sigma] = found
-        shares[sigma] = found / np.maximum(found.sum(axis=1, keepdims=True), 1)
+        counts[panel] = found
+        shares[panel] = found / np.maximum(found.sum(axis=1, keepdims=True), 1)
     return Confusion(truths, told, counts, shares)
 
 
 def outcomes(pairs: list[Evaluated]) -> list[Outcome]:
-    """Each arm's mean maximum imbalance with no diagnosis, the diagnoser and the oracle,
-    on the trials counted in all three (one refused, say, is left out of the others too)."""
-    found: dict[tuple[str, float], dict[Diagnosis, EvaluatedCondition]] = {}
+    """Each arm's mean maximum imbalance told by each diagnoser, beside no diagnosis and
+    the oracle, on the trials counted in all three (one refused, say, is left out of the
+    others too)."""
+    found: dict[tuple[str, float], dict[str, EvaluatedCondition]] = {}
     for condition, _ in pairs:
         if condition.noise_mode != "sensor" or condition.detection_delay \
                 or condition.diagnosed_fault != -1:
             continue
-        found.setdefault((condition.arm_label, condition.noise), {}).setdefault(
-            condition.diagnosis, condition)
+        found.setdefault((condition.label, condition.noise), {}).setdefault(
+            condition.diagnoser_label or condition.diagnosis, condition)
     rows = []
-    for (label, sigma), arms in sorted(found.items(), key=lambda item: (item[0][1], item[0][0])):
-        if Diagnosis.DIAGNOSER not in arms:
-            continue
-        common = set.intersection(*({t.trial for t in c.counted()} for c in arms.values()))
-        means = {name: metrics.mean_ci95([t.max_imbalance for t in arms[name].counted()
-                                          if t.trial in common])
-                 for name in TOLD_BY if name in arms}
-        oracle = means.get(Diagnosis.ORACLE)
-        ratio = (means[Diagnosis.DIAGNOSER][0] / oracle[0]
-                 if oracle is not None and oracle[0] > 0 else None)
-        rows.append(Outcome(label, sigma, len(common), means, ratio))
+    for (label, sigma), told in sorted(found.items(), key=lambda item: (item[0][1], item[0][0])):
+        for diagnoser in sorted(k for k in told if k not in TOLD_BY):
+            arms = {Diagnosis.DIAGNOSER: told[diagnoser],
+                    **{k: told[k] for k in (Diagnosis.NONE, Diagnosis.ORACLE) if k in told}}
+            common = set.intersection(*({t.trial for t in c.counted()} for c in arms.values()))
+            means = {name: metrics.mean_ci95([t.max_imbalance for t in arms[name].counted()
+                                              if t.trial in common])
+                     for name in TOLD_BY if name in arms}
+            oracle = means.get(Diagnosis.ORACLE)
+            ratio = (means[Diagnosis.DIAGNOSER][0] / oracle[0]
+                     if oracle is not None and oracle[0] > 0 else None)
+            rows.append(Outcome(label, diagnoser, sigma, len(common), means, ratio))
     return rows
 
 
@@ -155,12 +175,17 @@ def diagnosis(pairs: list[Evaluated], trade_off: dict[float, Curve]) -> Diagnosi
     rows = diagnosed_trials(pairs)
     if not rows:
         return None
-    costs = [(r["diagnosis_ms"], r["diagnosis_evaluations"]) for c, r in pairs
-             if c.diagnosis.by_diagnoser and r["diagnosis_ms"] != ""]
-    mean_cost = np.mean(costs, axis=0) if costs else None
+    costs: dict[str, list[tuple[float, float]]] = {}
+    for c, r in pairs:
+        if c.diagnosis.by_diagnoser:  # a user's diagnoser need not say what it spent
+            spent = costs.setdefault(c.diagnoser_label, [])
+            if r["diagnosis_ms"] != "":
+                spent.append((r["diagnosis_ms"], r["diagnosis_evaluations"]))
     return DiagnosisNumbers(
         isolability.by_kind(isolability.table()), list(isolability.POLICIES),
-        [_detection(kinds, sigma, trials) for (kinds, sigma), trials in
-         sorted(rows.items(), key=lambda item: (item[0][1], item[0][0]))],
+        [_detection(*row, trials) for row, trials in
+         sorted(rows.items(), key=lambda item: (item[0][0], item[0][2], item[0][1]))],
         confusion(rows), trade_off, outcomes(pairs),
-        (float(mean_cost[0]), float(mean_cost[1])) if mean_cost is not None else None)
+        {name: (float(np.mean([ms for ms, _ in found])),
+                float(np.mean([evaluations for _, evaluations in found]))) if found else None
+         for name, found in sorted(costs.items())})

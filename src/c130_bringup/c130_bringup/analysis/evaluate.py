@@ -6,8 +6,9 @@ figures and ``report.md``, written into the campaign directory.
 The numbers come from ``<DIR>/<condition>/bag`` alone: the condition from the bag's own
 metadata, the trials from /trial/events, the metrics from the true levels
 (/fuel/true_levels), the cost of each decision from /controller/decisions. What the
-campaign planned (``campaign.json``) and how its graph saw each trial (``condition.json``)
-say what is missing and why a trial is left out. Nothing is dropped silently: every
+campaign plans (``campaign.json``) and how its graph saw each trial (``condition.json``)
+say what is missing and why a trial is left out; a condition directory the campaign no
+longer plans (an earlier config's) is left out and named. Nothing is dropped silently: every
 trial is a row of ``trials.csv``, and one the summary does not count says why.
 
 It refuses to put together what was not run together: bags of one condition with
@@ -48,14 +49,15 @@ def evaluate(directory: Path, jobs: int = 1) -> dict[str, Any]:
     counts and shortfalls ``main`` prints."""
     from c130_bringup.analysis.report import document  # matplotlib is only needed here
 
-    conditions = read_campaign(directory, jobs)
+    conditions, leftovers = read_campaign(directory, jobs)
     write_csv(directory / "trials.csv", TRIAL_COLUMNS,
               [trial_row(t) for c in conditions for t in c.trials])
     summaries = [summarize(c) for c in conditions]
     write_csv(directory / "summary.csv", SUMMARY_COLUMNS, summaries)
-    numbers = evaluation(directory, conditions, summaries, jobs)
+    numbers = evaluation(directory, conditions, summaries, jobs, leftovers)
     return {"conditions": len(conditions), "trials": numbers.trials,
-            "shortfalls": numbers.shortfalls, "report": document.write(numbers)}
+            "shortfalls": numbers.shortfalls, "leftovers": leftovers,
+            "report": document.write(numbers)}
 
 
 def main(argv: Sequence[str] | None = None) -> None:
@@ -76,6 +78,9 @@ def main(argv: Sequence[str] | None = None) -> None:
             continue
         print(f"evaluate: {directory}: {written['conditions']} conditions, {written['trials']} "
               f"trials; report: {written['report']}")
+        if written["leftovers"]:
+            print(f"evaluate: {directory}: left out, as campaign.json does not plan them: "
+                  + ", ".join(written["leftovers"]), file=sys.stderr)
         if written["shortfalls"]:
             print(f"evaluate: {directory}: {len(written['shortfalls'])} conditions missing or "
                   "incomplete (listed at the top of the report)", file=sys.stderr)

@@ -8,7 +8,8 @@ searched side by side in ``jobs`` processes, and nothing computed depends on how
 """
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections import Counter
+from collections.abc import Callable, Sequence
 from concurrent.futures import Executor, ProcessPoolExecutor
 from contextlib import nullcontext
 from dataclasses import dataclass
@@ -18,14 +19,28 @@ from c130_bringup.analysis import trade_off
 from c130_bringup.analysis.beyond import BeyondNumbers, beyond
 from c130_bringup.analysis.diagnosis import DiagnosisNumbers, diagnosed_trials, diagnosis
 from c130_bringup.analysis.faults import FaultNumbers, fault_classes
-from c130_bringup.analysis.limits import Floor
+from c130_bringup.analysis.limits import METRICS, Floor
 from c130_bringup.analysis.paper import PaperNumbers, paper
 from c130_bringup.analysis.results import Evaluated, EvaluatedCondition, LeftOut, Summary
-from c130_fuel_sim import faults
+from c130_fuel_sim import faults, metrics
 
 #: The scenarios of the paper's faults 0-6: a campaign that runs only these gets the
 #: paper's sections (and the beyond section), one with any other the faults section.
 PAPER_SCENARIOS = frozenset(str(faults.paper_scenario(n)) for n in range(7))
+#: A condition counting this many trials or fewer gets a word of caution: Student's t
+#: stretches its standard error 12.7 times at n = 2, 4.3 at n = 3 (2.8 at n = 5).
+SMALL = 3
+
+
+@dataclass(frozen=True)
+class SmallSample:
+    """The conditions that count one small number of trials."""
+
+    trials: int
+    conditions: int
+    t: float | None
+    """Student's t that stretches their standard error into the 95% interval (None for
+    one trial: no interval)."""
 
 
 @dataclass
@@ -41,6 +56,17 @@ class Evaluation:
     """Trials recorded, over every condition."""
     left_out: dict[str, list[LeftOut]]
     """By condition, why its trials were left out, each reason once."""
+    planned: bool
+    """``campaign.json`` says what the campaign plans (``pairs`` is that)."""
+    leftovers: list[str]
+    """Condition directories the campaign does not plan (an earlier config's), left out."""
+    small: list[SmallSample]
+    """The conditions counting ``SMALL`` trials or fewer (but none), by their count."""
+    cut_at_zero: bool
+    """Some interval of an imbalance the report gives reaches below 0 by Student's t,
+    which an imbalance cannot (the report cuts it at 0)."""
+    limits: dict[str, dict[str, float]]
+    """By condition, the limit for its counted trials (``limits.Floor``)."""
     paper: PaperNumbers
     beyond: BeyondNumbers | None
     faults: FaultNumbers | None
@@ -61,20 +87,36 @@ def _start_trade_off(directory: Path, pairs: list[Evaluated], pool: Executor | N
     return lambda: {sigma: future.result() for sigma, future in pending.items()}
 
 
+def _small(summaries: list[Summary]) -> list[SmallSample]:
+    counts = Counter(row["trials"] for row in summaries if 0 < row["trials"] <= SMALL)
+    return [SmallSample(n, k, metrics.t_975(n - 1) if n > 1 else None)
+            for n, k in sorted(counts.items())]
+
+
+def _cut_at_zero(summaries: list[Summary], found: DiagnosisNumbers | None) -> bool:
+    lows = [row[f"{metric}_ci_low"] for row in summaries for metric in METRICS]
+    lows += [low for row in (found.outcomes if found else []) for _, low, _ in row.means.values()]
+    return any(low < 0 for low in lows)
+
+
 def evaluation(directory: Path, conditions: list[EvaluatedCondition],
-               summaries: list[Summary], jobs: int = 1) -> Evaluation:
+               summaries: list[Summary], jobs: int = 1, leftovers: Sequence[str] = (),
+               ) -> Evaluation:
     """The report's numbers for ``conditions`` (with ``summaries``, their rows) of the
-    campaign in ``directory``."""
+    campaign in ``directory``; ``leftovers``: its condition directories it does not
+    plan."""
     pairs = list(zip(conditions, summaries))
     papers_faults = all(t.fault in PAPER_SCENARIOS for c, _ in pairs for t in c.trials)
     with ProcessPoolExecutor(jobs) if jobs > 1 else nullcontext() as pool:
         curves = _start_trade_off(directory, pairs, pool)
         floor = Floor([t.fault for c in conditions for t in c.counted()], pool)
+        found = diagnosis(pairs, curves()) if curves is not None else None
         return Evaluation(
             directory, pairs, [(c.name, c.shortfall()) for c in conditions if c.shortfall()],
             sum(row["excluded"] for row in summaries), sum(len(c.trials) for c in conditions),
             {c.name: c.left_out() for c in conditions},
+            any(c.planned is not None for c in conditions), list(leftovers), _small(summaries),
+            _cut_at_zero(summaries, found), {c.name: floor(c) for c in conditions},
             paper(pairs, pairs if papers_faults else [], floor),
             beyond(pairs, floor) if papers_faults else None,
-            None if papers_faults else fault_classes(pairs, floor),
-            diagnosis(pairs, curves()) if curves is not None else None)
+            None if papers_faults else fault_classes(pairs, floor), found)

@@ -17,10 +17,11 @@ from c130_bringup.analysis.comparisons import Comparison, Difference, paired, un
 from c130_bringup.analysis.labels import controller_label, fault_class, sensor_twin
 from c130_bringup.analysis.limits import Floor
 from c130_bringup.analysis.results import Evaluated, EvaluatedCondition, TrialRecord
+from c130_bringup.experiment.conditions import Diagnosis
 
 #: Within this factor of the limit, a mean is said to be at it.
 AT_LIMIT = 1.05
-#: (sigma, diagnosed fault: -1 the truth or ``nominal``, arm label).
+#: (sigma, diagnosed fault: -1 the truth or ``nominal``, the arm's label).
 CellKey = tuple[float, int | str, str]
 
 
@@ -102,14 +103,16 @@ def _cell(trials: list[TrialRecord], floor: Floor, condition: EvaluatedCondition
 
 
 def class_cells(pairs: list[Evaluated], floor: Floor) -> dict[CellKey, dict[str, ClassCell]]:
-    """Per (sigma, diagnosis, arm), each class's cell, over the conditions in sensor noise
-    with default parameters but MPC's horizon, no detection delay."""
+    """Per (sigma, diagnosis, arm by its label), each class's cell, over the conditions in
+    sensor noise the oracle told the truth or the nominal faults, on time (a diagnoser's
+    conditions are the diagnosis section's)."""
     cells: dict[CellKey, dict[str, ClassCell]] = {}
     for condition, _ in pairs:
         if condition.noise_mode != "sensor" or condition.detection_delay \
-                or condition.diagnosed_fault not in (-1, "nominal"):
+                or condition.diagnosed_fault not in (-1, "nominal") \
+                or condition.diagnosis is not Diagnosis.ORACLE:
             continue
-        key = (condition.noise, condition.diagnosed_fault, condition.arm_label)
+        key = (condition.noise, condition.diagnosed_fault, condition.label)
         if key in cells:
             continue
         by_class: dict[str, list[TrialRecord]] = {}

@@ -8,6 +8,9 @@ nothing of ``analysis``.
 """
 from __future__ import annotations
 
+import shlex
+from pathlib import Path
+
 from c130_fuel_sim import faults
 
 LABELS = {"none": "none (all closed)", "all_open": "all_open", "random": "random",
@@ -19,6 +22,24 @@ def controller_label(kind: str) -> str:
     """A controller (or an arm: ``mpc + estimator``) as the report names it; a plugin's
     or a user's controller by its own name."""
     return LABELS.get(kind, kind)
+
+
+def command_name(command: str) -> str:
+    """What a user's command runs, as a label can hold it: the name of the last file it
+    names (``python3 examples/tutorial_diagnoser.py``: ``tutorial_diagnoser.py``), else
+    the command itself (``ros2 run my_pkg my_node``)."""
+    words = shlex.split(command)
+    files = [w for w in words if "/" in w or w.endswith(".py")]
+    return Path(files[-1]).name if files else " ".join(words)
+
+
+def told_words(detection_delay: int, diagnosed_fault: int | str) -> str:
+    """What a late or wrong diagnosis told a controller (``delay 5, neighbour blamed``;
+    '' for the truth on time)."""
+    what = {-1: "", -2: "neighbour blamed", "nominal": "default magnitudes"}.get(
+        diagnosed_fault, f"told {diagnosed_fault}")
+    return ", ".join(filter(None, [f"delay {detection_delay}" if detection_delay else "",
+                                   what]))
 
 
 def fault_class(scenario: str) -> str:

@@ -1,8 +1,10 @@
 """A campaign directory's bags read into ``EvaluatedCondition`` records: the condition
 from each bag's own metadata, the trials from /trial/events, the metrics from the true
-levels, the cost of each decision from /controller/decisions. What the campaign planned
+levels, the cost of each decision from /controller/decisions (a node of the user's, which
+reports none: its policy from the commands the plant applied). What the campaign plans
 (``campaign.json``) and how its graph saw each trial (``condition.json``) say what is
-missing and why a trial is left out.
+missing, which condition directories are an earlier config's (left out), and why a trial
+is left out.
 
 It refuses to put together what was not run together (``EvaluationError``). The one
 module of ``analysis`` that opens a campaign's bags for their trials (``trade_off``
@@ -20,14 +22,17 @@ import numpy as np
 
 from c130_bringup.analysis.results import EvaluatedCondition, TrialRecord
 from c130_bringup.bags.reader import Bag
-from c130_bringup.bags.trials import RecordedTrial, recorded_trials
-from c130_bringup.experiment.conditions import Diagnosis
+from c130_bringup.bags.trials import RecordedTrial, recorded_inputs, recorded_trials
+from c130_bringup.experiment.conditions import Condition, Diagnosis
 from c130_bringup.experiment.identity import identity_changes
-from c130_fuel_sim import metrics, protocol
+from c130_fuel_sim import metrics, model, protocol
 from c130_fuel_sim.scenarios import diagnosis_rule
 
 #: The identity fields every condition of one report must share.
 CAMPAIGN_FIELDS = ("seed", "faults", "fault_draw", "transport", "version")
+#: What a bag's condition record holds of every condition; the rest of it is the further
+#: controller parameters the campaign set.
+CONDITION_KEYS = frozenset(Condition(0, "none").describe()) | {"identity", "identity_digest"}
 
 
 class EvaluationError(ValueError):
@@ -117,21 +122,36 @@ def read_condition(condition_dir: Path) -> tuple[EvaluatedCondition, dict[str, A
         horizon=int(info["horizon"]) if info.get("horizon", "") != "" else "",
         diagnosis=_diagnosis_of(info, condition_dir),
         detection_delay=int(info.get("detection_delay", 0)),
-        diagnosed_fault=diagnosis_rule(infos[0].get("diagnosed_fault", "-1")))
+        diagnosed_fault=diagnosis_rule(infos[0].get("diagnosed_fault", "-1")),
+        dt=float(info.get("dt", 1.0)), command=infos[0].get("command", ""),
+        diagnoser_command=infos[0].get("diagnoser_command", ""),
+        parameters=tuple(sorted((k, v) for k, v in info.items() if k not in CONDITION_KEYS)))
     failures = _graph_failures(condition_dir)
     for _, bag in opened:
+        applied = _applied_commands(bag) if condition.external else {}
         for recorded in recorded_trials(bag):
             condition.trials.append(_trial(condition, recorded,
-                                           failures.get(recorded.number, "")))
+                                           failures.get(recorded.number, ""),
+                                           applied.get(recorded.number)))
     return condition, json.loads(infos[0]["identity"])
+
+
+def _applied_commands(bag: Bag) -> dict[int, np.ndarray]:
+    """Per trial, the action the plant applied at each step (/fuel/valves, which the
+    plant publishes with each state: the valves it stepped with to reach it): the policy
+    of a node of the user's, which reports no decisions of its own."""
+    return {number: model.action_index(valves[1:])
+            for number, (_, valves) in recorded_inputs(bag).items()}
 
 
 def _nan_or(values: np.ndarray, reduce: Any) -> float:
     return float(reduce(values)) if len(values) else float("nan")
 
 
-def _trial(condition: EvaluatedCondition, recorded: RecordedTrial,
-           graph_reason: str) -> TrialRecord:
+def _trial(condition: EvaluatedCondition, recorded: RecordedTrial, graph_reason: str,
+           applied: np.ndarray | None = None) -> TrialRecord:
+    """The trial's record; ``applied``: the actions the plant applied, which stand for
+    the decisions of a controller that reports none."""
     outcome, excluded = exclusion(recorded, graph_reason)
     fields = recorded.ended or recorded.started
     series = metrics.imbalance_series(recorded.true_levels)
@@ -145,7 +165,8 @@ def _trial(condition: EvaluatedCondition, recorded: RecordedTrial,
         metrics.stranded_fuel(recorded.true_levels), int(fields["missed_deadlines"]),
         _nan_or(spent[:, 1], np.mean), _nan_or(spent[:, 2], np.mean),
         _nan_or(responses, np.mean), _nan_or(responses, np.max),
-        outcome, _diagnosis(recorded), excluded, series, spent[:, 0].astype(int))
+        outcome, _diagnosis(recorded), excluded, series,
+        spent[:, 0].astype(int) if applied is None else applied)
 
 
 def _diagnosis(recorded: RecordedTrial) -> dict[str, Any]:
@@ -207,14 +228,17 @@ def _as_planned(condition: EvaluatedCondition, planned: dict[str, Any],
                         "failed": f"failed: {planned.get('error')}"}.get(status, status)
 
 
-def read_campaign(directory: Path, jobs: int = 1) -> list[EvaluatedCondition]:
+def read_campaign(directory: Path, jobs: int = 1) -> tuple[list[EvaluatedCondition], list[str]]:
     """Every condition of the campaign in ``directory``: those it recorded, and those it
-    planned but has no bag of (status 'missing'); the planned ones in the plan's order,
-    then the others by name."""
+    planned but has no bag of (status 'missing'), in the plan's order; with the names of
+    the condition directories it does not plan (left by an earlier config), which are
+    not read. Without a plan (no ``campaign.json``), every condition with a bag, by
+    name."""
     plan = _planned(directory)
-    found = sorted({p.parent for p in directory.glob("*/bag*") if any(p.glob("*.mcap"))})
-    if not found and not plan:
+    recorded = sorted({p.parent for p in directory.glob("*/bag*") if any(p.glob("*.mcap"))})
+    if not recorded and not plan:
         raise FileNotFoundError(f"no condition bags under {directory}")
+    found = [d for d in recorded if not plan or d.name in plan]
     conditions, identities = {}, {}
     for condition_dir, (condition, identity) in zip(found, _read_conditions(found, jobs)):
         if condition.name in plan:
@@ -228,5 +252,5 @@ def read_campaign(directory: Path, jobs: int = 1) -> list[EvaluatedCondition]:
                 name, planned["controller"], planned["noise"], planned["noise_mode"],
                 planned["density"], planned["epsilon"], planned["identity_digest"], [],
                 planned["planned_trials"], "missing: no bag")
-    order = list(plan) + sorted(set(conditions) - set(plan))
-    return [conditions[name] for name in order]
+    order = list(plan) or sorted(conditions)
+    return [conditions[name] for name in order], [d.name for d in recorded if d not in found]

@@ -15,12 +15,19 @@ from typing import Any
 
 import numpy as np
 
-from c130_bringup.analysis.labels import controller_label, fault_class
+from c130_bringup.analysis.labels import (
+    command_name,
+    controller_label,
+    fault_class,
+    told_words,
+)
 from c130_bringup.experiment.conditions import Diagnosis
 from c130_ftc_controllers import registry
 
 #: A row of summary.csv: ``summary.summarize`` of a condition, by column name.
 Summary = dict[str, Any]
+#: How a label names the parameters that are not their own words.
+SETTING_NAMES = {"density": "rho"}
 
 
 @dataclass
@@ -61,7 +68,8 @@ class TrialRecord:
     imbalance: np.ndarray = field(repr=False)
     """D at every step, the initial state included."""
     actions: np.ndarray = field(repr=False)
-    """The action of every step that has a decision."""
+    """The action of every step that has a decision; for a node of the user's, which
+    reports none, the command the plant applied at every step (/fuel/valves)."""
 
     @property
     def counted(self) -> bool:
@@ -104,18 +112,82 @@ class EvaluatedCondition:
     diagnosed_fault: int | str = -1
     """``scenarios.diagnosis_rule``: -1 the truth, -2 the neighbour's, ``nominal``, or a
     scenario."""
+    dt: float = 1.0
+    command: str = ""
+    """The command that started a node of the user's as the controller ('' for one of
+    ours): ``controller`` is then the label the campaign gave it."""
+    diagnoser_command: str = ""
+    """The command that started a diagnoser of the user's ('' for ours, or none)."""
+    parameters: tuple[tuple[str, Any], ...] = ()
+    """The further controller parameters the campaign set, by their ROS names."""
 
     @property
-    def arm(self) -> str:
-        """What acted on the measurements: the controller, and the estimator if one."""
-        return self.controller + (" + estimator" if self.estimator != "none" else "")
+    def external(self) -> bool:
+        """Its controller is a node of the user's, which takes none of our parameters."""
+        return bool(self.command)
+
+    def _defaults(self) -> dict[str, Any] | None:
+        """The controller's parameter defaults ({} for a node of the user's; None for a
+        plugin not installed here)."""
+        if self.external:
+            return {}
+        try:
+            return registry.defaults(self.controller)
+        except registry.UnknownController:
+            return None
+
+    def changed(self) -> dict[str, Any]:
+        """Its parameters off their defaults (the noise apart), by name: MPC's horizon,
+        the density, epsilon, the step, further ones (for a plugin not installed here,
+        every further one it was given). One its bag does not record ('') is taken as
+        its default."""
+        defaults = {"density": 1.0, "dt": 1.0} | (self._defaults() or {})
+        values = {"horizon": self.horizon, "density": self.density, "epsilon": self.epsilon,
+                  "dt": self.dt, **dict(self.parameters)}
+        return {name: value for name, value in values.items() if value != "" and value !=
+                defaults.get(name, "") and str(value) != str(defaults.get(name, ""))}
 
     @property
     def arm_label(self) -> str:
-        """``arm`` as the report names it, with MPC's horizon where it is not the paper's."""
-        horizon = f" N={self.horizon}" if self.horizon not in ("", 1) else ""
-        label = controller_label(self.controller) + horizon
+        """What acts on the measurements, as the report names it: the controller (a node
+        of the user's by its label), MPC's horizon where it is not the paper's, the
+        estimator."""
+        horizon = self.changed().get("horizon", "")
+        label = controller_label(self.controller) + (f" N={horizon}" if horizon != "" else "")
         return label + (" + estimator" if self.estimator != "none" else "")
+
+    @property
+    def label(self) -> str:
+        """The condition but for its noise and its diagnosis: ``arm_label`` and every
+        other parameter off its default (``online RL, rho=0.2, epsilon=0.2``)."""
+        rest = [f"{SETTING_NAMES.get(name, name)}={value:g}" if isinstance(value, float)
+                else f"{SETTING_NAMES.get(name, name)}={value}"
+                for name, value in self.changed().items() if name != "horizon"]
+        return ", ".join([self.arm_label, *rest])
+
+    @property
+    def diagnoser_label(self) -> str:
+        """Which diagnoser told its controller ('' where none did): ours, or the user's
+        by the program its command runs."""
+        if not self.diagnosis.by_diagnoser:
+            return ""
+        return (f"diagnoser {command_name(self.diagnoser_command)}" if self.diagnoser_command
+                else "our diagnoser")
+
+    @property
+    def told(self) -> str:
+        """Who told its controller the fault, and what, where that is not the oracle's
+        truth on time ('' where it is)."""
+        who = self.diagnoser_label or ("no diagnosis" if self.diagnosis is Diagnosis.NONE
+                                       else "")
+        return ", ".join(filter(None, [who, told_words(self.detection_delay,
+                                                        self.diagnosed_fault)]))
+
+    @property
+    def full_label(self) -> str:
+        """Everything but the noise that tells the condition apart: ``label`` and
+        ``told``."""
+        return ", ".join(filter(None, [self.label, self.told]))
 
     @property
     def paper_setting(self) -> bool:
@@ -125,14 +197,9 @@ class EvaluatedCondition:
 
     @property
     def default_parameters(self) -> bool:
-        """Every parameter but the noise at its default (the paper's Table 1 value)."""
-        try:
-            defaults = registry.defaults(self.controller)
-        except registry.UnknownController:  # a node of the user's, or a plugin not here
-            return False
-        density = defaults.get("density", 1.0)
-        epsilon = defaults.get("epsilon", "")
-        return self.density == density and (self.epsilon == "" or self.epsilon == epsilon)
+        """Every parameter but the noise at its default (the paper's Table 1 value; a
+        node of the user's takes none of ours)."""
+        return self._defaults() is not None and not self.changed()
 
     def family(self) -> str:
         """'table1' when every parameter but the noise is the paper's Table 1 value, in

@@ -85,6 +85,22 @@ def summarize(condition: EvaluatedCondition) -> Summary:
     return row | _diagnosis_columns(condition)
 
 
+def decision_cost(row: Summary) -> tuple[float, bool]:
+    """(mean ms, whether the plant measured it): what a decision of the condition's
+    controller cost by its own account (/controller/decisions), or where it gives none (a
+    node of the user's) the plant's response time, measurement out to command in (the
+    middleware's delivery included)."""
+    own = row["mean_decision_ms"]
+    return (own, False) if own == own else (row["mean_response_ms"], True)
+
+
+def bounded(mean: float, low: float, high: float) -> tuple[float, float, float, bool]:
+    """A mean of a metric that cannot be negative (every one the report gives) with its
+    95% interval cut at 0 where Student's t reaches below, and whether it was (the
+    report's; summary.csv keeps Student's bounds as they are)."""
+    return mean, max(low, 0.0), high, low < 0
+
+
 def write_csv(path: Path, columns: Sequence[str], rows: Iterable[dict[str, Any]]) -> None:
     """Floats as Python writes them: the shortest text that reads back to the same double."""
     with open(path, "w", newline="") as out:

@@ -1,6 +1,6 @@
-"""A sweep: one condition per controller (or arm) and value of one parameter (sensor
-noise sigma, sampling density rho), each with its summary row, the limit at each value
-and how far above it each mean is.
+"""A sweep: one condition per arm (by its label: ``EvaluatedCondition.label``) and value
+of one parameter (sensor noise sigma, sampling density rho), each with its summary row,
+the limit at each value and how far above it each mean is.
 
 What the paper's figures and the beyond section's figure and tables draw from; which
 conditions make a sweep is said here (``noise_sweep``, ``density_sweep``, ``by_arm``),
@@ -16,7 +16,8 @@ import numpy as np
 from c130_bringup.analysis.limits import METRICS, Floor
 from c130_bringup.analysis.results import Evaluated, EvaluatedCondition
 
-#: {controller or arm: {value of the swept parameter: its condition and summary row}}
+#: {arm's label: {value of the swept parameter: its condition and summary row}}, the
+#: arms by controller, then label
 Points = dict[str, dict[float, Evaluated]]
 
 
@@ -33,7 +34,8 @@ def first_by(pairs: Iterable[Evaluated], key: Callable[[EvaluatedCondition], Has
 def _points(pairs: Iterable[Evaluated], kind: Callable[[EvaluatedCondition], str],
             x: Callable[[EvaluatedCondition], float]) -> Points:
     points: Points = {}
-    for pair in first_by(pairs, lambda c: (kind(c), x(c))).values():
+    chosen = first_by(pairs, lambda c: (kind(c), x(c))).values()
+    for pair in sorted(chosen, key=lambda p: (p[0].controller, kind(p[0]))):
         points.setdefault(kind(pair[0]), {})[x(pair[0])] = pair
     return points
 
@@ -41,24 +43,25 @@ def _points(pairs: Iterable[Evaluated], kind: Callable[[EvaluatedCondition], str
 def noise_sweep(pairs: Iterable[Evaluated]) -> Points:
     """Per controller, its Table-1 conditions under sensor noise, by sigma."""
     found = _points([p for p in pairs if p[0].noise_mode == "sensor"
-                     and p[0].family() == "table1"], lambda c: c.controller, lambda c: c.noise)
+                     and p[0].family() == "table1"], lambda c: c.label, lambda c: c.noise)
     return {k: v for k, v in found.items() if len(v) > 1}
 
 
 def density_sweep(pairs: Iterable[Evaluated]) -> Points:
-    """MPC and online RL with epsilon = 0.2, noise-free, by rho."""
-    found = _points([p for p in pairs if p[0].noise == 0 and p[0].paper_setting and (
+    """MPC and online RL with epsilon = 0.2, noise-free, in the paper's setting and else
+    at their defaults, by rho."""
+    found = _points([p for p in pairs if p[0].noise == 0 and p[0].paper_setting
+                     and set(p[0].changed()) <= {"density", "epsilon"} and (
         p[0].controller == "mpc" or (p[0].controller == "online_rl" and p[0].epsilon == 0.2))],
-        lambda c: c.controller, lambda c: c.density)
+        lambda c: c.arm_label, lambda c: c.density)
     return {k: v for k, v in found.items() if len(v) > 1}
 
 
 def by_arm(pairs: Iterable[Evaluated], mode: str) -> Points:
-    """{arm: {sigma: pair}} of the conditions with a timely, correct diagnosis and default
-    parameters, in one noise semantics."""
-    return _points([p for p in pairs if p[0].noise_mode == mode and p[0].default_parameters
-                    and not p[0].detection_delay and p[0].diagnosed_fault == -1],
-                   lambda c: c.arm, lambda c: c.noise)
+    """{label: {sigma: pair}} of the conditions the oracle told the truth on time, in one
+    noise semantics: an arm with a parameter off its default is an arm of its own."""
+    return _points([p for p in pairs if p[0].noise_mode == mode and not p[0].told],
+                   lambda c: c.label, lambda c: c.noise)
 
 
 @dataclass

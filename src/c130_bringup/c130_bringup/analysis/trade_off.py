@@ -30,10 +30,13 @@ Task = tuple[list[Path], list[tuple[int, str]], float]
 
 
 def tasks(directory: Path, pairs: list[Evaluated]) -> dict[float, Task]:
-    """Per sensor noise sigma, the first diagnoser condition's replay."""
+    """Per sensor noise sigma, the replay of the first condition our diagnoser told: the
+    measurements it was given (a user's diagnoser's conditions flew under another
+    diagnoser's word)."""
     chosen: dict[float, EvaluatedCondition] = {}
     for condition, _ in pairs:
-        if condition.diagnosis.by_diagnoser and condition.noise_mode == "sensor":
+        if condition.diagnosis.by_diagnoser and not condition.diagnoser_command \
+                and condition.noise_mode == "sensor":
             chosen.setdefault(condition.noise, condition)
     return {sigma: (sorted((directory / condition.name).glob("bag*")),
                     [(t.trial, t.fault) for t in condition.trials], sigma)

@@ -8,35 +8,52 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from c130_bringup.analysis.beyond import Answer, BeyondNumbers, LateDiagnosis
+from c130_bringup.analysis.beyond import MPC_ESTIMATOR, Answer, BeyondNumbers, LateDiagnosis
 from c130_bringup.analysis.comparisons import Comparison
-from c130_bringup.analysis.labels import controller_label
+from c130_bringup.analysis.labels import told_words
 from c130_bringup.analysis.report import figures
 from c130_bringup.analysis.report.paper import closeness_tables, sweep_tables
-from c130_bringup.analysis.report.tables import findings, mean_ci, table
+from c130_bringup.analysis.report.tables import (
+    RESPONSE_NOTE,
+    decision_ms,
+    findings,
+    mean_ci,
+    per_step,
+    table,
+)
+from c130_bringup.analysis.summary import decision_cost
 from c130_bringup.analysis.sweeps import Points
 
-INTRODUCTION = ("What a control engineer would give each side: MPC with the state estimator "
-                "(`estimator: kalman`), and a learning controller whose value depends on the "
-                "state (`neural_rl`, a Q-network trained ahead), beside MPC and the RL of the "
-                "paper on raw measurements; then a late and a wrong diagnosis. The dashed line "
-                "is the limit no controller can beat (`best_achievable`).")
+
+def _introduction(numbers: BeyondNumbers) -> str:
+    """What the section compares, as far as the campaign has it."""
+    sides = [side for side, present in (
+        ("MPC with the state estimator (`estimator: kalman`)", numbers.estimator),
+        ("a learning controller whose value depends on the state (`neural_rl`, a Q-network "
+         "trained ahead)", numbers.learner)) if present]
+    tables = [what for what, present in (
+        ("sensor noise", numbers.sensor), ("process noise", numbers.process),
+        ("a late or wrong diagnosis", numbers.late)) if present]
+    sentences = [f"What a control engineer would give each side: {' and '.join(sides)}, "
+                 "beside the arms on raw measurements."] if sides else []
+    sentences.append("Below, each arm under " + ", ".join(tables[:-1])
+                     + (" and " if len(tables) > 1 else "") + tables[-1]
+                     + ", told the fault by the oracle (the fault injector).")
+    if numbers.sensor:
+        sentences.append("The dashed line is the limit no controller can beat "
+                         "(`best_achievable`).")
+    return " ".join(sentences)
 
 
 def _late(late: LateDiagnosis) -> list[str]:
-    def heading(delay: int, told: int | str) -> str:
-        what = {-1: "", -2: "neighbour blamed", "nominal": "default magnitudes"}.get(
-            told, f"told {told}")
-        return ", ".join(filter(None, [f"delay {delay}" if delay else "", what]))
-
     return ["**A late or wrong diagnosis** (sigma = 0; mean maximum imbalance [95% CI]; "
             "delay in steps after the leak's onset)", ""] + table(
-        ("controller", "timely, correct", *(heading(*k) for k in late.columns)),
-        ([controller_label(kind),
-          mean_ci(late.timely[kind], "max_imbalance") if kind in late.timely else "",
-          *(mean_ci(late.late[(kind, *k)], "max_imbalance") if (kind, *k) in late.late else ""
-            for k in late.columns)]
-         for kind in late.arms))
+        ("controller", "timely, correct", *(told_words(*k) for k in late.columns)),
+        ([label,
+          mean_ci(late.timely[label], "max_imbalance") if label in late.timely else "",
+          *(mean_ci(late.late[(label, *k)], "max_imbalance") if (label, *k) in late.late
+            else "" for k in late.columns)]
+         for label in late.arms))
 
 
 def _verdict(comparison: Comparison | None) -> str:
@@ -50,14 +67,13 @@ def _estimator_clause(answer: Answer) -> str:
         return ("given a state estimator, MPC is higher than on raw measurements" if side else
                 "given a state estimator, MPC is no different from MPC on raw measurements")
     best = answer.growth[0].arm
-    if best == "mpc + estimator":
+    if best == MPC_ESTIMATOR:
         runner = answer.runner_up
         ending = ("the most robust of all here" if runner is None or _verdict(runner) else
                   f"level with {runner.second} here (no difference found)")
     else:
-        ending = (f"behind {controller_label(best)} here"
-                  if _verdict(answer.estimator_to_best) else
-                  f"level with {controller_label(best)} here (no difference found)")
+        ending = (f"behind {best} here" if _verdict(answer.estimator_to_best) else
+                  f"level with {best} here (no difference found)")
     return ("given a state estimator, MPC is lower than on raw measurements: the noise "
             "sensitivity was never model-based control's, it was acting on raw measurements, "
             "and a model-based controller with the filter a control engineer would add is "
@@ -81,11 +97,11 @@ def _answer(answer: Answer) -> list[str]:
              "model-based or learning-based fault-tolerant control? Mean maximum imbalance "
              f"at sigma = {answer.low:g} and {answer.high:g} (sensor noise), and the growth "
              "between them:", ""]
-    lines += [f"- {controller_label(g.arm)}: {g.at_low:.1f} -> {g.at_high:.1f} "
+    lines += [f"- {g.arm}: {g.at_low:.1f} -> {g.at_high:.1f} "
               f"(x{g.growth:.2f}; {g.to_limit:.2f} times the limit at sigma = {answer.high:g})"
               for g in answer.growth]
     best, runner = answer.growth[0], answer.runner_up
-    clauses = [f"At sigma = {answer.high:g} the lowest mean is {controller_label(best.arm)}'s "
+    clauses = [f"At sigma = {answer.high:g} the lowest mean is {best.arm}'s "
                f"({best.at_high:.1f}, the limit being {answer.limit:.1f})"
                + ("" if runner is None else f", below {runner.second}'s" if _verdict(runner)
                   else f", level with {runner.second}'s")]
@@ -106,15 +122,15 @@ def _process(process: Points) -> list[str]:
     return ["**Process noise** (the authors' semantics: the state itself is perturbed "
             "after every step)", ""] + table(
         ("controller", "sigma", "max imbalance", "total imbalance", "model evaluations / step"),
-        ([controller_label(kind), f"{sigma:g}", mean_ci(row, "max_imbalance"),
-          mean_ci(row, "total_imbalance"), f"{row['evaluations_per_step']:.1f}"]
-         for kind, points in sorted(process.items())
+        ([label, f"{sigma:g}", mean_ci(row, "max_imbalance"),
+          mean_ci(row, "total_imbalance"), per_step(row["evaluations_per_step"])]
+         for label, points in process.items()
          for sigma, (_, row) in sorted(points.items())))
 
 
 def section(directory: Path, numbers: BeyondNumbers) -> list[str]:
     """The section, its figure drawn into ``directory``."""
-    lines = ["## Beyond the paper", "", INTRODUCTION, ""]
+    lines = ["## Beyond the paper", "", _introduction(numbers), ""]
     if numbers.sensor:
         figures.sweep_figure(directory / "fig_beyond_noise.png", numbers.sensor,
                              "sensor noise sigma",
@@ -131,8 +147,10 @@ def section(directory: Path, numbers: BeyondNumbers) -> list[str]:
                   "single-state model steps, learning at start-up included; neural RL's "
                   "training is offline, see docs/beyond.md)", ""] + table(
             ("controller", "model evaluations / step", "decision ms"),
-            ([controller_label(kind), f"{row['evaluations_per_step']:.1f}",
-              f"{row['mean_decision_ms']:.3f}"] for kind, row in numbers.costs))
+            ([label, per_step(row["evaluations_per_step"]), decision_ms(row)]
+             for label, row in numbers.costs))
+        if any(decision_cost(row)[1] for _, row in numbers.costs):
+            lines += [RESPONSE_NOTE, ""]
         if numbers.answer:
             lines += _answer(numbers.answer)
     return lines

@@ -10,11 +10,12 @@ from pathlib import Path
 
 from c130_bringup.analysis.diagnosis import TOLD_BY, Detection, DiagnosisNumbers
 from c130_bringup.analysis.report import figures
-from c130_bringup.analysis.report.tables import table
+from c130_bringup.analysis.report.tables import mean_interval, table
 
 INTRODUCTION = ("The controllers told what a diagnoser finds in the data (`diagnosis: "
-                "diagnoser`), beside the oracle (the fault injector tells the truth) and no "
-                "diagnosis at all. Per trial, with the diagnostic competitions' definitions: "
+                "diagnoser`: ours, or one of yours by `diagnoser_command`, each apart), beside "
+                "the oracle (the fault injector tells the truth) and no diagnosis at all. Per "
+                "trial, with the diagnostic competitions' definitions: "
                 "detected (a fault named, in a faulty trial), the delay from the true onset to "
                 "the first fault named (steps), isolated (the last diagnosis names the true "
                 "kinds and components), false alarms (a fault named in a fault-free trial or "
@@ -37,38 +38,39 @@ def _isolability(numbers: DiagnosisNumbers) -> list[str]:
 def _detection_row(row: Detection) -> list[str]:
     delays = (["-", "-"] if row.median_delay is None or row.delay_90 is None
               else [f"{row.median_delay:g}", f"{row.delay_90:g}"])
-    return [row.kinds, f"{row.sigma:g}", str(row.trials), _share(row.detected), *delays,
-            _share(row.isolated), f"{row.false_alarms} of {row.trials}"]
+    return [row.diagnoser, row.kinds, f"{row.sigma:g}", str(row.trials), _share(row.detected),
+            *delays, _share(row.isolated), f"{row.false_alarms} of {row.trials}"]
 
 
 def _outcomes(numbers: DiagnosisNumbers) -> list[str]:
     return ["**What each controller makes of it** (mean maximum imbalance [95% CI], on the "
-            "trials all three arms counted)", ""] + table(
-        ("controller", "sigma", "trials", "no diagnosis", "diagnoser", "oracle",
+            "trials all three arms counted; a row per diagnoser)", ""] + table(
+        ("controller", "diagnoser", "sigma", "trials", "no diagnosis", "diagnoser", "oracle",
          "diagnoser / oracle"),
-        ([row.arm, f"{row.sigma:g}", str(row.trials),
-          *(f"{m[0]:.1f} [{m[1]:.1f}, {m[2]:.1f}]" if (m := row.means.get(name)) else ""
-            for name in TOLD_BY), "" if row.ratio is None else f"{row.ratio:.2f}"]
+        ([row.arm, row.diagnoser, f"{row.sigma:g}", str(row.trials),
+          *(mean_interval(*m) if (m := row.means.get(name)) else "" for name in TOLD_BY),
+          "" if row.ratio is None else f"{row.ratio:.2f}"]
          for row in numbers.outcomes))
+
+
+def _costs(numbers: DiagnosisNumbers) -> list[str]:
+    said = [f"{name}'s, {cost[0]:.3f} ms and {cost[1]:.0f} model evaluations a step"
+            if cost is not None else f"{name} reports none" for name, cost in numbers.costs.items()]
+    return ["What a diagnosis cost (mean over its conditions, counted as a controller's "
+            "is): " + "; ".join(said) + ".", ""]
 
 
 def section(directory: Path, numbers: DiagnosisNumbers) -> list[str]:
     """The section, its figures drawn into ``directory``."""
     lines = ["## Diagnosis", "", INTRODUCTION, ""] + _isolability(numbers)
-    lines += ["**The diagnoser, per true fault and noise**", ""] + table(
-        ("true fault", "sigma", "trials", "detected", "median delay", "90% delay", "isolated",
-         "false alarms"), map(_detection_row, numbers.detections))
+    lines += ["**Each diagnoser, per true fault and noise**", ""] + table(
+        ("diagnoser", "true fault", "sigma", "trials", "detected", "median delay", "90% delay",
+         "isolated", "false alarms"), map(_detection_row, numbers.detections))
     figures.confusion_figure(directory / "fig_confusion.png", numbers.confusion)
     lines += ["![confusion](fig_confusion.png)", ""]
     if numbers.trade_off:
         figures.trade_off_figure(directory / "fig_threshold.png", numbers.trade_off)
         lines += ["![threshold](fig_threshold.png)", "",
-                  "The trade-off is the diagnoser replayed at each threshold over the recorded "
-                  "measurements of one diagnoser condition per noise level (open loop).", ""]
-    lines += _outcomes(numbers)
-    if numbers.cost is not None:
-        ms, evaluations = numbers.cost
-        lines += [f"The diagnoser's decision cost: {ms:.3f} ms and {evaluations:.0f} model "
-                  "evaluations a step (mean over its conditions), counted as a controller's "
-                  "are.", ""]
-    return lines
+                  "The trade-off is our diagnoser replayed at each threshold over the recorded "
+                  "measurements of one condition it told per noise level (open loop).", ""]
+    return lines + _outcomes(numbers) + _costs(numbers)

@@ -23,10 +23,10 @@ METHOD = ("Each row is a difference in maximum imbalance at sigma = {sigma:g}, f
 
 def _introduction(numbers: FaultNumbers) -> str:
     inexact = numbers.inexact
-    return ("Each fault class the paper names (model.md, \"Faults beyond leaks\"): leaks of "
-            "other sizes, pump failures, valves stuck or degraded beside a leak, biased and "
-            "stuck sensors alone and beside a leak; every controller told the true scenario "
-            "unless a table says otherwise. A cell is the mean over the class's counted "
+    return ("The fault classes of this campaign (model.md, \"Faults beyond leaks\"): "
+            + ", ".join(numbers.classes) + "; every arm told the true scenario by the oracle "
+            "(the fault injector) unless a table says otherwise (a diagnoser's arms are the "
+            "diagnosis section's). A cell is the mean over the class's counted "
             "trials, with its ratio to the limit for the same trials (1.00 is the limit; - "
             "where the limit is 0); *refused* where the controller refuses the class. "
             "The limit's maximum is exact where its lower bound meets it"
@@ -54,9 +54,10 @@ def _class_tables(numbers: FaultNumbers) -> list[str]:
         if not present:
             continue
         sizes = "/".join(map(str, numbers.sizes[sigma]))
+        plural = "" if numbers.sizes[sigma] == [1] else "s"
         for metric, what in TABLES:
-            lines += [f"**Sigma = {sigma:g}, the true diagnosis: {what}** ({sizes} trials per "
-                      "class)", ""]
+            lines += [f"**Sigma = {sigma:g}, the true diagnosis: {what}** ({sizes} trial"
+                      f"{plural} per class)", ""]
             lines += table(("fault class", *present), (
                 [label, *(_cell(numbers.cells[(sigma, -1, a)].get(label), metric)
                           for a in present)] for label in numbers.classes))

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from c130_bringup.analysis.labels import controller_label
 from c130_bringup.analysis.limits import METRICS
 from c130_bringup.analysis.paper import PaperNumbers
 from c130_bringup.analysis.report import figures
@@ -32,9 +31,9 @@ def sweep_tables(sweep: Sweep, axis: str) -> list[str]:
         lines += [f"**{figures.METRIC_NAMES[metric].capitalize()}** (mean [95% CI], "
                   f"{len(sweep.values)} values of {axis})", ""]
         lines += table(_header(sweep, axis), (
-            [controller_label(kind)] + [mean_ci(points[v][1], metric) if v in points else ""
-                                        for v in sweep.values]
-            for kind, points in sorted(sweep.points.items())))
+            [label] + [mean_ci(points[v][1], metric) if v in points else ""
+                       for v in sweep.values]
+            for label, points in sweep.points.items()))
     return lines
 
 
@@ -45,10 +44,10 @@ def closeness_tables(sweep: Sweep, axis: str) -> list[str]:
         lines += [f"**How close to the limit: {figures.METRIC_NAMES[metric]}** (the mean / "
                   "the best achievable for the same trials' faults; 1.00 is the limit)", ""]
         lines += table(_header(sweep, axis), (
-            [controller_label(kind)] + [
-                ratio(sweep.closeness[kind][v][metric], "n/a (no leak)") if v in points else ""
+            [label] + [
+                ratio(sweep.closeness[label][v][metric], "n/a (no leak)") if v in points else ""
                 for v in sweep.values]
-            for kind, points in sorted(sweep.points.items())))
+            for label, points in sweep.points.items()))
     return lines
 
 
@@ -72,27 +71,39 @@ def _sweeps(directory: Path, numbers: PaperNumbers) -> list[str]:
 def _combined(numbers: PaperNumbers) -> list[str]:
     if not numbers.combined:
         return []
-    return ["## The combined case (the paper's Table 3: sigma = 0.05, rho = 0.5)", ""] + table(
+    lines = ["## The combined case (the paper's Table 3: sigma = 0.05, rho = 0.5)", ""] + table(
         ("controller", "noise semantics", "max imbalance", "total imbalance", "paper: max",
          "paper: total"),
-        ([controller_label(condition.controller), condition.noise_mode,
+        ([condition.arm_label, condition.noise_mode,
           mean_ci(row, "max_imbalance"), mean_ci(row, "total_imbalance"),
           *(map(str, published) if published else ("", ""))]
          for (condition, row), published in numbers.combined))
+    for arm, densities in numbers.elsewhere.items():
+        lines += [f"Not in this table: {arm}, which ran at sigma = 0.05 only at rho = "
+                  + " and ".join(f"{rho:g}" for rho in densities)
+                  + " (the table compares like with like: every row at rho = 0.5, but "
+                  "all_open, which samples nothing).", ""]
+    return lines
 
 
 def _policies(directory: Path, numbers: PaperNumbers) -> list[str]:
     if not numbers.policies:
         return []
     figures.policy_figure(directory / "fig_policies.png", numbers.policies)
-    return ["## What policy each controller really ran", "",
-            "Share of all decisions (every condition) per valve configuration "
-            "(V1 V2 VLA VRA V3 V4, 1 = open).", "", "![policies](fig_policies.png)", ""] + table(
+    lines = ["## What policy each controller really ran", "",
+             "Share of all decisions per valve configuration (V1 V2 VLA VRA V3 V4, 1 = open), "
+             "per arm (MPC of each horizon apart, with the estimator apart) over every "
+             "condition it ran: every noise level, density and diagnosis.", "",
+             "![policies](fig_policies.png)", ""] + table(
         ("controller", "decisions", "distinct configurations", "most chosen"),
-        ([controller_label(kind), str(policy.decisions),
+        ([label + (" *(applied)*" if policy.applied else ""), str(policy.decisions),
           str(policy.distinct),
           ", ".join(f"{bits} ({share:.0%})" for bits, share in policy.most_chosen)]
-         for kind, policy in numbers.policies.items()))
+         for label, policy in numbers.policies.items()))
+    if any(policy.applied for policy in numbers.policies.values()):
+        lines += ["*(applied)*: a node of yours, which reports no decisions: its policy is "
+                  "read from the commands the plant applied (/fuel/valves), step by step.", ""]
+    return lines
 
 
 def section(directory: Path, numbers: PaperNumbers) -> list[str]:
@@ -100,7 +111,10 @@ def section(directory: Path, numbers: PaperNumbers) -> list[str]:
     lines = _sweeps(directory, numbers) + _combined(numbers)
     if numbers.representative:
         figures.trials_figure(directory / "fig_trials.png", numbers.representative)
-        lines += ["## A representative trial per controller (sigma = 0)", "",
+        applied = any(numbers.policies[label].applied for label in numbers.representative)
+        lines += [f"## A representative trial per controller (sigma = {numbers.lowest:g})", "",
                   "The leak trial nearest its condition's median maximum imbalance; under it, "
-                  "the valves the controller chose.", "", "![trials](fig_trials.png)", ""]
+                  "the valves the controller chose" + (" (for a node of yours, those the "
+                  "plant applied)" if applied else "") + ".", "", "![trials](fig_trials.png)",
+                  ""]
     return lines + _policies(directory, numbers)

@@ -11,6 +11,15 @@ from collections.abc import Iterable, Sequence
 
 from c130_bringup.analysis.comparisons import Comparison, Difference
 from c130_bringup.analysis.results import LeftOut, Summary
+from c130_bringup.analysis.summary import bounded, decision_cost
+
+#: What ``0*`` means, said once where it appears.
+CUT_NOTE = ("An interval that reads `[0*, ...]` reached below 0 by Student's t, which an "
+            "imbalance cannot: it is cut at 0 (`summary.csv` keeps Student's bounds).")
+#: What a decision cost read from the plant means, said under the tables that give one.
+RESPONSE_NOTE = ("*(response)*: the controller reports no decisions of its own (a node of "
+                 "yours), so its cost is the plant's response time, measurement out to "
+                 "command in, the middleware's delivery included.")
 
 
 def table(header: Sequence[str], rows: Iterable[Sequence[str]]) -> list[str]:
@@ -19,12 +28,38 @@ def table(header: Sequence[str], rows: Iterable[Sequence[str]]) -> list[str]:
             *("| " + " | ".join(row) + " |" for row in rows), ""]
 
 
+def mean_interval(mean: float, low: float, high: float) -> str:
+    """A mean of an imbalance with its 95% interval, cut at 0 (``0*``) where Student's t
+    reaches below."""
+    if mean != mean:
+        return "no trial counted"
+    if low != low:
+        return f"{mean:.1f} (1 trial: no interval)"
+    mean, low, high, cut = bounded(mean, low, high)
+    return f"{mean:.1f} [{'0*' if cut else f'{low:.1f}'}, {high:.1f}]"
+
+
 def mean_ci(row: Summary, metric: str) -> str:
     """A summary row's mean of ``metric`` with its 95% interval."""
-    if row[f"{metric}_mean"] != row[f"{metric}_mean"]:
-        return "no trial counted"
-    return (f"{row[f'{metric}_mean']:.1f} [{row[f'{metric}_ci_low']:.1f}, "
-            f"{row[f'{metric}_ci_high']:.1f}]")
+    return mean_interval(row[f"{metric}_mean"], row[f"{metric}_ci_low"],
+                         row[f"{metric}_ci_high"])
+
+
+def decision_ms(row: Summary) -> str:
+    """What a decision cost (``summary.decision_cost``), the plant's measure marked; '-'
+    where nothing was measured."""
+    ms, by_plant = decision_cost(row)
+    return "-" if ms != ms else f"{ms:.3f}" + (" *(response)*" if by_plant else "")
+
+
+def per_step(value: float) -> str:
+    """Model evaluations a step; '-' where the controller reports none."""
+    return "-" if value != value else f"{value:.1f}"
+
+
+def plural(n: int, word: str) -> str:
+    """``1 trial``, ``2 trials``."""
+    return f"{n} {word}" + ("" if n == 1 else "s")
 
 
 def ratio(value: float | None, none: str = "-") -> str:
