@@ -74,7 +74,9 @@ def _opening(numbers: Evaluation) -> list[str]:
 def _every_condition(numbers: Evaluation) -> list[str]:
     figures.conditions_figure(numbers.directory / "fig_conditions.png", numbers.pairs,
                               numbers.limits)
-    lines = ["## Every condition", "", "![conditions](fig_conditions.png)", ""] + table(
+    lines = ["## Every condition", "", "![conditions](fig_conditions.png)", "",
+             "Each condition's mean maximum and total imbalance with its 95% interval (cut at "
+             "0), and the limit for the same trials (black tick).", ""] + table(
         ("condition", "trials counted", "left out (why)", "max imbalance", "total imbalance",
          "decision ms", "model evaluations / step", "response ms (mean, max)"),
         ([condition.name, str(row["trials"]), str(row["excluded"]) + (

@@ -168,7 +168,8 @@ def conditions_figure(path: Path, pairs: list[Evaluated],
         found = [bounded(row[f"{metric}_mean"], row[f"{metric}_ci_low"],
                          row[f"{metric}_ci_high"]) for _, row in pairs]
         means = np.array([mean for mean, _, _, _ in found])
-        errors = np.array([[mean - low, high - mean] for mean, low, high, _ in found]).T
+        errors = np.nan_to_num(np.array([[mean - low, high - mean]
+                                         for mean, low, high, _ in found]).T)  # 1 trial: none
         ax.barh(ys, means, xerr=errors, color=[colour(c.arm_label) for c, _ in pairs],
                 alpha=0.8, error_kw={"lw": 1, "capsize": 2})
         ax.plot([limits[c.name][metric] for c, _ in pairs], ys, "k|", ms=12, mew=2,
