@@ -455,7 +455,15 @@ def test_beyond_the_paper_appears_with_its_tables_and_says_what_they_compare(tmp
     assert section.startswith("## Beyond the paper\n\nBelow, each arm under a late or wrong "
                               "diagnosis, told the fault by the oracle (the fault injector).\n")
     assert "estimator" not in section and "neural" not in section and "dashed" not in section
+    assert "**A late or wrong diagnosis** (sigma = 0; mean maximum imbalance" in section
     assert "| MPC | 15.0 [0*, 78.5] | 20.0 [0*, 83.5] |" in section
+    # late at two noise levels: each beside the timely one at its own
+    late += [arm("02_mpc", noise=0.05, maxima=(30.0, 40.0)),
+             arm("03_late", noise=0.05, maxima=(35.0, 45.0), detection_delay=5)]
+    section = written(tmp_path, late).split("**A late or wrong diagnosis**")[1]
+    assert "| controller | sigma | timely, correct | delay 5 |" in section
+    assert "| MPC | 0 | 15.0 [0*, 78.5] | 20.0 [0*, 83.5] |" in section
+    assert "| MPC | 0.05 | 35.0 [0*, 98.5] | 40.0 [0*, 103.5] |" in section
 
 
 def test_the_combined_case_compares_like_with_like_and_says_who_ran_elsewhere(tmp_path):

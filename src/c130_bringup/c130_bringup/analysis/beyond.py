@@ -62,14 +62,15 @@ class Answer:
 
 @dataclass
 class LateDiagnosis:
-    """Mean maximum imbalance per arm (by label) with a late or wrong diagnosis from the
-    oracle, beside the timely, correct one at sigma 0."""
+    """Mean maximum imbalance per arm (by label) and sigma with a late or wrong diagnosis
+    from the oracle, beside the timely, correct one at the same sigma."""
 
-    arms: list[str]
+    arms: list[tuple[str, float]]
+    """(label, sigma) of each row."""
     columns: list[tuple[int, int | str]]
     """(detection delay, diagnosed fault) of each column."""
-    late: dict[tuple[str, int, int | str], Summary]
-    timely: dict[str, Summary]
+    late: dict[tuple[str, float, int, int | str], Summary]
+    timely: dict[tuple[str, float], Summary]
 
 
 @dataclass
@@ -98,13 +99,13 @@ def _late_diagnosis(pairs: list[Evaluated]) -> LateDiagnosis | None:
     late = [p for p in _oracle(pairs) if p[0].told]
     if not late:
         return None
-    timely = {c.label: r for c, r in first_by(
-        [p for p in pairs if p[0].noise == 0 and not p[0].told], lambda c: c.label).values()}
-    return LateDiagnosis(sorted({c.label for c, _ in late}),
+    timely = {(c.label, c.noise): r for c, r in first_by(
+        [p for p in pairs if not p[0].told], lambda c: (c.label, c.noise)).values()}
+    return LateDiagnosis(sorted({(c.label, c.noise) for c, _ in late}),
                          sorted({(c.detection_delay, c.diagnosed_fault) for c, _ in late},
                                 key=str),
-                         {(c.label, c.detection_delay, c.diagnosed_fault): r for c, r in late},
-                         timely)
+                         {(c.label, c.noise, c.detection_delay, c.diagnosed_fault): r
+                          for c, r in late}, timely)
 
 
 def _compare(first: EvaluatedCondition, second: EvaluatedCondition, subject: str,

@@ -45,15 +45,26 @@ def _introduction(numbers: BeyondNumbers) -> str:
     return " ".join(sentences)
 
 
+def _at(sigmas: list[float]) -> str:
+    """``sigma = 0; `` where every row is at one noise level (else a column says)."""
+    return f"sigma = {sigmas[0]:g}; " if len(sigmas) == 1 else ""
+
+
 def _late(late: LateDiagnosis) -> list[str]:
-    return ["**A late or wrong diagnosis** (sigma = 0; mean maximum imbalance [95% CI]; "
+    sigmas = sorted({sigma for _, sigma in late.arms})
+    apart = len(sigmas) > 1  # a column for sigma
+
+    def row(label: str, sigma: float) -> list[str]:
+        timely = late.timely.get((label, sigma))
+        return [label, *([f"{sigma:g}"] if apart else []),
+                mean_ci(timely, "max_imbalance") if timely else "",
+                *(mean_ci(late.late[(label, sigma, *k)], "max_imbalance")
+                  if (label, sigma, *k) in late.late else "" for k in late.columns)]
+
+    return [f"**A late or wrong diagnosis** ({_at(sigmas)}mean maximum imbalance [95% CI]; "
             "delay in steps after the leak's onset)", ""] + table(
-        ("controller", "timely, correct", *(told_words(*k) for k in late.columns)),
-        ([label,
-          mean_ci(late.timely[label], "max_imbalance") if label in late.timely else "",
-          *(mean_ci(late.late[(label, *k)], "max_imbalance") if (label, *k) in late.late
-            else "" for k in late.columns)]
-         for label in late.arms))
+        ("controller", *(["sigma"] if apart else []), "timely, correct",
+         *(told_words(*k) for k in late.columns)), (row(*arm) for arm in late.arms))
 
 
 def _verdict(comparison: Comparison | None) -> str:
@@ -143,7 +154,9 @@ def section(directory: Path, numbers: BeyondNumbers) -> list[str]:
     if numbers.late:
         lines += _late(numbers.late)
     if numbers.sensor:
-        lines += ["**What each decision cost** (sigma = 0; the same counting for all: "
+        at = _at(sorted({row["noise"] for _, row in numbers.costs})) or \
+            "each arm at its lowest sensor noise; "
+        lines += [f"**What each decision cost** ({at}the same counting for all: "
                   "single-state model steps, learning at start-up included; neural RL's "
                   "training is offline, see docs/beyond.md)", ""] + table(
             ("controller", "model evaluations / step", "decision ms"),
