@@ -54,10 +54,10 @@ def _class_tables(numbers: FaultNumbers) -> list[str]:
         if not present:
             continue
         sizes = "/".join(map(str, numbers.sizes[sigma]))
-        plural = "" if numbers.sizes[sigma] == [1] else "s"
+        ending = "" if numbers.sizes[sigma] == [1] else "s"
         for metric, what in TABLES:
             lines += [f"**Sigma = {sigma:g}, the true diagnosis: {what}** ({sizes} trial"
-                      f"{plural} per class)", ""]
+                      f"{ending} per class)", ""]
             lines += table(("fault class", *present), (
                 [label, *(_cell(numbers.cells[(sigma, -1, a)].get(label), metric)
                           for a in present)] for label in numbers.classes))
