@@ -16,13 +16,26 @@ estimation with Page's CUSUM test on the likelihood ratio, for an unknown change
   pass over the plant's own kernel (``model.state_step``) per measurement.
 - Each hypothesis keeps a CUSUM of its log-likelihood ratio against the base, restarted
   (its filter reset to the base's) whenever it falls to 0, so its fault starts at the most
-  likely onset. When the best one passes ``threshold`` (nats), its fault is announced (or
-  the last announced fault is revised) and becomes part of the base; the bank is built
-  anew for what may come next. That is how double faults are found: one, then the other.
-- A sensor fault's magnitude (the bias, the held reading) is set by its first reading,
-  which therefore tells nothing of it (it scores as the base does); the bias is then the
-  mean of its residuals weighed by their inverse variances. (Scored at its estimate, a GLR, the first reading after
-  any change fits a bias or a stuck sensor exactly, and they took leaks' onsets.)
+  likely onset. When the best one passes ``threshold`` (nats), and each fault it adds
+  passes it on its own (over the same hypothesis without that fault: a second fault that
+  only fits the noise is not named), its fault is announced (or the last announced fault
+  is revised) and becomes part of the base; the bank is built anew for what may come
+  next. That is how double faults are found: one, then the other.
+- A revision the old bank held goes on in the new one with its own filter and its
+  evidence against the announcement (Wald's test from where it stood, both ways at the
+  threshold; rejected, it is a Page test again): built afresh from the announced
+  hypothesis's filter, it would have lost what told it apart (a leak announced for a
+  biased sensor's first reading, whose filter took the jump for a level, left a bias
+  estimated near 0).
+- A bias is filtered with the level, a constant whose prior is a normal about 0
+  (``BIAS_PRIOR_STD``): the reading at its onset is scored by how likely some bias made
+  it (scored as the base's, a leak that half explains the jump won), and it is announced
+  once a second reading confirms it (the first reading after any change fits a bias of
+  its own size). A stuck sensor's first reading is a working sensor's, scored under the
+  hypothesis's own model, and it holds it after; a stuck sensor in a bank built anew holds
+  what the likeliest of the old bank's held (scored as the base's, its first reading gave
+  a revision the announcement's fit for nothing: a leak's tank "stuck" took the leak's
+  place), and its onset is the first of the readings it has repeated.
 
 The one threshold trades detection delay against false alarms (the report's figure). A
 diagnosis decided from the measurement of step k is acted on from step k + 1; each fault
@@ -30,27 +43,33 @@ in it carries the onset the test estimated (the step it restarted at), so an est
 told of it late can filter the trial again as if it had known.
 
 Why not filterpy's ``MMAEFilterBank`` / ``IMMEstimator``: they run their filters one after
-another in Python (here a bank of 85 to 170 hypotheses, at 30-50 us a filter a step,
+another in Python (here a bank of 85 to 400 hypotheses, at 30-50 us a filter a step,
 against a closed loop of about 1 ms a step on two cores), and they know neither this
 plant's model nor its multiplicative, state-dependent sensor noise. Here the bank is one
-compiled pass, a few hundredths of a millisecond.
+compiled pass, a few tenths of a millisecond.
 """
 from __future__ import annotations
 
 import functools
-import math
 import time
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
-from numba import njit
 
 from c130_fuel_sim import faults, model, protocol
 from c130_fuel_sim.parameters import Param
 
+from .diagnoser_bank import BIASED, STUCK, observe_bank
+
 #: Magnitudes the bank tries for the kinds that have one (a bias is estimated instead).
 LEAK_CONSTANTS = (2.0, 4.0, 8.0, 16.0, 32.0)
 FLOW_COEFFICIENTS = (0.1, 0.25, 0.5, 0.75)
+#: What a bias is before its first reading (level units): a normal about 0 with this
+#: standard deviation, as likely either way and up to a full tank's 100 within two of it.
+BIAS_PRIOR_STD = 50.0
+#: The readings a new bias must have explained before it is announced: the first reading
+#: after any change fits a bias of its own size, the second shows whether it holds.
+BIAS_READINGS = 2
 #: A measurement's variance never goes below this (level units squared): exact data (no
 #: noise) still has the last bits of floating point.
 VARIANCE_FLOOR = 1e-8
@@ -58,10 +77,6 @@ VARIANCE_FLOOR = 1e-8
 #: probabilities are the bank's posterior weights, the prior (half on the base, half
 #: shared by the alternatives) times exp(CUSUM) against the base's exp(0), normalised.
 CANDIDATES = 5
-#: Step of the finite differences that give the model's Jacobian.
-_JACOBIAN_STEP = 1e-6
-#: Sensor modes in the bank.
-WORKING, BIASED, STUCK = 0, 1, 2
 #: The most faults a diagnosis names: the single and double faults of the FDI literature
 #: (and a bound on what a wrong first diagnosis can drag in after it).
 MAX_FAULTS = 2
@@ -141,20 +156,41 @@ def single_faults(base: tuple[faults.Fault, ...]) -> tuple[faults.Fault, ...]:
     return tuple(found)
 
 
+@dataclass(frozen=True, eq=False)
+class _Bank:
+    """A bank's hypotheses, as built for a base (the same for every trial that reaches
+    it, so built once)."""
+
+    hypotheses: list[tuple[faults.Fault, ...]]
+    effects: np.ndarray
+    """(H, 5, 6): each hypothesis's effects on the model."""
+    sense: np.ndarray
+    """(H, 6): each hypothesis's sensor modes."""
+    keys: list[frozenset]
+    """Each hypothesis by ``_key``, and ``rows`` the row of each key."""
+    rows: dict[frozenset, int]
+    without: list[tuple[frozenset, ...]]
+    """Each hypothesis's key without each of its faults, in its order."""
+    fewer: np.ndarray
+    """(H, MAX_FAULTS + 1): each hypothesis's row without one of the faults it adds to
+    the base (where the bank holds it), padded with the base's row 0."""
+    names: dict[int, str] = field(default_factory=dict)
+    """Each hypothesis as a canonical scenario, once asked for."""
+
+
 @functools.lru_cache(maxsize=4096)
 def _hypotheses(base: tuple[faults.Fault, ...], last: tuple[faults.Fault, ...],
-                runners_up: tuple[faults.Fault, ...]):
-    """(each hypothesis's faults, their effects (H, 5, 6), their sensor modes (H, 6)) for a
-    base (its faults with onset 0), the faults it announced last and their runners-up:
-    the base with one more fault, the base with its last faults replaced by one other, or
-    by a runner-up and one more. The same for every trial that reaches that base, so
-    built once."""
+                runners_up: tuple[faults.Fault, ...]) -> _Bank:
+    """The bank for a base (its faults with onset 0), the faults it announced last and
+    their runners-up: the base with one more fault, the base with its last faults replaced
+    by one other, or by a runner-up and one more."""
     kept = tuple(f for f in base if f not in last)
-    found, seen = [base], {frozenset(base)}
+    found, rows = [base], {_key(base): 0}
 
     def add(hypothesis):
-        if len(hypothesis) <= MAX_FAULTS and frozenset(hypothesis) not in seen:
-            seen.add(frozenset(hypothesis))
+        key = _key(hypothesis)
+        if len(hypothesis) <= MAX_FAULTS and key not in rows:
+            rows[key] = len(found)
             found.append(hypothesis)
     for fault in single_faults(base):
         add(base + (fault,))
@@ -164,125 +200,74 @@ def _hypotheses(base: tuple[faults.Fault, ...], last: tuple[faults.Fault, ...],
         for first in runners_up:
             for fault in single_faults(kept + (first,)):
                 add(kept + (first, fault))
+    keys = list(rows)
+    without = [tuple(key - {_named(f)} for f in hypothesis)
+               for key, hypothesis in zip(keys, found)]
     effects = np.repeat(faults.NOMINAL_EFFECTS[None], len(found), axis=0)
     sense = np.zeros((len(found), model.N_TANKS), dtype=np.int64)
+    fewer = np.zeros((len(found), MAX_FAULTS + 1), dtype=np.int64)
     for h, hypothesis in enumerate(found):
         for fault in hypothesis:
             if fault.sensor:
                 sense[h, fault.index] = BIASED if fault.kind == "sensor_bias" else STUCK
             else:
                 faults.apply_effect(effects[h], fault)
-    for array in (effects, sense):
+        added = [j for j, f in enumerate(hypothesis) if f not in base]
+        for column, j in enumerate(added if h else (), 1):
+            fewer[h, column] = rows.get(without[h][j], 0)
+    for array in (effects, sense, fewer):
         array.flags.writeable = False
-    return found, effects, sense
+    return _Bank(found, effects, sense, keys, rows, without, fewer)
 
 
-@njit(cache=True)
-def _observe_bank(levels, variance, effects, sense, bias, samples, bias_weight, held, cusum,
-                  started, z, valves, step, dt, q, sigma, floor, totals) -> int:
-    """One measurement through the whole bank, in place: each filter's prediction (the
-    plant's kernel under its hypothesis), the likelihood of ``z``, its correction, the
-    CUSUM against the base (row 0), and the restart of every hypothesis that did no better
-    than the base. Returns the model evaluations."""
-    n, tanks = levels.shape
-    predicted = np.empty(tanks)
-    base = np.empty(tanks)  # the base's (row 0's) log-likelihood of each reading
-    evaluations = 0
-    fresh = np.zeros(n, dtype=np.bool_)
-    # How an error in one tank's estimate reaches every tank in a step (the conduit mixes
-    # the open tanks, a side short of fuel draws from the other): the base's Jacobian, by
-    # finite differences of the kernel, stands for every hypothesis's.
-    squared = np.zeros((tanks, tanks))
-    if step > 0:
-        at, moved = levels[0].copy(), np.empty(tanks)
-        model.state_step(at, valves, effects[0], dt, predicted)
-        for j in range(tanks):
-            at[j] += _JACOBIAN_STEP
-            model.state_step(at, valves, effects[0], dt, moved)
-            at[j] -= _JACOBIAN_STEP
-            for i in range(tanks):
-                squared[i, j] = ((moved[i] - predicted[i]) / _JACOBIAN_STEP) ** 2
-        evaluations += tanks + 1
-    for h in range(n):
-        if step > 0:
-            model.state_step(levels[h], valves, effects[h], dt, predicted)
-            evaluations += 1
-        else:  # the full tanks of every trial: the prior is exact
-            predicted[:] = levels[h]
-        total = 0.0
-        for i in range(tanks):
-            p = predicted[i]
-            if step > 0:
-                spread_in = q
-                for j in range(tanks):
-                    spread_in += squared[i, j] * variance[h, j]
-            else:
-                spread_in = variance[h, i]
-            # a level the model clips to 0 (an empty tank) is no surer than the model: an
-            # empty tank reads exactly 0, and a hypothesis that happens to clip there must
-            # not win over one that predicts a trace
-            v = spread_in if p > 0.0 else q
-            noise = (sigma * max(p, 0.0)) ** 2
-            mode = sense[h, i]
-            residual = z[i] - p
-            first = (mode == STUCK and math.isnan(held[h, i])) or \
-                (mode == BIASED and samples[h, i] == 0)
-            if mode == STUCK and first:
-                held[h, i] = z[i]
-            b = residual if mode == BIASED and first else bias[h, i]  # a first reading sets it
-            fresh[h] = fresh[h] or first
-            if mode == BIASED:
-                expected = max(p + b, 0.0)
-            elif mode == STUCK:
-                expected = held[h, i]
-            else:
-                expected = p
-            # a stuck sensor repeats its reading exactly (a bias cut to 0 reads 0), but the
-            # level it is held against is no surer than the model: a tank whose level does
-            # not move reads the same either way, and must not look stuck
-            exact = mode == STUCK or (mode == BIASED and p + b <= 0.0)
-            spread = (q if exact else v + noise) + floor
-            if mode == BIASED and samples[h, i] > 0:  # the estimate's own uncertainty
-                spread += 1.0 / bias_weight[h, i]
-            innovation = z[i] - expected
-            loglik = -0.5 * (innovation * innovation / spread + math.log(2 * math.pi * spread))
-            if h == 0:
-                base[i] = loglik
-            # a reading that set its sensor fault's magnitude tells nothing of that fault yet
-            total += base[i] if first else loglik
-            used = mode != STUCK and not (mode == BIASED and z[i] <= 0.0)
-            gain = v / (v + noise + floor) if used else 0.0
-            corrected = z[i] - b if mode == BIASED else z[i]
-            levels[h, i] = max(p + gain * (corrected - p), 0.0)
-            variance[h, i] = (1.0 - gain) * v
-            if mode == BIASED and used:
-                # the mean of its residuals, each weighed by the inverse of its variance: an
-                # empty tank's biased sensor reads b exactly, and its readings then settle
-                # the estimate that noisy ones at fuller levels only approached
-                weight = 1.0 / (v + noise + floor)
-                samples[h, i] += 1
-                bias_weight[h, i] += weight
-                bias[h, i] += weight * (residual - bias[h, i]) / bias_weight[h, i]
-        totals[h] = total
-    for h in range(1, n):
-        cusum[h] = max(0.0, cusum[h] + totals[h] - totals[0])
-        if cusum[h] <= 0.0 and not fresh[h]:
-            # Page's test at 0: the hypothesis starts again from the base, its fault (if it
-            # comes) later; a sensor fault of its own is estimated anew
-            levels[h] = levels[0]
-            variance[h] = variance[0]
-            for i in range(tanks):
-                if sense[h, i] != sense[0, i]:
-                    held[h, i] = np.nan
-                    bias[h, i] = bias_weight[h, i] = 0.0
-                    samples[h, i] = 0
-            started[h] = step + 1
-    return evaluations
+def _named(fault: faults.Fault) -> faults.Fault | tuple[str, str]:
+    """A fault as a bank tells it apart: a bias by its sensor alone (its size is
+    estimated, not tried)."""
+    return (fault.kind, fault.component) if fault.kind == "sensor_bias" else fault
+
+
+def _key(hypothesis: tuple[faults.Fault, ...]) -> frozenset:
+    """A hypothesis as a set of faults as a bank tells them apart: how a bank finds its
+    hypotheses in the bank before it."""
+    return frozenset(_named(f) for f in hypothesis)
+
+
+@functools.lru_cache(maxsize=4096)
+def _continued(old: _Bank, new: _Bank, best: int) -> np.ndarray:
+    """(H, MAX_FAULTS + 1) for the hypotheses of ``new``, built after ``old``'s row
+    ``best`` was announced: the rows of ``old`` that each revision (a hypothesis without
+    all of ``best``'s faults) may go on from, -1 where none: itself (first), or itself
+    with one fault fewer; -1 throughout for the rest, which start from ``best``."""
+    announced = old.keys[best]
+    found = np.full((len(new.hypotheses), MAX_FAULTS + 1), -1, dtype=np.int64)
+    for h, key in enumerate(new.keys):
+        if announced <= key:
+            continue
+        for j, parent in enumerate((key, *new.without[h])):
+            found[h, j] = old.rows.get(parent, -1)
+    found.flags.writeable = False
+    return found
 
 
 class Diagnoser:
     """One trial's diagnosis: ``reset`` at its start, then ``observe`` each measurement in
     step order with the valves the plant stepped with to reach it."""
+
+    bank: _Bank
+    # each hypothesis's filter (H, 6): its levels and their variances, its biases, their
+    # variances and their covariances with the levels, the readings each bias took in,
+    # the readings held (nan: none yet); and its test: its CUSUM (or Wald's statistic,
+    # where ``tested``) against the base and the step it started at
+    levels: np.ndarray
+    variance: np.ndarray
+    bias: np.ndarray
+    bias_var: np.ndarray
+    cross: np.ndarray
+    samples: np.ndarray
+    held: np.ndarray
+    cusum: np.ndarray
+    tested: np.ndarray
+    started: np.ndarray
 
     def __init__(self, config: DiagnoserConfig = DiagnoserConfig()):
         self.config = config
@@ -293,37 +278,72 @@ class Diagnoser:
         self.last: tuple[faults.Fault, ...] = ()  # announced last (can be revised)
         self.runners_up: tuple[faults.Fault, ...] = ()
         self.step_index: int | None = None
-        self._build(model.initial_levels(), np.zeros(model.N_TANKS), {})
+        self.reading = np.full(model.N_TANKS, np.nan)  # the last measurement
+        self.read_since = np.zeros(model.N_TANKS, dtype=np.int64)  # unchanged since
+        self._build()
         self.told = Diagnosis(faults.NO_FAULT, -1, 1.0, [(faults.NONE_TEXT, 1.0)], False)
 
-    def _build(self, levels, variance, sensors: dict[int, tuple]) -> None:
-        """The bank beside ``self.base``, every filter starting from the base's estimate;
-        the base's sensor faults keep their bias (with its samples) or held reading."""
-        present = _present(self.base).faults
-        last = tuple(replace(f, onset_step=0) for f in self.last)
-        self.hypotheses, self.effects, self.sense = _hypotheses(present, last, self.runners_up)
+    def _build(self, best: int | None = None, step: int = -1) -> None:
+        """The bank beside ``self.base``: at a trial's start, every filter on the full
+        tanks; after the old bank's row ``best`` was announced at ``step``, each revision
+        of it (a hypothesis without all of its faults) that the old bank held, itself or
+        with one fault fewer, goes on from there, tested against the announcement with the
+        evidence it had (a leak announced for a bias's first reading, which it half
+        explains, gives way to the bias, which explains what follows); every other
+        hypothesis starts from ``best``'s estimate. A sensor mode that the hypothesis it
+        goes on from did not have is estimated anew."""
+        old = None if best is None else (self.bank, self.cusum, self.started, (
+            self.levels, self.variance, self.bias, self.bias_var, self.cross, self.samples,
+            self.held))
+        self.bank = _hypotheses(_present(self.base).faults,
+                                tuple(replace(f, onset=0) for f in self.last),
+                                self.runners_up)
+        self.hypotheses, self.sense = self.bank.hypotheses, self.bank.sense
         n = len(self.hypotheses)
-        self.levels = np.repeat(np.asarray(levels, float)[None], n, axis=0)
-        self.variance = np.repeat(np.asarray(variance, float)[None], n, axis=0)
-        self.bias, self.samples = np.zeros((n, 6)), np.zeros((n, 6), dtype=np.int64)
-        self.bias_weight = np.zeros((n, 6))  # the summed inverse variances of its residuals
-        self.held = np.full((n, 6), np.nan)
-        for fault in self.base.sensing():
-            i, kept = fault.index, self.sense[:, fault.index] == self.sense[0, fault.index]
-            if fault.kind == "sensor_bias":
-                self.bias[kept, i], self.samples[kept, i], self.bias_weight[kept, i] = \
-                    sensors[i]
-            else:
-                self.held[kept, i] = sensors[i][0]
-        self.cusum, self.started = np.zeros(n), np.zeros(n, dtype=np.int64)
         self.totals = np.zeros(n)
-        self._names: dict[int, str] = {}
+        if old is None:
+            self.levels = np.repeat(model.initial_levels()[None], n, axis=0)
+            self.variance = np.zeros((n, model.N_TANKS))
+            self.bias, self.cross = np.zeros((n, model.N_TANKS)), np.zeros((n, model.N_TANKS))
+            self.bias_var = np.full((n, model.N_TANKS), BIAS_PRIOR_STD ** 2)
+            self.samples = np.zeros((n, model.N_TANKS), dtype=np.int64)
+            self.held = np.full((n, model.N_TANKS), np.nan)
+            self.cusum = np.zeros(n)
+            self.started = np.zeros(n, dtype=np.int64)
+            self.tested = np.zeros(n, dtype=np.bool_)
+            return
+        bank, cusum, started, states = old
+        candidates = _continued(bank, self.bank, best)
+        # a revision goes on as itself, or else from the better of itself with one fault fewer
+        scores = np.where(candidates >= 0, cusum[candidates], -np.inf)
+        scores[:, 0] = np.where(candidates[:, 0] >= 0, np.inf, -np.inf)
+        parent = candidates[np.arange(n), np.argmax(scores, axis=1)]
+        behind = np.where(parent >= 0, cusum[parent] - cusum[best], -np.inf)
+        self.tested = behind > -self.config.threshold
+        parent = np.where(self.tested, parent, best)
+        self.cusum = np.where(self.tested, behind, 0.0)
+        self.started = np.where(self.tested, started[parent], step + 1)
+        (self.levels, self.variance, self.bias, self.bias_var, self.cross, self.samples,
+         self.held) = (state[parent] for state in states)
+        anew = self.sense != bank.sense[parent]
+        self.bias[anew], self.bias_var[anew], self.cross[anew] = 0.0, BIAS_PRIOR_STD ** 2, 0.0
+        self.samples[anew], self.held[anew] = 0, np.nan
+        # a stuck sensor holds what it read when it stuck, whatever else a hypothesis says:
+        # a new one holds what the likeliest of the old bank's stuck ones held (from its
+        # first reading, it would have the announcement's fit of it for nothing)
+        held = states[-1]
+        for i in range(model.N_TANKS):
+            holding = (bank.sense[:, i] == STUCK) & ~np.isnan(held[:, i])
+            if holding.any():
+                likeliest = np.flatnonzero(holding)[np.argmax(cusum[holding])]
+                self.held[anew[:, i] & (self.sense[:, i] == STUCK), i] = held[likeliest, i]
 
     def name(self, h: int) -> str:
         """Hypothesis ``h`` as a canonical scenario, every fault present."""
-        if h not in self._names:
-            self._names[h] = str(faults.Scenario(self.hypotheses[h]))
-        return self._names[h]
+        names = self.bank.names
+        if h not in names:
+            names[h] = str(faults.Scenario(self.hypotheses[h]))
+        return names[h]
 
     def observe(self, measured, valves, step_index: int) -> Diagnosis:
         """The diagnosis after the measurement of ``step_index`` (``valves``: the
@@ -332,12 +352,16 @@ class Diagnoser:
         if step_index != (0 if self.step_index is None else self.step_index + 1):
             raise ValueError(f"step {step_index} does not follow step {self.step_index}")
         cfg = self.config
-        evaluations = _observe_bank(
-            self.levels, self.variance, self.effects, self.sense, self.bias, self.samples,
-            self.bias_weight, self.held, self.cusum, self.started, np.asarray(measured, dtype=float),
-            np.asarray(valves, dtype=float), step_index, cfg.dt, cfg.model_error_std ** 2,
-            cfg.sensor_noise_sigma, VARIANCE_FLOOR, self.totals)
+        measured = np.asarray(measured, dtype=float)
+        evaluations = observe_bank(
+            self.levels, self.variance, self.bank.effects, self.sense, self.bias, self.bias_var,
+            self.cross, self.samples, self.held, self.cusum, self.tested, self.started,
+            measured, np.asarray(valves, dtype=float), step_index,
+            cfg.dt, cfg.model_error_std ** 2, cfg.sensor_noise_sigma, VARIANCE_FLOOR,
+            cfg.threshold, BIAS_PRIOR_STD ** 2, self.totals)
         self.step_index = step_index
+        self.read_since[measured != self.reading] = step_index
+        self.reading = measured.copy()
         changed = self._decide(step_index)
         prior = np.full(len(self.cusum), 1.0 / max(len(self.cusum) - 1, 1))
         prior[0] = 1.0
@@ -350,37 +374,43 @@ class Diagnoser:
         return self.told
 
     def _decide(self, step: int) -> bool:
-        """Announce (or revise with) the best hypothesis once its CUSUM passes the
-        threshold; the bank is then built anew around the new base."""
-        best = int(np.argmax(self.cusum))
-        if best == 0 or self.cusum[best] < self.config.threshold:
+        """Announce (or revise with) the best hypothesis whose test passes the threshold,
+        each fault it adds by the threshold on its own (over the same hypothesis without
+        it: a second fault that only fits the noise is not named); the bank is then built
+        anew around the new base."""
+        margin = self.cusum - self.cusum[self.bank.fewer].max(axis=1)
+        passed = np.where(margin >= self.config.threshold, self.cusum, -np.inf)
+        passed[0] = -np.inf
+        best = int(np.argmax(passed))
+        if not np.isfinite(passed[best]):
             return False
         chosen = self.hypotheses[best]
         present = self.hypotheses[0]
         if any(f.kind == "sensor_bias" and f not in present
-               and self.samples[best, f.index] == 0 for f in chosen):
-            return False  # a bias with no reading to estimate it from yet (its were cut)
+               and self.samples[best, f.index] < BIAS_READINGS for f in chosen):
+            return False  # a bias not yet confirmed by a reading after the one it explains
         first = int(self.started[best])
         new = []
         for fault in (f for f in chosen if f not in present):
             if fault.kind == "sensor_bias":  # as a bias may be written
                 b = float(np.clip(self.bias[best, fault.index], -100.0, 100.0))
                 fault = replace(fault, magnitude=b if b else 1e-9)
-            # the onset is the change time Page's test found: the first measurement the
-            # hypothesis explains, or the step into it for a fault of the dynamics
-            new.append(replace(fault, onset_step=first if fault.sensor else max(first - 1, 0)))
+            # the onset is the change time the test found: the first measurement the
+            # hypothesis explains, or the step into it for a fault of the dynamics; a
+            # stuck sensor has repeated its reading (noise and all) since it stuck, which
+            # may be before the bank it was found in began
+            onset = first if fault.sensor else max(first - 1, 0)
+            if fault.kind == "sensor_stuck":
+                onset = min(onset, int(self.read_since[fault.index]))
+            new.append(replace(fault, onset=onset))
         # the runners-up: the best other hypotheses' own faults (a pair may replace these)
         order = np.argsort(-self.cusum, kind="stable")
         self.runners_up = tuple(dict.fromkeys(
             f for h in order[1:1 + 4 * RUNNERS_UP] if h not in (0, best)
             for f in self.hypotheses[h] if f not in present))[:RUNNERS_UP]
-        kept = [f for f in self.base.faults if replace(f, onset_step=0) in chosen]
+        kept = [f for f in self.base.faults if replace(f, onset=0) in chosen]
         self.base, self.last = faults.Scenario(tuple(kept) + tuple(new)), tuple(new)
-        sensors = {f.index: (float(self.bias[best, f.index]), int(self.samples[best, f.index]),
-                             float(self.bias_weight[best, f.index]))
-                   if f.kind == "sensor_bias" else (float(self.held[best, f.index]),)
-                   for f in self.base.sensing()}
-        self._build(self.levels[best], self.variance[best], sensors)
+        self._build(best, step)
         return True
 
 

@@ -107,11 +107,21 @@ def resolve(table: tuple[Param, ...], values: dict) -> dict:
 PLANT = (
     Param("mode", "lockstep", "lockstep: step on each answered command; realtime: step on a "
           "wall-clock timer", choices=("lockstep", "realtime")),
-    Param("dt", 1.0, "simulated seconds per step (the model's dt; model.md: dt = 1)",
-          bounds=(1e-3, 60.0)),
+    Param("dt", 1.0, "simulated seconds per substep (the model's dt, plant_dt; model.md: "
+          "dt = 1)", bounds=(1e-3, 60.0)),
+    Param("control_period", 0.0, "simulated seconds between measurements, a whole multiple "
+          "of dt (the valves held between commands; 0: dt, the paper's one substep a "
+          "decision)", bounds=(0.0, 3600.0)),
+    Param("command_delay", 0.0, "simulated seconds from a measurement to when the command "
+          "answering it applies (from the first substep starting then or after)",
+          bounds=(0.0, 3600.0)),
+    Param("compute_scale", 0.0, "charged compute: a command also waits this many times "
+          "its controller's decision time (what /controller/decisions reports) in "
+          "simulated seconds; 0: decisions cost no sim time", bounds=(0.0, 1e6)),
     Param("command_timeout", 2.0, "lockstep: wall seconds to wait for a command before the "
           "valves are held and a missed deadline is counted", bounds=(1e-3, 3600.0)),
-    Param("rate", 10.0, "realtime: steps per wall-clock second", bounds=(0.01, 1000.0)),
+    Param("rate", 10.0, "realtime: simulated seconds per wall-clock second (substeps every "
+          "dt / rate wall seconds)", bounds=(0.01, 1000.0)),
     Param("noise_sigma", 0.0, "standard deviation sigma of the multiplicative noise gain "
           "g ~ N(1, sigma)", bounds=(0.0, 1.0)),
     Param("noise_mode", "sensor", "sensor: noisy measurements (the paper's text); process: "
@@ -129,9 +139,10 @@ PLANT = (
     Param("command_author", "", "the node whose valve commands count ('/mpc' or 'mpc'): "
           "every other writer's are refused and counted (rejected_foreign); '': any "
           "writer's, and a trial in which more than one writer was matched is contested"),
-    Param("clock_after_ns", -1, "read at start-up: the last stamp (ns) the plant this one "
-          "replaces published; the first trial starts a step after it, so sim time never "
-          "goes back (-1: from 0)", bounds=(-1, 2**62)),
+    Param("clock_after_ns", -1, "the stamp (ns) the next trial starts after, at start-up "
+          "(the last stamp of the plant this one replaces) or when set (a condition that "
+          "adds trials to its bag); sim time never goes back (-1: from 0)",
+          bounds=(-1, 2**62)),
 )
 
 SCENARIO_FORM = ("none, a paper fault number 0-6, or faults 'KIND COMPONENT [NAME=VALUE]' "
@@ -159,8 +170,9 @@ FAULT_INJECTOR = (
     Param("first_draw", 0, "the draw the draws start at whenever they start afresh (at "
           "start-up, or when a draw parameter is set): trial N's scenario is draw N, so a "
           "graph gets a trial's scenario again", bounds=(0, 2**31 - 1)),
-    Param("first_scenario_id", 0, "read at start-up: the id of the first announcement "
-          "(an injector that replaces another continues its ids, which only grow)",
+    Param("first_scenario_id", 0, "the id the next announcement takes at least, at "
+          "start-up or when set (ids only grow: an injector that replaces another, or a "
+          "condition that adds trials to its bag, continues the ids)",
           bounds=(0, 2**31 - 1)),
     Param("diagnosed_fault", "truth", "what the diagnosis names: truth (or -1); neighbour "
           "(or -2: every fault on the neighbouring tank or valve, T1-T2, TLA-TRA, T3-T4); "

@@ -20,7 +20,6 @@ controller's own decision time.
 """
 from __future__ import annotations
 
-import json
 import time
 from collections.abc import Iterator
 from dataclasses import asdict
@@ -31,7 +30,7 @@ from c130_bringup.bags.sink import BagSink
 from c130_bringup.bags.writer import BagWriter
 from c130_bringup.experiment.conditions import Condition
 from c130_bringup.experiment.config import Campaign
-from c130_bringup.experiment.identity import identity_digest
+from c130_bringup.experiment.identity import bag_custom_data
 from c130_bringup.experiment.records import TrialResult
 from c130_fuel_sim import faults, model, parameters, protocol
 from c130_fuel_sim.plant import NoiseSpec
@@ -62,34 +61,44 @@ def simulate_trial(condition: Condition, scenario, plant_seed: int,
         diagnoser = Diagnoser(DiagnoserConfig.from_values(values, condition.dt))
     return simulate(controller, scenario, NoiseSpec(condition.noise, condition.noise_mode),
                     plant_seed, controller_seed, condition.dt, condition.detection_delay,
-                    condition.told_fault(), estimator, diagnoser)
+                    condition.told_fault(), estimator, diagnoser,
+                    control_period=condition.period, command_delay=condition.command_delay,
+                    compute_scale=condition.compute_scale)
 
 
 class InProcessGraph:
-    """The stream of one condition's trials (``messages``); ``compute_s`` holds, by trial,
-    the CPU seconds its cores took (the harness alone, the stream not included)."""
+    """The stream of one condition's trials (``messages``) from trial ``first`` on, after
+    the stamp ``after_ns`` (a condition that grew: its earlier trials' newest); ``compute_s``
+    holds, by trial, the CPU seconds its cores took (the harness alone, the stream not
+    included)."""
 
-    def __init__(self, campaign: Campaign, condition: Condition):
+    def __init__(self, campaign: Campaign, condition: Condition, first: int = 0,
+                 after_ns: int = -1):
         if condition.external:
             raise ValueError(f"{condition.name}: a node of your own (command) runs only "
                              "through the DDS graph")
-        self.campaign, self.condition = campaign, condition
+        self.campaign, self.condition, self.first = campaign, condition, first
+        self.after_ns = after_ns
         self.compute_s: dict[int, float] = {}
 
     def messages(self) -> Iterator[tuple[str, bytes]]:
         campaign, condition = self.campaign, self.condition
         draw = FaultDraw(campaign.fault_draw, 0, campaign.faults, campaign.seed)
-        step = 0  # the global step of the trial's first state: the plant never reuses one
-        for trial in range(condition.trials):
+        for _ in range(self.first):
+            draw.next()
+        # the global step of the trial's first state: the plant never reuses one
+        step = -1 if self.after_ns < 0 else round(self.after_ns / (condition.dt * 1e9))
+        for trial in range(self.first, condition.trials):
             scenario, seed = faults.parse(draw.next()), campaign.seed + trial
-            step += 1 if trial else 0
+            step += 1
             yield from self._injector(scenario, trial)
             computing = time.process_time()
             run = simulate_trial(condition, scenario, seed, campaign.seed)
             self.compute_s[trial] = time.process_time() - computing
             account = TrialAccount(condition.name, trial, seed, scenario, trial,
                                    NoiseSpec(condition.noise, condition.noise_mode),
-                                   "lockstep", condition.dt)
+                                   "lockstep", condition.dt, condition.period,
+                                   condition.command_delay, condition.compute_scale)
             yield from self._trial(account, run, step)
             step += len(run.valves)
 
@@ -105,30 +114,38 @@ class InProcessGraph:
         if not condition.diagnosis.by_diagnoser:
             told = diagnosed(scenario, condition.told_fault())
             yield protocol.DIAGNOSIS, cdr.encode_diagnostic_array(
-                protocol.diagnosis_announcement(0, told.delayed(condition.detection_delay),
-                                                scenario_id))
+                protocol.diagnosis_announcement(0, told.delayed(
+                    condition.detection_delay * condition.period), scenario_id))
 
     def _trial(self, account: TrialAccount, run: ClosedLoopRun, start: int
                ) -> Iterator[tuple[str, bytes]]:
-        condition, steps = self.condition, len(run.valves)
+        """What the graph publishes of a trial whose first state is the global substep
+        ``start``: its measurements every control period, every substep's state."""
+        condition, substeps = self.condition, len(run.valves)
+        per_period = round(condition.period / condition.dt)
+        steps = len(run.decisions)
         start_ns = self._ns(start)
         yield protocol.TRIAL_EVENTS, cdr.encode_diagnostic_array(account.started(start_ns))
         for k, found in enumerate(run.diagnoses):  # a diagnoser's: at the start, then a step
-            yield protocol.DIAGNOSIS, cdr.encode_diagnostic_array(
-                protocol.diagnosis_announcement(self._ns(start + max(k - 1, 0)), found.scenario,
-                                                account.scenario_id, found_fields(found)))
+            yield protocol.DIAGNOSIS, cdr.encode_diagnostic_array(protocol.diagnosis_announcement(
+                self._ns(start + max(k - 1, 0) * per_period), found.scenario,
+                account.scenario_id, found_fields(found)))
         frame = protocol.trial_frame(account.trial, condition.name, start_ns)
         encode = cdr.encode_channels
+        published = 0  # substeps
         for k in range(steps + 1):
-            ns = self._ns(start + k)
-            true_levels = run.true_levels[k]
+            measured = min(k * per_period, substeps)
+            ns = self._ns(start + measured)
             yield protocol.LEVELS, encode(ns, model.TANKS, run.measured_levels[k], frame)
             yield protocol.CLOCK, cdr.encode_clock_at(ns)
-            yield protocol.TRUE_LEVELS, encode(ns, model.TANKS, true_levels, frame)
-            yield protocol.VALVES, encode(ns, model.VALVES, run.valves[k - 1] if k
-                                          else [0.0] * model.N_TANKS, frame)
-            yield protocol.IMBALANCE, encode(ns, protocol.IMBALANCE_CHANNELS,
-                                             [model.imbalance(true_levels)], frame)
+            for i in range(published, measured + 1):
+                at, true_levels = self._ns(start + i), run.true_levels[i]
+                yield protocol.TRUE_LEVELS, encode(at, model.TANKS, true_levels, frame)
+                yield protocol.VALVES, encode(at, model.VALVES, run.valves[i - 1] if i
+                                              else [0.0] * model.N_TANKS, frame)
+                yield protocol.IMBALANCE, encode(at, protocol.IMBALANCE_CHANNELS,
+                                                 [model.imbalance(true_levels)], frame)
+            published = measured + 1
             if condition.estimator != "none":
                 yield protocol.ESTIMATED_LEVELS, encode(ns, model.TANKS, run.shown_levels[k],
                                                         frame)
@@ -140,6 +157,9 @@ class InProcessGraph:
                     ns, protocol.DECISION_CHANNELS,
                     [decision.action, run.decision_ms[k], decision.model_evaluations],
                     condition.controller)
+                yield protocol.APPLIED, encode(ns, protocol.APPLIED_CHANNELS,
+                                               protocol.applied_record(run.applied[k]), frame)
+        account.substeps = substeps
         account.steps, account.response_ms = steps, list(run.decision_ms)
         if run.refused:
             # the controller's word, and the plant's end of the trial as aborted when the
@@ -151,7 +171,7 @@ class InProcessGraph:
                     account.aborted(start_ns))
             return
         yield protocol.TRIAL_EVENTS, cdr.encode_diagnostic_array(
-            account.completed(self._ns(start + steps), run.true_levels))
+            account.completed(self._ns(start + substeps), run.true_levels))
 
 
 class TrialRecords:
@@ -180,16 +200,15 @@ class TrialRecords:
                 self.results[trial] = TrialResult.refused(self.started[trial], values[""])
 
 
-def run_condition(campaign: Campaign, condition: Condition, directory: Path,
-                  identity: dict) -> list[dict]:
-    """Every trial of ``condition`` into ``directory / "bag"``; the trial records the DDS
-    graph's ``run_trial`` returns, with the CPU seconds of each trial's cores."""
-    graph = InProcessGraph(campaign, condition)
-    custom_data = {**condition.describe(), "identity_digest": identity_digest(identity),
-                   "identity": json.dumps(identity, sort_keys=True)}
+def run_condition(campaign: Campaign, condition: Condition, bag: Path, identity: dict,
+                  first: int = 0, after_ns: int = -1) -> list[dict]:
+    """The trials of ``condition`` from ``first`` on (after the stamp ``after_ns``) into
+    the bag ``bag``; the trial records the DDS graph's ``run_trial`` returns, with the CPU
+    seconds of each trial's cores."""
+    graph = InProcessGraph(campaign, condition, first, after_ns)
     # No flush per trial, as the recorder does for a bag read while it grows: a condition
     # cut short is run again from scratch.
-    sink = BagSink(BagWriter(directory / "bag", {k: str(v) for k, v in custom_data.items()},
+    sink = BagSink(BagWriter(bag, bag_custom_data(condition, identity),
                              library="c130_bringup in-process"),
                    lambda topic: (rosbag2.writer_qos(topic), ""), flush_trials=False)
     records = TrialRecords()
