@@ -242,7 +242,7 @@ def test_describe_shows_the_tables_meaning_range_and_allowed_values():
         "  Constraints:\n"
         "    Min value: 0.0\n"
         "    Max value: 1.0\n"
-        "    Additional constraints: numbers in [0.0, 1.0]")
+        "    Additional constraints: a number in [0.0, 1.0]")
 
 
 class FakeGraph:

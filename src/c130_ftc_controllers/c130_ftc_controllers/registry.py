@@ -14,7 +14,7 @@ from dataclasses import dataclass
 from typing import Callable
 
 from c130_fuel_sim import protocol
-from c130_fuel_sim.parameters import Param
+from c130_fuel_sim.parameters import Param, ParameterError, resolve
 from c130_fuel_sim.plant import NOISE_MODES, NoiseSpec
 
 from .controller import AllOpen, Controller, NoControl, RandomValves
@@ -168,8 +168,11 @@ def defaults(kind: str) -> dict:
 
 
 def build(kind: str, **overrides) -> Controller:
-    """A controller from its parameter values (defaults: the paper's Table 1)."""
-    unknown = set(overrides) - set(defaults(kind))
-    if unknown:
-        raise ValueError(f"{kind} has no parameter {sorted(unknown)[0]!r}")
-    return spec(kind).build({**defaults(kind), **overrides})
+    """A controller from its parameter values (defaults: the paper's Table 1), each
+    checked against its table as the node and the campaign check it: ParameterError (a
+    ValueError) names the first unknown or refused one."""
+    try:
+        values = resolve(parameters(kind), overrides)
+    except ParameterError as err:
+        raise ParameterError(f"{kind}: {err}") from None
+    return spec(kind).build(values)

@@ -8,6 +8,7 @@ import yaml
 
 from c130_fuel_sim import metrics, model
 from c130_fuel_sim.gym_env import ENV_ID
+from c130_fuel_sim.parameters import Param, ParameterError
 from c130_fuel_sim.plant import NoiseSpec
 from c130_ftc_controllers import registry
 from c130_ftc_controllers.closed_loop import run_in_env, simulate
@@ -157,6 +158,29 @@ def test_unknown_and_inconsistent_parameters_are_refused():
         registry.build("online_rl", horizon=2)
     with pytest.raises(ValueError, match="lookahead"):
         registry.build("online_rl", depth=3, lookahead=4)
+
+
+def test_build_refuses_a_plugins_value_out_of_its_tables_bounds(monkeypatch):
+    """In-process as the node and the campaign do: the table's bounds, in the same words."""
+    from c130_ftc_controllers.controller import NoControl
+
+    held = []
+    plugin = registry.ControllerSpec(
+        (Param("hold", 1, "steps a choice is held", bounds=(1, 10)),),
+        lambda v: held.append(v["hold"]) or NoControl(**registry.common_arguments(v)))
+    monkeypatch.setattr(registry, "controllers", lambda: {**registry.BUILT_IN,
+                                                          "my_greedy": plugin})
+    registry.build("my_greedy", hold=10)
+    assert held == [10]
+    with pytest.raises(ParameterError) as refused:
+        registry.build("my_greedy", hold=20)
+    assert str(refused.value) == \
+        "my_greedy: parameter 'hold' is 20; it must be an integer in [1, 10]"
+    with pytest.raises(ParameterError) as common:
+        registry.build("my_greedy", dt=0.0)
+    assert str(common.value) == \
+        "my_greedy: parameter 'dt' is 0.0; it must be a number in [0.001, 60.0]"
+    assert held == [10]  # nothing refused was built
 
 
 def test_online_rl_explores_from_the_neighbours_its_draws_keep():

@@ -42,7 +42,8 @@ class Param:
             return ("each " if each else "") + "one of " + ", ".join(repr(c)
                                                                   for c in self.choices)
         if self.bounds:
-            kind = "integers" if self.integral else "numbers"
+            kind = ("integers" if each else "an integer") if self.integral else \
+                ("numbers" if each else "a number")
             return f"{kind}{' each' if each else ''} in [{self.bounds[0]}, {self.bounds[1]}]"
         return {bool: "true or false", str: "a string"}.get(
             type(self.default), f"a {type(self.default).__name__}")

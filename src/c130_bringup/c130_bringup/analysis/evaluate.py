@@ -58,6 +58,20 @@ def evaluate(directory: Path, jobs: int = 1) -> dict[str, Any]:
             "shortfalls": numbers.shortfalls, "report": document.write(numbers)}
 
 
+def _what_evaluate_reads(directory: Path) -> str:
+    """What to say after 'no condition bags under DIR': what evaluate reads, and for a
+    bringup's directory (DIR/bag), how to make a campaign directory of it."""
+    said = ("; evaluate reads a campaign directory, DIR/<condition>/bag for each condition, "
+            "as `campaign --out DIR` writes it")
+    bags = [bag for bag in sorted(directory.glob("*")) if any(bag.glob("*.mcap"))]
+    if bags:
+        made = directory.parent / f"{directory.name}-campaign"
+        said += (f". {bags[0]} is a bag of its own (a bringup's): put it in a campaign "
+                 f"directory, `mkdir -p {made / directory.name} && cp -r {bags[0]} "
+                 f"{made / directory.name / 'bag'}`, and evaluate {made}")
+    return said
+
+
 def main(argv: Sequence[str] | None = None) -> None:
     parser = argparse.ArgumentParser(prog="evaluate", description=helptext.summary(__doc__))
     parser.add_argument("directories", nargs="+", metavar="DIR", help="campaign directories")
@@ -70,7 +84,11 @@ def main(argv: Sequence[str] | None = None) -> None:
     for directory in map(Path, args.directories):
         try:
             written = evaluate(directory, args.jobs)
-        except (FileNotFoundError, EvaluationError) as err:
+        except FileNotFoundError as err:
+            print(f"evaluate: {err}{_what_evaluate_reads(directory)}", file=sys.stderr)
+            status = 1
+            continue
+        except EvaluationError as err:
             print(f"evaluate: {err}", file=sys.stderr)
             status = 1
             continue

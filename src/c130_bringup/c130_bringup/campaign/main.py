@@ -17,6 +17,8 @@ graph fails is reported and the campaign goes on; the exit code is 1 if any cond
 failed. A node that dies is started again and the trial it died in runs again
 (``condition.json``: ``restarts``, ``reruns``). ``DIR/campaign.json`` lists the planned conditions (written first) and what each
 did (written last); SIGINT and SIGTERM stop every node before the campaign exits.
+Under each condition's line at the end, every line its nodes logged at level ERROR while
+it ran, after the log's path (``condition.json``: ``log_errors``).
 """
 from __future__ import annotations
 
@@ -69,6 +71,8 @@ def main(argv=None):
         sys.exit(130)
     for record in records:
         print(summary_line(record))
+        for logged in record["log_errors"]:
+            print(f"    {Path(record['logs']) / logged['log']}: {logged['line']}")
     failed = [r for r in records if r["status"] != "complete"]
     print(f"campaign: {len(records) - len(failed)} of {len(records)} conditions complete; "
           f"results in {args.out}")

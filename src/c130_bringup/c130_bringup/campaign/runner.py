@@ -19,6 +19,7 @@ from c130_bringup.experiment.config import Campaign
 from c130_bringup.experiment.identity import identity_changes, identity_digest
 from c130_bringup.graph.domains import claimed_domain_id
 from c130_bringup.graph.graph import Graph
+from c130_bringup.graph.launcher import error_lines, log_sizes
 from c130_bringup.graph.roles import GraphFailed
 
 MARKER = "condition.json"
@@ -116,6 +117,7 @@ def run_condition(campaign: Campaign, condition: Condition, out: Path, progress:
     identity = campaign.identity(condition, transport)
     directory.mkdir(parents=True)
     trials, status, error, graph, died, domain_id = [], "complete", "", None, {}, None
+    logged: dict[str, int] = {}
     marker = directory / MARKER
     if transport == "in-process":
         try:
@@ -128,6 +130,7 @@ def run_condition(campaign: Campaign, condition: Condition, out: Path, progress:
     else:
         own = job is None
         job = job or Job(campaign, directory / "logs")
+        logged = log_sizes(job.logs)  # where this condition's lines begin in its job's logs
         try:
             graph = job.graph_for(condition, directory)
             domain_id = job.domain_id
@@ -149,6 +152,9 @@ def run_condition(campaign: Campaign, condition: Condition, out: Path, progress:
               "transport": transport,
               "domain_id": domain_id,
               "logs": str(graph.logs) if graph else "",
+              # what its nodes logged at level ERROR while it ran (log: line)
+              "log_errors": [{"log": log, "line": line} for log, line in
+                             error_lines(graph.logs, logged)] if graph else [],
               "controller_restarts": graph.restarts["controller"] if graph else 0,
               # nodes started again after they died, by role, and the trials run again
               "restarts": dict(graph.restarts) if graph else {},

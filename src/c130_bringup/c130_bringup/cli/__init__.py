@@ -4,12 +4,14 @@ ros2cli's flags, output, error words and exit codes where this project can have 
 
 Each command lives in a module of its own, imported only when it is the one asked for
 (``bag info`` never imports rclpy). A verb returns None (exit 0), an exit code, or a
-sentence, which goes to stderr with exit code 1, as ros2cli's verbs do.
+sentence, which goes to stderr with exit code 1, as ros2cli's verbs do. Output read by a
+command that stops reading (``ros2 topic echo ... | head``) ends the verb quietly.
 """
 from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import signal
 import sys
 from dataclasses import dataclass
@@ -36,9 +38,12 @@ USAGE_EXIT = 2
 HINT = "Call `ros2 <command> -h` for more detailed usage."
 
 
-def not_provided(what: str, provided) -> str:
+def not_provided(what: str, provided, instead: str = "") -> str:
+    """The refusal of a verb we do not have, naming the ones we have and, where the
+    project has its own way to do what the verb does, that way."""
     return (f"ros2: the verb '{what}' is not provided here: this project's ros2 has "
-            f"{', '.join(sorted(provided))} (install ros2cli for the others)")
+            f"{', '.join(sorted(provided))} (install ros2cli for the others)"
+            + (f"; {instead}" if instead else ""))
 
 
 def top_parser() -> argparse.ArgumentParser:
@@ -55,6 +60,17 @@ def top_parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
+    """The command's exit code; SIGPIPE's number when what reads its output has gone (as
+    ``yes | head`` ends: quietly, and not 0, though nothing went wrong in the verb)."""
+    try:
+        return _main(argv)
+    except BrokenPipeError:
+        # Python flushes stdout at exit, which would raise again: what is left goes nowhere
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return int(signal.SIGPIPE)
+
+
+def _main(argv) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     buffering_default = argv[:1] == ["--use-python-default-buffering"]
     if buffering_default:
@@ -69,10 +85,11 @@ def main(argv=None) -> int:
         return USAGE_EXIT
     if not buffering_default:
         sys.stdout.reconfigure(line_buffering=True)  # as ros2cli: a pipe sees each line
-    verbs = importlib.import_module(f"{__name__}.{command}").VERBS
+    module = importlib.import_module(f"{__name__}.{command}")
+    verbs = module.VERBS
     if rest and not rest[0].startswith("-") and rest[0] not in verbs:
-        print(not_provided(f"{command} {rest[0]}", [f"{command} {v}" for v in verbs]),
-              file=sys.stderr)
+        print(not_provided(f"{command} {rest[0]}", [f"{command} {v}" for v in verbs],
+                           getattr(module, "INSTEAD", {}).get(rest[0], "")), file=sys.stderr)
         return USAGE_EXIT
     parser = argparse.ArgumentParser(prog=f"ros2 {command}", description=DESCRIPTIONS[command])
     sub = parser.add_subparsers(dest="verb", metavar="Commands", title=f"Call `ros2 "

@@ -157,6 +157,13 @@ def play(args):
     return replay.play(args)
 
 
+#: What the project has where ros2bag has a verb that we do not.
+INSTEAD = {
+    "record": "this project's recorder records the contract's topics into a rosbag2 bag: "
+              "ros2 run c130_bringup recorder --ros-args -p bag:=DIR (docs/campaigns.md, "
+              "'The recorder and replay'); bringup and campaign start it themselves",
+}
+
 VERBS = {
     "info": Verb("Print information about a bag to the screen", add_info_arguments, info),
     "play": Verb("Play back ROS data from a bag (as `ros2 run c130_bringup replay`)",

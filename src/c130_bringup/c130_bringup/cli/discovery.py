@@ -2,15 +2,21 @@
 (``_ros2cli_<pid>``), no parameter services, gone when the verb ends.
 
 There is no ros2 daemon here that already knows the graph, so each verb discovers it
-afresh: a list waits ``--spin-time`` (0.5 s, ros2cli's), and a verb given a topic or a
-node looks for it until it is there, up to ``LOOKUP_TIMEOUT``.
+afresh: a list waits until the graph has shown nothing new for ``SETTLE_TIME``, at most
+``--spin-time``, and a verb given a topic or a node looks for it until it is there, up to
+``LOOKUP_TIMEOUT``. A fixed wait (ros2cli's 0.5 s without its daemon) showed 4 of a
+bringup's 7 nodes, a different 4 each time: the participants that missed this one's first
+announcements are found at their next, up to half a second later, and later still on a
+loaded machine.
 """
 from __future__ import annotations
 
 import argparse
 import os
 import signal
+import time
 from contextlib import contextmanager
+from typing import Callable
 
 import rclpy
 from rclpy.executors import ExternalShutdownException
@@ -24,16 +30,26 @@ from rclpy.topic_or_service_is_hidden import topic_or_service_is_hidden
 from c130_bringup.graph.processes import wait_for
 
 NODE_NAME_PREFIX = "_ros2cli"
-DEFAULT_SPIN_TIME = 0.5
 #: How long a verb looks for the topic or node it was given before it says it is not there.
 LOOKUP_TIMEOUT = 3.0
+#: The most a verb waits for discovery to settle, unless --spin-time says otherwise.
+DEFAULT_SPIN_TIME = LOOKUP_TIMEOUT
+#: Discovery has settled once the graph has shown nothing new for this long: two of the
+#: periods at which every participant announces itself (ros2_ws/fastdds.xml, 0.5 s), so a
+#: participant missed at one announcement is found at the next. Over 60 looks at a live
+#: bringup (7 nodes) on two shared cores at load 7-9, a fixed 0.5 s missed nodes 14 times;
+#: the last node came up to 1.24 s after the first look, after silences of up to 1.18 s;
+#: waiting for 0.5 s of silence cut 5 lists short, 0.75 s 2, 1 s 1 (in 1.3 s, median).
+SETTLE_TIME = 1.0
 _POLL = 0.05
 
 
 def add_discovery_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--spin-time", type=float, default=DEFAULT_SPIN_TIME,
-                        help="Spin time in seconds to wait for discovery (there is no daemon "
-                        "here: always applies)")
+                        help="The most seconds to wait for discovery (there is no daemon "
+                        "here that already knows the graph): the verb goes on once the "
+                        f"graph has shown nothing new for {SETTLE_TIME:g} s, or after this "
+                        f"long (default: {DEFAULT_SPIN_TIME:g})")
     parser.add_argument("--no-daemon", action="store_true",
                         help="Do not spawn nor use an already running daemon (there is none "
                         "here: accepted for scripts)")
@@ -66,9 +82,41 @@ def cli_node(args, name: str | None = None):
         signal.signal(signal.SIGTERM, previous)
 
 
-def discover(args) -> None:
-    """Let discovery run for ``--spin-time`` (what a list shows is what was found by then)."""
-    wait_for(lambda: False, args.spin_time, _POLL)
+def graph_view(node) -> tuple:
+    """What discovery has shown ``node`` so far: the nodes, the topics with their types and
+    the nodes of their endpoints (an endpoint's node is named a moment after the endpoint
+    is found), and the services."""
+    topics = sorted((name, tuple(types)) for name, types in node.get_topic_names_and_types())
+    endpoints = [sorted((info.node_namespace, info.node_name) for info in
+                        node.get_publishers_info_by_topic(name)
+                        + node.get_subscriptions_info_by_topic(name)) for name, _ in topics]
+    return (sorted(node.get_node_names_and_namespaces()), topics, endpoints,
+            sorted((name, tuple(types)) for name, types in node.get_service_names_and_types()))
+
+
+def settle(look: Callable[[], object], quiet: float, timeout: float,
+           done: Callable[[], bool] = lambda: False, poll: float = _POLL) -> bool:
+    """Poll ``look()`` until what it returns has not changed for ``quiet`` seconds (True),
+    or ``done()`` (True), or ``timeout`` seconds have passed (False)."""
+    start = time.monotonic()
+    seen, since = look(), start
+    while not done():
+        now = time.monotonic()
+        if now - since >= quiet:
+            return True
+        if now - start >= timeout:
+            return False
+        time.sleep(min(poll, max(0.0, start + timeout - now)))
+        view = look()
+        if view != seen:
+            seen, since = view, time.monotonic()
+    return True
+
+
+def discover(node, args, found: Callable[[], bool] = lambda: False) -> None:
+    """Let discovery run until ``found()``, or until it has settled (``SETTLE_TIME``), at
+    most ``--spin-time``: what a list shows is what was found by then."""
+    settle(lambda: graph_view(node), SETTLE_TIME, args.spin_time, found)
 
 
 def topic_name(node, name: str) -> str:

@@ -35,7 +35,7 @@ def add_list_arguments(parser) -> None:
 
 def list_nodes(args):
     with cli_node(args) as node:
-        discover(args)
+        discover(node, args)
         names = node_names(node, include_hidden=args.all)
     if args.count_nodes:
         print(len(names))
@@ -69,7 +69,7 @@ def info(args):
         if not find_node(node, full_name, max(args.spin_time, LOOKUP_TIMEOUT),
                          args.include_hidden):
             return f"Unable to find node '{args.node_name}'"
-        discover(args)  # its endpoints may come a moment after the node
+        discover(node, args)  # its endpoints may come a moment after the node
         count = node_names(node, args.include_hidden).count(full_name)
         if count > 1:
             print(NONUNIQUE_WARNING.format(count=count, name=full_name), file=sys.stderr)

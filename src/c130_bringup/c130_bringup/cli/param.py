@@ -142,7 +142,7 @@ def list_parameters(args):
                 return "Node not found"
             remotes = [remote]
         else:
-            discover(args)
+            discover(node, args)
             remotes = node_names(node, args.include_hidden_nodes)
         for remote in remotes:
             try:

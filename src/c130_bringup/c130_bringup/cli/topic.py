@@ -108,7 +108,7 @@ def _endpoint_lines(found, counts, kind: str) -> str:
 
 def list_topics(args):
     with cli_node(args) as node:
-        discover(args)
+        discover(node, args)
         found = sorted((name, types) for name, types in node.get_topic_names_and_types()
                        if args.include_hidden_topics or not topic_or_service_is_hidden(name))
         counts = {name: (node.count_publishers(name), node.count_subscribers(name))
@@ -205,7 +205,7 @@ def echo(args):
         else:
             cls = _topic_class(node, name, args, "echo")
         # the publishers' QoS decides ours: give those not seen yet a moment
-        wait_for(lambda: node.count_publishers(name) > 0, args.spin_time, 0.05)
+        discover(node, args, lambda: node.count_publishers(name) > 0)
         printed = []
 
         def show(msg) -> None:
@@ -278,7 +278,7 @@ def info(args):
         types = find_topic(node, name, _lookup_timeout(args))
         if not types:
             return f"Unknown topic '{args.topic_name}'"
-        discover(args)  # the endpoints not seen yet
+        discover(node, args)  # the endpoints not seen yet
         end = "\n\n" if args.verbose else "\n"
         print(f"Type: {types[0] if len(types) == 1 else types}", end=end)
         print(f"Publisher count: {node.count_publishers(name)}", end=end)
@@ -373,9 +373,17 @@ def pub(args):
     with cli_node(args, args.node_name) as node:
         name = topic_name(node, args.topic_name)
         publisher = node.create_publisher(cls, name, qos)
-        wait_for(lambda: node.count_subscribers(name) > 0, args.spin_time, 0.05)
-        for line in refusing_readers(node, name, qos):
+        discover(node, args, lambda: node.count_subscribers(name) > 0)
+        refusing = refusing_readers(node, name, qos)
+        for line in refusing:
             print(line, file=sys.stderr)
+        readers = node.count_subscribers(name)
+        if refusing and readers - len(refusing) < wanted:
+            # ros2topic waits on, a line a second, for a match these readers never make
+            return (f"Not publishing: waiting for {wanted} matching subscription(s) would "
+                    f"never end, as {len(refusing)} of the {readers} subscription(s) of "
+                    f"{name} will not take these messages (above): publish with the QoS "
+                    "they ask for, or with -w 0 to publish anyway")
         started = time.monotonic()
         while publisher.get_subscription_count() < wanted:
             if args.max_wait_time_secs is not None and \

@@ -6,8 +6,11 @@ generated params file.
     ros2 run c130_bringup bringup --controller mpc --fault "pump_failure T1 + leak T4"
     ros2 run c130_bringup bringup --controller mpc --fault 2 --live [--rate 4] [--trials 3]
 
-It prints the trial's metrics and exits non-zero if any node failed. Ctrl-C at any
-moment stops every process (SIGINT, then SIGTERM, then SIGKILL) and leaves a readable bag.
+It prints the trial's metrics (with ``--diagnosis diagnoser``, what the diagnoser said of
+it and after which step), where the bag and the nodes' logs are, and every line a node
+logged at level ERROR (a refused publisher, say: the trial runs on without it); it exits
+non-zero if any node failed. Ctrl-C at any moment stops every process (SIGINT, then
+SIGTERM, then SIGKILL) and leaves a readable bag.
 ``--live`` adds the live node (Foxglove WebSocket and the page in the browser) and runs
 the trials in realtime at ``--rate`` steps per second, so that a person can follow them.
 """
@@ -19,8 +22,11 @@ import sys
 import time
 from pathlib import Path
 
+from c130_bringup.bags.reader import Bag
+from c130_bringup.bags.trials import recorded_trials
 from c130_bringup.experiment.conditions import DIAGNOSES, ESTIMATORS, PAPER_FAULTS, Condition
 from c130_bringup.graph.graph import Graph
+from c130_bringup.graph.launcher import error_lines
 from c130_bringup.graph.processes import sigterm_as_interrupt
 from c130_bringup.graph.roles import GraphFailed
 from c130_bringup.live.server import PARAMETERS as LIVE_PARAMETERS
@@ -140,14 +146,21 @@ def main(argv=None):
     except GraphFailed as err:
         error = str(err)
     except KeyboardInterrupt:
-        print(f"\nbringup: interrupted; every node stopped, bag in {graph.bag}", file=sys.stderr)
+        print(f"\nbringup: interrupted; every node stopped, bag in {graph.bag}, the nodes' "
+              f"logs in {graph.logs}", file=sys.stderr)
         sys.exit(130)
+    if results and condition.diagnosis.by_diagnoser:
+        for trial in recorded_trials(Bag(graph.bag)):
+            print(verdicts(trial))
     for rerun in graph.reruns:
         print(f"bringup: trial {rerun['trial']} ran again: {rerun['why']}", file=sys.stderr)
     for role, code in graph.died.items():
         print(f"bringup: {role} died (exit code {code}); see {graph.logs}", file=sys.stderr)
+    for log, line in error_lines(graph.logs):
+        print(f"bringup: {graph.logs / log}: {line}", file=sys.stderr)
     if error:
         print(f"bringup: {error}", file=sys.stderr)
+    print(f"logs: {graph.logs}")
     if not results:
         sys.exit(1)
     print(f"bag: {graph.bag}")
@@ -162,3 +175,16 @@ def report(result, args) -> None:
           f"{result.total_imbalance:.2f}, stranded fuel {result.stranded_fuel:.2f}, "
           f"missed deadlines {result.missed_deadlines}, "
           f"{result.outcome}{' (' + result.reason + ')' if result.reason else ''}", flush=True)
+
+
+def verdicts(trial) -> str:
+    """What the diagnoser said of a recorded trial: each verdict that differs from the one
+    before it, with the step whose measurement it was decided on."""
+    said, last = [], None
+    for step, scenario in trial.told():
+        if scenario != last:
+            said.append(f"{scenario} " + ("at the start" if step is None
+                                          or step < 0 else f"after step {step}"))
+            last = scenario
+    return (f"trial {trial.number}: the diagnoser said "
+            + ("; ".join(said) if said else "nothing") + f" (the truth: {trial.scenario})")

@@ -1,10 +1,13 @@
 """Starting and watching a graph's processes: each role's node through ``ros2 run`` with
 its params file (the user's after it) and what a replacement continues from, or a node of
 the user's by its command; its log under the graph's logs (``role.log``, then
-``role-N.log`` for the N-th after it); which have died, and the end of their logs.
+``role-N.log`` for the N-th after it); which have died, and the end of their logs; the
+lines the nodes logged at level ERROR, which a user must see without opening the logs
+(a node that refuses a publisher says so in its log alone, and the trial runs on).
 """
 from __future__ import annotations
 
+import re
 import shlex
 from pathlib import Path
 
@@ -12,6 +15,32 @@ from c130_bringup.experiment.conditions import Condition
 from c130_bringup.graph.processes import CommandProcess, NodeProcess, param_text
 from c130_bringup.graph.roles import EXECUTABLES, ROLES, GraphFailed
 from c130_ftc_controllers import registry
+
+#: A line an rclpy or rclcpp node logs at level ERROR or FATAL, in the default format
+#: ``[ERROR] [1718000000.123456789] [plant]: ...``: the severity, the time, the rest.
+ERROR_LINE = re.compile(r"^\[(ERROR|FATAL)\] (?:\[\d+(?:\.\d+)?\] )?(.*)$")
+
+
+def log_sizes(logs: Path) -> dict[str, int]:
+    """The size of every log under ``logs`` now: where the lines logged after now begin."""
+    return {str(path): path.stat().st_size for path in sorted(Path(logs).rglob("*.log"))}
+
+
+def error_lines(logs: Path, since: dict[str, int] | None = None) -> list[tuple[str, str]]:
+    """The ERROR and FATAL lines of the logs under ``logs``, each as (its log's name
+    relative to ``logs``, the line without its time: ``[ERROR] [plant]: ...``, as
+    docs/troubleshooting.md quotes them), from where ``since`` (``log_sizes``) left each
+    log: a graph that serves condition after condition writes one log per node."""
+    found = []
+    for path in sorted(Path(logs).rglob("*.log")):
+        with open(path, "rb") as log:
+            log.seek((since or {}).get(str(path), 0))
+            text = log.read().decode(errors="replace")
+        for line in text.splitlines():
+            match = ERROR_LINE.match(line)
+            if match:
+                found.append((str(path.relative_to(logs)), f"[{match[1]}] {match[2]}"))
+    return found
 
 
 class Launcher:
