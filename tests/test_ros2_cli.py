@@ -3,6 +3,7 @@ each test on a domain of its own: what a user types first to look at the graph."
 from __future__ import annotations
 
 import re
+import signal
 import subprocess
 
 import numpy as np
@@ -57,6 +58,7 @@ def ros2(domain_id):
         return result
 
     run.together = together
+    run.env = env
     return run
 
 
@@ -176,15 +178,20 @@ def test_pub_once_delivers_the_message_it_was_given(launch, session, ros2):
         ("cli", list(model.VALVES), [1.0, 0.0, 1.0, 0.0, 1.0, 0.0])
 
 
-def test_pub_warns_that_a_transient_local_reader_refuses_it(launch, session, ros2):
+def test_pub_once_stops_with_the_warning_when_no_subscription_can_take_it(launch, session,
+                                                                         ros2):
     start_plant(launch, session)  # it reads /fuel/leak transient local
     result = ros2("topic", "pub", "--once", protocol.LEAK,
-                  "diagnostic_msgs/msg/DiagnosticArray", "{}", "--max-wait-time-secs", "2",
-                  "--spin-time", SPIN)
+                  "diagnostic_msgs/msg/DiagnosticArray", "{}", timeout=30)  # ros2topic: forever
     assert result.returncode == 1
-    assert (f"on {protocol.LEAK} will not take these messages: it reads transient local and "
-            "this publisher is volatile (--qos-durability transient_local)") in result.stderr
-    assert "Timed out waiting for subscribers" in result.stderr
+    assert (f"WARNING: the subscription of /plant on {protocol.LEAK} will not take these "
+            "messages: it reads transient local and this publisher is volatile "
+            "(--qos-durability transient_local)\n") in result.stderr
+    assert result.stderr.endswith(
+        "Not publishing: waiting for 1 matching subscription(s) would never end, as 1 of the "
+        f"1 subscription(s) of {protocol.LEAK} will not take these messages (above): publish "
+        "with the QoS they ask for, or with -w 0 to publish anyway\n")
+    assert "Waiting for at least" not in result.stdout
 
 
 def test_node_list_and_info_show_the_nodes_and_their_endpoints(launch, session, ros2):
@@ -200,6 +207,44 @@ def test_node_list_and_info_show_the_nodes_and_their_endpoints(launch, session, 
     assert f"    {protocol.VALVE_CMD}: {protocol.JOINT_STATE}" in found["Subscribers"]
     assert "    /plant/reset: std_srvs/srv/Trigger" in found["Service Servers"]
     assert info.stdout.startswith("/plant\n")
+
+
+def test_node_list_shows_every_node_with_its_default_spin(launch, session, ros2):
+    """Each list a participant of its own, as a user's runs are: a fixed half second of
+    discovery (ros2cli's without its daemon) missed nodes in 2 of 8 such lists here."""
+    start_realtime_loop(launch, session)
+    for _ in range(4):
+        listed = ros2("node", "list")
+        assert listed.returncode == 0, listed.stderr
+        assert listed.stdout.splitlines() == ["/all_open", "/fault_injector", "/plant",
+                                              "/test_probe"]
+
+
+def read_then_close(env, argv, lines: int) -> tuple[int, str]:
+    """``ros2 argv | head -n lines``: its exit code and stderr once the reader has gone."""
+    proc = processes.start(["ros2", *argv], env, stdout=subprocess.PIPE,
+                           stderr=subprocess.PIPE, text=True)
+    try:
+        for _ in range(lines):
+            assert proc.stdout.readline(), proc.stderr.read()
+        proc.stdout.close()
+        return proc.wait(timeout=60), proc.stderr.read()
+    finally:
+        processes.stop(proc)
+
+
+def test_echo_and_param_list_end_quietly_when_their_reader_goes(launch, session, ros2):
+    start_realtime_loop(launch, session)
+    # echo prints a message every step; param list a node at a time, after each one's call
+    for argv in (("topic", "echo", protocol.LEVELS), ("param", "list")):
+        code, stderr = read_then_close(ros2.env, argv, 1)
+        assert (code, stderr) == (signal.SIGPIPE, ""), argv
+
+
+def test_bag_record_names_the_projects_recorder(ros2):
+    result = ros2("bag", "record", "-a")
+    assert result.returncode == 2
+    assert "ros2 run c130_bringup recorder --ros-args -p bag:=DIR" in result.stderr
 
 
 def test_param_get_and_set_round_trip_and_a_bad_value_gets_the_nodes_reason(

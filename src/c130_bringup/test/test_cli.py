@@ -1,5 +1,5 @@
 """The pure parts of our ros2 verbs, without a graph: messages as YAML and from YAML, the
-hz arithmetic, the bag-info text and the parameter texts."""
+hz arithmetic, the bag-info text, the parameter texts and when discovery has settled."""
 from __future__ import annotations
 
 import time
@@ -13,6 +13,7 @@ from sensor_msgs.msg import JointState
 
 from c130_bringup.bags.writer import BagWriter
 from c130_bringup.cli import bag as bag_cli
+from c130_bringup.cli.discovery import settle
 from c130_bringup.cli.messages import message_class, message_to_yaml, set_message_fields
 from c130_bringup.cli.param import describe_text, value_text
 from c130_bringup.cli.rates import TopicHz
@@ -301,3 +302,34 @@ def test_pub_names_the_readers_that_refuse_its_qos():
                     "messages: it reads transient local and this publisher is volatile "
                     "(--qos-durability transient_local)")
     assert refusing_readers(graph, "/fuel/leak", contract.NEWEST_QOS) == []
+
+
+def timed_views(changes):
+    """A view of the graph that changes ``changes`` seconds after its first look."""
+    start = []
+
+    def look():
+        now = time.monotonic()
+        if not start:
+            start.append(now)
+        return sum(now - start[0] >= t for t in changes)
+    return look
+
+
+def test_discovery_has_settled_once_nothing_new_came_for_the_quiet_time():
+    started = time.monotonic()
+    assert settle(timed_views([0.1, 0.2]), quiet=0.3, timeout=5.0, poll=0.01)
+    assert 0.5 <= time.monotonic() - started < 2.0   # the last change at 0.2, then 0.3 quiet
+
+
+def test_discovery_that_never_settles_ends_at_the_timeout():
+    started = time.monotonic()
+    assert not settle(timed_views([0.05 * k for k in range(1, 100)]), quiet=0.3,
+                      timeout=0.6, poll=0.01)
+    assert 0.6 <= time.monotonic() - started < 2.0
+
+
+def test_discovery_ends_at_once_when_what_was_looked_for_is_found():
+    started = time.monotonic()
+    assert settle(timed_views([]), quiet=10.0, timeout=10.0, done=lambda: True)
+    assert time.monotonic() - started < 1.0

@@ -375,6 +375,9 @@ def pub(args):
         publisher = node.create_publisher(cls, name, qos)
         discover(node, args, lambda: node.count_subscribers(name) > 0)
         refusing = refusing_readers(node, name, qos)
+        if refusing and wanted:  # every reader found and named before a match is given up
+            discover(node, args)
+            refusing = refusing_readers(node, name, qos)
         for line in refusing:
             print(line, file=sys.stderr)
         readers = node.count_subscribers(name)
