@@ -61,11 +61,14 @@ def description(help_text: str) -> str:
     return " ".join(paragraphs[1].split())
 
 
+#: The examples' package importable without building it.
+EXAMPLES_ENV = {"PYTHONPATH": os.pathsep.join([str(ROOT / "examples" / "c130_example_controllers"),
+                                              os.environ.get("PYTHONPATH", "")])}
+
+
 @pytest.mark.parametrize("argv", TOOLS, ids=tool_id)
 def test_help_says_in_a_sentence_what_the_tool_does(argv):
-    env = {"PYTHONPATH": os.pathsep.join([str(ROOT / "examples" / "c130_example_controllers"),
-                                         os.environ.get("PYTHONPATH", "")])}
-    result = processes.run([*argv, "--help"], 120, env=env)   # a node that started would hang
+    result = processes.run([*argv, "--help"], 120, env=EXAMPLES_ENV)  # a started node hangs
     assert result.returncode == 0, result.stdout + result.stderr
     said = description(result.stdout)
     assert re.match(r"[A-Za-z`]", said) and said.endswith("."), \
@@ -85,3 +88,14 @@ def test_a_nodes_help_lists_its_parameters_from_its_table(node):
     for param in table:
         assert f"  {param.name} = " in result.stdout, (node, param.name)
     assert "parameters" in result.stdout
+
+
+def test_the_trainers_help_gives_each_options_default():
+    result = processes.run([sys.executable, "-m", "c130_example_controllers.train", "--help"],
+                           120, env=EXAMPLES_ENV)
+    options = " ".join(result.stdout.split("options:")[1].split())
+    for flag, default in (("--generations GENERATIONS", "30"), ("--population POPULATION", "40"),
+                          ("--elite ELITE", "8"), ("--noise NOISE", "0.0"), ("--seed SEED", "0")):
+        said = options.split(flag, 1)[1].split(" --", 1)[0]
+        assert said.endswith(f"(default: {default})"), (flag, said)
+    assert "--out OUT the .npz to write --generations" in options   # it has none

@@ -60,13 +60,21 @@ def train(generations: int, population: int, elite: int, seed: int, noise: float
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(prog="train", description=helptext.summary(__doc__))
-    parser.add_argument("--out", required=True, help="the .npz to write")
-    parser.add_argument("--generations", type=int, default=30)
-    parser.add_argument("--population", type=int, default=40)
-    parser.add_argument("--elite", type=int, default=8)
-    parser.add_argument("--noise", type=float, default=0.0, help="sensor noise sigma")
-    parser.add_argument("--seed", type=int, default=0)
+    parser = argparse.ArgumentParser(prog="train", description=helptext.summary(__doc__),
+                                     formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    # (no default to show for the one it must be given)
+    parser.add_argument("--out", required=True, default=argparse.SUPPRESS,
+                        help="the .npz to write")
+    parser.add_argument("--generations", type=int, default=30,
+                        help="generations of the method")
+    parser.add_argument("--population", type=int, default=40,
+                        help="weight matrices drawn per generation, each scored on the leaks 1-6")
+    parser.add_argument("--elite", type=int, default=8,
+                        help="the best of them, which the next generation's Gaussian is fitted to")
+    parser.add_argument("--noise", type=float, default=0.0,
+                        help="sensor noise sigma of the episodes")
+    parser.add_argument("--seed", type=int, default=0,
+                        help="seed of every draw: the same seed writes the same file")
     args = parser.parse_args(sys.argv[1:] if argv is None else argv)
     if not 1 <= args.elite <= args.population:
         parser.error("--elite must be between 1 and --population")
