@@ -42,13 +42,15 @@ class RogueDiagnoser(Node):
 
 @pytest.fixture(scope="module")
 def bringup(tmp_path_factory):
-    """One bringup of MPC and our diagnoser on a T2 leak, beside the rogue diagnoser of
-    docs/troubleshooting.md: (its CompletedProcess, its directory)."""
+    """A bringup of MPC and our diagnoser on a T2 leak, beside the rogue diagnoser of
+    docs/troubleshooting.md: (its CompletedProcess, its directory). Three trials: the
+    controller finds the rogue when discovery does, which the graph does not wait for (on
+    a loaded machine one trial was over before it had, once in five)."""
     run_dir = tmp_path_factory.mktemp("bringup") / "one"
     with claimed_domain_id() as domain_id, ros_session(domain_id) as session:
         session.add(RogueDiagnoser)
         result = processes.run(["ros2", "run", "c130_bringup", "bringup", "--controller", "mpc",
-                                "--fault", "2", "--diagnosis", "diagnoser", "--bag",
+                                "--fault", "2", "--diagnosis", "diagnoser", "--trials", "3", "--bag",
                                 str(run_dir / "bag")], 180,
                                env={"ROS_DOMAIN_ID": str(domain_id)})
     assert result.returncode == 0, result.stderr
@@ -75,8 +77,9 @@ def test_bringup_with_the_diagnoser_says_what_it_said_after_which_step(bringup):
     assert [(t.decided_step, str(t.scenario)) for t in run.diagnoses if t.changed] == \
         [(1, "leak T2")]
     assert str(run.diagnoses[0].scenario) == "none"
-    assert ("trial 0: the diagnoser said none at the start; leak T2 after step 1 (the truth: "
-            "leak T2)\n") in result.stdout
+    for trial in range(3):  # noise 0: the same every trial
+        assert (f"trial {trial}: the diagnoser said none at the start; leak T2 after step 1 "
+                "(the truth: leak T2)\n") in result.stdout
 
 
 def test_evaluate_on_a_bringups_directory_says_how_to_make_a_campaign_of_it(bringup):
@@ -89,7 +92,7 @@ def test_evaluate_on_a_bringups_directory_says_how_to_make_a_campaign_of_it(brin
     subprocess.run(["bash", "-e", "-c", advice[1]], check=True, timeout=60)
     made = processes.run(["ros2", "run", "c130_bringup", "evaluate", advice[2]], 300)
     assert made.returncode == 0, made.stderr
-    assert f"evaluate: {advice[2]}: 1 conditions, 1 trials" in made.stdout
+    assert f"evaluate: {advice[2]}: 1 conditions, 3 trials" in made.stdout
 
 
 ROGUE_ALL_OPEN = f"""
