@@ -22,6 +22,7 @@ from c130_bringup.experiment.config import Campaign
 from c130_bringup.experiment.identity import bag_custom_data, identity_changes, identity_digest
 from c130_bringup.graph.domains import claimed_domain_id
 from c130_bringup.graph.graph import Graph
+from c130_bringup.graph.launcher import error_lines, log_sizes
 from c130_bringup.graph.roles import GraphFailed
 
 MARKER = "condition.json"
@@ -173,6 +174,7 @@ def run_condition(campaign: Campaign, condition: Condition, out: Path, progress:
     after_ns, after_id = extent(Bag(directory / "bag")) if first else (-1, -1)
     directory.mkdir(parents=True, exist_ok=bool(first))
     trials, status, error, graph, died, domain_id = [], "complete", "", None, {}, None
+    logged: dict[str, int] = {}
     marker = directory / MARKER
     if transport == "in-process":
         try:
@@ -185,6 +187,7 @@ def run_condition(campaign: Campaign, condition: Condition, out: Path, progress:
     else:
         own = job is None
         job = job or Job(campaign, directory / "logs")
+        logged = log_sizes(job.logs)  # where this condition's lines begin in its job's logs
         try:
             graph = job.graph_for(condition, directory, bag)
             domain_id = job.domain_id
@@ -208,6 +211,9 @@ def run_condition(campaign: Campaign, condition: Condition, out: Path, progress:
               "transport": transport,
               "domain_id": domain_id,
               "logs": str(graph.logs) if graph else "",
+              # what its nodes logged at level ERROR while it ran (log: line)
+              "log_errors": [{"log": log, "line": line} for log, line in
+                             error_lines(graph.logs, logged)] if graph else [],
               "controller_restarts": graph.restarts["controller"] if graph else 0,
               # nodes started again after they died, by role, and the trials run again
               "restarts": dict(graph.restarts) if graph else {},
