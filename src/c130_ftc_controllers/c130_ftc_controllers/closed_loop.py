@@ -149,12 +149,13 @@ def run_in_env(controller: Controller, env, seed: int, controller_seed: int = 0,
 def compile_kernels() -> None:
     """One short trial of each controller that runs compiled code (MPC, online RL with
     process noise) and of the diagnoser, and one step of the limit's search, so that numba
-    compiles the model's, the tree backup's, the diagnoser's and the tie rule's kernels
-    (and the vector environment's seeding) into its cache now. ``make build`` calls this:
-    otherwise the first processes of a campaign or a test run would each compile them,
-    seconds apiece, at once."""
-    import c130_fuel_sim.rng  # noqa: F401  (its seeding kernel compiles as it loads)
+    compiles the model's, the tree backup's, the diagnoser's and the tie rule's kernels,
+    and a reset and a step of both Gymnasium environments, into its cache now. ``make
+    build`` calls this: otherwise the first processes of a campaign or a test run would
+    each compile them, seconds apiece (ten for an environment), at once."""
     from c130_fuel_sim import limit
+    from c130_fuel_sim.gym_env import C130FuelEnv
+    from c130_fuel_sim.gym_vector import C130FuelVectorEnv
 
     from .mpc import MpcController
     from .rl import OnlineRL
@@ -162,3 +163,6 @@ def compile_kernels() -> None:
         simulate(controller, "leak T1", NoiseSpec(0.05, "process"))
     simulate(MpcController(), "leak T1", diagnoser=Diagnoser())
     limit.search("leak T1", beam=1, horizon=1)
+    for env in (C130FuelEnv(), C130FuelVectorEnv(2)):
+        env.reset(seed=0)
+        env.step(env.action_space.sample())
