@@ -13,6 +13,8 @@ import yaml
 
 from c130_bringup.bags.reader import Bag
 from c130_bringup.bags.trials import recorded_trials
+from c130_bringup.campaign.in_process import simulate_trial
+from c130_bringup.experiment.conditions import Condition
 from c130_bringup.experiment.config import load_campaign
 from c130_bringup.graph import processes
 from c130_fuel_sim import faults
@@ -97,3 +99,38 @@ def test_charged_compute_delays_each_command_by_its_own_decision_time(tmp_path):
         done = ~np.isnan(applied)
         np.testing.assert_allclose(
             applied[done], np.ceil(due[done] / 0.1 - faults.TIME_TOLERANCE) * 0.1, atol=1e-9)
+
+
+def test_bringup_runs_a_trial_in_time_as_the_in_process_loop_does(tmp_path, domain_id):
+    bag = tmp_path / "one" / "bag"
+    result = processes.run(["ros2", "run", "c130_bringup", "bringup", "--controller", "mpc",
+                            "--fault", "2", "--plant-dt", "0.25", "--control-period", "1",
+                            "--command-delay", "0.5", "--bag", str(bag)], 120,
+                           env={"ROS_DOMAIN_ID": str(domain_id)})
+    assert result.returncode == 0, result.stderr
+    (trial,) = recorded_trials(Bag(bag))
+    condition = Condition(0, "mpc", dt=0.25, control_period=1.0, command_delay=0.5)
+    expected = simulate_trial(condition, 2, 0, 0)
+    np.testing.assert_array_equal(trial.true_levels, expected.true_levels)
+    assert f"{int(trial.ended['steps'])} steps ({float(trial.ended['duration']):g} s)" \
+        in result.stdout
+    decided, due, _, _ = trial.applied.T
+    np.testing.assert_allclose(due - decided, 0.5, atol=1e-9)
+
+
+@pytest.mark.parametrize("flags, refusal", [
+    (["--plant-dt", "0.1", "--control-period", "0.35"],
+     "--control-period: control_period 0.35 is not a whole multiple of plant_dt 0.1"),
+    (["--command-delay", "-1"], "--command-delay: -1.0 is outside [0.0, 3600.0]"),
+    (["--noise", "0.05", "--noise-mode", "process", "--plant-dt", "0.5"],
+     "--plant-dt: process noise (the authors' semantics) is defined at the paper's period"),
+    (["--command", "sleep 60", "--compute-scale", "10"],
+     "--compute-scale: needs the controller's decision times"),
+])
+def test_bringup_refuses_a_time_it_cannot_run_before_it_starts_a_node(tmp_path, flags, refusal):
+    args = ["--controller", "mpc"] if "--command" not in flags else []
+    result = processes.run(["ros2", "run", "c130_bringup", "bringup", *args, *flags,
+                            "--bag", str(tmp_path / "b")], 60)
+    assert result.returncode == 2, result.stderr
+    assert refusal in result.stderr
+    assert not (tmp_path / "b").exists()

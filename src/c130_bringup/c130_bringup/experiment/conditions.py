@@ -11,6 +11,7 @@ from enum import StrEnum
 from pathlib import Path
 
 from c130_fuel_sim import faults as fault_strings, protocol
+from c130_fuel_sim.plant import substeps_per_period
 from c130_fuel_sim.scenarios import NEIGHBOUR_DIAGNOSIS, TRUE_DIAGNOSIS
 from c130_ftc_controllers import registry
 
@@ -26,6 +27,10 @@ DIAGNOSIS_FIELDS = ("detection_delay", "diagnosed_fault", "diagnosis", "diagnose
 #: substep (``dt`` is its older name), the control period, the command delay and the
 #: compute charged to each decision.
 TIME_FIELDS = ("plant_dt", "control_period", "command_delay", "compute_scale")
+#: Longest control period and command delay a condition may ask for (simulated seconds).
+LONGEST_TIME = 3600.0
+#: Largest compute scale: a decision of 1 ms then waits 1,000 simulated seconds.
+LARGEST_COMPUTE_SCALE = 1e6
 CONDITION_FIELDS = ("controller", "noise", "noise_mode", "density", "dt", *TIME_FIELDS,
                     "trials", "estimator",
                     *DIAGNOSIS_FIELDS)
@@ -37,6 +42,49 @@ COMMAND_FIELDS = ("command", "label", "noise", "noise_mode", "dt", "plant_dt",
 #: Wall seconds the plant waits for a command in a campaign before it holds the valves.
 COMMAND_TIMEOUT = 10.0
 TOP_FIELDS = ("trials", "seed", "faults", "fault_draw", "conditions")
+
+
+class TimeError(ValueError):
+    """A condition's time that cannot run; ``key`` is the field at fault."""
+
+    def __init__(self, key: str, message: str):
+        super().__init__(f"{key}: {message}")
+        self.key, self.message = key, message
+
+
+def condition_time(plant_dt: float = 1.0, control_period: float = 0.0,
+                   command_delay: float = 0.0, compute_scale: float = 0.0, *,
+                   own_command: bool = False, process_noise: bool = False) -> dict:
+    """A condition's time fields (model.md, "Time") as ``Condition`` takes them, from a
+    campaign file and from ``bringup``'s flags alike, so that both refuse the same things:
+    a period that is not a whole multiple of ``plant_dt``, a negative delay or scale, a
+    scale on a node of the user's (it need not report its decision times), and process
+    noise away from the paper's period (the authors' semantics are defined there only).
+    A period of one substep is stored as 0, the default's, so that it names and identifies
+    the condition as the default does. TimeError names the field."""
+    low, high = registry.COMMON_DT.bounds
+    if not low <= plant_dt <= high:
+        raise TimeError("plant_dt", f"{plant_dt!r} is outside [{low}, {high}]")
+    for key, value, top in (("control_period", control_period, LONGEST_TIME),
+                            ("command_delay", command_delay, LONGEST_TIME),
+                            ("compute_scale", compute_scale, LARGEST_COMPUTE_SCALE)):
+        if not 0.0 <= value <= top:
+            raise TimeError(key, f"{value!r} is outside [0.0, {top}]")
+    if control_period:
+        try:
+            substeps_per_period(plant_dt, control_period)
+        except ValueError as err:
+            raise TimeError("control_period", str(err)) from None
+        control_period = 0.0 if control_period == plant_dt else control_period
+    if compute_scale and own_command:
+        raise TimeError("compute_scale", "needs the controller's decision times, which a "
+                        "node of your own (command) need not report on /controller/decisions")
+    if process_noise and (plant_dt, control_period or plant_dt) != (1.0, 1.0):
+        raise TimeError("plant_dt" if plant_dt != 1.0 else "control_period", "process "
+                        "noise (the authors' semantics) is defined at the paper's period "
+                        "only: plant_dt = control_period = 1")
+    return {"dt": float(plant_dt), "control_period": float(control_period),
+            "command_delay": float(command_delay), "compute_scale": float(compute_scale)}
 
 
 class Diagnosis(StrEnum):

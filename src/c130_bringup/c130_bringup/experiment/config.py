@@ -9,7 +9,8 @@ and the fault set. Every mistake in the file is one ConfigError naming its place
     conditions:
       - {controller: mpc, noise: 0.05, noise_mode: sensor, density: 0.5}
       - {controller: online_rl, noise: 0.0, density: 0.2, epsilon: 0.2, trials: 10}
-      - {controller: mpc, dt: 0.5}   # dt: the plant's and the controller's, always both
+      - {controller: mpc, dt: 0.5}   # dt (plant_dt): the plant's substep, the models' too
+      - {controller: mpc, plant_dt: 0.25, control_period: 1, command_delay: 0.5}   # time.md
       - {controller: mpc, noise: 0.1, estimator: kalman}   # MPC acts on the filter's estimate
       - {controller: mpc, diagnosed_fault: nominal}   # told the faults, not their magnitudes
       - {controller: mpc, diagnosis: diagnoser}       # told what a diagnoser finds
@@ -20,6 +21,7 @@ controllers', not the luck of the draw.
 """
 from __future__ import annotations
 
+import math
 import re
 import shlex
 from dataclasses import dataclass
@@ -38,10 +40,12 @@ from c130_bringup.experiment.conditions import (
     PAPER_FAULTS,
     TOP_FIELDS,
     Condition,
+    TimeError,
+    condition_time,
 )
 from c130_bringup.experiment.identity import condition_identity
 from c130_fuel_sim import faults as fault_strings
-from c130_fuel_sim.plant import NOISE_MODES, substeps_per_period
+from c130_fuel_sim.plant import NOISE_MODES
 from c130_fuel_sim.scenarios import NOMINAL_DIAGNOSIS, TRUE_DIAGNOSIS, FaultDraw, diagnosis_rule
 from c130_ftc_controllers import registry
 
@@ -241,35 +245,21 @@ def _controller_condition(doc: _Document, index: int, entry: dict, at: tuple,
 
 
 def _time_fields(doc: _Document, entry: dict, at: tuple, process_noise: float) -> dict:
-    """A condition's time (model.md, "Time"): the plant's substep (``plant_dt``, or its
-    older name ``dt``), the control period (a whole multiple of it), the command delay and
-    the compute charged to each decision; each refused at its key."""
+    """A condition's time (``condition_time``), each mistake refused at its key."""
     if "dt" in entry and "plant_dt" in entry:
-        at_dt = at + ("plant_dt",)
-        doc.fail(at_dt, "dt is plant_dt's older name: give one of them")
-    key = "plant_dt" if "plant_dt" in entry else "dt"
-    dt = float(doc.number(entry.get(key, 1.0), at + (key,), *registry.COMMON_DT.bounds))
-    period = float(doc.number(entry.get("control_period", 0.0), at + ("control_period",),
-                              0.0, 3600.0))
-    if period:
-        try:
-            substeps_per_period(dt, period)
-        except ValueError as err:
-            doc.fail(at + ("control_period",), str(err))
-        period = 0.0 if period == dt else period  # one substep a period: the default's
-    delay = float(doc.number(entry.get("command_delay", 0.0), at + ("command_delay",),
-                             0.0, 3600.0))
-    scale = float(doc.number(entry.get("compute_scale", 0.0), at + ("compute_scale",),
-                             0.0, 1e6))
-    if scale and "command" in entry:
-        doc.fail(at + ("compute_scale",), "needs the controller's decision times, which "
-                 "a node of your own (command) need not report on /controller/decisions")
-    if process_noise and (dt != 1.0 or (period or dt) != 1.0):
-        doc.fail(at + (key if dt != 1.0 else "control_period",), "process noise (the "
-                 "authors' semantics) is defined at the paper's period only: plant_dt = "
-                 "control_period = 1")
-    return {"dt": dt, "control_period": period, "command_delay": delay,
-            "compute_scale": scale}
+        doc.fail(at + ("plant_dt",), "dt is plant_dt's older name: give one of them")
+    dt_key = "plant_dt" if "plant_dt" in entry else "dt"
+    values = {"plant_dt": entry.get(dt_key, 1.0), "control_period": entry.get(
+        "control_period", 0.0), "command_delay": entry.get("command_delay", 0.0),
+        "compute_scale": entry.get("compute_scale", 0.0)}
+    keys = {"plant_dt": dt_key}
+    for key, value in values.items():
+        values[key] = doc.number(value, at + (keys.get(key, key),), -math.inf, math.inf)
+    try:
+        return condition_time(**values, own_command="command" in entry,
+                              process_noise=bool(process_noise))
+    except TimeError as err:
+        doc.fail(at + (keys.get(err.key, err.key),), err.message)
 
 
 def _condition(doc: _Document, index: int, entry, trials: int) -> Condition:

@@ -28,6 +28,8 @@ class TrialResult:
     it at once): what moving to a new trial costs (through DDS only)."""
     attempts: int = 1
     """How often the trial was started: more than once when a node died while it ran."""
+    duration: float = float("nan")
+    """Simulated seconds the trial ran (its substeps times ``plant_dt``)."""
     compute_s: float = float("nan")
     """CPU seconds of the trial's cores, the bag not included (in-process only: through
     DDS they run in other processes)."""
@@ -43,7 +45,7 @@ class TrialResult:
                    int(ended["steps"]), "failed" if reason else "completed", reason,
                    int(ended["missed_deadlines"]),
                    *(float(ended.get(name, "nan")) for name in protocol.END_METRICS),
-                   **measured)
+                   duration=float(ended.get("duration", "nan")), **measured)
 
     @classmethod
     def refused(cls, started: dict[str, str], refusal: str, **measured) -> TrialResult:

@@ -5,6 +5,7 @@ generated params file.
     ros2 run c130_bringup bringup --controller mpc --fault 2 --noise 0.05 --bag runs/one
     ros2 run c130_bringup bringup --controller mpc --fault "pump_failure T1 + leak T4"
     ros2 run c130_bringup bringup --controller mpc --fault 2 --live [--rate 4] [--trials 3]
+    ros2 run c130_bringup bringup --controller mpc --fault 2 --plant-dt 0.25 --control-period 1
 
 It prints the trial's metrics (with ``--diagnosis diagnoser``, what the diagnoser said of
 it and after which step), where the bag and the nodes' logs are, and every line a node
@@ -24,7 +25,14 @@ from pathlib import Path
 
 from c130_bringup.bags.reader import Bag
 from c130_bringup.bags.trials import recorded_trials
-from c130_bringup.experiment.conditions import DIAGNOSES, ESTIMATORS, PAPER_FAULTS, Condition
+from c130_bringup.experiment.conditions import (
+    DIAGNOSES,
+    ESTIMATORS,
+    PAPER_FAULTS,
+    Condition,
+    TimeError,
+    condition_time,
+)
 from c130_bringup.graph.graph import Graph
 from c130_bringup.graph.launcher import error_lines
 from c130_bringup.graph.processes import sigterm_as_interrupt
@@ -60,8 +68,17 @@ def parse_args(argv):
     parser.add_argument("--noise-mode", choices=("sensor", "process"), default="sensor")
     parser.add_argument("--density", type=float, default=None,
                         help="sampling density rho (the controller's default if not given)")
-    parser.add_argument("--dt", type=float, default=1.0,
-                        help="simulated seconds per step, for the plant and the controller")
+    timing = parser.add_argument_group("time (model.md, \"Time\")")
+    timing.add_argument("--plant-dt", "--dt", dest="plant_dt", type=float, default=1.0,
+                      help="simulated seconds per plant substep (default 1; --dt is its "
+                      "older name)")
+    timing.add_argument("--control-period", type=float, default=0.0, help="simulated seconds "
+                      "between measurements, a whole multiple of --plant-dt (default: one "
+                      "substep)")
+    timing.add_argument("--command-delay", type=float, default=0.0, help="simulated seconds "
+                      "from a measurement to when the command answering it applies")
+    timing.add_argument("--compute-scale", type=float, default=0.0, help="a command also "
+                      "waits this many times its decision's wall time (0: compute is free)")
     parser.add_argument("--estimator", choices=ESTIMATORS, default="none",
                         help="kalman: the controller acts on the estimator node's estimates")
     parser.add_argument("--seed", type=int, default=0)
@@ -103,9 +120,12 @@ def parse_args(argv):
                      + ("a density in (0, 1]" if "density" in defaults else "no density"))
     if not 0 <= args.noise <= 1:
         parser.error("--noise must be in [0, 1]")
-    low, high = registry.COMMON_DT.bounds
-    if not low <= args.dt <= high:
-        parser.error(f"--dt must be in [{low}, {high}]")
+    try:
+        args.time = condition_time(args.plant_dt, args.control_period, args.command_delay,
+                                   args.compute_scale, own_command=bool(args.command),
+                                   process_noise=args.noise_mode == "process" and args.noise > 0)
+    except TimeError as err:
+        parser.error(f"--{err.key.replace('_', '-')}: {err.message}")
     args.density = density
     try:
         args.faults = list(PAPER_FAULTS) if args.fault == "random" else [
@@ -121,7 +141,7 @@ def main(argv=None):
     run_dir = Path(args.bag).parent if args.bag else \
         Path("runs") / time.strftime(f"bringup-%Y%m%d-%H%M%S-{args.controller}")
     condition = Condition(0, args.controller, args.noise, args.noise_mode, args.density, 1,
-                          dt=args.dt, command=args.command or "", estimator=args.estimator,
+                          **args.time, command=args.command or "", estimator=args.estimator,
                           diagnosed_fault=args.diagnosed_fault, diagnosis=args.diagnosis)
     domain_id = int(os.environ.get("ROS_DOMAIN_ID", "0"))
     live = {"address": args.address, "port": args.port, "http_port": args.http_port} \
@@ -171,7 +191,7 @@ def main(argv=None):
 def report(result, args) -> None:
     print(f"trial {result.trial}: {args.controller}, {result.fault}, seed "
           f"{result.seed}, noise {args.noise} ({args.noise_mode}), density {args.density}: "
-          f"{result.steps} steps, max imbalance {result.max_imbalance:.2f}, total imbalance "
+          f"{result.steps} steps ({result.duration:g} s), max imbalance {result.max_imbalance:.2f}, total imbalance "
           f"{result.total_imbalance:.2f}, stranded fuel {result.stranded_fuel:.2f}, "
           f"missed deadlines {result.missed_deadlines}, "
           f"{result.outcome}{' (' + result.reason + ')' if result.reason else ''}", flush=True)
