@@ -44,13 +44,13 @@ def main(argv=None):
                         help="realtime: memory sample interval, in seconds")
     args = parser.parse_args(argv)
     samples, results = [], []
-    plant = {"mode": "realtime", "rate": args.rate} if args.realtime else {}
     with tempfile.TemporaryDirectory() as directory, claimed_domain_id() as domain_id:
-        condition = Condition(0, args.controller, trials=args.trials)
+        condition = Condition(0, args.controller, trials=args.trials,
+                              rate=args.rate if args.realtime else 0.0)
         started = time.perf_counter()
         ends = started + args.minutes * 60
         with Graph(condition, directory, domain_id, seed=0, faults=list(range(7)),
-                   fault_draw="random", plant_params=plant) as graph:
+                   fault_draw="random") as graph:
 
             def sample(label: dict) -> None:
                 samples.append({**label, **{role: rss_kib(node.proc.pid)

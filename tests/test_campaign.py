@@ -652,3 +652,16 @@ def test_a_diagnoser_in_the_loop_through_dds_equals_its_in_process_twin(tmp_path
     theirs = rows["dds"][6:]
     assert all(r["outcome"] == "completed" and not r["excluded"] for r in theirs)
     assert [r["diagnosed"] for r in theirs[:2]] == ["leak T1", "none"]
+
+
+def test_in_process_refuses_the_conditions_only_the_graph_can_run_naming_each(tmp_path):
+    path = tmp_path / "graph_only.yaml"
+    path.write_text("conditions:\n  - {controller: mpc}\n  - {controller: mpc, mode: realtime,"
+                    " rate: 20}\n  - {command: python3 my_node.py}\n")
+    result = campaign(path, tmp_path / "out", transport="in-process")
+    assert result.returncode == 2
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 2 and not (tmp_path / "out").exists()
+    assert lines[0].startswith("campaign: --transport in-process: conditions[1] (")
+    assert "realtime (mode: realtime" in lines[0] and lines[0].endswith("(--transport dds)")
+    assert "conditions[2]" in lines[1] and "a node of your own (command)" in lines[1]

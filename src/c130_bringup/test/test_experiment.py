@@ -187,3 +187,32 @@ def test_a_conditions_time_is_refused_at_its_key(tmp_path, text, message):
     with pytest.raises(ConfigError) as err:
         load(tmp_path, text)
     assert message in str(err.value)
+
+
+def test_realtime_is_a_mode_and_rate_in_the_conditions_name_and_plant_parameters(tmp_path):
+    lockstep, realtime, default_rate = load(tmp_path, """
+conditions:
+  - {controller: mpc}
+  - {controller: mpc, mode: realtime, rate: 20}
+  - {controller: mpc, mode: realtime}
+""").conditions
+    assert (lockstep.rate, lockstep.mode, lockstep.needs_the_graph()) == (0.0, "lockstep", "")
+    assert (realtime.rate, realtime.mode) == (20.0, "realtime")
+    assert realtime.name.endswith("_realtime20") and "realtime" in realtime.needs_the_graph()
+    plant = realtime.node_parameters(0, ("none",), "random")["plant"]
+    assert (plant["mode"], plant["rate"]) == ("realtime", 20.0)
+    assert default_rate.rate > 0
+
+
+@pytest.mark.parametrize("text, message", [
+    ("conditions:\n  - {controller: mpc, mode: fast}\n",
+     ":2: conditions[0].mode: 'fast' is not one of lockstep, realtime"),
+    ("conditions:\n  - {controller: mpc, rate: 5}\n",
+     ":2: conditions[0].rate: a rate is realtime's: set mode: realtime too"),
+    ("conditions:\n  - {controller: mpc, mode: realtime, rate: 0}\n",
+     ":2: conditions[0].rate: 0 is outside"),
+])
+def test_realtime_is_refused_at_its_key(tmp_path, text, message):
+    with pytest.raises(ConfigError) as err:
+        load(tmp_path, text)
+    assert message in str(err.value)

@@ -19,6 +19,7 @@ from c130_bringup.analysis import trade_off
 from c130_bringup.analysis.beyond import BeyondNumbers, beyond
 from c130_bringup.analysis.diagnosis import DiagnosisNumbers, diagnosed_trials, diagnosis
 from c130_bringup.analysis.faults import FaultNumbers, fault_classes
+from c130_bringup.analysis.in_time import TimeNumbers, in_time, timed
 from c130_bringup.analysis.limits import METRICS, Floor
 from c130_bringup.analysis.paper import PaperNumbers, paper
 from c130_bringup.analysis.results import Evaluated, EvaluatedCondition, LeftOut, Summary
@@ -67,10 +68,12 @@ class Evaluation:
     which an imbalance cannot (the report cuts it at 0)."""
     limits: dict[str, dict[str, float]]
     """By condition, the limit for its counted trials (``limits.Floor``)."""
-    paper: PaperNumbers
+    paper: PaperNumbers | None
+    """None when every condition's time is another than the paper's."""
     beyond: BeyondNumbers | None
     faults: FaultNumbers | None
     diagnosis: DiagnosisNumbers | None
+    time: TimeNumbers | None
 
 
 def _start_trade_off(directory: Path, pairs: list[Evaluated], pool: Executor | None,
@@ -104,19 +107,21 @@ def evaluation(directory: Path, conditions: list[EvaluatedCondition],
                ) -> Evaluation:
     """The report's numbers for ``conditions`` (with ``summaries``, their rows) of the
     campaign in ``directory``; ``leftovers``: its condition directories it does not
-    plan."""
-    pairs = list(zip(conditions, summaries))
+    plan. The conditions whose time is not the paper's make the time section alone."""
+    every = list(zip(conditions, summaries))
+    pairs = [p for p in every if not timed(p[0])]
     papers_faults = all(t.fault in PAPER_SCENARIOS for c, _ in pairs for t in c.trials)
     with ProcessPoolExecutor(jobs) if jobs > 1 else nullcontext() as pool:
         curves = _start_trade_off(directory, pairs, pool)
         floor = Floor([t.fault for c in conditions for t in c.counted()], pool)
         found = diagnosis(pairs, curves()) if curves is not None else None
         return Evaluation(
-            directory, pairs, [(c.name, c.shortfall()) for c in conditions if c.shortfall()],
+            directory, every, [(c.name, c.shortfall()) for c in conditions if c.shortfall()],
             sum(row["excluded"] for row in summaries), sum(len(c.trials) for c in conditions),
             {c.name: c.left_out() for c in conditions},
             any(c.planned is not None for c in conditions), list(leftovers), _small(summaries),
             _cut_at_zero(summaries, found), {c.name: floor(c) for c in conditions},
-            paper(pairs, pairs if papers_faults else [], floor),
+            paper(pairs, pairs if papers_faults else [], floor) if pairs else None,
             beyond(pairs, floor) if papers_faults else None,
-            None if papers_faults else fault_classes(pairs, floor), found)
+            None if papers_faults else fault_classes(pairs, floor), found,
+            in_time(every, floor))

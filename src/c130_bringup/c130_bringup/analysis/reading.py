@@ -123,7 +123,11 @@ def read_condition(condition_dir: Path) -> tuple[EvaluatedCondition, dict[str, A
         diagnosis=_diagnosis_of(info, condition_dir),
         detection_delay=int(info.get("detection_delay", 0)),
         diagnosed_fault=diagnosis_rule(infos[0].get("diagnosed_fault", "-1")),
-        dt=float(info.get("dt", 1.0)), command=infos[0].get("command", ""),
+        dt=float(info.get("dt", 1.0)),
+        control_period=float(info.get("control_period", info.get("dt", 1.0))),
+        command_delay=float(info.get("command_delay", 0.0)),
+        compute_scale=float(info.get("compute_scale", 0.0)),
+        rate=float(info.get("rate", 0.0)), command=infos[0].get("command", ""),
         diagnoser_command=infos[0].get("diagnoser_command", ""),
         parameters=tuple(sorted((k, v) for k, v in info.items() if k not in CONDITION_KEYS)))
     failures = _graph_failures(condition_dir)

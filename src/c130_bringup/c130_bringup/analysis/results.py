@@ -27,7 +27,8 @@ from c130_ftc_controllers import registry
 #: A row of summary.csv: ``summary.summarize`` of a condition, by column name.
 Summary = dict[str, Any]
 #: How a label names the parameters that are not their own words.
-SETTING_NAMES = {"density": "rho"}
+SETTING_NAMES = {"density": "rho", "control_period": "period", "command_delay": "delay",
+                 "compute_scale": "compute", "rate": "realtime"}
 
 
 @dataclass
@@ -121,6 +122,13 @@ class EvaluatedCondition:
     """``scenarios.diagnosis_rule``: -1 the truth, -2 the neighbour's, ``nominal``, or a
     scenario."""
     dt: float = 1.0
+    control_period: float = 0.0
+    """Simulated seconds between measurements; 0 (taken as ``dt``, one substep a period)
+    only where it is built by hand."""
+    command_delay: float = 0.0
+    compute_scale: float = 0.0
+    rate: float = 0.0
+    """Realtime at this many simulated seconds a wall second; 0: lockstep."""
     command: str = ""
     """The command that started a node of the user's as the controller ('' for one of
     ours): ``controller`` is then the label the campaign gave it."""
@@ -134,6 +142,9 @@ class EvaluatedCondition:
         """Its controller is a node of the user's, which takes none of our parameters."""
         return bool(self.command)
 
+    def __post_init__(self) -> None:
+        self.control_period = self.control_period or self.dt
+
     def _defaults(self) -> dict[str, Any] | None:
         """The controller's parameter defaults ({} for a node of the user's; None for a
         plugin not installed here)."""
@@ -146,12 +157,16 @@ class EvaluatedCondition:
 
     def changed(self) -> dict[str, Any]:
         """Its parameters off their defaults (the noise apart), by name: MPC's horizon,
-        the density, epsilon, the step, further ones (for a plugin not installed here,
-        every further one it was given). One its bag does not record ('') is taken as
-        its default."""
-        defaults = {"density": 1.0, "dt": 1.0} | (self._defaults() or {})
+        the density, epsilon, the step, the time (a control period other than the step,
+        a command delay, charged compute, realtime), further ones (for a plugin not
+        installed here, every further one it was given). One its bag does not record ('')
+        is taken as its default."""
+        defaults = {"density": 1.0, "dt": 1.0} | (self._defaults() or {}) | {
+            "control_period": self.dt, "command_delay": 0.0, "compute_scale": 0.0, "rate": 0.0}
         values = {"horizon": self.horizon, "density": self.density, "epsilon": self.epsilon,
-                  "dt": self.dt, **dict(self.parameters)}
+                  "dt": self.dt, "control_period": self.control_period,
+                  "command_delay": self.command_delay, "compute_scale": self.compute_scale,
+                  "rate": self.rate, **dict(self.parameters)}
         return {name: value for name, value in values.items() if value != "" and value !=
                 defaults.get(name, "") and str(value) != str(defaults.get(name, ""))}
 
@@ -168,9 +183,14 @@ class EvaluatedCondition:
     def label(self) -> str:
         """The condition but for its noise and its diagnosis: ``arm_label`` and every
         other parameter off its default (``online RL, rho=0.2, epsilon=0.2``)."""
+        return self.label_apart()
+
+    def label_apart(self, *names: str) -> str:
+        """``label`` without the parameters ``names``: what a sweep over them holds."""
         rest = [f"{SETTING_NAMES.get(name, name)}={value:g}" if isinstance(value, float)
                 else f"{SETTING_NAMES.get(name, name)}={value}"
-                for name, value in self.changed().items() if name != "horizon"]
+                for name, value in self.changed().items()
+                if name != "horizon" and name not in names]
         return ", ".join([self.arm_label, *rest])
 
     @property

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Hashable, Iterable
 from dataclasses import dataclass, field
+from typing import TypeVar
 
 import numpy as np
 
@@ -20,12 +21,14 @@ from c130_bringup.analysis.results import Evaluated, EvaluatedCondition
 #: arms by controller, then label
 Points = dict[str, dict[float, Evaluated]]
 
+Key = TypeVar("Key", bound=Hashable)
 
-def first_by(pairs: Iterable[Evaluated], key: Callable[[EvaluatedCondition], Hashable]
-             ) -> dict[Hashable, Evaluated]:
+
+def first_by(pairs: Iterable[Evaluated], key: Callable[[EvaluatedCondition], Key]
+             ) -> dict[Key, Evaluated]:
     """One condition per key (the first, in name order): repeats of a condition see the
     same seeds, so they are the same trials again, not more of them."""
-    chosen: dict[Hashable, Evaluated] = {}
+    chosen: dict[Key, Evaluated] = {}
     for condition, row in pairs:
         chosen.setdefault(key(condition), (condition, row))
     return chosen

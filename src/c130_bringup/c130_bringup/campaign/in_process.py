@@ -54,9 +54,6 @@ def simulate_trial(condition: Condition, scenario, plant_seed: int,
         values = parameters.resolve(ESTIMATOR, condition.estimator_params())
         estimator = LevelEstimator(EstimatorConfig.from_values(values, condition.dt))
     if condition.diagnosis.by_diagnoser:
-        if condition.diagnoser_command:
-            raise ValueError(f"{condition.name}: a diagnoser of your own (diagnoser_command) "
-                             "runs only through the DDS graph")
         values = parameters.resolve(DIAGNOSER, condition.diagnoser_params())
         diagnoser = Diagnoser(DiagnoserConfig.from_values(values, condition.dt))
     return simulate(controller, scenario, NoiseSpec(condition.noise, condition.noise_mode),
@@ -74,9 +71,8 @@ class InProcessGraph:
 
     def __init__(self, campaign: Campaign, condition: Condition, first: int = 0,
                  after_ns: int = -1):
-        if condition.external:
-            raise ValueError(f"{condition.name}: a node of your own (command) runs only "
-                             "through the DDS graph")
+        if why := condition.needs_the_graph():
+            raise ValueError(f"{condition.name}: {why} runs only through the DDS graph")
         self.campaign, self.condition, self.first = campaign, condition, first
         self.after_ns = after_ns
         self.compute_s: dict[int, float] = {}

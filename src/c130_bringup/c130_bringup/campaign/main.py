@@ -58,6 +58,13 @@ def main(argv=None):
     except ConfigError as err:
         print(f"campaign: {err}", file=sys.stderr)
         sys.exit(2)
+    graph_only = [(c, c.needs_the_graph()) for c in campaign.conditions if c.needs_the_graph()]
+    if args.transport == "in-process" and graph_only:
+        for condition, why in graph_only:
+            print(f"campaign: --transport in-process: conditions[{condition.index}] "
+                  f"({condition.name}): {why} runs only through the DDS graph (--transport "
+                  "dds)", file=sys.stderr)
+        sys.exit(2)
     sigterm_as_interrupt()
     cluster = None
     if args.executor == "ray":  # ray is an extra: imported only when asked for

@@ -26,7 +26,8 @@ DIAGNOSIS_FIELDS = ("detection_delay", "diagnosed_fault", "diagnosis", "diagnose
 #: When a condition's time runs other than the paper's (model.md, "Time"): the plant's
 #: substep (``dt`` is its older name), the control period, the command delay and the
 #: compute charged to each decision.
-TIME_FIELDS = ("plant_dt", "control_period", "command_delay", "compute_scale")
+TIME_FIELDS = ("plant_dt", "control_period", "command_delay", "compute_scale", "mode",
+               "rate")
 #: Longest control period and command delay a condition may ask for (simulated seconds).
 LONGEST_TIME = 3600.0
 #: Largest compute scale: a decision of 1 ms then waits 1,000 simulated seconds.
@@ -37,7 +38,7 @@ CONDITION_FIELDS = ("controller", "noise", "noise_mode", "density", "dt", *TIME_
 #: What a condition with ``command`` may hold: its node takes none of our parameters (with
 #: an estimator, /fuel/estimated_levels is there for it to read).
 COMMAND_FIELDS = ("command", "label", "noise", "noise_mode", "dt", "plant_dt",
-                  "control_period", "command_delay", "trials", "estimator",
+                  "control_period", "command_delay", "mode", "rate", "trials", "estimator",
                   *DIAGNOSIS_FIELDS)
 #: Wall seconds the plant waits for a command in a campaign before it holds the valves.
 COMMAND_TIMEOUT = 10.0
@@ -154,6 +155,9 @@ class Condition:
     """Simulated seconds from a measurement to when the command answering it applies."""
     compute_scale: float = 0.0
     """Charged compute: a command also waits this many times its decision's time."""
+    rate: float = 0.0
+    """Realtime at this many simulated seconds a wall second (the plant on a wall-clock
+    timer: a command applies when it arrives); 0: lockstep, the plant waits for it."""
 
     def __post_init__(self):
         object.__setattr__(self, "diagnosis", Diagnosis(self.diagnosis))
@@ -168,12 +172,29 @@ class Condition:
         return bool(self.command)
 
     @property
+    def mode(self) -> str:
+        """The plant's mode: ``realtime`` at ``rate``, else ``lockstep``."""
+        return "realtime" if self.rate else "lockstep"
+
+    def needs_the_graph(self) -> str:
+        """Why only the DDS graph can run the condition ('' when the in-process transport
+        can): a node of the user's, or realtime, whose delays are the processes' own."""
+        if self.external:
+            return "a node of your own (command)"
+        if self.diagnoser_command:
+            return "a diagnoser of your own (diagnoser_command)"
+        if self.rate:
+            return "realtime (mode: realtime: its delays are the processes' and DDS's)"
+        return ""
+
+    @property
     def name(self) -> str:
         extra = "".join(f"_{key}{_name_part(value)}" for key, value in self.params)
         step = f"_dt{self.dt:g}" if self.dt != 1.0 else ""
         step += f"_period{self.period:g}" if self.period != self.dt else ""
         step += f"_cmddelay{self.command_delay:g}" if self.command_delay else ""
         step += f"_compute{self.compute_scale:g}" if self.compute_scale else ""
+        step += f"_realtime{self.rate:g}" if self.rate else ""
         step += f"_delay{self.detection_delay}" if self.detection_delay else ""
         step += {TRUE_DIAGNOSIS: "", NEIGHBOUR_DIAGNOSIS: "_diagnosedneighbour"}.get(
             self.diagnosed_fault, f"_diagnosed{_name_part(self.diagnosed_fault)}")
@@ -201,7 +222,8 @@ class Condition:
                         command_timeout: float = COMMAND_TIMEOUT) -> dict[str, dict]:
         """What each node of the condition's graph is started with, by node name."""
         nodes = {
-            "plant": {"mode": "lockstep", "autostart": False, "seed": seed, "dt": self.dt,
+            "plant": {"mode": self.mode, **({"rate": self.rate} if self.rate else {}),
+                      "autostart": False, "seed": seed, "dt": self.dt,
                       "control_period": self.control_period,
                       "command_delay": self.command_delay,
                       "compute_scale": self.compute_scale,
@@ -243,7 +265,7 @@ class Condition:
                 "noise_mode": self.noise_mode, "density": self.density,
                 "dt": self.dt, "control_period": self.period,
                 "command_delay": self.command_delay, "compute_scale": self.compute_scale,
-                "epsilon": values.get("epsilon", ""),
+                "mode": self.mode, "rate": self.rate, "epsilon": values.get("epsilon", ""),
                 "horizon": values.get("horizon", ""), "command": self.command,
                 "detection_delay": self.detection_delay, "diagnosed_fault": self.diagnosed_fault,
                 "estimator": self.estimator, "diagnosis": self.diagnosis.value,

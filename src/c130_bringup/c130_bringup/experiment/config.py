@@ -45,9 +45,13 @@ from c130_bringup.experiment.conditions import (
 )
 from c130_bringup.experiment.identity import condition_identity
 from c130_fuel_sim import faults as fault_strings
+from c130_fuel_sim.parameters import PLANT
 from c130_fuel_sim.plant import NOISE_MODES
 from c130_fuel_sim.scenarios import NOMINAL_DIAGNOSIS, TRUE_DIAGNOSIS, FaultDraw, diagnosis_rule
 from c130_ftc_controllers import registry
+
+PLANT_RATE = next(p for p in PLANT if p.name == "rate")
+PLANT_MODES = next(p for p in PLANT if p.name == "mode").choices
 
 
 class ConfigError(ValueError):
@@ -256,10 +260,25 @@ def _time_fields(doc: _Document, entry: dict, at: tuple, process_noise: float) -
     for key, value in values.items():
         values[key] = doc.number(value, at + (keys.get(key, key),), -math.inf, math.inf)
     try:
-        return condition_time(**values, own_command="command" in entry,
+        time = condition_time(**values, own_command="command" in entry,
                               process_noise=bool(process_noise))
     except TimeError as err:
         doc.fail(at + (keys.get(err.key, err.key),), err.message)
+    return time | {"rate": _realtime_rate(doc, entry, at)}
+
+
+def _realtime_rate(doc: _Document, entry: dict, at: tuple) -> float:
+    """``mode: realtime`` at ``rate`` (simulated seconds a wall second, the plant's
+    default when not given): the condition's rate; 0 in lockstep."""
+    mode = entry.get("mode", "lockstep")
+    if mode not in PLANT_MODES:
+        doc.fail(at + ("mode",), f"{mode!r} is not one of {', '.join(PLANT_MODES)}")
+    if mode == "lockstep":
+        if "rate" in entry:
+            doc.fail(at + ("rate",), "a rate is realtime's: set mode: realtime too")
+        return 0.0
+    return float(doc.number(entry.get("rate", PLANT_RATE.default), at + ("rate",),
+                            *PLANT_RATE.bounds))
 
 
 def _condition(doc: _Document, index: int, entry, trials: int) -> Condition:

@@ -141,15 +141,15 @@ def main(argv=None):
     run_dir = Path(args.bag).parent if args.bag else \
         Path("runs") / time.strftime(f"bringup-%Y%m%d-%H%M%S-{args.controller}")
     condition = Condition(0, args.controller, args.noise, args.noise_mode, args.density, 1,
-                          **args.time, command=args.command or "", estimator=args.estimator,
+                          **args.time, rate=args.rate if args.live else 0.0,
+                          command=args.command or "", estimator=args.estimator,
                           diagnosed_fault=args.diagnosed_fault, diagnosis=args.diagnosis)
     domain_id = int(os.environ.get("ROS_DOMAIN_ID", "0"))
     live = {"address": args.address, "port": args.port, "http_port": args.http_port} \
         if args.live else None
     graph = Graph(condition, run_dir, domain_id, args.seed, args.faults,
                   "random" if args.fault == "random" else "sequential",
-                  params_file=args.params, bag=args.bag, live=live,
-                  plant_params={"mode": "realtime", "rate": args.rate} if args.live else None)
+                  params_file=args.params, bag=args.bag, live=live)
     results, error = [], ""
     sigterm_as_interrupt()
     try:

@@ -66,15 +66,12 @@ class Graph:
     def __init__(self, condition: Condition, directory, domain_id: int, seed: int,
                  faults, fault_draw: str, command_timeout: float = COMMAND_TIMEOUT,
                  params_file: str | None = None, record: bool = True, bag=None, logs=None,
-                 plant_params: dict | None = None, live: dict | None = None):
-        """``plant_params`` override the condition's plant parameters (the realtime mode
-        and rate of ``bringup --live`` and of the soak), kept in the identity; ``live``:
-        the live node's parameters, to start it with the graph (None: no live node; an
+                 live: dict | None = None):
+        """``live``: the live node's parameters, to start it with the graph (None: no live node; an
         observer, not healed: the graph goes on without it)."""
         self.domain_id, self.record, self.live = domain_id, record, live
         self.seed, self.faults, self.fault_draw = seed, list(faults), fault_draw
         self.command_timeout = command_timeout
-        self.plant_params = dict(plant_params or {})
         self.env = {"ROS_DOMAIN_ID": str(domain_id), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
         self.logs = Path(logs) if logs else Path(directory) / "logs"
         self.logs.mkdir(parents=True, exist_ok=True)
@@ -105,12 +102,9 @@ class Graph:
         if self.user_params:  # a user's file, applied after ours (it wins): part of what ran
             self.identity["params_file_sha256"] = hashlib.sha256(
                 Path(self.user_params).read_bytes()).hexdigest()
-        if self.plant_params:
-            self.identity["nodes"]["plant"].update(self.plant_params)
         self.bag = Path(bag) if bag else self.directory / "bag"
         self.values = condition.node_parameters(self.seed, self.faults, self.fault_draw,
                                                 self.command_timeout)
-        self.values["plant"].update(self.plant_params)
         if self.live is not None:
             self.values["live"] = dict(self.live)
         self.values["recorder"] = {"bag": str(self.bag), "custom_data": [

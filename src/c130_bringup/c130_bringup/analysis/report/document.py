@@ -11,7 +11,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from c130_bringup.analysis.evaluation import Evaluation
-from c130_bringup.analysis.report import beyond, diagnosis, faults, figures, paper
+from c130_bringup.analysis.report import beyond, diagnosis, faults, figures, in_time, paper
 from c130_bringup.analysis.report.tables import (
     CUT_NOTE,
     RESPONSE_NOTE,
@@ -96,11 +96,14 @@ def write(numbers: Evaluation) -> Path:
     lines = _opening(numbers)
     # a campaign with faults or conditions beyond the paper's opens with them; the
     # paper's sections follow
+    if numbers.time:
+        lines += in_time.section(directory, numbers.time)
     if numbers.faults:
         lines += faults.section(numbers.faults)
     if numbers.beyond:
         lines += beyond.section(directory, numbers.beyond)
-    lines += paper.section(directory, numbers.paper)
+    if numbers.paper:
+        lines += paper.section(directory, numbers.paper)
     if numbers.diagnosis:
         lines += diagnosis.section(directory, numbers.diagnosis)
     lines += _every_condition(numbers)

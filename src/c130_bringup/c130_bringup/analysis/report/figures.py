@@ -182,3 +182,65 @@ def conditions_figure(path: Path, pairs: list[Evaluated],
     axes[1].legend(fontsize=7, loc="lower right")
     fig.suptitle("Each condition: mean imbalance with its 95% interval, and the limit")
     return _save(fig, path)
+
+
+def _finite_axis(values: list[float]) -> tuple[dict[float, float], dict[float, str]]:
+    """Where each value goes on an axis, an infinite one (no budget) one doubling past the
+    largest finite value; and the tick labels."""
+    finite = [v for v in values if np.isfinite(v)]
+    beyond = 2 * max(finite) if finite else 1.0
+    where = {v: (v if np.isfinite(v) else beyond) for v in values}
+    return where, {where[v]: (f"{v:g}" if np.isfinite(v) else "none") for v in values}
+
+
+def time_figure(path: Path, sweeps: list[tuple[str, Sweep]]) -> Figure:
+    """Per knob of time (by its axis words), each arm's mean maximum imbalance with its
+    95% band against the knob's value, and the limit at each value (dashed)."""
+    fig = Figure(figsize=(5 * len(sweeps), 4.2))
+    axes = fig.subplots(1, len(sweeps), squeeze=False)[0]
+    for ax, (axis, sweep) in zip(axes, sweeps):
+        where, ticks = _finite_axis(sweep.values)
+        if sweep.floor:
+            xs = sorted(sweep.floor)
+            ax.plot([where[x] for x in xs], [sweep.floor[x]["max_imbalance"] for x in xs],
+                    "k--", lw=1.4, zorder=5, label="best achievable at that period")
+        for label, points in sweep.points.items():
+            xs = sorted(points)
+            bands = [bounded(r["max_imbalance_mean"], r["max_imbalance_ci_low"],
+                             r["max_imbalance_ci_high"]) for r in (points[x][1] for x in xs)]
+            ax.plot([where[x] for x in xs], [mean for mean, _, _, _ in bands], "o-",
+                    color=colour(label.split(",")[0]), label=label)
+            ax.fill_between([where[x] for x in xs], [low for _, low, _, _ in bands],
+                            [high for _, _, high, _ in bands],
+                            color=colour(label.split(",")[0]), alpha=0.12)
+        if all(x > 0 for x in where.values()) and max(where.values()) / min(where.values()) > 8:
+            ax.set_xscale("log")
+            ax.xaxis.set_minor_formatter(NullFormatter())
+        ax.set_xticks(list(ticks), list(ticks.values()), fontsize=8)
+        ax.set_xlabel(axis)
+        ax.set_ylabel("mean maximum imbalance")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=6)
+    return _save(fig, path)
+
+
+def compute_figure(path: Path, points) -> Figure:
+    """Score (mean maximum imbalance over the limit) against model evaluations a
+    decision, every condition a dot and each controller's Pareto front a line."""
+    fig = Figure(figsize=(7.5, 4.8))
+    ax = fig.subplots()
+    for controller in dict.fromkeys(p.controller for p in points):
+        mine = [p for p in points if p.controller == controller and p.score is not None]
+        label = controller_label(controller)
+        ax.scatter([max(p.evaluations, 0.5) for p in mine], [p.score for p in mine],
+                   color=colour(label), s=18, alpha=0.6)
+        front = sorted((p for p in mine if p.front), key=lambda p: p.evaluations)
+        ax.plot([max(p.evaluations, 0.5) for p in front], [p.score for p in front], "o-",
+                color=colour(label), label=label)
+    ax.set_xscale("log")
+    ax.axhline(1.0, color="k", ls="--", lw=1.2, label="the limit")
+    ax.set_xlabel("model evaluations a decision (0 drawn at 0.5)")
+    ax.set_ylabel("mean maximum imbalance / the limit")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    return _save(fig, path)
