@@ -2,11 +2,19 @@
 account of what each decision cost. The baselines live here too: they are nothing else.
 
 A controller sees only measured levels and the diagnosis. ``diagnose(scenario)`` hands it
-a scenario whose faults are known from their onsets on (the diagnosis's steps); until a
-fault is known it predicts without it. Whenever the model it predicts with changes (the
-first decision of a trial, and each fault that becomes known) it calls ``on_new_model``:
-where the RL controllers learn. A controller that cannot act on a scenario says why in
-``refusal``, and the node (or the in-process harness) refuses the trial with that line.
+a scenario whose faults are known from their onsets on (times); until a fault is known it
+predicts without it. Whenever the model it predicts with changes (the first decision of a
+trial, and each fault that becomes known) it calls ``on_new_model``: where the RL
+controllers learn. A controller that cannot act on a scenario says why in ``refusal``,
+and the node (or the in-process harness) refuses the trial with that line.
+
+Time (model.md, "Time"): ``dt`` is the plant's substep and ``control_period`` the time
+between decisions (a whole multiple of it; 0: one substep, the paper's one step a
+decision). The model predicts one control period ahead in substeps, and one model
+evaluation is one state advanced one control period. ``evaluation_budget`` (None: none)
+is the most evaluations one decision may spend, its learning included; a controller says
+what the least of its decisions needs (``least_decision``), and a budget below that is
+refused at construction.
 """
 from __future__ import annotations
 
@@ -15,9 +23,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from c130_fuel_sim import model
-from c130_fuel_sim.plant import NoiseSpec
+from c130_fuel_sim.plant import NoiseSpec, substeps_per_period
 
 from .prediction import PredictionModel
+
+#: What a decision may spend with no evaluation budget (the compiled episodes take an int).
+UNLIMITED = np.iinfo(np.int64).max
 
 
 @dataclass(frozen=True)
@@ -25,7 +36,8 @@ class Decision:
     action: int
     """Action number (``model.ACTIONS[action]`` are the valves)."""
     model_evaluations: int
-    """Single-state model steps this decision spent, learning included."""
+    """Model evaluations (one state advanced one control period) this decision spent,
+    learning included."""
 
     @property
     def valves(self) -> np.ndarray:
@@ -37,10 +49,36 @@ class Controller:
 
     name = "controller"
 
-    def __init__(self, dt: float = 1.0, noise: NoiseSpec | None = None, seed: int = 0):
+    def __init__(self, dt: float = 1.0, noise: NoiseSpec | None = None, seed: int = 0,
+                 control_period: float = 0.0, evaluation_budget: int | None = None):
         self.dt = dt
+        self.control_period = control_period or dt
+        try:
+            self.substeps = substeps_per_period(dt, self.control_period)
+        except ValueError:
+            raise ValueError(f"control_period {control_period!r} is not a whole multiple of "
+                             f"dt {dt!r}") from None
         self.noise = noise or NoiseSpec()
+        if self.noise.mode == "process" and self.noise.sigma > 0 and (
+                dt != 1.0 or self.substeps != 1):
+            raise ValueError("process noise (the authors' semantics) is defined at the "
+                             "paper's period only: dt = control_period = 1")
+        if evaluation_budget is not None and evaluation_budget < 0:
+            raise ValueError(f"evaluation_budget must be 0 (none) or more, not "
+                             f"{evaluation_budget}")
+        self.evaluation_budget = evaluation_budget or None
+        if self.evaluation_budget is not None:
+            least, why = self.least_decision()
+            if self.evaluation_budget < least:
+                raise ValueError(f"evaluation_budget {evaluation_budget} is below what one "
+                                 f"{self.name} decision needs: {least} model evaluations "
+                                 f"({why})")
         self.reset(seed)
+
+    def least_decision(self) -> tuple[int, str]:
+        """The model evaluations the least of this controller's decisions needs, and why:
+        the least budget it can honour. A controller that predicts nothing needs none."""
+        return 0, "it predicts nothing"
 
     def reset(self, seed) -> None:
         """The initial state, with a generator seeded from ``seed`` (an int or a sequence
@@ -58,21 +96,33 @@ class Controller:
         """Why this controller cannot act on ``scenario`` ('' if it can)."""
         return ""
 
+    def time(self, step_index: int) -> float:
+        """The time of the measurement a decision answers: ``step_index`` control periods
+        into the trial."""
+        return step_index * self.control_period
+
     def known_fault(self, step_index: int) -> model.Scenario:
-        """The tank and valve faults as the controller knows them at ``step_index``
-        (present from now on): what it predicts with."""
-        return self.diagnosis.actuation().known_at(step_index)
+        """The tank and valve faults as the controller knows them at decision
+        ``step_index`` (present from now on): what it predicts with."""
+        return self.diagnosis.actuation().known_at(self.time(step_index))
 
     def act(self, measured, step_index: int) -> Decision:
         known = self.known_fault(step_index)
         if self.predict is None or self.predict.scenario != known:
-            self.predict = PredictionModel(known, self.dt, self.noise, self.rng)
+            self.predict = PredictionModel(known, self.dt, self.noise, self.rng,
+                                           self.substeps)
+            self._spent_before = 0  # the learning counts towards this decision
             self.on_new_model()
-            spent_before = 0  # the learning counts towards this decision
         else:
-            spent_before = self.predict.evaluations
+            self._spent_before = self.predict.evaluations
         action = self.choose(np.asarray(measured, dtype=float))
-        return Decision(int(action), self.predict.evaluations - spent_before)
+        return Decision(int(action), self.predict.evaluations - self._spent_before)
+
+    def budget_left(self) -> int:
+        """What the decision under way may still spend (``UNLIMITED`` with no budget)."""
+        if self.evaluation_budget is None:
+            return UNLIMITED
+        return self.evaluation_budget - (self.prediction.evaluations - self._spent_before)
 
     @property
     def prediction(self) -> PredictionModel:

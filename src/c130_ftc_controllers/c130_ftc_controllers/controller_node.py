@@ -118,9 +118,13 @@ class ControllerNode(ContractNode):
         every trial still in the events' history, and learning for each would be wasted."""
         self.trial, self.built, self.trial_end_ns, self.refused = trial, False, None, ""
         dt = self.get_parameter("dt").value
+        period = self.get_parameter("control_period").value or dt
         if dt != trial.dt:  # its model would predict another plant: no answer is right
             self._refuse(f"the controller's dt {dt} differs from the plant's dt {trial.dt}; "
                          "set dt for both")
+        elif period != trial.control_period:
+            self._refuse(f"the controller's control_period {period} differs from the "
+                         f"plant's {trial.control_period}; set control_period for both")
 
     def _refuse(self, why: str) -> None:
         """Say once, on /diagnostics, why no step of the current trial will be answered."""

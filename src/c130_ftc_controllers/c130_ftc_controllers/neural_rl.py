@@ -9,8 +9,11 @@ iff ``w_i > 0`` whatever the state, so its greedy policy is one fixed valve sett
 
 where ``z`` are the levels the controller is shown, ``f`` the diagnosed model's next state
 (the 64 look-aheads it evaluates per decision, as MPC at N = 1 does), ``sigma`` the sensor
-noise it is told and ``k`` the trial step: a two-layer tanh network that can represent
-values depending on the levels, the fault, the noise and the time left.
+noise it is told and ``k`` the trial's time (its step at the paper's period): a two-layer
+tanh network that can represent values depending on the levels, the fault, the noise and
+the time left. It was trained at the paper's period; at another its look-ahead is one
+control period and its inputs are ones it was not trained on. It spends its 64
+evaluations a decision whatever the budget: it cannot use more.
 
 Training (``train``), offline and seeded: episodes on the plant's own model (``FuelPlant``)
 with the fault drawn from 0-6 and the sensor noise from ``noise_sigmas``; rewards are the
@@ -40,7 +43,7 @@ from c130_fuel_sim.plant import FuelPlant, NoiseSpec
 from .controller import Controller, Decision
 
 PACKAGED_WEIGHTS = Path(__file__).parent / "data" / "neural_rl.npz"
-#: Trial steps are scaled by this in the features (a trial is 25-31 steps at dt = 1).
+#: Trial times are scaled by this in the features (a trial lasts 25-31 time units).
 STEP_SCALE = 30.0
 #: Plant seeds: validation trials from here, training episodes from twice it; campaigns
 #: use their seed plus the trial number (small numbers), so no trial is seen in training.
@@ -168,15 +171,18 @@ class NeuralRL(Controller):
                        "not trained on the rest")
         return kept
 
+    def least_decision(self) -> tuple[int, str]:
+        return len(model.ACTIONS), "the 64 look-aheads its features hold"
+
     def act(self, measured, step_index: int) -> Decision:
-        self.step_index = step_index
+        self.now = self.time(step_index)
         return super().act(measured, step_index)
 
     def choose(self, measured):
         after = self.predict(measured[None, :], model.ACTIONS[None])  # 64 evaluations
         sigma = self.noise.sigma if self.noise.mode == "sensor" else 0.0
         x = features(measured[None, :], after, [self.predict.scenario.paper_fault], [sigma],
-                     [self.step_index])
+                     [self.now])
         return ties.lowest(-self.network(x)[0])
 
 

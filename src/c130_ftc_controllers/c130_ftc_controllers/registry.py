@@ -18,15 +18,24 @@ from c130_fuel_sim.parameters import Param
 from c130_fuel_sim.plant import NOISE_MODES, NoiseSpec
 
 from .controller import AllOpen, Controller, NoControl, RandomValves
-from .mpc import MAX_HORIZON, MpcConfig, MpcController
+from .mpc import MAX_HORIZON, MPC_COSTS, MpcConfig, MpcController
 from .neural_rl import NeuralRL, load_controller_network
 from .rl import ExplorationConfig, OfflineRL, OnlineRL, StartupConfig
 from .tree_backup import EPISODE_ORDERS, TreeBackupConfig
 
+#: About a horizon-4 search's evaluations (seconds and a gigabyte a decision here).
+MAX_EVALUATION_BUDGET = 10_000_000
+
 COMMON = (
     Param("seed", 0, "controller seed; each trial reseeds with (seed, the plant's trial seed)",
           bounds=(0, 2**31 - 1)),
-    Param("dt", 1.0, "the model's step in seconds (as the plant's dt)", bounds=(1e-3, 60.0)),
+    Param("dt", 1.0, "the model's substep in seconds (as the plant's dt)",
+          bounds=(1e-3, 60.0)),
+    Param("control_period", 0.0, "seconds between decisions, a whole multiple of dt, as the "
+          "plant's (0: dt, the paper's one substep a decision)", bounds=(0.0, 3600.0)),
+    Param("evaluation_budget", 0, "the most model evaluations (one state advanced one "
+          "control period) one decision may spend, its learning included (0: none)",
+          bounds=(0, MAX_EVALUATION_BUDGET)),
     Param("noise_sigma", 0.0, "process noise the look-ahead applies (noise_mode process only; "
           "the authors' implementation)", bounds=(0.0, 1.0)),
     Param("noise_mode", "sensor", "sensor: noise-free look-ahead; process: noisy look-ahead",
@@ -61,7 +70,8 @@ ENTRY_POINT_GROUP = "c130_ftc_controllers.controllers"
 @dataclass(frozen=True)
 class ControllerSpec:
     """What makes a controller usable by name: its own parameters (the common ones, seed,
-    dt, noise_sigma, noise_mode and measurement_topic, are added for every controller),
+    dt, control_period, evaluation_budget, noise_sigma, noise_mode and measurement_topic,
+    are added for every controller),
     how to build it from the values of all of them, and what it does in a phrase (its
     node's ``--help`` and docs/nodes.md say it)."""
 
@@ -75,9 +85,11 @@ class UnknownController(ValueError):
 
 
 def common_arguments(values) -> dict:
-    """The ``Controller`` keywords every controller is built with (dt, seed, noise), from
-    the values of the common parameters: a plugin's ``build`` passes them on."""
-    return {"dt": values["dt"], "seed": values["seed"],
+    """The ``Controller`` keywords every controller is built with (dt, control_period,
+    evaluation_budget, seed, noise), from the values of the common parameters: a plugin's
+    ``build`` passes them on."""
+    return {"dt": values["dt"], "control_period": values["control_period"],
+            "evaluation_budget": values["evaluation_budget"] or None, "seed": values["seed"],
             "noise": NoiseSpec(values["noise_sigma"], values["noise_mode"])}
 
 
@@ -95,11 +107,16 @@ BUILT_IN: dict[str, ControllerSpec] = {
     "random": ControllerSpec((), lambda v: RandomValves(**common_arguments(v)),
                              "a uniformly drawn valve configuration at every step"),
     "mpc": ControllerSpec(
-        (Param("horizon", 1, "N: look-ahead steps of the breadth-first search (N = 4 takes "
-               "seconds and gigabytes a decision)", bounds=(1, MAX_HORIZON)),
+        (Param("horizon", 1, "N: control periods the breadth-first search looks ahead "
+               "(N = 4 takes seconds and gigabytes a decision); with an evaluation_budget, "
+               "the least it looks, deeper while whole levels fit", bounds=(1, MAX_HORIZON)),
          Param("density", 1.0, "rho: fraction of the 64 actions advanced per expansion",
-               bounds=(0.01, 1.0))),
-        lambda v: MpcController(MpcConfig(v["horizon"], v["density"]), **common_arguments(v)),
+               bounds=(0.01, 1.0)),
+         Param("mpc_cost", "lowest", "lowest: a first action costs the lowest imbalance "
+               "anywhere on its paths (the paper's); path: each path costs the worst "
+               "imbalance along it, a first action its best path", choices=MPC_COSTS)),
+        lambda v: MpcController(MpcConfig(v["horizon"], v["density"], v["mpc_cost"]),
+                                **common_arguments(v)),
         "model predictive control: a breadth-first search over valve actions on the "
         "diagnosed model, keeping the least imbalanced state it finds"),
     "offline_rl": ControllerSpec(

@@ -3,6 +3,12 @@
 Both learn at start-up on every new prediction model (a new diagnosis, and the first
 decision of a trial) from episodes started at states sampled from the grid of the
 authors' implementation, then act greedily on Q. Online RL also explores as it goes.
+
+With an evaluation budget the start-up learning runs its episodes as far as the budget of
+the decision it happens in goes (``run_episodes``), and online RL explores only when the
+64 neighbours fit in what is left, its episodes then as far as the rest goes. Offline RL
+spends nothing after its learning: a budget above what that learning takes changes
+nothing.
 """
 from __future__ import annotations
 
@@ -13,7 +19,14 @@ import numpy as np
 from c130_fuel_sim import model
 
 from .controller import Controller
-from .tree_backup import TreeBackupConfig, greedy_action, initial_weights, run_episodes
+from .tree_backup import (
+    LONGEST_ACTION,
+    TreeBackupConfig,
+    action_periods,
+    greedy_action,
+    initial_weights,
+    run_episodes,
+)
 
 #: The start-up grid: levels in {20, 40, 60, 80, 100} per tank times all 64 valve
 #: settings, 5^6 * 64 = 10^6 states.
@@ -68,8 +81,14 @@ class OfflineRL(Controller):
         self.weights = initial_weights()
         self.learn(grid_start_states(self.startup.coverage, self.rng))
 
+    def least_decision(self) -> tuple[int, str]:
+        periods = action_periods(LONGEST_ACTION, self.control_period)
+        return periods, (f"its learning's longest look-ahead action, H = {LONGEST_ACTION} "
+                         f"time units: {periods} control period{'s' * (periods != 1)}")
+
     def learn(self, starts) -> None:
-        run_episodes(self.weights, starts, self.prediction, self.learning, self.rng)
+        run_episodes(self.weights, starts, self.prediction, self.learning, self.rng,
+                     budget=self.budget_left())
 
     def choose(self, measured):
         return greedy_action(self.weights, measured)
@@ -112,8 +131,13 @@ class OnlineRL(OfflineRL):
             self.weights = initial_weights()
         self.learn(grid_start_states(self.startup.coverage, self.rng))
 
+    def least_decision(self) -> tuple[int, str]:
+        periods, why = super().least_decision()
+        return len(model.ACTIONS) + periods, f"an exploring step's 64 neighbours and {why}"
+
     def choose(self, measured):
-        if self.rng.random() < self.exploration.epsilon:
+        if self.rng.random() < self.exploration.epsilon \
+                and self.budget_left() >= len(model.ACTIONS):
             neighbours = self.predict(measured, model.ACTIONS)
             kept = self.rng.random(len(neighbours)) < self.exploration.density
             if kept.any():

@@ -13,9 +13,23 @@ Two readings of the pseudo-code, made explicit:
 - the return starts from the stored Q(s_tau, a_tau) (the paper's "G <- Q_t" is that value
   when n = 1, and the n-step return formula above the algorithm says so);
 - an action lasts H(s_t) model steps, or fewer if the goal test holds on the way.
+
+In time (model.md, "Time"): H(s) is a duration, so an action lasts H(s_t) rounded to whole
+control periods, at least one (``action_periods``; at the paper's period, H(s_t) periods:
+the steps above), each period the plant's substeps with the end test after every one, and
+one model evaluation a period. The discount stays gamma per action, as Algorithm 2 has it:
+model.md's ``gamma ** tau`` for a reward earned after time tau would discount an action
+of H = 2 or 3 time units by gamma^2 or gamma^3 at the paper's period, which is not what the
+paper's tree backup (nor this one before time) did.
+
+An evaluation budget stops the learning where the next action (an episode's, or in
+``batched`` order the next step's of every live episode, each counted at its full length)
+would take it over: the episode cut there ends as one at depth d does, and no later
+episode starts.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -62,6 +76,19 @@ class TreeBackupConfig:
 
 def initial_weights() -> np.ndarray:
     return np.ones(N_FEATURES)
+
+
+def action_periods(hierarchy, period):
+    """The control periods a look-ahead action of duration H(s) = ``hierarchy`` (time)
+    lasts at ``period``: the nearest whole number (halves up), at least one."""
+    return max(1, math.floor(hierarchy / period + 0.5 + 1e-9))
+
+
+_action_periods = njit(cache=True)(action_periods)
+
+#: The longest look-ahead action in time: H(s) of the most imbalanced state full and empty
+#: tanks can make (D = 600, H = 3).
+LONGEST_ACTION = int(model.hierarchy(np.r_[np.full(3, model.FULL_LEVEL), np.zeros(3)]))
 
 
 # Like the model's, the per-state pieces are compiled kernels (numba) with broadcasting
@@ -159,11 +186,13 @@ _FIXED_POLICY = 2
 
 
 def run_episodes(weights, starts, predict: PredictionModel, config: TreeBackupConfig,
-                 rng: np.random.Generator, policy=exploration_policy) -> np.ndarray:
+                 rng: np.random.Generator, policy=exploration_policy,
+                 budget: int = np.iinfo(np.int64).max) -> np.ndarray:
     """Run one episode from each row of ``starts`` (levels), updating ``weights`` (a float
-    array) in place, in ``config.episode_order``. Returns the weights. ``predict`` is the
-    model (its fault, dt and process noise, drawn from its generator; its evaluations are
-    counted). ``policy``, for both acting and the backup's expectations: pi_exp
+    array) in place, in ``config.episode_order``, as far as ``budget`` (model evaluations)
+    goes. Returns the weights. ``predict`` is the model (its fault, substeps, control
+    period and process noise, drawn from its generator; its evaluations are counted).
+    ``policy``, for both acting and the backup's expectations: pi_exp
     (``exploration_policy``), ``greedy_policy``, or 64 action probabilities that do not
     depend on the state (a fixed behaviour policy).
     """
@@ -180,19 +209,23 @@ def run_episodes(weights, starts, predict: PredictionModel, config: TreeBackupCo
             raise ValueError("a fixed policy is 64 non-negative action probabilities summing to 1")
     states = np.array(starts, dtype=float).reshape(-1, model.N_TANKS)
     predict.evaluations += _run_episodes(
-        weights, states, config.episode_order == "batched", predict.effects, predict.dt,
-        predict.noisy, predict.noise.sigma, predict.rng, rng, config.alpha, config.gamma,
-        config.depth, config.lookahead, code, fixed, model.ACTIONS)
+        weights, states, config.episode_order == "batched", int(budget), predict.effects,
+        predict.dt, predict.substeps, predict.period, predict.noisy, predict.noise.sigma,
+        predict.rng, rng, config.alpha, config.gamma, config.depth, config.lookahead, code,
+        fixed, model.ACTIONS)
     return weights
 
 
 @njit(cache=True)
-def _run_episodes(weights, states, batched, *episode) -> int:
+def _run_episodes(weights, states, batched, budget, *episode) -> int:
     if batched:
-        return _run_batch(weights, states, *episode)
+        return _run_batch(weights, states, budget, *episode)[0]
     evaluations = 0
     for e in range(states.shape[0]):
-        evaluations += _run_batch(weights, states[e:e + 1], *episode)
+        spent, exhausted = _run_batch(weights, states[e:e + 1], budget - evaluations, *episode)
+        evaluations += spent
+        if exhausted:
+            break
     return evaluations
 
 
@@ -205,12 +238,13 @@ def _sample(probabilities, rng) -> int:
 
 
 @njit(cache=True)
-def _run_batch(weights, states, effects, dt, noisy, sigma, noise_rng, rng, alpha, gamma, d,
-               n, policy, fixed, actions) -> int:
+def _run_batch(weights, states, budget, effects, dt, substeps, period, noisy, sigma,
+               noise_rng, rng, alpha, gamma, d, n, policy, fixed, actions):
     """Episodes from the rows of ``states`` side by side (one row: Algorithm 2 as written);
-    returns the model evaluations. Random draws come in the order a batched numpy
-    implementation makes them: at each step, the process noise of every moving episode
-    (sub-step by sub-step, episode by episode), then one action draw per live episode."""
+    returns the model evaluations and whether ``budget`` stopped them. Random draws come
+    in the order a batched numpy implementation makes them: at each step, the process
+    noise of every moving episode (period by period, episode by episode), then one action
+    draw per live episode."""
     n_episodes, n_tanks, n_actions = states.shape[0], model.N_TANKS, actions.shape[0]
     # Per-episode records, indexed by step t: s_t, a_t, Q_t, delta_t and pi_t.
     s_hist = np.zeros((d + 1, n_episodes, n_tanks))
@@ -240,18 +274,23 @@ def _run_batch(weights, states, effects, dt, noisy, sigma, noise_rng, rng, alpha
         q_hist[0, e] = q[a_hist[0, e]]
         s_hist[0, e] = states[e]
     for t in range(d):
-        # Each live episode holds its action for H(s_t) model steps, or until the goal.
-        longest = 0
+        # Each live episode holds its action for H(s_t) in control periods, or until the
+        # goal; the step is taken only if every such action fits in the budget.
+        longest, needed = 0, 0
         for e in range(n_episodes):
             if t < end[e]:
                 levels[e] = s_hist[t, e]
-                duration[e] = model.state_hierarchy(levels[e])
+                duration[e] = _action_periods(model.state_hierarchy(levels[e]), period)
                 longest = max(longest, duration[e])
+                needed += duration[e]
+        if evaluations + needed > budget:
+            return evaluations, True
         for held in range(longest):
             for e in range(n_episodes):
                 if t < end[e] and held < duration[e] and not model.state_is_terminal(
                         levels[e], pumps):
-                    model.state_step(levels[e], actions[a_hist[t, e]], effects, dt, nxt)
+                    model.state_period(levels[e], actions[a_hist[t, e]], effects, dt,
+                                       substeps, nxt)
                     evaluations += 1
                     for i in range(n_tanks):
                         levels[e, i] = (max(nxt[i] * noise_rng.normal(1.0, sigma), 0.0)
@@ -298,4 +337,4 @@ def _run_batch(weights, states, effects, dt, noisy, sigma, noise_rng, rng, alpha
                 weights[i] -= alpha * error * phi[i]
         if not updated:
             break
-    return evaluations
+    return evaluations, False

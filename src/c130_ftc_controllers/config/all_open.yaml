@@ -3,7 +3,9 @@
 all_open:
   ros__parameters:
     seed: 0                   # controller seed; each trial reseeds with (seed, the plant's trial seed)
-    dt: 1.0                   # the model's step in seconds (as the plant's dt)
+    dt: 1.0                   # the model's substep in seconds (as the plant's dt)
+    control_period: 0.0       # seconds between decisions, a multiple of dt, as the plant's (0: dt)
+    evaluation_budget: 0      # the most model evaluations one decision may spend (0: none)
     noise_sigma: 0.0          # process noise the look-ahead applies (noise_mode process only; the authors' implementation)
     noise_mode: sensor        # sensor: noise-free look-ahead; process: noisy look-ahead
     measurement_topic: /fuel/levels  # or /fuel/estimated_levels (the estimator node); read at start-up

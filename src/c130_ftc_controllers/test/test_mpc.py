@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 from c130_fuel_sim import metrics, model
+from c130_ftc_controllers import registry
 from c130_ftc_controllers.closed_loop import simulate
 from c130_ftc_controllers.mpc import MpcConfig, MpcController, plan, sampled_actions
 from c130_ftc_controllers.prediction import PredictionModel
@@ -216,3 +217,147 @@ def test_a_state_no_action_changes_gets_an_answer_at_every_horizon(horizon):
     # leads back to the same levels, which the search has seen; it answers all closed.
     assert plan(np.zeros(6), PredictionModel(), MpcConfig(horizon=horizon),
                 np.random.default_rng(0)) == 0
+
+
+# --- the path cost ---------------------------------------------------------------------
+
+@pytest.mark.parametrize("leak, lowest, path", [("leak T1", 39.88, 31.09),
+                                                ("leak T2", 37.15, 24.06),
+                                                ("leak TLA", 34.78, 5.00)])
+def test_the_path_cost_keeps_horizon_two_from_doing_worse_than_one_on_leaks(leak, lowest, path):
+    # Noiseless, told the truth: the paper's cost steers N = 2 for a balanced state two
+    # periods out at the cost of the next one; scoring paths by their worst D does not.
+    def max_imbalance(**params):
+        run = simulate(registry.build("mpc", **params), leak)
+        return round(metrics.trial_metrics(run.true_levels)["max_imbalance"], 2)
+    assert max_imbalance(horizon=2) == lowest
+    assert max_imbalance(horizon=2, mpc_cost="path") == path == max_imbalance(horizon=1)
+
+
+def test_the_path_cost_takes_the_best_path_of_each_first_action_by_its_worst_state():
+    # First actions 5, 7 and 40 lead to D = 1.5, 2 and 3 (every other to 5); below them
+    # the best children have D = 4, 1 and 0.5 (every other child about 100). Worst along
+    # the best path: 4, 2 and 3, so 7; the paper's cost takes 40, the lowest D anywhere.
+    costs = {(0, a): 5.0 for a in range(64)} | {(0, 5): 1.5, (0, 7): 2.0, (0, 40): 3.0,
+                                                (6, 0): 4.0, (8, 3): 1.0, (41, 0): 0.5}
+    def chosen(cost):
+        return plan(np.zeros(6), TableModel(costs), MpcConfig(horizon=2, cost=cost),
+                    np.random.default_rng(0))
+    assert (chosen("path"), chosen("lowest")) == (7, 40)
+
+
+def brute_force_path(levels, scenario, horizon):
+    """Every action sequence, no state dropped: a path's cost is the worst D of the states
+    it leads to (it ends at the goal or at the horizon), a first action's the lowest of
+    its paths' costs; the tie rule picks among those."""
+    effects = scenario.effects()
+
+    def best(state, depth):
+        d = float(model.imbalance(state))
+        if depth == horizon or model.is_terminal(state, effects):
+            return d
+        children = model.step(state, model.ACTIONS, effects)
+        return max(d, min(best(child, depth + 1) for child in children))
+    costs = [best(model.step(np.asarray(levels), model.ACTIONS[a], effects), 1)
+             for a in range(64)]
+    lowest = min(costs)
+    return next(a for a, cost in enumerate(costs) if cost <= lowest + 1e-9 * max(1.0, lowest))
+
+
+@pytest.mark.parametrize("horizon", [2, 3])
+def test_the_path_cost_drops_repeated_states_without_changing_a_decision(horizon):
+    # a repeat keeps its own path to the kept twin's subtree, whose best worst D it shares
+    rng = np.random.default_rng(10 + horizon)
+    cases = [(rng.uniform(30, 100, 6), model.paper_scenario(int(rng.integers(1, 7))))
+             for _ in range(2)]
+    cases += [(rng.uniform(2, 6, 6), model.paper_scenario(2))]  # the goal within reach
+    pump_failure = model.parse("pump_failure T1")
+    cases += [(levels, pump_failure) for levels in _pump_failure_states()[2::9 if horizon == 2
+                                                                          else 14]]
+    for levels, scenario in cases:
+        assert plan(levels, PredictionModel(scenario), MpcConfig(horizon=horizon, cost="path"),
+                    np.random.default_rng(0)) == brute_force_path(levels, scenario, horizon), \
+            (levels, scenario)
+
+
+# --- the evaluation budget: anytime MPC ------------------------------------------------
+
+@pytest.mark.parametrize("cost", ["lowest", "path"])
+@pytest.mark.parametrize("scenario", ["leak T1", "leak T2", "leak TLA", "pump_failure T1",
+                                      "valve_stuck_open V2 + leak T3"])
+def test_anytime_mpc_at_64_is_horizon_one_and_at_64_plus_64_squared_horizon_two(scenario, cost):
+    def trial(**params):
+        run = simulate(registry.build("mpc", mpc_cost=cost, **params), scenario)
+        return [(d.action, d.model_evaluations) for d in run.decisions]
+    assert trial(evaluation_budget=64) == trial(horizon=1)
+    assert trial(evaluation_budget=64 + 64 * 64) == trial(horizon=2)
+
+
+class EndingTableModel(TableModel):
+    """The table model whose states end (are at the goal) but those named in ``going``."""
+
+    def __init__(self, costs, going):
+        super().__init__(costs)
+        self.going = going
+        self.evaluations = 0
+
+    def __call__(self, levels, valves):
+        children = super().__call__(levels, valves)
+        self.evaluations += children.size // 6
+        return children
+
+    def ended(self, levels):
+        return ~np.isin(levels[:, 2], list(self.going))
+
+
+@pytest.mark.parametrize("budget, depth", [(191, 2), (192, 3), (5000, 3)])
+def test_a_budget_deepens_the_search_by_whole_levels_that_fit(budget, depth):
+    # Only the state of action 0 goes on (name 1), and below it only that of its action 0
+    # (name 65): each level is 64 evaluations. The third level reaches D = 0.5 from first
+    # action 0; without it, first action 9 is best (D = 1). 191 leaves 63 for the third
+    # level: none of it is searched.
+    costs = {(0, a): 5.0 for a in range(64)} | {(0, 9): 1.0, (65, 12): 0.5}
+    predict = EndingTableModel(costs, going={1, 65})
+    action = plan(np.zeros(6), predict, MpcConfig(horizon=1), np.random.default_rng(0), budget)
+    assert predict.evaluations == 64 * depth
+    assert action == (0 if depth == 3 else 9)
+
+
+
+class GraphModel:
+    """A made-up model of named states: ``moves[(state, action)]`` names the state a move
+    leads to (any other move: a state of its own, D = 100) and ``d[state]`` its D. A name
+    is in TLA and TRA (which cancel in D), its D in T3: two moves to one name lead to equal
+    levels, as two paths to one state do."""
+
+    def __init__(self, moves, d):
+        self.moves, self.d = moves, d
+
+    def __call__(self, levels, valves):
+        parents = np.broadcast_to(levels, valves.shape)[..., 2]
+        names = np.vectorize(lambda p, a: self.moves.get((int(p), int(a)), 1000 + p * 64 + a))(
+            parents, model.action_index(valves))
+        children = np.zeros(valves.shape)
+        children[..., 2] = children[..., 3] = names
+        children[..., 4] = -np.vectorize(lambda n: self.d.get(int(n), 100.0))(names) / 2
+        return children
+
+    def ended(self, levels):
+        return np.zeros(len(levels), dtype=bool)
+
+
+def test_a_repeated_state_keeps_its_own_path_under_the_path_cost():
+    # Actions 3 and 10 lead to A (D = 2) and B (D = 1), both then to C (D = 1), whose best
+    # child has D = 1.5; action 5 goes through three states of D = 1.2. Worst along the
+    # best paths: 3 -> 2, 10 -> 1.5, 5 -> 1.2. C is searched once, below A (the lower
+    # first action); B's path to it still counts, and with C's own D in place of what lies
+    # below it, 10 would cost 1 and win.
+    moves = {(0, 3): 1, (0, 10): 2, (0, 5): 5, (1, 0): 3, (2, 0): 3, (3, 0): 4,
+             (5, 0): 6, (6, 0): 7}
+    d = {1: 2.0, 2: 1.0, 3: 1.0, 4: 1.5, 5: 1.2, 6: 1.2, 7: 1.2}
+
+    def chosen(cost):
+        return plan(np.zeros(6), GraphModel(moves, d), MpcConfig(horizon=3, cost=cost),
+                    np.random.default_rng(0))
+    assert chosen("path") == 5
+    assert chosen("lowest") == 3  # D = 1 below both 3 and 10: the lower action

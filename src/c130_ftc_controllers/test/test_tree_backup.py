@@ -7,7 +7,9 @@ import pytest
 from c130_fuel_sim import model
 from c130_ftc_controllers.prediction import PredictionModel
 from c130_ftc_controllers.tree_backup import (
+    LONGEST_ACTION,
     TreeBackupConfig,
+    action_periods,
     exploration_policy,
     features,
     greedy_action,
@@ -67,6 +69,87 @@ def test_the_hierarchy_sets_how_many_model_steps_an_action_lasts(levels, duratio
     run_episodes(initial_weights(), [levels], predict, TreeBackupConfig(depth=1, lookahead=1),
                  np.random.default_rng(0))
     assert predict.evaluations == duration
+
+
+@pytest.mark.parametrize("hierarchy, period, periods", [
+    (1, 1.0, 1), (3, 1.0, 3),             # the paper's period: H(s) steps
+    (1, 0.25, 4), (2, 0.25, 8),           # shorter periods: H(s) / period of them
+    (1, 0.4, 3), (3, 0.3000000000000001, 10),  # 2.5 rounds up; 9.999... is 10
+    (3, 2.0, 2), (1, 2.0, 1), (1, 4.0, 1),     # 1.5 up to 2; 0.5 up to 1; at least one
+])
+def test_a_look_ahead_action_lasts_its_hierarchy_in_whole_control_periods(hierarchy, period,
+                                                                           periods):
+    assert action_periods(hierarchy, period) == periods
+
+
+@pytest.mark.parametrize("dt, substeps, periods", [(0.25, 1, 12), (0.25, 4, 3), (1.0, 2, 2)])
+def test_an_episode_holds_its_action_for_its_hierarchy_in_control_periods(dt, substeps,
+                                                                          periods):
+    # D = 120: H = 3 time units, so 3 / period periods of ``substeps`` substeps of dt, one
+    # evaluation each; the TD(0) update (greedy, w = 1: all open) then learns from the
+    # state those substeps reach, as in test_n1_greedy_update_equals_td0_by_hand.
+    start = np.array([100.0, 100, 100, 100, 100, 60])
+    predict = PredictionModel(dt=dt, substeps=substeps)
+    weights = run_episodes(initial_weights(), [start], predict,
+                           TreeBackupConfig(alpha=0.1, gamma=0.75, depth=1, lookahead=1),
+                           np.random.default_rng(0), policy=greedy_policy)
+    assert predict.evaluations == periods == action_periods(3, dt * substeps)
+    after = start
+    for _ in range(periods * substeps):
+        after = model.step(after, model.ACTIONS[63], None, dt)
+    target = model.reward(after) + 0.75 * q_values(initial_weights(), after).max()
+    phi = features(start, model.ACTIONS[63])
+    q0 = phi @ initial_weights()
+    np.testing.assert_allclose(weights, initial_weights() - 0.1 * (q0 - target) * phi,
+                               rtol=1e-12)
+
+
+def test_the_longest_look_ahead_action_is_three_time_units():
+    assert LONGEST_ACTION == 3 == int(model.hierarchy([100, 100, 100, 0, 0, 0]))
+
+
+def test_a_budget_cuts_learning_as_depth_does_and_starts_no_later_episode():
+    # Sequential episodes from three states: the budget the first two actions of the first
+    # episode take (measured with depth 2) stops it there, as depth 2 does, and the other
+    # two never start; a budget of everything they take changes nothing.
+    starts = np.array([[100.0, 90, 80, 70, 60, 50], [50.0, 60, 70, 80, 90, 100],
+                       [70.0, 70, 70, 70, 70, 20]])
+
+    def learn(rows, budget=np.iinfo(np.int64).max, depth=5):
+        predict = PredictionModel()
+        weights = run_episodes(initial_weights(), rows, predict,
+                               TreeBackupConfig(depth=depth, lookahead=2),
+                               np.random.default_rng(3), budget=budget)
+        return weights, predict.evaluations
+
+    full, spent = learn(starts)
+    two_actions, two_spent = learn(starts[:1], depth=2)
+    assert two_spent < spent
+    cut, cut_spent = learn(starts, budget=two_spent)
+    np.testing.assert_array_equal(cut, two_actions)
+    assert cut_spent == two_spent
+    unlimited, unlimited_spent = learn(starts, budget=spent)
+    np.testing.assert_array_equal(unlimited, full)
+    assert unlimited_spent == spent
+
+
+def test_a_budget_cuts_batched_episodes_at_the_step_that_does_not_fit():
+    starts = np.array([[100.0, 90, 80, 70, 60, 50], [50.0, 60, 70, 80, 90, 100],
+                       [70.0, 70, 70, 70, 70, 20]])
+
+    def learn(budget=np.iinfo(np.int64).max, depth=5):
+        predict = PredictionModel()
+        weights = run_episodes(initial_weights(), starts, predict,
+                               TreeBackupConfig(depth=depth, lookahead=2,
+                                                episode_order="batched"),
+                               np.random.default_rng(3), budget=budget)
+        return weights, predict.evaluations
+
+    two_steps, spent = learn(depth=2)
+    for budget in (spent, spent + 2):  # the third step of all three takes more than 2
+        weights, cut_spent = learn(budget)
+        np.testing.assert_array_equal(weights, two_steps)
+        assert cut_spent == spent
 
 
 def test_greedy_action_opens_the_valves_with_positive_weights():

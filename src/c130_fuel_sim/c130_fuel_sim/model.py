@@ -90,22 +90,32 @@ def state_hierarchy(levels) -> int:
     return 1 + int(math.floor(math.log10(1.0 + state_imbalance(levels))))
 
 
+@njit(cache=True, inline="always")
+def _pumpable(levels, pump, side) -> float:
+    """The fuel a side's working pumps can draw, summed in pump order."""
+    o = 3 * side
+    return (pump[_PUMP_ORDER[o]] * levels[_PUMP_ORDER[o]]
+            + pump[_PUMP_ORDER[o + 1]] * levels[_PUMP_ORDER[o + 1]]) \
+        + pump[_PUMP_ORDER[o + 2]] * levels[_PUMP_ORDER[o + 2]]
+
+
 @njit(cache=True)
 def state_step(levels, valves, effects, dt, out) -> None:
     """One state's next levels into ``out`` (model.md's steps 1-4, in their order) under a
     scenario's ``effects`` (``faults.EFFECT_ROWS``). With no fault every multiplier is 1
-    and every added term 0, so the doubles are those of the paper's model exactly."""
+    and every added term 0, so the doubles are those of the paper's model exactly.
+
+    ``out`` may be ``levels`` itself (a substep in place, as ``state_period`` takes them):
+    each level is read before it is written. The sides' totals are two scalars, not an
+    array: an array was an allocation per substep, a third of a substep's time."""
     demand = ENGINE_DEMAND_RATE * dt
     pump = effects[PUMP]
-    totals = np.empty(2)
+    left, right = _pumpable(levels, pump, 0), _pumpable(levels, pump, 1)
     for side in range(2):
-        o = _PUMP_ORDER[3 * side:3 * side + 3]
-        totals[side] = (pump[o[0]] * levels[o[0]] + pump[o[1]] * levels[o[1]]) \
-            + pump[o[2]] * levels[o[2]]
-    for side in range(2):
+        own, other = (left, right) if side == 0 else (right, left)
         # Each side supplies its demand, or all it has; a side that has its demand also
         # covers the other's deficit as far as it can (the four cases of model.md).
-        supply = min(totals[side], max(demand, 2 * demand - totals[1 - side]))
+        supply = min(own, max(demand, 2 * demand - other))
         # In pump order each tank gives what is still owed after the tanks before it; a
         # tank whose pump failed gives nothing.
         held = 0.0  # the side's running pumpable total, this tank included
@@ -133,15 +143,17 @@ def state_step(levels, valves, effects, dt, out) -> None:
 def state_period(levels, valves, effects, dt, substeps, out) -> int:
     """One state held at ``valves`` for up to ``substeps`` substeps of ``dt`` (a control
     period, model.md "Time"), its end into ``out``; the end test after every substep, so a
-    state that ends within the period stops there. Returns the substeps taken."""
-    out[:] = levels
-    current = levels.copy()
+    state that ends within the period stops there. Returns the substeps taken. The
+    substeps after the first run in place in ``out`` (no copy, no allocation: a look-ahead
+    advances thousands of states a decision)."""
     pumps = effects[PUMP]
-    for taken in range(1, substeps + 1):
-        state_step(current, valves, effects, dt, out)
+    state_step(levels, valves, effects, dt, out)
+    if state_is_terminal(out, pumps):
+        return 1
+    for taken in range(2, substeps + 1):
+        state_step(out, valves, effects, dt, out)
         if state_is_terminal(out, pumps):
             return taken
-        current[:] = out
     return substeps
 
 

@@ -113,12 +113,15 @@ class StartedTrial:
     seed: int
     """The plant's noise seed of the trial (a controller seeds itself from it)."""
     scenario_id: int
+    control_period: float
+    """The time between the plant's measurements (from a plant that names none: its dt)."""
 
     @classmethod
     def of_event(cls, values: dict[str, str], stamp_ns: int) -> StartedTrial:
         """The trial a start event's key-values and stamp describe."""
         return cls(values.get("run", ""), int(values["trial"]), stamp_ns, float(values["dt"]),
-                   int(values["seed"]), int(values["scenario_id"]))
+                   int(values["seed"]), int(values["scenario_id"]),
+                   float(values.get("control_period", values["dt"])))
 
     @property
     def named(self) -> tuple[str, int]:
@@ -126,7 +129,8 @@ class StartedTrial:
         return self.run, self.number
 
     def step_index(self, stamp_ns: int) -> int:
-        return round((stamp_ns - self.start_ns) / (self.dt * 1e9))
+        """The measurement a stamp is of: the control periods since the trial's start."""
+        return round((stamp_ns - self.start_ns) / (self.control_period * 1e9))
 
 
 def trial_of(msg) -> tuple[str, int] | None:
