@@ -25,10 +25,7 @@ import numpy as np
 from c130_fuel_sim import model
 from c130_fuel_sim.plant import NoiseSpec, substeps_per_period
 
-from .prediction import PredictionModel
-
-#: What a decision may spend with no evaluation budget (the compiled episodes take an int).
-UNLIMITED = np.iinfo(np.int64).max
+from .prediction import UNLIMITED, PredictionModel
 
 
 @dataclass(frozen=True)

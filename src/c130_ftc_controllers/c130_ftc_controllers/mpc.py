@@ -136,7 +136,7 @@ def plan(levels, predict, config: MpcConfig, rng: np.random.Generator,
         representative = _representatives(children)
         kept = np.flatnonzero(representative == np.arange(len(children)))
         expand = kept[~predict.ended(children[kept])]
-        if len(expand) == 0 or (depth >= config.horizon
+        if len(expand) == 0 or (budget is not None and depth >= config.horizon
                                 and spent + len(expand) * k > budget):
             break
         position = np.full(len(children), -1)

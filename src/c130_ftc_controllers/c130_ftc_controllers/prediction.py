@@ -15,6 +15,9 @@ import numpy as np
 from c130_fuel_sim import model
 from c130_fuel_sim.plant import NoiseSpec
 
+#: What a decision may spend with no evaluation budget (the compiled episodes take an int).
+UNLIMITED = int(np.iinfo(np.int64).max)
+
 
 @dataclass
 class PredictionModel:

@@ -37,7 +37,7 @@ from numba import guvectorize, njit
 
 from c130_fuel_sim import model, ties
 
-from .prediction import PredictionModel
+from .prediction import UNLIMITED, PredictionModel
 
 N_FEATURES = model.N_TANKS + 1
 N_ACTIONS = len(model.ACTIONS)
@@ -187,7 +187,7 @@ _FIXED_POLICY = 2
 
 def run_episodes(weights, starts, predict: PredictionModel, config: TreeBackupConfig,
                  rng: np.random.Generator, policy=exploration_policy,
-                 budget: int = np.iinfo(np.int64).max) -> np.ndarray:
+                 budget: int = UNLIMITED) -> np.ndarray:
     """Run one episode from each row of ``starts`` (levels), updating ``weights`` (a float
     array) in place, in ``config.episode_order``, as far as ``budget`` (model evaluations)
     goes. Returns the weights. ``predict`` is the model (its fault, substeps, control

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from c130_fuel_sim import model
-from c130_ftc_controllers.prediction import PredictionModel
+from c130_ftc_controllers.prediction import UNLIMITED, PredictionModel
 from c130_ftc_controllers.tree_backup import (
     LONGEST_ACTION,
     TreeBackupConfig,
@@ -115,7 +115,7 @@ def test_a_budget_cuts_learning_as_depth_does_and_starts_no_later_episode():
     starts = np.array([[100.0, 90, 80, 70, 60, 50], [50.0, 60, 70, 80, 90, 100],
                        [70.0, 70, 70, 70, 70, 20]])
 
-    def learn(rows, budget=np.iinfo(np.int64).max, depth=5):
+    def learn(rows, budget=UNLIMITED, depth=5):
         predict = PredictionModel()
         weights = run_episodes(initial_weights(), rows, predict,
                                TreeBackupConfig(depth=depth, lookahead=2),
@@ -137,7 +137,7 @@ def test_a_budget_cuts_batched_episodes_at_the_step_that_does_not_fit():
     starts = np.array([[100.0, 90, 80, 70, 60, 50], [50.0, 60, 70, 80, 90, 100],
                        [70.0, 70, 70, 70, 70, 20]])
 
-    def learn(budget=np.iinfo(np.int64).max, depth=5):
+    def learn(budget=UNLIMITED, depth=5):
         predict = PredictionModel()
         weights = run_episodes(initial_weights(), starts, predict,
                                TreeBackupConfig(depth=depth, lookahead=2,
