@@ -1,5 +1,7 @@
 """Decision time of every controller at the paper's Table 1 parameters, in-process and as
-a node over DDS, with model evaluations per step and whole trials per second.
+a node over DDS, with model evaluations per step and whole trials per second; the model's
+substeps in a batch (``model.period``) beside its steps (``model.step``); and one-step MPC
+in time, 100 substeps a control period.
 
     source ros2_ws/setup.bash && python bench/controllers.py [--trials 14] [--node-trials 7]
 
@@ -18,13 +20,17 @@ import tracemalloc
 import numpy as np
 
 from c130_fuel_sim import contract, model, protocol
+from c130_fuel_sim.plant import FuelPlant, run_trial
 from c130_ftc_controllers import registry
 from c130_ftc_controllers.closed_loop import simulate
+from c130_ftc_controllers.controller import trial_seed
 from c130_ftc_controllers.mpc import MpcConfig, plan
 from c130_ftc_controllers.prediction import PredictionModel
 
 TARGETS_MS = {"mpc_p50": 0.3, "online_rl_exploring_p50": 5.0, "offline_startup_max": 500.0}
 TARGET_TRIALS_PER_S = 20.0
+#: At least (issue 30): the model's substeps in a batch, and one-step MPC in time.
+TARGETS_AT_LEAST = {"period_state_substeps_per_s": 20e6, "mpc_in_time_trials_per_s": 100.0}
 
 
 def in_process(kind: str, trials: int, **params) -> dict:
@@ -65,6 +71,66 @@ def mpc_horizons(decisions_per_horizon=(20, 10, 5, 1)) -> dict:
         print(f"mpc horizon {horizon}: {figures[horizon]['p50_ms']:9.1f} ms a decision "
               f"(max {figures[horizon]['max_ms']:.1f}), {figures[horizon]['evaluations']:11.0f} "
               f"evaluations, peak {figures[horizon]['peak_mib']:7.1f} MiB", flush=True)
+    return figures
+
+
+def model_kernels(states: int = 1024, substeps: int = 100, rounds: int = 20) -> dict:
+    """The model on a batch of ``states`` (random levels and valves, a T2 leak): one step
+    of each (``model.step``, the paper's substep a decision) and a control period of
+    ``substeps`` substeps of 0.01 (``model.period``, what a look-ahead in time runs),
+    measured in turns, the best of ``rounds`` of each."""
+    rng = np.random.default_rng(0)
+    levels = rng.uniform(40.0, 100.0, (states, model.N_TANKS))  # none ends within 1 s
+    valves = model.ACTIONS[rng.integers(len(model.ACTIONS), size=states)]
+    effects = model.parse("leak T2").effects()
+    best = {"step": np.inf, "period": np.inf}
+    for _ in range(rounds + 1):  # the first round compiles nothing but warms the caches
+        for name, call in (("step", lambda: model.step(levels, valves, effects, 1.0)),
+                           ("period", lambda: model.period(levels, valves, effects, 0.01,
+                                                           substeps))):
+            started = time.perf_counter()
+            call()
+            best[name] = min(best[name], time.perf_counter() - started)
+    figures = {"states": states, "substeps": substeps,
+               "step_state_steps_per_s": states / best["step"],
+               "period_state_substeps_per_s": states * substeps / best["period"]}
+    print(f"model at N = {states}: step {figures['step_state_steps_per_s'] / 1e6:.1f}M "
+          f"state-steps/s, period of {substeps} substeps "
+          f"{figures['period_state_substeps_per_s'] / 1e6:.1f}M state-substeps/s", flush=True)
+    return figures
+
+
+def mpc_in_time(trials: int, plant_dt: float = 0.01, control_period: float = 1.0) -> dict:
+    """Whole trials of one-step MPC at ``plant_dt`` with a decision every
+    ``control_period`` (faults 0-6 in turn, noiseless), the loop closed on ``FuelPlant``
+    as the in-process harness closes it."""
+    def trial(number):
+        controller = registry.build("mpc", dt=plant_dt, control_period=control_period)
+        scenario = model.paper_scenario(number % 7)
+        controller.reset(trial_seed(0, number))
+        controller.diagnose(scenario)
+        plant = FuelPlant(plant_dt=plant_dt, scenario=scenario, seed=number,
+                          control_period=control_period)
+        times = []
+
+        def policy(measured, step_index):
+            started = time.perf_counter()
+            valves = controller.act(measured, step_index).valves
+            times.append(time.perf_counter() - started)
+            return valves
+        run_trial(plant, policy)
+        return times
+
+    trial(0)  # the first PredictionModel and plant of the process
+    started = time.perf_counter()
+    times = [t for number in range(trials) for t in trial(number)]
+    wall = time.perf_counter() - started
+    figures = {"plant_dt": plant_dt, "control_period": control_period,
+               "decision_p50_ms": float(np.percentile(times, 50)) * 1e3,
+               "trials_per_s": trials / wall}
+    print(f"mpc at plant_dt {plant_dt}, control period {control_period}: "
+          f"{figures['trials_per_s']:.1f} trials/s, decision p50 "
+          f"{figures['decision_p50_ms']:.3f} ms", flush=True)
     return figures
 
 
@@ -138,6 +204,8 @@ def main(argv=None):
         print(line, flush=True)
 
     figures["mpc_horizons"] = mpc_horizons()
+    figures["model_kernels"] = model_kernels()
+    figures["mpc_in_time"] = mpc_in_time(max(args.trials, 28))
     exploring = in_process("online_rl", args.trials, epsilon=1.0)
     figures["online_rl_exploring"] = exploring
     checks = {
@@ -152,9 +220,14 @@ def main(argv=None):
     ratios = {name: value / TARGETS_MS[name] for name, value in checks.items()}
     ratios["slowest_trials_per_s"] = min(figures[k]["in_process"]["trials_per_s"]
                                          for k in registry.BUILT_IN) / TARGET_TRIALS_PER_S
+    ratios["period_state_substeps_per_s"] = (figures["model_kernels"]
+                                             ["period_state_substeps_per_s"]
+                                             / TARGETS_AT_LEAST["period_state_substeps_per_s"])
+    ratios["mpc_in_time_trials_per_s"] = (figures["mpc_in_time"]["trials_per_s"]
+                                          / TARGETS_AT_LEAST["mpc_in_time_trials_per_s"])
+    at_least = {"slowest_trials_per_s", *TARGETS_AT_LEAST}
     for name, ratio in ratios.items():
-        verdict = "meets" if (ratio >= 1 if name == "slowest_trials_per_s" else ratio < 1) \
-            else "MISSES"
+        verdict = "meets" if (ratio >= 1 if name in at_least else ratio < 1) else "MISSES"
         print(f"{name}: {ratio:.3f} of target ({verdict} it)")
     figures["ratio_to_target"] = ratios
     print(json.dumps(figures, sort_keys=True))

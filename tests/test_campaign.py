@@ -351,16 +351,20 @@ def test_a_controller_killed_mid_trial_is_restarted_and_the_trial_runs_again(tmp
     np.testing.assert_array_equal(trial.true_levels, expected)
 
 
-def test_a_controller_whose_dt_is_not_the_plants_refuses_the_trial_and_it_fails(tmp_path):
+@pytest.mark.parametrize("setting, why", [
+    ("dt: 0.5", "the controller's dt 0.5 differs from the plant's dt 1.0; set dt for both"),
+    ("control_period: 2.0", "the controller's control_period 2.0 differs from the plant's "
+     "1.0; set control_period for both")])
+def test_a_controller_whose_step_is_not_the_plants_refuses_the_trial_and_it_fails(
+        tmp_path, setting, why):
     params = tmp_path / "controller_dt.yaml"
-    params.write_text("mpc:\n  ros__parameters:\n    dt: 0.5\n")  # the plant keeps dt = 1
+    params.write_text(f"mpc:\n  ros__parameters:\n    {setting}\n")  # the plant keeps 1, 1
     with claimed_domain_id() as domain_id, \
             Graph(Condition(0, "mpc", trials=1), tmp_path, domain_id, seed=0, faults=[1],
                   fault_draw="sequential", command_timeout=0.2, params_file=params) as graph:
         result = graph.run_trial(timeout=60)
     assert result.outcome == "failed"
-    assert result.reason == ("controller refused: the controller's dt 0.5 differs from the "
-                             "plant's dt 1.0; set dt for both")
+    assert result.reason == f"controller refused: {why}"
     assert "refusing trial 0" in (tmp_path / "logs" / "controller.log").read_text()
     (recorded,) = recorded_trials(Bag(graph.bag))
     assert recorded.controller_errors == [result.reason.removeprefix("controller refused: ")]
