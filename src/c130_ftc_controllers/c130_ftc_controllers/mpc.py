@@ -38,8 +38,8 @@ actions an expansion advances, known before it is advanced) fit in what is left,
 decides on what it found. A level is never cut: a part of one would hand the first
 actions searched first a deeper look than the others.
 
-The search still grows about 50-fold per level: N = 3 takes up to 0.13 s a decision here,
-N = 4 eight seconds and 1 GB (bench/controllers.py measures N = 1 to 4), so the node's
+The search still grows about 50-fold per level: N = 3 takes about 21 ms a decision here,
+N = 4 two seconds and 0.9 GB (bench/controllers.py measures N = 1 to 4), so the node's
 ``horizon`` parameter stops at ``MAX_HORIZON``; a budget bounds a deeper search's time
 and memory instead.
 """
@@ -54,8 +54,8 @@ from c130_fuel_sim import model, ties
 
 from .controller import Controller
 
-#: The deepest search a node may run without a budget: N = 4 needs seconds and gigabytes
-#: per decision.
+#: The deepest search a node may run without a budget: N = 4 needs seconds and most of a
+#: gigabyte per decision.
 MAX_HORIZON = 3
 MPC_COSTS = ("lowest", "path")
 

@@ -108,7 +108,7 @@ BUILT_IN: dict[str, ControllerSpec] = {
                              "a uniformly drawn valve configuration at every step"),
     "mpc": ControllerSpec(
         (Param("horizon", 1, "N: control periods the breadth-first search looks ahead "
-               "(N = 4 takes seconds and gigabytes a decision); with an evaluation_budget, "
+               "(N = 4 takes 2 s and 0.9 GB a decision here); with an evaluation_budget, "
                "the least it looks, deeper while whole levels fit", bounds=(1, MAX_HORIZON)),
          Param("density", 1.0, "rho: fraction of the 64 actions advanced per expansion",
                bounds=(0.01, 1.0)),
