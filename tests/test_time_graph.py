@@ -101,17 +101,23 @@ def test_charged_compute_delays_each_command_by_its_own_decision_time(tmp_path):
             applied[done], np.ceil(due[done] / 0.1 - faults.TIME_TOLERANCE) * 0.1, atol=1e-9)
 
 
-def test_bringup_runs_a_trial_in_time_as_the_in_process_loop_does(tmp_path, domain_id):
+def test_bringup_runs_a_trial_in_time_and_budget_as_the_in_process_loop_does(tmp_path,
+                                                                            domain_id):
+    """One-step MPC (64 evaluations a decision) given 5,000: anytime, it looks deeper."""
     bag = tmp_path / "one" / "bag"
     result = processes.run(["ros2", "run", "c130_bringup", "bringup", "--controller", "mpc",
                             "--fault", "2", "--plant-dt", "0.25", "--control-period", "1",
-                            "--command-delay", "0.5", "--bag", str(bag)], 120,
+                            "--command-delay", "0.5", "--evaluation-budget", "5000",
+                            "--bag", str(bag)], 120,
                            env={"ROS_DOMAIN_ID": str(domain_id)})
     assert result.returncode == 0, result.stderr
     (trial,) = recorded_trials(Bag(bag))
-    condition = Condition(0, "mpc", dt=0.25, control_period=1.0, command_delay=0.5)
+    condition = Condition(0, "mpc", dt=0.25, control_period=1.0, command_delay=0.5,
+                          params=(("evaluation_budget", 5000),))
     expected = simulate_trial(condition, 2, 0, 0)
     np.testing.assert_array_equal(trial.true_levels, expected.true_levels)
+    spent = trial.decisions[~np.isnan(trial.decisions).any(axis=1), 2]
+    assert 64 < spent.max() <= 5000
     assert f"{int(trial.ended['steps'])} steps ({float(trial.ended['duration']):g} s)" \
         in result.stdout
     decided, due, _, _ = trial.applied.T
@@ -126,6 +132,7 @@ def test_bringup_runs_a_trial_in_time_as_the_in_process_loop_does(tmp_path, doma
      "--plant-dt: process noise (the authors' semantics) is defined at the paper's period"),
     (["--command", "sleep 60", "--compute-scale", "10"],
      "--compute-scale: needs the controller's decision times"),
+    (["--evaluation-budget", "-1"], "--evaluation-budget -1: must be 0 (no budget) or more"),
 ])
 def test_bringup_refuses_a_time_it_cannot_run_before_it_starts_a_node(tmp_path, flags, refusal):
     args = ["--controller", "mpc"] if "--command" not in flags else []

@@ -17,7 +17,7 @@ from c130_ftc_controllers import registry
 
 FAULT_DRAWS = ("random", "sequential")
 #: Controller parameters a condition sets through its own fields, for every node at once.
-CONDITION_SET = {"noise_sigma", "noise_mode", "dt", "measurement_topic"}
+CONDITION_SET = {"noise_sigma", "noise_mode", "dt", "control_period", "measurement_topic"}
 #: What may stand between the sensors and the controller: ``kalman`` starts the estimator
 #: node (tuned to the condition's noise) and points the controller at its estimates.
 ESTIMATORS = ("none", "kalman")
@@ -206,11 +206,13 @@ class Condition:
 
     def controller_params(self) -> dict:
         """What the controller node is started with (the noise: for a process-noise
-        look-ahead; the density: for the controllers that have one; the plant's dt). An
-        external node takes its own parameters, none of ours."""
+        look-ahead; the density: for the controllers that have one; the plant's dt and,
+        off the paper's one substep a decision, the control period). An external node takes
+        its own parameters, none of ours."""
         if self.external:
             return {}
         values = {"noise_sigma": self.noise, "noise_mode": self.noise_mode, "dt": self.dt,
+                  **({"control_period": self.control_period} if self.control_period else {}),
                   **dict(self.params)}
         if self.estimator != "none":
             values["measurement_topic"] = protocol.ESTIMATED_LEVELS

@@ -79,6 +79,9 @@ def parse_args(argv):
                       "from a measurement to when the command answering it applies")
     timing.add_argument("--compute-scale", type=float, default=0.0, help="a command also "
                       "waits this many times its decision's wall time (0: compute is free)")
+    timing.add_argument("--evaluation-budget", type=int, default=0, help="the most model "
+                      "evaluations a decision may spend (0: no budget; a controller refuses "
+                      "one below its least decision, naming it)")
     parser.add_argument("--estimator", choices=ESTIMATORS, default="none",
                         help="kalman: the controller acts on the estimator node's estimates")
     parser.add_argument("--seed", type=int, default=0)
@@ -126,6 +129,10 @@ def parse_args(argv):
                                    process_noise=args.noise_mode == "process" and args.noise > 0)
     except TimeError as err:
         parser.error(f"--{err.key.replace('_', '-')}: {err.message}")
+    if args.evaluation_budget < 0 or (args.evaluation_budget and args.command):
+        parser.error(f"--evaluation-budget {args.evaluation_budget}: "
+                     + ("a node of your own takes its own parameters" if args.command
+                        else "must be 0 (no budget) or more"))
     args.density = density
     try:
         args.faults = list(PAPER_FAULTS) if args.fault == "random" else [
@@ -142,6 +149,8 @@ def main(argv=None):
         Path("runs") / time.strftime(f"bringup-%Y%m%d-%H%M%S-{args.controller}")
     condition = Condition(0, args.controller, args.noise, args.noise_mode, args.density, 1,
                           **args.time, rate=args.rate if args.live else 0.0,
+                          params=(("evaluation_budget", args.evaluation_budget),)
+                          if args.evaluation_budget else (),
                           command=args.command or "", estimator=args.estimator,
                           diagnosed_fault=args.diagnosed_fault, diagnosis=args.diagnosis)
     domain_id = int(os.environ.get("ROS_DOMAIN_ID", "0"))
