@@ -14,6 +14,18 @@ from c130_bringup.graph.processes import CommandProcess, NodeProcess, ros_args
 from c130_bringup.graph.trial_client import ros_session
 
 
+def pytest_collection_modifyitems(items):
+    """In parallel (``make test``: pytest-xdist, ``--dist loadgroup``) the tests of a module
+    that share one of its module-scoped fixtures (a campaign, a colcon build) go to one
+    worker, so the fixture runs once; every other test goes wherever a worker is free."""
+    for item in items:
+        fixtures = getattr(item, "_fixtureinfo", None)
+        if fixtures is not None and any(
+                definitions[-1].scope in ("module", "package")
+                for definitions in fixtures.name2fixturedefs.values()):
+            item.add_marker(pytest.mark.xdist_group(item.nodeid.split("::")[0]))
+
+
 @pytest.fixture(scope="session", autouse=True)
 def _graph_prerequisites():
     assert shutil.which("ros2"), "no ros2 on PATH: source ros2_ws/setup.bash"

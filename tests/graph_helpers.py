@@ -1,6 +1,8 @@
 """Test-side nodes that talk to the plant over its topics."""
 from __future__ import annotations
 
+import os
+import signal
 import threading
 from pathlib import Path
 
@@ -36,6 +38,32 @@ class Commander(Node):
         valves = self.policy(measured, k)
         self.pub.publish(contract.valves_msg(msg.header.stamp, valves, "test_commander"))
         self.answered += 1
+
+
+class KillAtStep(Node):
+    """SIGKILLs the process ``pid()`` names (then: a graph may have replaced it) from this
+    reader of the plant's measurements, the moment state ``step`` of trial ``trial`` comes
+    (the trial's ``step + 1``-th), once: the kill lands while that trial
+    runs whatever the machine's pace, one hop after the plant published the step, where
+    each step left takes the graph a round of hops. Reliable and transient local, so a
+    reader matched late still counts from the trial's first state."""
+
+    def __init__(self, pid, trial: int, step: int, **kwargs):
+        super().__init__("test_killer", **kwargs)
+        self.pid, self.trial, self.step = pid, trial, step
+        self.seen = 0
+        self.killed_at: int | None = None  # the stamp of the state it killed on
+        self.sub = self.create_subscription(JointState, protocol.LEVELS, self._on_levels,
+                                            contract.COMPLETE_QOS)
+
+    def _on_levels(self, msg):
+        found = protocol.trial_of(msg)
+        if self.killed_at is not None or found is None or found[1] != self.trial:
+            return
+        self.seen += 1
+        if self.seen == self.step + 1:
+            os.kill(self.pid(), signal.SIGKILL)
+            self.killed_at = protocol.stamp_ns(msg.header.stamp)
 
 
 class Publisher(Node):

@@ -5,7 +5,6 @@ import csv
 import json
 import shutil
 import signal
-import threading
 from collections import Counter
 from pathlib import Path
 
@@ -26,7 +25,7 @@ from c130_bringup.graph.domains import claimed_domain_id
 from c130_bringup.graph.graph import Graph
 from c130_bringup.graph.processes import wait_for
 from c130_fuel_sim import contract, protocol
-from graph_helpers import Collector, processes_mentioning
+from graph_helpers import KillAtStep, processes_mentioning
 
 SMOKE = Path(__file__).resolve().parents[1] / "src" / "c130_bringup" / "config" / "smoke.yaml"
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
@@ -328,19 +327,16 @@ def test_two_campaigns_at_once_never_see_each_other(tmp_path, commands):
 
 
 def test_a_controller_killed_mid_trial_is_restarted_and_the_trial_runs_again(tmp_path):
-    condition = Condition(0, "mpc", params=(("horizon", 3),), trials=2)
+    condition = Condition(0, "mpc", trials=2)
     with claimed_domain_id() as domain_id, \
-            Graph(condition, tmp_path, domain_id, seed=0, faults=[1], fault_draw="sequential",
-                  command_timeout=0.5) as graph:
-        levels = graph.session.add(Collector, topics=(protocol.TRUE_LEVELS,))
-        assert wait_for(lambda: levels.matched[protocol.TRUE_LEVELS] > 0, 20.0)
-        killer = threading.Thread(target=lambda: (
-            wait_for(lambda: len(levels.messages[protocol.TRUE_LEVELS]) >= 2, 60.0),
-            graph.nodes["controller"].proc.send_signal(signal.SIGKILL)))
-        killer.start()
+            Graph(condition, tmp_path, domain_id, seed=0, faults=[1],
+                  fault_draw="sequential") as graph:
+        killer = graph.session.add(KillAtStep, pid=lambda: graph.nodes["controller"].proc.pid,
+                                   trial=0, step=1)
+        assert wait_for(lambda: killer.sub.get_publisher_count() > 0, 20.0)
         first = graph.run_trial()
-        killer.join()
         second = graph.run_trial()
+    assert killer.killed_at is not None
     assert (first.outcome, first.attempts, first.missed_deadlines) == ("completed", 2, 0)
     assert graph.reruns == [{"trial": 0, "attempt": 2,
                              "why": f"controller exited with -{int(signal.SIGKILL)}"}]

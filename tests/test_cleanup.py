@@ -95,16 +95,28 @@ def campaign_nodes(marker: str, base: Path) -> list[str]:
 
 
 def test_a_command_timeout_stops_the_campaigns_nodes(inner, tmp_path):
-    # 2,000 trials cannot finish in 20 s: the timeout comes while the graph runs, and 20 s
-    # leave a loaded machine time to bring it up first
+    """2,000 trials cannot finish within the timeout, so it comes while the graph runs,
+    once the graph is up: the machine's pace decides when that is, so a run whose timeout
+    came first (no node to clean up: it proves nothing) runs again with three times the
+    time."""
     config = tmp_path / "endless.yaml"
     config.write_text("trials: 2000\nfaults: [1]\nconditions:\n  - {controller: all_open}\n")
-    proc, marker, base = inner(timeout=20.0, config=config)
-    assert wait_for(lambda: campaign_nodes(marker, base) or proc.poll() is not None, 120.0)
-    assert campaign_nodes(marker, base), "nothing to clean up: the test proves nothing"
-    out, _ = proc.communicate(timeout=180)
+    if not any(timed_out_with_its_nodes_stopped(inner, config, timeout)
+               for timeout in (20.0, 60.0, 180.0)):
+        pytest.fail("the graph never came up before the timeout: the test proves nothing")
+
+
+def timed_out_with_its_nodes_stopped(inner, config, timeout: float) -> bool:
+    """Whether the campaign's graph was up when the inner test's timeout stopped it (a
+    timeout that left a node behind, or did not time out, fails)."""
+    proc, marker, base = inner(timeout=timeout, config=config)
+    assert wait_for(lambda: campaign_nodes(marker, base) or proc.poll() is not None,
+                    timeout + 120.0)
+    up = bool(campaign_nodes(marker, base))
+    out, _ = proc.communicate(timeout=timeout + 180.0)
     assert proc.returncode == 1 and "TimeoutExpired" in out, out
     assert wait_for(lambda: not nodes_of(marker), 30.0), nodes_of(marker)
+    return up
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGKILL])

@@ -7,7 +7,6 @@ from __future__ import annotations
 import json
 import signal
 import sys
-import threading
 from collections import Counter
 from pathlib import Path
 
@@ -24,7 +23,7 @@ from c130_bringup.graph.domains import claimed_domain_id
 from c130_bringup.graph.graph import Graph
 from c130_bringup.graph.processes import wait_for
 from c130_bringup.graph.roles import MAX_DEATHS, ROLES, GraphFailed
-from c130_fuel_sim import protocol
+from graph_helpers import KillAtStep
 
 CHAOS = Path(__file__).resolve().parents[1] / "bench" / "chaos.py"
 #: Every kind of node: MPC (horizon 2, a few ms a step) on the estimator's estimates, told
@@ -33,27 +32,19 @@ EVERY_KIND = Condition(0, "mpc", params=(("horizon", 2),), trials=3, estimator="
                        diagnosis="diagnoser")
 
 
-def kill_mid_trial(graph: Graph, role: str, trial: int, steps: int = 3) -> None:
-    """SIGKILL ``role``'s process once ``trial`` has taken ``steps`` steps."""
-    def under_way():
-        started = graph.client.event(protocol.TRIAL_STARTED, trial)
-        return started is not None and graph.clock.read() >= int(started["stamp_ns"]) + \
-            steps * 1_000_000_000
-    assert wait_for(under_way, 60.0)
-    graph.nodes[role].proc.send_signal(signal.SIGKILL)
-
-
 @pytest.mark.parametrize("role", ROLES)
 def test_a_node_killed_mid_trial_is_started_again_and_the_trial_runs_again(tmp_path, role):
     with claimed_domain_id() as domain_id, \
             Graph(EVERY_KIND, tmp_path, domain_id, seed=0, faults=[1, 2, 3],
                   fault_draw="sequential") as graph:
+        killer = graph.session.add(KillAtStep, pid=lambda: graph.nodes[role].proc.pid,
+                                   trial=1, step=3)
+        assert wait_for(lambda: killer.sub.get_publisher_count() > 0, 30.0)
         results = [graph.run_trial()]
-        killer = threading.Thread(target=kill_mid_trial, args=(graph, role, 1))
-        killer.start()
+        graph.settle()  # trial 0 whole in the bag: a recorder's death loses trial 1 alone
         results += [graph.run_trial() for _ in range(2)]
-        killer.join()
         graph.settle()
+    assert killer.killed_at is not None
     assert graph.reruns == [{"trial": 1, "attempt": 2,
                              "why": f"{role} exited with -{int(signal.SIGKILL)}"}]
     assert (dict(graph.restarts), graph.died) == ({role: 1}, {})
@@ -82,6 +73,9 @@ def test_a_node_that_dies_again_and_again_fails_the_condition_with_its_logs_last
         graph.run_trial()
         for death in range(1, MAX_DEATHS + 1):
             injector = graph.nodes["fault_injector"]
+            # up is its writer seen: its log has the line it writes on its first
+            # announcement a moment later (killed before, the log to show would be empty)
+            assert wait_for(lambda injector=injector: "scenario" in injector.output(), 30.0)
             injector.proc.send_signal(signal.SIGKILL)
             injector.proc.wait()
             if death < MAX_DEATHS:

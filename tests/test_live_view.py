@@ -5,12 +5,16 @@ from __future__ import annotations
 
 import json
 import socket
+import threading
 import time
 import urllib.request
 from pathlib import Path
 
 import browser
+import numpy as np
 import pytest
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
 
 from c130_bringup.bags import cdr, rosbag2
 from c130_bringup.bags.reader import Bag
@@ -41,9 +45,10 @@ def free_port() -> int:
 PRIORITY = {"priority": "normal"}
 
 
-def start_live_graph(launch, session, tmp_path, plant=None, fault=2, recorder=True):
-    """Recorder, live node, plant, fault injector and MPC: the trial client, the nodes by
-    role and the ports of the live node."""
+def start_live_graph(launch, session, tmp_path, plant=None, fault=2, recorder=True,
+                     controller=True):
+    """Recorder, live node, plant, fault injector and MPC (``controller=False``: the test
+    has its own): the trial client, the nodes by role and the ports of the live node."""
     ports = {"port": free_port(), "http_port": free_port()}
     nodes = {}
     if recorder:
@@ -51,7 +56,8 @@ def start_live_graph(launch, session, tmp_path, plant=None, fault=2, recorder=Tr
     live = nodes["live"] = launch("c130_bringup", "live", {**ports, **PRIORITY})
     launch("c130_fuel_sim", "plant", {"autostart": False, **(plant or {})})
     launch("c130_fuel_sim", "fault_injector", {"fault": fault})
-    launch("c130_ftc_controllers", "mpc")
+    if controller:
+        launch("c130_ftc_controllers", "mpc")
     client = session.add(TrialClient)
     client.wait_ready()
     assert wait_for(lambda: client.count_publishers(protocol.VALVE_CMD) > 0, 20.0)
@@ -65,15 +71,23 @@ def reads(node, name: str, topic: str) -> bool:
     return any(info.node_name == name for info in node.get_subscriptions_info_by_topic(topic))
 
 
-def receive_until(client: LiveClient, done, timeout: float) -> list:
-    """Every message until ``done(received)`` holds, within ``timeout`` seconds."""
+def receive_until(client: LiveClient, done, timeout: float, required: bool = True) -> list:
+    """Every message until ``done(received)`` holds, within ``timeout`` seconds (what came
+    by then if not ``required``)."""
     received, deadline = [], time.monotonic() + timeout
     while not done(received):
-        assert time.monotonic() < deadline, f"gave up after {len(received)} messages"
-        item = client.receive(0.5)
+        left = deadline - time.monotonic()
+        if left <= 0:
+            assert not required, f"gave up after {len(received)} messages"
+            return received
+        item = client.receive(min(left, 0.5))
         if item is not None:
             received.append(item)
     return received
+
+
+#: The plant's state topics (the measurement and the truth), one message each a step.
+STATE_TOPICS = (protocol.LEVELS, protocol.TRUE_LEVELS)
 
 
 def trial_event(item, kind: str, trial: int):
@@ -83,17 +97,76 @@ def trial_event(item, kind: str, trial: int):
     return values if values and values[""] == kind and values["trial"] == str(trial) else None
 
 
+class HeldController(Node):
+    """Answers the plant's measurements with every valve open, in lockstep, but none from
+    ``held`` on until the test releases them one by one: it holds a trial at a step for as
+    long as the test needs (the plant's ``command_timeout`` longer still)."""
+
+    def __init__(self, held: int, **kwargs):
+        super().__init__("test_controller", **kwargs)
+        self.lock = threading.Lock()
+        self.stamps = []  # every measurement's, in order
+        self.held, self.answered = held, 0
+        self.pub = self.create_publisher(JointState, protocol.VALVE_CMD, contract.STREAM_QOS)
+        self.sub = self.create_subscription(JointState, protocol.LEVELS, self._on_levels,
+                                            contract.STREAM_QOS)
+
+    def _on_levels(self, msg):
+        with self.lock:
+            self.stamps.append(msg.header.stamp)
+            self._answer()
+
+    def waiting_at(self) -> int:
+        """The measurement held now (-1: none has come that it holds)."""
+        with self.lock:
+            return self.held if len(self.stamps) > self.held else -1
+
+    def release(self) -> None:
+        """Answer the measurement held now: the plant steps to the next, which is held."""
+        with self.lock:
+            self.held += 1
+            self._answer()
+
+    def _answer(self) -> None:
+        while self.answered < min(len(self.stamps), self.held):
+            self.pub.publish(contract.valves_msg(self.stamps[self.answered], np.ones(6),
+                                                 "test_controller"))
+            self.answered += 1
+
+
 def test_a_client_that_joins_mid_trial_gets_its_start_and_the_values_the_recorder_wrote(
         launch, session, tmp_path):
+    """The trial is held at step 5 while a viewer joins. The live node reads the streams
+    only from then on (its new readers match in their own time), so each step after waits
+    for the viewer to be sent the state before, a second each until the first comes: the
+    viewer joins mid-trial and is sent the rest of it, whatever the machine's pace."""
+    controller = session.add(HeldController, held=5)
     client, nodes, ports = start_live_graph(launch, session, tmp_path,
-                                            {"mode": "realtime", "rate": 20.0})
+                                            {"command_timeout": 600.0}, controller=False)
+    assert wait_for(lambda: controller.pub.get_subscription_count()
+                    and client.command_publishers() > 0, 20.0), client.diagnostics
     trial = int(client.start_trial()["trial"])
-    assert wait_for(lambda: len(client.true_levels) >= 5, 20.0)  # well into the trial
+    assert wait_for(lambda: controller.waiting_at() == 5, 20.0)
     topics = (protocol.LEVELS, protocol.TRUE_LEVELS, protocol.TRIAL_EVENTS)
+
+    def counts(items) -> list[int]:
+        return [sum(i.topic == topic for i in items) for topic in STATE_TOPICS]
+
+    def finished(items) -> bool:  # the end event, and the final state on both topics
+        ended = next((i for i in items if trial_event(i, "ended", trial)), None)
+        return ended is not None and sum(i.topic in STATE_TOPICS and stamp(i.message) ==
+                                         stamp(ended.message) for i in items) == 2
     with LiveClient(f"ws://127.0.0.1:{ports['port']}") as viewer:
         viewer.subscribe(topics)
         received = receive_until(
-            viewer, lambda got: any(trial_event(i, "ended", trial) for i in got), 30.0)
+            viewer, lambda got: any(trial_event(i, "started", trial) for i in got), 30.0)
+        while not finished(received):
+            assert controller.held < 100, "the trial ended, and the viewer was not sent it"
+            both = all(counts(received))  # each state topic has come: its reader matched
+            controller.release()
+            received += receive_until(
+                viewer, lambda got, so_far=tuple(received): all(counts(got)) or finished(
+                    [*so_far, *got]), 30.0 if both else 1.0, required=both)
         channels = {topic: viewer.channels[topic] for topic in topics}
     client.wait_trial_end(trial, 10.0)
     nodes["recorder"].stop()  # the bag finished
@@ -105,8 +178,12 @@ def test_a_client_that_joins_mid_trial_gets_its_start_and_the_values_the_recorde
         assert (channel["encoding"], channel["schemaEncoding"]) == ("cdr", "ros2msg")
         assert channel["schema"] == schemas[channel["schemaName"]] == \
             rosbag2.message_definition(protocol.TOPIC_TYPES[topic])
-    levels = [i for i in received if i.topic in (protocol.LEVELS, protocol.TRUE_LEVELS)]
+    levels = [i for i in received if i.topic in STATE_TOPICS]
+    states = sorted(s for topic, s in recorded if topic == protocol.TRUE_LEVELS)
     assert len(levels) >= 10
+    for topic in STATE_TOPICS:  # mid-trial, after the step it was held at; then to its end
+        sent = [stamp(i.message) for i in levels if i.topic == topic]
+        assert sent[0] > states[5] and sent == states[states.index(sent[0]):], topic
     for item in levels:
         written = recorded[(item.topic, stamp(item.message))]
         assert item.log_time_ns == stamp(item.message)  # logged at its sim time

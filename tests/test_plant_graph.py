@@ -192,10 +192,11 @@ class StaleAfterFive(Commander):
 
 
 def test_realtime_mode_steps_on_its_own_with_the_latest_command(launch, session):
-    """A tick applies the newest accepted command, or holds the one before while none has
-    come (a late answer, the unanswered step 3); a command older than the last accepted
-    is refused. Which command each tick finds depends on the timing; what it applied is
-    on /fuel/valves, and every assertion is about that."""
+    """Each tick applies the command that answers its own step; a tick that came before
+    that command (a late answer, the unanswered step 3) is a missed deadline, and holds
+    the newest command accepted by then (closed before any); a command older than the
+    last accepted is refused. Which steps miss depends on the timing, but the plant
+    counts them: what it applied is on /fuel/valves, and every assertion is about that."""
     collector = session.add(Collector, topics=(protocol.VALVES,), durable=True)
     launch("c130_fuel_sim", "plant", {"autostart": False, "mode": "realtime", "rate": 10.0})
     launch("c130_fuel_sim", "fault_injector", {"fault": 6})
@@ -210,17 +211,17 @@ def test_realtime_mode_steps_on_its_own_with_the_latest_command(launch, session)
     steps = int(ended["steps"])
     applied = applied_valves(client, collector, trial, steps)
 
-    # each step's valves: closed until a command came, then the newest command answering
-    # a step no later than this one, never going back to an older one
+    # the step each tick's valves answered (-1: closed, nothing accepted yet)
     answered = []
     for k in range(steps):
         found = [j for j in range(k + 1) if j != 3
                  and np.array_equal(applied[k], distinct_policy(None, j))]
         assert found or np.array_equal(applied[k], CLOSED), (k, applied[k])
-        if found:
-            assert not answered or found[0] >= answered[-1], (k, found, answered)
-            answered.append(found[0])
-    assert answered, "no command was ever applied"
+        answered.append(found[0] if found else -1)
+    missed = [k for k in range(steps) if answered[k] != k]
+    assert 3 in missed
+    assert int(ended["missed_deadlines"]) == len(missed), (missed, answered)
+    assert answered == sorted(answered), answered  # never an older command than before
     assert not any(np.array_equal(valves, STALE) for valves in applied)
     assert int(ended["rejected_commands"]) == 1
     assert wait_for(lambda: rejected(client, "stale_stamp") == 1, 10.0), client.diagnostics

@@ -25,7 +25,7 @@ from c130_fuel_sim.parameters import ParameterError
 from c130_fuel_sim.plant import FuelPlant, run_trial
 from c130_ftc_controllers import registry
 from c130_ftc_controllers.controller_node import ControllerNode
-from graph_helpers import Commander, processes_mentioning
+from graph_helpers import Commander, KillAtStep, processes_mentioning
 
 
 def policy(measured, k):
@@ -180,14 +180,10 @@ def test_a_bad_parameter_stops_the_process_cleanly(launch, executable, package, 
 
 
 # --- dying nodes ------------------------------------------------------------------------
-def _bringup(commands, tmp_path, domain_id, params=None):
+def _bringup(commands, tmp_path, domain_id):
     bag = tmp_path / "run" / "bag"
     args = ["ros2", "run", "c130_bringup", "bringup", "--controller", "mpc", "--fault", "2",
             "--bag", str(bag)]
-    if params:
-        path = tmp_path / "params.yaml"
-        path.write_text(params)
-        args += ["--params", str(path)]
     return commands(args, env={"ROS_DOMAIN_ID": str(domain_id)}), bag
 
 
@@ -201,16 +197,19 @@ def _pid_of(tmp_path, executable):
 
 
 def test_killing_the_plant_under_bringup_restarts_it_and_runs_the_trial_again(
-        tmp_path, domain_id, commands):
-    # a slow controller, and small chunks so the recording shows the trial under way
-    proc, bag = _bringup(commands, tmp_path, domain_id, "mpc:\n  ros__parameters:\n    horizon: 3\n"
-                         "recorder:\n  ros__parameters:\n    chunk_size: 1024\n")
-    plant = _pid_of(tmp_path, "plant")
-    assert wait_for(lambda: (bag / "metadata.yaml").exists(), 60.0)
-    assert wait_for(lambda: _measurements(bag) > 0, 60.0)
-    os.kill(plant, signal.SIGKILL)
+        tmp_path, domain_id, commands, session):
+    found = []
+
+    def plant():  # its process is there well before its trial: the graph comes up first
+        if not found:
+            found.append(_pid_of(tmp_path, "plant"))
+        return found[0]
+    killer = session.add(KillAtStep, pid=plant, trial=0, step=3)
+    proc, bag = _bringup(commands, tmp_path, domain_id)
+    plant()
     out, err = proc.communicate(timeout=120)
     assert proc.returncode == 0, out + err
+    assert killer.killed_at is not None
     assert f"bringup: trial 0 ran again: plant exited with -{int(signal.SIGKILL)}" in err
     assert "trial 0: mpc, leak T2" in out and "missed deadlines 0, completed" in out
     from c130_bringup.bags.reader import Bag
@@ -221,11 +220,6 @@ def test_killing_the_plant_under_bringup_restarts_it_and_runs_the_trial_again(
         assert reader.message_count > 0
     assert wait_for(lambda: not processes_mentioning(str(tmp_path)), 10.0), \
         processes_mentioning(str(tmp_path))
-
-
-def _measurements(bag):
-    from c130_bringup.bags.reader import Bag
-    return sum(1 for _ in Bag(bag).raw_messages([protocol.LEVELS]))
 
 
 # --- isolation --------------------------------------------------------------------------

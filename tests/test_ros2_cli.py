@@ -4,13 +4,16 @@ from __future__ import annotations
 
 import re
 import subprocess
+import time
 
 import numpy as np
 import pytest
 import yaml
 from rclpy.node import Node
+from rclpy.qos import qos_profile_sensor_data
 from rclpy.serialization import serialize_message
 from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
 
 from c130_bringup.bags import rosbag2
 from c130_bringup.bags.reader import Bag
@@ -133,14 +136,36 @@ def test_echo_field_prints_the_field_alone(launch, session, ros2):
     assert list(document) == ["sec", "nanosec"]
 
 
-def test_hz_reports_roughly_the_realtime_plants_rate(launch, session):
+class Arrivals(Node):
+    """When each message of ``topic`` arrives here (monotonic ns), read as hz reads it."""
+
+    def __init__(self, topic: str, **kwargs):
+        super().__init__("test_arrivals", **kwargs)
+        self.times: list[int] = []
+        self.sub = self.create_subscription(JointState, topic,
+                                            lambda _: self.times.append(time.monotonic_ns()),
+                                            qos_profile_sensor_data)
+
+
+def test_hz_reports_the_rate_the_messages_arrive_at(launch, session):
+    """hz times arrivals by the wall clock, which a loaded machine slows (the realtime
+    plant's timer falls behind its rate): its report is held against this test's own
+    timing of the same arrivals, over as many intervals as it says it averaged, not
+    against the plant's nominal rate."""
     start_realtime_loop(launch, session)
+    arrivals = session.add(Arrivals, topic=protocol.LEVELS)
+    assert wait_for(lambda: arrivals.times, 30.0)  # ours is there before hz's
     hz = launch.command(["ros2", "topic", "hz", protocol.LEVELS])
-    reports = lambda: re.findall(r"average rate: ([\d.]+)", hz.output())  # noqa: E731
+    reports = lambda: re.findall(  # noqa: E731
+        r"average rate: ([\d.]+)\n\tmin: ([\d.]+)s max: ([\d.]+)s std dev: [\d.]+s "
+        r"window: (\d+)\n", hz.output())
     assert wait_for(lambda: len(reports()) >= 3, 30.0), hz.output()
-    rate = float(reports()[-1])
-    assert 0.7 * RATE <= rate <= 1.3 * RATE, hz.output()
-    assert re.search(r"\tmin: [\d.]+s max: [\d.]+s std dev: [\d.]+s window: \d+", hz.output())
+    seen_ns = time.monotonic_ns()
+    rate, min_s, max_s, window = (float(x) for x in reports()[-1])
+    ours = [t for t in arrivals.times if t <= seen_ns][-int(window) - 1:]
+    assert len(ours) == window + 1, (window, len(ours))
+    assert rate == pytest.approx(window * 1e9 / (ours[-1] - ours[0]), rel=0.1), hz.output()
+    assert min_s <= 1 / rate <= max_s
 
 
 def test_info_verbose_shows_each_endpoints_node_and_qos(launch, session, ros2):

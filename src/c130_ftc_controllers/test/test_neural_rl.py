@@ -44,6 +44,13 @@ def test_the_packaged_network_is_small_and_says_how_it_was_made():
     assert meta["config"]["gamma"] == 0.75 and meta["seed"] == 0
 
 
+def recorded_config(meta: dict, **changes) -> neural_rl.TrainingConfig:
+    """The training configuration a weights file's metadata records (JSON made its tuple a
+    list), with ``changes``."""
+    return neural_rl.TrainingConfig(**{**meta["config"], **changes, "noise_sigmas": tuple(
+        meta["config"]["noise_sigmas"])})
+
+
 def test_the_packaged_weights_are_what_their_command_trains_on_this_version():
     """The packaged file's first iteration as its metadata recorded it, against a fresh
     one-iteration run of the same configuration and seed (a few seconds; the iterations
@@ -52,12 +59,23 @@ def test_the_packaged_weights_are_what_their_command_trains_on_this_version():
     score. Retrain with the command in its metadata (docs/beyond.md, "neural_rl")."""
     _, meta = neural_rl.QNetwork.load(neural_rl.PACKAGED_WEIGHTS)
     recorded = meta["history"][0]
-    config = neural_rl.TrainingConfig(**{**meta["config"], "iterations": 1,
-                                         "noise_sigmas": tuple(meta["config"]["noise_sigmas"])})
-    _, fresh = neural_rl.train(config, seed=meta["seed"])
+    _, fresh = neural_rl.train(recorded_config(meta, iterations=1), seed=meta["seed"])
     (first,) = fresh["history"]
     assert (first["transitions"], first["validation"], first["loss"]) == \
         (recorded["transitions"], recorded["validation"], recorded["loss"]), \
+        "the packaged neural_rl weights are stale: retrain them"
+
+
+def test_the_packaged_network_plays_the_validation_trials_to_its_recorded_score():
+    """The weights themselves, not only the training's first iteration: the packaged net
+    on its configuration's validation trials scores what its metadata says the kept
+    iteration scored (a file whose weights and metadata were written apart, or a change to
+    the greedy policy or the plant since, shows here)."""
+    network, meta = neural_rl.QNetwork.load(neural_rl.PACKAGED_WEIGHTS)
+    kept = meta["history"][meta["best_iteration"]]
+    assert kept["validation"] == meta["validation_max_imbalance"]
+    assert neural_rl.validation_score(network, recorded_config(meta)) == \
+        meta["validation_max_imbalance"], \
         "the packaged neural_rl weights are stale: retrain them"
 
 
