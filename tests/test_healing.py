@@ -91,7 +91,8 @@ def test_a_campaign_under_random_kills_of_every_kind_of_node_equals_its_undistur
                             "7", "--every", "2", "--seed", "3"], 1500)
     figures = json.loads(result.stdout.strip().splitlines()[-1])
     assert figures["kills"] == {role: 1 for role in ROLES}, result.stdout + result.stderr
-    assert figures["complete"] and figures["equal"] and figures["rows"] == 14, figures
+    assert figures["complete"] and figures["equal"] and figures["rows"] == 14, \
+        json.dumps(figures)  # whole: the rows that differ
     # each kill cut a trial short (or left one unwritten): it ran again, and condition.json
     # says so; the graph started each killed node again
     assert len(figures["reruns"]) >= len(ROLES), figures["reruns"]

@@ -24,9 +24,10 @@ from c130_fuel_sim import contract, model, parameters, protocol
 from graph_helpers import Collector
 
 RATE = 20.0
-#: A realtime plant at RATE steps a second, with a step of DT: a trial lasts ~30 s of wall
-#: time (600 steps), long enough to measure its rate.
-DT = 0.05
+#: A realtime plant at RATE steps a second, with a step of DT: a trial lasts ~60 s of wall
+#: time (1,200 steps), long enough to measure its rate; its stamps go twice as fast as
+#: the wall clock, so a rate read from them, not from the arrivals, is off by half.
+DT = 0.025
 #: Generous for discovery on a loaded machine: the verb's own participant joins the graph.
 SPIN = "2"
 
