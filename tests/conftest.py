@@ -13,17 +13,24 @@ from c130_bringup.graph.domains import claimed_domain_id
 from c130_bringup.graph.processes import CommandProcess, NodeProcess, ros_args
 from c130_bringup.graph.trial_client import ros_session
 
+#: Modules whose tests go one after another in parallel runs: each starts a local Ray
+#: instance, whose start-up has a deadline of its own (30 s, fixed in Ray's node.py) that
+#: two starting at once on a loaded two-core machine missed.
+ONE_AT_A_TIME = ("tests/test_ray.py",)
+
 
 def pytest_collection_modifyitems(items):
     """In parallel (``make test``: pytest-xdist, ``--dist loadgroup``) the tests of a module
     that share one of its module-scoped fixtures (a campaign, a colcon build) go to one
-    worker, so the fixture runs once; every other test goes wherever a worker is free."""
+    worker, so the fixture runs once, and so do those of ``ONE_AT_A_TIME``; every other
+    test goes wherever a worker is free."""
     for item in items:
+        module = item.nodeid.split("::")[0]
         fixtures = getattr(item, "_fixtureinfo", None)
-        if fixtures is not None and any(
+        if module in ONE_AT_A_TIME or fixtures is not None and any(
                 definitions[-1].scope in ("module", "package")
                 for definitions in fixtures.name2fixturedefs.values()):
-            item.add_marker(pytest.mark.xdist_group(item.nodeid.split("::")[0]))
+            item.add_marker(pytest.mark.xdist_group(module))
 
 
 @pytest.fixture(scope="session", autouse=True)
