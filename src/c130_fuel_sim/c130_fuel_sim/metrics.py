@@ -95,6 +95,21 @@ def unpaired_difference(first, second) -> tuple[float, float, float]:
     return mean, mean - half, mean + half
 
 
+def share_ci95(hits) -> tuple[float, float, float]:
+    """(share, low, high): the share of 1s among ``hits`` (each 0 or 1) with Wilson's 95%
+    score interval, which stays within [0, 1] and keeps a width at 0% and 100% (Student's
+    t has none there: it would say that five trials out of five make a certainty)."""
+    hits = np.asarray(hits, dtype=float)
+    n = len(hits)
+    if not n:
+        return float("nan"), float("nan"), float("nan")
+    share, z = float(hits.mean()), 1.96
+    spread = z * z / n
+    centre = (share + spread / 2) / (1 + spread)
+    half = z * math.sqrt(share * (1 - share) / n + spread / (4 * n)) / (1 + spread)
+    return share, max(0.0, centre - half), min(1.0, centre + half)
+
+
 #: What ``diagnosis_metrics`` returns, in trials.csv's order.
 DIAGNOSIS_METRICS = ("detection_step", "detection_delay_steps", "isolation_delay_steps",
                      "isolated", "false_alarm", "missed", "magnitude_error")

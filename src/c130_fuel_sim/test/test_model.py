@@ -249,6 +249,16 @@ def test_confidence_interval_by_hand():
     assert np.isnan(metrics.mean_ci95([1.0])[1])
 
 
+def test_a_shares_interval_is_wilsons_by_hand():
+    # 5 of 5: centre (1 + 1.96^2 / 10) / (1 + 1.96^2 / 5) = 0.7828, half
+    # 1.96 sqrt(1.96^2 / 100) / 1.7683 = 0.2172, so [0.5655, 1]; 0 of 10: [0, 0.2775]
+    assert metrics.share_ci95([1] * 5) == pytest.approx((1.0, 0.5655, 1.0), abs=1e-4)
+    assert metrics.share_ci95([0] * 10) == pytest.approx((0.0, 0.0, 0.2775), abs=1e-4)
+    # 1 of 2: centre 0.5, half 1.96 sqrt(0.125 + 0.9604 / 4) / 2.9208 = 0.4055
+    assert metrics.share_ci95([1, 0]) == pytest.approx((0.5, 0.0945, 0.9055), abs=1e-4)
+    assert all(np.isnan(metrics.share_ci95([])))
+
+
 def test_paired_difference_by_hand():
     # differences [1, 2, 3, 2]: mean 2, sample sd sqrt(2/3); t(3) = 3.182
     mean, low, high = metrics.paired_difference([5, 7, 9, 6], [4, 5, 6, 4])

@@ -1,5 +1,5 @@
-"""Evaluate a campaign from its bags: ``trials.csv``, ``summary.csv``, the paper's
-figures and ``report.md``, written into the campaign directory.
+"""Evaluate a campaign from its bags: ``trials.csv``, ``summary.csv``, ``scoreboard.csv``,
+the paper's figures and ``report.md``, written into the campaign directory.
 
     ros2 run c130_bringup evaluate runs/paper [more campaign directories ...]
 
@@ -26,6 +26,7 @@ from typing import Any
 
 from c130_bringup.analysis.evaluation import evaluation
 from c130_bringup.analysis.reading import EvaluationError, read_campaign
+from c130_bringup.analysis.scoreboard import COLUMNS as SCOREBOARD_COLUMNS
 from c130_bringup.analysis.summary import (
     SUMMARY_COLUMNS,
     TRIAL_COLUMNS,
@@ -55,6 +56,8 @@ def evaluate(directory: Path, jobs: int = 1) -> dict[str, Any]:
     summaries = [summarize(c) for c in conditions]
     write_csv(directory / "summary.csv", SUMMARY_COLUMNS, summaries)
     numbers = evaluation(directory, conditions, summaries, jobs, leftovers)
+    write_csv(directory / "scoreboard.csv", SCOREBOARD_COLUMNS,
+              [score.row() for score in numbers.scoreboard.scores])
     return {"conditions": len(conditions), "trials": numbers.trials,
             "shortfalls": numbers.shortfalls, "leftovers": leftovers,
             "report": document.write(numbers)}

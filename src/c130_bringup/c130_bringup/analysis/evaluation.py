@@ -1,7 +1,8 @@
 """Everything the report of a campaign shows, computed: an ``Evaluation`` holds the
 evaluated conditions with their summary rows, what is missing or left out, and the
-numbers of each section (``paper``, ``beyond``, ``faults``, ``diagnosis``), so that the
-report (``analysis.report``) only renders.
+numbers of each section (``paper``, ``beyond``, ``faults``, ``diagnosis``, and the
+``scoreboard`` every campaign has), so that the report (``analysis.report``) only
+renders.
 
 ``evaluate`` builds it after the CSVs; the limits and the diagnoser's replays are
 searched side by side in ``jobs`` processes, and nothing computed depends on how many.
@@ -22,6 +23,7 @@ from c130_bringup.analysis.faults import FaultNumbers, fault_classes
 from c130_bringup.analysis.limits import METRICS, Floor
 from c130_bringup.analysis.paper import PaperNumbers, paper
 from c130_bringup.analysis.results import Evaluated, EvaluatedCondition, LeftOut, Summary
+from c130_bringup.analysis.scoreboard import Scoreboard, scoreboard
 from c130_fuel_sim import faults, metrics
 
 #: The scenarios of the paper's faults 0-6: a campaign that runs only these gets the
@@ -71,6 +73,7 @@ class Evaluation:
     beyond: BeyondNumbers | None
     faults: FaultNumbers | None
     diagnosis: DiagnosisNumbers | None
+    scoreboard: Scoreboard
 
 
 def _start_trade_off(directory: Path, pairs: list[Evaluated], pool: Executor | None,
@@ -119,4 +122,5 @@ def evaluation(directory: Path, conditions: list[EvaluatedCondition],
             _cut_at_zero(summaries, found), {c.name: floor(c) for c in conditions},
             paper(pairs, pairs if papers_faults else [], floor),
             beyond(pairs, floor) if papers_faults else None,
-            None if papers_faults else fault_classes(pairs, floor), found)
+            None if papers_faults else fault_classes(pairs, floor), found,
+            scoreboard(pairs, floor))

@@ -1,7 +1,7 @@
 """The names the report gives controllers and faults, which are also the keys its numbers
 are grouped by: a fault class (a scenario without its components and onsets) is what a
 row of the faults section compares across tanks, a scenario's kinds what a row of the
-diagnosis section does.
+diagnosis section does, its family what a row of the scoreboard does.
 
 Names only, from strings: anything in ``analysis`` may import this, and it imports
 nothing of ``analysis``.
@@ -59,3 +59,31 @@ def sensor_twin(label: str) -> str:
 def kinds_of(scenario: str) -> str:
     """A scenario's kinds alone (``leak + sensor_stuck``)."""
     return " + ".join(faults.parse(scenario).kinds) or "none"
+
+
+#: The scoreboard's fault families, in its order: every scenario is in exactly one.
+FAMILIES = ("no fault", "leaks", "pumps", "valves", "sensors", "double faults",
+            "growing faults")
+#: The family of a single abrupt fault, by the part of its component it strikes
+#: (``faults.Kind.part``): a pump's failure and its degradation are both pumps.
+FAMILY_OF_PART = {"tank": "leaks", "pump": "pumps", "valve": "valves", "sensor": "sensors"}
+
+
+def growing(fault: faults.Fault) -> bool:
+    """Whether the fault grows (its ramp, model.md "Wear", is above 0). Read by name, as
+    a fault parsed before ramps existed has none: then no fault grows."""
+    return bool(getattr(fault, "ramp", 0))
+
+
+def fault_family(scenario: str | faults.Scenario) -> str:
+    """The scoreboard's family of a scenario (``FAMILIES``): a fault that grows makes it
+    a growing fault whatever else it holds, two or more abrupt faults a double fault, a
+    single abrupt one the family of the part it strikes."""
+    found = faults.parse(scenario).faults
+    if not found:
+        return "no fault"
+    if any(map(growing, found)):
+        return "growing faults"
+    if len(found) > 1:
+        return "double faults"
+    return FAMILY_OF_PART[found[0].spec.part]

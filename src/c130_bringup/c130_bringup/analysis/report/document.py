@@ -1,7 +1,8 @@
 """``report.md`` of an evaluated campaign: what is missing or left out first, and a word
 on small samples, then the sections whose numbers the campaign has (faults beyond leaks
-or beyond the paper, the paper's, the diagnosis), then every condition (a figure of each
-one's means against the limit, and a table with why its trials were left out).
+or beyond the paper, the paper's, the diagnosis), the scoreboard, then every condition (a
+figure of each one's means against the limit, and a table with why its trials were left
+out).
 
 Renders an ``analysis.evaluation.Evaluation``, the sections through their own modules;
 ``evaluate`` calls ``write``.
@@ -11,7 +12,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from c130_bringup.analysis.evaluation import Evaluation
-from c130_bringup.analysis.report import beyond, diagnosis, faults, figures, paper
+from c130_bringup.analysis.report import beyond, diagnosis, faults, figures, paper, scoreboard
 from c130_bringup.analysis.report.tables import (
     CUT_NOTE,
     RESPONSE_NOTE,
@@ -103,6 +104,7 @@ def write(numbers: Evaluation) -> Path:
     lines += paper.section(directory, numbers.paper)
     if numbers.diagnosis:
         lines += diagnosis.section(directory, numbers.diagnosis)
+    lines += scoreboard.section(numbers.scoreboard)
     lines += _every_condition(numbers)
     report = directory / "report.md"
     report.write_text("\n".join(lines).rstrip("\n") + "\n")
