@@ -139,6 +139,12 @@ def test_a_rows_control_and_cost_by_hand():
             refused["compared_with"]) == (0, 1, "", "")
 
 
+def test_a_repeated_condition_is_a_row_once_by_its_first():
+    again = condition("03_mpc_again", "mpc", (1.0, 1.0, 1.0, 1.0, 1.0))
+    _, found = rows([*campaign(), again])
+    assert {name for name, _ in found} == {"00_mpc", "01_all_open", "02_mpc_diagnoser"}
+
+
 def test_each_row_against_the_lowest_of_its_family_paired_over_the_same_trials():
     _, found = rows(campaign())
     lowest = found[("00_mpc", "leaks")]

@@ -23,6 +23,7 @@ from c130_bringup.analysis.labels import FAMILIES, command_name, fault_family
 from c130_bringup.analysis.limits import METRICS, Floor
 from c130_bringup.analysis.results import Evaluated, EvaluatedCondition, TrialRecord
 from c130_bringup.analysis.summary import trial_row
+from c130_bringup.analysis.sweeps import first_by
 from c130_bringup.experiment.conditions import Diagnosis
 from c130_fuel_sim import metrics
 
@@ -174,7 +175,8 @@ class Scoreboard:
     """The rows of scoreboard.csv and of the section."""
 
     scores: list[Score]
-    """By condition in the campaign's order, then by family in ``FAMILIES`` order."""
+    """By condition in the campaign's order (a repeated one once), then by family in
+    ``FAMILIES`` order."""
     families: list[str]
     """The families the campaign's trials fall in."""
     absent: list[str]
@@ -211,9 +213,12 @@ def _against_the_lowest(rows: list[Score]) -> list[Score]:
 def scoreboard(pairs: Sequence[Evaluated], floor: Floor) -> Scoreboard:
     """The scoreboard of the evaluated conditions: every condition gets a row for each
     family the campaign's trials fall in (with no trial counted where all of its were
-    left out)."""
+    left out), a condition repeated (the same controller, diagnosis, prognoser and
+    noise: the same trials again) once, by its first."""
     ran = {fault_family(t.fault) for c, _ in pairs for t in c.trials}
     families = [f for f in FAMILIES if f in ran]
-    rows = [_score(c, family, floor) for c, _ in pairs for family in families]
+    chosen = first_by(pairs, lambda c: (c.label, told_by(c), predicted_by(c), c.noise_mode,
+                                        c.noise))
+    rows = [_score(c, family, floor) for c, _ in chosen.values() for family in families]
     return Scoreboard(_against_the_lowest(rows), families,
                       [f for f in FAMILIES if f not in ran])

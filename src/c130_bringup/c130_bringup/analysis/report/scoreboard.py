@@ -26,8 +26,9 @@ INTRODUCTION = (
     "the fuel got, and how much was left in the tanks), its diagnosis (what its controller "
     "was told of the fault, and when), its prognosis (how well the trial's end was "
     "predicted, where a prognoser ran), and what each cost. A row is one condition (a "
-    "controller, who told it the fault, who predicted, at one noise level) on one family "
-    "of trials. The families: *no fault*; *leaks*, *pumps* (failed or degraded), *valves* "
+    "controller, who told it the fault, who predicted, at one noise level; one the "
+    "campaign repeats is one row, as its trials are the same again) on one family of "
+    "trials. The families: *no fault*; *leaks*, *pumps* (failed or degraded), *valves* "
     "and *sensors*, for a trial with one fault that strikes at once; *double faults*, for "
     "two faults or more; *growing faults*, for a trial with any fault that grows (a "
     "ramp), whatever else it holds. So each trial is in one family. Every number is over "
@@ -145,9 +146,11 @@ def _rows(scores: Sequence[Score], cells: Callable[[Score], list[str]],
 
 
 def section(numbers: Scoreboard) -> list[str]:
-    # by family, then noise, each in the campaign's order: the rows one compares together
+    # by family, then noise (sensor noise first), each in the campaign's order: the rows
+    # one compares together
     ordered = sorted(numbers.scores, key=lambda s: (
-        FAMILIES.index(s.family), s.condition.noise_mode, s.condition.noise))
+        FAMILIES.index(s.family), s.condition.noise_mode != "sensor", s.condition.noise_mode,
+        s.condition.noise))
     prognoser = any(predicted_by(s.condition) != "none" for s in ordered)
     cut: list[bool] = []
     lines = ["## Scoreboard", "", INTRODUCTION, ""]
