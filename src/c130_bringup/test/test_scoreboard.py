@@ -139,6 +139,63 @@ def test_a_rows_control_and_cost_by_hand():
             refused["compared_with"]) == (0, 1, "", "")
 
 
+def test_every_column_of_one_row_by_hand():
+    """02_mpc_diagnoser on the leaks: trials 0, 1 and 4 (leak T2, leak T3, leak T2; limits
+    5, 7, 5 and 50, 70, 50), all counted."""
+    row = rows(campaign())[1][("02_mpc_diagnoser", "leaks")]
+    # maxima 12, 20, 11: mean 43/3, variance ((-7/3)^2 + (17/3)^2 + (-10/3)^2) / 2 = 73/3
+    mean, half = 43 / 3, T2 * np.sqrt(73 / 3 / 3)
+    limit = 17 / 3
+    # stranded 1, 3, 0: variance 7/3; decisions 0.1, 0.3, 0.2 ms: sd 0.1
+    stranded, stranded_half = 4 / 3, T2 * np.sqrt(7 / 3 / 3)
+    decision_half = T2 * 0.1 / np.sqrt(3)
+    # detected at 3, 3, 5 (variance 4/3); isolated (the last diagnosis right) on 0 and 4,
+    # at 3 and 5; Wilson at n = 3: 3 of 3 [0.4385, 1], 0 of 3 [0, 0.5615], 2 of 3
+    # [0.2077, 0.9385]
+    detection_half = T2 * np.sqrt(4 / 3 / 3)
+    # against 00_mpc, the lowest (12): paired on trials 0 and 1 (its trial 4 left out),
+    # 12 - 10 and 20 - 14
+    expected = {
+        "condition": "02_mpc_diagnoser", "controller": "MPC", "diagnosis": "our diagnoser",
+        "prognoser": "none", "noise": 0.0, "noise_mode": "sensor", "family": "leaks",
+        "trials": 3, "left_out": 0, "limit_max_imbalance": limit,
+        "limit_total_imbalance": 10 * limit,
+        "max_imbalance": mean, "max_imbalance_low": mean - half,
+        "max_imbalance_high": mean + half,
+        "max_imbalance_ratio": mean / limit, "max_imbalance_ratio_low": (mean - half) / limit,
+        "max_imbalance_ratio_high": (mean + half) / limit,
+        "total_imbalance": 10 * mean, "total_imbalance_low": 10 * (mean - half),
+        "total_imbalance_high": 10 * (mean + half),
+        "total_imbalance_ratio": mean / limit,
+        "total_imbalance_ratio_low": (mean - half) / limit,
+        "total_imbalance_ratio_high": (mean + half) / limit,
+        "stranded_fuel": stranded, "stranded_fuel_low": stranded - stranded_half,
+        "stranded_fuel_high": stranded + stranded_half,
+        "detection_rate": 1, "detection_rate_low": 0.4385, "detection_rate_high": 1,
+        "false_alarm_rate": 0, "false_alarm_rate_low": 0, "false_alarm_rate_high": 0.5615,
+        "isolation_rate": 2 / 3, "isolation_rate_low": 0.2077, "isolation_rate_high": 0.9385,
+        "detection_delay_steps": 11 / 3, "detection_delay_steps_low": 11 / 3 - detection_half,
+        "detection_delay_steps_high": 11 / 3 + detection_half,
+        "isolation_delay_steps": 4, "isolation_delay_steps_low": 4 - T1,
+        "isolation_delay_steps_high": 4 + T1,
+        **{f"{p}{end}": "" for p in ("alpha_lambda_10_rate", "alpha_lambda_20_rate",
+                                     "prognosis_ra", "prognostic_horizon")
+           for end in ("", "_low", "_high")},
+        "mean_decision_ms": 0.2, "mean_decision_ms_low": 0.2 - decision_half,
+        "mean_decision_ms_high": 0.2 + decision_half,
+        "mean_response_ms": 0.5, "mean_response_ms_low": 0.5, "mean_response_ms_high": 0.5,
+        "diagnosis_ms": 0.5, "diagnosis_ms_low": 0.5, "diagnosis_ms_high": 0.5,
+        "compared_with": "00_mpc", "max_imbalance_difference": 4,
+        "max_imbalance_difference_low": 4 - T1 * 2, "max_imbalance_difference_high": 4 + T1 * 2,
+        "paired_trials": 2}
+    assert list(expected) == list(COLUMNS)
+    for column, value in expected.items():
+        if isinstance(value, str):
+            assert row[column] == value, column
+        else:
+            assert row[column] == pytest.approx(value, abs=1e-4), column
+
+
 def test_a_repeated_condition_is_a_row_once_by_its_first():
     again = condition("03_mpc_again", "mpc", (1.0, 1.0, 1.0, 1.0, 1.0))
     _, found = rows([*campaign(), again])
