@@ -1,8 +1,6 @@
 """The scoreboard on a small hand-made trials table: which family a scenario is in, each
 row's numbers by hand (a family no trial is in, one whose trials were all left out, a
 campaign without prognosis columns and one with them), and what its section says."""
-from dataclasses import make_dataclass
-
 import numpy as np
 import pytest
 
@@ -26,17 +24,16 @@ def test_every_scenario_falls_in_one_family(scenario, family):
     assert fault_family(scenario) == family
 
 
-def test_a_fault_with_a_ramp_makes_a_growing_fault_whatever_else_the_scenario_holds():
-    """Before ramps are parsed (issue 31's wear-plant), a fault with a ``ramp`` made by
-    hand; a fault that has none, or a ramp of 0, does not grow."""
-    ramped = make_dataclass("Ramped", [("ramp", float, 0.0)], bases=(faults.Fault,),
-                            frozen=True)
-    leak = ramped("leak", "T2", 8.0, 0.0, 10.0)
-    assert growing(leak) and not growing(ramped("leak", "T2", 8.0, 0.0, 0.0))
-    assert not growing(faults.parse("leak T2").faults[0])
-    assert fault_family(faults.Scenario((leak,))) == "growing faults"
-    stuck = faults.parse("valve_stuck_closed V1").faults[0]
-    assert fault_family(faults.Scenario((leak, stuck))) == "growing faults"
+@pytest.mark.parametrize("scenario", [
+    "leak T2 ramp=10", "pump_degraded T1 c=0 onset=4 ramp=10", "sensor_bias T3 b=-5 ramp=2.5",
+    "valve_degraded V2 k=0.5 ramp=5 + valve_stuck_closed V1",
+    "valve_stuck_closed V1 + leak T2 F=4 ramp=20"])
+def test_a_fault_with_a_ramp_makes_a_growing_fault_whatever_else_the_scenario_holds(scenario):
+    assert fault_family(scenario) == "growing faults"
+
+
+def test_a_ramp_of_0_is_a_fault_that_strikes_at_once():
+    assert not growing("leak T2 ramp=0") and not growing("leak T2 F=4 onset=3")
 
 
 FAULTS = ("leak T2", "leak T3", "none", "pump_failure T1", "leak T2")
@@ -202,6 +199,19 @@ def test_a_repeated_condition_is_a_row_once_by_its_first():
     assert {name for name, _ in found} == {"00_mpc", "01_all_open", "02_mpc_diagnoser"}
 
 
+def test_a_prognoser_makes_a_row_of_its_own_named_by_who_predicted():
+    """The same trials predicted by ours and by a user's: rows of their own, not repeats
+    of the condition without a prognoser."""
+    maxima = (10.0, 14.0, 2.0, 30.0, 99.0)
+    ours = condition("03_mpc_prognoser", "mpc", maxima, excluded=(4,), prognoser="ours")
+    yours = condition("04_mpc_userprognoser", "mpc", maxima, excluded=(4,), prognoser="user",
+                      prognoser_command="python3 examples/my_prognoser.py")
+    _, found = rows([*campaign(), ours, yours])
+    assert [found[(name, "leaks")]["prognoser"] for name in
+            ("00_mpc", "03_mpc_prognoser", "04_mpc_userprognoser")] == \
+        ["none", "our prognoser", "prognoser my_prognoser.py"]
+
+
 def test_each_row_against_the_lowest_of_its_family_paired_over_the_same_trials():
     _, found = rows(campaign())
     lowest = found[("00_mpc", "leaks")]
@@ -245,11 +255,13 @@ def test_a_diagnosers_rates_and_delays_by_the_dx_definitions_by_hand():
 
 def with_prognosis(conditions):
     """00_mpc's first two trials with trials.csv's prognosis columns, as a prognoser's
-    campaign has them."""
+    campaign has them: in the record's ``prognosis`` where it has one (issue 31's
+    prognoser), else among the columns ``diagnosis`` adds to the row."""
     for trial, (ra, a10, a20, horizon) in zip(conditions[0].trials,
                                              ((0.9, 1, 1, 10.0), (0.7, 0, 1, 6.0))):
-        trial.diagnosis |= {"prognosis_ra": ra, "alpha_lambda_10": a10,
-                            "alpha_lambda_20": a20, "prognostic_horizon": horizon}
+        getattr(trial, "prognosis", trial.diagnosis).update(
+            {"prognosis_ra": ra, "alpha_lambda_10": a10, "alpha_lambda_20": a20,
+             "prognostic_horizon": horizon})
     return conditions
 
 

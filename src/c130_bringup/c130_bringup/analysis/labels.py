@@ -69,21 +69,24 @@ FAMILIES = ("no fault", "leaks", "pumps", "valves", "sensors", "double faults",
 FAMILY_OF_PART = {"tank": "leaks", "pump": "pumps", "valve": "valves", "sensor": "sensors"}
 
 
-def growing(fault: faults.Fault) -> bool:
-    """Whether the fault grows (its ramp, model.md "Wear", is above 0). Read by name, as
-    a fault parsed before ramps existed has none: then no fault grows."""
-    return bool(getattr(fault, "ramp", 0))
+def growing(scenario: str) -> bool:
+    """Whether any fault of a scenario grows: a ``ramp=T`` above 0 (model.md, "Wear").
+    Read from the string, as trials.csv's ``fault`` holds it (the canonical form names a
+    ramp only where it is not 0), so a campaign of faults that grow is scored as such
+    whichever version of the plant parses them."""
+    return any(word.startswith("ramp=") and float(word.removeprefix("ramp=")) > 0
+               for word in scenario.split())
 
 
-def fault_family(scenario: str | faults.Scenario) -> str:
+def fault_family(scenario: str) -> str:
     """The scoreboard's family of a scenario (``FAMILIES``): a fault that grows makes it
     a growing fault whatever else it holds, two or more abrupt faults a double fault, a
     single abrupt one the family of the part it strikes."""
+    if growing(scenario):
+        return "growing faults"
     found = faults.parse(scenario).faults
     if not found:
         return "no fault"
-    if any(map(growing, found)):
-        return "growing faults"
     if len(found) > 1:
         return "double faults"
     return FAMILY_OF_PART[found[0].spec.part]

@@ -125,6 +125,8 @@ def read_condition(condition_dir: Path) -> tuple[EvaluatedCondition, dict[str, A
         diagnosed_fault=diagnosis_rule(infos[0].get("diagnosed_fault", "-1")),
         dt=float(info.get("dt", 1.0)), command=infos[0].get("command", ""),
         diagnoser_command=infos[0].get("diagnoser_command", ""),
+        prognoser=infos[0].get("prognoser", "none"),
+        prognoser_command=infos[0].get("prognoser_command", ""),
         parameters=tuple(sorted((k, v) for k, v in info.items() if k not in CONDITION_KEYS)))
     failures = _graph_failures(condition_dir)
     for _, bag in opened:

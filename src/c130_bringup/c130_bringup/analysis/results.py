@@ -126,6 +126,11 @@ class EvaluatedCondition:
     ours): ``controller`` is then the label the campaign gave it."""
     diagnoser_command: str = ""
     """The command that started a diagnoser of the user's ('' for ours, or none)."""
+    prognoser: str = "none"
+    """Who predicted each trial's end (issue 31): ``none``, ``ours`` or ``user``; a bag
+    recorded without a prognoser's keys had none."""
+    prognoser_command: str = ""
+    """The command that started a prognoser of the user's ('' for ours, or none)."""
     parameters: tuple[tuple[str, Any], ...] = ()
     """The further controller parameters the campaign set, by their ROS names."""
 

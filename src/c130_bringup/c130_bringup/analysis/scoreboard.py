@@ -66,14 +66,10 @@ def told_by(condition: EvaluatedCondition) -> str:
 
 def predicted_by(condition: EvaluatedCondition) -> str:
     """Who predicted in the condition: ``none``, ``our prognoser``, or one of the user's
-    by the program its command runs. Read by name: a condition's ``prognoser`` and
-    ``prognoser_command`` come with the prognoser (issue 31), and one recorded without
-    them had none."""
-    command = getattr(condition, "prognoser_command", "")
-    if command:
-        return f"prognoser {command_name(command)}"
-    who = str(getattr(condition, "prognoser", "none"))
-    return "our prognoser" if who == "ours" else who
+    by the program its command runs."""
+    if condition.prognoser_command:
+        return f"prognoser {command_name(condition.prognoser_command)}"
+    return "our prognoser" if condition.prognoser == "ours" else condition.prognoser
 
 
 def _number(value: Any) -> float | None:
