@@ -129,6 +129,8 @@ def read_condition(condition_dir: Path) -> tuple[EvaluatedCondition, dict[str, A
         compute_scale=float(info.get("compute_scale", 0.0)),
         rate=float(info.get("rate", 0.0)), command=infos[0].get("command", ""),
         diagnoser_command=infos[0].get("diagnoser_command", ""),
+        prognoser=infos[0].get("prognoser", "none"),
+        prognoser_command=infos[0].get("prognoser_command", ""),
         parameters=tuple(sorted((k, v) for k, v in info.items() if k not in CONDITION_KEYS)))
     failures = _graph_failures(condition_dir)
     for _, bag in opened:
