@@ -88,18 +88,26 @@ def simulate(controller: Controller, scenario, noise: NoiseSpec = NoiseSpec(),
         estimator.diagnose(known)
     decisions, times, shown = [], [], []
     told = [diagnoser.told] if diagnoser is not None else []
+    measured_at = [0]  # the substep of each measurement, after a 0 before the first
+
+    def since() -> np.ndarray:
+        """The valves applied in each substep since the measurement before the last (none
+        for the first), as the estimator and diagnoser nodes pair them from /fuel/valves."""
+        return np.array(plant.valve_series[measured_at[-2]:measured_at[-1]]).reshape(
+            -1, model.N_TANKS)
 
     def sense(measured, step_index) -> np.ndarray:
         """What the controller is shown; then the diagnoser's word on the measurement."""
+        measured_at.append(plant.substep)
         seen = measured if estimator is None \
-            else estimator.estimate(measured, plant.valves, step_index)
+            else estimator.estimate(measured, since(), step_index)
         shown.append(seen)
         return seen
 
     def diagnose(measured, step_index) -> None:
         if diagnoser is None:
             return
-        told.append(diagnoser.observe(measured, plant.valves, step_index))
+        told.append(diagnoser.observe(measured, since(), step_index))
         if told[-1].changed:
             controller.diagnose(told[-1].scenario)
             if estimator is not None:

@@ -1,8 +1,9 @@
 """A model-based fault diagnoser: finds the fault scenario in the measurements, late and
 sometimes wrong, instead of being told it (the fault injector's oracle).
 
-It knows what the estimator knows (the nominal model, the valves the plant stepped with,
-the sensor noise, the full tanks at the start) and nothing of the fault. Its method is a
+It knows what the estimator knows (the nominal model in the plant's substeps, the valves
+the plant applied in each, the sensor noise, the full tanks at the start) and nothing of
+the fault. Its method is a
 bank of hypotheses tested sequentially, from the FDI literature (multiple-model adaptive
 estimation with Page's CUSUM test on the likelihood ratio, for an unknown change time):
 
@@ -39,8 +40,13 @@ estimation with Page's CUSUM test on the likelihood ratio, for an unknown change
 
 The one threshold trades detection delay against false alarms (the report's figure). A
 diagnosis decided from the measurement of step k is acted on from step k + 1; each fault
-in it carries the onset the test estimated (the step it restarted at), so an estimator
-told of it late can filter the trial again as if it had known.
+in it carries the onset the test estimated, a time (model.md "Onsets are times"): for a
+sensor fault the time of the first measurement it explains, for a fault of the dynamics
+the start of the control period into it; so an estimator told of it late can filter the
+trial again as if it had known. The model error is a variance per unit time (a period of
+``T`` adds ``T`` times it), so the evidence a fault gives per unit time, and the delay
+in time to detect it, do not depend on the control period where the model error is what
+limits them.
 
 Why not filterpy's ``MMAEFilterBank`` / ``IMMEstimator``: they run their filters one after
 another in Python (here a bank of 85 to 400 hypotheses, at 30-50 us a filter a step,
@@ -60,6 +66,7 @@ from c130_fuel_sim import faults, model, protocol
 from c130_fuel_sim.parameters import Param
 
 from .diagnoser_bank import BIASED, STUCK, observe_bank
+from .trial_steps import substep_valves
 
 #: Magnitudes the bank tries for the kinds that have one (a bias is estimated instead).
 LEAK_CONSTANTS = (2.0, 4.0, 8.0, 16.0, 32.0)
@@ -87,14 +94,16 @@ MAX_FAULTS = 2
 RUNNERS_UP = 3
 
 #: The diagnoser node's parameters (ROS-free, as every table). It has no ``dt``: it takes
-#: the plant's from each trial's start event.
+#: the plant's substep from each trial's start event, and each measurement's time from
+#: the substeps it is handed the valves of.
 DIAGNOSER = (
     Param("threshold", 12.0, "nats of log-likelihood ratio a fault's CUSUM must pass before "
           "it is announced: higher is later and with fewer false alarms", bounds=(0.1, 1e4)),
     Param("sensor_noise_sigma", 0.0, "sigma of the multiplicative sensor gain N(1, sigma) "
           "the diagnoser assumes (a campaign sets the condition's)", bounds=(0.0, 1.0)),
-    Param("model_error_std", 0.05, "absolute standard deviation per step of what the model "
-          "does not know, in level units", bounds=(1e-4, 100.0)),
+    Param("model_error_std", 0.05, "absolute standard deviation over one time unit of what "
+          "the model does not know, in level units; a control period of T adds T times its "
+          "variance", bounds=(1e-4, 100.0)),
     Param("measurement_topic", protocol.LEVELS, "the levels it diagnoses from: the "
           f"sensors' {protocol.LEVELS}, or the estimator node's {protocol.ESTIMATED_LEVELS}",
           choices=(protocol.LEVELS, protocol.ESTIMATED_LEVELS)),
@@ -104,6 +113,7 @@ DIAGNOSER = (
 @dataclass(frozen=True)
 class DiagnoserConfig:
     dt: float = 1.0
+    """The plant's substep (``plant_dt``)."""
     threshold: float = 12.0
     sensor_noise_sigma: float = 0.0
     model_error_std: float = 0.05
@@ -117,7 +127,7 @@ class DiagnoserConfig:
 
 @dataclass
 class Diagnosis:
-    """What the diagnoser says after a measurement: the scenario (each fault from the step
+    """What the diagnoser says after a measurement: the scenario (each fault from the time
     it applies from), the step it decided at, its confidence in the scenario and its
     candidates with their probabilities (best first), and what the decision cost."""
 
@@ -251,7 +261,7 @@ def _continued(old: _Bank, new: _Bank, best: int) -> np.ndarray:
 
 class Diagnoser:
     """One trial's diagnosis: ``reset`` at its start, then ``observe`` each measurement in
-    step order with the valves the plant stepped with to reach it."""
+    step order with the valves the plant applied in each substep since the one before."""
 
     bank: _Bank
     # each hypothesis's filter (H, 6): its levels and their variances, its biases, their
@@ -278,6 +288,8 @@ class Diagnoser:
         self.last: tuple[faults.Fault, ...] = ()  # announced last (can be revised)
         self.runners_up: tuple[faults.Fault, ...] = ()
         self.step_index: int | None = None
+        self.substep = 0  # the plant's substeps up to the last measurement
+        self.times: list[float] = []  # the time of each measurement
         self.reading = np.full(model.N_TANKS, np.nan)  # the last measurement
         self.read_since = np.zeros(model.N_TANKS, dtype=np.int64)  # unchanged since
         self._build()
@@ -346,20 +358,28 @@ class Diagnoser:
         return names[h]
 
     def observe(self, measured, valves, step_index: int) -> Diagnosis:
-        """The diagnosis after the measurement of ``step_index`` (``valves``: the
-        configuration the plant stepped with to reach it; ignored at step 0)."""
+        """The diagnosis after the measurement of ``step_index`` (``valves``: those the
+        plant applied in each substep since the measurement before,
+        ``trial_steps.substep_valves``; ignored at step 0)."""
         started = time.perf_counter()
         if step_index != (0 if self.step_index is None else self.step_index + 1):
             raise ValueError(f"step {step_index} does not follow step {self.step_index}")
         cfg = self.config
         measured = np.asarray(measured, dtype=float)
+        valves = substep_valves(valves)
+        # the model error over the period predicted (at step 0 none is, and the error of
+        # a reading a hypothesis makes certain is one time unit's)
+        span = len(valves) * cfg.dt if step_index else 1.0
         evaluations = observe_bank(
             self.levels, self.variance, self.bank.effects, self.sense, self.bias, self.bias_var,
             self.cross, self.samples, self.held, self.cusum, self.tested, self.started,
-            measured, np.asarray(valves, dtype=float), step_index,
-            cfg.dt, cfg.model_error_std ** 2, cfg.sensor_noise_sigma, VARIANCE_FLOOR,
-            cfg.threshold, BIAS_PRIOR_STD ** 2, self.totals)
+            measured, valves, step_index, cfg.dt, cfg.model_error_std ** 2 * span,
+            cfg.sensor_noise_sigma, VARIANCE_FLOOR, cfg.threshold, BIAS_PRIOR_STD ** 2,
+            self.totals)
         self.step_index = step_index
+        if step_index:
+            self.substep += len(valves)
+        self.times.append(self.substep * cfg.dt)
         self.read_since[measured != self.reading] = step_index
         self.reading = measured.copy()
         changed = self._decide(step_index)
@@ -396,13 +416,13 @@ class Diagnoser:
                 b = float(np.clip(self.bias[best, fault.index], -100.0, 100.0))
                 fault = replace(fault, magnitude=b if b else 1e-9)
             # the onset is the change time the test found: the first measurement the
-            # hypothesis explains, or the step into it for a fault of the dynamics; a
-            # stuck sensor has repeated its reading (noise and all) since it stuck, which
-            # may be before the bank it was found in began
+            # hypothesis explains, or the start of the period into it for a fault of the
+            # dynamics; a stuck sensor has repeated its reading (noise and all) since it
+            # stuck, which may be before the bank it was found in began
             onset = first if fault.sensor else max(first - 1, 0)
             if fault.kind == "sensor_stuck":
                 onset = min(onset, int(self.read_since[fault.index]))
-            new.append(replace(fault, onset=onset))
+            new.append(replace(fault, onset=self.times[onset]))
         # the runners-up: the best other hypotheses' own faults (a pair may replace these)
         order = np.argsort(-self.cusum, kind="stable")
         self.runners_up = tuple(dict.fromkeys(

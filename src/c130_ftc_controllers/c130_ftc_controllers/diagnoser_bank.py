@@ -1,6 +1,7 @@
 """The diagnoser's bank, compiled: one pass of every hypothesis's filter over a
 measurement (``diagnoser`` builds the bank and decides; this only computes). Each filter
-predicts with the plant's own kernel (``model.state_step``) and scores the reading by its
+predicts with the plant's own kernel (``model.state_step``), through the substeps of the
+control period with the valves applied in each, and scores the reading by its
 likelihood under the hypothesis's sensors.
 """
 from __future__ import annotations
@@ -35,29 +36,42 @@ def _log_reading_cut(expected, spread) -> float:
 
 
 @njit(cache=True)
+def _across(levels, valves, effects, dt, out, scratch) -> None:
+    """The state after the substeps of ``valves`` (one row each) from ``levels``, into
+    ``out`` (``scratch``: a state's room)."""
+    scratch[:] = levels
+    for j in range(valves.shape[0]):
+        model.state_step(scratch, valves[j], effects, dt, out)
+        scratch[:] = out
+
+
+@njit(cache=True)
 def observe_bank(levels, variance, effects, sense, bias, bias_var, cross, samples, held,
                   cusum, tested, started, z, valves, step, dt, q, sigma, floor, threshold,
                   bias_prior_var, totals) -> int:
     """One measurement through the whole bank, in place: each filter's prediction (the
-    plant's kernel under its hypothesis), the likelihood of ``z``, its correction, the
-    test against the base (row 0), and the restart of every hypothesis whose test says it
-    did no better than the base. Returns the model evaluations."""
+    plant's kernel under its hypothesis, through the substeps of ``valves``, one row each:
+    a control period), the likelihood of ``z``, its correction, the test against the base
+    (row 0), and the restart of every hypothesis whose test says it did no better than the
+    base. ``q``: the model error's variance over the period. Returns the model evaluations
+    (a state advanced one period each)."""
     n, tanks = levels.shape
     predicted = np.empty(tanks)
+    scratch = np.empty(tanks)
     base = np.empty(tanks)  # the base's (row 0's) log-likelihood of each reading
     evaluations = 0
     fresh = np.zeros(n, dtype=np.bool_)
-    # How an error in one tank's estimate reaches every tank in a step (the conduit mixes
+    # How an error in one tank's estimate reaches every tank in a period (the conduit mixes
     # the open tanks, a side short of fuel draws from the other): the base's Jacobian, by
     # finite differences of the kernel, stands for every hypothesis's.
     squared = np.zeros((tanks, tanks))
     keeps = np.ones(tanks)  # its diagonal: how much of a tank's own error it keeps
     if step > 0:
         at, moved = levels[0].copy(), np.empty(tanks)
-        model.state_step(at, valves, effects[0], dt, predicted)
+        _across(at, valves, effects[0], dt, predicted, scratch)
         for j in range(tanks):
             at[j] += _JACOBIAN_STEP
-            model.state_step(at, valves, effects[0], dt, moved)
+            _across(at, valves, effects[0], dt, moved, scratch)
             at[j] -= _JACOBIAN_STEP
             for i in range(tanks):
                 slope = (moved[i] - predicted[i]) / _JACOBIAN_STEP
@@ -67,7 +81,7 @@ def observe_bank(levels, variance, effects, sense, bias, bias_var, cross, sample
         evaluations += tanks + 1
     for h in range(n):
         if step > 0:
-            model.state_step(levels[h], valves, effects[h], dt, predicted)
+            _across(levels[h], valves, effects[h], dt, predicted, scratch)
             evaluations += 1
         else:  # the full tanks of every trial: the prior is exact
             predicted[:] = levels[h]

@@ -6,9 +6,10 @@ It finds each trial's fault scenario in the data (``diagnoser.py``) and says so 
 /fuel/diagnosis in the form the fault injector's announcement has, so no controller
 changes: after each measurement, with the step it decided at (``decided_step``), its
 confidence and its candidates. It reads the measurements (/fuel/levels, or the topic its
-``measurement_topic`` names), the valves the plant stepped with (/fuel/valves, stamped
-like the measurement they led to: what /fuel/valve_cmd commanded, held where a command
-was missed) and /trial/events (each trial's start, dt and scenario id). It knows the
+``measurement_topic`` names), the valves the plant applied in each substep (/fuel/valves,
+stamped at the substep's end: what /fuel/valve_cmd commanded, from when it applied, held
+where a command was missed) and /trial/events (each trial's start, dt, control period and
+scenario id). It knows the
 nominal model and the sensor noise, not the fault. At a trial's start it says "none"
 (decided step -1), so the trial's first step has a diagnosis to act on.
 """
@@ -16,7 +17,7 @@ from __future__ import annotations
 
 from diagnostic_msgs.msg import DiagnosticArray
 
-from c130_fuel_sim import contract, helptext, model, protocol
+from c130_fuel_sim import contract, helptext, protocol
 from c130_fuel_sim.node_main import run_node
 
 from .diagnoser import DIAGNOSER, Diagnoser, DiagnoserConfig, Diagnosis, found_fields
@@ -45,18 +46,14 @@ class DiagnoserNode(StepFollowerNode):
     def _advance(self) -> None:
         if self.core is None:
             return
-        for step, msg, valves in self.steps.ready():
-            if self.core.step_index is None and step != 0:
+        for ready in self.steps.ready():
+            if self.core.step_index is None and ready.step != 0:
                 # a trial it joined late (an earlier one, from the plant's history, whose
                 # first states that history no longer holds): nothing to diagnose
                 self.core = None
                 return
-            try:
-                measured = protocol.read_channels(msg, model.TANKS)
-            except ValueError as err:
-                self._reject("measurement", err)
-                continue
-            self._publish(self.core.observe(measured, valves, step), msg.header.stamp)
+            self._publish(self.core.observe(ready.measured, ready.valves, ready.step),
+                          ready.msg.header.stamp)
 
 
 def main(args=None):

@@ -5,11 +5,12 @@ answers each measurement with its estimate of the levels
 It answers each measurement on /fuel/levels with the filter's estimate on
 /fuel/estimated_levels, with the measurement's stamp, trial frame and channels, so a
 controller started with ``measurement_topic:=/fuel/estimated_levels`` needs nothing else.
-The estimate of step k needs the valves the plant applied in the step that led to it
-(/fuel/valves, stamped like the measurement), the trial's start (its dt, from the plant)
-and the diagnosis it goes by (the oracle's, or a diagnoser's verdict on step k - 1); a
-measurement waits until all have arrived, so topics arriving in any order give the
-estimates the in-process harness gives.
+The estimate of step k needs the valves the plant applied in each substep since the
+measurement before (/fuel/valves, which the plant stamps at each substep's end: those
+stamped after that measurement, up to this one's stamp), the trial's start (its dt and
+control period, from the plant) and the diagnosis it goes by (the oracle's, or a
+diagnoser's verdict on step k - 1); a measurement waits until all have arrived, so topics
+arriving in any order give the estimates the in-process harness gives.
 """
 from __future__ import annotations
 
@@ -58,22 +59,17 @@ class EstimatorNode(StepFollowerNode):
         trial = self.steps.trial
         if trial is None:
             return
-        for step, msg, valves in self.steps.ready(lambda step: self._told(step) is not None):
-            told = self._told(step)
+        for ready in self.steps.ready(lambda step: self._told(step) is not None):
+            told = self._told(ready.step)
             if self.filter is None:
                 self.filter = LevelEstimator(EstimatorConfig.from_values(
                     {p.name: self.get_parameter(p.name).value for p in ESTIMATOR}, trial.dt))
                 self.filter.diagnose(told)
             elif told != self.filter.diagnosis:
                 self.filter.diagnose(told)  # told mid-trial: it filters the trial again
-            try:
-                measured = protocol.read_channels(msg, model.TANKS)
-            except ValueError as err:
-                self._reject("measurement", err)
-                continue
-            estimate = self.filter.estimate(measured, valves, step)
-            self.estimate_pub.publish(contract.levels_msg(msg.header.stamp, estimate,
-                                                          msg.header.frame_id))
+            estimate = self.filter.estimate(ready.measured, ready.valves, ready.step)
+            self.estimate_pub.publish(contract.levels_msg(ready.msg.header.stamp, estimate,
+                                                          ready.msg.header.frame_id))
 
 
 def main(args=None):

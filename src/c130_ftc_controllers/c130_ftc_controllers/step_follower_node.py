@@ -1,7 +1,8 @@
 """What the nodes that work step by step on the plant's output (the estimator, the
 diagnoser) share: they follow the plant's trials from its topics (``TrialSteps`` pairs
-each measurement with the valves that led to it), count and log malformed input instead
-of dying on it, and work whenever a step may have become ready (``_advance``).
+each measurement with the valves of the substeps that led to it), count and log malformed
+input instead of dying on it, and work whenever a step may have become ready
+(``_advance``).
 """
 from __future__ import annotations
 

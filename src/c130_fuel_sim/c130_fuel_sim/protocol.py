@@ -7,6 +7,7 @@ records into rclpy messages for the nodes.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -146,8 +147,11 @@ class StartedTrial:
         return self.run, self.number
 
     def step_index(self, stamp_ns: int) -> int:
-        """The measurement a stamp of the trial is (0 at its start)."""
-        return round((stamp_ns - self.start_ns) / (self.control_period * 1e9))
+        """The measurement a stamp of the trial is (0 at its start): the control periods
+        up to it, the last one counted though it may be short (the trial's end, as
+        ``FuelPlant.step_index`` counts it)."""
+        # a stamp within a nanosecond of a period's end is at its end (stamps are rounded)
+        return max(0, math.ceil((stamp_ns - self.start_ns - 1) / (self.control_period * 1e9)))
 
     def time_of(self, stamp_ns: int) -> float:
         """A stamp of the trial as time from its start."""
