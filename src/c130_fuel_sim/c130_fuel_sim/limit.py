@@ -3,18 +3,33 @@ reaches on the noiseless model of a scenario, with the lowest total imbalance as
 second criterion. Sensor faults change what is measured, never what valves can do, so a
 scenario's limit is that of its tank and valve faults.
 
-A trial is 25-31 steps of 64 actions, far too many sequences to enumerate, so the search
-is a beam search over whole trials: at every step each kept state is advanced by all 64
-actions at once (``model.step`` broadcasts), children that reach the same levels are
-merged (the dynamics depend on the levels alone, so only the best history of a state
-matters), and the ``beam`` children best by (running maximum, running total) are kept.
-Every answer is a real valve sequence, replayed through ``model.step`` to check it, so it
-is achievable: an upper bound on the limit. ``max_lower_bound`` enumerates every sequence
-of the first steps, which no trial can do better than; on this plant it meets the beam's
-maximum for every leak (the worst imbalance comes in the first two steps, before any
-valve setting can have moved fuel across), so the maximum is exact and only the total,
-the second criterion, is a beam result. Where it does not meet it (a pump failure's worst
-imbalance comes late), ``best_achievable`` says so. On a horizon short enough to enumerate
+In time (model.md, "Time"): a sequence holds one action a control period, the plant
+takes the period's substeps of ``plant_dt`` with it, and the metrics are those of every
+substep (the maximum over them, the total their trapezoids with spacing ``plant_dt``),
+the end test after each, so a trial's last period may be short. At the paper's period
+(``plant_dt`` = period = 1) it is one step of the model an action, bit for bit the
+search that knew no time.
+
+A trial is 25-31 periods of 64 actions, far too many sequences to enumerate, so the search
+is a beam search over whole trials: at every period each kept state is advanced by all 64
+actions (a compiled loop over the children that runs the plant's own substeps,
+``model.segment``), children that reach the same levels are merged (the dynamics depend
+on the levels and the time alone, and every child of a period ends at the same time, so
+only the best history of a state matters), and the ``beam`` children best by (running
+maximum, running total) are kept. Every answer is a real valve sequence, replayed through
+the plant itself (``FuelPlant``) to check it, so it is achievable: an upper bound on the
+limit. The exact limit at a period is no better than at a divisor of it (each action held
+twice is a sequence of the shorter period); the beam's answers need not be so ordered:
+pump failure T1 reaches 19.67 at a period of 2 with a beam of 256, 19.87 at 1 with 1024,
+so that a beam's answer at 1 is beaten by one of 2 it missed (measured).
+
+``max_lower_bound`` enumerates every sequence of the first periods, which no trial can do
+better than; at the paper's period it meets the beam's maximum for every leak (the worst
+imbalance comes in the first two steps, before any valve setting can have moved fuel
+across), so the maximum is exact and only the total, the second criterion, is a beam
+result. Where it does not meet it (a pump failure's worst imbalance comes late, and at
+finer substeps a leak's may come after two periods: leak T2 at ``plant_dt`` 0.5, 25.63
+against 25.90), ``best_achievable`` says so. On a horizon short enough to enumerate
 (``horizon``), ``exhaustive`` is the exact answer to hold the beam against.
 
 Every comparison of those floats follows model.md's tie rule (``ties``): values within
@@ -29,8 +44,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from . import model, ties
+from .plant import FuelPlant, substeps_per_period
 
 #: Levels equal to this many decimals are one state when the beam merges children.
 MERGE_DECIMALS = 9
@@ -93,85 +110,140 @@ def _first_of_each(rows: np.ndarray) -> np.ndarray:
     return np.sort(order[np.concatenate(([True], differ))[:len(rows)]])
 
 
+@njit(cache=True)
+def _expand(levels, running_max, running_sum, ended, actions, effects, counts, after, dt,
+            children, worst, total, stopped) -> None:
+    """Every state of ``levels`` under each of ``actions`` for one control period, child
+    ``i * len(actions) + a``: the plant's substeps with the action held (``model.segment``,
+    one piece of ``counts[k]`` substeps under ``effects[k]`` between two onsets, the end
+    test after each piece with the pumps ``after[k]`` of the time it ends), into
+    ``children``; the running maximum and trapezoid sum (unit spacing) of the imbalance at
+    every substep into ``worst`` and ``total``, and whether the trial ended into
+    ``stopped``. A parent that had ``ended`` is carried over as it is."""
+    series = np.empty((counts.max(), model.N_TANKS))
+    for i in range(levels.shape[0]):
+        start = model.state_imbalance(levels[i])
+        for a in range(actions.shape[0]):
+            c = i * actions.shape[0] + a
+            children[c] = levels[i]
+            worst[c], total[c], stopped[c] = running_max[i], running_sum[i], ended[i]
+            before = start
+            for k in range(0 if ended[i] else counts.shape[0]):
+                taken = model.segment(children[c], actions[a], effects[k], dt,
+                                      series[:counts[k]])
+                for r in range(taken):
+                    imbalance = model.state_imbalance(series[r])
+                    worst[c] = max(worst[c], imbalance)
+                    total[c] += (before + imbalance) / 2.0
+                    before = imbalance
+                children[c] = series[taken - 1]
+                if taken < counts[k] or model.state_is_terminal(children[c], after[k]):
+                    stopped[c] = True
+                    break
+
+
+def _children(levels, running_max, running_sum, ended, scenario: model.Scenario,
+              period: int, dt: float, substeps: int):
+    """``_expand`` of control period ``period`` (of ``substeps`` substeps of ``dt``), every
+    action: (the children, their running maxima and sums, whether they ended). The period
+    is cut where a substep's effects change (an onset), as the plant cuts its segments."""
+    first = period * substeps
+    pieces: list[list] = []
+    for j in range(first, first + substeps):
+        effects = scenario.effects(j * dt)
+        if not pieces or effects is not pieces[-1][0]:  # one array per span between onsets
+            pieces.append([effects, 0, j])
+        pieces[-1][1] += 1
+    ends = [start + count for _, count, start in pieces]
+    n = len(levels) * len(model.ACTIONS)
+    children, worst, total = np.empty((n, model.N_TANKS)), np.empty(n), np.empty(n)
+    stopped = np.empty(n, dtype=bool)
+    _expand(levels, running_max, running_sum, ended, model.ACTIONS,
+            np.array([effects for effects, _, _ in pieces]),
+            np.array([count for _, count, _ in pieces]),
+            np.array([scenario.effects(end * dt)[model.PUMP] for end in ends]), float(dt),
+            children, worst, total, stopped)
+    return children, worst, total, stopped
+
+
 def search(scenario, beam: int = DEFAULT_BEAM, dt: float = 1.0,
-           horizon: int | None = None) -> Limit:
+           horizon: int | None = None, control_period: float | None = None) -> Limit:
     """The best valve sequence the beam finds for a trial of ``scenario`` (a Scenario, a
-    scenario string or a paper fault number): until the trial's end test, or over the
-    first ``horizon`` steps when given (a shorter problem)."""
+    scenario string or a paper fault number) on the plant in substeps of ``dt`` (its
+    ``plant_dt``), one action a ``control_period`` (a whole multiple of ``dt``; None:
+    ``dt``): until the trial's end test, or over the first ``horizon`` periods when given
+    (a shorter problem)."""
     scenario = model.parse(scenario)
     if beam < 1:
         raise ValueError(f"beam must be >= 1, not {beam}")
+    substeps = substeps_per_period(dt, control_period or dt)
     levels = model.initial_levels()[None, :]
     running_max = model.imbalance(levels)
-    running_total = np.zeros(1)
+    running_sum = np.zeros(1)  # the trapezoids at unit spacing: the total is it times dt
     paths = np.zeros((1, 0), dtype=int)
     finished: list[Found] = []
     best: Found | None = None
     n_actions = len(model.ACTIONS)
-    step = 0
-    while len(levels) and (horizon is None or step < horizon):
-        children = model.step(levels[:, None, :], model.ACTIONS[None, :, :],
-                              scenario.effects(step), dt).reshape(-1, model.N_TANKS)
-        parent = np.repeat(np.arange(len(levels)), n_actions)
-        d_before = model.imbalance(levels)[parent]
-        d_after = model.imbalance(children)
-        child_max = np.maximum(running_max[parent], d_after)
-        child_total = running_total[parent] + (d_before + d_after) / 2.0
-        child_paths = np.hstack([paths[parent], np.tile(np.arange(n_actions),
-                                                        len(levels))[:, None]])
-        step += 1
-        ended = model.is_terminal(children, scenario.effects(step))
-        if horizon is not None and step == horizon:
+    period = 0
+    while len(levels) and (horizon is None or period < horizon):
+        children, child_max, child_sum, ended = _children(
+            levels, running_max, running_sum, np.zeros(len(levels), dtype=bool), scenario,
+            period, dt, substeps)
+        child_paths = np.hstack([np.repeat(paths, n_actions, axis=0),
+                                 np.tile(np.arange(n_actions), len(levels))[:, None]])
+        period += 1
+        if horizon is not None and period == horizon:
             ended = np.ones_like(ended)
         if ended.any():
-            finished.append(_best_of_step(child_max[ended], child_total[ended],
+            finished.append(_best_of_step(child_max[ended], child_sum[ended],
                                           child_paths[ended]))
             best = _best(finished)
         going = ~ended
         if best is not None:  # a state already worse than a finished trial cannot win or tie
             going &= ((child_max <= ties.ceiling(best[0]))
-                      & ((child_max < best[0]) | (child_total <= ties.ceiling(best[1]))))
+                      & ((child_max < best[0]) | (child_sum <= ties.ceiling(best[1]))))
         children, child_max = children[going], child_max[going]
-        child_total, child_paths = child_total[going], child_paths[going]
-        order = _rank(child_max, child_total)  # best first, so the first is kept
+        child_sum, child_paths = child_sum[going], child_paths[going]
+        order = _rank(child_max, child_sum)  # best first, so the first is kept
         keep = order[_first_of_each(np.round(children[order], MERGE_DECIMALS))][:beam]
         levels, running_max = children[keep], child_max[keep]
-        running_total, paths = child_total[keep], child_paths[keep]
+        running_sum, paths = child_sum[keep], child_paths[keep]
     if best is None:
         raise RuntimeError("the search ended no trial")
-    return Limit(str(scenario), *best)
+    return Limit(str(scenario), best[0], best[1] * dt, best[2])
 
 
-def replay(scenario, actions, dt: float = 1.0) -> np.ndarray:
-    """The true levels of the noiseless trial that applies ``actions`` in turn."""
-    scenario = model.parse(scenario)
-    levels = [model.initial_levels()]
-    for step, action in enumerate(actions):
-        levels.append(model.step(levels[-1], model.ACTIONS[action], scenario.effects(step),
-                                 dt))
-    return np.array(levels)
+def replay(scenario, actions, dt: float = 1.0,
+           control_period: float | None = None) -> np.ndarray:
+    """The true levels at every substep of the noiseless trial that applies ``actions`` in
+    turn, one a control period: the plant's own (``FuelPlant``)."""
+    plant = FuelPlant(plant_dt=dt, scenario=model.parse(scenario),
+                      control_period=control_period)
+    for action in actions:
+        plant.step(model.ACTIONS[action])
+    return np.array(plant.series)
 
 
-def exhaustive(scenario, horizon: int, dt: float = 1.0) -> tuple[float, float]:
+def exhaustive(scenario, horizon: int, dt: float = 1.0,
+               control_period: float | None = None) -> tuple[float, float]:
     """(max, total) imbalance of the best of all 64**horizon sequences over the first
-    ``horizon`` steps: the exact answer, for horizons short enough to enumerate."""
+    ``horizon`` control periods (each state stopping at the trial's end): the exact
+    answer, for horizons short enough to enumerate."""
     scenario = model.parse(scenario)
+    substeps = substeps_per_period(dt, control_period or dt)
     levels = model.initial_levels()[None, :]
-    series = [model.imbalance(levels)]
-    for step in range(horizon):
-        levels = model.step(levels[:, None, :], model.ACTIONS[None, :, :],
-                            scenario.effects(step), dt).reshape(-1, model.N_TANKS)
-        series = [np.repeat(s, len(model.ACTIONS)) for s in series]
-        series.append(model.imbalance(levels))
-    rows = np.array(series)
-    worst = rows.max(axis=0)
-    total = ((rows[1:] + rows[:-1]) / 2.0).sum(axis=0)
+    worst, total = model.imbalance(levels), np.zeros(1)
+    ended = np.zeros(1, dtype=bool)
+    for period in range(horizon):
+        levels, worst, total, ended = _children(levels, worst, total, ended, scenario,
+                                                period, dt, substeps)
     i = _rank(worst, total)[0]
-    return float(worst[i]), float(total[i])
+    return float(worst[i]), float(total[i] * dt)
 
 
-def max_lower_bound(scenario, horizon: int = 2, dt: float = 1.0) -> float:
+def max_lower_bound(scenario, horizon: int = 2, dt: float = 1.0,
+                    control_period: float | None = None) -> float:
     """No valve sequence keeps the maximum imbalance of a whole trial below this: its first
-    ``horizon`` steps are one of the sequences ``exhaustive`` enumerates. Where it equals
+    ``horizon`` periods are one of the sequences ``exhaustive`` enumerates. Where it equals
     the search's maximum, that maximum is exact, not just achievable."""
-    return exhaustive(scenario, horizon, dt)[0]
+    return exhaustive(scenario, horizon, dt, control_period)[0]

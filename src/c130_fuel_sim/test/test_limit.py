@@ -126,3 +126,98 @@ def test_the_exhaustive_answer_is_the_best_by_the_rule(scenario):
     worst, total = limit.exhaustive(scenario, horizon=2)
     found = limit.search(scenario, beam=64 * 64, horizon=2)
     assert (found.max_imbalance, found.total_imbalance) == (worst, total)
+
+
+# --- in time (model.md, "Time"): substeps and control periods ---------------------------------
+
+def _held(scenario, actions, substeps: int, dt: float = 1.0) -> np.ndarray:
+    """The true levels at every substep of the trial that holds each of ``actions`` for
+    ``substeps`` substeps of ``dt``, by ``model.step`` one substep at a time, the end test
+    after each: the search's plant, by hand."""
+    scenario = model.parse(scenario)
+    levels = [model.initial_levels()]
+    for action in actions:
+        for _ in range(substeps):
+            start = (len(levels) - 1) * dt
+            levels.append(model.step(levels[-1], model.ACTIONS[action],
+                                     scenario.effects(start), dt))
+            if model.is_terminal(levels[-1], scenario.effects(start + dt)):
+                return np.array(levels)
+    return np.array(levels)
+
+
+def test_at_the_papers_period_the_search_is_the_one_before_time_bit_for_bit():
+    # What the search gave before it knew substeps (commit 24319c6), to the last bit
+    found = limit.search("leak T1", beam=256, dt=1.0, control_period=1.0)
+    assert (found.max_imbalance, found.total_imbalance) == (31.093749999999943,
+                                                            88.15457552764212)
+    assert len(found.actions) == 28
+    found = limit.search("pump_failure T1 onset=4", beam=256)
+    assert (found.max_imbalance, found.total_imbalance) == (27.54504450879007,
+                                                            83.08788584013877)
+    assert limit.exhaustive("pump_failure T1", 2) == (1.6666666666666288, 1.6666666666666288)
+
+
+@pytest.mark.parametrize("scenario", ["leak T1", "leak T1 onset=1", "pump_failure T1"])
+def test_a_period_of_two_is_the_best_of_every_pair_of_actions_held_two_steps(scenario):
+    # Every sequence of two actions, each held for two substeps of 1 (4096 of them, by
+    # hand); the onset at 1 falls inside the first period
+    series = np.array([model.imbalance(_held(scenario, (first, second), 2))
+                       for first in range(64) for second in range(64)])
+    worst = series.max(axis=1)
+    total = ((series[:, 1:] + series[:, :-1]) / 2.0).sum(axis=1)
+    best_max = worst.min()
+    best_total = total[worst <= best_max + 1e-9].min()
+    found = limit.search(scenario, beam=64 * 64, horizon=2, control_period=2.0)
+    assert (found.max_imbalance, found.total_imbalance) == pytest.approx(
+        (best_max, best_total), abs=1e-9)
+    assert limit.exhaustive(scenario, 2, control_period=2.0) == pytest.approx(
+        (best_max, best_total), abs=1e-9)
+    np.testing.assert_array_equal(
+        limit.replay(scenario, found.actions, control_period=2.0),
+        _held(scenario, found.actions, 2))
+
+
+@pytest.mark.parametrize("scenario", ["leak T2", "pump_failure T1"])
+def test_a_whole_trial_at_a_period_of_two_is_its_actions_held_two_steps(scenario):
+    found = limit.search(scenario, beam=64, control_period=2.0)
+    levels = limit.replay(scenario, found.actions, control_period=2.0)
+    np.testing.assert_array_equal(levels, _held(scenario, found.actions, 2))
+    # the same states at a period of 1 with each action twice: the trial may end inside
+    # its last period of 2
+    doubled = [action for action in found.actions for _ in range(2)][:len(levels) - 1]
+    np.testing.assert_array_equal(limit.replay(scenario, doubled), levels)
+    assert len(levels) - 1 in (2 * len(found.actions), 2 * len(found.actions) - 1)
+    pumps = model.parse(scenario).effects()
+    assert model.is_terminal(levels[-1], pumps) and not model.is_terminal(levels[-2], pumps)
+    replayed = metrics.trial_metrics(levels)
+    assert replayed["max_imbalance"] == pytest.approx(found.max_imbalance, abs=1e-9)
+    assert replayed["total_imbalance"] == pytest.approx(found.total_imbalance, abs=1e-9)
+
+
+def test_at_substeps_the_metrics_are_those_of_every_substep_with_its_spacing():
+    found = limit.search("leak T1", beam=16, dt=0.25, control_period=1.0)
+    levels = limit.replay("leak T1", found.actions, dt=0.25, control_period=1.0)
+    np.testing.assert_array_equal(levels, _held("leak T1", found.actions, 4, dt=0.25))
+    replayed = metrics.trial_metrics(levels, plant_dt=0.25)
+    assert replayed["max_imbalance"] == pytest.approx(found.max_imbalance, abs=1e-9)
+    assert replayed["total_imbalance"] == pytest.approx(found.total_imbalance, abs=1e-9)
+    assert found.total_imbalance != pytest.approx(
+        metrics.trial_metrics(levels)["total_imbalance"])  # the spacing counts
+
+
+def test_halving_the_substep_about_halves_the_change_of_the_limit():
+    # At a control period of 1, leak T1's limit at plant_dt 1/2 ... 1/16 (measured: maxima
+    # 32.594, 33.438, 33.876, 34.123, totals 101.05, 108.43, 111.79, 113.33 at a beam of
+    # 64): each change about half the one before, the substeps' first order
+    found = [limit.search("leak T1", beam=64, dt=dt, control_period=1.0)
+             for dt in (1 / 2, 1 / 4, 1 / 8, 1 / 16)]
+    for metric in ("max_imbalance", "total_imbalance"):
+        change = np.diff([getattr(f, metric) for f in found])
+        assert (change > 0).all()
+        assert change[1:] / change[:-1] == pytest.approx([0.5, 0.5], abs=0.1), metric
+
+
+def test_a_period_that_is_not_a_multiple_of_the_substep_is_refused():
+    with pytest.raises(ValueError, match="control_period"):
+        limit.search("leak T1", beam=1, dt=0.3, control_period=1.0)
