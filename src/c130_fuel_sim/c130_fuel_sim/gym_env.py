@@ -121,7 +121,8 @@ class C130FuelEnv(gymnasium.Env):
         self.observe = observe
         self.action_space = spaces.Discrete(len(model.ACTIONS))
         size = N_FAULTS if observe == "paper" else faults_module.N_FEATURES
-        self.observation_space = spaces.Box(-np.inf, np.inf, (model.N_TANKS + size,),
+        self.observation_shape = (model.N_TANKS + size,)
+        self.observation_space = spaces.Box(-np.inf, np.inf, self.observation_shape,
                                             dtype=np.float64)
         self.defaults = {"fault": fault, "faults": tuple(faults), "noise_sigma": noise_sigma,
                          "noise_mode": noise_mode, "leak_constant": leak_constant,
@@ -172,8 +173,9 @@ class C130FuelEnv(gymnasium.Env):
         self.plant_seed, self.plant = plant_seed, TrialView(self)
         if plant_seed >= _SEEDS_COMPILED:
             self.state[-1][0] = rng.state_of(np.random.default_rng(plant_seed))
-        obs = np.empty(self.observation_space.shape)
-        self.ended = _start_one(kind, plant_seed if plant_seed < _SEEDS_COMPILED else -1,
+        obs = np.empty(self.observation_shape)
+        # mypy counts the unpacked tuples against numba's typed signature and miscounts
+        self.ended = _start_one(kind, plant_seed if plant_seed < _SEEDS_COMPILED else -1,  # type: ignore[call-arg]
                                 *self.physics, *self.state, *self.kinds.arrays, obs)
         return obs, self._info(float(state_imbalance(self.state[0][0])))
 
@@ -185,7 +187,7 @@ class C130FuelEnv(gymnasium.Env):
             raise ValueError(f"action {action!r} is not one of the 64 valve configurations")
         if self.ended:
             raise RuntimeError("the trial has ended; reset the plant first")
-        obs = np.empty(self.observation_space.shape)
+        obs = np.empty(self.observation_shape)
         reward, self.ended, imbalance = _step_one(int(action), *self.physics, *self.state,
                                                   *self.kinds.arrays, obs)
         return obs, reward, self.ended, False, self._info(imbalance)
@@ -206,7 +208,7 @@ class C130FuelEnv(gymnasium.Env):
         scenarios = [self.scenario_of(fault) for fault in faults]
         told = [s.delayed(int(self.options["detection_delay"]) * float(self.options["dt"]))
                 for s in scenarios]
-        count, width = len(scenarios), self.observation_space.shape[0] - model.N_TANKS
+        count, width = len(scenarios), self.observation_shape[0] - model.N_TANKS
         acting = max([1] + [len(s.acting_onsets) for s in scenarios])
         onsets = np.full((count, acting), _NEVER)
         effects = np.empty((count, acting + 1, len(faults_module.EFFECT_ROWS), model.N_TANKS))
@@ -430,6 +432,6 @@ def scenario_observation(measured, told: model.Scenario) -> np.ndarray:
 
 for _id, _observe_as in ((ENV_ID, "paper"), (SCENARIO_ENV_ID, "scenario")):
     if _id not in gymnasium.registry:
-        gymnasium.register(_id, entry_point=C130FuelEnv, max_episode_steps=10_000,
+        gymnasium.register(_id, entry_point="c130_fuel_sim.gym_env:C130FuelEnv", max_episode_steps=10_000,
                            vector_entry_point="c130_fuel_sim.gym_vector:C130FuelVectorEnv",
                            kwargs={"observe": _observe_as})

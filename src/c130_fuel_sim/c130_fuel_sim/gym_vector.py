@@ -43,7 +43,7 @@ class C130FuelVectorEnv(VectorEnv):
         self.plant_seeds = np.zeros(num_envs, dtype=np.int64)
         self.names = np.empty(num_envs, dtype=object)
         self.done = np.zeros(num_envs, dtype=bool)  # the trials the next step restarts
-        self._obs = np.empty(self.observation_space.shape)
+        self._obs = np.empty((num_envs, *self.template.observation_shape))
         self._reward, self._imbalance = np.empty(num_envs), np.empty(num_envs)
         self._terminated = np.zeros(num_envs, dtype=bool)
         self._truncated = np.zeros(num_envs, dtype=bool)
