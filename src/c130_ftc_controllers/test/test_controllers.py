@@ -217,6 +217,20 @@ def test_any_controller_runs_in_the_environment_as_it_runs_on_the_plant(kind):
     assert list(episode["actions"]) == [d.action for d in trial.decisions]
 
 
+@pytest.mark.parametrize("kind", ["mpc", "online_rl"])
+def test_a_controller_runs_in_the_environment_in_time_as_on_the_plant(kind):
+    # four substeps a step, commands half a step late, the diagnosis a step late
+    time = {"plant_dt": 0.25, "control_period": 1.0, "command_delay": 0.5}
+    env = gymnasium.make(ENV_ID, fault=2, noise_sigma=0.02, detection_delay=1, **time)
+    episode = run_in_env(registry.build(kind), env, seed=9)
+    trial = simulate(registry.build(kind), model.paper_scenario(2), NoiseSpec(0.02),
+                     plant_seed=9, dt=0.25, detection_delay=1, control_period=1.0,
+                     command_delay=0.5)
+    ends = [*range(0, len(trial.true_levels) - 1, 4), len(trial.true_levels) - 1]
+    np.testing.assert_array_equal(episode["true_levels"], trial.true_levels[ends])
+    assert list(episode["actions"]) == [d.action for d in trial.decisions]
+
+
 def test_a_wrong_diagnosis_makes_the_controller_predict_another_leak():
     right = simulate(registry.build("mpc"), model.paper_scenario(1), plant_seed=2)
     controller = registry.build("mpc")

@@ -7,7 +7,9 @@ Each sub-environment is the single environment (``gym_env.C130FuelEnv``) with th
 seed, step for step: ``reset(seed=s)`` seeds sub-environment i with ``s + i`` as
 ``SyncVectorEnv`` does, each draws its scenarios and plant seeds from a generator of its
 own as the single one does from its ``np_random``, and each trial's noise comes from a
-generator seeded with the trial's plant seed. A step, restarts included, is one call of
+generator seeded with the trial's plant seed; in time (``plant_dt``, ``control_period``,
+``command_delay``) too, a step a control period, truncation after ``max_episode_steps``
+of them. A step, restarts included, is one call of
 compiled code over the N trials (``gym_env._step_all``), the single environment's own
 (``_advance``, ``_observe``) with the generators as ``rng`` rows: a restart draws and
 seeds as numpy would, in a fraction of a microsecond. The step's outputs are filled into
@@ -21,7 +23,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from . import rng
-from .gym_env import C130FuelEnv, _start_all, _step_all, trial_state
+from .gym_env import C130FuelEnv, _start_all, _step_all, trial_state, with_queue
 
 
 class C130FuelVectorEnv(VectorEnv):
@@ -62,6 +64,7 @@ class C130FuelVectorEnv(VectorEnv):
         if each is not None and len(each) != n:
             raise ValueError(f"fault: {len(each)} faults for {n} sub-environments")
         self.template.configure(options)
+        self.state = with_queue(self.state, self.template.queue)
         self.kinds, given = self.template.kinds, np.full(n, -1)
         self._draws = len(self.kinds.names)  # 1 for a fixed fault: integers(1) draws none
         if each is not None:

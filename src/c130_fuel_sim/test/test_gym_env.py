@@ -134,7 +134,105 @@ VECTOR_CASES = [
     (SCENARIO_ENV_ID, {"noise_sigma": 0.02, "faults": (
         "none", "pump_failure T1", "leak T2 onset=4 + sensor_stuck T4",
         "valve_stuck_closed V1 + leak T1 F=4")}),
+    # in time: three substeps a step, commands more than a step late, onsets inside steps
+    (SCENARIO_ENV_ID, {"noise_sigma": 0.05, "plant_dt": 0.25, "control_period": 0.75,
+                       "command_delay": 1.0, "detection_delay": 1, "faults": (
+                           "leak T1 onset=1.5", "pump_failure T4 onset=2.25",
+                           "leak T2 onset=0.5 + sensor_stuck T3 onset=2.6")}),
 ]
+
+
+#: (plant_dt, control_period, command_delay)
+TIMES = [(0.25, 1.0, 0.0),   # four substeps a step
+         (0.5, 1.5, 0.75),   # a command due between two substeps: from the next one
+         (1.0, 1.0, 2.5),    # commands more than a step late: two wait at once
+         (0.25, 0.5, 1.0)]
+
+
+@pytest.mark.parametrize("plant_dt, period, delay", TIMES)
+def test_an_episode_in_time_equals_the_plants_trial_stepping_at_its_period(plant_dt, period,
+                                                                           delay):
+    """The plant's substeps, measured every period, commands late by the delay; onsets
+    inside periods; the diagnosis a period late; at a period of 1.5 the last period is
+    short (the trial ends at substep 50 of 0.5, two into its 17th period)."""
+    scenario = "leak T2 onset=1.25 + sensor_stuck T4 onset=2.6"
+    actions = np.random.default_rng(4).integers(0, 64, 200)
+    env = C130FuelEnv(fault=scenario, noise_sigma=0.05, detection_delay=1, plant_dt=plant_dt,
+                      control_period=period, command_delay=delay)
+    obs, info = env.reset(seed=21)
+    measured, true, rewards, told = [obs[:6]], [info["true_levels"]], [], [obs[6:]]
+    for action in actions:
+        obs, reward, terminated, truncated, info = env.step(action)
+        measured.append(obs[:6])
+        true.append(info["true_levels"])
+        rewards.append(reward)
+        told.append(obs[6:])
+        if terminated:
+            break
+    plant = FuelPlant(noise=NoiseSpec(0.05), plant_dt=plant_dt, scenario=model.parse(scenario),
+                      seed=21, control_period=period)
+    run = run_trial(plant, lambda m, k: model.ACTIONS[actions[k]], delay=delay)
+    ends = [*range(0, plant.substep, plant.substeps), plant.substep]  # the measurements
+    np.testing.assert_array_equal(np.array(true), run["true_levels"][ends])
+    np.testing.assert_array_equal(np.array(measured)[:-1], run["measured_levels"])
+    np.testing.assert_array_equal(measured[-1], plant.measure())  # the trial's end's
+    np.testing.assert_array_equal(rewards, model.reward(run["true_levels"][ends[1:]]))
+    assert env.plant.step_index == plant.step_index == len(rewards)
+    assert period != 1.5 or plant.substep % plant.substeps == 2
+    # the leak is told from the first measurement at or after its onset and a period
+    assert [int(np.argmax(t)) for t in told] == [
+        2 if end * plant_dt >= 1.25 + period - 1e-9 else 0 for end in ends]
+
+
+def test_a_late_command_applies_from_the_first_substep_at_or_after_its_time_by_hand():
+    # plant_dt 0.5, a step of 1, a delay of 0.75: the command decided at t applies from
+    # t + 1 (no substep starts at t + 0.75), all valves closed before the first; so the
+    # steps' substeps hold: closed, closed | 63, 63 | 62, 62 | 0, 0
+    env = C130FuelEnv(fault=1, plant_dt=0.5, control_period=1.0, command_delay=0.75)
+    env.reset(seed=0)
+    expected, leak = model.initial_levels(), model.paper_scenario(1)
+    for action, held in ((63, 0), (62, 63), (0, 62), (0, 0)):
+        for _ in range(2):
+            expected = model.step(expected, model.ACTIONS[held], leak.effects(), 0.5)
+        np.testing.assert_array_equal(env.step(action)[4]["true_levels"], expected)
+
+
+def test_a_vector_trial_is_truncated_at_its_steps_not_its_substeps():
+    vector = gymnasium.make_vec(ENV_ID, num_envs=2, vectorization_mode="vector_entry_point",
+                                max_episode_steps=5, fault=0, plant_dt=0.25,
+                                control_period=1.0)
+    vector.reset(seed=0)
+    truncated = [vector.step(np.zeros(2, dtype=int))[3].tolist() for _ in range(5)]
+    assert truncated == [[False, False]] * 4 + [[True, True]]
+
+
+@pytest.mark.parametrize("options, named", [
+    ({"plant_dt": 0.25, "control_period": 0.3}, "control_period"),
+    ({"control_period": 0.5}, "control_period"),
+    ({"command_delay": -0.5}, "command_delay"),
+    ({"plant_dt": 0.0}, "plant_dt"),
+    ({"dt": 0.5, "plant_dt": 0.25}, "plant_dt"),
+    ({"noise_sigma": 0.05, "noise_mode": "process", "plant_dt": 0.5}, "process"),
+    ({"noise_sigma": 0.05, "noise_mode": "process", "control_period": 2.0}, "process"),
+])
+def test_bad_times_are_refused_naming_the_option(options, named):
+    with pytest.raises(ValueError, match=named):
+        C130FuelEnv(**options)
+    with pytest.raises(ValueError, match=named):
+        C130FuelEnv().reset(seed=0, options=options)
+    with pytest.raises(ValueError, match=named):
+        gymnasium.make_vec(ENV_ID, num_envs=2, vectorization_mode="vector_entry_point",
+                           **options)
+
+
+def test_dt_is_plant_dts_older_name():
+    episodes = []
+    for options in ({"dt": 0.5}, {"plant_dt": 0.5}):
+        env = C130FuelEnv(fault=2, noise_sigma=0.05, **options)
+        env.reset(seed=3)
+        episodes.append([env.step(a)[0] for a in range(20)])
+    np.testing.assert_array_equal(*episodes)
+    assert C130FuelEnv().reset(options={"dt": 0.25})[0] is not None
 
 
 @pytest.mark.parametrize("env_id, options", VECTOR_CASES)
