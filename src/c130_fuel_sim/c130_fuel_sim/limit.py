@@ -19,9 +19,12 @@ only the best history of a state matters), and the ``beam`` children best by (ru
 maximum, running total) are kept. Every answer is a real valve sequence, replayed through
 the plant itself (``FuelPlant``) to check it, so it is achievable: an upper bound on the
 limit. The exact limit at a period is no better than at a divisor of it (each action held
-twice is a sequence of the shorter period); the beam's answers need not be so ordered:
-pump failure T1 reaches 19.67 at a period of 2 with a beam of 256, 19.87 at 1 with 1024,
-so that a beam's answer at 1 is beaten by one of 2 it missed (measured).
+twice is a sequence of the shorter period); the beam's answers need not be so ordered,
+and where the worst imbalance comes late they are far from it at short periods: pump
+failure T1 reaches 19.67 at a period of 2 with a beam of 256, 19.87 at 1 with 1024; at
+``plant_dt`` 0.25 with a beam of 256, 39.03 at a period of 0.25 and 10.27 at 4, an answer
+the search at 0.25 missed (measured). A leak's are ordered (leak T2 there: 26.69 at
+0.25, 26.72 at 0.5 to 4).
 
 ``max_lower_bound`` enumerates every sequence of the first periods, which no trial can do
 better than; at the paper's period it meets the beam's maximum for every leak (the worst
