@@ -43,7 +43,7 @@ LIMITS = {"leak T2": (5.0, 50.0), "leak T3": (7.0, 70.0), "none": (0.0, 0.0),
 
 
 class MadeUpFloor(Floor):
-    def of(self, scenario: str) -> limit.Limit:
+    def of(self, scenario: str, dt: float = 1.0, period: float = 1.0) -> limit.Limit:
         return limit.Limit(scenario, *LIMITS[scenario], ())
 
 

@@ -24,17 +24,19 @@ from c130_fuel_sim import faults, helptext, limit, model, protocol
 def for_trial(trial: dict[str, str], beam: int) -> dict[str, Any]:
     """The best achievable of the trial whose start event has the fields ``trial`` (its
     scenario as the event writes it, an earlier version's paper fault number included),
-    with the imbalance at each step of the valve sequence that reaches it; ``available``
-    false, with the reason, for fields that name no scenario."""
+    with the imbalance at each substep of the valve sequence that reaches it (one action a
+    control period); ``available`` false, with the reason, for fields that name no
+    scenario."""
     dt = float(trial.get("dt", 1.0))
+    period = float(trial.get("control_period", dt)) or dt
     found = {"fault": trial.get("scenario", trial.get("fault", "")),
-             "tank": trial.get("tank", ""), "dt": dt, "beam": beam}
+             "tank": trial.get("tank", ""), "dt": dt, "control_period": period, "beam": beam}
     try:
         scenario = protocol.scenario_of(trial)
     except ValueError as err:
         return {**found, "available": False, "reason": f"no scenario to search: {err}"}
-    best = limit.search(scenario, beam=beam, dt=dt)
-    levels = limit.replay(scenario, best.actions, dt=dt)
+    best = limit.search(scenario, beam=beam, dt=dt, control_period=period)
+    levels = limit.replay(scenario, best.actions, dt=dt, control_period=period)
     return {**found, "fault": str(scenario), "available": True,
             "max_imbalance": best.max_imbalance, "total_imbalance": best.total_imbalance,
             "imbalance": [float(d) for d in model.imbalance(levels)]}

@@ -21,7 +21,7 @@ from c130_bringup.analysis.beyond import BeyondNumbers, beyond
 from c130_bringup.analysis.diagnosis import DiagnosisNumbers, diagnosed_trials, diagnosis
 from c130_bringup.analysis.faults import FaultNumbers, fault_classes
 from c130_bringup.analysis.in_time import TimeNumbers, in_time, timed
-from c130_bringup.analysis.limits import METRICS, Floor
+from c130_bringup.analysis.limits import METRICS, Floor, where_of
 from c130_bringup.analysis.paper import PaperNumbers, paper
 from c130_bringup.analysis.results import Evaluated, EvaluatedCondition, LeftOut, Summary
 from c130_bringup.analysis.scoreboard import Scoreboard, scoreboard
@@ -116,7 +116,7 @@ def evaluation(directory: Path, conditions: list[EvaluatedCondition],
     papers_faults = all(t.fault in PAPER_SCENARIOS for c, _ in pairs for t in c.trials)
     with ProcessPoolExecutor(jobs) if jobs > 1 else nullcontext() as pool:
         curves = _start_trade_off(directory, pairs, pool)
-        floor = Floor([t.fault for c in conditions for t in c.counted()], pool)
+        floor = Floor([where_of(c, t.fault) for c in conditions for t in c.counted()], pool)
         found = diagnosis(pairs, curves()) if curves is not None else None
         return Evaluation(
             directory, every, [(c.name, c.shortfall()) for c in conditions if c.shortfall()],

@@ -15,7 +15,7 @@ import numpy as np
 
 from c130_bringup.analysis.comparisons import Comparison, Difference, paired, unpaired
 from c130_bringup.analysis.labels import controller_label, fault_class, sensor_twin
-from c130_bringup.analysis.limits import Floor
+from c130_bringup.analysis.limits import Floor, where_of
 from c130_bringup.analysis.results import Evaluated, EvaluatedCondition, TrialRecord
 from c130_bringup.experiment.conditions import Diagnosis
 
@@ -205,10 +205,11 @@ def fault_classes(pairs: list[Evaluated], floor: Floor) -> FaultNumbers | None:
     sizes = {sigma: sorted({c.refused + len(c.counted) for (s, d, _), found in cells.items()
                             if s == sigma and d == -1 for c in found.values()})
              for sigma in sigmas}
-    scenarios = sorted({t.fault for c, _ in pairs for t in c.trials})
+    inexact = sorted({t.fault for c, _ in pairs for t in c.trials
+                      if not floor.exact(*where_of(c, t.fault))})
     sized = [c for c in classes if "=" in c]
     sensed = {c: sensor_twin(c) for c in classes if "sensor_" in c and sensor_twin(c) in classes}
     return FaultNumbers(
-        cells, classes, arms, sigmas, sizes, [s for s in scenarios if not floor.exact(s)],
+        cells, classes, arms, sigmas, sizes, inexact,
         sized, [a for a in arms if any((s, "nominal", a) in cells for s in sigmas)], sensed,
         findings(cells, arms, sigmas[0], sized, sensed))
