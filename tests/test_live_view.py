@@ -309,7 +309,7 @@ def shown(page) -> dict:
 def test_replay_live_serves_a_bag_at_its_sim_time_with_its_best_achievable(commands, tmp_path):
     campaign = Campaign((Condition(0, "all_open", trials=2),), faults=(2, 6),
                         fault_draw="sequential")
-    run_condition(campaign, campaign.conditions[0], tmp_path, identity={})
+    run_condition(campaign, campaign.conditions[0], tmp_path / "bag", identity={})
     port, http_port = free_port(), free_port()
     began = time.monotonic()
     replay = commands(["ros2", "run", "c130_bringup", "replay", str(tmp_path / "bag"), "--live",

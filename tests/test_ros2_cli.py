@@ -24,11 +24,15 @@ from c130_bringup.graph.processes import wait_for
 from c130_fuel_sim import contract, model, parameters, protocol
 from graph_helpers import Collector
 
-RATE = 20.0
-#: A realtime plant at RATE steps a second, with a step of DT: a trial lasts ~60 s of wall
-#: time (1,200 steps), long enough to measure its rate; its stamps go twice as fast as
-#: the wall clock, so a rate read from them, not from the arrivals, is off by half.
+#: A realtime plant at RATE simulated seconds a wall second, with a step of DT: 20 steps a
+#: wall second, a trial ~60 s of wall time (1,200 steps), long enough to measure its rate;
+#: its stamps (0.025 s apart) come 20 times a second, so a rate read from them, not from
+#: the arrivals, is off by half.
+RATE = 0.5
 DT = 0.025
+#: The contract's topics in the graph these tests start: every one but the estimator's.
+LOOP_TOPICS = {topic: kind for topic, kind in protocol.TOPIC_TYPES.items()
+               if topic != protocol.ESTIMATED_LEVELS}
 #: Generous for discovery on a loaded machine: the verb's own participant joins the graph.
 SPIN = "2"
 
@@ -68,14 +72,16 @@ def ros2(domain_id):
 
 def start_realtime_loop(launch, session):
     """Plant (realtime), fault injector and all_open controller, once the test sees every
-    topic of the contract in the graph."""
+    topic of the contract in the graph but the estimator's (no estimator runs)."""
     launch("c130_fuel_sim", "plant", {"mode": "realtime", "rate": RATE, "dt": DT})
     launch("c130_fuel_sim", "fault_injector", {"fault": 0})
     launch("c130_ftc_controllers", "all_open", {"dt": DT})
     probe = session.add(Probe)
-    assert wait_for(lambda: set(protocol.TOPIC_TYPES) <= dict(
-        probe.get_topic_names_and_types()).keys() and probe.count_publishers(
-        protocol.VALVE_CMD) > 0, 30.0), probe.get_topic_names_and_types()
+
+    def missing():
+        return set(LOOP_TOPICS) - dict(probe.get_topic_names_and_types()).keys()
+    assert wait_for(lambda: not missing() and probe.count_publishers(protocol.VALVE_CMD) > 0,
+                    30.0), f"not in the graph: {sorted(missing())}"
     return probe
 
 
@@ -114,8 +120,8 @@ def test_topic_list_shows_the_contracts_topics_with_their_types(launch, session,
     assert result.returncode == 0, result.stderr
     listed = dict(re.fullmatch(r"(\S+) \[(\S+)\]", line).groups()
                   for line in result.stdout.splitlines())
-    assert {topic: listed.get(topic) for topic in protocol.TOPIC_TYPES} == protocol.TOPIC_TYPES
-    assert set(protocol.TOPIC_TYPES) <= set(plain.stdout.splitlines())
+    assert {topic: listed.get(topic) for topic in LOOP_TOPICS} == LOOP_TOPICS
+    assert set(LOOP_TOPICS) <= set(plain.stdout.splitlines())
 
 
 def test_echo_once_prints_one_joint_state_with_the_six_channels(launch, session, ros2):

@@ -26,7 +26,9 @@ CASES = [
     ("paper_process_delayed", ENV_ID, {"noise_sigma": 0.05, "noise_mode": "process",
                                        "detection_delay": 2, "onset_step": 3,
                                        "leak_constant": 4.0}, [{}, {"fault": 6}, {}]),
-    ("paper_stuck_sensor", ENV_ID, {"fault": "leak T2 + sensor_stuck T4 onset=5",
+    # recorded when an onset counted steps as onset=5: step 5 at dt 0.5 is the time 2.5
+    # (the file's fault names say so since; every number is as recorded)
+    ("paper_stuck_sensor", ENV_ID, {"fault": "leak T2 + sensor_stuck T4 onset=2.5",
                                     "noise_sigma": 0.02, "dt": 0.5},
      [{"noise_sigma": 0.0}, {"fault": "leak TRA + sensor_bias T1 b=-3"}]),
     ("scenarios_sensor", SCENARIO_ENV_ID, {"faults": MIXED, "noise_sigma": 0.02,

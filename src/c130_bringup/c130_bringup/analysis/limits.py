@@ -29,7 +29,7 @@ METRICS = ("max_imbalance", "total_imbalance")
 #: too: a sequence held for k periods is one at the period, and the beam's answers are
 #: not ordered by period (pump failure T1: 19.87 at a period of 1 and a beam of 1024,
 #: 19.67 at a period of 2 with 256; measured).
-HELD_PERIODS = (2, 4)
+HELD_PERIODS = (2, 4, 8, 16)
 
 #: Where a limit is searched: the scenario, the plant's substep and the control period.
 Where = tuple[str, float, float]
