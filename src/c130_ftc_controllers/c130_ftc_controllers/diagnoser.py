@@ -141,13 +141,19 @@ def found_fields(told: Diagnosis) -> dict:
             "model_evaluations": told.model_evaluations}
 
 
+#: Kinds the bank does not try: a degraded pump is, like the faults that grow, still to be
+#: found by a diagnoser of wear (issue 31, item 3).
+UNTRIED_KINDS = ("pump_degraded",)
+
+
 @functools.lru_cache(maxsize=1024)
 def single_faults(base: tuple[faults.Fault, ...]) -> tuple[faults.Fault, ...]:
-    """Every fault the bank tries beside ``base``: each kind on each component whose part
-    ``base`` leaves free, the leak constant and flow coefficient on their grids."""
+    """Every fault the bank tries beside ``base``: each kind (but ``UNTRIED_KINDS``) on
+    each component whose part ``base`` leaves free, the leak constant and flow
+    coefficient on their grids."""
     struck = {f.struck for f in base}
     found = []
-    for kind in faults.KINDS:
+    for kind in (k for k in faults.KINDS if k.name not in UNTRIED_KINDS):
         magnitudes = {"leak": LEAK_CONSTANTS, "valve_degraded": FLOW_COEFFICIENTS}.get(
             kind.name, (kind.default,))
         for component in kind.components:

@@ -1,6 +1,8 @@
 """What the sensors can tell apart, generated from the model (no ROS): for each single
-fault the diagnoser's bank tries, the first step at which it changes a measurement, and
-which other faults read the same, under reference ways of flying the trial.
+fault the diagnoser's bank tries, and for the faults of wear it does not try yet
+(``WEAR``: degraded pumps, and faults that grow), the first step at which it changes a
+measurement, and which other faults read the same, under reference
+ways of flying the trial.
 
 A fault is *detectable* from the first step its noiseless measurements differ from the
 fault-free trial's under the same valves, and two faults are *indistinguishable* while
@@ -28,6 +30,22 @@ POLICIES = {"all closed": lambda levels, k: model.ACTIONS[0],
             "V1 VLA V3 open": lambda levels, k: model.ACTIONS[0b101010]}
 #: Measurements equal to this (level units) are the same reading.
 SAME = 1e-9
+#: The faults of wear (model.md, "Wear") the table holds, on each component: a pump at
+#: half capacity (the default: one engine's demand) and at a quarter, and each kind that
+#: grows, over ten time units (a third of a trial), at its default magnitude, a pump that
+#: fails (c = 0).
+WEAR = ("pump_degraded {}", "pump_degraded {} c=0.25", "leak {} ramp=10",
+        "pump_degraded {} c=0 ramp=10", "valve_degraded {} ramp=10", "sensor_bias {} ramp=10")
+
+
+def wear_faults() -> tuple[faults.Fault, ...]:
+    """The faults of ``WEAR``, from the start, on each component of their kind."""
+    found: list[faults.Fault] = []
+    for text in WEAR:
+        kind = faults.KIND_BY_NAME[text.split()[0]]
+        found += [faults.parse(text.format(component)).faults[0]
+                  for component in kind.components]
+    return tuple(found)
 
 
 @dataclass(frozen=True)
@@ -43,8 +61,9 @@ class Visibility:
 
 def table(policies=POLICIES) -> list[Visibility]:
     """Every single fault of the diagnoser's bank (magnitudes at their defaults), by kind
-    and component."""
+    and component, then the faults of wear."""
     candidates = [f for f in single_faults(()) if f.magnitude in (None, f.spec.default)]
+    candidates += wear_faults()
     found = {}
     for name, policy in policies.items():
         series = {str(faults.Scenario((f,))): _measured(faults.Scenario((f,)), policy)
@@ -84,11 +103,13 @@ def _first_difference(a: np.ndarray, b: np.ndarray) -> int | None:
 
 
 def by_kind(rows: list[Visibility]) -> list[tuple[str, dict[str, str], str]]:
-    """(kind, per policy the range of first visible steps over its components, and what
-    reads the same whatever the valves do): the table's summary for a report."""
+    """(kind, with the settings its rows share, e.g. ``leak ramp=10``; per policy the range
+    of first visible steps over its components, and what reads the same whatever the
+    valves do): the table's summary for a report."""
     kinds = {}
     for row in rows:
-        kinds.setdefault(faults.parse(row.fault).faults[0].kind, []).append(row)
+        kind, _, *settings = row.fault.split()
+        kinds.setdefault(" ".join([kind, *settings]), []).append(row)
     summary = []
     for kind, group in kinds.items():
         steps = {}

@@ -4,6 +4,7 @@ canonical text every output uses, and what a scenario changes in one step of the
 
     leak T2                      pump_failure T1 + valve_stuck_closed V1
     leak T2 F=16 onset=5         sensor_bias T3 b=-5 onset=3.5
+    leak T2 ramp=10              pump_degraded T1 c=0 onset=4 ramp=10 (a pump that fails)
     none, 0                      the paper's numbers: 0 is none, 1-6 are leak T1 ... leak T4
 
 A scenario is one fault or several joined by ``+``, at most one per component. A kind
@@ -11,12 +12,21 @@ strikes one part of a tank or a valve: the tank itself (a leak), its pump, its l
 sensor, or the valve; so a tank may leak beside a failed pump or a faulty sensor of its
 own (model.md: "a failed tank's fuel ... still leaks"), but one sensor cannot be biased
 and stuck at once, nor one tank leak twice. The canonical form lists the faults by kind (``KINDS`` order), then by component
-(tank or valve order), each with the magnitudes and onsets that differ from the defaults.
+(tank or valve order), each with the magnitudes, onsets and ramps that differ from the
+defaults.
 
-The model takes a scenario as its *effects* at a step: a ``(5, 6)`` array whose rows are
-``EFFECT_ROWS``, so one compiled kernel steps every kind (``model.state_step``): with no
-fault the rows are the paper's model exactly (no drain, every pump working, valves as
-commanded at full flow), and the kernel computes the same doubles as before.
+A fault with a magnitude may grow (model.md, "Wear"): ``ramp=T`` (a time, 0: abrupt) grows
+it linearly from nothing at its onset to its full value at ``onset + T``, by
+``phi(t) = min(1, (t - onset) / T)`` at the start of a substep or at a measurement
+(``growth``). Its effective magnitude at a time (``effective``) is what the plant
+publishes as the ground truth of wear (``Scenario.health``).
+
+The model takes a scenario as its *effects* at a substep: a ``(5, 6)`` array whose rows
+are ``EFFECT_ROWS``, so one compiled kernel steps every kind (``model.state_step``): with
+no fault the rows are the paper's model exactly (no drain, every pump at full capacity,
+valves as commanded at full flow), and the kernel computes the same doubles as before.
+The effects are constant between the onsets and the ends of ramps, and change every
+substep while a fault grows (``Scenario.ramping``).
 """
 from __future__ import annotations
 
@@ -54,6 +64,11 @@ class Kind:
     """``low < m < high`` instead of ``low <= m <= high``."""
     nonzero: bool = False
     """0 is no fault, so not a magnitude."""
+    grows: bool = False
+    """Whether it takes ``ramp=T`` (a magnitude that grows from nothing to its value)."""
+    health: str | None = None
+    """The magnitude its health reports (``effective``): its own, or a pump failure's
+    capacity ``c`` (0); None for a kind that has none (a stuck valve or sensor)."""
     meaning: str = ""
 
     @property
@@ -85,23 +100,26 @@ class Kind:
 
 #: Every kind, in canonical order, with the component it strikes and its magnitude.
 KINDS = (
-    Kind("leak", TANKS, "tank", "F", DEFAULT_LEAK_CONSTANT, 0.1, 1e6,
-         meaning="the tank also loses P_i dt / F each step"),
-    Kind("pump_failure", TANKS, "pump", meaning="the tank feeds no engine"),
+    Kind("leak", TANKS, "tank", "F", DEFAULT_LEAK_CONSTANT, 0.1, 1e6, grows=True,
+         health="F", meaning="the tank also loses P_i dt / F each step"),
+    Kind("pump_failure", TANKS, "pump", health="c", meaning="the tank feeds no engine"),
+    Kind("pump_degraded", TANKS, "pump", "c", 0.5, 0.0, 1.0, grows=True, health="c",
+         meaning="the tank's pump delivers at most c 2E a substep (both engines' demand)"),
     Kind("valve_stuck_closed", VALVES, "valve",
          meaning="the valve stays closed whatever is commanded"),
     Kind("valve_stuck_open", VALVES, "valve",
          meaning="the valve stays open whatever is commanded"),
     Kind("valve_degraded", VALVES, "valve", "k", 0.25, 0.0, 1.0, open_interval=True,
-         meaning="the valve passes fuel with flow coefficient k"),
-    Kind("sensor_bias", TANKS, "sensor", "b", 10.0, -100.0, 100.0, nonzero=True,
-         meaning="the tank's sensor reads max(0, y + b) (b != 0, level units)"),
+         grows=True, health="k", meaning="the valve passes fuel with flow coefficient k"),
+    Kind("sensor_bias", TANKS, "sensor", "b", 10.0, -100.0, 100.0, nonzero=True, grows=True,
+         health="b", meaning="the tank's sensor reads max(0, y + b) (b != 0, level units)"),
     Kind("sensor_stuck", TANKS, "sensor",
          meaning="the tank's sensor repeats its reading of the onset step"),
 )
 KIND_BY_NAME = {kind.name: kind for kind in KINDS}
 SENSOR_KINDS = ("sensor_bias", "sensor_stuck")
-#: The latest onset a fault may have (the fault injector's onset bound).
+GROWING_KINDS = tuple(kind.name for kind in KINDS if kind.grows)
+#: The latest onset a fault may have (the fault injector's onset bound), and the longest ramp.
 MAX_ONSET = 1_000_000
 #: Times closer than this are the same time (a substep's start computed as ``i * plant_dt``
 #: against an onset written in decimal): model time is in seconds, substeps are at least 1 ms.
@@ -111,7 +129,8 @@ NONE_TEXT = "none"
 #: Rows of a scenario's effects on one step of the model (``Scenario.effects``).
 DRAIN, PUMP, GATE, FORCE, FLOW = range(5)
 EFFECT_ROWS = ("drain", "pump", "gate", "force", "flow")
-"""drain: leak rate 1/F per tank (0 healthy); pump: 1 if the tank's pump feeds the engines;
+"""drain: leak rate 1/F per tank (0 healthy); pump: the capacity c of the tank's pump (1
+healthy, 0 failed: it feeds no engine; a pump with c > 0 is working for the end test);
 gate and force: the applied valve is ``commanded * gate + force`` (a stuck-closed valve has
 gate 0, force 0; stuck open gate 0, force 1; healthy gate 1, force 0); flow: the valve's
 flow coefficient k (1 healthy)."""
@@ -134,6 +153,8 @@ class Fault:
     """The time it applies from: a tank or valve fault changes every substep that starts at
     or after it, a sensor fault every measurement taken at or after it (model.md, "Onsets
     are times"; at the paper's period of 1, time k is step k)."""
+    ramp: float = 0.0
+    """The time it takes to grow to its full magnitude from its onset (0: abrupt)."""
 
     @property
     def spec(self) -> Kind:
@@ -172,6 +193,8 @@ class Fault:
             words.append(f"{spec.magnitude}={_text(self.value)}")
         if self.onset:
             words.append(f"onset={_text(self.onset)}")
+        if self.ramp:
+            words.append(f"ramp={_text(self.ramp)}")
         return " ".join(words)
 
     def _order(self) -> tuple[int, int]:
@@ -196,23 +219,26 @@ def _parse_fault(text: str, whole: str, default_leak_constant: float,
     if component not in kind.components:
         fail(f"{kind.name} takes a {kind.sort} ({' '.join(kind.components)}), not "
              f"{component!r}")
-    names = [n for n in (kind.magnitude, "onset") if n]
+    names = [n for n in (kind.magnitude, "onset", "ramp" if kind.grows else None) if n]
     magnitude = default_leak_constant if kind.name == "leak" else kind.default
-    onset = default_onset
+    times = {"onset": default_onset, "ramp": 0.0}
     seen = set()
     for word in words[2:]:
         name, equals, value = word.partition("=")
+        if name == "ramp" and equals and not kind.grows:
+            fail(f"{kind.name} has no ramp: only a magnitude grows ("
+                 + ", ".join(GROWING_KINDS) + " take ramp=T)")
         if not equals or name not in names:
             fail(f"{word!r} is not one of {kind.name}'s settings ("
                  + ", ".join(f"{n}=VALUE" for n in names) + ")")
         if name in seen:
             fail(f"{name} is given twice")
         seen.add(name)
-        if name == "onset":
+        if name in times:
             if not re.fullmatch(r"\d+(\.\d+)?", value) or float(value) > MAX_ONSET:
-                fail(f"onset must be a time in [0, {MAX_ONSET}] (e.g. 5 or 3.5), not "
+                fail(f"{name} must be a time in [0, {MAX_ONSET}] (e.g. 5 or 3.5), not "
                      f"{value!r}")
-            onset = float(value)
+            times[name] = float(value)
             continue
         try:
             magnitude = float(value)
@@ -220,7 +246,8 @@ def _parse_fault(text: str, whole: str, default_leak_constant: float,
             fail(f"{name} must be a number, not {value!r}")
         if not kind.check(magnitude):
             fail(f"{word} is out of range ({kind.allowed()})")
-    return Fault(kind.name, component, magnitude if kind.magnitude else None, onset)
+    return Fault(kind.name, component, magnitude if kind.magnitude else None, times["onset"],
+                 times["ramp"])
 
 
 def parse(text, default_leak_constant: float = DEFAULT_LEAK_CONSTANT,
@@ -279,11 +306,14 @@ class Scenario:
     and hashable; ``str`` is the canonical form."""
 
     faults: tuple[Fault, ...] = ()
-    # What the plant asks at every step, worked out once: the steps where the effects
-    # change, the effects from each, and the sensor faults.
+    # What the plant asks at every substep, worked out once: the times where the effects
+    # jump (onsets) or stop changing (ramps' ends), the effects of the grown faults from
+    # each, the faults that grow, and the sensor faults.
     _onsets: tuple[float, ...] = field(init=False, repr=False, compare=False, default=())
+    _changes: tuple[float, ...] = field(init=False, repr=False, compare=False, default=())
     _segments: tuple[np.ndarray, ...] = field(init=False, repr=False, compare=False,
                                               default=())
+    _ramps: tuple[Fault, ...] = field(init=False, repr=False, compare=False, default=())
     _sensors: tuple[Fault, ...] = field(init=False, repr=False, compare=False, default=())
     # known_at's and actuation's answers, asked at every decision of a controller
     _derived: dict = field(init=False, repr=False, compare=False, default_factory=dict)
@@ -296,10 +326,13 @@ class Scenario:
             raise FaultError(f"fault {str(self)!r}: at most one fault per tank, pump, sensor "
                              "and valve")
         acting = [f for f in faults if not f.sensor]
-        onsets = tuple(sorted({f.onset for f in acting}))
-        object.__setattr__(self, "_onsets", onsets)
+        object.__setattr__(self, "_onsets", tuple(sorted({f.onset for f in acting})))
+        changes = tuple(sorted({f.onset + f.ramp for f in acting} | set(self._onsets)))
+        object.__setattr__(self, "_changes", changes)
         object.__setattr__(self, "_segments", tuple(
-            _effects(tuple(f for f in acting if f.onset <= onset)) for onset in onsets))
+            _effects(tuple(f for f in acting if f.onset + f.ramp <= change))
+            for change in changes))
+        object.__setattr__(self, "_ramps", tuple(f for f in acting if f.ramp))
         object.__setattr__(self, "_sensors", tuple(f for f in faults if f.sensor))
 
     def __str__(self) -> str:
@@ -346,9 +379,21 @@ class Scenario:
 
     @property
     def acting_onsets(self) -> tuple[float, ...]:
-        """The steps at which its effects on the model change (its tank and valve faults'
-        onsets): none after 0 means the same model every step."""
+        """The times at which its effects on the model jump (its tank and valve faults'
+        onsets): none after 0, and nothing ``ramping``, means the same model every
+        substep."""
         return self._onsets
+
+    def ramping(self, time: float) -> bool:
+        """Whether a tank or valve fault is growing at ``time`` (reached, not yet at its
+        full magnitude): its effects differ from one substep to the next."""
+        return any(_reached(time, f.onset) and not _reached(time, f.onset + f.ramp)
+                   for f in self._ramps)
+
+    @property
+    def grows(self) -> bool:
+        """Whether any of its faults has a ramp."""
+        return any(f.ramp for f in self.faults)
 
     @property
     def paper_dynamics(self) -> bool:
@@ -356,7 +401,8 @@ class Scenario:
         sensor faults aside (they change the readings only). Such a scenario is told
         completely by the paper's fault number (with its F)."""
         acting = self.actuation().faults
-        return not acting or (len(acting) == 1 and acting[0].kind == "leak")
+        return not acting or (len(acting) == 1 and acting[0].kind == "leak"
+                              and not acting[0].ramp)
 
     # --- derived scenarios --------------------------------------------------------------
     def delayed(self, delay: float) -> Scenario:
@@ -364,12 +410,19 @@ class Scenario:
         return Scenario(tuple(replace(f, onset=f.onset + delay) for f in self.faults))
 
     def known_at(self, time: float) -> Scenario:
-        """The faults present at ``time``, as present from now on (onset 0): what a
-        look-ahead from then predicts with."""
+        """The faults present at ``time``, as present from now on (time 0 is ``time``):
+        what a look-ahead from then predicts with. A grown fault is present from 0 at its
+        full magnitude (abrupt); one still growing keeps growing as it does, from an onset
+        before now (negative: ``onset - time``), so its ``effects(0)`` are those of
+        ``time``."""
+        if any(_reached(time, f.onset) and not _reached(time, f.onset + f.ramp)
+               for f in self.faults if f.ramp):
+            return Scenario(tuple(_known(f, time) for f in self.faults
+                                  if _reached(time, f.onset)))
         present = sum(_reached(time, f.onset) for f in self.faults)
         key = ("known", present)
         if key not in self._derived:
-            self._derived[key] = Scenario(tuple(replace(f, onset=0.0) for f in self.faults
+            self._derived[key] = Scenario(tuple(_known(f, time) for f in self.faults
                                                 if _reached(time, f.onset)))
         return self._derived[key]
 
@@ -392,9 +445,30 @@ class Scenario:
     # --- what it does to the model --------------------------------------------------------
     def effects(self, time: float = 0.0) -> np.ndarray:
         """The ``(5, 6)`` rows (``EFFECT_ROWS``) of a substep that starts at ``time``
-        (read-only; the same array for every substep between two onsets)."""
-        segment = bisect.bisect_right(self._onsets, time + TIME_TOLERANCE) - 1
-        return self._segments[segment] if segment >= 0 else NOMINAL_EFFECTS
+        (read-only; the same array for every substep between two changes, a new one for
+        each substep of a fault that grows)."""
+        segment = bisect.bisect_right(self._changes, time + TIME_TOLERANCE) - 1
+        rows = self._segments[segment] if segment >= 0 else NOMINAL_EFFECTS
+        growing = [f for f in self._ramps
+                   if _reached(time, f.onset) and not _reached(time, f.onset + f.ramp)]
+        if not growing:
+            return rows
+        rows = rows.copy()
+        for fault in growing:
+            apply_effect(rows, fault, growth(fault, time))
+        rows.flags.writeable = False
+        return rows
+
+    def health_channels(self) -> tuple[str, ...]:
+        """The channels of its health (``KIND COMPONENT MAGNITUDE``, e.g. ``leak T2 F``):
+        one for each fault with a magnitude, a pump failure's capacity included."""
+        return tuple(f"{f.kind} {f.component} {f.spec.health}" for f in self.faults
+                     if f.spec.health)
+
+    def health(self, time: float) -> list[float]:
+        """The true effective magnitude of each of its ``health_channels`` at ``time``
+        (``effective``): the ground truth of wear, never shown to a controller."""
+        return [effective(f, time) for f in self.faults if f.spec.health]
 
     def measure(self, measured: np.ndarray, time: float,
                 held: dict[int, float]) -> np.ndarray:
@@ -403,32 +477,69 @@ class Scenario:
         the trial (a new dict per trial)."""
         out = measured
         for fault in self._sensors:
-            if not _reached(time, fault.onset):
+            grown = growth(fault, time)
+            if not grown:
                 continue
             if out is measured:
                 out = np.array(measured, dtype=float)
             i = fault.index
             if fault.kind == "sensor_bias":
-                out[i] = max(0.0, out[i] + fault.magnitude)
+                out[i] = max(0.0, out[i] + (fault.value if grown == 1.0
+                                            else grown * fault.value))
             else:
                 out[i] = held.setdefault(i, float(out[i]))
         return out
 
 
-def apply_effect(rows: np.ndarray, fault: Fault) -> None:
-    """What ``fault`` does to a step of the model, written into ``rows`` (``EFFECT_ROWS``;
-    a sensor fault does nothing there)."""
+def growth(fault: Fault, time: float) -> float:
+    """phi(t) of model.md's "Wear": 0 before the onset, ``(t - onset) / ramp`` while it
+    grows, 1 (exactly) from its ramp's end on, and from the onset for an abrupt fault."""
+    if not _reached(time, fault.onset):
+        return 0.0
+    if _reached(time, fault.onset + fault.ramp):
+        return 1.0
+    return max(0.0, (time - fault.onset) / fault.ramp)
+
+
+def _toward(healthy: float, full: float, grown: float) -> float:
+    """A magnitude ``grown`` (phi) of the way from its healthy value to its full one:
+    model.md's ``1 - phi (1 - k)``, the full value itself (to the bit) once grown."""
+    return full if grown == 1.0 else healthy - grown * (healthy - full)
+
+
+def effective(fault: Fault, time: float) -> float:
+    """Its true magnitude at ``time``, in its own terms: a leak's F (``F / phi``; infinite
+    before it flows), a pump's capacity c (a failed pump's 0 from its onset), a valve's
+    flow coefficient k, a sensor's bias b; the healthy value (inf, 1, 1, 0) before the
+    onset."""
+    grown = growth(fault, time)
+    if fault.kind == "leak":
+        return fault.value if grown == 1.0 else fault.value / grown if grown else math.inf
+    if fault.kind == "pump_failure":
+        return 0.0 if grown else 1.0
+    if fault.kind == "sensor_bias":
+        return _toward(0.0, fault.value, grown)
+    return _toward(1.0, fault.value, grown)
+
+
+def apply_effect(rows: np.ndarray, fault: Fault, grown: float = 1.0) -> None:
+    """What ``fault`` does to a substep of the model, written into ``rows``
+    (``EFFECT_ROWS``; a sensor fault does nothing there), grown ``grown`` (phi) of the way
+    to its full magnitude: a leak drains ``phi / F``, a pump's capacity and a valve's flow
+    coefficient are ``1 - phi (1 - c)`` and ``1 - phi (1 - k)``."""
     i = fault.index
     if fault.kind == "leak":
-        rows[DRAIN, i] = 1.0 / fault.value
+        rows[DRAIN, i] = 1.0 / fault.value if grown == 1.0 else grown / fault.value
     elif fault.kind == "pump_failure":
         rows[PUMP, i] = 0.0
+    elif fault.kind == "pump_degraded":
+        rows[PUMP, i] = _toward(1.0, fault.value, grown)
     elif fault.kind == "valve_stuck_closed":
         rows[GATE, i] = 0.0
     elif fault.kind == "valve_stuck_open":
         rows[GATE, i], rows[FORCE, i] = 0.0, 1.0
     elif fault.kind == "valve_degraded":
-        rows[FLOW, i] = fault.magnitude
+        rows[FLOW, i] = _toward(1.0, fault.value, grown)
 
 
 def _fault_free() -> np.ndarray:
@@ -462,14 +573,16 @@ N_FEATURES = N_TANKS * len(FEATURES_PER_COMPONENT)
 def features(scenario: Scenario) -> np.ndarray:
     """A scenario as a fixed-length vector (``N_FEATURES``: 7 per position, in the order
     of ``FEATURES_PER_COMPONENT``, tank and valve i sharing position i): the leak's rate
-    relative to the default F (1 for F = 8), 1 for a failed pump, the bias / 100, 1 for a
-    stuck sensor, 1 for a valve stuck closed or open, and a degraded valve's 1 - k. All 0
-    for no fault. Onsets are not in it: it describes the faults present now."""
+    relative to the default F (1 for F = 8), the capacity a pump lost (1 - c: 1 for a
+    failed pump, in the ``pump_failure`` column), the bias / 100, 1 for a stuck sensor, 1
+    for a valve stuck closed or open, and a degraded valve's 1 - k. All 0 for no fault.
+    Onsets and ramps are not in it: it describes the faults present now, grown."""
     out = np.zeros((N_TANKS, len(FEATURES_PER_COMPONENT)))
     for fault in scenario.faults:
-        column = FEATURES_PER_COMPONENT.index(fault.kind)
-        out[fault.index, column] = {
+        kind = "pump_failure" if fault.kind == "pump_degraded" else fault.kind
+        out[fault.index, FEATURES_PER_COMPONENT.index(kind)] = {
             "leak": lambda m: DEFAULT_LEAK_CONSTANT / m, "sensor_bias": lambda m: m / 100.0,
+            "pump_degraded": lambda m: 1.0 - m,
             "valve_degraded": lambda m: 1.0 - m}.get(fault.kind, lambda m: 1.0)(fault.magnitude)
     return out.ravel()
 
@@ -483,6 +596,13 @@ def paper_scenario(fault: int, leak_constant: float = DEFAULT_LEAK_CONSTANT,
                    onset_step: float = 0.0) -> Scenario:
     """The paper's fault ``fault`` (0 none, 1-6 a leak in T1 ... T4)."""
     return parse(int(fault), leak_constant, onset_step)
+
+
+def _known(fault: Fault, time: float) -> Fault:
+    """``fault``, present at ``time``, as a look-ahead from then knows it (``known_at``)."""
+    if fault.ramp and not _reached(time, fault.onset + fault.ramp):
+        return replace(fault, onset=fault.onset - time)
+    return replace(fault, onset=0.0, ramp=0.0)
 
 
 def _reached(time: float, onset: float) -> bool:

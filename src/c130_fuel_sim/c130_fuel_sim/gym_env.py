@@ -192,9 +192,13 @@ class C130FuelEnv(gymnasium.Env):
 
     def scenario_of(self, fault) -> model.Scenario:
         """The scenario ``fault`` names under the options (its leak constant and onset);
-        ValueError for one this environment's observation cannot describe."""
+        ValueError for one this environment's observation cannot describe, or that grows."""
         scenario = model.parse(fault, float(self.options["leak_constant"]),
                                int(self.options["onset_step"]))
+        if scenario.grows:
+            raise ValueError(f"{str(scenario)!r}: the environments step each fault at its "
+                             "full magnitude from its onset; a fault that grows (ramp) runs "
+                             "in the plant (closed_loop.simulate, a campaign)")
         if self.observe == "paper" and not scenario.paper_dynamics:
             raise ValueError(f"{ENV_ID} tells a policy the paper's faults only (a leak's "
                              f"tank); {str(scenario)!r} needs {SCENARIO_ENV_ID}, whose "

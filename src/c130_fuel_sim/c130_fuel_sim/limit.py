@@ -97,7 +97,8 @@ def search(scenario, beam: int = DEFAULT_BEAM, dt: float = 1.0,
            horizon: int | None = None) -> Limit:
     """The best valve sequence the beam finds for a trial of ``scenario`` (a Scenario, a
     scenario string or a paper fault number): until the trial's end test, or over the
-    first ``horizon`` steps when given (a shorter problem)."""
+    first ``horizon`` steps when given (a shorter problem). Step k starts at time
+    ``k * dt``, where the scenario's onsets and ramps are times."""
     scenario = model.parse(scenario)
     if beam < 1:
         raise ValueError(f"beam must be >= 1, not {beam}")
@@ -111,7 +112,7 @@ def search(scenario, beam: int = DEFAULT_BEAM, dt: float = 1.0,
     step = 0
     while len(levels) and (horizon is None or step < horizon):
         children = model.step(levels[:, None, :], model.ACTIONS[None, :, :],
-                              scenario.effects(step), dt).reshape(-1, model.N_TANKS)
+                              scenario.effects(step * dt), dt).reshape(-1, model.N_TANKS)
         parent = np.repeat(np.arange(len(levels)), n_actions)
         d_before = model.imbalance(levels)[parent]
         d_after = model.imbalance(children)
@@ -120,7 +121,7 @@ def search(scenario, beam: int = DEFAULT_BEAM, dt: float = 1.0,
         child_paths = np.hstack([paths[parent], np.tile(np.arange(n_actions),
                                                         len(levels))[:, None]])
         step += 1
-        ended = model.is_terminal(children, scenario.effects(step))
+        ended = model.is_terminal(children, scenario.effects(step * dt))
         if horizon is not None and step == horizon:
             ended = np.ones_like(ended)
         if ended.any():
@@ -147,8 +148,8 @@ def replay(scenario, actions, dt: float = 1.0) -> np.ndarray:
     scenario = model.parse(scenario)
     levels = [model.initial_levels()]
     for step, action in enumerate(actions):
-        levels.append(model.step(levels[-1], model.ACTIONS[action], scenario.effects(step),
-                                 dt))
+        levels.append(model.step(levels[-1], model.ACTIONS[action],
+                                 scenario.effects(step * dt), dt))
     return np.array(levels)
 
 
@@ -160,7 +161,7 @@ def exhaustive(scenario, horizon: int, dt: float = 1.0) -> tuple[float, float]:
     series = [model.imbalance(levels)]
     for step in range(horizon):
         levels = model.step(levels[:, None, :], model.ACTIONS[None, :, :],
-                            scenario.effects(step), dt).reshape(-1, model.N_TANKS)
+                            scenario.effects(step * dt), dt).reshape(-1, model.N_TANKS)
         series = [np.repeat(s, len(model.ACTIONS)) for s in series]
         series.append(model.imbalance(levels))
     rows = np.array(series)

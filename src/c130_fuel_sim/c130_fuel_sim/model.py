@@ -70,12 +70,14 @@ def state_imbalance(levels) -> float:
 
 @njit(cache=True)
 def state_is_terminal(levels, pumps) -> bool:
-    """The trial-end test: the fuel the working pumps can still draw (``pumps``, the
-    effects' pump row) is at or below ``EMPTY_TOTAL``. With every pump working that is the
-    total fuel, the implementation's goal test."""
+    """The trial-end test: the fuel in tanks with a working pump (``pumps``, the effects'
+    pump row: a capacity above 0, a degraded pump included) is at or below
+    ``EMPTY_TOTAL``. With every pump working that is the total fuel, the implementation's
+    goal test."""
     pumpable = 0.0
     for i in range(N_TANKS):
-        pumpable += pumps[i] * levels[i]
+        if pumps[i] > 0.0:
+            pumpable += levels[i]
     return pumpable <= EMPTY_TOTAL
 
 
@@ -90,28 +92,40 @@ def state_hierarchy(levels) -> int:
     return 1 + int(math.floor(math.log10(1.0 + state_imbalance(levels))))
 
 
+@njit(cache=True, inline="always")
+def _deliverable(level, capacity, most) -> float:
+    """What a tank's pump can deliver in a substep: its level, at most ``capacity`` times
+    ``most`` (2E, both engines' demand: model.md's degraded pumps). A healthy pump's
+    tank gives its level as it is (a tank above 2E never limits a side's supply, so the
+    doubles are the paper's); a failed one's (capacity 0) nothing."""
+    return level if capacity >= 1.0 else min(level, capacity * most)
+
+
 @njit(cache=True)
 def state_step(levels, valves, effects, dt, out) -> None:
     """One state's next levels into ``out`` (model.md's steps 1-4, in their order) under a
     scenario's ``effects`` (``faults.EFFECT_ROWS``). With no fault every multiplier is 1
     and every added term 0, so the doubles are those of the paper's model exactly."""
     demand = ENGINE_DEMAND_RATE * dt
+    most = 2 * demand
     pump = effects[PUMP]
     totals = np.empty(2)
     for side in range(2):
         o = _PUMP_ORDER[3 * side:3 * side + 3]
-        totals[side] = (pump[o[0]] * levels[o[0]] + pump[o[1]] * levels[o[1]]) \
-            + pump[o[2]] * levels[o[2]]
+        totals[side] = (_deliverable(levels[o[0]], pump[o[0]], most)
+                        + _deliverable(levels[o[1]], pump[o[1]], most)) \
+            + _deliverable(levels[o[2]], pump[o[2]], most)
     for side in range(2):
-        # Each side supplies its demand, or all it has; a side that has its demand also
-        # covers the other's deficit as far as it can (the four cases of model.md).
+        # Each side supplies its demand, or all it can deliver; a side that has its
+        # demand also covers the other's deficit as far as it can (the four cases of
+        # model.md, on the deliverable fuel).
         supply = min(totals[side], max(demand, 2 * demand - totals[1 - side]))
-        # In pump order each tank gives what is still owed after the tanks before it; a
-        # tank whose pump failed gives nothing.
-        held = 0.0  # the side's running pumpable total, this tank included
+        # In pump order each tank gives what is still owed after the tanks before it, at
+        # most what its pump delivers; a tank whose pump failed gives nothing.
+        held = 0.0  # the side's running deliverable total, this tank included
         for k in range(3):
             tank = _PUMP_ORDER[3 * side + k]
-            pumpable = pump[tank] * levels[tank]
+            pumpable = _deliverable(levels[tank], pump[tank], most)
             held += pumpable
             owed = supply - (held - pumpable)
             out[tank] = levels[tank] - min(max(owed, 0.0), pumpable)

@@ -116,6 +116,11 @@ class FuelPlant:
     def _gain(self) -> np.ndarray:
         return self.rng.normal(1.0, self.noise.sigma, model.N_TANKS)
 
+    def health(self) -> list[float]:
+        """The true effective magnitudes of its faults now (``Scenario.health``, on the
+        channels ``scenario.health_channels()``): the ground truth of wear."""
+        return self.scenario.health(self.time)
+
     def measure(self) -> np.ndarray:
         """What the level sensors publish now: the noisy reading (drawn in sensor mode
         only), then the scenario's sensor faults. Call it once per measurement, in order
@@ -158,7 +163,8 @@ class FuelPlant:
 
     def _substeps(self, end: int) -> None:
         """From now, the substeps up to the next change (an onset, a command's due time,
-        the period's ``end``) with the applied valves held."""
+        the period's ``end``; the next substep while a fault grows) with the applied valves
+        held."""
         now = self.time
         while self._pending and self._pending[0][0].due <= now + TIME_TOLERANCE:
             command, self.valves = self._pending.pop(0)
@@ -169,7 +175,9 @@ class FuelPlant:
             change = min(change, self.substep + max(1, int(np.ceil(
                 (due - now) / self.plant_dt - TIME_TOLERANCE))))
         onsets = [t for t in self.scenario.acting_onsets if t > now + TIME_TOLERANCE]
-        if onsets:
+        if self.scenario.ramping(now):
+            change = min(change, self.substep + 1)
+        elif onsets:
             change = min(change, self.substep + max(1, int(np.ceil(
                 (onsets[0] - now) / self.plant_dt - TIME_TOLERANCE))))
         effects = self.scenario.effects(now)

@@ -11,7 +11,8 @@ controller's own decision time, which it reports on /controller/decisions), and
 sim seconds a wall second); a command applies at the first substep after it arrives (and
 its delay), and a measurement whose command has not come when the next is taken is a
 missed deadline. It publishes the true levels, the applied valves and the imbalance of
-every substep, the measurement and the clock of every control period.
+every substep, the measurement, the clock and the faults' true magnitudes (/fuel/health)
+of every control period.
 Parameters are read at every reset, so a change takes effect from the next trial.
 
 With ``command_author`` set, only that node's writers command the valves
@@ -328,8 +329,8 @@ class PlantNode(ContractNode):
 
     def _publish_state(self) -> None:
         """The substeps not published yet: at a measurement its reading first (the
-        controller can decide while the rest goes out) and the clock, then each substep's
-        true levels, the valves applied in it and its imbalance."""
+        controller can decide while the rest goes out), the clock and the faults' health,
+        then each substep's true levels, the valves applied in it and its imbalance."""
         plant = self.plant
         frame = protocol.trial_frame(self.trial, self.run, self.trial_start_ns)
         if plant.at_measurement:
@@ -338,6 +339,8 @@ class PlantNode(ContractNode):
                                                                    frame))
             self.measured_at = time.perf_counter()
             self._pub[protocol.CLOCK].publish(Clock(clock=stamp))
+            self._pub[protocol.HEALTH].publish(contract.channels_msg(
+                stamp, plant.scenario.health_channels(), plant.health(), frame))
         for substep in range(self.published, plant.substep + 1):
             stamp, levels = contract.time_of(self._ns(substep * self.dt)), plant.series[substep]
             valves = plant.valve_series[substep - 1] if substep else plant.valves * 0.0

@@ -29,8 +29,13 @@ ESTIMATED_LEVELS = "/fuel/estimated_levels"
 #: When each command applied (model.md's command delay and charged compute): the plant's
 #: record, stamped like the command (the measurement it answers) with its trial frame.
 APPLIED = "/fuel/applied"
+#: The true effective magnitude of each fault at every measurement (model.md, "Wear": the
+#: ground truth of wear), stamped and framed like the measurement: one channel per fault
+#: with a magnitude (``faults.Scenario.health_channels``, none without a fault).
+HEALTH = "/fuel/health"
 CONTRACT_TOPICS = (LEVELS, TRUE_LEVELS, VALVES, IMBALANCE, VALVE_CMD, DECISIONS, CLOCK,
-                   TRIAL_EVENTS, DIAGNOSTICS, LEAK, DIAGNOSIS, ESTIMATED_LEVELS, APPLIED)
+                   TRIAL_EVENTS, DIAGNOSTICS, LEAK, DIAGNOSIS, ESTIMATED_LEVELS, APPLIED,
+                   HEALTH)
 JOINT_STATE = "sensor_msgs/msg/JointState"
 #: Every topic's message type, as ROS names it.
 TOPIC_TYPES = {LEVELS: JOINT_STATE, TRUE_LEVELS: JOINT_STATE, VALVES: JOINT_STATE,
@@ -40,7 +45,7 @@ TOPIC_TYPES = {LEVELS: JOINT_STATE, TRUE_LEVELS: JOINT_STATE, VALVES: JOINT_STAT
                DIAGNOSTICS: "diagnostic_msgs/msg/DiagnosticArray",
                LEAK: "diagnostic_msgs/msg/DiagnosticArray",
                DIAGNOSIS: "diagnostic_msgs/msg/DiagnosticArray", ESTIMATED_LEVELS: JOINT_STATE,
-               APPLIED: JOINT_STATE}
+               APPLIED: JOINT_STATE, HEALTH: JOINT_STATE}
 #: The announcements' writers keep their last hundred: a reliable reader that lags loses
 #: none (a writer that keeps its newest only dropped the one a loaded recorder had not yet
 #: acknowledged when the next trial's came: a trial's diagnosis went missing from its bag),
@@ -54,6 +59,9 @@ WRITER_DEPTH = {topic: ANNOUNCEMENT_DEPTH if topic in (LEAK, DIAGNOSIS) else 100
 #: Topics any node may publish: a controller of the user's writes the first two, and
 #: /diagnostics is the standard topic every diagnostic_updater writes.
 OPEN_TOPICS = (VALVE_CMD, DECISIONS, DIAGNOSTICS)
+#: The plant's truth: recorded and evaluated, read by no controller, estimator or
+#: diagnoser (a controller that saw them would be told what it has to find out).
+GROUND_TRUTH_TOPICS = (TRUE_LEVELS, HEALTH)
 
 IMBALANCE_CHANNELS = ("imbalance",)
 #: What a controller spent on each command, stamped like the command it goes with.

@@ -160,10 +160,13 @@ def test_canonical_forms_round_trip_for_every_kind_and_component():
             used.add((component, kind.part))
             words = [kind.name, component]
             if kind.magnitude and rng.random() < 0.5:
-                low, high = (0.05, 0.95) if kind.open_interval else (1.0, 90.0)
-                words.append(f"{kind.magnitude}={rng.uniform(low, high)!r}")
+                low, high = kind.bounds
+                value = rng.uniform(max(low, -90.0) + 0.01, min(high, 90.0) - 0.01)
+                words.append(f"{kind.magnitude}={value!r}")
             if rng.random() < 0.5:
                 words.append(f"onset={rng.integers(0, 20)}")
+            if kind.grows and rng.random() < 0.5:
+                words.append(f"ramp={rng.integers(0, 20) / 4}")
             picked.append(" ".join(words))
         scenario = faults.parse(" + ".join(picked))
         assert faults.parse(str(scenario)) == scenario
@@ -180,7 +183,8 @@ def test_canonical_forms_round_trip_for_every_kind_and_component():
     ("sensor_bias T1 + sensor_stuck T1", "two faults on T1's sensor (a scenario has at most"),
     ("leak T2 + leak T2 F=4", "two faults on tank T2"),
     ("valve_degraded V1 + valve_stuck_open V1", "two faults on valve V1"),
-    ("leak T1 k=0.5", "'k=0.5' is not one of leak's settings (F=VALUE, onset=VALUE)"),
+    ("leak T1 k=0.5", "'k=0.5' is not one of leak's settings (F=VALUE, onset=VALUE, "
+                      "ramp=VALUE)"),
     ("leak T1 onset=-1", "onset must be a time in [0, 1000000]"),
     ("leak T1 onset=1e3", "onset must be a time in [0, 1000000]"),
     ("7", "the paper's fault numbers are 0 (none) and 1-6"),

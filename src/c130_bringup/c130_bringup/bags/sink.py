@@ -15,7 +15,7 @@ from c130_fuel_sim import protocol
 
 #: What the plant publishes at every step, stamped with that step's sim time.
 PLANT_STATE_TOPICS = (protocol.CLOCK, protocol.TRUE_LEVELS, protocol.VALVES,
-                      protocol.IMBALANCE, protocol.LEVELS)
+                      protocol.IMBALANCE, protocol.LEVELS, protocol.HEALTH)
 #: Topics whose header stamp is a plant step's sim time (the rest carry a wall-clock or no
 #: meaningful stamp): on these the stamp says which bag a message belongs to.
 STEP_STAMPED_TOPICS = PLANT_STATE_TOPICS + (protocol.TRIAL_EVENTS, protocol.VALVE_CMD,

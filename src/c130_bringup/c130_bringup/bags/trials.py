@@ -44,6 +44,15 @@ class RecordedTrial:
     applied: np.ndarray = field(default_factory=lambda: np.empty((0, 4)))
     """One row per command the plant recorded (/fuel/applied: ``APPLIED_CHANNELS``), in
     the order decided; none in a bag of an earlier version."""
+    health_channels: tuple[str, ...] = ()
+    """The channels of its faults' health (``faults.Scenario.health_channels``: ``leak T2
+    F``, ...; none without a fault with a magnitude)."""
+    health_stamps: np.ndarray = field(default_factory=lambda: np.empty(0, dtype=np.int64))
+    """The measurements its health was published at (/fuel/health); none in a bag of an
+    earlier version."""
+    health: np.ndarray = field(default_factory=lambda: np.empty((0, 0)))
+    """(measurements, channels): the true effective magnitude of each fault at each of
+    ``health_stamps``, the ground truth of wear."""
 
     @property
     def scenario(self) -> str:
@@ -76,7 +85,7 @@ class RecordedTrial:
 
 
 TRIAL_TOPICS = (protocol.TRIAL_EVENTS, protocol.TRUE_LEVELS, protocol.DECISIONS,
-                protocol.DIAGNOSTICS, protocol.DIAGNOSIS, protocol.APPLIED)
+                protocol.DIAGNOSTICS, protocol.DIAGNOSIS, protocol.APPLIED, protocol.HEALTH)
 
 
 def recorded_trials(bag: Bag) -> list[RecordedTrial]:
@@ -86,6 +95,7 @@ def recorded_trials(bag: Bag) -> list[RecordedTrial]:
     starts: dict[int, list[tuple[int, dict[str, str]]]] = {}
     ends: dict[tuple[str, int], list[tuple[int, dict[str, str]]]] = {}  # by (run, trial)
     levels: dict[int, dict[int, np.ndarray]] = {}
+    health: dict[int, dict[int, tuple[tuple[str, ...], list[float]]]] = {}
     decisions: dict[int, np.ndarray] = {}
     applied: dict[int, np.ndarray] = {}
     errors: dict[tuple[str, int], list[str]] = {}
@@ -97,6 +107,11 @@ def recorded_trials(bag: Bag) -> list[RecordedTrial]:
             if named is not None:
                 levels.setdefault(named[1], {})[protocol.stamp_ns(msg.header.stamp)] = \
                     protocol.read_channels(msg, model.TANKS)
+        elif item.topic == protocol.HEALTH:
+            named = protocol.trial_of(msg)
+            if named is not None:
+                health.setdefault(named[1], {})[protocol.stamp_ns(msg.header.stamp)] = \
+                    (tuple(msg.name), list(msg.position))
         elif item.topic == protocol.DECISIONS:
             decisions[protocol.stamp_ns(msg.header.stamp)] = \
                 protocol.read_channels(msg, protocol.DECISION_CHANNELS)
@@ -145,6 +160,11 @@ def recorded_trials(bag: Bag) -> list[RecordedTrial]:
                                     for s in trial.stamps[:-1]]).reshape(-1, 3)
         trial.applied = np.array([applied[s] for s in sorted(applied)
                                   if start_ns <= s <= end_ns]).reshape(-1, 4)
+        told = {s: v for s, v in health.get(number, {}).items() if start_ns <= s <= end_ns}
+        trial.health_stamps = np.array(sorted(told), dtype=np.int64)
+        trial.health_channels = told[trial.health_stamps[0]][0] if told else ()
+        trial.health = np.array([told[s][1] for s in trial.health_stamps],
+                                dtype=float).reshape(-1, len(trial.health_channels))
         trial.controller_errors = errors.get((run, number), [])
         trial.diagnoses = diagnoses.get(int(started.get("scenario_id", -1)), [])
         trials.append(trial)

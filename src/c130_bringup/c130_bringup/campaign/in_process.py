@@ -6,8 +6,8 @@ harness (``closed_loop.simulate``), with the graph's plant, controller, estimato
 diagnoser and seeds: a lockstep trial through DDS gives exactly this trajectory.
 ``InProcessGraph`` turns each trial into what the graph's nodes would publish, in the
 order a lockstep graph publishes it, as (topic, CDR bytes) with the graph's stamps and
-trial frames: the fault injector's announcements, the plant's streams and trial events
-(built by the plant node's own ``TrialAccount``), the controller's commands and
+trial frames: the fault injector's announcements, the plant's streams (its faults' health
+too) and trial events (built by the plant node's own ``TrialAccount``), the controller's commands and
 decisions, the estimator's estimates and the diagnoser's verdicts. ``run_condition``
 writes that stream through the recorder's own sink (``bags.sink``) and reads each trial's
 record from its events (``experiment.records``), as the graph's trial client does;
@@ -132,12 +132,16 @@ class InProcessGraph:
                 account.scenario_id, found_fields(found)))
         frame = protocol.trial_frame(account.trial, condition.name, start_ns)
         encode = cdr.encode_channels
+        scenario = account.scenario
+        health = scenario.health_channels()
         published = 0  # substeps
         for k in range(steps + 1):
             measured = min(k * per_period, substeps)
             ns = self._ns(start + measured)
             yield protocol.LEVELS, encode(ns, model.TANKS, run.measured_levels[k], frame)
             yield protocol.CLOCK, cdr.encode_clock_at(ns)
+            yield protocol.HEALTH, encode(ns, health, scenario.health(measured * condition.dt),
+                                          frame)
             for i in range(published, measured + 1):
                 at, true_levels = self._ns(start + i), run.true_levels[i]
                 yield protocol.TRUE_LEVELS, encode(at, model.TANKS, true_levels, frame)
