@@ -36,7 +36,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from c130_fuel_sim import model
+from c130_fuel_sim import faults, model
 from c130_fuel_sim.parameters import Param
 
 #: The estimator node's parameters (ROS-free, as every table). It has no ``dt``: it takes
@@ -141,7 +141,8 @@ class LevelEstimator:
 
     def _sensed(self, measured: np.ndarray, step: int) -> tuple[np.ndarray, np.ndarray]:
         """(the measurement with diagnosed biases taken off, which sensors to use): a
-        stuck sensor tells nothing, nor a biased one that reads 0 (its reading was cut)."""
+        stuck sensor tells nothing, nor a biased one that reads 0 (its reading was cut). A
+        drifting sensor's bias is taken off as far as it has grown at the measurement."""
         used = np.ones(model.N_TANKS, dtype=bool)
         for fault in self.diagnosis.sensing():
             if step < fault.onset:
@@ -150,7 +151,7 @@ class LevelEstimator:
                 used[fault.index] = False
             else:
                 measured = measured.copy()
-                measured[fault.index] -= fault.magnitude
+                measured[fault.index] -= faults.effective(fault, step)
         return measured, used
 
     def _correct(self, measured: np.ndarray, step: int) -> None:

@@ -20,6 +20,7 @@ topic                  type                        publisher   subscribers
 /fuel/valve_cmd        sensor_msgs/JointState      controller  plant, recorder
 /controller/decisions  sensor_msgs/JointState      controller  recorder, evaluation
 /clock                 rosgraph_msgs/Clock         plant       anyone with use_sim_time
+/fuel/health           sensor_msgs/JointState      plant       recorder (never a controller)
 =====================  ==========================  ==========  ===========================
 
 Events (RELIABLE, TRANSIENT_LOCAL, KEEP_LAST 1000: a node that joins late, or a reader

@@ -164,7 +164,7 @@ def recorded_trials(bag: Bag) -> list[RecordedTrial]:
         trial.health_stamps = np.array(sorted(told), dtype=np.int64)
         trial.health_channels = told[trial.health_stamps[0]][0] if told else ()
         trial.health = np.array([told[s][1] for s in trial.health_stamps],
-                                dtype=float).reshape(-1, len(trial.health_channels))
+                                dtype=float).reshape(len(told), len(trial.health_channels))
         trial.controller_errors = errors.get((run, number), [])
         trial.diagnoses = diagnoses.get(int(started.get("scenario_id", -1)), [])
         trials.append(trial)
