@@ -29,7 +29,9 @@ def _share(value: float | None) -> str:
 def _isolability(numbers: DiagnosisNumbers) -> list[str]:
     return ["**What the sensors can tell apart** (from the model, noiseless, every fault from "
             "the start: the first step at which it changes a measurement, over its six "
-            "components, under three ways of flying the valves; `isolability.py`)", ""] + table(
+            "components, under three ways of flying the valves; `isolability.py`; the rows "
+            "of `pump_degraded` and of a `ramp` are faults of wear, which the diagnoser's "
+            "bank does not try yet)", ""] + table(
         ("fault", *numbers.policies, "reads the same as, always"),
         ([kind, *(steps[p] for p in numbers.policies), same or "-"]
          for kind, steps, same in numbers.isolability))
