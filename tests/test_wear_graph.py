@@ -1,6 +1,7 @@
 """Wear through the graph: the plant's /fuel/health, published at every measurement,
 recorded, equal to the in-process stream, and read by no controller, estimator or
-diagnoser; faults that grow through DDS trial for trial as in-process."""
+diagnoser; faults that grow through DDS trial for trial as in-process, and from
+``bringup --fault``."""
 from __future__ import annotations
 
 import csv
@@ -47,6 +48,26 @@ def test_no_controller_estimator_or_diagnoser_reads_the_plants_truth(launch, ses
     for topic in protocol.GROUND_TRUTH_TOPICS:
         assert "recorder" in readers(topic) and not readers(topic) & set(DECIDERS), \
             (topic, readers(topic))
+
+
+def test_bringup_flies_a_pump_that_fails_over_ten_time_units_as_model_md_says(tmp_path,
+                                                                             domain_id):
+    """model.md's worked value through DDS: one-step MPC, 20.82 and 10.10 stranded."""
+    result = processes.run(["ros2", "run", "c130_bringup", "bringup", "--controller", "mpc",
+                            "--fault", "pump_degraded T1 ramp=10.0 c=0", "--bag",
+                            str(tmp_path / "bag")], 120, env={"ROS_DOMAIN_ID": str(domain_id)})
+    assert result.returncode == 0, result.stderr
+    assert "pump_degraded T1 c=0 ramp=10, seed 0" in result.stdout, result.stdout
+    assert "max imbalance 20.82," in result.stdout and "stranded fuel 10.10," in result.stdout
+
+
+def test_bringup_refuses_a_ramp_on_a_kind_that_has_none_naming_it(tmp_path):
+    result = processes.run(["ros2", "run", "c130_bringup", "bringup", "--controller", "mpc",
+                            "--fault", "valve_stuck_open V2 ramp=5", "--bag",
+                            str(tmp_path / "b")], 60)
+    assert result.returncode == 2, result.stderr
+    assert "fault 'valve_stuck_open V2 ramp=5': valve_stuck_open has no ramp" in result.stderr
+    assert not (tmp_path / "b").exists()
 
 
 SCENARIOS = ["leak T2 ramp=10",
