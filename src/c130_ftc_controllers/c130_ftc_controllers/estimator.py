@@ -162,7 +162,8 @@ class LevelEstimator:
     def _sensed(self, measured: np.ndarray, time: float) -> tuple[np.ndarray, np.ndarray]:
         """(the measurement taken at ``time`` with diagnosed biases taken off, which
         sensors to use): a stuck sensor tells nothing, nor a biased one that reads 0 (its
-        reading was cut)."""
+        reading was cut). A drifting sensor's bias is taken off as far as it has grown at
+        the measurement."""
         used = np.ones(model.N_TANKS, dtype=bool)
         for fault in self.diagnosis.sensing():
             if time + faults.TIME_TOLERANCE < fault.onset:
@@ -171,7 +172,7 @@ class LevelEstimator:
                 used[fault.index] = False
             else:
                 measured = measured.copy()
-                measured[fault.index] -= fault.magnitude
+                measured[fault.index] -= faults.effective(fault, time)
         return measured, used
 
     def _correct(self, measured: np.ndarray, time: float) -> None:

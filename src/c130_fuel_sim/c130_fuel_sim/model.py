@@ -70,12 +70,14 @@ def state_imbalance(levels) -> float:
 
 @njit(cache=True)
 def state_is_terminal(levels, pumps) -> bool:
-    """The trial-end test: the fuel the working pumps can still draw (``pumps``, the
-    effects' pump row) is at or below ``EMPTY_TOTAL``. With every pump working that is the
-    total fuel, the implementation's goal test."""
+    """The trial-end test: the fuel in tanks with a working pump (``pumps``, the effects'
+    pump row: a capacity above 0, a degraded pump included) is at or below
+    ``EMPTY_TOTAL``. With every pump working that is the total fuel, the implementation's
+    goal test."""
     pumpable = 0.0
     for i in range(N_TANKS):
-        pumpable += pumps[i] * levels[i]
+        if pumps[i] > 0.0:
+            pumpable += levels[i]
     return pumpable <= EMPTY_TOTAL
 
 
@@ -91,12 +93,21 @@ def state_hierarchy(levels) -> int:
 
 
 @njit(cache=True, inline="always")
-def _pumpable(levels, pump, side) -> float:
-    """The fuel a side's working pumps can draw, summed in pump order."""
+def _deliverable(level, capacity, most) -> float:
+    """What a tank's pump can deliver in a substep: its level, at most ``capacity`` times
+    ``most`` (2E, both engines' demand: model.md's degraded pumps). A healthy pump's
+    tank gives its level as it is (a tank above 2E never limits a side's supply, so the
+    doubles are the paper's); a failed one's (capacity 0) nothing."""
+    return level if capacity >= 1.0 else min(level, capacity * most)
+
+
+@njit(cache=True, inline="always")
+def _pumpable(levels, pump, side, most) -> float:
+    """The fuel a side's pumps can deliver in a substep, summed in pump order."""
     o = 3 * side
-    return (pump[_PUMP_ORDER[o]] * levels[_PUMP_ORDER[o]]
-            + pump[_PUMP_ORDER[o + 1]] * levels[_PUMP_ORDER[o + 1]]) \
-        + pump[_PUMP_ORDER[o + 2]] * levels[_PUMP_ORDER[o + 2]]
+    return (_deliverable(levels[_PUMP_ORDER[o]], pump[_PUMP_ORDER[o]], most)
+            + _deliverable(levels[_PUMP_ORDER[o + 1]], pump[_PUMP_ORDER[o + 1]], most)) \
+        + _deliverable(levels[_PUMP_ORDER[o + 2]], pump[_PUMP_ORDER[o + 2]], most)
 
 
 @njit(cache=True)
@@ -109,19 +120,21 @@ def state_step(levels, valves, effects, dt, out) -> None:
     each level is read before it is written. The sides' totals are two scalars, not an
     array: an array was an allocation per substep, a third of a substep's time."""
     demand = ENGINE_DEMAND_RATE * dt
+    most = 2 * demand
     pump = effects[PUMP]
-    left, right = _pumpable(levels, pump, 0), _pumpable(levels, pump, 1)
+    left, right = _pumpable(levels, pump, 0, most), _pumpable(levels, pump, 1, most)
     for side in range(2):
         own, other = (left, right) if side == 0 else (right, left)
-        # Each side supplies its demand, or all it has; a side that has its demand also
-        # covers the other's deficit as far as it can (the four cases of model.md).
+        # Each side supplies its demand, or all it can deliver; a side that has its
+        # demand also covers the other's deficit as far as it can (the four cases of
+        # model.md, on the deliverable fuel).
         supply = min(own, max(demand, 2 * demand - other))
-        # In pump order each tank gives what is still owed after the tanks before it; a
-        # tank whose pump failed gives nothing.
-        held = 0.0  # the side's running pumpable total, this tank included
+        # In pump order each tank gives what is still owed after the tanks before it, at
+        # most what its pump delivers; a tank whose pump failed gives nothing.
+        held = 0.0  # the side's running deliverable total, this tank included
         for k in range(3):
             tank = _PUMP_ORDER[3 * side + k]
-            pumpable = pump[tank] * levels[tank]
+            pumpable = _deliverable(levels[tank], pump[tank], most)
             held += pumpable
             owed = supply - (held - pumpable)
             out[tank] = levels[tank] - min(max(owed, 0.0), pumpable)
