@@ -10,6 +10,7 @@ where the RL controllers learn. A controller that cannot act on a scenario says 
 """
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass
 
 import numpy as np
@@ -66,7 +67,7 @@ class Controller:
     def act(self, measured, step_index: int) -> Decision:
         known = self.known_fault(step_index)
         if self.predict is None or self.predict.scenario != known:
-            self.predict = PredictionModel(known, self.dt, self.noise, self.rng)
+            self.predict = self.prediction_model(known, self.rng)
             self.on_new_model()
             spent_before = 0  # the learning counts towards this decision
         else:
@@ -80,6 +81,24 @@ class Controller:
         if self.predict is None:
             raise RuntimeError(f"{self.name} has no prediction model before its first act")
         return self.predict
+
+    def prediction_model(self, known: model.Scenario,
+                         rng: np.random.Generator) -> PredictionModel:
+        """The model it predicts with under ``known``, drawing (process noise) from
+        ``rng``."""
+        return PredictionModel(known, self.dt, self.noise, rng)
+
+    def policy(self, levels: np.ndarray, step_index: int,
+               rng: np.random.Generator) -> np.ndarray:
+        """The action it would choose at ``step_index`` from each of a batch of states
+        (B, 6), as it stands now: what a forward simulation of the running controller (the
+        prognoser's) asks, many states at once. It leaves the controller as it was: where
+        it draws, it draws from ``rng``. This default asks a copy of the controller to act
+        on each state in turn (a learner's copy learns as it acts); the built-in
+        controllers answer the whole batch at once with the policy they have, learning
+        nothing."""
+        twin = copy.deepcopy(self)
+        return np.array([twin.act(state, step_index).action for state in levels], dtype=int)
 
     def on_new_model(self) -> None:
         """Called when the prediction model changes; learners learn here."""
@@ -96,6 +115,9 @@ class NoControl(Controller):
     def choose(self, measured):
         return 0
 
+    def policy(self, levels, step_index, rng):
+        return np.zeros(len(levels), dtype=int)
+
 
 class AllOpen(Controller):
     """Every valve open. Greedy action selection on the paper's linear Q opens valve i
@@ -107,6 +129,9 @@ class AllOpen(Controller):
     def choose(self, measured):
         return len(model.ACTIONS) - 1
 
+    def policy(self, levels, step_index, rng):
+        return np.full(len(levels), len(model.ACTIONS) - 1)
+
 
 class RandomValves(Controller):
     """A valve configuration drawn uniformly at every step."""
@@ -115,6 +140,9 @@ class RandomValves(Controller):
 
     def choose(self, measured):
         return int(self.rng.integers(len(model.ACTIONS)))
+
+    def policy(self, levels, step_index, rng):
+        return rng.integers(len(model.ACTIONS), size=len(levels))
 
 
 def trial_seed(controller_seed: int, plant_seed: int) -> list[int]:

@@ -114,3 +114,17 @@ class MpcController(Controller):
 
     def choose(self, measured):
         return plan(measured, self.predict, self.config, self.rng)
+
+    def policy(self, levels, step_index, rng):
+        """Algorithm 1 from each state; at N = 1 one model call for the whole batch (each
+        state's decision is ``plan``'s, value for value: the kernels compute a state alike
+        in any batch)."""
+        predict = self.prediction_model(self.known_fault(step_index), rng)
+        levels = np.asarray(levels, dtype=float)
+        if self.config.horizon > 1:
+            return np.array([plan(state, predict, self.config, rng) for state in levels])
+        if self.config.actions_per_expansion == len(model.ACTIONS):
+            return ties.lowest_each(model.imbalance(predict(levels[:, None, :], model.ACTIONS)))
+        actions = sampled_actions(len(levels), self.config, rng)
+        costs = model.imbalance(predict(levels[:, None, :], model.ACTIONS[actions]))
+        return np.take_along_axis(actions, ties.lowest_each(costs)[:, None], axis=1)[:, 0]

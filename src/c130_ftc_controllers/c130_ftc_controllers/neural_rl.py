@@ -173,11 +173,20 @@ class NeuralRL(Controller):
         return super().act(measured, step_index)
 
     def choose(self, measured):
-        after = self.predict(measured[None, :], model.ACTIONS[None])  # 64 evaluations
+        return int(self._greedy(measured[None, :], self.predict, self.step_index)[0])
+
+    def policy(self, levels, step_index, rng):
+        predict = self.prediction_model(self.known_fault(step_index), rng)
+        return self._greedy(np.asarray(levels, dtype=float), predict, step_index)
+
+    def _greedy(self, shown, predict, step_index: int) -> np.ndarray:
+        """The greedy action of each state (B, 6): 64 evaluations a state."""
+        after = predict(shown[:, None, :], model.ACTIONS[None])
         sigma = self.noise.sigma if self.noise.mode == "sensor" else 0.0
-        x = features(measured[None, :], after, [self.predict.scenario.paper_fault], [sigma],
-                     [self.step_index])
-        return ties.lowest(-self.network(x)[0])
+        batch = len(shown)
+        x = features(shown, after, [predict.scenario.paper_fault] * batch, [sigma] * batch,
+                     [step_index] * batch)
+        return ties.lowest_each(-self.network(x))
 
 
 @dataclass(frozen=True)

@@ -13,7 +13,13 @@ import numpy as np
 from c130_fuel_sim import model
 
 from .controller import Controller
-from .tree_backup import TreeBackupConfig, greedy_action, initial_weights, run_episodes
+from .tree_backup import (
+    TreeBackupConfig,
+    greedy_action,
+    greedy_actions,
+    initial_weights,
+    run_episodes,
+)
 
 #: The start-up grid: levels in {20, 40, 60, 80, 100} per tank times all 64 valve
 #: settings, 5^6 * 64 = 10^6 states.
@@ -73,6 +79,11 @@ class OfflineRL(Controller):
 
     def choose(self, measured):
         return greedy_action(self.weights, measured)
+
+    def policy(self, levels, step_index, rng):
+        """Greedy on the weights learnt so far (online RL's policy too: a forward
+        simulation does not foresee what it will learn)."""
+        return greedy_actions(self.weights, levels)
 
 
 @dataclass(frozen=True)

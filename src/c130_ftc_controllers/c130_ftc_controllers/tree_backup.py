@@ -153,6 +153,11 @@ def greedy_action(weights, levels) -> int:
     return ties.lowest(-q_values(weights, levels))
 
 
+def greedy_actions(weights, levels) -> np.ndarray:
+    """``greedy_action`` of each of a batch of states (B, 6)."""
+    return ties.lowest_each(-q_values(weights, levels))
+
+
 #: The Q-dependent policies ``run_episodes`` can follow, by the code its compiled episodes take.
 _POLICY_CODES = {exploration_policy: 0, greedy_policy: 1}
 _FIXED_POLICY = 2

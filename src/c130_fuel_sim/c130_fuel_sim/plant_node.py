@@ -58,7 +58,8 @@ class PlantNode(ContractNode):
         self._pub = {topic: self.create_publisher(msg_type, topic, qos)
                      for topic, (msg_type, qos) in contract.TOPICS.items()
                      if topic not in (protocol.VALVE_CMD, protocol.DECISIONS, protocol.LEAK,
-                                      protocol.DIAGNOSIS, protocol.ESTIMATED_LEVELS)}
+                                      protocol.DIAGNOSIS, protocol.ESTIMATED_LEVELS,
+                                      protocol.PROGNOSIS)}
         self.command_sub = self.create_subscription(  # each command with its writer
             JointState, protocol.VALVE_CMD, self.author.on_sample, contract.OPEN_QOS,
             raw=True, callback_group=TakenWithWriter(),

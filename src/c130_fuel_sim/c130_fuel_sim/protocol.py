@@ -29,8 +29,12 @@ ESTIMATED_LEVELS = "/fuel/estimated_levels"
 #: When each command applied (model.md's command delay and charged compute): the plant's
 #: record, stamped like the command (the measurement it answers) with its trial frame.
 APPLIED = "/fuel/applied"
+#: A prognoser's prediction at each measurement, stamped like it with its trial frame
+#: (``PROGNOSIS_CHANNELS``); read by no controller.
+PROGNOSIS = "/fuel/prognosis"
 CONTRACT_TOPICS = (LEVELS, TRUE_LEVELS, VALVES, IMBALANCE, VALVE_CMD, DECISIONS, CLOCK,
-                   TRIAL_EVENTS, DIAGNOSTICS, LEAK, DIAGNOSIS, ESTIMATED_LEVELS, APPLIED)
+                   TRIAL_EVENTS, DIAGNOSTICS, LEAK, DIAGNOSIS, ESTIMATED_LEVELS, APPLIED,
+                   PROGNOSIS)
 JOINT_STATE = "sensor_msgs/msg/JointState"
 #: Every topic's message type, as ROS names it.
 TOPIC_TYPES = {LEVELS: JOINT_STATE, TRUE_LEVELS: JOINT_STATE, VALVES: JOINT_STATE,
@@ -40,7 +44,7 @@ TOPIC_TYPES = {LEVELS: JOINT_STATE, TRUE_LEVELS: JOINT_STATE, VALVES: JOINT_STAT
                DIAGNOSTICS: "diagnostic_msgs/msg/DiagnosticArray",
                LEAK: "diagnostic_msgs/msg/DiagnosticArray",
                DIAGNOSIS: "diagnostic_msgs/msg/DiagnosticArray", ESTIMATED_LEVELS: JOINT_STATE,
-               APPLIED: JOINT_STATE}
+               APPLIED: JOINT_STATE, PROGNOSIS: JOINT_STATE}
 #: The announcements' writers keep their last hundred: a reliable reader that lags loses
 #: none (a writer that keeps its newest only dropped the one a loaded recorder had not yet
 #: acknowledged when the next trial's came: a trial's diagnosis went missing from its bag),
@@ -62,6 +66,12 @@ DECISION_CHANNELS = ("action", "decision_time_ms", "model_evaluations")
 #: at (its delay and charged compute after) and applied from (NaN: the trial ended first),
 #: and the compute it was charged (s of sim time).
 APPLIED_CHANNELS = ("decided_time", "due_time", "applied_time", "charged_s")
+#: /fuel/prognosis: the trial's predicted end time (s from its start: when the engines can
+#: be fed no more or the fuel is at the goal) and the fuel stranded then, the first time a
+#: fault crosses its failure threshold (NaN: none before the end), each followed by its
+#: standard deviation, and the wall ms the prediction took (NaN: not said).
+PROGNOSIS_CHANNELS = ("end_time", "end_time_std", "stranded_fuel", "stranded_fuel_std",
+                      "threshold_time", "threshold_time_std", "decision_ms")
 
 # Status names inside the DiagnosticArray messages.
 TRIAL_STATUS = "trial"
@@ -131,6 +141,8 @@ class StartedTrial:
     scenario_id: int
     control_period: float
     """The time between measurements (an event of an earlier version names none: dt)."""
+    command_delay: float = 0.0
+    """The time from a measurement to when the command answering it applies."""
 
     @classmethod
     def of_event(cls, values: dict[str, str], stamp_ns: int) -> StartedTrial:
@@ -138,7 +150,8 @@ class StartedTrial:
         dt = float(values["dt"])
         return cls(values.get("run", ""), int(values["trial"]), stamp_ns, dt,
                    int(values["seed"]), int(values["scenario_id"]),
-                   float(values.get("control_period", dt)))
+                   float(values.get("control_period", dt)),
+                   float(values.get("command_delay", 0.0)))
 
     @property
     def named(self) -> tuple[str, int]:

@@ -50,6 +50,11 @@ def lowest(costs: np.ndarray) -> int:
     return int(_lowest(costs))
 
 
+def lowest_each(costs: np.ndarray) -> np.ndarray:
+    """``lowest`` of every row of ``costs`` (..., n), at once."""
+    return _lowest(np.asarray(costs, dtype=float))
+
+
 def snapped(costs: np.ndarray) -> np.ndarray:
     """Each cost replaced by the lowest cost it is equal to, so that an exact, stable sort
     of the result (``np.lexsort``) orders costs by the rule and equal ones by position.
