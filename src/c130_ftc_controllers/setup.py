@@ -25,6 +25,7 @@ setup(
         "console_scripts": [
             "estimator = c130_ftc_controllers.estimator_node:main",
             "diagnoser = c130_ftc_controllers.diagnoser_node:main",
+            "prognoser = c130_ftc_controllers.prognoser_node:main",
             "train_neural_rl = c130_ftc_controllers.train_neural_rl:main",
             "neural_rl = c130_ftc_controllers.controller_node:main_neural_rl",
             "controller = c130_ftc_controllers.controller_node:main",

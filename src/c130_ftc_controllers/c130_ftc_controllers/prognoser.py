@@ -37,9 +37,10 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
-import yaml
+import yaml  # type: ignore[import-untyped]
 
 from c130_fuel_sim import faults, model, prognostics, protocol
 from c130_fuel_sim.parameters import Param, ParameterError
@@ -95,7 +96,7 @@ PROGNOSER = (
 @dataclass(frozen=True)
 class PrognoserConfig:
     controller: str = "mpc"
-    controller_parameters: tuple[tuple[str, object], ...] = ()
+    controller_parameters: tuple[tuple[str, Any], ...] = ()
     """The running controller's parameters by name (its seed among them)."""
     reads_sensors: bool = True
     """The running controller is shown the sensors' readings (not the estimator's)."""
@@ -118,6 +119,10 @@ class PrognoserConfig:
 
     def twin(self) -> Controller:
         """A controller like the running one (ParameterError if none can be built)."""
+        try:
+            registry.spec(self.controller)
+        except registry.UnknownController as err:
+            raise ParameterError(f"parameter 'controller': {err}") from None
         try:
             return registry.build(self.controller, **dict(self.controller_parameters))
         except ValueError as err:
@@ -313,7 +318,7 @@ class Prognoser:
         return ends, model.total_fuel(levels)
 
 
-def told_at_each_step(run: ClosedLoopRun, told: faults.Scenario | None) -> list[faults.Scenario]:
+def told_at_each_step(run: ClosedLoopRun, told: faults.Scenario) -> list[faults.Scenario]:
     """The diagnosis the controller of an in-process trial acted on at each measurement:
     the oracle's ``told`` throughout, or a diagnoser's verdict on the step before (its
     first at the trial's start), as the graph's nodes take them."""

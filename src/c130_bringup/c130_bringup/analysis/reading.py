@@ -25,7 +25,7 @@ from c130_bringup.bags.reader import Bag
 from c130_bringup.bags.trials import RecordedTrial, recorded_inputs, recorded_trials
 from c130_bringup.experiment.conditions import Condition, Diagnosis
 from c130_bringup.experiment.identity import identity_changes
-from c130_fuel_sim import metrics, model, protocol
+from c130_fuel_sim import metrics, model, prognostics, protocol
 from c130_fuel_sim.scenarios import diagnosis_rule
 
 #: The identity fields every condition of one report must share.
@@ -172,7 +172,22 @@ def _trial(condition: EvaluatedCondition, recorded: RecordedTrial, graph_reason:
         outcome, _diagnosis(recorded), excluded, series,
         spent[:, 0].astype(int) if applied is None else applied,
         (len(series) - 1) * plant_dt if len(series) else float("nan"),
-        _nan_or(delays, np.mean), _nan_or(delays, np.max), _nan_or(spent[:, 2], np.max))
+        _nan_or(delays, np.mean), _nan_or(delays, np.max), _nan_or(spent[:, 2], np.max),
+        _prognosis(recorded, (len(series) - 1) * plant_dt))
+
+
+def _prognosis(recorded: RecordedTrial, end_time: float) -> dict[str, Any]:
+    """The metrics of the trial's end-time predictions against its own end (none: nobody
+    predicted, or the trial did not end in the bag)."""
+    if not len(recorded.prognoses) or recorded.ended is None:
+        return {}
+    channel = {name: 1 + i for i, name in enumerate(protocol.PROGNOSIS_CHANNELS)}
+    times, rows = recorded.prognoses[:, 0], recorded.prognoses
+    found: dict[str, Any] = prognostics.prognosis_metrics(
+        times, rows[:, channel["end_time"]], end_time)
+    spent = rows[:, channel["decision_ms"]]
+    found["prognosis_ms"] = _nan_or(spent[~np.isnan(spent)], np.mean)  # (a user's: NaN)
+    return found
 
 
 def _diagnosis(recorded: RecordedTrial) -> dict[str, Any]:

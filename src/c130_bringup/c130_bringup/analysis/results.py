@@ -78,6 +78,9 @@ class TrialRecord:
     max_applied_delay: float = float("nan")
     max_decision_evaluations: float = float("nan")
     """The most model evaluations any decision of the trial spent."""
+    prognosis: dict[str, Any] = field(default_factory=dict)
+    """``prognostics.prognosis_metrics`` of its end-time predictions, and the prognoser's
+    mean wall ms a prediction (``prognosis_ms``); empty when nobody predicted."""
 
     @property
     def counted(self) -> bool:

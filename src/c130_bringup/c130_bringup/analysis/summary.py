@@ -18,6 +18,9 @@ import numpy as np
 from c130_bringup.analysis.results import EvaluatedCondition, Summary, TrialRecord
 from c130_fuel_sim import metrics
 
+#: What trials.csv holds of a prognosis (the other lambdas are the report's).
+PROGNOSIS_COLUMNS = ("prognosis_ra", "alpha_lambda_10", "alpha_lambda_20",
+                     "prognostic_horizon")
 TRIAL_COLUMNS = ("condition", "controller", "noise", "noise_mode", "density", "epsilon",
                  "trial", "seed", "fault", "diagnosed", "steps", "max_imbalance",
                  "total_imbalance", "stranded_fuel",
@@ -25,7 +28,7 @@ TRIAL_COLUMNS = ("condition", "controller", "noise", "noise_mode", "density", "e
                  "mean_response_ms", "max_response_ms", "outcome", "excluded",
                  *metrics.DIAGNOSIS_METRICS, "diagnosis_ms", "diagnosis_evaluations",
                  "malformed_diagnoses", "duration", "mean_applied_delay", "max_applied_delay",
-                 "max_decision_evaluations")
+                 "max_decision_evaluations", *PROGNOSIS_COLUMNS)
 SUMMARY_COLUMNS = ("condition", "controller", "noise", "noise_mode", "density", "epsilon",
                    "estimator", "detection_delay", "diagnosed_fault", "diagnosis",
                    "planned", "trials", "excluded", "excluded_reasons", "max_imbalance_mean",
@@ -43,7 +46,8 @@ _ROW_FIELDS = tuple(name for name in TRIAL_COLUMNS if name in TrialRecord.__data
 
 def trial_row(trial: TrialRecord) -> dict[str, Any]:
     """A row of trials.csv (the fields by name: ``asdict`` would copy every series)."""
-    return {**{name: getattr(trial, name) for name in _ROW_FIELDS}, **trial.diagnosis}
+    return {**{name: getattr(trial, name) for name in _ROW_FIELDS}, **trial.diagnosis,
+            **{name: trial.prognosis.get(name, "") for name in PROGNOSIS_COLUMNS}}
 
 
 def _diagnosis_columns(condition: EvaluatedCondition) -> Summary:

@@ -44,6 +44,10 @@ class RecordedTrial:
     applied: np.ndarray = field(default_factory=lambda: np.empty((0, 4)))
     """One row per command the plant recorded (/fuel/applied: ``APPLIED_CHANNELS``), in
     the order decided; none in a bag of an earlier version."""
+    prognoses: np.ndarray = field(default_factory=lambda: np.empty(
+        (0, 1 + len(protocol.PROGNOSIS_CHANNELS))))
+    """One row per /fuel/prognosis of its latest start, in time order: the time (s from
+    its start) of the measurement it predicts from, then ``PROGNOSIS_CHANNELS``."""
 
     @property
     def scenario(self) -> str:
@@ -76,7 +80,8 @@ class RecordedTrial:
 
 
 TRIAL_TOPICS = (protocol.TRIAL_EVENTS, protocol.TRUE_LEVELS, protocol.DECISIONS,
-                protocol.DIAGNOSTICS, protocol.DIAGNOSIS, protocol.APPLIED)
+                protocol.DIAGNOSTICS, protocol.DIAGNOSIS, protocol.APPLIED,
+                protocol.PROGNOSIS)
 
 
 def recorded_trials(bag: Bag) -> list[RecordedTrial]:
@@ -86,17 +91,24 @@ def recorded_trials(bag: Bag) -> list[RecordedTrial]:
     starts: dict[int, list[tuple[int, dict[str, str]]]] = {}
     ends: dict[tuple[str, int], list[tuple[int, dict[str, str]]]] = {}  # by (run, trial)
     levels: dict[int, dict[int, np.ndarray]] = {}
+    prognoses: dict[int, dict[int, np.ndarray]] = {}  # by trial number, then stamp
     decisions: dict[int, np.ndarray] = {}
     applied: dict[int, np.ndarray] = {}
     errors: dict[tuple[str, int], list[str]] = {}
     diagnoses: dict[int, list[dict[str, str]]] = {}
     for item in bag.messages(TRIAL_TOPICS):
         msg = item.message
-        if item.topic == protocol.TRUE_LEVELS:
+        if item.topic in (protocol.TRUE_LEVELS, protocol.PROGNOSIS):
             named = protocol.trial_of(msg)
             if named is not None:
-                levels.setdefault(named[1], {})[protocol.stamp_ns(msg.header.stamp)] = \
-                    protocol.read_channels(msg, model.TANKS)
+                state = item.topic == protocol.TRUE_LEVELS
+                try:
+                    values = protocol.read_channels(
+                        msg, model.TANKS if state else protocol.PROGNOSIS_CHANNELS)
+                except ValueError:  # a user's prognoser's mistake: not a prognosis
+                    continue
+                (levels if state else prognoses).setdefault(named[1], {})[
+                    protocol.stamp_ns(msg.header.stamp)] = values
         elif item.topic == protocol.DECISIONS:
             decisions[protocol.stamp_ns(msg.header.stamp)] = \
                 protocol.read_channels(msg, protocol.DECISION_CHANNELS)
@@ -145,6 +157,11 @@ def recorded_trials(bag: Bag) -> list[RecordedTrial]:
                                     for s in trial.stamps[:-1]]).reshape(-1, 3)
         trial.applied = np.array([applied[s] for s in sorted(applied)
                                   if start_ns <= s <= end_ns]).reshape(-1, 4)
+        predicted = {s: v for s, v in prognoses.get(number, {}).items()
+                     if start_ns <= s <= end_ns}
+        trial.prognoses = np.array([[(s - start_ns) / 1e9, *predicted[s]]
+                                    for s in sorted(predicted)]).reshape(
+            -1, 1 + len(protocol.PROGNOSIS_CHANNELS))
         trial.controller_errors = errors.get((run, number), [])
         trial.diagnoses = diagnoses.get(int(started.get("scenario_id", -1)), [])
         trials.append(trial)

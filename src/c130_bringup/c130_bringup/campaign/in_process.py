@@ -40,6 +40,14 @@ from c130_ftc_controllers import registry
 from c130_ftc_controllers.closed_loop import ClosedLoopRun, simulate
 from c130_ftc_controllers.diagnoser import DIAGNOSER, Diagnoser, DiagnoserConfig, found_fields
 from c130_ftc_controllers.estimator import ESTIMATOR, EstimatorConfig, LevelEstimator
+from c130_ftc_controllers.prognoser import (
+    PROGNOSER,
+    Prognoser,
+    PrognoserConfig,
+    Prognosis,
+    follow_run,
+    told_at_each_step,
+)
 
 
 def simulate_trial(condition: Condition, scenario, plant_seed: int,
@@ -66,6 +74,27 @@ def simulate_trial(condition: Condition, scenario, plant_seed: int,
                     compute_scale=condition.compute_scale)
 
 
+def prognoser_of(condition: Condition, seed: int) -> Prognoser | None:
+    """The condition's prognoser, as its node is started (None: nobody predicts)."""
+    if condition.prognoser == "none":
+        return None
+    if condition.prognoser_command:
+        raise ValueError(f"{condition.name}: a prognoser of your own (prognoser_command) "
+                         "runs only through the DDS graph")
+    return Prognoser(PrognoserConfig.from_values(
+        parameters.resolve(PROGNOSER, condition.prognoser_params(seed))))
+
+
+def predicted(condition: Condition, prognoser: Prognoser, scenario: faults.Scenario,
+              run: ClosedLoopRun, plant_seed: int) -> list[Prognosis]:
+    """The prognoses of a trial at each of its measurements, told what its controller was
+    told (the oracle's announcement, or the diagnoser's verdicts), as the node makes them."""
+    told = diagnosed(scenario, condition.told_fault()).delayed(
+        condition.detection_delay * condition.period)
+    return follow_run(prognoser, run, told_at_each_step(run, told), plant_seed,
+                      condition.command_delay)
+
+
 class InProcessGraph:
     """The stream of one condition's trials (``messages``) from trial ``first`` on, after
     the stamp ``after_ns`` (a condition that grew: its earlier trials' newest); ``compute_s``
@@ -88,6 +117,7 @@ class InProcessGraph:
             draw.next()
         # the global step of the trial's first state: the plant never reuses one
         step = -1 if self.after_ns < 0 else round(self.after_ns / (condition.dt * 1e9))
+        prognoser = prognoser_of(condition, campaign.seed)
         for trial in range(self.first, condition.trials):
             scenario, seed = faults.parse(draw.next()), campaign.seed + trial
             step += 1
@@ -99,7 +129,9 @@ class InProcessGraph:
                                    NoiseSpec(condition.noise, condition.noise_mode),
                                    "lockstep", condition.dt, condition.period,
                                    condition.command_delay, condition.compute_scale)
-            yield from self._trial(account, run, step)
+            prognoses = [] if prognoser is None else predicted(condition, prognoser,
+                                                               scenario, run, seed)
+            yield from self._trial(account, run, step, prognoses)
             step += len(run.valves)
 
     def _ns(self, step: int) -> int:
@@ -117,10 +149,11 @@ class InProcessGraph:
                 protocol.diagnosis_announcement(0, told.delayed(
                     condition.detection_delay * condition.period), scenario_id))
 
-    def _trial(self, account: TrialAccount, run: ClosedLoopRun, start: int
-               ) -> Iterator[tuple[str, bytes]]:
+    def _trial(self, account: TrialAccount, run: ClosedLoopRun, start: int,
+               prognoses: list[Prognosis]) -> Iterator[tuple[str, bytes]]:
         """What the graph publishes of a trial whose first state is the global substep
-        ``start``: its measurements every control period, every substep's state."""
+        ``start``: its measurements every control period, every substep's state, and a
+        prognosis of each measurement (if anyone predicts)."""
         condition, substeps = self.condition, len(run.valves)
         per_period = round(condition.period / condition.dt)
         steps = len(run.decisions)
@@ -149,6 +182,9 @@ class InProcessGraph:
             if condition.estimator != "none":
                 yield protocol.ESTIMATED_LEVELS, encode(ns, model.TANKS, run.shown_levels[k],
                                                         frame)
+            if k < len(prognoses):
+                yield protocol.PROGNOSIS, encode(ns, protocol.PROGNOSIS_CHANNELS,
+                                                 prognoses[k].channels(), frame)
             if k < steps:  # the graph's controller may answer the final state: ignored
                 decision = run.decisions[k]
                 yield protocol.VALVE_CMD, encode(ns, model.VALVES, decision.valves,

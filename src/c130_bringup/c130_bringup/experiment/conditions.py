@@ -10,6 +10,8 @@ from dataclasses import dataclass
 from enum import StrEnum
 from pathlib import Path
 
+import yaml
+
 from c130_fuel_sim import faults as fault_strings, protocol
 from c130_fuel_sim.plant import substeps_per_period
 from c130_fuel_sim.scenarios import NEIGHBOUR_DIAGNOSIS, TRUE_DIAGNOSIS
@@ -23,6 +25,11 @@ CONDITION_SET = {"noise_sigma", "noise_mode", "dt", "measurement_topic"}
 ESTIMATORS = ("none", "kalman")
 #: What the diagnosis does in a condition (for every kind of controller).
 DIAGNOSIS_FIELDS = ("detection_delay", "diagnosed_fault", "diagnosis", "diagnoser_command")
+#: Who predicts what is left of each trial (model.md, "What a prognosis predicts"): nobody
+#: (the default), our prognoser node, or a node of the user's by ``prognoser_command``.
+PROGNOSIS_FIELDS = ("prognoser", "prognoser_command")
+#: A condition's ``prognoser``: ``user`` is what ``prognoser_command`` makes of it.
+PROGNOSERS = ("none", "ours", "user")
 #: When a condition's time runs other than the paper's (model.md, "Time"): the plant's
 #: substep (``dt`` is its older name), the control period, the command delay and the
 #: compute charged to each decision.
@@ -33,12 +40,12 @@ LONGEST_TIME = 3600.0
 LARGEST_COMPUTE_SCALE = 1e6
 CONDITION_FIELDS = ("controller", "noise", "noise_mode", "density", "dt", *TIME_FIELDS,
                     "trials", "estimator",
-                    *DIAGNOSIS_FIELDS)
+                    *DIAGNOSIS_FIELDS, *PROGNOSIS_FIELDS)
 #: What a condition with ``command`` may hold: its node takes none of our parameters (with
 #: an estimator, /fuel/estimated_levels is there for it to read).
 COMMAND_FIELDS = ("command", "label", "noise", "noise_mode", "dt", "plant_dt",
                   "control_period", "command_delay", "trials", "estimator",
-                  *DIAGNOSIS_FIELDS)
+                  *DIAGNOSIS_FIELDS, *PROGNOSIS_FIELDS)
 #: Wall seconds the plant waits for a command in a campaign before it holds the valves.
 COMMAND_TIMEOUT = 10.0
 TOP_FIELDS = ("trials", "seed", "faults", "fault_draw", "conditions")
@@ -154,6 +161,11 @@ class Condition:
     """Simulated seconds from a measurement to when the command answering it applies."""
     compute_scale: float = 0.0
     """Charged compute: a command also waits this many times its decision's time."""
+    prognoser: str = "none"
+    """``PROGNOSERS``: who publishes /fuel/prognosis (no controller reads it)."""
+    prognoser_command: str = ""
+    """The shell-style command that starts a prognoser node of the user's (``prognoser``
+    is then ``user``)."""
 
     def __post_init__(self):
         object.__setattr__(self, "diagnosis", Diagnosis(self.diagnosis))
@@ -180,6 +192,7 @@ class Condition:
         step += {Diagnosis.ORACLE: "", Diagnosis.NONE: "_nodiagnosis"}.get(
             self.diagnosis, "_userdiagnoser" if self.diagnoser_command else "_diagnoser")
         step += f"_{self.estimator}" if self.estimator != "none" else ""
+        step += {"none": "", "ours": "_prognoser"}.get(self.prognoser, "_userprognoser")
         return (f"{self.index:02d}_{self.controller}_sigma{self.noise:g}_{self.noise_mode}"
                 f"_rho{self.density:g}{step}{extra}")
 
@@ -216,6 +229,8 @@ class Condition:
             nodes["estimator"] = self.estimator_params()
         if self.diagnosis.by_diagnoser and not self.diagnoser_command:
             nodes["diagnoser"] = self.diagnoser_params()
+        if self.prognoser == "ours":
+            nodes["prognoser"] = self.prognoser_params(seed)
         if not self.external:
             nodes[self.controller] = {"seed": seed, **self.controller_params()}
         return nodes
@@ -235,6 +250,17 @@ class Condition:
         sensors' specification), nothing of the fault."""
         return {"sensor_noise_sigma": self.noise if self.noise_mode == "sensor" else 0.0}
 
+    def prognoser_params(self, seed: int) -> dict:
+        """Our prognoser told what runs in the loop: the controller with the parameters
+        its node starts with (its twin is built from them), what it is shown and the
+        condition's noise."""
+        controller = {"seed": seed, **self.controller_params()}
+        return {"controller": self.controller,
+                "controller_parameters": yaml.safe_dump(controller, default_flow_style=True,
+                                                        sort_keys=True).strip(),
+                "measurement_topic": controller.get("measurement_topic", protocol.LEVELS),
+                "noise_sigma": self.noise, "noise_mode": self.noise_mode}
+
     def describe(self) -> dict:
         """The condition's fields, as trials.csv and the bags' custom_data carry them."""
         values = ({} if self.external else registry.defaults(self.controller)) \
@@ -248,6 +274,7 @@ class Condition:
                 "detection_delay": self.detection_delay, "diagnosed_fault": self.diagnosed_fault,
                 "estimator": self.estimator, "diagnosis": self.diagnosis.value,
                 "diagnoser_command": self.diagnoser_command,
+                "prognoser": self.prognoser, "prognoser_command": self.prognoser_command,
                 **{key: value for key, value in self.params}}
 
 

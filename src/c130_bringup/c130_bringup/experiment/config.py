@@ -175,7 +175,25 @@ def _diagnosis_context(doc: _Document, entry: dict, at: tuple) -> dict:
         if context["diagnosis"] != "diagnoser":
             doc.fail(at + ("diagnoser_command",), "needs diagnosis: diagnoser")
         doc.command_line(context["diagnoser_command"], at + ("diagnoser_command",))
-    return context
+    return context | _prognosis_context(doc, entry, at)
+
+
+def _prognosis_context(doc: _Document, entry: dict, at: tuple) -> dict:
+    """Who predicts: ``prognoser: ours`` (a twin of our controller: not of a node of the
+    user's), or a node of the user's by ``prognoser_command``."""
+    prognoser = entry.get("prognoser", "none")
+    if prognoser not in ("none", "ours"):
+        doc.fail(at + ("prognoser",), f"{prognoser!r} is not one of none, ours (a "
+                 "prognoser of your own: prognoser_command)")
+    if "prognoser_command" in entry:
+        if "prognoser" in entry:
+            doc.fail(at + ("prognoser",), "give prognoser or prognoser_command, not both")
+        return {"prognoser": "user", "prognoser_command": doc.command_line(
+            entry["prognoser_command"], at + ("prognoser_command",))}
+    if prognoser == "ours" and "command" in entry:
+        doc.fail(at + ("prognoser",), "ours predicts under a twin of our controller; a "
+                 "node of your own (command) has none: use prognoser_command")
+    return {"prognoser": prognoser, "prognoser_command": ""}
 
 
 def _command_condition(doc: _Document, index: int, entry: dict, at: tuple,

@@ -15,6 +15,7 @@ from c130_fuel_sim import parameters
 from c130_ftc_controllers import registry
 from c130_ftc_controllers.diagnoser import DIAGNOSER
 from c130_ftc_controllers.estimator import ESTIMATOR
+from c130_ftc_controllers.prognoser import PROGNOSER
 
 
 def condition_identity(condition: Condition, seed: int, faults, fault_draw: str,
@@ -25,7 +26,7 @@ def condition_identity(condition: Condition, seed: int, faults, fault_draw: str,
     result is one whose identity is unchanged."""
     nodes = condition.node_parameters(seed, faults, fault_draw, command_timeout)
     tables = {"plant": parameters.PLANT, "fault_injector": parameters.FAULT_INJECTOR,
-              "estimator": ESTIMATOR, "diagnoser": DIAGNOSER}
+              "estimator": ESTIMATOR, "diagnoser": DIAGNOSER, "prognoser": PROGNOSER}
     if not condition.external:
         tables[condition.controller] = registry.parameters(condition.controller)
     identity = {"condition": condition.name, "controller": condition.controller,
@@ -38,9 +39,15 @@ def condition_identity(condition: Condition, seed: int, faults, fault_draw: str,
         identity["command"] = condition.command
     if condition.diagnoser_command:
         identity["diagnoser_command"] = condition.diagnoser_command
+    if condition.prognoser != "none":  # (absent otherwise: earlier identities unchanged)
+        identity["prognoser"] = condition.prognoser
+    if condition.prognoser_command:
+        identity["prognoser_command"] = condition.prognoser_command
     # Every argument after the program (python3 my_node.py) and every string parameter
     # (a policy file) that names a file: a changed file is a changed condition.
-    words = shlex.split(condition.command)[1:] + shlex.split(condition.diagnoser_command)[1:] + [
+    words = [word for command in (condition.command, condition.diagnoser_command,
+                                  condition.prognoser_command)
+             for word in shlex.split(command)[1:]] + [
         value for value in dict(condition.params).values() if isinstance(value, str)]
     files = {word: hashlib.sha256(Path(word).read_bytes()).hexdigest()
              for word in words if word and Path(word).is_file()}
