@@ -54,6 +54,10 @@ from c130_fuel_sim.writers import writers_of
 from c130_ftc_controllers import registry
 from c130_ftc_controllers.diagnoser import DIAGNOSER
 from c130_ftc_controllers.estimator import ESTIMATOR
+from c130_ftc_controllers.prognoser import PROGNOSER
+
+#: Wall seconds the next trial waits for the prognoser's word on the last measurement.
+PROGNOSIS_WAIT = 10.0
 
 
 class _NodeDied(Exception):
@@ -124,7 +128,8 @@ class Graph:
         """The roles of the current condition's graph, in start order."""
         condition = self.condition
         present = {"recorder": self.record, "estimator": bool(self.params["estimator"]),
-                   "diagnoser": condition.diagnosis.by_diagnoser}
+                   "diagnoser": condition.diagnosis.by_diagnoser,
+                   "prognoser": condition.prognoser != "none"}
         return [role for role in ROLES if present.get(role, True)]
 
     def __enter__(self) -> "Graph":
@@ -167,8 +172,9 @@ class Graph:
         """Until every process is up and the command path linked; TrialError if one died."""
         self.client.wait_ready(timeout=30.0, abandon=self.ready.died)
         self.ready.wait_links("controller", {})
-        if "diagnoser" in self.nodes:
-            self.ready.wait_up("diagnoser", set())
+        for role in ("diagnoser", "prognoser"):
+            if role in self.nodes:
+                self.ready.wait_up(role, set())
         if self.record:
             self.ready.wait_recorder()
         if self.live is not None:
@@ -206,7 +212,8 @@ class Graph:
             finally:
                 self.session = None
                 stop_together([self.nodes[role] for role in
-                               ("controller", "estimator", "diagnoser", "fault_injector",
+                               ("controller", "estimator", "diagnoser", "prognoser",
+                                "fault_injector",
                                 "plant", "live") if role in self.nodes])
                 if "recorder" in self.nodes:
                     self.nodes["recorder"].stop()
@@ -280,7 +287,7 @@ class Graph:
                     "first_scenario_id": self.client.announced_scenario + 1}
         if role == "recorder":  # (one that died before it began its bag begins it)
             return {"continue_bag": BagWriter.holds_bag(self.bag), "after_ns": latest}
-        if role in ("estimator", "diagnoser") and role in self.values:
+        if role in ("estimator", "diagnoser", "prognoser") and role in self.values:
             return {"after_ns": latest}
         return {}  # a controller follows the trials from the plant's history
 
@@ -350,6 +357,7 @@ class Graph:
             # the plant's and the announcements' histories still hold the earlier run's.
             self._switch_estimator(previous)
             self._switch_diagnoser(previous)
+            self._switch_prognoser(previous)
             self._switch_controller(previous)
             self._check_alive()
         except TrialError as err:
@@ -360,7 +368,7 @@ class Graph:
         """Every node's parameter table, the values resolved over it (so a parameter the
         previous condition set and this one leaves at its default is set back to it)."""
         tables = {"plant": parameters.PLANT, "fault_injector": parameters.FAULT_INJECTOR,
-                  "estimator": ESTIMATOR, "diagnoser": DIAGNOSER}
+                  "estimator": ESTIMATOR, "diagnoser": DIAGNOSER, "prognoser": PROGNOSER}
         if not condition.external:
             tables[condition.controller] = registry.parameters(condition.controller)
         for name, table in tables.items():
@@ -398,6 +406,19 @@ class Graph:
         if self.condition.diagnosis.by_diagnoser:
             self._launch("diagnoser", self._resume("diagnoser"))  # the new run's only
             self.ready.wait_up("diagnoser", writers)
+
+    def _switch_prognoser(self, previous: Condition) -> None:
+        """Ours takes the next condition's parameters (a twin of another controller is
+        built at its next trial); a user's, or none, is a process of its own."""
+        if (previous.prognoser, self.condition.prognoser) == ("ours", "ours"):
+            self.client.set_parameters("prognoser", self.values["prognoser"], PROGNOSER)
+            return
+        writers = set(writers_of(self.client, protocol.PROGNOSIS))
+        if "prognoser" in self.nodes:
+            self.nodes.pop("prognoser").stop()
+        if self.condition.prognoser != "none":
+            self._launch("prognoser", self._resume("prognoser"))  # the new run's only
+            self.ready.wait_up("prognoser", writers)
 
     def _switch_controller(self, previous: Condition) -> None:
         condition = self.condition
@@ -508,4 +529,9 @@ class Graph:
             raise _NodeDied
         self.client.forget_before(trial)
         self.last_end_ns = self.ends[trial] = int(ended["stamp_ns"])
+        if "prognoser" in self.nodes:
+            # it answers no command, so the plant does not wait for it: the next trial
+            # waits for its prognosis of this one's last measurement, which the bag then
+            # holds whole (a prognoser that says nothing of it costs the wait, no more)
+            self.client.wait_prognosis(self.last_end_ns, PROGNOSIS_WAIT)
         return TrialResult.ended(ended, restart_ms=restart_ms)

@@ -62,7 +62,8 @@ class Launcher:
         from) after both; a node of the user's by its command, in its own process group on
         the condition's domain (our parameters are not its business)."""
         command = {"controller": condition.command,
-                   "diagnoser": condition.diagnoser_command}.get(role, "")
+                   "diagnoser": condition.diagnoser_command,
+                   "prognoser": condition.prognoser_command}.get(role, "")
         if command:
             self.nodes[role] = CommandProcess(shlex.split(command), self.env,
                                               self._log(role)).start()

@@ -80,7 +80,7 @@ class Readiness:
         name = node_names(self.graph.condition).get(role, "")
 
         def up() -> bool:
-            return any(gid not in before and (role in ("controller", "diagnoser")
+            return any(gid not in before and (role in ("controller", "diagnoser", "prognoser")
                                               or node == full_name(name))
                        for gid, node in writers_of(self.client, OUTPUTS[role]).items())
         if not wait_for(lambda: up() or self._gone(role), 30.0):

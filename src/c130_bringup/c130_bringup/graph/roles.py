@@ -18,17 +18,20 @@ MAX_DEATHS = 3
 #: gone out to the controller before the plant's /clock of it did).
 CLOCK_MARGIN_STEPS = 10
 #: Roles in the order a graph starts them: the recorder first, so it misses nothing.
-ROLES = ("recorder", "plant", "fault_injector", "estimator", "diagnoser", "controller")
+ROLES = ("recorder", "plant", "fault_injector", "estimator", "diagnoser", "prognoser",
+         "controller")
 #: Each role's package and executable (a controller's depends on the condition).
 EXECUTABLES = {"recorder": ("c130_bringup", "recorder"), "plant": ("c130_fuel_sim", "plant"),
                "fault_injector": ("c130_fuel_sim", "fault_injector"),
                "estimator": ("c130_ftc_controllers", "estimator"),
                "diagnoser": ("c130_ftc_controllers", "diagnoser"),
+               "prognoser": ("c130_ftc_controllers", "prognoser"),
                "live": ("c130_bringup", "live")}
 #: Each role's own writer, by which a process of it is known to be up.
 OUTPUTS = {"recorder": protocol.DIAGNOSTICS, "plant": protocol.LEVELS,
            "fault_injector": protocol.LEAK, "estimator": protocol.ESTIMATED_LEVELS,
-           "diagnoser": protocol.DIAGNOSIS, "controller": protocol.VALVE_CMD}
+           "diagnoser": protocol.DIAGNOSIS, "prognoser": protocol.PROGNOSIS,
+           "controller": protocol.VALVE_CMD}
 #: The matches on the command path (a reader's, as the plant and the recorder count them,
 #: and our controller's writers') that a new process of each role must make before a
 #: trial: the readers are volatile, so a command sent before its writer and reader have
@@ -47,7 +50,7 @@ class GraphFailed(RuntimeError):
 def node_names(condition: Condition) -> dict[str, str]:
     """Each role's node name (which keys its parameters)."""
     return {"plant": "plant", "fault_injector": "fault_injector", "estimator": "estimator",
-            "diagnoser": "diagnoser",
+            "diagnoser": "diagnoser", "prognoser": "prognoser",
             "controller": "" if condition.external else condition.controller,
             "recorder": "recorder", "live": "live"}
 

@@ -125,7 +125,10 @@ class TrialClient(Node):
         self.announced_scenario = -1
         self.armed_scenario = -1
         self.used_scenarios: set[int] = set()
+        self.prognosed_ns = -1  # the newest stamp of a prognosis seen
         self._subs = [
+            self.create_subscription(JointState, protocol.PROGNOSIS, self._on_prognosis,
+                                     contract.STREAM_QOS),
             *([self.create_subscription(JointState, protocol.TRUE_LEVELS, self._on_levels,
                                         contract.COMPLETE_QOS)] if collect_levels else []),
             self.create_subscription(DiagnosticArray, protocol.TRIAL_EVENTS, self._on_event,
@@ -147,6 +150,15 @@ class TrialClient(Node):
         with self._changing():
             self.true_levels[protocol.stamp_ns(msg.header.stamp)] = \
                 protocol.read_channels(msg, model.TANKS)
+
+    def _on_prognosis(self, msg):
+        with self._changing():
+            self.prognosed_ns = max(self.prognosed_ns, protocol.stamp_ns(msg.header.stamp))
+
+    def wait_prognosis(self, stamp_ns: int, timeout: float) -> bool:
+        """Until a prognosis of the measurement stamped ``stamp_ns`` (or a later one) has
+        come; False if none within ``timeout``."""
+        return self._wait(lambda: self.prognosed_ns >= stamp_ns, timeout)
 
     def _on_event(self, msg):
         values = protocol.find_status(msg, protocol.TRIAL_STATUS)
