@@ -19,6 +19,7 @@ from c130_fuel_sim import parameters
 from c130_ftc_controllers import registry
 from c130_ftc_controllers.diagnoser import DIAGNOSER
 from c130_ftc_controllers.estimator import ESTIMATOR
+from c130_ftc_controllers.prognoser import PROGNOSER
 
 ROOT = Path(__file__).resolve().parent.parent
 PACKAGES = ("c130_fuel_sim", "c130_ftc_controllers", "c130_bringup")
@@ -45,7 +46,7 @@ TOOLS = ([["ros2", "run", package, exe] for package in PACKAGES
          + [[sys.executable, "-m", "c130_example_controllers.train"],
             [sys.executable, str(ROOT / "tools" / "nodes_page.py")]]
          + [[sys.executable, str(path)] for path in sorted((ROOT / "bench").glob("*.py"))])
-NODES = {"plant", "fault_injector", "recorder", "live", "estimator", "diagnoser",
+NODES = {"plant", "fault_injector", "recorder", "live", "estimator", "diagnoser", "prognoser",
          *registry.BUILT_IN}
 
 
@@ -82,7 +83,8 @@ def test_a_nodes_help_lists_its_parameters_from_its_table(node):
     result = processes.run(["ros2", "run", package, node, "--help"], 120)
     assert result.returncode == 0, result.stderr
     tables = {"plant": parameters.PLANT, "fault_injector": parameters.FAULT_INJECTOR,
-              "estimator": ESTIMATOR, "diagnoser": DIAGNOSER, "recorder": RECORDER,
+              "estimator": ESTIMATOR, "diagnoser": DIAGNOSER, "prognoser": PROGNOSER,
+              "recorder": RECORDER,
               "live": server.PARAMETERS}
     table = tables[node] if node in tables else registry.parameters(node)
     for param in table:
