@@ -25,6 +25,7 @@ from c130_fuel_sim.parameters import Param
 from c130_ftc_controllers import registry
 from c130_ftc_controllers.diagnoser import DIAGNOSER
 from c130_ftc_controllers.estimator import ESTIMATOR
+from c130_ftc_controllers.prognoser import PROGNOSER
 
 PAGE = Path(__file__).resolve().parent.parent / "docs" / "nodes.md"
 REGION = re.compile(r"(<!-- BEGIN generated: (?P<name>[\w-]+) -->\n)(?P<body>.*?)"
@@ -87,6 +88,7 @@ TABLES: dict[str, Callable[[], str]] = {
     "controllers-own": controller_parameters,
     "estimator": lambda: table(ESTIMATOR),
     "diagnoser": lambda: table(DIAGNOSER),
+    "prognoser": lambda: table(PROGNOSER),
     "recorder": lambda: table(RECORDER),
     "live": lambda: table(server.PARAMETERS),
 }
