@@ -28,8 +28,9 @@ def campaign(config, out, transport):
 
 
 def prognoses(out: Path) -> dict:
-    """Every recorded prognosis by (condition, trial), but the wall time each took."""
-    return {(bag.parent.name, trial.number): trial.prognoses[:, :-1]
+    """Every recorded prognosis by (condition without its index, trial), but the wall
+    time each took."""
+    return {(bag.parent.name.split("_", 1)[1], trial.number): trial.prognoses[:, :-1]
             for bag in sorted(out.glob("*/bag")) for trial in recorded_trials(Bag(bag))}
 
 
@@ -44,16 +45,16 @@ def test_a_bad_parameter_stops_the_prognoser_naming_it(parameter, named):
 
 
 def test_the_prognoser_through_dds_equals_its_in_process_twin(tmp_path):
-    """One short trial each: told by the oracle, then by the diagnoser through the
-    estimator (the node switched between conditions by its parameters); and a prognoser of
-    the user's (the tutorial's), through the graph only."""
+    """One short trial each: a prognoser of the user's (the tutorial's, through the graph
+    only), then ours told by the oracle, then by the diagnoser through the estimator (one
+    graph serves them in this order: ours follows other measurements in the last)."""
     tutorial = ROOT / "examples" / "tutorial_prognoser.py"
-    conditions = [{"controller": "mpc", "noise": 0.02, "prognoser": "ours"},
+    conditions = [{"controller": "mpc", "prognoser_command": f"python3 {tutorial}"},
+                  {"controller": "mpc", "noise": 0.02, "prognoser": "ours"},
                   {"controller": "mpc", "noise": 0.02, "estimator": "kalman",
-                   "diagnosis": "diagnoser", "prognoser": "ours"},
-                  {"controller": "mpc", "prognoser_command": f"python3 {tutorial}"}]
+                   "diagnosis": "diagnoser", "prognoser": "ours"}]
     found, rows = {}, {}
-    for transport, planned in (("in-process", conditions[:2]), ("dds", conditions)):
+    for transport, planned in (("in-process", conditions[1:]), ("dds", conditions)):
         config = tmp_path / f"{transport}.yaml"
         config.write_text(yaml.safe_dump({"trials": 1, "seed": 2, "faults": ["leak T2"],
                                           "conditions": planned}))
@@ -69,12 +70,12 @@ def test_the_prognoser_through_dds_equals_its_in_process_twin(tmp_path):
     for key, predicted in ours.items():
         assert len(predicted) > 20  # every measurement of the trial
         assert np.array_equal(predicted, found["in-process"][key], equal_nan=True), key
-    assert [{k: r[k] for k in PROGNOSIS_COLUMNS} for r in rows["dds"][:2]] == \
+    assert [{k: r[k] for k in PROGNOSIS_COLUMNS} for r in rows["dds"][1:]] == \
         [{k: r[k] for k in PROGNOSIS_COLUMNS} for r in rows["in-process"]]
-    assert float(rows["dds"][0]["alpha_lambda_10"]) in (0.0, 1.0)
+    assert float(rows["dds"][1]["alpha_lambda_10"]) in (0.0, 1.0)
     theirs = next(value for key, value in found["dds"].items() if "user" in key[0])
     assert len(theirs) > 20 and np.isnan(theirs[0, 1]) and not np.isnan(theirs[-2, 1])
-    assert rows["dds"][2]["prognosis_ra"] != ""
+    assert rows["dds"][0]["prognosis_ra"] != ""
 
 
 def test_a_campaign_without_a_prognoser_keeps_its_identity_and_columns_empty(tmp_path):

@@ -409,8 +409,11 @@ class Graph:
 
     def _switch_prognoser(self, previous: Condition) -> None:
         """Ours takes the next condition's parameters (a twin of another controller is
-        built at its next trial); a user's, or none, is a process of its own."""
-        if (previous.prognoser, self.condition.prognoser) == ("ours", "ours"):
+        built at its next trial) where it reads the same measurements (a subscription);
+        a user's, or none, is a process of its own."""
+        topic = "measurement_topic"
+        if (previous.prognoser, self.condition.prognoser) == ("ours", "ours") and \
+                previous.prognoser_params(0)[topic] == self.values["prognoser"][topic]:
             self.client.set_parameters("prognoser", self.values["prognoser"], PROGNOSER)
             return
         writers = set(writers_of(self.client, protocol.PROGNOSIS))
