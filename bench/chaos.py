@@ -44,17 +44,20 @@ DETERMINISTIC = ("condition", "trial", "seed", "fault", "diagnosed", "steps", "m
 KINDS = {"recorder": "c130_bringup/recorder", "plant": "c130_fuel_sim/plant",
          "fault_injector": "c130_fuel_sim/fault_injector",
          "estimator": "c130_ftc_controllers/estimator",
-         "diagnoser": "c130_ftc_controllers/diagnoser"}
+         "diagnoser": "c130_ftc_controllers/diagnoser",
+         "prognoser": "c130_ftc_controllers/prognoser"}
 CONFIG = """\
 # Every kind of node in the graph: MPC (horizon 2) on the estimator's estimates, told the
-# fault by the diagnoser.
+# fault by the diagnoser, its trials predicted by the prognoser.
 trials: {trials}
 seed: 5
 faults: [1, 2, 3, 4, 5, 6]
 fault_draw: sequential
 conditions:
-  - {{controller: mpc, horizon: 2, estimator: kalman, diagnosis: diagnoser}}
-  - {{controller: mpc, horizon: 2, estimator: kalman, diagnosis: diagnoser, noise: 0.02}}
+  - {{controller: mpc, horizon: 2, estimator: kalman, diagnosis: diagnoser,
+      prognoser: ours}}
+  - {{controller: mpc, horizon: 2, estimator: kalman, diagnosis: diagnoser, noise: 0.02,
+      prognoser: ours}}
 """
 
 
@@ -121,7 +124,8 @@ class Killer(threading.Thread):
 
     def _kill_while_starting(self) -> None:
         """One node, 0.3 s after its first process appeared (the graph is not up yet)."""
-        kind = self.rng.choice(sorted(set(KINDS) - {"estimator", "diagnoser"} | {"controller"}))
+        kind = self.rng.choice(sorted(set(KINDS) - {"estimator", "diagnoser", "prognoser"}
+                              | {"controller"}))
         while not self.done.is_set() and kind not in nodes_of(self.out):
             time.sleep(0.01)
         time.sleep(0.3)

@@ -17,20 +17,20 @@ from rosbags.rosbag2 import Reader
 
 from c130_bringup.bags.reader import Bag
 from c130_bringup.bags.trials import recorded_trials
-from c130_bringup.campaign.in_process import simulate_trial
+from c130_bringup.campaign.in_process import predicted, prognoser_of, simulate_trial
 from c130_bringup.experiment.conditions import Condition
 from c130_bringup.graph import processes
 from c130_bringup.graph.domains import claimed_domain_id
 from c130_bringup.graph.graph import Graph
 from c130_bringup.graph.processes import wait_for
 from c130_bringup.graph.roles import MAX_DEATHS, ROLES, GraphFailed
-from c130_fuel_sim import protocol
+from c130_fuel_sim import faults, protocol
 
 CHAOS = Path(__file__).resolve().parents[1] / "bench" / "chaos.py"
 #: Every kind of node: MPC (horizon 2, a few ms a step) on the estimator's estimates, told
-#: the fault by the diagnoser.
+#: the fault by the diagnoser, its trials predicted by the prognoser.
 EVERY_KIND = Condition(0, "mpc", params=(("horizon", 2),), trials=3, estimator="kalman",
-                       diagnosis="diagnoser")
+                       diagnosis="diagnoser", prognoser="ours")
 
 
 def kill_mid_trial(graph: Graph, role: str, trial: int, steps: int = 3) -> None:
@@ -63,10 +63,15 @@ def test_a_node_killed_mid_trial_is_started_again_and_the_trial_runs_again(tmp_p
     trials = recorded_trials(bag)
     assert [(t.number, t.ended["outcome"], t.ended_count) for t in trials] == \
         [(n, "completed", 1) for n in range(3)]
+    prognoser = prognoser_of(EVERY_KIND, 0)
     for result, trial in zip(results, trials):  # the same as undisturbed, value for value
-        expected = simulate_trial(EVERY_KIND, trial.scenario, int(trial.started["seed"]), 0)
+        seed = int(trial.started["seed"])
+        expected = simulate_trial(EVERY_KIND, trial.scenario, seed, 0)
         np.testing.assert_array_equal(trial.true_levels, expected.true_levels)
         assert result.max_imbalance == float(trial.ended["max_imbalance"])
+        foreseen = predicted(EVERY_KIND, prognoser, faults.parse(trial.scenario), expected, seed)
+        np.testing.assert_array_equal(trial.prognoses[:, 1:-1],
+                                      [p.channels()[:-1] for p in foreseen])
     assert [p.name for p in bag.paths] == \
         (["bag_0.mcap", "bag_1.mcap"] if role == "recorder" else ["bag_0.mcap"])
     with Reader(graph.bag) as reader:  # read back whole by rosbags too
