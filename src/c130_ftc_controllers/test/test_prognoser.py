@@ -1,5 +1,7 @@
 """The prognoser's core: without noise, told the truth, a twin of the running controller
 predicts every trial's own end and stranded fuel from every measurement."""
+import copy
+
 import numpy as np
 import pytest
 
@@ -76,3 +78,30 @@ def test_the_prognoser_refuses_a_controller_it_cannot_build_naming_the_parameter
     values = parameters.resolve(PROGNOSER, {"controller_parameters": "{horizon: 0}"})
     with pytest.raises(parameters.ParameterError, match="parameter 'controller_parameters'"):
         PrognoserConfig.from_values(values)
+
+
+@pytest.mark.parametrize("controller,params", [
+    ("mpc", {}), ("mpc", {"horizon": 2}), ("mpc", {"density": 0.5}), ("offline_rl", {}),
+    ("online_rl", {}), ("neural_rl", {}), ("all_open", {}), ("none", {})])
+def test_a_batched_policy_is_each_states_own_decision(controller, params):
+    """``Controller.policy`` answers a batch of states as the controller's own ``act``
+    would answer each (a copy of it, so nothing is learnt between them), and leaves the
+    controller as it was. MPC with sampled actions draws them from the rng it is given:
+    the same draws give the same actions."""
+    built = registry.build(controller, seed=1, **params)
+    built.reset(4)
+    built.diagnose(faults.parse("leak T2 onset=2"))
+    built.act(np.full(6, 90.0), 0)
+    states = np.array([[80, 70, 90, 85, 60, 75], [50, 55, 40, 60, 45, 58],
+                       [20, 30, 25, 10, 15, 35]], dtype=float)
+    before = copy.deepcopy(built.__dict__.get("weights"))
+    actions = built.policy(states, 3, np.random.default_rng(7))
+    if before is not None:
+        np.testing.assert_array_equal(built.weights, before)
+    for state, action in zip(states, actions):
+        twin = copy.deepcopy(built)
+        twin.predict = twin.prediction_model(twin.known_fault(3), np.random.default_rng(7))
+        if "density" in params:  # a batch draws its samples at once: compare one alone
+            action = built.policy(state[None, :], 3, np.random.default_rng(7))[0]
+            twin.rng = np.random.default_rng(7)
+        assert twin.act(state, 3).action == action
