@@ -79,6 +79,8 @@ def test_the_prognoser_through_dds_equals_its_in_process_twin(tmp_path):
 
 
 def test_a_campaign_without_a_prognoser_keeps_its_identity_and_columns_empty(tmp_path):
+    """Its name and identity hold nothing of a prognoser, and both transports run it
+    (the graph waits for no prognosis) with the prognosis columns empty."""
     plain = Condition(0, "mpc", noise=0.02)
     assert plain.name == "00_mpc_sigma0.02_sensor_rho1"
     identity = condition_identity(plain, 0, ["leak T1"], "random")
@@ -86,11 +88,16 @@ def test_a_campaign_without_a_prognoser_keeps_its_identity_and_columns_empty(tmp
     config = tmp_path / "plain.yaml"
     config.write_text(yaml.safe_dump({"trials": 1, "faults": ["leak T1"],
                                       "conditions": [{"controller": "mpc"}]}))
-    assert campaign(config, tmp_path / "out", "in-process").returncode == 0
-    assert processes.run(["ros2", "run", "c130_bringup", "evaluate", str(tmp_path / "out")],
-                         300).returncode == 0
-    row = next(csv.DictReader(open(tmp_path / "out" / "trials.csv")))
-    assert all(row[k] == "" for k in PROGNOSIS_COLUMNS)
+    rows = []
+    for transport in ("in-process", "dds"):
+        out = tmp_path / transport
+        result = campaign(config, out, transport)
+        assert result.returncode == 0, result.stdout + result.stderr
+        assert processes.run(["ros2", "run", "c130_bringup", "evaluate", str(out)],
+                             300).returncode == 0
+        rows.append(next(csv.DictReader(open(out / "trials.csv"))))
+    assert all(row[k] == "" for row in rows for k in PROGNOSIS_COLUMNS)
+    assert rows[0]["total_imbalance"] == rows[1]["total_imbalance"]
 
 
 @pytest.mark.parametrize("entry,said", [

@@ -126,9 +126,10 @@ class TrialClient(Node):
         self.armed_scenario = -1
         self.used_scenarios: set[int] = set()
         self.prognosed_ns = -1  # the newest stamp of a prognosis seen
+        # (not among the streams ``wait_ready`` waits for: most graphs have no prognoser)
+        self._prognoses = self.create_subscription(JointState, protocol.PROGNOSIS,
+                                                   self._on_prognosis, contract.STREAM_QOS)
         self._subs = [
-            self.create_subscription(JointState, protocol.PROGNOSIS, self._on_prognosis,
-                                     contract.STREAM_QOS),
             *([self.create_subscription(JointState, protocol.TRUE_LEVELS, self._on_levels,
                                         contract.COMPLETE_QOS)] if collect_levels else []),
             self.create_subscription(DiagnosticArray, protocol.TRIAL_EVENTS, self._on_event,
