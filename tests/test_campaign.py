@@ -97,8 +97,10 @@ def test_bags_open_with_rosbags_and_decode_to_what_was_published(smoke):
         theirs = [(c.topic, t, TYPESTORE.deserialize_cdr(raw, c.msgtype))
                   for c, t, raw in reader.messages()]
         assert reader.message_count == len(ours)
-    # a channel per topic that carried a message: this condition has no estimator
-    assert set(connections) == set(contract.TOPICS) - {protocol.ESTIMATED_LEVELS}
+    # a channel per topic that carried a message: this condition has no estimator, and
+    # no prognoser
+    assert set(connections) == set(contract.TOPICS) - {protocol.ESTIMATED_LEVELS,
+                                                       protocol.PROGNOSIS}
     for (topic, stamp, mine), (their_topic, their_stamp, other) in zip(ours, theirs):
         assert (topic, stamp) == (their_topic, their_stamp)
         if topic in (protocol.LEVELS, protocol.TRUE_LEVELS, protocol.VALVE_CMD):
