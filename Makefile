@@ -37,7 +37,10 @@ $(BUILD_STAMP): $(VENV_STAMP) $(SOURCES)
 	cd ros2_ws && AMENT_PREFIX_PATH=$(VENV_ABS) $(VENV_ABS)/bin/colcon \
 	  --log-base log build --base-paths ../src --build-base build --install-base install \
 	  --event-handlers console_cohesion- summary+
-	@# numba compiles the kernels once here, into the install's cache.
+	@# numba compiles the kernels once here, into the install's cache, anew: its cache knows
+	@# a kernel's own file only, and one compiled against a changed callee in another
+	@# module crashed (a segmentation fault in the tree backup's greedy policy).
+	find ros2_ws/install \( -name '*.nbi' -o -name '*.nbc' \) -delete
 	$(IN_WS) python -c 'from c130_ftc_controllers.closed_loop import compile_kernels; compile_kernels()'
 	touch $@
 

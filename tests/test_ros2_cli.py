@@ -30,9 +30,10 @@ from graph_helpers import Collector
 #: the arrivals, is off by half.
 RATE = 0.5
 DT = 0.025
-#: The contract's topics in the graph these tests start: every one but the estimator's.
+#: The contract's topics in the graph these tests start: every one but the estimator's and
+#: the prognoser's.
 LOOP_TOPICS = {topic: kind for topic, kind in protocol.TOPIC_TYPES.items()
-               if topic != protocol.ESTIMATED_LEVELS}
+               if topic not in (protocol.ESTIMATED_LEVELS, protocol.PROGNOSIS)}
 #: Generous for discovery on a loaded machine: the verb's own participant joins the graph.
 SPIN = "2"
 
@@ -72,7 +73,8 @@ def ros2(domain_id):
 
 def start_realtime_loop(launch, session):
     """Plant (realtime), fault injector and all_open controller, once the test sees every
-    topic of the contract in the graph but the estimator's (no estimator runs)."""
+    topic of the contract in the graph but the estimator's and the prognoser's (neither
+    runs)."""
     launch("c130_fuel_sim", "plant", {"mode": "realtime", "rate": RATE, "dt": DT})
     launch("c130_fuel_sim", "fault_injector", {"fault": 0})
     launch("c130_ftc_controllers", "all_open", {"dt": DT})

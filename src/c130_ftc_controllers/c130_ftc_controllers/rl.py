@@ -24,6 +24,7 @@ from .tree_backup import (
     TreeBackupConfig,
     action_periods,
     greedy_action,
+    greedy_actions,
     initial_weights,
     run_episodes,
 )
@@ -92,6 +93,11 @@ class OfflineRL(Controller):
 
     def choose(self, measured):
         return greedy_action(self.weights, measured)
+
+    def policy(self, levels, step_index, rng):
+        """Greedy on the weights learnt so far (online RL's policy too: a forward
+        simulation does not foresee what it will learn)."""
+        return greedy_actions(self.weights, levels)
 
 
 @dataclass(frozen=True)
