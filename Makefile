@@ -59,18 +59,23 @@ test: lint build $(RAY_STAMP)
 
 DEMO_CONFIGS ?= src/c130_bringup/config/paper.yaml src/c130_bringup/config/beyond.yaml \
   src/c130_bringup/config/faults.yaml src/c130_bringup/config/diagnosis.yaml
+# Campaigns of lockstep conditions the demo runs in-process (the same trials as through
+# DDS, tested trial for trial; docs/time.md): the time campaign's 83 conditions.
+DEMO_IN_PROCESS_CONFIGS ?= src/c130_bringup/config/time.yaml
 DEMO_RESULTS ?= results
 
 # The paper's comparison, then the beyond-the-paper campaign, the faults beyond leaks and
-# the diagnoser in the loop, each through the ROS graph into $(DEMO_RESULTS)/<config name> (resumed where a part of it has an unchanged
-# identity), each evaluated from its bags. Every report is written even when a condition
+# the diagnoser in the loop, each through the ROS graph into $(DEMO_RESULTS)/<config name>
+# (resumed where a part of it has an unchanged identity), then the time campaign
+# in-process, each evaluated from its bags. Every report is written even when a condition
 # failed; the exit status is then non-zero all the same.
 demo: build
 	@status=0; reports=; \
-	for config in $(DEMO_CONFIGS); do \
+	for config in $(DEMO_CONFIGS) $(DEMO_IN_PROCESS_CONFIGS); do \
+	  transport=dds; case " $(DEMO_IN_PROCESS_CONFIGS) " in *" $$config "*) transport=in-process;; esac; \
 	  out=$(DEMO_RESULTS)/$$(basename $$config .yaml); reports="$$reports $$out/report.md"; \
 	  $(IN_WS) ros2 run c130_bringup campaign --config $$config --out $$out \
-	    --jobs 2 || status=$$?; \
+	    --jobs 2 --transport $$transport || status=$$?; \
 	  $(IN_WS) ros2 run c130_bringup evaluate --jobs 2 $$out || [ $$status -ne 0 ] || status=1; \
 	done; \
 	if [ $$status -eq 0 ]; then echo "demo: the reports are$$reports"; \

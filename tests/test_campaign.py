@@ -393,7 +393,8 @@ def test_make_demo_fails_when_its_campaign_fails_and_still_evaluates(tmp_path):
     bad = tmp_path / "bad.yaml"
     bad.write_text("conditions:\n  - {controller: pid}\n")
     result = processes.run(["make", "-C", str(SMOKE.parents[3]), "demo", f"DEMO_CONFIGS={bad}",
-                            f"DEMO_RESULTS={tmp_path / 'out'}"], 300)
+                            "DEMO_IN_PROCESS_CONFIGS=", f"DEMO_RESULTS={tmp_path / 'out'}"],
+                           300)
     assert result.returncode != 0
     assert "unknown controller 'pid'" in result.stderr
     assert "evaluate: no condition bags" in result.stderr      # the evaluation still ran

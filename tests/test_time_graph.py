@@ -141,3 +141,33 @@ def test_bringup_refuses_a_time_it_cannot_run_before_it_starts_a_node(tmp_path, 
     assert result.returncode == 2, result.stderr
     assert refusal in result.stderr
     assert not (tmp_path / "b").exists()
+
+
+def test_a_realtime_campaign_through_dds_records_its_delays_and_the_report_tables_them(
+        tmp_path):
+    """MPC N = 3 (tens of ms a decision) on the wall clock at 20 simulated seconds a wall
+    second (a substep of 0.25 every 12.5 ms, a measurement every 50 ms): a command applies
+    at the first substep after it arrives, on the substep grid, no earlier than its
+    measurement and for some substeps later; the report's realtime table gives the delays
+    trials.csv measured, over the trials that missed deadlines too."""
+    config = tmp_path / "realtime.yaml"
+    config.write_text(yaml.safe_dump({"trials": 2, "seed": 4, "faults": ["leak T2"],
+                                      "conditions": [{"controller": "mpc", "horizon": 3,
+                                                      "plant_dt": 0.25, "control_period": 1.0,
+                                                      "mode": "realtime",
+                                                      "rate": 20}]}))
+    rows = run(config, tmp_path / "out", "dds")
+    assert len(rows) == 2 and all(row["outcome"] == "completed" for row in rows)
+    for row in rows:
+        assert 0.0 < float(row["mean_applied_delay"]) <= float(row["max_applied_delay"])
+        assert float(row["max_applied_delay"]) >= 0.25
+    (trial, _) = recorded_trials(Bag(next((tmp_path / "out").glob("00_*")) / "bag"))
+    decided, due, applied, _ = trial.applied.T
+    done = ~np.isnan(applied)
+    assert done.sum() > 10 and np.all(applied[done] >= decided[done])
+    np.testing.assert_allclose(applied[done] / 0.25, np.round(applied[done] / 0.25),
+                               atol=1e-9)  # on the substep grid
+    report = (tmp_path / "out" / "report.md").read_text()
+    assert "### Realtime: how late the commands applied" in report
+    mean = np.mean([float(row["mean_applied_delay"]) for row in rows])
+    assert f"| MPC N=3, dt=0.25, period=1, realtime=20 | 20 | 1 | 2 | {mean:.3f}" in report

@@ -181,10 +181,18 @@ def _compute(pairs: list[Evaluated], floor: Floor) -> tuple[list[ComputePoint], 
     return found, at
 
 
+#: The one reason to leave a trial out that a realtime table keeps it for: on the wall
+#: clock, a missed deadline is what is measured, not a trial that went wrong.
+LATE_ONLY = "missed deadlines"
+
+
 def _realtime(pairs: list[Evaluated]) -> list[Lateness]:
+    """Each realtime condition's delays over its trials that completed whole, those that
+    missed deadlines included."""
     found = []
     for condition, row in pairs:
-        counted = [t for t in condition.counted() if t.mean_applied_delay == t.mean_applied_delay]
+        counted = [t for t in condition.trials if t.excluded in ("", LATE_ONLY)
+                   and t.mean_applied_delay == t.mean_applied_delay]
         if not condition.rate or not counted:
             continue
         found.append(Lateness(
