@@ -14,10 +14,9 @@ arriving in any order give the estimates the in-process harness gives.
 """
 from __future__ import annotations
 
-from diagnostic_msgs.msg import DiagnosticArray
 from sensor_msgs.msg import JointState
 
-from c130_fuel_sim import contract, helptext, model, protocol
+from c130_fuel_sim import contract, helptext, protocol
 from c130_fuel_sim.node_main import run_node
 
 from .estimator import ESTIMATOR, EstimatorConfig, LevelEstimator
@@ -28,30 +27,13 @@ class EstimatorNode(StepFollowerNode):
     def __init__(self, **kwargs):
         super().__init__("estimator", ESTIMATOR, **kwargs)
         self.filter: LevelEstimator | None = None
-        # the newest scenario's diagnoses (decided step, scenario), in the order they came
-        self.diagnoses: dict[int, list[tuple[int | None, model.Scenario]]] = {}
         self.estimate_pub = self.create_publisher(JointState, protocol.ESTIMATED_LEVELS,
                                                   contract.STREAM_QOS)
-        self.create_subscription(DiagnosticArray, protocol.DIAGNOSIS, self._on_diagnosis,
-                                 contract.STREAM_QOS)
+        self._follow_diagnosis()
         self._follow(protocol.LEVELS)
 
     def _trial_started(self, stamp) -> None:
         self.filter = None  # built when the trial's diagnosis is known
-
-    def _on_diagnosis(self, msg: DiagnosticArray) -> None:
-        try:
-            told, scenario_id = protocol.parse_diagnosis(msg)
-            decided = protocol.decided_step(protocol.find_status(msg, protocol.DIAGNOSIS_STATUS))
-        except ValueError as err:
-            self._reject("diagnosis", err)
-            return
-        protocol.add_diagnosis(self.diagnoses, scenario_id, decided, told)
-        self._advance()
-
-    def _told(self, step: int) -> model.Scenario | None:
-        trial = self.steps.trial
-        return protocol.applicable(self.diagnoses.get(trial.scenario_id, []), step)
 
     def _advance(self) -> None:
         """Estimate every measurement of the current trial whose inputs have all arrived,

@@ -14,7 +14,6 @@ gives. No controller reads /fuel/prognosis.
 from __future__ import annotations
 
 import numpy as np
-from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import SetParametersResult
 from sensor_msgs.msg import JointState
 
@@ -33,12 +32,9 @@ class PrognoserNode(StepFollowerNode):
         self.add_on_set_parameters_callback(self._check_twin)
         self.core: Prognoser | None = None
         self.joined_late = False  # the current trial began before this node saw it
-        # the newest scenario's diagnoses (decided step, scenario), in the order they came
-        self.diagnoses: dict[int, list[tuple[int | None, model.Scenario]]] = {}
         self.prognosis_pub = self.create_publisher(JointState, protocol.PROGNOSIS,
                                                    contract.STREAM_QOS)
-        self.create_subscription(DiagnosticArray, protocol.DIAGNOSIS, self._on_diagnosis,
-                                 contract.STREAM_QOS)
+        self._follow_diagnosis()
         self._follow(self.get_parameter("measurement_topic").value)
 
     def _values(self, changes=()) -> dict:
@@ -55,20 +51,6 @@ class PrognoserNode(StepFollowerNode):
 
     def _trial_started(self, stamp) -> None:
         self.core, self.joined_late = None, False  # built at its first measurement
-
-    def _on_diagnosis(self, msg: DiagnosticArray) -> None:
-        try:
-            told, scenario_id = protocol.parse_diagnosis(msg)
-            decided = protocol.decided_step(protocol.find_status(msg, protocol.DIAGNOSIS_STATUS))
-        except ValueError as err:
-            self._reject("diagnosis", err)
-            return
-        protocol.add_diagnosis(self.diagnoses, scenario_id, decided, told)
-        self._advance()
-
-    def _told(self, step: int) -> model.Scenario | None:
-        trial = self.steps.trial
-        return protocol.applicable(self.diagnoses.get(trial.scenario_id, []), step)
 
     def _advance(self) -> None:
         """Predict from every measurement of the current trial whose inputs have all

@@ -1,15 +1,16 @@
 """What the nodes that work step by step on the plant's output (the estimator, the
-diagnoser) share: they follow the plant's trials from its topics (``TrialSteps`` pairs
-each measurement with the valves of the substeps that led to it), count and log malformed
-input instead of dying on it, and work whenever a step may have become ready
-(``_advance``).
+diagnoser, the prognoser) share: they follow the plant's trials from its topics
+(``TrialSteps`` pairs each measurement with the valves of the substeps that led to it),
+count and log malformed input instead of dying on it, and work whenever a step may have
+become ready (``_advance``); those that act on a diagnosis (the estimator, the prognoser)
+follow /fuel/diagnosis too (``_follow_diagnosis``, ``_told``).
 """
 from __future__ import annotations
 
 from diagnostic_msgs.msg import DiagnosticArray
 from sensor_msgs.msg import JointState
 
-from c130_fuel_sim import contract, protocol
+from c130_fuel_sim import contract, model, protocol
 from c130_fuel_sim.contract_node import ContractNode
 from c130_fuel_sim.node_parameters import declare_params
 
@@ -31,6 +32,27 @@ class StepFollowerNode(ContractNode):
                                  contract.COMPLETE_QOS)
         self.create_subscription(DiagnosticArray, protocol.TRIAL_EVENTS, self._on_event,
                                  contract.STREAM_QOS)
+
+    def _follow_diagnosis(self) -> None:
+        # the newest scenario's diagnoses (decided step, scenario), in the order they came
+        self.diagnoses: dict[int, list[tuple[int | None, model.Scenario]]] = {}
+        self.create_subscription(DiagnosticArray, protocol.DIAGNOSIS, self._on_diagnosis,
+                                 contract.STREAM_QOS)
+
+    def _on_diagnosis(self, msg: DiagnosticArray) -> None:
+        try:
+            told, scenario_id = protocol.parse_diagnosis(msg)
+            decided = protocol.decided_step(protocol.find_status(msg, protocol.DIAGNOSIS_STATUS))
+        except ValueError as err:
+            self._reject("diagnosis", err)
+            return
+        protocol.add_diagnosis(self.diagnoses, scenario_id, decided, told)
+        self._advance()
+
+    def _told(self, step: int) -> model.Scenario | None:
+        """The diagnosis step ``step`` of the current trial goes by (None: none yet)."""
+        trial = self.steps.trial
+        return protocol.applicable(self.diagnoses.get(trial.scenario_id, []), step)
 
     def _reject(self, what: str, err: Exception) -> None:
         self.rejected += 1
