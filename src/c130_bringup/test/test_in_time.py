@@ -46,6 +46,17 @@ def test_a_condition_is_timed_only_off_the_papers_time():
     assert slow.label == "MPC, period=2" and slow.label_apart("control_period") == "MPC"
 
 
+def test_the_arms_leave_out_a_setting_every_timed_condition_shares_and_the_section_says_it():
+    quarter = [condition(0, "mpc", [5, 6, 7], dt=0.25),
+               condition(1, "mpc", [9, 10, 11], dt=0.25, control_period=2.0),
+               condition(2, "online_rl", [8, 9, 10], dt=0.25, control_period=2.0)]
+    numbers = in_time([(c, summarize(c)) for c in quarter], Floor())
+    assert numbers.shared == "dt=0.25"
+    assert set(numbers.sweeps[0].sweep.points) == {"MPC"}  # not "MPC, dt=0.25"
+    mixed = in_time([(c, summarize(c)) for c in campaign()], Floor())
+    assert mixed.shared == ""
+
+
 def test_each_value_of_a_knob_has_its_winner_by_a_paired_difference():
     numbers = in_time([(c, summarize(c)) for c in campaign()], Floor())
     (period,) = numbers.sweeps

@@ -17,13 +17,19 @@ from __future__ import annotations
 import math
 from collections import Counter
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from c130_bringup.analysis.comparisons import Comparison, paired
 from c130_bringup.analysis.labels import fault_class
 from c130_bringup.analysis.limits import Floor
-from c130_bringup.analysis.results import Evaluated, EvaluatedCondition, TrialRecord
+from c130_bringup.analysis.results import (
+    SETTING_NAMES,
+    Evaluated,
+    EvaluatedCondition,
+    TrialRecord,
+)
 from c130_bringup.analysis.sweeps import Points, Sweep, against_limit, first_by
 from c130_fuel_sim import metrics
 
@@ -51,10 +57,11 @@ def timed(condition: EvaluatedCondition) -> bool:
     return any(name in condition.changed() for name in TIMED)
 
 
-def _arm(condition: EvaluatedCondition, knob: str) -> str:
+def _arm(condition: EvaluatedCondition, knob: str, shared: tuple[str, ...] = ()) -> str:
     """What a sweep over ``knob`` holds fixed, as the report names it: the condition's
-    label and diagnosis but for ``knob``, with its noise where there is some."""
-    words = [condition.label_apart(knob), condition.told]
+    label and diagnosis but for ``knob`` and the settings ``shared`` by every condition of
+    the section, with its noise where there is some."""
+    words = [condition.label_apart(knob, *shared), condition.told]
     words.append(f"sigma={condition.noise:g}" if condition.noise else "")
     return ", ".join(filter(None, words))
 
@@ -120,13 +127,26 @@ class TimeNumbers:
     compute_at: tuple[float, float]
     """(plant_dt, control period) of the conditions the compute figure compares."""
     realtime: list[Lateness]
+    shared: str = ""
+    """The settings every timed condition has off the paper's (``dt=0.25``), which the
+    arms' labels leave out."""
 
 
-def _sweep_points(pairs: list[Evaluated], knob: str) -> Points:
+def _shared(pairs: list[Evaluated]) -> dict[str, Any]:
+    """The settings off their defaults that every timed condition has, at one value: the
+    knobs apart (a knob every condition has at one value is no sweep, and stays in)."""
+    settings = [c.changed() for c, _ in pairs if timed(c)]
+    common = dict(settings[0]) if settings else {}
+    for changed in settings[1:]:
+        common = {k: v for k, v in common.items() if k in changed and changed[k] == v}
+    return {k: v for k, v in common.items() if k not in TIMED and k != "horizon"}
+
+
+def _sweep_points(pairs: list[Evaluated], knob: str, shared: tuple[str, ...] = ()) -> Points:
     """By arm (everything but the knob: another knob off the paper's makes another arm),
     its conditions by the knob's value; only arms with more than one value."""
     points: Points = {}
-    chosen = first_by(pairs, lambda c: (_arm(c, knob), knob_value(c, knob)))
+    chosen = first_by(pairs, lambda c: (_arm(c, knob, shared), knob_value(c, knob)))
     for (arm, value), pair in sorted(chosen.items(), key=lambda item: (
             item[1][0].controller, item[0][0], item[0][1])):
         points.setdefault(arm, {})[value] = pair
@@ -207,11 +227,14 @@ def in_time(pairs: list[Evaluated], floor: Floor) -> TimeNumbers | None:
     """The section's numbers, or None when every condition's time is the paper's."""
     if not any(timed(c) for c, _ in pairs):
         return None
+    shared = _shared(pairs)
     sweeps = []
     for knob in KNOBS:
-        points = _sweep_points(pairs, knob)
+        points = _sweep_points(pairs, knob, tuple(shared))
         if points:
             sweep = against_limit(points, floor)
             sweeps.append(TimeSweep(knob, sweep, _winners(sweep)))
     compute, at = _compute(pairs, floor)
-    return TimeNumbers(sweeps, compute, at, _realtime(pairs))
+    words = ", ".join(f"{SETTING_NAMES.get(k, k)}={v:g}" if isinstance(v, float)
+                      else f"{SETTING_NAMES.get(k, k)}={v}" for k, v in shared.items())
+    return TimeNumbers(sweeps, compute, at, _realtime(pairs), words)

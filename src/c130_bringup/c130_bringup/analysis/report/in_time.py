@@ -143,7 +143,9 @@ def section(directory: Path, numbers: TimeNumbers) -> list[str]:
              "control period; here some conditions take another period, delay their "
              "commands, charge their compute as simulated time or bound it (docs/time.md). "
              "Each is against the limit at its period: the lowest imbalance any valve "
-             "sequence held for a period reaches on the noiseless model.", ""]
+             "sequence held for a period reaches on the noiseless model."
+             + (f" Every condition here has {numbers.shared}, which the arms' labels "
+                "leave out." if numbers.shared else ""), ""]
     if numbers.sweeps:
         figures.time_figure(directory / "fig_time.png",
                             [(KNOB_WORDS[s.knob], s.sweep) for s in numbers.sweeps])
