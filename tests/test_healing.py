@@ -31,6 +31,8 @@ CHAOS = Path(__file__).resolve().parents[1] / "bench" / "chaos.py"
 #: the fault by the diagnoser, its trials predicted by the prognoser.
 EVERY_KIND = Condition(0, "mpc", params=(("horizon", 2),), trials=3, estimator="kalman",
                        diagnosis="diagnoser", prognoser="ours")
+#: The roles a trial does not wait for (they answer no command).
+NOT_WAITED_FOR = ("prognoser",)
 
 
 @pytest.mark.parametrize("role", ROLES)
@@ -46,11 +48,15 @@ def test_a_node_killed_mid_trial_is_started_again_and_the_trial_runs_again(tmp_p
         results += [graph.run_trial() for _ in range(2)]
         graph.settle()
     assert killer.killed_at is not None
-    assert graph.reruns == [{"trial": 1, "attempt": 2,
-                             "why": f"{role} exited with -{int(signal.SIGKILL)}"}]
+    rerun = [{"trial": 1, "attempt": 2, "why": f"{role} exited with -{int(signal.SIGKILL)}"}]
+    # The trial waits for every node but the prognoser, which answers no command: a kill
+    # of it can land after the trial's last step, when the trial needs no rerun (its
+    # prognoses, checked below, are whole either way).
+    assert graph.reruns == rerun or role in NOT_WAITED_FOR and graph.reruns == []
     assert (dict(graph.restarts), graph.died) == ({role: 1}, {})
     assert [(r.trial, r.outcome, r.missed_deadlines, r.attempts) for r in results] == \
-        [(0, "completed", 0, 1), (1, "completed", 0, 2), (2, "completed", 0, 1)]
+        [(0, "completed", 0, 1), (1, "completed", 0, 1 + len(graph.reruns)),
+         (2, "completed", 0, 1)]
     bag = Bag(graph.bag)
     trials = recorded_trials(bag)
     assert [(t.number, t.ended["outcome"], t.ended_count) for t in trials] == \
@@ -98,8 +104,8 @@ def test_a_campaign_under_random_kills_of_every_kind_of_node_equals_its_undistur
     assert figures["kills"] == {role: 1 for role in ROLES}, result.stdout + result.stderr
     assert figures["complete"] and figures["equal"] and figures["rows"] == 14, \
         json.dumps(figures)  # whole: the rows that differ
-    # each kill cut a trial short (or left one unwritten): it ran again, and condition.json
-    # says so; the graph started each killed node again
-    assert len(figures["reruns"]) >= len(ROLES), figures["reruns"]
+    # each kill of a node the trials wait for cut a trial short (or left one unwritten): it
+    # ran again, and condition.json says so; the graph started each killed node again
+    assert len(figures["reruns"]) >= len(ROLES) - len(NOT_WAITED_FOR), figures["reruns"]
     assert Counter(role for restarts in figures["restarts"] for role, n in restarts.items()
                    for _ in range(n)) == {role: 1 for role in ROLES}

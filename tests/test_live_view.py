@@ -295,15 +295,16 @@ def test_the_page_shows_the_levels_the_plant_published_across_trials_and_a_recon
 def shown(page) -> dict:
     """What the page shows: the trial, its state, and each tank's true and measured level
     as (text, stamp in ns of the message it came from)."""
+    tanks = json.dumps(list(model.TANKS))
     return page.evaluate("""(() => {
         const levels = (kind) => Object.fromEntries(
-            %s.map((t) => { const e = document.getElementById(`level-${kind}-${t}`);
+            TANKS.map((t) => { const e = document.getElementById(`level-${kind}-${t}`);
                             return [t, e.dataset.stampNs ? [e.textContent, e.dataset.stampNs]
                                                         : null]; }));
         return {trial: document.getElementById("trial-number").textContent,
                 state: document.getElementById("trial-state").textContent,
                 true: levels("true"), measured: levels("measured")};
-    })()""" % json.dumps(list(model.TANKS)))
+    })()""".replace("TANKS", tanks))
 
 
 def test_replay_live_serves_a_bag_at_its_sim_time_with_its_best_achievable(commands, tmp_path):

@@ -10,8 +10,8 @@ from __future__ import annotations
 
 import functools
 import importlib.metadata
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 from c130_fuel_sim import protocol
 from c130_fuel_sim.parameters import Param, ParameterError, resolve

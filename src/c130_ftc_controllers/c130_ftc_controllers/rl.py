@@ -144,7 +144,7 @@ class OnlineRL(OfflineRL):
     def choose(self, measured):
         if self.rng.random() < self.exploration.epsilon \
                 and self.budget_left() >= len(model.ACTIONS):
-            neighbours = self.predict(measured, model.ACTIONS)
+            neighbours = self.prediction(measured, model.ACTIONS)
             kept = self.rng.random(len(neighbours)) < self.exploration.density
             if kept.any():
                 self.learn(neighbours[kept])

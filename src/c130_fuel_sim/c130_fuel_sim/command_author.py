@@ -10,7 +10,7 @@ order, until their writer is named, for at most ``UNNAMED_S`` (then it is a stra
 from __future__ import annotations
 
 import time
-from typing import Callable
+from collections.abc import Callable
 
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message

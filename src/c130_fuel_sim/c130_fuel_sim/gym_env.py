@@ -235,8 +235,7 @@ class C130FuelEnv(gymnasium.Env):
         if plant_seed >= _SEEDS_COMPILED:
             self.state[-1][0] = rng.state_of(np.random.default_rng(plant_seed))
         obs = np.empty(self.observation_shape)
-        # mypy counts the unpacked tuples against numba's typed signature and miscounts
-        self.ended = _start_one(kind, plant_seed if plant_seed < _SEEDS_COMPILED else -1,  # type: ignore[call-arg]
+        self.ended = _start_one(kind, plant_seed if plant_seed < _SEEDS_COMPILED else -1,
                                 *self.physics, *self.state, *self.kinds.arrays, obs)
         return obs, self._info(float(state_imbalance(self.state[0][0])))
 

@@ -78,10 +78,11 @@ class C130FuelVectorEnv(VectorEnv):
             [seed + i for i in range(n)] if isinstance(seed, int) else list(seed))
         seeded = np.zeros(n, dtype=bool)
         for i in range(n):
-            if seeds[i] is not None:  # the generator and the noise both start at the seed
-                row = rng.state_of(seeding.np_random(seeds[i])[0])
+            own = seeds[i]
+            if own is not None:  # the generator and the noise both start at the seed
+                row = rng.state_of(seeding.np_random(own)[0])
                 self.generators[i], self.state[-1][i] = row, row
-                self.plant_seeds[i], seeded[i] = seeds[i], True
+                self.plant_seeds[i], seeded[i] = own, True
         _start_all(given, seeded, self._draws, self.generators, self.plant_seeds,
                    *self.template.physics, *self.state, *self.kinds.arrays, self._obs,
                    self._imbalance)

@@ -5,8 +5,9 @@ in-process harness read the same tables to resolve every value a node will run w
 from __future__ import annotations
 
 import array
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, Callable
+from typing import Any
 
 from . import faults, fuel_system
 from .scenarios import DRAWS, diagnosis_rule

@@ -33,8 +33,8 @@ made before the end count (``r > 0``), the first of them at ``t_P``:
 """
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 import numpy as np
 

@@ -18,7 +18,7 @@ import ctypes
 import os
 import time
 from contextlib import ExitStack
-from functools import lru_cache
+from functools import cache
 
 from rclpy.client import Client
 from rclpy.executors import SingleThreadedExecutor
@@ -97,7 +97,7 @@ class _Taker:
                 bytes(self.info.publisher_gid.data))
 
 
-@lru_cache(maxsize=None)
+@cache
 def _taker() -> _Taker:
     return _Taker()
 

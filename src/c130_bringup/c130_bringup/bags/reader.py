@@ -14,9 +14,9 @@ the definition stored in the bag (``mcap_ros2``).
 from __future__ import annotations
 
 import struct
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Iterator
 
 import numpy as np
 import zstandard

@@ -14,8 +14,8 @@ import importlib
 import os
 import signal
 import sys
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 #: Every command this ros2 has, with ros2cli's own one-line descriptions.
 COMMANDS = {

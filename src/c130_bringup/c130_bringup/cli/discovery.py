@@ -15,8 +15,8 @@ import argparse
 import os
 import signal
 import time
+from collections.abc import Callable
 from contextlib import contextmanager
-from typing import Callable
 
 import rclpy
 from rclpy.executors import ExternalShutdownException

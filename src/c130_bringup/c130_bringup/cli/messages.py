@@ -13,7 +13,7 @@ import array
 import importlib
 import sys
 import time
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 import yaml

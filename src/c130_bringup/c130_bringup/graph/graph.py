@@ -126,7 +126,7 @@ class Graph:
                    "prognoser": condition.prognoser != "none"}
         return [role for role in ROLES if present.get(role, True)]
 
-    def __enter__(self) -> "Graph":
+    def __enter__(self) -> Graph:
         try:
             self._bring_up()
         except BaseException:  # __exit__ is not called when __enter__ raises
@@ -524,11 +524,15 @@ class Graph:
                     raise GraphFailed(f"trial {trial} did not end within {timeout} s") from None
         if self.dead():  # it may have died as the trial ended: what it did is not sure
             raise _NodeDied
-        self.client.forget_before(trial)
-        self.last_end_ns = self.ends[trial] = int(ended["stamp_ns"])
+        end_ns = int(ended["stamp_ns"])
         if "prognoser" in self.nodes:
             # it answers no command, so the plant does not wait for it: the next trial
             # waits for its prognosis of this one's last measurement, which the bag then
-            # holds whole (a prognoser that says nothing of it costs the wait, no more)
-            self.client.wait_prognosis(self.last_end_ns, PROGNOSIS_WAIT)
+            # holds whole (a prognoser that says nothing of it costs the wait, no more);
+            # one that died before it leaves the trial's prognoses short: it runs again
+            self.client.wait_prognosis(end_ns, PROGNOSIS_WAIT)
+            if self.dead():
+                raise _NodeDied
+        self.client.forget_before(trial)
+        self.last_end_ns = self.ends[trial] = end_ns
         return TrialResult.ended(ended, restart_ms=restart_ms)

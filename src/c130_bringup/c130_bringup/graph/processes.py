@@ -127,7 +127,7 @@ class ChildProcess:
     env: dict[str, str] | None
     log_path: str | None
 
-    def start(self) -> "ChildProcess":
+    def start(self) -> ChildProcess:
         if self.log_path is None:
             fd, self.log_path = tempfile.mkstemp(prefix=f"{os.path.basename(self.argv[0])}-",
                                                  suffix=".log")
