@@ -88,15 +88,21 @@ def test_a_negative_bias_first_read_as_a_leak_is_revised_to_the_bias_from_its_on
     assert fault.magnitude == pytest.approx(-10, abs=0.5)
 
 
+@pytest.mark.parametrize("b, onset", [(-10.0, 4), (10.0, 0)])
 @pytest.mark.parametrize("tank", model.TANKS)
-def test_in_the_loop_a_negative_bias_with_a_later_onset_is_isolated_as_a_bias(tank):
-    """MPC on the estimator's levels, as a campaign flies it: the bias, not a leak."""
-    truth = faults.parse(f"sensor_bias {tank} b=-10 onset=4")
+def test_in_the_loop_a_noiseless_biased_sensor_is_isolated_as_a_bias_with_its_size(
+        tank, b, onset):
+    """MPC on the estimator's levels, as a campaign flies it: the bias, not a leak (on
+    9a4b6cc a bias of -10 from step 4 was announced as a leak at its onset and never
+    revised), and its size within what the level's own uncertainty takes of the jump (a
+    step's model error 0.05^2 against the prior's 50^2: a relative 1e-6)."""
+    truth = faults.parse(f"sensor_bias {tank} b={b:g} onset={onset}")
     run = simulate(registry.build("mpc"), truth, estimator=LevelEstimator(),
                    diagnoser=Diagnoser())
     said = [(d.decided_step, d.scenario) for d in run.diagnoses if d.changed]
     assert [(k, [(f.kind, f.component, f.onset) for f in s.faults]) for k, s in said] \
-        == [(5, [("sensor_bias", tank, 4)])], said
+        == [(onset + 1, [("sensor_bias", tank, onset)])], said
+    assert said[0][1].faults[0].magnitude == pytest.approx(b, rel=1e-5)
 
 
 @pytest.mark.parametrize("scenario, found", [
