@@ -66,6 +66,10 @@ class PrognoserNode(StepFollowerNode):
                     # a trial it joined late (the plant's history no longer holds its
                     # first states): its twin cannot be the running controller
                     self.joined_late = True
+                    self.get_logger().warning(
+                        f"trial {trial.number} joined at step {ready.step}: its first "
+                        "states are gone from the plant's history, so none of it is "
+                        "predicted")
                     continue
                 self.core = Prognoser(PrognoserConfig.from_values(self._values()))
                 self.core.start(Timing(trial.dt, trial.control_period, trial.command_delay),

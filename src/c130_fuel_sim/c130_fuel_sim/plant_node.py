@@ -85,7 +85,6 @@ class PlantNode(ContractNode):
         self.trial_start_ns = 0
         self.scenario, self.scenario_id = model.NO_FAULT, -1
         self.held_valves = np.zeros(model.N_TANKS)
-        self.last_command_ns = -1
         self.rejected: Counter[str] = Counter()
         self.ignored_after_end = 0
         self.deadline = None
@@ -141,7 +140,6 @@ class PlantNode(ContractNode):
         self.started_once = True
         self.trial_start_ns = self.now_ns
         self.held_valves = np.zeros(model.N_TANKS)
-        self.last_command_ns = -1
         self.decision_ms, self.waiting = {}, None
         self.published = self.applied_sent = 0
         self.account = TrialAccount(self.run, self.trial, seed, self.scenario, self.scenario_id,
@@ -241,7 +239,7 @@ class PlantNode(ContractNode):
                 self._reject(err.reason, str(err))
             return
         answered = protocol.stamp_ns(msg.header.stamp)
-        self.last_command_ns = answered
+        self.account.last_command_ns = answered
         self.account.authors.add(gid)
         self.account.response_ms.append((time.perf_counter() - self.measured_at) * 1e3)
         if self.mode == "realtime":
@@ -295,7 +293,8 @@ class PlantNode(ContractNode):
         if answered_ns == self.previous_final_ns:
             raise protocol.CommandRejected("after_end", "answers the previous trial's final state")
         start_ns = self.trial_start_ns
-        oldest_ns = now_ns if self.mode == "lockstep" else max(start_ns, self.last_command_ns)
+        oldest_ns = now_ns if self.mode == "lockstep" else \
+            max(start_ns, self.account.last_command_ns)
         if answered_ns < oldest_ns:
             raise protocol.CommandRejected("stale_stamp", f"{answered_ns} ns < {oldest_ns} ns")
 
@@ -316,7 +315,7 @@ class PlantNode(ContractNode):
         plant = self.plant
         measured_ns = self._ns(plant.substep // plant.substeps * self.period)
         plant.advance(plant.substep + 1)
-        if plant.at_measurement and self.last_command_ns < measured_ns:
+        if plant.at_measurement and self.account.last_command_ns < measured_ns:
             self.account.missed_deadlines += 1
         self._after_substeps()
 

@@ -43,6 +43,10 @@ class TrialAccount:
     """The writers whose commands it took."""
     response_ms: list[float] = field(default_factory=list)
     """Wall ms from each answered step's measurement going out to its command coming in."""
+    last_command_ns: int = -1
+    """The stamp of the last command it took (-1: none), which the trial's end names: a
+    recorder holds the trial whole only once that command's answers are in too (they come
+    from other writers than the end, and may come after it)."""
 
     def contested(self) -> str:
         """Why the trial's commands may not be its controller's alone ('' if they are):
@@ -74,14 +78,16 @@ class TrialAccount:
 
     def aborted(self, stamp_ns: int) -> messages.DiagnosticArray:
         """Its end before it completed (the next trial started first)."""
-        return self._event(stamp_ns, protocol.TRIAL_ENDED, {"outcome": "aborted"})
+        return self._event(stamp_ns, protocol.TRIAL_ENDED, {
+            "outcome": "aborted", "last_command_ns": self.last_command_ns})
 
     def completed(self, stamp_ns: int, true_levels) -> messages.DiagnosticArray:
         """Its end, with the metrics of its true states at every substep (to the last bit:
         what a campaign reads without collecting every state)."""
         found = metrics.trial_metrics(np.asarray(true_levels), self.dt)
         return self._event(stamp_ns, protocol.TRIAL_ENDED, {
-            "outcome": "completed", **{name: repr(found[name]) for name in protocol.END_METRICS}})
+            "outcome": "completed", "last_command_ns": self.last_command_ns,
+            **{name: repr(found[name]) for name in protocol.END_METRICS}})
 
     def _event(self, stamp_ns: int, event: str, extra: dict) -> messages.DiagnosticArray:
         return messages.status_array(stamp_ns, protocol.TRIAL_STATUS, event,

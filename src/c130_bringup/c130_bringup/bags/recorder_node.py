@@ -46,6 +46,9 @@ PARAMETERS = RECORDER
 #: lockstep steps instead of for each message, and the CPU it saves is the two cores'
 #: the plant and controller step on. Nothing waits on it within 5 ms.
 BATCH_EVERY = 0.005
+#: Seconds between looks at a trial end whose answers are still out: one that waited a
+#: whole look (one to two of these) is written whole as it is.
+ANSWERS_WAIT = 0.5
 
 
 def _scenario_id(data: bytes) -> int:
@@ -97,6 +100,8 @@ class RecorderNode(ContractNode):
         self.matched = {topic: 0 for topic in protocol.OPEN_TOPICS}
         self.status_pub = self.create_publisher(DiagnosticArray, protocol.DIAGNOSTICS,
                                                 contract.STREAM_QOS)
+        self.pending_ns: int | None = None  # a trial end waiting on its answers, last look
+        self.create_timer(ANSWERS_WAIT, self._flush_overdue)
         for topic, (msg_type, _) in contract.TOPICS.items():
             events = SubscriptionEventCallbacks(matched=self._on_matched(topic)) \
                 if topic in protocol.OPEN_TOPICS else None
@@ -190,12 +195,24 @@ class RecorderNode(ContractNode):
             if self.sink.writer.finished:
                 return
             if self.sink.put(topic, data):  # a trial is whole
-                self.flushed_ns = self.sink.flushed_ns
-                if self.closing is not None:  # the new bag has a trial whole: none is late
-                    self.closing[0].finish()
-                    self.closing = None
-                self._publish_status()
+                self._trial_whole()
         return write
+
+    def _trial_whole(self) -> None:
+        self.flushed_ns = self.sink.flushed_ns
+        if self.closing is not None:  # the new bag has a trial whole: none is late
+            self.closing[0].finish()
+            self.closing = None
+        self._publish_status()
+
+    def _flush_overdue(self) -> None:
+        """A trial whose answers have not all come in a whole look's time is whole as it
+        is (their writer may write them for some commands only)."""
+        pending, self.pending_ns = self.pending_ns, self.sink.flush_at_ns
+        if pending is not None and pending == self.sink.flush_at_ns and \
+                not self.sink.writer.finished and self.sink.flush_overdue():
+            self.pending_ns = None
+            self._trial_whole()
 
     def finish(self) -> None:
         if self.closing is not None:

@@ -2,8 +2,9 @@
 recorder node hands it what DDS delivers, the in-process transport what it encodes, both
 as CDR bytes. A topic's channel is added on its first message, with the QoS its writers
 offer; a bag read while it grows has its chunk finished as soon as a trial is whole (its
-end event and its final state on every plant stream are in: topics arrive in no fixed
-order), so after a kill every finished trial is readable whole.
+end event, its final state on every plant stream and the answers to the last command it
+took are in: topics arrive in no fixed order), so after a kill every finished trial is
+readable whole.
 """
 from __future__ import annotations
 
@@ -21,6 +22,12 @@ PLANT_STATE_TOPICS = (protocol.CLOCK, protocol.TRUE_LEVELS, protocol.VALVES,
 STEP_STAMPED_TOPICS = PLANT_STATE_TOPICS + (protocol.TRIAL_EVENTS, protocol.VALVE_CMD,
                                             protocol.DECISIONS, protocol.ESTIMATED_LEVELS)
 
+#: What answers a measurement, stamped with it, from other writers than the trial's end:
+#: the command, its decision's cost and the plant's record of applying it. The answers to
+#: a trial's last command may come after its end (a recorder killed then lost a trial's
+#: last decision while the trial was counted whole).
+ANSWER_TOPICS = (protocol.VALVE_CMD, protocol.DECISIONS, protocol.APPLIED)
+
 #: A topic's offered QoS (``rosbag2.qos_dicts``) and type hash, as the bag records them.
 Offered = Callable[[str], tuple[list[dict], str]]
 
@@ -32,7 +39,11 @@ class BagSink:
         is finished: rewriting metadata.yaml at each trial was a third of its cost."""
         self.writer, self.offered, self.flush_trials = writer, offered, flush_trials
         self.latest_state: dict[str, int] = {}
+        self.latest_answer: dict[str, int] = {}
+        self.trial_start_ns = -1
         self.flush_at_ns: int | None = None
+        self.answered_ns = -1
+        """The stamp of the last command the ended trial took: its answers are due."""
         self.flushed_ns = -1
         """The stamp of the last trial end written whole."""
 
@@ -47,15 +58,48 @@ class BagSink:
             return False
         if topic in PLANT_STATE_TOPICS:
             self.latest_state[topic] = cdr.stamp_ns(data)
-        elif topic == protocol.TRIAL_EVENTS and \
-                cdr.first_status(data) == (protocol.TRIAL_STATUS, protocol.TRIAL_ENDED):
-            self.flush_at_ns = cdr.stamp_ns(data)
-        if self.flush_at_ns is None or any(self.latest_state.get(t, -1) < self.flush_at_ns
-                                           for t in PLANT_STATE_TOPICS):
+        elif topic in ANSWER_TOPICS:
+            self.latest_answer[topic] = max(self.latest_answer.get(topic, -1),
+                                            cdr.stamp_ns(data))
+        elif topic == protocol.TRIAL_EVENTS:
+            status = cdr.first_status(data)
+            if status == (protocol.TRIAL_STATUS, protocol.TRIAL_STARTED):
+                # what is still due of the trial before is not coming (a command the
+                # plant took may have no decision): that trial is whole as it is
+                whole = self.flush_overdue()
+                self.trial_start_ns = cdr.stamp_ns(data)
+                return whole
+            elif status == (protocol.TRIAL_STATUS, protocol.TRIAL_ENDED):
+                self.flush_at_ns = cdr.stamp_ns(data)
+                ended = protocol.find_status(cdr.decode_diagnostic_array(data),
+                                             protocol.TRIAL_STATUS) or {}
+                self.answered_ns = int(ended.get("last_command_ns", -1))
+        if self.flush_at_ns is None or not self._states_in() or not self._answers_in():
             return False
-        self.flushed_ns, self.flush_at_ns = self.flush_at_ns, None
-        writer.flush()
+        self._flush()
         return True
+
+    def _states_in(self) -> bool:
+        return all(self.latest_state.get(t, -1) >= self.flush_at_ns for t in PLANT_STATE_TOPICS)
+
+    def _answers_in(self) -> bool:
+        """Whether every answer topic the trial had messages on has the answers to its last
+        command (a controller of the user's may write no decisions at all)."""
+        return all(self.latest_answer.get(t, -1) < self.trial_start_ns
+                   or self.latest_answer[t] >= self.answered_ns for t in ANSWER_TOPICS)
+
+    def flush_overdue(self) -> bool:
+        """Finish a trial whose end and final states are in though answers it took are
+        not, after its recorder has waited long enough for them (a user's controller that
+        writes decisions for some commands only); whether a trial was made whole."""
+        if self.flush_at_ns is None or not self._states_in():
+            return False
+        self._flush()
+        return True
+
+    def _flush(self) -> None:
+        self.flushed_ns, self.flush_at_ns = self.flush_at_ns, None
+        self.writer.flush()
 
     def finish(self) -> None:
         self.writer.finish()

@@ -195,6 +195,7 @@ class InProcessGraph:
                     condition.controller)
                 yield protocol.APPLIED, encode(ns, protocol.APPLIED_CHANNELS,
                                                protocol.applied_record(run.applied[k]), frame)
+                account.last_command_ns = ns
         account.substeps = substeps
         account.steps, account.response_ms = steps, list(run.decision_ms)
         if run.refused:

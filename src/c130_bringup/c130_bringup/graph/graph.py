@@ -56,8 +56,12 @@ from c130_ftc_controllers.diagnoser import DIAGNOSER
 from c130_ftc_controllers.estimator import ESTIMATOR
 from c130_ftc_controllers.prognoser import PROGNOSER
 
-#: Wall seconds the next trial waits for the prognoser's word on the last measurement.
-PROGNOSIS_WAIT = 10.0
+#: Wall seconds the next trial waits for a user's prognoser's word on the last
+#: measurement (one that says nothing of it costs this wait, no more), and for ours, which
+#: always says it: a prognoser started with its condition loads its kernels on its first
+#: prognosis, which took over 10 s on a loaded two-core machine (a trial's prognoses all
+#: went missing from its bag in silence).
+PROGNOSIS_WAIT = {"user": 10.0, "ours": 120.0}
 
 
 class _NodeDied(Exception):
@@ -530,9 +534,16 @@ class Graph:
             # waits for its prognosis of this one's last measurement, which the bag then
             # holds whole (a prognoser that says nothing of it costs the wait, no more);
             # one that died before it leaves the trial's prognoses short: it runs again
-            self.client.wait_prognosis(end_ns, PROGNOSIS_WAIT)
+            ours = self.condition.prognoser == "ours"
+            deadline = time.monotonic() + PROGNOSIS_WAIT["ours" if ours else "user"]
+            while not self.client.wait_prognosis(end_ns, 0.2) and not self.dead() and \
+                    time.monotonic() < deadline:
+                pass
             if self.dead():
                 raise _NodeDied
+            if ours and self.client.prognosed_ns < end_ns:
+                raise GraphFailed(f"the prognoser said nothing of trial {trial}'s last "
+                                  f"measurement within {PROGNOSIS_WAIT['ours']:.0f} s")
         self.client.forget_before(trial)
         self.last_end_ns = self.ends[trial] = end_ns
         return TrialResult.ended(ended, restart_ms=restart_ms)
