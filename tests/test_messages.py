@@ -13,10 +13,14 @@ import yaml
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 
+from c130_bringup.bags.reader import Bag
+from c130_bringup.bags.trials import recorded_trials
+from c130_bringup.campaign.in_process import predicted, prognoser_of, simulate_trial
+from c130_bringup.experiment.conditions import Condition
 from c130_bringup.graph import processes
 from c130_bringup.graph.domains import claimed_domain_id
 from c130_bringup.graph.trial_client import ros_session
-from c130_fuel_sim import protocol
+from c130_fuel_sim import faults, protocol
 from c130_ftc_controllers import registry
 from c130_ftc_controllers.closed_loop import simulate
 from c130_ftc_controllers.diagnoser import Diagnoser
@@ -42,7 +46,7 @@ class RogueDiagnoser(Node):
 
 @pytest.fixture(scope="module")
 def bringup(tmp_path_factory):
-    """A bringup of MPC and our diagnoser on a T2 leak, beside the rogue diagnoser of
+    """A bringup of MPC, our diagnoser and our prognoser on a T2 leak, beside the rogue diagnoser of
     docs/troubleshooting.md: (its CompletedProcess, its directory). Three trials: the
     controller finds the rogue when discovery does, which the graph does not wait for (on
     a loaded machine one trial was over before it had, once in five)."""
@@ -50,8 +54,8 @@ def bringup(tmp_path_factory):
     with claimed_domain_id() as domain_id, ros_session(domain_id) as session:
         session.add(RogueDiagnoser)
         result = processes.run(["ros2", "run", "c130_bringup", "bringup", "--controller", "mpc",
-                                "--fault", "2", "--diagnosis", "diagnoser", "--trials", "3", "--bag",
-                                str(run_dir / "bag")], 180,
+                                "--fault", "2", "--diagnosis", "diagnoser", "--prognoser",
+                                "ours", "--trials", "3", "--bag", str(run_dir / "bag")], 180,
                                env={"ROS_DOMAIN_ID": str(domain_id)})
     assert result.returncode == 0, result.stderr
     return result, run_dir
@@ -80,6 +84,27 @@ def test_bringup_with_the_diagnoser_says_what_it_said_after_which_step(bringup):
     for trial in range(3):  # noise 0: the same every trial
         assert (f"trial {trial}: the diagnoser said none at the start; leak T2 after step 1 "
                 "(the truth: leak T2)\n") in result.stdout
+
+
+def test_bringup_with_our_prognoser_says_the_end_it_predicted_as_in_process(bringup):
+    result, run_dir = bringup
+    condition = Condition(0, "mpc", trials=3, diagnosis="diagnoser", prognoser="ours")
+    for trial in recorded_trials(Bag(run_dir / "bag")):
+        seed = int(trial.started["seed"])
+        expected = simulate_trial(condition, trial.scenario, seed, 0)
+        foreseen = predicted(condition, prognoser_of(condition, 0),
+                             faults.parse(trial.scenario), expected, seed)
+        said = [f"{foreseen[k].channels()[0]:.1f} s at {k:g} s"
+                for k in (0, len(foreseen) // 2, len(foreseen) - 1)]
+        assert (f"trial {trial.number}: the prognoser predicted its end at {', '.join(said)} "
+                f"(it ended at {len(foreseen) - 1:g} s)\n") in result.stdout
+
+
+def test_bringup_refuses_our_prognoser_beside_a_node_of_the_users():
+    refused = processes.run(["ros2", "run", "c130_bringup", "bringup", "--command",
+                             "python3 x.py", "--prognoser", "ours"], 60)
+    assert refused.returncode == 2
+    assert "--prognoser ours predicts under a twin of our controller" in refused.stderr
 
 
 def test_evaluate_on_a_bringups_directory_says_how_to_make_a_campaign_of_it(bringup):

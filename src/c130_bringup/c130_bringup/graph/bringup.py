@@ -8,7 +8,7 @@ generated params file.
     ros2 run c130_bringup bringup --controller mpc --fault 2 --plant-dt 0.25 --control-period 1
 
 It prints the trial's metrics (with ``--diagnosis diagnoser``, what the diagnoser said of
-it and after which step), where the bag and the nodes' logs are, and every line a node
+it and after which step; with a prognoser, the end it predicted), where the bag and the nodes' logs are, and every line a node
 logged at level ERROR (a refused publisher, say: the trial runs on without it); it exits
 non-zero if any node failed. Ctrl-C at any moment stops every process (SIGINT, then
 SIGTERM, then SIGKILL) and leaves a readable bag.
@@ -38,7 +38,7 @@ from c130_bringup.graph.launcher import error_lines
 from c130_bringup.graph.processes import sigterm_as_interrupt
 from c130_bringup.graph.roles import GraphFailed
 from c130_bringup.live.server import PARAMETERS as LIVE_PARAMETERS
-from c130_fuel_sim import faults, helptext, parameters
+from c130_fuel_sim import faults, helptext, parameters, protocol
 from c130_fuel_sim.scenarios import diagnosis_rule
 from c130_ftc_controllers import registry
 
@@ -82,6 +82,12 @@ def parse_args(argv):
     timing.add_argument("--evaluation-budget", type=int, default=0, help="the most model "
                       "evaluations a decision may spend (0: no budget; a controller refuses "
                       "one below its least decision, naming it)")
+    predicts = parser.add_mutually_exclusive_group()
+    predicts.add_argument("--prognoser", choices=("none", "ours"), default="none",
+                          help="ours: our prognoser node predicts the trial's end on "
+                          "/fuel/prognosis (a twin of our controller: not with --command)")
+    predicts.add_argument("--prognoser-command", default="", help="the command that starts "
+                          "a prognoser node of your own (it publishes /fuel/prognosis)")
     parser.add_argument("--estimator", choices=ESTIMATORS, default="none",
                         help="kalman: the controller acts on the estimator node's estimates")
     parser.add_argument("--seed", type=int, default=0)
@@ -133,6 +139,9 @@ def parse_args(argv):
         parser.error(f"--evaluation-budget {args.evaluation_budget}: "
                      + ("a node of your own takes its own parameters" if args.command
                         else "must be 0 (no budget) or more"))
+    if args.prognoser == "ours" and args.command:
+        parser.error("--prognoser ours predicts under a twin of our controller; a node of "
+                     "your own (--command) has none: use --prognoser-command")
     args.density = density
     try:
         args.faults = list(PAPER_FAULTS) if args.fault == "random" else [
@@ -152,7 +161,9 @@ def main(argv=None):
                           params=(("evaluation_budget", args.evaluation_budget),)
                           if args.evaluation_budget else (),
                           command=args.command or "", estimator=args.estimator,
-                          diagnosed_fault=args.diagnosed_fault, diagnosis=args.diagnosis)
+                          diagnosed_fault=args.diagnosed_fault, diagnosis=args.diagnosis,
+                          prognoser="user" if args.prognoser_command else args.prognoser,
+                          prognoser_command=args.prognoser_command)
     domain_id = int(os.environ.get("ROS_DOMAIN_ID", "0"))
     live = {"address": args.address, "port": args.port, "http_port": args.http_port} \
         if args.live else None
@@ -178,9 +189,12 @@ def main(argv=None):
         print(f"\nbringup: interrupted; every node stopped, bag in {graph.bag}, the nodes' "
               f"logs in {graph.logs}", file=sys.stderr)
         sys.exit(130)
-    if results and condition.diagnosis.by_diagnoser:
+    if results and (condition.diagnosis.by_diagnoser or condition.prognoser != "none"):
         for trial in recorded_trials(Bag(graph.bag)):
-            print(verdicts(trial))
+            if condition.diagnosis.by_diagnoser:
+                print(verdicts(trial))
+            if condition.prognoser != "none":
+                print(predictions(trial))
     for rerun in graph.reruns:
         print(f"bringup: trial {rerun['trial']} ran again: {rerun['why']}", file=sys.stderr)
     for role, code in graph.died.items():
@@ -217,3 +231,16 @@ def verdicts(trial) -> str:
             last = scenario
     return (f"trial {trial.number}: the diagnoser said "
             + ("; ".join(said) if said else "nothing") + f" (the truth: {trial.scenario})")
+
+
+def predictions(trial) -> str:
+    """What the prognoser predicted of a recorded trial's end: at its first measurement,
+    halfway and at its last, against the end it had."""
+    if not len(trial.prognoses) or trial.ended is None:
+        return f"trial {trial.number}: the prognoser predicted nothing"
+    end = float(trial.ended["duration"])
+    column = 1 + protocol.PROGNOSIS_CHANNELS.index("end_time")
+    said = [f"{row[column]:.1f} s at {row[0]:g} s" for row in
+            trial.prognoses[[0, len(trial.prognoses) // 2, -1]]]
+    return (f"trial {trial.number}: the prognoser predicted its end at " + ", ".join(said)
+            + f" (it ended at {end:g} s)")
