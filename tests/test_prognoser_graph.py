@@ -73,6 +73,8 @@ def test_the_prognoser_through_dds_equals_its_in_process_twin(tmp_path):
     assert [{k: r[k] for k in PROGNOSIS_COLUMNS} for r in rows["dds"][1:]] == \
         [{k: r[k] for k in PROGNOSIS_COLUMNS} for r in rows["in-process"]]
     assert float(rows["dds"][1]["alpha_lambda_10"]) in (0.0, 1.0)
+    # what a prediction took (wall ms, so not equal between transports), ours by its own word
+    assert all(float(r["prognosis_ms"]) > 0 for r in rows["dds"][1:] + rows["in-process"])
     theirs = next(value for key, value in found["dds"].items() if "user" in key[0])
     assert len(theirs) > 20 and np.isnan(theirs[0, 1]) and not np.isnan(theirs[-2, 1])
     assert rows["dds"][0]["prognosis_ra"] != ""

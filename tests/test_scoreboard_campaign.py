@@ -83,7 +83,7 @@ def test_every_scoreboard_row_is_its_trials_in_trials_csv(evaluated):
         assert (int(row["trials"]), int(row["left_out"])) == (len(counted), len(mine) - len(counted))
         assert len(counted) == 2
         for metric in ("max_imbalance", "total_imbalance", "stranded_fuel", "mean_decision_ms",
-                       "mean_response_ms", "diagnosis_ms"):
+                       "mean_response_ms", "diagnosis_ms", "prognosis_ms"):
             assert_mean(row, metric, numbers(counted, metric))
         for metric in ("max_imbalance", "total_imbalance"):
             limit = np.mean([getattr(limits[t["fault"]], metric) for t in counted])

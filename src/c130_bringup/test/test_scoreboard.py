@@ -182,6 +182,7 @@ def test_every_column_of_one_row_by_hand():
         "mean_decision_ms_high": 0.2 + decision_half,
         "mean_response_ms": 0.5, "mean_response_ms_low": 0.5, "mean_response_ms_high": 0.5,
         "diagnosis_ms": 0.5, "diagnosis_ms_low": 0.5, "diagnosis_ms_high": 0.5,
+        "prognosis_ms": "", "prognosis_ms_low": "", "prognosis_ms_high": "",
         "compared_with": "00_mpc", "max_imbalance_difference": 4,
         "max_imbalance_difference_low": 4 - T1 * 2, "max_imbalance_difference_high": 4 + T1 * 2,
         "paired_trials": 2}

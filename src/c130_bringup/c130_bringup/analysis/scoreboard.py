@@ -39,13 +39,15 @@ DIAGNOSIS = ("detection_rate", "false_alarm_rate", "isolation_rate",
              "detection_delay_steps", "isolation_delay_steps")
 PROGNOSIS = ("alpha_lambda_10_rate", "alpha_lambda_20_rate", "prognosis_ra",
              "prognostic_horizon")
-COST = ("mean_decision_ms", "mean_response_ms", "diagnosis_ms")
+COST = ("mean_decision_ms", "mean_response_ms", "diagnosis_ms", "prognosis_ms")
 SCORES = CONTROL + DIAGNOSIS + PROGNOSIS + COST
 #: What may be read as a mean of trials.csv's column of the same name over every trial
 #: of the row that has a value there (a controller of yours reports no decision ms, an
-#: oracle no diagnosis ms, a campaign without a prognoser no prognosis).
+#: oracle no diagnosis ms, a campaign without a prognoser no prognosis, a prognoser of
+#: yours no prognosis ms).
 MEANS = ("max_imbalance", "total_imbalance", "stranded_fuel", "prognosis_ra",
-         "prognostic_horizon", "mean_decision_ms", "mean_response_ms", "diagnosis_ms")
+         "prognostic_horizon", "mean_decision_ms", "mean_response_ms", "diagnosis_ms",
+         "prognosis_ms")
 #: A share of trials.csv's 0/1 column, by score.
 SHARES = {"false_alarm_rate": "false_alarm", "isolation_rate": "isolated",
           "alpha_lambda_10_rate": "alpha_lambda_10", "alpha_lambda_20_rate": "alpha_lambda_20"}

@@ -28,7 +28,7 @@ TRIAL_COLUMNS = ("condition", "controller", "noise", "noise_mode", "density", "e
                  "mean_response_ms", "max_response_ms", "outcome", "excluded",
                  *metrics.DIAGNOSIS_METRICS, "diagnosis_ms", "diagnosis_evaluations",
                  "malformed_diagnoses", "duration", "mean_applied_delay", "max_applied_delay",
-                 "max_decision_evaluations", *PROGNOSIS_COLUMNS)
+                 "max_decision_evaluations", *PROGNOSIS_COLUMNS, "prognosis_ms")
 SUMMARY_COLUMNS = ("condition", "controller", "noise", "noise_mode", "density", "epsilon",
                    "estimator", "detection_delay", "diagnosed_fault", "diagnosis",
                    "planned", "trials", "excluded", "excluded_reasons", "max_imbalance_mean",
@@ -47,7 +47,8 @@ _ROW_FIELDS = tuple(name for name in TRIAL_COLUMNS if name in TrialRecord.__data
 def trial_row(trial: TrialRecord) -> dict[str, Any]:
     """A row of trials.csv (the fields by name: ``asdict`` would copy every series)."""
     return {**{name: getattr(trial, name) for name in _ROW_FIELDS}, **trial.diagnosis,
-            **{name: trial.prognosis.get(name, "") for name in PROGNOSIS_COLUMNS}}
+            **{name: trial.prognosis.get(name, "")
+               for name in (*PROGNOSIS_COLUMNS, "prognosis_ms")}}
 
 
 def _diagnosis_columns(condition: EvaluatedCondition) -> Summary:

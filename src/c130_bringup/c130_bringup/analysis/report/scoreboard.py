@@ -61,7 +61,8 @@ PROGNOSIS_TEXT = (
     "prediction to the end, is within 10% (20%) of the true remaining time; *relative "
     "accuracy* there, 1 minus the error over the true remaining time (1 is exact); "
     "*horizon*, how long before the end its predictions come within bounds and stay "
-    "there.")
+    "there; *prognosis ms*, the wall ms a prediction took (a prognoser of yours says "
+    "none).")
 NO_PROGNOSIS = (
     "**Prognosis**: no trial of this campaign has one (a condition's `prognoser:`; "
     "`trials.csv`'s `prognosis_ra`, `alpha_lambda_10`, `alpha_lambda_20` and "
@@ -186,11 +187,12 @@ def section(numbers: Scoreboard) -> list[str]:
     if predicted:
         lines += [PROGNOSIS_TEXT, ""] + table(
             _header(True, "alpha-lambda 10%", "alpha-lambda 20%", "relative accuracy",
-                    "horizon"),
+                    "horizon", "prognosis ms"),
             _rows(predicted, lambda s: [
                 _rate(s.scores["alpha_lambda_10_rate"]), _rate(s.scores["alpha_lambda_20_rate"]),
                 _mean(s.scores["prognosis_ra"], 2, cut, signed=True),
-                _mean(s.scores["prognostic_horizon"], 1, cut)], True))
+                _mean(s.scores["prognostic_horizon"], 1, cut),
+                _mean(s.scores["prognosis_ms"], 3, cut)], True))
     else:
         lines += [NO_PROGNOSIS, ""]
     return lines + ([CUT, ""] if cut else [])
