@@ -33,10 +33,11 @@ def campaign(config, out, transport):
     return result
 
 
-def rows(out):
-    with open(out / "trials.csv") as table:
-        return [{k: v for k, v in row.items() if k not in WALL_CLOCK}
-                for row in csv.DictReader(table)]
+def rows(out, table="trials.csv", wall_clock=False):
+    """``table``'s rows, without the columns of the wall clock unless ``wall_clock``."""
+    with open(out / table) as read:
+        return [{k: v for k, v in row.items() if wall_clock or k not in WALL_CLOCK}
+                for row in csv.DictReader(read)]
 
 
 @pytest.mark.parametrize(("transport", "before", "after"), [("in-process", 4, 6), ("dds", 2, 3)])
@@ -44,7 +45,7 @@ def test_grown_trials_run_the_new_ones_only_and_equal_a_fresh_run(tmp_path, tran
                                                                    before, after):
     grown, fresh = tmp_path / "grown", tmp_path / "fresh"
     campaign(write_config(tmp_path / "before.yaml", before), grown, transport)
-    kept_bags = {path: path.stat().st_size for path in grown.glob("*/bag/*.mcap")}
+    ran = rows(grown, wall_clock=True)
     result = campaign(write_config(tmp_path / "after.yaml", after), grown, transport)
     campaign(write_config(tmp_path / "fresh.yaml", after), fresh, transport)
     n = len(CONDITIONS)
@@ -57,9 +58,23 @@ def test_grown_trials_run_the_new_ones_only_and_equal_a_fresh_run(tmp_path, tran
         record = json.loads((directory / "condition.json").read_text())
         assert [t["trial"] for t in record["trials"]] == list(range(after))
         assert sorted(p.name for p in directory.glob("bag*")) == ["bag", f"bag_from{before}"]
-    # the kept trials' bags were written again under the new identity, not run again
-    assert {path.parent.parent.name for path in kept_bags} == \
-        {p.parent.parent.name for p in grown.glob("*/bag/*.mcap")}
+    # the kept trials were not run again: their decision and response times, which no
+    # two runs share, are those of the first run (their bags written again as they were)
+    assert [row for row in rows(grown, wall_clock=True) if int(row["trial"]) < before] == ran
+
+
+def test_grown_twice_past_ten_trials_equals_a_fresh_run_in_trial_order(tmp_path):
+    """4 -> 10 -> 12: the bags bag, bag_from4 and bag_from10 read in the order of their
+    trials (by name, 10 and 11 came before 4 to 9 and the summary's means differed from
+    a fresh run's in the last bits)."""
+    grown, fresh, conditions = tmp_path / "grown", tmp_path / "fresh", CONDITIONS[::2]
+    for trials in (4, 10, 12):
+        campaign(write_config(tmp_path / f"{trials}.yaml", trials, conditions), grown,
+                 "in-process")
+    campaign(write_config(tmp_path / "fresh.yaml", 12, conditions), fresh, "in-process")
+    assert [int(row["trial"]) for row in rows(grown)] == [*range(12)] * len(conditions)
+    assert rows(grown) == rows(fresh)
+    assert rows(grown, "summary.csv") == rows(fresh, "summary.csv")
 
 
 def test_fewer_trials_or_any_other_change_runs_a_condition_again(tmp_path):

@@ -1,5 +1,6 @@
 """A bag whose writer died, continued in its next file (rosbag2's split layout), and a
-trial that ran twice in it: read back whole by our reader and by rosbags, without a graph."""
+trial that ran twice in it: read back whole by our reader and by rosbags, without a graph;
+and a condition's bags after its trials grew, in the order of their trials."""
 from collections import Counter
 
 import yaml
@@ -7,7 +8,7 @@ from rosbags.rosbag2 import Reader
 
 from c130_bringup.bags import cdr, rosbag2
 from c130_bringup.bags.reader import Bag
-from c130_bringup.bags.trials import recorded_trials
+from c130_bringup.bags.trials import condition_bags, extent, more_trials_bag, recorded_trials
 from c130_bringup.bags.writer import BagWriter
 from c130_fuel_sim import messages, model, protocol
 
@@ -86,3 +87,20 @@ def test_a_continued_bag_keeps_each_topics_offered_qos_in_every_file(tmp_path):
     second.add_channel(protocol.DIAGNOSTICS, protocol.TOPIC_TYPES[protocol.DIAGNOSTICS], other)
     assert second.topics[protocol.DIAGNOSTICS]["offered_qos_profiles"] == \
         rosbag2.writer_qos(protocol.DIAGNOSTICS)
+
+
+def test_a_grown_conditions_bags_are_in_trial_order_and_continue_after_all_of_them(tmp_path):
+    """Grown 4 -> 10 -> 12: by name bag_from10 comes before bag_from4. What a third run
+    continues after is the newest of every bag's, not of the first bag's."""
+    for first, number, start, steps in ((0, 0, 0, 3), (4, 4, 30, 5), (10, 10, 60, 2)):
+        writer = BagWriter(more_trials_bag(tmp_path, first), {"condition": "c"})
+        open_channels(writer)
+        write_trial(writer, number, start, steps)
+        writer.finish()
+    (tmp_path / "bag.partial").mkdir()  # a rewrite cut short: not one of its bags
+    bags = condition_bags(tmp_path)
+    assert [p.name for p in bags] == ["bag", "bag_from4", "bag_from10"]
+    assert [t.number for p in bags for t in recorded_trials(Bag(p))] == [0, 4, 10]
+    # trial 10's last state at second 60 + 2, its scenario id its start, 60
+    assert extent(map(Bag, bags)) == (62 * SECOND, 60)
+    assert extent([Bag(bags[0])]) == (3 * SECOND, 0)

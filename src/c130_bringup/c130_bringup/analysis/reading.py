@@ -22,7 +22,12 @@ import numpy as np
 
 from c130_bringup.analysis.results import EvaluatedCondition, TrialRecord
 from c130_bringup.bags.reader import Bag
-from c130_bringup.bags.trials import RecordedTrial, recorded_inputs, recorded_trials
+from c130_bringup.bags.trials import (
+    RecordedTrial,
+    condition_bags,
+    recorded_inputs,
+    recorded_trials,
+)
 from c130_bringup.experiment.conditions import Condition, Diagnosis
 from c130_bringup.experiment.identity import identity_changes
 from c130_fuel_sim import metrics, model, prognostics, protocol
@@ -105,7 +110,7 @@ def _diagnosis_of(info: dict[str, Any], condition_dir: Path) -> Diagnosis:
 def read_condition(condition_dir: Path) -> tuple[EvaluatedCondition, dict[str, Any]]:
     """A condition and its trials from its bags, with its identity. Several bags of one
     condition are read as one only if their identities agree."""
-    bags = sorted(p for p in condition_dir.glob("bag*") if any(p.glob("*.mcap")))
+    bags = [p for p in condition_bags(condition_dir) if any(p.glob("*.mcap"))]
     opened = [(path, Bag(path)) for path in bags]
     infos = [_info(bag, path) for path, bag in opened]
     digests = {info["identity_digest"] for info in infos}

@@ -16,7 +16,7 @@ import numpy as np
 
 from c130_bringup.analysis.results import Evaluated, EvaluatedCondition
 from c130_bringup.bags.reader import Bag
-from c130_bringup.bags.trials import recorded_inputs
+from c130_bringup.bags.trials import condition_bags, recorded_inputs
 from c130_fuel_sim import faults, metrics
 from c130_ftc_controllers.diagnoser import Diagnoser, DiagnoserConfig
 
@@ -38,7 +38,7 @@ def tasks(directory: Path, pairs: list[Evaluated]) -> dict[float, Task]:
         if condition.diagnosis.by_diagnoser and not condition.diagnoser_command \
                 and condition.noise_mode == "sensor":
             chosen.setdefault(condition.noise, condition)
-    return {sigma: (sorted((directory / condition.name).glob("bag*")),
+    return {sigma: (condition_bags(directory / condition.name),
                     [(t.trial, t.fault) for t in condition.trials], sigma)
             for sigma, condition in sorted(chosen.items())}
 

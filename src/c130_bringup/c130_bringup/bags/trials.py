@@ -9,7 +9,10 @@ that start on.
 """
 from __future__ import annotations
 
+import re
+from collections.abc import Iterable
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
@@ -212,10 +215,29 @@ def recorded_inputs(bag: Bag) -> dict[int, tuple[np.ndarray, np.ndarray]]:
     return inputs
 
 
-def extent(bag: Bag) -> tuple[int, int]:
-    """(the newest stamp of the bag's trials, the newest scenario id they ran): what a run
-    that adds trials to the bag continues after (-1, -1 for a bag with no trial)."""
-    trials = recorded_trials(bag)
+def more_trials_bag(directory: Path, first: int) -> Path:
+    """Where a condition's trials from ``first`` on are recorded: ``bag`` from 0, and
+    ``bag_fromN`` for the trials from N on that a condition whose trials grew added."""
+    return directory / ("bag" if first == 0 else f"bag_from{first}")
+
+
+_TRIALS_BAG = re.compile(r"bag(?:_from(\d+))?")
+
+
+def condition_bags(directory: Path) -> list[Path]:
+    """A condition's bags (``more_trials_bag``) in the order of their trials: by name,
+    ``bag_from10`` would come before ``bag_from4``, and a condition grown past ten trials
+    would list its trials out of order (its means then differ in the last bits from a
+    fresh run's)."""
+    found = [(int(match[1] or 0), path) for path in directory.glob("bag*")
+             if path.is_dir() and (match := _TRIALS_BAG.fullmatch(path.name))]
+    return [path for _, path in sorted(found)]
+
+
+def extent(bags: Iterable[Bag]) -> tuple[int, int]:
+    """(the newest stamp of the bags' trials, the newest scenario id they ran): what a run
+    that adds trials to them continues after (-1, -1 for bags with no trial)."""
+    trials = [trial for bag in bags for trial in recorded_trials(bag)]
     last_ns = max((int(t.stamps.max()) for t in trials if len(t.stamps)), default=-1)
     last_id = max((int(t.started.get("scenario_id", -1)) for t in trials), default=-1)
     return last_ns, last_id

@@ -13,7 +13,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 from c130_bringup.bags.reader import Bag
-from c130_bringup.bags.trials import extent
+from c130_bringup.bags.trials import condition_bags, extent, more_trials_bag
 from c130_bringup.bags.writer import copy_bag
 from c130_bringup.campaign import in_process
 from c130_bringup.campaign.progress import Progress
@@ -97,17 +97,12 @@ def resumed(campaign: Campaign, condition: Condition, out: Path, progress: Progr
 def grown(directory: Path, condition: Condition, identity: dict) -> None:
     """The bags of a condition that grew, rewritten under its new identity: they hold the
     trials that stand, and the new ones go into a bag of their own beside them."""
-    for bag in sorted(p for p in directory.glob("bag*") if p.is_dir()):
+    for bag in condition_bags(directory):
         again = bag.with_name(bag.name + ".partial")
         shutil.rmtree(again, ignore_errors=True)
         copy_bag(bag, again, bag_custom_data(condition, identity))
         shutil.rmtree(bag)
         again.rename(bag)
-
-
-def more_trials_bag(directory: Path, first: int) -> Path:
-    """Where the trials of a condition from ``first`` on are recorded (``bag`` from 0)."""
-    return directory / ("bag" if first == 0 else f"bag_from{first}")
 
 
 class Job:
@@ -171,7 +166,7 @@ def run_condition(campaign: Campaign, condition: Condition, out: Path, progress:
     identity = campaign.identity(condition, transport)
     first = len(earlier.trials)
     bag = more_trials_bag(directory, first)
-    after_ns, after_id = extent(Bag(directory / "bag")) if first else (-1, -1)
+    after_ns, after_id = extent(map(Bag, condition_bags(directory))) if first else (-1, -1)
     directory.mkdir(parents=True, exist_ok=bool(first))
     trials, status, error, graph, died, domain_id = [], "complete", "", None, {}, None
     logged: dict[str, int] = {}
