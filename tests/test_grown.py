@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import csv
 import json
+import shutil
 
 import pytest
 import yaml
@@ -75,6 +76,19 @@ def test_grown_twice_past_ten_trials_equals_a_fresh_run_in_trial_order(tmp_path)
     assert [int(row["trial"]) for row in rows(grown)] == [*range(12)] * len(conditions)
     assert rows(grown) == rows(fresh)
     assert rows(grown, "summary.csv") == rows(fresh, "summary.csv")
+
+
+def test_a_growth_whose_process_was_killed_runs_its_new_trials_again(tmp_path):
+    """Killed while it ran trials 2 on, a growth leaves their bag beside condition.json
+    of the 2 trials (here a copy of the first bag stands for it): the next growth runs
+    them again into a bag of its own (it stopped on the bag it found there)."""
+    grown, fresh, conditions = tmp_path / "grown", tmp_path / "fresh", CONDITIONS[2:]
+    campaign(write_config(tmp_path / "2.yaml", 2, conditions), grown, "in-process")
+    (directory,) = [p for p in grown.iterdir() if (p / "condition.json").exists()]
+    shutil.copytree(directory / "bag", directory / "bag_from2")
+    campaign(write_config(tmp_path / "3.yaml", 3, conditions), grown, "in-process")
+    campaign(write_config(tmp_path / "fresh.yaml", 3, conditions), fresh, "in-process")
+    assert rows(grown) == rows(fresh)
 
 
 def test_fewer_trials_or_any_other_change_runs_a_condition_again(tmp_path):

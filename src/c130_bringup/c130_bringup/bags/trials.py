@@ -224,14 +224,20 @@ def more_trials_bag(directory: Path, first: int) -> Path:
 _TRIALS_BAG = re.compile(r"bag(?:_from(\d+))?")
 
 
+def first_trial(bag: Path) -> int | None:
+    """The first trial of a condition's bag, by its name (``more_trials_bag``); None for
+    a directory that is none of its bags."""
+    match = _TRIALS_BAG.fullmatch(bag.name)
+    return int(match[1] or 0) if match else None
+
+
 def condition_bags(directory: Path) -> list[Path]:
-    """A condition's bags (``more_trials_bag``) in the order of their trials: by name,
-    ``bag_from10`` would come before ``bag_from4``, and a condition grown past ten trials
-    would list its trials out of order (its means then differ in the last bits from a
-    fresh run's)."""
-    found = [(int(match[1] or 0), path) for path in directory.glob("bag*")
-             if path.is_dir() and (match := _TRIALS_BAG.fullmatch(path.name))]
-    return [path for _, path in sorted(found)]
+    """A condition's bags in the order of their trials: by name, ``bag_from10`` would
+    come before ``bag_from4``, and a condition grown past ten trials would list its
+    trials out of order (its means then differ in the last bits from a fresh run's)."""
+    found = {path: first_trial(path) for path in directory.glob("bag*") if path.is_dir()}
+    return sorted((path for path, first in found.items() if first is not None),
+                  key=lambda path: found[path] or 0)
 
 
 def extent(bags: Iterable[Bag]) -> tuple[int, int]:

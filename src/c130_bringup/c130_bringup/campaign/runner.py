@@ -13,7 +13,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 from c130_bringup.bags.reader import Bag
-from c130_bringup.bags.trials import condition_bags, extent, more_trials_bag
+from c130_bringup.bags.trials import condition_bags, extent, first_trial, more_trials_bag
 from c130_bringup.bags.writer import copy_bag
 from c130_bringup.campaign import in_process
 from c130_bringup.campaign.progress import Progress
@@ -83,7 +83,7 @@ def resumed(campaign: Campaign, condition: Condition, out: Path, progress: Progr
                       f"{condition.trials - standing} to run (trials {standing} -> "
                       f"{condition.trials})")
         progress.advance(standing, skipped=True)
-        grown(directory, condition, identity)
+        grown(directory, condition, identity, standing)
         return Resumed(trials=kept["trials"])
     if kept is not None:
         why = f"changed since it ran: trials {len(kept['trials'])} -> {condition.trials}"
@@ -94,10 +94,15 @@ def resumed(campaign: Campaign, condition: Condition, out: Path, progress: Progr
     return Resumed()
 
 
-def grown(directory: Path, condition: Condition, identity: dict) -> None:
-    """The bags of a condition that grew, rewritten under its new identity: they hold the
-    trials that stand, and the new ones go into a bag of their own beside them."""
+def grown(directory: Path, condition: Condition, identity: dict, standing: int) -> None:
+    """The bags of a condition that grew, rewritten under its new identity: they hold its
+    ``standing`` trials, and the new ones go into a bag of their own beside them. A bag
+    of trials from ``standing`` on is an earlier growth's whose process was killed (its
+    trials are not in condition.json): it goes, and they run again."""
     for bag in condition_bags(directory):
+        if (first_trial(bag) or 0) >= standing:
+            shutil.rmtree(bag)
+            continue
         again = bag.with_name(bag.name + ".partial")
         shutil.rmtree(again, ignore_errors=True)
         copy_bag(bag, again, bag_custom_data(condition, identity))
