@@ -29,7 +29,8 @@ def sink_in_trial(tmp_path, answered: tuple[str, ...]) -> BagSink:
     for topic in answered:
         assert not sink.put(*answer(topic, START_NS))
     assert not sink.put(protocol.TRIAL_EVENTS, event(
-        END_NS, protocol.TRIAL_ENDED, outcome="completed", last_command_ns=LAST_COMMAND_NS))
+        END_NS, protocol.TRIAL_ENDED, outcome="completed",
+        last_command_after_ns=LAST_COMMAND_NS - START_NS))
     whole = [sink.put(topic, cdr.encode_channels(END_NS, ["x"], [0.0])) for topic in
              PLANT_STATE_TOPICS]
     assert not any(whole[:-1])

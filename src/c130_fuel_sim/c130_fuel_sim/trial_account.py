@@ -44,9 +44,12 @@ class TrialAccount:
     response_ms: list[float] = field(default_factory=list)
     """Wall ms from each answered step's measurement going out to its command coming in."""
     last_command_ns: int = -1
-    """The stamp of the last command it took (-1: none), which the trial's end names: a
-    recorder holds the trial whole only once that command's answers are in too (they come
-    from other writers than the end, and may come after it)."""
+    """The stamp of the last command it took (-1: none). The trial's end names it, as ns
+    after the trial's start (``last_command_after_ns``, so both transports write the same
+    value): a recorder holds the trial whole only once that command's answers are in too
+    (they come from other writers than the end, and may come after it)."""
+    start_ns: int = -1
+    """The stamp of the trial's start (its started event's)."""
 
     def contested(self) -> str:
         """Why the trial's commands may not be its controller's alone ('' if they are):
@@ -74,19 +77,24 @@ class TrialAccount:
                 "response_ms": " ".join(f"{ms:.4f}" for ms in self.response_ms)}
 
     def started(self, stamp_ns: int) -> messages.DiagnosticArray:
+        self.start_ns = stamp_ns
         return self._event(stamp_ns, protocol.TRIAL_STARTED, {})
+
+    def _last_command(self) -> dict:
+        return {"last_command_after_ns": self.last_command_ns - self.start_ns
+                if self.last_command_ns >= 0 else -1}
 
     def aborted(self, stamp_ns: int) -> messages.DiagnosticArray:
         """Its end before it completed (the next trial started first)."""
         return self._event(stamp_ns, protocol.TRIAL_ENDED, {
-            "outcome": "aborted", "last_command_ns": self.last_command_ns})
+            "outcome": "aborted", **self._last_command()})
 
     def completed(self, stamp_ns: int, true_levels) -> messages.DiagnosticArray:
         """Its end, with the metrics of its true states at every substep (to the last bit:
         what a campaign reads without collecting every state)."""
         found = metrics.trial_metrics(np.asarray(true_levels), self.dt)
         return self._event(stamp_ns, protocol.TRIAL_ENDED, {
-            "outcome": "completed", "last_command_ns": self.last_command_ns,
+            "outcome": "completed", **self._last_command(),
             **{name: repr(found[name]) for name in protocol.END_METRICS}})
 
     def _event(self, stamp_ns: int, event: str, extra: dict) -> messages.DiagnosticArray:

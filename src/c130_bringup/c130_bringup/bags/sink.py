@@ -73,7 +73,8 @@ class BagSink:
                 self.flush_at_ns = cdr.stamp_ns(data)
                 ended = protocol.find_status(cdr.decode_diagnostic_array(data),
                                              protocol.TRIAL_STATUS) or {}
-                self.answered_ns = int(ended.get("last_command_ns", -1))
+                after = int(ended.get("last_command_after_ns", -1))
+                self.answered_ns = self.trial_start_ns + after if after >= 0 else -1
         if self.flush_at_ns is None or not self._states_in() or not self._answers_in():
             return False
         self._flush()
