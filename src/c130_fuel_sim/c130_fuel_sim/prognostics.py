@@ -38,7 +38,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .faults import TIME_TOLERANCE, Fault, Scenario
+from .faults import TIME_TOLERANCE, Fault, Scenario, growth
 
 #: The lambdas of the alpha-lambda test and the relative accuracy (trials.csv has 0.5; the
 #: report the others) and the alphas of the test (trials.csv's ``alpha_lambda_10``, ``_20``).
@@ -81,12 +81,13 @@ THRESHOLDS = {
 
 def magnitude(fault: Fault, times: np.ndarray) -> np.ndarray:
     """The fault's effective magnitude at each of ``times`` (the ground truth of wear, in
-    ``THRESHOLDS``' units): healthy before its onset, at full size from it on. Faults
-    strike at full size today; a fault that grows (model.md's ``ramp=T``) runs from the
-    healthy value to the full one over ``T``, and is read here and nowhere else."""
+    ``THRESHOLDS``' units): healthy before its onset, ``phi`` (``faults.growth``) of the
+    way to its full size while it grows (model.md's ``ramp=T``: each of these units is
+    linear in ``phi``, a leak's drain ``phi / F`` included), at full size from then on."""
     threshold = THRESHOLDS[fault.kind]
-    reached = np.asarray(times, dtype=float) + TIME_TOLERANCE >= fault.onset
-    return np.where(reached, threshold.full(fault), threshold.healthy)
+    full = threshold.full(fault)
+    grown = np.array([growth(fault, float(t)) for t in np.atleast_1d(times)])
+    return np.where(grown == 1.0, full, threshold.healthy + grown * (full - threshold.healthy))
 
 
 def trial_grid(end_time: float, plant_dt: float, control_period: float

@@ -68,6 +68,22 @@ def test_crossing_times_by_hand():
     assert crossing("leak T2 F=16 onset=4 + pump_failure T3 onset=7") == 7.0
 
 
+def test_crossing_times_of_faults_that_grow_by_hand():
+    # phi = (t - onset) / T on the substep grid (dt 1), the measurements for a sensor:
+    # a leak at F = 4 drains phi / 4 >= 1/8 from phi = 0.5 (t = 5); the paper's leak (F =
+    # 8) only at its ramp's end (10); a pump failing over 10 from 4 has c = 1 - phi <= 0.5
+    # from 9; a valve towards k = 0.2 over 8 passes 1 - 0.8 phi <= 0.5 from phi = 0.625
+    # (t = 5); a bias towards 20 over 4 is 20 phi >= 10 from 2
+    def crossing(text):
+        return prognostics.crossing_time(faults.parse(text), 30.0, 1.0, 1.0)
+    assert crossing("leak T2 F=4 ramp=10") == 5.0
+    assert crossing("leak T2 F=8 ramp=10") == 10.0
+    assert crossing("pump_degraded T1 c=0 onset=4 ramp=10") == 9.0
+    assert crossing("valve_degraded V1 k=0.2 ramp=8") == 5.0
+    assert crossing("sensor_bias T1 b=20 ramp=4") == 2.0
+    assert math.isnan(crossing("pump_degraded T1 c=0.6 ramp=10"))
+
+
 # --- against progpy --------------------------------------------------------------------
 
 SERIES = [  # (times, predicted ends, true end)
