@@ -1,7 +1,7 @@
 """Everything the report of a campaign shows, computed: an ``Evaluation`` holds the
 evaluated conditions with their summary rows, what is missing or left out, and the
-numbers of each section (``paper``, ``beyond``, ``faults``, ``diagnosis``, and the
-``scoreboard`` every campaign has), so that the report (``analysis.report``) only
+numbers of each section (``paper``, ``beyond``, ``faults``, ``diagnosis``, ``wear``,
+and the ``scoreboard`` every campaign has), so that the report (``analysis.report``) only
 renders.
 
 ``evaluate`` builds it after the CSVs; the limits and the diagnoser's replays are
@@ -25,6 +25,7 @@ from c130_bringup.analysis.limits import METRICS, Floor, where_of
 from c130_bringup.analysis.paper import PaperNumbers, paper
 from c130_bringup.analysis.results import Evaluated, EvaluatedCondition, LeftOut, Summary
 from c130_bringup.analysis.scoreboard import Scoreboard, scoreboard
+from c130_bringup.analysis.wear import WearNumbers, wear
 from c130_fuel_sim import faults, metrics
 
 #: The scenarios of the paper's faults 0-6: a campaign that runs only these gets the
@@ -77,6 +78,8 @@ class Evaluation:
     diagnosis: DiagnosisNumbers | None
     time: TimeNumbers | None
     scoreboard: Scoreboard
+    wear: WearNumbers | None
+    """None when no trial's fault grows."""
 
 
 def _start_trade_off(directory: Path, pairs: list[Evaluated], pool: Executor | None,
@@ -127,4 +130,4 @@ def evaluation(directory: Path, conditions: list[EvaluatedCondition],
             paper(pairs, pairs if papers_faults else [], floor) if pairs else None,
             beyond(pairs, floor) if papers_faults else None,
             None if papers_faults else fault_classes(pairs, floor), found,
-            in_time(every, floor), scoreboard(every, floor))
+            in_time(every, floor), scoreboard(every, floor), wear(pairs, floor))

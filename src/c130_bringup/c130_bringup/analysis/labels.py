@@ -78,6 +78,20 @@ def growing(scenario: str) -> bool:
                for word in scenario.split())
 
 
+def ramp_of(scenario: str) -> float:
+    """The longest ramp of a scenario's faults (0: every one strikes at once), read from
+    the string as ``growing`` reads it."""
+    return max((float(word.removeprefix("ramp=")) for word in scenario.split()
+                if word.startswith("ramp=")), default=0.0)
+
+
+def abrupt_twin(scenario: str) -> str:
+    """The scenario with every fault striking at once at its full size: what a growing
+    fault is compared with (``leak T1 ramp=10``: ``leak T1``). Canonical in, canonical out:
+    the canonical form writes a ramp last and only where it is not 0."""
+    return " ".join(word for word in scenario.split() if not word.startswith("ramp="))
+
+
 def fault_family(scenario: str) -> str:
     """The scoreboard's family of a scenario (``FAMILIES``): a fault that grows makes it
     a growing fault whatever else it holds, two or more abrupt faults a double fault, a

@@ -183,14 +183,24 @@ def _trial(condition: EvaluatedCondition, recorded: RecordedTrial, graph_reason:
 
 
 def _prognosis(recorded: RecordedTrial, end_time: float) -> dict[str, Any]:
-    """The metrics of the trial's end-time predictions against its own end (none: nobody
-    predicted, or the trial did not end in the bag)."""
+    """The metrics of the trial's end-time predictions against its own end, and of its
+    threshold-crossing predictions against the true scenario's crossing (model.md's
+    threshold; the same metrics, ``crossing_`` before their names, NaN where the trial
+    crossed none or no prediction came before it: a fault that strikes at once has
+    crossed at its onset). Empty: nobody predicted, or the trial did not end in the bag."""
     if not len(recorded.prognoses) or recorded.ended is None:
         return {}
     channel = {name: 1 + i for i, name in enumerate(protocol.PROGNOSIS_CHANNELS)}
     times, rows = recorded.prognoses[:, 0], recorded.prognoses
     found: dict[str, Any] = prognostics.prognosis_metrics(
         times, rows[:, channel["end_time"]], end_time)
+    fields = recorded.ended
+    dt = float(fields.get("dt", 1.0))
+    crossed = prognostics.crossing_time(protocol.scenario_of(fields), end_time, dt,
+                                        float(fields.get("control_period", dt)))
+    found["crossing_time"] = crossed
+    found |= {f"crossing_{name}": value for name, value in prognostics.prognosis_metrics(
+        times, rows[:, channel["threshold_time"]], crossed).items()}
     spent = rows[:, channel["decision_ms"]]
     found["prognosis_ms"] = _nan_or(spent[~np.isnan(spent)], np.mean)  # (a user's: NaN)
     return found

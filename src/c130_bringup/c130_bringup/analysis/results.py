@@ -80,8 +80,10 @@ class TrialRecord:
     max_decision_evaluations: float = float("nan")
     """The most model evaluations any decision of the trial spent."""
     prognosis: dict[str, Any] = field(default_factory=dict)
-    """``prognostics.prognosis_metrics`` of its end-time predictions, and the prognoser's
-    mean wall ms a prediction (``prognosis_ms``); empty when nobody predicted."""
+    """``prognostics.prognosis_metrics`` of its end-time predictions (at every lambda),
+    the same of its threshold-crossing predictions (``crossing_...``, with the true
+    ``crossing_time``), and the prognoser's mean wall ms a prediction
+    (``prognosis_ms``); empty when nobody predicted."""
 
     @property
     def counted(self) -> bool:

@@ -1,6 +1,6 @@
 """``report.md`` of an evaluated campaign: what is missing or left out first, and a word
 on small samples, then the sections whose numbers the campaign has (faults beyond leaks
-or beyond the paper, the paper's, the diagnosis), the scoreboard, then every condition (a
+or beyond the paper, the paper's, the diagnosis, faults that grow), the scoreboard, then every condition (a
 figure of each one's means against the limit, and a table with why its trials were left
 out).
 
@@ -20,6 +20,7 @@ from c130_bringup.analysis.report import (
     in_time,
     paper,
     scoreboard,
+    wear,
 )
 from c130_bringup.analysis.report.tables import (
     CUT_NOTE,
@@ -115,6 +116,8 @@ def write(numbers: Evaluation) -> Path:
         lines += paper.section(directory, numbers.paper)
     if numbers.diagnosis:
         lines += diagnosis.section(directory, numbers.diagnosis)
+    if numbers.wear:
+        lines += wear.section(numbers.wear)
     lines += scoreboard.section(numbers.scoreboard)
     lines += _every_condition(numbers)
     report = directory / "report.md"
