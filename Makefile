@@ -60,14 +60,15 @@ test: lint build $(RAY_STAMP)
 DEMO_CONFIGS ?= src/c130_bringup/config/paper.yaml src/c130_bringup/config/beyond.yaml \
   src/c130_bringup/config/faults.yaml src/c130_bringup/config/diagnosis.yaml
 # Campaigns of lockstep conditions the demo runs in-process (the same trials as through
-# DDS, tested trial for trial; docs/time.md): the time campaign's 83 conditions.
-DEMO_IN_PROCESS_CONFIGS ?= src/c130_bringup/config/time.yaml
+# DDS, tested trial for trial; docs/time.md): the time campaign's 83 conditions, and the
+# wear campaign's 18 (faults that grow, with our prognoser: docs/campaigns.md).
+DEMO_IN_PROCESS_CONFIGS ?= src/c130_bringup/config/time.yaml src/c130_bringup/config/wear.yaml
 DEMO_RESULTS ?= results
 
 # The paper's comparison, then the beyond-the-paper campaign, the faults beyond leaks and
 # the diagnoser in the loop, each through the ROS graph into $(DEMO_RESULTS)/<config name>
-# (resumed where a part of it has an unchanged identity), then the time campaign
-# in-process, each evaluated from its bags. Every report is written even when a condition
+# (resumed where a part of it has an unchanged identity), then the time and the wear
+# campaigns in-process, each evaluated from its bags. Every report is written even when a condition
 # failed; the exit status is then non-zero all the same.
 demo: build
 	@status=0; reports=; \

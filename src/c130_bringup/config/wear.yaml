@@ -1,8 +1,10 @@
 # Wear (model.md, "Wear: faults that grow, and what is left"; issue 31, item 7): the paper's
 # conclusion prefers RL "in situations when the system degrades over time". Asked here:
-#  - the same faults abrupt and growing: a leak in T1 and T4 (the paper's F = 8), a pump
-#    that fails (pump_degraded c=0: abrupt it is pump_failure, bit for bit) in T1 and T2,
-#    and a valve degrading to k = 0.25, each at ramps 0 (abrupt), 5, 10 and 20;
+#  - the same faults abrupt and growing: a leak (the paper's F = 8) in T1, T2 and TLA, a
+#    pump that fails (pump_degraded c=0: abrupt it is pump_failure, bit for bit) in T1, T2
+#    and TLA, and a valve degrading to k = 0.25 (V1), each at ramps 0 (abrupt), 5, 10 and
+#    20 (one tank of each mirrored pair: T4, T3 and TRA behave as T1, T2 and TLA, so they
+#    would count one fault twice);
 #  - MPC + estimator, online RL and neural_rl, at sensor noise 0, 0.02 and 0.05, told the
 #    faults by the oracle and by our diagnoser, with our prognoser predicting throughout;
 #  - faults in order, one trial of each (sequential draw: trial k of every condition has
@@ -10,29 +12,37 @@
 #    one ramp pairs with the same fault abrupt by its place in the list).
 # neural_rl was trained on the paper's abrupt leaks: it refuses every other scenario (the
 # report says so and leaves those trials out). make demo runs this campaign in-process.
-trials: 20
+trials: 28
 seed: 2018
 fault_draw: sequential
 faults:
   - leak T1
-  - leak T4
+  - leak T2
+  - leak TLA
   - pump_degraded T1 c=0
   - pump_degraded T2 c=0
+  - pump_degraded TLA c=0
   - valve_degraded V1 k=0.25
   - leak T1 ramp=5
-  - leak T4 ramp=5
+  - leak T2 ramp=5
+  - leak TLA ramp=5
   - pump_degraded T1 c=0 ramp=5
   - pump_degraded T2 c=0 ramp=5
+  - pump_degraded TLA c=0 ramp=5
   - valve_degraded V1 k=0.25 ramp=5
   - leak T1 ramp=10
-  - leak T4 ramp=10
+  - leak T2 ramp=10
+  - leak TLA ramp=10
   - pump_degraded T1 c=0 ramp=10
   - pump_degraded T2 c=0 ramp=10
+  - pump_degraded TLA c=0 ramp=10
   - valve_degraded V1 k=0.25 ramp=10
   - leak T1 ramp=20
-  - leak T4 ramp=20
+  - leak T2 ramp=20
+  - leak TLA ramp=20
   - pump_degraded T1 c=0 ramp=20
   - pump_degraded T2 c=0 ramp=20
+  - pump_degraded TLA c=0 ramp=20
   - valve_degraded V1 k=0.25 ramp=20
 conditions:
   - {controller: mpc, estimator: kalman, noise: 0, prognoser: ours}
