@@ -40,7 +40,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-import yaml  # type: ignore[import-untyped]
+import yaml
 
 from c130_fuel_sim import faults, model, prognostics, protocol
 from c130_fuel_sim.parameters import Param, ParameterError

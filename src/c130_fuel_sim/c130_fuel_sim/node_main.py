@@ -11,7 +11,7 @@ import sys
 import threading
 from collections.abc import Callable
 from pathlib import Path
-from typing import NoReturn
+from typing import NoReturn, TypeVar
 
 import rclpy
 from rclpy.exceptions import InvalidHandle
@@ -24,8 +24,10 @@ from .node_parameters import check_qos_overrides
 from .parameters import Param, ParameterError
 from .rclpy_internals import BatchedSpin
 
+N = TypeVar("N", bound=Node)
 
-def build_node(make_node: Callable[[], Node], name: str) -> Node:
+
+def build_node(make_node: Callable[[], N], name: str) -> N:
     """``make_node()``, or, on a ParameterError, its sentence on stderr and exit code 2."""
     try:
         node = make_node()
@@ -37,8 +39,8 @@ def build_node(make_node: Callable[[], Node], name: str) -> Node:
         sys.exit(2)
 
 
-def run_node(make_node: Callable[[], Node], name: str, args=None,
-             before_stop: Callable[[Node, BatchedSpin], None] | None = None,
+def run_node(make_node: Callable[[], N], name: str, args=None,
+             before_stop: Callable[[N, BatchedSpin], None] | None = None,
              batch_every: float = 0.0, *, about: str = "",
              table: tuple[Param, ...] = ()) -> None:
     """The body of every executable's ``main``: build, spin, and on Ctrl-C or SIGTERM stop

@@ -17,6 +17,7 @@ import struct
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import zstandard
@@ -34,7 +35,9 @@ from c130_bringup.bags.rosbag2 import bag_files
 class BagMessage:
     topic: str
     log_time_ns: int
-    message: object
+    message: Any
+    """Of the codec's classes or of those mcap_ros2 makes at run time from the bag's
+    definitions: read by its fields' names."""
 
 
 @dataclass
@@ -139,8 +142,12 @@ class Bag:
                 schema = next(s for s in self._schemas.values() if s.name == raw.type_name)
                 layout = cdr.LAYOUTS.get(raw.type_name)
                 standard = layout is not None and cdr.layout_of(schema.data.decode()) == layout
-                decoders[raw.type_name] = ours[raw.type_name] if standard else \
+                decoder = ours[raw.type_name] if standard else \
                     factory.decoder_for("cdr", schema)
+                if decoder is None:  # mcap_ros2 decodes ros2msg definitions only
+                    raise McapError(f"{raw.topic}: no decoder for {raw.type_name}'s definition "
+                                    f"(encoded {schema.encoding!r})")
+                decoders[raw.type_name] = decoder
             yield BagMessage(raw.topic, raw.log_time_ns, decoders[raw.type_name](raw.data))
 
 

@@ -74,13 +74,14 @@ class BagSink:
                 ended = protocol.find_status(cdr.decode_diagnostic_array(data),
                                              protocol.TRIAL_STATUS) or {}
                 self.answered_ns = int(ended.get("last_command_ns", -1))
-        if self.flush_at_ns is None or not self._states_in() or not self._answers_in():
+        if self.flush_at_ns is None or not self._states_in(self.flush_at_ns) or \
+                not self._answers_in():
             return False
-        self._flush()
+        self._flush(self.flush_at_ns)
         return True
 
-    def _states_in(self) -> bool:
-        return all(self.latest_state.get(t, -1) >= self.flush_at_ns for t in PLANT_STATE_TOPICS)
+    def _states_in(self, at_ns: int) -> bool:
+        return all(self.latest_state.get(t, -1) >= at_ns for t in PLANT_STATE_TOPICS)
 
     def _answers_in(self) -> bool:
         """Whether every answer topic the trial had messages on has the answers to its last
@@ -92,13 +93,13 @@ class BagSink:
         """Finish a trial whose end and final states are in though answers it took are
         not, after its recorder has waited long enough for them (a user's controller that
         writes decisions for some commands only); whether a trial was made whole."""
-        if self.flush_at_ns is None or not self._states_in():
+        if self.flush_at_ns is None or not self._states_in(self.flush_at_ns):
             return False
-        self._flush()
+        self._flush(self.flush_at_ns)
         return True
 
-    def _flush(self) -> None:
-        self.flushed_ns, self.flush_at_ns = self.flush_at_ns, None
+    def _flush(self, at_ns: int) -> None:
+        self.flushed_ns, self.flush_at_ns = at_ns, None
         self.writer.flush()
 
     def finish(self) -> None:

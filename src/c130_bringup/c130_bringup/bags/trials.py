@@ -113,12 +113,12 @@ def recorded_trials(bag: Bag) -> list[RecordedTrial]:
             if named is not None:
                 state = item.topic == protocol.TRUE_LEVELS
                 try:
-                    values = protocol.read_channels(
+                    channels = protocol.read_channels(
                         msg, model.TANKS if state else protocol.PROGNOSIS_CHANNELS)
                 except ValueError:  # a user's prognoser's mistake: not a prognosis
                     continue
                 (levels if state else prognoses).setdefault(named[1], {})[
-                    protocol.stamp_ns(msg.header.stamp)] = values
+                    protocol.stamp_ns(msg.header.stamp)] = channels
         elif item.topic == protocol.HEALTH:
             named = protocol.trial_of(msg)
             if named is not None:

@@ -116,17 +116,18 @@ def finished_file(path: Path, compression: str = "zstd") -> FileSummary:
             writer = Writer(out, compression=COMPRESSION[compression])
             header = next((r for r in records if isinstance(r, Header)), None)
             writer.start(profile=Profile.ROS2, library=header.library if header else "")
-            schemas, channels = {}, {}
+            schema_ids: dict[int, int] = {}  # the new file's ids, by the torn file's
+            channel_ids: dict[int, int] = {}
             for record in records:
-                if isinstance(record, Schema) and record.id not in schemas:
-                    schemas[record.id] = writer.register_schema(record.name, record.encoding,
-                                                                record.data)
-                elif isinstance(record, Channel) and record.id not in channels:
-                    channels[record.id] = writer.register_channel(
-                        record.topic, record.message_encoding, schemas[record.schema_id],
+                if isinstance(record, Schema) and record.id not in schema_ids:
+                    schema_ids[record.id] = writer.register_schema(record.name, record.encoding,
+                                                                   record.data)
+                elif isinstance(record, Channel) and record.id not in channel_ids:
+                    channel_ids[record.id] = writer.register_channel(
+                        record.topic, record.message_encoding, schema_ids[record.schema_id],
                         dict(record.metadata))
                 elif isinstance(record, Message):
-                    writer.add_message(channels[record.channel_id], record.log_time,
+                    writer.add_message(channel_ids[record.channel_id], record.log_time,
                                        record.data, record.publish_time, record.sequence)
                 elif isinstance(record, Metadata):
                     writer.add_metadata(record.name, dict(record.metadata))
@@ -169,14 +170,16 @@ class BagWriter:
         self.custom_data = dict(custom_data or {})
         self.file_name = f"{self.directory.name}_{len(self.earlier)}.mcap"
         self.stream = WriteThrough(self.directory / self.file_name)
-        self.writer = Writer(self.stream, chunk_size=chunk_size,
+        # Writer asks for a file object but calls only write, tell and flush
+        self.writer = Writer(self.stream, chunk_size=chunk_size,  # type: ignore[arg-type]
                              compression=COMPRESSION[compression])
         self.writer.start(profile=Profile.ROS2, library=library)
         if self.custom_data:
             self.writer.add_metadata(CONDITION_RECORD, self.custom_data)
         self.topics: dict[str, dict] = {}
         self.schemas: dict[str, int] = {}
-        self.start_ns = self.end_ns = None
+        self.start_ns: int | None = None
+        self.end_ns: int | None = None
         self.written = 0
         self.finished = False
         self._write_metadata()
