@@ -19,7 +19,7 @@ Alignment counts from the end of the 4-byte encapsulation header; a string is it
 from __future__ import annotations
 
 import struct
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Collection, Sequence
 
 from c130_fuel_sim import messages, protocol
 
@@ -55,7 +55,7 @@ def _strings(out: bytearray, texts: Sequence[str]) -> None:
         _string(out, text)
 
 
-def _doubles(out: bytearray, values: Sequence[float]) -> None:
+def _doubles(out: bytearray, values: Collection[float]) -> None:
     _pad(out, 4)
     out += _COUNT.pack(len(values))
     if len(values):
@@ -72,7 +72,7 @@ def _ns(stamp) -> int:
     return stamp.sec * 1_000_000_000 + stamp.nanosec
 
 
-def encode_channels(stamp_ns: int, names: Sequence[str], values: Sequence[float],
+def encode_channels(stamp_ns: int, names: Sequence[str], values: Collection[float],
                     frame_id: str = "") -> bytes:
     """A JointState of the contract (``messages.channels``) straight from its parts: the
     in-process transport writes four of these a step."""

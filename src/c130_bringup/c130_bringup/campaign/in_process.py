@@ -177,7 +177,7 @@ class InProcessGraph:
                 yield protocol.VALVES, encode(at, model.VALVES, run.valves[i - 1] if i
                                               else [0.0] * model.N_TANKS, frame)
                 yield protocol.IMBALANCE, encode(at, protocol.IMBALANCE_CHANNELS,
-                                                 [model.imbalance(true_levels)], frame)
+                                                 [float(model.imbalance(true_levels))], frame)
             published = measured + 1
             if condition.estimator != "none":
                 yield protocol.ESTIMATED_LEVELS, encode(ns, model.TANKS, run.shown_levels[k],
@@ -224,6 +224,7 @@ class TrialRecords:
         if topic == protocol.TRIAL_EVENTS:
             values = protocol.find_status(cdr.decode_diagnostic_array(data),
                                           protocol.TRIAL_STATUS)
+            assert values is not None  # every trial event of the stream is a TrialAccount's
             trial = int(values["trial"])
             if values[""] == protocol.TRIAL_STARTED:
                 self.started[trial] = values

@@ -103,7 +103,9 @@ class RayJob:
     """A job of the campaign, as an actor; ``serving`` is the condition it ran last."""
 
     def __init__(self, campaign: Campaign, out: Path):
-        self.actor, self.out = _JobActor.remote(campaign), out
+        # ray.remote made the class an actor class; mypy keeps a decorated class's own type
+        self.actor = _JobActor.remote(campaign)  # type: ignore[attr-defined]
+        self.out = out
         self.serving: Condition | None = None
 
     def run(self, condition: Condition, transport: str) -> dict:

@@ -9,6 +9,7 @@ import json
 import shutil
 import threading
 from concurrent.futures import Executor, ProcessPoolExecutor, ThreadPoolExecutor
+from contextlib import AbstractContextManager
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -60,8 +61,8 @@ def kept_result(directory: Path, identity: dict) -> tuple[dict | None, str]:
 
 def _grown(old: dict | None, new: dict) -> bool:
     """Whether ``new`` is ``old`` with more trials and nothing else changed."""
-    return bool(old) and old.get("trials", 0) < new["trials"] and \
-        identity_changes({**old, "trials": new["trials"]}, new) == []
+    return bool(old and old.get("trials", 0) < new["trials"] and
+                identity_changes({**old, "trials": new["trials"]}, new) == [])
 
 
 def resumed(campaign: Campaign, condition: Condition, out: Path, progress: Progress,
@@ -119,7 +120,7 @@ class Job:
         self.campaign, self.logs = campaign, logs
         self.graph: Graph | None = None
         self.graphs = 0
-        self._domain = None
+        self._domain: AbstractContextManager[int] | None = None
         self.domain_id: int | None = None
 
     @property
@@ -135,6 +136,7 @@ class Job:
         if self._domain is None:
             self._domain = claimed_domain_id()
             self.domain_id = self._domain.__enter__()
+        assert self.domain_id is not None  # claimed with the domain: here, or by a graph before
         campaign, self.graphs = self.campaign, self.graphs + 1
         logs = self.logs if self.graphs == 1 else self.logs / f"graph{self.graphs}"
         self.graph = Graph(condition, directory, self.domain_id, campaign.seed,
@@ -258,7 +260,8 @@ def run_campaign(campaign: Campaign, out: Path, jobs: int, transport: str = "dds
     process pool), or on ``cluster``, the Ray executor's (its actors run a job each on the
     cluster's workers), which is closed at the end."""
     out.mkdir(parents=True, exist_ok=True)
-    done, lock = {}, threading.Lock()
+    done: dict[str, dict] = {}
+    lock = threading.Lock()
     _write_plan(out, campaign, done, transport)
     progress = Progress(sum(c.trials for c in campaign.conditions))
     stop = threading.Event()

@@ -70,6 +70,7 @@ def condition_time(plant_dt: float = 1.0, control_period: float = 0.0,
     noise away from the paper's period (the authors' semantics are defined there only).
     A period of one substep is stored as 0, the default's, so that it names and identifies
     the condition as the default does. TimeError names the field."""
+    assert registry.COMMON_DT.bounds is not None  # the common table bounds every dt
     low, high = registry.COMMON_DT.bounds
     if not low <= plant_dt <= high:
         raise TimeError("plant_dt", f"{plant_dt!r} is outside [{low}, {high}]")
@@ -208,8 +209,10 @@ class Condition:
         step += f"_compute{self.compute_scale:g}" if self.compute_scale else ""
         step += f"_realtime{self.rate:g}" if self.rate else ""
         step += f"_delay{self.detection_delay}" if self.detection_delay else ""
-        step += {TRUE_DIAGNOSIS: "", NEIGHBOUR_DIAGNOSIS: "_diagnosedneighbour"}.get(
-            self.diagnosed_fault, f"_diagnosed{_name_part(self.diagnosed_fault)}")
+        rule_names: dict[int | str, str] = {TRUE_DIAGNOSIS: "",
+                                            NEIGHBOUR_DIAGNOSIS: "_diagnosedneighbour"}
+        step += rule_names.get(self.diagnosed_fault,
+                               f"_diagnosed{_name_part(self.diagnosed_fault)}")
         step += {Diagnosis.ORACLE: "", Diagnosis.NONE: "_nodiagnosis"}.get(
             self.diagnosis, "_userdiagnoser" if self.diagnoser_command else "_diagnoser")
         step += f"_{self.estimator}" if self.estimator != "none" else ""

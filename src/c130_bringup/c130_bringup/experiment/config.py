@@ -288,6 +288,7 @@ def _time_fields(doc: _Document, entry: dict, at: tuple, process_noise: float) -
 def _realtime_rate(doc: _Document, entry: dict, at: tuple) -> float:
     """``mode: realtime`` at ``rate`` (simulated seconds a wall second, the plant's
     default when not given): the condition's rate; 0 in lockstep."""
+    assert PLANT_MODES is not None and PLANT_RATE.bounds is not None  # the plant's table has both
     mode = entry.get("mode", "lockstep")
     if mode not in PLANT_MODES:
         doc.fail(at + ("mode",), f"{mode!r} is not one of {', '.join(PLANT_MODES)}")

@@ -41,11 +41,12 @@ class TrialResult:
         reason = "" if ended["outcome"] == "completed" else ended["outcome"]
         if ended.get("contested"):
             reason = f"contested: {ended['contested']}"
+        max_imbalance, total_imbalance, stranded_fuel = (
+            float(ended.get(name, "nan")) for name in protocol.END_METRICS)
         return cls(int(ended["trial"]), str(protocol.scenario_of(ended)), int(ended["seed"]),
                    int(ended["steps"]), "failed" if reason else "completed", reason,
-                   int(ended["missed_deadlines"]),
-                   *(float(ended.get(name, "nan")) for name in protocol.END_METRICS),
-                   duration=float(ended.get("duration", "nan")), **measured)
+                   int(ended["missed_deadlines"]), max_imbalance, total_imbalance,
+                   stranded_fuel, duration=float(ended.get("duration", "nan")), **measured)
 
     @classmethod
     def refused(cls, started: dict[str, str], refusal: str, **measured) -> TrialResult:

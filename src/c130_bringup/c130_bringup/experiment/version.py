@@ -23,7 +23,9 @@ PACKAGES = ("c130_fuel_sim", "c130_ftc_controllers", "c130_bringup")
 def _source_digest() -> str:
     digest = hashlib.sha256()
     for package in PACKAGES:
-        root = Path(importlib.import_module(package).__file__).parent
+        init = importlib.import_module(package).__file__
+        assert init is not None  # each is a regular package, with an __init__.py
+        root = Path(init).parent
         # the code and the data it ships (a trained controller's weights)
         for path in sorted(p for p in root.rglob("*") if p.suffix in (".py", ".npz")):
             digest.update(f"{package}/{path.relative_to(root)}\0".encode())

@@ -6,6 +6,7 @@ from __future__ import annotations
 import fcntl
 import os
 import random
+from collections.abc import Iterator
 from contextlib import contextmanager
 
 # Fast DDS derives its ports from the domain id; ids above 232 do not fit in 16 bits.
@@ -15,7 +16,7 @@ LOCK_DIR = "/tmp/c130_ftc_domain_locks"
 
 
 @contextmanager
-def claimed_domain_id():
+def claimed_domain_id() -> Iterator[int]:
     os.makedirs(LOCK_DIR, exist_ok=True)
     candidates = list(POOL)
     random.shuffle(candidates)
