@@ -60,8 +60,10 @@ class ContractNode(Node):
                             if p.qos_profile.durability == DurabilityPolicy.VOLATILE
                             and not p.node_name.startswith("_NODE_NAME_UNKNOWN")})
         if not offenders and tries > 0:
-            timer = self.create_timer(0.3, lambda: (self.destroy_timer(timer),
-                                                    self._refused_publishers(topic, tries - 1)))
+            def again() -> None:
+                self.destroy_timer(timer)
+                self._refused_publishers(topic, tries - 1)
+            timer = self.create_timer(0.3, again)
             return
         self.get_logger().error(
             f"{topic}: refused the volatile publisher of {', '.join(offenders) or 'a node'}; "

@@ -168,13 +168,17 @@ class BatchedSpin:
         clients = [client for node in nodes for client in node.clients]
         timers = [timer for node in nodes for timer in node.timers]
         guards = [guard for node in nodes for guard in node.guards]
-        events = [handler._EventHandler__event  # the handle: see the class's docstring
-                  for reader in readers for handler in reader.event_handlers]
+        # the handles (see the class's docstring); rclpy annotates a subscription's list of
+        # event handlers as one handler
+        events = [handler._EventHandler__event
+                  for reader in readers
+                  for handler in reader.event_handlers]  # type: ignore[attr-defined]
         wait_set = _rclpy.WaitSet(len(readers), len(guards), len(timers), len(clients),
                                   len(services), len(events), self.context.handle)
         with ExitStack() as in_use:  # no entity is destroyed while it is waited on
-            for handle in (*(e.handle for e in (*readers, *services, *clients, *timers,
-                                                *guards)), *events):
+            entities = (*readers, *services, *clients, *timers, *guards)
+            # each has a handle, though mypy joins their five classes to object
+            for handle in (*(e.handle for e in entities), *events):  # type: ignore[attr-defined]
                 in_use.enter_context(handle)
             for reader in readers:
                 wait_set.add_subscription(reader.handle)
@@ -230,17 +234,22 @@ def _take_messages(reader: Subscription) -> None:
 def _answer_requests(service: Service) -> None:
     """As rclpy's executor does, for the synchronous callbacks every service here has."""
     while True:
-        request, header = service.handle.service_take_request(service.srv_type.Request)
+        # rclpy types srv_type as a bare TypeVar: a service type's Request and Response
+        # are unknown to mypy (here and below)
+        request, header = service.handle.service_take_request(
+            service.srv_type.Request)  # type: ignore[attr-defined]
         if header is None:
             return
-        service.send_response(service.callback(request, service.srv_type.Response()), header)
+        service.send_response(service.callback(
+            request, service.srv_type.Response()), header)  # type: ignore[attr-defined]
 
 
 def _complete_requests(client: Client) -> None:
     """Each response to its future, whose done callbacks then run at once (rclpy's
     executor would schedule them as a task for its next pass)."""
     while True:
-        header, response = client.handle.take_response(client.srv_type.Response)
+        header, response = client.handle.take_response(
+            client.srv_type.Response)  # type: ignore[attr-defined]
         if header is None:
             return
         try:

@@ -103,7 +103,9 @@ def parse_args(argv):
     args = parser.parse_args(argv)
     if args.trials < 1:
         parser.error("--trials must be >= 1")
-    low, high = next(p.bounds for p in parameters.PLANT if p.name == "rate")
+    bounds = next(p.bounds for p in parameters.PLANT if p.name == "rate")
+    assert bounds is not None  # the plant's table bounds its rate
+    low, high = bounds
     if not low <= args.rate <= high:
         parser.error(f"--rate must be in [{low:g}, {high:g}]")
     for name in ("port", "http_port"):

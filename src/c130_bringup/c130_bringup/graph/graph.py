@@ -447,6 +447,7 @@ class Graph:
         the trial runs again, under its own number, seeds and scenario (``reruns`` says
         which and why); so do the trials a dead recorder had not written whole."""
         result = self._run_through(self.returned, timeout)
+        assert result is not None  # it ran the trial asked for: next_trial never passes it
         self.returned += 1
         return result
 

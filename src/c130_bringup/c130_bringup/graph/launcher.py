@@ -89,7 +89,8 @@ class Launcher:
         return self.nodes[role].proc.pid
 
     def dead(self) -> dict[str, int]:
-        return {role: node.poll() for role, node in self.nodes.items() if node.poll() is not None}
+        return {role: code for role, node in self.nodes.items()
+                if (code := node.poll()) is not None}
 
     def check_alive(self, roles=ROLES) -> None:
         """GraphFailed naming the first of ``roles`` that has died, with its log's last line."""

@@ -19,6 +19,7 @@ import threading
 import time
 from contextlib import contextmanager
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Self
 
 _PR_SET_PDEATHSIG = 1
 
@@ -123,11 +124,13 @@ class ChildProcess:
     """A command as a child process with its output in a log file (a file, not a pipe: a
     chatty node can never block on it), always stopped with its whole group."""
 
-    argv: list[str]
     env: dict[str, str] | None
     log_path: str | None
+    if TYPE_CHECKING:  # read only: CommandProcess's field, NodeProcess's property
+        @property
+        def argv(self) -> list[str]: ...
 
-    def start(self) -> ChildProcess:
+    def start(self) -> Self:
         if self.log_path is None:
             fd, self.log_path = tempfile.mkstemp(prefix=f"{os.path.basename(self.argv[0])}-",
                                                  suffix=".log")
@@ -155,6 +158,7 @@ class ChildProcess:
 
     def output(self) -> str:
         """Everything the process has written to stdout and stderr so far."""
+        assert self.log_path is not None  # start chose it
         with open(self.log_path) as log:
             return log.read()
 

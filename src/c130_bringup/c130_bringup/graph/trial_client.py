@@ -11,6 +11,7 @@ import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.srv import SetParametersAtomically
+from rclpy.client import Client
 from rclpy.context import Context
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
@@ -143,7 +144,7 @@ class TrialClient(Node):
             self.create_subscription(DiagnosticArray, protocol.LEAK, self._on_leak,
                                      contract.NEWEST_QOS),
         ]
-        self._parameter_clients = {}
+        self._parameter_clients: dict[str, Client] = {}
         self.reset_client = self.create_client(Trigger, f"{plant}/reset")
         self.scenario_client = self.create_client(Trigger, f"{injector}/next_scenario")
 
@@ -247,7 +248,11 @@ class TrialClient(Node):
         with self._lock:
             return self.recorder.get("bag", "")
 
-    def set_parameters(self, node: str, values: dict, table, timeout: float = 10.0) -> None:
+    # Not rclpy's set_parameters (of this node's own parameters), which rclpy never calls
+    # itself (its parameter service sets them atomically); renaming it is left to a change of
+    # its callers.
+    def set_parameters(  # type: ignore[override]
+            self, node: str, values: dict, table, timeout: float = 10.0) -> None:
         """Set ``values`` on ``node`` at once (all or none), typed as its parameter table
         declares them; TrialError saying why when the node refuses."""
         client = self.parameter_service(node, timeout)
@@ -391,7 +396,10 @@ class TrialClient(Node):
             state = (f"ended after {ended['steps']} steps" if ended else "no end event") + \
                 f", {len(self.trial_levels(trial))} true-level messages"
             raise TrialError(f"trial {trial} did not end within {timeout} s ({state})")
-        return self.event(protocol.TRIAL_ENDED, trial)
+        ended = self.event(protocol.TRIAL_ENDED, trial)
+        # complete() saw it; only new_run and forget_before drop events, between trials
+        assert ended is not None
+        return ended
 
     def forget_before(self, trial: int) -> None:
         """Drop what was collected of earlier trials: a long campaign's client stays flat."""
