@@ -159,7 +159,10 @@ class LiveView:
         try:
             self.server = foxglove.start_server(
                 name=name, host=address, port=port, capabilities=[Capability.Time],
-                server_listener=self, supported_encodings=[MessageEncoding.CDR, "json"],
+                # LiveView has the two callbacks it uses; the SDK's Protocol lists every
+                # one, with a no-op body (not subclassed: the SDK is handed what it was)
+                server_listener=self,  # type: ignore[arg-type]
+                supported_encodings=[MessageEncoding.CDR, "json"],
                 context=self.context, message_backlog_size=backlog)
         except Exception as err:  # the SDK's error for an address in use or refused
             raise ParameterError(f"parameter 'port' is {port}; the WebSocket server cannot "
@@ -261,11 +264,14 @@ class LiveView:
                 if self.trial_started is None or self.trial_started[1] != stamp:
                     return  # another trial has started meanwhile
                 self.kept[LIMIT_TOPIC] = [(data, stamp)]
-            self.limit_channel.log(data, log_time=stamp)
+            channel = self.limit_channel
+            assert channel is not None  # a client watches it, so the view serves it
+            channel.log(data, log_time=stamp)
 
         def compute():
             values = protocol.find_status(cdr.decode_diagnostic_array(started),
                                           protocol.TRIAL_STATUS)
+            assert values is not None  # a start event: _on_event read its status
             key = tuple(values.get(k, "") for k in ("scenario", "fault", "leak_constant",
                                                     "onset_step", "dt"))
             if key not in self.limits:
@@ -293,6 +299,7 @@ class LiveView:
                 else None
         target = self.limit_channel if channel.topic == LIMIT_TOPIC else \
             self.channels.get(channel.topic)
+        assert target is not None  # a channel of the view's own context: one it serves
         for data, stamp in again:
             target.log(data, log_time=stamp)
         if started is not None:
