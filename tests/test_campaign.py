@@ -657,6 +657,40 @@ def test_a_diagnoser_in_the_loop_through_dds_equals_its_in_process_twin(tmp_path
     assert [r["diagnosed"] for r in theirs[:2]] == ["leak T1", "none"]
 
 
+def test_a_loop_that_waits_for_the_diagnosers_verdict_through_dds_equals_its_twin(tmp_path):
+    """diagnosis_wait through the graph (the controller, the estimator and the prognoser
+    each waiting for the verdict on its own measurement) gives the in-process trial, its
+    actions, states and prognoses; and the condition after it, which does not wait, is
+    set back (its trial is the in-process one without the wait, and differs)."""
+    loop = {"controller": "mpc", "noise": 0.02, "estimator": "kalman",
+            "diagnosis": "diagnoser", "prognoser": "ours"}
+    config = tmp_path / "wait.yaml"
+    config.write_text(yaml.safe_dump({"trials": 1, "seed": 3, "faults": ["leak T2"],
+                                      "conditions": [loop | {"diagnosis_wait": True}, loop]}))
+    found, rows = {}, {}
+    for transport in ("in-process", "dds"):
+        out = tmp_path / transport
+        result = campaign(config, out, jobs=1, transport=transport)
+        assert result.returncode == 0, result.stdout + result.stderr
+        evaluate = processes.run(["ros2", "run", "c130_bringup", "evaluate", str(out)], 300)
+        assert evaluate.returncode == 0, evaluate.stderr
+        rows[transport] = [{k: r[k] for k in (*TRANSPORT_FREE, "diagnosed", "detection_step")}
+                           for r in csv.DictReader(open(out / "trials.csv"))]
+        found[transport] = [next(iter(recorded_trials(Bag(bag))))
+                            for bag in sorted(out.glob("*/bag"))]
+    assert rows["dds"] == rows["in-process"]
+    assert [r["condition"] for r in rows["dds"]] == [
+        "00_mpc_sigma0.02_sensor_rho1_diagnoser_wait_kalman_prognoser",
+        "01_mpc_sigma0.02_sensor_rho1_diagnoser_kalman_prognoser"]
+    for graph, twin in zip(found["dds"], found["in-process"], strict=True):
+        np.testing.assert_array_equal(graph.true_levels, twin.true_levels)
+        np.testing.assert_array_equal(graph.decisions[:, 0], twin.decisions[:, 0])
+        np.testing.assert_array_equal(graph.prognoses[:, :-1], twin.prognoses[:, :-1])
+    waited, plain = found["dds"]
+    assert len(waited.prognoses) > 20
+    assert not np.array_equal(waited.prognoses[:, :-1], plain.prognoses[:, :-1])
+
+
 def test_in_process_refuses_the_conditions_only_the_graph_can_run_naming_each(tmp_path):
     path = tmp_path / "graph_only.yaml"
     path.write_text("conditions:\n  - {controller: mpc}\n  - {controller: mpc, mode: realtime,"

@@ -1,4 +1,6 @@
 """Campaign config files: what is accepted, and mistakes named by their place."""
+import json
+
 import pytest
 
 from c130_bringup.experiment.config import ConfigError, load_campaign
@@ -141,6 +143,47 @@ def test_an_estimator_starts_tuned_to_the_noise_and_feeds_the_controller(tmp_pat
         load(tmp_path, "conditions:\n  - {controller: mpc, estimator: ukf}\n")
     with pytest.raises(ConfigError, match=r"mpc has no parameter 'measurement_topic'"):
         load(tmp_path, "conditions:\n  - {controller: mpc, measurement_topic: /x}\n")
+
+
+def test_diagnosis_wait_is_named_and_identified_only_when_true(tmp_path):
+    """A loop that waits for the diagnoser's verdict says so in its name and tells each
+    node that acts on the diagnosis; without the key (or with it false) the condition's
+    name and identity are those it had before the key existed."""
+    loop = "controller: mpc, noise: 0.02, estimator: kalman, diagnosis: diagnoser, prognoser: ours"
+    waits, plain = load(tmp_path, f"conditions:\n  - {{{loop}, diagnosis_wait: true}}\n"
+                                  f"  - {{{loop}}}\n").conditions
+    assert waits.name == "00_mpc_sigma0.02_sensor_rho1_diagnoser_wait_kalman_prognoser"
+    assert plain.name == "01_mpc_sigma0.02_sensor_rho1_diagnoser_kalman_prognoser"
+    nodes = waits.node_parameters(0, [1], "random")
+    assert {node for node, values in nodes.items() if values.get("diagnosis_wait")} == {
+        "mpc", "estimator", "prognoser"}
+    assert all("diagnosis_wait" not in values
+               for values in plain.node_parameters(0, [1], "random").values())
+    without, unset = (load(tmp_path, f"conditions:\n  - {{{loop}{extra}}}\n")
+                      for extra in ("", ", diagnosis_wait: false"))
+    identity = without.identity(without.conditions[0])
+    assert "diagnosis_wait" not in json.dumps(identity)
+    assert identity == unset.identity(unset.conditions[0])
+    waiting = without.identity(waits)
+    assert {key for key in identity_changes(identity, waiting) if "diagnosis_wait" in key} == {
+        f"nodes.{node}.diagnosis_wait (none) -> True" for node in ("mpc", "estimator",
+                                                                   "prognoser")}
+
+
+@pytest.mark.parametrize("entry, message", [
+    ("{controller: mpc, diagnosis: diagnoser, diagnosis_wait: 1}",
+     r"conditions\[0\].diagnosis_wait: 1 is not true or false"),
+    ("{controller: mpc, diagnosis_wait: true}",
+     r"conditions\[0\].diagnosis_wait: needs diagnosis: diagnoser"),
+    ("{controller: mpc, diagnosis: none, diagnosis_wait: true}",
+     r"conditions\[0\].diagnosis_wait: needs diagnosis: diagnoser"),
+    ("{command: python3 n.py, diagnosis: diagnoser, diagnosis_wait: true}",
+     r"conditions\[0\].diagnosis_wait: a condition with 'command' takes only"),
+    ("{controller: mpc, diagnosis: diagnoser, diagnosis_wait: 'yes'}",
+     r"conditions\[0\].diagnosis_wait: 'yes' is not true or false")])
+def test_diagnosis_wait_is_refused_at_its_key_where_it_cannot_apply(tmp_path, entry, message):
+    with pytest.raises(ConfigError, match=message):
+        load(tmp_path, f"conditions:\n  - {entry}\n")
 
 
 def test_a_conditions_time_is_its_own_keys_and_in_its_name_and_identity(tmp_path):

@@ -56,15 +56,17 @@ def simulate(controller: Controller, scenario, noise: NoiseSpec = NoiseSpec(),
              detection_delay: int = 0, diagnosed_fault=-1,
              estimator: LevelEstimator | None = None,
              diagnoser: Diagnoser | None = None, *, control_period: float | None = None,
-             command_delay: float = 0.0, compute_scale: float = 0.0) -> ClosedLoopRun:
+             command_delay: float = 0.0, compute_scale: float = 0.0,
+             diagnosis_wait: bool = False) -> ClosedLoopRun:
     """One trial of ``scenario`` (a Scenario, a scenario string or a paper number).
     ``diagnosed_fault``: -1 tells the controller the true scenario, -2 its neighbour's,
     ``nominal`` its default magnitudes, or a scenario (the fault injector's parameters of
     the same names). With an ``estimator`` the controller is shown its estimate of each
     measurement, as the estimator node does. With a ``diagnoser``, the controller and the
     estimator are told what it finds instead (no fault until it speaks): its diagnosis
-    after the measurement of step k, from step k + 1 on, as the graph's nodes take it. A
-    controller that refuses the scenario takes no step (``refused`` says why).
+    after the measurement of step k, from step k + 1 on, as the graph's nodes take it
+    (from step k itself with ``diagnosis_wait``: the estimator and the controller wait for
+    it). A controller that refuses the scenario takes no step (``refused`` says why).
 
     Time (model.md): the plant takes substeps of ``dt`` and is measured every
     ``control_period`` (None: ``dt``); each command applies ``command_delay`` after its
@@ -96,15 +98,8 @@ def simulate(controller: Controller, scenario, noise: NoiseSpec = NoiseSpec(),
         return np.array(plant.valve_series[measured_at[-2]:measured_at[-1]]).reshape(
             -1, model.N_TANKS)
 
-    def sense(measured, step_index) -> np.ndarray:
-        """What the controller is shown; then the diagnoser's word on the measurement."""
-        measured_at.append(plant.substep)
-        seen = measured if estimator is None \
-            else estimator.estimate(measured, since(), step_index)
-        shown.append(seen)
-        return seen
-
     def diagnose(measured, step_index) -> None:
+        """The diagnoser's word on the measurement, and what it tells the others."""
         if diagnoser is None:
             return
         told.append(diagnoser.observe(measured, since(), step_index))
@@ -113,12 +108,24 @@ def simulate(controller: Controller, scenario, noise: NoiseSpec = NoiseSpec(),
             if estimator is not None:
                 estimator.diagnose(told[-1].scenario)
 
+    def sense(measured, step_index) -> np.ndarray:
+        """What the controller is shown (after the diagnoser's word on the measurement,
+        when it waits for it)."""
+        measured_at.append(plant.substep)
+        if diagnosis_wait:
+            diagnose(measured, step_index)
+        seen = measured if estimator is None \
+            else estimator.estimate(measured, since(), step_index)
+        shown.append(seen)
+        return seen
+
     def policy(measured, step_index):
         seen = sense(measured, step_index)
         started = time.perf_counter()
         decisions.append(controller.act(seen, step_index))
         times.append((time.perf_counter() - started) * 1e3)
-        diagnose(measured, step_index)
+        if not diagnosis_wait:
+            diagnose(measured, step_index)
         return decisions[-1].valves
 
     def charged() -> float:
@@ -127,7 +134,8 @@ def simulate(controller: Controller, scenario, noise: NoiseSpec = NoiseSpec(),
                     charged=charged)
     final = plant.measure()  # the same draw the plant node makes for its final state
     sense(final, plant.step_index)
-    diagnose(final, plant.step_index)
+    if not diagnosis_wait:
+        diagnose(final, plant.step_index)
     return ClosedLoopRun(run["true_levels"], np.vstack([run["measured_levels"], final]),
                          np.array(shown), run["valves"], decisions, np.array(times), refused,
                          told, plant.commands, plant.plant_dt, plant.period)

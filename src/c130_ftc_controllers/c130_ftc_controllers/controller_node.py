@@ -63,7 +63,8 @@ class ControllerNode(ContractNode):
         self.create_subscription(JointState, self.get_parameter("measurement_topic").value,
                                  self._on_levels, contract.NEWEST_QOS)
         # every diagnosis, not the newest only: a diagnoser speaks after each measurement,
-        # and the one a step acts on is its verdict on the step before
+        # and the one a step acts on is its verdict on the step before (or on the step
+        # itself, with diagnosis_wait)
         self.create_subscription(DiagnosticArray, protocol.DIAGNOSIS, self._on_diagnosis,
                                  contract.STREAM_QOS)
         self.create_subscription(DiagnosticArray, protocol.TRIAL_EVENTS, self._on_event,
@@ -139,7 +140,8 @@ class ControllerNode(ContractNode):
 
     def _told(self, step: int) -> model.Scenario | None:
         """The diagnosis the current trial's ``step`` acts on (None: still to come)."""
-        return protocol.applicable(self.diagnoses.get(self.trial.scenario_id, []), step)
+        return protocol.applicable(self.diagnoses.get(self.trial.scenario_id, []), step,
+                                   self.get_parameter("diagnosis_wait").value)
 
     def _on_event(self, msg: DiagnosticArray) -> None:
         values = protocol.find_status(msg, protocol.TRIAL_STATUS)

@@ -41,7 +41,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from c130_fuel_sim import faults, model
-from c130_fuel_sim.parameters import Param
+from c130_fuel_sim.parameters import DIAGNOSIS_WAIT, Param
 
 from .trial_steps import substep_valves
 
@@ -62,6 +62,7 @@ ESTIMATOR = (
     Param("outlier_gate", 5.0, "a reading this many standard deviations from the prediction "
           "means the model has failed for its tank (an undiagnosed fault): the filter then "
           "takes that tank from the sensor (0: never)", bounds=(0.0, 100.0)),
+    DIAGNOSIS_WAIT,
 )
 
 #: Step of the finite differences that give the model's Jacobian.
@@ -82,7 +83,9 @@ class EstimatorConfig:
 
     @classmethod
     def from_values(cls, values: dict, dt: float) -> EstimatorConfig:
-        return cls(dt=dt, **{p.name: values[p.name] for p in ESTIMATOR})
+        # (diagnosis_wait is the node's: when it estimates, not how)
+        return cls(dt=dt, **{p.name: values[p.name] for p in ESTIMATOR
+                             if p is not DIAGNOSIS_WAIT})
 
 
 class LevelEstimator:

@@ -43,7 +43,7 @@ import numpy as np
 import yaml  # type: ignore[import-untyped]
 
 from c130_fuel_sim import faults, model, prognostics, protocol
-from c130_fuel_sim.parameters import Param, ParameterError
+from c130_fuel_sim.parameters import DIAGNOSIS_WAIT, Param, ParameterError
 from c130_fuel_sim.plant import NOISE_MODES, NoiseSpec, substeps_per_period
 
 from . import registry
@@ -90,6 +90,7 @@ PROGNOSER = (
           "without: the prediction is then exact)", bounds=(1, 1024)),
     Param("seed", 0, "seed of its draws; each trial reseeds with (seed, the plant's trial "
           "seed)", bounds=(0, 2**31 - 1)),
+    DIAGNOSIS_WAIT,
 )
 
 
@@ -318,13 +319,15 @@ class Prognoser:
         return ends, model.total_fuel(levels)
 
 
-def told_at_each_step(run: ClosedLoopRun, told: faults.Scenario) -> list[faults.Scenario]:
+def told_at_each_step(run: ClosedLoopRun, told: faults.Scenario,
+                      wait: bool = False) -> list[faults.Scenario]:
     """The diagnosis the controller of an in-process trial acted on at each measurement:
     the oracle's ``told`` throughout, or a diagnoser's verdict on the step before (its
-    first at the trial's start), as the graph's nodes take them."""
+    first at the trial's start), or on the step itself when the loop ``wait``s for it, as
+    the graph's nodes take them."""
     steps = len(run.shown_levels)
     if run.diagnoses:
-        return [run.diagnoses[k].scenario for k in range(steps)]
+        return [run.diagnoses[k + wait].scenario for k in range(steps)]
     return [told] * steps
 
 

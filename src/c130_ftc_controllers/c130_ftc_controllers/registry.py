@@ -14,7 +14,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 from c130_fuel_sim import protocol
-from c130_fuel_sim.parameters import Param, ParameterError, resolve
+from c130_fuel_sim.parameters import DIAGNOSIS_WAIT, Param, ParameterError, resolve
 from c130_fuel_sim.plant import NOISE_MODES, NoiseSpec
 
 from .controller import AllOpen, Controller, NoControl, RandomValves
@@ -43,6 +43,7 @@ COMMON = (
     Param("measurement_topic", protocol.LEVELS, "the levels the controller acts on: the "
           f"sensors' {protocol.LEVELS}, or the estimator node's {protocol.ESTIMATED_LEVELS}",
           choices=(protocol.LEVELS, protocol.ESTIMATED_LEVELS)),
+    DIAGNOSIS_WAIT,
 )
 
 
@@ -70,8 +71,8 @@ ENTRY_POINT_GROUP = "c130_ftc_controllers.controllers"
 @dataclass(frozen=True)
 class ControllerSpec:
     """What makes a controller usable by name: its own parameters (the common ones, seed,
-    dt, control_period, evaluation_budget, noise_sigma, noise_mode and measurement_topic,
-    are added for every controller),
+    dt, control_period, evaluation_budget, noise_sigma, noise_mode, measurement_topic and
+    diagnosis_wait, are added for every controller),
     how to build it from the values of all of them, and what it does in a phrase (its
     node's ``--help`` and docs/nodes.md say it)."""
 

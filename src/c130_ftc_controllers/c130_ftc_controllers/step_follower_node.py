@@ -52,7 +52,8 @@ class StepFollowerNode(ContractNode):
     def _told(self, step: int) -> model.Scenario | None:
         """The diagnosis step ``step`` of the current trial goes by (None: none yet)."""
         trial = self.steps.trial
-        return protocol.applicable(self.diagnoses.get(trial.scenario_id, []), step)
+        return protocol.applicable(self.diagnoses.get(trial.scenario_id, []), step,
+                                   self.get_parameter("diagnosis_wait").value)
 
     def _reject(self, what: str, err: Exception) -> None:
         self.rejected += 1

@@ -194,6 +194,33 @@ def test_in_the_loop_the_controller_acts_on_the_diagnosis_from_the_next_step():
     np.testing.assert_array_equal(run.true_levels, told_from_two.true_levels)
 
 
+def test_in_the_loop_a_waiting_controller_acts_on_the_verdict_on_its_own_step():
+    """With diagnosis_wait, step k acts on the verdict decided at step k (the leak, found
+    on step 1, from step 1 on), without it on the verdict on step k - 1 (from step 2);
+    so the run is the oracle's told one step late, not two (a leak in TLA: MPC's
+    trajectory differs between the two)."""
+    class Recording(type(registry.build("mpc"))):
+        def act(self, levels, step_index):
+            self.acted_on.append(str(self.diagnosis))
+            return super().act(levels, step_index)
+
+    runs = {}
+    for wait in (True, False):
+        controller = Recording()
+        controller.acted_on = []
+        runs[wait] = simulate(controller, "leak TLA", diagnoser=Diagnoser(),
+                              diagnosis_wait=wait)
+        # the verdicts at the trial's start, then on steps 0, 1, ...: step k's is at k + 1
+        said = [str(d.scenario) for d in runs[wait].diagnoses]
+        steps = len(controller.acted_on)
+        assert controller.acted_on == said[1 if wait else 0:steps + (1 if wait else 0)]
+        assert controller.acted_on[1] == ("leak TLA" if wait else "none")
+    for wait, delay in ((True, 1), (False, 2)):
+        oracle = simulate(registry.build("mpc"), "leak TLA", detection_delay=delay)
+        np.testing.assert_array_equal(runs[wait].true_levels, oracle.true_levels)
+    assert not np.array_equal(runs[True].true_levels, runs[False].true_levels)
+
+
 def test_an_estimator_told_late_filters_the_trial_again_as_if_it_had_known():
     truth = faults.parse("leak T1 + sensor_stuck T4")
     plant = FuelPlant(NoiseSpec(0.02), scenario=truth, seed=5)

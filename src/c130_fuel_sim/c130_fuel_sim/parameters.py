@@ -147,6 +147,12 @@ PLANT = (
           bounds=(-1, 2**62)),
 )
 
+#: Whether a node that acts on a diagnoser's verdicts (a controller, the estimator, the
+#: prognoser) waits for the verdict on its own measurement (``protocol.applicable``).
+DIAGNOSIS_WAIT = Param("diagnosis_wait", False, "act on the diagnoser's verdict on this "
+                       "step's measurement, waiting for it (false: on its verdict on the "
+                       "step before, the protocol's one step of delay)")
+
 SCENARIO_FORM = ("none, a paper fault number 0-6, or faults 'KIND COMPONENT [NAME=VALUE]' "
                  "joined by ' + ' (e.g. 'pump_failure T1 + leak T4 onset=5')")
 

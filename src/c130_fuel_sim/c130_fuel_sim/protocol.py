@@ -337,19 +337,21 @@ def add_diagnosis(diagnoses: dict[int, list[tuple[int | None, faults.Scenario]]]
 
 
 def applicable(diagnoses: list[tuple[int | None, faults.Scenario]],
-               step: int) -> faults.Scenario | None:
+               step: int, wait: bool = False) -> faults.Scenario | None:
     """What a controller acting on the measurement of ``step`` goes by, among a trial's
     diagnoses (decided step, scenario) in the order they came: an oracle's, or a
-    diagnoser's latest decided at ``step - 1`` or before; None while that one is still to
-    come (its verdict on the previous measurement has not arrived)."""
+    diagnoser's latest decided at ``step - 1`` or before (the protocol's one step of
+    delay: the step need not wait for its own verdict), or at ``step`` or before when it
+    ``wait``s (the condition's ``diagnosis_wait``); None while that one is still to come."""
+    last = step if wait else step - 1
     told = None
     for decided, scenario in diagnoses:
         if decided is None:
             return scenario
-        if decided <= step - 1:
+        if decided <= last:
             told = scenario
     newest = max((d for d, _ in diagnoses if d is not None), default=None)
-    return told if newest is not None and newest >= step - 1 else None
+    return told if newest is not None and newest >= last else None
 
 
 def parse_leak(values: dict[str, str],

@@ -95,6 +95,18 @@ def test_malformed_announcements_of_an_earlier_version_are_refused(change, match
         protocol.parse_leak(values)
 
 
+def test_a_step_that_waits_goes_by_the_verdict_on_its_own_measurement():
+    """Verdicts at the start and on steps 0 and 1 (the leak found on step 1): step 1 goes
+    by the verdict on step 0, or, waiting, on step 1 itself; waiting, step 2 has no
+    diagnosis until the verdict on step 2 comes. An oracle's holds either way."""
+    none, leak = faults.parse("none"), faults.parse("leak T1")
+    said = [(-1, none), (0, none), (1, leak)]
+    assert [protocol.applicable(said, k) for k in (0, 1, 2)] == [none, none, leak]
+    assert [protocol.applicable(said, k, wait=True) for k in (0, 1, 2)] == [none, leak, None]
+    assert protocol.applicable(said[:2], 1, wait=True) is None
+    assert protocol.applicable([(None, leak)], 0, wait=True) == leak
+
+
 def test_a_trial_run_again_goes_by_its_own_verdicts_not_its_earlier_starts():
     """A diagnoser's verdicts for a scenario, then the same scenario's trial started again
     (a node died): from the rerun's start verdict on, only the rerun's count, so a

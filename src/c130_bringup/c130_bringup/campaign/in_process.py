@@ -68,7 +68,8 @@ def simulate_trial(condition: Condition, scenario, plant_seed: int,
                     plant_seed, controller_seed, condition.dt, condition.detection_delay,
                     condition.told_fault(), estimator, diagnoser,
                     control_period=condition.period, command_delay=condition.command_delay,
-                    compute_scale=condition.compute_scale)
+                    compute_scale=condition.compute_scale,
+                    diagnosis_wait=condition.diagnosis_wait)
 
 
 def prognoser_of(condition: Condition, seed: int) -> Prognoser | None:
@@ -88,8 +89,8 @@ def predicted(condition: Condition, prognoser: Prognoser, scenario: faults.Scena
     told (the oracle's announcement, or the diagnoser's verdicts), as the node makes them."""
     told = diagnosed(scenario, condition.told_fault()).delayed(
         condition.detection_delay * condition.period)
-    return follow_run(prognoser, run, told_at_each_step(run, told), plant_seed,
-                      condition.command_delay)
+    return follow_run(prognoser, run, told_at_each_step(run, told, condition.diagnosis_wait),
+                      plant_seed, condition.command_delay)
 
 
 class InProcessGraph:

@@ -19,7 +19,8 @@ from c130_ftc_controllers import registry
 
 FAULT_DRAWS = ("random", "sequential")
 #: Controller parameters a condition sets through its own fields, for every node at once.
-CONDITION_SET = {"noise_sigma", "noise_mode", "dt", "control_period", "measurement_topic"}
+CONDITION_SET = {"noise_sigma", "noise_mode", "dt", "control_period", "measurement_topic",
+                 "diagnosis_wait"}
 #: What may stand between the sensors and the controller: ``kalman`` starts the estimator
 #: node (tuned to the condition's noise) and points the controller at its estimates.
 ESTIMATORS = ("none", "kalman")
@@ -41,7 +42,7 @@ LONGEST_TIME = 3600.0
 LARGEST_COMPUTE_SCALE = 1e6
 CONDITION_FIELDS = ("controller", "noise", "noise_mode", "density", "dt", *TIME_FIELDS,
                     "trials", "estimator",
-                    *DIAGNOSIS_FIELDS, *PROGNOSIS_FIELDS)
+                    *DIAGNOSIS_FIELDS, "diagnosis_wait", *PROGNOSIS_FIELDS)
 #: What a condition with ``command`` may hold: its node takes none of our parameters (with
 #: an estimator, /fuel/estimated_levels is there for it to read).
 COMMAND_FIELDS = ("command", "label", "noise", "noise_mode", "dt", "plant_dt",
@@ -156,6 +157,10 @@ class Condition:
     diagnoser_command: str = ""
     """The shell-style command that starts a diagnoser node of the user's (with
     ``diagnosis: diagnoser``); empty: ours."""
+    diagnosis_wait: bool = False
+    """With a diagnoser: the controller (and the estimator and prognoser beside it) acts on
+    the diagnoser's verdict on its own measurement, waiting for it, instead of on the
+    verdict on the step before (``protocol.applicable``)."""
     control_period: float = 0.0
     """Simulated seconds between measurements, a whole multiple of ``dt`` (0: ``dt``)."""
     command_delay: float = 0.0
@@ -212,6 +217,7 @@ class Condition:
             self.diagnosed_fault, f"_diagnosed{_name_part(self.diagnosed_fault)}")
         step += {Diagnosis.ORACLE: "", Diagnosis.NONE: "_nodiagnosis"}.get(
             self.diagnosis, "_userdiagnoser" if self.diagnoser_command else "_diagnoser")
+        step += "_wait" if self.diagnosis_wait else ""
         step += f"_{self.estimator}" if self.estimator != "none" else ""
         step += {"none": "", "ours": "_prognoser"}.get(self.prognoser, "_userprognoser")
         return (f"{self.index:02d}_{self.controller}_sigma{self.noise:g}_{self.noise_mode}"
@@ -257,6 +263,9 @@ class Condition:
             nodes["prognoser"] = self.prognoser_params(seed)
         if not self.external:
             nodes[self.controller] = {"seed": seed, **self.controller_params()}
+        if self.diagnosis_wait:  # the nodes that act on the diagnosis, at one pace
+            for node in {"estimator", "prognoser", self.controller} & nodes.keys():
+                nodes[node]["diagnosis_wait"] = True
         return nodes
 
     def told_fault(self) -> int | str:

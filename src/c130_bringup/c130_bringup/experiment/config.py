@@ -14,6 +14,7 @@ and the fault set. Every mistake in the file is one ConfigError naming its place
       - {controller: mpc, noise: 0.1, estimator: kalman}   # MPC acts on the filter's estimate
       - {controller: mpc, diagnosed_fault: nominal}   # told the faults, not their magnitudes
       - {controller: mpc, diagnosis: diagnoser}       # told what a diagnoser finds
+      - {controller: mpc, diagnosis: diagnoser, diagnosis_wait: true}   # on this step's word
 
 Every condition of a campaign sees the same seeds, so the same fault sequence and the same
 plant noise draws (common random numbers): differences between conditions are the
@@ -179,6 +180,12 @@ def _diagnosis_context(doc: _Document, entry: dict, at: tuple) -> dict:
         if context["diagnosis"] != "diagnoser":
             doc.fail(at + ("diagnoser_command",), "needs diagnosis: diagnoser")
         doc.command_line(context["diagnoser_command"], at + ("diagnoser_command",))
+    context["diagnosis_wait"] = entry.get("diagnosis_wait", False)
+    if not isinstance(context["diagnosis_wait"], bool):
+        doc.fail(at + ("diagnosis_wait",), f"{context['diagnosis_wait']!r} is not true or false")
+    if context["diagnosis_wait"] and context["diagnosis"] != "diagnoser":
+        doc.fail(at + ("diagnosis_wait",), "needs diagnosis: diagnoser (an oracle's diagnosis "
+                 "is known from the trial's start: no verdict to wait for)")
     return context | _prognosis_context(doc, entry, at)
 
 

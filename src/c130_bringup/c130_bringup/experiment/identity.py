@@ -35,6 +35,9 @@ def condition_identity(condition: Condition, seed: int, faults, fault_draw: str,
                 "nodes": {node: parameters.resolve(tables[node], values)
                           for node, values in nodes.items()},
                 "version": project_version()}
+    if not condition.diagnosis_wait:  # (absent: earlier identities unchanged)
+        for values in identity["nodes"].values():
+            values.pop("diagnosis_wait", None)
     if condition.external:
         identity["command"] = condition.command
     if condition.diagnoser_command:
