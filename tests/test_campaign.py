@@ -689,6 +689,7 @@ def test_a_loop_that_waits_for_the_diagnosers_verdict_through_dds_equals_its_twi
     waited, plain = found["dds"]
     assert len(waited.prognoses) > 20
     assert not np.array_equal(waited.prognoses[:, :-1], plain.prognoses[:, :-1])
+    assert "| our diagnoser, waited for |" in (tmp_path / "dds" / "report.md").read_text()
 
 
 def test_in_process_refuses_the_conditions_only_the_graph_can_run_naming_each(tmp_path):

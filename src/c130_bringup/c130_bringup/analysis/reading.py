@@ -32,7 +32,8 @@ from c130_fuel_sim.scenarios import diagnosis_rule
 CAMPAIGN_FIELDS = ("seed", "faults", "fault_draw", "transport", "version")
 #: What a bag's condition record holds of every condition; the rest of it is the further
 #: controller parameters the campaign set.
-CONDITION_KEYS = frozenset(Condition(0, "none").describe()) | {"identity", "identity_digest"}
+CONDITION_KEYS = frozenset(Condition(0, "none").describe()) | {"identity", "identity_digest",
+                                                                "diagnosis_wait"}
 
 
 class EvaluationError(ValueError):
@@ -129,6 +130,7 @@ def read_condition(condition_dir: Path) -> tuple[EvaluatedCondition, dict[str, A
         compute_scale=float(info.get("compute_scale", 0.0)),
         rate=float(info.get("rate", 0.0)), command=infos[0].get("command", ""),
         diagnoser_command=infos[0].get("diagnoser_command", ""),
+        diagnosis_wait=infos[0].get("diagnosis_wait") == "True",
         prognoser=infos[0].get("prognoser", "none"),
         prognoser_command=infos[0].get("prognoser_command", ""),
         parameters=tuple(sorted((k, v) for k, v in info.items() if k not in CONDITION_KEYS)))

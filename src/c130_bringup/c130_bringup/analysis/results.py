@@ -137,6 +137,9 @@ class EvaluatedCondition:
     ours): ``controller`` is then the label the campaign gave it."""
     diagnoser_command: str = ""
     """The command that started a diagnoser of the user's ('' for ours, or none)."""
+    diagnosis_wait: bool = False
+    """Its controller waited for the diagnoser's verdict on each measurement (a bag
+    recorded without the key did not)."""
     prognoser: str = "none"
     """Who predicted each trial's end (issue 31): ``none``, ``ours`` or ``user``; a bag
     recorded without a prognoser's keys had none."""
@@ -204,11 +207,12 @@ class EvaluatedCondition:
     @property
     def diagnoser_label(self) -> str:
         """Which diagnoser told its controller ('' where none did): ours, or the user's
-        by the program its command runs."""
+        by the program its command runs; and whether the controller waited for it."""
         if not self.diagnosis.by_diagnoser:
             return ""
-        return (f"diagnoser {command_name(self.diagnoser_command)}" if self.diagnoser_command
-                else "our diagnoser")
+        who = (f"diagnoser {command_name(self.diagnoser_command)}" if self.diagnoser_command
+               else "our diagnoser")
+        return f"{who}, waited for" if self.diagnosis_wait else who
 
     @property
     def told(self) -> str:

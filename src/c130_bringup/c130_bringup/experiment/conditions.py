@@ -308,6 +308,8 @@ class Condition:
                 "estimator": self.estimator, "diagnosis": self.diagnosis.value,
                 "diagnoser_command": self.diagnoser_command,
                 "prognoser": self.prognoser, "prognoser_command": self.prognoser_command,
+                # (absent when false: the bags of earlier conditions say the same)
+                **({"diagnosis_wait": True} if self.diagnosis_wait else {}),
                 **{key: value for key, value in self.params}}
 
 
