@@ -1,5 +1,6 @@
-"""What the diagnoser's one step of protocol delay costs, and what is left when the loop
-waits for each verdict instead (``diagnosis_wait``).
+"""What the protocol's step of diagnosis delay costs, and what is left when the loop waits.
+
+The loop waits for each verdict on its own measurement with ``diagnosis_wait``.
 
 MPC + estimator at sensor noise 0.02, each trial run as an in-process campaign runs it
 (``campaign.in_process.simulate_trial``: the same values as the campaign's trials.csv),
