@@ -71,6 +71,19 @@ from .trial_steps import substep_valves
 #: Magnitudes the bank tries for the kinds that have one (a bias is estimated instead).
 LEAK_CONSTANTS = (2.0, 4.0, 8.0, 16.0, 32.0)
 FLOW_COEFFICIENTS = (0.1, 0.25, 0.5, 0.75)
+#: Growth rates the bank tries for the faults that grow (``faults.growth_rate``: per unit
+#: time, a leak's drain 1/F, a pump's lost capacity 1 - c, a valve's lost flow coefficient
+#: 1 - k), a factor 2 apart: from a fault grown in 2.5 time units (the paper's leak, a
+#: pump failure) to one of 40 (a leak of F=16, a pump to c=0.5).
+GROWTH_RATES = {"leak": (0.05, 0.025, 0.0125, 0.00625, 0.003125),
+                "pump_degraded": (0.4, 0.2, 0.1, 0.05, 0.025, 0.0125),
+                "valve_degraded": (0.4, 0.2, 0.1, 0.05, 0.025, 0.0125)}
+#: What a growing fault is written to grow to. While it grows, only its rate shows (its
+#: full size and duration are told apart once it stops), so it is written as growing at
+#: its rate to the worst the bank tries (a leak of F=2, a failed pump, a valve of k=0.1),
+#: and a revision stops it (an abrupt fault of its size) when it stops.
+GROWN_TO = {"leak": LEAK_CONSTANTS[0], "pump_degraded": 0.0,
+            "valve_degraded": FLOW_COEFFICIENTS[0]}
 #: What a bias is before its first reading (level units): a normal about 0 with this
 #: standard deviation, as likely either way and up to a full tank's 100 within two of it.
 BIAS_PRIOR_STD = 50.0
@@ -104,6 +117,8 @@ DIAGNOSER = (
     Param("model_error_std", 0.05, "absolute standard deviation over one time unit of what "
           "the model does not know, in level units; a control period of T adds T times its "
           "variance", bounds=(1e-4, 100.0)),
+    Param("growing_faults", True, "whether the bank tries faults that grow (a ramp at each "
+          "of GROWTH_RATES, from its own onset) beside the abrupt ones"),
     Param("measurement_topic", protocol.LEVELS, "the levels it diagnoses from: the "
           f"sensors' {protocol.LEVELS}, or the estimator node's {protocol.ESTIMATED_LEVELS}",
           choices=(protocol.LEVELS, protocol.ESTIMATED_LEVELS)),
@@ -117,12 +132,14 @@ class DiagnoserConfig:
     threshold: float = 12.0
     sensor_noise_sigma: float = 0.0
     model_error_std: float = 0.05
+    growing_faults: bool = True
 
     @classmethod
     def from_values(cls, values: dict, dt: float) -> DiagnoserConfig:
         return cls(dt=dt, threshold=values["threshold"],
                    sensor_noise_sigma=values["sensor_noise_sigma"],
-                   model_error_std=values["model_error_std"])
+                   model_error_std=values["model_error_std"],
+                   growing_faults=values["growing_faults"])
 
 
 @dataclass
@@ -151,16 +168,26 @@ def found_fields(told: Diagnosis) -> dict:
             "model_evaluations": told.model_evaluations}
 
 
-#: Kinds the bank does not try: a degraded pump is, like the faults that grow, still to be
-#: found by a diagnoser of wear (issue 31, item 3).
+#: Kinds the bank does not try abrupt: a pump degraded at once (a pump that degrades is
+#: tried as it grows, ``GROWTH_RATES``).
 UNTRIED_KINDS = ("pump_degraded",)
 
 
+def growing(kind: str, component: str, rate: float) -> faults.Fault:
+    """The fault of ``kind`` on ``component`` growing at ``rate`` (``faults.growth_rate``)
+    to ``GROWN_TO``."""
+    full = GROWN_TO[kind]
+    change = 1.0 / full if kind == "leak" else 1.0 - full
+    return faults.Fault(kind, component, full, ramp=change / rate)
+
+
 @functools.lru_cache(maxsize=1024)
-def single_faults(base: tuple[faults.Fault, ...]) -> tuple[faults.Fault, ...]:
+def single_faults(base: tuple[faults.Fault, ...],
+                  grows: bool = False) -> tuple[faults.Fault, ...]:
     """Every fault the bank tries beside ``base``: each kind (but ``UNTRIED_KINDS``) on
     each component whose part ``base`` leaves free, the leak constant and flow
-    coefficient on their grids."""
+    coefficient on their grids; where it ``grows``, then each kind that grows at each of
+    its ``GROWTH_RATES``."""
     struck = {f.struck for f in base}
     found = []
     for kind in (k for k in faults.KINDS if k.name not in UNTRIED_KINDS):
@@ -169,6 +196,11 @@ def single_faults(base: tuple[faults.Fault, ...]) -> tuple[faults.Fault, ...]:
         for component in kind.components:
             if (component, kind.part) not in struck:
                 found += [faults.Fault(kind.name, component, m) for m in magnitudes]
+    for name, rates in GROWTH_RATES.items() if grows else ():
+        kind = faults.KIND_BY_NAME[name]
+        for component in kind.components:
+            if (component, kind.part) not in struck:
+                found += [growing(name, component, r) for r in rates]
     return tuple(found)
 
 
@@ -179,7 +211,15 @@ class _Bank:
 
     hypotheses: list[tuple[faults.Fault, ...]]
     effects: np.ndarray
-    """(H, 5, 6): each hypothesis's effects on the model."""
+    """(H, 5, 6): each hypothesis's effects on the model, of its abrupt faults."""
+    slopes: np.ndarray
+    """(H, R, 5, 6): how each of its (up to R) growing faults changes them per unit time
+    while it grows (R = 0 in a bank of abrupt faults)."""
+    spans: np.ndarray
+    """(H, R): how long each grows (its ramp)."""
+    owners: np.ndarray
+    """(H, R): whose onset each growing fault has: the base's fault of that index (its
+    announced onset), or -1, the hypothesis's own (the onset its test found)."""
     sense: np.ndarray
     """(H, 6): each hypothesis's sensor modes."""
     keys: list[frozenset]
@@ -196,10 +236,11 @@ class _Bank:
 
 @functools.lru_cache(maxsize=4096)
 def _hypotheses(base: tuple[faults.Fault, ...], last: tuple[faults.Fault, ...],
-                runners_up: tuple[faults.Fault, ...]) -> _Bank:
+                runners_up: tuple[faults.Fault, ...], grows: bool = False) -> _Bank:
     """The bank for a base (its faults with onset 0), the faults it announced last and
     their runners-up: the base with one more fault, the base with its last faults replaced
-    by one other, or by a runner-up and one more."""
+    by one other, or by a runner-up and one more (faults that grow among them where it
+    ``grows``)."""
     kept = tuple(f for f in base if f not in last)
     found, rows = [base], {_key(base): 0}
 
@@ -208,13 +249,13 @@ def _hypotheses(base: tuple[faults.Fault, ...], last: tuple[faults.Fault, ...],
         if len(hypothesis) <= MAX_FAULTS and key not in rows:
             rows[key] = len(found)
             found.append(hypothesis)
-    for fault in single_faults(base):
+    for fault in single_faults(base, grows):
         add(base + (fault,))
     if last:
-        for fault in single_faults(kept):
+        for fault in single_faults(kept, grows):
             add(kept + (fault,))
         for first in runners_up:
-            for fault in single_faults(kept + (first,)):
+            for fault in single_faults(kept + (first,), grows):
                 add(kept + (first, fault))
     keys = list(rows)
     without = [tuple(key - {_named(f)} for f in hypothesis)
@@ -222,18 +263,29 @@ def _hypotheses(base: tuple[faults.Fault, ...], last: tuple[faults.Fault, ...],
     effects = np.repeat(faults.NOMINAL_EFFECTS[None], len(found), axis=0)
     sense = np.zeros((len(found), model.N_TANKS), dtype=np.int64)
     fewer = np.zeros((len(found), MAX_FAULTS + 1), dtype=np.int64)
+    ramps = max((sum(bool(f.ramp) for f in hypothesis) for hypothesis in found), default=0)
+    slopes = np.zeros((len(found), ramps, *effects.shape[1:]))
+    spans, owners = np.zeros((len(found), ramps)), np.full((len(found), ramps), -1)
     for h, hypothesis in enumerate(found):
+        r = 0
         for fault in hypothesis:
             if fault.sensor:
                 sense[h, fault.index] = BIASED if fault.kind == "sensor_bias" else STUCK
+            elif fault.ramp:
+                grown = faults.NOMINAL_EFFECTS.copy()
+                faults.apply_effect(grown, fault)
+                slopes[h, r] = (grown - faults.NOMINAL_EFFECTS) / fault.ramp
+                spans[h, r] = fault.ramp
+                owners[h, r] = base.index(fault) if fault in base else -1
+                r += 1
             else:
                 faults.apply_effect(effects[h], fault)
         added = [j for j, f in enumerate(hypothesis) if f not in base]
         for column, j in enumerate(added if h else (), 1):
             fewer[h, column] = rows.get(without[h][j], 0)
-    for array in (effects, sense, fewer):
+    for array in (effects, slopes, spans, owners, sense, fewer):
         array.flags.writeable = False
-    return _Bank(found, effects, sense, keys, rows, without, fewer)
+    return _Bank(found, effects, slopes, spans, owners, sense, keys, rows, without, fewer)
 
 
 def _named(fault: faults.Fault) -> faults.Fault | tuple[str, str]:
@@ -315,7 +367,7 @@ class Diagnoser:
             self.held))
         self.bank = _hypotheses(_present(self.base).faults,
                                 tuple(replace(f, onset=0) for f in self.last),
-                                self.runners_up)
+                                self.runners_up, self.config.growing_faults)
         self.hypotheses, self.sense = self.bank.hypotheses, self.bank.sense
         n = len(self.hypotheses)
         self.totals = np.zeros(n)
@@ -376,8 +428,15 @@ class Diagnoser:
         # the model error over the period predicted (at step 0 none is, and the error of
         # a reading a hypothesis makes certain is one time unit's)
         span = len(valves) * cfg.dt if step_index else 1.0
+        # a growing fault grows from its onset: the base's from the one announced, a
+        # hypothesis's own from where its test last started it (``_ramp_onset``)
+        bank = self.bank
+        own = self._ramp_onset(self.started)
+        onsets = np.array([f.onset for f in self.base.faults] or [0.0])
+        origins = np.where(bank.owners < 0, own[:, None], onsets[np.maximum(bank.owners, 0)])
         evaluations = observe_bank(
-            self.levels, self.variance, self.bank.effects, self.sense, self.bias, self.bias_var,
+            self.levels, self.variance, bank.effects, bank.slopes, origins, bank.spans,
+            self.substep * cfg.dt, self.sense, self.bias, self.bias_var,
             self.cross, self.samples, self.held, self.cusum, self.tested, self.started,
             measured, valves, step_index, cfg.dt, cfg.model_error_std ** 2 * span,
             cfg.sensor_noise_sigma, VARIANCE_FLOOR, cfg.threshold, BIAS_PRIOR_STD ** 2,
@@ -398,6 +457,15 @@ class Diagnoser:
                               [(self.name(h), float(weights[h])) for h in order], changed,
                               (time.perf_counter() - started) * 1e3, evaluations)
         return self.told
+
+    def _ramp_onset(self, started):
+        """The onset of a growing fault whose test started at measurement ``started``
+        (an array): a substep before the period into it, so that it has grown a substep's
+        worth in the first substep it explains (from the period's start, it would explain
+        nothing there, and the test that restarts at every measurement it loses would never
+        see it); from the trial's start, 0."""
+        times = np.asarray(self.times if self.times else [0.0])
+        return np.maximum(times[np.maximum(started - 1, 0)] - self.config.dt, 0.0)
 
     def _decide(self, step: int) -> bool:
         """Announce (or revise with) the best hypothesis whose test passes the threshold,
@@ -428,7 +496,8 @@ class Diagnoser:
             onset = first if fault.sensor else max(first - 1, 0)
             if fault.kind == "sensor_stuck":
                 onset = min(onset, int(self.read_since[fault.index]))
-            new.append(replace(fault, onset=self.times[onset]))
+            new.append(replace(fault, onset=float(self._ramp_onset(np.array([first]))[0])
+                               if fault.ramp else self.times[onset]))
         # the runners-up: the best other hypotheses' own faults (a pair may replace these)
         order = np.argsort(-self.cusum, kind="stable")
         self.runners_up = tuple(dict.fromkeys(
@@ -441,5 +510,6 @@ class Diagnoser:
 
 
 def _present(scenario: faults.Scenario) -> faults.Scenario:
-    """Every fault of ``scenario`` present now (onset 0)."""
-    return scenario.known_at(faults.MAX_ONSET)
+    """Every fault of ``scenario`` present from 0, a growing one still growing from there
+    (its own onset is kept apart, ``_Bank.owners``)."""
+    return faults.Scenario(tuple(replace(f, onset=0.0) for f in scenario.faults))

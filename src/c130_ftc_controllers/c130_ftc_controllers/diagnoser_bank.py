@@ -36,28 +36,45 @@ def _log_reading_cut(expected, spread) -> float:
 
 
 @njit(cache=True)
-def _across(levels, valves, effects, dt, out, scratch) -> None:
-    """The state after the substeps of ``valves`` (one row each) from ``levels``, into
-    ``out`` (``scratch``: a state's room)."""
+def _grown(fixed, slopes, origins, spans, h, time, out) -> None:
+    """Hypothesis ``h``'s effects on a substep that starts at ``time``, into ``out``: its
+    abrupt faults' (``fixed``) and each of its growing faults' (``slopes``: their change
+    per unit time) grown since its onset (``origins``) for at most its ramp (``spans``)."""
+    out[:] = fixed[h]
+    for r in range(slopes.shape[1]):
+        grown = min(max(time - origins[h, r], 0.0), spans[h, r])
+        if grown > 0.0:
+            out += slopes[h, r] * grown
+
+
+@njit(cache=True)
+def _across(levels, valves, fixed, slopes, origins, spans, h, start, dt, out, scratch,
+            effects) -> None:
+    """The state after the substeps of ``valves`` (one row each, the first at time
+    ``start``) from ``levels`` under hypothesis ``h``, into ``out`` (``scratch``: a
+    state's room, ``effects``: a hypothesis's effects' room)."""
     scratch[:] = levels
     for j in range(valves.shape[0]):
+        _grown(fixed, slopes, origins, spans, h, start + j * dt, effects)
         model.state_step(scratch, valves[j], effects, dt, out)
         scratch[:] = out
 
 
 @njit(cache=True)
-def observe_bank(levels, variance, effects, sense, bias, bias_var, cross, samples, held,
-                  cusum, tested, started, z, valves, step, dt, q, sigma, floor, threshold,
-                  bias_prior_var, totals) -> int:
+def observe_bank(levels, variance, fixed, slopes, origins, spans, start, sense, bias,
+                 bias_var, cross, samples, held, cusum, tested, started, z, valves, step, dt,
+                 q, sigma, floor, threshold, bias_prior_var, totals) -> int:
     """One measurement through the whole bank, in place: each filter's prediction (the
     plant's kernel under its hypothesis, through the substeps of ``valves``, one row each:
-    a control period), the likelihood of ``z``, its correction, the test against the base
-    (row 0), and the restart of every hypothesis whose test says it did no better than the
-    base. ``q``: the model error's variance over the period. Returns the model evaluations
-    (a state advanced one period each)."""
+    a control period from time ``start``; the hypothesis's effects ``_grown``), the
+    likelihood of ``z``, its correction, the test against the base (row 0), and the
+    restart of every hypothesis whose test says it did no better than the base. ``q``:
+    the model error's variance over the period. Returns the model evaluations (a state
+    advanced one period each)."""
     n, tanks = levels.shape
     predicted = np.empty(tanks)
     scratch = np.empty(tanks)
+    effects = np.empty(fixed.shape[1:])
     base = np.empty(tanks)  # the base's (row 0's) log-likelihood of each reading
     evaluations = 0
     fresh = np.zeros(n, dtype=np.bool_)
@@ -68,10 +85,12 @@ def observe_bank(levels, variance, effects, sense, bias, bias_var, cross, sample
     keeps = np.ones(tanks)  # its diagonal: how much of a tank's own error it keeps
     if step > 0:
         at, moved = levels[0].copy(), np.empty(tanks)
-        _across(at, valves, effects[0], dt, predicted, scratch)
+        _across(at, valves, fixed, slopes, origins, spans, 0, start, dt, predicted, scratch,
+                effects)
         for j in range(tanks):
             at[j] += _JACOBIAN_STEP
-            _across(at, valves, effects[0], dt, moved, scratch)
+            _across(at, valves, fixed, slopes, origins, spans, 0, start, dt, moved, scratch,
+                    effects)
             at[j] -= _JACOBIAN_STEP
             for i in range(tanks):
                 slope = (moved[i] - predicted[i]) / _JACOBIAN_STEP
@@ -81,7 +100,8 @@ def observe_bank(levels, variance, effects, sense, bias, bias_var, cross, sample
         evaluations += tanks + 1
     for h in range(n):
         if step > 0:
-            _across(levels[h], valves, effects[h], dt, predicted, scratch)
+            _across(levels[h], valves, fixed, slopes, origins, spans, h, start, dt, predicted,
+                    scratch, effects)
             evaluations += 1
         else:  # the full tanks of every trial: the prior is exact
             predicted[:] = levels[h]

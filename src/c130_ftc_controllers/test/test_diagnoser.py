@@ -215,12 +215,14 @@ def test_diagnosis_metrics_by_hand():
             (6, faults.parse("leak T2 F=16"))]
     assert metrics.diagnosis_metrics(truth, told) == {
         "detection_step": 4, "detection_delay_steps": 1, "isolation_delay_steps": 3,
-        "isolated": 1, "false_alarm": 0, "missed": 0, "magnitude_error": 1.0}  # |16-8|/8
+        "isolated": 1, "false_alarm": 0, "missed": 0, "magnitude_error": 1.0,  # |16-8|/8
+        "detection_fraction": 1.0}  # an abrupt fault is whole when found
     early = [(-1, faults.NO_FAULT), (1, faults.parse("pump_failure T2"))]
     assert metrics.diagnosis_metrics(truth, early)["false_alarm"] == 1
     assert metrics.diagnosis_metrics(faults.NO_FAULT, early) == {
         "detection_step": 1, "detection_delay_steps": "", "isolation_delay_steps": "",
-        "isolated": 0, "false_alarm": 1, "missed": 0, "magnitude_error": ""}
+        "isolated": 0, "false_alarm": 1, "missed": 0, "magnitude_error": "",
+        "detection_fraction": ""}
     oracle = [(None, faults.parse("leak T2 onset=5"))]  # told ahead, known from step 5
     assert metrics.diagnosis_metrics(truth, oracle)["detection_delay_steps"] == 2
     assert metrics.diagnosis_metrics(truth, [(None, faults.NO_FAULT)])["missed"] == 1

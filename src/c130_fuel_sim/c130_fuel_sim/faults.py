@@ -522,6 +522,19 @@ def effective(fault: Fault, time: float) -> float:
     return _toward(1.0, fault.value, grown)
 
 
+def growth_rate(fault: Fault) -> float:
+    """How fast it grows while it grows, per unit time, in the terms its effect changes
+    (model.md's "Wear"): a leak's drain ``1 / F``, the capacity ``1 - c`` a pump loses, the
+    flow coefficient ``1 - k`` a valve loses, a sensor's bias ``b``; 0 for an abrupt
+    fault. What a diagnoser of wear can see of a ramp still growing: its full size and
+    duration are told apart only once it stops."""
+    if not fault.ramp:
+        return 0.0
+    change = {"leak": lambda m: 1.0 / m, "sensor_bias": lambda m: m}.get(
+        fault.kind, lambda m: 1.0 - m)(fault.value)
+    return change / fault.ramp
+
+
 def apply_effect(rows: np.ndarray, fault: Fault, grown: float = 1.0) -> None:
     """What ``fault`` does to a substep of the model, written into ``rows``
     (``EFFECT_ROWS``; a sensor fault does nothing there), grown ``grown`` (phi) of the way

@@ -112,7 +112,8 @@ def share_ci95(hits) -> tuple[float, float, float]:
 
 #: What ``diagnosis_metrics`` returns, in trials.csv's order.
 DIAGNOSIS_METRICS = ("detection_step", "detection_delay_steps", "isolation_delay_steps",
-                     "isolated", "false_alarm", "missed", "magnitude_error")
+                     "isolated", "false_alarm", "missed", "magnitude_error",
+                     "detection_fraction")
 
 
 def step_of(time: float, period: float = 1.0) -> int:
@@ -127,7 +128,8 @@ def _known_from(decided, scenario, period: float) -> int:
     return decided if decided is not None else step_of(scenario.onset, period)
 
 
-def diagnosis_metrics(truth, diagnoses, period: float = 1.0) -> dict[str, object]:
+def diagnosis_metrics(truth, diagnoses, period: float = 1.0,
+                      end: float | None = None) -> dict[str, object]:
     """How a trial's diagnosis did against its true scenario, with the diagnostic
     competitions' definitions (DXC'09-'11): ``diagnoses`` are (decided step or None for an
     oracle's, Scenario) in the order they were given; steps are measurements, one every
@@ -140,7 +142,13 @@ def diagnosis_metrics(truth, diagnoses, period: float = 1.0) -> dict[str, object
     - false_alarm: 1 when a fault was named in a fault-free trial or before the onset;
     - missed: 1 when a faulty trial's fault was never named;
     - magnitude_error: the mean relative error of the magnitudes of the faults named
-      right ('' where none has a magnitude).
+      right ('' where none has a magnitude), at the trial's ``end`` (a time): each
+      fault's ``faults.effective`` magnitude then, the diagnosed one's against the true
+      one's (a fault that grows is told as it has grown, not as it would have; an abrupt
+      one's is its magnitude; without ``end``, the full magnitudes);
+    - detection_fraction: how far the truth's faults had grown (model.md's phi, of the
+      most grown) at the time of the detection step: below 1 for a ramp found while it
+      grows, 1 for an abrupt fault, 0 for a false alarm ('' without a fault or detection).
     """
     found = [(_known_from(d, s, period), s) for d, s in diagnoses]
     faulty = [(step, s) for step, s in found if s]
@@ -156,8 +164,12 @@ def diagnosis_metrics(truth, diagnoses, period: float = 1.0) -> dict[str, object
         for fault in last.faults:
             true = next((t for t in truth.faults
                          if (t.kind, t.component) == (fault.kind, fault.component)), None)
-            if true is not None and true.magnitude:
-                errors.append(abs(fault.magnitude - true.magnitude) / abs(true.magnitude))
+            if true is None or true.magnitude is None:
+                continue
+            size, told = ((true.magnitude, fault.magnitude) if end is None else
+                          (faults.effective(true, end), faults.effective(fault, end)))
+            if size and math.isfinite(size):
+                errors.append(abs(told - size) / abs(size))
     return {
         "detection_step": detection,
         "detection_delay_steps": faulty[0][0] - onset if truth and faulty else "",
@@ -166,4 +178,6 @@ def diagnosis_metrics(truth, diagnoses, period: float = 1.0) -> dict[str, object
         "false_alarm": int(bool(faulty) and (not truth or faulty[0][0] < onset)),
         "missed": int(bool(truth) and not faulty),
         "magnitude_error": float(np.mean(errors)) if errors else "",
+        "detection_fraction": max(faults.growth(f, faulty[0][0] * period)
+                                  for f in truth.faults) if truth and faulty else "",
     }

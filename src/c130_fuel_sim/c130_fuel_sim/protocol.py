@@ -282,9 +282,28 @@ def diagnosis_status(told: faults.Scenario, scenario_id: int,
     are told, each fault from the step it is known from (its onset plus the detection
     delay; ``effective_step`` for the first leak's). A diagnoser adds what it ``found``:
     ``decided_step`` (the measurement it spoke after; a controller acts on it from the
-    next step on), ``confidence``, ``candidates`` and what the decision cost."""
+    next step on), ``confidence``, ``candidates`` and what the decision cost. A scenario
+    with faults that grow adds ``growth_rates``, what a diagnoser of wear estimates of a
+    ramp (the scenario writes it as growing to a full size over a time): each one's
+    ``faults.growth_rate`` after what it strikes (``Fault.struck_text``), joined by ``; ``
+    (``tank T2:0.0125; T1's pump:0.1``)."""
+    rates = {"growth_rates": "; ".join(f"{f.struck_text()}:{faults.growth_rate(f)!r}"
+                                       for f in told.faults if f.ramp)} if told.grows else {}
     return (f"diagnosed {told}", {**scenario_fields(told, "effective_step"),
-                                  "scenario_id": scenario_id, **(found or {})})
+                                  "scenario_id": scenario_id, **rates, **(found or {})})
+
+
+def growth_rates(values: dict[str, str]) -> dict[str, float]:
+    """The ``growth_rates`` of a diagnosis status's key-values (``diagnosis_status``): each
+    growing fault's rate by what it strikes (``Fault.struck_text``); empty where none grows.
+    ValueError for a malformed one."""
+    found = {}
+    for item in filter(None, values.get("growth_rates", "").split("; ")):
+        struck, colon, rate = item.rpartition(":")
+        if not colon or not struck:
+            raise ValueError(f"growth rate {item!r} is not 'WHAT IT STRIKES:RATE'")
+        found[struck] = float(rate)
+    return found
 
 
 def leak_announcement(stamp_ns: int, scenario: faults.Scenario,

@@ -175,7 +175,8 @@ def _trial(condition: EvaluatedCondition, recorded: RecordedTrial, graph_reason:
         metrics.stranded_fuel(recorded.true_levels), int(fields["missed_deadlines"]),
         _nan_or(spent[:, 1], np.mean), _nan_or(spent[:, 2], np.mean),
         _nan_or(responses, np.mean), _nan_or(responses, np.max),
-        outcome, _diagnosis(recorded), excluded, series,
+        outcome, _diagnosis(recorded, (len(series) - 1) * plant_dt if len(series) else None),
+        excluded, series,
         spent[:, 0].astype(int) if applied is None else applied,
         (len(series) - 1) * plant_dt if len(series) else float("nan"),
         _nan_or(delays, np.mean), _nan_or(delays, np.max), _nan_or(spent[:, 2], np.max),
@@ -196,12 +197,13 @@ def _prognosis(recorded: RecordedTrial, end_time: float) -> dict[str, Any]:
     return found
 
 
-def _diagnosis(recorded: RecordedTrial) -> dict[str, Any]:
-    """The trial's diagnosis metrics, and what a diagnoser's decisions cost a step."""
+def _diagnosis(recorded: RecordedTrial, end_time: float | None) -> dict[str, Any]:
+    """The trial's diagnosis metrics (its magnitudes as they are at ``end_time``), and what
+    a diagnoser's decisions cost a step."""
     fields = recorded.ended or recorded.started
     dt = float(fields.get("dt", 1.0))
     found = metrics.diagnosis_metrics(protocol.scenario_of(fields), recorded.told(),
-                                      float(fields.get("control_period", dt)))
+                                      float(fields.get("control_period", dt)), end_time)
     costs = []
     for values in recorded.diagnoses:
         try:
