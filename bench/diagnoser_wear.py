@@ -1,6 +1,7 @@
-"""What the diagnoser finds of faults that grow in the closed loop (issue 31, item 3): the
-targets "with the diagnoser at sigma 0.02: every growing leak and pump fault detected
-before it reaches half its magnitude, no false alarm in 30 fault-free trials".
+"""What the diagnoser finds of faults that grow in the closed loop (issue 31, item 3).
+
+The issue's targets: "with the diagnoser at sigma 0.02: every growing leak and pump fault
+detected before it reaches half its magnitude, no false alarm in 30 fault-free trials".
 
 Every trial is MPC on the estimator's levels, as ``diagnoser_cases.trial`` runs it (a
 campaign's in-process trial), at sensor noise 0.02 (or ``--sigma``):
