@@ -13,6 +13,8 @@ campaign's in-process trial), at sensor noise 0.02 (or ``--sigma``):
   first right diagnosis against the true one, the magnitude error at the trial's end, and
   the maximum imbalance told by the diagnoser, by the oracle and by nobody;
 - fault-free trials (``--free`` of them): false alarms;
+- the true ramp's own evidence after the last measurement before it is half grown (the
+  best a test at the threshold could do);
 - abrupt leaks and pump failures on each tank: whether the diagnoser's announcements are
   those of the bank without faults that grow (``growing_faults`` false), trial for trial.
 
@@ -31,7 +33,7 @@ import numpy as np
 
 from c130_fuel_sim import faults, metrics, model, parameters, protocol
 from c130_fuel_sim.plant import NoiseSpec
-from c130_ftc_controllers import registry
+from c130_ftc_controllers import diagnoser, registry
 from c130_ftc_controllers.closed_loop import ClosedLoopRun, simulate
 from c130_ftc_controllers.diagnoser import DIAGNOSER, Diagnoser, DiagnoserConfig
 from c130_ftc_controllers.estimator import ESTIMATOR, EstimatorConfig, LevelEstimator
@@ -120,6 +122,36 @@ def growing(kind: str, sigma: float, numbers: tuple[int, ...]) -> dict:
         "rows": rows}
 
 
+def evidence_before_half(sigma: float, numbers: tuple[int, ...]) -> dict:
+    """The best a test at the diagnoser's threshold could do on growing leaks: the true
+    ramp's own evidence (its CUSUM against no fault, in nats, in a bank that announces
+    nothing, from its best onset) after the last measurement before the leak is half
+    grown, under the valves each diagnosed trial applied; the growing leaks are F=8 over
+    5, 10 and 20, whose rates are on the bank's grid."""
+    found = {}
+    for ramp in RAMPS:
+        last = int(np.ceil(ramp / 2)) - 1  # phi(step) < 0.5
+        values = []
+        for tank in model.TANKS:
+            truth = faults.parse(f"leak {tank} ramp={ramp:g}")
+            rate = faults.growth_rate(truth.faults[0])
+            for number in numbers:
+                run = trial(truth, sigma, number)
+                core = Diagnoser(DiagnoserConfig(sensor_noise_sigma=sigma,
+                                                 threshold=float("inf")))
+                row = core.hypotheses.index((diagnoser.growing("leak", tank, rate),))
+                for k in range(last + 1):
+                    core.observe(run.measured_levels[k],
+                                 run.valves[k - 1] if k else np.zeros(6), k)
+                values.append(float(core.cusum[row]))
+        found[f"{ramp:g}"] = {"last_step_before_half": last,
+                              "evidence_median": float(np.median(values)),
+                              "evidence_max": float(np.max(values)),
+                              "over_threshold": int(sum(v >= 12.0 for v in values)),
+                              "trials": len(values)}
+    return found
+
+
 def abrupt_unchanged(sigma: float, numbers: tuple[int, ...]) -> dict:
     """Abrupt leaks and pump failures: the announcements with and without the faults that
     grow in the bank."""
@@ -156,6 +188,8 @@ def main(argv=None) -> int:
                            "said": str(said[0][1])})
     found["fault_free"] = {"trials": args.free, "false_alarms": len(alarms), "alarms": alarms}
     print("fault_free", found["fault_free"], flush=True)
+    found["evidence_before_half"] = evidence_before_half(args.sigma, numbers)
+    print("evidence_before_half", found["evidence_before_half"], flush=True)
     found["abrupt"] = abrupt_unchanged(args.sigma, numbers)
     print("abrupt", {k: v for k, v in found["abrupt"].items()}, flush=True)
     print(json.dumps(found))
