@@ -28,6 +28,11 @@ estimation with Page's CUSUM test on the likelihood ratio, for an unknown change
   hypothesis's filter, it would have lost what told it apart (a leak announced for a
   biased sensor's first reading, whose filter took the jump for a level, left a bias
   estimated near 0).
+- A fault that grows (``growing_faults``) is tried at each of a grid of growth rates, its
+  magnitude linear in the time since the onset its test finds; it is announced growing
+  at its rate to the worst the bank tries (only its rate shows while it grows), and
+  revised as any announcement: to another rate, or to the abrupt fault of its size once
+  it stops (docs/diagnoser.md, "Faults that grow").
 - A bias is filtered with the level, a constant whose prior is a normal about 0
   (``BIAS_PRIOR_STD``): the reading at its onset is scored by how likely some bias made
   it (scored as the base's, a leak that half explains the jump won), and it is announced
