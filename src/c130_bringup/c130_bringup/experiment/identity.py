@@ -29,15 +29,14 @@ def condition_identity(condition: Condition, seed: int, faults, fault_draw: str,
               "estimator": ESTIMATOR, "diagnoser": DIAGNOSER, "prognoser": PROGNOSER}
     if not condition.external:
         tables[condition.controller] = registry.parameters(condition.controller)
+    resolved = {node: parameters.resolve(tables[node], values) for node, values in nodes.items()}
+    if not condition.diagnosis_wait:  # (absent: earlier identities unchanged)
+        for values in resolved.values():
+            values.pop("diagnosis_wait", None)
     identity = {"condition": condition.name, "controller": condition.controller,
                 "trials": condition.trials, "seed": seed, "faults": list(faults),
-                "fault_draw": fault_draw, "transport": transport,
-                "nodes": {node: parameters.resolve(tables[node], values)
-                          for node, values in nodes.items()},
+                "fault_draw": fault_draw, "transport": transport, "nodes": resolved,
                 "version": project_version()}
-    if not condition.diagnosis_wait:  # (absent: earlier identities unchanged)
-        for values in identity["nodes"].values():
-            values.pop("diagnosis_wait", None)
     if condition.external:
         identity["command"] = condition.command
     if condition.diagnoser_command:
