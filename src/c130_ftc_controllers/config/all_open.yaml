@@ -9,3 +9,4 @@ all_open:
     noise_sigma: 0.0          # process noise the look-ahead applies (noise_mode process only; the authors' implementation)
     noise_mode: sensor        # sensor: noise-free look-ahead; process: noisy look-ahead
     measurement_topic: /fuel/levels  # or /fuel/estimated_levels (the estimator node); read at start-up
+    diagnosis_wait: false     # act on the diagnoser's verdict on this step's measurement, waiting for it (false: on the one on the step before)

@@ -8,3 +8,4 @@ estimator:
     model_error_std: 0.05     # per-step std of what the model does not know (an undiagnosed leak), level units
     initial_std: 0.0          # std of the initial load about full tanks (0: the fuel load is known)
     outlier_gate: 5.0         # a reading this many std from the prediction: the model failed for that tank (0: never)
+    diagnosis_wait: false     # act on the diagnoser's verdict on this step's measurement, waiting for it (false: on the one on the step before)

@@ -12,3 +12,4 @@ mpc:
     horizon: 1                # N: control periods the search looks ahead (the least, with a budget)
     density: 1.0              # rho: fraction of the 64 actions advanced per expansion
     mpc_cost: lowest          # lowest: the lowest imbalance anywhere (the paper's); path: each path's worst, its best path
+    diagnosis_wait: false     # act on the diagnoser's verdict on this step's measurement, waiting for it (false: on the one on the step before)

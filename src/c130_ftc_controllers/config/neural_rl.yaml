@@ -11,3 +11,4 @@ neural_rl:
     noise_mode: sensor        # sensor: noise-free look-ahead; process: noisy look-ahead
     measurement_topic: /fuel/levels  # or /fuel/estimated_levels (the estimator node); read at start-up
     weights: ''               # the trained Q-network (.npz from train_neural_rl); '' for the packaged one
+    diagnosis_wait: false     # act on the diagnoser's verdict on this step's measurement, waiting for it (false: on the one on the step before)

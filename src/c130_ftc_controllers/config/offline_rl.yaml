@@ -15,3 +15,4 @@ offline_rl:
     lookahead: 10             # n: steps each return looks ahead (<= depth)
     coverage: 0.0001          # fraction of the 10^6 grid states start-up learning starts episodes from (1e-4: 100 episodes)
     episode_order: sequential # sequential: each episode learns from the weights the one before left (Algorithm 3); batched: episodes side by side
+    diagnosis_wait: false     # act on the diagnoser's verdict on this step's measurement, waiting for it (false: on the one on the step before)

@@ -18,3 +18,4 @@ online_rl:
     epsilon: 0.4              # probability that a step explores
     density: 0.5              # rho: probability that a neighbouring state starts an episode
     on_new_fault: restart     # restart: a new diagnosis resets the weights; continue: learning goes on from them
+    diagnosis_wait: false     # act on the diagnoser's verdict on this step's measurement, waiting for it (false: on the one on the step before)

@@ -11,3 +11,4 @@ prognoser:
     noise_mode: sensor              # or process
     members: 8                      # ensemble members when there is noise
     seed: 0                         # seed of its draws
+    diagnosis_wait: false     # act on the diagnoser's verdict on this step's measurement, waiting for it (false: on the one on the step before)
