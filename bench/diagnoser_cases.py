@@ -45,9 +45,11 @@ SEED = 2018
 
 
 def trial(scenario: faults.Scenario, sigma: float, number: int, diagnosis: str = "diagnoser",
-          detection_delay: int = 0, threshold: float | None = None) -> ClosedLoopRun:
+          detection_delay: int = 0, threshold: float | None = None,
+          **diagnoser_values) -> ClosedLoopRun:
     """Trial ``number`` of MPC + estimator on ``scenario``, told by ``diagnosis``
-    (``diagnoser``, ``oracle`` or ``none``), as a campaign's in-process trial runs it."""
+    (``diagnoser``, ``oracle`` or ``none``), as a campaign's in-process trial runs it;
+    ``diagnoser_values``: the diagnoser's other parameters (``growing_faults``)."""
     estimator = LevelEstimator(EstimatorConfig.from_values(parameters.resolve(
         ESTIMATOR, {"sensor_noise_sigma": sigma, "process_noise_sigma": 0.0}), 1.0))
     controller = registry.build("mpc", seed=SEED, noise_sigma=sigma, noise_mode="sensor",
@@ -55,7 +57,8 @@ def trial(scenario: faults.Scenario, sigma: float, number: int, diagnosis: str =
     diagnoser = None
     if diagnosis == "diagnoser":
         values = parameters.resolve(DIAGNOSER, {"sensor_noise_sigma": sigma}
-                                    | ({} if threshold is None else {"threshold": threshold}))
+                                    | ({} if threshold is None else {"threshold": threshold})
+                                    | diagnoser_values)
         diagnoser = Diagnoser(DiagnoserConfig.from_values(values, 1.0))
     return simulate(controller, scenario, NoiseSpec(sigma), SEED + number, SEED, 1.0,
                     detection_delay, "none" if diagnosis == "none" else -1, estimator,

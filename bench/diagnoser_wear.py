@@ -31,33 +31,14 @@ from pathlib import Path
 
 import numpy as np
 
-from c130_fuel_sim import faults, metrics, model, parameters, protocol
-from c130_fuel_sim.plant import NoiseSpec
-from c130_ftc_controllers import diagnoser, registry
-from c130_ftc_controllers.closed_loop import ClosedLoopRun, simulate
-from c130_ftc_controllers.diagnoser import DIAGNOSER, Diagnoser, DiagnoserConfig
-from c130_ftc_controllers.estimator import ESTIMATOR, EstimatorConfig, LevelEstimator
+from c130_fuel_sim import faults, metrics, model
+from c130_ftc_controllers import diagnoser
+from c130_ftc_controllers.diagnoser import Diagnoser, DiagnoserConfig
 
 sys.path.insert(0, str(Path(__file__).parent))
-from diagnoser_cases import SEED, announced  # noqa: E402
+from diagnoser_cases import announced, trial  # noqa: E402
 
 RAMPS = (5.0, 10.0, 20.0)
-
-
-def trial(scenario: faults.Scenario, sigma: float, number: int, diagnosis: str = "diagnoser",
-          growing: bool = True) -> ClosedLoopRun:
-    """``diagnoser_cases.trial``, with the bank's faults that grow on or off."""
-    estimator = LevelEstimator(EstimatorConfig.from_values(parameters.resolve(
-        ESTIMATOR, {"sensor_noise_sigma": sigma, "process_noise_sigma": 0.0}), 1.0))
-    controller = registry.build("mpc", seed=SEED, noise_sigma=sigma, noise_mode="sensor",
-                                dt=1.0, measurement_topic=protocol.ESTIMATED_LEVELS)
-    diagnoser = None
-    if diagnosis == "diagnoser":
-        values = parameters.resolve(DIAGNOSER, {"sensor_noise_sigma": sigma,
-                                                "growing_faults": growing})
-        diagnoser = Diagnoser(DiagnoserConfig.from_values(values, 1.0))
-    return simulate(controller, scenario, NoiseSpec(sigma), SEED + number, SEED, 1.0,
-                    0, "none" if diagnosis == "none" else -1, estimator, diagnoser)
 
 
 def growing(kind: str, sigma: float, numbers: tuple[int, ...]) -> dict:
@@ -160,7 +141,7 @@ def abrupt_unchanged(sigma: float, numbers: tuple[int, ...]) -> dict:
         truth = faults.parse(text)
         for number in numbers:
             on = [(k, str(s)) for k, s in announced(trial(truth, sigma, number))]
-            off = [(k, str(s)) for k, s in announced(trial(truth, sigma, number, growing=False))]
+            off = [(k, str(s)) for k, s in announced(trial(truth, sigma, number, growing_faults=False))]
             if on == off:
                 same += 1
             else:
