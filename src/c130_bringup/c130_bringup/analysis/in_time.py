@@ -159,7 +159,7 @@ def _winners(sweep: Sweep) -> list[Winner]:
         at = {arm: series[value][0] for arm, series in sweep.points.items() if value in series}
         classes = sorted({fault_class(t.fault) for c in at.values() for t in c.counted()})
         for subset in ["all", *classes] if len(classes) > 1 else ["all"]:
-            def trials(c: EvaluatedCondition, subset=subset) -> list[TrialRecord]:
+            def trials(c: EvaluatedCondition, subset: str = subset) -> list[TrialRecord]:
                 return [t for t in c.counted() if subset == "all" or fault_class(t.fault) == subset]
             means = {arm: float(np.mean([t.max_imbalance for t in trials(c)]))
                      for arm, c in at.items() if trials(c)}

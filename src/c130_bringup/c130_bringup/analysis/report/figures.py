@@ -14,6 +14,7 @@ from matplotlib.figure import Figure
 from matplotlib.ticker import NullFormatter
 
 from c130_bringup.analysis.diagnosis import Confusion
+from c130_bringup.analysis.in_time import ComputePoint
 from c130_bringup.analysis.labels import controller_label
 from c130_bringup.analysis.limits import METRICS
 from c130_bringup.analysis.paper import Policy
@@ -224,19 +225,21 @@ def time_figure(path: Path, sweeps: list[tuple[str, Sweep]]) -> Figure:
     return _save(fig, path)
 
 
-def compute_figure(path: Path, points) -> Figure:
+def compute_figure(path: Path, points: list[ComputePoint]) -> Figure:
     """Score (mean maximum imbalance over the limit) against model evaluations a
     decision, every condition a dot and each controller's Pareto front a line."""
     fig = Figure(figsize=(7.5, 4.8))
     ax = fig.subplots()
     for controller in dict.fromkeys(p.controller for p in points):
-        mine = [p for p in points if p.controller == controller and p.score is not None]
+        # each point with its score, which is known here (None: a condition with no score)
+        mine = [(p, p.score) for p in points if p.controller == controller and p.score is not None]
         label = controller_label(controller)
-        ax.scatter([max(p.evaluations, 0.5) for p in mine], [p.score for p in mine],
+        ax.scatter([max(p.evaluations, 0.5) for p, _ in mine], [score for _, score in mine],
                    color=colour(label), s=18, alpha=0.6)
-        front = sorted((p for p in mine if p.front), key=lambda p: p.evaluations)
-        ax.plot([max(p.evaluations, 0.5) for p in front], [p.score for p in front], "o-",
-                color=colour(label), label=label)
+        front = sorted(((p, score) for p, score in mine if p.front),
+                       key=lambda point: point[0].evaluations)
+        ax.plot([max(p.evaluations, 0.5) for p, _ in front], [score for _, score in front],
+                "o-", color=colour(label), label=label)
     ax.set_xscale("log")
     ax.axhline(1.0, color="k", ls="--", lw=1.2, label="the limit")
     ax.set_xlabel("model evaluations a decision (0 drawn at 0.5)")
