@@ -250,7 +250,8 @@ def _parse_fault(text: str, whole: str, default_leak_constant: float,
                  times["ramp"])
 
 
-def parse(text, default_leak_constant: float = DEFAULT_LEAK_CONSTANT,
+def parse(text: str | int | np.integer | Scenario,
+          default_leak_constant: float = DEFAULT_LEAK_CONSTANT,
           default_onset: float = 0.0) -> Scenario:
     """The scenario ``text`` writes (a scenario string, a paper fault number 0-6, or a
     Scenario); FaultError saying why not. A leak that writes no F takes
@@ -318,7 +319,7 @@ class Scenario:
     # known_at's and actuation's answers, asked at every decision of a controller
     _derived: dict = field(init=False, repr=False, compare=False, default_factory=dict)
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         faults = tuple(sorted(self.faults, key=Fault._order))
         object.__setattr__(self, "faults", faults)
         struck = [f.struck for f in faults]
@@ -600,7 +601,7 @@ def features(scenario: Scenario) -> np.ndarray:
     return out.ravel()
 
 
-def canonical(text, **defaults) -> str:
+def canonical(text: str | int | np.integer | Scenario, **defaults: float) -> str:
     """The canonical form of a fault string or number (FaultError if it is none)."""
     return str(parse(text, **defaults))
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import numpy.typing as npt
 
 TANKS = ("T1", "T2", "TLA", "TRA", "T3", "T4")
 VALVES = ("V1", "V2", "VLA", "VRA", "V3", "V4")
@@ -36,7 +37,7 @@ RIGHT_PUMP_ORDER = (5, 4, 3)
 ACTIONS = ((np.arange(64)[:, None] >> np.arange(5, -1, -1)) & 1).astype(float)
 
 
-def action_index(valves) -> np.ndarray:
+def action_index(valves: npt.ArrayLike) -> np.ndarray:
     """The action number of each valve configuration (inverse of ``ACTIONS``)."""
     bits = np.asarray(valves).astype(int)
     return bits @ (1 << np.arange(5, -1, -1))
@@ -56,7 +57,7 @@ class NoiseSpec:
     sigma: float = 0.0
     mode: str = "sensor"
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         if not self.sigma >= 0:
             raise ValueError(f"noise sigma must be >= 0, not {self.sigma}")
         if self.mode not in NOISE_MODES:

@@ -44,6 +44,7 @@ bits of the running sums; of equal finished trials it reports the lowest valve s
 """
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass
 
 import numpy as np
@@ -69,7 +70,7 @@ class Limit:
     """The valve sequence (action numbers) that reaches it."""
 
 
-def _rank(running_max, running_total) -> np.ndarray:
+def _rank(running_max: np.ndarray, running_total: np.ndarray) -> np.ndarray:
     """Indices from best to worst: max first, total second, by the tie rule; equal ones
     in the order they are given."""
     return np.lexsort((ties.snapped(running_total), ties.snapped(running_max)))
@@ -83,7 +84,7 @@ def _best(found: list[Found]) -> Found:
     return found[min(range(len(found)), key=lambda k: (worst[k], total[k], found[k][2]))]
 
 
-def _best_of_step(worst, total, paths) -> Found:
+def _best_of_step(worst: np.ndarray, total: np.ndarray, paths: np.ndarray) -> Found:
     """``_best`` of one step's finished trials, given as arrays (only those equal to the
     step's best become tuples)."""
     worst_key, total_key = ties.snapped(worst), ties.snapped(total)
@@ -114,8 +115,10 @@ def _first_of_each(rows: np.ndarray) -> np.ndarray:
 
 
 @njit(cache=True)
-def _expand(levels, running_max, running_sum, ended, actions, effects, counts, after, dt,
-            children, worst, total, stopped) -> None:
+def _expand(levels: np.ndarray, running_max: np.ndarray, running_sum: np.ndarray, ended: np.ndarray,
+            actions: np.ndarray, effects: np.ndarray, counts: np.ndarray, after: np.ndarray,
+            dt: float, children: np.ndarray, worst: np.ndarray, total: np.ndarray,
+            stopped: np.ndarray) -> None:
     """Every state of ``levels`` under each of ``actions`` for one control period, child
     ``i * len(actions) + a``: the plant's substeps with the action held (``model.segment``,
     one piece of ``counts[k]`` substeps under ``effects[k]`` between two onsets, the end
@@ -145,8 +148,9 @@ def _expand(levels, running_max, running_sum, ended, actions, effects, counts, a
                     break
 
 
-def _children(levels, running_max, running_sum, ended, scenario: model.Scenario,
-              period: int, dt: float, substeps: int):
+def _children(levels: np.ndarray, running_max: np.ndarray, running_sum: np.ndarray,
+              ended: np.ndarray, scenario: model.Scenario, period: int, dt: float,
+              substeps: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """``_expand`` of control period ``period`` (of ``substeps`` substeps of ``dt``), every
     action: (the children, their running maxima and sums, whether they ended). The period
     is cut where a substep's effects change (an onset), as the plant cuts its segments."""
@@ -169,7 +173,7 @@ def _children(levels, running_max, running_sum, ended, scenario: model.Scenario,
     return children, worst, total, stopped
 
 
-def search(scenario, beam: int = DEFAULT_BEAM, dt: float = 1.0,
+def search(scenario: model.Scenario | str | int, beam: int = DEFAULT_BEAM, dt: float = 1.0,
            horizon: int | None = None, control_period: float | None = None) -> Limit:
     """The best valve sequence the beam finds for a trial of ``scenario`` (a Scenario, a
     scenario string or a paper fault number) on the plant in substeps of ``dt`` (its
@@ -216,7 +220,7 @@ def search(scenario, beam: int = DEFAULT_BEAM, dt: float = 1.0,
     return Limit(str(scenario), best[0], best[1] * dt, best[2])
 
 
-def replay(scenario, actions, dt: float = 1.0,
+def replay(scenario: model.Scenario | str | int, actions: Iterable[int], dt: float = 1.0,
            control_period: float | None = None) -> np.ndarray:
     """The true levels at every substep of the noiseless trial that applies ``actions`` in
     turn, one a control period: the plant's own (``FuelPlant``)."""
@@ -227,7 +231,7 @@ def replay(scenario, actions, dt: float = 1.0,
     return np.array(plant.series)
 
 
-def exhaustive(scenario, horizon: int, dt: float = 1.0,
+def exhaustive(scenario: model.Scenario | str | int, horizon: int, dt: float = 1.0,
                control_period: float | None = None) -> tuple[float, float]:
     """(max, total) imbalance of the best of all 64**horizon sequences over the first
     ``horizon`` control periods (each state stopping at the trial's end): the exact
@@ -244,7 +248,7 @@ def exhaustive(scenario, horizon: int, dt: float = 1.0,
     return float(worst[i]), float(total[i] * dt)
 
 
-def max_lower_bound(scenario, horizon: int = 2, dt: float = 1.0,
+def max_lower_bound(scenario: model.Scenario | str | int, horizon: int = 2, dt: float = 1.0,
                     control_period: float | None = None) -> float:
     """No valve sequence keeps the maximum imbalance of a whole trial below this: its first
     ``horizon`` periods are one of the sequences ``exhaustive`` enumerates. Where it equals

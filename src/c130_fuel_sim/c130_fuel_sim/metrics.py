@@ -2,36 +2,38 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import numpy as np
+import numpy.typing as npt
 
 from . import faults, model
 
 
-def imbalance_series(true_levels) -> np.ndarray:
+def imbalance_series(true_levels: npt.ArrayLike) -> np.ndarray:
     """D_0 ... D_K: the imbalance of every state of the trial, the initial one included."""
     return model.imbalance(np.asarray(true_levels, dtype=float).reshape(-1, model.N_TANKS))
 
 
-def max_imbalance(series) -> float:
+def max_imbalance(series: npt.ArrayLike) -> float:
     return float(np.max(series))
 
 
-def total_imbalance(series, spacing: float = 1.0) -> float:
+def total_imbalance(series: npt.ArrayLike, spacing: float = 1.0) -> float:
     """Trapezoidal integral of the series with its ``spacing`` (``plant_dt``: the series
     holds every substep's state; one step at the paper's)."""
     series = np.asarray(series, dtype=float)
     return float(np.sum((series[1:] + series[:-1]) / 2.0)) * spacing
 
 
-def stranded_fuel(true_levels) -> float:
+def stranded_fuel(true_levels: npt.ArrayLike) -> float:
     """The fuel left in the tanks at the trial's end (its last state): about 0-5 when every
     pump works, what a failed pump kept from the engines otherwise (model.md)."""
     levels = np.asarray(true_levels, dtype=float).reshape(-1, model.N_TANKS)
     return float(model.total_fuel(levels[-1])) if len(levels) else float("nan")
 
 
-def trial_metrics(true_levels, plant_dt: float = 1.0) -> dict[str, float]:
+def trial_metrics(true_levels: npt.ArrayLike, plant_dt: float = 1.0) -> dict[str, float]:
     """The metrics in time (model.md): ``true_levels`` holds the state at every substep of
     ``plant_dt`` from time 0 to the end; ``duration`` is the end's time."""
     series = imbalance_series(true_levels)
@@ -59,7 +61,7 @@ def t_975(df: int) -> float:
     return _T975[max(k for k in _T975 if k <= df)]
 
 
-def mean_ci95(values) -> tuple[float, float, float]:
+def mean_ci95(values: npt.ArrayLike) -> tuple[float, float, float]:
     """(mean, low, high): the mean with its 95% t confidence interval."""
     values = np.asarray(values, dtype=float)
     mean = float(values.mean()) if len(values) else float("nan")
@@ -69,7 +71,7 @@ def mean_ci95(values) -> tuple[float, float, float]:
     return mean, mean - half, mean + half
 
 
-def paired_difference(first, second) -> tuple[float, float, float]:
+def paired_difference(first: npt.ArrayLike, second: npt.ArrayLike) -> tuple[float, float, float]:
     """(mean, low, high) of ``first - second`` over paired values (the same trials under two
     conditions: the same faults and noise draws), with the 95% t interval of the mean
     difference: the comparison common random numbers allow, far narrower than the two
@@ -80,7 +82,7 @@ def paired_difference(first, second) -> tuple[float, float, float]:
     return mean_ci95(first - second)
 
 
-def unpaired_difference(first, second) -> tuple[float, float, float]:
+def unpaired_difference(first: npt.ArrayLike, second: npt.ArrayLike) -> tuple[float, float, float]:
     """(mean, low, high) of ``mean(first) - mean(second)`` over different trials, with
     Welch's 95% interval (t at the Welch-Satterthwaite degrees of freedom, rounded down)."""
     first, second = np.asarray(first, dtype=float), np.asarray(second, dtype=float)
@@ -95,7 +97,7 @@ def unpaired_difference(first, second) -> tuple[float, float, float]:
     return mean, mean - half, mean + half
 
 
-def share_ci95(hits) -> tuple[float, float, float]:
+def share_ci95(hits: npt.ArrayLike) -> tuple[float, float, float]:
     """(share, low, high): the share of 1s among ``hits`` (each 0 or 1) with Wilson's 95%
     score interval, which stays within [0, 1] and keeps a width at 0% and 100% (Student's
     t has none there: it would say that five trials out of five make a certainty)."""
@@ -122,13 +124,14 @@ def step_of(time: float, period: float = 1.0) -> int:
     return max(0, math.ceil(time / period - faults.TIME_TOLERANCE))
 
 
-def _known_from(decided, scenario, period: float) -> int:
+def _known_from(decided: int | None, scenario: faults.Scenario, period: float) -> int:
     """The step a diagnosis was given at: a diagnoser's decided step; an oracle's (told
     ahead of the trial) the step its first fault is known from."""
     return decided if decided is not None else step_of(scenario.onset, period)
 
 
-def diagnosis_metrics(truth, diagnoses, period: float = 1.0,
+def diagnosis_metrics(truth: faults.Scenario,
+                      diagnoses: Sequence[tuple[int | None, faults.Scenario]], period: float = 1.0,
                       end: float | None = None) -> dict[str, object]:
     """How a trial's diagnosis did against its true scenario, with the diagnostic
     competitions' definitions (DXC'09-'11): ``diagnoses`` are (decided step or None for an
@@ -166,7 +169,7 @@ def diagnosis_metrics(truth, diagnoses, period: float = 1.0,
                          if (t.kind, t.component) == (fault.kind, fault.component)), None)
             if true is None or true.magnitude is None:
                 continue
-            size, told = ((true.magnitude, fault.magnitude) if end is None else
+            size, told = ((true.magnitude, fault.value) if end is None else
                           (faults.effective(true, end), faults.effective(fault, end)))
             if size and math.isfinite(size):
                 errors.append(abs(told - size) / abs(size))

@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import numpy.typing as npt
 from numba import guvectorize, njit
 
 from .faults import (  # noqa: F401  (re-exported: the scenarios' names live here too)
@@ -53,7 +54,7 @@ _PUMP_ORDER = np.array(LEFT_PUMP_ORDER + RIGHT_PUMP_ORDER)
 # differed in the last bit between a single state and a batch, and between machines).
 
 @njit(cache=True)
-def state_total(levels) -> float:
+def state_total(levels: np.ndarray) -> float:
     total = 0.0
     for i in range(N_TANKS):
         total += levels[i]
@@ -61,7 +62,7 @@ def state_total(levels) -> float:
 
 
 @njit(cache=True)
-def state_imbalance(levels) -> float:
+def state_imbalance(levels: np.ndarray) -> float:
     moment = 0.0
     for i in range(N_TANKS):
         moment += levels[i] * MOMENT_ARMS[i]
@@ -69,7 +70,7 @@ def state_imbalance(levels) -> float:
 
 
 @njit(cache=True)
-def state_is_terminal(levels, pumps) -> bool:
+def state_is_terminal(levels: np.ndarray, pumps: np.ndarray) -> bool:
     """The trial-end test: the fuel in tanks with a working pump (``pumps``, the effects'
     pump row: a capacity above 0, a degraded pump included) is at or below
     ``EMPTY_TOTAL``. With every pump working that is the total fuel, the implementation's
@@ -82,18 +83,18 @@ def state_is_terminal(levels, pumps) -> bool:
 
 
 @njit(cache=True)
-def state_reward(next_levels) -> float:
+def state_reward(next_levels: np.ndarray) -> float:
     return (state_total(next_levels) / (N_TANKS * FULL_LEVEL)
             + 1.0 / (1.0 + state_imbalance(next_levels)))
 
 
 @njit(cache=True)
-def state_hierarchy(levels) -> int:
+def state_hierarchy(levels: np.ndarray) -> int:
     return 1 + int(math.floor(math.log10(1.0 + state_imbalance(levels))))
 
 
 @njit(cache=True, inline="always")
-def _deliverable(level, capacity, most) -> float:
+def _deliverable(level: float, capacity: float, most: float) -> float:
     """What a tank's pump can deliver in a substep: its level, at most ``capacity`` times
     ``most`` (2E, both engines' demand: model.md's degraded pumps). A healthy pump's
     tank gives its level as it is (a tank above 2E never limits a side's supply, so the
@@ -102,7 +103,7 @@ def _deliverable(level, capacity, most) -> float:
 
 
 @njit(cache=True, inline="always")
-def _pumpable(levels, pump, side, most) -> float:
+def _pumpable(levels: np.ndarray, pump: np.ndarray, side: int, most: float) -> float:
     """The fuel a side's pumps can deliver in a substep, summed in pump order."""
     o = 3 * side
     return (_deliverable(levels[_PUMP_ORDER[o]], pump[_PUMP_ORDER[o]], most)
@@ -111,7 +112,8 @@ def _pumpable(levels, pump, side, most) -> float:
 
 
 @njit(cache=True)
-def state_step(levels, valves, effects, dt, out) -> None:
+def state_step(levels: np.ndarray, valves: np.ndarray, effects: np.ndarray, dt: float,
+               out: np.ndarray) -> None:
     """One state's next levels into ``out`` (model.md's steps 1-4, in their order) under a
     scenario's ``effects`` (``faults.EFFECT_ROWS``). With no fault every multiplier is 1
     and every added term 0, so the doubles are those of the paper's model exactly.
@@ -153,7 +155,8 @@ def state_step(levels, valves, effects, dt, out) -> None:
 
 
 @njit(cache=True)
-def state_period(levels, valves, effects, dt, substeps, out) -> int:
+def state_period(levels: np.ndarray, valves: np.ndarray, effects: np.ndarray, dt: float,
+                 substeps: int, out: np.ndarray) -> int:
     """One state held at ``valves`` for up to ``substeps`` substeps of ``dt`` (a control
     period, model.md "Time"), its end into ``out``; the end test after every substep, so a
     state that ends within the period stops there. Returns the substeps taken. The
@@ -171,7 +174,8 @@ def state_period(levels, valves, effects, dt, substeps, out) -> int:
 
 
 @njit(cache=True)
-def segment(levels, valves, effects, dt, series) -> int:
+def segment(levels: np.ndarray, valves: np.ndarray, effects: np.ndarray, dt: float,
+            series: np.ndarray) -> int:
     """The plant's substeps of ``dt`` from ``levels`` with ``valves`` held under constant
     ``effects``, each state into a row of ``series`` (as many rows as substeps asked for),
     the end test after every substep. Returns the substeps taken (it stops at the end)."""
@@ -186,64 +190,66 @@ def segment(levels, valves, effects, dt, series) -> int:
 
 
 @guvectorize(["void(float64[:], float64[:])"], "(n)->()", cache=True)
-def _imbalance(levels, out):
+def _imbalance(levels: np.ndarray, out: np.ndarray) -> None:
     out[0] = state_imbalance(levels)
 
 
 @guvectorize(["void(float64[:], float64[:])"], "(n)->()", cache=True)
-def _total_fuel(levels, out):
+def _total_fuel(levels: np.ndarray, out: np.ndarray) -> None:
     out[0] = state_total(levels)
 
 
 @guvectorize(["void(float64[:], float64[:], boolean[:])"], "(n),(n)->()", cache=True)
-def _is_terminal(levels, pumps, out):
+def _is_terminal(levels: np.ndarray, pumps: np.ndarray, out: np.ndarray) -> None:
     out[0] = state_is_terminal(levels, pumps)
 
 
 @guvectorize(["void(float64[:], float64[:])"], "(n)->()", cache=True)
-def _reward(next_levels, out):
+def _reward(next_levels: np.ndarray, out: np.ndarray) -> None:
     out[0] = state_reward(next_levels)
 
 
 @guvectorize(["void(float64[:], int64[:])"], "(n)->()", cache=True)
-def _hierarchy(levels, out):
+def _hierarchy(levels: np.ndarray, out: np.ndarray) -> None:
     out[0] = state_hierarchy(levels)
 
 
 @guvectorize(["void(float64[:], float64[:], float64[:, :], float64, float64[:])"],
              "(n),(n),(r,n),()->(n)", cache=True)
-def _step(levels, valves, effects, dt, out):
+def _step(levels: np.ndarray, valves: np.ndarray, effects: np.ndarray, dt: float,
+          out: np.ndarray) -> None:
     state_step(levels, valves, effects, dt, out)
 
 
 @guvectorize(["void(float64[:], float64[:], float64[:, :], float64, int64, float64[:])"],
              "(n),(n),(r,n),(),()->(n)", cache=True)
-def _period(levels, valves, effects, dt, substeps, out):
+def _period(levels: np.ndarray, valves: np.ndarray, effects: np.ndarray, dt: float, substeps: int,
+            out: np.ndarray) -> None:
     state_period(levels, valves, effects, dt, substeps, out)
 
 
-def imbalance(levels) -> np.ndarray:
+def imbalance(levels: npt.ArrayLike) -> np.ndarray:
     """The paper's distance map D: the magnitude of the moment about the centre line."""
     return _imbalance(np.asarray(levels, dtype=float))
 
 
-def total_fuel(levels) -> np.ndarray:
+def total_fuel(levels: npt.ArrayLike) -> np.ndarray:
     return _total_fuel(np.asarray(levels, dtype=float))
 
 
-def is_terminal(levels, effects=None) -> np.ndarray:
+def is_terminal(levels: npt.ArrayLike, effects: npt.ArrayLike | None = None) -> np.ndarray:
     """The trial-end test: the fuel the working pumps can draw (all of it, with no pump
     failure in ``effects``: the authors' goal test) is at or below ``EMPTY_TOTAL``."""
     pumps = NOMINAL_EFFECTS[PUMP] if effects is None else np.asarray(effects)[..., PUMP, :]
     return _is_terminal(np.asarray(levels, dtype=float), pumps)
 
 
-def reward(next_levels) -> np.ndarray:
+def reward(next_levels: npt.ArrayLike) -> np.ndarray:
     """R(s, s'): more fuel left and a smaller imbalance are both rewarded."""
     return _reward(np.asarray(next_levels, dtype=float))
 
 
-def hierarchy(levels) -> np.ndarray:
+def hierarchy(levels: npt.ArrayLike) -> np.ndarray:
     """H(s), the number of model steps an RL look-ahead action lasts at state s.
 
     The paper writes ``1 + log10(1 + D)``; the authors' implementation rounded the log
@@ -252,7 +258,8 @@ def hierarchy(levels) -> np.ndarray:
     return _hierarchy(np.asarray(levels, dtype=float))
 
 
-def step(levels, valves, effects=None, dt: float = 1.0) -> np.ndarray:
+def step(levels: npt.ArrayLike, valves: npt.ArrayLike, effects: npt.ArrayLike | None = None,
+         dt: float = 1.0) -> np.ndarray:
     """Levels after one step of duration ``dt`` with the valve configuration ``valves``
     commanded, under a scenario's ``effects`` (``Scenario.effects(step)``; ``None``: no
     fault). Conduit transfer and leak both act on the post-pump levels, applied together
@@ -262,7 +269,8 @@ def step(levels, valves, effects=None, dt: float = 1.0) -> np.ndarray:
                  float(dt))
 
 
-def period(levels, valves, effects=None, dt: float = 1.0, substeps: int = 1) -> np.ndarray:
+def period(levels: npt.ArrayLike, valves: npt.ArrayLike, effects: npt.ArrayLike | None = None,
+           dt: float = 1.0, substeps: int = 1) -> np.ndarray:
     """Levels after a control period of ``substeps`` substeps of ``dt`` with ``valves``
     held (zero-order hold), each state stopping at the substep whose end passes the end
     test (model.md "Time"; ``substeps = 1`` is ``step``'s one substep). Broadcasts like

@@ -14,9 +14,11 @@ one substep a decision, bit for bit.
 """
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
+import numpy.typing as npt
 
 from . import model
 from .faults import TIME_TOLERANCE
@@ -68,7 +70,7 @@ class FuelPlant:
     period: float = field(init=False)
     """The control period in effect."""
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         self.period = self.control_period or self.plant_dt
         self.substeps = substeps_per_period(self.plant_dt, self.period)
         if self.noise.mode == "process" and self.noise.sigma > 0 and (
@@ -131,7 +133,7 @@ class FuelPlant:
             reading = self.levels.copy()
         return self.scenario.measure(reading, self.time, self._stuck_readings)
 
-    def command(self, valves, delay: float = 0.0, decided: float | None = None,
+    def command(self, valves: npt.ArrayLike, delay: float = 0.0, decided: float | None = None,
                 charged: float = 0.0) -> Applied:
         """The command ``valves``, decided on the measurement at ``decided`` (default: now),
         to apply ``delay`` (time: the command delay, plus ``charged`` compute) later, never
@@ -144,7 +146,7 @@ class FuelPlant:
         self._pending.append((command, np.asarray(valves, dtype=float).copy()))
         return command
 
-    def step(self, valves, delay: float = 0.0, charged: float = 0.0) -> np.ndarray:
+    def step(self, valves: npt.ArrayLike, delay: float = 0.0, charged: float = 0.0) -> np.ndarray:
         """The command ``valves`` decided on the measurement of now (``command``), then the
         rest of the control period; returns the true levels at its end, or at the substep
         that ended the trial."""
@@ -197,8 +199,9 @@ class FuelPlant:
         self.substep += taken
 
 
-def run_trial(plant: FuelPlant, policy, max_steps: int = 10_000, delay: float = 0.0,
-              charged=lambda: 0.0) -> dict[str, np.ndarray]:
+def run_trial(plant: FuelPlant, policy: Callable[[np.ndarray, int], npt.ArrayLike],
+              max_steps: int = 10_000, delay: float = 0.0,
+              charged: Callable[[], float] = lambda: 0.0) -> dict[str, np.ndarray]:
     """Close the loop in-process: ``policy(measured_levels, step_index) -> valves``, each
     command applying ``delay`` after its measurement, plus the compute ``charged()``
     charges it (asked after the policy answers).

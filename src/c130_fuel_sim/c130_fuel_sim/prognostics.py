@@ -37,6 +37,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
+import numpy.typing as npt
 
 from .faults import TIME_TOLERANCE, Fault, Scenario, growth
 
@@ -119,7 +120,8 @@ def crossing_time(scenario: Scenario, end_time: float, plant_dt: float,
 
 # --- the metrics of a series of end-time predictions -------------------------------------
 
-def _before_end(times, predicted, end_time: float) -> tuple[np.ndarray, np.ndarray]:
+def _before_end(times: npt.ArrayLike, predicted: npt.ArrayLike,
+                end_time: float) -> tuple[np.ndarray, np.ndarray]:
     """The predictions made before the end (remaining life > 0), in time order."""
     times, predicted = np.asarray(times, dtype=float), np.asarray(predicted, dtype=float)
     order = np.argsort(times, kind="stable")
@@ -128,14 +130,14 @@ def _before_end(times, predicted, end_time: float) -> tuple[np.ndarray, np.ndarr
     return times[kept], predicted[kept]
 
 
-def _inside(times, predicted, end_time: float, alpha: float) -> np.ndarray:
+def _inside(times: np.ndarray, predicted: np.ndarray, end_time: float, alpha: float) -> np.ndarray:
     """Whether each prediction lies strictly inside ``r (1 -+ alpha)`` (progpy's bounds,
     ``t_end -+ alpha (t_end - t)`` on the event's time)."""
     reach = alpha * (end_time - times)
     return (predicted > end_time - reach) & (predicted < end_time + reach)
 
 
-def at_lambda(times, end_time: float, lam: float) -> int | None:
+def at_lambda(times: np.ndarray, end_time: float, lam: float) -> int | None:
     """The index (among ``times``, in order, all before the end) of the prediction at
     ``t_lambda``: the first made at or after it (None: no prediction)."""
     if len(times) == 0:
@@ -145,7 +147,8 @@ def at_lambda(times, end_time: float, lam: float) -> int | None:
     return int(later[0]) if len(later) else None
 
 
-def relative_accuracy(times, predicted, end_time: float, lam: float) -> float:
+def relative_accuracy(times: npt.ArrayLike, predicted: npt.ArrayLike, end_time: float,
+                      lam: float) -> float:
     times, predicted = _before_end(times, predicted, end_time)
     i = at_lambda(times, end_time, lam)
     if i is None:
@@ -154,7 +157,8 @@ def relative_accuracy(times, predicted, end_time: float, lam: float) -> float:
     return float(1.0 - abs(remaining - (predicted[i] - times[i])) / remaining)
 
 
-def alpha_lambda(times, predicted, end_time: float, alpha: float, lam: float) -> float:
+def alpha_lambda(times: npt.ArrayLike, predicted: npt.ArrayLike, end_time: float, alpha: float,
+                 lam: float) -> float:
     """1 or 0 (NaN: no prediction before the end)."""
     times, predicted = _before_end(times, predicted, end_time)
     i = at_lambda(times, end_time, lam)
@@ -163,7 +167,8 @@ def alpha_lambda(times, predicted, end_time: float, alpha: float, lam: float) ->
     return float(_inside(times[i:i + 1], predicted[i:i + 1], end_time, alpha)[0])
 
 
-def prognostic_horizon(times, predicted, end_time: float, alpha: float) -> float:
+def prognostic_horizon(times: npt.ArrayLike, predicted: npt.ArrayLike, end_time: float,
+                       alpha: float) -> float:
     """``t_end - t_i``, ``t_i`` the first time from which every prediction stays inside
     the alpha bounds (NaN: the last prediction is outside, or there is none)."""
     times, predicted = _before_end(times, predicted, end_time)
@@ -180,7 +185,8 @@ def lambda_name(lam: float) -> str:
     return f"{round(lam * 100):d}"
 
 
-def prognosis_metrics(times, predicted, end_time: float) -> dict[str, float]:
+def prognosis_metrics(times: npt.ArrayLike, predicted: npt.ArrayLike,
+                      end_time: float) -> dict[str, float]:
     """Every metric of a trial's end-time predictions: ``prognosis_ra`` and
     ``alpha_lambda_10`` / ``_20`` at lambda 0.5 and ``prognostic_horizon`` (trials.csv),
     and the same at each other lambda (``prognosis_ra_l25``, ``alpha_lambda_10_l25``,

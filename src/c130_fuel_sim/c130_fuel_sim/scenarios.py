@@ -3,6 +3,8 @@ injector's draws and diagnoses, with no ROS in them, so a trial in-process faces
 scenario the graph's trial with the same seeds faced, and is told the same."""
 from __future__ import annotations
 
+from collections.abc import Iterable
+
 import numpy as np
 
 from . import faults
@@ -16,14 +18,16 @@ class FaultDraw:
     scenario) and once for every later trial. Faults are anything ``faults.parse`` takes
     (a scenario string, a paper fault number); each draw returns it as given."""
 
-    def __init__(self, draw: str = "fixed", fault=0, faults=(0,), seed: int = 0):
+    def __init__(self, draw: str = "fixed", fault: faults.Scenario | str | int | np.integer = 0,
+                 faults: Iterable[faults.Scenario | str | int | np.integer] = (0,),
+                 seed: int = 0) -> None:
         if draw not in DRAWS:
             raise ValueError(f"draw must be one of {DRAWS}, not {draw!r}")
         self.draw, self.fault, self.faults = draw, fault, list(faults)
         self.rng = np.random.default_rng(seed)
         self.draws = 0
 
-    def next(self):
+    def next(self) -> faults.Scenario | str | int | np.integer:
         self.draws += 1
         if self.draw == "random":
             # an index, drawn as choice(faults) would draw it, whatever the faults' types
@@ -40,11 +44,12 @@ TRUE_DIAGNOSIS = -1
 NEIGHBOUR_DIAGNOSIS = -2
 #: The true kinds and components with their default magnitudes.
 NOMINAL_DIAGNOSIS = "nominal"
-DIAGNOSIS_WORDS = {"truth": TRUE_DIAGNOSIS, "neighbour": NEIGHBOUR_DIAGNOSIS,
-                   NOMINAL_DIAGNOSIS: NOMINAL_DIAGNOSIS}
+DIAGNOSIS_WORDS: dict[str, int | str] = {"truth": TRUE_DIAGNOSIS,
+                                         "neighbour": NEIGHBOUR_DIAGNOSIS,
+                                         NOMINAL_DIAGNOSIS: NOMINAL_DIAGNOSIS}
 
 
-def diagnosis_rule(value):
+def diagnosis_rule(value: faults.Scenario | str | int | np.integer) -> int | str:
     """``diagnosed_fault`` in its one spelling: -1, -2, ``nominal``, or a canonical
     scenario string (a paper number 0-6 stays a number). FaultError for anything else."""
     if isinstance(value, str) and value.strip() in DIAGNOSIS_WORDS:
@@ -52,14 +57,16 @@ def diagnosis_rule(value):
     if isinstance(value, str) and value.strip().lstrip("-").isdigit():
         value = int(value)
     if value in (TRUE_DIAGNOSIS, NEIGHBOUR_DIAGNOSIS) and not isinstance(value, bool):
-        return value
+        return TRUE_DIAGNOSIS if value == TRUE_DIAGNOSIS else NEIGHBOUR_DIAGNOSIS
     if isinstance(value, (int, np.integer)) and not isinstance(value, bool):
         faults.parse(value)  # 0-6, or the error saying so
         return int(value)
     return faults.canonical(value)
 
 
-def diagnosed(truth: faults.Scenario, diagnosed_fault=TRUE_DIAGNOSIS) -> faults.Scenario:
+def diagnosed(truth: faults.Scenario,
+              diagnosed_fault: faults.Scenario | str | int | np.integer = TRUE_DIAGNOSIS,
+              ) -> faults.Scenario:
     """What the diagnosis tells the controllers of ``truth``: the truth itself (-1), its
     neighbour's (-2), its ``nominal`` twin, or a fixed scenario, which applies from the
     truth's first onset unless it sets onsets of its own.

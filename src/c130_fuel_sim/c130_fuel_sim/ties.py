@@ -25,13 +25,13 @@ TOLERANCE = 1e-9
 
 
 @vectorize(["float64(float64)"], cache=True)
-def ceiling(cost):
+def ceiling(cost: float) -> float:
     """The highest cost equal to ``cost`` (a number or an array of them)."""
     return cost + TOLERANCE * max(1.0, abs(cost))
 
 
 @njit(cache=True)
-def state_lowest(costs) -> int:
+def state_lowest(costs: np.ndarray) -> int:
     """The position of the best of ``costs`` (1-D): the first of those equal to the lowest."""
     bound = ceiling(costs.min())
     for i in range(costs.shape[0]):
@@ -41,7 +41,7 @@ def state_lowest(costs) -> int:
 
 
 @guvectorize(["void(float64[:], int64[:])"], "(n)->()", cache=True)
-def _lowest(costs, out):
+def _lowest(costs: np.ndarray, out: np.ndarray) -> None:
     out[0] = state_lowest(costs)
 
 

@@ -76,7 +76,7 @@ class Campaign:
         """The scenario of each trial of a condition, as its graph's fault injector draws
         them."""
         draw = FaultDraw(self.fault_draw, 0, self.faults, self.seed)
-        return [draw.next() for _ in range(trials)]
+        return [str(draw.next()) for _ in range(trials)]
 
 
 def _lines(node, path=()):
