@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 
@@ -20,6 +21,11 @@ from c130_fuel_sim.scenarios import diagnosed
 from .controller import Controller, Decision, trial_seed
 from .diagnoser import Diagnoser, Diagnosis
 from .estimator import LevelEstimator
+
+if TYPE_CHECKING:  # gymnasium is imported only by who runs an environment
+    import gymnasium
+
+    from c130_fuel_sim.gym_env import C130FuelEnv
 
 
 @dataclass
@@ -51,13 +57,13 @@ class ClosedLoopRun:
     control_period: float = 1.0
 
 
-def simulate(controller: Controller, scenario, noise: NoiseSpec = NoiseSpec(),
-             plant_seed: int = 0, controller_seed: int = 0, dt: float = 1.0,
-             detection_delay: int = 0, diagnosed_fault=-1,
-             estimator: LevelEstimator | None = None,
-             diagnoser: Diagnoser | None = None, *, control_period: float | None = None,
-             command_delay: float = 0.0, compute_scale: float = 0.0,
-             diagnosis_wait: bool = False) -> ClosedLoopRun:
+def simulate(controller: Controller, scenario: model.Scenario | str | int,
+             noise: NoiseSpec = NoiseSpec(), plant_seed: int = 0, controller_seed: int = 0,
+             dt: float = 1.0, detection_delay: int = 0,
+             diagnosed_fault: model.Scenario | str | int = -1,
+             estimator: LevelEstimator | None = None, diagnoser: Diagnoser | None = None, *,
+             control_period: float | None = None, command_delay: float = 0.0,
+             compute_scale: float = 0.0, diagnosis_wait: bool = False) -> ClosedLoopRun:
     """One trial of ``scenario`` (a Scenario, a scenario string or a paper number).
     ``diagnosed_fault``: -1 tells the controller the true scenario, -2 its neighbour's,
     ``nominal`` its default magnitudes, or a scenario (the fault injector's parameters of
@@ -98,7 +104,7 @@ def simulate(controller: Controller, scenario, noise: NoiseSpec = NoiseSpec(),
         return np.array(plant.valve_series[measured_at[-2]:measured_at[-1]]).reshape(
             -1, model.N_TANKS)
 
-    def diagnose(measured, step_index) -> None:
+    def diagnose(measured: np.ndarray, step_index: int) -> None:
         """The diagnoser's word on the measurement, and what it tells the others."""
         if diagnoser is None:
             return
@@ -108,7 +114,7 @@ def simulate(controller: Controller, scenario, noise: NoiseSpec = NoiseSpec(),
             if estimator is not None:
                 estimator.diagnose(told[-1].scenario)
 
-    def sense(measured, step_index) -> np.ndarray:
+    def sense(measured: np.ndarray, step_index: int) -> np.ndarray:
         """What the controller is shown (after the diagnoser's word on the measurement,
         when it waits for it)."""
         measured_at.append(plant.substep)
@@ -119,7 +125,7 @@ def simulate(controller: Controller, scenario, noise: NoiseSpec = NoiseSpec(),
         shown.append(seen)
         return seen
 
-    def policy(measured, step_index):
+    def policy(measured: np.ndarray, step_index: int) -> np.ndarray:
         seen = sense(measured, step_index)
         started = time.perf_counter()
         decisions.append(controller.act(seen, step_index))
@@ -141,22 +147,25 @@ def simulate(controller: Controller, scenario, noise: NoiseSpec = NoiseSpec(),
                          told, plant.commands, plant.plant_dt, plant.period)
 
 
-def run_in_env(controller: Controller, env, seed: int, controller_seed: int = 0,
-               options: dict | None = None) -> dict:
+def run_in_env(controller: Controller, env: gymnasium.Env, seed: int, controller_seed: int = 0,
+               options: dict[str, Any] | None = None) -> dict[str, np.ndarray | float]:
     """A controller by name (``registry.build``) as a policy in the Gymnasium environment
     (``c130_fuel_sim.gym_env``), told the fault as the environment's observation tells it:
     the comparison of a trained agent with any controller, on the environment's terms.
     Returns the episode's true levels, actions and summed reward."""
     obs, info = env.reset(seed=seed, options=options)
-    unwrapped = env.unwrapped
+    unwrapped = cast("C130FuelEnv", env.unwrapped)  # C130Fuel-v0 under its wrappers
+    trial = unwrapped.plant
+    if trial is None:
+        raise RuntimeError("the environment has no trial after its reset")
     controller.reset(trial_seed(controller_seed, seed))
     controller.diagnose(unwrapped.told)
     true_levels, actions, total, done = [info["true_levels"]], [], 0.0, False
     while not done:
-        actions.append(controller.act(obs[:model.N_TANKS], unwrapped.plant.step_index).action)
+        actions.append(controller.act(obs[:model.N_TANKS], trial.step_index).action)
         obs, reward, terminated, truncated, info = env.step(actions[-1])
         true_levels.append(info["true_levels"])
-        total += reward
+        total += float(reward)
         done = terminated or truncated
     return {"true_levels": np.array(true_levels), "actions": np.array(actions),
             "return": total}

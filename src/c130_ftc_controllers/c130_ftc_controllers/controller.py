@@ -19,9 +19,11 @@ refused at construction.
 from __future__ import annotations
 
 import copy
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+import numpy.typing as npt
 
 from c130_fuel_sim import model
 from c130_fuel_sim.plant import NoiseSpec, substeps_per_period
@@ -78,7 +80,7 @@ class Controller:
         the least budget it can honour. A controller that predicts nothing needs none."""
         return 0, "it predicts nothing"
 
-    def reset(self, seed) -> None:
+    def reset(self, seed: int | Sequence[int]) -> None:
         """The initial state, with a generator seeded from ``seed`` (an int or a sequence
         of ints, e.g. (controller seed, trial seed))."""
         self.rng = np.random.default_rng(seed)
@@ -104,7 +106,7 @@ class Controller:
         ``step_index`` (present from now on): what it predicts with."""
         return self.diagnosis.actuation().known_at(self.time(step_index))
 
-    def act(self, measured, step_index: int) -> Decision:
+    def act(self, measured: npt.ArrayLike, step_index: int) -> Decision:
         known = self.known_fault(step_index)
         if self.predict is None or self.predict.scenario != known:
             self.predict = self.prediction_model(known, self.rng)
@@ -158,10 +160,11 @@ class NoControl(Controller):
 
     name = "none"
 
-    def choose(self, measured):
+    def choose(self, measured: np.ndarray) -> int:
         return 0
 
-    def policy(self, levels, step_index, rng):
+    def policy(self, levels: np.ndarray, step_index: int,
+               rng: np.random.Generator) -> np.ndarray:
         return np.zeros(len(levels), dtype=int)
 
 
@@ -172,10 +175,11 @@ class AllOpen(Controller):
 
     name = "all_open"
 
-    def choose(self, measured):
+    def choose(self, measured: np.ndarray) -> int:
         return len(model.ACTIONS) - 1
 
-    def policy(self, levels, step_index, rng):
+    def policy(self, levels: np.ndarray, step_index: int,
+               rng: np.random.Generator) -> np.ndarray:
         return np.full(len(levels), len(model.ACTIONS) - 1)
 
 
@@ -184,10 +188,11 @@ class RandomValves(Controller):
 
     name = "random"
 
-    def choose(self, measured):
+    def choose(self, measured: np.ndarray) -> int:
         return int(self.rng.integers(len(model.ACTIONS)))
 
-    def policy(self, levels, step_index, rng):
+    def policy(self, levels: np.ndarray, step_index: int,
+               rng: np.random.Generator) -> np.ndarray:
         return rng.integers(len(model.ACTIONS), size=len(levels))
 
 

@@ -39,6 +39,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import numpy.typing as npt
 
 from c130_fuel_sim import faults, model
 from c130_fuel_sim.parameters import DIAGNOSIS_WAIT, Param
@@ -117,7 +118,8 @@ class LevelEstimator:
         for measured, valves, step in seen:
             self.estimate(measured, valves, step)
 
-    def estimate(self, measured, applied_valves, step_index: int) -> np.ndarray:
+    def estimate(self, measured: npt.ArrayLike, applied_valves: npt.ArrayLike,
+                 step_index: int) -> np.ndarray:
         """The levels at ``step_index`` given its measurement and the valves applied in
         each substep since the last estimate (``trial_steps.substep_valves``: several
         periods' if steps were missed). The first call of a trial corrects the prior of

@@ -47,12 +47,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from c130_fuel_sim import model, ties
 
 from .controller import Controller
+from .prediction import PredictionModel
 
 #: The deepest search a node may run without a budget: N = 4 needs seconds and most of a
 #: gigabyte per decision.
@@ -70,7 +72,7 @@ class MpcConfig:
     """lowest: a first action costs the lowest D on any path from it (the paper's); path:
     the lowest, over its paths, of the worst D along the path."""
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         if self.horizon < 1:
             raise ValueError(f"horizon must be >= 1, not {self.horizon}")
         if not 0 < self.density <= 1:
@@ -107,7 +109,7 @@ def _representatives(keys: np.ndarray) -> np.ndarray:
     return first[inverse.ravel()]
 
 
-def plan(levels, predict, config: MpcConfig, rng: np.random.Generator,
+def plan(levels: np.ndarray, predict: PredictionModel, config: MpcConfig, rng: np.random.Generator,
          budget: int | None = None) -> int:
     """The action number to apply now from ``levels``, by Algorithm 1; with a ``budget``
     (model evaluations), as deep as whole levels of the search fit in it."""
@@ -163,7 +165,7 @@ def path_costs(tree: list, k: int) -> np.ndarray:
 class MpcController(Controller):
     name = "mpc"
 
-    def __init__(self, config: MpcConfig = MpcConfig(), **kwargs):
+    def __init__(self, config: MpcConfig = MpcConfig(), **kwargs: Any) -> None:
         self.config = config
         super().__init__(**kwargs)
 
@@ -174,11 +176,12 @@ class MpcController(Controller):
                               "repeated state: " + " + ".join(
                                   str(k ** depth) for depth in range(1, c.horizon + 1)))
 
-    def choose(self, measured):
+    def choose(self, measured: np.ndarray) -> int:
         budget = None if self.evaluation_budget is None else self.budget_left()
-        return plan(measured, self.predict, self.config, self.rng, budget)
+        return plan(measured, self.prediction, self.config, self.rng, budget)
 
-    def policy(self, levels, step_index, rng):
+    def policy(self, levels: np.ndarray, step_index: int,
+               rng: np.random.Generator) -> np.ndarray:
         """Algorithm 1 from each state; at N = 1 one model call for the whole batch (each
         state's decision is ``plan``'s, value for value: the kernels compute a state alike
         in any batch)."""

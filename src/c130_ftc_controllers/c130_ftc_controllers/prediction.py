@@ -11,6 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+import numpy.typing as npt
 
 from c130_fuel_sim import model
 from c130_fuel_sim.plant import NoiseSpec
@@ -31,7 +32,7 @@ class PredictionModel:
     """Substeps of ``dt`` a control period holds (1: the paper's one step a decision)."""
     evaluations: int = 0
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         # These attributes are read by the tree backup's compiled episodes too.
         self.effects = self.scenario.known_at(0).effects(0)
         self.noisy = self.noise.mode == "process" and self.noise.sigma > 0
@@ -41,7 +42,7 @@ class PredictionModel:
         """The control period it predicts ahead (time)."""
         return self.dt * self.substeps
 
-    def __call__(self, levels, valves) -> np.ndarray:
+    def __call__(self, levels: npt.ArrayLike, valves: npt.ArrayLike) -> np.ndarray:
         """Levels one control period on, for a batch of states and valve configurations
         (broadcast), each held for the period or until the state ends."""
         nxt = model.period(levels, valves, self.effects, self.dt, self.substeps)
@@ -50,7 +51,7 @@ class PredictionModel:
             nxt = np.maximum(nxt * self.rng.normal(1.0, self.noise.sigma, nxt.shape), 0.0)
         return nxt
 
-    def ended(self, levels) -> np.ndarray:
+    def ended(self, levels: npt.ArrayLike) -> np.ndarray:
         """The trial-end test of each state under the known faults (a failed pump's fuel
         cannot feed the engines)."""
         return model.is_terminal(levels, self.effects)

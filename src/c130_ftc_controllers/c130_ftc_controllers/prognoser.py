@@ -40,6 +40,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 import yaml
 
 from c130_fuel_sim import faults, model, prognostics, protocol
@@ -182,7 +183,7 @@ class Prognoser:
         self.commands: list[tuple[float, np.ndarray]] = []  # (due, valves) of each
         self.expected: np.ndarray | None = None  # the levels predicted at the next reading
 
-    def observe(self, shown, held, step: int, now: float,
+    def observe(self, shown: npt.ArrayLike, held: npt.ArrayLike, step: int, now: float,
                 told: faults.Scenario) -> Prognosis | None:
         """The prognosis at the measurement of ``step`` (taken at time ``now``): ``shown``
         is what the running controller was shown, ``held`` the valves the plant stepped
@@ -269,7 +270,8 @@ class Prognoser:
                 reading[:, i] = held.setdefault(i, reading[:, i].copy())
         return reading
 
-    def _simulate(self, levels, held, queue, shown, step: int, now: float,
+    def _simulate(self, levels: np.ndarray, held: np.ndarray, queue: list[tuple[float, np.ndarray]],
+                  shown: np.ndarray, step: int, now: float,
                   told: faults.Scenario) -> tuple[np.ndarray, np.ndarray]:
         """Each member's end time and stranded fuel: the plant's substeps from ``now`` by
         ``FuelPlant``'s rules (the valves ``held`` until a command of ``queue``, (due,

@@ -12,6 +12,7 @@ import functools
 import importlib.metadata
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 from c130_fuel_sim import protocol
 from c130_fuel_sim.parameters import DIAGNOSIS_WAIT, Param, ParameterError, resolve
@@ -85,7 +86,7 @@ class UnknownController(ValueError):
     """A name no built-in controller and no installed plugin has."""
 
 
-def common_arguments(values) -> dict:
+def common_arguments(values: dict[str, Any]) -> dict[str, Any]:
     """The ``Controller`` keywords every controller is built with (dt, control_period,
     evaluation_budget, seed, noise), from the values of the common parameters: a plugin's
     ``build`` passes them on."""
@@ -94,7 +95,7 @@ def common_arguments(values) -> dict:
             "noise": NoiseSpec(values["noise_sigma"], values["noise_mode"])}
 
 
-def _tree_backup(values) -> dict:
+def _tree_backup(values: dict[str, Any]) -> dict[str, Any]:
     return {"learning": TreeBackupConfig(values["alpha"], values["gamma"], values["depth"],
                                          values["lookahead"], values["episode_order"]),
             "startup": StartupConfig(values["coverage"])}
@@ -185,7 +186,7 @@ def defaults(kind: str) -> dict:
     return {p.name: p.default for p in parameters(kind)}
 
 
-def build(kind: str, **overrides) -> Controller:
+def build(kind: str, **overrides: Any) -> Controller:
     """A controller from its parameter values (defaults: the paper's Table 1), each
     checked against its table as the node and the campaign check it: ParameterError (a
     ValueError) names the first unknown or refused one."""

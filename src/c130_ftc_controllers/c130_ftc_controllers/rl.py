@@ -12,7 +12,9 @@ nothing.
 """
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -58,7 +60,7 @@ class StartupConfig:
     coverage: float = 1e-4
     """Fraction of the 10^6 grid states an episode starts from (1e-4: 100 episodes)."""
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         if not 0 < self.coverage <= 1:
             raise ValueError(f"coverage must be in (0, 1], not {self.coverage}")
 
@@ -69,11 +71,11 @@ class OfflineRL(Controller):
     name = "offline_rl"
 
     def __init__(self, learning: TreeBackupConfig = TreeBackupConfig(depth=30, lookahead=10),
-                 startup: StartupConfig = StartupConfig(), **kwargs):
+                 startup: StartupConfig = StartupConfig(), **kwargs: Any) -> None:
         self.learning, self.startup = learning, startup
         super().__init__(**kwargs)
 
-    def reset(self, seed) -> None:
+    def reset(self, seed: int | Sequence[int]) -> None:
         super().reset(seed)
         self.weights = initial_weights()
 
@@ -87,14 +89,15 @@ class OfflineRL(Controller):
         return periods, (f"its learning's longest look-ahead action, H = {LONGEST_ACTION} "
                          f"time units: {periods} control period{'s' * (periods != 1)}")
 
-    def learn(self, starts) -> None:
+    def learn(self, starts: np.ndarray) -> None:
         run_episodes(self.weights, starts, self.prediction, self.learning, self.rng,
                      budget=self.budget_left())
 
-    def choose(self, measured):
+    def choose(self, measured: np.ndarray) -> int:
         return greedy_action(self.weights, measured)
 
-    def policy(self, levels, step_index, rng):
+    def policy(self, levels: np.ndarray, step_index: int,
+               rng: np.random.Generator) -> np.ndarray:
         """Greedy on the weights learnt so far (online RL's policy too: a forward
         simulation does not foresee what it will learn)."""
         return greedy_actions(self.weights, levels)
@@ -111,7 +114,7 @@ class ExplorationConfig:
     a new value function is estimated every time a fault occurs); continue: start-up
     learning goes on from the weights learned so far."""
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         if not 0 <= self.epsilon <= 1:
             raise ValueError(f"epsilon must be in [0, 1], not {self.epsilon}")
         if not 0 <= self.density <= 1:
@@ -128,7 +131,8 @@ class OnlineRL(OfflineRL):
 
     def __init__(self, learning: TreeBackupConfig = TreeBackupConfig(depth=5, lookahead=5),
                  startup: StartupConfig = StartupConfig(),
-                 exploration: ExplorationConfig = ExplorationConfig(), **kwargs):
+                 exploration: ExplorationConfig = ExplorationConfig(),
+                 **kwargs: Any) -> None:
         self.exploration = exploration
         super().__init__(learning, startup, **kwargs)
 
@@ -141,7 +145,7 @@ class OnlineRL(OfflineRL):
         periods, why = super().least_decision()
         return len(model.ACTIONS) + periods, f"an exploring step's 64 neighbours and {why}"
 
-    def choose(self, measured):
+    def choose(self, measured: np.ndarray) -> int:
         if self.rng.random() < self.exploration.epsilon \
                 and self.budget_left() >= len(model.ACTIONS):
             neighbours = self.prediction(measured, model.ACTIONS)

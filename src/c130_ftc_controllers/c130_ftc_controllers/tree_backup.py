@@ -30,9 +30,12 @@ episode starts.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 from numba import guvectorize, njit
 
 from c130_fuel_sim import model, ties
@@ -59,7 +62,7 @@ class TreeBackupConfig:
     """sequential: each episode from the weights the previous one left (Algorithm 3);
     batched: all episodes side by side, time-major."""
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         if not 0 <= self.alpha <= 1:
             raise ValueError(f"alpha must be in [0, 1], not {self.alpha}")
         if not 0 <= self.gamma <= 1:
@@ -78,7 +81,7 @@ def initial_weights() -> np.ndarray:
     return np.ones(N_FEATURES)
 
 
-def action_periods(hierarchy, period):
+def action_periods(hierarchy: float, period: float) -> int:
     """The control periods a look-ahead action of duration H(s) = ``hierarchy`` (time)
     lasts at ``period``: the nearest whole number (halves up), at least one."""
     return max(1, math.floor(hierarchy / period + 0.5 + 1e-9))
@@ -97,14 +100,15 @@ LONGEST_ACTION = int(model.hierarchy(np.r_[np.full(3, model.FULL_LEVEL), np.zero
 # RL's time. Sums run in a fixed order (action by action, tank by tank).
 
 @njit(cache=True)
-def state_features(levels, valves, out) -> None:
+def state_features(levels: np.ndarray, valves: np.ndarray, out: np.ndarray) -> None:
     for i in range(model.N_TANKS):
         out[i] = levels[i] * (1.0 + valves[i]) / 200.0
     out[model.N_TANKS] = 1.0
 
 
 @njit(cache=True)
-def state_q_values(weights, levels, actions, out) -> None:
+def state_q_values(weights: np.ndarray, levels: np.ndarray, actions: np.ndarray,
+                   out: np.ndarray) -> None:
     scaled = np.empty(model.N_TANKS)
     base = 0.0
     for i in range(model.N_TANKS):
@@ -118,7 +122,7 @@ def state_q_values(weights, levels, actions, out) -> None:
 
 
 @njit(cache=True)
-def state_exploration_policy(q, out) -> None:
+def state_exploration_policy(q: np.ndarray, out: np.ndarray) -> None:
     lowest = q.min()
     total = 0.0
     for a in range(len(q)):
@@ -129,37 +133,38 @@ def state_exploration_policy(q, out) -> None:
 
 
 @njit(cache=True)
-def state_greedy_policy(q, out) -> None:
+def state_greedy_policy(q: np.ndarray, out: np.ndarray) -> None:
     out[:] = 0.0
     out[ties.state_lowest(-q)] = 1.0
 
 
 @njit(cache=True)
-def _features_of_rows(levels, valves, out):
+def _features_of_rows(levels: np.ndarray, valves: np.ndarray, out: np.ndarray) -> None:
     for row in range(levels.shape[0]):
         state_features(levels[row], valves[row], out[row])
 
 
 @guvectorize(["void(float64[:], float64[:], float64[:, :], float64[:])"], "(w),(n),(m,n)->(m)",
              cache=True)
-def _q_values(weights, levels, actions, out):
+def _q_values(weights: np.ndarray, levels: np.ndarray, actions: np.ndarray,
+              out: np.ndarray) -> None:
     state_q_values(weights, levels, actions, out)
 
 
 @guvectorize(["void(float64[:], float64[:])"], "(m)->(m)", cache=True)
-def exploration_policy(q, out):
+def exploration_policy(q: np.ndarray, out: np.ndarray) -> None:
     """pi_exp(a | s) proportional to Q(s, a) - min_a' Q(s, a'), uniform when all are equal."""
     state_exploration_policy(q, out)
 
 
 @guvectorize(["void(float64[:], float64[:])"], "(m)->(m)", cache=True)
-def greedy_policy(q, out):
+def greedy_policy(q: np.ndarray, out: np.ndarray) -> None:
     """All probability on argmax_a Q (by the tie rule, as ``greedy_action``): with n = 1 the
     tree backup becomes TD(0)."""
     state_greedy_policy(q, out)
 
 
-def features(levels, valves) -> np.ndarray:
+def features(levels: npt.ArrayLike, valves: npt.ArrayLike) -> np.ndarray:
     """phi(s, a) for states ``levels`` and actions ``valves`` (broadcast), shape (..., 7)."""
     levels, valves = np.broadcast_arrays(np.asarray(levels, float), np.asarray(valves, float))
     rows = (-1, model.N_TANKS)
@@ -168,19 +173,19 @@ def features(levels, valves) -> np.ndarray:
     return out.reshape(levels.shape[:-1] + (N_FEATURES,))
 
 
-def q_values(weights, levels) -> np.ndarray:
+def q_values(weights: npt.ArrayLike, levels: npt.ArrayLike) -> np.ndarray:
     """Q(s, a) for all 64 actions: ``sum_i w_i T_i (1 + a_i) / 200 + w_7``, shape (..., 64)."""
     return _q_values(np.asarray(weights, float), np.asarray(levels, float), model.ACTIONS)
 
 
-def greedy_action(weights, levels) -> int:
+def greedy_action(weights: npt.ArrayLike, levels: npt.ArrayLike) -> int:
     """argmax_a Q(s, a), by the tie rule: Q values within 1e-9 are equal, and the lowest
     action number among equals wins (a valve whose tank holds too little to change Q
     beyond that stays closed)."""
     return ties.lowest(-q_values(weights, levels))
 
 
-def greedy_actions(weights, levels) -> np.ndarray:
+def greedy_actions(weights: npt.ArrayLike, levels: npt.ArrayLike) -> np.ndarray:
     """``greedy_action`` of each of a batch of states (B, 6)."""
     return ties.lowest_each(-q_values(weights, levels))
 
@@ -190,8 +195,9 @@ _POLICY_CODES = {exploration_policy: 0, greedy_policy: 1}
 _FIXED_POLICY = 2
 
 
-def run_episodes(weights, starts, predict: PredictionModel, config: TreeBackupConfig,
-                 rng: np.random.Generator, policy=exploration_policy,
+def run_episodes(weights: np.ndarray, starts: npt.ArrayLike, predict: PredictionModel,
+                 config: TreeBackupConfig, rng: np.random.Generator,
+                 policy: Callable[..., np.ndarray] | npt.ArrayLike = exploration_policy,
                  budget: int = UNLIMITED) -> np.ndarray:
     """Run one episode from each row of ``starts`` (levels), updating ``weights`` (a float
     array) in place, in ``config.episode_order``, as far as ``budget`` (model evaluations)
@@ -222,7 +228,8 @@ def run_episodes(weights, starts, predict: PredictionModel, config: TreeBackupCo
 
 
 @njit(cache=True)
-def _run_episodes(weights, states, batched, budget, *episode) -> int:
+def _run_episodes(weights: np.ndarray, states: np.ndarray, batched: bool, budget: int,
+                  *episode: Any) -> int:
     if batched:
         return _run_batch(weights, states, budget, *episode)[0]
     evaluations = 0
@@ -235,7 +242,7 @@ def _run_episodes(weights, states, batched, budget, *episode) -> int:
 
 
 @njit(cache=True)
-def _sample(probabilities, rng) -> int:
+def _sample(probabilities: np.ndarray, rng: np.random.Generator) -> int:
     """An action drawn from ``probabilities`` with one uniform draw."""
     cumulative = np.cumsum(probabilities)
     draw = rng.random() * cumulative[-1]
@@ -243,8 +250,11 @@ def _sample(probabilities, rng) -> int:
 
 
 @njit(cache=True)
-def _run_batch(weights, states, budget, effects, dt, substeps, period, noisy, sigma,
-               noise_rng, rng, alpha, gamma, d, n, policy, fixed, actions):
+def _run_batch(weights: np.ndarray, states: np.ndarray, budget: int, effects: np.ndarray, dt: float,
+               substeps: int, period: float, noisy: bool, sigma: float,
+               noise_rng: np.random.Generator, rng: np.random.Generator, alpha: float,
+               gamma: float, d: int, n: int, policy: int, fixed: np.ndarray,
+               actions: np.ndarray) -> tuple[int, bool]:
     """Episodes from the rows of ``states`` side by side (one row: Algorithm 2 as written);
     returns the model evaluations and whether ``budget`` stopped them. Random draws come
     in the order a batched numpy implementation makes them: at each step, the process
@@ -264,7 +274,7 @@ def _run_batch(weights, states, budget, effects, dt, substeps, period, noisy, si
     pumps = effects[model.PUMP]
     evaluations = 0
 
-    def policy_of(q, out):
+    def policy_of(q: np.ndarray, out: np.ndarray) -> None:
         if policy == 0:
             state_exploration_policy(q, out)
         elif policy == 1:

@@ -49,7 +49,7 @@ class Param:
         return {bool: "true or false", str: "a string"}.get(
             type(self.default), f"a {type(self.default).__name__}")
 
-    def coerce(self, value):
+    def coerce(self, value: Any) -> Any:
         """``value`` as the type of the default: YAML, the command line and Python write
         0 for 0.0, and 2 for the fault '2' (a string a number means something in: one with
         ``parse``), and a node refuses a change of type."""
@@ -68,7 +68,7 @@ class Param:
             else self.default
         return isinstance(sample, int) and not isinstance(sample, bool)
 
-    def check(self, value) -> None:
+    def check(self, value: Any) -> None:
         """ParameterError unless ``value`` is allowed (its type is checked by the caller:
         rclpy for a node, the config loader for a campaign)."""
         # rclpy hands a set integer or double array over as an array.array
