@@ -6,6 +6,7 @@ a condition's results depend on.
 from __future__ import annotations
 
 import re
+from collections.abc import Sequence
 from dataclasses import dataclass
 from enum import StrEnum
 from pathlib import Path
@@ -122,7 +123,7 @@ class Diagnosis(StrEnum):
 DIAGNOSES = tuple(d.value for d in Diagnosis)
 
 
-def _name_part(value) -> str:
+def _name_part(value: object) -> str:
     """A parameter value as a directory name can hold it (a file: its name alone)."""
     if isinstance(value, float):
         return f"{value:g}"
@@ -177,7 +178,7 @@ class Condition:
     """The shell-style command that starts a prognoser node of the user's (``prognoser``
     is then ``user``)."""
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         object.__setattr__(self, "diagnosis", Diagnosis(self.diagnosis))
 
     @property
@@ -242,7 +243,7 @@ class Condition:
             values["density"] = self.density
         return values
 
-    def node_parameters(self, seed: int, faults, fault_draw: str,
+    def node_parameters(self, seed: int, faults: Sequence[str], fault_draw: str,
                         command_timeout: float = COMMAND_TIMEOUT) -> dict[str, dict]:
         """What each node of the condition's graph is started with, by node name."""
         nodes = {
@@ -316,9 +317,10 @@ class Condition:
                 **{key: value for key, value in self.params}}
 
 
-def diagnosis_parameter(rule) -> str:
+def diagnosis_parameter(rule: int | str) -> str:
     """The fault injector's ``diagnosed_fault`` value for a condition's."""
-    return {TRUE_DIAGNOSIS: "truth", NEIGHBOUR_DIAGNOSIS: "neighbour"}.get(rule, str(rule))
+    names: dict[int | str, str] = {TRUE_DIAGNOSIS: "truth", NEIGHBOUR_DIAGNOSIS: "neighbour"}
+    return names.get(rule, str(rule))
 
 
 #: A campaign's faults when it names none: the paper's seven.

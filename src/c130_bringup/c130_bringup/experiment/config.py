@@ -27,7 +27,7 @@ import re
 import shlex
 from dataclasses import dataclass
 from pathlib import Path
-from typing import NoReturn
+from typing import Any, NoReturn
 
 import yaml
 
@@ -79,7 +79,7 @@ class Campaign:
         return [str(draw.next()) for _ in range(trials)]
 
 
-def _lines(node, path=()):
+def _lines(node: yaml.Node, path: tuple[str | int, ...] = ()) -> dict[tuple[str | int, ...], int]:
     """{key path: line} for every key and item of a composed YAML document."""
     found = {path: node.start_mark.line + 1}
     if isinstance(node, yaml.MappingNode):
@@ -104,7 +104,8 @@ class _Document:
         try:
             text = path.read_text()
             self.values = yaml.safe_load(text)
-            self.lines = _lines(yaml.compose(text)) if self.values is not None else {}
+            node = yaml.compose(text)  # None for an empty document
+            self.lines = _lines(node) if node is not None else {}
         except OSError as err:
             raise ConfigError(f"{path}: cannot read it ({err.strerror})") from None
         except yaml.YAMLError as err:
@@ -120,7 +121,8 @@ class _Document:
                      if where[:n] in self.lines), 1)
         raise ConfigError(f"{self.path}:{line}: {label}: {message}")
 
-    def number(self, value, where: tuple, low, high, integral: bool = False):
+    def number(self, value: Any, where: tuple, low: float, high: float,
+               integral: bool = False) -> float:
         kinds = (int,) if integral else (int, float)
         if isinstance(value, bool) or not isinstance(value, kinds):
             self.fail(where, f"{value!r} is not {'a whole number' if integral else 'a number'}")
@@ -128,7 +130,7 @@ class _Document:
             self.fail(where, f"{value!r} is outside [{low}, {high}]")
         return value
 
-    def command_line(self, value, where: tuple) -> str:
+    def command_line(self, value: Any, where: tuple) -> str:
         if not isinstance(value, str) or not value.strip():
             self.fail(where, "must be the command line that starts the node")
         try:
@@ -307,7 +309,7 @@ def _realtime_rate(doc: _Document, entry: dict, at: tuple) -> float:
                             *PLANT_RATE.bounds))
 
 
-def _condition(doc: _Document, index: int, entry, trials: int) -> Condition:
+def _condition(doc: _Document, index: int, entry: Any, trials: int) -> Condition:
     at = ("conditions", index)
     if not isinstance(entry, dict):
         doc.fail(at, "a condition must be a mapping with 'controller' or 'command'")
@@ -317,15 +319,15 @@ def _condition(doc: _Document, index: int, entry, trials: int) -> Condition:
         doc.fail(at + ("noise_mode",), f"{noise_mode!r} is not one of {', '.join(NOISE_MODES)}")
     common = {"noise": noise, "noise_mode": noise_mode,
               **_time_fields(doc, entry, at, noise if noise_mode == "process" else 0.0),
-              "trials": doc.number(entry.get("trials", trials), at + ("trials",), 1, 100_000,
-                                   integral=True),
+              "trials": int(doc.number(entry.get("trials", trials), at + ("trials",), 1,
+                                       100_000, integral=True)),
               **_diagnosis_context(doc, entry, at)}
     if "command" in entry:
         return _command_condition(doc, index, entry, at, common)
     return _controller_condition(doc, index, entry, at, common)
 
 
-def load_campaign(path) -> Campaign:
+def load_campaign(path: str | Path) -> Campaign:
     """The campaign of a config file; ConfigError naming the place of its first mistake."""
     doc = _Document(Path(path))
     if not isinstance(doc.values, dict):
@@ -335,8 +337,9 @@ def load_campaign(path) -> Campaign:
             doc.fail((key,), f"unknown key (the keys are {', '.join(TOP_FIELDS)})")
     if "conditions" not in doc.values:
         doc.fail((), "missing 'conditions'")
-    trials = doc.number(doc.values.get("trials", 30), ("trials",), 1, 100_000, integral=True)
-    seed = doc.number(doc.values.get("seed", 0), ("seed",), 0, 2**31 - 1, integral=True)
+    trials = int(doc.number(doc.values.get("trials", 30), ("trials",), 1, 100_000,
+                            integral=True))
+    seed = int(doc.number(doc.values.get("seed", 0), ("seed",), 0, 2**31 - 1, integral=True))
     faults = _faults(doc)
     fault_draw = doc.values.get("fault_draw", "random")
     if fault_draw not in FAULT_DRAWS:

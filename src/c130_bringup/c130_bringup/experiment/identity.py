@@ -7,6 +7,7 @@ import hashlib
 import json
 import re
 import shlex
+from collections.abc import Sequence
 from pathlib import Path
 
 from c130_bringup.experiment.conditions import COMMAND_TIMEOUT, Condition
@@ -18,7 +19,7 @@ from c130_ftc_controllers.estimator import ESTIMATOR
 from c130_ftc_controllers.prognoser import PROGNOSER
 
 
-def condition_identity(condition: Condition, seed: int, faults, fault_draw: str,
+def condition_identity(condition: Condition, seed: int, faults: Sequence[str], fault_draw: str,
                        command_timeout: float = COMMAND_TIMEOUT, transport: str = "dds") -> dict:
     """Everything a condition's results depend on: every resolved parameter of every node
     (defaults included, so a changed default changes it), the campaign's seed, trials,
@@ -68,13 +69,13 @@ def identity_changes(old: dict | None, new: dict) -> list[str]:
     if not old:
         return ["no identity recorded"]
 
-    def flat(value, prefix=""):
+    def flat(value: object, prefix: str = "") -> dict[str, object]:
         if isinstance(value, dict):
             return {k: v for key, item in value.items()
                     for k, v in flat(item, f"{prefix}{key}.").items()}
         return {prefix[:-1]: value}
 
-    def shown(value) -> str:  # a digest or revision by its first 12 digits, as git does
+    def shown(value: object) -> str:  # a digest or revision by its first 12 digits, as git does
         text = str(value)
         return text[:12] if re.fullmatch(r"[0-9a-f]{20,}(-dirty)?", text) else text
 

@@ -6,6 +6,7 @@ in-process transport each hand the events they saw to ``TrialResult.ended`` or
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 from c130_fuel_sim import protocol
 
@@ -35,7 +36,7 @@ class TrialResult:
     DDS they run in other processes)."""
 
     @classmethod
-    def ended(cls, ended: dict[str, str], **measured) -> TrialResult:
+    def ended(cls, ended: dict[str, str], **measured: Any) -> TrialResult:
         """The trial its end event's fields describe: failed when it did not complete or
         its commands may not all be its controller's (contested)."""
         reason = "" if ended["outcome"] == "completed" else ended["outcome"]
@@ -49,7 +50,7 @@ class TrialResult:
                    stranded_fuel, duration=float(ended.get("duration", "nan")), **measured)
 
     @classmethod
-    def refused(cls, started: dict[str, str], refusal: str, **measured) -> TrialResult:
+    def refused(cls, started: dict[str, str], refusal: str, **measured: Any) -> TrialResult:
         """The trial its start event's fields describe, which its controller refused: it
         answers none of its steps."""
         nan = float("nan")

@@ -37,7 +37,7 @@ def _git_revision() -> str | None:
     """The revision of the checkout this file was built from, if it is in one."""
     here = Path(__file__).resolve().parent
 
-    def git(*args):
+    def git(*args: str) -> subprocess.CompletedProcess[str]:
         return subprocess.run(["git", "-C", str(here), *args], capture_output=True, text=True,
                               timeout=10)
     try:
