@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import struct
 from collections.abc import Callable, Collection, Sequence
+from typing import Any
 
 from c130_fuel_sim import messages, protocol
 
@@ -68,7 +69,7 @@ def _header(out: bytearray, stamp_ns: int, frame_id: str) -> None:
     _string(out, frame_id)
 
 
-def _ns(stamp) -> int:
+def _ns(stamp: messages.Time) -> int:
     return stamp.sec * 1_000_000_000 + stamp.nanosec
 
 
@@ -85,7 +86,7 @@ def encode_channels(stamp_ns: int, names: Sequence[str], values: Collection[floa
     return bytes(out)
 
 
-def encode_joint_state(msg) -> bytes:
+def encode_joint_state(msg: messages.JointState) -> bytes:
     out = bytearray(LITTLE_ENDIAN)
     _header(out, _ns(msg.header.stamp), msg.header.frame_id)
     _strings(out, msg.name)
@@ -94,12 +95,12 @@ def encode_joint_state(msg) -> bytes:
     return bytes(out)
 
 
-def _level(level) -> int:
+def _level(level: int | bytes) -> int:
     """A status level as a number: rclpy's messages hold it as one byte."""
     return level[0] if isinstance(level, (bytes, bytearray)) else int(level)
 
 
-def encode_diagnostic_array(msg) -> bytes:
+def encode_diagnostic_array(msg: messages.DiagnosticArray) -> bytes:
     out = bytearray(LITTLE_ENDIAN)
     _header(out, _ns(msg.header.stamp), msg.header.frame_id)
     _pad(out, 4)
@@ -116,7 +117,7 @@ def encode_diagnostic_array(msg) -> bytes:
     return bytes(out)
 
 
-def encode_clock(msg) -> bytes:
+def encode_clock(msg: messages.Clock) -> bytes:
     return LITTLE_ENDIAN + _STAMP.pack(msg.clock.sec, msg.clock.nanosec)
 
 
@@ -125,12 +126,13 @@ def encode_clock_at(stamp_ns: int) -> bytes:
     return LITTLE_ENDIAN + _STAMP.pack(stamp_ns // 1_000_000_000, stamp_ns % 1_000_000_000)
 
 
-ENCODERS: dict[str, Callable[[object], bytes]] = {
+#: rclpy's messages or ours (``c130_fuel_sim.messages``, the same fields), by type name.
+ENCODERS: dict[str, Callable[[Any], bytes]] = {
     JOINT_STATE: encode_joint_state, DIAGNOSTIC_ARRAY: encode_diagnostic_array,
     CLOCK: encode_clock}
 
 
-def encode(type_name: str, msg) -> bytes:
+def encode(type_name: str, msg: Any) -> bytes:
     """``msg`` of the type ``type_name`` (``sensor_msgs/msg/JointState``) as CDR bytes."""
     try:
         return ENCODERS[type_name](msg)
@@ -241,7 +243,7 @@ class JointStateDecoder:
     #: Shapes kept, newest first (a bag's few streams, each in its trial).
     KEPT = 8
 
-    def __init__(self):
+    def __init__(self) -> None:
         # (length, the bytes from the frame to the positions, where these start and their
         # unpacker, the bytes after them, the frame, the names, the velocities, the efforts)
         self.shapes: list[tuple] = []

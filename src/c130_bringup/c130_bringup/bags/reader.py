@@ -14,17 +14,18 @@ the definition stored in the bag (``mcap_ros2``).
 from __future__ import annotations
 
 import struct
-from collections.abc import Iterator
+from collections.abc import Collection, Generator, Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, BinaryIO
 
 import numpy as np
 import zstandard
 from mcap.exceptions import McapError
 from mcap.reader import SeekingReader
-from mcap.records import Channel, Footer, Message, Metadata, Schema
+from mcap.records import Channel, ChunkIndex, Footer, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
+from mcap.summary import Summary
 from mcap_ros2.decoder import DecoderFactory
 
 from c130_bringup.bags import cdr
@@ -49,7 +50,7 @@ class RawMessage:
 
 
 class Bag:
-    def __init__(self, directory):
+    def __init__(self, directory: str | Path) -> None:
         self.directory = Path(directory)
         self.paths = bag_files(self.directory)
         if not self.paths:
@@ -59,7 +60,7 @@ class Bag:
         self.metadata: dict[str, dict[str, str]] = {}
         self._schemas: dict[tuple[int, int], Schema] = {}  # by file and id
 
-    def raw_messages(self, topics=None) -> Iterator[RawMessage]:
+    def raw_messages(self, topics: Collection[str] | None = None) -> Iterator[RawMessage]:
         """Every message of ``topics`` (None: all) as recorded (CDR bytes), file after
         file, in file order."""
         finished = 0
@@ -67,7 +68,8 @@ class Bag:
             finished += yield from self._file_messages(index, path, topics)
         self.complete = finished == len(self.paths)
 
-    def _file_messages(self, index: int, path: Path, topics):
+    def _file_messages(self, index: int, path: Path,
+                       topics: Collection[str] | None) -> Generator[RawMessage, None, bool]:
         """The messages of one file, through its index if it has one; returns whether it
         was finished."""
         with open(path, "rb") as stream:
@@ -81,7 +83,8 @@ class Bag:
                 return True
         return (yield from self._streamed(index, path, topics))
 
-    def _indexed(self, index: int, stream, summary, topics) -> Iterator[RawMessage]:
+    def _indexed(self, index: int, stream: BinaryIO, summary: Summary,
+                 topics: Collection[str] | None) -> Iterator[RawMessage]:
         """Through the index: only the chunks that hold a wanted channel, and in them only
         the wanted records, found by their message indexes (in file order)."""
         self._schemas.update({(index, i): s for i, s in summary.schemas.items()})
@@ -109,7 +112,8 @@ class Bag:
                 topic, type_name = wanted[cid]
                 yield RawMessage(topic, type_name, log_time, records[start:start + length - 22])
 
-    def _streamed(self, index: int, path: Path, topics):
+    def _streamed(self, index: int, path: Path,
+                  topics: Collection[str] | None) -> Generator[RawMessage, None, bool]:
         """Front to back: a file with no summary (its recorder was killed); returns whether
         it was finished all the same."""
         channels: dict[int, tuple[str, int]] = {}
@@ -133,7 +137,7 @@ class Bag:
                 pass  # a torn end: everything before it has been read
         return False
 
-    def messages(self, topics=None) -> Iterator[BagMessage]:
+    def messages(self, topics: Collection[str] | None = None) -> Iterator[BagMessage]:
         """Every message decoded: a type whose stored definition has a layout of the codec
         (``cdr.LAYOUTS``) by the codec, any other by the definition stored in the bag."""
         factory, ours, decoders = DecoderFactory(), cdr.decoders(), {}
@@ -156,7 +160,7 @@ _DECOMPRESS = {"": lambda data, size: data,
                    data, max_output_size=size)}
 
 
-def _chunk_records(stream, chunk) -> bytes:
+def _chunk_records(stream: BinaryIO, chunk: ChunkIndex) -> bytes:
     """A chunk's records, decompressed (the Chunk record read at its index's offset)."""
     stream.seek(chunk.chunk_start_offset + 1 + 8 + 8 + 8 + 8 + 4)
     length, = struct.unpack("<I", stream.read(4))

@@ -7,11 +7,17 @@ No ROS runtime here; the ``.msg`` files come from the packages' share directorie
 from __future__ import annotations
 
 import re
+from collections.abc import Iterable
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import yaml
 
 from c130_fuel_sim import protocol
+
+if TYPE_CHECKING:  # the recorder node hands rclpy's; the rest of the bags need no ROS
+    from rclpy.duration import Duration
+    from rclpy.qos import QoSProfile
 
 ROSBAG2_VERSION = 9
 SEPARATOR = "=" * 80 + "\n"
@@ -64,14 +70,14 @@ def message_definition(type_name: str) -> str:
     return expand(*_split(type_name))
 
 
-def _duration(duration) -> dict:
+def _duration(duration: Duration) -> dict:
     """A QoS duration (rclpy Duration) as rosbag2 writes it; 0 (the default) is infinite."""
     ns = duration.nanoseconds
     return dict(INFINITE) if ns == 0 else {"sec": ns // 1_000_000_000,
                                           "nsec": ns % 1_000_000_000}
 
 
-def qos_dicts(profiles) -> list[dict]:
+def qos_dicts(profiles: Iterable[QoSProfile]) -> list[dict]:
     """rclpy QoSProfiles as the list rosbag2 (format 9) records for a topic."""
     return [{
         "history": profile.history.name.lower(),
@@ -101,7 +107,7 @@ def writer_qos(topic: str) -> list[dict]:
 _DUMPER = getattr(yaml, "CSafeDumper", yaml.SafeDumper)
 
 
-def _dump(data) -> str:
+def _dump(data: object) -> str:
     return yaml.dump(data, Dumper=_DUMPER, default_flow_style=False, sort_keys=False)
 
 
@@ -144,7 +150,7 @@ def bag_metadata(files: list[dict], topics: list[dict],
     }}
 
 
-def bag_files(directory) -> list[Path]:
+def bag_files(directory: str | Path) -> list[Path]:
     """The ``.mcap`` files of a bag directory in their order: as its ``metadata.yaml``
     lists them, then any it does not list (a file whose writer died before it rewrote the
     metadata), by their split index (``bag_10`` after ``bag_9``)."""
@@ -156,7 +162,7 @@ def bag_files(directory) -> list[Path]:
         listed = [directory / name for name in
                   info.get("rosbag2_bagfile_information", {}).get("relative_file_paths", [])]
 
-    def index(path: Path):
+    def index(path: Path) -> tuple[int, str]:
         tail = path.stem.rpartition("_")[2]
         return (int(tail) if tail.isdigit() else -1, path.name)
     return [path for path in listed if path.exists()] + sorted(

@@ -60,7 +60,7 @@ class WriteThrough:
     def __init__(self, path: Path):
         self._file = open(path, "wb", buffering=0)
 
-    def write(self, data) -> int:
+    def write(self, data: bytes | bytearray | memoryview) -> int:
         view, written = memoryview(data), 0
         while written < len(view):
             written += self._file.write(view[written:])
@@ -155,7 +155,7 @@ class BagWriter:
     chunk in progress and rewrites ``metadata.yaml`` (a kill after it loses nothing
     written before); ``finish`` writes the summary and the rosbag2 metadata record."""
 
-    def __init__(self, directory, custom_data: dict[str, str] | None = None,
+    def __init__(self, directory: str | Path, custom_data: dict[str, str] | None = None,
                  compression: str = "zstd", chunk_size: int = 256 * 1024,
                  library: str = "c130_bringup", continue_bag: bool = False):
         """``continue_bag``: the directory holds a bag (its writer died): its files are
@@ -203,7 +203,7 @@ class BagWriter:
         return files
 
     @staticmethod
-    def holds_bag(directory) -> bool:
+    def holds_bag(directory: str | Path) -> bool:
         directory = Path(directory)
         return (directory / "metadata.yaml").exists() or any(directory.glob("*.mcap"))
 
