@@ -462,7 +462,7 @@ def _start(k, given, seeded, draws, generators, plant_seeds, levels, steps, kind
     trial_kind = given if given >= 0 else rng.integers(generators, k, draws)
     plant_seed = -1
     if not seeded:
-        plant_seed = rng.integers(generators, k, _PLANT_SEEDS)
+        plant_seed = int(rng.integers(generators, k, _PLANT_SEEDS))
         plant_seeds[k] = plant_seed
     _begin(k, trial_kind, plant_seed, levels, steps, kind, holding, noise)
 

@@ -51,7 +51,7 @@ _MASK_64 = (1 << 64) - 1
 
 
 @njit(cache=True)
-def _seed_words_of(seed, out) -> None:
+def _seed_words_of(seed: np.uint32, out: np.ndarray) -> None:
     """``SeedSequence(seed).generate_state(4, np.uint64)`` into ``out``: the pool of four
     words mixed from the seed's one word of entropy, then eight words drawn from the pool
     (numpy's hashmix and mix, in uint32 arithmetic)."""
@@ -85,7 +85,7 @@ def _seed_words_of(seed, out) -> None:
 
 
 @njit("uint64[:, :](uint32[:])", cache=True)
-def seed_words(seeds):
+def seed_words(seeds: np.ndarray) -> np.ndarray:
     """SeedSequence's four words for each 32-bit seed."""
     out = np.empty((len(seeds), 4), dtype=np.uint64)
     for n in range(len(seeds)):
@@ -119,19 +119,19 @@ _advanced: Any = intrinsic(_lcg_step)  # Any: mypy reads numba's decorator, not 
 
 
 @njit(cache=True, inline="always")
-def _output(hi, lo):
+def _output(hi: np.uint64, lo: np.uint64) -> np.uint64:
     """PCG64's XSL-RR output of a state."""
     xored, rotation = hi ^ lo, hi >> _U58
     return (xored >> rotation) | (xored << ((_U64 - rotation) & _U63))
 
 
 @njit(cache=True, inline="always")
-def _to_double(bits) -> float:
+def _to_double(bits: np.uint64) -> float:
     return np.float64(bits >> _U11) * _TO_DOUBLE
 
 
 @njit(cache=True)
-def next_uint64(states, k):
+def next_uint64(states: np.ndarray, k: int) -> np.uint64:
     """PCG64's next 64 bits: a step, then the output of the new state."""
     hi, lo = _advanced(states[k, STATE_HI], states[k, STATE_LO], states[k, INC_HI],
                        states[k, INC_LO])
@@ -140,7 +140,7 @@ def next_uint64(states, k):
 
 
 @njit(cache=True)
-def next_uint32(states, k):
+def next_uint32(states: np.ndarray, k: int) -> np.uint64:
     """The low half of a fresh 64-bit draw, or the high half a previous call kept."""
     if states[k, HAS_UINT32]:
         states[k, HAS_UINT32] = _U0
@@ -152,7 +152,7 @@ def next_uint32(states, k):
 
 
 @njit(cache=True)
-def next_double(states, k) -> float:
+def next_double(states: np.ndarray, k: int) -> float:
     return _to_double(next_uint64(states, k))
 
 
@@ -188,7 +188,7 @@ def _ziggurat(hi, lo, inc_hi, inc_lo):
 
 
 @njit(cache=True)
-def normals(states, k, loc: float, scale: float, out) -> None:
+def normals(states: np.ndarray, k: int, loc: float, scale: float, out: np.ndarray) -> None:
     """``out[:] = Generator.normal(loc, scale, len(out))`` from row ``k``."""
     hi, lo = states[k, STATE_HI], states[k, STATE_LO]
     inc_hi, inc_lo = states[k, INC_HI], states[k, INC_LO]
@@ -199,7 +199,7 @@ def normals(states, k, loc: float, scale: float, out) -> None:
 
 
 @njit(cache=True)
-def integers(states, k, n):
+def integers(states: np.ndarray, k: int, n: int) -> int | np.int64:
     """``Generator.integers(n)``, ``1 <= n <= 2**32``: Lemire's method on 32-bit draws
     (none for n = 1)."""
     span = np.uint64(n - 1)  # numpy's inclusive range
@@ -219,7 +219,7 @@ def integers(states, k, n):
 
 
 @njit(cache=True)
-def seed(states, k, value) -> None:
+def seed(states: np.ndarray, k: int, value: int) -> None:
     """Row ``k`` becomes ``default_rng(value)``'s state, ``0 <= value < 2**32``: PCG64's
     seeding (``pcg64_set_seed``) from SeedSequence's words, an LCG step around the
     initial state."""
@@ -246,7 +246,7 @@ def state_of(generator: np.random.Generator) -> np.ndarray:
                     dtype=np.uint64)
 
 
-def generator_of(row) -> np.random.Generator:
+def generator_of(row: np.ndarray) -> np.random.Generator:
     """The numpy generator in the state ``row`` holds."""
     bit_generator = np.random.PCG64()
     bit_generator.state = {
