@@ -12,7 +12,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from c130_fuel_sim import model, protocol
+from c130_fuel_sim import messages, model, protocol
 from c130_fuel_sim.parameters import Param
 
 #: The parameter of a node that follows the trials step by step (estimator, diagnoser):
@@ -35,7 +35,7 @@ class Ready(NamedTuple):
     """A measurement of the current trial with what led to it."""
 
     step: int
-    msg: object
+    msg: messages.JointState
     """The measurement message (its stamp and frame are the answer's)."""
     measured: np.ndarray
     valves: np.ndarray
@@ -50,7 +50,7 @@ class TrialSteps:
         self.after_ns = after_ns
         self.trial: protocol.StartedTrial | None = None
         # by stamp, waiting for their turn: the measurements (message, levels), the valves
-        self.measurements: dict[int, tuple[object, np.ndarray]] = {}
+        self.measurements: dict[int, tuple[messages.JointState, np.ndarray]] = {}
         self.valves: dict[int, np.ndarray] = {}
         self.last_ns = -1
 
@@ -63,7 +63,7 @@ class TrialSteps:
         self.trial = protocol.StartedTrial.of_event(values, stamp_ns)
         return True
 
-    def add_measurement(self, msg) -> None:
+    def add_measurement(self, msg: messages.JointState) -> None:
         """A plant state message (the trial's frame names it, its channels the tanks;
         ValueError if not). One refused here is never handed out: the next one's valves
         go back to the measurement before it."""
@@ -72,7 +72,7 @@ class TrialSteps:
         self.measurements[protocol.stamp_ns(msg.header.stamp)] = (
             msg, protocol.read_channels(msg, model.TANKS))
 
-    def add_valves(self, msg) -> None:
+    def add_valves(self, msg: messages.JointState) -> None:
         """A /fuel/valves message (ValueError if its channels are wrong)."""
         self.valves[protocol.stamp_ns(msg.header.stamp)] = protocol.read_channels(
             msg, model.VALVES)

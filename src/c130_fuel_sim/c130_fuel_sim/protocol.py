@@ -8,11 +8,16 @@ records into rclpy messages for the nodes.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from . import faults, fuel_system, messages
+
+if TYPE_CHECKING:
+    from .plant import Applied
 
 LEVELS = "/fuel/levels"
 TRUE_LEVELS = "/fuel/true_levels"
@@ -95,7 +100,7 @@ TRIAL_ENDED = "ended"
 END_METRICS = ("max_imbalance", "total_imbalance", "stranded_fuel")
 
 
-def applied_record(command) -> list[float]:
+def applied_record(command: Applied) -> list[float]:
     """A command's /fuel/applied positions (``APPLIED_CHANNELS``) from the plant's record
     of it (``plant.Applied``)."""
     applied = float("nan") if command.applied is None else command.applied
@@ -107,7 +112,7 @@ def sim_time_ns(step: int, dt: float) -> int:
     return round(step * dt * 1e9)
 
 
-def stamp_ns(stamp) -> int:
+def stamp_ns(stamp: messages.Time) -> int:
     return stamp.sec * 1_000_000_000 + stamp.nanosec
 
 
@@ -123,7 +128,7 @@ def trial_frame(trial: int, run: str = "", start_ns: int | None = None) -> str:
         f" #{start_ns}" if start_ns is not None else "")
 
 
-def _frame(msg) -> tuple[str, int, int | None] | None:
+def _frame(msg: messages.JointState) -> tuple[str, int, int | None] | None:
     kind, _, rest = msg.header.frame_id.partition(" ")
     body, sep, start = rest.rpartition(" #")
     if not (sep and start.isdigit()):
@@ -178,20 +183,20 @@ class StartedTrial:
         return (stamp_ns - self.start_ns) / 1e9
 
 
-def trial_of(msg) -> tuple[str, int] | None:
+def trial_of(msg: messages.JointState) -> tuple[str, int] | None:
     """(run, trial number) of a plant state message (None if it names no trial)."""
     found = _frame(msg)
     return found[:2] if found else None
 
 
-def is_of_start(msg, start_ns: int) -> bool:
+def is_of_start(msg: messages.JointState, start_ns: int) -> bool:
     """Whether a plant state message belongs to the trial that started at ``start_ns``, as
     far as its frame says (one of an earlier version names no start: any may be it)."""
     found = _frame(msg)
     return found is not None and found[2] in (None, start_ns)
 
 
-def read_channels(msg, names) -> np.ndarray:
+def read_channels(msg: messages.JointState, names: Sequence[str]) -> np.ndarray:
     """Values of ``msg`` in the order of ``names``; ValueError unless they match exactly."""
     if list(msg.name) != list(names):
         raise ValueError(f"expected channels {list(names)}, got {list(msg.name)}")
@@ -217,7 +222,7 @@ REJECTION_REASONS = ("names", "length", "non_finite", "not_binary", "stale_stamp
                      "future_stamp", "no_trial", "leak_message")
 
 
-def parse_valve_command(msg) -> np.ndarray:
+def parse_valve_command(msg: messages.JointState) -> np.ndarray:
     """The valve configuration a command asks for, or CommandRejected saying why not."""
     if list(msg.name) != list(fuel_system.VALVES):
         raise CommandRejected("names", f"expected {list(fuel_system.VALVES)}, "
@@ -232,11 +237,11 @@ def parse_valve_command(msg) -> np.ndarray:
     return values
 
 
-def key_values(status) -> dict[str, str]:
+def key_values(status: messages.DiagnosticStatus) -> dict[str, str]:
     return {kv.key: kv.value for kv in status.values}
 
 
-def find_status(msg, name: str) -> dict[str, str] | None:
+def find_status(msg: messages.DiagnosticArray, name: str) -> dict[str, str] | None:
     """Key-values of the status called ``name`` in ``msg``, with its message under ''."""
     for status in msg.status:
         if status.name == name:
@@ -385,7 +390,7 @@ def parse_leak(values: dict[str, str],
         raise ValueError(f"missing field {missing}") from None
 
 
-def parse_diagnosis(msg) -> tuple[faults.Scenario, int]:
+def parse_diagnosis(msg: messages.DiagnosticArray) -> tuple[faults.Scenario, int]:
     """(the scenario as the controllers know it, each fault from the step it is known
     from; scenario_id) of a /fuel/diagnosis message, or ValueError saying why not."""
     values = find_status(msg, DIAGNOSIS_STATUS)
