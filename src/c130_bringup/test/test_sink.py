@@ -46,11 +46,20 @@ def test_a_trial_is_not_whole_until_its_last_commands_decision_is_in(tmp_path):
     assert sink.flushed_ns == END_NS
 
 
-def test_a_topic_the_trial_had_nothing_on_is_not_waited_for(tmp_path):
+def test_a_bag_without_decisions_waits_for_none(tmp_path):
     """A controller of the user's writes no decisions: its trial is whole without."""
     sink = sink_in_trial(tmp_path, (protocol.VALVE_CMD, protocol.APPLIED))
     assert not sink.put(*answer(protocol.VALVE_CMD, LAST_COMMAND_NS))
     assert sink.put(*answer(protocol.APPLIED, LAST_COMMAND_NS))
+
+
+def test_the_command_and_its_record_are_waited_for_though_none_came_before_the_end(tmp_path):
+    """Topics come in no fixed order: a short trial's commands and records may all come
+    after its end and final states."""
+    sink = sink_in_trial(tmp_path, ())
+    assert sink is not None
+    assert not sink.put(*answer(protocol.APPLIED, LAST_COMMAND_NS))
+    assert sink.put(*answer(protocol.VALVE_CMD, LAST_COMMAND_NS))
 
 
 def test_a_trial_whose_answers_never_come_is_whole_at_the_next_start_or_when_overdue(

@@ -33,7 +33,7 @@ from rclpy.event_handler import SubscriptionEventCallbacks
 
 from c130_bringup.bags import cdr, rosbag2
 from c130_bringup.bags.reader import Bag
-from c130_bringup.bags.sink import ANSWER_TOPICS, STEP_STAMPED_TOPICS, BagSink
+from c130_bringup.bags.sink import STEP_STAMPED_TOPICS, BagSink
 from c130_bringup.bags.writer import RECORDER, BagExists, BagWriter
 from c130_fuel_sim import contract, helptext, protocol
 from c130_fuel_sim.contract_node import ContractNode
@@ -98,9 +98,6 @@ class RecorderNode(ContractNode):
         # history for a late match: the recorder says how many matches each has made, and
         # a graph waits for its controller to be matched here before a trial starts.
         self.matched = {topic: 0 for topic in protocol.OPEN_TOPICS}
-        # answers to the states of a trial written whole, which held its answers already:
-        # a controller started later answering what the plant's history gave it again
-        self.stale_answers = 0
         self.status_pub = self.create_publisher(DiagnosticArray, protocol.DIAGNOSTICS,
                                                 contract.STREAM_QOS)
         self.pending_ns: int | None = None  # a trial end waiting on its answers, last look
@@ -168,7 +165,7 @@ class RecorderNode(ContractNode):
         self.status_pub.publish(contract.status_array(
             0, protocol.RECORDER_STATUS, "recording",
             {**self.matched, "pid": os.getpid(), "bag": str(self.sink.writer.directory),
-             "flushed_ns": self.flushed_ns, "stale_answers": self.stale_answers}))
+             "flushed_ns": self.flushed_ns}))
 
     def _offered(self, topic: str) -> tuple[list[dict], str]:
         """The QoS the topic's publishers offer and its type hash, as DDS reports them (the
@@ -184,14 +181,10 @@ class RecorderNode(ContractNode):
         floored = step_stamped or topic == protocol.DIAGNOSIS
 
         announcement = topic in (protocol.LEAK, protocol.DIAGNOSIS)
-        answer = topic in ANSWER_TOPICS
 
         def write(data: bytes) -> None:
             if floored and cdr.stamp_ns(data) <= self.after_ns:
                 return  # a step the bag holds already, or of a trial that runs again
-            if answer and cdr.stamp_ns(data) <= self.flushed_ns:
-                self.stale_answers += 1
-                return
             if announcement and topic in self.announced_up_to and \
                     _scenario_id(data) <= self.announced_up_to[topic]:
                 return  # an announcement the bag holds already

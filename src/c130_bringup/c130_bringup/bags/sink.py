@@ -25,7 +25,9 @@ STEP_STAMPED_TOPICS = PLANT_STATE_TOPICS + (protocol.TRIAL_EVENTS, protocol.VALV
 #: What answers a measurement, stamped with it, from other writers than the trial's end:
 #: the command, its decision's cost and the plant's record of applying it. The answers to
 #: a trial's last command may come after its end (a recorder killed then lost a trial's
-#: last decision while the trial was counted whole).
+#: last decision while the trial was counted whole). A command the plant took is on the
+#: command topic and in its /fuel/applied records; a decision only where its controller
+#: writes them (ours does, a user's node need not).
 ANSWER_TOPICS = (protocol.VALVE_CMD, protocol.DECISIONS, protocol.APPLIED)
 
 #: A topic's offered QoS (``rosbag2.qos_dicts``) and type hash, as the bag records them.
@@ -85,10 +87,13 @@ class BagSink:
         return all(self.latest_state.get(t, -1) >= at_ns for t in PLANT_STATE_TOPICS)
 
     def _answers_in(self) -> bool:
-        """Whether every answer topic the trial had messages on has the answers to its last
-        command (a controller of the user's may write no decisions at all)."""
-        return all(self.latest_answer.get(t, -1) < self.trial_start_ns
-                   or self.latest_answer[t] >= self.answered_ns for t in ANSWER_TOPICS)
+        """Whether the answers to the ended trial's last command are in: the command and
+        the plant's record always, the decision where the bag has had any (topics come in
+        no fixed order, so a trial's own may all come after its end: the first trial of a
+        bag is not waited for there)."""
+        due = [protocol.VALVE_CMD, protocol.APPLIED] + \
+            ([protocol.DECISIONS] if protocol.DECISIONS in self.latest_answer else [])
+        return all(self.latest_answer.get(t, -1) >= self.answered_ns for t in due)
 
     def flush_overdue(self) -> bool:
         """Finish a trial whose end and final states are in though answers it took are

@@ -128,8 +128,10 @@ def recorded_trials(bag: Bag) -> list[RecordedTrial]:
                 health.setdefault(named[1], {})[protocol.stamp_ns(msg.header.stamp)] = \
                     (tuple(msg.name), list(msg.position))
         elif item.topic == protocol.DECISIONS:
-            decisions[protocol.stamp_ns(msg.header.stamp)] = \
-                protocol.read_channels(msg, protocol.DECISION_CHANNELS)
+            # the first of a step's: a controller started later may answer the step again
+            # from the plant's history, long after (the plant refuses that answer)
+            decisions.setdefault(protocol.stamp_ns(msg.header.stamp),
+                                 protocol.read_channels(msg, protocol.DECISION_CHANNELS))
         elif item.topic == protocol.APPLIED:
             applied[protocol.stamp_ns(msg.header.stamp)] = \
                 protocol.read_channels(msg, protocol.APPLIED_CHANNELS)
@@ -234,10 +236,14 @@ def first_trial(bag: Path) -> int | None:
 def condition_bags(directory: Path) -> list[Path]:
     """A condition's bags in the order of their trials: by name, ``bag_from10`` would
     come before ``bag_from4``, and a condition grown past ten trials would list its
-    trials out of order (its means then differ in the last bits from a fresh run's)."""
-    found = {path: first_trial(path) for path in directory.glob("bag*") if path.is_dir()}
-    return sorted((path for path, first in found.items() if first is not None),
-                  key=lambda path: found[path] or 0)
+    trials out of order (its means then differ in the last bits from a fresh run's).
+    A bag of another name (one copied beside them) comes after them, by name: it is read,
+    so a bag of another run is refused for its identity, not left out unseen (a bag being
+    rewritten, ``bag.partial``, is no bag yet)."""
+    found = {path: first_trial(path) for path in directory.glob("bag*")
+             if path.is_dir() and path.suffix != ".partial"}
+    return sorted(found, key=lambda path: (0, found[path], "") if found[path] is not None
+                  else (1, 0, path.name))
 
 
 def extent(bags: Iterable[Bag]) -> tuple[int, int]:
