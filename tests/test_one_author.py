@@ -95,7 +95,8 @@ def test_a_foreign_writer_answering_at_once_changes_nothing_and_is_counted(tmp_p
         status = dict(client.diagnostics)
     assert status["command_author"] == "/mpc"
     assert status["foreign_writers"] == f"/rogue={rogue.sent}"
-    for result, trial in zip(results, recorded_trials(Bag(graph.bag))):
+    trials = recorded_trials(Bag(graph.bag))
+    for result, trial in zip(results, trials):
         expected = simulate_trial(condition, trial.scenario, int(trial.started["seed"]),
                                   4).true_levels
         np.testing.assert_array_equal(trial.true_levels, expected)
@@ -103,9 +104,12 @@ def test_a_foreign_writer_answering_at_once_changes_nothing_and_is_counted(tmp_p
         # the rogue's commands refused while the trial ran (those it sent after the end, as it
         # lags, count in the total above); none of them moved the plant (or the controller's
         # would have come too late: a stale stamp)
-        assert int(trial.ended["rejected_foreign"]) > 0
-        assert trial.ended["foreign_writers"] == f"/rogue={trial.ended['rejected_foreign']}"
+        refused = int(trial.ended["rejected_foreign"])
+        assert trial.ended["foreign_writers"] == (f"/rogue={refused}" if refused else "")
         assert (trial.ended["contested"], trial.ended["rejected_commands"]) == ("", "0")
+    # how many fall inside a trial is the machine's pace (a loaded one once had none of a
+    # trial's inside it): inside the two trials, some
+    assert 0 < sum(int(t.ended["rejected_foreign"]) for t in trials) <= rogue.sent
     log = (graph.logs / "plant.log").read_text()
     assert log.count("refused the valve commands of /rogue") == 1, log
 
