@@ -258,7 +258,7 @@ def test_every_module_and_attribute_the_docs_name_exists():
     """`closed_loop.run_in_env`, `c130_fuel_sim.limit`, `graph.Graph.switch`...: a name the
     docs give in code, in one of our modules, resolves (a renamed function then fails
     here, not in a reader's hands). A name may start at a package, or at any module or
-    room of one by its own name (`in_process.simulate_trial`, `bags.cdr`)."""
+    room of one by its own name (`in_process.simulate_trial`, `bags.trials`)."""
     modules: dict[str, list[str]] = {}
     for package in PACKAGES:
         for info in pkgutil.walk_packages(importlib.import_module(package).__path__,

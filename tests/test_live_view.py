@@ -16,7 +16,7 @@ import pytest
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
-from c130_bringup.bags import cdr, rosbag2
+from c130_bringup.bags import rosbag2
 from c130_bringup.bags.reader import Bag
 from c130_bringup.bags.trials import recorded_trials
 from c130_bringup.campaign.in_process import run_condition
@@ -26,7 +26,7 @@ from c130_bringup.graph.processes import wait_for
 from c130_bringup.graph.trial_client import TrialClient
 from c130_bringup.live.client import LiveClient, StalledClient
 from c130_bringup.live.server import LIMIT_TOPIC
-from c130_fuel_sim import contract, limit, model, protocol
+from c130_fuel_sim import cdr, contract, limit, model, protocol
 from graph_helpers import Collector
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -28,7 +28,7 @@ ROS_FREE = ["c130_fuel_sim.model", "c130_fuel_sim.fuel_system", "c130_fuel_sim.p
             "c130_bringup.experiment.config", "c130_bringup.experiment.conditions",
             "c130_bringup.experiment.identity", "c130_bringup.experiment.records",
             "c130_bringup.campaign.in_process",
-            "c130_bringup.bags.reader", "c130_bringup.bags.cdr", "c130_bringup.bags.trials",
+            "c130_fuel_sim.cdr", "c130_bringup.bags.reader", "c130_bringup.bags.trials",
             "c130_bringup.bags.sink", "c130_bringup.bags.writer", "c130_bringup.bags.rosbag2",
             "c130_bringup.analysis.results", "c130_bringup.analysis.evaluate", "c130_bringup.analysis.report.document",
             "c130_bringup.cli", "c130_bringup.cli.bag", "c130_bringup.cli.rates",

@@ -6,10 +6,10 @@ from collections import Counter
 import pytest
 from mcap.writer import Writer
 
-from c130_bringup.bags import cdr, rosbag2
+from c130_bringup.bags import rosbag2
 from c130_bringup.bags.reader import Bag
 from c130_bringup.bags.writer import BagWriter
-from c130_fuel_sim import messages, protocol
+from c130_fuel_sim import cdr, messages, protocol
 
 JOINT_STATES = [messages.channels(0, [], []),
                 messages.channels(1_234_567_891_011, ["V1", "V2x", "VLA3"], [0.0, -1e300, 3.25],

@@ -8,8 +8,8 @@ from mcap.records import Schema
 from mcap_ros2.decoder import DecoderFactory
 from rosbags.typesys import Stores, get_typestore
 
-from c130_bringup.bags import cdr, rosbag2
-from c130_fuel_sim import messages
+from c130_bringup.bags import rosbag2
+from c130_fuel_sim import cdr, messages
 
 STORE = get_typestore(Stores.ROS2_JAZZY)
 T = STORE.types
@@ -112,9 +112,9 @@ def test_the_channels_encoder_writes_what_the_record_encoder_writes():
 
 
 def test_the_codec_and_the_middleware_read_each_others_bytes():
-    """What the nodes publish (rclpy's messages, serialized by the middleware) and what the
-    codec writes are the same messages either way round. (Not the same bytes: the
-    middleware leaves its alignment padding unset.)"""
+    """What the middleware serializes of rclpy's messages and what the codec writes (the
+    nodes publish the codec's bytes) are the same messages either way round. (Not the same
+    bytes: the middleware leaves its alignment padding unset.)"""
     from rclpy.serialization import deserialize_message, serialize_message
 
     from c130_fuel_sim import contract, fuel_system

@@ -3,10 +3,9 @@ end, its final state on every plant stream and the answers to the last command i
 which come from other writers and may come after the end."""
 from __future__ import annotations
 
-from c130_bringup.bags import cdr
 from c130_bringup.bags.sink import ANSWER_TOPICS, PLANT_STATE_TOPICS, BagSink
 from c130_bringup.bags.writer import BagWriter
-from c130_fuel_sim import messages, protocol
+from c130_fuel_sim import cdr, messages, protocol
 
 START_NS, END_NS = 1_000_000_000, 3_000_000_000
 LAST_COMMAND_NS = 2_000_000_000  # the measurement before the final state

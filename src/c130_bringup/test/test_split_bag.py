@@ -6,11 +6,11 @@ from collections import Counter
 import yaml
 from rosbags.rosbag2 import Reader
 
-from c130_bringup.bags import cdr, rosbag2
+from c130_bringup.bags import rosbag2
 from c130_bringup.bags.reader import Bag
 from c130_bringup.bags.trials import condition_bags, extent, more_trials_bag, recorded_trials
 from c130_bringup.bags.writer import BagWriter
-from c130_fuel_sim import messages, model, protocol
+from c130_fuel_sim import cdr, messages, model, protocol
 
 SECOND = 1_000_000_000
 

@@ -21,7 +21,7 @@ from rclpy.event_handler import PublisherEventCallbacks
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
-from c130_fuel_sim import contract, model, protocol
+from c130_fuel_sim import cdr, contract, fuel_system, model, protocol
 from c130_fuel_sim.contract_node import ContractNode
 from c130_fuel_sim.node_main import run_node
 from c130_fuel_sim.node_parameters import declare_params
@@ -220,10 +220,10 @@ class ControllerNode(ContractNode):
             self.get_logger().warning(f"trial {trial.number}: {note}")
         self.logged |= self.controller.notes
         self.last_answered_ns = stamp_ns
-        self.command_pub.publish(contract.valves_msg(msg.header.stamp, decision.valves,
-                                                     self.kind))
-        self.decision_pub.publish(contract.channels_msg(
-            msg.header.stamp, protocol.DECISION_CHANNELS,
+        self.command_pub.publish(cdr.encode_channels(stamp_ns, fuel_system.VALVES,
+                                                     decision.valves, self.kind))
+        self.decision_pub.publish(cdr.encode_channels(
+            stamp_ns, protocol.DECISION_CHANNELS,
             [decision.action, elapsed_ms, decision.model_evaluations], self.kind))
 
 

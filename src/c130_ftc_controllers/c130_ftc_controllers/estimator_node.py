@@ -16,7 +16,7 @@ from __future__ import annotations
 
 from sensor_msgs.msg import JointState
 
-from c130_fuel_sim import contract, helptext, protocol
+from c130_fuel_sim import cdr, contract, fuel_system, helptext, protocol
 from c130_fuel_sim.node_main import run_node
 
 from .estimator import ESTIMATOR, EstimatorConfig, LevelEstimator
@@ -50,8 +50,9 @@ class EstimatorNode(StepFollowerNode):
             elif told != self.filter.diagnosis:
                 self.filter.diagnose(told)  # told mid-trial: it filters the trial again
             estimate = self.filter.estimate(ready.measured, ready.valves, ready.step)
-            self.estimate_pub.publish(contract.levels_msg(ready.msg.header.stamp, estimate,
-                                                          ready.msg.header.frame_id))
+            self.estimate_pub.publish(cdr.encode_channels(
+                protocol.stamp_ns(ready.msg.header.stamp), fuel_system.TANKS, estimate,
+                ready.msg.header.frame_id))
 
 
 def main(args=None):

@@ -17,7 +17,7 @@ import numpy as np
 from rcl_interfaces.msg import SetParametersResult
 from sensor_msgs.msg import JointState
 
-from c130_fuel_sim import contract, helptext, model, protocol
+from c130_fuel_sim import cdr, contract, helptext, model, protocol
 from c130_fuel_sim.node_main import run_node
 from c130_fuel_sim.parameters import ParameterError
 
@@ -81,9 +81,9 @@ class PrognoserNode(StepFollowerNode):
                                           trial.time_of(protocol.stamp_ns(msg.header.stamp)),
                                           self._told(ready.step))
             if prognosis is not None:
-                self.prognosis_pub.publish(contract.channels_msg(
-                    msg.header.stamp, protocol.PROGNOSIS_CHANNELS, prognosis.channels(),
-                    msg.header.frame_id))
+                self.prognosis_pub.publish(cdr.encode_channels(
+                    protocol.stamp_ns(msg.header.stamp), protocol.PROGNOSIS_CHANNELS,
+                    prognosis.channels(), msg.header.frame_id))
 
 
 def main(args=None):

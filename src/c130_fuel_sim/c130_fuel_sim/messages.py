@@ -3,7 +3,7 @@
 under the names ROS gives them. What the protocol builds (a trial event, an announcement)
 is one of these, so the plant node (which turns it into an rclpy message,
 ``contract.ros_message``) and the in-process transport (which encodes it to CDR,
-``c130_bringup.bags.cdr``) send the same fields; and what the protocol's readers take is
+``cdr``) send the same fields; and what the protocol's readers take is
 anything with these fields: an rclpy message, or one of these decoded from a bag.
 """
 from __future__ import annotations

@@ -30,11 +30,10 @@ from collections import Counter
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.event_handler import SubscriptionEventCallbacks
-from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
-from . import contract, helptext, messages, model, parameters, protocol
+from . import cdr, contract, fuel_system, helptext, messages, model, parameters, protocol
 from .command_author import CommandAuthor
 from .contract_node import ContractNode
 from .node_main import run_node
@@ -189,10 +188,6 @@ class PlantNode(ContractNode):
     def _running(self) -> bool:
         return self.plant is not None and not self.plant.done
 
-    @property
-    def _stamp(self):
-        return contract.time_of(self.now_ns)
-
     # --- callbacks ---------------------------------------------------------------------
     def _on_reset(self, request, response):
         if self.scenario_id < 0:
@@ -330,24 +325,27 @@ class PlantNode(ContractNode):
     def _publish_state(self) -> None:
         """The substeps not published yet: at a measurement its reading first (the
         controller can decide while the rest goes out), the clock and the faults' health,
-        then each substep's true levels, the valves applied in it and its imbalance."""
-        plant = self.plant
+        then each substep's true levels, the valves applied in it and its imbalance (each
+        encoded by the codec: ``cdr``)."""
+        plant, pub = self.plant, self._pub
         frame = protocol.trial_frame(self.trial, self.run, self.trial_start_ns)
         if plant.at_measurement:
-            stamp = self._stamp
-            self._pub[protocol.LEVELS].publish(contract.levels_msg(stamp, plant.measure(),
-                                                                   frame))
+            now_ns = self.now_ns
+            pub[protocol.LEVELS].publish(cdr.encode_channels(now_ns, fuel_system.TANKS,
+                                                             plant.measure(), frame))
             self.measured_at = time.perf_counter()
-            self._pub[protocol.CLOCK].publish(Clock(clock=stamp))
-            self._pub[protocol.HEALTH].publish(contract.channels_msg(
-                stamp, plant.scenario.health_channels(), plant.health(), frame))
+            pub[protocol.CLOCK].publish(cdr.encode_clock_at(now_ns))
+            pub[protocol.HEALTH].publish(cdr.encode_channels(
+                now_ns, plant.scenario.health_channels(), plant.health(), frame))
         for substep in range(self.published, plant.substep + 1):
-            stamp, levels = contract.time_of(self._ns(substep * self.dt)), plant.series[substep]
+            stamp_ns, levels = self._ns(substep * self.dt), plant.series[substep]
             valves = plant.valve_series[substep - 1] if substep else plant.valves * 0.0
-            self._pub[protocol.TRUE_LEVELS].publish(contract.levels_msg(stamp, levels, frame))
-            self._pub[protocol.VALVES].publish(contract.valves_msg(stamp, valves, frame))
-            self._pub[protocol.IMBALANCE].publish(contract.channels_msg(
-                stamp, protocol.IMBALANCE_CHANNELS, [model.imbalance(levels)], frame))
+            pub[protocol.TRUE_LEVELS].publish(cdr.encode_channels(stamp_ns, fuel_system.TANKS,
+                                                                  levels, frame))
+            pub[protocol.VALVES].publish(cdr.encode_channels(stamp_ns, fuel_system.VALVES,
+                                                             valves, frame))
+            pub[protocol.IMBALANCE].publish(cdr.encode_channels(
+                stamp_ns, protocol.IMBALANCE_CHANNELS, [model.imbalance(levels)], frame))
         self.published = plant.substep + 1
 
     def _publish_applied(self, final: bool) -> None:
@@ -358,8 +356,8 @@ class PlantNode(ContractNode):
         while self.applied_sent < len(commands) and (
                 final or commands[self.applied_sent].applied is not None):
             command = commands[self.applied_sent]
-            self._pub[protocol.APPLIED].publish(contract.channels_msg(
-                contract.time_of(self._ns(command.decided)), protocol.APPLIED_CHANNELS,
+            self._pub[protocol.APPLIED].publish(cdr.encode_channels(
+                self._ns(command.decided), protocol.APPLIED_CHANNELS,
                 protocol.applied_record(command), frame))
             self.applied_sent += 1
 

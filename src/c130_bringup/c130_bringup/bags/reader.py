@@ -28,8 +28,8 @@ from mcap.stream_reader import StreamReader
 from mcap.summary import Summary
 from mcap_ros2.decoder import DecoderFactory
 
-from c130_bringup.bags import cdr
 from c130_bringup.bags.rosbag2 import bag_files
+from c130_fuel_sim import cdr
 
 
 @dataclass

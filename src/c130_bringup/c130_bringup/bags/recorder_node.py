@@ -31,11 +31,11 @@ from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.event_handler import SubscriptionEventCallbacks
 
-from c130_bringup.bags import cdr, rosbag2
+from c130_bringup.bags import rosbag2
 from c130_bringup.bags.reader import Bag
 from c130_bringup.bags.sink import STEP_STAMPED_TOPICS, BagSink
 from c130_bringup.bags.writer import RECORDER, BagExists, BagWriter
-from c130_fuel_sim import contract, helptext, protocol
+from c130_fuel_sim import cdr, contract, helptext, protocol
 from c130_fuel_sim.contract_node import ContractNode
 from c130_fuel_sim.node_main import run_node
 from c130_fuel_sim.node_parameters import declare_params

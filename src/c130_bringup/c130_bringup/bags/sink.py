@@ -10,9 +10,8 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-from c130_bringup.bags import cdr
 from c130_bringup.bags.writer import BagWriter
-from c130_fuel_sim import protocol
+from c130_fuel_sim import cdr, protocol
 
 #: What the plant publishes at every step, stamped with that step's sim time.
 PLANT_STATE_TOPICS = (protocol.CLOCK, protocol.TRUE_LEVELS, protocol.VALVES,

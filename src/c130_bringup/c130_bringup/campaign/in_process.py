@@ -25,14 +25,14 @@ from collections.abc import Iterator
 from dataclasses import asdict
 from pathlib import Path
 
-from c130_bringup.bags import cdr, rosbag2
+from c130_bringup.bags import rosbag2
 from c130_bringup.bags.sink import BagSink
 from c130_bringup.bags.writer import BagWriter
 from c130_bringup.experiment.conditions import Condition
 from c130_bringup.experiment.config import Campaign
 from c130_bringup.experiment.identity import bag_custom_data
 from c130_bringup.experiment.records import TrialResult
-from c130_fuel_sim import faults, model, parameters, protocol
+from c130_fuel_sim import cdr, faults, model, parameters, protocol
 from c130_fuel_sim.plant import NoiseSpec
 from c130_fuel_sim.scenarios import FaultDraw, diagnosed
 from c130_fuel_sim.trial_account import TrialAccount

@@ -26,12 +26,11 @@ import rclpy
 from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException
 
-from c130_bringup.bags import cdr
 from c130_bringup.bags.reader import Bag
 from c130_bringup.cli.messages import message_class
 from c130_bringup.graph.processes import wait_for
 from c130_bringup.live import server
-from c130_fuel_sim import contract, helptext, protocol
+from c130_fuel_sim import cdr, contract, helptext, protocol
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

@@ -43,8 +43,8 @@ from ament_index_python.packages import get_package_share_directory
 from foxglove.websocket import Capability
 from mcap.well_known import MessageEncoding, SchemaEncoding
 
-from c130_bringup.bags import cdr, rosbag2
-from c130_fuel_sim import protocol
+from c130_bringup.bags import rosbag2
+from c130_fuel_sim import cdr, protocol
 from c130_fuel_sim.parameters import Param, ParameterError
 
 #: The JSON channel with the best achievable of the current trial's fault.

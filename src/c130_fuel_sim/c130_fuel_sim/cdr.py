@@ -3,7 +3,10 @@ message types (``sensor_msgs/JointState``, ``diagnostic_msgs/DiagnosticArray``,
 ``rosgraph_msgs/Clock``, and the ``builtin_interfaces/Time`` stamps and
 ``std_msgs/Header`` frames in them), little-endian, as the middleware writes them.
 
-The in-process transport encodes with it what the graph's nodes would publish, the bag
+The nodes publish their per-step streams as its bytes (rclpy takes a serialized message
+as it is: building an rclpy message and converting it cost about a third of a publish,
+and the plant publishes seven a step), the in-process transport encodes with it what the
+graph's nodes would publish, the bag
 reader decodes with it what the bags hold (where a bag's stored definition has the
 standard layout: ``LAYOUTS``), and the recorder and the live server read a message's
 stamp, frame or first status from its bytes without decoding the rest. It is held
