@@ -5,7 +5,8 @@
 #    biased sensor, one beside a leak; valves stuck or degraded beside a leak; and
 #    fault-free trials (five in every 22: ten per condition, thirty per noise level over
 #    the three controllers, for the false-alarm rate);
-#  - MPC + estimator, neural_rl and online RL at sensor noise 0, 0.02 and 0.05.
+#  - MPC + estimator, neural_rl and online RL at sensor noise 0, 0.02 and 0.05 (neural_rl
+#    was trained on every fault class and acts on every scenario here, as it is told it).
 # The report's section "Diagnosis" has the detection, isolation and false-alarm figures,
 # the confusion matrix, the threshold's trade-off and the isolability table.
 trials: 44

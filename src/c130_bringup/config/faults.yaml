@@ -4,7 +4,8 @@
 #    stuck closed, stuck open or degraded beside a leak, biased and stuck sensors alone and
 #    beside a leak; the scenario without the sensor fault is in the list too, so each sensor
 #    fault's cost reads against its twin;
-#  - MPC (N = 1 and 2), MPC + estimator, online RL, neural_rl and all_open, at sensor noise
+#  - MPC (N = 1 and 2), MPC + estimator, online RL, neural_rl (trained on every class, so
+#    it acts on each; the report says where it beats MPC) and all_open, at sensor noise
 #    0 and 0.05, told the truth and (but all_open, which is told nothing) the nominal
 #    diagnosis: the true faults with their default magnitudes, a model that is wrong about
 #    how fast a tank leaks;

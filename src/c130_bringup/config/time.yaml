@@ -8,8 +8,9 @@
 #    at a period of 1), the evaluation budget (64 to 4,096 model evaluations a decision)
 #    and the compute scale (0 to 1,000: a command waits that many times its decision's
 #    wall time, so that row measures this machine's compute, not only the controller's).
-# neural_rl was trained on leaks at the paper's period: it refuses pump failures, and the
-# report leaves those trials out of its rows. make demo runs this campaign in-process.
+# neural_rl was trained on every fault class at the paper's period: it acts on the pump
+# failures too, at another period with inputs it was not trained on (docs/beyond.md).
+# make demo runs this campaign in-process.
 trials: 8
 seed: 2018
 fault_draw: sequential

@@ -10,8 +10,9 @@
 #  - faults in order, one trial of each (sequential draw: trial k of every condition has
 #    the same scenario and plant seed, so MPC and RL pair trial by trial, and trial k of
 #    one ramp pairs with the same fault abrupt by its place in the list).
-# neural_rl was trained on the paper's abrupt leaks: it refuses every other scenario (the
-# report says so and leaves those trials out). make demo runs this campaign in-process.
+# neural_rl was trained on every fault class, abrupt and growing (ramps 5, 10 and 20),
+# conditioned on the diagnosis it is told: it acts on every scenario here (docs/beyond.md,
+# "neural_rl"). make demo runs this campaign in-process.
 trials: 28
 seed: 2018
 fault_draw: sequential

@@ -251,6 +251,39 @@ def test_the_faults_findings_are_one_sentence_over_a_table_of_differences(tmp_pa
     assert "[+30.0, +30.0]" not in text
 
 
+def learner_campaign() -> list[EvaluatedCondition]:
+    """MPC and neural_rl at sigma 0, three trials of each class: on leak T1 F=4 neural RL
+    is 10, 8 and 12 below MPC's 40, on leak T1 it is 25 to MPC's 20 on every trial, on
+    none the two are 0 alike."""
+    values = {"mpc": [40.0, 40.0, 40.0, 20.0, 20.0, 20.0, 0.0, 0.0, 0.0],
+              "neural_rl": [30.0, 32.0, 28.0, 25.0, 25.0, 25.0, 0.0, 0.0, 0.0]}
+    conditions = []
+    for index, kind in enumerate(("mpc", "neural_rl")):
+        trials = [trial(k, v) for k, v in enumerate(values[kind])]
+        for t in trials:
+            t.controller = kind
+            t.fault = ("leak T1 F=4", "leak T1", "none")[t.trial // 3]
+        conditions.append(EvaluatedCondition(f"{index:02d}_{kind}", kind, 0.0, "sensor", 1.0,
+                                             "", "d", trials, planned=9))
+    return conditions
+
+
+def test_the_faults_section_says_where_the_learner_beats_mpc_with_paired_intervals(tmp_path):
+    text = written(tmp_path, learner_campaign())
+    part = text[text.index("**Where a learner beats MPC.**"):text.index("**Findings.**")]
+    assert part.startswith(
+        "**Where a learner beats MPC.** Told the truth, neural RL (trained on every fault "
+        "class) has a lower maximum imbalance than N = 1 MPC on leak F=4 at sigma = 0, "
+        "a higher one on leak at sigma = 0; elsewhere no difference is found.\n")
+    # the paired differences -10, -8, -12: mean -10, t(2) 4.303 * 2 / sqrt(3) = 4.97
+    assert ("| leak F=4, sigma = 0: neural RL - MPC | -10.0 | [-15.0, -5.0], 3 paired "
+            "trials | lower |") in part
+    assert ("| leak, sigma = 0: neural RL - MPC | +5.0 | deterministic: 3 identical "
+            "trials | higher |") in part
+    assert ("| none, sigma = 0: neural RL - MPC | +0.0 | deterministic: 3 identical "
+            "trials | no difference found |") in part
+
+
 def test_a_difference_says_when_its_trials_did_not_vary():
     def trials(values, fault="leak TLA"):
         found = [trial(k, v) for k, v in enumerate(values)]

@@ -37,7 +37,7 @@ from pathlib import Path
 
 import numpy as np
 
-from c130_fuel_sim import metrics, model, ties
+from c130_fuel_sim import faults, metrics, model, ties
 from c130_fuel_sim.plant import FuelPlant, NoiseSpec
 
 from .controller import Controller, Decision
@@ -45,22 +45,50 @@ from .controller import Controller, Decision
 PACKAGED_WEIGHTS = Path(__file__).parent / "data" / "neural_rl.npz"
 #: Trial times are scaled by this in the features (a trial lasts 25-31 time units).
 STEP_SCALE = 30.0
+#: Growth rates are scaled by this in the features: a fault that grows to its full size in
+#: this time (the wear campaign's middle ramp) has rate 1 times its full size.
+RAMP_SCALE = 10.0
 #: Plant seeds: validation trials from here, training episodes from twice it; campaigns
 #: use their seed plus the trial number (small numbers), so no trial is seen in training.
 VALIDATION_SEED = 1_000_000
 TRAINING_SEEDS = (2 * VALIDATION_SEED, 2**31 - 1)
+#: The columns of ``faults.FEATURES_PER_COMPONENT`` whose faults can grow (a degraded
+#: pump shares the pump failure's column): the growth rates of the diagnosis.
+GROWING_COLUMNS = tuple(i for i, kind in enumerate(faults.FEATURES_PER_COMPONENT)
+                        if kind in faults.GROWING_KINDS or kind == "pump_failure")
+N_TOLD = faults.N_FEATURES + model.N_TANKS * len(GROWING_COLUMNS)
 
 
-def features(shown, after, fault, sigma, step) -> np.ndarray:
-    """x(s, a) for a batch: ``shown`` (B, 6), ``after`` (B, 64, 6) the model's next states,
-    ``fault``, ``sigma``, ``step`` (B,). Returns (B, 64, N_FEATURES)."""
+def told_features(known: model.Scenario) -> np.ndarray:
+    """The diagnosis a decision is told, as a vector (``N_TOLD``): ``known`` are the faults
+    present now, sensor faults included, as ``Scenario.known_at`` gives them (time 0 is
+    now). First ``faults.features`` of each fault grown as it is now (``phi`` times its
+    full size: a leak in T2 with F = 8 half grown is 0.5 in T2's leak column), then, for
+    each component and kind that can grow, the rate it is growing at (its full size times
+    ``RAMP_SCALE / ramp`` while it grows, 0 once grown or for an abrupt fault)."""
+    now = np.zeros(faults.N_FEATURES)
+    rate = np.zeros(faults.N_FEATURES)
+    for fault in known.faults:
+        full = faults.features(model.Scenario((fault,)))
+        grown = faults.growth(fault, 0.0)
+        now += grown * full
+        if grown < 1.0:
+            rate += full * (RAMP_SCALE / fault.ramp)
+    growing = rate.reshape(model.N_TANKS, -1)[:, list(GROWING_COLUMNS)]
+    return np.concatenate([now, growing.ravel()])
+
+
+def features(shown, after, actions, told, sigma, step) -> np.ndarray:
+    """x(s, a) for a batch: ``shown`` (B, 6), ``after`` (B, A, 6) the model's next states
+    under ``actions`` (broadcast to ``after``: the valves of each), ``told`` (B, N_TOLD),
+    ``sigma``, ``step`` (B,). Returns (B, A, N_FEATURES)."""
     batch, n_actions = after.shape[:2]
     wide = (batch, n_actions)
+    told = np.asarray(told, dtype=float)
     parts = [after / model.FULL_LEVEL,
              np.broadcast_to(shown[:, None, :] / model.FULL_LEVEL, after.shape),
-             np.broadcast_to(model.ACTIONS[None], after.shape),
-             np.broadcast_to(np.eye(model.N_TANKS + 1)[fault][:, None, :],
-                             wide + (model.N_TANKS + 1,)),
+             np.broadcast_to(actions, after.shape),
+             np.broadcast_to(told[:, None, :], wide + told.shape[-1:]),
              (model.imbalance(after) / 50.0)[..., None],
              model.reward(after)[..., None],
              np.broadcast_to((np.asarray(sigma, dtype=float) * 10.0)[:, None, None], wide + (1,)),
@@ -69,19 +97,23 @@ def features(shown, after, fault, sigma, step) -> np.ndarray:
     return np.concatenate(parts, axis=-1)
 
 
-N_FEATURES = 3 * model.N_TANKS + model.N_TANKS + 1 + 4
+N_FEATURES = 3 * model.N_TANKS + N_TOLD + 4
 
 
-def look_ahead(shown, fault, tally: list[int] | None = None) -> np.ndarray:
-    """The diagnosed model's next state for each of the 64 actions: (B, 64, 6); adds the
-    single-state model steps it took to ``tally[0]``."""
+def look_ahead(shown, effects, tally: list[int] | None = None) -> np.ndarray:
+    """The diagnosed model's next state for each of the 64 actions: (B, 64, 6), from the
+    effects (B, 5, 6) of the faults known at each state; adds the single-state model steps
+    it took to ``tally[0]``."""
     if tally is not None:
         tally[0] += len(shown) * len(model.ACTIONS)
-    effects = np.repeat(model.NOMINAL_EFFECTS[None], len(shown), axis=0)
-    leaking = np.asarray(fault) > 0
-    effects[leaking, model.DRAIN, np.asarray(fault)[leaking] - 1] = \
-        1.0 / model.DEFAULT_LEAK_CONSTANT
-    return model.step(shown[:, None, :], model.ACTIONS[None], effects[:, None])
+    return model.step(shown[:, None, :], model.ACTIONS[None], np.asarray(effects)[:, None])
+
+
+def told_at(scenario: model.Scenario, time: float) -> tuple[np.ndarray, np.ndarray]:
+    """What a controller told ``scenario`` (the truth) knows at ``time``: its features
+    (``told_features``) and the effects its look-ahead predicts with."""
+    known = scenario.known_at(time)
+    return told_features(known), known.actuation().effects(0)
 
 
 class QNetwork:
@@ -146,30 +178,14 @@ class QNetwork:
 
 
 class NeuralRL(Controller):
-    """Greedy on the trained Q-network, told the diagnosed fault and the sensor noise."""
+    """Greedy on the trained Q-network, told the diagnosis (every fault class, sensor
+    faults included) and the sensor noise."""
 
     name = "neural_rl"
 
     def __init__(self, network: QNetwork, **kwargs):
         self.network = network
         super().__init__(**kwargs)
-
-    def refusal(self, scenario):
-        if scenario.paper_dynamics:
-            return ""
-        return (f"neural_rl was trained on the paper's faults (none, or one leak) and does "
-                f"not act on {str(scenario)!r}")
-
-    def known_fault(self, step_index: int):
-        """What it predicts with: the diagnosis, or, where a diagnoser names mid-trial
-        what it was not trained on, the leak it was (if any), saying so once."""
-        known = super().known_fault(step_index)
-        if known.paper_dynamics:
-            return known
-        kept = model.Scenario((known.leak,) if known.leak else ())
-        self.notes.add(f"{self.name} acts on '{kept}' of the diagnosed '{known}': it was "
-                       "not trained on the rest")
-        return kept
 
     def least_decision(self) -> tuple[int, str]:
         return len(model.ACTIONS), "the 64 look-aheads its features hold"
@@ -190,8 +206,8 @@ class NeuralRL(Controller):
         after = predict(shown[:, None, :], model.ACTIONS[None])
         sigma = self.noise.sigma if self.noise.mode == "sensor" else 0.0
         batch = len(shown)
-        x = features(shown, after, [predict.scenario.paper_fault] * batch, [sigma] * batch,
-                     [now] * batch)
+        told = np.broadcast_to(told_features(self.diagnosis.known_at(now)), (batch, N_TOLD))
+        x = features(shown, after, model.ACTIONS[None], told, [sigma] * batch, [now] * batch)
         return ties.lowest_each(-self.network(x))
 
 
@@ -201,27 +217,74 @@ class TrainingConfig:
     """Table 1's discount."""
     hidden: int = 64
     learning_rate: float = 1e-3
-    iterations: int = 25
+    iterations: int = 40
     seed_episodes: int = 300
-    """Episodes of each seeding policy (random; the imbalance minimiser, 30% random)."""
+    """Episodes of each seeding policy (random; the imbalance minimiser and all_open, each
+    with 30% random actions)."""
     episodes_per_iteration: int = 100
     epochs: int = 4
     batch: int = 256
     epsilon: float = 0.2
     noise_sigmas: tuple[float, ...] = (0.0, 0.05, 0.1)
-    validation_trials: int = 14
-    """Per noise level, faults 0-6 in turn."""
+    validation_trials: int = 20
+    """Per noise level, the ``FAMILIES`` in turn."""
+
+
+#: The fault classes training episodes draw from (``training_scenario``), and how often:
+#: leaks twice as often as the rest (the paper's faults, and the first fault of every
+#: double), a double fault being a leak beside one of the single classes but none.
+FAMILIES = ("none", "leak", "pump_failure", "pump_degraded", "valve_stuck_closed",
+            "valve_stuck_open", "valve_degraded", "sensor_bias", "sensor_stuck", "double")
+FAMILY_WEIGHTS = np.array([1, 2, 1, 1, 1, 1, 1, 1, 1, 1]) / 11.0
+#: Ramps of a kind that grows (0: abrupt; the wear campaign's), and onsets (time).
+RAMPS = (0.0, 5.0, 10.0, 20.0)
+ONSETS = (0.0, 0.0, 4.0, 8.0)
+
+
+def _single(kind: str, rng: np.random.Generator) -> str:
+    spec = faults.KIND_BY_NAME[kind]
+    words = [kind, spec.components[int(rng.integers(model.N_TANKS))]]
+    magnitude = {"leak": lambda: 8.0 * 2.0 ** rng.uniform(-1.0, 1.0),
+                 "pump_degraded": lambda: rng.uniform(0.0, 1.0),
+                 "valve_degraded": lambda: rng.uniform(0.05, 0.95),
+                 "sensor_bias": lambda: rng.choice((-1.0, 1.0)) * rng.uniform(2.0, 20.0)}
+    if kind in magnitude:
+        words.append(f"{spec.magnitude}={round(float(magnitude[kind]()), 2)}")
+    onset = float(rng.choice(ONSETS))
+    if onset:
+        words.append(f"onset={onset:g}")
+    ramp = float(rng.choice(RAMPS)) if spec.grows else 0.0
+    if ramp:
+        words.append(f"ramp={ramp:g}")
+    return " ".join(words)
+
+
+def training_scenario(rng: np.random.Generator, family: str) -> model.Scenario:
+    """A scenario of ``family`` drawn from ``rng``: a random component; a leak's F
+    log-uniform in [4, 16] (the faults campaign's range, the paper's 8 in the middle), a
+    degraded pump's c in [0, 1], a degraded valve's k in [0.05, 0.95], a sensor's bias of
+    either sign and 2-20 level units; an onset from ``ONSETS`` and, for a kind that grows,
+    a ramp from ``RAMPS``."""
+    if family == "none":
+        return model.NO_FAULT
+    if family != "double":
+        return model.parse(_single(family, rng))
+    other = str(rng.choice([f for f in FAMILIES if f not in ("none", "leak", "double")]))
+    return model.parse(f"{_single('leak', rng)} + {_single(other, rng)}")
 
 
 @dataclass
 class Transition:
     shown: list = field(default_factory=list)
-    fault: list = field(default_factory=list)
+    told: list = field(default_factory=list)
+    effects: list = field(default_factory=list)
     sigma: list = field(default_factory=list)
     step: list = field(default_factory=list)
     action: list = field(default_factory=list)
     reward: list = field(default_factory=list)
     next_shown: list = field(default_factory=list)
+    next_told: list = field(default_factory=list)
+    next_effects: list = field(default_factory=list)
     done: list = field(default_factory=list)
 
     def __len__(self):
@@ -232,46 +295,61 @@ class Transition:
 
 
 def _greedy(network: QNetwork, tally=None):
-    def policy(shown, fault, sigma, step, rng):
-        x = features(shown[None], look_ahead(shown[None], [fault], tally), [fault], [sigma],
-                     [step])
+    def policy(shown, told, effects, sigma, step, rng):
+        x = features(shown[None], look_ahead(shown[None], effects[None], tally),
+                     model.ACTIONS[None], told[None], [sigma], [step])
         return ties.lowest(-network(x)[0])
     return policy
 
 
 def _imbalance_minimiser(tally):
-    def policy(shown, fault, sigma, step, rng):
-        return ties.lowest(model.imbalance(look_ahead(shown[None], [fault], tally)[0]))
+    def policy(shown, told, effects, sigma, step, rng):
+        return ties.lowest(model.imbalance(look_ahead(shown[None], effects[None], tally)[0]))
     return policy
 
 
+def _all_open(shown, told, effects, sigma, step, rng):
+    return len(model.ACTIONS) - 1
+
+
 def _with_exploration(policy, epsilon):
-    def explore(shown, fault, sigma, step, rng):
+    def explore(shown, told, effects, sigma, step, rng):
         if rng.random() < epsilon:
             return int(rng.integers(len(model.ACTIONS)))
-        return policy(shown, fault, sigma, step, rng)
+        return policy(shown, told, effects, sigma, step, rng)
     return explore
 
 
 def _play(buffer: Transition, episodes: int, policy, config: TrainingConfig,
           rng: np.random.Generator) -> None:
     for _ in range(episodes):
-        fault = int(rng.integers(model.N_TANKS + 1))
+        scenario = training_scenario(rng, str(rng.choice(FAMILIES, p=FAMILY_WEIGHTS)))
         sigma = float(rng.choice(config.noise_sigmas))
-        plant = FuelPlant(NoiseSpec(sigma), scenario=model.paper_scenario(fault),
+        plant = FuelPlant(NoiseSpec(sigma), scenario=scenario,
                           seed=int(rng.integers(*TRAINING_SEEDS)))
         shown = plant.measure()
+        told, effects = told_at(scenario, plant.time)
         while not plant.done:
             step = plant.step_index
-            action = policy(shown, fault, sigma, step, rng)
+            action = policy(shown, told, effects, sigma, step, rng)
             plant.step(model.ACTIONS[action])
             following = plant.measure()
-            for name, value in (("shown", shown), ("fault", fault), ("sigma", sigma),
-                                ("step", step), ("action", action),
+            next_told, next_effects = told_at(scenario, plant.time)
+            for name, value in (("shown", shown), ("told", told), ("effects", effects),
+                                ("sigma", sigma), ("step", step), ("action", action),
                                 ("reward", float(model.reward(plant.levels))),
-                                ("next_shown", following), ("done", plant.done)):
+                                ("next_shown", following), ("next_told", next_told),
+                                ("next_effects", next_effects), ("done", plant.done)):
                 getattr(buffer, name).append(value)
-            shown = following
+            shown, told, effects = following, next_told, next_effects
+
+
+def validation_scenarios(config: TrainingConfig) -> list[model.Scenario]:
+    """The scenarios of the validation trials of one noise level: trial i is of family
+    ``FAMILIES[i % 10]``, drawn from seed ``VALIDATION_SEED + i``."""
+    return [training_scenario(np.random.default_rng(VALIDATION_SEED + trial),
+                              FAMILIES[trial % len(FAMILIES)])
+            for trial in range(config.validation_trials)]
 
 
 def validation_score(network: QNetwork, config: TrainingConfig, tally=None) -> float:
@@ -279,16 +357,32 @@ def validation_score(network: QNetwork, config: TrainingConfig, tally=None) -> f
     noise level (plant seeds from ``VALIDATION_SEED``, never a campaign's)."""
     policy, scores = _greedy(network, tally), []
     for sigma in config.noise_sigmas:
-        for trial in range(config.validation_trials):
-            fault = trial % (model.N_TANKS + 1)
-            plant = FuelPlant(NoiseSpec(sigma), scenario=model.paper_scenario(fault),
-                              seed=VALIDATION_SEED + trial)
+        for trial, scenario in enumerate(validation_scenarios(config)):
+            plant = FuelPlant(NoiseSpec(sigma), scenario=scenario, seed=VALIDATION_SEED + trial)
             levels = [plant.levels.copy()]
             while not plant.done:
-                action = policy(plant.measure(), fault, sigma, plant.step_index, None)
+                told, effects = told_at(scenario, plant.time)
+                action = policy(plant.measure(), told, effects, sigma, plant.step_index, None)
                 levels.append(plant.step(model.ACTIONS[action]))
             scores.append(metrics.max_imbalance(metrics.imbalance_series(levels)))
     return float(np.mean(scores))
+
+
+#: Transitions whose next states' 64 look-aheads are valued at once (bounds the memory).
+_CHUNK = 4096
+
+
+def _targets(network: QNetwork, data: dict[str, np.ndarray], gamma: float,
+             tally) -> np.ndarray:
+    """``r + gamma * max_a' Q(s', a')`` of every transition, 0 after the trial's end."""
+    best = np.empty(len(data["action"]))
+    for start in range(0, len(best), _CHUNK):
+        part = slice(start, start + _CHUNK)
+        shown = data["next_shown"][part]
+        best[part] = network(features(
+            shown, look_ahead(shown, data["next_effects"][part], tally), model.ACTIONS[None],
+            data["next_told"][part], data["sigma"][part], data["step"][part] + 1)).max(axis=1)
+    return data["reward"] + gamma * ~data["done"] * best
 
 
 def train(config: TrainingConfig = TrainingConfig(), seed: int = 0,
@@ -297,19 +391,18 @@ def train(config: TrainingConfig = TrainingConfig(), seed: int = 0,
     rng = np.random.default_rng(seed)
     network = QNetwork(config.hidden, rng)
     buffer, tally = Transition(), [0]
-    for epsilon in (1.0, 0.3):
-        _play(buffer, config.seed_episodes,
-              _with_exploration(_imbalance_minimiser(tally), epsilon), config, rng)
+    for policy, epsilon in ((_all_open, 1.0), (_imbalance_minimiser(tally), 0.3),
+                            (_all_open, 0.3)):
+        _play(buffer, config.seed_episodes, _with_exploration(policy, epsilon), config, rng)
     best, best_score, best_iteration, history = network.copy(), float("inf"), -1, []
     for iteration in range(config.iterations):
         data = buffer.arrays()
-        rows = np.arange(len(buffer))
-        x = features(data["shown"], look_ahead(data["shown"], data["fault"], tally),
-                     data["fault"], data["sigma"], data["step"])[rows, data["action"]]
-        following = features(data["next_shown"],
-                             look_ahead(data["next_shown"], data["fault"], tally),
-                             data["fault"], data["sigma"], data["step"] + 1)
-        target = data["reward"] + config.gamma * ~data["done"] * network(following).max(axis=1)
+        valves = model.ACTIONS[data["action"]]
+        tally[0] += len(buffer)
+        after = model.step(data["shown"], valves, data["effects"])
+        x = features(data["shown"], after[:, None], valves[:, None], data["told"],
+                     data["sigma"], data["step"])[:, 0]
+        target = _targets(network, data, config.gamma, tally)
         for _ in range(config.epochs):
             order = rng.permutation(len(buffer))
             for start in range(0, len(order), config.batch):

@@ -12,6 +12,7 @@ from c130_fuel_sim.parameters import Param, ParameterError
 from c130_fuel_sim.plant import NoiseSpec
 from c130_ftc_controllers import registry
 from c130_ftc_controllers.closed_loop import run_in_env, simulate
+from c130_ftc_controllers.controller import AllOpen
 from c130_ftc_controllers.rl import GRID_LEVELS, GRID_SIZE, grid_start_indices, grid_start_states
 
 CONFIG = Path(__file__).resolve().parents[1] / "config"
@@ -263,14 +264,18 @@ def test_mpc_predicts_with_the_diagnosed_stuck_valve_and_failed_pump():
     assert (predicted[:, 0] == levels[0]).all()            # T1 neither pumped nor moved
 
 
+class RefusesPumps(AllOpen):
+    """A controller (a user's, say) that cannot act on a failed pump."""
+
+    def refusal(self, scenario):
+        return "refuses pumps" if scenario.of_kind("pump_failure") else ""
+
+
 def test_a_controller_that_cannot_act_on_a_scenario_refuses_it_in_one_line():
-    run = simulate(registry.build("neural_rl"), "pump_failure T1")
-    assert run.refused == ("neural_rl was trained on the paper's faults (none, or one leak) "
-                           "and does not act on 'pump_failure T1'")
+    run = simulate(RefusesPumps(), "pump_failure T1")
+    assert run.refused == "refuses pumps"
     assert len(run.valves) == 0 and len(run.true_levels) == 1
-    # what it was trained for it acts on, sensor faults beside it included
-    assert not simulate(registry.build("neural_rl"), "leak T2 + sensor_stuck T1").refused
-    assert not simulate(registry.build("mpc"), "pump_failure T1").refused
+    assert not simulate(RefusesPumps(), "leak T2 + sensor_stuck T1").refused
 
 
 def test_a_nominal_diagnosis_predicts_with_the_default_magnitude():

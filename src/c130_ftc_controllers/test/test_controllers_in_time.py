@@ -161,8 +161,6 @@ def test_no_decision_spends_over_its_budget():
         budget = int(np.exp(rng.uniform(np.log(max(least, 1)), np.log(20_000))))
         scenario = SCENARIOS[int(rng.integers(len(SCENARIOS)))]
         noise = NoiseSpec(float(rng.choice([0.0, 0.05])))
-        if kind == "neural_rl" and not model.parse(scenario).paper_dynamics:
-            scenario = "leak T2"
         _, decisions = in_time(registry.build(kind, evaluation_budget=budget, **params),
                                scenario, dt, period or dt, noise=noise, seed=case)
         spent = [d.model_evaluations for d in decisions]

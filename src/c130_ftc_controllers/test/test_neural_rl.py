@@ -4,7 +4,8 @@ import json
 import numpy as np
 import pytest
 
-from c130_fuel_sim import model
+from c130_fuel_sim import faults, model
+from c130_fuel_sim.plant import NoiseSpec
 from c130_ftc_controllers import neural_rl, registry
 from c130_ftc_controllers.closed_loop import simulate
 
@@ -119,13 +120,100 @@ def test_the_greedy_decision_and_policy_decide_ties_by_the_rule(apart, chosen):
     controller = neural_rl.NeuralRL(network)
     controller.diagnose(model.paper_scenario(1))
     assert controller.act(model.initial_levels(), 0).action == chosen
-    assert neural_rl._greedy(network)(model.initial_levels(), 1, 0.0, 0, None) == chosen
+    told, effects = neural_rl.told_at(model.paper_scenario(1), 0.0)
+    assert neural_rl._greedy(network)(model.initial_levels(), told, effects, 0.0, 0, None) \
+        == chosen
 
 
 def test_the_imbalance_minimiser_decides_a_tie_rounding_would_give_the_higher_action():
     # A leak in T2: actions 19 and 23 give D = 10 exactly, but the fixed-order sums say
     # 10.000000000000028 for 19, so a float argmin would take 23
     shown = np.array([90.0, 60, 90, 60, 80, 90])
-    distances = model.imbalance(neural_rl.look_ahead(shown[None], [2])[0])
+    told, effects = neural_rl.told_at(model.paper_scenario(2), 0.0)
+    distances = model.imbalance(neural_rl.look_ahead(shown[None], effects[None])[0])
     assert int(np.argmin(distances)) == 23 and distances[19] - distances[23] < 1e-13
-    assert neural_rl._imbalance_minimiser(None)(shown, 2, 0.0, 0, None) == 19
+    assert neural_rl._imbalance_minimiser(None)(shown, told, effects, 0.0, 0, None) == 19
+
+
+def told(position, column, value, rate=0.0):
+    """The expected ``told_features``: ``value`` at a position's column of
+    ``faults.FEATURES_PER_COMPONENT``, ``rate`` at its growing column."""
+    expected = np.zeros(neural_rl.N_TOLD)
+    expected[position * 7 + faults.FEATURES_PER_COMPONENT.index(column)] = value
+    if rate:
+        expected[42 + position * 4 + neural_rl.GROWING_COLUMNS.index(
+            faults.FEATURES_PER_COMPONENT.index(column))] = rate
+    return expected
+
+
+@pytest.mark.parametrize("scenario, time, expected", [
+    ("none", 0.0, told(0, "leak", 0.0)),
+    ("leak T2", 3.0, told(1, "leak", 1.0)),                       # 8 / F, F = 8
+    ("leak T2 F=16 ramp=10", 5.0, told(1, "leak", 0.25, 0.5)),    # half of 8/16; 0.5 * 10/10
+    ("leak T2 ramp=5", 7.0, told(1, "leak", 1.0)),                # grown: no rate
+    ("leak T1 onset=4", 2.0, told(0, "leak", 0.0)),               # not yet
+    ("pump_failure T1", 0.0, told(0, "pump_failure", 1.0)),
+    ("pump_degraded TLA c=0.25 ramp=20", 5.0,
+     told(2, "pump_failure", 0.1875, 0.375)),                     # 0.25 * 0.75; 0.75 * 10/20
+    ("valve_stuck_closed V3", 0.0, told(4, "valve_stuck_closed", 1.0)),
+    ("valve_stuck_open V4 onset=2", 2.0, told(5, "valve_stuck_open", 1.0)),
+    ("valve_degraded V1 k=0.25", 0.0, told(0, "valve_degraded", 0.75)),
+    ("sensor_bias T3 b=-8 onset=1 ramp=4", 2.0,
+     told(4, "sensor_bias", -0.02, -0.2)),                        # 0.25 * -8/100; -0.08 * 10/4
+    ("sensor_stuck T4", 0.0, told(5, "sensor_stuck", 1.0))])
+def test_the_diagnosis_is_told_by_class_component_size_and_growth(scenario, time, expected):
+    np.testing.assert_allclose(
+        neural_rl.told_features(model.parse(scenario).known_at(time)), expected,
+        rtol=0, atol=1e-15)
+
+
+def test_a_double_fault_is_told_both():
+    both = neural_rl.told_features(model.parse("leak T1 F=4 + valve_stuck_open V4"))
+    np.testing.assert_array_equal(both, told(0, "leak", 2.0) + told(5, "valve_stuck_open", 1.0))
+
+
+class Recording:
+    """A stand-in network that keeps the features it is shown and values every action 0."""
+
+    def __call__(self, x):
+        self.x = x
+        return np.zeros(x.shape[:2])
+
+
+def test_the_controller_is_told_what_training_told_and_looks_ahead_alike():
+    """Its features at a decision (the diagnosis growing, a sensor fault beside it) are
+    the trainer's for the same state and scenario, to the bit."""
+    scenario = model.parse("pump_degraded T2 c=0.2 onset=1 ramp=10 + sensor_bias T4 b=5")
+    network = Recording()
+    controller = neural_rl.NeuralRL(network, noise=NoiseSpec(0.05))
+    controller.reset([0, 0])
+    controller.diagnose(scenario)
+    shown = np.array([70.0, 60, 80, 80, 90, 95])
+    controller.act(shown, 6)
+    told, effects = neural_rl.told_at(scenario, 6.0)
+    expected = neural_rl.features(shown[None], neural_rl.look_ahead(shown[None], effects[None]),
+                                  model.ACTIONS[None], told[None], [0.05], [6])
+    np.testing.assert_array_equal(network.x, expected)
+    assert told[42 + 1 * 4 + 1] == pytest.approx(0.8)  # T2's pump losing 0.8 in 10
+
+
+def test_every_family_is_drawn_in_training_and_in_validation():
+    rng = np.random.default_rng(3)
+    drawn = [neural_rl.training_scenario(rng, family) for family in neural_rl.FAMILIES]
+    assert [s.kinds for s in drawn[:-1]] == [(), *[(f,) for f in neural_rl.FAMILIES[1:-1]]]
+    assert drawn[-1].kinds[0] == "leak" and len(drawn[-1].faults) == 2
+    validation = neural_rl.validation_scenarios(neural_rl.TrainingConfig())
+    assert {s.kinds[0] if s else "none" for s in validation} == \
+        set(neural_rl.FAMILIES[:-1])
+    assert sum(len(s.faults) == 2 for s in validation) == 2
+    assert any(s.grows for s in validation)
+
+
+@pytest.mark.parametrize("scenario", [
+    "pump_failure T1", "pump_degraded T2 c=0.3 ramp=10", "leak T1 + valve_stuck_open V4",
+    "valve_degraded V1 k=0.25 ramp=5", "sensor_bias T3 b=-8", "leak T2 F=4 onset=3 ramp=5",
+    "leak T1 + sensor_stuck T4"])
+def test_it_acts_on_every_fault_class(scenario):
+    """Trained on every class, it refuses none (it refused all but the paper's leaks)."""
+    run = simulate(registry.build("neural_rl"), scenario, plant_seed=2)
+    assert not run.refused and len(run.decisions) > 10

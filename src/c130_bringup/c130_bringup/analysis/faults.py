@@ -89,6 +89,9 @@ class FaultNumbers:
     sensed: dict[str, str]
     """Classes with a sensor fault whose twin without it is in the campaign, and the twin."""
     findings: Findings
+    learner: list[Comparison]
+    """neural RL against N = 1 MPC on each class, at each sigma, told the truth (paired):
+    where the learner trained on every class beats the model-based controller."""
 
 
 def _cell(trials: list[TrialRecord], floor: Floor, condition: EvaluatedCondition) -> ClassCell:
@@ -194,6 +197,24 @@ def findings(cells: dict[CellKey, dict[str, ClassCell]], arms: list[str], sigma:
                     [a for a in arms if a in higher and not higher[a]])
 
 
+def learner_against_mpc(cells: dict[CellKey, dict[str, ClassCell]], classes: list[str],
+                        sigmas: list[float]) -> list[Comparison]:
+    """neural RL minus N = 1 MPC in maximum imbalance on every class both counted trials
+    of, at each sigma, told the truth, paired over the same trials (the paper's conclusion
+    says RL suits faults that "render nominal goal states unfeasible": these rows say on
+    which classes a learner does better)."""
+    learner, mpc = controller_label("neural_rl"), controller_label("mpc")
+    found = []
+    for sigma in sigmas:
+        ours, theirs = cells.get((sigma, -1, learner), {}), cells.get((sigma, -1, mpc), {})
+        for label in classes:
+            first, second = ours.get(label), theirs.get(label)
+            if first is not None and second is not None and first.counted and second.counted:
+                found.append(Comparison(f"{label}, sigma = {sigma:g}", learner, mpc,
+                                        paired(first.counted, second.counted)))
+    return found
+
+
 def fault_classes(pairs: list[Evaluated], floor: Floor) -> FaultNumbers | None:
     """The section's numbers, or None when no condition has a table here."""
     cells = class_cells(pairs, floor)
@@ -212,4 +233,5 @@ def fault_classes(pairs: list[Evaluated], floor: Floor) -> FaultNumbers | None:
     return FaultNumbers(
         cells, classes, arms, sigmas, sizes, inexact,
         sized, [a for a in arms if any((s, "nominal", a) in cells for s in sigmas)], sensed,
-        findings(cells, arms, sigmas[0], sized, sensed))
+        findings(cells, arms, sigmas[0], sized, sensed),
+        learner_against_mpc(cells, classes, sigmas))

@@ -6,6 +6,7 @@ Renders ``analysis.faults.FaultNumbers``; ``document`` puts it in the report.
 """
 from __future__ import annotations
 
+from c130_bringup.analysis.comparisons import Comparison
 from c130_bringup.analysis.faults import ClassCell, FaultNumbers, Findings
 from c130_bringup.analysis.limits import WIDE_BEAM
 from c130_bringup.analysis.report.tables import findings, ratio, table
@@ -144,7 +145,37 @@ def _findings(found: Findings) -> list[str]:
     return lines
 
 
+def _classes_by(comparisons: list[Comparison], verdict: str) -> str:
+    """The subjects of the comparisons of ``verdict``, grouped by sigma: ``leak and
+    pump_failure at sigma = 0, none at sigma = 0.05``."""
+    by_sigma: dict[str, list[str]] = {}
+    for c in comparisons:
+        if c.difference is not None and c.difference.verdict == verdict:
+            label, sigma = c.subject.rsplit(", ", 1)
+            by_sigma.setdefault(sigma, []).append(label)
+    return ", ".join(f"{_names(labels)} at {sigma}" for sigma, labels in by_sigma.items())
+
+
+def _learner(numbers: FaultNumbers) -> list[str]:
+    """Where neural RL (trained on every class) beats N = 1 MPC: one sentence over the
+    paired differences."""
+    comparisons = numbers.learner
+    if not comparisons:
+        return []
+    first = comparisons[0]
+    better, worse = _classes_by(comparisons, "lower"), _classes_by(comparisons, "higher")
+    answer = (f"**Where a learner beats MPC.** Told the truth, {first.first} (trained on "
+              f"every fault class) has a lower maximum imbalance than N = 1 {first.second} "
+              f"on {better or 'no class'}" + (f", a higher one on {worse}" if worse else "")
+              + "; elsewhere no difference is found.")
+    return [answer, "", LEARNER_METHOD, ""] + findings(comparisons)
+
+
+LEARNER_METHOD = ("Each row is neural RL's maximum imbalance minus N = 1 MPC's on one class, "
+                  "paired over the same trials, with its 95% interval.")
+
+
 def section(numbers: FaultNumbers) -> list[str]:
     return (["## Faults beyond leaks", "", _introduction(numbers), ""]
             + _class_tables(numbers) + _wrong_magnitude(numbers) + _sensor_costs(numbers)
-            + _findings(numbers.findings))
+            + _learner(numbers) + _findings(numbers.findings))
