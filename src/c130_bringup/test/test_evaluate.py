@@ -298,6 +298,10 @@ def test_a_difference_says_when_its_trials_did_not_vary():
     alike = paired(trials([4.0, 4.0]), trials([4.0, 4.0]))
     assert alike.identical and alike.verdict == ""
     assert tables.interval(alike) == "deterministic: 2 identical trials"
+    # a rounding apart (a fault-free trial 5.7e-14 out of balance) is no difference; 1e-6 is
+    rounded = paired(trials([5.684341886080802e-14] * 2), trials([0.0, 0.0]))
+    assert rounded.identical and rounded.verdict == ""
+    assert paired(trials([1e-6, 1e-6]), trials([0.0, 0.0])).verdict == "higher"
     # a measured interval: (-4, +3, -4, +3), as in the plain answer's test
     varied = paired(trials([16.0, 13.0, 16.0, 13.0]), trials([20.0, 10.0, 20.0, 10.0]))
     assert tables.interval(varied) == "[-6.9, +5.9], 4 paired trials"

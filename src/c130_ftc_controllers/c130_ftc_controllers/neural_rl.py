@@ -1,31 +1,37 @@
 """A learning controller whose value depends on the state: a small neural Q-network trained
-ahead by fitted Q iteration with experience replay (the paper's future work).
+ahead by fitted Q iteration with experience replay (the paper's future work), on every
+fault class, told the diagnosis.
 
 The paper's linear Q, ``w . phi(s, a)`` with ``phi_i = T_i (1 + a_i) / 200``, opens valve i
 iff ``w_i > 0`` whatever the state, so its greedy policy is one fixed valve setting. Here
 
-    Q(s, a) = net(x(s, a)),  x = [f(z, a) / 100, z / 100, a, fault one-hot,
+    Q(s, a) = net(x(s, a)),  x = [f(z, a) / 100, z / 100, a, told(d),
                                    D(f(z, a)) / 50, R(z, f(z, a)), sigma * 10, k / 30]
 
 where ``z`` are the levels the controller is shown, ``f`` the diagnosed model's next state
-(the 64 look-aheads it evaluates per decision, as MPC at N = 1 does), ``sigma`` the sensor
-noise it is told and ``k`` the trial's time (its step at the paper's period): a two-layer
-tanh network that can represent values depending on the levels, the fault, the noise and
-the time left. It was trained at the paper's period; at another its look-ahead is one
-control period and its inputs are ones it was not trained on. It spends its 64
-evaluations a decision whatever the budget: it cannot use more.
+(the 64 look-aheads it evaluates per decision, as MPC at N = 1 does; the model core's for
+every fault class), ``told(d)`` the diagnosis ``d`` it is told (``told_features``: each
+fault's class, component and size as grown now, and the rate of those that grow, sensor
+faults included), ``sigma`` the sensor noise it is told and ``k`` the trial's time (its
+step at the paper's period): a two-layer tanh network that can represent values depending
+on the levels, the faults, the noise and the time left. It was trained at the paper's
+period; at another its look-ahead is one control period and its inputs are ones it was
+not trained on. It spends its 64 evaluations a decision whatever the budget: it cannot use
+more. It refuses no scenario: every kind the fault parser reads is among its training
+draws (three faults at once, or a magnitude outside the drawn ranges, it meets untrained).
 
 Training (``train``), offline and seeded: episodes on the plant's own model (``FuelPlant``)
-with the fault drawn from 0-6 and the sensor noise from ``noise_sigmas``; rewards are the
-paper's R on the true next state (what the environment pays, as in ``gym_env``); every
-transition goes to a replay buffer; each iteration fits the network to the targets
-``r + gamma * max_a' Q_prev(s', a')`` (0 after the trial's end) over the whole buffer in
-mini-batches (Adam), then adds episodes played epsilon-greedily by the new network. The
-first episodes are played by a random policy and by the one-step imbalance minimiser
-(off-policy data: the learner is told nothing but the transitions). After each iteration
-the greedy policy plays validation trials whose plant seeds (from 10^6; training's from
-2 x 10^6) no campaign uses;
-the network with the best validation score is kept. The weights are a small ``.npz``
+with a scenario of a fault class drawn from ``FAMILIES`` (``training_scenario``: component,
+magnitude, onset and ramp drawn too), told the truth, and the sensor noise from
+``noise_sigmas``; rewards are the paper's R on the true next state (what the environment
+pays, as in ``gym_env``); every transition goes to a replay buffer; each iteration fits the
+network to the targets ``r + gamma * max_a' Q_prev(s', a')`` (0 after the trial's end)
+over the whole buffer in mini-batches (Adam), then adds episodes played epsilon-greedily
+by the new network. The first episodes are played by a random policy, by the one-step
+imbalance minimiser and by all_open (off-policy data: the learner is told nothing but the
+transitions). After each iteration the greedy policy plays validation trials whose
+scenarios and plant seeds (from 10^6; training's from 2 x 10^6) no campaign uses; the
+network with the best validation score is kept. The weights are a small ``.npz``
 (``train_neural_rl`` writes it; the packaged file's command and statistics are in its
 metadata and in docs/beyond.md).
 """

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 from c130_bringup.analysis.results import EvaluatedCondition, TrialRecord
 from c130_fuel_sim import metrics
+from c130_fuel_sim.ties import TOLERANCE
 
 Trials = EvaluatedCondition | Sequence[TrialRecord]
 
@@ -42,8 +43,10 @@ class Difference:
     @property
     def verdict(self) -> str:
         """'lower' or 'higher' where the interval excludes 0, '' where it holds it (no
-        difference is found) or there is none."""
-        return "lower" if self.high < 0 else "higher" if self.low > 0 else ""
+        difference is found) or there is none. A bound within the tie rule's tolerance
+        of 0 holds it: a fault-free trial ending 5.7e-14 out of balance is a rounding, not
+        a worse controller."""
+        return "lower" if self.high < -TOLERANCE else "higher" if self.low > TOLERANCE else ""
 
 
 def _counted(trials: Trials) -> list[TrialRecord]:
