@@ -563,8 +563,8 @@ SCENARIOS = ["pump_failure T1", "leak T2 F=16 onset=3 + valve_stuck_open V1",
 
 def test_fault_scenarios_through_dds_equal_their_in_process_twins(tmp_path):
     """Each kind through the graph, trial for trial as the in-process harness runs it, the
-    diagnosis (nominal and late) included; neural_rl refuses the scenarios it was not
-    trained for, in both transports alike."""
+    diagnosis (nominal and late) included; neural_rl, trained on every fault class, acts
+    on each, in both transports alike."""
     config = tmp_path / "scenarios.yaml"
     config.write_text(yaml.safe_dump({
         "trials": 4, "seed": 11, "fault_draw": "sequential", "faults": SCENARIOS,
@@ -593,9 +593,7 @@ def test_fault_scenarios_through_dds_equal_their_in_process_twins(tmp_path):
         "leak T1 onset=1 + valve_stuck_closed V3 onset=1 + valve_degraded VRA onset=1 + "
         "sensor_stuck T4 onset=3",
         "leak TRA onset=1 + sensor_bias T3 onset=1"]  # nominal: the default bias, b = 10
-    refused = [r["excluded"] for r in by_condition["neural"]]
-    assert all(r.startswith("controller refused: neural_rl was trained on the paper's")
-               for r in refused[:3]) and refused[3] == "", refused
+    assert [r["excluded"] for r in by_condition["neural"]] == [""] * 4
     assert float(by_condition["mpc"][0]["stranded_fuel"]) > 10  # a failed pump's fuel
 
 
