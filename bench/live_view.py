@@ -163,9 +163,9 @@ def measure(domain_id: int, trials: int, rounds: int) -> dict:
                         live_cpu[kind] += cpu_s(node.proc.pid) - cpu_before
                         if kind == "stalled":
                             rss.append(rss_mib(node.proc.pid))
-                        if kind == "reading":
-                            read += client.count
                         client is not None and client.close()
+                        if kind == "reading":  # its count comes with its close
+                            read += client.count
                         node.stop()
     figures = {f"{kind}_steps_per_s": steps[kind] / wall[kind] for kind in KINDS}
     base = figures["without_steps_per_s"]
