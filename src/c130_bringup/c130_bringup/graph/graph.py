@@ -56,12 +56,12 @@ from c130_ftc_controllers.diagnoser import DIAGNOSER
 from c130_ftc_controllers.estimator import ESTIMATOR
 from c130_ftc_controllers.prognoser import PROGNOSER
 
-#: Wall seconds the next trial waits for a user's prognoser's word on the last
-#: measurement (one that says nothing of it costs this wait, no more), and for ours, which
-#: always says it: a prognoser started with its condition loads its kernels on its first
-#: prognosis, which took over 10 s on a loaded two-core machine (a trial's prognoses all
-#: went missing from its bag in silence).
-PROGNOSIS_WAIT = {"user": 10.0, "ours": 120.0}
+#: Wall seconds the next trial waits for a follower's word on the last measurement (see
+#: ``_wait_followers``): for a user's node (one that says nothing of it costs this wait, no
+#: more), and for ours, which always says it: a prognoser started with its condition loads
+#: its kernels on its first prognosis, which took over 10 s on a loaded two-core machine (a
+#: trial's prognoses all went missing from its bag in silence).
+FOLLOWER_WAIT = {"user": 10.0, "ours": 120.0}
 
 
 class _NodeDied(Exception):
@@ -530,21 +530,31 @@ class Graph:
         if self.dead():  # it may have died as the trial ended: what it did is not sure
             raise _NodeDied
         end_ns = int(ended["stamp_ns"])
-        if "prognoser" in self.nodes:
-            # it answers no command, so the plant does not wait for it: the next trial
-            # waits for its prognosis of this one's last measurement, which the bag then
-            # holds whole (a prognoser that says nothing of it costs the wait, no more);
-            # one that died before it leaves the trial's prognoses short: it runs again
-            ours = self.condition.prognoser == "ours"
-            deadline = time.monotonic() + PROGNOSIS_WAIT["ours" if ours else "user"]
-            while not self.client.wait_prognosis(end_ns, 0.2) and not self.dead() and \
+        self._wait_followers(trial, end_ns)
+        self.client.forget_before(trial)
+        self.last_end_ns = self.ends[trial] = end_ns
+        return TrialResult.ended(ended, restart_ms=restart_ms)
+
+    def _wait_followers(self, trial: int, end_ns: int) -> None:
+        """Until each follower of the graph (the estimator, the diagnoser, the prognoser)
+        has said its word on the trial's last measurement, stamped ``end_ns``. They answer
+        no command, so the plant waits for none of them, and a follower drops what it has
+        not yet said of a trial once the next one starts: its output of the last
+        measurement went missing from the bag when its inputs came after the next trial's
+        start. One that died before it leaves the trial short: it runs again."""
+        ours = {"estimator": True, "diagnoser": not self.condition.diagnoser_command,
+                "prognoser": self.condition.prognoser == "ours"}
+        for role, is_ours in ours.items():
+            if role not in self.nodes:
+                continue
+            topic = OUTPUTS[role]
+            wait = FOLLOWER_WAIT["ours" if is_ours else "user"]
+            deadline = time.monotonic() + wait
+            while not self.client.wait_said(topic, end_ns, 0.2) and not self.dead() and \
                     time.monotonic() < deadline:
                 pass
             if self.dead():
                 raise _NodeDied
-            if ours and self.client.prognosed_ns < end_ns:
-                raise GraphFailed(f"the prognoser said nothing of trial {trial}'s last "
-                                  f"measurement within {PROGNOSIS_WAIT['ours']:.0f} s")
-        self.client.forget_before(trial)
-        self.last_end_ns = self.ends[trial] = end_ns
-        return TrialResult.ended(ended, restart_ms=restart_ms)
+            if is_ours and self.client.said_ns[topic] < end_ns:
+                raise GraphFailed(f"the {role} said nothing of trial {trial}'s last "
+                                  f"measurement within {wait:.0f} s")

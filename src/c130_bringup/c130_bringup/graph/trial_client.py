@@ -3,6 +3,7 @@ topic-level tests and the campaigns use to start a trial and collect what it pub
 """
 from __future__ import annotations
 
+import functools
 import threading
 import time
 from contextlib import contextmanager
@@ -21,8 +22,14 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
 from c130_bringup.graph.processes import wait_for
-from c130_fuel_sim import contract, model, protocol
+from c130_fuel_sim import cdr, contract, model, protocol
 from c130_fuel_sim.rclpy_internals import BatchedSpin
+
+#: The outputs of the nodes that follow the plant step by step (the estimator, the
+#: diagnoser, the prognoser), with their types: each says something of every measurement,
+#: stamped as it is, and answers no command, so the plant waits for none of them.
+FOLLOWED = {protocol.ESTIMATED_LEVELS: JointState, protocol.DIAGNOSIS: DiagnosticArray,
+            protocol.PROGNOSIS: JointState}
 
 
 class TrialError(RuntimeError):
@@ -126,10 +133,13 @@ class TrialClient(Node):
         self.announced_scenario = -1
         self.armed_scenario = -1
         self.used_scenarios: set[int] = set()
-        self.prognosed_ns = -1  # the newest stamp of a prognosis seen
-        # (not among the streams ``wait_ready`` waits for: most graphs have no prognoser)
-        self._prognoses = self.create_subscription(JointState, protocol.PROGNOSIS,
-                                                   self._on_prognosis, contract.STREAM_QOS)
+        self.said_ns = dict.fromkeys(FOLLOWED, -1)
+        """The newest stamp each follower's output topic has carried (``wait_said``)."""
+        # raw: only the stamp is read (not among the streams ``wait_ready`` waits for:
+        # most graphs have no follower)
+        self._followed = [self.create_subscription(
+            msg_type, topic, functools.partial(self._on_said, topic), contract.STREAM_QOS,
+            raw=True) for topic, msg_type in FOLLOWED.items()]
         self._subs = [
             *([self.create_subscription(JointState, protocol.TRUE_LEVELS, self._on_levels,
                                         contract.COMPLETE_QOS)] if collect_levels else []),
@@ -153,14 +163,19 @@ class TrialClient(Node):
             self.true_levels[protocol.stamp_ns(msg.header.stamp)] = \
                 protocol.read_channels(msg, model.TANKS)
 
-    def _on_prognosis(self, msg):
+    def _on_said(self, topic: str, data: bytes) -> None:
+        try:
+            stamp = cdr.stamp_ns(data)
+        except cdr.CdrError:
+            return  # not a follower's word on any measurement
         with self._changing():
-            self.prognosed_ns = max(self.prognosed_ns, protocol.stamp_ns(msg.header.stamp))
+            self.said_ns[topic] = max(self.said_ns[topic], stamp)
 
-    def wait_prognosis(self, stamp_ns: int, timeout: float) -> bool:
-        """Until a prognosis of the measurement stamped ``stamp_ns`` (or a later one) has
-        come; False if none within ``timeout``."""
-        return self._wait(lambda: self.prognosed_ns >= stamp_ns, timeout)
+    def wait_said(self, topic: str, stamp_ns: int, timeout: float) -> bool:
+        """Until the follower output ``topic`` (a key of ``FOLLOWED``) has carried its word
+        on the measurement stamped ``stamp_ns`` (or a later one); False if not within
+        ``timeout``."""
+        return self._wait(lambda: self.said_ns[topic] >= stamp_ns, timeout)
 
     def _on_event(self, msg):
         values = protocol.find_status(msg, protocol.TRIAL_STATUS)
