@@ -53,9 +53,11 @@ lint: $(VENV_STAMP)
 # The tests in TEST_WORKERS processes (pytest-xdist; most of a graph test is waiting on its
 # nodes): each test goes to the next free worker, but the tests that share a module's
 # campaign go together (tests/conftest.py). PYTEST_ARGS="-n 0" runs them in this one.
+# The 30 slowest tests are listed at the end: where the suite's time goes.
 TEST_WORKERS ?= 3
 test: lint build $(RAY_STAMP)
-	$(IN_WS) python -m pytest -n $(TEST_WORKERS) --dist loadgroup $(PYTEST_ARGS) src examples tests
+	$(IN_WS) python -m pytest -n $(TEST_WORKERS) --dist loadgroup --durations=30 $(PYTEST_ARGS) \
+	  src examples tests
 
 DEMO_CONFIGS ?= src/c130_bringup/config/paper.yaml src/c130_bringup/config/beyond.yaml \
   src/c130_bringup/config/faults.yaml src/c130_bringup/config/diagnosis.yaml

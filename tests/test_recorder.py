@@ -169,8 +169,8 @@ def test_a_next_bag_set_while_recording_takes_what_follows_and_late_ones_go_back
     last_ns = int(ended["stamp_ns"])
     assert wait_for(lambda: client.recorder_flushed_ns() == last_ns, 10.0)
     with pytest.raises(TrialError, match="a bag is already there"):
-        client.set_parameters("recorder", {"bag": str(first)}, RECORDER_PARAMETERS)
-    client.set_parameters("recorder", {"bag": str(second), "custom_data": ["run=second"]},
+        client.set_remote_parameters("recorder", {"bag": str(first)}, RECORDER_PARAMETERS)
+    client.set_remote_parameters("recorder", {"bag": str(second), "custom_data": ["run=second"]},
                           RECORDER_PARAMETERS)
     assert wait_for(lambda: client.recorder_bag() == str(second), 5.0)
     late = session.add(Publisher)

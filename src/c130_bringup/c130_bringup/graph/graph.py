@@ -194,7 +194,7 @@ class Graph:
     def _name_author(self, before: set[bytes]) -> None:
         """Tell the plant whose commands count (``Readiness.author``)."""
         self.author = self.ready.author(before)
-        self.client.set_parameters("plant", {"command_author": self.author}, parameters.PLANT)
+        self.client.set_remote_parameters("plant", {"command_author": self.author}, parameters.PLANT)
 
     def __exit__(self, *exc) -> None:
         self.close()
@@ -297,10 +297,10 @@ class Graph:
         """Trial ``trial`` again from the nodes that live on: the plant's seed and number,
         and the fault injector's draw (announced at once, with a new scenario id)."""
         client = self.client
-        client.set_parameters("plant", {"seed": self._plant_seed(trial), "next_trial": trial},
+        client.set_remote_parameters("plant", {"seed": self._plant_seed(trial), "next_trial": trial},
                               parameters.PLANT)
         announced = client.announced_scenario
-        client.set_parameters("fault_injector", {"first_draw": trial},
+        client.set_remote_parameters("fault_injector", {"first_draw": trial},
                               parameters.FAULT_INJECTOR)
         if not wait_for(lambda: client.announced_scenario > announced, 10.0):
             raise TrialError(f"the fault injector did not announce trial {trial}'s scenario")
@@ -311,11 +311,11 @@ class Graph:
         the trials before it (stamps and ids only grow in a bag)."""
         client = self.client
         try:
-            client.set_parameters("plant", {"clock_after_ns": after_ns,
+            client.set_remote_parameters("plant", {"clock_after_ns": after_ns,
                                             "seed": self._plant_seed(trial),
                                             "next_trial": trial}, parameters.PLANT)
             announced = client.announced_scenario
-            client.set_parameters("fault_injector", {
+            client.set_remote_parameters("fault_injector", {
                 "first_draw": trial,
                 "first_scenario_id": max(after_scenario_id, announced) + 1},
                 parameters.FAULT_INJECTOR)
@@ -342,12 +342,12 @@ class Graph:
             self._configure(condition, directory, bag)
             tables = self._tables(condition)
             if self.record:
-                client.set_parameters("recorder", self.values["recorder"], RECORDER_PARAMETERS)
-            client.set_parameters("plant", {**self.values["plant"],
+                client.set_remote_parameters("recorder", self.values["recorder"], RECORDER_PARAMETERS)
+            client.set_remote_parameters("plant", {**self.values["plant"],
                                             "command_author": self.author}, tables["plant"])
             client.new_run(self.condition.name)
             announced = client.announced_scenario
-            client.set_parameters("fault_injector", self.values["fault_injector"],
+            client.set_remote_parameters("fault_injector", self.values["fault_injector"],
                                   tables["fault_injector"])  # it announces the first scenario
             if not wait_for(lambda: client.announced_scenario > announced, 10.0):
                 raise TrialError("the fault injector announced no scenario for the new run")
@@ -384,7 +384,7 @@ class Graph:
 
     def _switch_estimator(self, previous: Condition) -> None:
         if previous.estimator != "none" and self.condition.estimator != "none":
-            self.client.set_parameters("estimator", self.values["estimator"], ESTIMATOR)
+            self.client.set_remote_parameters("estimator", self.values["estimator"], ESTIMATOR)
             return
         if "estimator" in self.nodes:
             self.nodes.pop("estimator").stop()
@@ -396,7 +396,7 @@ class Graph:
         ours = {c.diagnosis.by_diagnoser and not c.diagnoser_command
                 for c in (previous, self.condition)}
         if ours == {True}:
-            self.client.set_parameters("diagnoser", self.values["diagnoser"], DIAGNOSER)
+            self.client.set_remote_parameters("diagnoser", self.values["diagnoser"], DIAGNOSER)
             return
         writers = set(writers_of(self.client, protocol.DIAGNOSIS))
         if "diagnoser" in self.nodes:
@@ -412,7 +412,7 @@ class Graph:
         topic = "measurement_topic"
         if (previous.prognoser, self.condition.prognoser) == ("ours", "ours") and \
                 previous.prognoser_params(0)[topic] == self.values["prognoser"][topic]:
-            self.client.set_parameters("prognoser", self.values["prognoser"], PROGNOSER)
+            self.client.set_remote_parameters("prognoser", self.values["prognoser"], PROGNOSER)
             return
         writers = set(writers_of(self.client, protocol.PROGNOSIS))
         if "prognoser" in self.nodes:
@@ -425,7 +425,7 @@ class Graph:
         condition = self.condition
         if self.same_processes(previous, condition) and self.nodes["controller"].poll() is None:
             # its kind, executable and subscriptions: only its parameters differ
-            self.client.set_parameters(condition.controller, self.values[condition.controller],
+            self.client.set_remote_parameters(condition.controller, self.values[condition.controller],
                                        registry.parameters(condition.controller))
             return
         before = self.ready.counts()  # matches ever, of the topics this condition has

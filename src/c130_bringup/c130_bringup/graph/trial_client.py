@@ -263,13 +263,11 @@ class TrialClient(Node):
         with self._lock:
             return self.recorder.get("bag", "")
 
-    # Not rclpy's set_parameters (of this node's own parameters), which rclpy never calls
-    # itself (its parameter service sets them atomically); renaming it is left to a change of
-    # its callers.
-    def set_parameters(  # type: ignore[override]
-            self, node: str, values: dict, table, timeout: float = 10.0) -> None:
-        """Set ``values`` on ``node`` at once (all or none), typed as its parameter table
-        declares them; TrialError saying why when the node refuses."""
+    def set_remote_parameters(self, node: str, values: dict, table,
+                              timeout: float = 10.0) -> None:
+        """Set ``values`` on another node, ``node``, at once (all or none), typed as its
+        parameter table declares them; TrialError saying why when the node refuses. (rclpy's
+        own ``set_parameters`` sets this node's.)"""
         client = self.parameter_service(node, timeout)
         by_name = {p.name: p for p in table}
         request = SetParametersAtomically.Request(parameters=[
