@@ -123,7 +123,8 @@ def plan(levels: np.ndarray, predict: PredictionModel, config: MpcConfig, rng: n
     while True:
         depth += 1
         actions = sampled_actions(len(frontier), config, rng)
-        children = predict(frontier[:, None, :], model.ACTIONS[actions]).reshape(
+        start = (depth - 1) * predict.period  # a growing fault as grown as it will be then
+        children = predict(frontier[:, None, :], model.ACTIONS[actions], start).reshape(
             -1, model.N_TANKS)
         spent += len(children)
         distances = model.imbalance(children)
@@ -137,7 +138,7 @@ def plan(levels: np.ndarray, predict: PredictionModel, config: MpcConfig, rng: n
             break
         representative = _representatives(children)
         kept = np.flatnonzero(representative == np.arange(len(children)))
-        expand = kept[~predict.ended(children[kept])]
+        expand = kept[~predict.ended(children[kept], start)]
         if len(expand) == 0 or (budget is not None and depth >= config.horizon
                                 and spent + len(expand) * k > budget):
             break

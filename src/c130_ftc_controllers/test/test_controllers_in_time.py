@@ -37,7 +37,7 @@ class PastTheEnd(PredictionModel):
     """A look-ahead that takes every substep of the period, the trial's end test never
     applied inside it."""
 
-    def __call__(self, levels, valves):
+    def __call__(self, levels, valves, start=0.0):
         levels = np.broadcast_to(levels, np.broadcast_shapes(np.shape(levels),
                                                              np.shape(valves)))
         for _ in range(self.substeps):

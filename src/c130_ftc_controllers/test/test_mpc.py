@@ -143,10 +143,12 @@ class TableModel:
     is named ``parent * 64 + action + 1`` (in TLA and TRA, which cancel in D) and has
     ``D = COSTS.get((parent, action), 100 + name / 1e3)`` (in T3, whose arm is -2)."""
 
+    period = 1.0  # a level's period starts (depth - 1) periods ahead: the same table
+
     def __init__(self, costs):
         self.costs = costs
 
-    def __call__(self, levels, valves):
+    def __call__(self, levels, valves, start=0.0):
         parents = np.broadcast_to(levels, valves.shape)[..., 2]
         actions = model.action_index(valves)
         names = parents * 64 + actions + 1
@@ -157,7 +159,7 @@ class TableModel:
         children[..., 4] = -cost / 2
         return children
 
-    def ended(self, levels):
+    def ended(self, levels, start=0.0):
         return np.zeros(len(levels), dtype=bool)
 
 
@@ -301,12 +303,12 @@ class EndingTableModel(TableModel):
         self.going = going
         self.evaluations = 0
 
-    def __call__(self, levels, valves):
+    def __call__(self, levels, valves, start=0.0):
         children = super().__call__(levels, valves)
         self.evaluations += children.size // 6
         return children
 
-    def ended(self, levels):
+    def ended(self, levels, start=0.0):
         return ~np.isin(levels[:, 2], list(self.going))
 
 
@@ -330,10 +332,12 @@ class GraphModel:
     is in TLA and TRA (which cancel in D), its D in T3: two moves to one name lead to equal
     levels, as two paths to one state do."""
 
+    period = 1.0
+
     def __init__(self, moves, d):
         self.moves, self.d = moves, d
 
-    def __call__(self, levels, valves):
+    def __call__(self, levels, valves, start=0.0):
         parents = np.broadcast_to(levels, valves.shape)[..., 2]
         names = np.vectorize(lambda p, a: self.moves.get((int(p), int(a)), 1000 + p * 64 + a))(
             parents, model.action_index(valves))
@@ -342,7 +346,7 @@ class GraphModel:
         children[..., 4] = -np.vectorize(lambda n: self.d.get(int(n), 100.0))(names) / 2
         return children
 
-    def ended(self, levels):
+    def ended(self, levels, start=0.0):
         return np.zeros(len(levels), dtype=bool)
 
 

@@ -1,17 +1,19 @@
 """Control under wear: model.md's worked values of "Wear" (noiseless, every tank at 100,
 onset 0, one-step MPC told the scenario, at plant_dt 1), the degenerate faults of wear
-trial for trial, the estimator told a fault that grows, and what the sensors can tell of
-them (the isolability table)."""
+trial for trial, a controller's prediction of a fault that grows (one period and deeper),
+the estimator told a fault that grows, and what the sensors can tell of them (the
+isolability table)."""
 import numpy as np
 import pytest
 
-from c130_fuel_sim import metrics
-from c130_fuel_sim.plant import NoiseSpec
+from c130_fuel_sim import faults, metrics, model, ties
+from c130_fuel_sim.plant import FuelPlant, NoiseSpec, run_trial
 from c130_ftc_controllers import isolability
 from c130_ftc_controllers.closed_loop import simulate
 from c130_ftc_controllers.controller import NoControl
 from c130_ftc_controllers.estimator import LevelEstimator
-from c130_ftc_controllers.mpc import MpcController
+from c130_ftc_controllers.mpc import MpcConfig, MpcController, plan
+from c130_ftc_controllers.prediction import PredictionModel
 
 
 def outcome(controller, scenario):
@@ -54,6 +56,44 @@ def test_a_degenerate_fault_of_wear_is_its_twin_trial_for_trial(degenerate, same
                                       twin.true_levels.view(np.uint64))
         np.testing.assert_array_equal(ours.measured_levels, twin.measured_levels)
         assert [d.action for d in ours.decisions] == [d.action for d in twin.decisions]
+
+
+LEAK_GROWING = faults.parse("leak T2 ramp=10")
+
+
+@pytest.mark.parametrize("dt", [1.0, 0.25])
+def test_a_prediction_grows_the_fault_as_the_plant_does(dt):
+    """Told at time 2 of a leak that grows until 10, the model predicts each period
+    ahead, from the plant's own state at its start, to the plant's state at its end, bit
+    for bit; the fault held at its size at the decision misses it."""
+    valves = model.ACTIONS[37]
+    substeps = round(1.0 / dt)
+    true = run_trial(FuelPlant(plant_dt=dt, scenario=LEAK_GROWING, control_period=1.0),
+                     lambda measured, step: valves, max_steps=5)["true_levels"]
+    predict = PredictionModel(LEAK_GROWING.known_at(2.0), dt, substeps=substeps)
+    for ahead in (0, 1, 2):
+        start = (2 + ahead) * substeps
+        np.testing.assert_array_equal(
+            predict(true[start], valves, float(ahead)).view(np.uint64),
+            true[start + substeps].view(np.uint64))
+    held = model.period(true[3 * substeps], valves, predict.effects, dt, substeps)
+    assert not np.array_equal(held, true[4 * substeps])
+
+
+def test_two_step_mpc_decides_on_the_fault_as_grown_at_its_second_step():
+    """N = 2 (the paper's lowest D on any path): each first action costs the lowest D of
+    its child and its grandchildren, the grandchildren under the leak as it will be one
+    period on; brute force by the model's own step, against the search's choice."""
+    known = LEAK_GROWING.known_at(1.0)
+    now, later = known.effects(0.0), known.effects(1.0)
+    rng = np.random.default_rng(3)
+    for levels in rng.uniform(20.0, 100.0, (40, 6)):
+        children = model.step(levels[None], model.ACTIONS, now)
+        grandchildren = model.step(children[:, None], model.ACTIONS[None], later)
+        costs = np.minimum(model.imbalance(children), model.imbalance(grandchildren).min(axis=1))
+        chosen = plan(levels, PredictionModel(known), MpcConfig(horizon=2),
+                      np.random.default_rng(0))
+        assert chosen == ties.lowest(costs), levels
 
 
 @pytest.mark.parametrize("scenario", [
