@@ -9,7 +9,7 @@ from mcap_ros2.decoder import DecoderFactory
 from rosbags.typesys import Stores, get_typestore
 
 from c130_bringup.bags import rosbag2
-from c130_fuel_sim import cdr, messages
+from c130_fuel_sim import cdr, fuel_system, messages
 
 STORE = get_typestore(Stores.ROS2_JAZZY)
 T = STORE.types
@@ -103,11 +103,20 @@ def test_a_joint_state_of_a_shape_read_before_is_read_by_the_shape_remembered():
 
 
 def test_the_channels_encoder_writes_what_the_record_encoder_writes():
-    for ns, frame, names, values in ((0, "", [], []), (5, "t", ["a"], [1.5]),
-                                     (1_234_567_891_011, "trial 12 of run_7",
-                                      ["V1", "V2x", "VLA3"], [0.0, -1e300, 3.25])):
-        assert cdr.encode_channels(ns, names, values, frame) == \
-            cdr.encode_joint_state(messages.channels(ns, names, values, frame))
+    """Every frame length (each alignment of what follows the header), channel sets
+    whose names end at every alignment, and a layout written before (it is kept) used
+    again under another alignment."""
+    cases = [(0, "", [], []), (5, "t", ["a"], [1.5]),
+             (1_234_567_891_011, "trial 12 of run_7", ["V1", "V2x", "VLA3"],
+              [0.0, -1e300, 3.25])]
+    cases += [(ns, "f" * length, list(names), [float(i) for i in range(count)])
+              for length in range(9) for ns in (0, 4_000_000_007)
+              for names in (fuel_system.TANKS, fuel_system.VALVES, ("imbalance",), ())
+              for count in {len(names), 0, 1}]
+    for _ in range(2):
+        for ns, frame, names, values in cases:
+            assert cdr.encode_channels(ns, names, values, frame) == \
+                cdr.encode_joint_state(messages.channels(ns, names, values, frame))
     assert cdr.encode_clock_at(4_000_000_007) == cdr.encode(cdr.CLOCK, CLOCKS[2])
 
 
@@ -117,7 +126,7 @@ def test_the_codec_and_the_middleware_read_each_others_bytes():
     bytes: the middleware leaves its alignment padding unset.)"""
     from rclpy.serialization import deserialize_message, serialize_message
 
-    from c130_fuel_sim import contract, fuel_system
+    from c130_fuel_sim import contract
     event = messages.status_array(7_500_000_000, "trial", "started", {"trial": 3, "dt": 0.5},
                                   level=messages.WARN)
     published = contract.ros_message(event)

@@ -21,6 +21,7 @@ Alignment counts from the end of the 4-byte encapsulation header; a string is it
 """
 from __future__ import annotations
 
+import functools
 import struct
 from collections.abc import Callable, Collection, Sequence
 from typing import Any
@@ -76,17 +77,43 @@ def _ns(stamp: messages.Time) -> int:
     return stamp.sec * 1_000_000_000 + stamp.nanosec
 
 
+@functools.lru_cache(maxsize=1024)
+def _frame(frame_id: str) -> bytes:
+    """A header's frame string, as it follows the stamp (4-aligned there)."""
+    out = bytearray(LITTLE_ENDIAN)
+    _string(out, frame_id)
+    return bytes(out[4:])
+
+
+@functools.lru_cache(maxsize=1024)
+def _channel_layout(names: tuple[str, ...], count: int, at: int) -> tuple[bytes, struct.Struct]:
+    """What a JointState of ``count`` channels ``names`` holds between its header (ending
+    at ``at`` mod 8 after the encapsulation) and its positions: the names, the positions'
+    count and its padding; and the positions' packer. The same few channel sets go out
+    every step: their layout is written once."""
+    out = bytearray(LITTLE_ENDIAN + bytes(at))
+    _strings(out, names)
+    _pad(out, 4)
+    out += _COUNT.pack(count)
+    if count:
+        _pad(out, 8)
+    return bytes(out[4 + at:]), struct.Struct(f"<{count}d")
+
+
+#: A JointState's velocity and effort, both empty, after its positions (8-aligned there).
+_NO_VELOCITY_EFFORT = bytes(8)
+
+
 def encode_channels(stamp_ns: int, names: Sequence[str], values: Collection[float],
                     frame_id: str = "") -> bytes:
     """A JointState of the contract (``messages.channels``) straight from its parts: the
-    in-process transport writes four of these a step."""
-    out = bytearray(LITTLE_ENDIAN)
-    _header(out, stamp_ns, frame_id)
-    _strings(out, names)
-    _doubles(out, values)
-    _pad(out, 4)
-    out += b"\0" * 8  # velocity, effort: empty
-    return bytes(out)
+    plant sends seven a step, the in-process transport writes as many (its layout up to
+    the positions comes from ``_channel_layout``: the bytes are ``encode_joint_state``'s)."""
+    head = LITTLE_ENDIAN + _STAMP.pack(stamp_ns // 1_000_000_000,
+                                       stamp_ns % 1_000_000_000) + _frame(frame_id)
+    layout, positions = _channel_layout(
+        names if isinstance(names, tuple) else tuple(names), len(values), (len(head) - 4) % 8)
+    return b"".join((head, layout, positions.pack(*values), _NO_VELOCITY_EFFORT))
 
 
 def encode_joint_state(msg: messages.JointState) -> bytes:
