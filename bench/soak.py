@@ -39,7 +39,7 @@ def main(argv=None):
                         help="lockstep: memory sample interval, in trials")
     parser.add_argument("--realtime", action="store_true", help="the plant on its timer")
     parser.add_argument("--rate", type=float, default=20.0, help="realtime: steps a second")
-    parser.add_argument("--minutes", type=float, default=10.0, help="realtime: how long")
+    parser.add_argument("--minutes", type=float, default=10.0, help="realtime: how long the trials run, from when the graph is up")
     parser.add_argument("--every-s", type=float, default=30.0,
                         help="realtime: memory sample interval, in seconds")
     args = parser.parse_args(argv)
@@ -48,9 +48,12 @@ def main(argv=None):
         condition = Condition(0, args.controller, trials=args.trials,
                               rate=args.rate if args.realtime else 0.0)
         started = time.perf_counter()
-        ends = started + args.minutes * 60
         with Graph(condition, directory, domain_id, seed=0, faults=list(range(7)),
                    fault_draw="random") as graph:
+            # realtime: the trials run for --minutes once the graph is up (its start-up,
+            # seconds on a loaded machine, is not the soak)
+            up = time.perf_counter()
+            ends = up + args.minutes * 60
 
             def sample(label: dict) -> None:
                 samples.append({**label, **{role: rss_kib(node.proc.pid)
@@ -58,7 +61,7 @@ def main(argv=None):
                 print(", ".join(f"{k} {v}" for k, v in label.items()) + ": " + ", ".join(
                     f"{role} {samples[-1][role] / 1024:.1f} MiB" for role in graph.nodes),
                     flush=True)
-            next_sample = started + min(60.0, args.minutes * 6)  # after a warm-up
+            next_sample = up + min(60.0, args.minutes * 6)  # after a warm-up
             while (time.perf_counter() < ends if args.realtime
                    else len(results) < args.trials):
                 results.append(graph.run_trial())

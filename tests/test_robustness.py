@@ -329,7 +329,8 @@ def _ended(bag):
 
 # --- long runs --------------------------------------------------------------------------
 def test_a_short_realtime_soak_loses_no_trial_and_records_none_twice():
-    """bench/soak.py's realtime mode, for 12 s (docs/robustness.md has a 10-minute run)."""
+    """bench/soak.py's realtime mode, its trials for 12 s once the graph is up
+    (docs/robustness.md has a 10-minute run)."""
     import json
     import sys
     from pathlib import Path
