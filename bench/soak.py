@@ -39,7 +39,8 @@ def main(argv=None):
                         help="lockstep: memory sample interval, in trials")
     parser.add_argument("--realtime", action="store_true", help="the plant on its timer")
     parser.add_argument("--rate", type=float, default=20.0, help="realtime: steps a second")
-    parser.add_argument("--minutes", type=float, default=10.0, help="realtime: how long the trials run, from when the graph is up")
+    parser.add_argument("--minutes", type=float, default=10.0,
+                        help="realtime: how long the trials run, from when the graph is up")
     parser.add_argument("--every-s", type=float, default=30.0,
                         help="realtime: memory sample interval, in seconds")
     args = parser.parse_args(argv)
