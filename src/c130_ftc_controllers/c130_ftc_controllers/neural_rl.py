@@ -37,6 +37,7 @@ metadata and in docs/beyond.md).
 """
 from __future__ import annotations
 
+import functools
 import json
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -65,13 +66,18 @@ GROWING_COLUMNS = tuple(i for i, kind in enumerate(faults.FEATURES_PER_COMPONENT
 N_TOLD = faults.N_FEATURES + model.N_TANKS * len(GROWING_COLUMNS)
 
 
+@functools.lru_cache(maxsize=1024)
 def told_features(known: model.Scenario) -> np.ndarray:
     """The diagnosis a decision is told, as a vector (``N_TOLD``): ``known`` are the faults
     present now, sensor faults included, as ``Scenario.known_at`` gives them (time 0 is
     now). First ``faults.features`` of each fault grown as it is now (``phi`` times its
     full size: a leak in T2 with F = 8 half grown is 0.5 in T2's leak column), then, for
     each component and kind that can grow, the rate it is growing at (its full size times
-    ``RAMP_SCALE / ramp`` while it grows, 0 once grown or for an abrupt fault)."""
+    ``RAMP_SCALE / ramp`` while it grows, 0 once grown or for an abrupt fault).
+
+    Read-only and remembered by scenario: a prognosis asks it at every control period
+    ahead, for the same few diagnoses in every prognosis of a trial (7% of a prognosis's
+    time under this controller when it was worked out anew each time)."""
     now = np.zeros(faults.N_FEATURES)
     rate = np.zeros(faults.N_FEATURES)
     for fault in known.faults:
@@ -81,29 +87,31 @@ def told_features(known: model.Scenario) -> np.ndarray:
         if grown < 1.0:
             rate += full * (RAMP_SCALE / fault.ramp)
     growing = rate.reshape(model.N_TANKS, -1)[:, list(GROWING_COLUMNS)]
-    return np.concatenate([now, growing.ravel()])
+    told = np.concatenate([now, growing.ravel()])
+    told.flags.writeable = False
+    return told
+
+
+N_FEATURES = 3 * model.N_TANKS + N_TOLD + 4
 
 
 def features(shown, after, actions, told, sigma, step) -> np.ndarray:
     """x(s, a) for a batch: ``shown`` (B, 6), ``after`` (B, A, 6) the model's next states
     under ``actions`` (broadcast to ``after``: the valves of each), ``told`` (B, N_TOLD),
-    ``sigma``, ``step`` (B,). Returns (B, A, N_FEATURES)."""
-    batch, n_actions = after.shape[:2]
-    wide = (batch, n_actions)
-    told = np.asarray(told, dtype=float)
-    parts = [after / model.FULL_LEVEL,
-             np.broadcast_to(shown[:, None, :] / model.FULL_LEVEL, after.shape),
-             np.broadcast_to(actions, after.shape),
-             np.broadcast_to(told[:, None, :], wide + told.shape[-1:]),
-             (model.imbalance(after) / 50.0)[..., None],
-             model.reward(after)[..., None],
-             np.broadcast_to((np.asarray(sigma, dtype=float) * 10.0)[:, None, None], wide + (1,)),
-             np.broadcast_to((np.asarray(step, dtype=float) / STEP_SCALE)[:, None, None],
-                             wide + (1,))]
-    return np.concatenate(parts, axis=-1)
-
-
-N_FEATURES = 3 * model.N_TANKS + N_TOLD + 4
+    ``sigma``, ``step`` (B,). Returns (B, A, N_FEATURES), each part written in its place
+    (no broadcast copies to join: a forward simulation builds these at every control
+    period)."""
+    n = model.N_TANKS
+    x = np.empty(after.shape[:2] + (N_FEATURES,))
+    x[..., :n] = after / model.FULL_LEVEL
+    x[..., n:2 * n] = shown[:, None, :] / model.FULL_LEVEL
+    x[..., 2 * n:3 * n] = actions
+    x[..., 3 * n:3 * n + N_TOLD] = np.asarray(told, dtype=float)[:, None, :]
+    x[..., -4] = model.imbalance(after) / 50.0
+    x[..., -3] = model.reward(after)
+    x[..., -2] = (np.asarray(sigma, dtype=float) * 10.0)[:, None]
+    x[..., -1] = (np.asarray(step, dtype=float) / STEP_SCALE)[:, None]
+    return x
 
 
 def look_ahead(shown, effects, tally: list[int] | None = None) -> np.ndarray:
@@ -143,8 +151,11 @@ class QNetwork:
 
     def _layers(self, x):
         w0, b0, w1, b1, w2, b2 = self.params
-        h0 = np.tanh(x @ w0 + b0)
-        h1 = np.tanh(h0 @ w1 + b1)
+        h0 = x @ w0
+        h0 += b0
+        h1 = np.tanh(h0, out=h0) @ w1
+        h1 += b1
+        np.tanh(h1, out=h1)
         return h0, h1, (h1 @ w2 + b2)[..., 0]
 
     def __call__(self, x) -> np.ndarray:

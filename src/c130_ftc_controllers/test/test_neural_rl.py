@@ -97,6 +97,36 @@ def test_each_decision_costs_the_64_look_aheads_it_evaluates():
     assert len({d.action for d in run.decisions}) > 1
 
 
+class Keeping:
+    """The network it wraps, keeping the values it gives."""
+
+    def __init__(self, network):
+        self.network, self.values = network, []
+
+    def __call__(self, x):
+        self.values.append(self.network(x))
+        return self.values[-1]
+
+
+def test_a_batch_of_states_is_valued_as_each_state_alone_to_the_bit():
+    """The prognoser's twin asks for the decisions of its eight members at once (one matrix
+    product a layer for members x actions): each member's 64 values, and so its decision,
+    are those the running controller computes for that state alone, bit for bit (a
+    diagnosis growing beside a sensor fault, sensor noise told)."""
+    controller = registry.build("neural_rl", noise_sigma=0.02)
+    controller.reset([0, 0])
+    controller.diagnose(model.parse("pump_degraded T2 c=0.2 onset=1 ramp=10 + sensor_bias T4 b=5"))
+    controller.act(np.full(6, 90.0), 0)
+    controller.network = Keeping(controller.network)
+    states = np.random.default_rng(3).uniform(5.0, 95.0, (8, 6))
+    actions = controller.policy(states, 4, np.random.default_rng(0))
+    alone = [controller.policy(state[None], 4, np.random.default_rng(0))[0] for state in states]
+    assert list(actions) == alone
+    batched, *each = controller.network.values
+    assert batched.shape == (8, 64)
+    np.testing.assert_array_equal(batched, np.concatenate(each))
+
+
 class FixedValues:
     """A stand-in network whose 64 action values are given."""
 
