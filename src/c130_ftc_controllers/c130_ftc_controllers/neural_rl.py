@@ -150,6 +150,10 @@ class QNetwork:
         return QNetwork(params=[p.copy() for p in self.params])
 
     def _layers(self, x):
+        # x keeps its leading axes: numpy multiplies each (64, N_FEATURES) block of a batch
+        # of states apart. One product for all of them (x as (B * 64, N_FEATURES)) gives
+        # the same bits but runs OpenBLAS on both cores: on this shared 2-core machine it
+        # cost 12 times the CPU of a batch of eight (docs/performance.md, "The prognoser").
         w0, b0, w1, b1, w2, b2 = self.params
         h0 = x @ w0
         h0 += b0

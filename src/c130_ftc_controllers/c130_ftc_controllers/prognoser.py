@@ -31,7 +31,10 @@ How, and why so:
   growth rate.
 - Vectorised: the members step together through one model call a substep, and the
   controller's policy answers them all at once (one-step MPC: one model call for the
-  members' 64 actions each).
+  members' 64 actions each; neural_rl: one look-ahead and one network pass, each member
+  valued to the bit as it would be alone). Under neural_rl the network's arithmetic is
+  most of a prognosis, and it cannot shrink without changing the values
+  (docs/performance.md, "The prognoser").
 """
 from __future__ import annotations
 
