@@ -181,9 +181,13 @@ def test_a_bad_parameter_stops_the_process_cleanly(launch, executable, package, 
 
 # --- dying nodes ------------------------------------------------------------------------
 def _bringup(commands, tmp_path, domain_id):
+    """One MPC trial of a T2 leak at a control period of a quarter (about 100 steps), so
+    the steps after the kill's outlast the hop to the killer and its signal by a wide
+    margin (at the paper's period 22 steps of about 2 ms are left: a CI run on a quiet
+    machine once saw the trial end unkilled)."""
     bag = tmp_path / "run" / "bag"
     args = ["ros2", "run", "c130_bringup", "bringup", "--controller", "mpc", "--fault", "2",
-            "--bag", str(bag)]
+            "--plant-dt", "0.25", "--bag", str(bag)]
     return commands(args, env={"ROS_DOMAIN_ID": str(domain_id)}), bag
 
 
