@@ -149,12 +149,16 @@ except (KeyboardInterrupt, ExternalShutdownException):
 
 def test_campaign_prints_the_error_lines_of_the_condition_that_logged_them(tmp_path):
     """One job serves both conditions, so its plant's log is one file: its refusal of
-    the rogue node goes under the rogue's condition alone."""
+    the rogue node goes under the rogue's condition alone. The rogue's condition runs in
+    realtime (about 7 s): the plant refuses the rogue when discovery matches them and names
+    it once the graph knows its node, which the trials do not wait for (in lockstep a
+    loaded CI machine had ended the condition before then, once)."""
     script = tmp_path / "rogue_all_open.py"
     script.write_text(ROGUE_ALL_OPEN)
     config = tmp_path / "rogue.yaml"
     config.write_text(yaml.safe_dump({"trials": 3, "seed": 1, "faults": [2], "conditions": [
-        {"command": f"python3 {shlex.quote(str(script))}", "label": "rogue"},
+        {"command": f"python3 {shlex.quote(str(script))}", "label": "rogue",
+         "mode": "realtime", "rate": 10},
         {"controller": "all_open"}]}))
     out = tmp_path / "out"
     result = processes.run(["ros2", "run", "c130_bringup", "campaign", "--config", str(config),
