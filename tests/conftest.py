@@ -40,6 +40,16 @@ def _graph_prerequisites():
 
 
 @pytest.fixture
+def udp_only(monkeypatch):
+    """The nodes this test starts (and its own) on Fast DDS's UDP transport alone: a writer
+    SIGKILLed while it used a reader's shared-memory port can leave that reader receiving
+    nothing more (eProsima/Fast-DDS#5469; seen once in CI, a recorder after the diagnoser
+    was killed), which a test that counts every restart cannot tell from a fault of ours.
+    The graph heals that too, with a restart more (docs/robustness.md)."""
+    monkeypatch.setenv("FASTDDS_BUILTIN_TRANSPORTS", "UDPv4")
+
+
+@pytest.fixture
 def domain_id():
     """A domain no other test or campaign, here or in a parallel run, is using."""
     with claimed_domain_id() as claimed:

@@ -1,6 +1,8 @@
-"""Test-side nodes that talk to the plant over its topics."""
+"""Test-side nodes that talk to the plant over its topics, and a campaign run and
+evaluated the way a user runs one."""
 from __future__ import annotations
 
+import csv
 import os
 import signal
 import threading
@@ -11,6 +13,8 @@ from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
+from c130_bringup.analysis.summary import WALL_CLOCK_COLUMNS
+from c130_bringup.graph import processes
 from c130_fuel_sim import contract, model, protocol
 
 
@@ -116,3 +120,22 @@ def processes_mentioning(text: str) -> list[str]:
         if text in line and "-m pytest" not in line and "pytest " not in line:
             found.append(f"{proc.name}: {line}")
     return found
+
+
+def campaign_and_evaluate(config: Path, out: Path, transport: str):
+    """``campaign --jobs 2`` of ``config`` into ``out`` through ``transport``, then
+    ``evaluate``: the campaign's CompletedProcess."""
+    result = processes.run(["ros2", "run", "c130_bringup", "campaign", "--config", str(config),
+                            "--out", str(out), "--jobs", "2", "--transport", transport], 900)
+    assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-2000:]
+    evaluated = processes.run(["ros2", "run", "c130_bringup", "evaluate", str(out)], 300)
+    assert evaluated.returncode == 0, evaluated.stderr
+    return result
+
+
+def evaluated_rows(out: Path, table: str = "trials.csv", wall_clock: bool = False) -> list[dict]:
+    """``table``'s rows, without the columns the wall clock writes unless ``wall_clock``:
+    what two runs of the same trials must agree on."""
+    with open(out / table) as read:
+        return [{k: v for k, v in row.items() if wall_clock or k not in WALL_CLOCK_COLUMNS}
+                for row in csv.DictReader(read)]

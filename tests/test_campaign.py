@@ -328,8 +328,12 @@ def test_two_campaigns_at_once_never_see_each_other(tmp_path, commands):
             [(str(seed + i), str(fault)) for i in range(3)]
 
 
+@pytest.mark.usefixtures("udp_only")
 def test_a_controller_killed_mid_trial_is_restarted_and_the_trial_runs_again(tmp_path):
-    condition = Condition(0, "mpc", trials=2)
+    """The kill lands at the trial's second state, with 278 steps left (a plant step of
+    0.1): at the paper's step 27 were left, and a loaded CI machine had ended the trial
+    before the killer's callback ran."""
+    condition = Condition(0, "mpc", trials=2, dt=0.1)
     with claimed_domain_id() as domain_id, \
             Graph(condition, tmp_path, domain_id, seed=0, faults=[1],
                   fault_draw="sequential") as graph:

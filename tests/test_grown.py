@@ -4,17 +4,14 @@ are those of a fresh run of as many trials, through either transport; any other 
 still runs the condition again from scratch."""
 from __future__ import annotations
 
-import csv
 import json
 import shutil
 
 import pytest
 import yaml
 
-from c130_bringup.graph import processes
+from graph_helpers import campaign_and_evaluate as campaign, evaluated_rows as rows
 
-#: What trials.csv says of a trial that the wall clock does not.
-WALL_CLOCK = ("mean_decision_ms", "mean_response_ms", "max_response_ms", "diagnosis_ms")
 CONDITIONS = [{"controller": "mpc", "noise": 0.02}, {"controller": "online_rl"},
               {"controller": "all_open", "noise": 0.05, "noise_mode": "process"}]
 
@@ -23,22 +20,6 @@ def write_config(path, trials, conditions=CONDITIONS):
     path.write_text(yaml.safe_dump({"trials": trials, "seed": 11, "faults": [0, 1, 2, 3, 4],
                                     "fault_draw": "random", "conditions": conditions}))
     return path
-
-
-def campaign(config, out, transport):
-    result = processes.run(["ros2", "run", "c130_bringup", "campaign", "--config", str(config),
-                            "--out", str(out), "--jobs", "2", "--transport", transport], 900)
-    assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-2000:]
-    evaluated = processes.run(["ros2", "run", "c130_bringup", "evaluate", str(out)], 300)
-    assert evaluated.returncode == 0, evaluated.stderr
-    return result
-
-
-def rows(out, table="trials.csv", wall_clock=False):
-    """``table``'s rows, without the columns of the wall clock unless ``wall_clock``."""
-    with open(out / table) as read:
-        return [{k: v for k, v in row.items() if wall_clock or k not in WALL_CLOCK}
-                for row in csv.DictReader(read)]
 
 
 @pytest.mark.parametrize(("transport", "before", "after"), [("in-process", 4, 6), ("dds", 2, 3)])

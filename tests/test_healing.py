@@ -4,6 +4,7 @@ dies again and again fails its condition; a campaign under random kills of every
 node equals its undisturbed run (bench/chaos.py). docs/robustness.md has the rows."""
 from __future__ import annotations
 
+import dataclasses
 import json
 import signal
 import sys
@@ -18,7 +19,7 @@ from c130_bringup.bags.reader import Bag
 from c130_bringup.bags.trials import recorded_trials
 from c130_bringup.campaign.in_process import predicted, prognoser_of, simulate_trial
 from c130_bringup.experiment.conditions import Condition
-from c130_bringup.graph import processes
+from c130_bringup.graph import graph as graph_module, processes
 from c130_bringup.graph.domains import claimed_domain_id
 from c130_bringup.graph.graph import Graph
 from c130_bringup.graph.processes import wait_for
@@ -31,14 +32,19 @@ CHAOS = Path(__file__).resolve().parents[1] / "bench" / "chaos.py"
 #: the fault by the diagnoser, its trials predicted by the prognoser.
 EVERY_KIND = Condition(0, "mpc", params=(("horizon", 2),), trials=3, estimator="kalman",
                        diagnosis="diagnoser", prognoser="ours")
+#: EVERY_KIND at a plant step of a half, about 56 steps a trial: a kill at step 3 lands
+#: mid-trial however late the killer's callback runs (at the paper's step 26 steps were
+#: left, a fraction of a second, and a late kill broke the exact reruns once).
+KILLED_MID_TRIAL = dataclasses.replace(EVERY_KIND, dt=0.5)
 #: The roles a trial does not wait for (they answer no command).
 NOT_WAITED_FOR = ("prognoser",)
 
 
 @pytest.mark.parametrize("role", ROLES)
+@pytest.mark.usefixtures("udp_only")
 def test_a_node_killed_mid_trial_is_started_again_and_the_trial_runs_again(tmp_path, role):
     with claimed_domain_id() as domain_id, \
-            Graph(EVERY_KIND, tmp_path, domain_id, seed=0, faults=[1, 2, 3],
+            Graph(KILLED_MID_TRIAL, tmp_path, domain_id, seed=0, faults=[1, 2, 3],
                   fault_draw="sequential") as graph:
         killer = graph.session.add(KillAtStep, pid=lambda: graph.nodes[role].proc.pid,
                                    trial=1, step=3)
@@ -61,13 +67,13 @@ def test_a_node_killed_mid_trial_is_started_again_and_the_trial_runs_again(tmp_p
     trials = recorded_trials(bag)
     assert [(t.number, t.ended["outcome"], t.ended_count) for t in trials] == \
         [(n, "completed", 1) for n in range(3)]
-    prognoser = prognoser_of(EVERY_KIND, 0)
+    prognoser = prognoser_of(KILLED_MID_TRIAL, 0)
     for result, trial in zip(results, trials):  # the same as undisturbed, value for value
         seed = int(trial.started["seed"])
-        expected = simulate_trial(EVERY_KIND, trial.scenario, seed, 0)
+        expected = simulate_trial(KILLED_MID_TRIAL, trial.scenario, seed, 0)
         np.testing.assert_array_equal(trial.true_levels, expected.true_levels)
         assert result.max_imbalance == float(trial.ended["max_imbalance"])
-        foreseen = predicted(EVERY_KIND, prognoser, faults.parse(trial.scenario), expected, seed)
+        foreseen = predicted(KILLED_MID_TRIAL, prognoser, faults.parse(trial.scenario), expected, seed)
         np.testing.assert_array_equal(trial.prognoses[:, 1:-1],
                                       [p.channels()[:-1] for p in foreseen])
     assert [p.name for p in bag.paths] == \
@@ -94,6 +100,32 @@ def test_a_node_that_dies_again_and_again_fails_the_condition_with_its_logs_last
         with pytest.raises(GraphFailed, match=rf"fault_injector died {MAX_DEATHS} times in "
                            r"this condition \(exit -9\); its log ends: .*scenario \d+: "):
             graph.run_trial()
+
+
+def test_a_recorder_that_stalls_is_killed_and_replaced_and_the_trials_it_lost_run_again(
+        tmp_path, monkeypatch):
+    """A recorder alive but writing nothing (stopped here by SIGSTOP; seen in CI as a reader
+    that received nothing more after another node was SIGKILLed) is taken for dead once it
+    has written no trial whole in ``RECORDER_STALL_S``: the bag is whole all the same."""
+    monkeypatch.setattr(graph_module, "RECORDER_STALL_S", 2.0)
+    condition = Condition(0, "all_open", trials=2)
+    with claimed_domain_id() as domain_id, \
+            Graph(condition, tmp_path, domain_id, seed=0, faults=[1, 2],
+                  fault_draw="sequential") as graph:
+        graph.run_trial()
+        graph.settle()
+        graph.nodes["recorder"].proc.send_signal(signal.SIGSTOP)
+        graph.run_trial()
+        graph.settle()
+    assert graph.reruns == [{"trial": 1, "attempt": 2, "why": "recorder stalled (wrote no "
+                             "trial whole in 2 s) and was killed"}]
+    assert (dict(graph.restarts), graph.died) == ({"recorder": 1}, {})
+    trials = recorded_trials(Bag(graph.bag))
+    assert [(t.number, t.ended["outcome"], t.ended_count) for t in trials] == \
+        [(0, "completed", 1), (1, "completed", 1)]
+    for trial in trials:
+        expected = simulate_trial(condition, trial.scenario, int(trial.started["seed"]), 0)
+        np.testing.assert_array_equal(trial.true_levels, expected.true_levels)
 
 
 def test_a_campaign_under_random_kills_of_every_kind_of_node_equals_its_undisturbed_run(

@@ -4,7 +4,6 @@ harness does, trial for trial: every estimate and every verdict the same through
 in-process, and so every row of trials.csv."""
 from __future__ import annotations
 
-import csv
 from collections import defaultdict
 
 import numpy as np
@@ -14,11 +13,9 @@ import yaml
 from c130_bringup.bags.reader import Bag
 from c130_bringup.bags.trials import recorded_trials
 from c130_bringup.experiment.config import load_campaign
-from c130_bringup.graph import processes
 from c130_fuel_sim import protocol
+from graph_helpers import campaign_and_evaluate, evaluated_rows
 
-#: What trials.csv says of a trial that the wall clock does not.
-WALL_CLOCK = ("mean_decision_ms", "mean_response_ms", "max_response_ms", "diagnosis_ms")
 FOLLOWED = {"estimator": "kalman", "diagnosis": "diagnoser"}
 CONDITIONS = [
     {"controller": "mpc", "plant_dt": 0.25, "control_period": 1.0, "command_delay": 0.5,
@@ -30,14 +27,8 @@ FAULTS = ["leak T2 onset=2.25", "sensor_stuck T4 onset=1.5 + leak T1", "none"]
 
 
 def run(config, out, transport):
-    result = processes.run(["ros2", "run", "c130_bringup", "campaign", "--config", str(config),
-                            "--out", str(out), "--jobs", "2", "--transport", transport], 900)
-    assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-2000:]
-    evaluated = processes.run(["ros2", "run", "c130_bringup", "evaluate", str(out)], 300)
-    assert evaluated.returncode == 0, evaluated.stderr
-    with open(out / "trials.csv") as table:
-        return [{k: v for k, v in row.items() if k not in WALL_CLOCK}
-                for row in csv.DictReader(table)]
+    campaign_and_evaluate(config, out, transport)
+    return evaluated_rows(out)
 
 
 def followed(bag_dir) -> tuple[dict, dict]:

@@ -4,7 +4,6 @@ bag's record of when each applied (/fuel/applied); through DDS equal to in-proce
 for trial where nothing charges wall-clock time."""
 from __future__ import annotations
 
-import csv
 import math
 
 import numpy as np
@@ -18,9 +17,8 @@ from c130_bringup.experiment.conditions import Condition
 from c130_bringup.experiment.config import load_campaign
 from c130_bringup.graph import processes
 from c130_fuel_sim import faults
+from graph_helpers import campaign_and_evaluate, evaluated_rows
 
-#: What trials.csv says of a trial that the wall clock does not.
-WALL_CLOCK = ("mean_decision_ms", "mean_response_ms", "max_response_ms", "diagnosis_ms")
 CONDITIONS = [
     {"controller": "all_open", "plant_dt": 0.25, "control_period": 1.0,
      "command_delay": 0.6},
@@ -31,14 +29,8 @@ CONDITIONS = [
 
 
 def run(config, out, transport):
-    result = processes.run(["ros2", "run", "c130_bringup", "campaign", "--config", str(config),
-                            "--out", str(out), "--jobs", "2", "--transport", transport], 900)
-    assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-2000:]
-    evaluated = processes.run(["ros2", "run", "c130_bringup", "evaluate", str(out)], 300)
-    assert evaluated.returncode == 0, evaluated.stderr
-    with open(out / "trials.csv") as table:
-        return [{k: v for k, v in row.items() if k not in WALL_CLOCK}
-                for row in csv.DictReader(table)]
+    campaign_and_evaluate(config, out, transport)
+    return evaluated_rows(out)
 
 
 @pytest.fixture(scope="module")

@@ -29,6 +29,10 @@ TRIAL_COLUMNS = ("condition", "controller", "noise", "noise_mode", "density", "e
                  *metrics.DIAGNOSIS_METRICS, "diagnosis_ms", "diagnosis_evaluations",
                  "malformed_diagnoses", "duration", "mean_applied_delay", "max_applied_delay",
                  "max_decision_evaluations", *PROGNOSIS_COLUMNS, "prognosis_ms")
+#: The trial columns the wall clock writes: two runs of the same trials differ in these
+#: alone (in lockstep; a realtime condition's applied delays are the wall's too).
+WALL_CLOCK_COLUMNS = ("mean_decision_ms", "mean_response_ms", "max_response_ms",
+                      "diagnosis_ms", "prognosis_ms")
 SUMMARY_COLUMNS = ("condition", "controller", "noise", "noise_mode", "density", "epsilon",
                    "estimator", "detection_delay", "diagnosed_fault", "diagnosis",
                    "planned", "trials", "excluded", "excluded_reasons", "max_imbalance_mean",

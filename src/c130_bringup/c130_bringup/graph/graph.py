@@ -23,6 +23,8 @@ diagnoser where one condition has it and the next has not.
 from __future__ import annotations
 
 import hashlib
+import os
+import signal
 import time
 from collections import Counter
 from pathlib import Path
@@ -56,6 +58,9 @@ from c130_ftc_controllers.diagnoser import DIAGNOSER
 from c130_ftc_controllers.estimator import ESTIMATOR
 from c130_ftc_controllers.prognoser import PROGNOSER
 
+#: Wall seconds a live recorder may take to write the last trial whole before the graph
+#: takes it for stalled, kills it and starts another (which the lost trials run again for).
+RECORDER_STALL_S = 10.0
 #: Wall seconds the next trial waits for a follower's word on the last measurement (see
 #: ``_wait_followers``): for a user's node (one that says nothing of it costs this wait, no
 #: more), and for ours, which always says it: a prognoser started with its condition loads
@@ -87,6 +92,7 @@ class Graph:
         self.launcher = Launcher(self.env, self.logs, params_file)
         self.nodes = self.launcher.nodes  # each role's process
         self.died: dict[str, int] = {}  # nodes found dead when the graph was closed
+        self.stalled: dict[str, str] = {}  # nodes killed alive for doing nothing, and why
         self.session: RosSession | None = None
         self.last_end_ns = -1  # the stamp of the last trial's end event
         self.author = ""  # the node whose commands the plant takes
@@ -230,7 +236,9 @@ class Graph:
                 if deaths >= MAX_DEATHS:
                     raise GraphFailed(f"{role} died {deaths} times in this condition (exit "
                                       f"{code}); its log ends: {self.launcher.tail(role)}")
-                died.append(f"{role} exited with {code}")
+                stalled = self.stalled.pop(role, None)
+                died.append(f"{role} exited with {code}" if stalled is None
+                            else f"{role} stalled ({stalled}) and was killed")
                 self.restarts[role] = deaths
                 if role == "recorder":  # what it had not written whole is not in the bag
                     flushed = self.client.recorder_flushed_ns(node.proc.pid)
@@ -464,10 +472,23 @@ class Graph:
             def flushed(recorder=recorder) -> bool:
                 return self.client.recorder_flushed_ns(recorder.proc.pid) >= self.last_end_ns
             if not wait_for(lambda recorder=recorder: recorder.poll() is not None
-                            or flushed(), 10.0):
-                raise GraphFailed("the recorder did not finish the last trial's record")
+                            or flushed(), RECORDER_STALL_S):
+                self._kill_stalled("recorder", f"wrote no trial whole in {RECORDER_STALL_S:g} s")
             if recorder.poll() is None:
                 return
+
+    def _kill_stalled(self, role: str, why: str) -> None:
+        """Kill a node that lives but has stopped doing its work, so that the next heal
+        replaces it as it replaces a dead one (and the trials it lost run again). Seen:
+        a recorder that received nothing more after another node was SIGKILLed, as Fast
+        DDS's shared-memory transport can leave a reader's port (eProsima/Fast-DDS#5469)."""
+        node = self.nodes[role]
+        self.stalled[role] = why
+        try:
+            os.killpg(node.proc.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass  # it died meanwhile: the heal counts it all the same
+        node.proc.wait()
 
     def _run_through(self, target: int, timeout: float) -> TrialResult | None:
         """Every trial from ``next_trial`` on through ``target``, healing the graph first
