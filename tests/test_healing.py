@@ -27,6 +27,9 @@ from c130_bringup.graph.roles import MAX_DEATHS, ROLES, GraphFailed
 from c130_fuel_sim import faults
 from graph_helpers import KillAtStep
 
+#: Every test here kills nodes and counts the restarts exactly: over UDP alone (conftest).
+pytestmark = pytest.mark.usefixtures("udp_only")
+
 CHAOS = Path(__file__).resolve().parents[1] / "bench" / "chaos.py"
 #: Every kind of node: MPC (horizon 2, a few ms a step) on the estimator's estimates, told
 #: the fault by the diagnoser, its trials predicted by the prognoser.
@@ -41,7 +44,6 @@ NOT_WAITED_FOR = ("prognoser",)
 
 
 @pytest.mark.parametrize("role", ROLES)
-@pytest.mark.usefixtures("udp_only")
 def test_a_node_killed_mid_trial_is_started_again_and_the_trial_runs_again(tmp_path, role):
     with claimed_domain_id() as domain_id, \
             Graph(KILLED_MID_TRIAL, tmp_path, domain_id, seed=0, faults=[1, 2, 3],

@@ -200,6 +200,7 @@ def _pid_of(tmp_path, executable):
     return find()
 
 
+@pytest.mark.usefixtures("udp_only")
 def test_killing_the_plant_under_bringup_restarts_it_and_runs_the_trial_again(
         tmp_path, domain_id, commands, session):
     found = []
@@ -293,6 +294,7 @@ def test_a_campaign_never_crosses_a_users_nodes_on_the_default_domain(tmp_path, 
     assert faults == ["1"] * 20  # ten trials, each started and ended: none of the user's
 
 
+@pytest.mark.usefixtures("udp_only")
 def test_a_recorder_killed_between_trials_goes_on_in_the_next_file_of_its_bag(tmp_path):
     from c130_bringup.bags.reader import Bag
     from c130_bringup.experiment.conditions import Condition

@@ -21,6 +21,9 @@ from c130_bringup.graph.processes import wait_for
 from c130_bringup.graph.roles import MAX_DEATHS, GraphFailed
 from c130_fuel_sim import protocol
 
+#: Every test here kills nodes and counts the restarts exactly: over UDP alone (conftest).
+pytestmark = pytest.mark.usefixtures("udp_only")
+
 MPC = Condition(0, "mpc", trials=3)
 #: The nodes the issue killed by hand, each 0.3 s after its process appeared.
 KILLED = ("recorder", "plant", "controller", "fault_injector")
