@@ -59,18 +59,21 @@ test: lint build $(RAY_STAMP)
 	$(IN_WS) python -m pytest -n $(TEST_WORKERS) --dist loadgroup --durations=30 $(PYTEST_ARGS) \
 	  src examples tests
 
-DEMO_CONFIGS ?= src/c130_bringup/config/paper.yaml src/c130_bringup/config/beyond.yaml \
-  src/c130_bringup/config/faults.yaml src/c130_bringup/config/diagnosis.yaml
-# Campaigns of lockstep conditions the demo runs in-process (the same trials as through
-# DDS, tested trial for trial; docs/time.md): the time campaign's 83 conditions, and the
+# The paper's comparison through the ROS graph: the demo's main job.
+DEMO_CONFIGS ?= src/c130_bringup/config/paper.yaml
+# Then the campaigns beyond it, all of lockstep conditions, in-process (the same trials as
+# through DDS, tested trial for trial: docs/time.md): beyond the paper, the faults beyond
+# leaks, the diagnoser in the loop (through DDS these three took 14 of the demo's 25
+# minutes, in-process 49 s: docs/performance.md), the time campaign's 83 conditions and the
 # wear campaign's 18 (faults that grow, with our prognoser: docs/campaigns.md).
-DEMO_IN_PROCESS_CONFIGS ?= src/c130_bringup/config/time.yaml src/c130_bringup/config/wear.yaml
+DEMO_IN_PROCESS_CONFIGS ?= src/c130_bringup/config/beyond.yaml \
+  src/c130_bringup/config/faults.yaml src/c130_bringup/config/diagnosis.yaml \
+  src/c130_bringup/config/time.yaml src/c130_bringup/config/wear.yaml
 DEMO_RESULTS ?= results
 
-# The paper's comparison, then the beyond-the-paper campaign, the faults beyond leaks and
-# the diagnoser in the loop, each through the ROS graph into $(DEMO_RESULTS)/<config name>
-# (resumed where a part of it has an unchanged identity), then the time and the wear
-# campaigns in-process, each evaluated from its bags. Every report is written even when a condition
+# The paper's comparison through the ROS graph, then the other campaigns in-process, each
+# into $(DEMO_RESULTS)/<config name> (resumed where a part of it has an unchanged identity)
+# and evaluated from its bags. Every report is written even when a condition
 # failed; the exit status is then non-zero all the same.
 demo: build
 	@status=0; reports=; \

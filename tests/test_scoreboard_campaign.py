@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 import yaml
 
-from c130_bringup.analysis.limits import floor_limit
+from c130_bringup.analysis.limits import searched
 from c130_bringup.graph import processes
 from c130_fuel_sim import metrics
 
@@ -75,7 +75,7 @@ def test_every_scoreboard_row_is_its_trials_in_trials_csv(evaluated):
     names = list(dict.fromkeys(t["condition"] for t in trials))
     assert [(r["condition"], r["family"]) for r in board] == \
         [(name, family) for name in names for family in FAMILIES.values()]
-    limits = {fault: floor_limit((fault, 1.0, 1.0)) for fault in FAMILIES}  # the paper's time
+    limits = {fault: searched((fault, 1.0, 1.0))[0] for fault in FAMILIES}  # the paper's time
     for row in board:
         mine = [t for t in trials if t["condition"] == row["condition"]
                 and FAMILIES[t["fault"]] == row["family"]]

@@ -11,7 +11,7 @@ import csv
 import pytest
 import yaml
 
-from c130_bringup.analysis.limits import Floor, floor_limit
+from c130_bringup.analysis.limits import Floor, searched
 from c130_bringup.analysis.reading import read_campaign
 from c130_bringup.analysis.report import wear as report
 from c130_bringup.analysis.summary import summarize
@@ -53,7 +53,7 @@ def evaluated(tmp_path_factory):
                          600)
     assert done.returncode == 0, done.stdout + done.stderr
     conditions, _ = read_campaign(out)
-    limits = {fault: floor_limit((fault, 1.0, 1.0)) for fault in FAULTS}
+    limits = {fault: searched((fault, 1.0, 1.0))[0] for fault in FAULTS}
     numbers = wear([(c, summarize(c)) for c in conditions], KnownFloor(limits))
     rows = {(r["condition"], r["fault"]): r for r in csv.DictReader(open(out / "trials.csv"))}
     return numbers, rows, (out / "report.md").read_text(), limits

@@ -59,6 +59,7 @@ def evaluate(directory: Path, jobs: int = 1) -> dict[str, Any]:
     write_csv(directory / "scoreboard.csv", SCOREBOARD_COLUMNS,
               [score.row() for score in numbers.scoreboard.scores])
     return {"conditions": len(conditions), "trials": numbers.trials,
+            "limits_searched": numbers.limits_searched,
             "shortfalls": numbers.shortfalls, "leftovers": leftovers,
             "report": document.write(numbers)}
 
@@ -97,8 +98,10 @@ def main(argv: Sequence[str] | None = None) -> None:
             print(f"evaluate: {err}", file=sys.stderr)
             status = 1
             continue
+        searched = (f", {written['limits_searched']} limits searched (the packaged table "
+                    "holds the packaged campaigns')") if written["limits_searched"] else ""
         print(f"evaluate: {directory}: {written['conditions']} conditions, {written['trials']} "
-              f"trials; report: {written['report']}")
+              f"trials{searched}; report: {written['report']}")
         if written["leftovers"]:
             print(f"evaluate: {directory}: left out, as campaign.json does not plan them: "
                   + ", ".join(written["leftovers"]), file=sys.stderr)

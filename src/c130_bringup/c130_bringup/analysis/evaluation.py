@@ -80,6 +80,9 @@ class Evaluation:
     scoreboard: Scoreboard
     wear: WearNumbers | None
     """None when no trial's fault grows."""
+    limits_searched: int
+    """The limits this evaluation searched, not finding them in the packaged table
+    (``limits.Floor``): 0 for the packaged campaigns while the table is of this code."""
 
 
 def _start_trade_off(directory: Path, pairs: list[Evaluated], pool: Executor | None,
@@ -121,13 +124,14 @@ def evaluation(directory: Path, conditions: list[EvaluatedCondition],
         curves = _start_trade_off(directory, pairs, pool)
         floor = Floor([where_of(c, t.fault) for c in conditions for t in c.counted()], pool)
         found = diagnosis(pairs, curves()) if curves is not None else None
+        limits = {c.name: floor(c) for c in conditions}
+        sections = (paper(pairs, pairs if papers_faults else [], floor) if pairs else None,
+                    beyond(pairs, floor) if papers_faults else None,
+                    None if papers_faults else fault_classes(pairs, floor), found,
+                    in_time(every, floor), scoreboard(every, floor), wear(pairs, floor))
         return Evaluation(
             directory, every, [(c.name, c.shortfall()) for c in conditions if c.shortfall()],
             sum(row["excluded"] for row in summaries), sum(len(c.trials) for c in conditions),
             {c.name: c.left_out() for c in conditions},
             any(c.planned is not None for c in conditions), list(leftovers), _small(summaries),
-            _cut_at_zero(summaries, found), {c.name: floor(c) for c in conditions},
-            paper(pairs, pairs if papers_faults else [], floor) if pairs else None,
-            beyond(pairs, floor) if papers_faults else None,
-            None if papers_faults else fault_classes(pairs, floor), found,
-            in_time(every, floor), scoreboard(every, floor), wear(pairs, floor))
+            _cut_at_zero(summaries, found), limits, *sections, floor.searches)
