@@ -26,10 +26,12 @@ $(VENV_STAMP): requirements.txt constraints.txt tools/ros2
 	fi
 	touch $@
 
-# The Ray extra (campaign --executor ray): the tests need it, make demo does not.
-RAY_STAMP := $(VENV)/.ray-installed
-$(RAY_STAMP): $(VENV_STAMP) requirements-ray.txt
-	$(VENV)/bin/pip install --quiet -r requirements-ray.txt -c constraints.txt
+# What the tests need and make demo does not: the Ray extra (campaign --executor ray) and
+# progpy, the reference of the prognosis metrics (requirements-test.txt).
+TEST_STAMP := $(VENV)/.test-installed
+$(TEST_STAMP): $(VENV_STAMP) requirements-ray.txt requirements-test.txt
+	$(VENV)/bin/pip install --quiet -r requirements-ray.txt -r requirements-test.txt \
+	  -c constraints.txt
 	touch $@
 
 build: $(BUILD_STAMP)
@@ -55,7 +57,7 @@ lint: $(VENV_STAMP)
 # campaign go together (tests/conftest.py). PYTEST_ARGS="-n 0" runs them in this one.
 # The 30 slowest tests are listed at the end: where the suite's time goes.
 TEST_WORKERS ?= 3
-test: lint build $(RAY_STAMP)
+test: lint build $(TEST_STAMP)
 	$(IN_WS) python -m pytest -n $(TEST_WORKERS) --dist loadgroup --durations=30 $(PYTEST_ARGS) \
 	  src examples tests
 

@@ -130,16 +130,18 @@ def test_a_recorder_that_stalls_is_killed_and_replaced_and_the_trials_it_lost_ru
         np.testing.assert_array_equal(trial.true_levels, expected.true_levels)
 
 
-def test_a_campaign_under_random_kills_of_every_kind_of_node_equals_its_undisturbed_run(
+def test_a_campaign_under_random_kills_of_every_kind_of_node_and_one_at_its_start_equals_its_undisturbed_run(
         tmp_path):
     result = processes.run([sys.executable, str(CHAOS), "--out", str(tmp_path), "--trials",
-                            "7", "--every", "2", "--seed", "3"], 1500)
+                            "7", "--every", "2", "--seed", "3", "--at-start"], 1500)
     figures = json.loads(result.stdout.strip().splitlines()[-1])
     assert figures["kills"] == {role: 1 for role in ROLES}, result.stdout + result.stderr
+    (at_start,) = figures["killed_at_start"]  # one node while the first graph started
     assert figures["complete"] and figures["equal"] and figures["rows"] == 14, \
         json.dumps(figures)  # whole: the rows that differ
     # each kill of a node the trials wait for cut a trial short (or left one unwritten): it
-    # ran again, and condition.json says so; the graph started each killed node again
+    # ran again, and condition.json says so; the graph started each killed node again, the
+    # one killed at the start before any trial (a start-up's kill reruns nothing)
     assert len(figures["reruns"]) >= len(ROLES) - len(NOT_WAITED_FOR), figures["reruns"]
     assert Counter(role for restarts in figures["restarts"] for role, n in restarts.items()
-                   for _ in range(n)) == {role: 1 for role in ROLES}
+                   for _ in range(n)) == Counter(ROLES) + Counter([at_start])

@@ -220,6 +220,9 @@ def test_realtime_mode_steps_on_its_own_with_the_latest_command(launch, session)
         answered.append(found[0] if found else -1)
     missed = [k for k in range(steps) if answered[k] != k]
     assert 3 in missed
+    # a plant that keeps the first command, or always lags a step, applies no step's own
+    # answer (at 10 Hz the commander's answers take milliseconds)
+    assert len(missed) < steps, answered
     assert int(ended["missed_deadlines"]) == len(missed), (missed, answered)
     assert answered == sorted(answered), answered  # never an older command than before
     assert not any(np.array_equal(valves, STALE) for valves in applied)

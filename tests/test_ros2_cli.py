@@ -176,7 +176,10 @@ def test_hz_reports_the_rate_the_messages_arrive_at(launch, session):
     ours = [t for t in arrivals.times if t <= seen_ns][-int(window) - 1:]
     assert len(ours) == window + 1, (window, len(ours))
     assert rate == pytest.approx(window * 1e9 / (ours[-1] - ours[0]), rel=0.1), hz.output()
-    assert min_s <= 1 / rate <= max_s
+    # its shortest and longest intervals hold the middle one this test saw (10% for the
+    # two processes' own jitter)
+    middle = float(np.median(np.diff(ours))) / 1e9
+    assert 0.9 * min_s <= middle <= 1.1 * max_s, (hz.output(), middle)
 
 
 def test_info_verbose_shows_each_endpoints_node_and_qos(launch, session, ros2):

@@ -147,3 +147,27 @@ def test_growth_metrics_by_hand():
         "detection_fraction"] == pytest.approx(0.7)
     late = faults.parse("leak T2 onset=5 ramp=10")
     assert metrics.diagnosis_metrics(late, [(3, growing)])["detection_fraction"] == 0.0
+
+
+@pytest.mark.parametrize("truth, told, isolated, error", [
+    ("pump_degraded T1 c=0 ramp=10", "pump_failure T1 onset=6", 1, ""),
+    ("pump_failure T1", "pump_degraded T1 c=0 ramp=4", 1, ""),
+    ("pump_degraded T1 c=0 ramp=10", "pump_degraded T1 c=0 ramp=20", 1, ""),
+    ("pump_degraded T1 c=0.5 ramp=10", "pump_failure T1", 0, ""),
+    ("pump_degraded T1 c=0 ramp=10", "pump_failure T2", 0, ""),
+    ("pump_failure T1 + leak T3 F=4", "leak T3 F=5 + pump_degraded T1 c=0", 1, 0.25),
+])
+def test_a_pump_degraded_to_nothing_is_isolated_as_a_failed_pump(truth, told, isolated, error):
+    """c = 0 is a failed pump, bit for bit (model.md), so either name isolates the other;
+    a pump that keeps some capacity is not a failed one, nor is another tank's. A failed
+    pump's capacity 0 has no relative error: only the leak's counts (|5 - 4| / 4)."""
+    found = metrics.diagnosis_metrics(faults.parse(truth), [(7, faults.parse(told))])
+    assert (found["isolated"], found["magnitude_error"]) == (isolated, error)
+
+
+def test_a_pump_failing_over_a_ramp_told_failed_is_scored_against_its_capacity_then():
+    """At time 5 of a ramp of 10 the pump has half its capacity: told failed (0), the
+    error is |0 - 0.5| / 0.5 = 1."""
+    found = metrics.diagnosis_metrics(faults.parse("pump_degraded T1 c=0 ramp=10"),
+                                      [(3, faults.parse("pump_failure T1 onset=3"))], end=5.0)
+    assert (found["isolated"], found["magnitude_error"]) == (1, 1.0)

@@ -141,7 +141,8 @@ def diagnosis_metrics(truth: faults.Scenario,
     - detection_step: the step of the first diagnosis naming a fault ('' if none did);
     - detection_delay_steps: that, after the true onset ('' without a fault or detection);
     - isolation_delay_steps: the last change of the diagnosis, after the onset;
-    - isolated: 1 when the last diagnosis names the truth's kinds and components;
+    - isolated: 1 when the last diagnosis names the truth's fault modes (``Fault.mode``:
+      kinds and components, a pump degraded to c = 0 a failed pump);
     - false_alarm: 1 when a fault was named in a fault-free trial or before the onset;
     - missed: 1 when a faulty trial's fault was never named;
     - magnitude_error: the mean relative error of the magnitudes of the faults named
@@ -161,23 +162,22 @@ def diagnosis_metrics(truth: faults.Scenario,
     if found and found[0][1]:
         changes.insert(0, found[0][0])
     detection = faulty[0][0] if faulty else ""
-    named = set() if last is None else {(f.kind, f.component) for f in last.faults}
+    named = set() if last is None else {f.mode for f in last.faults}
     errors = []
     if last is not None:
         for fault in last.faults:
-            true = next((t for t in truth.faults
-                         if (t.kind, t.component) == (fault.kind, fault.component)), None)
+            true = next((t for t in truth.faults if t.mode == fault.mode), None)
             if true is None or true.magnitude is None:
                 continue
-            size, told = ((true.magnitude, fault.value) if end is None else
-                          (faults.effective(true, end), faults.effective(fault, end)))
-            if size and math.isfinite(size):
+            size = true.magnitude if end is None else faults.effective(true, end)
+            if size and math.isfinite(size):  # a failed pump's 0 has no relative error
+                told = fault.value if end is None else faults.effective(fault, end)
                 errors.append(abs(told - size) / abs(size))
     return {
         "detection_step": detection,
         "detection_delay_steps": faulty[0][0] - onset if truth and faulty else "",
         "isolation_delay_steps": changes[-1] - onset if truth and changes else "",
-        "isolated": int(named == {(f.kind, f.component) for f in truth.faults}),
+        "isolated": int(named == {f.mode for f in truth.faults}),
         "false_alarm": int(bool(faulty) and (not truth or faulty[0][0] < onset)),
         "missed": int(bool(truth) and not faulty),
         "magnitude_error": float(np.mean(errors)) if errors else "",
