@@ -177,15 +177,6 @@ class Fault:
         return self.kind in SENSOR_KINDS
 
     @property
-    def mode(self) -> tuple[str, str]:
-        """(kind, component) of the fault mode it is, as an isolation is scored: a pump
-        degraded to c = 0 is a failed pump (the same model, bit for bit: model.md), under
-        either name."""
-        if self.kind == "pump_degraded" and self.magnitude == 0.0:
-            return "pump_failure", self.component
-        return self.kind, self.component
-
-    @property
     def struck(self) -> tuple[str, str]:
         """(component, part): what no second fault of a scenario may strike."""
         return self.component, self.spec.part

@@ -130,6 +130,15 @@ def _known_from(decided: int | None, scenario: faults.Scenario, period: float) -
     return decided if decided is not None else step_of(scenario.onset, period)
 
 
+def fault_mode(fault: faults.Fault) -> tuple[str, str]:
+    """(kind, component) of the fault mode ``fault`` is, as an isolation is scored: a pump
+    degraded to c = 0 is a failed pump (the same model, bit for bit: model.md), under
+    either name."""
+    if fault.kind == "pump_degraded" and fault.magnitude == 0.0:
+        return "pump_failure", fault.component
+    return fault.kind, fault.component
+
+
 def diagnosis_metrics(truth: faults.Scenario,
                       diagnoses: Sequence[tuple[int | None, faults.Scenario]], period: float = 1.0,
                       end: float | None = None) -> dict[str, object]:
@@ -141,7 +150,7 @@ def diagnosis_metrics(truth: faults.Scenario,
     - detection_step: the step of the first diagnosis naming a fault ('' if none did);
     - detection_delay_steps: that, after the true onset ('' without a fault or detection);
     - isolation_delay_steps: the last change of the diagnosis, after the onset;
-    - isolated: 1 when the last diagnosis names the truth's fault modes (``Fault.mode``:
+    - isolated: 1 when the last diagnosis names the truth's fault modes (``fault_mode``:
       kinds and components, a pump degraded to c = 0 a failed pump);
     - false_alarm: 1 when a fault was named in a fault-free trial or before the onset;
     - missed: 1 when a faulty trial's fault was never named;
@@ -162,11 +171,11 @@ def diagnosis_metrics(truth: faults.Scenario,
     if found and found[0][1]:
         changes.insert(0, found[0][0])
     detection = faulty[0][0] if faulty else ""
-    named = set() if last is None else {f.mode for f in last.faults}
+    named = set() if last is None else {fault_mode(f) for f in last.faults}
     errors = []
     if last is not None:
         for fault in last.faults:
-            true = next((t for t in truth.faults if t.mode == fault.mode), None)
+            true = next((t for t in truth.faults if fault_mode(t) == fault_mode(fault)), None)
             if true is None or true.magnitude is None:
                 continue
             size = true.magnitude if end is None else faults.effective(true, end)
@@ -177,7 +186,7 @@ def diagnosis_metrics(truth: faults.Scenario,
         "detection_step": detection,
         "detection_delay_steps": faulty[0][0] - onset if truth and faulty else "",
         "isolation_delay_steps": changes[-1] - onset if truth and changes else "",
-        "isolated": int(named == {f.mode for f in truth.faults}),
+        "isolated": int(named == {fault_mode(f) for f in truth.faults}),
         "false_alarm": int(bool(faulty) and (not truth or faulty[0][0] < onset)),
         "missed": int(bool(truth) and not faulty),
         "magnitude_error": float(np.mean(errors)) if errors else "",
