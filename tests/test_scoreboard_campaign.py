@@ -101,6 +101,8 @@ def test_every_scoreboard_row_is_its_trials_in_trials_csv(evaluated):
             [t for t in counted if t["false_alarm"] == "0"], "detection_delay_steps"))
         assert_mean(row, "isolation_delay_steps", numbers(
             [t for t in counted if t["isolated"] == "1"], "isolation_delay_steps"))
+        assert_mean(row, "detection_fraction", numbers(
+            [t for t in counted if t["false_alarm"] == "0"], "detection_fraction"))
         # a campaign with no prognoser: trials.csv has no prognosis, the scoreboard none;
         # one with it: the scoreboard's is trials.csv's
         for score, column in PROGNOSIS.items():

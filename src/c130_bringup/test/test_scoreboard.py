@@ -120,7 +120,8 @@ def test_a_rows_control_and_cost_by_hand():
     # the oracle's truth: detected at the onset, isolated, never a false alarm
     assert (leaks["detection_rate"], leaks["false_alarm_rate"], leaks["isolation_rate"]) \
         == (1, 0, 1)
-    assert (leaks["detection_delay_steps"], leaks["isolation_delay_steps"]) == (0, 0)
+    assert (leaks["detection_delay_steps"], leaks["isolation_delay_steps"],
+            leaks["detection_fraction"]) == (0, 0, 1)
     # no prognosis columns in this campaign's trials: nothing measured
     assert all(leaks[f"{p}{end}"] == "" for p in ("alpha_lambda_10_rate", "alpha_lambda_20_rate",
                                                    "prognosis_ra", "prognostic_horizon")
@@ -175,6 +176,8 @@ def test_every_column_of_one_row_by_hand():
         "detection_delay_steps_high": 11 / 3 + detection_half,
         "isolation_delay_steps": 4, "isolation_delay_steps_low": 4 - T1,
         "isolation_delay_steps_high": 4 + T1,
+        # leaks that strike at once: whole when found, in every trial
+        "detection_fraction": 1, "detection_fraction_low": 1, "detection_fraction_high": 1,
         **{f"{p}{end}": "" for p in ("alpha_lambda_10_rate", "alpha_lambda_20_rate",
                                      "prognosis_ra", "prognostic_horizon")
            for end in ("", "_low", "_high")},
@@ -295,7 +298,8 @@ def test_the_section_says_in_words_what_each_table_holds():
     diagnosis = text[text.index("**Diagnosis**"):text.index("**Prognosis**")]
     assert "| oracle |" not in diagnosis
     assert "| leaks | 0 | MPC | our diagnoser | 3 | 100% [44%, 100%] | 0% [0%, 56%] | " \
-           "67% [21%, 94%] | 3.7 [0.8, 6.5] | 4.0 [0*, 16.7] | 0.500 [0.500, 0.500] |" \
+           "67% [21%, 94%] | 3.7 [0.8, 6.5] | 4.0 [0*, 16.7] | 1.00 [1.00, 1.00] | " \
+           "0.500 [0.500, 0.500] |" \
         in diagnosis
     assert "no trial of this campaign has one" in text
     assert report.CUT in text

@@ -36,7 +36,7 @@ NOT_MEASURED: Estimate = (float("nan"), float("nan"), float("nan"))
 CONTROL = ("max_imbalance", "max_imbalance_ratio", "total_imbalance",
            "total_imbalance_ratio", "stranded_fuel")
 DIAGNOSIS = ("detection_rate", "false_alarm_rate", "isolation_rate",
-             "detection_delay_steps", "isolation_delay_steps")
+             "detection_delay_steps", "isolation_delay_steps", "detection_fraction")
 PROGNOSIS = ("alpha_lambda_10_rate", "alpha_lambda_20_rate", "prognosis_ra",
              "prognostic_horizon")
 COST = ("mean_decision_ms", "mean_response_ms", "diagnosis_ms", "prognosis_ms")
@@ -119,6 +119,10 @@ def scores(rows: Sequence[dict[str, Any]], limit: dict[str, float], faulty: bool
         [r for r in rows if _number(r.get("false_alarm")) == 0], "detection_delay_steps"))
     found["isolation_delay_steps"] = _mean(_column(
         [r for r in rows if _number(r.get("isolated")) == 1], "isolation_delay_steps"))
+    # how far a fault had grown when it was found (1 for one that strikes at once): of a
+    # detection that was no false alarm, as the delay
+    found["detection_fraction"] = _mean(_column(
+        [r for r in rows if _number(r.get("false_alarm")) == 0], "detection_fraction"))
     return {score: found[score] for score in SCORES}
 
 

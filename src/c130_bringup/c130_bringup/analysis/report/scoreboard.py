@@ -51,9 +51,12 @@ DIAGNOSIS = (
     "faulty trials in which a fault was named at all; *false alarms*, the share of trials "
     "in which one was named before any fault struck; *isolated*, the share whose last "
     "diagnosis names the true faults and their components (no fault, for a fault-free "
-    "trial). The delays count measurement steps from the fault's onset: to its first "
-    "detection (over the trials detected without a false alarm), and to the diagnosis's "
-    "last change (over the trials isolated). *Diagnosis ms*: what the diagnoser's "
+    "trial; a pump degraded to c = 0 is a failed pump). The delays count measurement steps "
+    "from the fault's onset: to its first detection (over the trials detected without a "
+    "false alarm), and to the diagnosis's last change (over the trials isolated). *Grown "
+    "when found*: how far the fault had grown at its detection (model.md's phi, over the "
+    "same trials as the detection delay; 1.00 for faults that strike at once, below 0.50 "
+    "for a ramp found before half its size). *Diagnosis ms*: what the diagnoser's "
     "decisions cost a step, where it says.")
 PROGNOSIS_TEXT = (
     "**Prognosis** of the trial's end (model.md, \"Wear\"): *alpha-lambda 10%* (*20%*), "
@@ -174,12 +177,13 @@ def section(numbers: Scoreboard) -> list[str]:
     if tested:
         lines += [DIAGNOSIS, ""] + table(
             _header(prognoser, "detected", "false alarms", "isolated", "detection delay",
-                    "isolation delay", "diagnosis ms"),
+                    "isolation delay", "grown when found", "diagnosis ms"),
             _rows(tested, lambda s: [
                 _rate(s.scores["detection_rate"]), _rate(s.scores["false_alarm_rate"]),
                 _rate(s.scores["isolation_rate"]),
                 _mean(s.scores["detection_delay_steps"], 1, cut),
                 _mean(s.scores["isolation_delay_steps"], 1, cut),
+                _mean(s.scores["detection_fraction"], 2, cut),
                 _mean(s.scores["diagnosis_ms"], 3, cut)], prognoser))
     else:
         lines += [NO_DIAGNOSIS, ""]
