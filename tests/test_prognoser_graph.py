@@ -45,9 +45,10 @@ def test_a_bad_parameter_stops_the_prognoser_naming_it(parameter, named):
 
 
 def test_the_prognoser_through_dds_equals_its_in_process_twin(tmp_path):
-    """One short trial each: a prognoser of the user's (the tutorial's, through the graph
-    only), then ours told by the oracle, then by the diagnoser through the estimator (one
-    graph serves them in this order: ours follows other measurements in the last)."""
+    """Two short trials each, a leak and a pump that fails over a ramp: a prognoser of the
+    user's (the tutorial's, through the graph only), then ours told by the oracle, then by
+    the diagnoser through the estimator (one graph serves them in this order: ours follows
+    other measurements in the last)."""
     tutorial = ROOT / "examples" / "tutorial_prognoser.py"
     conditions = [{"controller": "mpc", "prognoser_command": f"python3 {tutorial}"},
                   {"controller": "mpc", "noise": 0.02, "prognoser": "ours"},
@@ -56,8 +57,9 @@ def test_the_prognoser_through_dds_equals_its_in_process_twin(tmp_path):
     found, rows = {}, {}
     for transport, planned in (("in-process", conditions[1:]), ("dds", conditions)):
         config = tmp_path / f"{transport}.yaml"
-        config.write_text(yaml.safe_dump({"trials": 1, "seed": 2, "faults": ["leak T2"],
-                                          "conditions": planned}))
+        config.write_text(yaml.safe_dump({
+            "trials": 2, "seed": 2, "faults": ["leak T2", "pump_degraded T1 c=0 ramp=10"],
+            "fault_draw": "sequential", "conditions": planned}))
         out = tmp_path / transport
         result = campaign(config, out, transport)
         assert result.returncode == 0, result.stdout + result.stderr
@@ -66,18 +68,34 @@ def test_the_prognoser_through_dds_equals_its_in_process_twin(tmp_path):
         found[transport] = prognoses(out)
         rows[transport] = list(csv.DictReader(open(out / "trials.csv")))
     ours = {key: value for key, value in found["dds"].items() if "user" not in key[0]}
-    assert ours.keys() == found["in-process"].keys() and len(ours) == 2
+    assert ours.keys() == found["in-process"].keys() and len(ours) == 4
     for key, predicted in ours.items():
         assert len(predicted) > 20  # every measurement of the trial
         assert np.array_equal(predicted, found["in-process"][key], equal_nan=True), key
-    assert [{k: r[k] for k in PROGNOSIS_COLUMNS} for r in rows["dds"][1:]] == \
+    # told by the oracle, every prognosis has the crossing of the pump that fails (and of
+    # the leak F=8)
+    told = [predicted for key, predicted in ours.items() if "diagnoser" not in key[0]]
+    assert len(told) == 2 and all(not np.isnan(p[:, 5]).any() for p in told)
+    users = [r for r in rows["dds"] if "user" in r["condition"]]
+    mine = [r for r in rows["dds"] if "user" not in r["condition"]]
+    assert [{k: r[k] for k in PROGNOSIS_COLUMNS} for r in mine] == \
         [{k: r[k] for k in PROGNOSIS_COLUMNS} for r in rows["in-process"]]
-    assert float(rows["dds"][1]["alpha_lambda_10"]) in (0.0, 1.0)
+    assert all(float(r["alpha_lambda_10"]) in (0.0, 1.0) for r in mine)
     # what a prediction took (wall ms, so not equal between transports), ours by its own word
-    assert all(float(r["prognosis_ms"]) > 0 for r in rows["dds"][1:] + rows["in-process"])
-    theirs = next(value for key, value in found["dds"].items() if "user" in key[0])
-    assert len(theirs) > 20 and np.isnan(theirs[0, 1]) and not np.isnan(theirs[-2, 1])
-    assert rows["dds"][0]["prognosis_ra"] != ""
+    assert all(float(r["prognosis_ms"]) > 0 for r in mine + rows["in-process"])
+    assert len(users) == 2 and all(r["prognosis_ra"] != "" for r in users)
+    # the user's, recomputed from the bag: the fall of the total over the last step
+    # extrapolated to 5 (noiseless, a measurement a time unit: the levels it read are the
+    # true levels of each step), no spread, no crossing
+    (bag,) = [b for b in (tmp_path / "dds").glob("*/bag") if "user" in b.parent.name]
+    for trial in recorded_trials(Bag(bag)):
+        totals = [sum(levels.tolist()) for levels in trial.true_levels]
+        expected = [np.nan] + [k + max(totals[k] - 5.0, 0.0) / (totals[k - 1] - totals[k])
+                               if totals[k - 1] > totals[k] else np.nan
+                               for k in range(1, len(totals))]
+        assert len(trial.prognoses) == len(totals) > 20
+        np.testing.assert_allclose(trial.prognoses[:, 1], expected, rtol=1e-12)
+        assert np.isnan(trial.prognoses[:, [2, 4, 5, 6]]).all()
 
 
 def test_a_campaign_without_a_prognoser_keeps_its_identity_and_columns_empty(tmp_path):

@@ -5,7 +5,7 @@ import copy
 import numpy as np
 import pytest
 
-from c130_fuel_sim import faults, metrics, parameters
+from c130_fuel_sim import faults, metrics, parameters, prognostics
 from c130_fuel_sim.plant import NoiseSpec
 from c130_fuel_sim.scenarios import diagnosed
 from c130_ftc_controllers import registry
@@ -38,7 +38,11 @@ def prognoses(controller, scenario, sigma=0.0, seed=3, period=1.0, delay=0.0):
 # sets in, which a forward simulation does not foresee (its policy is the one it has).
 @pytest.mark.parametrize("controller,scenario", [
     *((c, s) for c in ("mpc", "all_open") for s in (
-        "leak T1", "leak TRA onset=6", "pump_failure T4 + leak T2 onset=3")),
+        "leak T1", "leak TRA onset=6", "pump_failure T4 + leak T2 onset=3",
+        # faults that grow: the forward simulation grows them as the plant does
+        "leak T2 ramp=10", "pump_degraded T1 c=0 onset=4 ramp=10",
+        "valve_degraded V1 k=0.2 ramp=8 + leak T3 F=16 ramp=5")),
+    ("neural_rl", "leak T2 ramp=10"), ("neural_rl", "pump_degraded T1 c=0 onset=4 ramp=10"),
     *((c, s) for c in ("online_rl", "offline_rl") for s in (
         "leak T1", "pump_failure T4 + leak T2"))])
 def test_without_noise_every_prognosis_is_the_trials_own_end(controller, scenario):
@@ -60,6 +64,15 @@ def test_a_command_delay_and_a_longer_period_are_foreseen():
 def test_the_threshold_crossing_is_the_diagnosed_faults():
     _, found = prognoses("mpc", "pump_failure T4 onset=5 + leak T2 F=16")
     assert {p.threshold_time for p in found} == {5.0}
+    # a fault that grows crosses where prognostics says (model.md's worked values: a pump
+    # failing over 10 from 4 at 9, a leak F=8 over 10 at 10), from every measurement
+    for scenario, crossing in (("pump_degraded T1 c=0 onset=4 ramp=10", 9.0),
+                               ("leak T2 ramp=10", 10.0)):
+        run, found = prognoses("mpc", scenario)
+        end = len(run.valves) * run.plant_dt
+        assert crossing == prognostics.crossing_time(faults.parse(scenario), end, 1.0, 1.0)
+        assert {p.threshold_time for p in found} == {crossing}
+        assert all(p.threshold_time_std == 0 for p in found)
     # a leak of F = 16 drains less than the paper's 1/8: alone, it crosses nothing
     assert all(np.isnan(p.threshold_time) for p in prognoses("mpc", "leak T2 F=16")[1])
 
