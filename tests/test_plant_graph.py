@@ -239,6 +239,7 @@ def test_realtime_mode_steps_on_its_own_with_the_latest_command(launch, session)
     ("plant", ["-p", "seed:=1.5"], "seed"),
     ("plant", ["-p", "noise_mod:=sensor"], "noise_mod"),
     ("fault_injector", ["-p", "fault:=7"], "fault"),
+    ("fault_injector", ["-p", "fault:=valve_stuck_open V1 ramp=5"], "fault"),
     ("fault_injector", ["-p", "faults:=[1,9]"], "faults"),
     ("fault_injector", ["-p", "leak_constant:=0.0"], "leak_constant"),
 ])

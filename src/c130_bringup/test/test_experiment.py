@@ -52,6 +52,11 @@ conditions:
     ("faults: [1, 9]\nconditions:\n  - {controller: mpc}\n", ":1: faults[1]: fault '9': the paper's "),
     ("faults: [1, 'leak V1']\nconditions:\n  - {controller: mpc}\n",
      ":1: faults[1]: fault 'leak V1': leak takes a tank"),
+    ("faults: ['valve_stuck_open V1 ramp=5']\nconditions:\n  - {controller: mpc}\n",
+     ":1: faults[0]: fault 'valve_stuck_open V1 ramp=5': valve_stuck_open has no ramp"),
+    ("conditions:\n  - {controller: mpc, diagnosed_fault: 'pump_failure T1 ramp=5'}\n",
+     ":2: conditions[0].diagnosed_fault: fault 'pump_failure T1 ramp=5': pump_failure has "
+     "no ramp"),
     ("fault_draw: shuffled\nconditions:\n  - {controller: mpc}\n", ":1: fault_draw: 'shuffled'"),
     ("condition:\n  - {controller: mpc}\n", ":1: condition: unknown key"),
     ("conditions:\n  - {controller: online_rl, depth: 3}\n",
