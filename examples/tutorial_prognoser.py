@@ -11,12 +11,14 @@ spread and no threshold crossing (NaN), which the contract allows.
 
 Three things of the contract matter: a prognosis is stamped like the measurement it
 predicts from and carries its frame (the trial it belongs to), its times are seconds from
-the trial's start, and it is published transient local (the recorder reads it so).
+the trial's start, and it is published transient local (the recorder reads it so). The
+trial's start is read from the measurement's own frame (``trial 3 of RUN #START_NS``):
+topics arrive in no fixed order, so a trial's first measurement can come before its
+start event on /trial/events, and a prognoser that waited for the event would miss it.
 """
 import math
 
 import rclpy
-from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -38,18 +40,15 @@ class TutorialPrognoser(Node):
         super().__init__("tutorial_prognoser")
         self.publisher = self.create_publisher(JointState, "/fuel/prognosis", LATCHED)
         self.create_subscription(JointState, "/fuel/levels", self.on_levels, LATCHED)
-        self.create_subscription(DiagnosticArray, "/trial/events", self.on_event, LATCHED)
         self.start = None      # the current trial's start stamp (ns)
         self.previous = None   # (time, total fuel) of the last measurement
 
-    def on_event(self, msg):
-        status = msg.status[0]
-        if status.name == "trial" and status.message == "started":
-            self.start, self.previous = nanoseconds(msg.header.stamp), None
-
     def on_levels(self, msg):
-        if self.start is None or not msg.header.frame_id.endswith(f"#{self.start}"):
-            return  # another trial's
+        _, sep, start = msg.header.frame_id.rpartition(" #")
+        if not (sep and start.isdigit()):
+            return  # not a trial's measurement
+        if int(start) != self.start:  # a new trial (or one run again)
+            self.start, self.previous = int(start), None
         now = (nanoseconds(msg.header.stamp) - self.start) / 1e9
         total = sum(msg.position)
         end = math.nan
