@@ -153,14 +153,16 @@ def test_growth_metrics_by_hand():
     ("pump_degraded T1 c=0 ramp=10", "pump_failure T1 onset=6", 1, ""),
     ("pump_failure T1", "pump_degraded T1 c=0 ramp=4", 1, ""),
     ("pump_degraded T1 c=0 ramp=10", "pump_degraded T1 c=0 ramp=20", 1, ""),
-    ("pump_degraded T1 c=0.5 ramp=10", "pump_failure T1", 0, ""),
+    ("pump_degraded T1 c=0.5 ramp=10", "pump_failure T1", 1, 1.0),
+    ("pump_degraded T1 c=0.5", "pump_degraded T1 c=0 ramp=20", 1, 1.0),
     ("pump_degraded T1 c=0 ramp=10", "pump_failure T2", 0, ""),
     ("pump_failure T1 + leak T3 F=4", "leak T3 F=5 + pump_degraded T1 c=0", 1, 0.25),
 ])
-def test_a_pump_degraded_to_nothing_is_isolated_as_a_failed_pump(truth, told, isolated, error):
-    """c = 0 is a failed pump, bit for bit (model.md), so either name isolates the other;
-    a pump that keeps some capacity is not a failed one, nor is another tank's. A failed
-    pump's capacity 0 has no relative error: only the leak's counts (|5 - 4| / 4)."""
+def test_a_failed_pump_and_a_degraded_one_are_one_fault_mode(truth, told, isolated, error):
+    """c = 0 is a failed pump, bit for bit (model.md), so either name isolates the other,
+    and another tank's pump neither; how far c was told wrong is the magnitude error's:
+    a pump left at 0.5 told failed (0) is |0 - 0.5| / 0.5 = 1 off. A failed pump's
+    capacity 0 has no relative error: only the leak's counts (|5 - 4| / 4)."""
     found = metrics.diagnosis_metrics(faults.parse(truth), [(7, faults.parse(told))])
     assert (found["isolated"], found["magnitude_error"]) == (isolated, error)
 

@@ -131,11 +131,14 @@ def _known_from(decided: int | None, scenario: faults.Scenario, period: float) -
 
 
 def fault_mode(fault: faults.Fault) -> tuple[str, str]:
-    """(kind, component) of the fault mode ``fault`` is, as an isolation is scored: a pump
-    degraded to c = 0 is a failed pump (the same model, bit for bit: model.md), under
-    either name."""
-    if fault.kind == "pump_degraded" and fault.magnitude == 0.0:
-        return "pump_failure", fault.component
+    """(kind, component) of the fault mode ``fault`` is, as an isolation is scored. A
+    failed pump is a pump degraded to c = 0 (the same model, bit for bit: model.md), so
+    both kinds are one mode, the pump's capacity, as a leak of any F is one: how far its
+    c was told right is the magnitude error's to score (a diagnoser that announces a pump
+    degrading towards 0 while it grows, ``pump_degraded c=0 ramp=T``, names that mode
+    whatever c the pump stops at)."""
+    if fault.kind == "pump_failure":
+        return "pump_degraded", fault.component
     return fault.kind, fault.component
 
 
@@ -151,7 +154,7 @@ def diagnosis_metrics(truth: faults.Scenario,
     - detection_delay_steps: that, after the true onset ('' without a fault or detection);
     - isolation_delay_steps: the last change of the diagnosis, after the onset;
     - isolated: 1 when the last diagnosis names the truth's fault modes (``fault_mode``:
-      kinds and components, a pump degraded to c = 0 a failed pump);
+      kinds and components, a failed pump and a degraded one being one mode);
     - false_alarm: 1 when a fault was named in a fault-free trial or before the onset;
     - missed: 1 when a faulty trial's fault was never named;
     - magnitude_error: the mean relative error of the magnitudes of the faults named
@@ -178,10 +181,10 @@ def diagnosis_metrics(truth: faults.Scenario,
             true = next((t for t in truth.faults if fault_mode(t) == fault_mode(fault)), None)
             if true is None or true.magnitude is None:
                 continue
-            size = true.magnitude if end is None else faults.effective(true, end)
+            at = math.inf if end is None else end  # inf: the full magnitudes
+            size = faults.effective(true, at)
             if size and math.isfinite(size):  # a failed pump's 0 has no relative error
-                told = fault.value if end is None else faults.effective(fault, end)
-                errors.append(abs(told - size) / abs(size))
+                errors.append(abs(faults.effective(fault, at) - size) / abs(size))
     return {
         "detection_step": detection,
         "detection_delay_steps": faulty[0][0] - onset if truth and faulty else "",

@@ -51,13 +51,13 @@ DIAGNOSIS = (
     "faulty trials in which a fault was named at all; *false alarms*, the share of trials "
     "in which one was named before any fault struck; *isolated*, the share whose last "
     "diagnosis names the true faults and their components (no fault, for a fault-free "
-    "trial; a pump degraded to c = 0 is a failed pump). The delays count measurement steps "
-    "from the fault's onset: to its first detection (over the trials detected without a "
-    "false alarm), and to the diagnosis's last change (over the trials isolated). *Grown "
-    "when found*: how far the fault had grown at its detection (model.md's phi, over the "
-    "same trials as the detection delay; 1.00 for faults that strike at once, below 0.50 "
-    "for a ramp found before half its size). *Diagnosis ms*: what the diagnoser's "
-    "decisions cost a step, where it says.")
+    "trial; a failed pump and a degraded one are one mode, as leaks of any size are). The "
+    "delays count measurement steps from the fault's onset: to its first detection (over "
+    "the trials detected without a false alarm), and to the diagnosis's last change (over "
+    "the trials isolated). *Grown when found*: how far the fault had grown at its "
+    "detection (model.md's phi, over the same trials as the detection delay; 1.00 for "
+    "faults that strike at once, below 0.50 for a ramp found before half its size). "
+    "*Diagnosis ms*: what the diagnoser's decisions cost a step, where it says.")
 PROGNOSIS_TEXT = (
     "**Prognosis** of the trial's end (model.md, \"Wear\"): *alpha-lambda 10%* (*20%*), "
     "the share of trials whose predicted remaining time, halfway from the first "
